@@ -1,0 +1,1 @@
+"""Command-line interface of tcpest (installed as the import package ``tcpest_cli``)."""

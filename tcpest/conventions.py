@@ -1,0 +1,31 @@
+"""Signal conventions every part of tcpest relies on (see the README, "Signal conventions").
+
+Planar boom, inertial frame x0 horizontal (away from the truck), y0 up. theta is the inclination
+of an IMU's xi axis above horizontal (counter-clockwise positive); zeta is xi rotated +90 deg.
+Accelerometers give specific force f = R(theta)^T (r_ddot + g e_y) in m/s^2; gyros give
+d theta/dt in rad/s.
+"""
+import numpy as np
+
+#: Gravitational acceleration used everywhere in tcpest (m/s^2).
+G = 9.81
+
+
+def theta_from_specific_force(f_xi, f_zeta):
+    """Accelerometer inclination theta_a = atan2(f_xi, f_zeta) in rad, eq. (25) in our signs."""
+    return np.arctan2(f_xi, f_zeta)
+
+
+def vertical_acceleration(f_xi, f_zeta, theta):
+    """Vertical acceleration a_y = f_xi sin(theta) + f_zeta cos(theta) - g in m/s^2, eq. (32)."""
+    return f_xi * np.sin(theta) + f_zeta * np.cos(theta) - G
+
+
+def specific_force(theta, a_x, a_y):
+    """Specific force (f_xi, f_zeta) of a sensor at inclination theta with acceleration (a_x, a_y).
+
+    f = R(theta)^T (a + g e_y): the inverse of eq. (25)/(32), used by the simulator's sensors.
+    """
+    c, s = np.cos(theta), np.sin(theta)
+    ay = a_y + G
+    return c * a_x + s * ay, -s * a_x + c * ay

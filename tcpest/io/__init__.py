@@ -1,0 +1,1 @@
+"""File formats: readers produce a SensorLog, writers take one. No estimator code here."""

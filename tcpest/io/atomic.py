@@ -1,0 +1,74 @@
+"""Safe output: never overwrite without ``force``, always write via temp file + rename."""
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from pathlib import Path
+
+from tcpest.errors import OutputExistsError
+
+
+def check_writable(path: str | Path, force: bool = False) -> Path:
+    """Raise OutputExistsError if ``path`` exists and ``force`` is not set."""
+    p = Path(path)
+    if p.exists() and not force:
+        raise OutputExistsError(f"{p}: output already exists; use --force to overwrite it")
+    return p
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path, force: bool = False):
+    """Yield a temporary path beside ``path``; on success rename it onto ``path``.
+
+    On an exception the temporary file is removed and ``path`` is left untouched.
+    """
+    p = check_writable(path, force)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, p)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def write_bytes_atomic(path, data: bytes, force: bool = False) -> Path:
+    with atomic_path(path, force) as tmp:
+        tmp.write_bytes(data)
+    return Path(path)
+
+
+def write_text_atomic(path, text: str, force: bool = False) -> Path:
+    return write_bytes_atomic(path, text.encode("utf-8"), force)
+
+
+@contextlib.contextmanager
+def atomic_dir(path: str | Path, force: bool = False):
+    """Yield a temporary directory beside ``path``; on success it replaces ``path``.
+
+    Used for run folders: either the whole folder appears or nothing changes. With ``force``
+    an existing folder is replaced only after the new one is complete.
+    """
+    p = Path(path)
+    if p.exists() and not force and (not p.is_dir() or any(p.iterdir())):
+        raise OutputExistsError(f"{p}: output folder exists and is not empty; use --force to replace it")
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent))
+    try:
+        yield tmp
+        if p.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".old", dir=p.parent))
+            os.replace(p, old / p.name)
+            os.replace(tmp, p)
+            import shutil
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, p)
+    except BaseException:
+        import shutil
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise

@@ -1,0 +1,195 @@
+"""The in-memory sensor log every reader produces and every estimator consumes.
+
+A :class:`SensorLog` holds all channels on one time base ``t``. Within a *piece* the base is
+uniform (period ``meta.dt``); pieces are separated by gaps (``meta.gaps``) across which nothing
+may be integrated or interpolated. Estimators run piece by piece (:meth:`SensorLog.pieces`).
+
+Canonical channel names (also the canonical CSV columns, see README "Canonical CSV layout"):
+``t``; per segment IMU i = 1..N ``imu{i}_f_xi``, ``imu{i}_f_zeta``, ``imu{i}_omega``; TCP IMU
+``tcp_f_xi``, ``tcp_f_zeta``, optional ``tcp_omega``; truth ``true_y_tcp``, ``true_x_tcp``,
+``true_theta{i}``; anything else lives in ``extra`` under its documented column name.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tcpest.errors import InputError
+
+TRUTH_PREFIX = "true_"
+_IMU_COL = re.compile(r"^imu(\d+)_(f_xi|f_zeta|omega)$")
+_TRUE_THETA = re.compile(r"^true_theta(\d+)$")
+
+
+def imu_columns(i: int) -> list[str]:
+    """Canonical column names of segment IMU i (1-based)."""
+    return [f"imu{i}_f_xi", f"imu{i}_f_zeta", f"imu{i}_omega"]
+
+
+def segment_count(columns) -> int:
+    """Number of segment IMUs N in a set of canonical column names (0 if none)."""
+    idx = {int(m.group(1)) for c in columns if (m := _IMU_COL.match(c))}
+    return max(idx) if idx else 0
+
+
+@dataclass
+class Gap:
+    """A stretch of missing data between samples ``index - 1`` and ``index``."""
+
+    index: int  # first sample after the gap
+    t_before: float  # s, last time before the gap
+    t_after: float  # s, first time after it
+
+    @property
+    def duration(self) -> float:
+        return self.t_after - self.t_before
+
+
+@dataclass
+class LogMeta:
+    """Where a log came from and what ingest did to it."""
+
+    source: str = "<memory>"
+    format: str = "memory"  # "csv", "mcap-json", "mcap-ros2", "sim", ...
+    dt: float = 0.01  # s, sample period of the uniform time base
+    units: dict = field(default_factory=lambda: {"f": "m/s^2", "omega": "rad/s", "t": "s"})
+    gaps: list[Gap] = field(default_factory=list)
+    nan_counts: dict = field(default_factory=dict)  # channel -> number of NaN/inf samples
+    warnings: list[str] = field(default_factory=list)  # plausibility and ingest warnings
+    time_base: str = ""  # the rule used to build the uniform time base, in words
+    channel_info: dict = field(default_factory=dict)  # reader-specific details (topics, rates)
+    attrs: dict = field(default_factory=dict)  # free-form (e.g. simulator scenario)
+
+    @property
+    def fs(self) -> float:
+        return 1.0 / self.dt
+
+
+@dataclass
+class SensorLog:
+    """All channels of one recording on one time base. Arrays are float64; shapes in comments."""
+
+    t: np.ndarray  # (n,) s, strictly increasing
+    f_xi: np.ndarray  # (n, N) m/s^2, segment IMUs
+    f_zeta: np.ndarray  # (n, N) m/s^2
+    omega: np.ndarray  # (n, N) rad/s
+    tcp_f_xi: np.ndarray | None = None  # (n,) m/s^2
+    tcp_f_zeta: np.ndarray | None = None  # (n,)
+    tcp_omega: np.ndarray | None = None  # (n,) rad/s
+    truth: dict[str, np.ndarray] = field(default_factory=dict)  # canonical true_* columns
+    extra: dict[str, np.ndarray] = field(default_factory=dict)  # other documented channels
+    meta: LogMeta = field(default_factory=LogMeta)
+
+    def __post_init__(self):
+        self.t = np.asarray(self.t, dtype=float)
+        n = self.t.shape[0]
+        for name in ("f_xi", "f_zeta", "omega"):
+            a = np.asarray(getattr(self, name), dtype=float)
+            if a.ndim == 1:
+                a = a[:, None]
+            if a.shape[0] != n:
+                raise InputError(f"{self.meta.source}: channel {name} has {a.shape[0]} samples, t has {n}")
+            setattr(self, name, a)
+        if not (self.f_xi.shape == self.f_zeta.shape == self.omega.shape):
+            raise InputError(f"{self.meta.source}: segment IMU arrays differ in shape")
+        for name in ("tcp_f_xi", "tcp_f_zeta", "tcp_omega"):
+            a = getattr(self, name)
+            if a is not None:
+                setattr(self, name, np.asarray(a, dtype=float).reshape(n))
+        self.truth = {k: np.asarray(v, dtype=float) for k, v in self.truth.items()}
+        self.extra = {k: np.asarray(v, dtype=float) for k, v in self.extra.items()}
+
+    # -- shape ---------------------------------------------------------------------------
+    @property
+    def n_samples(self) -> int:
+        return self.t.shape[0]
+
+    @property
+    def n_segments(self) -> int:
+        return self.f_xi.shape[1]
+
+    @property
+    def dt(self) -> float:
+        return self.meta.dt
+
+    @property
+    def fs(self) -> float:
+        return self.meta.fs
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0]) if self.n_samples else 0.0
+
+    @property
+    def has_tcp(self) -> bool:
+        return self.tcp_f_xi is not None and self.tcp_f_zeta is not None
+
+    @property
+    def has_truth(self) -> bool:
+        return "true_y_tcp" in self.truth
+
+    def true_theta(self) -> np.ndarray | None:
+        """(n, N) true inclinations if every true_theta{i} is present, else None."""
+        cols = [self.truth.get(f"true_theta{i}") for i in range(1, self.n_segments + 1)]
+        return None if any(c is None for c in cols) else np.column_stack(cols)
+
+    def pieces(self) -> list[slice]:
+        """Slices of gap-free stretches; estimators start afresh on each one."""
+        bounds = [0] + [g.index for g in self.meta.gaps] + [self.n_samples]
+        return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+
+    # -- canonical columns ---------------------------------------------------------------
+    def columns(self) -> dict[str, np.ndarray]:
+        """All channels under their canonical column names, in canonical order."""
+        out = {"t": self.t}
+        for i in range(self.n_segments):
+            out[f"imu{i + 1}_f_xi"] = self.f_xi[:, i]
+            out[f"imu{i + 1}_f_zeta"] = self.f_zeta[:, i]
+            out[f"imu{i + 1}_omega"] = self.omega[:, i]
+        for name in ("tcp_f_xi", "tcp_f_zeta", "tcp_omega"):
+            a = getattr(self, name)
+            if a is not None:
+                out[name] = a
+        out.update(self.truth)
+        out.update(self.extra)
+        return out
+
+    @classmethod
+    def from_columns(cls, cols: dict[str, np.ndarray], meta: LogMeta | None = None) -> SensorLog:
+        """Build a log from canonical columns (the inverse of :meth:`columns`).
+
+        Raises InputError naming the missing columns. The time base is taken as given; readers
+        are responsible for making it uniform and recording gaps in ``meta``.
+        """
+        meta = meta or LogMeta()
+        names = list(cols)
+        n_seg = segment_count(names)
+        missing = ["t"] if "t" not in cols else []
+        if n_seg == 0:
+            missing.append("imu1_f_xi, imu1_f_zeta, imu1_omega (no segment IMU columns)")
+        for i in range(1, n_seg + 1):
+            missing += [c for c in imu_columns(i) if c not in cols]
+        if missing:
+            raise InputError(f"{meta.source}: missing required columns: {', '.join(missing)}; "
+                             "see README 'Canonical CSV layout'")
+        stack = lambda kind: np.column_stack([cols[f"imu{i}_{kind}"] for i in range(1, n_seg + 1)])
+        used = {"t", "tcp_f_xi", "tcp_f_zeta", "tcp_omega"}
+        for i in range(1, n_seg + 1):
+            used.update(imu_columns(i))
+        truth = {k: v for k, v in cols.items() if k.startswith(TRUTH_PREFIX)}
+        extra = {k: v for k, v in cols.items() if k not in used and k not in truth}
+        return cls(t=cols["t"], f_xi=stack("f_xi"), f_zeta=stack("f_zeta"), omega=stack("omega"),
+                   tcp_f_xi=cols.get("tcp_f_xi"), tcp_f_zeta=cols.get("tcp_f_zeta"),
+                   tcp_omega=cols.get("tcp_omega"), truth=truth, extra=extra, meta=meta)
+
+    def slice(self, sl: slice) -> SensorLog:
+        """A sub-log (samples ``sl``) with gaps re-indexed; used for piecewise processing."""
+        cols = {k: v[sl] for k, v in self.columns().items()}
+        start = sl.start or 0
+        stop = self.n_samples if sl.stop is None else sl.stop
+        gaps = [Gap(g.index - start, g.t_before, g.t_after) for g in self.meta.gaps
+                if start < g.index < stop]
+        meta = LogMeta(**{**self.meta.__dict__, "gaps": gaps})
+        return SensorLog.from_columns(cols, meta)
