@@ -1,0 +1,151 @@
+"""Numerics behind the report figures (no matplotlib, no file I/O).
+
+Everything here takes arrays and returns arrays or plain dicts: spectra, the pumping frequency,
+the TCP movement amplitude per pumping cycle, sample-interval statistics and the consistency of
+EKF innovations.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import signal, stats
+
+#: Band in which the pumping frequency is searched when no run parameter states it (Hz).
+PUMP_SEARCH_BAND = (0.1, 2.0)
+
+
+def welch_psd(x: np.ndarray, fs: float, seconds: float = 40.0) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided PSD of ``x`` (unit^2/Hz) by Welch's method, Hann segments of ``seconds``.
+
+    NaNs are dropped; the mean is removed (``detrend='constant'``).
+    """
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    if x.size < 8:
+        return np.zeros(0), np.zeros(0)
+    nper = int(min(x.size, max(8, round(seconds * fs))))
+    f, p = signal.welch(x, fs=fs, nperseg=nper, detrend="constant")
+    return f, p
+
+
+def find_pump_frequency(params: dict | None, x: np.ndarray | None, fs: float) -> tuple[float | None, str]:
+    """The pumping frequency (Hz) and where it came from.
+
+    First any numeric key naming it in ``params`` (nested dicts searched: ``pump_frequency``,
+    ``pumping_frequency``, ``f_pump``, ``pump_hz``; or a ``pump_period`` in s), else the
+    strongest PSD peak of ``x`` (the TCP height) inside :data:`PUMP_SEARCH_BAND`.
+    """
+    found = _search_params(params or {})
+    if found is not None:
+        return found
+    if x is None:
+        return None, "unknown"
+    f, p = welch_psd(x, fs, seconds=60.0)
+    band = (f >= PUMP_SEARCH_BAND[0]) & (f <= PUMP_SEARCH_BAND[1])
+    if not band.any() or not np.any(p[band] > 0):
+        return None, "unknown"
+    k = np.flatnonzero(band)[np.argmax(p[band])]
+    return float(f[k]), f"strongest spectral peak in {PUMP_SEARCH_BAND[0]}-{PUMP_SEARCH_BAND[1]} Hz"
+
+
+def _search_params(d, path=""):
+    freq_keys = ("pump_frequency", "pumping_frequency", "f_pump", "pump_hz", "pump_freq")
+    period_keys = ("pump_period", "pumping_period")
+    if not isinstance(d, dict):
+        return None
+    for k, v in d.items():
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0:
+            if k in freq_keys:
+                return float(v), f"run parameter {path}{k}"
+            if k in period_keys:
+                return 1.0 / float(v), f"run parameter {path}{k}"
+    for k, v in d.items():
+        if isinstance(v, dict):
+            r = _search_params(v, f"{path}{k}.")
+            if r is not None:
+                return r
+    return None
+
+
+def cycle_amplitudes(t: np.ndarray, y: np.ndarray, f_pump: float, t_start: float = 0.0):
+    """Peak-to-peak of ``y`` in each complete pumping cycle of period 1/f_pump after ``t_start``.
+
+    Returns (t_mid, amplitude) arrays in s and the unit of y; cycles with NaN are skipped.
+    """
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    period = 1.0 / f_pump
+    t0 = max(t_start, t[0])
+    n_cyc = int(math.floor((t[-1] - t0) / period + 1e-9))
+    if n_cyc < 1:
+        return np.zeros(0), np.zeros(0)
+    idx = np.floor((t - t0) / period).astype(int)
+    ok = (t >= t0) & (idx < n_cyc) & np.isfinite(y)
+    idx_ok, y_ok = idx[ok], y[ok]
+    if idx_ok.size == 0:
+        return np.zeros(0), np.zeros(0)
+    hi = np.full(n_cyc, -np.inf)
+    lo = np.full(n_cyc, np.inf)
+    np.maximum.at(hi, idx_ok, y_ok)
+    np.minimum.at(lo, idx_ok, y_ok)
+    counts = np.bincount(idx_ok, minlength=n_cyc)
+    full = counts >= 0.9 * counts.max()
+    mids = t0 + (np.arange(n_cyc) + 0.5) * period
+    return mids[full], (hi - lo)[full]
+
+
+def sample_interval_stats(t: np.ndarray, dt_nominal: float | None = None) -> dict:
+    """Statistics of the sample intervals diff(t) in s: nominal, median, min, max, jitter."""
+    t = np.asarray(t, float)
+    d = np.diff(t)
+    if d.size == 0:
+        return {"n": 0}
+    nominal = float(dt_nominal) if dt_nominal else float(np.median(d))
+    regular = d[d < 1.5 * nominal]
+    dev = regular - nominal
+    return {
+        "n": int(d.size),
+        "nominal_s": nominal,
+        "median_s": float(np.median(d)),
+        "min_s": float(d.min()),
+        "max_s": float(d.max()),
+        "jitter_std_s": float(np.std(dev)) if dev.size else 0.0,
+        "jitter_max_abs_s": float(np.max(np.abs(dev))) if dev.size else 0.0,
+        "jitter_rel": float(np.std(dev) / nominal) if dev.size else 0.0,
+        "long_intervals": int(np.sum(d >= 1.5 * nominal)),
+    }
+
+
+def nis_summary(nis: np.ndarray, dof: int = 1, alpha: float = 0.05) -> dict:
+    """Consistency of a normalised innovation squared series (chi-square with ``dof``).
+
+    mean (expected ``dof``), fraction of samples outside the two-sided ``1 - alpha`` chi-square
+    interval (expected ``alpha``), and the bounds.
+    """
+    nis = np.asarray(nis, float)
+    nis = nis[np.isfinite(nis)]
+    lo, hi = stats.chi2.ppf([alpha / 2, 1 - alpha / 2], dof)
+    if nis.size == 0:
+        return {"n": 0, "dof": dof}
+    return {
+        "n": int(nis.size),
+        "dof": int(dof),
+        "mean": float(nis.mean()),
+        "median": float(np.median(nis)),
+        "frac_outside": float(np.mean((nis < lo) | (nis > hi))),
+        "expected_frac_outside": alpha,
+        "bound_low": float(lo),
+        "bound_high": float(hi),
+    }
+
+
+def abs_error_quantiles(e: np.ndarray) -> dict:
+    """rms, p95 and max of |e| (NaNs dropped); used for pipelines-against-each-other tables."""
+    e = np.asarray(e, float)
+    e = e[np.isfinite(e)]
+    if e.size == 0:
+        return {"rms": math.nan, "p95_abs": math.nan, "max_abs": math.nan, "mean": math.nan}
+    a = np.abs(e)
+    return {"rms": float(np.sqrt(np.mean(e ** 2))), "p95_abs": float(np.percentile(a, 95)),
+            "max_abs": float(a.max()), "mean": float(e.mean())}

@@ -1,0 +1,494 @@
+"""Build the report of one run folder: ``report.html``, ``report.md`` + ``figures/*.png``.
+
+Reads what ``tcpest run`` wrote (estimates.csv, metrics.json, run.json via
+:func:`tcpest.runner.load_run`) and, for the raw-sensor panels, the log itself (passed in, or
+re-read from the path in run.json). Never re-runs an estimator.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from tcpest.errors import InputError
+from tcpest.io.atomic import atomic_dir, check_writable, write_text_atomic
+from tcpest.report import analysis
+from tcpest.report.document import Document, Figure, Table
+from tcpest.report.thresholds import Thresholds, load_thresholds
+
+#: Key figures of the TCP height error shown in the table, in this order.
+KEY_METRICS = ("rmse", "dyn_rmse", "max_abs", "p95_abs", "bias")
+#: Reference pipeline for logs without truth: the first of these present in the run.
+REFERENCE_ORDER = ("ekf_rts", "ekf", "cf3", "cf", "observer", "accel_lp", "accel")
+REPORT_FILES = ("report.html", "report.md", "figures")
+
+
+@dataclass
+class RunData:
+    """What the report needs from a run folder (and optionally the log)."""
+
+    run_dir: Path
+    estimates: object  # pandas.DataFrame
+    metrics: dict | None
+    run: dict
+    pipelines: list[str]
+    log: object = None  # SensorLog | None
+    log_note: str = ""
+    warmup: float = 20.0
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.estimates["t"].to_numpy(float)
+
+    @property
+    def fs(self) -> float:
+        d = np.diff(self.t)
+        return 1.0 / float(np.median(d)) if d.size else 1.0
+
+    def col(self, name: str) -> np.ndarray | None:
+        return self.estimates[name].to_numpy(float) if name in self.estimates.columns else None
+
+    @property
+    def truth_y(self) -> np.ndarray | None:
+        return self.col("true_y_tcp")
+
+    @property
+    def n_segments(self) -> int:
+        idx = [int(m.group(1)) for c in self.estimates.columns if (m := re.match(r"^(?:true_)?theta(\d+)", c))]
+        if self.log is not None:
+            idx.append(self.log.n_segments)
+        return max(idx) if idx else 0
+
+    @property
+    def log_name(self) -> str:
+        info = self.run.get("log", {}) if isinstance(self.run.get("log"), dict) else {}
+        path = info.get("path") or info.get("source") or (self.log.meta.source if self.log is not None else "")
+        return Path(str(path)).name if path else self.run_dir.name
+
+    def channels_matching(self, pattern: str) -> dict[str, np.ndarray]:
+        """Columns whose name matches ``pattern`` followed by ``_<pipeline>`` for a run pipeline."""
+        out = {}
+        for c in self.estimates.columns:
+            for p in sorted(self.pipelines, key=len, reverse=True):
+                if c.endswith("_" + p) and re.fullmatch(pattern, c[: -len(p) - 1]):
+                    out[c] = self.col(c)
+                    break
+        return out
+
+
+def _pipelines_from_columns(columns) -> list[str]:
+    return [c[len("y_tcp_"):] for c in columns if c.startswith("y_tcp_")]
+
+
+def load_run_data(run_dir: str | Path, log=None) -> RunData:
+    """Load a run folder; re-read the log from run.json's path when ``log`` is None."""
+    from tcpest.runner import load_run
+    run_dir = Path(run_dir)
+    if not (run_dir / "estimates.csv").is_file():
+        raise InputError(f"{run_dir}: not a run folder (no estimates.csv); create one with tcpest run")
+    loaded = load_run(run_dir)
+    est, run = loaded["estimates"], loaded.get("run") or {}
+    pipelines = [p for p in (run.get("pipelines") or []) if f"y_tcp_{p}" in est.columns] \
+        or _pipelines_from_columns(est.columns)
+    data = RunData(run_dir=run_dir, estimates=est, metrics=loaded.get("metrics"), run=run,
+                   pipelines=pipelines, warmup=float(run.get("warmup", 20.0) or 0.0))
+    if log is None:
+        log, note = _reread_log(run)
+        data.log_note = note
+    data.log = log
+    return data
+
+
+def _reread_log(run: dict):
+    info = run.get("log") if isinstance(run.get("log"), dict) else {}
+    path = info.get("path")
+    if not path:
+        return None, "the run records no log path, so the raw-sensor panels are omitted"
+    p = Path(path)
+    if not p.is_file():
+        return None, f"log {p} not found, so the raw-sensor panels are omitted"
+    try:
+        from tcpest.boom import load_boom
+        from tcpest.io import read_log
+        boom_info = run.get("boom") if isinstance(run.get("boom"), dict) else {}
+        bsrc = boom_info.get("source") or boom_info.get("path")
+        boom = load_boom(bsrc if bsrc and Path(str(bsrc)).is_file() else None)
+        return read_log(p, boom), ""
+    except Exception as exc:  # noqa: BLE001 - the report still works from the estimates
+        return None, f"log {p} could not be re-read ({exc}), so the raw-sensor panels are omitted"
+
+
+# ---------------------------------------------------------------------------------------------
+def _fmt(v, digits=3) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, bool):
+        return str(v).lower()
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        if not math.isfinite(v):
+            return "–"
+        if v == 0 or 1e-3 <= abs(v) < 1e5:
+            return f"{v:.{digits}f}".rstrip("0").rstrip(".") or "0"
+        return f"{v:.{digits}g}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_fmt(x, digits) for x in v) + "]" if len(v) <= 12 else f"[{len(v)} values]"
+    return str(v)
+
+
+def _flatten(d, prefix="") -> list[tuple[str, object]]:
+    out = []
+    if isinstance(d, dict):
+        for k, v in d.items():
+            key = f"{prefix}.{k}" if prefix else str(k)
+            if isinstance(v, dict) and v:
+                out += _flatten(v, key)
+            else:
+                out.append((key, v))
+    else:
+        out.append((prefix, d))
+    return out
+
+
+def _kv_table(pairs, title="item", digits=6) -> Table:
+    return Table([title, "value"], [[k, _fmt(v, digits)] for k, v in pairs])
+
+
+def _cm(v) -> str:
+    return "–" if v is None or not math.isfinite(v) else f"{100 * v:.2f}"
+
+
+def _stat(metrics, p, metric):
+    try:
+        v = metrics["pipelines"][p]["y_tcp"][metric]
+        return float(v) if v is not None else None
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+# ---------------------------------------------------------------------------------------------
+def assemble(data: RunData, thresholds: Thresholds, dpi: int = 100) -> Document:
+    """The report document of a run (sections in the order of issue 7)."""
+    from tcpest.report import figures as F
+
+    t = data.t
+    truth = data.truth_y
+    has_truth = truth is not None
+    after = t >= t[0] + data.warmup
+    heights = {p: data.col(f"y_tcp_{p}") for p in data.pipelines}
+    params = {"parameters": data.run.get("parameters", {}),
+              "log_attrs": (data.log.meta.attrs if data.log is not None else {}),
+              "run": {k: v for k, v in data.run.items() if k not in ("parameters",)}}
+    f_pump, pump_src = analysis.find_pump_frequency(
+        params, truth if has_truth else _reference_height(data, heights)[1], data.fs)
+
+    doc = Document(title=f"tcpest report: {data.log_name}",
+                   subtitle=f"run folder {data.run_dir.name} · report generated "
+                            f"{_dt.datetime.now(_dt.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}")
+    png = lambda fig: F.to_png(fig, dpi)
+
+    # 1 header ----------------------------------------------------------------------------
+    s = doc.section("header", "1 Log, boom, versions and parameters")
+    log_pairs = _flatten(data.run.get("log", {}), "log")
+    if data.log is not None:
+        log_pairs += [("log.samples", data.log.n_samples), ("log.duration_s", data.log.duration),
+                      ("log.rate_hz", data.log.fs), ("log.segment_imus", data.log.n_segments),
+                      ("log.tcp_imu", data.log.has_tcp)]
+    seen = set()
+    log_pairs = [(k, v) for k, v in log_pairs if not (k in seen or seen.add(k))]
+    s.add(_kv_table(log_pairs, "recording"))
+    s.add(_kv_table(_flatten(data.run.get("boom", {}), "boom"), "boom"))
+    vers = {k: v for k, v in data.run.items() if "version" in k}
+    s.add(_kv_table(_flatten(vers) or [("versions", "not recorded in run.json")], "versions"))
+    other = [(k, v) for k, v in data.run.items()
+             if k not in ("log", "boom", "parameters", "gaps", "nan_counts", "warnings", "notes",
+                          "ingest_warnings") and "version" not in k]
+    s.add(_kv_table(_flatten(dict(other)), "run"))
+    prm = data.run.get("parameters") or (data.metrics or {}).get("parameters") or {}
+    s.add(f"Pipelines: {', '.join(data.pipelines)}.")
+    s.add(_kv_table(_flatten(prm) or [("parameters", "none recorded")], "every parameter used", digits=8))
+    for n in data.run.get("notes", []) or []:
+        s.add(f"Note: {n}")
+
+    # 2 key figures ---------------------------------------------------------------------------
+    s = doc.section("key-figures", "2 Key figures")
+    amps = {}
+    if f_pump:
+        t_start = t[0] + data.warmup
+        if has_truth:
+            amps["truth"] = analysis.cycle_amplitudes(t, truth, f_pump, t_start)
+        for p, y in heights.items():
+            amps[p] = analysis.cycle_amplitudes(t, y, f_pump, t_start)
+    med_amp = {k: (float(np.median(a)) if a.size else math.nan) for k, (_, a) in amps.items()}
+    if has_truth and data.metrics:
+        s.add(_key_table(data, thresholds, med_amp))
+        s.add(f"Band thresholds ({thresholds.source}), green <= first value < orange <= second value "
+              f"< red, in m: " + "; ".join(f"{k} {v[0]:g}/{v[1]:g}" for k, v in thresholds.as_dict().items())
+              + ". Statistics skip the first "
+              f"{data.warmup:g} s (warm-up). dyn_*: error after the high-pass s/(s + w_HP) of eq. (21).")
+    else:
+        why = ("!No ground truth: the log has no true_y_tcp column (a field recording), so no error "
+               "statistics can be computed; the sections below compare the pipelines with each other "
+               "instead (section 5).") if not has_truth else "!metrics.json is missing from the run folder."
+        s.add(why)
+        ref, yref = _reference_height(data, heights)
+        rows = []
+        for p, y in heights.items():
+            q = analysis.abs_error_quantiles((y - yref)[after]) if ref and p != ref else {}
+            rows.append([p, _cm(med_amp.get(p)), _cm(q.get("rms")), _cm(q.get("p95_abs")), _cm(q.get("max_abs"))])
+        s.add(Table(["pipeline", "amplitude / cm", f"rms diff. to {ref} / cm", "p95 |diff| / cm",
+                     "max |diff| / cm"], rows,
+                    caption="amplitude: median peak-to-peak TCP height per pumping cycle"))
+    if f_pump:
+        s.add(f"Pumping frequency {f_pump:.4g} Hz ({pump_src}); movement amplitude = median "
+              f"peak-to-peak of y_T over the complete pumping cycles after the warm-up.")
+    else:
+        s.add("Pumping frequency unknown (no run parameter and no spectral peak), so no amplitudes.")
+
+    # 3 figures ------------------------------------------------------------------------------
+    doc.section("figures", "3 Figures")
+    title = "TCP height, truth against the pipelines" if has_truth else "TCP height of the pipelines"
+    _fig(doc, "fig-tcp-height", title, png(F.tcp_height(t, heights, truth, data.warmup)),
+         "Paper Fig. 8, 12, 14: rigid-body kinematics (eq. 22-24) of each pipeline's inclinations; "
+         "shaded: warm-up.")
+    _inclination_figures(doc, data, png)
+    if has_truth:
+        errors = {p: y - truth for p, y in heights.items()}
+        _fig(doc, "fig-error-time", "TCP height error over time",
+             png(F.error_over_time(t, errors, data.warmup)), "estimate minus truth")
+        _fig(doc, "fig-error-box", "TCP height error distribution per pipeline",
+             png(F.error_boxplot({p: e[after] for p, e in errors.items()})),
+             f"after the {data.warmup:g} s warm-up")
+        spectra = {f"{p} error": analysis.welch_psd(e[after], data.fs) for p, e in errors.items()}
+        movement = analysis.welch_psd(truth[after], data.fs)
+    else:
+        spectra = {f"{p} height": analysis.welch_psd(y[after], data.fs) for p, y in heights.items()}
+        movement = None
+    note = "" if pump_src.startswith("run parameter") else " (estimated)"
+    _fig(doc, "fig-psd", "Power spectral density of the TCP movement and the errors" if has_truth
+         else "Power spectral density of the TCP movement per pipeline",
+         png(F.psd(spectra, f_pump, note, movement, fmax=min(10.0, data.fs / 2))),
+         "after the warm-up, mean removed")
+    biases = data.channels_matching(r"bias\d+")
+    if biases:
+        labels = {}
+        for c, v in biases.items():
+            m = re.match(r"bias(\d+)_(.+)", c)
+            labels[f"segment {m.group(1)} ({m.group(2)})"] = v
+        _fig(doc, "fig-gyro-bias", "Gyro bias estimates over time", png(F.bias_over_time(t, labels)),
+             "observer state b_g (eq. 27b) per segment and any EKF bias states")
+    else:
+        doc.sections[-1].add("No pipeline in this run estimates a gyro bias (run observer or an EKF).")
+    nis = data.channels_matching(r"nis\w*")
+    if has_truth and nis:
+        _nis_blocks(doc, data, nis, png)
+
+    # 4 data quality -------------------------------------------------------------------------
+    _data_quality(doc, data, png)
+
+    # 5 without truth ------------------------------------------------------------------------
+    if not has_truth:
+        s = doc.section("no-truth", "5 Without ground truth")
+        s.add("!This log carries no ground truth (no true_y_tcp), so there are no error sections; "
+              "instead the pipelines are compared with each other, the TCP movement amplitude is "
+              "shown per pumping cycle, and the EKF innovations are checked for consistency.")
+        ref, yref = _reference_height(data, heights)
+        if ref and len(heights) > 1:
+            diffs = {p: y - yref for p, y in heights.items() if p != ref}
+            doc.section("pipelines-vs-reference", f"Pipelines against {ref}", 3)
+            _fig(doc, "fig-pipelines-vs-reference", f"TCP height of each pipeline minus {ref}",
+                 png(F.error_over_time(t, diffs, data.warmup, ylabel=f"difference to {ref} in m",
+                                       title=f"TCP height minus {ref}")),
+                 f"reference {ref}: the first of {', '.join(REFERENCE_ORDER)} present in the run")
+            _fig(doc, "fig-pipelines-vs-reference-box", f"Distribution of the differences to {ref}",
+                 png(F.error_boxplot({p: d[after] for p, d in diffs.items()},
+                                     ylabel=f"difference to {ref} in m",
+                                     title=f"TCP height minus {ref}")))
+        else:
+            doc.sections[-1].add("Only one pipeline in this run, so nothing to compare it with.")
+        doc.section("cycle-amplitude", "TCP movement amplitude per pumping cycle", 3)
+        if f_pump and any(a.size for _, a in amps.values()):
+            _fig(doc, "fig-cycle-amplitude", "TCP movement amplitude per pumping cycle",
+                 png(F.cycle_amplitude(amps, f_pump)), f"pumping frequency {f_pump:.4g} Hz ({pump_src})")
+        else:
+            doc.sections[-1].add("No pumping frequency found, so no per-cycle amplitude.")
+        if nis:
+            _nis_blocks(doc, data, nis, png)
+        else:
+            doc.section("ekf-innovation", "EKF innovation statistics", 3).add(
+                "No EKF pipeline (ekf_attitude, ekf, ekf_rts) in this run, so no innovation "
+                "statistics; run with --pipelines including an EKF to get them.")
+    return doc
+
+
+def _fig(doc, fid, title, png, caption=""):
+    doc.sections[-1].add(Figure(fid, title, png, caption))
+
+
+def _reference_height(data, heights):
+    for p in REFERENCE_ORDER:
+        if p in heights:
+            return p, heights[p]
+    if heights:
+        p = next(iter(heights))
+        return p, heights[p]
+    return None, None
+
+
+def _key_table(data, thresholds, med_amp) -> Table:
+    rows, classes = [], []
+    vals = {p: [_stat(data.metrics, p, m) for m in KEY_METRICS] for p in data.pipelines}
+    ranked = [p for p in data.pipelines if vals[p][0] is not None]
+    best = min(ranked, key=lambda p: vals[p][0]) if ranked else None
+    col_best = []
+    for j, m in enumerate(KEY_METRICS):
+        cand = [(abs(vals[p][j]), p) for p in data.pipelines if vals[p][j] is not None]
+        col_best.append(min(cand)[1] if cand else None)
+    for p in data.pipelines:
+        row = [p + (" ★ best" if p == best else "")]
+        cls = ["best" if p == best else ""]
+        for j, m in enumerate(KEY_METRICS):
+            row.append(_cm(vals[p][j]))
+            band = thresholds.band(m, vals[p][j]) or ""
+            cls.append((band + (" best" if col_best[j] == p else "")).strip())
+        row.append(_cm(med_amp.get(p)))
+        cls.append("")
+        rows.append(row)
+        classes.append(cls)
+    if "truth" in med_amp:
+        rows.append(["truth"] + ["–"] * len(KEY_METRICS) + [_cm(med_amp["truth"])])
+        classes.append([""] * (len(KEY_METRICS) + 2))
+    return Table(["pipeline"] + [f"{m} / cm" for m in KEY_METRICS] + ["amplitude / cm"], rows, classes,
+                 caption="TCP height error y_T (estimate minus truth); ★ lowest rmse, bold: best in "
+                         "its column; amplitude: median peak-to-peak per pumping cycle")
+
+
+def _inclination_figures(doc, data, png):
+    from tcpest.report import figures as F
+    from tcpest.conventions import theta_from_specific_force
+    t = data.t
+    log = data.log
+    if log is not None and log.n_samples != t.size:
+        log = None
+        data.log_note = "the log has a different number of samples than estimates.csv; raw panels omitted"
+    if data.log_note:
+        doc.sections[-1].add(f"Inclination figures: {data.log_note}.")
+    for i in range(1, data.n_segments + 1):
+        th_acc = data.col(f"theta{i}_accel")
+        if th_acc is None and log is not None:
+            th_acc = theta_from_specific_force(log.f_xi[:, i - 1], log.f_zeta[:, i - 1])
+        th_obs = data.col(f"theta{i}_observer")
+        extra = {p: data.col(f"theta{i}_{p}") for p in data.pipelines
+                 if p.startswith("ekf") and data.col(f"theta{i}_{p}") is not None}
+        th_true = data.col(f"true_theta{i}")
+        if all(a is None for a in (th_acc, th_obs, th_true)) and not extra:
+            continue
+        fx = log.f_xi[:, i - 1] if log is not None else None
+        fz = log.f_zeta[:, i - 1] if log is not None else None
+        om = log.omega[:, i - 1] if log is not None else None
+        _fig(doc, f"fig-inclination-seg{i}", f"Segment {i}: inclination, accelerations and angular rate",
+             png(F.segment_inclination(t, i, th_acc, th_obs, th_true, fx, fz, om, data.warmup, extra)),
+             "paper Fig. 10/11: accelerometer-only inclination (eq. 25), observer (eq. 27), truth; "
+             "beneath the measured specific forces and gyro rate")
+
+
+def _nis_blocks(doc, data, nis, png):
+    from tcpest.report import figures as F
+    s = doc.section("ekf-innovation", "EKF innovation statistics", 3)
+    after = data.t >= data.t[0] + data.warmup
+    rows = []
+    bounds = None
+    for c, v in nis.items():
+        st = analysis.nis_summary(v[after], dof=1)
+        bounds = (st.get("bound_low"), st.get("bound_high"))
+        rows.append([c, _fmt(st.get("n")), _fmt(st.get("mean")), _fmt(st.get("median")),
+                     _fmt(100 * st["frac_outside"], 3) if "frac_outside" in st else "–"])
+    s.add(Table(["channel", "samples", "mean NIS", "median NIS", "% outside 95 % band"], rows,
+                caption="a consistent filter has mean NIS near 1 (scalar innovation) and about 5 % "
+                        "of samples outside the 95 % chi-square band; after the warm-up"))
+    _fig(doc, "fig-nis", "EKF normalised innovation squared over time",
+         png(F.nis_over_time(data.t, nis, bounds, fs=data.fs)))
+
+
+def _data_quality(doc, data, png):
+    from tcpest.report import figures as F
+    s = doc.section("data-quality", "4 Data quality")
+    t = data.t
+    meta = data.log.meta if data.log is not None else None
+    dt_nom = meta.dt if meta is not None else None
+    st = analysis.sample_interval_stats(t, dt_nom)
+    _fig(doc, "fig-sample-intervals", "Sample-interval histogram",
+         png(F.sample_intervals(np.diff(t), st.get("nominal_s", 0.01))),
+         "intervals of the time base the estimators ran on; gaps appear as long intervals")
+    s.add(Table(["quantity", "value"],
+                [["nominal interval / ms", _fmt(1e3 * st.get("nominal_s", math.nan), 4)],
+                 ["median / min / max interval / ms", " / ".join(_fmt(1e3 * st.get(k, math.nan), 4)
+                                                                 for k in ("median_s", "min_s", "max_s"))],
+                 ["rate jitter (std of interval deviation) / ms", _fmt(1e3 * st.get("jitter_std_s", 0), 4)],
+                 ["max |interval deviation| / ms", _fmt(1e3 * st.get("jitter_max_abs_s", 0), 4)],
+                 ["intervals >= 1.5 nominal", _fmt(st.get("long_intervals", 0))]],
+                caption="rate jitter"))
+    if meta is not None:
+        gaps = [{"index": g.index, "t_before": g.t_before, "t_after": g.t_after} for g in meta.gaps]
+        nans, warns = meta.nan_counts, list(meta.warnings)
+        tb = meta.time_base
+    else:
+        gaps = data.run.get("gaps") or []
+        nans = data.run.get("nan_counts") or {}
+        warns = list(data.run.get("warnings") or data.run.get("ingest_warnings") or [])
+        tb = ""
+    if tb:
+        s.add(f"Time base: {tb}")
+    if gaps:
+        rows = []
+        for g in gaps:
+            g = g if isinstance(g, dict) else {"index": g[0], "t_before": g[1], "t_after": g[2]}
+            rows.append([_fmt(g.get("index")), _fmt(g.get("t_before"), 6), _fmt(g.get("t_after"), 6),
+                         _fmt(float(g.get("t_after", 0)) - float(g.get("t_before", 0)), 4)])
+        s.add(Table(["first sample after", "t before / s", "t after / s", "duration / s"], rows,
+                    caption="gaps: every estimator restarts after a gap"))
+    else:
+        s.add("Gaps: none.")
+    nz = {k: v for k, v in (nans or {}).items() if v}
+    if nz:
+        s.add(Table(["channel", "NaN/inf samples"], [[k, _fmt(v)] for k, v in nz.items()],
+                    caption="NaN counts per channel"))
+    else:
+        s.add("NaN counts: none in any channel." if nans is not None else "NaN counts: not recorded.")
+    if warns:
+        s.add(Table(["plausibility / ingest warning"], [[w] for w in warns]))
+    else:
+        s.add("Plausibility warnings from ingest: none.")
+
+
+# ---------------------------------------------------------------------------------------------
+def build_report(run_dir, log=None, thresholds=None, force: bool = False, dpi: int = 100) -> dict:
+    """Write report.html, report.md and figures/*.png into the run folder ``run_dir``.
+
+    ``log``: the run's SensorLog (re-read from run.json's path when None); ``thresholds``: a
+    :class:`Thresholds`, a TOML path, or None for the defaults. Existing report files are kept
+    unless ``force``. Returns {"html": path, "md": path, "figures": [paths]}.
+    """
+    run_dir = Path(run_dir)
+    th = thresholds if isinstance(thresholds, Thresholds) else load_thresholds(thresholds)
+    for name in REPORT_FILES:
+        check_writable(run_dir / name, force)
+    data = load_run_data(run_dir, log)
+    doc = assemble(data, th, dpi)
+    from tcpest.report.html import render_html
+    from tcpest.report.markdown import figure_path, render_markdown
+    figs = doc.figures()
+    with atomic_dir(run_dir / "figures", force=True) as tmp:
+        for f in figs:
+            (tmp / f"{f.id}.png").write_bytes(f.png)
+    write_text_atomic(run_dir / "report.md", render_markdown(doc), force)
+    write_text_atomic(run_dir / "report.html", render_html(doc), force)
+    return {"html": run_dir / "report.html", "md": run_dir / "report.md",
+            "figures": [run_dir / figure_path(f) for f in figs]}
+

@@ -1,0 +1,329 @@
+"""All matplotlib of tcpest (Agg backend): the report figures in the style of the paper.
+
+Every function takes arrays (no files, no estimators) and returns a Figure; :func:`to_png`
+renders it. Heights in m, inclinations in deg, rates in deg/s, accelerations in m/s^2.
+"""
+from __future__ import annotations
+
+import io
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+DPI = 100
+WIDTH = 10.0  # in
+TRUTH_STYLE = dict(color="black", lw=1.6, label="truth")
+_COLORS = {
+    "accel": "#d62728", "accel_lp": "#ff7f0e", "observer": "#1f77b4", "cf": "#2ca02c",
+    "cf3": "#17becf", "ekf_attitude": "#9467bd", "ekf": "#8c564b", "ekf_rts": "#e377c2",
+}
+_EXTRA = ["#7f7f7f", "#bcbd22", "#393b79", "#637939", "#8c6d31", "#843c39"]
+
+plt.rcParams.update({
+    "axes.grid": True, "grid.alpha": 0.35, "font.size": 9.5, "axes.titlesize": 10.5,
+    "legend.fontsize": 8.5, "legend.framealpha": 0.85, "figure.dpi": DPI,
+})
+
+
+def color(name: str, i: int = 0) -> str:
+    """The colour of a pipeline in every figure."""
+    return _COLORS.get(name, _EXTRA[i % len(_EXTRA)])
+
+
+def to_png(fig, dpi: int = DPI) -> bytes:
+    """Render a figure to PNG bytes and close it."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def _zoom_window(t, warmup, span=20.0):
+    """A window of ``span`` s after the warm-up (the paper plots ~20 s stretches)."""
+    t0 = min(max(t[0], t[0] + warmup), t[-1])
+    t1 = min(t0 + span, t[-1])
+    if t1 - t0 < 0.5 * min(span, t[-1] - t[0]):
+        t0 = max(t[0], t[-1] - span)
+        t1 = t[-1]
+    return t0, t1
+
+
+def _ylim_from(ax, arrays, mask, pad=0.08):
+    vals = [np.asarray(a)[mask] for a in arrays if a is not None]
+    vals = [v[np.isfinite(v)] for v in vals]
+    vals = [v for v in vals if v.size]
+    if not vals:
+        return
+    lo = min(float(v.min()) for v in vals)
+    hi = max(float(v.max()) for v in vals)
+    span = hi - lo if hi > lo else max(abs(hi), 1e-3)
+    ax.set_ylim(lo - pad * span, hi + pad * span)
+
+
+def _warmup_shade(ax, t, warmup):
+    if warmup > 0 and t[0] + warmup > t[0]:
+        ax.axvspan(t[0], min(t[0] + warmup, t[-1]), color="0.85", alpha=0.5, lw=0,
+                   label=f"warm-up ({warmup:g} s, excluded from statistics)")
+
+
+def tcp_height(t, series: dict, truth=None, warmup=0.0, title="TCP height"):
+    """TCP height y_T of every pipeline against the truth (paper Fig. 8, 12, 14).
+
+    Top: whole log; bottom: a 20 s window after the warm-up.
+    """
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(WIDTH, 6.4), constrained_layout=True)
+    t0, t1 = _zoom_window(t, warmup)
+    zoom = (t >= t0) & (t <= t1)
+    after = t >= t[0] + warmup
+    for ax, mask in ((a1, after), (a2, zoom)):
+        if truth is not None:
+            ax.plot(t, truth, **TRUTH_STYLE)
+        for i, (name, y) in enumerate(series.items()):
+            ax.plot(t, y, color=color(name, i), lw=1.0, label=name, alpha=0.9)
+        ax.set_xlabel("time t in s")
+        ax.set_ylabel("TCP height $y_T$ in m")
+        _ylim_from(ax, [truth, *series.values()], mask)
+    _warmup_shade(a1, t, warmup)
+    a1.set_xlim(t[0], t[-1])
+    a2.set_xlim(t0, t1)
+    a1.set_title(f"{title}: whole log (y range after the warm-up)")
+    a2.set_title(f"{title}: {t0:.0f}-{t1:.0f} s")
+    a1.legend(loc="upper right", ncol=4)
+    return fig
+
+
+def segment_inclination(t, i, theta_accel, theta_obs, theta_true, f_xi, f_zeta, omega, warmup=0.0,
+                        extra: dict | None = None):
+    """Segment i: inclination from the accelerometers alone, the observer and truth, with the
+    measured accelerations and angular rate beneath (paper Fig. 10, 11). Angles in deg."""
+    rows = 1 + 2 * (f_xi is not None) + (omega is not None)
+    fig, axes = plt.subplots(rows, 1, figsize=(WIDTH, 2.0 * rows + 1.2), sharex=True,
+                             constrained_layout=True, squeeze=False)
+    axes = axes[:, 0]
+    t0, t1 = _zoom_window(t, warmup, span=30.0)
+    zoom = (t >= t0) & (t <= t1)
+    deg = np.degrees
+    ax = axes[0]
+    if theta_accel is not None:
+        ax.plot(t, deg(theta_accel), color=color("accel"), lw=0.8, alpha=0.8,
+                label=r"accelerometer only $\vartheta_{a}$ (eq. 25)")
+    for k, (name, th) in enumerate((extra or {}).items()):
+        ax.plot(t, deg(th), color=color(name, k), lw=1.0, label=name)
+    if theta_obs is not None:
+        ax.plot(t, deg(theta_obs), color=color("observer"), lw=1.3, label=r"observer $\hat\vartheta$ (eq. 27)")
+    if theta_true is not None:
+        ax.plot(t, deg(theta_true), color="black", lw=1.3, ls="--", label=r"truth $\vartheta$")
+    ax.set_ylabel(rf"inclination $\vartheta_{i}$ in deg")
+    ax.set_title(f"Segment {i}: inclination, {t0:.0f}-{t1:.0f} s")
+    ax.legend(loc="upper right", ncol=2)
+    arrays = [theta_obs, theta_true] if (theta_obs is not None or theta_true is not None) else [theta_accel]
+    _ylim_from(ax, [deg(a) for a in arrays if a is not None] + (
+        [deg(theta_accel)] if theta_accel is not None else []), zoom)
+    r = 1
+    if f_xi is not None:
+        for arr, lab, col in ((f_xi, r"$f_\xi$", "#1f77b4"), (f_zeta, r"$f_\zeta$", "#d62728")):
+            ax = axes[r]
+            ax.plot(t, arr, color=col, lw=0.8, label=f"measured {lab}")
+            ax.set_ylabel(f"{lab} in m/s$^2$")
+            ax.legend(loc="upper right")
+            _ylim_from(ax, [arr], zoom)
+            r += 1
+    if omega is not None:
+        ax = axes[r]
+        ax.plot(t, np.degrees(omega), color="#2ca02c", lw=0.8, label=r"gyro $\omega_g$")
+        ax.set_ylabel("angular rate in deg/s")
+        ax.legend(loc="upper right")
+        _ylim_from(ax, [np.degrees(omega)], zoom)
+    axes[-1].set_xlabel("time t in s")
+    axes[-1].set_xlim(t0, t1)
+    return fig
+
+
+def error_over_time(t, errors: dict, warmup=0.0, ylabel="TCP height error in m",
+                    title="TCP height error $\\hat y_T - y_T$"):
+    """Error of every pipeline over time, one panel per pipeline sharing the y range."""
+    n = max(len(errors), 1)
+    fig, axes = plt.subplots(n, 1, figsize=(WIDTH, 1.55 * n + 0.9), sharex=True, sharey=True,
+                             constrained_layout=True, squeeze=False)
+    axes = axes[:, 0]
+    after = t >= t[0] + warmup
+    allv = np.concatenate([np.asarray(e)[after] for e in errors.values()]) if errors else np.zeros(1)
+    allv = allv[np.isfinite(allv)]
+    lim = float(np.percentile(np.abs(allv), 99.9)) * 1.15 if allv.size else 1.0
+    for k, (ax, (name, e)) in enumerate(zip(axes, errors.items())):
+        ax.plot(t, e, color=color(name, k), lw=0.8)
+        ax.axhline(0, color="black", lw=0.6)
+        _warmup_shade(ax, t, warmup)
+        ax.text(0.005, 0.92, name, transform=ax.transAxes, va="top", fontweight="bold",
+                bbox=dict(fc="white", ec="none", alpha=0.8))
+        ax.set_ylabel("in m")
+    axes[0].set_ylim(-lim if lim > 0 else -1, lim if lim > 0 else 1)
+    axes[0].set_title(f"{title}, {ylabel} (y range: 99.9 % of |value| after the warm-up)")
+    axes[-1].set_xlabel("time t in s")
+    axes[-1].set_xlim(t[0], t[-1])
+    return fig
+
+
+def error_boxplot(errors: dict, ylabel="TCP height error in m", title="Error distribution per pipeline"):
+    """Box plots of the errors of each pipeline (whiskers 1.5 IQR, outliers not drawn)."""
+    fig, ax = plt.subplots(figsize=(WIDTH, 4.0), constrained_layout=True)
+    names = list(errors)
+    data = [np.asarray(errors[n])[np.isfinite(errors[n])] for n in names]
+    bp = ax.boxplot(data, showfliers=False, patch_artist=True, widths=0.55)
+    ax.set_xticks(range(1, len(names) + 1), names, rotation=15 if len(names) > 6 else 0)
+    for k, (patch, name) in enumerate(zip(bp["boxes"], names)):
+        patch.set_facecolor(color(name.split(" ")[0], k))
+        patch.set_alpha(0.55)
+    for k, d in enumerate(data, 1):
+        if d.size:
+            ax.plot(k, float(np.sqrt(np.mean(d ** 2))), marker="D", color="black", ms=5,
+                    label="rmse" if k == 1 else None)
+    ax.axhline(0, color="black", lw=0.6)
+    ax.set_ylabel(ylabel)
+    ax.set_title(f"{title} (box: quartiles, whiskers: 1.5 IQR, diamond: rmse)")
+    if data and any(d.size for d in data):
+        ax.legend(loc="upper right")
+    return fig
+
+
+def psd(spectra: dict, f_pump: float | None = None, pump_note: str = "", movement: tuple | None = None,
+        fmax: float = 10.0):
+    """PSD of the TCP movement and of each pipeline's error, pumping frequency marked.
+
+    ``spectra``: name -> (f, p) of the errors; ``movement``: (f, p) of the (true) TCP height.
+    """
+    fig, ax = plt.subplots(figsize=(WIDTH, 4.6), constrained_layout=True)
+    if movement is not None and movement[0].size:
+        f, p = movement
+        m = (f > 0) & (f <= fmax)
+        ax.semilogy(f[m], p[m], **{**TRUTH_STYLE, "label": "TCP movement $y_T$"})
+    for k, (name, (f, p)) in enumerate(spectra.items()):
+        m = (f > 0) & (f <= fmax)
+        if m.any():
+            ax.semilogy(f[m], p[m], color=color(name.split(" ")[0], k), lw=1.0, label=name)
+    tops = [float(np.max(p[(f > 0) & (f <= fmax)])) for f, p in [*spectra.values(), *([movement] if movement else [])]
+            if np.any((f > 0) & (f <= fmax))]
+    lows = [float(np.percentile(p[(f > 0) & (f <= fmax)], 5)) for f, p in spectra.values()
+            if np.any((f > 0) & (f <= fmax))]
+    if tops:
+        top = max(tops) * 3
+        bottom = max(min(lows) / 3 if lows else top * 1e-9, top * 1e-10)
+        ax.set_ylim(bottom, top)
+    if f_pump:
+        ax.axvline(f_pump, color="0.3", ls=":", lw=1.4)
+        for h in (2, 3):
+            if h * f_pump < fmax:
+                ax.axvline(h * f_pump, color="0.6", ls=":", lw=0.9)
+        ax.text(f_pump, 0.98, f"  pumping {f_pump:.3g} Hz{pump_note}", transform=ax.get_xaxis_transform(),
+                va="top", fontsize=8.5, color="0.2")
+    ax.set_xscale("log")
+    ax.set_xlim(0.02, fmax)
+    ax.set_xlabel("frequency in Hz")
+    ax.set_ylabel(r"PSD in m$^2$/Hz")
+    ax.set_title("Power spectral density (Welch, Hann); dotted: pumping frequency and harmonics")
+    ax.legend(loc="lower left", ncol=2)
+    return fig
+
+
+def bias_over_time(t, biases: dict, truth: dict | None = None):
+    """Gyro bias estimates over time in deg/s; ``biases``: label -> (n,) rad/s."""
+    fig, ax = plt.subplots(figsize=(WIDTH, 3.8), constrained_layout=True)
+    for k, (name, b) in enumerate(biases.items()):
+        ax.plot(t, np.degrees(b), lw=1.1, color=_EXTRA[k % len(_EXTRA)] if "ekf" in name else None,
+                label=name)
+    for k, (name, b) in enumerate((truth or {}).items()):
+        ax.axhline(np.degrees(b), color="black", ls="--", lw=0.9, label=name if k == 0 else None)
+    ax.set_xlabel("time t in s")
+    ax.set_ylabel(r"gyro bias $\hat b_g$ in deg/s")
+    ax.set_xlim(t[0], t[-1])
+    ax.set_title("Gyro bias estimates (eq. 27b)")
+    ax.legend(loc="best", ncol=min(4, max(1, len(biases))))
+    return fig
+
+
+def sample_intervals(dt: np.ndarray, nominal: float):
+    """Histogram of the sample intervals in ms, nominal period marked (log counts)."""
+    fig, ax = plt.subplots(figsize=(WIDTH, 3.2), constrained_layout=True)
+    d = np.asarray(dt, float) * 1e3
+    d = d[np.isfinite(d)]
+    if d.size:
+        lo, hi = float(d.min()), float(d.max())
+        if hi - lo < 1e-6 * max(abs(hi), 1):
+            lo, hi = lo - 0.05 * nominal * 1e3, hi + 0.05 * nominal * 1e3
+        ax.hist(d, bins=60, range=(lo, hi), color="#1f77b4", alpha=0.8, log=True)
+        ax.set_ylim(bottom=0.7)
+    ax.axvline(nominal * 1e3, color="black", ls="--", lw=1.0, label=f"nominal {nominal * 1e3:.3g} ms")
+    ax.set_xlabel("sample interval in ms")
+    ax.set_ylabel("count")
+    ax.set_title("Sample-interval histogram")
+    ax.legend(loc="upper right")
+    return fig
+
+
+def cycle_amplitude(series: dict, f_pump: float):
+    """TCP movement amplitude (peak-to-peak) per pumping cycle; ``series``: name -> (t_mid, amp)."""
+    fig, ax = plt.subplots(figsize=(WIDTH, 3.8), constrained_layout=True)
+    for k, (name, (tm, a)) in enumerate(series.items()):
+        style = TRUTH_STYLE if name == "truth" else dict(color=color(name, k), lw=1.0, label=name)
+        ax.plot(tm, np.asarray(a) * 100, marker=".", ms=3, **{**style, "label": name})
+    ax.set_xlabel("time t in s (cycle centre)")
+    ax.set_ylabel("peak-to-peak $y_T$ in cm")
+    ax.set_title(f"TCP movement amplitude per pumping cycle (period {1 / f_pump:.3g} s)")
+    ax.set_ylim(bottom=0)
+    ax.legend(loc="upper right", ncol=4)
+    return fig
+
+
+def nis_over_time(t, nis: dict, bounds: tuple[float, float] | None = None, window_s: float = 10.0, fs=100.0):
+    """Normalised innovation squared of EKF filters: running mean over ``window_s`` s (log y)."""
+    fig, ax = plt.subplots(figsize=(WIDTH, 3.8), constrained_layout=True)
+    w = max(1, int(round(window_s * fs)))
+    for k, (name, v) in enumerate(nis.items()):
+        v = np.asarray(v, float)
+        good = np.where(np.isfinite(v), v, 0.0)
+        cnt = np.convolve(np.isfinite(v).astype(float), np.ones(w), "same")
+        run = np.convolve(good, np.ones(w), "same") / np.maximum(cnt, 1)
+        ax.plot(t, run, lw=1.0, color=_EXTRA[k % len(_EXTRA)], label=f"{name} ({window_s:g} s mean)")
+    ax.axhline(1.0, color="black", lw=0.9, ls="--", label="expected mean (1 dof)")
+    if bounds:
+        ax.axhspan(bounds[0], bounds[1], color="green", alpha=0.07, lw=0,
+                   label=f"95 % chi-square band {bounds[0]:.2g}-{bounds[1]:.2g}")
+    ax.set_yscale("log")
+    ax.set_xlabel("time t in s")
+    ax.set_ylabel("NIS (dimensionless)")
+    ax.set_title("EKF innovation consistency (normalised innovation squared)")
+    ax.legend(loc="upper right", ncol=2)
+    return fig
+
+
+def per_pipeline_boxes(groups: dict, ylabel: str, title: str):
+    """One panel per pipeline with a box per group (e.g. per log or per run)."""
+    names = list(groups)
+    n = max(len(names), 1)
+    cols = min(n, 3)
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(WIDTH, 3.2 * rows + 0.4), constrained_layout=True,
+                             squeeze=False)
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    for k, (ax, name) in enumerate(zip(axes.flat, names)):
+        labels = list(groups[name])
+        data = [np.asarray(groups[name][g])[np.isfinite(groups[name][g])] for g in labels]
+        bp = ax.boxplot(data, showfliers=False, patch_artist=True)
+        for p in bp["boxes"]:
+            p.set_facecolor(color(name, k))
+            p.set_alpha(0.55)
+        ax.set_xticks(range(1, len(labels) + 1), [_short(lbl) for lbl in labels],
+                      rotation=30 if len(labels) > 3 else 0, ha="right" if len(labels) > 3 else "center")
+        ax.axhline(0, color="black", lw=0.6)
+        ax.set_title(name)
+        ax.set_ylabel(ylabel)
+    fig.suptitle(title)
+    return fig
+
+
+def _short(label: str, n: int = 18) -> str:
+    return label if len(label) <= n else label[: n - 1] + "…"
