@@ -1,0 +1,411 @@
+"""Hydraulic joint actuators of the boom, paper section 2.2: cylinders, valves, servo compensation.
+
+Per joint i a differential cylinder between two pins of the linkage drives the rigid-body angle
+phi_i. Model, all SI unless noted (the README section "Hydraulic actuators" documents choices):
+
+- Linkage, eq. (11): pin A on the previous body (the turret for joint 1) at distance ``anchor_a``
+  from the joint, pin B on segment i at distance ``anchor_b``; the angle between them seen from
+  the joint is gamma = gamma0 + phi_i. Pin-to-pin length by the law of cosines
+  l = sqrt(a^2 + b^2 - 2 a b cos gamma); piston position s_p = f(phi) = l - closed_length.
+  Lever arm df/dphi = a b sin(gamma) / l; generalised joint force tau = F df/dphi, eq. (12).
+- Chambers, eq. (16): V1 = V01 + A1 s_p, V2 = V02 - A2 s_p with V01 = dead_volume_1 and
+  V02 = dead_volume_2 + A2 stroke.
+- Valve flows, eq. (17), with signed opening areas A_v(s_v) = A_v,max s_v for the normalised spool
+  position s_v in [-1, 1] (the sign gives the direction of eq. 17's case distinction). The square
+  root of a pressure drop dp is regularised as dp / (dp^2 + dp_reg^2)^(1/4): equal to
+  sign(dp) sqrt(|dp|) for |dp| >> dp_reg, linear near 0, so the right-hand side is Lipschitz
+  (and flow reverses physically if a chamber exceeds the supply pressure).
+- Force, eq. (18): F = p1 A1 - p2 A2 - F_R(v_p), F_R = d_v v_p + F_c tanh(v_p / v_c) (viscous plus
+  smoothed Coulomb; v F_R >= 0, so friction only dissipates).
+- Spool: first-order lag tau_v ds_v/dt = s_cmd - s_v.
+- Servo compensation SC_i (`servo_compensation`): the steady state of eq. (16)-(17) at piston
+  velocity v gives F_L = p1 A1 - p2 A2 = p_s A1 - p_t A2 - (v / (c s_v))^2 S for extension
+  (F_L = p_t A1 - p_s A2 + (...)^2 S for retraction), S = A1^3 / A_v1^2 + A2^3 / A_v2^2,
+  c = alpha sqrt(2 / rho). Solved for s_v with the measured load force F_L and the desired
+  v_d = df/dphi u_i; saturated at |s_v| <= 1. Zero command gives a closed valve, so no drift
+  term is needed (position drift is the controllers' k2 term, eq. 19).
+
+State ``x_act = [p1 (N, bar), p2 (N, bar), s_v (N, normalised)]``; pressures are carried in bar
+so that all states have order-one magnitudes for the integrator's tolerances.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+
+import numpy as np
+
+from tcpest.errors import ConfigError
+
+#: Scale of the pressure states: x_act holds pressures in bar.
+P_SCALE = 1e5
+
+
+@dataclass(frozen=True)
+class HydraulicParams:
+    """Hydraulic parameters; per-joint fields are tuples of length N (joint 1 first).
+
+    The defaults (``default_hydraulic_params``) are SYNTHETIC values for the shipped 4-segment
+    boom, not a measured machine.
+    """
+
+    beta: float = 1.2e9  # Pa, bulk modulus of the oil
+    p_s: float = 320e5  # Pa, supply pressure
+    p_t: float = 3e5  # Pa, tank pressure
+    rho: float = 860.0  # kg/m^3, oil density
+    alpha: float = 0.65  # -, contraction coefficient of the valve orifices
+    tau_v: float = 0.02  # s, time constant of the spool lag
+    dp_reg: float = 1e5  # Pa, regularisation of sqrt(dp) near dp = 0
+    v_coulomb: float = 5e-3  # m/s, velocity scale of the tanh-smoothed Coulomb friction
+    bore: tuple[float, ...] = ()  # m, piston diameter
+    rod: tuple[float, ...] = ()  # m, rod diameter
+    anchor_a: tuple[float, ...] = ()  # m, joint to cylinder pin on the previous body (turret for 1)
+    anchor_b: tuple[float, ...] = ()  # m, joint to cylinder pin on segment i
+    gamma0_deg: tuple[float, ...] = ()  # deg, angle between the pins at phi_i = 0
+    closed_length: tuple[float, ...] = ()  # m, pin-to-pin length at s_p = 0
+    stroke: tuple[float, ...] = ()  # m, usable stroke
+    dead_volume_1: tuple[float, ...] = ()  # m^3, piston-side dead volume V01 (incl. hose)
+    dead_volume_2: tuple[float, ...] = ()  # m^3, rod-side dead volume (V02 = this + A2 stroke)
+    valve_area_1: tuple[float, ...] = ()  # m^2, valve opening area to chamber 1 at |s_v| = 1
+    valve_area_2: tuple[float, ...] = ()  # m^2, valve opening area to chamber 2 at |s_v| = 1
+    viscous_friction: tuple[float, ...] = ()  # N s/m, d_v
+    coulomb_friction: tuple[float, ...] = ()  # N, F_c
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.bore)
+
+
+_SCALARS = ("beta", "p_s", "p_t", "rho", "alpha", "tau_v", "dp_reg", "v_coulomb")
+_PER_JOINT = tuple(f.name for f in fields(HydraulicParams) if f.name not in _SCALARS)
+
+# Synthetic defaults of the shipped 4-segment boom (README "Hydraulic actuators": how chosen).
+# Lever arm anchor_b, anchor_a = 3 anchor_b; gamma0 puts the largest lever arm (cos gamma = b/a)
+# at the middle of the paper's poses; closed_length and stroke span gamma = 20..160 deg; dead
+# volumes tuned so a frame FE of the boom gives the notes' 0.33 / 0.38 Hz; valves pass 0.15 rad/s
+# at 50 bar per metering edge (valve_area_2 matched to the area ratio A2/A1).
+_DEFAULT_4 = dict(
+    bore=(0.250, 0.200, 0.160, 0.125),
+    rod=(0.160, 0.120, 0.100, 0.080),
+    anchor_a=(2.85, 2.16, 1.65, 1.20),
+    anchor_b=(0.95, 0.72, 0.55, 0.40),
+    gamma0_deg=(35.5, 105.5, 98.0, 53.0),
+    closed_length=(1.98, 1.50, 1.15, 0.84),
+    stroke=(1.77, 1.34, 1.03, 0.75),
+    dead_volume_1=(0.070, 0.035, 0.015, 0.006),
+    dead_volume_2=(0.070, 0.035, 0.015, 0.006),
+    valve_area_1=(9.0e-5, 4.4e-5, 2.2e-5, 9.0e-6),
+    viscous_friction=(2.0e4, 1.0e4, 5.0e3, 2.5e3),
+    coulomb_friction=(3000.0, 2000.0, 1300.0, 800.0),
+)
+
+
+def _areas(bore, rod):
+    a1 = math.pi / 4 * np.asarray(bore, float) ** 2
+    return a1, a1 - math.pi / 4 * np.asarray(rod, float) ** 2
+
+
+def _matched_valve_area_2(bore, rod, valve_area_1):
+    a1, a2 = _areas(bore, rod)
+    return tuple(float(v) for v in np.asarray(valve_area_1) * a2 / a1)
+
+
+def default_hydraulic_params() -> HydraulicParams:
+    """Synthetic defaults for the shipped 4-segment boom (not a measured machine)."""
+    d = dict(_DEFAULT_4)
+    d["valve_area_2"] = _matched_valve_area_2(d["bore"], d["rod"], d["valve_area_1"])
+    return HydraulicParams(**d)
+
+
+def hydraulic_params_from_table(table: dict | None, n_joints: int,
+                                source: str = "<boom>") -> HydraulicParams:
+    """Validate a ``[hydraulics]`` table (SI units, keys as the HydraulicParams fields).
+
+    Missing scalars take the defaults; missing per-joint lists take the synthetic 4-joint
+    defaults, which exist only for N = 4 (other N must give every per-joint list). A missing
+    ``valve_area_2`` is matched to the area ratio: valve_area_1 A2 / A1.
+    """
+    table = {} if table is None else table
+    if not isinstance(table, dict):
+        raise ConfigError(f"{source}: [hydraulics] must be a table")
+    unknown = sorted(set(table) - set(_SCALARS) - set(_PER_JOINT))
+    if unknown:
+        raise ConfigError(f"{source}: unknown key(s) [hydraulics].{', '.join(unknown)}; "
+                          f"valid keys are {', '.join(_SCALARS + _PER_JOINT)}")
+    kw = {}
+    for key in _SCALARS:
+        if key in table:
+            val = table[key]
+            if not isinstance(val, (int, float)) or isinstance(val, bool) or not val > 0:
+                raise ConfigError(f"{source}: [hydraulics].{key} must be a positive number, "
+                                  f"got {val!r}")
+            kw[key] = float(val)
+    for key in _PER_JOINT:
+        if key in table:
+            val = table[key]
+            if (not isinstance(val, list) or len(val) != n_joints
+                    or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in val)):
+                raise ConfigError(f"{source}: [hydraulics].{key} must be a list of {n_joints} "
+                                  f"numbers (one per joint), got {val!r}")
+            if key != "gamma0_deg" and not all(v > 0 if key not in ("viscous_friction",
+                                                                     "coulomb_friction")
+                                               else v >= 0 for v in val):
+                raise ConfigError(f"{source}: [hydraulics].{key} must be positive, got {val!r}")
+            kw[key] = tuple(float(v) for v in val)
+        elif key in _DEFAULT_4:
+            if n_joints != 4:
+                raise ConfigError(
+                    f"{source}: [hydraulics].{key} missing; synthetic hydraulic defaults exist "
+                    f"only for 4 joints, this boom has {n_joints}: give one value per joint")
+            kw[key] = _DEFAULT_4[key]
+    if "valve_area_2" not in kw:
+        kw["valve_area_2"] = _matched_valve_area_2(kw["bore"], kw["rod"], kw["valve_area_1"])
+    params = HydraulicParams(**kw)
+    check_hydraulic_params(params, source)
+    return params
+
+
+def check_hydraulic_params(params: HydraulicParams, source: str = "<params>") -> None:
+    """Raise ConfigError for physically impossible combinations."""
+    if not params.p_s > params.p_t:
+        raise ConfigError(f"{source}: [hydraulics] p_s ({params.p_s} Pa) must exceed p_t "
+                          f"({params.p_t} Pa)")
+    if not 0 < params.alpha <= 1:
+        raise ConfigError(f"{source}: [hydraulics].alpha must lie in (0, 1], got {params.alpha}")
+    n = params.n_joints
+    for key in _PER_JOINT:
+        if len(getattr(params, key)) != n:
+            raise ConfigError(f"{source}: [hydraulics].{key} needs {n} entries")
+    for i in range(n):
+        j = i + 1
+        if not params.rod[i] < params.bore[i]:
+            raise ConfigError(f"{source}: [hydraulics] joint {j}: rod ({params.rod[i]} m) must be "
+                              f"thinner than bore ({params.bore[i]} m)")
+        a, b = params.anchor_a[i], params.anchor_b[i]
+        lo, hi = abs(a - b), a + b
+        if not lo <= params.closed_length[i] < params.closed_length[i] + params.stroke[i] <= hi:
+            raise ConfigError(
+                f"{source}: [hydraulics] joint {j}: closed_length..closed_length+stroke "
+                f"({params.closed_length[i]}..{params.closed_length[i] + params.stroke[i]} m) "
+                f"must lie inside the reachable pin distance |a-b|..a+b ({lo}..{hi} m)")
+
+
+def hydraulic_params_for(boom) -> HydraulicParams:
+    """Parameters of ``boom``: its ``[hydraulics]`` table over the synthetic defaults."""
+    return hydraulic_params_from_table(boom.tables.get("hydraulics"), boom.n_segments, boom.source)
+
+
+def _sqrt_reg(dp, dp_reg):
+    """sign(dp) sqrt(|dp|) regularised to be linear for |dp| << dp_reg (Lipschitz)."""
+    return dp / np.sqrt(np.sqrt(dp * dp + dp_reg * dp_reg))
+
+
+class CylinderLinkage:
+    """Two-pin cylinder linkage of every joint, eq. (11): s_p = f(phi) and its derivatives."""
+
+    def __init__(self, params: HydraulicParams):
+        self.a = np.asarray(params.anchor_a, float)
+        self.b = np.asarray(params.anchor_b, float)
+        self.gamma0 = np.radians(params.gamma0_deg)
+        self.closed_length = np.asarray(params.closed_length, float)
+        self.stroke = np.asarray(params.stroke, float)
+
+    def length(self, phi):
+        """Pin-to-pin length l(phi) in m (law of cosines)."""
+        g = self.gamma0 + phi
+        return np.sqrt(self.a ** 2 + self.b ** 2 - 2 * self.a * self.b * np.cos(g))
+
+    def piston_position(self, phi):
+        """s_p = f(phi) = l(phi) - closed_length in m, eq. (11)."""
+        return self.length(phi) - self.closed_length
+
+    def lever_arm(self, phi):
+        """df/dphi = a b sin(gamma) / l in m (the generalised force is F df/dphi, eq. 12)."""
+        g = self.gamma0 + phi
+        return self.a * self.b * np.sin(g) / self.length(phi)
+
+    def lever_arm_derivative(self, phi):
+        """d^2 f / dphi^2 in m."""
+        g = self.gamma0 + phi
+        ell = self.length(phi)
+        ab = self.a * self.b
+        return ab * np.cos(g) / ell - (ab * np.sin(g)) ** 2 / ell ** 3
+
+
+def oil_volumes(params: HydraulicParams, s_p):
+    """Chamber volumes V1 = V01 + A1 s_p and V2 = V02 - A2 s_p in m^3, eq. (16)."""
+    a1, a2 = _areas(params.bore, params.rod)
+    v1 = np.asarray(params.dead_volume_1) + a1 * s_p
+    v2 = np.asarray(params.dead_volume_2) + a2 * (np.asarray(params.stroke) - s_p)
+    return v1, v2
+
+
+def stored_energy(p, volume, beta):
+    """Energy in J stored in oil at pressure p (Pa) in volume V for a constant bulk modulus.
+
+    With dp = -beta dV / V at fixed oil mass, E = V (beta (exp(p/beta) - 1) - p) satisfies
+    dE/dt = -p dV/dt exactly (= p^2 V / (2 beta) to first order in p / beta).
+    """
+    x = np.asarray(p) / beta
+    return np.asarray(volume) * beta * (np.expm1(x) - x)
+
+
+def joint_stiffness(boom, phi, params: HydraulicParams | None = None, tau=None) -> np.ndarray:
+    """Oil-column joint stiffness k_cyl = beta (A1^2/V1 + A2^2/V2) (df/dphi)^2 in N m/rad, (N,).
+
+    With the static joint torques ``tau`` (N m) the linkage's geometric term -tau f''/f' (the
+    change of the lever arm under load) is added; it is about 1 % of k_cyl for the default boom.
+    """
+    params = hydraulic_params_for(boom) if params is None else params
+    phi = np.asarray(phi, float)
+    link = CylinderLinkage(params)
+    a1, a2 = _areas(params.bore, params.rod)
+    v1, v2 = oil_volumes(params, link.piston_position(phi))
+    jac = link.lever_arm(phi)
+    k = params.beta * (a1 ** 2 / v1 + a2 ** 2 / v2) * jac ** 2
+    if tau is not None:
+        k = k - np.asarray(tau, float) * link.lever_arm_derivative(phi) / jac
+    return k
+
+
+class HydraulicActuators:
+    """Hydraulic actuators of all joints (the simulator's Actuators protocol), eq. (11)-(18).
+
+    State x_act = [p1 (N, bar), p2 (N, bar), s_v (N, normalised in [-1, 1])]; input u_cmd (N,)
+    is the desired joint angular velocity in rad/s, turned into valve commands by the servo
+    compensation.
+    """
+
+    def __init__(self, boom, params: HydraulicParams | None = None):
+        self.params = hydraulic_params_for(boom) if params is None else params
+        check_hydraulic_params(self.params, boom.source)
+        n = boom.n_segments
+        if self.params.n_joints != n:
+            raise ConfigError(f"{boom.source}: hydraulic parameters have {self.params.n_joints} "
+                              f"joints but the boom has {n} segments")
+        p = self.params
+        self.n = n
+        self.n_states = 3 * n
+        self.link = CylinderLinkage(p)
+        self.a1, self.a2 = _areas(p.bore, p.rod)
+        self.v01 = np.asarray(p.dead_volume_1, float)
+        self.v02 = np.asarray(p.dead_volume_2, float) + self.a2 * np.asarray(p.stroke)
+        self.c = p.alpha * math.sqrt(2.0 / p.rho)
+        self.av1 = np.asarray(p.valve_area_1, float)
+        self.av2 = np.asarray(p.valve_area_2, float)
+        self.d_v = np.asarray(p.viscous_friction, float)
+        self.f_c = np.asarray(p.coulomb_friction, float)
+        # servo compensation constants: S = A1^3/Av1^2 + A2^3/Av2^2; force limits of the valve
+        self.sc_s = self.a1 ** 3 / self.av1 ** 2 + self.a2 ** 3 / self.av2 ** 2
+        self.f_ext = p.p_s * self.a1 - p.p_t * self.a2  # F_L at stall, extending
+        self.f_ret = p.p_t * self.a1 - p.p_s * self.a2  # F_L at stall, retracting
+        self.sc_reg = 0.01 * p.p_s * self.a1  # N, smooth floor of the available force margin
+
+    # -- pieces of the model ------------------------------------------------------------------
+    def split(self, x_act):
+        """(p1, p2) in Pa and s_v from a state vector."""
+        n = self.n
+        return x_act[:n] * P_SCALE, x_act[n:2 * n] * P_SCALE, x_act[2 * n:3 * n]
+
+    def valve_flows(self, s_v, p1, p2):
+        """Flows into chamber 1 and out of chamber 2 in m^3/s, eq. (17a)-(17b)."""
+        p = self.params
+        pos = s_v >= 0
+        dp1 = np.where(pos, p.p_s - p1, p1 - p.p_t)
+        dp2 = np.where(pos, p2 - p.p_t, p.p_s - p2)
+        q1 = self.c * self.av1 * s_v * _sqrt_reg(dp1, p.dp_reg)
+        q2 = self.c * self.av2 * s_v * _sqrt_reg(dp2, p.dp_reg)
+        return q1, q2
+
+    def friction(self, v_p):
+        """F_R(v_p) = d_v v_p + F_c tanh(v_p / v_c) in N (term of eq. 18)."""
+        return self.d_v * v_p + self.f_c * np.tanh(v_p / self.params.v_coulomb)
+
+    def servo_compensation(self, u_cmd, phi, p1, p2):
+        """Valve command s_v (N,) in [-1, 1] for desired joint velocities u_cmd (SC_i, eq. 17 inverted)."""
+        v_d = self.link.lever_arm(phi) * u_cmd
+        f_l = p1 * self.a1 - p2 * self.a2
+        margin = np.where(v_d >= 0, self.f_ext - f_l, f_l - self.f_ret)
+        margin = 0.5 * (margin + np.sqrt(margin * margin + self.sc_reg ** 2))
+        s = v_d / self.c * np.sqrt(self.sc_s / margin)
+        return np.clip(s, -1.0, 1.0)
+
+    # -- Actuators protocol -------------------------------------------------------------------
+    def initial_state(self, model, q0, tau_static) -> np.ndarray:
+        """Pressures that hold ``tau_static`` (N m) at the joint angles q0[:N], valves centred.
+
+        Of the pressure pairs with p1 A1 - p2 A2 = tau / f'(phi), the one the servo-compensated
+        valve reaches when starting to move from rest: (p_s - p1) Av1^2/A1^2 = (p2 - p_t) Av2^2/A2^2
+        (for the matched valve p1 + p2 = p_s + p_t; both directions start without a jump).
+        """
+        p = self.params
+        phi = np.asarray(q0, float)[:self.n]
+        force = np.asarray(tau_static, float) / self.link.lever_arm(phi)
+        kap2 = (self.a1 * self.av2 / (self.a2 * self.av1)) ** 2
+        p2 = (p.p_s * self.a1 + kap2 * p.p_t * self.a1 - force) / (kap2 * self.a1 + self.a2)
+        p1 = p.p_s - kap2 * (p2 - p.p_t)
+        bad = ~((p1 > p.p_t) & (p1 < p.p_s) & (p2 > p.p_t) & (p2 < p.p_s))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise ConfigError(
+                f"hydraulics: joint {i + 1} cannot hold this pose: static pressures p1 = "
+                f"{p1[i] / 1e5:.0f} bar, p2 = {p2[i] / 1e5:.0f} bar outside (p_t, p_s); use a "
+                "larger bore or lever arm in [hydraulics] or another pose")
+        s_p = self.link.piston_position(phi)
+        if np.any(s_p < 0) or np.any(s_p > np.asarray(p.stroke)):
+            i = int(np.flatnonzero((s_p < 0) | (s_p > np.asarray(p.stroke)))[0])
+            raise ConfigError(f"hydraulics: joint {i + 1} at {np.degrees(phi[i]):.1f} deg puts "
+                              f"the piston at {s_p[i]:.3f} m outside its stroke 0..{p.stroke[i]} m; "
+                              "change [hydraulics] gamma0_deg/closed_length/stroke or the pose")
+        return np.concatenate([p1 / P_SCALE, p2 / P_SCALE, np.zeros(self.n)])
+
+    def derivatives(self, x_act, q, qd, u_cmd):
+        """(d x_act / dt, tau_joint (N,) in N m): eq. (16)-(18), spool lag, servo compensation."""
+        n = self.n
+        p = self.params
+        p1, p2, s_v = self.split(x_act)
+        phi = q[:n]
+        jac = self.link.lever_arm(phi)
+        s_p = self.link.length(phi) - self.link.closed_length
+        v_p = jac * qd[:n]
+        q1, q2 = self.valve_flows(s_v, p1, p2)
+        dp1 = p.beta / (self.v01 + self.a1 * s_p) * (q1 - self.a1 * v_p)
+        dp2 = p.beta / (self.v02 - self.a2 * s_p) * (self.a2 * v_p - q2)
+        ds_v = (self.servo_compensation(u_cmd, phi, p1, p2) - s_v) / p.tau_v
+        force = p1 * self.a1 - p2 * self.a2 - self.friction(v_p)
+        return np.concatenate([dp1 / P_SCALE, dp2 / P_SCALE, ds_v]), force * jac
+
+    def energy(self, x_act, q) -> float:
+        """Hydraulic stored energy in J, sum of V (beta (exp(p/beta) - 1) - p) over chambers."""
+        p1, p2, _ = self.split(np.asarray(x_act, float))
+        v1, v2 = oil_volumes(self.params, self.link.piston_position(np.asarray(q, float)[:self.n]))
+        beta = self.params.beta
+        return float(np.sum(stored_energy(p1, v1, beta)) + np.sum(stored_energy(p2, v2, beta)))
+
+    def power_in(self, x_act, q) -> float:
+        """Power in W the valve flows add to the stored energy: sum beta (exp(p/beta) - 1) q_in.
+
+        With it and the cylinder power F v_p, d(energy)/dt = power_in - sum (p1 A1 - p2 A2) v_p.
+        """
+        p1, p2, s_v = self.split(np.asarray(x_act, float))
+        q1, q2 = self.valve_flows(s_v, p1, p2)
+        beta = self.params.beta
+        return float(np.sum(beta * np.expm1(p1 / beta) * q1 - beta * np.expm1(p2 / beta) * q2))
+
+    def outputs(self, x_act, q, qd) -> dict[str, float]:
+        """Channels p1_i, p2_i (Pa), s_v_i (-), F_i (N, eq. 18), s_p_i (m) for i = 1..N."""
+        n = self.n
+        p1, p2, s_v = self.split(np.asarray(x_act, float))
+        phi = np.asarray(q, float)[:n]
+        v_p = self.link.lever_arm(phi) * np.asarray(qd, float)[:n]
+        force = p1 * self.a1 - p2 * self.a2 - self.friction(v_p)
+        s_p = self.link.piston_position(phi)
+        out = {}
+        for i in range(n):
+            j = i + 1
+            out[f"p1_{j}"] = float(p1[i])
+            out[f"p2_{j}"] = float(p2[i])
+            out[f"s_v_{j}"] = float(s_v[i])
+            out[f"F_{j}"] = float(force[i])
+            out[f"s_p_{j}"] = float(s_p[i])
+        return out
