@@ -1,0 +1,384 @@
+"""Flexible multibody model of the boom, eq. (3)-(15), in closed form.
+
+N planar Euler-Bernoulli beams with w_i(x, t) = sum_k h_ik(t) eta_ik(x) (eq. 9), coordinates
+q = [phi_1..phi_N, h^b_1..h^b_N, h^o_1..h^o_N] (eq. 10). Kinematics with exact rotations by the
+tip slopes (absolute angle alpha_i = sum_{j<=i} phi_j + sum_{j<i} w_j'(L_j)) and the deflection
+term the printed eq. (8) misses: d_{i+1} = d_i + R(alpha_i) [L_i, w_i(L_i)] + R(alpha_{i+1}) [0, D_{i+1}].
+
+A point of beam i is r_i(x) = sum_a psi_a(x) P_ia(q) with psi = (1, x, eta^b, eta^o) and
+P_i = (d_i, u_i, h^b_i n_i, h^o_i n_i), u_i = (cos, sin) alpha_i, n_i = (-sin, cos) alpha_i. So
+every x-integral of the energies is a constant Gram matrix of psi (computed once, exactly), and
+M(q) = sum_i sum_ab G_i[a,b] J_ia^T J_ib, c = sum G_i[a,b] J_ia^T (dJ_ib/dt qd) (Kane's form of
+the Lagrange equations (14)), g = g sum_a m_ia dP_ia,y/dq, with J_ia = dP_ia/dq. No quadrature
+in the right-hand side.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy import linalg
+
+from tcpest.boom import Boom
+from tcpest.conventions import G
+from tcpest.errors import ConfigError
+from tcpest.sim.params import SimParams
+from tcpest.sim.shapes import BeamBasis, beam_basis
+
+
+class Kinematics:
+    """Frame quantities of one state: angles, P_ia, J_ia = dP_ia/dq and (dJ_ia/dt) qd."""
+
+    __slots__ = ("q", "alpha", "alpha_dot", "P", "J", "a0")
+
+    def __init__(self, q, alpha, alpha_dot, P, J, a0):
+        self.q = q
+        self.alpha, self.alpha_dot = alpha, alpha_dot  # (N,)
+        self.P, self.J, self.a0 = P, J, a0  # (N, 4, 2), (N, 4, 2, n_q), (N, 4, 2)
+
+
+class BoomModel:
+    """Equations of motion (15) of the flexible boom: M(q) qdd + c + D qd + g + K h = Q."""
+
+    def __init__(self, boom: Boom, params: SimParams | None = None):
+        if boom.mass_per_length is None or boom.EI is None:
+            raise ConfigError(f"{boom.source}: the simulator needs [boom].mass_per_length and "
+                              "[boom].EI; add them to the boom file")
+        self.boom = boom
+        self.params = params or SimParams()
+        N = self.n = boom.n_segments
+        self.n_q = n_q = 3 * N
+        L = self.L = np.array(boom.segment_lengths, dtype=float)
+        mu = np.array(boom.mass_per_length, dtype=float)
+        EI = np.array(boom.EI, dtype=float)
+        self.D_off = np.zeros(N) if boom.joint_offsets is None else np.array(boom.joint_offsets)
+        self.base_height = float(boom.base_height)
+
+        # reference loads (straight horizontal boom) for the static basis functions
+        ends = np.concatenate([[0.0], np.cumsum(L)])
+        mids = ends[:-1] + L / 2
+        self.basis: list[BeamBasis] = []
+        for i in range(N):
+            outer = list(range(i + 1, N))
+            W = [G * mu[j] * L[j] for j in outer] + [G * boom.tip_mass]
+            arm = [mids[j] - ends[i + 1] for j in outer] + [ends[-1] - ends[i + 1]]
+            force = -sum(W)
+            moment = -sum(w * a for w, a in zip(W, arm))
+            support = boom.support_x1 if i == 0 else None
+            self.basis.append(beam_basis(L[i], mu[i], EI[i], support, force, moment))
+
+        gram = np.array([b.mass_gram() for b in self.basis])  # (N, 4, 4)
+        mom = np.array([b.mass_moments() for b in self.basis])  # (N, 4)
+        psiL = np.array([[1.0, L[i], self.basis[i].eta[0](L[i]), self.basis[i].eta[1](L[i])]
+                         for i in range(N)])
+        gram[-1] += boom.tip_mass * np.outer(psiL[-1], psiL[-1])
+        mom[-1] += boom.tip_mass * psiL[-1]
+        self.psiL = psiL
+        self.etaL = psiL[:, 2:]  # (N, 2) eta_ik(L_i)
+        self.etapL = np.array([[e.deriv()(L[i]) for e in self.basis[i].eta] for i in range(N)])
+        self.kappa_root = np.array([[e.deriv(2)(b.root) for e in b.eta] for b in self.basis])
+        self.mass = float(mu @ L + boom.tip_mass)
+
+        # W = blockdiag_i(G_i kron I_2) in the (i, a, x) ordering of J.reshape(8N, n_q)
+        self.W = np.zeros((8 * N, 8 * N))
+        for i in range(N):
+            s = slice(8 * i, 8 * i + 8)
+            self.W[s, s] = np.kron(gram[i], np.eye(2))
+        self.gm = np.zeros((N, 4, 2))
+        self.gm[:, :, 1] = G * mom
+        self.gm = self.gm.reshape(-1)
+
+        # constant Jacobians of the angles: alpha = A q
+        self.A = np.zeros((N, n_q))
+        self.E = np.zeros((N, 2, n_q))
+        for i in range(N):
+            self.A[i, :i + 1] = 1.0
+            for k in range(2):
+                self.E[i, k, self.h_index(i, k)] = 1.0
+                for j in range(i):
+                    self.A[i, self.h_index(j, k)] = self.etapL[j, k]
+        self.A_tip = self.A[-1] + self.etapL[-1] @ self.E[-1]  # TCP inclination alpha_N + w_N'(L)
+
+        K = np.zeros((n_q, n_q))
+        for i, b in enumerate(self.basis):
+            idx = [self.h_index(i, 0), self.h_index(i, 1)]
+            K[np.ix_(idx, idx)] = b.stiffness()
+        self.K = K
+        self.hs = slice(N, n_q)
+        z, w1, w2 = self.params.damping_ratio, 2 * np.pi * self.params.f_rayleigh1, \
+            2 * np.pi * self.params.f_rayleigh2
+        self.rayleigh_alpha = 2 * z * w1 * w2 / (w1 + w2)  # 1/s, mass-proportional part
+        self.rayleigh_beta = 2 * z / (w1 + w2)  # s, stiffness-proportional part
+        self._Dk = self.rayleigh_beta * self.K
+        self._wtip = np.zeros((N, 4, 2))
+        self._wtip[-1, :, 1] = self.psiL[-1]
+        self._wtip = self._wtip.reshape(-1)
+        self._build_maps()
+
+    # -- indexing -------------------------------------------------------------------------
+    def h_index(self, i: int, k: int) -> int:
+        """Index in q of h_ik (beam i 0-based, k = 0 static / 1 orthogonal function), eq. (10)."""
+        return self.n + k * self.n + i
+
+    def split(self, q):
+        """(phi (N,), h (N, 2)) of a coordinate vector."""
+        return q[:self.n], q[self.n:].reshape(2, self.n).T
+
+    def join(self, phi, h):
+        return np.concatenate([np.asarray(phi, float), np.asarray(h, float).T.reshape(-1)])
+
+    # -- kinematics -----------------------------------------------------------------------
+    def _features(self, q, qd):
+        """Trigonometric features: J and P are linear in f, (dJ/dt) qd is linear in g.
+
+        f = (cos, sin, h_jk cos, h_jk sin) and g = (ad^2, hd ad, h ad^2) x (cos, sin) of the
+        absolute angles, as flattened outer products (cross-beam products get zero weight).
+        """
+        N = self.n
+        alpha = self.A @ q
+        ad = self.A @ qd
+        cs = np.concatenate((np.cos(alpha), np.sin(alpha)))
+        H = q[N:]
+        f = np.concatenate((cs, (H[:, None] * cs).reshape(-1)))
+        ad2 = ad * ad
+        z = np.concatenate((ad2, qd[N:] * np.concatenate((ad, ad)), H * np.concatenate((ad2, ad2))))
+        g = (z[:, None] * cs).reshape(-1)
+        return alpha, ad, f, g
+
+    def _build_maps(self, seed: int = 12345):
+        """Constant maps f -> (J, P) and g -> (dJ/dt) qd, identified exactly (least squares on
+        random states) from the reference kinematics; checked to round-off."""
+        rng = np.random.default_rng(seed)
+        N, n_q = self.n, self.n_q
+
+        def samples(n_s):
+            F, Gf, YJ, YP, Ya = [], [], [], [], []
+            for _ in range(n_s):
+                q = np.concatenate([rng.uniform(-np.pi, np.pi, N), rng.normal(0, 0.5, 2 * N)])
+                qd = rng.normal(0, 1.0, n_q)
+                kin = self._kinematics_reference(q, qd)
+                _, _, f, g = self._features(q, qd)
+                F.append(f)
+                Gf.append(g)
+                YJ.append(kin.J.reshape(-1))
+                YP.append(kin.P.reshape(-1))
+                Ya.append(kin.a0.reshape(-1))
+            return [np.array(v) for v in (F, Gf, YJ, YP, Ya)]
+
+        F, Gf, YJ, YP, Ya = samples(12 * N * N + 4 * N)  # more samples than features
+        self._CJ = np.linalg.lstsq(F, YJ, rcond=None)[0].T.copy()
+        self._CP = np.linalg.lstsq(F, YP, rcond=None)[0].T.copy()
+        self._Ca = np.linalg.lstsq(Gf, Ya, rcond=None)[0].T.copy()
+        F, Gf, YJ, YP, Ya = samples(8)  # independent check
+        err = max(np.max(np.abs(F @ self._CJ.T - YJ)), np.max(np.abs(F @ self._CP.T - YP)),
+                  np.max(np.abs(Gf @ self._Ca.T - Ya)))
+        scale = max(1.0, np.max(np.abs(YJ)), np.max(np.abs(Ya)), np.max(np.abs(YP)))
+        if not err < 1e-9 * scale:  # pragma: no cover - would mean a modelling bug
+            raise RuntimeError(f"kinematic maps not exact (error {err:.3g})")
+
+    def kinematics(self, q, qd) -> Kinematics:
+        """P_ia, J_ia and (dJ_ia/dt) qd of every beam (eq. 3-8), from the constant maps."""
+        N = self.n
+        alpha, ad, f, g = self._features(q, qd)
+        return Kinematics(q, alpha, ad, (self._CP @ f).reshape(N, 4, 2),
+                          (self._CJ @ f).reshape(N, 4, 2, self.n_q), (self._Ca @ g).reshape(N, 4, 2))
+
+    def _kinematics_reference(self, q, qd) -> Kinematics:
+        """P_ia, J_ia and (dJ_ia/dt) qd of every beam (eq. 3-8 with the deflection term)."""
+        N, A = self.n, self.A
+        alpha = A @ q
+        ad = A @ qd
+        c, s = np.cos(alpha), np.sin(alpha)
+        u = np.stack([c, s], 1)
+        nv = np.stack([-s, c], 1)
+        h = q[N:].reshape(2, N).T
+        hd = qd[N:].reshape(2, N).T
+        ad2 = ad * ad
+        uA = u[:, :, None] * A[:, None, :]
+        J = np.empty((N, 4, 2, self.n_q))
+        a0 = np.empty((N, 4, 2))
+        P = np.empty((N, 4, 2))
+        J[:, 1] = nv[:, :, None] * A[:, None, :]
+        a0[:, 1] = -u * ad2[:, None]
+        P[:, 1] = u
+        J[:, 2:] = nv[:, None, :, None] * self.E[:, :, None, :] - h[:, :, None, None] * uA[:, None]
+        a0[:, 2:] = (-2.0 * (hd * ad[:, None])[:, :, None] * u[:, None, :]
+                     - (h * ad2[:, None])[:, :, None] * nv[:, None, :])
+        P[:, 2:] = h[:, :, None] * nv[:, None, :]
+        # d_{i+1} - d_i = L_i u_i + w_i(L_i) n_i + D_{i+1} n_{i+1}
+        Lc, eL, Dn = self.L[:-1], self.etaL[:-1], self.D_off[1:]
+        dJ = (Lc[:, None, None] * J[:-1, 1] + np.einsum("ik,ikxq->ixq", eL, J[:-1, 2:])
+              - Dn[:, None, None] * uA[1:])
+        da = (Lc[:, None] * a0[:-1, 1] + np.einsum("ik,ikx->ix", eL, a0[:-1, 2:])
+              - Dn[:, None] * nv[1:] * ad2[1:, None])
+        dP = Lc[:, None] * u[:-1] + np.einsum("ik,ikx->ix", eL, P[:-1, 2:]) + Dn[:, None] * nv[1:]
+        J[0, 0] = 0.0
+        a0[0, 0] = 0.0
+        P[0, 0] = 0.0
+        J[1:, 0] = np.cumsum(dJ, 0)
+        a0[1:, 0] = np.cumsum(da, 0)
+        P[1:, 0] = np.cumsum(dP, 0)
+        return Kinematics(q, alpha, ad, P, J, a0)
+
+    # -- dynamics -------------------------------------------------------------------------
+    def _terms(self, q, qd, F_d=0.0):
+        """(M, bias, (f, g, J2)): bias = c + D qd + g + K q - Q_d (everything but the joint torques)."""
+        _, _, f, g = self._features(q, qd)
+        J2 = (self._CJ @ f).reshape(-1, self.n_q)
+        WJ = self.W @ J2
+        M = J2.T @ WJ
+        bias = WJ.T @ (self._Ca @ g) + self.gm @ J2 + self.K @ q + self._Dk @ qd
+        hs = self.hs
+        bias[hs] += self.rayleigh_alpha * (M[hs, hs] @ qd[hs])
+        if F_d:
+            bias -= F_d * (self._wtip @ J2)  # Q_d of eq. (13)
+        return M, bias, (f, g, J2)
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """M(q), (n_q, n_q)."""
+        return self._terms(q, np.zeros(self.n_q))[0]
+
+    def bias_forces(self, q, qd, F_d=0.0) -> np.ndarray:
+        """c + D qd + g + K h - Q_d of eq. (15), (n_q,)."""
+        return self._terms(q, qd, F_d)[1]
+
+    def damping_matrix(self, q) -> np.ndarray:
+        """Rayleigh damping D(q) on the elastic coordinates (alpha M_hh + beta K_hh)."""
+        D = np.zeros((self.n_q, self.n_q))
+        hs = self.hs
+        D[hs, hs] = self.rayleigh_alpha * self.mass_matrix(q)[hs, hs] + self.rayleigh_beta * self.K[hs, hs]
+        return D
+
+    def accelerations_torque(self, q, qd, tau_joint, F_d=0.0) -> np.ndarray:
+        """qdd with the joints as DOF driven by generalised joint torques tau (N m), eq. (12)."""
+        M, bias, _ = self._terms(q, qd, F_d)
+        rhs = -bias
+        rhs[:self.n] += tau_joint
+        return np.linalg.solve(M, rhs)
+
+    def accelerations_prescribed(self, q, qd, phi_dd, F_d=0.0) -> np.ndarray:
+        """qdd with prescribed joint accelerations phi_dd (ideal velocity servo)."""
+        return self._prescribed(q, qd, phi_dd, F_d)[0]
+
+    def _prescribed(self, q, qd, phi_dd, F_d=0.0):
+        N = self.n
+        M, bias, _ = self._terms(q, qd, F_d)
+        rhs = -bias[N:] - M[N:, :N] @ phi_dd
+        hdd = np.linalg.solve(M[N:, N:], rhs)
+        qdd = np.concatenate((phi_dd, hdd))
+        tau = M[:N] @ qdd + bias[:N]
+        return qdd, tau
+
+    def joint_torques(self, q, qd, qdd, F_d=0.0) -> np.ndarray:
+        """Joint torques (N,) that produce qdd (inverse dynamics of the phi rows)."""
+        M, bias, _ = self._terms(q, qd, F_d)
+        return M[:self.n] @ qdd + bias[:self.n]
+
+    def energy(self, q, qd) -> tuple[float, float]:
+        """(kinetic, potential) in J; potential = gravity (joint 1 at height 0) + bending."""
+        M, _, _ = self._terms(q, qd)
+        kin = self.kinematics(q, qd)
+        T = 0.5 * qd @ M @ qd
+        V = self.gm @ kin.P.reshape(-1) + 0.5 * q @ self.K @ q
+        return float(T), float(V)
+
+    def dissipation(self, q, qd) -> float:
+        """Rayleigh dissipation power qd^T D qd in W."""
+        return float(qd @ self.damping_matrix(q) @ qd)
+
+    # -- points ---------------------------------------------------------------------------
+    def psi_at(self, i: int, x: float) -> tuple[np.ndarray, np.ndarray]:
+        """(psi_a(x) (4,), eta_k'(x) (2,)) of beam i (0-based)."""
+        b = self.basis[i]
+        return (np.array([1.0, x, b.eta[0](x), b.eta[1](x)]),
+                np.array([b.eta[0].deriv()(x), b.eta[1].deriv()(x)]))
+
+    def point(self, q, i: int, x_along: float) -> np.ndarray:
+        """Inertial position (x, y) in m of the point x_along of beam i (0-based), eq. (3)."""
+        kin = self.kinematics(q, np.zeros(self.n_q))
+        psi, _ = self.psi_at(i, x_along)
+        return psi @ kin.P[i] + np.array([0.0, self.base_height])
+
+    def point_motion(self, kin: Kinematics, qd, qdd, i: int, x_along: float):
+        """(r (2,), v (2,), a (2,), theta, theta_dot) of a beam point; theta = alpha_i + w_i'(x)."""
+        psi, dpsi = self.psi_at(i, x_along)
+        return self._motion(kin, qd, qdd, i, psi, dpsi)
+
+    def _motion(self, kin, qd, qdd, i, psi, dpsi):
+        J = np.tensordot(psi, kin.J[i], 1)  # (2, n_q)
+        r = psi @ kin.P[i] + np.array([0.0, self.base_height])
+        a = J @ qdd + psi @ kin.a0[i]
+        dtheta = self.A[i] + dpsi @ self.E[i]  # d theta / dq (theta linear in q)
+        return r, J @ qd, a, float(dtheta @ kin.q), float(dtheta @ qd)
+
+    def tcp(self, q) -> tuple[float, float]:
+        """(x_T, y_T) in m: eq. (3) at x = L_N, y including the base height."""
+        r = self.point(q, self.n - 1, self.L[-1])
+        return float(r[0]), float(r[1])
+
+    def tcp_inclination(self, q) -> float:
+        return float(self.A_tip @ q)
+
+    # -- statics and linearisation ----------------------------------------------------------
+    def static_residual(self, q) -> np.ndarray:
+        """g(q) + K q: the generalised static forces."""
+        return self.bias_forces(q, np.zeros(self.n_q))
+
+    def static_equilibrium(self, phi, F_d: float = 0.0, tol: float = 1e-12):
+        """(h (N, 2), tau_joint (N,)) holding the pose phi (rad) at rest under gravity (+ F_d)."""
+        N = self.n
+        phi = np.asarray(phi, dtype=float)
+        if phi.shape != (N,):
+            raise ConfigError(f"{self.boom.source}: pose has {phi.size} joint angles, boom has {N}")
+        hs = self.hs
+        h = np.zeros(2 * N)
+        Khh = self.K[hs, hs]
+        zero = np.zeros(self.n_q)
+        for _ in range(50):
+            q = np.concatenate([phi, h])
+            r = self.bias_forces(q, zero, F_d)[hs]
+            # Jacobian: K + d g_h / d h (finite differences, small nonlinearity)
+            Jm = Khh.copy()
+            eps = 1e-7
+            for k in range(2 * N):
+                qp = q.copy()
+                qp[N + k] += eps
+                Jm[:, k] = (self.bias_forces(qp, zero, F_d)[hs] - r) / eps
+            step = np.linalg.solve(Jm, -r)
+            h = h + step
+            if np.max(np.abs(step)) < tol + 1e-10 * np.max(np.abs(h)):
+                break
+        q = np.concatenate([phi, h])
+        tau = self.bias_forces(q, zero, F_d)[:N]
+        return h.reshape(2, N).T.copy(), tau
+
+    def static_state(self, phi, F_d: float = 0.0) -> np.ndarray:
+        """q of the static equilibrium at pose phi."""
+        h, _ = self.static_equilibrium(phi, F_d)
+        return self.join(phi, h)
+
+    def stiffness_matrix(self, q, eps: float = 1e-6) -> np.ndarray:
+        """Tangent stiffness d(g + K q)/dq at q (central differences), (n_q, n_q)."""
+        Kt = np.empty((self.n_q, self.n_q))
+        for k in range(self.n_q):
+            qp, qm = q.copy(), q.copy()
+            qp[k] += eps
+            qm[k] -= eps
+            Kt[:, k] = (self.static_residual(qp) - self.static_residual(qm)) / (2 * eps)
+        return 0.5 * (Kt + Kt.T)
+
+    def modes(self, phi, joint_stiffness=None) -> np.ndarray:
+        """Undamped linearised eigenfrequencies in Hz at pose phi (sorted).
+
+        joint_stiffness None: locked joints (only the elastic coordinates move); otherwise (N,)
+        rotational stiffness of each joint in N m/rad added on the phi coordinates.
+        """
+        q0 = self.static_state(phi)
+        M = self.mass_matrix(q0)
+        Kt = self.stiffness_matrix(q0)
+        if joint_stiffness is None:
+            hs = self.hs
+            M, Kt = M[hs, hs], Kt[hs, hs]
+        else:
+            Kt = Kt.copy()
+            Kt[:self.n, :self.n] += np.diag(np.broadcast_to(np.asarray(joint_stiffness, float), (self.n,)))
+        w2 = linalg.eigh(Kt, M, eigvals_only=True)
+        return np.sqrt(np.clip(w2, 0.0, None)) / (2 * np.pi)
