@@ -1,0 +1,109 @@
+"""Canonical CSV logs (README "Canonical CSV layout"), read and written with pandas."""
+from __future__ import annotations
+
+import numpy as np
+
+from tcpest.errors import InputError
+from tcpest.io.atomic import atomic_path
+from tcpest.io.timebase import Channel
+from tcpest.log import TRUTH_PREFIX, imu_columns, segment_count
+
+
+def _header(path) -> list[str]:
+    with open(path, "rb") as f:
+        line = f.readline(1 << 20)
+    try:
+        text = line.decode("utf-8-sig").strip()
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a CSV or MCAP file (header is not text); "
+                         "pass a canonical CSV or an MCAP log") from None
+    return [c.strip() for c in text.split(",")]
+
+
+def required_columns(names) -> tuple[list[str], list[str]]:
+    """(required IMU columns, missing ones) of a canonical CSV header."""
+    n_seg = segment_count(names)
+    req = ["t"]
+    for i in range(1, max(n_seg, 1) + 1):
+        req += imu_columns(i)
+    if "tcp_f_xi" in names or "tcp_f_zeta" in names:
+        req += ["tcp_f_xi", "tcp_f_zeta"]
+    if "tcp_omega" in names:
+        req.append("tcp_omega")
+    return req, [c for c in req if c not in names]
+
+
+def _first_bad_cell(path, names):
+    """(column, 1-based data row, cell text) of the first non-numeric cell (slow path)."""
+    import pandas as pd
+    df = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+    best = None
+    for c in df.columns:
+        s = df[c].str.strip()
+        num = pd.to_numeric(s.where(s != "", "nan"), errors="coerce")
+        bad = np.flatnonzero(num.isna().to_numpy() & ~s.str.lower().isin(
+            ["", "nan", "-nan", "na", "null", "inf", "-inf", "+inf", "infinity", "-infinity"]).to_numpy())
+        if bad.size and (best is None or bad[0] < best[1] - 1):
+            best = (c, int(bad[0]) + 1, df[c].iloc[bad[0]])
+    return best
+
+
+def read_csv_channels(path) -> tuple[list[Channel], dict]:
+    """Parse a canonical CSV into time-base channels (IMU columns required, others optional)."""
+    import pandas as pd
+    names = _header(path)
+    if not any(names):
+        raise InputError(f"{path}: empty header line; the first line must name the columns "
+                         "(see README 'Canonical CSV layout')")
+    dup = sorted({c for c in names if names.count(c) > 1})
+    if dup:
+        raise InputError(f"{path}: duplicate columns {', '.join(dup)}; every column name must be unique")
+    req, missing = required_columns(names)
+    if missing:
+        raise InputError(f"{path}: missing required columns: {', '.join(missing)}; "
+                         "see README 'Canonical CSV layout'")
+    try:
+        df = pd.read_csv(path, engine="c", dtype=np.float64, skipinitialspace=True)
+    except (ValueError, TypeError):
+        bad = _first_bad_cell(path, names)
+        where = (f"column {bad[0]}, data row {bad[1]} (line {bad[1] + 1}): {bad[2]!r}"
+                 if bad else "a cell")
+        raise InputError(f"{path}: non-numeric value in {where}; every cell must be a number "
+                         "(NaN allowed)") from None
+    except pd.errors.ParserError as exc:
+        raise InputError(f"{path}: not a valid CSV ({str(exc).strip().splitlines()[-1]}); "
+                         "every row needs one value per column") from None
+    if df.shape[0] == 0:
+        raise InputError(f"{path}: no data rows (header only); the log is empty")
+    df.columns = [str(c).strip() for c in df.columns]
+    cols = {c: df[c].to_numpy(dtype=np.float64, copy=False) for c in df.columns}
+    t = cols.pop("t")
+    if not np.all(np.isfinite(t)):
+        i = int(np.flatnonzero(~np.isfinite(t))[0])
+        raise InputError(f"{path}: time column t is NaN/inf at data row {i + 1}; every row needs a time")
+    imu = {c: cols[c] for c in req if c != "t"}
+    other = {c: v for c, v in cols.items() if c not in imu}
+    chans = [Channel(str(path), t, imu, True)]
+    if other:
+        chans.append(Channel("optional columns", t, other, False))
+    info = {"columns": list(df.columns), "rows": int(df.shape[0])}
+    return chans, info
+
+
+def _ordered_columns(cols: dict) -> list[str]:
+    n_seg = segment_count(cols)
+    order = ["t"] + [c for i in range(1, n_seg + 1) for c in imu_columns(i)]
+    order += [c for c in ("tcp_f_xi", "tcp_f_zeta", "tcp_omega") if c in cols]
+    order += [c for c in cols if c.startswith(TRUTH_PREFIX) and c not in order]
+    order += [c for c in cols if c not in order]
+    return order
+
+
+def write_csv(log, path, *, force: bool = False):
+    """Write the canonical CSV (floats as shortest round-trip repr, NaN as empty... as 'nan')."""
+    import pandas as pd
+    cols = log.columns()
+    df = pd.DataFrame({c: cols[c] for c in _ordered_columns(cols)})
+    with atomic_path(path, force) as tmp:
+        df.to_csv(tmp, index=False, na_rep="nan", lineterminator="\n")
+    return path

@@ -1,0 +1,103 @@
+"""``describe``: what ``tcpest info --json`` prints about a log or any MCAP file."""
+from __future__ import annotations
+
+import os
+import warnings
+
+import numpy as np
+
+from tcpest.errors import TcpestError
+from tcpest.io.mcap_scan import scan
+from tcpest.io.reader import read_log, sniff_format
+
+MAX_GAPS_LISTED = 20
+
+
+def _mcap_summary(res) -> dict:
+    chans = []
+    for cid, ch in sorted(res.channels.items()):
+        sc = res.schemas.get(ch.schema_id)
+        n = res.counts.get(cid, 0)
+        tr = res.time_range.get(cid)
+        span = (tr[1] - tr[0]) * 1e-9 if tr else 0.0
+        chans.append({"id": cid, "topic": ch.topic, "message_encoding": ch.message_encoding,
+                      "schema": sc.name if sc else None,
+                      "schema_encoding": sc.encoding if sc else None,
+                      "messages": n,
+                      "rate_hz": (n - 1) / span if n > 1 and span > 0 else None,
+                      "start_ns": tr[0] if tr else None, "end_ns": tr[1] if tr else None})
+    return {"profile": res.profile, "library": res.library, "complete": res.damage is None,
+            "footer": res.footer, "chunks": res.chunks, "compression": sorted(res.compressions),
+            "message_count": res.n_messages, "channels": chans,
+            "schemas": [{"id": s.id, "name": s.name, "encoding": s.encoding}
+                        for s in sorted(res.schemas.values(), key=lambda s: s.id)],
+            "attachments": [{"name": a[0], "media_type": a[1], "bytes": a[2]} for a in res.attachments],
+            "metadata": [{"name": m[0], "keys": sorted(m[1])} for m in res.metadata]}
+
+
+def log_summary(log) -> dict:
+    """Summary of a SensorLog: duration, rate, roles, gaps, NaN counts, truth, warnings."""
+    m = log.meta
+    cols = log.columns()
+    gaps = m.gaps
+    return {
+        "format": m.format, "samples": log.n_samples, "duration_s": log.duration,
+        "t_start": float(log.t[0]) if log.n_samples else None,
+        "t_end": float(log.t[-1]) if log.n_samples else None,
+        "rate_hz": m.fs, "dt_s": m.dt, "segments": log.n_segments,
+        "roles": m.channel_info.get("roles") or {
+            **{f"seg{i}": [f"imu{i}_f_xi", f"imu{i}_f_zeta", f"imu{i}_omega"]
+               for i in range(1, log.n_segments + 1)},
+            **({"tcp": [c for c in ("tcp_f_xi", "tcp_f_zeta", "tcp_omega") if c in cols]}
+               if log.has_tcp else {})},
+        "tcp": log.has_tcp, "tcp_omega": log.tcp_omega is not None,
+        "truth": log.has_truth, "truth_columns": sorted(log.truth),
+        "extra_columns": sorted(log.extra),
+        "gap_count": len(gaps),
+        "gap_total_s": float(sum(g.duration for g in gaps)),
+        "gaps": [{"index": g.index, "t_before": g.t_before, "t_after": g.t_after,
+                  "duration_s": g.duration} for g in gaps[:MAX_GAPS_LISTED]],
+        "nan_counts": {k: v for k, v in m.nan_counts.items() if v},
+        "time_base": m.time_base, "units": m.units, "input_units": m.attrs.get("input_units"),
+        "channels": m.channel_info.get("channels", {}),
+        "warnings": list(m.warnings),
+        "ranges": {k: [float(np.nanmin(v)), float(np.nanmax(v))] if np.isfinite(v).any() else None
+                   for k, v in cols.items() if k != "t"},
+    }
+
+
+def describe(path, boom=None, *, accel_units: str = "m/s^2", gyro_units: str = "rad/s") -> dict:
+    """Describe a CSV log or any MCAP file (IMU log or not) as a JSON-ready dict.
+
+    MCAP files always get the topic/schema/count listing; if they hold IMU data the sensor-log
+    summary is added (``log``), or ``log_error`` when it cannot be read. CSV errors raise.
+    """
+    fmt = sniff_format(path)
+    out = {"file": str(path), "size_bytes": os.path.getsize(path), "container": fmt}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if fmt == "csv":
+            log = read_log(path, boom, accel_units=accel_units, gyro_units=gyro_units)
+            out["format"] = "csv"
+            out["log"] = log_summary(log)
+            out["warnings"] = list(log.meta.warnings)
+            return out
+        res = scan(path)
+        out["mcap"] = _mcap_summary(res)
+        out["warnings"] = [res.damage_message()] if res.damage else []
+        imu_like = any(ch.message_encoding == "json" and ch.topic.startswith("/tcpest/imu/")
+                       or (res.schemas.get(ch.schema_id) is not None
+                           and res.schemas[ch.schema_id].name == "sensor_msgs/msg/Imu")
+                       for ch in res.channels.values())
+        out["format"] = "mcap"
+        if imu_like:
+            try:
+                log = read_log(path, boom, accel_units=accel_units, gyro_units=gyro_units)
+            except TcpestError as exc:
+                out["log_error"] = str(exc)
+                out["warnings"].append(f"not readable as a sensor log: {exc}")
+            else:
+                out["format"] = log.meta.format
+                out["log"] = log_summary(log)
+                out["warnings"] = list(log.meta.warnings)
+    return out

@@ -1,0 +1,281 @@
+"""tcpest's own MCAP convention: JSON channels (README "JSON MCAP").
+
+Message encoding ``json``, schema encoding ``jsonschema``. Two message shapes, both read:
+
+* sample (default, Foxglove Plot friendly): one message per sample and topic,
+  ``{"t": 12.34, "f_xi": 0.1, "f_zeta": 9.8, "omega": -0.02}``; schema ``tcpest.<Kind>Sample``.
+* batch (bulk data): one message per block of ``batch_seconds`` with arrays,
+  ``{"t": [...], "f_xi": [...], ...}``; schema ``tcpest.<Kind>Batch``.
+
+``t`` is the sample time in s written as the shortest round-trip decimal (so CSV -> MCAP -> CSV
+is exact); log_time = publish_time = round(t * 1e9) ns. NaN/inf are written as ``null`` and read
+back as NaN. Topics of a sensor log: ``/tcpest/imu/seg{i}`` and ``/tcpest/imu/tcp``
+(f_xi, f_zeta, omega), ``/tcpest/truth`` (y_tcp, x_tcp, theta1..thetaN, i.e. the ``true_*``
+columns without the prefix), ``/tcpest/extra`` (other columns by their canonical name).
+A Metadata record ``tcpest`` holds the source, dt, units and time-base note.
+"""
+from __future__ import annotations
+
+import json
+import math
+import re
+
+import numpy as np
+
+from tcpest.errors import InputError
+from tcpest.io.atomic import atomic_path
+from tcpest.io.mcap_scan import payloads, scan
+from tcpest.io.timebase import Channel
+
+IMU_TOPIC = "/tcpest/imu/{role}"
+TRUTH_TOPIC = "/tcpest/truth"
+EXTRA_TOPIC = "/tcpest/extra"
+FORMAT_VERSION = "1"
+_SEG = re.compile(r"^/tcpest/imu/seg(\d+)$")
+
+
+def _schema(name: str, fields: list[str], batch: bool) -> bytes:
+    num = {"type": ["number", "null"]}
+    item = {"type": "array", "items": num} if batch else num
+    props = {"t": ({"type": "array", "items": {"type": "number"}} if batch else {"type": "number"})}
+    props["t"]["description"] = "sample time, s"
+    props.update({f: dict(item) for f in fields})
+    return json.dumps({"title": name, "type": "object", "properties": props,
+                       "required": ["t", *fields]}, separators=(",", ":")).encode()
+
+
+def _reprs(a: np.ndarray) -> list[str]:
+    """Shortest round-trip decimals; NaN/inf -> null."""
+    a = np.asarray(a, dtype=float)
+    out = [repr(x) for x in a.tolist()]
+    for i in np.flatnonzero(~np.isfinite(a)).tolist():
+        out[i] = "null"
+    return out
+
+
+def write_series(path, t, topics: dict, *, force: bool = False, metadata: dict | None = None,
+                 batch_seconds: float | None = None, schema_names: dict | None = None,
+                 compression: str = "zstd"):
+    """Write JSON-channel MCAP: per topic one message per sample (or per block of batch_seconds).
+
+    ``topics`` maps topic -> {field: (n,) array}, all on the time base ``t`` (s, (n,)).
+    ``schema_names`` maps topic -> schema name (default ``tcpest.Sample``/``tcpest.Batch``).
+    """
+    from mcap.writer import CompressionType, Writer
+    t = np.asarray(t, dtype=float)
+    n = t.shape[0]
+    batch = batch_seconds is not None
+    for topic, fields in topics.items():
+        for k, v in fields.items():
+            if np.shape(v) != (n,):
+                raise ValueError(f"{topic}.{k}: shape {np.shape(v)} does not match t ({n},)")
+            if k == "t":
+                raise ValueError(f"{topic}: field name 't' is reserved for the time")
+    ns = np.round(t * 1e9).astype(np.int64)
+    if n and ns.min() < 0:
+        raise ValueError("negative times cannot be MCAP log times")
+    comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
+            "none": CompressionType.NONE}[compression]
+    with atomic_path(path, force) as tmp, open(tmp, "wb") as f:
+        w = Writer(f, compression=comp)
+        w.start(profile="", library="tcpest")
+        chans = []
+        for topic, fields in topics.items():
+            names = list(fields)
+            default = "tcpest.Batch" if batch else "tcpest.Sample"
+            sname = (schema_names or {}).get(topic, default)
+            sid = w.register_schema(sname, "jsonschema", _schema(sname, names, batch))
+            cid = w.register_channel(topic, "json", sid)
+            chans.append((cid, names, fields))
+        if not batch:
+            tstr = _reprs(t)
+            rows = []
+            for cid, names, fields in chans:
+                tmpl = "{" + ",".join(f'"{k}":%s' for k in ["t", *names]) + "}"
+                cols = [tstr] + [_reprs(fields[k]) for k in names]
+                rows.append((cid, [(tmpl % r).encode() for r in zip(*cols)]))
+            add = w.add_message
+            for i, lt in enumerate(ns.tolist()):
+                for cid, msgs in rows:
+                    add(cid, lt, msgs[i], lt)
+        else:
+            edges = np.searchsorted(t, t[0] + batch_seconds * np.arange(
+                1, math.floor((t[-1] - t[0]) / batch_seconds) + 2)) if n else np.array([], int)
+            bounds = np.unique(np.concatenate(([0], edges, [n])))
+            for a, b in zip(bounds[:-1].tolist(), bounds[1:].tolist()):
+                if b <= a:
+                    continue
+                for cid, names, fields in chans:
+                    body = {"t": "[" + ",".join(_reprs(t[a:b])) + "]"}
+                    body.update({k: "[" + ",".join(_reprs(fields[k][a:b])) + "]" for k in names})
+                    msg = "{" + ",".join(f'"{k}":{v}' for k, v in body.items()) + "}"
+                    w.add_message(cid, int(ns[a]), msg.encode(), int(ns[a]))
+        if metadata:
+            w.add_metadata("tcpest", {str(k): str(v) for k, v in metadata.items()})
+        w.finish()
+    return path
+
+
+class Collector:
+    """Sink that parses JSON payloads per chunk into arrays (bounded memory)."""
+
+    def __init__(self, source):
+        self.source = source
+        self.parts: dict[int, list[dict]] = {}
+        self.bad = 0
+
+    def __call__(self, buf, cid, log_time, starts, ends):
+        data = payloads(buf, starts, ends)
+        try:
+            msgs = json.loads(b"[" + b",".join(data) + b"]")
+        except ValueError:
+            msgs = []
+            for d in data:
+                try:
+                    msgs.append(json.loads(d))
+                except ValueError:
+                    msgs.append(None)
+        keep = [isinstance(m, dict) for m in msgs]
+        self.bad += keep.count(False)
+        if not all(keep):
+            msgs = [m for m in msgs if isinstance(m, dict)]
+            log_time = log_time[np.asarray(keep, bool)]
+        if not msgs:
+            return
+        fields = {}
+        if isinstance(msgs[0].get("t"), list):  # batch messages
+            for k in msgs[0]:
+                fields[k] = np.concatenate([np.asarray(m.get(k, []), dtype=float) for m in msgs])
+        else:
+            keys = list(msgs[0])
+            for k in keys:
+                fields[k] = np.array([m.get(k) for m in msgs], dtype=float)
+            if "t" not in fields:
+                fields["t"] = log_time * 1e-9
+        self.parts.setdefault(cid, []).append(fields)
+
+    def result(self, cid) -> dict[str, np.ndarray]:
+        parts = self.parts.get(cid, [])
+        keys = []
+        for p in parts:
+            keys += [k for k in p if k not in keys]
+        out = {}
+        for k in keys:
+            out[k] = np.concatenate([p.get(k, np.full(p["t"].shape, np.nan)) for p in parts]) \
+                if parts else np.empty(0)
+        return out
+
+
+def _is_json(ch, schema) -> bool:
+    return ch.message_encoding == "json"
+
+
+def read_series(path) -> dict[str, dict[str, np.ndarray]]:
+    """All JSON channels of an MCAP file: topic -> {"t": (m,), field: (m,)} in file order."""
+    sink = Collector(str(path))
+    res = scan(path, sink, _is_json)
+    out = {}
+    for cid, ch in res.channels.items():
+        if ch.message_encoding == "json":
+            r = sink.result(cid)
+            if ch.topic in out:
+                prev = out[ch.topic]
+                r = {k: np.concatenate([prev.get(k, []), r.get(k, [])]) for k in {*prev, *r}}
+            out[ch.topic] = r
+    return out
+
+
+def log_topics(log) -> tuple[dict, dict]:
+    """Topics and schema names of a SensorLog in the tcpest JSON convention."""
+    topics, names = {}, {}
+    for i in range(log.n_segments):
+        top = IMU_TOPIC.format(role=f"seg{i + 1}")
+        topics[top] = {"f_xi": log.f_xi[:, i], "f_zeta": log.f_zeta[:, i], "omega": log.omega[:, i]}
+        names[top] = "tcpest.ImuSample"
+    if log.has_tcp:
+        top = IMU_TOPIC.format(role="tcp")
+        topics[top] = {"f_xi": log.tcp_f_xi, "f_zeta": log.tcp_f_zeta}
+        if log.tcp_omega is not None:
+            topics[top]["omega"] = log.tcp_omega
+        names[top] = "tcpest.ImuSample"
+    if log.truth:
+        topics[TRUTH_TOPIC] = {k[len("true_"):]: v for k, v in log.truth.items()}
+        names[TRUTH_TOPIC] = "tcpest.TruthSample"
+    if log.extra:
+        topics[EXTRA_TOPIC] = dict(log.extra)
+        names[EXTRA_TOPIC] = "tcpest.ExtraSample"
+    return topics, names
+
+
+def write_json_log(log, path, *, force: bool = False, batch_seconds: float | None = None):
+    """Write a SensorLog as tcpest JSON MCAP (sample messages unless ``batch_seconds``)."""
+    topics, names = log_topics(log)
+    if batch_seconds is not None:
+        names = {k: v.replace("Sample", "Batch") for k, v in names.items()}
+    m = log.meta
+    meta = {"format_version": FORMAT_VERSION, "source": m.source, "source_format": m.format,
+            "dt": repr(m.dt), "units": json.dumps(m.units), "time_base": m.time_base,
+            "gaps": json.dumps([[g.index, g.t_before, g.t_after] for g in m.gaps])}
+    return write_series(path, log.t, topics, force=force, metadata=meta,
+                        batch_seconds=batch_seconds, schema_names=names)
+
+
+def is_tcpest_json(res) -> bool:
+    """Whether a scanned MCAP follows the tcpest JSON log convention."""
+    return any(ch.message_encoding == "json" and _SEG.match(ch.topic) for ch in res.channels.values())
+
+
+def want_log(ch, schema) -> bool:
+    return ch.message_encoding == "json" and (
+        ch.topic.startswith("/tcpest/imu/") or ch.topic in (TRUTH_TOPIC, EXTRA_TOPIC))
+
+
+def read_json_channels(path):
+    """Scan a tcpest JSON MCAP into time-base channels; returns (channels, warnings, ScanResult)."""
+    sink = Collector(str(path))
+    res = scan(path, sink, want_log)
+    return json_channels(path, res, sink) + (res,)
+
+
+def json_channels(path, res, sink):
+    """Time-base channels from a finished scan with a :class:`Collector`; (channels, warnings)."""
+    by_topic: dict[str, dict] = {}
+    for cid, ch in res.channels.items():
+        if want_log(ch, None) and cid in sink.parts:
+            r = sink.result(cid)
+            if r:
+                by_topic.setdefault(ch.topic, r)
+    segs = sorted(int(m.group(1)) for tp in by_topic if (m := _SEG.match(tp)))
+    if not segs:
+        present = ", ".join(sorted(c.topic for c in res.channels.values())) or "none"
+        raise InputError(f"{path}: no tcpest IMU messages (topics present: {present}); "
+                         "expected /tcpest/imu/seg1.. (see README 'JSON MCAP')")
+    missing = [f"/tcpest/imu/seg{i}" for i in range(1, segs[-1] + 1) if i not in segs]
+    if missing:
+        raise InputError(f"{path}: missing IMU topics {', '.join(missing)}; segment IMUs must be "
+                         "numbered 1..N without holes")
+    chans = []
+    for top, r in by_topic.items():
+        t = r.pop("t")
+        if (m := _SEG.match(top)):
+            i = int(m.group(1))
+            need = ("f_xi", "f_zeta", "omega")
+            prefix, name = f"imu{i}_", f"seg{i}"
+        elif top == IMU_TOPIC.format(role="tcp"):
+            need, prefix, name = ("f_xi", "f_zeta"), "tcp_", "tcp"
+        elif top == TRUTH_TOPIC:
+            chans.append(Channel("truth", t, {f"true_{k}": v for k, v in r.items()}, False))
+            continue
+        elif top == EXTRA_TOPIC:
+            chans.append(Channel("extra", t, dict(r), False))
+            continue
+        else:
+            continue
+        lack = [k for k in need if k not in r]
+        if lack:
+            raise InputError(f"{path}: topic {top} lacks fields {', '.join(lack)}")
+        chans.append(Channel(name, t, {prefix + k: v for k, v in r.items()
+                                       if k in ("f_xi", "f_zeta", "omega")}, True))
+    chans.sort(key=lambda c: (not c.required, c.name != "seg1"))
+    warns = [f"{path}: {sink.bad} JSON messages could not be parsed and were skipped"] if sink.bad else []
+    return chans, warns

@@ -1,0 +1,250 @@
+"""ROS 2 MCAP with ``sensor_msgs/msg/Imu`` (CDR), as rosbag2 writes it (README "ROS 2 MCAP").
+
+Decoding is vectorised: the Imu message has a fixed layout except for ``header.frame_id``, so
+for every message the string length is read, the offset of the 8-byte aligned double block
+computed, and stamp, angular_velocity and linear_acceleration gathered with numpy. The boom
+file's ``[[imu]]`` entries map topics to roles and message axes to (xi, zeta, omega).
+``write_ros2_imu`` (tests and benchmarks only) encodes the same layout.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from tcpest.errors import ConfigError, InputError
+from tcpest.io.atomic import atomic_path
+from tcpest.io.mcap_scan import scan
+from tcpest.io.timebase import Channel
+
+IMU_SCHEMA = "sensor_msgs/msg/Imu"
+IMU_MSGDEF = """\
+std_msgs/Header header
+geometry_msgs/Quaternion orientation
+float64[9] orientation_covariance
+geometry_msgs/Vector3 angular_velocity
+float64[9] angular_velocity_covariance
+geometry_msgs/Vector3 linear_acceleration
+float64[9] linear_acceleration_covariance
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+================================================================================
+MSG: geometry_msgs/Quaternion
+float64 x
+float64 y
+float64 z
+float64 w
+================================================================================
+MSG: geometry_msgs/Vector3
+float64 x
+float64 y
+float64 z
+"""
+_AX = {"x": 0, "y": 1, "z": 2}
+# offsets inside the 8-aligned double block (after header): orientation 0, its covariance 32,
+# angular_velocity 104, covariance 128, linear_acceleration 200, covariance 224, end 296
+_GYRO, _ACC, _BLOCK_END = 104, 200, 296
+
+
+def _axis(spec: str) -> tuple[int, float]:
+    return _AX[spec[1]], (1.0 if spec[0] == "+" else -1.0)
+
+
+def is_ros2_imu(ch, schema) -> bool:
+    return ch.message_encoding == "cdr" and schema is not None and schema.name == IMU_SCHEMA
+
+
+class ImuSink:
+    """Collects stamp, angular velocity and linear acceleration per channel."""
+
+    def __init__(self):
+        self.parts: dict[int, list] = {}
+        self.bad = 0
+
+    def __call__(self, buf, cid, log_time, starts, ends):
+        arr = np.frombuffer(buf, dtype=np.uint8)
+        if starts.size == 0:
+            return
+        ok = (ends - starts) >= 16
+        enc = np.where(ok, arr[np.minimum(starts + 1, arr.size - 1)], 255)
+        for little in (True, False):
+            m = ok & (enc == (1 if little else 0))
+            if not m.any():
+                continue
+            s, e = starts[m], ends[m]
+            bo = "<" if little else ">"
+            slen = _field(arr, s + 12, bo + "u4").astype(np.int64)
+            rel = 12 + slen  # after the string, relative to the CDR body (payload + 4)
+            block = 4 + (rel + 7) // 8 * 8
+            good = (s + block + _BLOCK_END) <= e
+            self.bad += int((~good).sum())
+            s, block = s[good], block[good]
+            if s.size == 0:
+                continue
+            sec = _field(arr, s + 4, bo + "i4").astype(np.int64)
+            nsec = _field(arr, s + 8, bo + "u4").astype(np.int64)
+            gyro = _vec(arr, s + block + _GYRO, bo)
+            acc = _vec(arr, s + block + _ACC, bo)
+            self.parts.setdefault(cid, []).append((sec * 1_000_000_000 + nsec, gyro, acc))
+        self.bad += int((~ok).sum() + (ok & (enc > 1)).sum())
+
+    def result(self, cid):
+        parts = self.parts.get(cid)
+        if not parts:
+            return np.empty(0, np.int64), np.empty((0, 3)), np.empty((0, 3))
+        return tuple(np.concatenate([p[k] for p in parts]) for k in range(3))
+
+
+def _field(arr, offs, dtype):
+    dt = np.dtype(dtype)
+    return arr[offs[:, None] + np.arange(dt.itemsize)].copy().view(dt).reshape(-1)
+
+
+def _vec(arr, offs, bo):
+    return arr[offs[:, None] + np.arange(24)].copy().view(bo + "f8").reshape(-1, 3)
+
+
+def decode_imu_payloads(payloads: list[bytes]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(stamp_ns (m,), angular_velocity (m, 3), linear_acceleration (m, 3)) of CDR Imu payloads."""
+    buf = b"".join(payloads)
+    lens = np.array([len(p) for p in payloads], dtype=np.int64)
+    ends = np.cumsum(lens)
+    sink = ImuSink()
+    sink(buf, 0, np.zeros(len(payloads), np.int64), ends - lens, ends)
+    if sink.bad:
+        raise InputError(f"{sink.bad} malformed sensor_msgs/msg/Imu payloads")
+    return sink.result(0)
+
+
+def read_ros2_channels(path, boom):
+    """Scan a ROS 2 Imu MCAP into time-base channels by the boom's [[imu]] topics.
+
+    Returns (channels, warnings, ScanResult).
+    """
+    specs = check_boom_topics(boom)
+    sink = ImuSink()
+    res = scan(path, sink, lambda ch, sc: ch.topic in specs and is_ros2_imu(ch, sc))
+    return ros2_channels(path, res, sink, boom) + (res,)
+
+
+def check_boom_topics(boom) -> dict:
+    """{topic: ImuSpec} of the boom's [[imu]] entries; ConfigError if a segment has no topic."""
+    specs = {s.topic: s for s in boom.imus if s.topic}
+    roles = {s.role for s in specs.values()}
+    lack = [f"seg{i}" for i in range(1, boom.n_segments + 1) if f"seg{i}" not in roles]
+    if lack:
+        raise ConfigError(f"{boom.source}: no [[imu]] topic for role(s) {', '.join(lack)}; "
+                          "add one [[imu]] entry with a topic per segment IMU")
+    return specs
+
+
+def ros2_channels(path, res, sink, boom):
+    """Time-base channels from a finished scan with an :class:`ImuSink`; (channels, warnings)."""
+    specs = check_boom_topics(boom)
+    present = {}
+    for cid, ch in res.channels.items():
+        present.setdefault(ch.topic, []).append(cid)
+    absent = [tp for tp in specs if tp not in present]
+    if absent:
+        listing = ", ".join(sorted(present)) or "none"
+        raise InputError(f"{path}: topics from the boom file not in the MCAP: {', '.join(absent)} "
+                         f"(topics present: {listing}); fix the [[imu]] topics in {boom.source}")
+    chans = []
+    for topic, spec in specs.items():
+        wrong = [res.channels[c] for c in present[topic]
+                 if not is_ros2_imu(res.channels[c], res.schemas.get(res.channels[c].schema_id))]
+        if len(wrong) == len(present[topic]):
+            ch = wrong[0]
+            sc = res.schemas.get(ch.schema_id)
+            raise InputError(f"{path}: topic {topic} carries {sc.name if sc else 'schemaless'} "
+                             f"({ch.message_encoding}), expected {IMU_SCHEMA} (cdr)")
+        stamps, gyro, acc = (np.concatenate(x) for x in zip(*(sink.result(c) for c in present[topic])))
+        ix, sx = _axis(spec.xi)
+        iz, sz = _axis(spec.zeta)
+        iw, sw = _axis(spec.omega)
+        prefix = "tcp_" if spec.role == "tcp" else f"imu{spec.segment}_"
+        cols = {prefix + "f_xi": sx * acc[:, ix], prefix + "f_zeta": sz * acc[:, iz],
+                prefix + "omega": sw * gyro[:, iw]}
+        chans.append(Channel(spec.role, stamps * 1e-9, cols, True))
+    chans.sort(key=lambda c: (c.name == "tcp", c.name))
+    chans.sort(key=lambda c: c.name != "seg1")
+    warns = [f"{path}: {sink.bad} malformed Imu messages skipped"] if sink.bad else []
+    return chans, warns
+
+
+def encode_imu(stamp_ns: np.ndarray, gyro: np.ndarray, acc: np.ndarray, frame_id: str = "") -> list[bytes]:
+    """CDR (little endian) payloads of sensor_msgs/msg/Imu; orientation unknown (cov[0] = -1)."""
+    stamp_ns = np.asarray(stamp_ns, dtype=np.int64)
+    n = stamp_ns.shape[0]
+    fid = frame_id.encode() + b"\0"
+    rel = 12 + len(fid)
+    block = 4 + (rel + 7) // 8 * 8
+    size = block + _BLOCK_END
+    out = np.zeros((n, size), dtype=np.uint8)
+    out[:, 1] = 1  # CDR_LE encapsulation
+    head = np.zeros(n, dtype=[("sec", "<i4"), ("nsec", "<u4"), ("len", "<u4")])
+    head["sec"] = stamp_ns // 1_000_000_000
+    head["nsec"] = stamp_ns % 1_000_000_000
+    head["len"] = len(fid)
+    out[:, 4:16] = head.view(np.uint8).reshape(n, 12)
+    out[:, 16:16 + len(fid)] = np.frombuffer(fid, np.uint8)
+    dbl = np.zeros((n, _BLOCK_END // 8))
+    dbl[:, 3] = 1.0  # orientation w
+    dbl[:, 4] = -1.0  # orientation_covariance[0] = -1: no orientation estimate
+    dbl[:, 13:16] = gyro
+    dbl[:, 25:28] = acc
+    out[:, block:] = dbl.view(np.uint8).reshape(n, _BLOCK_END)
+    raw = out.tobytes()
+    return [raw[k * size:(k + 1) * size] for k in range(n)]
+
+
+def write_ros2_imu(path, log, boom, *, force: bool = False, compression: str = "zstd",
+                   stamp_offset_ns: int = 0):
+    """Write a SensorLog as a rosbag2-style ROS 2 MCAP of sensor_msgs/msg/Imu (tests/benchmarks).
+
+    One topic per boom [[imu]] entry; the axes not used by the mapping are zero; stamps are
+    round(t * 1e9) + stamp_offset_ns; log_time = stamp.
+    """
+    from mcap.writer import CompressionType, Writer
+    boom.check_segments(log.n_segments, f"log {log.meta.source}")
+    comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
+            "none": CompressionType.NONE}[compression]
+    ns = np.round(log.t * 1e9).astype(np.int64) + int(stamp_offset_ns)
+    topics = []
+    for spec in boom.imus:
+        if not spec.topic:
+            continue
+        if spec.role == "tcp":
+            if not log.has_tcp:
+                continue
+            fx, fz = log.tcp_f_xi, log.tcp_f_zeta
+            w = log.tcp_omega if log.tcp_omega is not None else np.zeros(log.n_samples)
+        else:
+            i = spec.segment - 1
+            fx, fz, w = log.f_xi[:, i], log.f_zeta[:, i], log.omega[:, i]
+        acc = np.zeros((log.n_samples, 3))
+        gyro = np.zeros((log.n_samples, 3))
+        ix, sx = _axis(spec.xi)
+        iz, sz = _axis(spec.zeta)
+        iw, sw = _axis(spec.omega)
+        acc[:, ix], acc[:, iz] = sx * fx, sz * fz
+        gyro[:, iw] = sw * w
+        topics.append((spec.topic, encode_imu(ns, gyro, acc, frame_id=f"{spec.role}_imu")))
+    with atomic_path(path, force) as tmp, open(tmp, "wb") as f:
+        w = Writer(f, compression=comp)
+        w.start(profile="ros2", library="tcpest write_ros2_imu (rosbag2 layout)")
+        sid = w.register_schema(IMU_SCHEMA, "ros2msg", IMU_MSGDEF.encode())
+        cids = []
+        for topic, msgs in topics:
+            cids.append((w.register_channel(topic, "cdr", sid,
+                                            {"offered_qos_profiles": ""}), msgs))
+        add = w.add_message
+        for k, lt in enumerate(ns.tolist()):
+            for cid, msgs in cids:
+                add(cid, lt, msgs[k], lt, sequence=k)
+        w.finish()
+    return path

@@ -1,0 +1,311 @@
+"""Linear (non-seeking) scan of an MCAP file that survives damage.
+
+Reads records front to back, expands chunks, never trusts the summary section, so it reads every
+valid MCAP file (also those the indexed reader of the ``mcap`` package rejects) and recovers every
+message before the point where a damaged file (truncated, no footer, corrupt chunk) stops making
+sense. Messages are handed to a ``sink`` per chunk (or per block of un-chunked messages) as
+numpy arrays of channel ids, log times and payload offsets into a byte buffer, so decoders can
+work vectorised.
+"""
+from __future__ import annotations
+
+import os
+import struct
+import zlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tcpest.errors import InputError
+
+MAGIC = b"\x89MCAP0\r\n"
+
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+OP_ATTACHMENT, OP_METADATA, OP_DATA_END = 0x09, 0x0C, 0x0F
+
+_REC = struct.Struct("<BQ")
+_MSG = struct.Struct("<BQHIQ")  # opcode, length, channel_id, sequence, log_time
+_BLOCK = 8 << 20  # bytes read at a time outside chunks
+
+
+@dataclass
+class SchemaInfo:
+    id: int
+    name: str
+    encoding: str
+    data: bytes
+
+
+@dataclass
+class ChannelInfo:
+    id: int
+    schema_id: int
+    topic: str
+    message_encoding: str
+    metadata: dict
+
+
+@dataclass
+class ScanResult:
+    """What a scan found. ``damage`` is None for a complete, well-formed file."""
+
+    path: str
+    size: int
+    profile: str = ""
+    library: str = ""
+    schemas: dict = field(default_factory=dict)  # id -> SchemaInfo
+    channels: dict = field(default_factory=dict)  # id -> ChannelInfo
+    counts: dict = field(default_factory=dict)  # channel id -> number of Message records
+    time_range: dict = field(default_factory=dict)  # channel id -> [min, max] log_time (ns)
+    attachments: list = field(default_factory=list)  # (name, media_type, n_bytes)
+    metadata: list = field(default_factory=list)  # (name, dict)
+    chunks: int = 0
+    compressions: set = field(default_factory=set)
+    footer: bool = False
+    damage: str | None = None  # what went wrong, in words
+    stop_offset: int | None = None  # byte offset where reading stopped because of the damage
+
+    @property
+    def n_messages(self) -> int:
+        return sum(self.counts.values())
+
+    def damage_message(self) -> str | None:
+        """The one-line recovery warning, or None when the file was complete."""
+        if self.damage is None:
+            return None
+        return (f"{self.path}: damaged MCAP ({self.damage}); recovered {self.n_messages} messages, "
+                f"reading stopped at byte offset {self.stop_offset} of {self.size}")
+
+
+class _Damage(Exception):
+    def __init__(self, what: str, offset: int):
+        super().__init__(what)
+        self.what, self.offset = what, offset
+
+
+def _str(buf, pos, end):
+    (n,) = struct.unpack_from("<I", buf, pos)
+    pos += 4
+    if pos + n > end:
+        raise ValueError("string runs past record end")
+    return bytes(buf[pos:pos + n]).decode("utf-8", "replace"), pos + n
+
+
+def _map(buf, pos, end):
+    (n,) = struct.unpack_from("<I", buf, pos)
+    pos += 4
+    stop = pos + n
+    if stop > end:
+        raise ValueError("map runs past record end")
+    out = {}
+    while pos < stop:
+        k, pos = _str(buf, pos, stop)
+        v, pos = _str(buf, pos, stop)
+        out[k] = v
+    return out, stop
+
+
+def _decompress(compression: str, data: bytes, size: int) -> bytes:
+    if compression == "":
+        return data
+    if compression == "zstd":
+        import zstandard
+        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+    if compression == "lz4":
+        import lz4.frame
+        return lz4.frame.decompress(data)
+    raise ValueError(f"unsupported chunk compression {compression!r}")
+
+
+class _Scanner:
+    def __init__(self, path, sink, want):
+        self.res = ScanResult(path=str(path), size=os.path.getsize(path))
+        self.sink = sink
+        self.want = want  # callable(ChannelInfo) -> bool: which channels the sink wants
+
+        self.wanted: set[int] = set()
+
+    # -- records common to the data section and chunks ---------------------------------
+    def _definition(self, op, buf, pos, end):
+        r = self.res
+        if op == OP_SCHEMA:
+            (sid,) = struct.unpack_from("<H", buf, pos)
+            name, p = _str(buf, pos + 2, end)
+            enc, p = _str(buf, p, end)
+            (n,) = struct.unpack_from("<I", buf, p)
+            if p + 4 + n > end:
+                raise ValueError("schema data runs past record end")
+            r.schemas.setdefault(sid, SchemaInfo(sid, name, enc, bytes(buf[p + 4:p + 4 + n])))
+        elif op == OP_CHANNEL:
+            cid, sid = struct.unpack_from("<HH", buf, pos)
+            topic, p = _str(buf, pos + 4, end)
+            enc, p = _str(buf, p, end)
+            meta, p = _map(buf, p, end)
+            if cid not in r.channels:
+                ch = ChannelInfo(cid, sid, topic, enc, meta)
+                r.channels[cid] = ch
+                r.counts.setdefault(cid, 0)
+                if self.want is not None and self.want(ch, r.schemas.get(sid)):
+                    self.wanted.add(cid)
+
+    def _messages(self, buf, cids, times, starts, ends):
+        """Count a batch of messages and pass the wanted ones to the sink."""
+        if not cids:
+            return
+        cid = np.asarray(cids, dtype=np.int64)
+        lt = np.asarray(times, dtype=np.uint64)
+        r = self.res
+        for c in np.unique(cid):
+            m = cid == c
+            c = int(c)
+            k = int(m.sum())
+            r.counts[c] = r.counts.get(c, 0) + k
+            lo, hi = int(lt[m].min()), int(lt[m].max())
+            old = r.time_range.get(c)
+            r.time_range[c] = [lo, hi] if old is None else [min(old[0], lo), max(old[1], hi)]
+            if self.sink is not None and c in self.wanted:
+                self.sink(buf, c, lt[m].astype(np.int64), np.asarray(starts, np.int64)[m],
+                          np.asarray(ends, np.int64)[m])
+
+    def _chunk(self, buf, pos, end, offset):
+        """Expand one Chunk record body buf[pos:end]; ``offset`` is the record's file offset."""
+        try:
+            _, _, usize, crc = struct.unpack_from("<QQQI", buf, pos)
+            comp, p = _str(buf, pos + 28, end)
+            (n,) = struct.unpack_from("<Q", buf, p)
+            p += 8
+            if p + n > end:
+                raise ValueError("chunk records run past the chunk record")
+            data = _decompress(comp, bytes(buf[p:p + n]), usize)
+        except Exception as exc:  # noqa: BLE001 - any failure here is damage
+            raise _Damage(f"corrupt chunk: {exc}", offset) from None
+        if len(data) != usize:
+            raise _Damage(f"corrupt chunk: {len(data)} bytes after decompression, header says {usize}",
+                          offset)
+        if crc != 0 and zlib.crc32(data) != crc:
+            raise _Damage("corrupt chunk: CRC mismatch", offset)
+        self.res.chunks += 1
+        self.res.compressions.add(comp or "none")
+        cids, times, starts, ends = [], [], [], []
+        q, n = 0, len(data)
+        unpack_msg, unpack_rec = _MSG.unpack_from, _REC.unpack_from
+        try:
+            while q < n:
+                if q + 9 > n:
+                    raise ValueError("record header runs past chunk end")
+                op, length = unpack_rec(data, q)
+                body = q + 9
+                stop = body + length
+                if stop > n:
+                    raise ValueError("record runs past chunk end")
+                if op == OP_MESSAGE:
+                    if length < 22:
+                        raise ValueError("message record too short")
+                    _, _, c, _, lt = unpack_msg(data, q)
+                    cids.append(c)
+                    times.append(lt)
+                    starts.append(body + 22)
+                    ends.append(stop)
+                elif op in (OP_SCHEMA, OP_CHANNEL):
+                    self._messages(data, cids, times, starts, ends)
+                    cids, times, starts, ends = [], [], [], []
+                    self._definition(op, data, body, stop)
+                q = stop
+        except (ValueError, struct.error) as exc:
+            raise _Damage(f"corrupt chunk: {exc}", offset) from None
+        self._messages(data, cids, times, starts, ends)
+
+    # -- the data section ------------------------------------------------------------
+    def run(self) -> ScanResult:
+        r = self.res
+        with open(r.path, "rb") as f:
+            head = f.read(8)
+            if head != MAGIC:
+                raise InputError(f"{r.path}: not an MCAP file (bad magic); pass an MCAP or CSV log")
+            buf, base, pos = b"", 8, 0  # buf[0] is file offset `base`
+            pending = ([], [], [], [])  # un-chunked messages of the current block
+            try:
+                while True:
+                    if len(buf) - pos < 9:
+                        self._messages(buf, *pending)
+                        pending = ([], [], [], [])
+                        buf, base, pos = buf[pos:] + f.read(_BLOCK), base + pos, 0
+                        if len(buf) == 0:
+                            raise _Damage("file ends without footer (writer did not finish?)",
+                                          base)
+                        if len(buf) < 9:
+                            raise _Damage("truncated record header", base)
+                    op, length = _REC.unpack_from(buf, pos)
+                    rec_off = base + pos
+                    if rec_off + 9 + length > r.size:
+                        raise _Damage(f"truncated record (opcode 0x{op:02x}, {length} bytes)",
+                                      rec_off)
+                    if pos + 9 + length > len(buf):
+                        self._messages(buf, *pending)
+                        pending = ([], [], [], [])
+                        need = 9 + length - (len(buf) - pos)
+                        buf = buf[pos:] + f.read(max(need, _BLOCK))
+                        base, pos = rec_off, 0
+                    body, stop = pos + 9, pos + 9 + length
+                    try:
+                        if op == OP_MESSAGE:
+                            if length < 22:
+                                raise ValueError("message record too short")
+                            _, _, c, _, lt = _MSG.unpack_from(buf, pos)
+                            for lst, v in zip(pending, (c, lt, body + 22, stop)):
+                                lst.append(v)
+                        elif op == OP_CHUNK:
+                            self._messages(buf, *pending)
+                            pending = ([], [], [], [])
+                            self._chunk(buf, body, stop, rec_off)
+                        elif op in (OP_SCHEMA, OP_CHANNEL):
+                            self._messages(buf, *pending)
+                            pending = ([], [], [], [])
+                            self._definition(op, buf, body, stop)
+                        elif op == OP_HEADER:
+                            r.profile, p = _str(buf, body, stop)
+                            r.library, _ = _str(buf, p, stop)
+                        elif op == OP_ATTACHMENT:
+                            name, p = _str(buf, body + 16, stop)
+                            media, p = _str(buf, p, stop)
+                            (n,) = struct.unpack_from("<Q", buf, p)
+                            r.attachments.append((name, media, int(n)))
+                        elif op == OP_METADATA:
+                            name, p = _str(buf, body, stop)
+                            meta, _ = _map(buf, p, stop)
+                            r.metadata.append((name, meta))
+                        elif op == OP_FOOTER:
+                            self._messages(buf, *pending)
+                            r.footer = True
+                            break
+                    except (ValueError, struct.error) as exc:
+                        raise _Damage(f"corrupt record (opcode 0x{op:02x}): {exc}", rec_off) from None
+                    pos = stop
+            except _Damage as d:
+                self._messages(buf, *pending)
+                r.damage, r.stop_offset = d.what, d.offset
+        return r
+
+
+def scan(path, sink=None, want=None) -> ScanResult:
+    """Scan an MCAP file front to back.
+
+    ``want(channel, schema) -> bool`` selects channels whose messages go to
+    ``sink(buf, channel_id, log_time_ns, starts, ends)``; payload k is ``buf[starts[k]:ends[k]]``.
+    Damage does not raise: it is reported in ``ScanResult.damage`` / ``stop_offset``.
+    """
+    return _Scanner(path, sink, want).run()
+
+
+def payloads(buf, starts, ends) -> list[bytes]:
+    """The payloads of a sink batch as bytes objects."""
+    mv = memoryview(buf)
+    return [mv[s:e].tobytes() for s, e in zip(starts.tolist(), ends.tolist())]
+
+
+def gather(buf, starts, offset: int, dtype: str) -> np.ndarray:
+    """Vectorised read of one fixed-offset field (``dtype``, e.g. '<f8') from every payload."""
+    dt = np.dtype(dtype)
+    arr = np.frombuffer(buf, dtype=np.uint8)
+    idx = (starts + offset)[:, None] + np.arange(dt.itemsize)
+    return arr[idx].copy().view(dt).reshape(-1)
