@@ -1,0 +1,54 @@
+"""``tcpest compare RUN_A RUN_B [...]``: metrics of runs side by side."""
+from __future__ import annotations
+
+HELP = "compare the metrics of two or more run folders (text, JSON, HTML)"
+DESCRIPTION = ("Side-by-side table of the metrics of two or more runs with differences and ratios "
+               "against the first, and a box plot of the TCP height errors of all. Runs without "
+               "ground truth are compared on field metrics (mean, std, peak-to-peak of y_T, rms "
+               "difference to the reference pipeline).")
+
+
+def add_arguments(p):
+    p.add_argument("runs", nargs="+", metavar="RUN_DIR", help="run folders written by `tcpest run`")
+    p.add_argument("--json", action="store_true", help="print JSON instead of the text table")
+    p.add_argument("--html", metavar="FILE", help="also write a self-contained HTML page")
+    p.add_argument("--out", metavar="DIR",
+                   help="write comparison.txt, comparison.json, comparison.html, errors_box.png into DIR")
+    p.add_argument("--force", action="store_true", help="overwrite existing output files")
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from tcpest.errors import UsageError
+    from tcpest.evaluate import compare as C
+    from tcpest.io.atomic import check_writable, write_bytes_atomic, write_text_atomic
+    from tcpest.runner import load_run
+
+    if len(args.runs) < 2:
+        raise UsageError("compare needs at least two run folders")
+    for d in args.runs:
+        if not (Path(d) / "estimates.csv").is_file():
+            raise UsageError(f"{d}: not a run folder (no estimates.csv); create one with tcpest run")
+    out = Path(args.out) if args.out else None
+    targets = [Path(args.html)] if args.html else []
+    if out:
+        targets += [out / n for n in ("comparison.txt", "comparison.json", "comparison.html", "errors_box.png")]
+    for p in targets:
+        check_writable(p, args.force)
+    loaded = [load_run(d) for d in args.runs]
+    cmp = C.compare_runs(args.runs, loaded)
+    text, js = C.to_text(cmp), C.to_json(cmp)
+    print(js if args.json else text, end="")
+    if args.html or out:
+        png = C.boxplot_png(args.runs, loaded, cmp["runs"])
+        html = C.to_html(cmp, png)
+        if args.html:
+            write_text_atomic(args.html, html, args.force)
+        if out:
+            write_text_atomic(out / "comparison.txt", text, args.force)
+            write_text_atomic(out / "comparison.json", js, args.force)
+            write_text_atomic(out / "comparison.html", html, args.force)
+            if png:
+                write_bytes_atomic(out / "errors_box.png", png, args.force)
+    return 0

@@ -1,0 +1,51 @@
+"""``tcpest regress LOG... --baseline FILE``: metrics against a stored baseline (for CI)."""
+from __future__ import annotations
+
+HELP = "re-run the pipelines on logs and check every metric against a baseline"
+DESCRIPTION = ("Re-run the pipelines on stored logs and check every metric against a baseline "
+               "with per-metric tolerances (absolute and relative). Prints what moved and by "
+               "how much. Exit 0: all within tolerance; 3: a regression; 1: a log could not be "
+               "processed; 2: usage error. --update-baseline writes a new baseline (atomically) "
+               "only when asked.")
+
+
+def add_arguments(p):
+    p.add_argument("logs", nargs="+", metavar="LOG", help="log files (CSV or MCAP)")
+    p.add_argument("--baseline", required=True, metavar="FILE", help="baseline JSON file")
+    p.add_argument("--tolerances", metavar="FILE",
+                   help="TOML [tolerances] table: metric glob -> {abs, rel} (README 'Regression tolerances')")
+    p.add_argument("--update-baseline", action="store_true",
+                   help="write the current metrics as the new baseline")
+    p.add_argument("--boom", metavar="FILE", help="boom file (default: the shipped synthetic boom)")
+    p.add_argument("--pipelines", metavar="LIST", help="comma-separated pipelines (default: the defaults)")
+    p.add_argument("--warmup", type=float, default=20.0, metavar="S",
+                   help="seconds skipped by the statistics (default 20)")
+    p.add_argument("--json-out", metavar="FILE", help="write the JSON summary to FILE")
+    p.add_argument("--all", action="store_true", help="list every metric, not only those that moved")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --json-out file")
+
+
+def run(args) -> int:
+    import json
+    import sys
+
+    from tcpest.boom import load_boom
+    from tcpest.errors import UsageError
+    from tcpest.estimate.pipelines import parse_pipelines
+    from tcpest.evaluate.regress import format_table, regress
+    from tcpest.io.atomic import check_writable, write_text_atomic
+    from tcpest_cli.progress import Progress
+
+    if args.warmup < 0:
+        raise UsageError("--warmup must be >= 0")
+    boom = load_boom(args.boom)
+    pipelines = parse_pipelines(args.pipelines)
+    if args.json_out:
+        check_writable(args.json_out, args.force)
+    with Progress(len(args.logs), "regress", quiet=len(args.logs) < 2) as bar:
+        summary = regress(args.logs, args.baseline, boom, pipelines, warmup=args.warmup,
+                          tolerances=args.tolerances, update=args.update_baseline, progress=bar.update)
+    sys.stdout.write(format_table(summary, show_all=args.all))
+    if args.json_out:
+        write_text_atomic(args.json_out, json.dumps(summary, indent=1) + "\n", args.force)
+    return summary["exit_code"]

@@ -1,0 +1,24 @@
+"""``tcpest report RUN_DIR``: HTML + Markdown report of a run folder."""
+from __future__ import annotations
+
+HELP = "write report.html and report.md (+ figures/) into a run folder"
+DESCRIPTION = ("Write a self-contained report.html (figures embedded), report.md with figures/*.png "
+               "beside it, into the run folder made by `tcpest run`. Sections: header, key figures "
+               "(colour bands from --thresholds), the paper's figures, data quality, and for logs "
+               "without ground truth the pipelines against each other.")
+
+
+def add_arguments(p):
+    p.add_argument("run_dir", metavar="RUN_DIR", help="run folder written by `tcpest run --out`")
+    p.add_argument("--thresholds", metavar="FILE",
+                   help="TOML file with [thresholds] rmse/dyn_rmse/max_abs/p95_abs/bias = "
+                        "[green_max, orange_max] in m (README 'Report thresholds')")
+    p.add_argument("--force", action="store_true", help="overwrite an existing report")
+
+
+def run(args) -> int:
+    from tcpest.report import build_report
+    out = build_report(args.run_dir, thresholds=args.thresholds, force=args.force)
+    print(f"wrote {out['html']}")
+    print(f"wrote {out['md']} (+ {len(out['figures'])} figures in {out['html'].parent / 'figures'})")
+    return 0

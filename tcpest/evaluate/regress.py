@@ -1,0 +1,297 @@
+"""Regression check of the pipelines' metrics against a stored baseline (``tcpest regress``).
+
+Every metric is a flat key ``"<pipeline>.<quantity>.<statistic>"`` (see
+:func:`tcpest.evaluate.compare.flat_metrics`; logs without truth use ``field_metrics``). A metric
+*regresses* when it is worse than the baseline by more than its tolerance
+``max(abs, rel * |baseline|)``:
+
+- error statistics (rmse, mae, max_abs, p95_abs, p99_abs, std and their dyn_ forms, rms_diff_ref):
+  worse = larger;
+- ``bias``: worse = larger |bias|;
+- every other number (means, amplitudes, counts): any change beyond tolerance in either direction.
+
+A metric present in the baseline but missing now regresses; a new metric is reported only.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import fnmatch
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from tcpest.errors import ConfigError, UsageError
+
+BASELINE_FORMAT = "tcpest-regress-baseline"
+LOWER_IS_BETTER = ("rmse", "mae", "max_abs", "p95_abs", "p99_abs", "std", "rms_diff_ref")
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """Allowed worsening of a metric: max(abs, rel * |baseline|)."""
+
+    abs: float = 1e-3  # in the metric's unit (m for heights, rad for inclinations)
+    rel: float = 0.02  # fraction of |baseline|
+
+    def allowed(self, base: float) -> float:
+        return max(self.abs, self.rel * abs(base))
+
+
+#: Built-in rules (glob on the metric key -> tolerance); the first match wins, user rules first.
+DEFAULT_RULES: tuple[tuple[str, Tolerance], ...] = (
+    ("*.theta*.*", Tolerance(abs=1e-4, rel=0.02)),  # rad (0.006 deg)
+    ("*max_abs", Tolerance(abs=2e-3, rel=0.05)),  # m, single samples move more
+    ("*", Tolerance(abs=1e-3, rel=0.02)),  # m
+)
+
+
+def direction(key: str) -> str:
+    """'lower' (error statistic), 'abs' (bias) or 'both' for a metric key."""
+    stat = key.rsplit(".", 1)[-1]
+    base = stat[4:] if stat.startswith("dyn_") else stat
+    if base in LOWER_IS_BETTER:
+        return "lower"
+    if base == "bias":
+        return "abs"
+    return "both"
+
+
+def load_tolerances(path: str | Path | None) -> list[tuple[str, Tolerance]]:
+    """Rules from a TOML file (user rules first, then the defaults).
+
+    Format: a table ``[tolerances]`` whose keys are globs on the metric key (or ``default``)
+    and whose values are inline tables ``{abs = ..., rel = ...}``::
+
+        [tolerances]
+        "*.y_tcp.rmse" = {abs = 0.0005, rel = 0.01}
+        "cf.*" = {rel = 0.05}
+        default = {abs = 0.002, rel = 0.03}
+    """
+    rules = list(DEFAULT_RULES)
+    if path is None:
+        return rules
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"{p}: tolerances file not found; pass an existing TOML file")
+    try:
+        data = tomllib.loads(p.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{p}: not a valid TOML tolerances file ({exc})") from None
+    table = data.get("tolerances")
+    if not isinstance(table, dict):
+        raise ConfigError(f"{p}: missing table [tolerances] (keys: metric globs or 'default')")
+    user, default = [], None
+    for pat, val in table.items():
+        if not isinstance(val, dict) or not val or set(val) - {"abs", "rel"}:
+            raise ConfigError(f"{p}: tolerance {pat!r} must be an inline table {{abs = ..., rel = ...}}")
+        for k, v in val.items():
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or v < 0:
+                raise ConfigError(f"{p}: tolerance {pat!r}.{k} must be a number >= 0, got {v!r}")
+        tol = Tolerance(**{"abs": 0.0, "rel": 0.0, **{k: float(v) for k, v in val.items()}})
+        if pat == "default":
+            default = tol
+        else:
+            user.append((pat, tol))
+    if default is not None:
+        rules = [r for r in rules if r[0] != "*"] + [("*", default)]
+    return user + rules
+
+
+def tolerance_for(key: str, rules) -> Tolerance:
+    for pat, tol in rules:
+        if fnmatch.fnmatchcase(key, pat):
+            return tol
+    return Tolerance()
+
+
+def check_metric(key: str, base: float | None, cur: float | None, tol: Tolerance) -> dict:
+    """One row: baseline, current, delta, rel change, allowed, status.
+
+    status: 'ok', 'changed' (moved within tolerance), 'improved', 'regression', 'new', 'missing'.
+    """
+    row = {"metric": key, "baseline": base, "current": cur, "delta": None, "rel": None,
+           "allowed": None, "status": "ok"}
+    if base is None:
+        row["status"] = "new"
+        return row
+    if cur is None or not math.isfinite(cur):
+        row["status"] = "missing" if cur is None else "regression"
+        return row
+    allowed = tol.allowed(base)
+    delta = cur - base
+    row.update(delta=delta, allowed=allowed, rel=(delta / abs(base)) if base else None)
+    d = direction(key)
+    worse = {"lower": delta, "abs": abs(cur) - abs(base), "both": abs(delta)}[d]
+    better = {"lower": -delta, "abs": abs(base) - abs(cur), "both": 0.0}[d]
+    if worse > allowed:
+        row["status"] = "regression"
+    elif better > allowed:
+        row["status"] = "improved"
+    elif delta != 0:
+        row["status"] = "changed"
+    return row
+
+
+def compare_to_baseline(base: dict[str, float], cur: dict[str, float], rules) -> list[dict]:
+    """Rows for every metric of the baseline and of the current run."""
+    keys = list(base) + [k for k in cur if k not in base]
+    return [check_metric(k, base.get(k), cur.get(k), tolerance_for(k, rules)) for k in keys]
+
+
+def sha256_file(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def load_baseline(path: str | Path) -> dict:
+    p = Path(path)
+    if not p.is_file():
+        raise UsageError(f"{p}: baseline not found; create it with --update-baseline")
+    try:
+        data = json.loads(p.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise UsageError(f"{p}: not a JSON baseline ({exc}); recreate it with --update-baseline") from None
+    if data.get("format") != BASELINE_FORMAT or not isinstance(data.get("logs"), dict):
+        raise UsageError(f"{p}: not a tcpest regress baseline; recreate it with --update-baseline")
+    return data
+
+
+def log_key(path) -> str:
+    """Baseline key of a log: its file name (so a baseline works from any checkout)."""
+    return Path(path).name
+
+
+def measure_log(path, boom, pipelines, warmup: float) -> dict:
+    """Run the pipelines on one log; {"metrics": flat dict, "kind", "sha256", "notes"}."""
+    from tcpest.evaluate.compare import field_metrics, flat_metrics
+    from tcpest.io import read_log
+    from tcpest.runner import run_pipelines
+    log = read_log(path, boom)
+    run = run_pipelines(log, boom, pipelines, warmup=warmup)
+    flat, kind = flat_metrics(run.metrics), "truth"
+    if not flat:
+        heights = {p: r.y_tcp for p, r in run.results.items()}
+        flat, kind = field_metrics(log.t, heights, warmup), "field"
+    return {"metrics": flat, "kind": kind, "sha256": sha256_file(path), "notes": list(run.notes)}
+
+
+def regress(logs, baseline_path, boom, pipelines, warmup=20.0, tolerances=None, update=False,
+            progress=None) -> dict:
+    """Re-run and check every log; returns the JSON summary (``exit_code`` 0, 1 or 3).
+
+    With ``update`` a new baseline is written (atomically) from the current metrics, keeping the
+    entries of logs not re-run here; the check against an existing baseline is still reported.
+    """
+    from tcpest import __version__
+    from tcpest.io.atomic import write_text_atomic
+    rules = load_tolerances(tolerances)
+    keys = [log_key(p) for p in logs]
+    dup = {k for k in keys if keys.count(k) > 1}
+    if dup:
+        raise UsageError(f"logs with the same file name cannot share a baseline: {', '.join(sorted(dup))}")
+    bpath = Path(baseline_path)
+    baseline = load_baseline(bpath) if (bpath.exists() or not update) else None
+    if baseline is not None and not update:
+        missing = [k for k in keys if k not in baseline["logs"]]
+        if missing:
+            raise UsageError(f"{bpath}: no baseline for {', '.join(missing)}; add it with --update-baseline")
+    results, new_entries = [], {}
+    for n, (path, key) in enumerate(zip(logs, keys)):
+        entry = {"log": str(path), "key": key, "status": "ok", "error": None, "rows": []}
+        try:
+            m = measure_log(path, boom, pipelines, warmup)
+        except Exception as exc:  # noqa: BLE001 - one failing log is a processing error, not a crash
+            entry.update(status="error", error=f"{type(exc).__name__}: {exc}")
+            results.append(entry)
+            if progress:
+                progress(n + 1)
+            continue
+        new_entries[key] = {"sha256": m["sha256"], "kind": m["kind"], "metrics": m["metrics"]}
+        entry["kind"] = m["kind"]
+        old = (baseline or {}).get("logs", {}).get(key)
+        if old is not None:
+            if old.get("sha256") and old["sha256"] != m["sha256"]:
+                entry["warning"] = "the log file differs from the one the baseline was made from"
+            entry["rows"] = compare_to_baseline(old.get("metrics", {}), m["metrics"], rules)
+            if any(r["status"] in ("regression", "missing") for r in entry["rows"]):
+                entry["status"] = "regression"
+        else:
+            entry["status"] = "new"
+        results.append(entry)
+        if progress:
+            progress(n + 1)
+    errors = any(e["status"] == "error" for e in results)
+    regressions = any(e["status"] == "regression" for e in results)
+    summary = {
+        "format": "tcpest-regress-summary", "version": 1, "baseline": str(bpath),
+        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "tcpest_version": __version__, "pipelines": list(pipelines), "warmup": warmup,
+        "tolerances": [{"match": p, "abs": t.abs, "rel": t.rel} for p, t in rules],
+        "logs": results, "updated_baseline": False,
+    }
+    if update and not errors:
+        logs_out = dict((baseline or {}).get("logs", {}))
+        logs_out.update(new_entries)
+        doc = {"format": BASELINE_FORMAT, "version": 1, "created": summary["date"],
+               "tcpest_version": __version__, "pipelines": list(pipelines), "warmup": warmup,
+               "boom": getattr(boom, "source", ""), "logs": logs_out}
+        write_text_atomic(bpath, json.dumps(_clean(doc), indent=1) + "\n", force=True)
+        summary["updated_baseline"] = True
+    summary["exit_code"] = 1 if errors else (3 if regressions and not update else 0)
+    summary["status"] = {0: "ok", 1: "error", 3: "regression"}[summary["exit_code"]]
+    return _clean(summary)
+
+
+def _clean(o):
+    """JSON-safe copy: NaN/inf -> None."""
+    if isinstance(o, dict):
+        return {k: _clean(v) for k, v in o.items()}
+    if isinstance(o, list):
+        return [_clean(v) for v in o]
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    return o
+
+
+def format_table(summary: dict, show_all: bool = False) -> str:
+    """Text table of what moved (every metric with delta != 0, or all) and by how much."""
+    lines = []
+    for e in summary["logs"]:
+        head = f"{e['key']}: {e['status'].upper()}"
+        if e.get("error"):
+            head += f" ({e['error']})"
+        if e.get("warning"):
+            head += f" [warning: {e['warning']}]"
+        if e["status"] == "new":
+            head += " (not in the baseline)"
+        lines.append(head)
+        rows = [r for r in e["rows"] if show_all or r["status"] != "ok"]
+        if not rows:
+            if e["rows"]:
+                lines.append(f"  all {len(e['rows'])} metrics identical to the baseline")
+            continue
+        rows.sort(key=lambda r: (r["status"] != "regression", -abs(r["rel"] or 0)))
+        tab = [["metric", "baseline", "current", "delta", "rel", "allowed", "status"]]
+        fmt = lambda v, f="{:.5g}": "–" if v is None else f.format(v)
+        for r in rows:
+            tab.append([r["metric"], fmt(r["baseline"]), fmt(r["current"]), fmt(r["delta"], "{:+.3g}"),
+                        fmt(None if r["rel"] is None else 100 * r["rel"], "{:+.2f} %"),
+                        fmt(r["allowed"], "{:.3g}"), r["status"]])
+        w = [max(len(x) for x in col) for col in zip(*tab)]
+        for i, row in enumerate(tab):
+            lines.append("  " + "  ".join(x.ljust(w[j]) if j in (0, 6) else x.rjust(w[j]) for j, x in enumerate(row)))
+            if i == 0:
+                lines.append("  " + "  ".join("-" * x for x in w))
+        n_ok = sum(r["status"] in ("ok", "changed") for r in e["rows"])
+        lines.append(f"  {n_ok}/{len(e['rows'])} metrics within tolerance")
+    verdict = {0: "all metrics within tolerance", 1: "processing error", 3: "REGRESSION"}[summary["exit_code"]]
+    if summary.get("updated_baseline"):
+        verdict += f"; baseline written to {summary['baseline']}"
+    lines.append(f"regress: {verdict}")
+    return "\n".join(lines) + "\n"
