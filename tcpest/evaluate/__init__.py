@@ -1,0 +1,1 @@
+"""Evaluation of estimates against ground truth: error statistics, comparisons, regressions."""

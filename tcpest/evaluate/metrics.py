@@ -1,0 +1,133 @@
+"""Error statistics of the estimates against ground truth (the content of metrics.json).
+
+Definitions (err = estimate - truth, after the warm-up):
+``rmse`` sqrt(mean err^2); ``mae`` mean |err|; ``max_abs`` max |err|; ``p95_abs``/``p99_abs``
+percentiles of |err|; ``bias`` mean err; ``std`` standard deviation of err (ddof 0); ``n``
+number of finite samples used. ``dyn_*``: the same for the *dynamic error*, err after the
+high-pass s/(s + w_HP) of eq. (21) (w_HP = 1 rad/s, bilinear, started in steady state), i.e.
+the error of the height *variations* the paper's controller uses. Movement amplitude: the
+peak-to-peak of a signal in consecutive windows of one pumping period 1/f_pump (0.3 Hz).
+Heights in m, inclinations in rad. Pure numerics: no file I/O.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from tcpest.errors import UsageError
+from tcpest.estimate.filters import Section, run_section
+
+STAT_KEYS = ("rmse", "mae", "max_abs", "p95_abs", "p99_abs", "bias", "std", "n")
+W_HP = 1.0  # rad/s, eq. (21)
+F_PUMP = 0.3  # Hz, pumping cycle of the paper
+
+
+def error_stats(err) -> dict:
+    """rmse, mae, max_abs, p95_abs, p99_abs, bias, std and n of an error signal (NaN skipped)."""
+    e = np.asarray(err, float).ravel()
+    e = e[np.isfinite(e)]
+    if e.size == 0:
+        return {k: (0 if k == "n" else None) for k in STAT_KEYS}
+    a = np.abs(e)
+    p95, p99 = np.percentile(a, [95, 99])
+    return {"rmse": float(np.sqrt(np.mean(e * e))), "mae": float(a.mean()),
+            "max_abs": float(a.max()), "p95_abs": float(p95), "p99_abs": float(p99),
+            "bias": float(e.mean()), "std": float(e.std()), "n": int(e.size)}
+
+
+def highpass_section(fs: float, w_hp: float = W_HP) -> Section:
+    """Bilinear s/(s + w_HP) at fs Hz, eq. (21)."""
+    return Section.bilinear([1.0, 0.0], [1.0, w_hp], fs)
+
+
+def dynamic_error(err, fs: float, w_hp: float = W_HP) -> np.ndarray:
+    """err through the high-pass s/(s + w_HP) of eq. (21), bilinear, started in steady state."""
+    return run_section(highpass_section(fs, w_hp), np.asarray(err, float))
+
+
+def movement_amplitude(y, t, f_pump: float = F_PUMP) -> dict:
+    """Peak-to-peak of y in consecutive full windows of 1/f_pump s: mean, median, max, n_cycles.
+
+    Any window of one period contains one full cycle of a periodic motion, so windows need not
+    be aligned with the pumping strokes.
+    """
+    y, t = np.asarray(y, float), np.asarray(t, float)
+    period = 1.0 / f_pump
+    if t.size == 0 or t[-1] - t[0] < period:
+        return {"mean": None, "median": None, "max": None, "n_cycles": 0}
+    idx = np.floor((t - t[0]) / period).astype(int)
+    n_full = int((t[-1] - t[0]) // period)
+    pp = []
+    for k in range(n_full):
+        seg = y[idx == k]
+        seg = seg[np.isfinite(seg)]
+        if seg.size:
+            pp.append(seg.max() - seg.min())
+    pp = np.array(pp)
+    if pp.size == 0:
+        return {"mean": None, "median": None, "max": None, "n_cycles": 0}
+    return {"mean": float(pp.mean()), "median": float(np.median(pp)), "max": float(pp.max()),
+            "n_cycles": int(pp.size)}
+
+
+def _piecewise_dynamic(err, log, w_hp):
+    out = np.empty_like(err)
+    for sl in log.pieces():
+        out[sl] = dynamic_error(err[sl], log.fs, w_hp)
+    return out
+
+
+def signal_stats(est, truth, log, mask, w_hp: float = W_HP) -> dict:
+    """Error statistics and dyn_* statistics of est - truth over mask (dynamic error piecewise)."""
+    err = np.asarray(est, float) - np.asarray(truth, float)
+    out = error_stats(err[mask])
+    dyn = error_stats(_piecewise_dynamic(err, log, w_hp)[mask])
+    out.update({f"dyn_{k}": v for k, v in dyn.items()})
+    return out
+
+
+def warmup_mask(t, warmup: float) -> np.ndarray:
+    """Samples at least ``warmup`` s after the first one; UsageError if none remain."""
+    t = np.asarray(t, float)
+    if warmup < 0:
+        raise UsageError(f"--warmup must be >= 0 s, got {warmup:g}")
+    mask = t >= t[0] + warmup
+    if not mask.any():
+        raise UsageError(f"warm-up of {warmup:g} s is not shorter than the log "
+                         f"({t[-1] - t[0]:.3g} s); use a smaller --warmup")
+    return mask
+
+
+def compute_metrics(log, results: dict, warmup: float = 20.0, w_hp: float = W_HP,
+                    f_pump: float = F_PUMP) -> dict | None:
+    """metrics.json content {"pipelines": {P: {"y_tcp": {...}, "theta1": {...}}}, "evaluation": ...}.
+
+    None when the log has no ``true_y_tcp``. Each y_tcp block: the statistics above, dyn_*,
+    and the movement amplitude (``amp_true``, ``amp_est``: mean peak-to-peak per pumping
+    window, m; ``amp_ratio`` = amp_est / amp_true; ``n_cycles``). theta{i} blocks only for
+    per-segment pipelines when true_theta{i} is present. The runner adds "log" and "parameters".
+    """
+    if not log.has_truth:
+        return None
+    mask = warmup_mask(log.t, warmup)
+    y_true = log.truth["true_y_tcp"]
+    theta_true = log.true_theta()
+    amp_true = movement_amplitude(y_true[mask], log.t[mask], f_pump)
+    out = {}
+    for name, res in results.items():
+        block = {"y_tcp": signal_stats(res.y_tcp, y_true, log, mask, w_hp)}
+        amp_est = movement_amplitude(res.y_tcp[mask], log.t[mask], f_pump)
+        ratio = (amp_est["mean"] / amp_true["mean"]
+                 if amp_true["mean"] and amp_est["mean"] is not None else None)
+        block["y_tcp"].update({"amp_true": amp_true["mean"], "amp_est": amp_est["mean"],
+                               "amp_ratio": ratio, "n_cycles": amp_true["n_cycles"]})
+        if "true_x_tcp" in log.truth:
+            block["x_tcp"] = signal_stats(res.x_tcp, log.truth["true_x_tcp"], log, mask, w_hp)
+        if res.theta is not None and theta_true is not None:
+            for i in range(theta_true.shape[1]):
+                block[f"theta{i + 1}"] = signal_stats(res.theta[:, i], theta_true[:, i], log,
+                                                      mask, w_hp)
+        out[name] = block
+    return {"pipelines": out,
+            "evaluation": {"warmup_s": float(warmup), "w_hp": float(w_hp), "f_pump": float(f_pump),
+                           "n_samples": int(mask.sum()),
+                           "units": {"y_tcp": "m", "x_tcp": "m", "theta": "rad"}}}

@@ -1,0 +1,250 @@
+"""Run estimator pipelines over a log and write/read the run folder (``tcpest run``).
+
+A run folder holds ``estimates.csv`` (t, per pipeline P: y_tcp_P, x_tcp_P, theta{i}_P,
+channels {name}_P, e.g. bias{i}_observer; truth columns copied), ``metrics.json`` (only with
+ground truth), ``estimates.mcap`` (JSON channels /tcpest/estimate/<P> and /tcpest/truth) and
+``run.json`` (everything needed to describe and report the run without re-running it).
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import math
+import platform
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from tcpest.boom import Boom
+from tcpest.errors import EstimatorError, InputError
+from tcpest.estimate.params import check_params, params_from_dict, PARAM_CLASSES
+from tcpest.estimate.pipelines import get_pipeline
+from tcpest.estimate.result import PipelineResult
+from tcpest.io.atomic import atomic_dir
+from tcpest.log import SensorLog
+
+NO_TRUTH_NOTE = "log has no ground truth (true_y_tcp): no error statistics, metrics.json not written"
+
+
+@dataclass
+class RunResult:
+    """Everything one run produced; written by :func:`write_run`."""
+
+    log: SensorLog
+    boom: Boom
+    pipelines: list[str]
+    results: dict[str, PipelineResult]
+    metrics: dict | None  # the metrics.json content (None without truth)
+    parameters: dict  # every parameter used, per pipeline
+    warmup: float  # s
+    notes: list[str] = field(default_factory=list)
+
+
+def _pipeline_params(name: str, params: dict):
+    """What pipeline ``name`` receives: a validated dataclass for ours, the raw table otherwise."""
+    if name in PARAM_CLASSES:
+        return params_from_dict(name, params.get(name), observer=params.get("observer"))
+    return params.get(name)
+
+
+def run_pipelines(log: SensorLog, boom: Boom, pipelines, params: dict | None = None,
+                  warmup: float = 20.0, skip_unavailable: bool = False) -> RunResult:
+    """Run the named pipelines on ``log`` and compute metrics (when the log has truth).
+
+    ``params``: {pipeline: table} as read by :func:`tcpest.estimate.params.load_params`; cf/cf3
+    inherit the [observer] gains. With ``skip_unavailable`` a pipeline that cannot run on this
+    log (e.g. cf without a TCP accelerometer) is skipped with a note instead of an error.
+    """
+    from tcpest.evaluate.metrics import compute_metrics, warmup_mask
+    boom.check_segments(log.n_segments, log.meta.source)
+    if log.n_samples < 2:
+        raise InputError(f"{log.meta.source}: log has {log.n_samples} samples; need at least 2")
+    params = check_params(params or {}, "parameters")
+    if log.has_truth:
+        warmup_mask(log.t, warmup)  # fail before the estimators run
+    results, notes, used = {}, [], []
+    for name in pipelines:
+        fn = get_pipeline(name)
+        try:
+            res = fn(log, boom, _pipeline_params(name, params))
+        except EstimatorError as exc:
+            if not skip_unavailable or not getattr(exc, "missing_input", False):
+                raise
+            notes.append(f"pipeline {name} skipped: {exc}")
+            continue
+        results[name] = res
+        used.append(name)
+    if not results:
+        raise EstimatorError(f"{log.meta.source}: no pipeline could run on this log "
+                             f"({'; '.join(notes)})")
+    metrics = compute_metrics(log, results, warmup)
+    if metrics is None:
+        notes.append(NO_TRUTH_NOTE)
+    parameters = {n: r.info.get("parameters", {}) for n, r in results.items()}
+    if metrics is not None:
+        metrics["log"] = log_summary(log)
+        metrics["parameters"] = parameters
+    return RunResult(log=log, boom=boom, pipelines=used, results=results, metrics=metrics,
+                     parameters=parameters, warmup=float(warmup), notes=notes)
+
+
+def file_sha256(path) -> str | None:
+    """SHA-256 of a file, or None when ``path`` is not a readable file (e.g. an in-memory log)."""
+    try:
+        p = Path(path)
+        if not p.is_file():
+            return None
+        h = hashlib.sha256()
+        with p.open("rb") as fh:
+            for chunk in iter(lambda: fh.read(1 << 20), b""):
+                h.update(chunk)
+        return h.hexdigest()
+    except (OSError, ValueError):
+        return None
+
+
+def log_summary(log: SensorLog) -> dict:
+    """The "log" block of metrics.json / run.json."""
+    return {"source": log.meta.source, "sha256": file_sha256(log.meta.source),
+            "format": log.meta.format, "n_samples": log.n_samples, "duration": log.duration,
+            "fs": log.fs, "dt": log.dt, "n_segments": log.n_segments,
+            "imus": [f"imu{i}" for i in range(1, log.n_segments + 1)]
+            + (["tcp"] if log.has_tcp else []),
+            "tcp_omega": log.tcp_omega is not None, "truth": sorted(log.truth),
+            "gaps": [{"index": g.index, "t_before": g.t_before, "t_after": g.t_after}
+                     for g in log.meta.gaps]}
+
+
+def estimate_columns(run: RunResult) -> dict[str, np.ndarray]:
+    """The columns of estimates.csv, in order."""
+    cols = {"t": run.log.t}
+    for name, r in run.results.items():
+        cols[f"y_tcp_{name}"] = r.y_tcp
+        cols[f"x_tcp_{name}"] = r.x_tcp
+        if r.theta is not None:
+            for i in range(r.theta.shape[1]):
+                cols[f"theta{i + 1}_{name}"] = r.theta[:, i]
+        for ch, arr in r.channels.items():
+            cols[f"{ch}_{name}"] = arr
+    cols.update(run.log.truth)
+    return cols
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (np.bool_,)):
+        return bool(obj)
+    if isinstance(obj, complex):
+        return [obj.real, obj.imag]
+    return obj
+
+
+def _versions() -> dict:
+    from importlib.metadata import PackageNotFoundError, version
+    out = {"python": platform.python_version()}
+    for pkg in ("tcpest", "numpy", "scipy", "pandas", "filterpy", "mcap"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def run_info(run: RunResult) -> dict:
+    """The run.json content."""
+    log, boom = run.log, run.boom
+    return _jsonable({
+        "tcpest_run": 1,
+        "versions": _versions(),
+        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "command": sys.argv,
+        "log": {**log_summary(log), "time_base": log.meta.time_base, "units": log.meta.units,
+                "warnings": log.meta.warnings, "nan_counts": log.meta.nan_counts,
+                "channel_info": log.meta.channel_info, "attrs": log.meta.attrs},
+        "boom": {"source": boom.source, "label": boom.label, "synthetic": boom.synthetic,
+                 "base_height": boom.base_height, "segment_lengths": list(boom.segment_lengths),
+                 "imu_positions": [boom.imu_fraction(i) for i in range(1, boom.n_segments + 1)]},
+        "pipelines": run.pipelines,
+        "parameters": run.parameters,
+        "info": {n: r.info for n, r in run.results.items()},
+        "runtime_s": {n: r.runtime_s for n, r in run.results.items()},
+        "warmup": run.warmup,
+        "notes": run.notes,
+        "has_truth": run.metrics is not None,
+        "files": ["estimates.csv", "estimates.mcap", "run.json"]
+        + (["metrics.json"] if run.metrics is not None else []),
+    })
+
+
+def write_run(run: RunResult, out_dir, force: bool = False) -> Path:
+    """Write the run folder atomically (either complete or not at all); returns its path."""
+    import pandas as pd
+    out = Path(out_dir)
+    try:
+        from tcpest.io.mcap_json import write_series
+    except ImportError:  # the JSON-MCAP writer is not part of this build
+        write_series = None
+        run.notes.append("estimates.mcap not written: tcpest.io.mcap_json is not available")
+    info = run_info(run)
+    if write_series is None:
+        info["files"].remove("estimates.mcap")
+    cols = estimate_columns(run)
+    with atomic_dir(out, force) as tmp:
+        _umask_mode(tmp, 0o777)
+        pd.DataFrame(cols).to_csv(tmp / "estimates.csv", index=False, float_format="%.10g")
+        if run.metrics is not None:
+            (tmp / "metrics.json").write_text(json.dumps(_jsonable(run.metrics), indent=1) + "\n")
+        topics = {}
+        for name, r in run.results.items():
+            fields = {"y_tcp": r.y_tcp, "x_tcp": r.x_tcp}
+            if r.theta is not None:
+                fields.update({f"theta{i + 1}": r.theta[:, i] for i in range(r.theta.shape[1])})
+            fields.update(r.channels)
+            topics[f"/tcpest/estimate/{name}"] = fields
+        if run.log.truth:
+            topics["/tcpest/truth"] = dict(run.log.truth)
+        if write_series is not None:
+            write_series(tmp / "estimates.mcap", run.log.t, topics, force=True,
+                         metadata={"source": str(run.log.meta.source),
+                                   "pipelines": ",".join(run.pipelines)})
+        (tmp / "run.json").write_text(json.dumps(info, indent=1) + "\n")
+        for f in tmp.iterdir():
+            _umask_mode(f, 0o666)
+    return out
+
+
+def _umask_mode(path: Path, mode: int) -> None:
+    """Give a temp-created file/folder the permissions a normal create would (mode & ~umask)."""
+    import os
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, mode & ~umask)
+
+
+def load_run(out_dir) -> dict:
+    """Read a run folder: {"estimates": DataFrame, "metrics": dict | None, "run": dict}."""
+    import pandas as pd
+    d = Path(out_dir)
+    if not (d / "run.json").is_file() or not (d / "estimates.csv").is_file():
+        raise InputError(f"{d}: not a tcpest run folder (needs run.json and estimates.csv); "
+                         "create one with `tcpest run LOG --out DIR`")
+    try:
+        run = json.loads((d / "run.json").read_text())
+        metrics = (json.loads((d / "metrics.json").read_text())
+                   if (d / "metrics.json").is_file() else None)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{d}: damaged run folder ({exc}); rerun `tcpest run` with --force") from None
+    return {"estimates": pd.read_csv(d / "estimates.csv"), "metrics": metrics, "run": run}
