@@ -1,0 +1,279 @@
+"""Simulation driver: boom mechanics + actuators + disturbance + controllers + sensors -> SensorLog.
+
+Timing: the controller and the sensors run at fs (default 100 Hz). At each sample t_k the
+sensors are read (accelerations from the equations of motion at t_k with the previous command),
+the controller computes u_k, and the state is integrated over [t_k, t_k+1] with u_k and the
+pumping force F_d(t_k) held (zero-order hold). Integration:
+
+- prescribed actuators ("ideal" velocity servo): classical fixed-step RK4 with
+  ``SimParams.substeps`` steps per sample (0 = automatic: the smallest count with
+  h * omega_max <= 2 for the highest locked mode, inside RK4's stability bound 2.78);
+- torque actuators ("hydraulic"): scipy ``solve_ivp`` per sample interval with the actuator's
+  method (e.g. "LSODA", stiff pressure dynamics) and ``SimParams.rtol/atol``.
+
+Deterministic for a seed (the noise generator is seeded, the integration is fixed).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from importlib import import_module
+from typing import Callable, Protocol
+
+import numpy as np
+
+from tcpest.boom import Boom
+from tcpest.errors import UsageError
+from tcpest.log import LogMeta, SensorLog
+from tcpest.sim.control import BoomController, ControlMode
+from tcpest.sim.disturbance import pumping_force
+from tcpest.sim.mechanics import BoomModel
+from tcpest.sim.params import SimParams, sim_params_for_boom
+from tcpest.sim.sensors import SensorGeometry, SensorNoise
+
+
+class Actuators(Protocol):
+    """Joint actuators: turn the commanded joint velocities u_cmd (N,) in rad/s into joint torques."""
+
+    n_states: int
+
+    def initial_state(self, model, q0, tau_static) -> np.ndarray: ...
+
+    def derivatives(self, x_act, q, qd, u_cmd) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def energy(self, x_act, q) -> float: ...
+
+    def outputs(self, x_act, q, qd) -> dict[str, float]: ...
+
+
+class IdealServo:
+    """Ideal velocity servo (paper section 3): joints prescribed, phi_dd = (u - phi_dot) / tau.
+
+    A first-order lag with time constant ``servo_tau`` (s, default 30 ms) keeps phi_dd a
+    function of the state. ``prescribed = True`` tells the driver to integrate only the elastic
+    coordinates' dynamics with the joint accelerations of :meth:`joint_accelerations`.
+    """
+
+    n_states = 0
+    prescribed = True
+    method = "rk4"
+
+    def __init__(self, boom: Boom, servo_tau: float = 0.03):
+        self.n = boom.n_segments
+        self.tau = float(servo_tau)
+
+    def initial_state(self, model, q0, tau_static) -> np.ndarray:
+        return np.zeros(0)
+
+    def joint_accelerations(self, phi_dot, u_cmd) -> np.ndarray:
+        return (u_cmd - phi_dot) / self.tau
+
+    def derivatives(self, x_act, q, qd, u_cmd):
+        """Not used for prescribed joints (torques follow from inverse dynamics)."""
+        return np.zeros(0), np.full(self.n, np.nan)
+
+    def energy(self, x_act, q=None) -> float:
+        return 0.0
+
+    def outputs(self, x_act, q, qd) -> dict[str, float]:
+        return {}
+
+
+#: actuator name -> "module:Class" (lazily imported)
+ACTUATORS = {
+    "ideal": "tcpest.sim.simulate:IdealServo",
+    "hydraulic": "tcpest.sim.hydraulics:HydraulicActuators",
+}
+
+
+def make_actuators(name: str, boom: Boom, params: SimParams):
+    """Instantiate actuators by registry name."""
+    if name not in ACTUATORS:
+        raise UsageError(f"unknown actuators {name!r}; use one of {', '.join(ACTUATORS)}")
+    mod_name, cls_name = ACTUATORS[name].split(":")
+    try:
+        cls = getattr(import_module(mod_name), cls_name)
+    except (ImportError, AttributeError):
+        raise UsageError(f"actuators {name!r} are not available in this build ({ACTUATORS[name]})") from None
+    if cls is IdealServo:
+        return IdealServo(boom, params.servo_tau)
+    return cls(boom)
+
+
+def _height_estimator(name: str, boom: Boom, fs: float):
+    try:
+        stream = import_module("tcpest.estimate.stream")
+    except ImportError:
+        raise UsageError("an estimator in the loop needs tcpest.estimate.stream, which this build "
+                         "lacks; use the ideal measurement (no --estimator)") from None
+    return stream.make_height_estimator(name, boom, fs)
+
+
+@dataclass
+class SimOutput:
+    """Everything a run produced: the log plus the sampled states (for tests and analysis)."""
+
+    log: SensorLog
+    model: BoomModel
+    t: np.ndarray  # (n,) s
+    q: np.ndarray  # (n, n_q)
+    qd: np.ndarray  # (n, n_q)
+    qdd: np.ndarray  # (n, n_q), at t_k with the previous command held
+    x_act: np.ndarray  # (n, n_states)
+    u: np.ndarray  # (n, N), command computed at t_k and held to t_k+1
+    F_d: np.ndarray  # (n,) N, held from t_k to t_k+1
+    tau: np.ndarray  # (n, N) N m, joint torques at t_k
+    substeps: int = 0
+    info: dict = field(default_factory=dict)
+
+
+def _rk4_substeps(model: BoomModel, q0, dt: float) -> int:
+    w_max = 2 * np.pi * float(np.max(model.modes(model.split(q0)[0])))
+    return max(1, math.ceil(dt * w_max / 2.0))
+
+
+def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMode = "damping+pd",
+                   estimator: str | None = None, seed: int = 0, actuators: str = "ideal",
+                   params: SimParams | None = None, q0=None, qd0=None, method: str | None = None,
+                   progress: Callable[[float], None] | None = None,
+                   attrs: dict | None = None) -> SimOutput:
+    """Simulate the boom held at pose phi (rad) for ``duration`` s; see the module docstring.
+
+    q0/qd0 override the initial state (default: static equilibrium at phi, at rest).
+    """
+    params = params or sim_params_for_boom(boom)
+    sp = params.sensors
+    model = BoomModel(boom, params)
+    N, n_q = model.n, model.n_q
+    phi = np.asarray(phi, dtype=float)
+    if phi.shape != (N,):
+        raise UsageError(f"pose has {phi.size} joint angles but the boom has {N} segments")
+    mode = ControlMode.parse(control) if isinstance(control, str) else control
+    dt = 1.0 / sp.fs
+    n = int(round(duration * sp.fs)) + 1
+
+    q = model.static_state(phi) if q0 is None else np.array(q0, dtype=float)
+    qd = np.zeros(n_q) if qd0 is None else np.array(qd0, dtype=float)
+    act = make_actuators(actuators, boom, params)
+    prescribed = getattr(act, "prescribed", False)
+    _, tau_static = model.static_equilibrium(q[:N])
+    xa = np.asarray(act.initial_state(model, q, tau_static), dtype=float)
+    n_a = xa.size
+    geo = SensorGeometry(model)
+    noise = SensorNoise(N + 1, N, sp, seed)
+    # sign of dy_T/dphi_N at the pose: makes the PD feedback negative
+    e_n = np.zeros(n_q)
+    e_n[N - 1] = 1e-6
+    pd_sign = (model.tcp(q + e_n)[1] - model.tcp(q - e_n)[1])
+    ctrl = BoomController(N, phi, params.control, mode, sp.fs, pd_sign)
+    est = _height_estimator(estimator, boom, sp.fs) if estimator else None
+    dist = params.disturbance
+    substeps = params.substeps or (_rk4_substeps(model, q, dt) if prescribed else 0)
+    method = method or getattr(act, "method", "LSODA")
+
+    def accel(q, qd, xa, u, F):
+        """(qdd, d x_act/dt, tau)."""
+        if prescribed:
+            qdd, tau = model._prescribed(q, qd, act.joint_accelerations(qd[:N], u), F)
+            return qdd, np.zeros(0), tau
+        dxa, tau = act.derivatives(xa, q, qd, u)
+        return model.accelerations_torque(q, qd, tau, F), dxa, tau
+
+    def f_ivp(_t, x, u, F):
+        qdd, dxa, _ = accel(x[:n_q], x[n_q:2 * n_q], x[2 * n_q:], u, F)
+        return np.concatenate((x[n_q:2 * n_q], qdd, dxa))
+
+    out = {k: np.empty((n, m)) for k, m in
+           (("q", n_q), ("qd", n_q), ("qdd", n_q), ("xa", n_a), ("u", N), ("tau", N))}
+    out["F"] = np.empty(n)
+    meas = {k: np.empty((n, N + 1)) for k in ("f_xi", "f_zeta", "omega", "theta")}
+    strain_m = np.empty((n, N))
+    pos = np.empty((n, 2))
+    y_used = np.full(n, np.nan)
+    extra_out: dict[str, np.ndarray] = {}
+    u_prev = np.zeros(N)
+    F_prev = float(pumping_force(-dt, dist))
+    t0 = 0.0
+    x = np.concatenate((q, qd, xa))
+    for k in range(n):
+        t = t0 + k * dt
+        q, qd, xa = x[:n_q], x[n_q:2 * n_q], x[2 * n_q:]
+        qdd, _, tau = accel(q, qd, xa, u_prev, F_prev)
+        fr = geo.frame(q, qd, qdd)
+        f_xi, f_zeta, omega, strain = noise.apply(fr)
+        y_meas = None
+        if est is not None:
+            y_meas = float(est.update(f_xi[:N], f_zeta[:N], omega[:N], f_xi[N], f_zeta[N]))
+        elif mode in (ControlMode.DAMPING_PD, ControlMode.FIG15):
+            y_meas = float(fr.position[-1, 1])
+        u = ctrl.step(t, strain, q[:N], y_meas)
+        F = float(pumping_force(t, dist))
+        # record
+        out["q"][k], out["qd"][k], out["qdd"][k], out["xa"][k] = q, qd, qdd, xa
+        out["u"][k], out["tau"][k], out["F"][k] = u, tau, F
+        meas["f_xi"][k], meas["f_zeta"][k], meas["omega"][k] = f_xi, f_zeta, omega
+        meas["theta"][k] = fr.theta
+        strain_m[k] = strain
+        pos[k] = fr.position[-1]
+        if y_meas is not None:
+            y_used[k] = y_meas
+        for name, val in act.outputs(xa, q, qd).items():
+            extra_out.setdefault(name, np.full(n, np.nan))[k] = val
+        if progress is not None and k % 100 == 0:
+            progress(t)
+        if k == n - 1:
+            break
+        # integrate to t + dt
+        if prescribed:
+            h = dt / substeps
+            for _ in range(substeps):
+                k1 = f_ivp(0, x, u, F)
+                k2 = f_ivp(0, x + 0.5 * h * k1, u, F)
+                k3 = f_ivp(0, x + 0.5 * h * k2, u, F)
+                k4 = f_ivp(0, x + h * k3, u, F)
+                x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        else:
+            from scipy.integrate import solve_ivp
+            sol = solve_ivp(f_ivp, (t, t + dt), x, method=method, rtol=params.rtol,
+                            atol=params.atol, args=(u, F))
+            if not sol.success:
+                raise RuntimeError(f"integration failed at t = {t:.3f} s: {sol.message}")
+            x = sol.y[:, -1]
+        u_prev, F_prev = u, F
+    if progress is not None:
+        progress(duration)
+
+    t_arr = t0 + dt * np.arange(n)
+    truth = {"true_y_tcp": pos[:, 1], "true_x_tcp": pos[:, 0]}
+    for i in range(N):
+        truth[f"true_theta{i + 1}"] = meas["theta"][:, i]
+    truth["true_theta_tcp"] = meas["theta"][:, N]
+    extra = {}
+    for i in range(N):
+        extra[f"phi{i + 1}"] = out["q"][:, i]
+    for i in range(N):
+        extra[f"strain{i + 1}"] = strain_m[:, i]
+    for i in range(N):
+        extra[f"u{i + 1}"] = out["u"][:, i]
+    extra["F_d"] = out["F"]
+    if est is not None or np.isfinite(y_used).any():
+        extra["y_meas"] = y_used
+    extra.update(extra_out)
+    meta = LogMeta(source=f"<simulate {attrs.get('scenario', '') if attrs else ''}>".replace(" >", ">"),
+                   format="sim", dt=dt, time_base="simulated, uniform",
+                   attrs={"control": mode.value, "estimator": estimator or "ideal",
+                          "actuators": actuators, "seed": seed, "duration": duration,
+                          "pose_deg": [float(v) for v in np.degrees(phi)],
+                          "integrator": f"rk4 x{substeps}" if prescribed else method,
+                          **(attrs or {})})
+    log = SensorLog(t=t_arr, f_xi=meas["f_xi"][:, :N], f_zeta=meas["f_zeta"][:, :N],
+                    omega=meas["omega"][:, :N], tcp_f_xi=meas["f_xi"][:, N],
+                    tcp_f_zeta=meas["f_zeta"][:, N], tcp_omega=meas["omega"][:, N],
+                    truth=truth, extra=extra, meta=meta)
+    return SimOutput(log, model, t_arr, out["q"], out["qd"], out["qdd"], out["xa"], out["u"],
+                     out["F"], out["tau"], substeps)
+
+
+def simulate(boom: Boom, phi, duration: float, **kw) -> SensorLog:
+    """Simulated SensorLog (meta.format "sim"); keywords as :func:`run_simulation`."""
+    return run_simulation(boom, phi, duration, **kw).log
