@@ -1,0 +1,105 @@
+"""``tcpest run [LOG]``: run the estimator pipelines over a log and write a run folder."""
+from __future__ import annotations
+
+HELP = "run estimator pipelines over a log; write estimates, metrics and run info to a folder"
+DESCRIPTION = (
+    "Run the paper's estimation chain (accel, accel_lp, observer, cf, cf3 by default; also the "
+    "EKF pipelines when available) over a recorded log and write, atomically, into --out: "
+    "estimates.csv, metrics.json (only when the log has ground truth), estimates.mcap and "
+    "run.json. Prints a table of rmse, dyn_rmse (error after the high-pass of eq. 21), max_abs "
+    "and run time per pipeline. Without LOG it runs on the bundled sample log "
+    "sample_logs/pose1.csv.")
+
+#: bundled default sample log, relative to the project root
+DEFAULT_LOG = "sample_logs/pose1.csv"
+
+
+def add_arguments(p):
+    p.add_argument("log", metavar="LOG", nargs="?",
+                   help=f"CSV or MCAP log (default: the bundled {DEFAULT_LOG})")
+    p.add_argument("--boom", metavar="FILE", help="boom file (TOML); default: the shipped synthetic boom")
+    p.add_argument("--pipelines", metavar="LIST",
+                   help="comma-separated pipelines, 'all' or 'default' "
+                        "(default: accel,accel_lp,observer,cf,cf3)")
+    p.add_argument("--params", metavar="FILE",
+                   help="TOML file with one table of parameters per pipeline (README 'Params file')")
+    p.add_argument("--warmup", metavar="S", type=float, default=20.0,
+                   help="seconds at the start left out of the statistics (default 20)")
+    p.add_argument("--out", metavar="DIR", help="run folder to write (default out/run-<log stem>)")
+    p.add_argument("--force", action="store_true", help="replace an existing run folder")
+    p.add_argument("--accel-units", choices=["m/s^2", "g"], default="m/s^2",
+                   help="units of the recorded accelerations (default m/s^2)")
+    p.add_argument("--gyro-units", choices=["rad/s", "deg/s"], default="rad/s",
+                   help="units of the recorded angular rates (default rad/s)")
+    p.add_argument("--report", action="store_true",
+                   help="also write report.html / report.md into the run folder")
+    p.add_argument("--quiet", "-q", action="store_true", help="print nothing but errors")
+
+
+def default_log_path():
+    """The bundled sample log: <project root>/sample_logs/pose1.csv (editable install)."""
+    from pathlib import Path
+
+    import tcpest
+    return Path(tcpest.__file__).resolve().parent.parent / DEFAULT_LOG
+
+
+def format_table(run) -> str:
+    """The stdout summary: one line per pipeline (errors in m, run time in s)."""
+    lines = []
+    if run.metrics is not None:
+        lines.append(f"{'pipeline':12s} {'rmse_m':>9s} {'dyn_rmse_m':>11s} {'max_abs_m':>10s} {'runtime_s':>10s}")
+        for name, res in run.results.items():
+            y = run.metrics["pipelines"][name]["y_tcp"]
+            fmt = lambda v: f"{v:.4f}" if v is not None else "-"
+            lines.append(f"{name:12s} {fmt(y['rmse']):>9s} {fmt(y['dyn_rmse']):>11s} "
+                         f"{fmt(y['max_abs']):>10s} {res.runtime_s:10.3f}")
+    else:
+        lines.append(f"{'pipeline':12s} {'mean_y_m':>9s} {'std_y_m':>9s} {'runtime_s':>10s}")
+        for name, res in run.results.items():
+            import numpy as np
+            lines.append(f"{name:12s} {np.nanmean(res.y_tcp):9.4f} {np.nanstd(res.y_tcp):9.4f} "
+                         f"{res.runtime_s:10.3f}")
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from tcpest.boom import load_boom
+    from tcpest.errors import InputError
+    from tcpest.estimate.params import load_params
+    from tcpest.estimate.pipelines import parse_pipelines
+    from tcpest.io import read_log
+    from tcpest.io.atomic import check_writable
+    from tcpest.runner import run_pipelines, write_run
+
+    log_path = Path(args.log) if args.log else default_log_path()
+    if not log_path.is_file():
+        what = "log file" if args.log else "bundled sample log"
+        raise InputError(f"{log_path}: {what} not found; pass an existing CSV or MCAP log"
+                         + ("" if args.log else " (or create the sample logs, README 'Sample logs')"))
+    out = Path(args.out) if args.out else Path("out") / f"run-{log_path.stem}"
+    if out.exists() and not args.force and (not out.is_dir() or any(out.iterdir())):
+        check_writable(out, False)  # fail before the work, with the usual message
+    pipelines = parse_pipelines(args.pipelines)
+    params = load_params(args.params)
+    boom = load_boom(args.boom)
+    log = read_log(log_path, boom if args.boom else None, accel_units=args.accel_units,
+                   gyro_units=args.gyro_units)
+    run_ = run_pipelines(log, boom, pipelines, params, warmup=args.warmup,
+                         skip_unavailable=args.pipelines in (None, "default", "all"))
+    write_run(run_, out, force=args.force)
+    if not args.quiet:
+        print(f"log:  {log_path} ({log.n_samples} samples, {log.duration:.1f} s at {log.fs:.4g} Hz,"
+              f" {log.n_segments} segments)")
+        print(format_table(run_))
+        for note in run_.notes:
+            print(f"note: {note}")
+        print(f"wrote {out}/")
+    if args.report:
+        from tcpest.report import build_report
+        paths = build_report(out, log=log, force=args.force)
+        if not args.quiet:
+            print(f"wrote {paths.get('html')}")
+    return 0
