@@ -21,12 +21,13 @@ phi_i. Model, all SI unless noted (the README section "Hydraulic actuators" docu
 - Servo compensation SC_i (`servo_compensation`): the steady state of eq. (16)-(17) at piston
   velocity v gives F_L = p1 A1 - p2 A2 = p_s A1 - p_t A2 - (v / (c s_v))^2 S for extension
   (F_L = p_t A1 - p_s A2 + (...)^2 S for retraction), S = A1^3 / A_v1^2 + A2^3 / A_v2^2,
-  c = alpha sqrt(2 / rho). Solved for s_v with the measured load force F_L and the desired
-  v_d = df/dphi u_i; saturated at |s_v| <= 1. Zero command gives a closed valve, so no drift
-  term is needed (position drift is the controllers' k2 term, eq. 19).
+  c = alpha sqrt(2 / rho). Solved for s_v with the desired piston velocity v_d = df/dphi u_i
+  and the measured load force (low-passed by the pressure transducers: F_f, time constant
+  t_load); saturated at |s_v| <= 1. Zero command gives a closed valve, so no drift term is
+  needed (position drift is the controllers' k2 term, eq. 19).
 
-State ``x_act = [p1 (N, bar), p2 (N, bar), s_v (N, normalised)]``; pressures are carried in bar
-so that all states have order-one magnitudes for the integrator's tolerances.
+State ``x_act = [p1 (N, bar), p2 (N, bar), s_v (N, normalised), F_f (N, 100 kN)]``; pressures
+and force are scaled so that all states have order-one magnitudes for the integrator.
 """
 from __future__ import annotations
 
@@ -39,6 +40,8 @@ from tcpest.errors import ConfigError
 
 #: Scale of the pressure states: x_act holds pressures in bar.
 P_SCALE = 1e5
+#: Scale of the filtered load-force states (N).
+F_SCALE = 1e5
 
 
 @dataclass(frozen=True)
@@ -57,6 +60,7 @@ class HydraulicParams:
     tau_v: float = 0.02  # s, time constant of the spool lag
     dp_reg: float = 1e5  # Pa, regularisation of sqrt(dp) near dp = 0
     v_coulomb: float = 5e-3  # m/s, velocity scale of the tanh-smoothed Coulomb friction
+    t_load: float = 0.01  # s, low pass of the measured load force (pressure transducers)
     bore: tuple[float, ...] = ()  # m, piston diameter
     rod: tuple[float, ...] = ()  # m, rod diameter
     anchor_a: tuple[float, ...] = ()  # m, joint to cylinder pin on the previous body (turret for 1)
@@ -76,7 +80,7 @@ class HydraulicParams:
         return len(self.bore)
 
 
-_SCALARS = ("beta", "p_s", "p_t", "rho", "alpha", "tau_v", "dp_reg", "v_coulomb")
+_SCALARS = ("beta", "p_s", "p_t", "rho", "alpha", "tau_v", "dp_reg", "v_coulomb", "t_load")
 _PER_JOINT = tuple(f.name for f in fields(HydraulicParams) if f.name not in _SCALARS)
 
 # Synthetic defaults of the shipped 4-segment boom (README "Hydraulic actuators": how chosen).
@@ -271,9 +275,9 @@ def joint_stiffness(boom, phi, params: HydraulicParams | None = None, tau=None) 
 class HydraulicActuators:
     """Hydraulic actuators of all joints (the simulator's Actuators protocol), eq. (11)-(18).
 
-    State x_act = [p1 (N, bar), p2 (N, bar), s_v (N, normalised in [-1, 1])]; input u_cmd (N,)
-    is the desired joint angular velocity in rad/s, turned into valve commands by the servo
-    compensation.
+    State x_act = [p1 (N, bar), p2 (N, bar), s_v (N, normalised in [-1, 1]), F_f (N, 1e5 N)];
+    input u_cmd (N,) is the desired joint angular velocity in rad/s, turned into valve commands
+    by the servo compensation.
     """
 
     def __init__(self, boom, params: HydraulicParams | None = None):
@@ -285,7 +289,7 @@ class HydraulicActuators:
                               f"joints but the boom has {n} segments")
         p = self.params
         self.n = n
-        self.n_states = 3 * n
+        self.n_states = 4 * n
         self.link = CylinderLinkage(p)
         self.a1, self.a2 = _areas(p.bore, p.rod)
         self.v01 = np.asarray(p.dead_volume_1, float)
@@ -299,13 +303,14 @@ class HydraulicActuators:
         self.sc_s = self.a1 ** 3 / self.av1 ** 2 + self.a2 ** 3 / self.av2 ** 2
         self.f_ext = p.p_s * self.a1 - p.p_t * self.a2  # F_L at stall, extending
         self.f_ret = p.p_t * self.a1 - p.p_s * self.a2  # F_L at stall, retracting
-        self.sc_reg = 0.01 * p.p_s * self.a1  # N, smooth floor of the available force margin
+        self.sc_reg = 1e-3 * p.p_s * self.a1  # N, smooth floor of the available force margin
 
     # -- pieces of the model ------------------------------------------------------------------
     def split(self, x_act):
-        """(p1, p2) in Pa and s_v from a state vector."""
+        """(p1, p2) in Pa, s_v, and the filtered load force F_f in N from a state vector."""
         n = self.n
-        return x_act[:n] * P_SCALE, x_act[n:2 * n] * P_SCALE, x_act[2 * n:3 * n]
+        return (x_act[:n] * P_SCALE, x_act[n:2 * n] * P_SCALE, x_act[2 * n:3 * n],
+                x_act[3 * n:4 * n] * F_SCALE)
 
     def valve_flows(self, s_v, p1, p2):
         """Flows into chamber 1 and out of chamber 2 in m^3/s, eq. (17a)-(17b)."""
@@ -321,13 +326,22 @@ class HydraulicActuators:
         """F_R(v_p) = d_v v_p + F_c tanh(v_p / v_c) in N (term of eq. 18)."""
         return self.d_v * v_p + self.f_c * np.tanh(v_p / self.params.v_coulomb)
 
-    def servo_compensation(self, u_cmd, phi, p1, p2):
-        """Valve command s_v (N,) in [-1, 1] for desired joint velocities u_cmd (SC_i, eq. 17 inverted)."""
-        v_d = self.link.lever_arm(phi) * u_cmd
-        f_l = p1 * self.a1 - p2 * self.a2
-        margin = np.where(v_d >= 0, self.f_ext - f_l, f_l - self.f_ret)
+    def oil_stiffness(self, s_p):
+        """Oil-column stiffness at the piston k_p = beta (A1^2/V1 + A2^2/V2) in N/m."""
+        return self.params.beta * (self.a1 ** 2 / (self.v01 + self.a1 * s_p)
+                                   + self.a2 ** 2 / (self.v02 - self.a2 * s_p))
+
+    def servo_compensation(self, u_cmd, phi, p1, p2, f_load=None):
+        """Valve command s_v (N,) in [-1, 1] making the pistons move at df/dphi u_cmd (SC_i).
+
+        Eq. (17) inverted in its steady state with the load force f_load (N; default the
+        measured p1 A1 - p2 A2).
+        """
+        f_f = p1 * self.a1 - p2 * self.a2 if f_load is None else f_load
+        v_c = self.link.lever_arm(phi) * u_cmd
+        margin = np.where(v_c >= 0, self.f_ext - f_f, f_f - self.f_ret)
         margin = 0.5 * (margin + np.sqrt(margin * margin + self.sc_reg ** 2))
-        s = v_d / self.c * np.sqrt(self.sc_s / margin)
+        s = v_c / self.c * np.sqrt(self.sc_s / margin)
         return np.clip(s, -1.0, 1.0)
 
     # -- Actuators protocol -------------------------------------------------------------------
@@ -337,6 +351,7 @@ class HydraulicActuators:
         Of the pressure pairs with p1 A1 - p2 A2 = tau / f'(phi), the one the servo-compensated
         valve reaches when starting to move from rest: (p_s - p1) Av1^2/A1^2 = (p2 - p_t) Av2^2/A2^2
         (for the matched valve p1 + p2 = p_s + p_t; both directions start without a jump).
+        ``model`` is not needed (accepted for the Actuators protocol).
         """
         p = self.params
         phi = np.asarray(q0, float)[:self.n]
@@ -357,13 +372,14 @@ class HydraulicActuators:
             raise ConfigError(f"hydraulics: joint {i + 1} at {np.degrees(phi[i]):.1f} deg puts "
                               f"the piston at {s_p[i]:.3f} m outside its stroke 0..{p.stroke[i]} m; "
                               "change [hydraulics] gamma0_deg/closed_length/stroke or the pose")
-        return np.concatenate([p1 / P_SCALE, p2 / P_SCALE, np.zeros(self.n)])
+        f_l = p1 * self.a1 - p2 * self.a2
+        return np.concatenate([p1 / P_SCALE, p2 / P_SCALE, np.zeros(self.n), f_l / F_SCALE])
 
     def derivatives(self, x_act, q, qd, u_cmd):
         """(d x_act / dt, tau_joint (N,) in N m): eq. (16)-(18), spool lag, servo compensation."""
         n = self.n
         p = self.params
-        p1, p2, s_v = self.split(x_act)
+        p1, p2, s_v, f_f = self.split(x_act)
         phi = q[:n]
         jac = self.link.lever_arm(phi)
         s_p = self.link.length(phi) - self.link.closed_length
@@ -371,31 +387,39 @@ class HydraulicActuators:
         q1, q2 = self.valve_flows(s_v, p1, p2)
         dp1 = p.beta / (self.v01 + self.a1 * s_p) * (q1 - self.a1 * v_p)
         dp2 = p.beta / (self.v02 - self.a2 * s_p) * (self.a2 * v_p - q2)
-        ds_v = (self.servo_compensation(u_cmd, phi, p1, p2) - s_v) / p.tau_v
-        force = p1 * self.a1 - p2 * self.a2 - self.friction(v_p)
-        return np.concatenate([dp1 / P_SCALE, dp2 / P_SCALE, ds_v]), force * jac
+        ds_v = (self.servo_compensation(u_cmd, phi, p1, p2, f_f) - s_v) / p.tau_v
+        f_l = p1 * self.a1 - p2 * self.a2
+        df_f = (f_l - f_f) / p.t_load
+        force = f_l - self.friction(v_p)
+        dx = np.concatenate([dp1 / P_SCALE, dp2 / P_SCALE, ds_v, df_f / F_SCALE])
+        return dx, force * jac
 
     def energy(self, x_act, q) -> float:
         """Hydraulic stored energy in J, sum of V (beta (exp(p/beta) - 1) - p) over chambers."""
-        p1, p2, _ = self.split(np.asarray(x_act, float))
+        p1, p2, _, _ = self.split(np.asarray(x_act, float))
         v1, v2 = oil_volumes(self.params, self.link.piston_position(np.asarray(q, float)[:self.n]))
         beta = self.params.beta
         return float(np.sum(stored_energy(p1, v1, beta)) + np.sum(stored_energy(p2, v2, beta)))
 
-    def power_in(self, x_act, q) -> float:
+    def power_in(self, x_act, q=None) -> float:
         """Power in W the valve flows add to the stored energy: sum beta (exp(p/beta) - 1) q_in.
 
-        With it and the cylinder power F v_p, d(energy)/dt = power_in - sum (p1 A1 - p2 A2) v_p.
+        With it and the cylinder power, d(energy)/dt = power_in - sum (p1 A1 - p2 A2) v_p.
         """
-        p1, p2, s_v = self.split(np.asarray(x_act, float))
+        p1, p2, s_v, _ = self.split(np.asarray(x_act, float))
         q1, q2 = self.valve_flows(s_v, p1, p2)
         beta = self.params.beta
         return float(np.sum(beta * np.expm1(p1 / beta) * q1 - beta * np.expm1(p2 / beta) * q2))
 
+    def friction_power(self, q, qd) -> float:
+        """Power in W dissipated by cylinder friction, sum F_R(v_p) v_p >= 0."""
+        v_p = self.link.lever_arm(np.asarray(q, float)[:self.n]) * np.asarray(qd, float)[:self.n]
+        return float(np.sum(self.friction(v_p) * v_p))
+
     def outputs(self, x_act, q, qd) -> dict[str, float]:
         """Channels p1_i, p2_i (Pa), s_v_i (-), F_i (N, eq. 18), s_p_i (m) for i = 1..N."""
         n = self.n
-        p1, p2, s_v = self.split(np.asarray(x_act, float))
+        p1, p2, s_v, _ = self.split(np.asarray(x_act, float))
         phi = np.asarray(q, float)[:n]
         v_p = self.link.lever_arm(phi) * np.asarray(qd, float)[:n]
         force = p1 * self.a1 - p2 * self.a2 - self.friction(v_p)
