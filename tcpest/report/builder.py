@@ -67,7 +67,7 @@ class RunData:
     @property
     def log_name(self) -> str:
         info = self.run.get("log", {}) if isinstance(self.run.get("log"), dict) else {}
-        path = info.get("path") or info.get("source") or (self.log.meta.source if self.log is not None else "")
+        path = info.get("source") or info.get("path") or (self.log.meta.source if self.log is not None else "")
         return Path(str(path)).name if path else self.run_dir.name
 
     def channels_matching(self, pattern: str) -> dict[str, np.ndarray]:
@@ -106,7 +106,7 @@ def load_run_data(run_dir: str | Path, log=None) -> RunData:
 
 def _reread_log(run: dict):
     info = run.get("log") if isinstance(run.get("log"), dict) else {}
-    path = info.get("path")
+    path = info.get("source") or info.get("path")
     if not path:
         return None, "the run records no log path, so the raw-sensor panels are omitted"
     p = Path(path)
@@ -149,6 +149,9 @@ def _flatten(d, prefix="") -> list[tuple[str, object]]:
             key = f"{prefix}.{k}" if prefix else str(k)
             if isinstance(v, dict) and v:
                 out += _flatten(v, key)
+            elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+                for i, x in enumerate(v):
+                    out += _flatten(x, f"{key}[{i}]")
             else:
                 out.append((key, v))
     else:
@@ -156,8 +159,8 @@ def _flatten(d, prefix="") -> list[tuple[str, object]]:
     return out
 
 
-def _kv_table(pairs, title="item", digits=6) -> Table:
-    return Table([title, "value"], [[k, _fmt(v, digits)] for k, v in pairs])
+def _kv_table(pairs, title="item", digits=6, collapsed=False) -> Table:
+    return Table([title, "value"], [[k, _fmt(v, digits)] for k, v in pairs], collapsed=collapsed)
 
 
 def _cm(v) -> str:
@@ -183,8 +186,9 @@ def assemble(data: RunData, thresholds: Thresholds, dpi: int = 100) -> Document:
     after = t >= t[0] + data.warmup
     heights = {p: data.col(f"y_tcp_{p}") for p in data.pipelines}
     params = {"parameters": data.run.get("parameters", {}),
-              "log_attrs": (data.log.meta.attrs if data.log is not None else {}),
-              "run": {k: v for k, v in data.run.items() if k not in ("parameters",)}}
+              "log_attrs": (data.log.meta.attrs if data.log is not None
+                            else (data.run.get("log") or {}).get("attrs", {})),
+              "evaluation": (data.metrics or {}).get("evaluation", {})}
     f_pump, pump_src = analysis.find_pump_frequency(
         params, truth if has_truth else _reference_height(data, heights)[1], data.fs)
 
@@ -195,24 +199,33 @@ def assemble(data: RunData, thresholds: Thresholds, dpi: int = 100) -> Document:
 
     # 1 header ----------------------------------------------------------------------------
     s = doc.section("header", "1 Log, boom, versions and parameters")
-    log_pairs = _flatten(data.run.get("log", {}), "log")
-    if data.log is not None:
-        log_pairs += [("log.samples", data.log.n_samples), ("log.duration_s", data.log.duration),
-                      ("log.rate_hz", data.log.fs), ("log.segment_imus", data.log.n_segments),
-                      ("log.tcp_imu", data.log.has_tcp)]
-    seen = set()
-    log_pairs = [(k, v) for k, v in log_pairs if not (k in seen or seen.add(k))]
+    log_all = data.run.get("log") or {}
+    details = ("channel_info", "attrs", "units")
+    log_info = {k: v for k, v in log_all.items()  # gaps, warnings, NaNs: under data quality
+                if k not in ("gaps", "warnings", "nan_counts") + details}
+    log_pairs = _flatten(log_info, "log")
+    if not log_pairs and data.log is not None:
+        log_pairs = [("log.source", data.log.meta.source), ("log.n_samples", data.log.n_samples),
+                     ("log.duration", data.log.duration), ("log.fs", data.log.fs),
+                     ("log.n_segments", data.log.n_segments), ("log.tcp_imu", data.log.has_tcp)]
     s.add(_kv_table(log_pairs, "recording"))
+    if any(k in log_all for k in details):
+        s.add(_kv_table(_flatten({k: log_all[k] for k in details if k in log_all}, "log"),
+                        "recording details", collapsed=True))
     s.add(_kv_table(_flatten(data.run.get("boom", {}), "boom"), "boom"))
-    vers = {k: v for k, v in data.run.items() if "version" in k}
-    s.add(_kv_table(_flatten(vers) or [("versions", "not recorded in run.json")], "versions"))
-    other = [(k, v) for k, v in data.run.items()
-             if k not in ("log", "boom", "parameters", "gaps", "nan_counts", "warnings", "notes",
-                          "ingest_warnings") and "version" not in k]
+    vers = data.run.get("versions") or {k: v for k, v in data.run.items() if "version" in k}
+    s.add(_kv_table(_flatten(vers, "versions") or [("versions", "not recorded in run.json")], "versions"))
+    skip = ("log", "boom", "parameters", "info", "versions", "notes", "files", "tcpest_run")
+    other = [(k, " ".join(map(str, v)) if k == "command" and isinstance(v, list) else v)
+             for k, v in data.run.items() if k not in skip and "version" not in k]
     s.add(_kv_table(_flatten(dict(other)), "run"))
     prm = data.run.get("parameters") or (data.metrics or {}).get("parameters") or {}
     s.add(f"Pipelines: {', '.join(data.pipelines)}.")
     s.add(_kv_table(_flatten(prm) or [("parameters", "none recorded")], "every parameter used", digits=8))
+    if data.run.get("info"):
+        info = {p: {k: v for k, v in i.items() if k != "parameters"} if isinstance(i, dict) else i
+                for p, i in data.run["info"].items()}
+        s.add(_kv_table(_flatten(info), "pipeline info (error dynamics etc.)", digits=6, collapsed=True))
     for n in data.run.get("notes", []) or []:
         s.add(f"Note: {n}")
 
@@ -225,9 +238,9 @@ def assemble(data: RunData, thresholds: Thresholds, dpi: int = 100) -> Document:
             amps["truth"] = analysis.cycle_amplitudes(t, truth, f_pump, t_start)
         for p, y in heights.items():
             amps[p] = analysis.cycle_amplitudes(t, y, f_pump, t_start)
-    med_amp = {k: (float(np.median(a)) if a.size else math.nan) for k, (_, a) in amps.items()}
+    mean_amp = _mean_amplitudes(data, heights, truth, after, f_pump)
     if has_truth and data.metrics:
-        s.add(_key_table(data, thresholds, med_amp))
+        s.add(_key_table(data, thresholds, mean_amp))
         s.add(f"Band thresholds ({thresholds.source}), green <= first value < orange <= second value "
               f"< red, in m: " + "; ".join(f"{k} {v[0]:g}/{v[1]:g}" for k, v in thresholds.as_dict().items())
               + ". Statistics skip the first "
@@ -241,13 +254,14 @@ def assemble(data: RunData, thresholds: Thresholds, dpi: int = 100) -> Document:
         rows = []
         for p, y in heights.items():
             q = analysis.abs_error_quantiles((y - yref)[after]) if ref and p != ref else {}
-            rows.append([p, _cm(med_amp.get(p)), _cm(q.get("rms")), _cm(q.get("p95_abs")), _cm(q.get("max_abs"))])
+            rows.append([p, _cm(mean_amp.get(p)), _cm(q.get("rms")), _cm(q.get("p95_abs")), _cm(q.get("max_abs"))])
         s.add(Table(["pipeline", "amplitude / cm", f"rms diff. to {ref} / cm", "p95 |diff| / cm",
                      "max |diff| / cm"], rows,
-                    caption="amplitude: median peak-to-peak TCP height per pumping cycle"))
+                    caption="amplitude: mean peak-to-peak TCP height per pumping window "
+                            "(tcpest.evaluate.metrics.movement_amplitude), after the warm-up"))
     if f_pump:
-        s.add(f"Pumping frequency {f_pump:.4g} Hz ({pump_src}); movement amplitude = median "
-              f"peak-to-peak of y_T over the complete pumping cycles after the warm-up.")
+        s.add(f"Pumping frequency {f_pump:.4g} Hz ({pump_src}); movement amplitude = mean "
+              f"peak-to-peak of y_T over the complete pumping windows after the warm-up.")
     else:
         s.add("Pumping frequency unknown (no run parameter and no spectral peak), so no amplitudes.")
 
@@ -341,7 +355,25 @@ def _reference_height(data, heights):
     return None, None
 
 
-def _key_table(data, thresholds, med_amp) -> Table:
+def _mean_amplitudes(data, heights, truth, after, f_pump) -> dict:
+    """Movement amplitude per pipeline (and truth): metrics.json amp_est/amp_true, else computed."""
+    from tcpest.evaluate.metrics import movement_amplitude
+    t = data.t
+    out = {}
+    for p, y in heights.items():
+        v = _stat(data.metrics, p, "amp_est")
+        if v is None and f_pump:
+            v = movement_amplitude(y[after], t[after], f_pump)["mean"]
+        out[p] = math.nan if v is None else v
+    if truth is not None:
+        v = next((x for p in heights if (x := _stat(data.metrics, p, "amp_true")) is not None), None)
+        if v is None and f_pump:
+            v = movement_amplitude(truth[after], t[after], f_pump)["mean"]
+        out["truth"] = math.nan if v is None else v
+    return out
+
+
+def _key_table(data, thresholds, mean_amp) -> Table:
     rows, classes = [], []
     vals = {p: [_stat(data.metrics, p, m) for m in KEY_METRICS] for p in data.pipelines}
     ranked = [p for p in data.pipelines if vals[p][0] is not None]
@@ -357,16 +389,17 @@ def _key_table(data, thresholds, med_amp) -> Table:
             row.append(_cm(vals[p][j]))
             band = thresholds.band(m, vals[p][j]) or ""
             cls.append((band + (" best" if col_best[j] == p else "")).strip())
-        row.append(_cm(med_amp.get(p)))
+        row.append(_cm(mean_amp.get(p)))
         cls.append("")
         rows.append(row)
         classes.append(cls)
-    if "truth" in med_amp:
-        rows.append(["truth"] + ["–"] * len(KEY_METRICS) + [_cm(med_amp["truth"])])
+    if "truth" in mean_amp:
+        rows.append(["truth"] + ["–"] * len(KEY_METRICS) + [_cm(mean_amp["truth"])])
         classes.append([""] * (len(KEY_METRICS) + 2))
     return Table(["pipeline"] + [f"{m} / cm" for m in KEY_METRICS] + ["amplitude / cm"], rows, classes,
                  caption="TCP height error y_T (estimate minus truth); ★ lowest rmse, bold: best in "
-                         "its column; amplitude: median peak-to-peak per pumping cycle")
+                         "its column (|bias| for bias); amplitude: mean peak-to-peak per pumping "
+                         "window (metrics.json amp_est / amp_true)")
 
 
 def _inclination_figures(doc, data, png):
@@ -439,10 +472,11 @@ def _data_quality(doc, data, png):
         nans, warns = meta.nan_counts, list(meta.warnings)
         tb = meta.time_base
     else:
-        gaps = data.run.get("gaps") or []
-        nans = data.run.get("nan_counts") or {}
-        warns = list(data.run.get("warnings") or data.run.get("ingest_warnings") or [])
-        tb = ""
+        info = data.run.get("log") if isinstance(data.run.get("log"), dict) else {}
+        gaps = info.get("gaps") or data.run.get("gaps") or []
+        nans = info.get("nan_counts", data.run.get("nan_counts"))
+        warns = list(info.get("warnings") or data.run.get("warnings") or [])
+        tb = info.get("time_base", "")
     if tb:
         s.add(f"Time base: {tb}")
     if gaps:

@@ -12,6 +12,7 @@ class Table:
     rows: list[list[str]]
     classes: list[list[str]] | None = None
     caption: str = ""
+    collapsed: bool = False  # HTML: folded into <details> (long, secondary tables)
 
 
 @dataclass

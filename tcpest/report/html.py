@@ -23,7 +23,8 @@ td.best,tr.best td:first-child{font-weight:bold}caption{caption-side:bottom;colo
 figure{margin:1em 0 1.6em}figure img{max-width:100%;height:auto;border:1px solid #eee}
 figcaption{color:#555;font-size:.88em;margin-top:.3em}nav ol{columns:2;font-size:.9em}
 section#header{display:flex;flex-wrap:wrap;gap:0 1.4em;align-items:flex-start}
-section#header>h2,section#header>p{flex-basis:100%}
+section#header>h2,section#header>p,section#header>details{flex-basis:100%}
+summary{cursor:pointer;color:#345;margin:.3em 0}
 .note{background:#fff8e1;border-left:4px solid #f0b400;padding:.4em .8em}
 """
 
@@ -43,7 +44,10 @@ def _table(t: Table) -> str:
             cells.append(f"<td{attr}>{escape(str(val))}</td>")
         out.append("<tr>" + "".join(cells) + "</tr>")
     out.append("</tbody></table>")
-    return "\n".join(out)
+    html = "\n".join(out)
+    if t.collapsed:
+        html = f"<details><summary>{escape(t.columns[0])} ({len(t.rows)} rows)</summary>{html}</details>"
+    return html
 
 
 def _is_num(s) -> bool:
