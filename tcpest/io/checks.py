@@ -11,6 +11,7 @@ from tcpest.errors import InputError, UsageError
 ACCEL_UNITS = {"m/s^2": 1.0, "g": G}
 GYRO_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
 OMEGA_MAX = 10.0  # rad/s, p99 |omega| above this cannot be a boom (likely deg/s)
+CHECK_SAMPLES = 200_000  # the checks look at an evenly spaced subset of at most this many rows
 
 
 def unit_factors(accel_units: str, gyro_units: str) -> tuple[float, float]:
@@ -37,7 +38,8 @@ def plausibility(log, accel_units: str = "m/s^2", gyro_units: str = "rad/s") -> 
     """Check units of a converted log; InputError when the data cannot be meant, else warnings."""
     src = log.meta.source
     warn = []
-    f = np.hypot(log.f_xi, log.f_zeta)
+    step = max(1, log.n_samples // CHECK_SAMPLES)
+    f = np.hypot(log.f_xi[::step], log.f_zeta[::step])
     f = f[np.isfinite(f)]
     if f.size:
         med = float(np.median(f))
@@ -51,7 +53,7 @@ def plausibility(log, accel_units: str = "m/s^2", gyro_units: str = "rad/s") -> 
         if not 0.5 * G < med < 2.0 * G:
             warn.append(f"{src}: median |f| of the segment IMUs is {med:.3g} m/s^2, far from "
                         f"g = {G}; check the accelerometer units and axis mapping")
-    w = np.abs(log.omega)
+    w = np.abs(log.omega[::step])
     w = w[np.isfinite(w)]
     if w.size:
         p99 = float(np.percentile(w, 99))

@@ -64,15 +64,15 @@ def read_csv_channels(path) -> tuple[list[Channel], dict]:
                          "see README 'Canonical CSV layout'")
     try:
         df = pd.read_csv(path, engine="c", dtype=np.float64, skipinitialspace=True)
+    except pd.errors.ParserError as exc:
+        raise InputError(f"{path}: not a valid CSV ({str(exc).strip().splitlines()[-1]}); "
+                         "every row needs one value per column") from None
     except (ValueError, TypeError):
         bad = _first_bad_cell(path, names)
         where = (f"column {bad[0]}, data row {bad[1]} (line {bad[1] + 1}): {bad[2]!r}"
                  if bad else "a cell")
         raise InputError(f"{path}: non-numeric value in {where}; every cell must be a number "
                          "(NaN allowed)") from None
-    except pd.errors.ParserError as exc:
-        raise InputError(f"{path}: not a valid CSV ({str(exc).strip().splitlines()[-1]}); "
-                         "every row needs one value per column") from None
     if df.shape[0] == 0:
         raise InputError(f"{path}: no data rows (header only); the log is empty")
     df.columns = [str(c).strip() for c in df.columns]

@@ -117,6 +117,19 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
     raise ValueError(f"unsupported chunk compression {compression!r}")
 
 
+def _decompress_partial(compression: str, data: bytes) -> bytes:
+    """As much of a cut-off chunk as can be decompressed."""
+    if compression == "":
+        return data
+    if compression == "zstd":
+        import zstandard
+        return zstandard.ZstdDecompressor().decompressobj().decompress(data)
+    if compression == "lz4":
+        import lz4.frame
+        return lz4.frame.LZ4FrameDecompressor().decompress(data)
+    raise ValueError(f"unsupported chunk compression {compression!r}")
+
+
 class _Scanner:
     def __init__(self, path, sink, want):
         self.res = ScanResult(path=str(path), size=os.path.getsize(path))
@@ -167,24 +180,32 @@ class _Scanner:
                 self.sink(buf, c, lt[m].astype(np.int64), np.asarray(starts, np.int64)[m],
                           np.asarray(ends, np.int64)[m])
 
-    def _chunk(self, buf, pos, end, offset):
-        """Expand one Chunk record body buf[pos:end]; ``offset`` is the record's file offset."""
+    def _chunk(self, buf, pos, end, offset, partial=False):
+        """Expand one Chunk record body buf[pos:end]; ``offset`` is the record's file offset.
+
+        ``partial``: the record is cut off by the end of the file; recover the complete
+        records at its start (decompressing as far as the data goes) and report the damage.
+        """
         try:
             _, _, usize, crc = struct.unpack_from("<QQQI", buf, pos)
             comp, p = _str(buf, pos + 28, end)
             (n,) = struct.unpack_from("<Q", buf, p)
             p += 8
-            if p + n > end:
+            if p + n > end and not partial:
                 raise ValueError("chunk records run past the chunk record")
-            data = _decompress(comp, bytes(buf[p:p + n]), usize)
+            raw = bytes(buf[p:min(p + n, end)])
+            data = _decompress_partial(comp, raw) if partial else _decompress(comp, raw, usize)
         except Exception as exc:  # noqa: BLE001 - any failure here is damage
+            if partial:
+                raise _Damage("truncated chunk", offset) from None
             raise _Damage(f"corrupt chunk: {exc}", offset) from None
-        if len(data) != usize:
-            raise _Damage(f"corrupt chunk: {len(data)} bytes after decompression, header says {usize}",
-                          offset)
-        if crc != 0 and zlib.crc32(data) != crc:
-            raise _Damage("corrupt chunk: CRC mismatch", offset)
-        self.res.chunks += 1
+        if not partial:
+            if len(data) != usize:
+                raise _Damage(f"corrupt chunk: {len(data)} bytes after decompression, header "
+                              f"says {usize}", offset)
+            if crc != 0 and zlib.crc32(data) != crc:
+                raise _Damage("corrupt chunk: CRC mismatch", offset)
+            self.res.chunks += 1
         self.res.compressions.add(comp or "none")
         cids, times, starts, ends = [], [], [], []
         q, n = 0, len(data)
@@ -212,8 +233,13 @@ class _Scanner:
                     self._definition(op, data, body, stop)
                 q = stop
         except (ValueError, struct.error) as exc:
-            raise _Damage(f"corrupt chunk: {exc}", offset) from None
+            if not partial:
+                raise _Damage(f"corrupt chunk: {exc}", offset) from None
         self._messages(data, cids, times, starts, ends)
+        if partial:
+            raise _Damage(f"file cut inside the chunk starting at byte {offset}; the complete "
+                          f"records of its first {len(data)} decompressed bytes were kept",
+                          self.res.size)
 
     # -- the data section ------------------------------------------------------------
     def run(self) -> ScanResult:
@@ -238,6 +264,11 @@ class _Scanner:
                     op, length = _REC.unpack_from(buf, pos)
                     rec_off = base + pos
                     if rec_off + 9 + length > r.size:
+                        if op == OP_CHUNK:
+                            self._messages(buf, *pending)
+                            pending = ([], [], [], [])
+                            rest = buf[pos:] + f.read()
+                            self._chunk(rest, 9, len(rest), rec_off, partial=True)
                         raise _Damage(f"truncated record (opcode 0x{op:02x}, {length} bytes)",
                                       rec_off)
                     if pos + 9 + length > len(buf):

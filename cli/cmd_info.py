@@ -1,0 +1,92 @@
+"""``tcpest info``: what a log (or any MCAP file) holds."""
+from __future__ import annotations
+
+HELP = "show what a log or MCAP file holds (format, duration, channels, gaps, NaN, truth)"
+DESCRIPTION = (
+    "Show format, duration, channels/topics with message counts and rates, detected roles, gaps, "
+    "NaN counts and whether ground truth is present. Works on any MCAP file: for files without "
+    "IMU data it lists topics, schemas and message counts per channel.")
+
+
+def add_arguments(p):
+    p.add_argument("log", metavar="LOG", help="CSV or MCAP file")
+    p.add_argument("--boom", metavar="FILE", help="boom file (TOML) mapping ROS 2 topics/axes; "
+                                                  "default: the shipped synthetic boom")
+    p.add_argument("--json", action="store_true", help="print the description as JSON")
+    p.add_argument("--accel-units", choices=["m/s^2", "g"], default="m/s^2",
+                   help="units of the recorded accelerations (default m/s^2)")
+    p.add_argument("--gyro-units", choices=["rad/s", "deg/s"], default="rad/s",
+                   help="units of the recorded angular rates (default rad/s)")
+
+
+def _fmt_rate(r):
+    return "-" if r is None else f"{r:.4g} Hz"
+
+
+def format_text(d: dict) -> str:
+    """Human-readable form of :func:`tcpest.io.describe` output."""
+    lines = [f"file:       {d['file']} ({d['size_bytes']} bytes)", f"format:     {d['format']}"]
+    mc = d.get("mcap")
+    if mc:
+        state = "complete" if mc["complete"] else "DAMAGED (see warnings)"
+        lines.append(f"mcap:       profile {mc['profile'] or '-'!s}, library {mc['library'] or '-'!s}, "
+                     f"{mc['message_count']} messages, {mc['chunks']} chunks, {state}")
+    log = d.get("log")
+    if log:
+        lines.append(f"duration:   {log['duration_s']:.3f} s ({log['t_start']:.6g} .. {log['t_end']:.6g}),"
+                     f" {log['samples']} samples at {log['rate_hz']:.6g} Hz (dt {log['dt_s']:.6g} s)")
+        tcp = "TCP IMU" + (" with gyro" if log["tcp_omega"] else "") if log["tcp"] else "no TCP IMU"
+        lines.append(f"segments:   {log['segments']} segment IMUs, {tcp}")
+        for role, src in log["roles"].items():
+            lines.append(f"  {role:6s} <- {src if isinstance(src, str) else ', '.join(src)}")
+        lines.append("truth:      " + (", ".join(log["truth_columns"]) if log["truth_columns"] else "no"))
+        if log["extra_columns"]:
+            lines.append("extra:      " + ", ".join(log["extra_columns"]))
+        if log["gap_count"]:
+            g = ", ".join(f"{x['t_before']:.3f}..{x['t_after']:.3f} s" for x in log["gaps"][:5])
+            more = " ..." if log["gap_count"] > 5 else ""
+            lines.append(f"gaps:       {log['gap_count']} ({log['gap_total_s']:.3f} s in total): {g}{more}")
+        else:
+            lines.append("gaps:       none")
+        nan = log["nan_counts"]
+        lines.append("NaN/inf:    " + (", ".join(f"{k} {v}" for k, v in nan.items()) if nan else "none"))
+        lines.append(f"time base:  {log['time_base']}")
+        if log["format"] == "csv":
+            lines.append(f"columns:    {', '.join(k for k in log['ranges'])}")
+    if mc:
+        lines.append("channels:")
+        w = max([len(c["topic"]) for c in mc["channels"]] + [5])
+        lines.append(f"  {'id':>4}  {'topic':{w}s}  {'schema':28s} {'encoding':10s} {'messages':>9}  rate")
+        for c in mc["channels"]:
+            sch = f"{c['schema'] or '(none)'} [{c['schema_encoding'] or '-'}]"
+            lines.append(f"  {c['id']:>4}  {c['topic']:{w}s}  {sch:28s} {c['message_encoding']:10s} "
+                         f"{c['messages']:>9}  {_fmt_rate(c['rate_hz'])}")
+        if not mc["channels"]:
+            lines.append("  (none)")
+        if mc["attachments"]:
+            lines.append("attachments: " + ", ".join(f"{a['name']} ({a['media_type']}, {a['bytes']} B)"
+                                                     for a in mc["attachments"]))
+        if mc["metadata"]:
+            lines.append("metadata:   " + ", ".join(m["name"] for m in mc["metadata"]))
+    if d.get("warnings"):
+        lines.append("warnings:")
+        lines += [f"  - {w}" for w in d["warnings"]]
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    import json
+    import sys
+
+    from tcpest.boom import load_boom
+    from tcpest.io import describe
+
+    boom = load_boom(args.boom) if args.boom else None
+    d = describe(args.log, boom, accel_units=args.accel_units, gyro_units=args.gyro_units)
+    for w in d.get("warnings", []):
+        print(f"tcpest: warning: {w}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(d, indent=2, default=str))
+    else:
+        print(format_text(d))
+    return 0
