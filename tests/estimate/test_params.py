@@ -1,0 +1,56 @@
+"""Parameter dataclasses (paper defaults) and the params file."""
+import pytest
+
+from tcpest.errors import ConfigError
+from tcpest.estimate.params import (AccelLpParams, CfParams, Cf3Params, ObserverParams,
+                                    load_params, params_from_dict)
+
+
+def test_paper_defaults():
+    assert ObserverParams().k_theta == -5e-3 and ObserverParams().k_b == 1e-4
+    assert CfParams().w_cf == 0.5 and CfParams().w_a == 0.2 and CfParams().theta_source == "observer"
+    assert AccelLpParams() == AccelLpParams(cutoff_hz=5.0, order=2, kind="butter")
+    assert Cf3Params().w == 0.2
+
+
+def test_load_params_file(tmp_path):
+    f = tmp_path / "p.toml"
+    f.write_text('[observer]\nk_theta = [-5e-3, -4e-3, -3e-3, -2e-3]\nk_b = 2e-4\n'
+                 '[cf]\nw_cf = 0.6\n[accel_lp]\ncutoff_hz = 3\n[ekf]\nanything = 1\n')
+    p = load_params(f)
+    assert p["ekf"] == {"anything": 1}  # other pipelines' tables pass through
+    obs = params_from_dict("observer", p["observer"])
+    assert obs.gains(4)[2] == (-3e-3, 2e-4)
+    cf = params_from_dict("cf", p["cf"])
+    assert cf.w_cf == 0.6 and cf.k_theta == (-5e-3, -4e-3, -3e-3, -2e-3)  # inherited
+    assert params_from_dict("accel_lp", p["accel_lp"]).cutoff_hz == 3.0
+
+
+@pytest.mark.parametrize("text, match", [
+    ("[nope]\nx = 1\n", "unknown table"),
+    ("[observer]\nk_thetta = 1\n", "unknown key"),
+    ("[observer]\nk_theta = \"a\"\n", "number"),
+    ("[cf]\nw_cf = -1\n", "positive"),
+    ("[cf]\nw_cf = 0.1\nw_a = 0.2\n", "w_a < w_cf"),
+    ("[cf]\ntheta_source = \"gps\"\n", "choose one of"),
+    ("[accel_lp]\norder = 2.5\n", "integer"),
+    ("[accel_lp]\nkind = \"cheby\"\n", "choose one of"),
+    ("observer = 3\n", "must be a table"),
+    ("[observer\n", "not a valid TOML"),
+])
+def test_bad_params_file(tmp_path, text, match):
+    f = tmp_path / "p.toml"
+    f.write_text(text)
+    with pytest.raises(ConfigError, match=match) as exc:
+        load_params(f)
+    assert str(f) in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_missing_params_file(tmp_path):
+    with pytest.raises(ConfigError, match="not found"):
+        load_params(tmp_path / "none.toml")
+
+
+def test_per_segment_gain_count_checked():
+    with pytest.raises(ConfigError, match="one per segment"):
+        ObserverParams(k_theta=(-5e-3, -5e-3)).gains(4)

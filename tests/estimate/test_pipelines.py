@@ -1,0 +1,77 @@
+"""Properties every pipeline of issue 3 shares: static exactness, any N, gaps start afresh."""
+import numpy as np
+import pytest
+
+from synth import rigid_boom_log, sine_motion
+from tcpest.boom import Boom
+from tcpest.estimate.pipelines import get_pipeline
+from tcpest.log import Gap
+
+FS = 100.0
+PIPES = ["accel", "accel_lp", "observer", "cf", "cf3"]
+BOOMS = {
+    3: Boom(base_height=3.0, segment_lengths=(10.0, 9.0, 8.0)),
+    4: Boom(base_height=4.0, segment_lengths=(9.0, 8.0, 8.0, 7.5)),
+    5: Boom(base_height=5.0, segment_lengths=(9.0, 8.0, 7.0, 6.0, 5.0),
+            imu_positions=(0.5, 0.4, 0.5, 0.6, 0.5)),
+}
+POSES = {3: [0.7, -0.2, -0.5], 4: [0.6, 0.2, -0.1, -0.4], 5: [1.0, 0.5, 0.0, -0.5, -1.2]}
+
+
+@pytest.mark.parametrize("n_seg", [3, 4, 5])
+@pytest.mark.parametrize("name", PIPES)
+def test_static_pose_noise_free_recovers_theta_and_height(name, n_seg):
+    boom = BOOMS[n_seg]
+    t = np.arange(0, 30, 1 / FS)
+    th = np.tile(POSES[n_seg], (t.size, 1))
+    log = rigid_boom_log(boom, t, th, 0 * th, 0 * th)
+    r = get_pipeline(name)(log, boom)
+    assert r.theta.shape == (t.size, n_seg)
+    assert np.max(np.abs(r.theta - th)) < 1e-13
+    assert np.max(np.abs(r.y_tcp - log.truth["true_y_tcp"])) < 1e-12
+    assert np.max(np.abs(r.x_tcp - log.truth["true_x_tcp"])) < 1e-12
+    # kinematics eq. (22) by hand
+    L = np.array(boom.segment_lengths)
+    assert r.y_tcp[-1] == pytest.approx(boom.base_height + np.sum(L * np.sin(POSES[n_seg])), abs=1e-12)
+
+
+@pytest.mark.parametrize("n_seg", [3, 5])
+def test_moving_boom_any_segment_count(n_seg):
+    boom = BOOMS[n_seg]
+    t = np.arange(0, 60, 1 / FS)
+    th, thd, thdd = sine_motion(t, POSES[n_seg], [0.004] * n_seg, [0.3] * n_seg)
+    log = rigid_boom_log(boom, t, th, thd, thdd, noise_f=0.01, noise_omega=0.001)
+    sl = t > 20
+    rms = {}
+    for name in PIPES:
+        r = get_pipeline(name)(log, boom)
+        rms[name] = np.sqrt(np.mean((r.y_tcp[sl] - log.truth["true_y_tcp"][sl]) ** 2))
+    assert rms["observer"] < rms["accel"]
+    assert rms["cf"] < rms["observer"]
+
+
+def _gap_log():
+    boom = BOOMS[4]
+    t1 = np.arange(0, 15, 1 / FS)
+    t = np.concatenate([t1, t1 + 20.0])  # 5 s missing
+    th, thd, thdd = sine_motion(t, POSES[4], [0.003] * 4, [0.3] * 4)
+    log = rigid_boom_log(boom, t, th, thd, thdd, noise_f=0.01, noise_omega=0.001,
+                         gyro_bias=0.005, tcp_omega=True)
+    log.meta.dt = 1 / FS
+    log.meta.gaps = [Gap(index=t1.size, t_before=float(t1[-1]), t_after=20.0)]
+    return boom, log, t1.size
+
+
+@pytest.mark.parametrize("name", PIPES)
+def test_gap_pieces_start_afresh(name):
+    boom, log, k = _gap_log()
+    whole = get_pipeline(name)(log, boom)
+    parts = [get_pipeline(name)(log.slice(sl), boom) for sl in (slice(0, k), slice(k, None))]
+    assert whole.info.get("pieces") == 2
+    for key in ("y_tcp", "x_tcp", "theta"):
+        joined = np.concatenate([getattr(p, key) for p in parts])
+        assert np.array_equal(getattr(whole, key), joined)
+    for ch in whole.channels:
+        assert np.array_equal(whole.channels[ch], np.concatenate([p.channels[ch] for p in parts]))
+    if name == "observer":  # the bias estimate restarts at 0 after the gap
+        assert whole.channels["bias1"][k] == 0.0 and whole.theta[k, 0] != whole.theta[k - 1, 0]
