@@ -2,7 +2,8 @@
 
 Everything here takes arrays and returns arrays or plain dicts: spectra, the pumping frequency,
 the TCP movement amplitude per pumping cycle, sample-interval statistics and the consistency of
-EKF innovations.
+EKF innovations (running means and chi-square bands; the NIS
+summary itself is the EKF's own, ``tcpest.estimate.ekf.nis_summary``).
 """
 from __future__ import annotations
 
@@ -117,27 +118,22 @@ def sample_interval_stats(t: np.ndarray, dt_nominal: float | None = None) -> dic
     }
 
 
-def nis_summary(nis: np.ndarray, dof: int = 1, alpha: float = 0.05) -> dict:
-    """Consistency of a normalised innovation squared series (chi-square with ``dof``).
+def running_mean(x: np.ndarray, n: int) -> np.ndarray:
+    """Centred running mean over ``n`` samples ignoring NaNs (same length as ``x``)."""
+    x = np.asarray(x, float)
+    ok = np.isfinite(x)
+    k = np.ones(max(int(n), 1))
+    cnt = np.convolve(ok.astype(float), k, "same")
+    s = np.convolve(np.where(ok, x, 0.0), k, "same")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(cnt > 0, s / np.maximum(cnt, 1), np.nan)
 
-    mean (expected ``dof``), fraction of samples outside the two-sided ``1 - alpha`` chi-square
-    interval (expected ``alpha``), and the bounds.
-    """
-    nis = np.asarray(nis, float)
-    nis = nis[np.isfinite(nis)]
-    lo, hi = stats.chi2.ppf([alpha / 2, 1 - alpha / 2], dof)
-    if nis.size == 0:
-        return {"n": 0, "dof": dof}
-    return {
-        "n": int(nis.size),
-        "dof": int(dof),
-        "mean": float(nis.mean()),
-        "median": float(np.median(nis)),
-        "frac_outside": float(np.mean((nis < lo) | (nis > hi))),
-        "expected_frac_outside": alpha,
-        "bound_low": float(lo),
-        "bound_high": float(hi),
-    }
+
+def nis_window_band(window: int, dof: float, p: float = 0.95) -> tuple[float, float]:
+    """Two-sided ``p`` band of the mean of ``window`` NIS samples divided by dof (chi-square)."""
+    total = max(window * dof, 1e-9)
+    lo, hi = stats.chi2.ppf([(1 - p) / 2, (1 + p) / 2], total)
+    return float(lo / total), float(hi / total)
 
 
 def abs_error_quantiles(e: np.ndarray) -> dict:

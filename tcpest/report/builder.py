@@ -291,15 +291,16 @@ def assemble(data: RunData, thresholds: Thresholds, dpi: int = 100) -> Document:
          "after the warm-up, mean removed")
     biases = data.channels_matching(r"bias\d+")
     if biases:
-        labels = {}
+        per_seg: dict[int, dict[str, np.ndarray]] = {}
         for c, v in biases.items():
             m = re.match(r"bias(\d+)_(.+)", c)
-            labels[f"segment {m.group(1)} ({m.group(2)})"] = v
-        _fig(doc, "fig-gyro-bias", "Gyro bias estimates over time", png(F.bias_over_time(t, labels)),
+            per_seg.setdefault(int(m.group(1)), {})[m.group(2)] = v
+        _fig(doc, "fig-gyro-bias", "Gyro bias estimates over time",
+             png(F.bias_over_time(t, dict(sorted(per_seg.items())), data.warmup)),
              "observer state b_g (eq. 27b) per segment and any EKF bias states")
     else:
         doc.sections[-1].add("No pipeline in this run estimates a gyro bias (run observer or an EKF).")
-    nis = data.channels_matching(r"nis\w*")
+    nis = data.channels_matching(r"nis\d*")
     if has_truth and nis:
         _nis_blocks(doc, data, nis, png)
 
@@ -432,21 +433,34 @@ def _inclination_figures(doc, data, png):
 
 
 def _nis_blocks(doc, data, nis, png):
+    """EKF innovation statistics: the EKF's own NIS summary (run.json info) and running means."""
     from tcpest.report import figures as F
     s = doc.section("ekf-innovation", "EKF innovation statistics", 3)
-    after = data.t >= data.t[0] + data.warmup
-    rows = []
-    bounds = None
+    info = data.run.get("info") or {}
+    rows, norm, dofs = [], {}, []
+    w = max(1, int(round(10.0 * data.fs)))
     for c, v in nis.items():
-        st = analysis.nis_summary(v[after], dof=1)
-        bounds = (st.get("bound_low"), st.get("bound_high"))
-        rows.append([c, _fmt(st.get("n")), _fmt(st.get("mean")), _fmt(st.get("median")),
-                     _fmt(100 * st["frac_outside"], 3) if "frac_outside" in st else "–"])
-    s.add(Table(["channel", "samples", "mean NIS", "median NIS", "% outside 95 % band"], rows,
-                caption="a consistent filter has mean NIS near 1 (scalar innovation) and about 5 % "
-                        "of samples outside the 95 % chi-square band; after the warm-up"))
+        p = next(q for q in sorted(data.pipelines, key=len, reverse=True) if c.endswith("_" + q))
+        st = (info.get(p) or {}).get("nis") or {}
+        dof = st.get("expected_mean") or st.get("dof") or 1.0
+        dofs.append(dof)
+        mb = st.get("mean_bounds_95") or [None, None]
+        verdict = ("–" if st.get("mean") is None or mb[0] is None else
+                   "consistent" if mb[0] <= st["mean"] <= mb[1] else
+                   "innovations smaller than predicted (filter pessimistic)" if st["mean"] < mb[0] else
+                   "innovations larger than predicted (filter optimistic)")
+        rows.append([p, _fmt(st.get("samples")), _fmt(dof), _fmt(st.get("mean")),
+                     f"{_fmt(mb[0])} – {_fmt(mb[1])}", _fmt(100 * st["fraction_inside_95"], 3)
+                     if "fraction_inside_95" in st else "–", verdict])
+        norm[p] = analysis.running_mean(v / dof, w)
+    s.add(Table(["pipeline", "samples", "dof (mean)", "mean NIS", "95 % band of the mean",
+                 "% samples inside 95 %", "verdict"], rows,
+                caption="normalised innovation squared over the whole log (tcpest.estimate.ekf."
+                        "nis_summary); a consistent filter has mean NIS = dof and 95 % of samples "
+                        "inside the per-sample chi-square interval"))
+    band = analysis.nis_window_band(w, float(np.mean(dofs))) if dofs else None
     _fig(doc, "fig-nis", "EKF normalised innovation squared over time",
-         png(F.nis_over_time(data.t, nis, bounds, fs=data.fs)))
+         png(F.nis_over_time(data.t, norm, band)), "running mean over 10 s of NIS / dof")
 
 
 def _data_quality(doc, data, png):

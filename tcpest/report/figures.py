@@ -36,7 +36,7 @@ def color(name: str, i: int = 0) -> str:
 def to_png(fig, dpi: int = DPI) -> bytes:
     """Render a figure to PNG bytes and close it."""
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=dpi)  # constrained layout: no second "tight" draw
     plt.close(fig)
     return buf.getvalue()
 
@@ -49,6 +49,14 @@ def _zoom_window(t, warmup, span=20.0):
         t0 = max(t[0], t[-1] - span)
         t1 = t[-1]
     return t0, t1
+
+
+def _pad_slice(mask):
+    """The slice covering a boolean window mask plus one sample either side."""
+    idx = np.flatnonzero(mask)
+    if idx.size == 0:
+        return slice(None)
+    return slice(max(idx[0] - 1, 0), idx[-1] + 2)
 
 
 def _ylim_from(ax, arrays, mask, pad=0.08):
@@ -78,11 +86,12 @@ def tcp_height(t, series: dict, truth=None, warmup=0.0, title="TCP height"):
     t0, t1 = _zoom_window(t, warmup)
     zoom = (t >= t0) & (t <= t1)
     after = t >= t[0] + warmup
-    for ax, mask in ((a1, after), (a2, zoom)):
+    zs = _pad_slice(zoom)
+    for ax, mask, sl in ((a1, after, slice(None)), (a2, zoom, zs)):
         if truth is not None:
-            ax.plot(t, truth, **TRUTH_STYLE)
+            ax.plot(t[sl], truth[sl], **TRUTH_STYLE)
         for i, (name, y) in enumerate(series.items()):
-            ax.plot(t, y, color=color(name, i), lw=1.0, label=name, alpha=0.9)
+            ax.plot(t[sl], y[sl], color=color(name, i), lw=1.0, label=name, alpha=0.9)
         ax.set_xlabel("time t in s")
         ax.set_ylabel("TCP height $y_T$ in m")
         _ylim_from(ax, [truth, *series.values()], mask)
@@ -104,6 +113,11 @@ def segment_inclination(t, i, theta_accel, theta_obs, theta_true, f_xi, f_zeta, 
                              constrained_layout=True, squeeze=False)
     axes = axes[:, 0]
     t0, t1 = _zoom_window(t, warmup, span=30.0)
+    sl = _pad_slice((t >= t0) & (t <= t1))
+    cut = lambda a: None if a is None else np.asarray(a)[sl]
+    t, theta_accel, theta_obs, theta_true, f_xi, f_zeta, omega = map(
+        cut, (t, theta_accel, theta_obs, theta_true, f_xi, f_zeta, omega))
+    extra = {k: cut(v) for k, v in (extra or {}).items()}
     zoom = (t >= t0) & (t <= t1)
     deg = np.degrees
     ax = axes[0]
@@ -228,19 +242,27 @@ def psd(spectra: dict, f_pump: float | None = None, pump_note: str = "", movemen
     return fig
 
 
-def bias_over_time(t, biases: dict, truth: dict | None = None):
-    """Gyro bias estimates over time in deg/s; ``biases``: label -> (n,) rad/s."""
-    fig, ax = plt.subplots(figsize=(WIDTH, 3.8), constrained_layout=True)
-    for k, (name, b) in enumerate(biases.items()):
-        ax.plot(t, np.degrees(b), lw=1.1, color=_EXTRA[k % len(_EXTRA)] if "ekf" in name else None,
-                label=name)
-    for k, (name, b) in enumerate((truth or {}).items()):
-        ax.axhline(np.degrees(b), color="black", ls="--", lw=0.9, label=name if k == 0 else None)
-    ax.set_xlabel("time t in s")
-    ax.set_ylabel(r"gyro bias $\hat b_g$ in deg/s")
-    ax.set_xlim(t[0], t[-1])
-    ax.set_title("Gyro bias estimates (eq. 27b)")
-    ax.legend(loc="best", ncol=min(4, max(1, len(biases))))
+def bias_over_time(t, biases: dict, warmup: float = 0.0):
+    """Gyro bias estimates in deg/s, one panel per segment; ``biases``: segment -> {pipeline: (n,) rad/s}.
+
+    The y range covers the values after the warm-up (start-up transients may leave it).
+    """
+    segs = list(biases)
+    fig, axes = plt.subplots(len(segs), 1, figsize=(WIDTH, 1.7 * len(segs) + 1.0), sharex=True,
+                             constrained_layout=True, squeeze=False)
+    axes = axes[:, 0]
+    after = t >= t[0] + warmup
+    for ax, seg in zip(axes, segs):
+        for k, (name, b) in enumerate(biases[seg].items()):
+            ax.plot(t, np.degrees(b), lw=1.1, color=color(name, k), label=name)
+        _ylim_from(ax, [np.degrees(b) for b in biases[seg].values()], after, pad=0.25)
+        _warmup_shade(ax, t, warmup)
+        ax.set_ylabel(f"$\\hat b_{{g,{seg}}}$ in deg/s")
+    axes[0].legend(loc="upper right", ncol=min(5, len(biases[segs[0]]) + 1))
+    axes[0].set_title("Gyro bias estimates per segment (observer state of eq. 27b, EKF bias states); "
+                      "y range after the warm-up")
+    axes[-1].set_xlabel("time t in s")
+    axes[-1].set_xlim(t[0], t[-1])
     return fig
 
 
@@ -277,24 +299,23 @@ def cycle_amplitude(series: dict, f_pump: float):
     return fig
 
 
-def nis_over_time(t, nis: dict, bounds: tuple[float, float] | None = None, window_s: float = 10.0, fs=100.0):
-    """Normalised innovation squared of EKF filters: running mean over ``window_s`` s (log y)."""
+def nis_over_time(t, nis_norm: dict, band: tuple[float, float] | None = None, window_s: float = 10.0):
+    """EKF normalised innovation squared divided by its dof, as running means (log y).
+
+    ``nis_norm``: name -> (n,) running mean of NIS/dof; ``band``: the chi-square 95 % band of
+    such a mean for a consistent filter.
+    """
     fig, ax = plt.subplots(figsize=(WIDTH, 3.8), constrained_layout=True)
-    w = max(1, int(round(window_s * fs)))
-    for k, (name, v) in enumerate(nis.items()):
-        v = np.asarray(v, float)
-        good = np.where(np.isfinite(v), v, 0.0)
-        cnt = np.convolve(np.isfinite(v).astype(float), np.ones(w), "same")
-        run = np.convolve(good, np.ones(w), "same") / np.maximum(cnt, 1)
-        ax.plot(t, run, lw=1.0, color=_EXTRA[k % len(_EXTRA)], label=f"{name} ({window_s:g} s mean)")
-    ax.axhline(1.0, color="black", lw=0.9, ls="--", label="expected mean (1 dof)")
-    if bounds:
-        ax.axhspan(bounds[0], bounds[1], color="green", alpha=0.07, lw=0,
-                   label=f"95 % chi-square band {bounds[0]:.2g}-{bounds[1]:.2g}")
+    for k, (name, v) in enumerate(nis_norm.items()):
+        ax.plot(t, v, lw=1.1, color=color(name, k), label=f"{name} ({window_s:g} s mean)")
+    ax.axhline(1.0, color="black", lw=0.9, ls="--", label="consistent filter: 1")
+    if band:
+        ax.axhspan(band[0], band[1], color="green", alpha=0.12, lw=0, label="95 % band of the mean")
     ax.set_yscale("log")
     ax.set_xlabel("time t in s")
-    ax.set_ylabel("NIS (dimensionless)")
-    ax.set_title("EKF innovation consistency (normalised innovation squared)")
+    ax.set_ylabel("NIS / dof (dimensionless)")
+    ax.set_xlim(t[0], t[-1])
+    ax.set_title("EKF innovation consistency: normalised innovation squared per measurement dof")
     ax.legend(loc="upper right", ncol=2)
     return fig
 
