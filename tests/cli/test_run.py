@@ -1,0 +1,113 @@
+"""`tcpest run`: files written, stdout table, params, units, no-truth note, errors."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from synth import rigid_boom_log, sine_motion
+from tcpest.boom import load_boom
+from tcpest.io import write_log
+from tcpest_cli.cmd_run import default_log_path
+from tcpest_cli.main import main
+
+
+def _write(path, truth=True, n_seg=4, scale=1.0):
+    boom = load_boom(None)
+    t = np.arange(0, 30, 0.01)
+    th, thd, thdd = sine_motion(t, [0.5, 0.2, -0.1, -0.3], [0.003] * 4, [0.3] * 4)
+    log = rigid_boom_log(boom, t, th, thd, thdd, noise_f=0.01, noise_omega=0.001)
+    if not truth:
+        log.truth = {}
+    if scale != 1.0:  # accelerations in g
+        log.f_xi, log.f_zeta = log.f_xi * scale, log.f_zeta * scale
+        log.tcp_f_xi, log.tcp_f_zeta = log.tcp_f_xi * scale, log.tcp_f_zeta * scale
+    write_log(log, path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def csv_log(tmp_path_factory):
+    return _write(tmp_path_factory.mktemp("logs") / "pose.csv")
+
+
+def test_run_writes_folder_and_table(csv_log, tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", str(csv_log), "--out", str(out), "--warmup", "10"]) == 0
+    text = capsys.readouterr().out
+    assert {p.name for p in out.iterdir()} == {"estimates.csv", "metrics.json", "estimates.mcap", "run.json"}
+    lines = text.splitlines()
+    header = next(l for l in lines if l.startswith("pipeline"))
+    assert header.split() == ["pipeline", "rmse_m", "dyn_rmse_m", "max_abs_m", "runtime_s"]
+    metrics = json.loads((out / "metrics.json").read_text())
+    row = next(l for l in lines if l.startswith("observer")).split()
+    assert float(row[1]) == pytest.approx(metrics["pipelines"]["observer"]["y_tcp"]["rmse"], abs=1e-4)
+    assert set(metrics["pipelines"]) == {"accel", "accel_lp", "observer", "cf", "cf3"}
+    assert len(metrics["log"]["sha256"]) == 64
+    # refuses to overwrite, --force replaces
+    assert main(["run", str(csv_log), "--out", str(out), "--warmup", "10"]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert main(["run", str(csv_log), "--out", str(out), "--warmup", "10", "--force",
+                 "--pipelines", "observer"]) == 0
+    assert set(json.loads((out / "metrics.json").read_text())["pipelines"]) == {"observer"}
+
+
+def test_params_file_and_default_out(csv_log, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    p = tmp_path / "p.toml"
+    p.write_text("[observer]\nk_theta = -1e-2\n[cf]\nw_cf = 0.7\n")
+    assert main(["run", str(csv_log), "--params", str(p), "--pipelines", "observer,cf",
+                 "--warmup", "5", "-q"]) == 0
+    assert capsys.readouterr().out == ""
+    info = json.loads((tmp_path / "out" / "run-pose" / "run.json").read_text())
+    assert info["parameters"]["observer"]["k_theta"] == -1e-2
+    assert info["parameters"]["cf"] == {"w_cf": 0.7, "w_a": 0.2, "theta_source": "observer",
+                                        "k_theta": -1e-2, "k_b": None}
+
+
+def test_accel_units_g(tmp_path):
+    a = _write(tmp_path / "a.csv")
+    g = _write(tmp_path / "g.csv", scale=1 / 9.80665)
+    assert main(["run", str(a), "--out", str(tmp_path / "ra"), "--pipelines", "observer", "-q", "--warmup", "5"]) == 0
+    assert main(["run", str(g), "--out", str(tmp_path / "rg"), "--pipelines", "observer", "-q",
+                 "--warmup", "5", "--accel-units", "g"]) == 0
+    ra = json.loads((tmp_path / "ra" / "metrics.json").read_text())["pipelines"]["observer"]["y_tcp"]
+    rg = json.loads((tmp_path / "rg" / "metrics.json").read_text())["pipelines"]["observer"]["y_tcp"]
+    assert rg["rmse"] == pytest.approx(ra["rmse"], rel=1e-6)
+
+
+def test_log_without_truth(tmp_path, capsys):
+    f = _write(tmp_path / "nt.csv", truth=False)
+    out = tmp_path / "r"
+    assert main(["run", str(f), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "no ground truth" in text and "no error statistics" in text
+    assert not (out / "metrics.json").exists()
+    assert any("no ground truth" in n for n in json.loads((out / "run.json").read_text())["notes"])
+
+
+@pytest.mark.parametrize("args, match", [
+    (["run", "/nonexistent/x.csv"], "not found"),
+    (["run", "LOG", "--pipelines", "nope"], "unknown pipeline"),
+    (["run", "LOG", "--params", "/nonexistent.toml"], "params file not found"),
+    (["run", "LOG", "--warmup", "1000"], "warm-up"),
+])
+def test_errors_are_one_line_exit_2(csv_log, tmp_path, capsys, args, match):
+    args = [str(csv_log) if a == "LOG" else a for a in args] + ["--out", str(tmp_path / "o")]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert match in err and len(err.splitlines()) == 1 and err.startswith("tcpest: error:")
+
+
+def test_default_log_resolves_to_project_sample(tmp_path):
+    import tcpest_cli
+    from pathlib import Path
+    assert default_log_path() == Path(tcpest_cli.__file__).resolve().parent.parent / "sample_logs" / "pose1.csv"
+    p = subprocess.run([sys.executable, "-m", "tcpest_cli", "run", "--out", str(tmp_path / "o"),
+                        "--pipelines", "accel,observer"], capture_output=True, text=True, cwd=tmp_path)
+    if default_log_path().is_file():
+        assert p.returncode == 0, p.stderr
+        assert (tmp_path / "o" / "run.json").is_file()
+    else:
+        assert p.returncode == 2 and "bundled sample log not found" in p.stderr

@@ -1,0 +1,90 @@
+"""The run engine: run_pipelines, write_run / load_run round trip, no-truth behaviour."""
+import json
+
+import numpy as np
+import pytest
+
+from synth import rigid_boom_log, sine_motion
+from tcpest.boom import Boom
+from tcpest.errors import EstimatorError, OutputExistsError
+from tcpest.runner import NO_TRUTH_NOTE, load_run, run_pipelines, write_run
+
+BOOM = Boom(base_height=4.0, segment_lengths=(9.0, 8.0, 8.0, 7.5))
+PIPES = ["accel", "accel_lp", "observer", "cf", "cf3"]
+
+
+def _log(truth=True, tcp=True):
+    t = np.arange(0, 30, 0.01)
+    th, thd, thdd = sine_motion(t, [0.5, 0.2, -0.1, -0.3], [0.003] * 4, [0.3] * 4)
+    log = rigid_boom_log(BOOM, t, th, thd, thdd, noise_f=0.01, noise_omega=0.001, tcp=tcp)
+    if not truth:
+        log.truth = {}
+    return log
+
+
+@pytest.fixture(scope="module")
+def run():
+    return run_pipelines(_log(), BOOM, PIPES, {"observer": {"k_b": 2e-4}}, warmup=10.0)
+
+
+def test_run_pipelines(run):
+    assert run.pipelines == PIPES and list(run.results) == PIPES
+    assert run.parameters["observer"] == {"k_theta": -5e-3, "k_b": 2e-4}
+    assert run.parameters["cf"]["k_b"] == 2e-4  # cf's observer inherits [observer]
+    assert set(run.metrics) >= {"pipelines", "log", "parameters"}
+    assert run.metrics["log"]["n_segments"] == 4 and run.metrics["log"]["fs"] == pytest.approx(100)
+    assert run.warmup == 10.0 and run.notes == []
+
+
+def test_write_and_load_round_trip(run, tmp_path):
+    out = write_run(run, tmp_path / "r")
+    loaded = load_run(out)
+    est = loaded["estimates"]
+    assert list(est.columns[:5]) == ["t", "y_tcp_accel", "x_tcp_accel", "theta1_accel", "theta2_accel"]
+    for name, r in run.results.items():
+        assert np.allclose(est[f"y_tcp_{name}"], r.y_tcp, rtol=1e-9, atol=1e-12)
+    assert np.allclose(est["bias3_observer"], run.results["observer"].channels["bias3"], atol=1e-12)
+    assert "a_y_cf" in est.columns and "true_y_tcp" in est.columns
+    assert loaded["metrics"]["pipelines"]["cf"]["y_tcp"]["rmse"] == pytest.approx(
+        run.metrics["pipelines"]["cf"]["y_tcp"]["rmse"])
+    info = loaded["run"]
+    for key in ("versions", "date", "log", "boom", "pipelines", "parameters", "runtime_s",
+                "warmup", "notes"):
+        assert key in info
+    assert info["boom"]["segment_lengths"] == [9.0, 8.0, 8.0, 7.5]
+    assert info["info"]["observer"]["error_dynamics"][0]["k_b"] == 2e-4
+    assert set(info["runtime_s"]) == set(PIPES)
+
+
+def test_estimates_mcap_round_trip(run, tmp_path):
+    from tcpest.io.mcap_json import read_series
+    out = write_run(run, tmp_path / "r")
+    series = read_series(out / "estimates.mcap")
+    obs = series["/tcpest/estimate/observer"]
+    assert np.allclose(obs["y_tcp"], run.results["observer"].y_tcp, atol=1e-12)
+    assert np.allclose(obs["theta2"], run.results["observer"].theta[:, 1], atol=1e-12)
+    assert np.allclose(series["/tcpest/truth"]["true_y_tcp"], run.log.truth["true_y_tcp"])
+
+
+def test_refuses_to_overwrite(run, tmp_path):
+    write_run(run, tmp_path / "r")
+    with pytest.raises(OutputExistsError):
+        write_run(run, tmp_path / "r")
+    write_run(run, tmp_path / "r", force=True)
+
+
+def test_no_truth_writes_no_metrics_and_says_why(tmp_path):
+    r = run_pipelines(_log(truth=False), BOOM, ["accel", "observer"])
+    assert r.metrics is None and NO_TRUTH_NOTE in r.notes
+    out = write_run(r, tmp_path / "r")
+    assert not (out / "metrics.json").exists()
+    info = json.loads((out / "run.json").read_text())
+    assert NO_TRUTH_NOTE in info["notes"] and info["has_truth"] is False
+
+
+def test_missing_tcp_imu_skip_or_error():
+    log = _log(tcp=False)
+    with pytest.raises(EstimatorError, match="TCP accelerometer"):
+        run_pipelines(log, BOOM, ["observer", "cf"], warmup=10)
+    r = run_pipelines(log, BOOM, ["observer", "cf"], warmup=10, skip_unavailable=True)
+    assert r.pipelines == ["observer"] and any("cf skipped" in n for n in r.notes)
