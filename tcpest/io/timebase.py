@@ -95,10 +95,37 @@ def assemble(channels: list[Channel], meta: LogMeta, *, strict_order: bool = Fal
     req = [c for c in channels if c.required]
     if not req:
         raise InputError(f"{meta.source}: no IMU channels found")
-    same = all(c.t.shape == req[0].t.shape and np.array_equal(c.t, req[0].t) for c in channels)
+    trimmed = _trim_to_common_span(channels) if len(channels) > 1 else channels
+    same = all(c.t.shape == trimmed[0].t.shape and np.array_equal(c.t, trimmed[0].t)
+               for c in trimmed)
     if same:
-        return _common(req[0].t, channels, meta, strict_order, gap_factor, uniform_tol)
+        if trimmed is not channels and trimmed[0].t.shape != req[0].t.shape:
+            meta.warnings.append(f"{meta.source}: channels cover different time spans; trimmed to "
+                                 f"the common span {trimmed[0].t[0]:.6f} .. {trimmed[0].t[-1]:.6f} s")
+        return _common(trimmed[0].t, trimmed, meta, strict_order, gap_factor, uniform_tol)
     return _resample(channels, meta, gap_factor)
+
+
+def _trim_to_common_span(channels):
+    """Channels cut to [latest start, earliest end] of all of them (stamps sorted ones only)."""
+    try:
+        start = max(float(c.t[0]) for c in channels)
+        end = min(float(c.t[-1]) for c in channels)
+    except IndexError:
+        return channels
+    if not end > start:
+        return channels
+    out = []
+    for c in channels:
+        if not np.all(np.diff(c.t) > 0):
+            return channels
+        a, b = int(np.searchsorted(c.t, start, "left")), int(np.searchsorted(c.t, end, "right"))
+        if a == 0 and b == c.t.shape[0]:
+            out.append(c)
+        else:
+            out.append(Channel(c.name, c.t[a:b], {k: v[a:b] for k, v in c.columns.items()},
+                               c.required))
+    return out
 
 
 def _check_order(t, name, meta, strict):
