@@ -1,0 +1,85 @@
+"""`tcpest convert`: CSV <-> JSON MCAP, ROS 2 input only, never overwrite without --force."""
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "io"))
+from io_fixtures import make_log  # noqa: E402
+from tcpest.boom import load_boom  # noqa: E402
+from tcpest.io import read_log, write_log  # noqa: E402
+from tcpest.io.mcap_ros2 import write_ros2_imu  # noqa: E402
+from tcpest_cli.main import main  # noqa: E402
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "tcpest_cli", *map(str, args)],
+                          capture_output=True, text=True)
+
+
+def test_csv_to_mcap_to_csv_exact(tmp_path):
+    a = tmp_path / "a.csv"
+    write_log(make_log(n=400), a)
+    assert main(["convert", str(a), str(tmp_path / "a.mcap")]) == 0
+    assert main(["convert", str(tmp_path / "a.mcap"), str(tmp_path / "b.csv")]) == 0
+    assert a.read_text() == (tmp_path / "b.csv").read_text()
+
+
+def test_batch_variant(tmp_path):
+    a = tmp_path / "a.csv"
+    write_log(make_log(n=400), a)
+    assert main(["convert", str(a), str(tmp_path / "b.mcap"), "--batch", "1"]) == 0
+    la, lb = read_log(a), read_log(tmp_path / "b.mcap")
+    assert all(np.array_equal(v, lb.columns()[k]) for k, v in la.columns().items())
+
+
+def test_ros2_input(tmp_path):
+    boom = load_boom(None)
+    log = make_log(boom, n=300)
+    r = write_ros2_imu(tmp_path / "r.mcap", log, boom)
+    assert main(["convert", str(r), str(tmp_path / "r.csv")]) == 0
+    back = read_log(tmp_path / "r.csv")
+    assert np.array_equal(back.f_zeta, log.f_zeta) and np.array_equal(back.omega, log.omega)
+
+
+def test_ros2_output_refused(tmp_path):
+    a = tmp_path / "a.csv"
+    write_log(make_log(n=50), a)
+    r = _cli("convert", a, tmp_path / "o.mcap", "--to", "ros2")
+    assert r.returncode == 2 and "writing ROS 2 MCAP is not supported" in r.stderr
+    assert "Traceback" not in r.stderr and not (tmp_path / "o.mcap").exists()
+
+
+def test_never_overwrites_without_force(tmp_path):
+    a = tmp_path / "a.csv"
+    write_log(make_log(n=50), a)
+    out = tmp_path / "o.mcap"
+    out.write_bytes(b"precious")
+    r = _cli("convert", a, out)
+    assert r.returncode == 2 and "already exists; use --force" in r.stderr
+    assert out.read_bytes() == b"precious"
+    assert _cli("convert", a, out, "--force").returncode == 0
+    assert read_log(out).n_samples == 50
+
+
+def test_input_is_never_the_output(tmp_path):
+    a = tmp_path / "a.csv"
+    write_log(make_log(n=50), a)
+    before = a.read_bytes()
+    r = _cli("convert", a, a, "--force")
+    assert r.returncode == 2 and "the input is never modified" in r.stderr
+    assert a.read_bytes() == before
+
+
+def test_bad_extension_and_bad_input(tmp_path):
+    a = tmp_path / "a.csv"
+    write_log(make_log(n=50), a)
+    r = _cli("convert", a, tmp_path / "o.txt")
+    assert r.returncode == 2 and "must end in .csv" in r.stderr
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,x\n1,2\n")
+    r = _cli("convert", bad, tmp_path / "o.mcap")
+    assert r.returncode == 2 and "missing required columns" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "o.mcap").exists()
+    assert list(tmp_path.glob(".o.mcap*")) == []  # no temp file left behind
