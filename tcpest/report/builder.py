@@ -25,6 +25,11 @@ KEY_METRICS = ("rmse", "dyn_rmse", "max_abs", "p95_abs", "bias")
 #: Reference pipeline for logs without truth: the first of these present in the run.
 REFERENCE_ORDER = ("ekf_rts", "ekf", "cf3", "cf", "observer", "accel_lp", "accel")
 REPORT_FILES = ("report.html", "report.md", "figures")
+#: Readable names of the run.json "log" keys in the header.
+LOG_LABELS = {"source": "log file", "sha256": "SHA-256", "format": "format", "n_samples": "samples",
+              "duration": "duration / s", "fs": "rate / Hz", "dt": "sample period / s",
+              "n_segments": "segment IMUs (N)", "imus": "IMUs", "tcp_omega": "TCP gyro",
+              "truth": "ground-truth columns", "time_base": "time base"}
 
 
 @dataclass
@@ -203,11 +208,11 @@ def assemble(data: RunData, thresholds: Thresholds, dpi: int = 100) -> Document:
     details = ("channel_info", "attrs", "units")
     log_info = {k: v for k, v in log_all.items()  # gaps, warnings, NaNs: under data quality
                 if k not in ("gaps", "warnings", "nan_counts") + details}
-    log_pairs = _flatten(log_info, "log")
+    log_pairs = [(LOG_LABELS.get(k, k), v) for k, v in log_info.items()]
     if not log_pairs and data.log is not None:
-        log_pairs = [("log.source", data.log.meta.source), ("log.n_samples", data.log.n_samples),
-                     ("log.duration", data.log.duration), ("log.fs", data.log.fs),
-                     ("log.n_segments", data.log.n_segments), ("log.tcp_imu", data.log.has_tcp)]
+        log_pairs = [("log file", data.log.meta.source), ("samples", data.log.n_samples),
+                     ("duration / s", data.log.duration), ("rate / Hz", data.log.fs),
+                     ("segment IMUs (N)", data.log.n_segments), ("TCP IMU", data.log.has_tcp)]
     s.add(_kv_table(log_pairs, "recording"))
     if any(k in log_all for k in details):
         s.add(_kv_table(_flatten({k: log_all[k] for k in details if k in log_all}, "log"),
