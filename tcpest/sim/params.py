@@ -25,11 +25,11 @@ class DisturbanceParams:
 class ControlParams:
     """Active damping, eq. (19), and PD control of the TCP height, eq. (20)-(21)."""
 
-    k1: tuple[float, ...] | float = 40.0  # (rad/s)/(1/m), gain on high-passed root curvature
-    k2: tuple[float, ...] | float = 0.5  # 1/s, joint position gain
+    k1: tuple[float, ...] | float = 20.0  # (rad/s)/(1/m), gain on high-passed root curvature
+    k2: tuple[float, ...] | float = 0.1  # 1/s, joint position gain
     omega_hp_strain: float = 0.5  # rad/s, high pass of the strain-gauge signal
-    k_p: float = 0.9  # (rad/s)/m, PD proportional gain k_TP (Ziegler-Nichols, see README)
-    k_d: float = 0.55  # rad/m, PD derivative gain k_TD
+    k_p: float = 0.43  # (rad/s)/m, PD proportional gain k_TP (half Ziegler-Nichols, see README)
+    k_d: float = 0.041  # rad/m, PD derivative gain k_TD (half Ziegler-Nichols)
     T_R: float = 0.05  # s, derivative roll-off time constant of eq. (20)
     omega_hp: float = 1.0  # rad/s, high pass of the measured height, eq. (21)
     t_damping: float = 20.0  # s, fig15 timeline: damping switched on
@@ -63,7 +63,9 @@ class SimParams:
     f_rayleigh1: float = 0.5  # Hz
     f_rayleigh2: float = 3.0  # Hz
     servo_tau: float = 0.03  # s, first-order lag of the ideal joint velocity servo
-    substeps: int = 2  # RK4 steps per output/control sample (ideal actuators)
+    joint_stiffness: tuple[float, ...] | None = None  # N m/rad, "compliant" actuators (None: hydraulic)
+    joint_damping_ratio: float = 0.0  # -, "compliant" actuators: joint damper (stiff if > 0)
+    substeps: int = 0  # RK4 steps per sample (0 = automatic from the highest mode)
     rtol: float = 1e-6  # solve_ivp tolerances (other integrators)
     atol: float = 1e-8
     sensors: SensorParams = field(default_factory=SensorParams)

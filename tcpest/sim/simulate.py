@@ -79,9 +79,62 @@ class IdealServo:
         return {}
 
 
+class CompliantServo:
+    """Velocity servo in series with the oil-column stiffness of each joint.
+
+    The servo angle phi_s follows the command with the lag of :class:`IdealServo`
+    (phi_s'' = (u - phi_s') / tau); the joint is a free coordinate driven by the spring torque
+    tau_i = k_i (phi_s,i - phi_i) + c_i (phi_s,i' - phi_i'). k_i is the linearised hydraulic
+    joint stiffness beta (A1^2/V1 + A2^2/V2) f'(phi)^2 of the pose
+    (:func:`tcpest.sim.hydraulics.joint_stiffness`) or ``[sim] joint_stiffness``; c_i gives the
+    joint mode ``joint_damping_ratio`` about the locked inertia. The cheap stand-in for the
+    hydraulics: lowers the first eigenfrequency to the pumping frequency as the cylinders do.
+    State x_act = [phi_s (N), phi_s' (N)].
+    """
+
+    method = "rk4"
+
+    def __init__(self, boom: Boom, servo_tau: float = 0.03, stiffness=None, damping_ratio: float = 0.0):
+        self.n = boom.n_segments
+        self.n_states = 2 * self.n
+        self.tau = float(servo_tau)
+        self.boom = boom
+        self.k = None if stiffness is None else np.asarray(stiffness, float)
+        self.zeta = damping_ratio
+        self.c = np.zeros(self.n)
+
+    def initial_state(self, model, q0, tau_static) -> np.ndarray:
+        N = self.n
+        phi = np.asarray(q0[:N], float)
+        if self.k is None:
+            from tcpest.sim.hydraulics import joint_stiffness
+            self.k = np.asarray(joint_stiffness(self.boom, phi, tau=tau_static), float)
+        M = model.mass_matrix(np.asarray(q0, float))
+        inertia = np.diag(M)[:N]
+        self.c = 2 * self.zeta * np.sqrt(self.k * inertia)
+        return np.concatenate([phi + np.asarray(tau_static) / self.k, np.zeros(N)])
+
+    def joint_torque(self, x_act, q, qd):
+        N = self.n
+        return self.k * (x_act[:N] - q[:N]) + self.c * (x_act[N:] - qd[:N])
+
+    def derivatives(self, x_act, q, qd, u_cmd):
+        N = self.n
+        return (np.concatenate([x_act[N:], (u_cmd - x_act[N:]) / self.tau]),
+                self.joint_torque(x_act, q, qd))
+
+    def energy(self, x_act, q=None) -> float:
+        d = x_act[:self.n] - np.asarray(q, float)[:self.n]
+        return float(0.5 * np.sum(self.k * d * d))
+
+    def outputs(self, x_act, q, qd) -> dict[str, float]:
+        return {f"phi_s{i + 1}": float(x_act[i]) for i in range(self.n)}
+
+
 #: actuator name -> "module:Class" (lazily imported)
 ACTUATORS = {
     "ideal": "tcpest.sim.simulate:IdealServo",
+    "compliant": "tcpest.sim.simulate:CompliantServo",
     "hydraulic": "tcpest.sim.hydraulics:HydraulicActuators",
 }
 
@@ -97,7 +150,19 @@ def make_actuators(name: str, boom: Boom, params: SimParams):
         raise UsageError(f"actuators {name!r} are not available in this build ({ACTUATORS[name]})") from None
     if cls is IdealServo:
         return IdealServo(boom, params.servo_tau)
+    if cls is CompliantServo:
+        return CompliantServo(boom, params.servo_tau, params.joint_stiffness,
+                              params.joint_damping_ratio)
     return cls(boom)
+
+
+def state_accelerations(model: BoomModel, act, q, qd, x_act, u, F_d=0.0):
+    """(qdd, d x_act/dt, joint torques) of the boom driven by actuators ``act`` with command u."""
+    if getattr(act, "prescribed", False):
+        qdd, tau = model._prescribed(q, qd, act.joint_accelerations(qd[:model.n], u), F_d)
+        return qdd, np.zeros(0), tau
+    dxa, tau = act.derivatives(x_act, q, qd, u)
+    return model.accelerations_torque(q, qd, tau, F_d), dxa, tau
 
 
 def _height_estimator(name: str, boom: Boom, fs: float):
@@ -127,9 +192,12 @@ class SimOutput:
     info: dict = field(default_factory=dict)
 
 
-def _rk4_substeps(model: BoomModel, q0, dt: float) -> int:
-    w_max = 2 * np.pi * float(np.max(model.modes(model.split(q0)[0])))
-    return max(1, math.ceil(dt * w_max / 2.0))
+def _rk4_substeps(model: BoomModel, q0, dt: float, joint_stiffness=None) -> int:
+    phi = model.split(q0)[0]
+    f_max = float(np.max(model.modes(phi)))
+    if joint_stiffness is not None:
+        f_max = max(f_max, float(np.max(model.modes(phi, joint_stiffness))))
+    return max(1, math.ceil(dt * 2 * np.pi * f_max / 2.0))
 
 
 def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMode = "damping+pd",
@@ -168,16 +236,13 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
     ctrl = BoomController(N, phi, params.control, mode, sp.fs, pd_sign)
     est = _height_estimator(estimator, boom, sp.fs) if estimator else None
     dist = params.disturbance
-    substeps = params.substeps or (_rk4_substeps(model, q, dt) if prescribed else 0)
     method = method or getattr(act, "method", "LSODA")
+    substeps = 0
+    if method == "rk4":
+        substeps = params.substeps or _rk4_substeps(model, q, dt, getattr(act, "k", None))
 
     def accel(q, qd, xa, u, F):
-        """(qdd, d x_act/dt, tau)."""
-        if prescribed:
-            qdd, tau = model._prescribed(q, qd, act.joint_accelerations(qd[:N], u), F)
-            return qdd, np.zeros(0), tau
-        dxa, tau = act.derivatives(xa, q, qd, u)
-        return model.accelerations_torque(q, qd, tau, F), dxa, tau
+        return state_accelerations(model, act, q, qd, xa, u, F)
 
     def f_ivp(_t, x, u, F):
         qdd, dxa, _ = accel(x[:n_q], x[n_q:2 * n_q], x[2 * n_q:], u, F)
@@ -224,7 +289,7 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
         if k == n - 1:
             break
         # integrate to t + dt
-        if prescribed:
+        if method == "rk4":
             h = dt / substeps
             for _ in range(substeps):
                 k1 = f_ivp(0, x, u, F)
@@ -264,7 +329,7 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
                    attrs={"control": mode.value, "estimator": estimator or "ideal",
                           "actuators": actuators, "seed": seed, "duration": duration,
                           "pose_deg": [float(v) for v in np.degrees(phi)],
-                          "integrator": f"rk4 x{substeps}" if prescribed else method,
+                          "integrator": f"rk4 x{substeps}" if method == "rk4" else method,
                           **(attrs or {})})
     log = SensorLog(t=t_arr, f_xi=meas["f_xi"][:, :N], f_zeta=meas["f_zeta"][:, :N],
                     omega=meas["omega"][:, :N], tcp_f_xi=meas["f_xi"][:, N],
