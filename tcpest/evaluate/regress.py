@@ -60,7 +60,7 @@ def direction(key: str) -> str:
 
 
 def load_tolerances(path: str | Path | None) -> list[tuple[str, Tolerance]]:
-    """Rules from a TOML file (user rules first, then the defaults).
+    """Rules from a TOML file (user rules first, then the built-in rules or the user's default).
 
     Format: a table ``[tolerances]`` whose keys are globs on the metric key (or ``default``)
     and whose values are inline tables ``{abs = ..., rel = ...}``::
@@ -69,6 +69,9 @@ def load_tolerances(path: str | Path | None) -> list[tuple[str, Tolerance]]:
         "*.y_tcp.rmse" = {abs = 0.0005, rel = 0.01}
         "cf.*" = {rel = 0.05}
         default = {abs = 0.002, rel = 0.03}
+
+    Rules are tried in file order, the first glob that matches wins; without a ``default`` the
+    built-in :data:`DEFAULT_RULES` follow, with one they are replaced by it.
     """
     rules = list(DEFAULT_RULES)
     if path is None:
@@ -95,8 +98,8 @@ def load_tolerances(path: str | Path | None) -> list[tuple[str, Tolerance]]:
             default = tol
         else:
             user.append((pat, tol))
-    if default is not None:
-        rules = [r for r in rules if r[0] != "*"] + [("*", default)]
+    if default is not None:  # a user default replaces all built-in rules
+        rules = [("*", default)]
     return user + rules
 
 
