@@ -35,6 +35,9 @@ import math
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
+from scipy.integrate import OdeSolver
+from scipy.integrate._ivp.base import DenseOutput
+from scipy.linalg import lu_factor, lu_solve
 
 from tcpest.errors import ConfigError
 
@@ -86,7 +89,7 @@ _PER_JOINT = tuple(f.name for f in fields(HydraulicParams) if f.name not in _SCA
 # Synthetic defaults of the shipped 4-segment boom (README "Hydraulic actuators": how chosen).
 # Lever arm anchor_b, anchor_a = 3 anchor_b; gamma0 puts the largest lever arm (cos gamma = b/a)
 # at the middle of the paper's poses; closed_length and stroke span gamma = 20..160 deg; dead
-# volumes tuned so a frame FE of the boom gives the notes' 0.33 / 0.38 Hz; valves pass 0.15 rad/s
+# volumes tuned so a frame FE of the boom gives the notes' 0.33 / 0.38 Hz; valves pass 0.15 rad/s (joint 4, which the PD control drives: 0.5 rad/s)
 # at 50 bar per metering edge (valve_area_2 matched to the area ratio A2/A1).
 _DEFAULT_4 = dict(
     bore=(0.250, 0.200, 0.160, 0.125),
@@ -98,7 +101,7 @@ _DEFAULT_4 = dict(
     stroke=(1.77, 1.34, 1.03, 0.75),
     dead_volume_1=(0.070, 0.035, 0.015, 0.006),
     dead_volume_2=(0.070, 0.035, 0.015, 0.006),
-    valve_area_1=(9.0e-5, 4.4e-5, 2.2e-5, 9.0e-6),
+    valve_area_1=(9.0e-5, 4.4e-5, 2.2e-5, 3.0e-5),
     viscous_friction=(2.0e4, 1.0e4, 5.0e3, 2.5e3),
     coulomb_friction=(3000.0, 2000.0, 1300.0, 800.0),
 )
@@ -272,6 +275,78 @@ def joint_stiffness(boom, phi, params: HydraulicParams | None = None, tau=None) 
     return k
 
 
+class _LinearDense(DenseOutput):
+    def __init__(self, t_old, t, y_old, y):
+        super().__init__(t_old, t)
+        self.y_old, self.dy = y_old, y - y_old
+
+    def _call_impl(self, t):
+        w = (np.asarray(t) - self.t_old) / (self.t - self.t_old)
+        return self.y_old[:, None] + self.dy[:, None] * np.atleast_1d(w) if np.ndim(t) else \
+            self.y_old + self.dy * w
+
+
+class Ros2(OdeSolver):
+    """Fixed-step Rosenbrock-W method ROS2 (Verwer et al. 1999), second order for any Jacobian.
+
+    (I - g h J) k1 = f(y); (I - g h J) k2 = f(y + h k1) - 2 k1; y+ = y + h (3 k1 + k2) / 2,
+    g = 1 + 1/sqrt(2); L-stable for the exact J. J is a forward-difference Jacobian kept in
+    ``cache`` across steps and solve_ivp calls and refreshed every ``refresh`` steps, so the
+    stiff, strongly damped high modes and the pressure dynamics cost two f evaluations per step.
+    Use a subclass from :func:`ros2_method` (its own cache) as ``solve_ivp(method=...)``.
+    """
+
+    gamma = 1.0 + 1.0 / math.sqrt(2.0)
+    h_max = 0.005  # s, largest step
+    refresh = 100  # steps between Jacobian updates
+    cache: dict = {}
+
+    def __init__(self, fun, t0, y0, t_bound, vectorized=False, **extraneous):
+        super().__init__(fun, t0, y0, t_bound, vectorized)
+        span = abs(t_bound - t0)
+        n_steps = max(1, math.ceil(span / self.h_max - 1e-9))
+        self.h = (t_bound - t0) / n_steps
+        self.t_old = None
+
+    def _factor(self, t, y, f0):
+        n = y.size
+        jac = np.empty((n, n))
+        eps = 1e-7 * np.maximum(1.0, np.abs(y))
+        for k in range(n):
+            yk = y.copy()
+            yk[k] += eps[k]
+            jac[:, k] = (self.fun(t, yk) - f0) / eps[k]
+        self.njev += 1
+        self.nlu += 1
+        self.cache.update(lu=lu_factor(np.eye(n) - self.gamma * self.h * jac), h=self.h, age=0,
+                          n=n)
+
+    def _step_impl(self):
+        t, y, h = self.t, self.y, self.h
+        c = self.cache
+        f0 = self.fun(t, y)
+        if c.get("lu") is None or c["h"] != h or c["n"] != y.size or c["age"] >= self.refresh:
+            self._factor(t, y, f0)
+        c["age"] += 1
+        lu = c["lu"]
+        k1 = lu_solve(lu, f0)
+        k2 = lu_solve(lu, self.fun(t + h, y + h * k1) - 2.0 * k1)
+        self.t_old, self.y_old = t, y
+        self.y = y + h * (1.5 * k1 + 0.5 * k2)
+        self.t = t + h
+        if abs(self.t_bound - self.t) < 1e-12 * max(1.0, abs(self.t)):
+            self.t = self.t_bound
+        return True, None
+
+    def _dense_output_impl(self):
+        return _LinearDense(self.t_old, self.t, self.y_old, self.y)
+
+
+def ros2_method(h_max: float = 0.005, refresh: int = 100) -> type:
+    """A :class:`Ros2` solver class with its own Jacobian cache (one per simulation)."""
+    return type("Ros2", (Ros2,), {"h_max": h_max, "refresh": refresh, "cache": {}})
+
+
 class HydraulicActuators:
     """Hydraulic actuators of all joints (the simulator's Actuators protocol), eq. (11)-(18).
 
@@ -304,6 +379,8 @@ class HydraulicActuators:
         self.f_ext = p.p_s * self.a1 - p.p_t * self.a2  # F_L at stall, extending
         self.f_ret = p.p_t * self.a1 - p.p_s * self.a2  # F_L at stall, retracting
         self.sc_reg = 1e-3 * p.p_s * self.a1  # N, smooth floor of the available force margin
+        #: recommended integrator for the driver's solve_ivp: ROS2 W-method, 5 ms steps
+        self.method = ros2_method()
 
     # -- pieces of the model ------------------------------------------------------------------
     def split(self, x_act):

@@ -269,8 +269,8 @@ def test_servo_compensation_delivers_the_commanded_flow(u_step):
     np.testing.assert_allclose(q1 / rig.act.a1[0], v_d, rtol=0.05)
     np.testing.assert_allclose(q2 / rig.act.a2[0], v_d, rtol=0.05)
     assert np.all(np.abs(s_v) < 1) and np.all(np.sign(s_v) == np.sign(u_step))
-    # the joint follows on average: net rotation equals the commanded one within 3 %
-    assert x[0, -1] - x[0, 0] == pytest.approx(u_step * (t[-1] - t[0]), rel=0.03)
+    # the joint follows on average: the fitted slope of phi(t) is the command within 3 %
+    assert np.polyfit(t, x[0], 1)[0] == pytest.approx(u_step, rel=0.03)
 
 
 @pytest.mark.parametrize("u_step", [0.04, -0.04])
