@@ -146,7 +146,14 @@ def to_text(cmp: dict) -> str:
 
 
 def to_json(cmp: dict) -> str:
-    return json.dumps(cmp, indent=2, allow_nan=False, default=str) + "\n"
+    """JSON text of a comparison (NaN/inf as null)."""
+    def clean(o):
+        if isinstance(o, dict):
+            return {k: clean(v) for k, v in o.items()}
+        if isinstance(o, list):
+            return [clean(v) for v in o]
+        return None if isinstance(o, float) and not math.isfinite(o) else o
+    return json.dumps(clean(cmp), indent=2, allow_nan=False, default=str) + "\n"
 
 
 def boxplot_png(run_dirs, loaded, labels) -> bytes | None:

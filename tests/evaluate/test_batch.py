@@ -1,0 +1,92 @@
+"""tcpest batch: a broken log is reported and does not stop the others; layout and index."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from report_fixtures import write_pumping_log
+from tcpest.errors import OutputExistsError, UsageError
+from tcpest.evaluate.batch import find_logs, run_batch, run_names
+from tcpest_cli.main import main
+
+PIPES = ["accel", "observer", "cf3"]
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    d = tmp_path_factory.mktemp("batch") / "logs"
+    d.mkdir()
+    write_pumping_log(d / "a_truth.csv", T=30.0, fs=50.0, seed=1)
+    write_pumping_log(d / "b_field.mcap", T=30.0, fs=50.0, seed=2, truth=False)
+    (d / "c_broken.csv").write_text("t,imu1_f_xi\n0,1\nnot,a,number\n")
+    (d / "notes.txt").write_text("not a log")
+    return d
+
+
+def test_batch_with_a_broken_log_finishes_the_rest(folder, tmp_path):
+    out = tmp_path / "out"
+    done = []
+    recs = run_batch(str(folder), out, jobs=2, pipelines=PIPES, warmup=10.0, progress=done.append)
+    assert [Path(r["log"]).name for r in recs] == ["a_truth.csv", "b_field.mcap", "c_broken.csv"]
+    assert done[-1] == 3
+    status = {Path(r["log"]).name: r for r in recs}
+    assert status["a_truth.csv"]["status"] == "ok" and status["b_field.mcap"]["status"] == "ok"
+    broken = status["c_broken.csv"]
+    assert broken["status"] == "error" and "c_broken.csv" in broken["error"]
+    # one run folder per good log, complete; none for the broken one
+    for name in ("a_truth", "b_field"):
+        assert (out / "runs" / name / "estimates.csv").is_file()
+        assert (out / "runs" / name / "run.json").is_file()
+    assert (out / "runs" / "a_truth" / "metrics.json").is_file()
+    assert not (out / "runs" / "b_field" / "metrics.json").exists()
+    assert not (out / "runs" / "c_broken").exists()
+    # the NDJSON index: one valid object per log, in input order
+    lines = (out / "index.ndjson").read_text().splitlines()
+    idx = [json.loads(ln) for ln in lines]
+    assert [Path(r["log"]).name for r in idx] == ["a_truth.csv", "b_field.mcap", "c_broken.csv"]
+    assert idx[2]["status"] == "error" and idx[2]["error"]
+    # the index metrics equal an independent computation from the run folder
+    est = pd.read_csv(out / "runs" / "a_truth" / "estimates.csv")
+    after = est["t"] >= est["t"].iloc[0] + 10.0
+    e = (est["y_tcp_observer"] - est["true_y_tcp"])[after].to_numpy()
+    assert idx[0]["metrics"]["observer"]["rmse"] == pytest.approx(np.sqrt(np.mean(e ** 2)), rel=1e-6)
+    # the summary lists every log (the broken one with its error) and has the box plots
+    html = (out / "summary.html").read_text()
+    assert "c_broken.csv" in html and "data:image/png;base64," in html
+    md = (out / "summary.md").read_text()
+    for ref in [ln.split("(")[1].rstrip(")") for ln in md.splitlines() if ln.startswith("![")]:
+        assert (out / ref).is_file()
+
+
+def test_batch_cli_reports_and_exit_code(folder, tmp_path, capsys):
+    out = tmp_path / "cli_out"
+    rc = main(["batch", str(folder / "a_*.csv"), "--out", str(out), "--jobs", "1",
+               "--pipelines", ",".join(PIPES), "--warmup", "10", "--report", "--quiet"])
+    assert rc == 0
+    assert (out / "runs" / "a_truth" / "report.html").is_file()
+    assert "1/1 logs processed" in capsys.readouterr().out
+    # existing batch output is not overwritten without --force
+    rc = main(["batch", str(folder / "a_*.csv"), "--out", str(out), "--jobs", "1", "--quiet",
+               "--pipelines", ",".join(PIPES)])
+    assert rc == 2
+    rc = main(["batch", str(folder), "--out", str(tmp_path / "o2"), "--jobs", "1", "--quiet",
+               "--pipelines", ",".join(PIPES), "--warmup", "10"])
+    assert rc == 1  # one log failed
+    assert "c_broken.csv" in capsys.readouterr().out
+
+
+def test_find_logs_and_names(folder, tmp_path):
+    assert [f.name for f in find_logs(str(folder))] == ["a_truth.csv", "b_field.mcap", "c_broken.csv"]
+    assert [f.name for f in find_logs(str(folder / "*.mcap"))] == ["b_field.mcap"]
+    with pytest.raises(UsageError):
+        find_logs(str(tmp_path / "nothing*.csv"))
+    assert run_names([Path("x/p.csv"), Path("y/p.mcap"), Path("z/q.csv")]) == ["p_csv", "p_mcap", "q"]
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "index.ndjson").write_text("")
+    with pytest.raises(OutputExistsError):
+        run_batch(str(folder / "a_*.csv"), out, pipelines=PIPES)

@@ -1,0 +1,81 @@
+"""tcpest compare: side-by-side metrics, differences and ratios, text/JSON/HTML."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from report_fixtures import make_run, write_pumping_log
+from tcpest.boom import load_boom
+from tcpest.evaluate.compare import compare_runs, field_metrics, flat_metrics, to_html, to_text
+from tcpest_cli.main import main
+
+PIPES = ("accel", "observer", "cf3")
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("compare")
+    log = write_pumping_log(d / "pose.csv", T=40.0, fs=50.0, seed=4)
+    field = write_pumping_log(d / "field.csv", T=40.0, fs=50.0, seed=5, truth=False)
+    a = make_run(log, d / "run_a", PIPES)
+    # the same log with a boom 0.2 m higher: every height error moves by +0.2 m
+    from importlib import resources
+    boom_file = d / "high.toml"
+    boom_file.write_text(resources.files("tcpest.data").joinpath("default_boom.toml").read_text()
+                         .replace("base_height = 4.0", "base_height = 4.2"))
+    b = make_run(log, d / "run_b", PIPES, boom=load_boom(boom_file))
+    f = make_run(field, d / "run_field", PIPES)
+    return {"a": a, "b": b, "field": f, "dir": d}
+
+
+def test_diffs_and_ratios_against_the_first_run(runs):
+    cmp = compare_runs([runs["a"], runs["b"]])
+    ma = flat_metrics(json.loads((runs["a"] / "metrics.json").read_text()))
+    mb = flat_metrics(json.loads((runs["b"] / "metrics.json").read_text()))
+    assert cmp["runs"] == ["run_a", "run_b"]
+    for k in ("observer.y_tcp.rmse", "cf3.y_tcp.bias", "accel.theta2.rmse"):
+        assert cmp["metrics"][k] == [ma[k], mb[k]]
+        assert cmp["diff"][k][1] == pytest.approx(mb[k] - ma[k])
+        assert cmp["ratio"][k][1] == pytest.approx(mb[k] / ma[k])
+    for p in PIPES:  # a rigid 0.2 m shift: bias +0.2, dynamic error and inclinations unchanged
+        assert cmp["diff"][f"{p}.y_tcp.bias"][1] == pytest.approx(0.2, abs=1e-6)
+        assert cmp["diff"][f"{p}.y_tcp.dyn_rmse"][1] == pytest.approx(0.0, abs=1e-9)
+        assert cmp["ratio"][f"{p}.theta1.rmse"][1] == pytest.approx(1.0)
+    text = to_text(cmp)
+    assert "observer.y_tcp.rmse" in text and "run_b - run_a" in text and "run_b / run_a" in text
+
+
+def test_field_metrics_closed_form():
+    t = np.arange(0, 30, 0.01)
+    ref = 2.0 + 0.1 * np.sin(2 * np.pi * 0.3 * t)
+    other = ref + 0.05
+    m = field_metrics(t, {"ekf_rts": ref, "observer": other}, warmup=10.0)
+    after = t >= 10.0
+    assert m["ekf_rts.y_tcp.mean"] == pytest.approx(ref[after].mean())
+    assert m["ekf_rts.y_tcp.std"] == pytest.approx(0.1 / math.sqrt(2), rel=1e-3)
+    assert m["observer.y_tcp.rms_diff_ref"] == pytest.approx(0.05)
+    assert m["observer.y_tcp.p2p"] == pytest.approx(0.2, rel=1e-3)
+    assert "ekf_rts.y_tcp.rms_diff_ref" not in m
+
+
+def test_compare_cli_text_json_html(runs, tmp_path, capsys):
+    rc = main(["compare", str(runs["a"]), str(runs["b"]), str(runs["field"]), "--json"])
+    assert rc == 0
+    js = json.loads(capsys.readouterr().out)
+    assert js["kinds"] == ["truth", "truth", "field"]
+    assert js["metrics"]["observer.y_tcp.rmse"][2] is None  # the field run has no error metrics
+    out = tmp_path / "cmp"
+    rc = main(["compare", str(runs["a"]), str(runs["b"]), "--out", str(out), "--html", str(tmp_path / "c.html")])
+    assert rc == 0
+    for name in ("comparison.txt", "comparison.json", "comparison.html", "errors_box.png"):
+        assert (out / name).is_file()
+    assert (out / "errors_box.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    html = (tmp_path / "c.html").read_text()
+    assert "data:image/png;base64," in html and "observer.y_tcp.rmse" in html
+    assert main(["compare", str(runs["a"]), str(runs["b"]), "--out", str(out)]) == 2  # exists
+    assert main(["compare", str(runs["a"])]) == 2
+    assert main(["compare", str(runs["a"]), str(tmp_path)]) == 2  # not a run folder
+    assert to_html(compare_runs([runs["field"], runs["field"]]), None).count("No run has ground truth") == 1
