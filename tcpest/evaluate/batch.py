@@ -202,23 +202,31 @@ def write_summary(out: Path, recs: list[dict], force: bool = True) -> dict:
         s.add(Table(["log", "pipeline"] + [f"{k} / cm" for k in SUMMARY_STATS], rows))
     else:
         s.add("No processed log has ground truth, so there are no error statistics.")
-    groups: dict[str, dict[str, np.ndarray]] = {}
-    kinds = set()
+    err_groups: dict[str, dict[str, np.ndarray]] = {}
+    diff_groups: dict[str, dict[str, np.ndarray]] = {}
+    refs = set()
     for r in ok:
         try:
             errs, kind = _errors_of(out / r["run_dir"])
         except Exception:  # noqa: BLE001 - a summary must not fail on one odd folder
             continue
-        kinds.add(kind)
+        target = err_groups if kind == "error" else diff_groups
+        if kind != "error":
+            refs.add(kind)
         for p, e in errs.items():
-            groups.setdefault(p, {})[r["name"]] = e
+            target.setdefault(p, {})[r["name"]] = e
     s = doc.section("boxes", "Distributions per pipeline")
-    if groups:
-        label = "TCP height error in m" if kinds == {"error"} else "error / difference in m"
-        png = F.to_png(F.per_pipeline_boxes(groups, label, "TCP height " + " / ".join(sorted(kinds))
-                                            + " per pipeline, one box per log (after the warm-up)"))
-        s.add(Figure("fig-batch-box", "Box plots per pipeline across the logs", png))
-    else:
+    if err_groups:
+        png = F.to_png(F.per_pipeline_boxes(err_groups, "TCP height error in m",
+                                            "TCP height error (estimate - truth) per pipeline, one box "
+                                            "per log with ground truth (after the warm-up)"))
+        s.add(Figure("fig-batch-box", "TCP height error per pipeline across the logs", png))
+    if diff_groups:
+        png = F.to_png(F.per_pipeline_boxes(diff_groups, "difference in m",
+                                            f"Logs without ground truth: TCP height {' / '.join(sorted(refs))}"
+                                            " per pipeline, one box per log (after the warm-up)"))
+        s.add(Figure("fig-batch-box-field", "Logs without truth: pipelines against the reference", png))
+    if not err_groups and not diff_groups:
         s.add("Nothing to plot (no processed logs).")
     with atomic_dir(out / "summary_figures", force=True) as tmp:
         for f in doc.figures():
