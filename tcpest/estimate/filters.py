@@ -64,10 +64,23 @@ def run_section(sec: Section, u) -> np.ndarray:
 
 
 def run_cascade(sections, u) -> np.ndarray:
-    """Apply sections in series along axis 0, each started in steady state."""
-    y = np.asarray(u, float)
+    """Apply sections in series along axis 0, each started in steady state.
+
+    Equivalent to :func:`run_section` one after the other: the deviation of every section's
+    input from its first sample is the zero-state output of the previous sections, so the
+    deviation is formed once and the DC gains multiply.
+    """
+    u = np.asarray(u, float)
+    if u.shape[0] == 0 or not sections:
+        return u.copy()
+    u0 = u[0]
+    y = u - u0
+    dc = 1.0
     for sec in sections:
-        y = run_section(sec, y)
+        y = signal.lfilter(sec.b, sec.a, y, axis=0)
+        dc *= sec.dc
+    if dc != 0.0:
+        y += dc * u0
     return y
 
 
@@ -87,25 +100,21 @@ class CascadeStepper:
 
     def __init__(self, sections, u0):
         self.sections = list(sections)
-        self.u0, self.z = [], []
-        x = np.asarray(u0, float)
-        for sec in self.sections:
-            self.u0.append(x)
-            self.z.append([np.zeros_like(x) for _ in range(len(sec.a) - 1)])
-            x = sec.dc * x
+        self.u0 = np.asarray(u0, float)
+        self.z = [[np.zeros_like(self.u0) for _ in range(len(sec.a) - 1)] for sec in self.sections]
+        self.dc = float(np.prod([sec.dc for sec in self.sections]))
 
     def step(self, u):
-        x = np.asarray(u, float)
-        for sec, u0, z in zip(self.sections, self.u0, self.z):
-            d = x - u0
+        x = np.asarray(u, float) - self.u0
+        for sec, z in zip(self.sections, self.z):
             b, a = sec.b, sec.a
             n = len(a) - 1
-            y = b[0] * d + z[0] if n else b[0] * d
+            y = b[0] * x + z[0] if n else b[0] * x
             for i in range(n):
                 nxt = z[i + 1] if i + 1 < n else 0.0
-                z[i] = nxt + d * b[i + 1] - y * a[i + 1]
-            x = sec.dc * u0 + y
-        return x
+                z[i] = nxt + x * b[i + 1] - y * a[i + 1]
+            x = y
+        return x + self.dc * self.u0 if self.dc != 0.0 else x
 
 
 def miso_lfilter(nums, a, inputs, zi0) -> np.ndarray:

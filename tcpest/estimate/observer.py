@@ -75,18 +75,21 @@ class ObserverSystem:
     dt: float
     k_theta: float
     k_b: float
-    lam: np.ndarray | None  # (2,) eigenvalues of Phi_e (complex)
-    V: np.ndarray | None  # (2, 2) eigenvectors
+    lam: np.ndarray | None  # (2,) eigenvalues of Phi_e (real or complex pair)
+    V: np.ndarray | None  # (2, 2) eigenvectors, first row scaled to 1
     G: np.ndarray | None  # (2, 2) V^-1 B
 
     @classmethod
     def build(cls, dt: float, k_theta: float, k_b: float, what: str = "observer") -> ObserverSystem:
         check_stable(dt, k_theta, k_b, what)
         A, B, _ = observer_matrices(dt, k_theta, k_b)
-        mu, V = np.linalg.eig((A - np.eye(2)).astype(complex))
+        mu, V = np.linalg.eig(A - np.eye(2))
         if np.linalg.cond(V) > 1e6:  # (nearly) defective: use the transfer functions
             return cls(dt, k_theta, k_b, None, None, None)
-        return cls(dt, k_theta, k_b, 1.0 + mu, V, np.linalg.solve(V, B.astype(complex)))
+        if np.all(np.isreal(mu)):  # two real modes: real arithmetic (4x faster than complex)
+            mu, V = mu.real, V.real
+        V = V / V[0]  # eigenvectors (T, k_theta - mu) scaled so that theta_hat = q_0 + q_1
+        return cls(dt, k_theta, k_b, 1.0 + mu, V, np.linalg.solve(V, B.astype(V.dtype)))
 
     def run(self, theta_a, omega_g):
         """(theta_hat, b_hat) for inputs of shape (n,), vectorised with lfilter."""
@@ -97,11 +100,21 @@ class ObserverSystem:
             zi = [np.zeros(2), np.zeros(2)]
             return (ref + miso_lfilter(th_nums, a, [omega_g, d], zi),
                     miso_lfilter(b_nums, a, [omega_g, d], zi))
-        q = [signal.lfilter([0.0, 1.0], [1.0, -self.lam[i]], self.G[i, 0] * omega_g + self.G[i, 1] * d)
-             for i in range(2)]
-        x0 = self.V[0, 0] * q[0] + self.V[0, 1] * q[1]
-        x1 = self.V[1, 0] * q[0] + self.V[1, 1] * q[1]
-        return ref + x0.real, x1.real
+        G, V, lam = self.G, self.V, self.lam
+        tmp = np.multiply(d, G[0, 1])
+        u = np.multiply(omega_g, G[0, 0])
+        u += tmp
+        q0 = signal.lfilter([0.0, 1.0], [1.0, -lam[0]], u)
+        u = np.multiply(omega_g, G[1, 0], out=u)
+        u += np.multiply(d, G[1, 1], out=tmp)
+        q1 = signal.lfilter([0.0, 1.0], [1.0, -lam[1]], u)
+        theta = q0 + q1  # V[0] = (1, 1)
+        b = np.multiply(q0, V[1, 0], out=q0)
+        b += np.multiply(q1, V[1, 1], out=q1)
+        if np.iscomplexobj(theta):
+            theta, b = theta.real, b.real
+        theta += ref
+        return theta, b
 
     def stepper(self, theta_a0: float) -> ObserverStepper:
         """Per-sample version of :meth:`run` with the same coefficients (for stream.py)."""
@@ -118,7 +131,7 @@ class ObserverStepper:
             self._th = MisoStepper(th_nums, a, np.zeros(2))
             self._b = MisoStepper(b_nums, a, np.zeros(2))
         else:
-            self.q = np.zeros(2, dtype=complex)
+            self.q = np.zeros(2, dtype=sys.lam.dtype)
 
     def step(self, theta_a: float, omega: float):
         d = theta_a - self.ref
@@ -126,7 +139,7 @@ class ObserverStepper:
         if s.lam is None:
             return self.ref + self._th.step(omega, d), self._b.step(omega, d)
         q0, q1 = self.q
-        x0 = s.V[0, 0] * q0 + s.V[0, 1] * q1
+        x0 = q0 + q1  # V[0] = (1, 1)
         x1 = s.V[1, 0] * q0 + s.V[1, 1] * q1
         self.q = np.array([s.G[0, 0] * omega + s.G[0, 1] * d + s.lam[0] * q0,
                            s.G[1, 0] * omega + s.G[1, 1] * d + s.lam[1] * q1])
@@ -152,12 +165,13 @@ def luenberger_observer(theta_a, omega_g, dt: float, k_theta: float = -5e-3, k_b
 def observe_segments(theta_a, omega, dt: float, p: ObserverParams):
     """Observer (27) on every column of theta_a/omega (n, N) with per-segment gains."""
     n, N = theta_a.shape
-    theta_hat = np.empty((n, N))
-    b_hat = np.empty((n, N))
+    theta_a_rows, omega_rows = np.ascontiguousarray(theta_a.T), np.ascontiguousarray(omega.T)
+    theta_hat = np.empty((N, n))
+    b_hat = np.empty((N, n))
     for i, (kt, kb) in enumerate(p.gains(N)):
         check_stable(dt, kt, kb, f"observer segment {i + 1}")
-        theta_hat[:, i], b_hat[:, i] = luenberger_observer(theta_a[:, i], omega[:, i], dt, kt, kb)
-    return theta_hat, b_hat
+        theta_hat[i], b_hat[i] = luenberger_observer(theta_a_rows[i], omega_rows[i], dt, kt, kb)
+    return theta_hat.T, b_hat.T  # (n, N) views
 
 
 def observer_info(dt: float, p: ObserverParams, n_segments: int) -> dict:
