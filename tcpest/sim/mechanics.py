@@ -16,12 +16,21 @@ from __future__ import annotations
 
 import numpy as np
 from scipy import linalg
+from scipy.linalg import lapack
 
 from tcpest.boom import Boom
 from tcpest.conventions import G
 from tcpest.errors import ConfigError
 from tcpest.sim.params import SimParams
 from tcpest.sim.shapes import BeamBasis, beam_basis
+
+
+def _solve_pd(M, b):
+    """Solve M x = b for symmetric positive definite M (LAPACK dposv, low call overhead)."""
+    _, x, info = lapack.dposv(M, b)
+    if info != 0:
+        return np.linalg.solve(M, b)
+    return x
 
 
 class Kinematics:
@@ -95,6 +104,19 @@ class BoomModel:
                 self.E[i, k, self.h_index(i, k)] = 1.0
                 for j in range(i):
                     self.A[i, self.h_index(j, k)] = self.etapL[j, k]
+        # stacked maps for _features: [alpha x4; alpha_dot x4; H; H_dot] = A4 @ [q; qd]
+        A4 = np.zeros((16 * N, 2 * n_q))
+        for k in range(4):
+            A4[k * N:(k + 1) * N, :n_q] = self.A
+            A4[(4 + k) * N:(5 + k) * N, n_q:] = self.A
+        hsel = np.zeros((4 * N, n_q))
+        for k in range(4):
+            for i in range(N):
+                hsel[k * N + i, self.h_index(i, k % 2)] = 1.0
+        A4[8 * N:12 * N, :n_q] = hsel
+        A4[12 * N:, n_q:] = hsel
+        self._A4 = A4
+        self._off4 = np.concatenate([np.zeros(2 * N), np.full(2 * N, -np.pi / 2)])
         self.A_tip = self.A[-1] + self.etapL[-1] @ self.E[-1]  # TCP inclination alpha_N + w_N'(L)
 
         K = np.zeros((n_q, n_q))
@@ -107,11 +129,18 @@ class BoomModel:
             2 * np.pi * self.params.f_rayleigh2
         self.rayleigh_alpha = 2 * z * w1 * w2 / (w1 + w2)  # 1/s, mass-proportional part
         self.rayleigh_beta = 2 * z / (w1 + w2)  # s, stiffness-proportional part
-        self._Dk = self.rayleigh_beta * self.K
+        # build the maps first (mass_matrix needs them), then the constant damping matrix
         self._wtip = np.zeros((N, 4, 2))
         self._wtip[-1, :, 1] = self.psiL[-1]
         self._wtip = self._wtip.reshape(-1)
         self._build_maps()
+        self._KD = np.concatenate([self.K, np.zeros_like(self.K)], axis=1)
+        # Rayleigh damping D = alpha M_hh(q_ref) + beta K_hh, M_hh of the straight boom (phi = 0)
+        self.D = np.zeros((n_q, n_q))
+        hs = self.hs
+        self.D[hs, hs] = (self.rayleigh_alpha * self.mass_matrix(np.zeros(n_q))[hs, hs]
+                          + self.rayleigh_beta * self.K[hs, hs])
+        self._KD = np.concatenate([self.K, self.D], axis=1)  # [K D] @ [q; qd]
 
     # -- indexing -------------------------------------------------------------------------
     def h_index(self, i: int, k: int) -> int:
@@ -129,19 +158,20 @@ class BoomModel:
     def _features(self, q, qd):
         """Trigonometric features: J and P are linear in f, (dJ/dt) qd is linear in g.
 
-        f = (cos, sin, h_jk cos, h_jk sin) and g = (ad^2, hd ad, h ad^2) x (cos, sin) of the
-        absolute angles, as flattened outer products (cross-beam products get zero weight).
+        With T = (c, c, s, s) (c_i, s_i = cos, sin alpha_i, each block N long) and
+        H = (h^b, h^o, h^b, h^o): f = (T, H T) and g = (ad^2 T, hd ad T, H ad^2 T); duplicated
+        columns get their weight split by the least-squares map, which stays exact.
         """
         N = self.n
-        alpha = self.A @ q
-        ad = self.A @ qd
-        cs = np.concatenate((np.cos(alpha), np.sin(alpha)))
-        H = q[N:]
-        f = np.concatenate((cs, (H[:, None] * cs).reshape(-1)))
-        ad2 = ad * ad
-        z = np.concatenate((ad2, qd[N:] * np.concatenate((ad, ad)), H * np.concatenate((ad2, ad2))))
-        g = (z[:, None] * cs).reshape(-1)
-        return alpha, ad, f, g
+        qq = np.concatenate((q, qd))
+        r = self._A4 @ qq  # (alpha x4, ad x4, H, Hd)
+        T = np.cos(r[:4 * N] + self._off4)
+        ad = r[4 * N:8 * N]
+        H = r[8 * N:12 * N]
+        ad2T = ad * ad * T
+        f = np.concatenate((T, H * T))
+        g = np.concatenate((ad2T, r[12 * N:] * ad * T, H * ad2T))
+        return r[:N], ad[:N], f, g
 
     def _build_maps(self, seed: int = 12345):
         """Constant maps f -> (J, P) and g -> (dJ/dt) qd, identified exactly (least squares on
@@ -163,7 +193,7 @@ class BoomModel:
                 Ya.append(kin.a0.reshape(-1))
             return [np.array(v) for v in (F, Gf, YJ, YP, Ya)]
 
-        F, Gf, YJ, YP, Ya = samples(12 * N * N + 4 * N)  # more samples than features
+        F, Gf, YJ, YP, Ya = samples(30 * N + 8)  # more samples than features (6N, 10N)
         self._CJ = np.linalg.lstsq(F, YJ, rcond=None)[0].T.copy()
         self._CP = np.linalg.lstsq(F, YP, rcond=None)[0].T.copy()
         self._Ca = np.linalg.lstsq(Gf, Ya, rcond=None)[0].T.copy()
@@ -225,9 +255,7 @@ class BoomModel:
         J2 = (self._CJ @ f).reshape(-1, self.n_q)
         WJ = self.W @ J2
         M = J2.T @ WJ
-        bias = WJ.T @ (self._Ca @ g) + self.gm @ J2 + self.K @ q + self._Dk @ qd
-        hs = self.hs
-        bias[hs] += self.rayleigh_alpha * (M[hs, hs] @ qd[hs])
+        bias = WJ.T @ (self._Ca @ g) + self.gm @ J2 + self._KD @ np.concatenate((q, qd))
         if F_d:
             bias -= F_d * (self._wtip @ J2)  # Q_d of eq. (13)
         return M, bias, (f, g, J2)
@@ -240,19 +268,16 @@ class BoomModel:
         """c + D qd + g + K h - Q_d of eq. (15), (n_q,)."""
         return self._terms(q, qd, F_d)[1]
 
-    def damping_matrix(self, q) -> np.ndarray:
-        """Rayleigh damping D(q) on the elastic coordinates (alpha M_hh + beta K_hh)."""
-        D = np.zeros((self.n_q, self.n_q))
-        hs = self.hs
-        D[hs, hs] = self.rayleigh_alpha * self.mass_matrix(q)[hs, hs] + self.rayleigh_beta * self.K[hs, hs]
-        return D
+    def damping_matrix(self, q=None) -> np.ndarray:
+        """Rayleigh damping D on the elastic coordinates: alpha M_hh(straight boom) + beta K_hh."""
+        return self.D
 
     def accelerations_torque(self, q, qd, tau_joint, F_d=0.0) -> np.ndarray:
         """qdd with the joints as DOF driven by generalised joint torques tau (N m), eq. (12)."""
         M, bias, _ = self._terms(q, qd, F_d)
         rhs = -bias
         rhs[:self.n] += tau_joint
-        return np.linalg.solve(M, rhs)
+        return _solve_pd(M, rhs)
 
     def accelerations_prescribed(self, q, qd, phi_dd, F_d=0.0) -> np.ndarray:
         """qdd with prescribed joint accelerations phi_dd (ideal velocity servo)."""
@@ -262,7 +287,7 @@ class BoomModel:
         N = self.n
         M, bias, _ = self._terms(q, qd, F_d)
         rhs = -bias[N:] - M[N:, :N] @ phi_dd
-        hdd = np.linalg.solve(M[N:, N:], rhs)
+        hdd = _solve_pd(M[N:, N:], rhs)
         qdd = np.concatenate((phi_dd, hdd))
         tau = M[:N] @ qdd + bias[:N]
         return qdd, tau

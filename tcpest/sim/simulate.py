@@ -23,7 +23,7 @@ from typing import Callable, Protocol
 import numpy as np
 
 from tcpest.boom import Boom
-from tcpest.errors import UsageError
+from tcpest.errors import ConfigError, UsageError
 from tcpest.log import LogMeta, SensorLog
 from tcpest.sim.control import BoomController, ControlMode
 from tcpest.sim.disturbance import pumping_force
@@ -107,8 +107,19 @@ class CompliantServo:
         N = self.n
         phi = np.asarray(q0[:N], float)
         if self.k is None:
-            from tcpest.sim.hydraulics import joint_stiffness
+            try:
+                from tcpest.sim.hydraulics import hydraulic_params_for, joint_stiffness
+                ok = hydraulic_params_for(self.boom).n_joints == N
+            except (ImportError, ConfigError):
+                ok = False
+            if not ok:
+                raise ConfigError(f"{self.boom.source}: compliant actuators need [sim] "
+                                  f"joint_stiffness (N m/rad, {N} values) or a [hydraulics] table "
+                                  f"for {N} joints; add one or use --actuators ideal")
             self.k = np.asarray(joint_stiffness(self.boom, phi, tau=tau_static), float)
+        if self.k.shape != (N,):
+            raise ConfigError(f"{self.boom.source}: [sim] joint_stiffness has {self.k.size} "
+                              f"values, the boom has {N} joints")
         M = model.mass_matrix(np.asarray(q0, float))
         inertia = np.diag(M)[:N]
         self.c = 2 * self.zeta * np.sqrt(self.k * inertia)

@@ -1,0 +1,145 @@
+"""``tcpest simulate SCENARIO``: simulate the flexible boom and write a log with exact truth."""
+from __future__ import annotations
+
+import sys
+
+HELP = "simulate the flexible boom (pumping, damping/PD control, IMUs) and write a log with truth"
+DESCRIPTION = (
+    "Simulate the paper's flexible boom model (Ritz beams, eq. 3-15) held in a pose while the "
+    "pump excites the TCP (700 N, 0.3 Hz), with the active damping (eq. 19) and the PD control "
+    "of the TCP height (eq. 20-21), and write the simulated IMUs, strain gauges, joint angles and "
+    "the exact truth (true_y_tcp, true_x_tcp, true_theta{i}) as .csv or .mcap. Scenarios: "
+    "paper-pose1 (10,-10,-10,-10 deg), paper-pose2 (60,-60,-45,45 deg), pose (--pose). "
+    "--modes prints the linearised eigenfrequencies of the pose instead.")
+
+
+def add_arguments(p):
+    from tcpest.sim.scenarios import SCENARIOS
+    p.add_argument("scenario", metavar="SCENARIO", choices=list(SCENARIOS),
+                   help="paper-pose1, paper-pose2 or pose (with --pose)")
+    p.add_argument("--pose", metavar="DEG", help="joint angles phi_1..phi_N in deg, e.g. 20,-10,-5,0")
+    p.add_argument("--duration", metavar="S", type=float, default=60.0, help="seconds (default 60)")
+    p.add_argument("--control", default="damping+pd",
+                   choices=["none", "damping", "damping+pd", "fig15"],
+                   help="controllers: none, damping (eq. 19), damping+pd (eq. 19-21), fig15 "
+                        "(none, damping from 20 s, PD from 40 s); default damping+pd")
+    p.add_argument("--estimator", metavar="P",
+                   help="measure the height for the PD with this causal estimator on the "
+                        "simulated sensors (accel, accel_lp, observer, cf, cf3); default: true y_T")
+    p.add_argument("--actuators", default="compliant",
+                   help="ideal (rigid velocity servo), compliant (servo + oil-column joint "
+                        "stiffness, default) or hydraulic (cylinders and valves, eq. 16-18)")
+    p.add_argument("--sensors", choices=["realistic", "ideal"], default="realistic",
+                   help="realistic: MEMS noise and biases (default); ideal: exact sensors")
+    p.add_argument("--lowpass", metavar="HZ", type=float,
+                   help="first-order accelerometer low pass (the paper's sensors: 5 Hz)")
+    p.add_argument("--fs", metavar="HZ", type=float, help="sample and control rate (default 100)")
+    p.add_argument("--pumping-start", metavar="S", type=float,
+                   help="time the pumping force starts (default 0)")
+    p.add_argument("--no-pumping", action="store_true", help="no disturbance force")
+    p.add_argument("--seed", metavar="N", type=int, default=0, help="noise seed (default 0)")
+    p.add_argument("--boom", metavar="FILE", help="boom file (TOML); default: the shipped synthetic boom")
+    p.add_argument("--modes", action="store_true",
+                   help="print the linearised eigenfrequencies of the pose and exit (no --out)")
+    p.add_argument("--out", metavar="FILE", help="output log, .csv or .mcap")
+    p.add_argument("--force", action="store_true", help="overwrite an existing output")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar or summary")
+
+
+def _params(args, boom):
+    from dataclasses import replace
+
+    from tcpest.sim.params import REALISTIC_SENSORS, sim_params_for_boom
+    params = sim_params_for_boom(boom)
+    sens = params.sensors
+    if args.sensors == "realistic" and "sensors" not in boom.tables.get("sim", {}):
+        sens = replace(REALISTIC_SENSORS, fs=sens.fs, accel_lowpass=sens.accel_lowpass)
+    elif args.sensors == "ideal":
+        sens = replace(sens, noise_f=0.0, noise_omega=0.0, gyro_bias=0.0, accel_bias=0.0,
+                       tcp_accel_bias=0.0, noise_strain=0.0)
+    if args.fs is not None:
+        sens = replace(sens, fs=args.fs)
+    if args.lowpass is not None:
+        sens = replace(sens, accel_lowpass=args.lowpass)
+    dist = params.disturbance
+    if args.pumping_start is not None:
+        dist = replace(dist, t_start=args.pumping_start)
+    if args.no_pumping:
+        dist = replace(dist, amplitude=0.0)
+    return replace(params, sensors=sens, disturbance=dist)
+
+
+def format_modes(boom, scenario, n_show: int = 6) -> str:
+    """Eigenfrequency table: locked joints and with the compliant joints."""
+    import numpy as np
+
+    from tcpest.sim.mechanics import BoomModel
+    from tcpest.sim.params import sim_params_for_boom
+    model = BoomModel(boom, sim_params_for_boom(boom))
+    phi = scenario.phi
+    lines = [f"linearised eigenfrequencies (Hz), {scenario.name} "
+             f"({', '.join(f'{v:g}' for v in scenario.pose_deg)} deg), N = {model.n}:"]
+    locked = model.modes(phi)[:n_show]
+    lines.append(f"  locked joints (ideal servo): {'  '.join(f'{f:.3f}' for f in locked)}")
+    try:
+        k = _joint_stiffness(boom, model, phi)
+        comp = model.modes(phi, k)[:n_show]
+        lines.append(f"  compliant joints (oil column): {'  '.join(f'{f:.3f}' for f in comp)}")
+    except Exception as exc:  # noqa: BLE001 - optional line
+        lines.append(f"  compliant joints: n/a ({exc})")
+    h, _ = model.static_equilibrium(phi)
+    q = model.join(phi, h)
+    y_rigid = model.tcp(model.join(phi, np.zeros_like(h)))[1]
+    lines.append(f"  static TCP height {model.tcp(q)[1]:.3f} m (rigid {y_rigid:.3f} m, "
+                 f"sag {y_rigid - model.tcp(q)[1]:.3f} m)")
+    return "\n".join(lines)
+
+
+def _joint_stiffness(boom, model, phi):
+    from tcpest.sim.params import sim_params_for_boom
+    p = sim_params_for_boom(boom)
+    if p.joint_stiffness is not None:
+        return p.joint_stiffness
+    from tcpest.sim.hydraulics import joint_stiffness
+    _, tau = model.static_equilibrium(phi)
+    return joint_stiffness(boom, phi, tau=tau)
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from tcpest.boom import load_boom
+    from tcpest.errors import UsageError
+    from tcpest.io import write_log
+    from tcpest.io.atomic import check_writable
+    from tcpest.sim.scenarios import get_scenario
+    from tcpest.sim.simulate import run_simulation
+    from tcpest_cli.progress import Progress
+
+    boom = load_boom(args.boom)
+    scenario = get_scenario(args.scenario, boom.n_segments, args.pose)
+    if args.modes:
+        print(format_modes(boom, scenario))
+        return 0
+    if not args.out:
+        raise UsageError("simulate needs --out FILE.csv or FILE.mcap (or --modes)")
+    if not str(args.out).lower().endswith((".csv", ".mcap")):
+        raise UsageError(f"{args.out}: unknown output format; use .csv or .mcap")
+    check_writable(args.out, args.force)
+    if args.duration <= 0:
+        raise UsageError(f"--duration must be positive, got {args.duration}")
+    params = _params(args, boom)
+    with Progress(args.duration, f"simulate {scenario.name}", quiet=args.quiet) as bar:
+        out = run_simulation(boom, scenario.phi, args.duration, control=args.control,
+                             estimator=args.estimator, seed=args.seed, actuators=args.actuators,
+                             params=params, progress=bar.update,
+                             attrs={"scenario": scenario.name, "sensors": args.sensors,
+                                    "boom": boom.source})
+    write_log(out.log, args.out, force=args.force)
+    if not args.quiet:
+        y = out.log.truth["true_y_tcp"]
+        late = out.t >= min(20.0, 0.5 * args.duration)
+        print(f"wrote {args.out}: {out.log.n_samples} samples at {out.log.fs:g} Hz, N = "
+              f"{out.model.n}, TCP height {np.mean(y):.3f} m, peak-to-peak after "
+              f"{out.t[late][0]:g} s {np.ptp(y[late]):.3f} m", file=sys.stderr)
+    return 0
