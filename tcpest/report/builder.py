@@ -498,6 +498,16 @@ def _data_quality(doc, data, png):
         tb = info.get("time_base", "")
     if tb:
         s.add(f"Time base: {tb}")
+    chinfo = ((meta.channel_info if meta is not None else (data.run.get("log") or {}).get("channel_info"))
+              or {}).get("channels") or {}
+    if chinfo:
+        keys = [k for k in ("samples", "rate_hz", "max_jitter_s", "gaps", "start", "end")
+                if any(isinstance(v, dict) and k in v for v in chinfo.values())]
+        s.add(Table(["recorded channel"] + keys,
+                    [[name] + [_fmt(v.get(k), 6) for k in keys] for name, v in chinfo.items()
+                     if isinstance(v, dict)],
+                    caption="per recorded channel as ingested (max_jitter_s: largest deviation of "
+                            "a raw stamp interval from the channel's median period)"))
     if gaps:
         rows = []
         for g in gaps:

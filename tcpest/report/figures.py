@@ -267,20 +267,31 @@ def bias_over_time(t, biases: dict, warmup: float = 0.0):
 
 
 def sample_intervals(dt: np.ndarray, nominal: float):
-    """Histogram of the sample intervals in ms, nominal period marked (log counts)."""
+    """Histogram of the sample intervals in ms (log counts), nominal period marked.
+
+    Intervals >= 1.5 nominal (gaps) are counted in the legend, not drawn, so the jitter of the
+    regular intervals stays visible.
+    """
     fig, ax = plt.subplots(figsize=(WIDTH, 3.2), constrained_layout=True)
-    d = np.asarray(dt, float) * 1e3
+    d = np.asarray(dt, float)
     d = d[np.isfinite(d)]
-    if d.size:
-        lo, hi = float(d.min()), float(d.max())
-        if hi - lo < 1e-6 * max(abs(hi), 1):
-            lo, hi = lo - 0.05 * nominal * 1e3, hi + 0.05 * nominal * 1e3
-        ax.hist(d, bins=60, range=(lo, hi), color="#1f77b4", alpha=0.8, log=True)
+    long_ = d[d >= 1.5 * nominal]
+    reg = d[d < 1.5 * nominal] * 1e3
+    if reg.size:
+        lo, hi = float(reg.min()), float(reg.max())
+        half = max(hi - lo, 1e-4 * nominal * 1e3)
+        lo, hi = min(lo, nominal * 1e3) - 0.1 * half, max(hi, nominal * 1e3) + 0.1 * half
+        ax.hist(reg, bins=60, range=(lo, hi), color="#1f77b4", alpha=0.8, log=True,
+                label=f"{reg.size} intervals < 1.5 nominal")
         ax.set_ylim(bottom=0.7)
-    ax.axvline(nominal * 1e3, color="black", ls="--", lw=1.0, label=f"nominal {nominal * 1e3:.3g} ms")
+        ax.ticklabel_format(axis="x", useOffset=False)
+    ax.axvline(nominal * 1e3, color="black", ls="--", lw=1.0, label=f"nominal {nominal * 1e3:.4g} ms")
+    if long_.size:
+        ax.plot([], [], " ", label=f"{long_.size} longer interval(s) (gaps) not drawn, "
+                                   f"max {long_.max():.3g} s")
     ax.set_xlabel("sample interval in ms")
     ax.set_ylabel("count")
-    ax.set_title("Sample-interval histogram")
+    ax.set_title("Sample-interval histogram of the time base")
     ax.legend(loc="upper right")
     return fig
 
