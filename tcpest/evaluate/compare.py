@@ -178,11 +178,11 @@ def to_html(cmp: dict, box_png: bytes | None) -> str:
                    subtitle=f"differences and ratios against {cmp['runs'][0]}")
     s = doc.section("runs", "Runs")
     s.add(Table(["run", "folder", "metrics"], [[r, p, k] for r, p, k in zip(cmp["runs"], cmp["paths"], cmp["kinds"])]))
-    head, rows = table_rows(cmp)
-    doc.section("metrics", "Metrics side by side").add(Table(head, rows))
     s = doc.section("errors", "Error distributions")
     if box_png:
         s.add(Figure("fig-compare-box", "TCP height error per pipeline and run", box_png))
     else:
         s.add("No run has ground truth, so there are no errors to plot.")
+    head, rows = table_rows(cmp)
+    doc.section("metrics", "Metrics side by side").add(Table(head, rows))
     return render_html(doc)
