@@ -11,7 +11,7 @@ from tcpest.errors import InputError, UsageError
 ACCEL_UNITS = {"m/s^2": 1.0, "g": G}
 GYRO_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
 OMEGA_MAX = 10.0  # rad/s, p99 |omega| above this cannot be a boom (likely deg/s)
-CHECK_SAMPLES = 200_000  # the checks look at an evenly spaced subset of at most this many rows
+CHECK_SAMPLES = 50_000  # the checks look at an evenly spaced subset of about this many rows
 
 
 def unit_factors(accel_units: str, gyro_units: str) -> tuple[float, float]:
@@ -38,7 +38,7 @@ def plausibility(log, accel_units: str = "m/s^2", gyro_units: str = "rad/s") -> 
     """Check units of a converted log; InputError when the data cannot be meant, else warnings."""
     src = log.meta.source
     warn = []
-    step = max(1, log.n_samples // CHECK_SAMPLES)
+    step = max(1, -(-log.n_samples // CHECK_SAMPLES))
     f = np.hypot(log.f_xi[::step], log.f_zeta[::step])
     f = f[np.isfinite(f)]
     if f.size:

@@ -63,7 +63,11 @@ def read_csv_channels(path) -> tuple[list[Channel], dict]:
         raise InputError(f"{path}: missing required columns: {', '.join(missing)}; "
                          "see README 'Canonical CSV layout'")
     try:
-        df = pd.read_csv(path, engine="c", dtype=np.float64, skipinitialspace=True)
+        # dtype inference is faster than dtype=float in pandas' C parser; non-float columns are
+        # then converted (int) or diagnosed (object: a non-numeric cell)
+        df = pd.read_csv(path, engine="c")
+        if df.shape[0] and any(dt.kind not in "fiu" for dt in df.dtypes):
+            raise ValueError("non-numeric column")
     except pd.errors.ParserError as exc:
         raise InputError(f"{path}: not a valid CSV ({str(exc).strip().splitlines()[-1]}); "
                          "every row needs one value per column") from None

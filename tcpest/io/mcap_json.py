@@ -24,7 +24,7 @@ import numpy as np
 
 from tcpest.errors import InputError
 from tcpest.io.atomic import atomic_path
-from tcpest.io.mcap_scan import payloads, scan
+from tcpest.io.mcap_scan import scan
 from tcpest.io.timebase import Channel
 
 IMU_TOPIC = "/tcpest/imu/{role}"
@@ -116,16 +116,61 @@ def write_series(path, t, topics: dict, *, force: bool = False, metadata: dict |
     return path
 
 
+_KEY = re.compile(r"^[A-Za-z0-9_]+$")
+_NUMERIC = b"0123456789.-+eE,\nnulaNIfity"  # bytes of numbers, null, NaN, Infinity
+
+
 class Collector:
-    """Sink that parses JSON payloads per chunk into arrays (bounded memory)."""
+    """Sink that turns JSON payloads into arrays with bounded memory.
+
+    Fast path for sample messages in the layout the writer produces (``{"t":..,"k":..}``, no
+    spaces, the keys of the channel's first message in the same order in every message): keys
+    and braces are stripped with ``bytes.replace``, the rest checked to be nothing but numbers,
+    one line and one value per key per message, and parsed once per channel by pandas' C
+    parser. Anything else (batch messages, other layouts) goes through ``json.loads``.
+    """
 
     def __init__(self, source):
         self.source = source
-        self.parts: dict[int, list[dict]] = {}
+        self.parts: dict[int, list] = {}  # cid -> [("text", bytes, m) | ("arrays", dict)]
+        self.template: dict[int, list | None] = {}
         self.bad = 0
 
     def __call__(self, buf, cid, log_time, starts, ends):
-        data = payloads(buf, starts, ends)
+        mv = memoryview(buf)
+        data = b"".join([mv[s:e] for s, e in zip(starts.tolist(), ends.tolist())])
+        m = starts.shape[0]
+        if cid not in self.template:
+            self.template[cid] = self._template(mv[int(starts[0]):int(ends[0])].tobytes())
+        keys = self.template[cid]
+        if keys is not None:
+            pats = [f'{{"{keys[0]}":'.encode()] + [f',"{k}":'.encode() for k in keys[1:]]
+            text = data.replace(pats[0], b"")
+            for p in pats[1:]:
+                text = text.replace(p, b",")
+            text = text.replace(b"}", b"\n")
+            # every key and brace gone (no letters other than null/NaN/Infinity, no quotes),
+            # one line and len(keys) values per message
+            if (not text.translate(None, _NUMERIC) and text.count(b"\n") == m
+                    and text.count(b",") == m * (len(keys) - 1)):
+                self.parts.setdefault(cid, []).append(("text", text, m))
+                return
+        self._json(cid, [mv[s:e].tobytes() for s, e in zip(starts.tolist(), ends.tolist())],
+                   log_time)
+
+    @staticmethod
+    def _template(first: bytes):
+        try:
+            d = json.loads(first)
+        except ValueError:
+            return None
+        if (not isinstance(d, dict) or not d or next(iter(d)) != "t"
+                or not all(_KEY.match(k) for k in d)
+                or not all(v is None or isinstance(v, (int, float)) for v in d.values())):
+            return None
+        return list(d)
+
+    def _json(self, cid, data, log_time):
         try:
             msgs = json.loads(b"[" + b",".join(data) + b"]")
         except ValueError:
@@ -152,18 +197,46 @@ class Collector:
                 fields[k] = np.array([m.get(k) for m in msgs], dtype=float)
             if "t" not in fields:
                 fields["t"] = log_time * 1e-9
-        self.parts.setdefault(cid, []).append(fields)
+        self.parts.setdefault(cid, []).append(("arrays", fields))
 
-    def result(self, cid) -> dict[str, np.ndarray]:
-        parts = self.parts.get(cid, [])
-        keys = []
-        for p in parts:
-            keys += [k for k in p if k not in keys]
+    def _parse_text(self, cid, texts, m):
+        import io
+
+        import pandas as pd
+        keys = self.template[cid]
+        df = pd.read_csv(io.BytesIO(b"".join(texts)), header=None, names=keys, engine="c",
+                         na_values=["null"])
+        if df.shape[0] != m:
+            raise InputError(f"{self.source}: malformed JSON messages ({df.shape[0]} rows parsed "
+                             f"for {m} messages)")
         out = {}
         for k in keys:
-            out[k] = np.concatenate([p.get(k, np.full(p["t"].shape, np.nan)) for p in parts]) \
-                if parts else np.empty(0)
+            col = df[k]
+            if col.dtype.kind not in "fiu":
+                col = pd.to_numeric(col, errors="coerce")
+            out[k] = col.to_numpy(dtype=float)
         return out
+
+    def result(self, cid) -> dict[str, np.ndarray]:
+        """All fields of channel ``cid`` in message order; missing fields are NaN."""
+        merged, texts, m = [], [], 0
+        for part in self.parts.get(cid, []):
+            if part[0] == "text":
+                texts.append(part[1])
+                m += part[2]
+                continue
+            if texts:
+                merged.append(self._parse_text(cid, texts, m))
+                texts, m = [], 0
+            merged.append(part[1])
+        if texts:
+            merged.append(self._parse_text(cid, texts, m))
+        self.parts[cid] = [("arrays", p) for p in merged]
+        keys = []
+        for p in merged:
+            keys += [k for k in p if k not in keys]
+        return {k: np.concatenate([p.get(k, np.full(p["t"].shape, np.nan)) for p in merged])
+                for k in keys}
 
 
 def _is_json(ch, schema) -> bool:

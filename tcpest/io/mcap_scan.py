@@ -165,8 +165,10 @@ class _Scanner:
         """Count a batch of messages and pass the wanted ones to the sink."""
         if not cids:
             return
-        cid = np.asarray(cids, dtype=np.int64)
-        lt = np.asarray(times, dtype=np.uint64)
+        self._messages_np(buf, np.asarray(cids, dtype=np.int64), np.asarray(times, dtype=np.uint64),
+                          np.asarray(starts, np.int64), np.asarray(ends, np.int64))
+
+    def _messages_np(self, buf, cid, lt, starts, ends):
         r = self.res
         for c in np.unique(cid):
             m = cid == c
@@ -177,8 +179,21 @@ class _Scanner:
             old = r.time_range.get(c)
             r.time_range[c] = [lo, hi] if old is None else [min(old[0], lo), max(old[1], hi)]
             if self.sink is not None and c in self.wanted:
-                self.sink(buf, c, lt[m].astype(np.int64), np.asarray(starts, np.int64)[m],
-                          np.asarray(ends, np.int64)[m])
+                self.sink(buf, c, lt[m].astype(np.int64), starts[m], ends[m])
+
+    def _batch(self, data, pos):
+        """Hand Message records at offsets ``pos`` of ``data`` (complete records) on."""
+        if pos:
+            p = np.asarray(pos, dtype=np.int64)
+            arr = np.frombuffer(data, dtype=np.uint8)
+            self._gathered(data, arr, p, gather(arr, p, 1, "<u8").astype(np.int64))
+
+    def _gathered(self, data, arr, p, lengths):
+        if p.size == 0:
+            return
+        cid = gather(arr, p, 9, "<u2").astype(np.int64)
+        lt = gather(arr, p, 15, "<u8")
+        self._messages_np(data, cid, lt, p + 31, p + 9 + lengths)
 
     def _chunk(self, buf, pos, end, offset, partial=False):
         """Expand one Chunk record body buf[pos:end]; ``offset`` is the record's file offset.
@@ -207,35 +222,41 @@ class _Scanner:
                 raise _Damage("corrupt chunk: CRC mismatch", offset)
             self.res.chunks += 1
         self.res.compressions.add(comp or "none")
-        cids, times, starts, ends = [], [], [], []
+        pos = []  # offsets of Message records; fields are gathered vectorised afterwards
         q, n = 0, len(data)
-        unpack_msg, unpack_rec = _MSG.unpack_from, _REC.unpack_from
+        unpack_rec, add = _REC.unpack_from, pos.append
+        damaged = None
         try:
-            while q < n:
-                if q + 9 > n:
-                    raise ValueError("record header runs past chunk end")
+            while q + 9 <= n:
                 op, length = unpack_rec(data, q)
-                body = q + 9
-                stop = body + length
-                if stop > n:
-                    raise ValueError("record runs past chunk end")
                 if op == OP_MESSAGE:
-                    if length < 22:
-                        raise ValueError("message record too short")
-                    _, _, c, _, lt = unpack_msg(data, q)
-                    cids.append(c)
-                    times.append(lt)
-                    starts.append(body + 22)
-                    ends.append(stop)
+                    add(q)
                 elif op in (OP_SCHEMA, OP_CHANNEL):
-                    self._messages(data, cids, times, starts, ends)
-                    cids, times, starts, ends = [], [], [], []
-                    self._definition(op, data, body, stop)
-                q = stop
+                    if q + 9 + length > n:
+                        break
+                    self._batch(data, pos)
+                    pos = []
+                    add = pos.append
+                    self._definition(op, data, q + 9, q + 9 + length)
+                q += 9 + length
         except (ValueError, struct.error) as exc:
-            if not partial:
-                raise _Damage(f"corrupt chunk: {exc}", offset) from None
-        self._messages(data, cids, times, starts, ends)
+            damaged = str(exc)
+        if damaged is None and q != n:
+            damaged = "record runs past chunk end"
+        if pos:
+            p = np.asarray(pos, dtype=np.int64)
+            arr = np.frombuffer(data, dtype=np.uint8)
+            ok = p + 9 <= n
+            lengths = np.zeros(p.size, np.int64)
+            lengths[ok] = gather(arr, p[ok], 1, "<u8").astype(np.int64) if ok.any() else 0
+            good = ok & (lengths >= 22) & (p + 9 + lengths <= n)
+            if not good.all():
+                damaged = damaged or "malformed message record"
+                first_bad = int(np.argmin(good))
+                p, lengths = p[:first_bad], lengths[:first_bad]
+            self._gathered(data, arr, p, lengths)
+        if damaged is not None and not partial:
+            raise _Damage(f"corrupt chunk: {damaged}", offset)
         if partial:
             raise _Damage(f"file cut inside the chunk starting at byte {offset}; the complete "
                           f"records of its first {len(data)} decompressed bytes were kept",
@@ -334,9 +355,10 @@ def payloads(buf, starts, ends) -> list[bytes]:
     return [mv[s:e].tobytes() for s, e in zip(starts.tolist(), ends.tolist())]
 
 
-def gather(buf, starts, offset: int, dtype: str) -> np.ndarray:
-    """Vectorised read of one fixed-offset field (``dtype``, e.g. '<f8') from every payload."""
+def gather(arr, starts, offset: int, dtype: str) -> np.ndarray:
+    """Vectorised read of one fixed-offset field (``dtype``, e.g. '<f8') at every start.
+
+    ``arr`` is the buffer as a uint8 array (np.frombuffer)."""
     dt = np.dtype(dtype)
-    arr = np.frombuffer(buf, dtype=np.uint8)
     idx = (starts + offset)[:, None] + np.arange(dt.itemsize)
     return arr[idx].copy().view(dt).reshape(-1)

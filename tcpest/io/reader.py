@@ -4,12 +4,14 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
+import numpy as np
+
 from tcpest.errors import InputError, UsageError
 from tcpest.io import csvlog, mcap_json, mcap_ros2
 from tcpest.io.checks import convert_columns, plausibility, unit_factors
 from tcpest.io.mcap_scan import MAGIC, scan
 from tcpest.io.timebase import assemble
-from tcpest.log import LogMeta, SensorLog
+from tcpest.log import TRUTH_PREFIX, LogMeta, SensorLog, imu_columns, segment_count
 
 
 class IngestWarning(UserWarning):
@@ -73,12 +75,31 @@ def read_log(path, boom=None, *, accel_units: str = "m/s^2", gyro_units: str = "
     for c in chans:
         convert_columns(c.columns, accel_units, gyro_units)
     t, cols = assemble(chans, meta, strict_order=strict)
-    log = SensorLog.from_columns({"t": t, **cols}, meta)
+    log = _to_log(t, cols, meta)
     if boom is not None:
         boom.check_segments(log.n_segments, f"log {path}")
     meta.warnings += plausibility(log, accel_units, gyro_units)
     _emit(meta)
     return log
+
+
+def _to_log(t, cols: dict, meta: LogMeta) -> SensorLog:
+    """SensorLog from canonical columns, as SensorLog.from_columns but stacking the (n, N)
+    arrays column-contiguous (Fortran order), which is several times faster for long logs."""
+    n_seg = segment_count(cols)
+    if n_seg == 0 or any(c not in cols for i in range(1, n_seg + 1) for c in imu_columns(i)):
+        return SensorLog.from_columns({"t": t, **cols}, meta)  # its error names what is missing
+
+    def stack(kind):
+        return np.array([cols[f"imu{i}_{kind}"] for i in range(1, n_seg + 1)], dtype=float).T
+
+    used = {"tcp_f_xi", "tcp_f_zeta", "tcp_omega"} | {c for i in range(1, n_seg + 1)
+                                                      for c in imu_columns(i)}
+    truth = {k: v for k, v in cols.items() if k.startswith(TRUTH_PREFIX)}
+    extra = {k: v for k, v in cols.items() if k not in used and k not in truth}
+    return SensorLog(t=t, f_xi=stack("f_xi"), f_zeta=stack("f_zeta"), omega=stack("omega"),
+                     tcp_f_xi=cols.get("tcp_f_xi"), tcp_f_zeta=cols.get("tcp_f_zeta"),
+                     tcp_omega=cols.get("tcp_omega"), truth=truth, extra=extra, meta=meta)
 
 
 def _read_mcap(path, boom, meta):
