@@ -111,3 +111,22 @@ def test_default_log_resolves_to_project_sample(tmp_path):
         assert (tmp_path / "o" / "run.json").is_file()
     else:
         assert p.returncode == 2 and "bundled sample log not found" in p.stderr
+
+
+def test_three_segment_log_needs_matching_boom(tmp_path, capsys):
+    from tcpest.boom import Boom
+    boom = Boom(base_height=3.0, segment_lengths=(10.0, 9.0, 8.0))
+    t = np.arange(0, 20, 0.01)
+    th, thd, thdd = sine_motion(t, [0.7, -0.2, -0.5], [0.003] * 3, [0.3] * 3)
+    log = rigid_boom_log(boom, t, th, thd, thdd)
+    f = tmp_path / "n3.csv"
+    write_log(log, f)
+    assert main(["run", str(f), "--out", str(tmp_path / "a"), "--warmup", "5"]) == 2
+    assert "boom has 4 segments" in capsys.readouterr().err
+    bf = tmp_path / "b3.toml"
+    bf.write_text("[boom]\nbase_height = 3.0\nsegment_lengths = [10.0, 9.0, 8.0]\n")
+    assert main(["run", str(f), "--boom", str(bf), "--out", str(tmp_path / "b"), "--warmup", "5"]) == 0
+    m = json.loads((tmp_path / "b" / "metrics.json").read_text())
+    p = m["pipelines"]
+    assert p["observer"]["y_tcp"]["rmse"] < p["accel"]["y_tcp"]["rmse"]
+    assert "theta3" in m["pipelines"]["observer"] and "theta4" not in m["pipelines"]["observer"]
