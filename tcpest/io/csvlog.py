@@ -104,7 +104,7 @@ def _ordered_columns(cols: dict) -> list[str]:
 
 
 def write_csv(log, path, *, force: bool = False):
-    """Write the canonical CSV (floats as shortest round-trip repr, NaN as empty... as 'nan')."""
+    """Write the canonical CSV (floats as shortest round-trip decimals, NaN as `nan`). Atomic."""
     import pandas as pd
     cols = log.columns()
     df = pd.DataFrame({c: cols[c] for c in _ordered_columns(cols)})

@@ -39,7 +39,7 @@ def test_uniform_csv_passes_through_bit_exact(tmp_path):
     assert "kept as recorded" in back.meta.time_base
 
 
-def test_output_never_overwritten_without_force(tmp_path, small_log=None):
+def test_output_never_overwritten_without_force(tmp_path):
     log = make_log(n=50)
     p = tmp_path / "a.csv"
     write_log(log, p)

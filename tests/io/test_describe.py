@@ -9,7 +9,6 @@ from io_fixtures import boom_n, make_log
 from tcpest.errors import InputError
 from tcpest.io import describe, write_log
 from tcpest.io.mcap_ros2 import write_ros2_imu
-from tcpest.log import Gap
 
 
 def test_csv_summary(tmp_path):

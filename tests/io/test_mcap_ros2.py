@@ -175,3 +175,26 @@ def test_default_boom_topics(tmp_path):
     back = read_log(p)  # default boom maps /boom/seg{i}/imu
     assert back.n_segments == 4 and np.array_equal(back.f_xi, log.f_xi)
     assert back.meta.channel_info["roles"]["seg2"] == "/boom/seg2/imu"
+
+
+def test_big_endian_cdr():
+    """A CDR_BE payload (encapsulation 0x0000) decodes like its little-endian twin."""
+    rng = np.random.default_rng(9)
+    gyro, acc = rng.standard_normal((3, 3)), rng.standard_normal((3, 3))
+    ns = np.array([5_000_000_123, 6_000_000_456, 7_999_999_999])
+    le = encode_imu(ns, gyro, acc, "ab")
+    be = []
+    for p in le:
+        b = bytearray(p)
+        b[1] = 0  # CDR_BE
+        for off, size in ((4, 4), (8, 4), (12, 4)):  # sec, nanosec, string length
+            b[off:off + size] = b[off:off + size][::-1]
+        block = 4 + (12 + 3 + 7) // 8 * 8
+        for k in range(37):  # the double block
+            o = block + 8 * k
+            b[o:o + 8] = b[o:o + 8][::-1]
+        be.append(bytes(b))
+    s1, g1, a1 = decode_imu_payloads(le)
+    s2, g2, a2 = decode_imu_payloads(be)
+    assert np.array_equal(s1, ns) and np.array_equal(s2, ns)
+    assert np.array_equal(g2, gyro) and np.array_equal(a2, acc)

@@ -1,7 +1,5 @@
 """Linear MCAP scan: all conformance files, and damaged files recover every message before the damage."""
 import json
-import os
-import struct
 import warnings
 from pathlib import Path
 
