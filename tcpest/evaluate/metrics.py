@@ -70,9 +70,18 @@ def movement_amplitude(y, t, f_pump: float = F_PUMP) -> dict:
 
 
 def _piecewise_dynamic(err, log, w_hp):
-    out = np.empty_like(err)
+    """Dynamic error restarted on every gap-free piece and every finite stretch (NaN truth)."""
+    out = np.full_like(err, np.nan)
     for sl in log.pieces():
-        out[sl] = dynamic_error(err[sl], log.fs, w_hp)
+        e = err[sl]
+        ok = np.isfinite(e)
+        if ok.all():
+            out[sl] = dynamic_error(e, log.fs, w_hp)
+            continue
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(np.int8), [0]])))
+        seg = out[sl]
+        for a, b in zip(edges[::2], edges[1::2]):
+            seg[a:b] = dynamic_error(e[a:b], log.fs, w_hp)
     return out
 
 

@@ -87,3 +87,14 @@ def test_no_truth_gives_none_and_bad_warmup_is_refused():
     assert compute_metrics(log, {"x": r}) is None
     with pytest.raises(UsageError, match="warm-up"):
         compute_metrics(_log(), {"x": _result(_log(), 0.0)}, warmup=100.0)
+
+
+def test_nan_truth_stretch_does_not_spoil_dynamic_error():
+    log = _log()
+    log.truth["true_y_tcp"] = log.truth["true_y_tcp"].copy()
+    log.truth["true_y_tcp"][2500:2600] = np.nan
+    dy = np.where(log.t < 30, 0.01, 0.02)
+    m = compute_metrics(log, {"a": _result(log, dy)}, 20.0)["pipelines"]["a"]["y_tcp"]
+    assert m["n"] == np.sum(log.t >= 20) - 100
+    assert m["dyn_n"] == m["n"] and np.isfinite(m["dyn_rmse"])
+    assert m["dyn_max_abs"] == pytest.approx(0.01, rel=1e-2)  # the 1 cm step through s/(s+1)
