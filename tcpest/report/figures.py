@@ -158,24 +158,28 @@ def segment_inclination(t, i, theta_accel, theta_obs, theta_true, f_xi, f_zeta, 
 
 def error_over_time(t, errors: dict, warmup=0.0, ylabel="TCP height error in m",
                     title="TCP height error $\\hat y_T - y_T$"):
-    """Error of every pipeline over time, one panel per pipeline sharing the y range."""
+    """Error of every pipeline over time, one panel per pipeline, each with its own y range
+    (99.9 % of its |error| after the warm-up) so small errors stay readable."""
     n = max(len(errors), 1)
-    fig, axes = plt.subplots(n, 1, figsize=(WIDTH, 1.55 * n + 0.9), sharex=True, sharey=True,
+    fig, axes = plt.subplots(n, 1, figsize=(WIDTH, 1.55 * n + 0.9), sharex=True,
                              constrained_layout=True, squeeze=False)
     axes = axes[:, 0]
     after = t >= t[0] + warmup
-    allv = np.concatenate([np.asarray(e)[after] for e in errors.values()]) if errors else np.zeros(1)
-    allv = allv[np.isfinite(allv)]
-    lim = float(np.percentile(np.abs(allv), 99.9)) * 1.15 if allv.size else 1.0
     for k, (ax, (name, e)) in enumerate(zip(axes, errors.items())):
+        e = np.asarray(e, float)
+        v = np.abs(e[after])
+        v = v[np.isfinite(v)]
+        lim = float(np.percentile(v, 99.9)) * 1.15 if v.size else 1.0
+        lim = lim if lim > 0 else 1e-3
         ax.plot(t, e, color=color(name, k), lw=0.8)
         ax.axhline(0, color="black", lw=0.6)
         _warmup_shade(ax, t, warmup)
-        ax.text(0.005, 0.92, name, transform=ax.transAxes, va="top", fontweight="bold",
-                bbox=dict(fc="white", ec="none", alpha=0.8))
+        rms = float(np.sqrt(np.mean(v ** 2))) if v.size else float("nan")
+        ax.text(0.005, 0.92, f"{name}  (rms {100 * rms:.2f} cm)", transform=ax.transAxes, va="top",
+                fontweight="bold", bbox=dict(fc="white", ec="none", alpha=0.8))
+        ax.set_ylim(-lim, lim)
         ax.set_ylabel("in m")
-    axes[0].set_ylim(-lim if lim > 0 else -1, lim if lim > 0 else 1)
-    axes[0].set_title(f"{title}, {ylabel} (y range: 99.9 % of |value| after the warm-up)")
+    axes[0].set_title(f"{title}, {ylabel} (own y range per panel: 99.9 % of |value| after the warm-up)")
     axes[-1].set_xlabel("time t in s")
     axes[-1].set_xlim(t[0], t[-1])
     return fig
