@@ -102,3 +102,17 @@ def test_units_option(tmp_path, capsys):
     assert main(["info", str(p)]) == 2
     assert "pass --accel-units g" in capsys.readouterr().err
     assert main(["info", str(p), "--accel-units", "g"]) == 0
+
+
+CONFORMANCE = Path(__file__).resolve().parents[3] / "shared" / "mcap-conformance"
+
+
+@pytest.mark.skipif(not CONFORMANCE.is_dir(), reason="../shared/mcap-conformance not present")
+def test_info_on_conformance_files(capsys):
+    # describe() is checked on all 416 in tests/io/test_mcap_scan.py; here the text output
+    # of every 8th file (all six inputs, all feature combinations' kinds)
+    files = sorted(CONFORMANCE.glob("*/*.mcap"))[::8]
+    assert {p.parent.name for p in files} == {p.name for p in CONFORMANCE.iterdir() if p.is_dir()}
+    failed = [p.name for p in files if main(["info", str(p)]) != 0]
+    out = capsys.readouterr().out
+    assert failed == [] and out.count("channels:") == len(files)
