@@ -177,7 +177,7 @@ def main(argv=None):
             "cf3": (lambda: loop_cf3(A["yk"], A["tfx"], A["tfz"], A["tT"], dt), y_cf3[:m]),
         }
         for k, (fn, ref) in cases.items():
-            loops[kind][k], out = best_of(fn, 1)
+            loops[kind][k], out = best_of(fn, 3)
             check[k] = max(check.get(k, 0.0), float(np.max(np.abs(np.asarray(out) - ref))))
     scale = n / m
 
