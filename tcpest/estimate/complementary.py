@@ -37,7 +37,7 @@ from tcpest.estimate.inclination import accel_inclination
 from tcpest.estimate.kinematics import rigid_body_tcp
 from tcpest.estimate.observer import (check_stable, luenberger_observer, observe_segments,
                                       observer_info)
-from tcpest.estimate.params import CfParams, Cf3Params, observer_params_of, resolve, to_jsonable
+from tcpest.estimate.params import observer_params_of, resolve, to_jsonable
 from tcpest.estimate.result import PipelineResult, run_piecewise
 
 
