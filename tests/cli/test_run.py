@@ -130,3 +130,17 @@ def test_three_segment_log_needs_matching_boom(tmp_path, capsys):
     p = m["pipelines"]
     assert p["observer"]["y_tcp"]["rmse"] < p["accel"]["y_tcp"]["rmse"]
     assert "theta3" in m["pipelines"]["observer"] and "theta4" not in m["pipelines"]["observer"]
+
+
+def test_log_with_gap_runs_piecewise(tmp_path):
+    boom = load_boom(None)
+    t1 = np.arange(0, 30, 0.01)
+    t = np.concatenate([t1, t1 + 40.0])
+    th, thd, thdd = sine_motion(t, [0.5, 0.2, -0.1, -0.3], [0.003] * 4, [0.3] * 4)
+    f = tmp_path / "gap.csv"
+    write_log(rigid_boom_log(boom, t, th, thd, thdd, noise_f=0.01), f)
+    out = tmp_path / "r"
+    assert main(["run", str(f), "--out", str(out), "--pipelines", "observer,cf", "-q"]) == 0
+    info = json.loads((out / "run.json").read_text())
+    assert len(info["log"]["gaps"]) == 1
+    assert info["info"]["observer"]["pieces"] == 2 and info["info"]["cf"]["pieces"] == 2
