@@ -33,12 +33,20 @@ def color(name: str, i: int = 0) -> str:
     return _COLORS.get(name, _EXTRA[i % len(_EXTRA)])
 
 
-def to_png(fig, dpi: int = DPI) -> bytes:
-    """Render a figure to PNG bytes and close it."""
+def to_png(fig, dpi: int = DPI, colors: int = 192) -> bytes:
+    """Render a figure to PNG bytes (palette PNG of ``colors`` colours, ~3x smaller) and close it."""
+    from PIL import Image  # matplotlib's own dependency
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)  # constrained layout: no second "tight" draw
     plt.close(fig)
-    return buf.getvalue()
+    if not colors:
+        return buf.getvalue()
+    buf.seek(0)
+    img = Image.open(buf).convert("RGB").quantize(colors=colors, method=Image.Quantize.MEDIANCUT,
+                                                  dither=Image.Dither.NONE)
+    out = io.BytesIO()
+    img.save(out, format="PNG", optimize=True)
+    return out.getvalue()
 
 
 def _zoom_window(t, warmup, span=20.0):
