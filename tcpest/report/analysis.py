@@ -58,9 +58,9 @@ def _search_params(d, path=""):
     for k, v in d.items():
         if isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0:
             if k in freq_keys:
-                return float(v), f"run parameter {path}{k}"
+                return float(v), f"stated in {path}{k}"
             if k in period_keys:
-                return 1.0 / float(v), f"run parameter {path}{k}"
+                return 1.0 / float(v), f"stated in {path}{k}"
     for k, v in d.items():
         if isinstance(v, dict):
             r = _search_params(v, f"{path}{k}.")

@@ -190,10 +190,10 @@ def assemble(data: RunData, thresholds: Thresholds, dpi: int = 100) -> Document:
     has_truth = truth is not None
     after = t >= t[0] + data.warmup
     heights = {p: data.col(f"y_tcp_{p}") for p in data.pipelines}
-    params = {"parameters": data.run.get("parameters", {}),
-              "log_attrs": (data.log.meta.attrs if data.log is not None
+    params = {"run.json parameters": data.run.get("parameters", {}),
+              "log attrs": (data.log.meta.attrs if data.log is not None
                             else (data.run.get("log") or {}).get("attrs", {})),
-              "evaluation": (data.metrics or {}).get("evaluation", {})}
+              "metrics.json evaluation": (data.metrics or {}).get("evaluation", {})}
     f_pump, pump_src = analysis.find_pump_frequency(
         params, truth if has_truth else _reference_height(data, heights)[1], data.fs)
 
@@ -246,8 +246,8 @@ def assemble(data: RunData, thresholds: Thresholds, dpi: int = 100) -> Document:
     mean_amp = _mean_amplitudes(data, heights, truth, after, f_pump)
     if has_truth and data.metrics:
         s.add(_key_table(data, thresholds, mean_amp))
-        s.add(f"Band thresholds ({thresholds.source}), green <= first value < orange <= second value "
-              f"< red, in m: " + "; ".join(f"{k} {v[0]:g}/{v[1]:g}" for k, v in thresholds.as_dict().items())
+        s.add(f"Bands ({thresholds.source}): green up to the first value, orange up to the second, "
+              f"red above (m): " + "; ".join(f"{k} {v[0]:g}/{v[1]:g}" for k, v in thresholds.as_dict().items())
               + ". Statistics skip the first "
               f"{data.warmup:g} s (warm-up). dyn_*: error after the high-pass s/(s + w_HP) of eq. (21).")
     else:
@@ -289,7 +289,7 @@ def assemble(data: RunData, thresholds: Thresholds, dpi: int = 100) -> Document:
     else:
         spectra = {f"{p} height": analysis.welch_psd(y[after], data.fs) for p, y in heights.items()}
         movement = None
-    note = "" if pump_src.startswith("run parameter") else " (estimated)"
+    note = "" if pump_src.startswith("stated") else " (estimated)"
     _fig(doc, "fig-psd", "Power spectral density of the TCP movement and the errors" if has_truth
          else "Power spectral density of the TCP movement per pipeline",
          png(F.psd(spectra, f_pump, note, movement, fmax=min(10.0, data.fs / 2))),
