@@ -113,7 +113,8 @@ def tolerance_for(key: str, rules) -> Tolerance:
 def check_metric(key: str, base: float | None, cur: float | None, tol: Tolerance) -> dict:
     """One row: baseline, current, delta, rel change, allowed, status.
 
-    status: 'ok', 'changed' (moved within tolerance), 'improved', 'regression', 'new', 'missing'.
+    status: 'ok' (identical to round-off), 'changed' (moved within tolerance), 'improved',
+    'regression', 'new', 'missing'.
     """
     row = {"metric": key, "baseline": base, "current": cur, "delta": None, "rel": None,
            "allowed": None, "status": "ok"}
@@ -133,7 +134,7 @@ def check_metric(key: str, base: float | None, cur: float | None, tol: Tolerance
         row["status"] = "regression"
     elif better > allowed:
         row["status"] = "improved"
-    elif delta != 0:
+    elif abs(delta) > 1e-12 * max(1.0, abs(base)):  # below that: floating-point round-off
         row["status"] = "changed"
     return row
 
