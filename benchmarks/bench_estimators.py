@@ -8,7 +8,8 @@ loops are timed on the first --loop-seconds of the log and extrapolated linearly
 log (they are O(n); the table says so). Also: the full pipelines (each including its own
 accel/observer/kinematics stages) and the ingest time of the same log from each file format
 (read_log), and the ratio of the five stages to each ingest time. Prints a markdown table.
-Best of --repeat runs (the machine is shared; ratios measured in the same process).
+Best of --repeat runs in process CPU time (the machine is shared; ratios measured in the same
+process).
 """
 from __future__ import annotations
 
@@ -26,11 +27,12 @@ sys.path.insert(0, str(HERE.parent / "tests"))
 
 
 def best_of(fn, repeat):
+    """Best process CPU time of ``repeat`` calls (robust on a shared, loaded machine)."""
     best, out = float("inf"), None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         out = fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     return best, out
 
 
