@@ -15,7 +15,10 @@ extended Kalman filter as the usual alternative to; these EKFs are kinematic (no
 * ``ekf_rts``: the Rauch-Tung-Striebel smoother over ``ekf`` (offline, non-causal).
 
 Sample k: the update with the accelerometers of sample k gives the reported estimate, then the
-gyro / TCP acceleration of sample k predicts sample k + 1 (the time index of eq. 27a).
+gyro and TCP acceleration predict sample k + 1 with a first-order hold of the inputs (gyro: the
+trapezoid (omega_k + omega_k+1) / 2; acceleration: exact double integral of the linear a_y
+between samples k and k + 1). The Euler rule of eq. (27a) lags by half a sample, which the RTS
+smoother turns into a visible phase error (0.9 % at 0.3 Hz and 100 Hz).
 The filterpy classes here are the reference; :mod:`tcpest.estimate.ekf_fast` runs the same
 equations without per-step object overhead and is the default (tests: equal to 1e-9).
 """
@@ -49,9 +52,13 @@ class EkfParams:
     gyro_bias_init_std: float = 0.0175  # rad/s (1 deg/s), prior std of the gyro bias
     accel_noise_density: Figure = 1.72e-3  # m/s^2/sqrt(Hz) (175 ug/sqrt(Hz)); or per segment
     tcp_accel_noise_density: float | None = None  # m/s^2/sqrt(Hz); None: accel_noise_density
-    trans_accel_std: float = 0.3  # m/s^2, segment IMU translational acceleration as white noise
-    adaptive_gain: float = 4.0  # 1, R += adaptive_gain * (|f| - g)^2 per axis
-    kin_height_std: float = 0.05  # m, rigid-body model error of y_kin (pseudo-measurement, ekf)
+    trans_accel_std: float = 0.1  # m/s^2, segment IMU translational acceleration as white noise
+    adaptive_gain: float = 1.0  # 1, R += adaptive_gain * max(0, ||f| - g| - deadband)^2 per axis
+    adaptive_deadband: float = 0.05  # m/s^2, |f| - g tolerated without inflation (offsets, noise)
+    height_crossover: float = 0.5  # rad/s, ekf: accelerometer above, kinematics below (sets R_kin)
+    coupled: bool = False  # ekf: full joint update (True) or Schmidt blocks (False, see module doc)
+    accel_bias_std: float = 0.03  # m/s^2, unobservable segment accel offset (reported sigma only)
+    kin_model_std: float = 0.03  # m, unknown offset of y_kin vs the flexible boom (reported sigma)
     tcp_accel_bias_rw: float = 1e-4  # m/s^2/sqrt(s), random walk of the TCP accel bias
     tcp_accel_bias_init_std: float = 0.2  # m/s^2 (20 mg), prior std of the TCP accel bias
     theta_init_std: float = 0.2  # rad, prior std of theta (initial value: eq. 25 at sample 0)
@@ -94,10 +101,13 @@ def ekf_params(params: dict | EkfParams | None, where: str = "ekf") -> EkfParams
             val = tuple(float(v) for v in val)
         elif key == "tcp_accel_noise_density" and val is None:
             pass
+        elif key == "coupled":
+            if not isinstance(val, bool):
+                raise ConfigError(f"[{where}].coupled must be true or false, got {val!r}")
         else:
             if not isinstance(val, (int, float)) or isinstance(val, bool) or not math.isfinite(val):
                 raise ConfigError(f"[{where}].{key} must be a number, got {val!r}")
-            if val < 0 or (val == 0 and key in ("static_window", "kin_height_std", "theta_init_std",
+            if val < 0 or (val == 0 and key in ("static_window", "height_crossover", "theta_init_std",
                                                 "gyro_noise_density", "accel_noise_density",
                                                 "gyro_bias_init_std", "height_init_std",
                                                 "velocity_init_std", "tcp_accel_bias_init_std")):
@@ -120,6 +130,7 @@ class FilterNoise:
     q_bias: np.ndarray  # (N,) (rad/s)^2 per sample, gyro bias random walk
     r_f: np.ndarray  # (N,) (m/s^2)^2 per axis: accelerometer noise + translational acceleration
     adaptive_gain: float  # 1
+    adaptive_deadband: float  # m/s^2
     r_kin: float  # m^2, kinematic height pseudo-measurement
     var_acc: float  # (m/s^2)^2, TCP vertical acceleration noise per sample
     q_ba: float  # (m/s^2)^2 per sample, TCP accel bias random walk
@@ -130,10 +141,11 @@ class FilterNoise:
     p0_ba: float  # (m/s^2)^2
     q_missing_theta: float  # rad^2 added when a gyro sample is missing
     var_acc_missing: float  # (m/s^2)^2 used when a TCP accel sample is missing
+    coupled: bool = False  # joint EKF update; False: Schmidt blocks (theta, b) / (y, v, b_a)
 
     def r_accel(self, f_xi, f_zeta, i):
         """Per-axis measurement variance of segment i with the adaptive inflation."""
-        dev = np.hypot(f_xi, f_zeta) - G
+        dev = np.maximum(np.abs(np.hypot(f_xi, f_zeta) - G) - self.adaptive_deadband, 0.0)
         return self.r_f[i] + self.adaptive_gain * dev * dev
 
     def crossover(self) -> float:
@@ -162,7 +174,8 @@ def filter_noise(p: EkfParams, dt: float, n_segments: int) -> FilterNoise:
         q_bias=np.full(n_segments, p.gyro_bias_rw ** 2 * dt),
         r_f=acc_d ** 2 / dt + p.trans_accel_std ** 2,
         adaptive_gain=p.adaptive_gain,
-        r_kin=p.kin_height_std ** 2,
+        adaptive_deadband=p.adaptive_deadband,
+        r_kin=_r_kin(p, dt, n_segments),
         var_acc=tcp_d ** 2 / dt,
         q_ba=p.tcp_accel_bias_rw ** 2 * dt,
         p0_theta=p.theta_init_std ** 2,
@@ -172,7 +185,17 @@ def filter_noise(p: EkfParams, dt: float, n_segments: int) -> FilterNoise:
         p0_ba=p.tcp_accel_bias_init_std ** 2,
         q_missing_theta=(p.missing_rate_std * dt) ** 2,
         var_acc_missing=p.missing_accel_std ** 2,
+        coupled=p.coupled,
     )
+
+
+def _r_kin(p: EkfParams, dt: float, n_segments: int) -> float:
+    """Per-sample variance of the kinematic pseudo-measurement giving the crossover w_c:
+    for white acceleration noise q_c and position noise r_c the filter's natural frequency is
+    (q_c / r_c)^(1/4), so r_c = q_c / w_c^4 and R_kin = r_c / dt."""
+    acc_d = _per_segment(p.accel_noise_density, n_segments, "accel_noise_density")
+    tcp_d = float(np.mean(acc_d)) if p.tcp_accel_noise_density is None else p.tcp_accel_noise_density
+    return tcp_d ** 2 / p.height_crossover ** 4 / dt
 
 
 # ---------------------------------------------------------------------------------------------
@@ -326,7 +349,7 @@ class AttitudeEKF(ExtendedKalmanFilter):
         self.Q = np.diag([q_theta, q_bias])
 
     def predict_x(self, u=0):
-        """theta_{k+1} = theta_k + T (omega_k - b_k), b_{k+1} = b_k (eq. 26, Euler)."""
+        """theta_{k+1} = theta_k + T (u - b_k), b_{k+1} = b_k (eq. 26); u the step rate."""
         theta, b = self.x[0, 0], self.x[1, 0]
         self.x = np.array([[theta + self.dt * (u - b)], [b]])
 
@@ -341,8 +364,12 @@ class AttitudeEKF(ExtendedKalmanFilter):
 
 
 def attitude_ekf_filterpy(f_xi, f_zeta, omega, noise: FilterNoise, i: int) -> dict:
-    """Run :class:`AttitudeEKF` on segment i (0-based) sample by sample (reference)."""
+    """Run :class:`AttitudeEKF` on segment i (0-based) sample by sample (reference).
+
+    omega: gyro samples; the step rates of :func:`step_rates` drive the prediction.
+    """
     n = f_xi.shape[0]
+    omega = step_rates(omega)
     ekf = AttitudeEKF(noise.dt, noise.q_theta[i], noise.q_bias[i])
     ekf.x = np.array([[_first_theta(f_xi, f_zeta)], [0.0]])
     ekf.P = np.diag([noise.p0_theta, noise.p0_bias])
@@ -373,11 +400,44 @@ def attitude_ekf_filterpy(f_xi, f_zeta, omega, noise: FilterNoise, i: int) -> di
     return out
 
 
+def step_rates(omega):
+    """Gyro rate over [t_k, t_k+1]: (omega_k + omega_k+1) / 2; one end NaN: the other; both: NaN.
+
+    omega (n, ...) rad/s; row n - 1 (no step after it) repeats omega_{n-1}.
+    """
+    om = np.asarray(omega, float)
+    nxt = np.concatenate([om[1:], om[-1:]], axis=0)
+    out = 0.5 * (om + nxt)
+    out = np.where(np.isfinite(om) & ~np.isfinite(nxt), om, out)
+    return np.where(~np.isfinite(om) & np.isfinite(nxt), nxt, out)
+
+
+def step_tcp(tcp_f_xi, tcp_f_zeta):
+    """TCP specific force at both ends of each step, (fx0, fz0, fx1, fz1, ok) arrays (n,).
+
+    A missing end takes the other end's value; ok is False when both are missing.
+    """
+    fx0, fz0 = np.asarray(tcp_f_xi, float), np.asarray(tcp_f_zeta, float)
+    fx1, fz1 = np.append(fx0[1:], fx0[-1]), np.append(fz0[1:], fz0[-1])
+    ok0 = np.isfinite(fx0) & np.isfinite(fz0)
+    ok1 = np.isfinite(fx1) & np.isfinite(fz1)
+    fx0, fz0 = np.where(ok0, fx0, fx1), np.where(ok0, fz0, fz1)
+    fx1, fz1 = np.where(ok1, fx1, fx0), np.where(ok1, fz1, fz0)
+    return fx0, fz0, fx1, fz1, ok0 | ok1
+
+
+def accel_step(thN, fx0, fz0, fx1, fz1):
+    """a_y of eq. (32) at both ends of a step, rotated by theta_N, and their theta_N derivatives."""
+    s, c = math.sin(thN), math.cos(thN)
+    return (fx0 * s + fz0 * c - G, fx1 * s + fz1 * c - G, fx0 * c - fz0 * s, fx1 * c - fz1 * s)
+
+
 class BoomEKF(ExtendedKalmanFilter):
-    """Whole-boom EKF, x = (theta_1..N, b_1..N, y_T, v_T, b_a), u = (omega_1..N, f_T,xi, f_T,zeta).
+    """Whole-boom EKF, x = (theta_1..N, b_1..N, y_T, v_T, b_a),
+    u = (rate_1..N, f_T,xi(k), f_T,zeta(k), f_T,xi(k+1), f_T,zeta(k+1)).
 
     Process: eq. (26) per segment; y_T, v_T integrate a_y - b_a with a_y of eq. (32) taken at
-    theta_N (the TCP IMU sits on the last segment). Measurements: g (sin theta_i, cos theta_i) per
+    theta_N (the TCP IMU sits on the last segment), linear between the samples. Measurements: g (sin theta_i, cos theta_i) per
     segment and the pseudo-measurement y_T - y_kin(theta) = 0 (eq. 22).
     """
 
@@ -390,45 +450,69 @@ class BoomEKF(ExtendedKalmanFilter):
         self.Q = process_noise_boom(noise, N)
 
     def accel_input(self, u):
-        """a_y (eq. 32, gravity removed) and d a_y / d theta_N at the current theta_N."""
-        th = self.x[self.N - 1, 0]
-        fx, fz = u[self.N], u[self.N + 1]
-        return (fx * math.sin(th) + fz * math.cos(th) - G, fx * math.cos(th) - fz * math.sin(th))
+        """(a_0, a_1, da_0, da_1): a_y at both ends of the step at the current theta_N."""
+        N = self.N
+        return accel_step(self.x[N - 1, 0], u[N], u[N + 1], u[N + 2], u[N + 3])
+
+    def theta_sensitivity(self, u):
+        """(d y_k+1 / d theta_N, d v_k+1 / d theta_N) of the step."""
+        _, _, d0, d1 = self.accel_input(u)
+        return self.dt * self.dt * (2 * d0 + d1) / 6, 0.5 * self.dt * (d0 + d1)
 
     def set_jacobian(self, u):
         """F = d f / d x at the current estimate and input u (call before predict)."""
-        a, da = self.accel_input(u)
-        self.F = transition_jacobian(self.N, self.dt, da)
+        self.F = transition_jacobian(self.N, self.dt, *self.theta_sensitivity(u))
 
     def predict_x(self, u=0):
+        """theta += T (rate - b); y += T v + T^2 (2 a_0 + a_1) / 6 - T^2 b_a / 2;
+        v += T (a_0 + a_1) / 2 - T b_a (exact for a_y linear over the step)."""
         N, dt = self.N, self.dt
         x = self.x[:, 0].copy()
-        a, _ = self.accel_input(u)
-        acc = a - x[self.iba]
+        a0, a1, _, _ = self.accel_input(u)
+        ba = x[self.iba]
         x[:N] = x[:N] + dt * (u[:N] - x[N:2 * N])
-        x[self.iy] = x[self.iy] + dt * x[self.iv] + 0.5 * dt * dt * acc
-        x[self.iv] = x[self.iv] + dt * acc
+        y, v = x[self.iy], x[self.iv]
+        x[self.iy] = y + dt * v + dt * dt * (2 * a0 + a1) / 6 - 0.5 * dt * dt * ba
+        x[self.iv] = v + 0.5 * dt * (a0 + a1) - dt * ba
         self.x = x[:, None]
 
-    def hx(self, x, seg):
+    def hx(self, x, seg, kin=True):
         th = x[:self.N, 0]
         z = [v for i in seg for v in (G * math.sin(th[i]), G * math.cos(th[i]))]
-        z.append(x[self.iy, 0] - self.h0 - float(self.L @ np.sin(th)))
+        if kin:
+            z.append(x[self.iy, 0] - self.h0 - float(self.L @ np.sin(th)))
         return np.array(z)[:, None]
 
-    def jacobian(self, x, seg):
+    def update_schmidt(self, z, seg, kin: bool, R, updated) -> float:
+        """Schmidt-Kalman update: only the states ``updated`` (bool mask) are corrected, the
+        others are consider states (gain rows zero); the Joseph form keeps P the covariance of
+        this suboptimal estimate. Returns the normalised innovation squared."""
+        H = self.jacobian(self.x, seg, kin)
+        y = np.asarray(z, float)[:, None] - self.hx(self.x, seg, kin)
+        PHt = self.P @ H.T
+        S = H @ PHt + R
+        SI = np.linalg.inv(S)
+        K = PHt @ SI
+        K[~updated] = 0.0
+        I_KH = np.eye(self.dim_x) - K @ H
+        self.x = self.x + K @ y
+        self.P = I_KH @ self.P @ I_KH.T + K @ R @ K.T
+        return (y.T @ SI @ y).item()
+
+    def jacobian(self, x, seg, kin=True):
         th = x[:self.N, 0]
-        H = np.zeros((2 * len(seg) + 1, self.dim_x))
+        H = np.zeros((2 * len(seg) + int(kin), self.dim_x))
         for j, i in enumerate(seg):
             H[2 * j, i] = G * math.cos(th[i])
             H[2 * j + 1, i] = -G * math.sin(th[i])
-        H[-1, :self.N] = -self.L * np.cos(th)
-        H[-1, self.iy] = 1.0
+        if kin:
+            H[-1, :self.N] = -self.L * np.cos(th)
+            H[-1, self.iy] = 1.0
         return H
 
 
-def transition_jacobian(N: int, dt: float, da: float) -> np.ndarray:
-    """F_k of the whole-boom EKF; da = d a_y / d theta_N at the estimate."""
+def transition_jacobian(N: int, dt: float, fy: float, fv: float) -> np.ndarray:
+    """F_k of the whole-boom EKF; fy, fv = d y_k+1 / d theta_N, d v_k+1 / d theta_N."""
     d = 2 * N + 3
     iy, iv, iba = 2 * N, 2 * N + 1, 2 * N + 2
     F = np.eye(d)
@@ -436,8 +520,8 @@ def transition_jacobian(N: int, dt: float, da: float) -> np.ndarray:
     F[iy, iv] = dt
     F[iy, iba] = -0.5 * dt * dt
     F[iv, iba] = -dt
-    F[iy, N - 1] = 0.5 * dt * dt * da
-    F[iv, N - 1] = dt * da
+    F[iy, N - 1] = fy
+    F[iv, N - 1] = fv
     return F
 
 
@@ -475,7 +559,8 @@ def boom_ekf_filterpy(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, lengths, base_h
 
     Returns x (n, d) filtered, var (n, d) filtered variances, nis (n,), dof (n,) and with
     ``store`` also P (n, d, d), x_prior, P_prior (prediction of sample k from k - 1; entry 0 is
-    the prior) and da (n,) for the Jacobians F_k (k -> k + 1).
+    the prior) and fy, fv (n,) for the Jacobians F_k (k -> k + 1). omega are the gyro samples
+    (the step rates of :func:`step_rates` are formed here).
     """
     n, N = f_xi.shape
     ekf = BoomEKF(lengths, base_height, noise)
@@ -486,38 +571,48 @@ def boom_ekf_filterpy(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, lengths, base_h
     out = {"x": np.empty((n, d)), "var": np.empty((n, d)), "nis": np.empty(n), "dof": np.zeros(n)}
     if store:
         out.update(P=np.empty((n, d, d)), x_prior=np.empty((n, d)), P_prior=np.empty((n, d, d)),
-                   da=np.zeros(n))
+                   fy=np.zeros(n), fv=np.zeros(n))
         out["x_prior"][0], out["P_prior"][0] = x0, P0
+    rates = step_rates(omega)
+    fx0, fz0, fx1, fz1, tcp_ok = step_tcp(tcp_f_xi, tcp_f_zeta)
+    attitude_states = np.arange(d) < 2 * N
     for k in range(n):
         seg = [i for i in range(N) if _finite(f_xi[k, i], f_zeta[k, i])]
-        z = [v for i in seg for v in (f_xi[k, i], f_zeta[k, i])] + [0.0]
+        z = [v for i in seg for v in (f_xi[k, i], f_zeta[k, i])]
         r = [float(noise.r_accel(f_xi[k, i], f_zeta[k, i], i)) for i in seg for _ in (0, 1)]
-        R = np.diag(r + [noise.r_kin])
-        ekf.update(np.array(z)[:, None], ekf.jacobian, ekf.hx, R=R, args=(seg,), hx_args=(seg,))
-        out["nis"][k] = (ekf.y.T @ ekf.SI @ ekf.y).item()
-        out["dof"][k] = len(z)
+        if not noise.coupled:  # segment accelerometers -> (theta, b); then y_kin -> (y, v, b_a)
+            nis = 0.0
+            if seg:
+                nis = ekf.update_schmidt(z, seg, False, np.diag(r), attitude_states)
+            nis += ekf.update_schmidt([0.0], [], True, np.array([[noise.r_kin]]), ~attitude_states)
+        else:  # one joint EKF update of all rows (filterpy)
+            ekf.update(np.array(z + [0.0])[:, None], ekf.jacobian, ekf.hx, R=np.diag(r + [noise.r_kin]),
+                       args=(seg,), hx_args=(seg,))
+            nis = (ekf.y.T @ ekf.SI @ ekf.y).item()
+        out["nis"][k] = nis
+        out["dof"][k] = len(z) + 1
         out["x"][k] = ekf.x[:, 0]
         out["var"][k] = np.diag(ekf.P)
         if store:
             out["P"][k] = ekf.P
         if k == n - 1:
             break
-        w = omega[k].astype(float)
+        w = rates[k].copy()
         q_extra = np.zeros(d)
         bad = ~np.isfinite(w)
         w[bad] = ekf.x[N:2 * N, 0][bad]
         q_extra[:N][bad] = noise.q_missing_theta
-        fx, fz = float(tcp_f_xi[k]), float(tcp_f_zeta[k])
-        if _finite(fx, fz):
+        if tcp_ok[k]:
+            f = [fx0[k], fz0[k], fx1[k], fz1[k]]
             ekf.Q = Q + np.diag(q_extra)
         else:  # no TCP sample: integrate a_y = 0 with a large acceleration uncertainty
             th = ekf.x[N - 1, 0]
-            fx, fz = G * math.sin(th), G * math.cos(th)
+            f = [G * math.sin(th), G * math.cos(th)] * 2
             ekf.Q = process_noise_boom(noise, N, noise.var_acc_missing) + np.diag(q_extra)
-        u = np.concatenate([w, [fx, fz]])
+        u = np.concatenate([w, f])
         ekf.set_jacobian(u)
         if store:
-            out["da"][k] = ekf.accel_input(u)[1]
+            out["fy"][k], out["fv"][k] = ekf.theta_sensitivity(u)
         ekf.predict(u=u)
         if store:
             out["x_prior"][k + 1], out["P_prior"][k + 1] = ekf.x[:, 0], ekf.P
@@ -582,6 +677,18 @@ def _jsonable(v):
     return v
 
 
+def _consider_var(p: EkfParams, theta, L):
+    """Variances the filters cannot reduce, added to the reported sigmas (consider terms).
+
+    A constant segment accelerometer offset b reads as the angle offset b/g (DC gain 1 to the
+    estimate; unobservable without large rotations); the rigid-body model error of y_kin passes
+    to y_T with DC gain 1. Returns (var_theta (scalar), var_y (n,)).
+    """
+    var_th = (p.accel_bias_std / G) ** 2
+    var_y = np.sum((L * np.cos(theta)) ** 2, axis=1) * var_th + p.kin_model_std ** 2
+    return var_th, var_y
+
+
 def _attitude_piece(log, boom, p, noise):
     N = log.n_segments
     if p.implementation == "fast":
@@ -593,7 +700,8 @@ def _attitude_piece(log, boom, p, noise):
     var_th = np.column_stack([o["var_theta"] for o in outs])
     L = np.asarray(boom.segment_lengths)
     x_tcp, y_tcp = rigid_body_tcp(theta, L, boom.base_height)
-    sig_y = np.sqrt(np.sum((L * np.cos(theta)) ** 2 * var_th, axis=1))
+    c_th, c_y = _consider_var(p, theta, L)
+    sig_y = np.sqrt(np.sum((L * np.cos(theta)) ** 2 * var_th, axis=1) + c_y)
     nis = np.sum([np.nan_to_num(o["nis"]) for o in outs], axis=0)
     dof = np.sum([o["dof"] for o in outs], axis=0)
     nis[dof == 0] = np.nan
@@ -601,7 +709,7 @@ def _attitude_piece(log, boom, p, noise):
     for i, o in enumerate(outs, 1):
         ch[f"bias{i}"] = o["bias"]
     for i, o in enumerate(outs, 1):
-        ch[f"sigma_theta{i}"] = np.sqrt(o["var_theta"])
+        ch[f"sigma_theta{i}"] = np.sqrt(o["var_theta"] + c_th)
     ch["sigma_y_tcp"] = sig_y
     ch["nis"] = nis
     ch["nis_dof"] = dof
@@ -651,10 +759,10 @@ def _boom_piece(log, boom, p, noise, smooth: bool, name: str):
     nis, dof = out["nis"], out["dof"]
     if smooth and fast:
         x, var = rts_smoother_fast(out.pop("x"), out.pop("P"), out.pop("x_prior"),
-                                   out.pop("P_prior"), N, noise.dt, out["da"])
+                                   out.pop("P_prior"), N, noise.dt, out["fy"], out["fv"])
     elif smooth:
         x, P = rts_smoother(out["x"], out["P"], out["x_prior"], out["P_prior"],
-                            lambda k: transition_jacobian(N, noise.dt, out["da"][k]))
+                            lambda k: transition_jacobian(N, noise.dt, out["fy"][k], out["fv"][k]))
         var = np.diagonal(P, axis1=1, axis2=2)
     else:
         x, var = out["x"], out["var"]
@@ -662,8 +770,9 @@ def _boom_piece(log, boom, p, noise, smooth: bool, name: str):
     x_tcp, y_kin = rigid_body_tcp(theta, L, boom.base_height)
     iy, iv, iba = 2 * N, 2 * N + 1, 2 * N + 2
     ch = {f"bias{i + 1}": x[:, N + i] for i in range(N)}
-    ch.update({f"sigma_theta{i + 1}": np.sqrt(var[:, i]) for i in range(N)})
-    ch.update(sigma_y_tcp=np.sqrt(var[:, iy]), y_kin=y_kin, v_tcp=x[:, iv],
+    c_th, c_y = _consider_var(p, theta, L)
+    ch.update({f"sigma_theta{i + 1}": np.sqrt(var[:, i] + c_th) for i in range(N)})
+    ch.update(sigma_y_tcp=np.sqrt(var[:, iy] + c_y), y_kin=y_kin, v_tcp=x[:, iv],
               tcp_accel_bias=x[:, iba], sigma_tcp_accel_bias=np.sqrt(var[:, iba]),
               nis=nis, nis_dof=dof)
     return PipelineResult(name=name, t=log.t, y_tcp=x[:, iy].copy(), x_tcp=x_tcp, theta=theta,
@@ -681,6 +790,8 @@ def _run_boom(log, boom, params, smooth):
              "measurements": ["g (sin theta_i, cos theta_i) per segment",
                               "0 = y_tcp - y_kin(theta) (eq. 22)"],
              "height_crossover_rad_s": noise.crossover(),
+             "update": "joint EKF update" if noise.coupled else
+                       "Schmidt blocks: accelerometers -> (theta, b), y_kin -> (y, v, b_a)",
              "implementation": p.implementation}
     if smooth:
         extra["smoother"] = "Rauch-Tung-Striebel backward pass over the ekf (non-causal)"

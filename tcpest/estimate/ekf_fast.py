@@ -29,17 +29,17 @@ except (ImportError, AttributeError):  # pragma: no cover - other numpy layouts
 
 from tcpest.conventions import G
 from tcpest.estimate.ekf import (FilterNoise, _first_theta, boom_initial_state, process_noise_boom,
-                                 transition_jacobian)
+                                 step_rates, step_tcp, transition_jacobian)
 
 
 def attitude_ekf_fast(f_xi, f_zeta, omega, noise: FilterNoise, i: int) -> dict:
     """Attitude EKF of segment i (0-based), closed-form 2x2; equal to ``attitude_ekf_filterpy``."""
     n = len(f_xi)
-    fxs, fzs, oms = (np.asarray(a, float).tolist() for a in (f_xi, f_zeta, omega))
+    fxs, fzs, oms = (np.asarray(a, float).tolist() for a in (f_xi, f_zeta, step_rates(omega)))
     dt = noise.dt
     q_th, q_b = float(noise.q_theta[i]), float(noise.q_bias[i])
     q_miss = noise.q_missing_theta
-    r_f, kappa = float(noise.r_f[i]), noise.adaptive_gain
+    r_f, kappa, deadband = float(noise.r_f[i]), noise.adaptive_gain, noise.adaptive_deadband
     th = _first_theta(np.asarray(f_xi, float), np.asarray(f_zeta, float))
     b = 0.0
     p00, p01, p11 = noise.p0_theta, 0.0, noise.p0_bias
@@ -50,8 +50,8 @@ def attitude_ekf_fast(f_xi, f_zeta, omega, noise: FilterNoise, i: int) -> dict:
     for k in range(n):
         fx, fz = fxs[k], fzs[k]
         if isfinite(fx) and isfinite(fz):
-            dev = sqrt(fx * fx + fz * fz) - G
-            r = r_f + kappa * dev * dev
+            dev = abs(sqrt(fx * fx + fz * fz) - G) - deadband
+            r = r_f + kappa * dev * dev if dev > 0.0 else r_f
             s, c = sin(th), cos(th)
             e1, e2 = fx - G * s, fz - G * c
             hy = G * (c * e1 - s * e2)
@@ -97,21 +97,22 @@ def boom_ekf_fast(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, lengths, base_heigh
     x, P = x0.copy(), P0.copy()
     Q = process_noise_boom(noise, N)
     Q_tcp_missing = process_noise_boom(noise, N, noise.var_acc_missing)
-    F = transition_jacobian(N, dt, 0.0)
+    F = transition_jacobian(N, dt, 0.0, 0.0)
     Ft = np.ascontiguousarray(F.T)
+    dt2_6 = dt * dt / 6.0
 
     # per-sample quantities that need no state, vectorised
     valid = np.isfinite(f_xi) & np.isfinite(f_zeta)
-    dev = np.hypot(f_xi, f_zeta) - G
-    r_all = noise.r_f + noise.adaptive_gain * dev * dev  # (n, N) per-axis variance
+    r_all = np.column_stack([noise.r_accel(f_xi[:, i], f_zeta[:, i], i) for i in range(N)])
     Rv_all = np.concatenate([r_all / (G * G), np.full((n, 1), noise.r_kin)], axis=1)
     rinv_all = 1.0 / r_all
     fc_all = f_zeta + 1j * f_xi
-    tcp_ok = (np.isfinite(tcp_f_xi) & np.isfinite(tcp_f_zeta)).tolist()
-    tfx, tfz = tcp_f_xi.tolist(), tcp_f_zeta.tolist()
-    om_ok = np.isfinite(omega).all(axis=1).tolist()
+    fx0, fz0, fx1, fz1, tcp_ok = step_tcp(tcp_f_xi, tcp_f_zeta)
+    fx0, fz0, fx1, fz1, tcp_ok = fx0.tolist(), fz0.tolist(), fx1.tolist(), fz1.tolist(), tcp_ok.tolist()
+    rates = step_rates(omega)
+    om_ok = np.isfinite(rates).all(axis=1).tolist()
     all_valid = valid.all(axis=1).tolist()
-    dt_om = dt * omega
+    dt_om = dt * rates
 
     H = np.zeros((N + 1, d))
     H[np.arange(N), np.arange(N)] = 1.0
@@ -125,6 +126,10 @@ def boom_ekf_fast(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, lengths, base_heigh
     nu = np.empty(N + 1)
     diag_S = (N + 2) * np.arange(N + 1)  # flat indices of the diagonal of S
     inv, dot = _inv, np.dot
+    consider = not noise.coupled
+    seg_all = np.arange(N)
+    h_kin = np.zeros(d)
+    h_kin[iy] = 1.0
     inv_g = 1.0 / G
 
     X = np.empty((n, d))
@@ -132,7 +137,8 @@ def boom_ekf_fast(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, lengths, base_heigh
     nis_o = np.empty(n)
     dof = np.full(n, 2 * N + 1.0)
     if store:
-        P_post, x_prior, P_prior, da_o = np.empty((n, d, d)), np.empty((n, d)), np.empty((n, d, d)), np.zeros(n)
+        P_post, x_prior, P_prior = np.empty((n, d, d)), np.empty((n, d)), np.empty((n, d, d))
+        fy_o, fv_o = np.zeros(n), np.zeros(n)
         x_prior[0], P_prior[0] = x0, P0
     fxl, fzl, rinvl = f_xi.tolist(), f_zeta.tolist(), rinv_all.tolist()
     Ll = L.tolist()
@@ -153,7 +159,52 @@ def boom_ekf_fast(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, lengths, base_heigh
                 nis_orth += o * o * rik[i]
         nl.append(y_kin - xs[iy])
         nu[:] = nl
-        if all_valid[k]:
+        if consider:
+            # Schmidt blocks: segment accelerometers (N angle rows, a selection of theta) correct
+            # (theta, b) only, then y_kin at the updated theta corrects (y, v, b_a) only
+            if all_valid[k]:
+                sel = seg_all
+                nu_s = nu[:N]
+                Rs = Rv_all[k][:N]
+                m = N
+            else:
+                sel = np.flatnonzero(valid[k])
+                nu_s = nu[sel]
+                Rs = Rv_all[k][sel]
+                m = sel.size
+                nis_orth = float(np.sum(((np.array(fxk) * np.array(ss) + np.array(fzk) * np.array(cs)
+                                          - G) ** 2 * np.array(rik))[sel])) if m else 0.0
+            if m:
+                PHs = P[:, sel]
+                Ss = PHs[sel, :]
+                Ss[np.diag_indices(m)] += Rs
+                Sis = inv(Ss)
+                w = dot(Sis, nu_s)
+                dx = dot(PHs, w)
+                dx[2 * N:] = 0.0  # (y, v, b_a) are consider states of this update
+                x = x + dx
+                B = dot(dot(PHs, Sis), PHs.T)
+                B[2 * N:, 2 * N:] = 0.0  # Joseph form with zero gain rows: that block unchanged
+                P -= B
+                nis_seg = nis_orth + float(dot(nu_s, w))
+            else:
+                nis_seg = 0.0
+            # kinematic pseudo-measurement at the updated theta, theta/b as consider states
+            th = x[:N]
+            hk = h_kin
+            hk[:N] = negL * np.cos(th)
+            nu_k = base_height + float(dot(L, np.sin(th))) - float(x[iy])
+            a_vec = dot(P, hk)
+            s_k = float(dot(hk, a_vec)) + noise.r_kin
+            dx = a_vec * (nu_k / s_k)
+            dx[:2 * N] = 0.0  # (theta, b) are consider states of this update
+            x = x + dx
+            B = np.outer(a_vec, a_vec / s_k)
+            B[:2 * N, :2 * N] = 0.0
+            P -= B
+            nis_o[k] = nis_seg + nu_k * nu_k / s_k
+            dof[k] = 2 * m + 1
+        elif all_valid[k]:
             H[N, :N] = [-Ll[i] * cs[i] for i in rng]
             dot(P, H.T, out=PHt)
             dot(H, PHt, out=S)
@@ -197,43 +248,45 @@ def boom_ekf_fast(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, lengths, base_heigh
         thN = float(x[N - 1])
         sN, cN = math.sin(thN), math.cos(thN)
         if tcp_ok[k]:
-            fx, fz = tfx[k], tfz[k]
+            a0 = fx0[k] * sN + fz0[k] * cN - G
+            a1 = fx1[k] * sN + fz1[k] * cN - G
+            d0 = fx0[k] * cN - fz0[k] * sN
+            d1 = fx1[k] * cN - fz1[k] * sN
             Qk = Q
-        else:
-            fx, fz = G * sN, G * cN
+        else:  # no TCP sample: a_y = 0 with a large acceleration uncertainty
+            a0 = a1 = d0 = d1 = 0.0
             Qk = Q_tcp_missing
-        a = fx * sN + fz * cN - G
-        da = fx * cN - fz * sN
         yk, vk, bak = float(x[iy]), float(x[iv]), float(x[iba])
-        acc = a - bak
         if om_ok[k]:
             x[:N] += dt_om[k] - dt * x[N:2 * N]
         else:
-            ok = np.isfinite(omega[k])
-            x[:N][ok] += dt * (omega[k][ok] - x[N:2 * N][ok])
+            ok = np.isfinite(rates[k])
+            x[:N][ok] += dt * (rates[k][ok] - x[N:2 * N][ok])
             Qk = Qk.copy()
             bad = np.flatnonzero(~ok)
             Qk[bad, bad] += noise.q_missing_theta
-        x[iy] = yk + dt * vk + half_dt2 * acc
-        x[iv] = vk + dt * acc
-        F[iy, N - 1] = Ft[N - 1, iy] = half_dt2 * da
-        F[iv, N - 1] = Ft[N - 1, iv] = dt * da
+        x[iy] = yk + dt * vk + dt2_6 * (2.0 * a0 + a1) - half_dt2 * bak
+        x[iv] = vk + 0.5 * dt * (a0 + a1) - dt * bak
+        fy = dt2_6 * (2.0 * d0 + d1)
+        fv = 0.5 * dt * (d0 + d1)
+        F[iy, N - 1] = Ft[N - 1, iy] = fy
+        F[iv, N - 1] = Ft[N - 1, iv] = fv
         dot(F, P, out=FP)
         P = dot(FP, Ft)
         P += Qk
         if store:
-            da_o[k] = da
+            fy_o[k], fv_o[k] = fy, fv
             x_prior[k + 1], P_prior[k + 1] = x, P
     out = {"x": X, "nis": nis_o, "dof": dof}
     if store:
-        out.update(P=P_post, x_prior=x_prior, P_prior=P_prior, da=da_o,
+        out.update(P=P_post, x_prior=x_prior, P_prior=P_prior, fy=fy_o, fv=fv_o,
                    var=np.diagonal(P_post, axis1=1, axis2=2))
     else:
         out["var"] = V
     return out
 
 
-def rts_smoother_fast(x_post, P_post, x_prior, P_prior, N: int, dt: float, da,
+def rts_smoother_fast(x_post, P_post, x_prior, P_prior, N: int, dt: float, fy, fv,
                       chunk: int = 20000) -> tuple[np.ndarray, np.ndarray]:
     """RTS backward pass of the whole-boom EKF, equal to ``ekf.rts_smoother``; returns the
     smoothed states (n, d) and variances (n, d).
@@ -245,15 +298,15 @@ def rts_smoother_fast(x_post, P_post, x_prior, P_prior, N: int, dt: float, da,
     """
     n, d = x_post.shape
     iy, iv = 2 * N, 2 * N + 1
-    F0 = transition_jacobian(N, dt, 0.0)
-    da = np.asarray(da, float)
+    F0 = transition_jacobian(N, dt, 0.0, 0.0)
+    fy, fv = np.asarray(fy, float), np.asarray(fv, float)
     C = np.empty((max(n - 1, 0), d, d))
     for a in range(0, n - 1, chunk):
         b = min(a + chunk, n - 1)
         Pk = P_post[a:b]
         FP = np.matmul(F0, Pk)
-        FP[:, iy, :] += (0.5 * dt * dt * da[a:b])[:, None] * Pk[:, N - 1, :]
-        FP[:, iv, :] += (dt * da[a:b])[:, None] * Pk[:, N - 1, :]
+        FP[:, iy, :] += fy[a:b, None] * Pk[:, N - 1, :]
+        FP[:, iv, :] += fv[a:b, None] * Pk[:, N - 1, :]
         Ct = np.linalg.solve(P_prior[a + 1:b + 1], FP)  # C^T (P_prior symmetric)
         C[a:b] = np.swapaxes(Ct, 1, 2)
         Pk -= np.swapaxes(np.matmul(C[a:b], FP), 1, 2)  # A_k, in place
