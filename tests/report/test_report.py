@@ -298,3 +298,26 @@ def test_html_report_opens_in_headless_chromium(runs, tmp_path):
     img = mpimg.imread(shot)[..., :3]
     ink = np.mean(np.any(img < 0.8, axis=-1))  # share of clearly non-white pixels (text, tables)
     assert 0.01 < ink < 0.9 and img.std() > 0.02, (ink, img.std())
+
+
+def test_three_segment_boom_with_a_gap(tmp_path):
+    """N = 3 (nothing assumes 4) and a 2 s gap: three inclination figures, the gap listed."""
+    from tcpest.boom import load_boom
+    from tcpest.io import write_log
+    from tcpest.log import SensorLog
+    from report_fixtures import pumping_log
+    bfile = tmp_path / "boom3.toml"
+    bfile.write_text("[boom]\nbase_height = 3.0\nsegment_lengths = [8.0, 7.0, 6.0]\n")
+    boom = load_boom(bfile)
+    log = pumping_log(T=40.0, fs=25.0, boom=boom)
+    keep = ~((log.t > 25.0) & (log.t < 27.0))
+    log = SensorLog.from_columns({k: v[keep] for k, v in log.columns().items()}, log.meta)
+    write_log(log, tmp_path / "gap3.csv")
+    run = make_run(tmp_path / "gap3.csv", tmp_path / "run", ("observer",), boom=boom, warmup=10.0)
+    out = build_report(run)  # the log is re-read from run.json for the raw-sensor panels
+    p = parse(out["html"])
+    segs = sorted(f for f in p.figures if f.startswith("fig-inclination-seg"))
+    assert segs == ["fig-inclination-seg1", "fig-inclination-seg2", "fig-inclination-seg3"]
+    gap_table = next(tb for tb in p.tables if tb and tb[0][0][0] == "first sample after")
+    assert len(gap_table) == 2
+    assert float(gap_table[1][3][0]) == pytest.approx(2.04, abs=0.05)  # 25.0 .. 27.04 s
