@@ -1,0 +1,137 @@
+"""Simulation driver: integration accuracy, energy over 60 s, the paper's qualitative results."""
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy import linalg
+
+from tcpest.boom import boom_from_dict, load_boom
+from tcpest.sim.mechanics import BoomModel
+from tcpest.sim.params import ControlParams, DisturbanceParams, SimParams
+from tcpest.sim.simulate import ACTUATORS, run_simulation, simulate
+
+POSE1 = np.radians([10, -10, -10, -10])
+POSE2 = np.radians([60, -60, -45, 45])
+
+
+@pytest.fixture(scope="module")
+def boom():
+    return load_boom(None)
+
+
+def test_energy_constant_over_60s_without_damping_input_disturbance(boom):
+    """Locked joints, no Rayleigh damping, no pumping: the production RK4 keeps the energy of a
+    first-mode vibration to 1e-6 of its kinetic energy over 60 s."""
+    p = SimParams(damping_ratio=0.0, disturbance=DisturbanceParams(amplitude=0.0))
+    m = BoomModel(boom, p)
+    q0 = m.static_state(POSE1)
+    hs = m.hs
+    _, V = linalg.eigh(m.stiffness_matrix(q0)[hs, hs], m.mass_matrix(q0)[hs, hs])
+    qd0 = np.zeros(m.n_q)
+    qd0[hs] = 0.05 * V[:, 0] / np.max(np.abs(V[:, 0]))
+    out = run_simulation(boom, POSE1, 60.0, control="none", params=p, qd0=qd0, actuators="ideal")
+    E = np.array([sum(m.energy(q, qd)) for q, qd in zip(out.q, out.qd)])
+    T0 = m.energy(q0, qd0)[0]
+    assert np.ptp(out.log.truth["true_y_tcp"]) > 0.1  # it vibrates
+    assert np.max(np.abs(E - E[0])) < 1e-6 * T0
+
+
+def test_rk4_matches_tight_reference(boom):
+    """Fixed-step RK4 vs DOP853 at rtol 1e-10 (same sampled controller and force)."""
+    p = replace(SimParams(), disturbance=DisturbanceParams(t_start=0.2))
+    p_ref = replace(p, rtol=1e-10, atol=1e-10)
+    for act in ("ideal", "compliant"):
+        a = run_simulation(boom, POSE1, 2.0, control="damping+pd", params=p, actuators=act)
+        b = run_simulation(boom, POSE1, 2.0, control="damping+pd", params=p_ref, actuators=act,
+                           method="DOP853")
+        ya, yb = a.log.truth["true_y_tcp"], b.log.truth["true_y_tcp"]
+        assert np.ptp(yb) > 0.01
+        assert np.max(np.abs(ya - yb)) < 1e-5
+        assert a.log.meta.attrs["integrator"].startswith("rk4")
+
+
+def _p2p(boom, mode, duration=30.0, window=15.0, actuators="compliant", phi=POSE1):
+    out = run_simulation(boom, phi, duration, control=mode, actuators=actuators)
+    y = out.log.truth["true_y_tcp"]
+    return np.ptp(y[out.t >= duration - window])
+
+
+def test_paper_pose1_amplitude_ordering(boom):
+    """Fig. 4: damping reduces the TCP movement well below the uncontrolled one, damping+PD
+    (ideal measurement) further (joints with the oil-column compliance: first mode 0.33 Hz)."""
+    none, damping, pd = (_p2p(boom, m) for m in ("none", "damping", "damping+pd"))
+    assert damping < 0.6 * none
+    assert pd < 0.8 * damping
+
+
+def test_fig15_timeline(boom):
+    """Commands follow eq. (19) from t_damping (recomputed from the logged strain gauges and
+    joint angles) and the last joint gets the PD term from t_pd."""
+    from tcpest.sim.control import highpass
+    c = ControlParams(t_damping=1.0, t_pd=2.0)
+    p = replace(SimParams(), control=c)
+    out = run_simulation(boom, POSE1, 3.0, control="fig15", params=p, actuators="ideal")
+    log, u = out.log, out.u
+    strain = np.column_stack([log.extra[f"strain{i}"] for i in range(1, 5)])
+    phi = np.column_stack([log.extra[f"phi{i}"] for i in range(1, 5)])
+    hp = highpass(c.omega_hp_strain, log.dt, 4)
+    u19 = np.array([c.k1 * hp.step(s) for s in strain]) - c.k2 * (phi - POSE1)
+    assert np.all(u[out.t < 1.0] == 0.0)
+    on = (out.t >= 1.0) & (out.t < 2.0)
+    np.testing.assert_allclose(u[on], u19[on], atol=1e-12)
+    late = out.t >= 2.0
+    np.testing.assert_allclose(u[late, :3], u19[late, :3], atol=1e-12)
+    assert np.max(np.abs(u[late, 3] - u19[late, 3])) > 1e-4
+
+
+def test_estimator_in_the_loop(boom):
+    pytest.importorskip("tcpest.estimate.stream")
+    out = run_simulation(boom, POSE1, 3.0, control="damping+pd", estimator="cf", actuators="ideal")
+    y_meas, y = out.log.extra["y_meas"], out.log.truth["true_y_tcp"]
+    assert np.all(np.isfinite(y_meas))
+    assert np.max(np.abs(y_meas - y)) < 0.3
+    assert out.log.meta.attrs["estimator"] == "cf"
+
+
+def test_log_layout_and_meta(boom):
+    log = simulate(boom, POSE1, 0.5, control="damping", seed=3, actuators="ideal",
+                   attrs={"scenario": "paper-pose1"})
+    assert log.meta.format == "sim" and log.meta.dt == 0.01 and log.n_samples == 51
+    assert log.meta.attrs["scenario"] == "paper-pose1" and log.meta.attrs["seed"] == 3
+    assert log.n_segments == 4 and log.has_tcp and log.has_truth
+    for k in ("true_y_tcp", "true_x_tcp", "true_theta1", "true_theta4"):
+        assert k in log.truth
+    for k in ("phi1", "phi4", "strain1", "strain4", "u4", "F_d"):
+        assert k in log.extra
+    np.testing.assert_allclose(log.extra["phi2"], POSE1[1], atol=1e-3)  # held by eq. (19)
+
+
+def test_other_segment_counts():
+    for n in (3, 6):
+        boom = boom_from_dict({"boom": {"base_height": 4.0, "segment_lengths": [32.0 / n] * n,
+                                        "mass_per_length": list(np.linspace(295, 125, n)),
+                                        "EI": list(np.geomspace(1.5e8, 1.5e7, n)),
+                                        "tip_mass": 70.0, "support_x1": 1.5}})
+        phi = np.radians([10.0] + [-10.0] * (n - 1))
+        log = simulate(boom, phi, 1.0, control="damping+pd", actuators="ideal")
+        assert log.n_segments == n and np.all(np.isfinite(log.f_xi))
+        stiff = {"sim": {"joint_stiffness": [3e7 / (k + 1) for k in range(n)]}}
+        boom_c = replace(boom, tables=stiff)
+        from tcpest.sim.params import sim_params_for_boom
+        log = simulate(boom_c, phi, 1.0, actuators="compliant", params=sim_params_for_boom(boom_c))
+        assert np.all(np.isfinite(log.truth["true_y_tcp"]))
+
+
+def test_actuator_registry_and_errors(boom):
+    from tcpest.errors import ConfigError, UsageError
+    assert set(ACTUATORS) >= {"ideal", "compliant", "hydraulic"}
+    with pytest.raises(UsageError):
+        simulate(boom, POSE1, 0.1, actuators="magic")
+    with pytest.raises(UsageError):
+        simulate(boom, POSE1[:3], 0.1)
+    with pytest.raises(UsageError):
+        simulate(boom, POSE1, 0.1, control="pid")
+    three = boom_from_dict({"boom": {"base_height": 4.0, "segment_lengths": [10.0, 10.0, 10.0],
+                                     "mass_per_length": [200.0] * 3, "EI": [1e8] * 3}})
+    with pytest.raises(ConfigError):  # no joint stiffness for a 3-joint boom
+        simulate(three, np.radians([10, -10, -10]), 0.1, actuators="compliant")
