@@ -22,7 +22,7 @@ import re
 
 import numpy as np
 
-from tcpest.errors import InputError
+from tcpest.errors import InputError, UsageError
 from tcpest.io.atomic import atomic_path
 from tcpest.io.mcap_scan import scan
 from tcpest.io.timebase import Channel
@@ -71,9 +71,12 @@ def write_series(path, t, topics: dict, *, force: bool = False, metadata: dict |
                 raise ValueError(f"{topic}.{k}: shape {np.shape(v)} does not match t ({n},)")
             if k == "t":
                 raise ValueError(f"{topic}: field name 't' is reserved for the time")
+    if not np.all(np.isfinite(t)):
+        raise ValueError("t must be finite to be written as MCAP log times")
+    if n and t.min() < 0:
+        raise UsageError(f"{path}: times before 0 s (t starts at {t.min():g} s) cannot be "
+                         "written as MCAP log times; shift the time base or write CSV")
     ns = np.round(t * 1e9).astype(np.int64)
-    if n and ns.min() < 0:
-        raise ValueError("negative times cannot be MCAP log times")
     comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
             "none": CompressionType.NONE}[compression]
     with atomic_path(path, force) as tmp, open(tmp, "wb") as f:

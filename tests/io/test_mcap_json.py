@@ -109,3 +109,10 @@ def test_missing_segment_topic_is_an_error(tmp_path):
     p = write_series(tmp_path / "h.mcap", t, {"/tcpest/imu/seg1": imu, "/tcpest/imu/seg3": imu})
     with pytest.raises(InputError, match=r"missing IMU topics /tcpest/imu/seg2"):
         read_log(p)
+
+
+def test_negative_times_are_refused_clearly(tmp_path):
+    from tcpest.errors import UsageError
+    with pytest.raises(UsageError, match=r"times before 0 s \(t starts at -1 s\)"):
+        write_series(tmp_path / "n.mcap", np.arange(-1.0, 1.0, 0.5), {"/a": {"v": np.zeros(4)}})
+    assert not (tmp_path / "n.mcap").exists()
