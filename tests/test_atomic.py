@@ -41,3 +41,16 @@ def test_atomic_dir_replaces_only_when_complete(tmp_path):
         (tmp / "y").write_text("3")
     assert sorted(p.name for p in d.iterdir()) == ["y"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+def test_outputs_get_normal_permissions(tmp_path):
+    import os
+    mask = os.umask(0o022)
+    try:
+        write_text_atomic(tmp_path / "c.txt", "x")
+        with atomic_dir(tmp_path / "d"):
+            pass
+    finally:
+        os.umask(mask)
+    assert (tmp_path / "c.txt").stat().st_mode & 0o777 == 0o644
+    assert (tmp_path / "d").stat().st_mode & 0o777 == 0o755

@@ -9,6 +9,17 @@ from pathlib import Path
 from tcpest.errors import OutputExistsError
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _normal_mode(path: Path, directory: bool) -> None:
+    """Give a temp file/dir the permissions a plain open()/mkdir() would (mkstemp uses 0600)."""
+    os.chmod(path, (0o777 if directory else 0o666) & ~_umask())
+
+
 def check_writable(path: str | Path, force: bool = False) -> Path:
     """Raise OutputExistsError if ``path`` exists and ``force`` is not set."""
     p = Path(path)
@@ -27,6 +38,7 @@ def atomic_path(path: str | Path, force: bool = False):
     p.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
     os.close(fd)
+    _normal_mode(Path(tmp), directory=False)
     try:
         yield Path(tmp)
         os.replace(tmp, p)
@@ -58,6 +70,7 @@ def atomic_dir(path: str | Path, force: bool = False):
         raise OutputExistsError(f"{p}: output folder exists and is not empty; use --force to replace it")
     p.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent))
+    _normal_mode(tmp, directory=True)
     try:
         yield tmp
         if p.exists():
