@@ -56,10 +56,13 @@ def format_text(d: dict) -> str:
     if mc:
         lines.append("channels:")
         w = max([len(c["topic"]) for c in mc["channels"]] + [5])
-        lines.append(f"  {'id':>4}  {'topic':{w}s}  {'schema':28s} {'encoding':10s} {'messages':>9}  rate")
-        for c in mc["channels"]:
-            sch = f"{c['schema'] or '(none)'} [{c['schema_encoding'] or '-'}]"
-            lines.append(f"  {c['id']:>4}  {c['topic']:{w}s}  {sch:28s} {c['message_encoding']:10s} "
+        schemas = [f"{c['schema'] or '(none)'} [{c['schema_encoding'] or '-'}]" for c in mc["channels"]]
+        ws = max([len(x) for x in schemas] + [6])
+        we = max([len(c["message_encoding"]) for c in mc["channels"]] + [8])
+        lines.append(f"  {'id':>4}  {'topic':{w}s}  {'schema':{ws}s}  {'encoding':{we}s}  "
+                     f"{'messages':>9}  rate")
+        for c, sch in zip(mc["channels"], schemas):
+            lines.append(f"  {c['id']:>4}  {c['topic']:{w}s}  {sch:{ws}s}  {c['message_encoding']:{we}s}  "
                          f"{c['messages']:>9}  {_fmt_rate(c['rate_hz'])}")
         if not mc["channels"]:
             lines.append("  (none)")

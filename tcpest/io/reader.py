@@ -126,6 +126,8 @@ def _read_mcap(path, boom, meta):
     if mcap_json.is_tcpest_json(res):
         meta.format = "mcap-json"
         chans, warns = mcap_json.json_channels(path, res, jsink)
+        meta.channel_info["roles"] = {c.name: mcap_json.IMU_TOPIC.format(role=c.name)
+                                      for c in chans if c.required}
     elif any(mcap_ros2.is_ros2_imu(ch, res.schemas.get(ch.schema_id)) for ch in res.channels.values()):
         meta.format = "mcap-ros2"
         chans, warns = mcap_ros2.ros2_channels(path, res, rsink, boom)
