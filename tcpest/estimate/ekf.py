@@ -758,8 +758,7 @@ def _boom_piece(log, boom, p, noise, smooth: bool, name: str):
         out = boom_ekf_filterpy(*args, store=smooth)
     nis, dof = out["nis"], out["dof"]
     if smooth and fast:
-        x, var = rts_smoother_fast(out.pop("x"), out.pop("P"), out.pop("x_prior"),
-                                   out.pop("P_prior"), N, noise.dt, out["fy"], out["fv"])
+        x, var = rts_smoother_fast(out, noise, N)
     elif smooth:
         x, P = rts_smoother(out["x"], out["P"], out["x_prior"], out["P_prior"],
                             lambda k: transition_jacobian(N, noise.dt, out["fy"][k], out["fv"][k]))

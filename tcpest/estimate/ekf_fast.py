@@ -78,163 +78,151 @@ def attitude_ekf_fast(f_xi, f_zeta, omega, noise: FilterNoise, i: int) -> dict:
 
 def boom_ekf_fast(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, lengths, base_height,
                   noise: FilterNoise, store: bool = False) -> dict:
-    """Whole-boom EKF with reduced (N + 1)-dim updates; equal to ``boom_ekf_filterpy``.
+    """Whole-boom EKF, equal to ``boom_ekf_filterpy`` (same outputs; with ``store`` the
+    prediction covariances are not kept but rebuilt by :func:`rts_smoother_fast` from P, fy,
+    fv and the per-step process-noise flags ``q_tcp_missing``, ``q_gyro_missing``).
 
     Per segment, with u = (sin theta, cos theta): the angle innovation is h.y / g^2 =
-    (cos theta f_xi - sin theta f_zeta) / g and the part orthogonal to h is
-    u.f - g, computed together as (f_zeta + i f_xi) exp(-i theta).
+    (cos theta f_xi - sin theta f_zeta) / g and the part of y orthogonal to h is u.f - g.
+    Schmidt mode (default): the N angle rows update (theta, b) only (the (y, v, b_a) block of P
+    unchanged, Joseph form with zero gain rows), then the kinematic row at the updated theta
+    updates (y, v, b_a) only. Coupled mode: one (N + 1)-row update of all states.
     """
     f_xi, f_zeta, omega = (np.asarray(a, float) for a in (f_xi, f_zeta, omega))
-    tcp_f_xi, tcp_f_zeta = np.asarray(tcp_f_xi, float), np.asarray(tcp_f_zeta, float)
     n, N = f_xi.shape
     L = np.asarray(lengths, float)
     negL = -L
     d = 2 * N + 3
+    na = 2 * N  # attitude states (theta, b) come first
     iy, iv, iba = 2 * N, 2 * N + 1, 2 * N + 2
     dt = noise.dt
     half_dt2 = 0.5 * dt * dt
+    dt2_6 = dt * dt / 6.0
     x0, P0 = boom_initial_state(f_xi, f_zeta, L, base_height, noise)
     x, P = x0.copy(), P0.copy()
     Q = process_noise_boom(noise, N)
     Q_tcp_missing = process_noise_boom(noise, N, noise.var_acc_missing)
     F = transition_jacobian(N, dt, 0.0, 0.0)
     Ft = np.ascontiguousarray(F.T)
-    dt2_6 = dt * dt / 6.0
+    r_kin = noise.r_kin
+    coupled = noise.coupled
 
     # per-sample quantities that need no state, vectorised
     valid = np.isfinite(f_xi) & np.isfinite(f_zeta)
     r_all = np.column_stack([noise.r_accel(f_xi[:, i], f_zeta[:, i], i) for i in range(N)])
-    Rv_all = np.concatenate([r_all / (G * G), np.full((n, 1), noise.r_kin)], axis=1)
-    rinv_all = 1.0 / r_all
-    fc_all = f_zeta + 1j * f_xi
-    fx0, fz0, fx1, fz1, tcp_ok = step_tcp(tcp_f_xi, tcp_f_zeta)
-    fx0, fz0, fx1, fz1, tcp_ok = fx0.tolist(), fz0.tolist(), fx1.tolist(), fz1.tolist(), tcp_ok.tolist()
+    Rang = r_all / (G * G)  # angle-row variances
+    fx0, fz0, fx1, fz1, tcp_ok_a = step_tcp(tcp_f_xi, tcp_f_zeta)
+    fx0, fz0, fx1, fz1, tcp_ok = fx0.tolist(), fz0.tolist(), fx1.tolist(), fz1.tolist(), tcp_ok_a.tolist()
     rates = step_rates(omega)
-    om_ok = np.isfinite(rates).all(axis=1).tolist()
+    gyro_ok_a = np.isfinite(rates)
+    om_ok = gyro_ok_a.all(axis=1).tolist()
     all_valid = valid.all(axis=1).tolist()
-    dt_om = dt * rates
-
-    H = np.zeros((N + 1, d))
-    H[np.arange(N), np.arange(N)] = 1.0
-    H[N, iy] = 1.0
-    Ht = np.zeros((d, N + 1))
-    PHt = np.empty((d, N + 1))
-    S = np.empty((N + 1, N + 1))
-    K = np.empty((d, N + 1))
-    KPH = np.empty((d, d))
-    FP = np.empty((d, d))
-    nu = np.empty(N + 1)
-    diag_S = (N + 2) * np.arange(N + 1)  # flat indices of the diagonal of S
+    dt_om = dt * np.where(gyro_ok_a, rates, 0.0)
+    fxl, fzl, rinvl, Rangl = f_xi.tolist(), f_zeta.tolist(), (1.0 / r_all).tolist(), Rang
+    Ll = L.tolist()
+    cos, sin = math.cos, math.sin
+    rng = range(N)
     inv, dot = _inv, np.dot
-    consider = not noise.coupled
-    seg_all = np.arange(N)
+    inv_g = 1.0 / G
+    diagN = (N + 1) * np.arange(N)  # flat diagonal of an N x N matrix
+    diagN1 = (N + 2) * np.arange(N + 1)
     h_kin = np.zeros(d)
     h_kin[iy] = 1.0
-    inv_g = 1.0 / G
+    H = np.zeros((N + 1, d))  # coupled mode
+    H[np.arange(N), np.arange(N)] = 1.0
+    H[N, iy] = 1.0
+    FP = np.empty((d, d))
 
     X = np.empty((n, d))
     V = np.empty((n, d))
     nis_o = np.empty(n)
     dof = np.full(n, 2 * N + 1.0)
     if store:
-        P_post, x_prior, P_prior = np.empty((n, d, d)), np.empty((n, d)), np.empty((n, d, d))
+        P_post, x_prior = np.empty((n, d, d)), np.empty((n, d))
         fy_o, fv_o = np.zeros(n), np.zeros(n)
-        x_prior[0], P_prior[0] = x0, P0
-    fxl, fzl, rinvl = f_xi.tolist(), f_zeta.tolist(), rinv_all.tolist()
-    Ll = L.tolist()
-    cos, sin = math.cos, math.sin
-    rng = range(N)
+        x_prior[0] = x0
     for k in range(n):
         xs = x.tolist()
         cs = [cos(t) for t in xs[:N]]
         ss = [sin(t) for t in xs[:N]]
         fxk, fzk, rik = fxl[k], fzl[k], rinvl[k]
-        nl = [(fxk[i] * cs[i] - fzk[i] * ss[i]) * inv_g for i in rng]
-        y_kin = base_height
-        nis_orth = 0.0
-        for i in rng:
-            y_kin += Ll[i] * ss[i]
-            if all_valid[k]:
+        nu_l = [(fxk[i] * cs[i] - fzk[i] * ss[i]) * inv_g for i in rng]
+        if all_valid[k]:
+            sel = None
+            m = N
+            nis_orth = 0.0
+            for i in rng:
                 o = fxk[i] * ss[i] + fzk[i] * cs[i] - G
                 nis_orth += o * o * rik[i]
-        nl.append(y_kin - xs[iy])
-        nu[:] = nl
-        if consider:
-            # Schmidt blocks: segment accelerometers (N angle rows, a selection of theta) correct
-            # (theta, b) only, then y_kin at the updated theta corrects (y, v, b_a) only
-            if all_valid[k]:
-                sel = seg_all
-                nu_s = nu[:N]
-                Rs = Rv_all[k][:N]
-                m = N
-            else:
-                sel = np.flatnonzero(valid[k])
-                nu_s = nu[sel]
-                Rs = Rv_all[k][sel]
-                m = sel.size
-                nis_orth = float(np.sum(((np.array(fxk) * np.array(ss) + np.array(fzk) * np.array(cs)
-                                          - G) ** 2 * np.array(rik))[sel])) if m else 0.0
+        else:
+            sel = np.flatnonzero(valid[k])
+            m = sel.size
+            nis_orth = sum((fxk[i] * ss[i] + fzk[i] * cs[i] - G) ** 2 * rik[i] for i in sel.tolist())
+        if not coupled:
+            # (1) segment accelerometers: m angle rows (a selection of theta) -> (theta, b) only
+            nis = nis_orth
             if m:
-                PHs = P[:, sel]
-                Ss = PHs[sel, :]
-                Ss[np.diag_indices(m)] += Rs
-                Sis = inv(Ss)
-                w = dot(Sis, nu_s)
-                dx = dot(PHs, w)
-                dx[2 * N:] = 0.0  # (y, v, b_a) are consider states of this update
+                if sel is None:
+                    A = P[:, :N]
+                    Ss = P[:N, :N].copy()
+                    Ss.flat[diagN] += Rangl[k]
+                    nu_s = np.array(nu_l)
+                else:
+                    A = P[:, sel]
+                    Ss = A[sel, :].copy()
+                    Ss[np.arange(m), np.arange(m)] += Rangl[k][sel]
+                    nu_s = np.array(nu_l)[sel]
+                Si = inv(Ss)
+                w = dot(Si, nu_s)
+                dx = dot(A, w)
+                B = dot(dot(A, Si), A.T)
+                dx[na:] = 0.0
+                B[na:, na:] = 0.0
                 x = x + dx
-                B = dot(dot(PHs, Sis), PHs.T)
-                B[2 * N:, 2 * N:] = 0.0  # Joseph form with zero gain rows: that block unchanged
-                P -= B
-                nis_seg = nis_orth + float(dot(nu_s, w))
-            else:
-                nis_seg = 0.0
-            # kinematic pseudo-measurement at the updated theta, theta/b as consider states
-            th = x[:N]
-            hk = h_kin
-            hk[:N] = negL * np.cos(th)
-            nu_k = base_height + float(dot(L, np.sin(th))) - float(x[iy])
-            a_vec = dot(P, hk)
-            s_k = float(dot(hk, a_vec)) + noise.r_kin
-            dx = a_vec * (nu_k / s_k)
-            dx[:2 * N] = 0.0  # (theta, b) are consider states of this update
+                P = P - B
+                nis += float(dot(nu_s, w))
+            # (2) kinematic pseudo-measurement at the updated theta -> (y, v, b_a) only
+            xs = x.tolist()
+            h_kin[:N] = [-Ll[i] * cos(xs[i]) for i in rng]
+            nu_k = base_height - xs[iy]
+            for i in rng:
+                nu_k += Ll[i] * sin(xs[i])
+            a_vec = dot(P, h_kin)
+            inv_s = 1.0 / (float(dot(h_kin, a_vec)) + r_kin)
+            ac = a_vec * inv_s
+            dx = ac * nu_k
+            dx[:na] = 0.0
             x = x + dx
-            B = np.outer(a_vec, a_vec / s_k)
-            B[:2 * N, :2 * N] = 0.0
+            B = np.multiply.outer(a_vec, ac)
+            B[:na, :na] = 0.0
             P -= B
-            nis_o[k] = nis_seg + nu_k * nu_k / s_k
-            dof[k] = 2 * m + 1
-        elif all_valid[k]:
-            H[N, :N] = [-Ll[i] * cs[i] for i in rng]
-            dot(P, H.T, out=PHt)
-            dot(H, PHt, out=S)
-            S.flat[diag_S] += Rv_all[k]
+            nis_o[k] = nis + nu_k * nu_k * inv_s
+        else:
+            # one joint update: m angle rows + the kinematic row at the prior
+            y_kin = base_height
+            for i in rng:
+                y_kin += Ll[i] * ss[i]
+            if sel is None:
+                Hk = H
+                Hk[N, :N] = [-Ll[i] * cs[i] for i in rng]
+                nu = np.array(nu_l + [y_kin - xs[iy]])
+                Rv = np.append(Rangl[k], r_kin)
+            else:
+                Hk = np.zeros((m + 1, d))
+                Hk[np.arange(m), sel] = 1.0
+                Hk[m, :N] = negL * np.array(cs)
+                Hk[m, iy] = 1.0
+                nu = np.append(np.array(nu_l)[sel], y_kin - xs[iy])
+                Rv = np.append(Rangl[k][sel], r_kin)
+            PHt = dot(P, Hk.T)
+            S = dot(Hk, PHt)
+            S.flat[(m + 2) * np.arange(m + 1) if sel is not None else diagN1] += Rv
             Si = inv(S)
             w = dot(Si, nu)
             x = x + dot(PHt, w)
-            dot(PHt, Si, out=K)
-            dot(K, PHt.T, out=KPH)
-            P -= KPH
+            P = P - dot(dot(PHt, Si), PHt.T)
             nis_o[k] = nis_orth + float(dot(nu, w))
-        else:
-            seg = np.flatnonzero(valid[k])
-            m = seg.size
-            Hs = np.zeros((m + 1, d))
-            Hs[np.arange(m), seg] = 1.0
-            c = np.array(cs)
-            orth = np.array(fxk) * np.array(ss) + np.array(fzk) * c - G
-            Hs[-1, :N] = negL * c
-            Hs[-1, iy] = 1.0
-            nus = np.append(nu[seg], nu[N])
-            PHs = P @ Hs.T
-            Ss = Hs @ PHs
-            Ss[np.diag_indices_from(Ss)] += np.append(Rv_all[k][seg], noise.r_kin)
-            Sis = inv(Ss)
-            Ks = PHs @ Sis
-            x = x + Ks @ nus
-            P = P - Ks @ PHs.T
-            nis_o[k] = float(np.sum(orth[seg] ** 2 * rinv_all[k][seg])) + float(nus @ Sis @ nus)
-            dof[k] = 2 * m + 1
+        dof[k] = 2 * m + 1
         if k % 64 == 0:
             P = 0.5 * (P + P.T)
         X[k] = x
@@ -244,9 +232,9 @@ def boom_ekf_fast(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, lengths, base_heigh
             V[k] = P.diagonal()
         if k == n - 1:
             break
-        # prediction k -> k + 1
+        # prediction k -> k + 1 (first-order hold of the inputs)
         thN = float(x[N - 1])
-        sN, cN = math.sin(thN), math.cos(thN)
+        sN, cN = sin(thN), cos(thN)
         if tcp_ok[k]:
             a0 = fx0[k] * sN + fz0[k] * cN - G
             a1 = fx1[k] * sN + fz1[k] * cN - G
@@ -258,10 +246,10 @@ def boom_ekf_fast(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, lengths, base_heigh
             Qk = Q_tcp_missing
         yk, vk, bak = float(x[iy]), float(x[iv]), float(x[iba])
         if om_ok[k]:
-            x[:N] += dt_om[k] - dt * x[N:2 * N]
-        else:
-            ok = np.isfinite(rates[k])
-            x[:N][ok] += dt * (rates[k][ok] - x[N:2 * N][ok])
+            x[:N] += dt_om[k] - dt * x[N:na]
+        else:  # a missing rate holds theta and adds process noise
+            ok = gyro_ok_a[k]
+            x[:N] += np.where(ok, dt_om[k] - dt * x[N:na], 0.0)
             Qk = Qk.copy()
             bad = np.flatnonzero(~ok)
             Qk[bad, bad] += noise.q_missing_theta
@@ -276,30 +264,34 @@ def boom_ekf_fast(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, lengths, base_heigh
         P += Qk
         if store:
             fy_o[k], fv_o[k] = fy, fv
-            x_prior[k + 1], P_prior[k + 1] = x, P
+            x_prior[k + 1] = x
     out = {"x": X, "nis": nis_o, "dof": dof}
     if store:
-        out.update(P=P_post, x_prior=x_prior, P_prior=P_prior, fy=fy_o, fv=fv_o,
-                   var=np.diagonal(P_post, axis1=1, axis2=2))
+        out.update(P=P_post, x_prior=x_prior, fy=fy_o, fv=fv_o,
+                   q_tcp_missing=~tcp_ok_a, q_gyro_missing=~gyro_ok_a,
+                   var=np.diagonal(P_post, axis1=1, axis2=2).copy())
     else:
         out["var"] = V
     return out
 
 
-def rts_smoother_fast(x_post, P_post, x_prior, P_prior, N: int, dt: float, fy, fv,
+def rts_smoother_fast(out: dict, noise: FilterNoise, N: int,
                       chunk: int = 20000) -> tuple[np.ndarray, np.ndarray]:
-    """RTS backward pass of the whole-boom EKF, equal to ``ekf.rts_smoother``; returns the
-    smoothed states (n, d) and variances (n, d).
+    """RTS backward pass over ``boom_ekf_fast(..., store=True)``, equal to ``ekf.rts_smoother``;
+    returns the smoothed states (n, d) and variances (n, d). Consumes (overwrites) out["P"].
 
-    The smoother gains C_k = P_k F_k^T P_{k+1|k}^-1 do not depend on the backward recursion, so
-    they are computed batched; so is A_k = P_k - C_k P_{k+1|k} C_k^T = P_k - (C_k F_k P_k)^T.
-    Only x_s,k = x_k + C_k (x_s,k+1 - x_{k+1|k}) and P_s,k = A_k + C_k P_s,k+1 C_k^T loop.
-    Overwrites P_post with A.
+    The predictions P_{k+1|k} = F_k P_k F_k^T + Q_k, the gains C_k = P_k F_k^T P_{k+1|k}^-1 and
+    A_k = P_k - C_k P_{k+1|k} C_k^T = P_k - C_k F_k P_k do not depend on the backward recursion
+    and are computed batched (chunks of ``chunk`` samples); only
+    x_s,k = x_k + C_k (x_s,k+1 - x_{k+1|k}) and P_s,k = A_k + C_k P_s,k+1 C_k^T loop.
     """
+    x_post, P_post, x_prior = out["x"], out["P"], out["x_prior"]
+    fy, fv = out["fy"], out["fv"]
     n, d = x_post.shape
     iy, iv = 2 * N, 2 * N + 1
-    F0 = transition_jacobian(N, dt, 0.0, 0.0)
-    fy, fv = np.asarray(fy, float), np.asarray(fv, float)
+    F0 = transition_jacobian(N, noise.dt, 0.0, 0.0)
+    Q = process_noise_boom(noise, N)
+    dQ_tcp = process_noise_boom(noise, N, noise.var_acc_missing) - Q
     C = np.empty((max(n - 1, 0), d, d))
     for a in range(0, n - 1, chunk):
         b = min(a + chunk, n - 1)
@@ -307,21 +299,28 @@ def rts_smoother_fast(x_post, P_post, x_prior, P_prior, N: int, dt: float, fy, f
         FP = np.matmul(F0, Pk)
         FP[:, iy, :] += fy[a:b, None] * Pk[:, N - 1, :]
         FP[:, iv, :] += fv[a:b, None] * Pk[:, N - 1, :]
-        Ct = np.linalg.solve(P_prior[a + 1:b + 1], FP)  # C^T (P_prior symmetric)
+        Pp = np.matmul(FP, F0.T)
+        Pp[:, :, iy] += fy[a:b, None] * FP[:, :, N - 1]
+        Pp[:, :, iv] += fv[a:b, None] * FP[:, :, N - 1]
+        Pp += Q
+        Pp[out["q_tcp_missing"][a:b]] += dQ_tcp
+        kk, ii = np.nonzero(out["q_gyro_missing"][a:b])
+        Pp[kk, ii, ii] += noise.q_missing_theta
+        Ct = np.linalg.solve(Pp, FP)  # C^T (P_prior symmetric)
         C[a:b] = np.swapaxes(Ct, 1, 2)
-        Pk -= np.swapaxes(np.matmul(C[a:b], FP), 1, 2)  # A_k, in place
+        Pk -= np.matmul(C[a:b], FP)  # A_k, in place
     xs = np.empty((n, d))
     vs = np.empty((n, d))
     xs[-1] = x_post[-1]
     Ps = np.array(P_post[-1], copy=True)
-    vs[-1] = np.diagonal(Ps)
+    vs[-1] = Ps.diagonal()
     dot = np.dot
-    CP = np.empty((d, d))
+    xn = xs[-1]
     for k in range(n - 2, -1, -1):
         Ck = C[k]
-        xs[k] = x_post[k] + dot(Ck, xs[k + 1] - x_prior[k + 1])
-        dot(Ck, Ps, out=CP)
-        Ps = dot(CP, Ck.T)
+        xn = x_post[k] + dot(Ck, xn - x_prior[k + 1])
+        xs[k] = xn
+        Ps = dot(dot(Ck, Ps), Ck.T)
         Ps += P_post[k]
         vs[k] = Ps.diagonal()
     return xs, vs
