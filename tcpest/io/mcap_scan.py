@@ -290,8 +290,8 @@ class _Scanner:
                             pending = ([], [], [], [])
                             rest = buf[pos:] + f.read()
                             self._chunk(rest, 9, len(rest), rec_off, partial=True)
-                        raise _Damage(f"truncated record (opcode 0x{op:02x}, {length} bytes)",
-                                      rec_off)
+                        raise _Damage(f"truncated record: opcode 0x{op:02x} at byte {rec_off} "
+                                      f"claims {length} bytes, past the end of the file", rec_off)
                     if pos + 9 + length > len(buf):
                         self._messages(buf, *pending)
                         pending = ([], [], [], [])
