@@ -12,7 +12,7 @@ import numpy as np
 
 from tcpest.errors import ConfigError, InputError
 from tcpest.io.atomic import atomic_path
-from tcpest.io.mcap_scan import scan
+from tcpest.io.mcap_scan import gather, scan
 from tcpest.io.timebase import Channel
 
 IMU_SCHEMA = "sensor_msgs/msg/Imu"
@@ -77,7 +77,7 @@ class ImuSink:
                 continue
             s, e = starts[m], ends[m]
             bo = "<" if little else ">"
-            slen = _field(arr, s + 12, bo + "u4").astype(np.int64)
+            slen = gather(arr, s, 12, bo + "u4").astype(np.int64)
             rel = 12 + slen  # after the string, relative to the CDR body (payload + 4)
             block = 4 + (rel + 7) // 8 * 8
             good = (s + block + _BLOCK_END) <= e
@@ -85,8 +85,8 @@ class ImuSink:
             s, block = s[good], block[good]
             if s.size == 0:
                 continue
-            sec = _field(arr, s + 4, bo + "i4").astype(np.int64)
-            nsec = _field(arr, s + 8, bo + "u4").astype(np.int64)
+            sec = gather(arr, s, 4, bo + "i4").astype(np.int64)
+            nsec = gather(arr, s, 8, bo + "u4").astype(np.int64)
             gyro = _vec(arr, s + block + _GYRO, bo)
             acc = _vec(arr, s + block + _ACC, bo)
             self.parts.setdefault(cid, []).append((sec * 1_000_000_000 + nsec, gyro, acc))
@@ -97,11 +97,6 @@ class ImuSink:
         if not parts:
             return np.empty(0, np.int64), np.empty((0, 3)), np.empty((0, 3))
         return tuple(np.concatenate([p[k] for p in parts]) for k in range(3))
-
-
-def _field(arr, offs, dtype):
-    dt = np.dtype(dtype)
-    return arr[offs[:, None] + np.arange(dt.itemsize)].copy().view(dt).reshape(-1)
 
 
 def _vec(arr, offs, bo):

@@ -349,12 +349,6 @@ def scan(path, sink=None, want=None) -> ScanResult:
     return _Scanner(path, sink, want).run()
 
 
-def payloads(buf, starts, ends) -> list[bytes]:
-    """The payloads of a sink batch as bytes objects."""
-    mv = memoryview(buf)
-    return [mv[s:e].tobytes() for s, e in zip(starts.tolist(), ends.tolist())]
-
-
 def gather(arr, starts, offset: int, dtype: str) -> np.ndarray:
     """Vectorised read of one fixed-offset field (``dtype``, e.g. '<f8') at every start.
 
