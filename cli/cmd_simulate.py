@@ -41,6 +41,13 @@ def add_arguments(p):
     p.add_argument("--boom", metavar="FILE", help="boom file (TOML); default: the shipped synthetic boom")
     p.add_argument("--modes", action="store_true",
                    help="print the linearised eigenfrequencies of the pose and exit (no --out)")
+    p.add_argument("--extra", choices=["all", "basic", "none"], default="all",
+                   help="extra channels: all (joint angles, strain gauges, F_d, commands, "
+                        "actuator states), basic (phi{i}, strain{i}, F_d) or none")
+    p.add_argument("--compact", action="store_true",
+                   help="smaller files: round channels to their resolution (f 1e-4 m/s^2, omega "
+                        "1e-5 rad/s, positions 1e-5 m, angles 1e-6 rad, strain 1e-8 1/m) and "
+                        "write MCAP in 1 s batches")
     p.add_argument("--out", metavar="FILE", help="output log, .csv or .mcap")
     p.add_argument("--force", action="store_true", help="overwrite an existing output")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar or summary")
@@ -105,6 +112,33 @@ def _joint_stiffness(boom, model, phi):
     return joint_stiffness(boom, phi, tau=tau)
 
 
+#: --compact resolution (decimals) per channel pattern, first match wins
+COMPACT_DECIMALS = ((r"^t$", None), (r"_f_(xi|zeta)$", 4), (r"_omega$", 5),
+                    (r"^true_(y|x)_tcp$", 5), (r"theta|^phi", 6), (r"^strain", 8),
+                    (r"^F_d$", 1), (r".*", 6))
+
+
+def _shrink(log, extra: str, compact: bool):
+    """Drop extra channels (``basic``: phi{i}, strain{i}, F_d) and, if compact, round."""
+    import re
+
+    import numpy as np
+
+    from tcpest.log import LogMeta, SensorLog
+    cols = log.columns()
+    basic = re.compile(r"^(phi\d+|strain\d+|F_d)$")
+    known = set(log.extra)
+    keep = {k: v for k, v in cols.items()
+            if k not in known or extra == "all" or (extra == "basic" and basic.match(k))}
+    if compact:
+        for k, v in keep.items():
+            dec = next(d for pat, d in COMPACT_DECIMALS if re.search(pat, k))
+            if dec is not None:
+                keep[k] = np.round(v, dec)
+        log.meta.attrs["compact"] = True
+    return SensorLog.from_columns(keep, LogMeta(**log.meta.__dict__))
+
+
 def run(args) -> int:
     import numpy as np
 
@@ -135,7 +169,8 @@ def run(args) -> int:
                              params=params, progress=bar.update,
                              attrs={"scenario": scenario.name, "sensors": args.sensors,
                                     "boom": boom.source})
-    write_log(out.log, args.out, force=args.force)
+    log = _shrink(out.log, args.extra, args.compact)
+    write_log(log, args.out, force=args.force, batch_seconds=1.0 if args.compact else None)
     if not args.quiet:
         y = out.log.truth["true_y_tcp"]
         late = out.t >= min(20.0, 0.5 * args.duration)

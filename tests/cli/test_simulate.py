@@ -1,0 +1,44 @@
+"""`tcpest simulate`: modes table, CSV/MCAP output with truth, overwrite protection, errors."""
+import numpy as np
+import pytest
+
+from tcpest.conventions import theta_from_specific_force
+from tcpest.io import read_log
+from tcpest_cli.main import main
+
+
+def test_modes_table(capsys):
+    assert main(["simulate", "paper-pose1", "--modes"]) == 0
+    out = capsys.readouterr().out
+    assert "locked joints" in out and "compliant joints" in out
+    locked = float(out.split("locked joints (ideal servo):")[1].split()[0])
+    assert 0.3 < locked < 0.6
+
+
+@pytest.mark.parametrize("ext", ["csv", "mcap"])
+def test_simulate_writes_a_readable_log_with_truth(tmp_path, capsys, ext):
+    out = tmp_path / f"s.{ext}"
+    rc = main(["simulate", "paper-pose2", "--duration", "1", "--sensors", "ideal", "--no-pumping",
+               "--control", "none", "--actuators", "ideal", "--out", str(out), "--quiet"])
+    assert rc == 0 and out.exists()
+    log = read_log(out)
+    assert log.n_segments == 4 and log.n_samples == 101 and log.has_truth
+    # static pose, ideal sensors: the accelerometer inclination is the truth (through the file)
+    np.testing.assert_allclose(theta_from_specific_force(log.f_xi, log.f_zeta), log.true_theta(),
+                               atol=1e-6)
+    assert "strain1" in log.extra and "F_d" in log.extra
+
+
+def test_refuses_to_overwrite_and_validates(tmp_path, capsys):
+    out = tmp_path / "s.csv"
+    args = ["simulate", "pose", "--pose", "20,-10,-5,0", "--duration", "0.2", "--out", str(out),
+            "--quiet", "--actuators", "ideal"]
+    assert main(args) == 0
+    assert main(args) == 2
+    assert "exists" in capsys.readouterr().err
+    assert main(args + ["--force"]) == 0
+    assert main(["simulate", "pose", "--pose", "20,-10", "--out", str(tmp_path / "b.csv")]) == 2
+    assert main(["simulate", "paper-pose1", "--duration", "1"]) == 2  # no --out
+    assert main(["simulate", "paper-pose1", "--out", str(tmp_path / "x.txt")]) == 2
+    err = capsys.readouterr().err
+    assert "tcpest: error:" in err and "Traceback" not in err
