@@ -339,7 +339,7 @@ def nis_over_time(t, nis_norm: dict, band: tuple[float, float] | None = None, wi
     ax.set_ylabel("NIS / dof (dimensionless)")
     ax.set_xlim(t[0], t[-1])
     ax.set_title("EKF innovation consistency: normalised innovation squared per measurement dof")
-    ax.legend(loc="upper right", ncol=2)
+    ax.legend(loc="best", ncol=2)
     return fig
 
 
