@@ -25,13 +25,13 @@ equations without per-step object overhead and is the default (tests: equal to 1
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
 from tcpest.conventions import G, theta_from_specific_force
-from tcpest.errors import ConfigError, InputError
+from tcpest.errors import ConfigError, EstimatorError, InputError
 from tcpest.estimate.kinematics import rigid_body_tcp
 from tcpest.estimate.result import PipelineResult, run_piecewise
 
@@ -56,7 +56,7 @@ class EkfParams:
     adaptive_gain: float = 1.0  # 1, R += adaptive_gain * max(0, ||f| - g| - deadband)^2 per axis
     adaptive_deadband: float = 0.05  # m/s^2, |f| - g tolerated without inflation (offsets, noise)
     height_crossover: float = 0.5  # rad/s, ekf: accelerometer above, kinematics below (sets R_kin)
-    coupled: bool = False  # ekf: full joint update (True) or Schmidt blocks (False, see module doc)
+    coupled: bool | None = None  # joint update (True) or Schmidt blocks (False); None: ekf False, ekf_rts True
     accel_bias_std: float = 0.03  # m/s^2, unobservable segment accel offset (reported sigma only)
     kin_model_std: float = 0.03  # m, unknown offset of y_kin vs the flexible boom (reported sigma)
     tcp_accel_bias_rw: float = 1e-4  # m/s^2/sqrt(s), random walk of the TCP accel bias
@@ -102,7 +102,7 @@ def ekf_params(params: dict | EkfParams | None, where: str = "ekf") -> EkfParams
         elif key == "tcp_accel_noise_density" and val is None:
             pass
         elif key == "coupled":
-            if not isinstance(val, bool):
+            if val is not None and not isinstance(val, bool):
                 raise ConfigError(f"[{where}].coupled must be true or false, got {val!r}")
         else:
             if not isinstance(val, (int, float)) or isinstance(val, bool) or not math.isfinite(val):
@@ -185,7 +185,7 @@ def filter_noise(p: EkfParams, dt: float, n_segments: int) -> FilterNoise:
         p0_ba=p.tcp_accel_bias_init_std ** 2,
         q_missing_theta=(p.missing_rate_std * dt) ** 2,
         var_acc_missing=p.missing_accel_std ** 2,
-        coupled=p.coupled,
+        coupled=bool(p.coupled),
     )
 
 
@@ -745,8 +745,10 @@ def run_ekf_attitude(log, boom, params: dict | None = None) -> PipelineResult:
 
 def _boom_piece(log, boom, p, noise, smooth: bool, name: str):
     if not log.has_tcp:
-        raise InputError(f"{log.meta.source}: {name} needs the TCP accelerometer (tcp_f_xi, "
-                         "tcp_f_zeta) and the log has none; use ekf_attitude")
+        exc = EstimatorError(f"{log.meta.source}: pipeline {name} needs the TCP accelerometer "
+                             "(columns tcp_f_xi, tcp_f_zeta), which this log lacks; use ekf_attitude")
+        exc.missing_input = True  # the runner may skip the pipeline, as for cf
+        raise exc
     N = log.n_segments
     L = np.asarray(boom.segment_lengths)
     args = (log.f_xi, log.f_zeta, log.omega, log.tcp_f_xi, log.tcp_f_zeta, L, boom.base_height, noise)
@@ -781,6 +783,8 @@ def _boom_piece(log, boom, p, noise, smooth: bool, name: str):
 def _run_boom(log, boom, params, smooth):
     name = "ekf_rts" if smooth else "ekf"
     p, p_used, static = _setup(log, boom, params, name)
+    if p_used.coupled is None:  # the RTS needs the (optimal) joint EKF, see module doc
+        p_used = replace(p_used, coupled=smooth)
     noise = filter_noise(p_used, log.dt, log.n_segments)
     res = run_piecewise(log, _boom_piece, boom, p_used, noise, smooth, name)
     N = log.n_segments
