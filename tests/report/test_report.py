@@ -22,7 +22,8 @@ from tcpest.errors import ConfigError, OutputExistsError
 from tcpest.report import build_report
 from tcpest.report.thresholds import Thresholds, load_thresholds
 
-PIPES_TRUTH = ("accel", "accel_lp", "observer", "cf", "cf3")
+PIPES_TRUTH = ("accel", "accel_lp", "observer", "cf", "cf3", "ekf_rts")
+SAMPLE = Path(__file__).resolve().parents[2] / "sample_logs" / "pose1.mcap"
 PIPES_FIELD = ("accel", "observer", "cf3", "ekf_attitude", "ekf_rts")
 TRUTH_FIGS = {"fig-tcp-height", "fig-error-time", "fig-error-box", "fig-psd", "fig-gyro-bias",
               "fig-sample-intervals"} | {f"fig-inclination-seg{i}" for i in range(1, 5)}
@@ -104,7 +105,10 @@ def decode_data_uri(src: str) -> bytes:
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     d = tmp_path_factory.mktemp("report")
-    truth_log = write_pumping_log(d / "pump_truth.csv", T=60.0, fs=50.0, truth=True, gyro_bias=0.001)
+    # the bundled simulated sample log (flexible boom, realistic sensors) when present,
+    # else a synthetic one with the same ingredients (pumping motion, noise, gyro bias)
+    truth_log = SAMPLE if SAMPLE.is_file() else \
+        write_pumping_log(d / "pump_truth.csv", T=60.0, fs=50.0, truth=True, gyro_bias=0.001)
     field_log = write_pumping_log(d / "pump_field.csv", T=60.0, fs=50.0, truth=False, seed=3)
     r_truth = make_run(truth_log, d / "run_truth", PIPES_TRUTH)
     r_field = make_run(field_log, d / "run_field", PIPES_FIELD)
@@ -221,11 +225,11 @@ def test_field_log_yields_the_no_truth_sections(runs):
 
 
 def test_existing_report_needs_force(runs):
+    """Refused before any work; overwriting with --force is covered in tests/cli/test_report_cli.py."""
+    before = Path(runs["out_truth"]["html"]).read_bytes()
     with pytest.raises(OutputExistsError):
         build_report(runs["truth"])
-    before = Path(runs["out_truth"]["html"]).stat().st_mtime_ns
-    out = build_report(runs["truth"], force=True)
-    assert Path(out["html"]).stat().st_mtime_ns >= before
+    assert Path(runs["out_truth"]["html"]).read_bytes() == before
 
 
 def test_thresholds_file_validation(tmp_path):
