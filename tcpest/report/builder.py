@@ -23,7 +23,7 @@ from tcpest.report.thresholds import Thresholds, load_thresholds
 #: Key figures of the TCP height error shown in the table, in this order.
 KEY_METRICS = ("rmse", "dyn_rmse", "max_abs", "p95_abs", "bias")
 #: Reference pipeline for logs without truth: the first of these present in the run.
-REFERENCE_ORDER = ("ekf_rts", "ekf", "cf3", "cf", "observer", "accel_lp", "accel")
+from tcpest.evaluate.compare import FIELD_REFERENCE as REFERENCE_ORDER  # noqa: E402  (one list)
 REPORT_FILES = ("report.html", "report.md", "figures")
 #: Readable names of the run.json "log" keys in the header.
 LOG_LABELS = {"source": "log file", "sha256": "SHA-256", "format": "format", "n_samples": "samples",
