@@ -162,20 +162,19 @@ def boom_ekf_fast(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, lengths, base_heigh
             # (1) segment accelerometers: m angle rows (a selection of theta) -> (theta, b) only
             nis = nis_orth
             if m:
+                # theta_i of different segments stay uncorrelated here (block-diagonal (theta, b)
+                # block: the kinematic row leaves it alone), so S is diagonal: no inverse
                 if sel is None:
                     A = P[:, :N]
-                    Ss = P[:N, :N].copy()
-                    Ss.flat[diagN] += Rangl[k]
+                    Sd = P.diagonal()[:N] + Rangl[k]
                     nu_s = np.array(nu_l)
                 else:
                     A = P[:, sel]
-                    Ss = A[sel, :].copy()
-                    Ss[np.arange(m), np.arange(m)] += Rangl[k][sel]
+                    Sd = A[sel, np.arange(m)] + Rangl[k][sel]
                     nu_s = np.array(nu_l)[sel]
-                Si = inv(Ss)
-                w = dot(Si, nu_s)
+                w = nu_s / Sd
                 dx = dot(A, w)
-                B = dot(dot(A, Si), A.T)
+                B = dot(A / Sd, A.T)
                 dx[na:] = 0.0
                 B[na:, na:] = 0.0
                 x = x + dx
@@ -275,15 +274,16 @@ def boom_ekf_fast(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, lengths, base_heigh
     return out
 
 
-def rts_smoother_fast(out: dict, noise: FilterNoise, N: int,
-                      chunk: int = 20000) -> tuple[np.ndarray, np.ndarray]:
+def rts_smoother_fast(out: dict, noise: FilterNoise, N: int, chunk: int = 20000,
+                      block: int = 25) -> tuple[np.ndarray, np.ndarray]:
     """RTS backward pass over ``boom_ekf_fast(..., store=True)``, equal to ``ekf.rts_smoother``;
     returns the smoothed states (n, d) and variances (n, d). Consumes (overwrites) out["P"].
 
     The predictions P_{k+1|k} = F_k P_k F_k^T + Q_k, the gains C_k = P_k F_k^T P_{k+1|k}^-1 and
     A_k = P_k - C_k P_{k+1|k} C_k^T = P_k - C_k F_k P_k do not depend on the backward recursion
     and are computed batched (chunks of ``chunk`` samples); only
-    x_s,k = x_k + C_k (x_s,k+1 - x_{k+1|k}) and P_s,k = A_k + C_k P_s,k+1 C_k^T loop.
+    x_s,k = x_k + C_k (x_s,k+1 - x_{k+1|k}) and P_s,k = A_k + C_k P_s,k+1 C_k^T remain, run
+    blocked (below).
     """
     x_post, P_post, x_prior = out["x"], out["P"], out["x_prior"]
     fy, fv = out["fy"], out["fv"]
@@ -309,18 +309,55 @@ def rts_smoother_fast(out: dict, noise: FilterNoise, N: int,
         Ct = np.linalg.solve(Pp, FP)  # C^T (P_prior symmetric)
         C[a:b] = np.swapaxes(Ct, 1, 2)
         Pk -= np.matmul(C[a:b], FP)  # A_k, in place
+    # backward recursions x_k = a_k + C_k x_k+1 and P_k = A_k + C_k P_k+1 C_k^T (affine maps),
+    # blocked: inside blocks of ``block`` samples the maps are composed for all blocks at once
+    # (alpha, Gamma, Alpha: x_k = alpha_k + Gamma_k x_e, P_k = Alpha_k + Gamma_k P_e Gamma_k^T
+    # with e the block end), then a short sequential pass over the block ends, then a batched
+    # fill-in. Same result as the plain loop (reassociated sums, ~1e-15).
     xs = np.empty((n, d))
     vs = np.empty((n, d))
     xs[-1] = x_post[-1]
-    Ps = np.array(P_post[-1], copy=True)
-    vs[-1] = Ps.diagonal()
-    dot = np.dot
-    xn = xs[-1]
-    for k in range(n - 2, -1, -1):
-        Ck = C[k]
-        xn = x_post[k] + dot(Ck, xn - x_prior[k + 1])
-        xs[k] = xn
-        Ps = dot(dot(Ck, Ps), Ck.T)
-        Ps += P_post[k]
-        vs[k] = Ps.diagonal()
+    vs[-1] = P_post[-1].diagonal()
+    x_end, P_end = x_post[-1].copy(), P_post[-1].copy()
+    c1 = n - 1
+    eye = np.eye(d)
+    while c1 > 0:
+        c0 = max(0, c1 - chunk)
+        length = c1 - c0
+        nb = -(-length // block)
+        pad = nb * block - length
+        Cc = np.zeros((nb * block, d, d))
+        Cc[pad:] = C[c0:c1]
+        Ac = np.zeros((nb * block, d, d))
+        Ac[pad:] = P_post[c0:c1]  # A_k
+        ac = np.zeros((nb * block, d))
+        ac[pad:] = x_post[c0:c1] - np.matmul(C[c0:c1], x_prior[c0 + 1:c1 + 1, :, None])[:, :, 0]
+        Cc, Ac, ac = (z.reshape((nb, block) + z.shape[1:]) for z in (Cc, Ac, ac))
+        alpha = np.empty((nb, block, d))
+        gamma = np.empty((nb, block, d, d))
+        big_a = np.empty((nb, block, d, d))
+        al, ga, ba = np.zeros((nb, d)), np.broadcast_to(eye, (nb, d, d)), np.zeros((nb, d, d))
+        for j in range(block - 1, -1, -1):
+            Cj = Cc[:, j]
+            al = ac[:, j] + np.matmul(Cj, al[:, :, None])[:, :, 0]
+            ga = np.matmul(Cj, ga)
+            ba = Ac[:, j] + np.matmul(np.matmul(Cj, ba), np.swapaxes(Cj, 1, 2))
+            alpha[:, j], gamma[:, j], big_a[:, j] = al, ga, ba
+        x_in = np.empty((nb, d))
+        P_in = np.empty((nb, d, d))
+        for b in range(nb - 1, -1, -1):  # block ends, sequential
+            x_in[b], P_in[b] = x_end, P_end
+            g = gamma[b, 0]
+            x_end = alpha[b, 0] + g @ x_end
+            P_end = big_a[b, 0] + g @ P_end @ g.T
+        xc = alpha + np.matmul(gamma, x_in[:, None, :, None])[..., 0]
+        GP = np.matmul(gamma, P_in[:, None])
+        vc = np.diagonal(big_a, axis1=2, axis2=3) + np.sum(GP * gamma, axis=3)
+        xs[c0:c1] = xc.reshape(-1, d)[pad:]
+        vs[c0:c1] = vc.reshape(-1, d)[pad:]
+        # the next chunk starts from sample c0 (block 0 at position pad)
+        g = gamma[0, pad]
+        x_end = xs[c0].copy()
+        P_end = big_a[0, pad] + g @ P_in[0] @ g.T
+        c1 = c0
     return xs, vs
