@@ -49,11 +49,11 @@ def main(argv=None):
         boom = load_boom(None) if n == 4 else synthetic_boom(n)
         for act in ("ideal", "compliant"):
             out, wall, cpu = run_case(boom, act, args.duration)
-            rows.append((n, act, args.duration, out.log.meta.attrs["integrator"], wall, cpu))
+            rows.append((n, act, args.duration, str(out.log.meta.attrs["integrator"]), wall, cpu))
     try:
         import tcpest.sim.hydraulics  # noqa: F401
         out, wall, cpu = run_case(load_boom(None), "hydraulic", args.hydraulic_duration)
-        rows.append((4, "hydraulic", args.hydraulic_duration, out.log.meta.attrs["integrator"], wall, cpu))
+        rows.append((4, "hydraulic", args.hydraulic_duration, str(out.log.meta.attrs["integrator"]), wall, cpu))
     except ImportError:
         pass
     print("| N | actuators | simulated s | integrator | wall s | CPU s | real-time factor (CPU) |")

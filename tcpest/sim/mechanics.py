@@ -134,6 +134,13 @@ class BoomModel:
         self._wtip[-1, :, 1] = self.psiL[-1]
         self._wtip = self._wtip.reshape(-1)
         self._build_maps()
+        Lw = np.linalg.cholesky(self.W)  # W = Lw Lw^T (Gram matrices are positive definite)
+        LwT = Lw.T
+        self._CB = (LwT @ self._CJ.reshape(8 * N, n_q, -1).transpose(2, 0, 1)).transpose(1, 2, 0)
+        self._CB = self._CB.reshape(8 * N * n_q, -1).copy()
+        self._CaW = LwT @ self._Ca
+        self._gB = np.linalg.solve(Lw, self.gm)
+        self._wB = np.linalg.solve(Lw, self._wtip)
         self._KD = np.concatenate([self.K, np.zeros_like(self.K)], axis=1)
         # Rayleigh damping D = alpha M_hh(q_ref) + beta K_hh, M_hh of the straight boom (phi = 0)
         self.D = np.zeros((n_q, n_q))
@@ -156,6 +163,10 @@ class BoomModel:
 
     # -- kinematics -----------------------------------------------------------------------
     def _features(self, q, qd):
+        f, g = self._features_qq(np.concatenate((q, qd)))
+        return self.A @ q, self.A @ qd, f, g
+
+    def _features_qq(self, qq):
         """Trigonometric features: J and P are linear in f, (dJ/dt) qd is linear in g.
 
         With T = (c, c, s, s) (c_i, s_i = cos, sin alpha_i, each block N long) and
@@ -163,7 +174,6 @@ class BoomModel:
         columns get their weight split by the least-squares map, which stays exact.
         """
         N = self.n
-        qq = np.concatenate((q, qd))
         r = self._A4 @ qq  # (alpha x4, ad x4, H, Hd)
         T = np.cos(r[:4 * N] + self._off4)
         ad = r[4 * N:8 * N]
@@ -171,7 +181,7 @@ class BoomModel:
         ad2T = ad * ad * T
         f = np.concatenate((T, H * T))
         g = np.concatenate((ad2T, r[12 * N:] * ad * T, H * ad2T))
-        return r[:N], ad[:N], f, g
+        return f, g
 
     def _build_maps(self, seed: int = 12345):
         """Constant maps f -> (J, P) and g -> (dJ/dt) qd, identified exactly (least squares on
@@ -250,15 +260,19 @@ class BoomModel:
 
     # -- dynamics -------------------------------------------------------------------------
     def _terms(self, q, qd, F_d=0.0):
-        """(M, bias, (f, g, J2)): bias = c + D qd + g + K q - Q_d (everything but the joint torques)."""
-        _, _, f, g = self._features(q, qd)
-        J2 = (self._CJ @ f).reshape(-1, self.n_q)
-        WJ = self.W @ J2
-        M = J2.T @ WJ
-        bias = WJ.T @ (self._Ca @ g) + self.gm @ J2 + self._KD @ np.concatenate((q, qd))
+        """(M, bias): bias = c + D qd + g + K q - Q_d (everything but the joint torques).
+
+        With W = Lw Lw^T folded into the maps, B = Lw^T J: M = B^T B and
+        c + g - Q_d = B^T (Lw^T (dJ/dt) qd + Lw^-1 (g_m - F_d w_tip)), one product each.
+        """
+        qq = np.concatenate((q, qd))
+        f, g = self._features_qq(qq)
+        B = (self._CB @ f).reshape(-1, self.n_q)
+        v = self._CaW @ g + self._gB
         if F_d:
-            bias -= F_d * (self._wtip @ J2)  # Q_d of eq. (13)
-        return M, bias, (f, g, J2)
+            v = v - F_d * self._wB  # Q_d of eq. (13)
+        Bt = B.T
+        return Bt @ B, Bt @ v + self._KD @ qq
 
     def mass_matrix(self, q) -> np.ndarray:
         """M(q), (n_q, n_q)."""
@@ -274,7 +288,7 @@ class BoomModel:
 
     def accelerations_torque(self, q, qd, tau_joint, F_d=0.0) -> np.ndarray:
         """qdd with the joints as DOF driven by generalised joint torques tau (N m), eq. (12)."""
-        M, bias, _ = self._terms(q, qd, F_d)
+        M, bias = self._terms(q, qd, F_d)
         rhs = -bias
         rhs[:self.n] += tau_joint
         return _solve_pd(M, rhs)
@@ -283,23 +297,22 @@ class BoomModel:
         """qdd with prescribed joint accelerations phi_dd (ideal velocity servo)."""
         return self._prescribed(q, qd, phi_dd, F_d)[0]
 
-    def _prescribed(self, q, qd, phi_dd, F_d=0.0):
+    def _prescribed(self, q, qd, phi_dd, F_d=0.0, torques=True):
+        """(qdd, joint torques or None) with prescribed phi_dd."""
         N = self.n
-        M, bias, _ = self._terms(q, qd, F_d)
-        rhs = -bias[N:] - M[N:, :N] @ phi_dd
-        hdd = _solve_pd(M[N:, N:], rhs)
+        M, bias = self._terms(q, qd, F_d)
+        hdd = _solve_pd(M[N:, N:], -bias[N:] - M[N:, :N] @ phi_dd)
         qdd = np.concatenate((phi_dd, hdd))
-        tau = M[:N] @ qdd + bias[:N]
-        return qdd, tau
+        return qdd, (M[:N] @ qdd + bias[:N]) if torques else None
 
     def joint_torques(self, q, qd, qdd, F_d=0.0) -> np.ndarray:
         """Joint torques (N,) that produce qdd (inverse dynamics of the phi rows)."""
-        M, bias, _ = self._terms(q, qd, F_d)
+        M, bias = self._terms(q, qd, F_d)
         return M[:self.n] @ qdd + bias[:self.n]
 
     def energy(self, q, qd) -> tuple[float, float]:
         """(kinetic, potential) in J; potential = gravity (joint 1 at height 0) + bending."""
-        M, _, _ = self._terms(q, qd)
+        M, _ = self._terms(q, qd)
         kin = self.kinematics(q, qd)
         T = 0.5 * qd @ M @ qd
         V = self.gm @ kin.P.reshape(-1) + 0.5 * q @ self.K @ q

@@ -32,6 +32,9 @@ from tcpest.sim.params import SimParams, sim_params_for_boom
 from tcpest.sim.sensors import SensorGeometry, SensorNoise
 
 
+_EMPTY = np.zeros(0)
+
+
 class Actuators(Protocol):
     """Joint actuators: turn the commanded joint velocities u_cmd (N,) in rad/s into joint torques."""
 
@@ -167,11 +170,12 @@ def make_actuators(name: str, boom: Boom, params: SimParams):
     return cls(boom)
 
 
-def state_accelerations(model: BoomModel, act, q, qd, x_act, u, F_d=0.0):
-    """(qdd, d x_act/dt, joint torques) of the boom driven by actuators ``act`` with command u."""
+def state_accelerations(model: BoomModel, act, q, qd, x_act, u, F_d=0.0, torques=True):
+    """(qdd, d x_act/dt, joint torques) of the boom driven by actuators ``act`` with command u
+    (prescribed joints: torques by inverse dynamics, None unless ``torques``)."""
     if getattr(act, "prescribed", False):
-        qdd, tau = model._prescribed(q, qd, act.joint_accelerations(qd[:model.n], u), F_d)
-        return qdd, np.zeros(0), tau
+        qdd, tau = model._prescribed(q, qd, act.joint_accelerations(qd[:model.n], u), F_d, torques)
+        return qdd, _EMPTY, tau
     dxa, tau = act.derivatives(x_act, q, qd, u)
     return model.accelerations_torque(q, qd, tau, F_d), dxa, tau
 
@@ -256,7 +260,8 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
         return state_accelerations(model, act, q, qd, xa, u, F)
 
     def f_ivp(_t, x, u, F):
-        qdd, dxa, _ = accel(x[:n_q], x[n_q:2 * n_q], x[2 * n_q:], u, F)
+        qdd, dxa, _ = state_accelerations(model, act, x[:n_q], x[n_q:2 * n_q], x[2 * n_q:], u, F,
+                                          False)
         return np.concatenate((x[n_q:2 * n_q], qdd, dxa))
 
     out = {k: np.empty((n, m)) for k, m in
