@@ -1,7 +1,7 @@
 """Kalman filters of the boom's inertial sensors and the offline RTS smoother.
 
-Beyond the paper's observer (section 4.2) and complementary filter (4.3), which it names the
-extended Kalman filter as the usual alternative to; these EKFs are kinematic (no boom dynamics).
+Beyond the paper's observer (section 4.2) and complementary filter (4.3): the paper names the
+extended Kalman filter as the usual alternative; these EKFs are kinematic (no boom dynamics).
 
 * ``ekf_attitude``: per segment an EKF on filterpy's ``ExtendedKalmanFilter`` with state
   (theta, b_g): the gyro model eq. (26) is the process (gyro as input), the 2-axis specific force
@@ -12,13 +12,30 @@ extended Kalman filter as the usual alternative to; these EKFs are kinematic (no
   process; the segment accelerometers and the kinematic height as the pseudo-measurement
   ``0 = y_T - y_kin(theta)`` (eq. 22) update it. It is the Kalman counterpart of eq. (33), with
   b_a estimated instead of high-passed away (observable only through the pseudo-measurement).
-* ``ekf_rts``: the Rauch-Tung-Striebel smoother over ``ekf`` (offline, non-causal).
+  R_kin is set from the wanted crossover w_c (accelerometer above, kinematics below):
+  R_kin = q_a / (w_c^4 dt), q_a the TCP accelerometer noise density squared.
+  Default update (``coupled = false``): Schmidt-Kalman blocks. The accelerometer rows correct
+  (theta, b) only and the kinematic row (y, v, b_a) only; the Joseph form keeps P the true
+  covariance of this estimate, cross-covariances included. Why: the translational
+  accelerations of the mid-segment IMUs are coloured (pumping at 0.3 Hz), not white; in the
+  joint update the gyro-integrated y_kin(theta) then looks as good as the accelerometer path at
+  the pumping frequency and drags y_T along with its leak error (the joint filter's y_T equals
+  y_kin at 0.3 Hz); with the blocks y_T follows the TCP accelerometer above w_c.
+  ``coupled = true``: the textbook joint EKF update of all rows.
+* ``ekf_rts``: the Rauch-Tung-Striebel smoother over the whole-boom EKF (offline, non-causal),
+  by default over the joint (``coupled = true``) EKF: the RTS recursion is the smoother of the
+  optimal filter of the model, which the Schmidt blocks are not.
 
 Sample k: the update with the accelerometers of sample k gives the reported estimate, then the
 gyro and TCP acceleration predict sample k + 1 with a first-order hold of the inputs (gyro: the
 trapezoid (omega_k + omega_k+1) / 2; acceleration: exact double integral of the linear a_y
 between samples k and k + 1). The Euler rule of eq. (27a) lags by half a sample, which the RTS
 smoother turns into a visible phase error (0.9 % at 0.3 Hz and 100 Hz).
+Reported sigmas add consider terms the filters cannot reduce: an unobservable segment
+accelerometer offset (``accel_bias_std``, angle offset b/g) and the rigid-body model error of
+y_kin (``kin_model_std``). Missing samples (NaN): accelerometer rows are skipped, a missing gyro
+rate holds theta with extra process noise, a missing TCP sample integrates a_y = 0 with a large
+acceleration variance. Log gaps restart the filters (``run_piecewise``).
 The filterpy classes here are the reference; :mod:`tcpest.estimate.ekf_fast` runs the same
 equations without per-step object overhead and is the default (tests: equal to 1e-9).
 """
