@@ -345,7 +345,8 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
                    attrs={"control": mode.value, "estimator": estimator or "ideal",
                           "actuators": actuators, "seed": seed, "duration": duration,
                           "pose_deg": [float(v) for v in np.degrees(phi)],
-                          "integrator": f"rk4 x{substeps}" if method == "rk4" else method,
+                          "integrator": (f"rk4 x{substeps}" if method == "rk4"
+                                         else getattr(method, "__name__", str(method))),
                           **(attrs or {})})
     log = SensorLog(t=t_arr, f_xi=meas["f_xi"][:, :N], f_zeta=meas["f_zeta"][:, :N],
                     omega=meas["omega"][:, :N], tcp_f_xi=meas["f_xi"][:, N],
