@@ -1,0 +1,51 @@
+"""The [sim] table of a boom file: fields, sub-tables, validation."""
+import tomllib
+
+import pytest
+
+from tcpest.boom import boom_from_dict
+from tcpest.errors import ConfigError
+from tcpest.sim.params import SimParams, sim_params_for_boom, sim_params_from_table
+
+TOML = """
+[boom]
+base_height = 4.0
+segment_lengths = [9.0, 8.0, 8.0, 7.5]
+mass_per_length = [295.0, 235.0, 170.0, 125.0]
+EI = [1.5e8, 8e7, 4e7, 1.5e7]
+
+[sim]
+damping_ratio = 0.02
+joint_stiffness = [3e7, 1.3e7, 7.6e6, 3.6e6]
+
+[sim.control]
+k1 = [10, 20, 20, 30]
+k_p = 0.3
+
+[sim.sensors]
+fs = 200
+noise_f = 0.01
+
+[sim.disturbance]
+t_start = 5.0
+"""
+
+
+def test_sim_table_from_boom_file():
+    boom = boom_from_dict(tomllib.loads(TOML), source="b.toml")
+    p = sim_params_for_boom(boom)
+    assert p.damping_ratio == 0.02 and p.joint_stiffness == (3e7, 1.3e7, 7.6e6, 3.6e6)
+    assert p.control.k1 == (10.0, 20.0, 20.0, 30.0) and p.control.k_p == 0.3
+    assert p.control.k_d == SimParams().control.k_d  # untouched fields keep their defaults
+    assert p.sensors.fs == 200 and p.disturbance.t_start == 5.0
+
+
+def test_defaults_without_table():
+    assert sim_params_from_table(None) == SimParams()
+
+
+@pytest.mark.parametrize("table", [{"dampign_ratio": 0.1}, {"control": {"kp": 1.0}},
+                                   {"sensors": {"fs": "fast"}}, {"control": 3}])
+def test_bad_tables_raise_config_error(table):
+    with pytest.raises(ConfigError, match="b.toml"):
+        sim_params_from_table(table, "b.toml")
