@@ -6,7 +6,7 @@
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
 
 from tcpest.errors import ConfigError
 
@@ -111,4 +111,4 @@ def sim_params_for_boom(boom) -> SimParams:
 
 
 __all__ = ["SimParams", "SensorParams", "ControlParams", "DisturbanceParams", "REALISTIC_SENSORS",
-           "sim_params_from_table", "sim_params_for_boom", "replace"]
+           "sim_params_from_table", "sim_params_for_boom"]

@@ -17,9 +17,14 @@ def one_beam(L=8.0, mu=170.0, EI=4e7, support=None, tip_mass=0.0):
     return boom_from_dict({"boom": b})
 
 
-@pytest.fixture(scope="module")
-def model():
-    return BoomModel(load_boom(None))
+@pytest.fixture(scope="module", params=["default", "offsets"])
+def model(request):
+    """The default boom, and the same boom with joint offsets D_i (eq. 8)."""
+    from dataclasses import replace
+    boom = load_boom(None)
+    if request.param == "offsets":
+        boom = replace(boom, joint_offsets=(0.0, 0.35, -0.2, 0.25))
+    return BoomModel(boom)
 
 
 def test_clamped_free_beam_first_eigenfrequency():
@@ -218,3 +223,26 @@ def test_n_segments_from_boom_file():
         assert m.n == n and m.n_q == 3 * n
         assert m.mass_matrix(np.zeros(3 * n)).shape == (3 * n, 3 * n)
         assert 0.1 < m.modes(np.radians([10.0] + [-10.0] * (n - 1)))[0] < 2.0
+
+
+def test_joint_offsets_and_deflection_term_in_the_chain():
+    """Frame i+1 starts at the deflected end of beam i, offset D_{i+1} normal to frame i+1 (eq. 8
+    with the deflection term): checked with hand-computed positions."""
+    from dataclasses import replace
+    boom = replace(load_boom(None), joint_offsets=(0.0, 0.4, 0.0, 0.0))
+    m = BoomModel(boom)
+    a1 = np.radians(30.0)
+    phi = np.array([a1, -a1, 0.0, 0.0])
+    h = np.zeros((4, 2))
+    h[0, 0] = 0.1  # tip deflection of beam 1 (eta^b(L) = 1)
+    q = m.join(phi, h)
+    slope = 0.1 * m.etapL[0, 0]
+    L1 = boom.segment_lengths[0]
+    tip1 = np.array([L1 * np.cos(a1) - 0.1 * np.sin(a1), L1 * np.sin(a1) + 0.1 * np.cos(a1)])
+    alpha2 = slope  # phi_1 + phi_2 + w_1'(L_1)
+    joint2 = tip1 + 0.4 * np.array([-np.sin(alpha2), np.cos(alpha2)])
+    np.testing.assert_allclose(m.point(q, 1, 0.0), joint2 + [0, boom.base_height], atol=1e-12)
+    np.testing.assert_allclose(m.point(q, 0, L1), tip1 + [0, boom.base_height], atol=1e-12)
+    x2 = 3.0
+    np.testing.assert_allclose(m.point(q, 1, x2), joint2 + [0, boom.base_height]
+                               + x2 * np.array([np.cos(alpha2), np.sin(alpha2)]), atol=1e-12)

@@ -3,7 +3,6 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from scipy import linalg
 
 from tcpest.boom import load_boom
 from tcpest.conventions import theta_from_specific_force, vertical_acceleration
