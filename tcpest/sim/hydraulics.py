@@ -216,6 +216,8 @@ class CylinderLinkage:
         self.gamma0 = np.radians(params.gamma0_deg)
         self.closed_length = np.asarray(params.closed_length, float)
         self.stroke = np.asarray(params.stroke, float)
+        self._ab, self._2ab = self.a * self.b, 2 * self.a * self.b
+        self._a2b2 = self.a ** 2 + self.b ** 2
 
     def length(self, phi):
         """Pin-to-pin length l(phi) in m (law of cosines)."""
@@ -230,6 +232,12 @@ class CylinderLinkage:
         """df/dphi = a b sin(gamma) / l in m (the generalised force is F df/dphi, eq. 12)."""
         g = self.gamma0 + phi
         return self.a * self.b * np.sin(g) / self.length(phi)
+
+    def geometry(self, phi):
+        """(s_p, df/dphi) in m with one evaluation of the trigonometry."""
+        g = self.gamma0 + phi
+        ell = np.sqrt(self._a2b2 - self._2ab * np.cos(g))
+        return ell - self.closed_length, self._ab * np.sin(g) / ell
 
     def lever_arm_derivative(self, phi):
         """d^2 f / dphi^2 in m."""
@@ -293,12 +301,15 @@ class Ros2(OdeSolver):
     g = 1 + 1/sqrt(2); L-stable for the exact J. J is a forward-difference Jacobian kept in
     ``cache`` across steps and solve_ivp calls and refreshed every ``refresh`` steps, so the
     stiff, strongly damped high modes and the pressure dynamics cost two f evaluations per step.
+    With ``extrapolate`` each step is one h step and two h/2 steps combined by Richardson
+    extrapolation, (4 y_{h/2} - y_h) / 3: third order, still L-stable (R(inf) = 0), 6 f per step.
     Use a subclass from :func:`ros2_method` (its own cache) as ``solve_ivp(method=...)``.
     """
 
     gamma = 1.0 + 1.0 / math.sqrt(2.0)
     h_max = 0.005  # s, largest step
     refresh = 100  # steps between Jacobian updates
+    extrapolate = True
     cache: dict = {}
 
     def __init__(self, fun, t0, y0, t_bound, vectorized=False, **extraneous):
@@ -308,31 +319,40 @@ class Ros2(OdeSolver):
         self.h = (t_bound - t0) / n_steps
         self.t_old = None
 
-    def _factor(self, t, y, f0):
-        n = y.size
-        jac = np.empty((n, n))
-        eps = 1e-7 * np.maximum(1.0, np.abs(y))
-        for k in range(n):
-            yk = y.copy()
-            yk[k] += eps[k]
-            jac[:, k] = (self.fun(t, yk) - f0) / eps[k]
-        self.njev += 1
-        self.nlu += 1
-        self.cache.update(lu=lu_factor(np.eye(n) - self.gamma * self.h * jac), h=self.h, age=0,
-                          n=n)
+    def _lu(self, t, y, f0, h):
+        c = self.cache
+        if c.get("jac") is None or c["n"] != y.size or c["age"] >= self.refresh:
+            n = y.size
+            jac = np.empty((n, n))
+            eps = 1e-7 * np.maximum(1.0, np.abs(y))
+            for k in range(n):
+                yk = y.copy()
+                yk[k] += eps[k]
+                jac[:, k] = (self.fun(t, yk) - f0) / eps[k]
+            self.njev += 1
+            c.update(jac=jac, n=n, age=0, lu={})
+        if h not in c["lu"]:
+            self.nlu += 1
+            c["lu"][h] = lu_factor(np.eye(y.size) - self.gamma * h * c["jac"])
+        return c["lu"][h]
+
+    def _ros2(self, t, y, h, f0=None):
+        f0 = self.fun(t, y) if f0 is None else f0
+        lu = self._lu(t, y, f0, h)
+        k1 = lu_solve(lu, f0)
+        k2 = lu_solve(lu, self.fun(t + h, y + h * k1) - 2.0 * k1)
+        return y + h * (1.5 * k1 + 0.5 * k2)
 
     def _step_impl(self):
         t, y, h = self.t, self.y, self.h
-        c = self.cache
         f0 = self.fun(t, y)
-        if c.get("lu") is None or c["h"] != h or c["n"] != y.size or c["age"] >= self.refresh:
-            self._factor(t, y, f0)
-        c["age"] += 1
-        lu = c["lu"]
-        k1 = lu_solve(lu, f0)
-        k2 = lu_solve(lu, self.fun(t + h, y + h * k1) - 2.0 * k1)
+        y_new = self._ros2(t, y, h, f0)
+        if self.extrapolate:
+            y_half = self._ros2(t + h / 2, self._ros2(t, y, h / 2, f0), h / 2)
+            y_new = (4.0 * y_half - y_new) / 3.0
+        self.cache["age"] += 1
         self.t_old, self.y_old = t, y
-        self.y = y + h * (1.5 * k1 + 0.5 * k2)
+        self.y = y_new
         self.t = t + h
         if abs(self.t_bound - self.t) < 1e-12 * max(1.0, abs(self.t)):
             self.t = self.t_bound
@@ -342,9 +362,10 @@ class Ros2(OdeSolver):
         return _LinearDense(self.t_old, self.t, self.y_old, self.y)
 
 
-def ros2_method(h_max: float = 0.005, refresh: int = 100) -> type:
+def ros2_method(h_max: float = 0.005, refresh: int = 100, extrapolate: bool = True) -> type:
     """A :class:`Ros2` solver class with its own Jacobian cache (one per simulation)."""
-    return type("Ros2", (Ros2,), {"h_max": h_max, "refresh": refresh, "cache": {}})
+    return type("Ros2", (Ros2,), {"h_max": h_max, "refresh": refresh, "extrapolate": extrapolate,
+                                  "cache": {}})
 
 
 class HydraulicActuators:
@@ -379,7 +400,10 @@ class HydraulicActuators:
         self.f_ext = p.p_s * self.a1 - p.p_t * self.a2  # F_L at stall, extending
         self.f_ret = p.p_t * self.a1 - p.p_s * self.a2  # F_L at stall, retracting
         self.sc_reg = 1e-3 * p.p_s * self.a1  # N, smooth floor of the available force margin
-        #: recommended integrator for the driver's solve_ivp: ROS2 W-method, 5 ms steps
+        self._sc_reg2 = self.sc_reg ** 2
+        self._sc_s_c2 = self.sc_s / self.c ** 2
+        self._cav1, self._cav2 = self.c * self.av1, self.c * self.av2
+        #: recommended integrator for the driver's solve_ivp: extrapolated ROS2, 5 ms steps
         self.method = ros2_method()
 
     # -- pieces of the model ------------------------------------------------------------------
@@ -395,9 +419,8 @@ class HydraulicActuators:
         pos = s_v >= 0
         dp1 = np.where(pos, p.p_s - p1, p1 - p.p_t)
         dp2 = np.where(pos, p2 - p.p_t, p.p_s - p2)
-        q1 = self.c * self.av1 * s_v * _sqrt_reg(dp1, p.dp_reg)
-        q2 = self.c * self.av2 * s_v * _sqrt_reg(dp2, p.dp_reg)
-        return q1, q2
+        return (self._cav1 * s_v * _sqrt_reg(dp1, p.dp_reg),
+                self._cav2 * s_v * _sqrt_reg(dp2, p.dp_reg))
 
     def friction(self, v_p):
         """F_R(v_p) = d_v v_p + F_c tanh(v_p / v_c) in N (term of eq. 18)."""
@@ -408,18 +431,19 @@ class HydraulicActuators:
         return self.params.beta * (self.a1 ** 2 / (self.v01 + self.a1 * s_p)
                                    + self.a2 ** 2 / (self.v02 - self.a2 * s_p))
 
-    def servo_compensation(self, u_cmd, phi, p1, p2, f_load=None):
+    def servo_compensation(self, u_cmd, phi, p1, p2, f_load=None, lever_arm=None):
         """Valve command s_v (N,) in [-1, 1] making the pistons move at df/dphi u_cmd (SC_i).
 
         Eq. (17) inverted in its steady state with the load force f_load (N; default the
-        measured p1 A1 - p2 A2).
+        measured p1 A1 - p2 A2). ``lever_arm`` (df/dphi, m) may be passed if already known.
         """
         f_f = p1 * self.a1 - p2 * self.a2 if f_load is None else f_load
-        v_c = self.link.lever_arm(phi) * u_cmd
+        jac = self.link.lever_arm(phi) if lever_arm is None else lever_arm
+        v_c = jac * u_cmd
         margin = np.where(v_c >= 0, self.f_ext - f_f, f_f - self.f_ret)
-        margin = 0.5 * (margin + np.sqrt(margin * margin + self.sc_reg ** 2))
-        s = v_c / self.c * np.sqrt(self.sc_s / margin)
-        return np.clip(s, -1.0, 1.0)
+        margin = 0.5 * (margin + np.sqrt(margin * margin + self._sc_reg2))
+        s = v_c * np.sqrt(self._sc_s_c2 / margin)
+        return np.minimum(np.maximum(s, -1.0), 1.0)
 
     # -- Actuators protocol -------------------------------------------------------------------
     def initial_state(self, model, q0, tau_static) -> np.ndarray:
@@ -458,17 +482,16 @@ class HydraulicActuators:
         p = self.params
         p1, p2, s_v, f_f = self.split(x_act)
         phi = q[:n]
-        jac = self.link.lever_arm(phi)
-        s_p = self.link.length(phi) - self.link.closed_length
+        s_p, jac = self.link.geometry(phi)
         v_p = jac * qd[:n]
         q1, q2 = self.valve_flows(s_v, p1, p2)
         dp1 = p.beta / (self.v01 + self.a1 * s_p) * (q1 - self.a1 * v_p)
         dp2 = p.beta / (self.v02 - self.a2 * s_p) * (self.a2 * v_p - q2)
-        ds_v = (self.servo_compensation(u_cmd, phi, p1, p2, f_f) - s_v) / p.tau_v
+        ds_v = (self.servo_compensation(u_cmd, phi, p1, p2, f_f, jac) - s_v) / p.tau_v
         f_l = p1 * self.a1 - p2 * self.a2
         df_f = (f_l - f_f) / p.t_load
         force = f_l - self.friction(v_p)
-        dx = np.concatenate([dp1 / P_SCALE, dp2 / P_SCALE, ds_v, df_f / F_SCALE])
+        dx = np.concatenate((dp1 / P_SCALE, dp2 / P_SCALE, ds_v, df_f / F_SCALE))
         return dx, force * jac
 
     def energy(self, x_act, q) -> float:
