@@ -327,8 +327,9 @@ def nis_summary(nis, dof) -> dict:
     if not ok.any():
         return {"samples": 0}
     nis, dof = nis[ok], dof[ok]
-    lo = chi2.ppf(0.025, dof)
-    hi = chi2.ppf(0.975, dof)
+    levels, inverse = np.unique(dof, return_inverse=True)  # few distinct row counts
+    lo = chi2.ppf(0.025, levels)[inverse]
+    hi = chi2.ppf(0.975, levels)[inverse]
     total = float(dof.sum())
     return {
         "samples": int(nis.size),

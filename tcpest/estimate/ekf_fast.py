@@ -111,6 +111,7 @@ def boom_ekf_fast(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, lengths, base_heigh
     valid = np.isfinite(f_xi) & np.isfinite(f_zeta)
     r_all = np.column_stack([noise.r_accel(f_xi[:, i], f_zeta[:, i], i) for i in range(N)])
     Rang = r_all / (G * G)  # angle-row variances
+    Rv_full = np.concatenate([Rang, np.full((n, 1), r_kin)], axis=1) if coupled else None
     fx0, fz0, fx1, fz1, tcp_ok_a = step_tcp(tcp_f_xi, tcp_f_zeta)
     fx0, fz0, fx1, fz1, tcp_ok = fx0.tolist(), fz0.tolist(), fx1.tolist(), fz1.tolist(), tcp_ok_a.tolist()
     rates = step_rates(omega)
@@ -205,7 +206,7 @@ def boom_ekf_fast(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, lengths, base_heigh
                 Hk = H
                 Hk[N, :N] = [-Ll[i] * cs[i] for i in rng]
                 nu = np.array(nu_l + [y_kin - xs[iy]])
-                Rv = np.append(Rangl[k], r_kin)
+                Rv = Rv_full[k]
             else:
                 Hk = np.zeros((m + 1, d))
                 Hk[np.arange(m), sel] = 1.0
