@@ -333,14 +333,14 @@ class Ros2(OdeSolver):
             c.update(jac=jac, n=n, age=0, lu={})
         if h not in c["lu"]:
             self.nlu += 1
-            c["lu"][h] = lu_factor(np.eye(y.size) - self.gamma * h * c["jac"])
+            c["lu"][h] = lu_factor(np.eye(y.size) - self.gamma * h * c["jac"], check_finite=False)
         return c["lu"][h]
 
     def _ros2(self, t, y, h, f0=None):
         f0 = self.fun(t, y) if f0 is None else f0
         lu = self._lu(t, y, f0, h)
-        k1 = lu_solve(lu, f0)
-        k2 = lu_solve(lu, self.fun(t + h, y + h * k1) - 2.0 * k1)
+        k1 = lu_solve(lu, f0, check_finite=False)
+        k2 = lu_solve(lu, self.fun(t + h, y + h * k1) - 2.0 * k1, check_finite=False)
         return y + h * (1.5 * k1 + 0.5 * k2)
 
     def _step_impl(self):
@@ -403,6 +403,12 @@ class HydraulicActuators:
         self._sc_reg2 = self.sc_reg ** 2
         self._sc_s_c2 = self.sc_s / self.c ** 2
         self._cav1, self._cav2 = self.c * self.av1, self.c * self.av2
+        link = self.link
+        self._scalars = (p.p_s, p.p_t, p.beta, p.dp_reg ** 2, p.tau_v, p.t_load, p.v_coulomb)
+        self._joint_constants = [tuple(float(v) for v in row) for row in zip(
+            self.a1, self.a2, link._ab, link._a2b2, link.gamma0, link.closed_length, self.v01,
+            self.v02, self._cav1, self._cav2, self.f_ext, self.f_ret, self._sc_s_c2,
+            np.full(n, self._sc_reg2), self.d_v, self.f_c)]
         #: recommended integrator for the driver's solve_ivp: extrapolated ROS2, 5 ms steps
         self.method = ros2_method()
 
@@ -477,22 +483,50 @@ class HydraulicActuators:
         return np.concatenate([p1 / P_SCALE, p2 / P_SCALE, np.zeros(self.n), f_l / F_SCALE])
 
     def derivatives(self, x_act, q, qd, u_cmd):
-        """(d x_act / dt, tau_joint (N,) in N m): eq. (16)-(18), spool lag, servo compensation."""
+        """(d x_act / dt, tau_joint (N,) in N m): eq. (16)-(18), spool lag, servo compensation.
+
+        Written per joint on Python floats (the simulator's hot path; N is small): the same
+        formulas as :meth:`valve_flows`, :meth:`servo_compensation` and :meth:`friction`, which
+        a test checks it against.
+        """
         n = self.n
-        p = self.params
-        p1, p2, s_v, f_f = self.split(x_act)
-        phi = q[:n]
-        s_p, jac = self.link.geometry(phi)
-        v_p = jac * qd[:n]
-        q1, q2 = self.valve_flows(s_v, p1, p2)
-        dp1 = p.beta / (self.v01 + self.a1 * s_p) * (q1 - self.a1 * v_p)
-        dp2 = p.beta / (self.v02 - self.a2 * s_p) * (self.a2 * v_p - q2)
-        ds_v = (self.servo_compensation(u_cmd, phi, p1, p2, f_f, jac) - s_v) / p.tau_v
-        f_l = p1 * self.a1 - p2 * self.a2
-        df_f = (f_l - f_f) / p.t_load
-        force = f_l - self.friction(v_p)
-        dx = np.concatenate((dp1 / P_SCALE, dp2 / P_SCALE, ds_v, df_f / F_SCALE))
-        return dx, force * jac
+        x = x_act.tolist() if isinstance(x_act, np.ndarray) else list(x_act)
+        phi = q[:n].tolist()
+        phid = qd[:n].tolist()
+        u = u_cmd.tolist() if isinstance(u_cmd, np.ndarray) else list(u_cmd)
+        ps, pt, beta, dpr2, tau_v, t_load, v_c_fr = self._scalars
+        out = [0.0] * (4 * n)
+        tau = [0.0] * n
+        sqrt, cos, sin, tanh = math.sqrt, math.cos, math.sin, math.tanh
+        for i, (a1, a2, ab, a2b2, g0, lc, v01, v02, cav1, cav2, fe, fr, sck, reg2, dv, fc) \
+                in enumerate(self._joint_constants):
+            p1, p2, s_v, f_f = x[i] * P_SCALE, x[n + i] * P_SCALE, x[2 * n + i], x[3 * n + i] * F_SCALE
+            g = g0 + phi[i]
+            ell = sqrt(a2b2 - 2.0 * ab * cos(g))
+            jac = ab * sin(g) / ell  # df/dphi, eq. (12)
+            s_p = ell - lc  # eq. (11)
+            v_p = jac * phid[i]
+            # valve flows, eq. (17), regularised square roots
+            if s_v >= 0.0:
+                d1, d2 = ps - p1, p2 - pt
+            else:
+                d1, d2 = p1 - pt, ps - p2
+            q1 = cav1 * s_v * d1 / sqrt(sqrt(d1 * d1 + dpr2))
+            q2 = cav2 * s_v * d2 / sqrt(sqrt(d2 * d2 + dpr2))
+            # chamber pressures, eq. (16)
+            out[i] = beta / (v01 + a1 * s_p) * (q1 - a1 * v_p) / P_SCALE
+            out[n + i] = beta / (v02 - a2 * s_p) * (a2 * v_p - q2) / P_SCALE
+            # servo compensation and spool lag
+            v_d = jac * u[i]
+            m = fe - f_f if v_d >= 0.0 else f_f - fr
+            m = 0.5 * (m + sqrt(m * m + reg2))
+            s_cmd = min(1.0, max(-1.0, v_d * sqrt(sck / m)))
+            out[2 * n + i] = (s_cmd - s_v) / tau_v
+            f_l = p1 * a1 - p2 * a2
+            out[3 * n + i] = (f_l - f_f) / t_load / F_SCALE
+            # cylinder force with friction, eq. (18), and joint torque, eq. (12)
+            tau[i] = (f_l - dv * v_p - fc * tanh(v_p / v_c_fr)) * jac
+        return np.array(out), np.array(tau)
 
     def energy(self, x_act, q) -> float:
         """Hydraulic stored energy in J, sum of V (beta (exp(p/beta) - 1) - p) over chambers."""

@@ -96,6 +96,35 @@ def test_virtual_work_of_the_cylinder_force():
     assert out["F_1"] == pytest.approx(out["p1_1"] * rig.act.a1[0] - out["p2_1"] * rig.act.a2[0])
 
 
+def test_right_hand_side_is_eq_16_to_18_assembled_from_the_pieces():
+    """derivatives() (written per joint for speed) equals eq. (16)-(18), the spool lag and the
+    transducer filter assembled from the vectorised pieces, at random states."""
+    act = HydraulicActuators(load_boom(None))
+    p = act.params
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        phi = np.radians([10.0, -10.0, -10.0, -10.0]) + rng.uniform(-0.3, 0.3, 4)
+        phid, u = rng.uniform(-0.1, 0.1, 4), rng.uniform(-0.2, 0.2, 4)
+        p1, p2 = rng.uniform(5e5, 3.1e7, 4), rng.uniform(5e5, 3.1e7, 4)
+        s_v, f_f = rng.uniform(-1, 1, 4), p1 * act.a1 - p2 * act.a2 + rng.normal(0, 1e4, 4)
+        x = np.concatenate([p1 / P_SCALE, p2 / P_SCALE, s_v, f_f / 1e5])
+        q = np.concatenate([phi, np.zeros(8)])
+        qd = np.concatenate([phid, np.zeros(8)])
+        dx, tau = act.derivatives(x, q, qd, u)
+        s_p, jac = act.link.piston_position(phi), act.link.lever_arm(phi)
+        v1, v2 = oil_volumes(p, s_p)
+        q1, q2 = act.valve_flows(s_v, p1, p2)
+        v_p = jac * phid
+        f_l = p1 * act.a1 - p2 * act.a2
+        expect = np.concatenate([
+            p.beta / v1 * (q1 - act.a1 * v_p) / P_SCALE,
+            p.beta / v2 * (act.a2 * v_p - q2) / P_SCALE,
+            (act.servo_compensation(u, phi, p1, p2, f_f) - s_v) / p.tau_v,
+            (f_l - f_f) / p.t_load / 1e5])
+        np.testing.assert_allclose(dx, expect, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(tau, (f_l - act.friction(v_p)) * jac, rtol=1e-12)
+
+
 # -- valve and friction, eq. (17)-(18) ----------------------------------------------------------
 def test_regularised_square_root():
     dp = np.array([-1e7, -1e6, 1e6, 1e7])
