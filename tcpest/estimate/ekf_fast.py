@@ -89,6 +89,8 @@ def boom_ekf_fast(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, lengths, base_heigh
     updates (y, v, b_a) only. Coupled mode: one (N + 1)-row update of all states.
     """
     f_xi, f_zeta, omega = (np.asarray(a, float) for a in (f_xi, f_zeta, omega))
+    if not noise.coupled and not store:
+        return _schmidt_scalar(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, lengths, base_height, noise)
     n, N = f_xi.shape
     L = np.asarray(lengths, float)
     negL = -L
@@ -273,6 +275,197 @@ def boom_ekf_fast(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, lengths, base_heigh
     else:
         out["var"] = V
     return out
+
+
+def _schmidt_scalar(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, lengths, base_height,
+                    noise: FilterNoise) -> dict:
+    """The Schmidt-block whole-boom EKF in plain floats, using its structure.
+
+    With the blocks the (theta_i, b_i) covariance stays block-diagonal per segment (the
+    attitude EKFs, 2x2 closed form); what couples is the (y, v, b_a) block Pcc (3x3) and its
+    cross-covariance with every (theta_i, b_i) (3 x 2N). Same equations as the matrix loop of
+    :func:`boom_ekf_fast` written out, e.g. the prediction
+    P_ca' = F_cc P_ca F_aa^T + F_ca P_aa F_aa^T and
+    P_cc' = F_cc P_cc F_cc^T + (F_cc u) f^T + f (F_cc u)^T + P_thth,N f f^T + Q_cc
+    with u = P(c, theta_N) and f = (d y / d theta_N, d v / d theta_N, 0).
+    """
+    n, N = f_xi.shape
+    Ll = [float(v) for v in lengths]
+    dt = noise.dt
+    dt2 = dt * dt
+    cF = -0.5 * dt2  # F_cc[y, b_a]
+    dt2_6 = dt2 / 6.0
+    r_kin = noise.r_kin
+    q_th = [float(v) for v in noise.q_theta]
+    q_b = [float(v) for v in noise.q_bias]
+    q_miss = noise.q_missing_theta
+    va_ok, va_miss = noise.var_acc, noise.var_acc_missing
+    q_ba = noise.q_ba
+    x0, P0 = boom_initial_state(f_xi, f_zeta, np.asarray(Ll), base_height, noise)
+    th = x0[:N].tolist()
+    b = x0[N:2 * N].tolist()
+    y, v, ba = float(x0[2 * N]), float(x0[2 * N + 1]), float(x0[2 * N + 2])
+    p00 = [float(P0[i, i]) for i in range(N)]
+    p01 = [0.0] * N
+    p11 = [float(P0[N + i, N + i]) for i in range(N)]
+    yy, yv, yb = float(P0[2 * N, 2 * N]), 0.0, 0.0
+    vv, vb, bb = float(P0[2 * N + 1, 2 * N + 1]), 0.0, float(P0[2 * N + 2, 2 * N + 2])
+    # cross-covariances P(c, theta_i), P(c, b_i) for c = y, v, b_a
+    Pyt, Pyb, Pvt, Pvb, Pat, Pab = ([0.0] * N for _ in range(6))
+
+    valid = np.isfinite(f_xi) & np.isfinite(f_zeta)
+    r_all = np.column_stack([noise.r_accel(f_xi[:, i], f_zeta[:, i], i) for i in range(N)])
+    Rang = (r_all / (G * G)).tolist()
+    rinv = (1.0 / r_all).tolist()
+    validl = valid.tolist()
+    fxl, fzl = f_xi.tolist(), f_zeta.tolist()
+    fx0, fz0, fx1, fz1, tcp_ok = (a.tolist() for a in step_tcp(tcp_f_xi, tcp_f_zeta))
+    rates = step_rates(omega)
+    rate_ok = np.isfinite(rates).tolist()
+    ratel = rates.tolist()
+    cos, sin = math.cos, math.sin
+    inv_g = 1.0 / G
+    rng = range(N)
+    d = 2 * N + 3
+    X = np.empty((n, d))
+    V = np.empty((n, d))
+    nis_o = np.empty(n)
+    dof = np.empty(n)
+    Nl = N - 1
+    for k in range(n):
+        fxk, fzk, vk_ok, Rk, rik = fxl[k], fzl[k], validl[k], Rang[k], rinv[k]
+        nis = 0.0
+        m = 0
+        # (1) accelerometer angle rows -> (theta_i, b_i) only
+        for i in rng:
+            if not vk_ok[i]:
+                continue
+            m += 1
+            t = th[i]
+            s_, c_ = sin(t), cos(t)
+            nu = (fxk[i] * c_ - fzk[i] * s_) * inv_g
+            o = fxk[i] * s_ + fzk[i] * c_ - G
+            a00, a01 = p00[i], p01[i]
+            S = a00 + Rk[i]
+            w = nu / S
+            nis += o * o * rik[i] + nu * w
+            th[i] = t + a00 * w
+            b[i] += a01 * w
+            g0, g1 = a00 / S, a01 / S
+            p00[i] = a00 - a00 * g0
+            p01[i] = a01 - a00 * g1
+            p11[i] -= a01 * g1
+            cy, cv, ca = Pyt[i], Pvt[i], Pat[i]
+            Pyt[i] = cy - cy * g0
+            Pyb[i] -= cy * g1
+            Pvt[i] = cv - cv * g0
+            Pvb[i] -= cv * g1
+            Pat[i] = ca - ca * g0
+            Pab[i] -= ca * g1
+        # (2) kinematic row at the updated theta -> (y, v, b_a) only
+        nu = base_height - y
+        ay, av, aa = yy, yv, yb
+        h = [0.0] * N
+        at = [0.0] * N
+        ab = [0.0] * N
+        s_k = r_kin + yy
+        for i in rng:
+            t = th[i]
+            nu += Ll[i] * sin(t)
+            hi = -Ll[i] * cos(t)
+            h[i] = hi
+            ay += Pyt[i] * hi
+            av += Pvt[i] * hi
+            aa += Pat[i] * hi
+            at[i] = p00[i] * hi + Pyt[i]
+            ab[i] = p01[i] * hi + Pyb[i]
+        for i in rng:
+            s_k += h[i] * at[i]
+        s_k += sum(h[i] * Pyt[i] for i in rng)  # a(y) = sum h_i P(y, theta_i) + yy
+        inv_s = 1.0 / s_k
+        gy, gv, ga = ay * inv_s, av * inv_s, aa * inv_s
+        y += gy * nu
+        v += gv * nu
+        ba += ga * nu
+        yy -= gy * ay
+        yv -= gy * av
+        yb -= gy * aa
+        vv -= gv * av
+        vb -= gv * aa
+        bb -= ga * aa
+        for i in rng:
+            ati, abi = at[i], ab[i]
+            Pyt[i] -= gy * ati
+            Pyb[i] -= gy * abi
+            Pvt[i] -= gv * ati
+            Pvb[i] -= gv * abi
+            Pat[i] -= ga * ati
+            Pab[i] -= ga * abi
+        nis_o[k] = nis + nu * nu * inv_s
+        dof[k] = 2 * m + 1
+        X[k] = th + b + [y, v, ba]
+        V[k] = p00 + p11 + [yy, vv, bb]
+        if k == n - 1:
+            break
+        # prediction k -> k + 1
+        tN = th[Nl]
+        sN, cN = sin(tN), cos(tN)
+        if tcp_ok[k]:
+            a0 = fx0[k] * sN + fz0[k] * cN - G
+            a1 = fx1[k] * sN + fz1[k] * cN - G
+            d0 = fx0[k] * cN - fz0[k] * sN
+            d1 = fx1[k] * cN - fz1[k] * sN
+            va = va_ok
+        else:
+            a0 = a1 = d0 = d1 = 0.0
+            va = va_miss
+        fy = dt2_6 * (2.0 * d0 + d1)
+        fv = 0.5 * dt * (d0 + d1)
+        # covariance of (y, v, b_a): uses the posterior P(c, theta_N) and P_thth,N
+        uy, uv, ua = Pyt[Nl], Pvt[Nl], Pat[Nl]
+        pN00, pN01 = p00[Nl], p01[Nl]
+        gyy = yy + dt * yv + cF * yb
+        gyv = yv + dt * vv + cF * vb
+        gyb = yb + dt * vb + cF * bb
+        gvv = vv - dt * vb
+        gvb = vb - dt * bb
+        wy = uy + dt * uv + cF * ua
+        wv = uv - dt * ua
+        n_yy = gyy + dt * gyv + cF * gyb + 2.0 * wy * fy + pN00 * fy * fy + va * dt2 * dt2 / 4
+        n_yv = gyv - dt * gyb + wy * fv + fy * wv + pN00 * fy * fv + va * dt2 * dt / 2
+        n_yb = gyb + fy * ua
+        n_vv = gvv - dt * gvb + 2.0 * wv * fv + pN00 * fv * fv + va * dt2
+        n_vb = gvb + fv * ua
+        bb += q_ba
+        yy, yv, yb, vv, vb = n_yy, n_yv, n_yb, n_vv, n_vb
+        # cross-covariances: F_cc P_ca F_aa^T + F_ca P_aa F_aa^T
+        for i in rng:
+            zyt, zvt, zat = Pyt[i] - dt * Pyb[i], Pvt[i] - dt * Pvb[i], Pat[i] - dt * Pab[i]
+            zyb, zvb, zab = Pyb[i], Pvb[i], Pab[i]
+            Pyt[i] = zyt + dt * zvt + cF * zat
+            Pyb[i] = zyb + dt * zvb + cF * zab
+            Pvt[i] = zvt - dt * zat
+            Pvb[i] = zvb - dt * zab
+            Pat[i] = zat
+        extra_t = pN00 - dt * pN01
+        Pyt[Nl] += fy * extra_t
+        Pyb[Nl] += fy * pN01
+        Pvt[Nl] += fv * extra_t
+        Pvb[Nl] += fv * pN01
+        # states
+        y, v = y + dt * v + dt2_6 * (2.0 * a0 + a1) + cF * ba, v + 0.5 * dt * (a0 + a1) - dt * ba
+        rk, rok = ratel[k], rate_ok[k]
+        for i in rng:
+            a00, a01, a11 = p00[i], p01[i], p11[i]
+            qx = q_th[i]
+            if rok[i]:
+                th[i] += dt * (rk[i] - b[i])
+            else:
+                qx += q_miss
+            p00[i] = a00 - 2.0 * dt * a01 + dt2 * a11 + qx
+            p01[i] = a01 - dt * a11
+            p11[i] = a11 + q_b[i]
+    return {"x": X, "var": V, "nis": nis_o, "dof": dof}
 
 
 def rts_smoother_fast(out: dict, noise: FilterNoise, N: int, chunk: int = 20000,

@@ -99,6 +99,10 @@ def test_boom_fast_equals_filterpy(coupled):
     fast = ekf_fast.boom_ekf_fast(*args, store=True)
     for key in ("x", "var", "nis", "dof", "P", "x_prior", "fy", "fv"):
         np.testing.assert_allclose(fast[key], ref[key], rtol=0, atol=1e-9, err_msg=key)
+    # without store the Schmidt blocks run as the structured scalar loop
+    lean = ekf_fast.boom_ekf_fast(*args, store=False)
+    for key in ("x", "var", "nis", "dof"):
+        np.testing.assert_allclose(lean[key], ref[key], rtol=0, atol=1e-9, err_msg=key)
     # the fast smoother rebuilds the prediction covariances filterpy stored
     xs_ref, Ps_ref = ekf.rts_smoother(ref["x"], ref["P"], ref["x_prior"], ref["P_prior"],
                                       lambda k: ekf.transition_jacobian(log.n_segments, log.dt,
