@@ -58,7 +58,8 @@ def main(argv=None):
     ref, _, _ = run(boom, "hydraulic", d, replace(exact, rtol=1e-8, atol=1e-10), "LSODA")
     sos = butter(4, 5.0, fs=exact.sensors.fs, output="sos")
     print()
-    print(f"| solver ({d:g} s, hydraulic, pose 1) | CPU s | max dy_T (m) | max d f_zeta TCP (m/s^2) "
+    print(f"| solver ({d:g} s, hydraulic, pose 1) | CPU s | max dy_T (m) "
+          "| max d f_zeta TCP (m/s^2) "
           "| same, 0-5 Hz | std f_zeta TCP |")
     print("|---|---|---|---|---|---|")
     for label, method in (("ROS2 extrapolated, 5 ms (default)", None),

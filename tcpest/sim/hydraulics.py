@@ -26,13 +26,20 @@ phi_i. Model, all SI unless noted (the README section "Hydraulic actuators" docu
   t_load); saturated at |s_v| <= 1. Zero command gives a closed valve, so no drift term is
   needed (position drift is the controllers' k2 term, eq. 19).
 
+- Stored energy (`stored_energy`): for the linear bulk modulus, V (beta (exp(p/beta) - 1) - p)
+  per chamber, which makes boom + oil energy exactly conserved with closed valves and no
+  friction (p^2 V / (2 beta) is its first-order term only).
+- Integration: the coupled system is stiff (oil columns against strongly damped high Ritz modes,
+  |lambda| up to ~2600 1/s); `HydraulicActuators.method` is a fixed-step extrapolated ROS2
+  W-method (`Ros2`) with a cached Jacobian, which solve_ivp accepts as ``method``.
+
 State ``x_act = [p1 (N, bar), p2 (N, bar), s_v (N, normalised), F_f (N, 100 kN)]``; pressures
 and force are scaled so that all states have order-one magnitudes for the integrator.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy.integrate import OdeSolver
@@ -89,7 +96,8 @@ _PER_JOINT = tuple(f.name for f in fields(HydraulicParams) if f.name not in _SCA
 # Synthetic defaults of the shipped 4-segment boom (README "Hydraulic actuators": how chosen).
 # Lever arm anchor_b, anchor_a = 3 anchor_b; gamma0 puts the largest lever arm (cos gamma = b/a)
 # at the middle of the paper's poses; closed_length and stroke span gamma = 20..160 deg; dead
-# volumes tuned so a frame FE of the boom gives the notes' 0.33 / 0.38 Hz; valves pass 0.15 rad/s (joint 4, which the PD control drives: 0.5 rad/s)
+# volumes tuned so a frame FE of the boom gives the notes' 0.33 / 0.38 Hz; valves pass 0.15 rad/s
+# (joint 4, which the PD control drives: 0.5 rad/s)
 # at 50 bar per metering edge (valve_area_2 matched to the area ratio A2/A1).
 _DEFAULT_4 = dict(
     bore=(0.250, 0.200, 0.160, 0.125),
@@ -151,7 +159,8 @@ def hydraulic_params_from_table(table: dict | None, n_joints: int,
         if key in table:
             val = table[key]
             if (not isinstance(val, list) or len(val) != n_joints
-                    or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in val)):
+                    or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                               for v in val)):
                 raise ConfigError(f"{source}: [hydraulics].{key} must be a list of {n_joints} "
                                   f"numbers (one per joint), got {val!r}")
             if key != "gamma0_deg" and not all(v > 0 if key not in ("viscous_friction",
@@ -432,11 +441,6 @@ class HydraulicActuators:
         """F_R(v_p) = d_v v_p + F_c tanh(v_p / v_c) in N (term of eq. 18)."""
         return self.d_v * v_p + self.f_c * np.tanh(v_p / self.params.v_coulomb)
 
-    def oil_stiffness(self, s_p):
-        """Oil-column stiffness at the piston k_p = beta (A1^2/V1 + A2^2/V2) in N/m."""
-        return self.params.beta * (self.a1 ** 2 / (self.v01 + self.a1 * s_p)
-                                   + self.a2 ** 2 / (self.v02 - self.a2 * s_p))
-
     def servo_compensation(self, u_cmd, phi, p1, p2, f_load=None, lever_arm=None):
         """Valve command s_v (N,) in [-1, 1] making the pistons move at df/dphi u_cmd (SC_i).
 
@@ -477,9 +481,11 @@ class HydraulicActuators:
         if np.any(s_p < 0) or np.any(s_p > np.asarray(p.stroke)):
             i = int(np.flatnonzero((s_p < 0) | (s_p > np.asarray(p.stroke)))[0])
             raise ConfigError(f"hydraulics: joint {i + 1} at {np.degrees(phi[i]):.1f} deg puts "
-                              f"the piston at {s_p[i]:.3f} m outside its stroke 0..{p.stroke[i]} m; "
+                              f"the piston at {s_p[i]:.3f} m outside its stroke "
+                              f"0..{p.stroke[i]} m; "
                               "change [hydraulics] gamma0_deg/closed_length/stroke or the pose")
         f_l = p1 * self.a1 - p2 * self.a2
+        self.method.cache.clear()  # a new run starts with a fresh Jacobian
         return np.concatenate([p1 / P_SCALE, p2 / P_SCALE, np.zeros(self.n), f_l / F_SCALE])
 
     def derivatives(self, x_act, q, qd, u_cmd):
@@ -500,7 +506,8 @@ class HydraulicActuators:
         sqrt, cos, sin, tanh = math.sqrt, math.cos, math.sin, math.tanh
         for i, (a1, a2, ab, a2b2, g0, lc, v01, v02, cav1, cav2, fe, fr, sck, reg2, dv, fc) \
                 in enumerate(self._joint_constants):
-            p1, p2, s_v, f_f = x[i] * P_SCALE, x[n + i] * P_SCALE, x[2 * n + i], x[3 * n + i] * F_SCALE
+            p1, p2 = x[i] * P_SCALE, x[n + i] * P_SCALE
+            s_v, f_f = x[2 * n + i], x[3 * n + i] * F_SCALE
             g = g0 + phi[i]
             ell = sqrt(a2b2 - 2.0 * ab * cos(g))
             jac = ab * sin(g) / ell  # df/dphi, eq. (12)

@@ -324,7 +324,8 @@ def test_table_overrides_and_defaults():
     assert p.beta == 1.0e9 and p.tau_v == 0.01 and p.bore[0] == 0.26
     assert p.rod == default_hydraulic_params().rod
     a1 = math.pi / 4 * 0.26 ** 2
-    assert p.valve_area_2[0] == pytest.approx(p.valve_area_1[0] * (a1 - math.pi / 4 * 0.16 ** 2) / a1)
+    a2 = a1 - math.pi / 4 * 0.16 ** 2
+    assert p.valve_area_2[0] == pytest.approx(p.valve_area_1[0] * a2 / a1)
 
 
 @pytest.mark.parametrize("table, n, match", [
