@@ -127,7 +127,8 @@ def ekf_params(params: dict | EkfParams | None, where: str = "ekf") -> EkfParams
             if val < 0 or (val == 0 and key in ("static_window", "height_crossover", "theta_init_std",
                                                 "gyro_noise_density", "accel_noise_density",
                                                 "gyro_bias_init_std", "height_init_std",
-                                                "velocity_init_std", "tcp_accel_bias_init_std")):
+                                                "velocity_init_std", "tcp_accel_bias_init_std",
+                                                "tcp_accel_noise_density")):
                 raise ConfigError(f"[{where}].{key} must be positive, got {val!r}")
             val = float(val)
         out[key] = val
