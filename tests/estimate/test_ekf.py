@@ -351,9 +351,10 @@ def test_rts_at_least_as_accurate_as_ekf(sim_log):
     """ekf_rts is at least as accurate as the EKF it smooths (the joint EKF, ``coupled = true``)
     and as the default ``ekf`` (Schmidt blocks). Rigid synthetic logs: rms error of y_T and theta
     against the smoothed filter.
-    Simulated flexible logs (every sample log): the error about its mean (std): their rms is
-    dominated by a constant offset no EKF observes (segment accelerometer offsets b/g, rigid-body
-    model error, ~0.1 m) that the smoother redistributes by a few mm either way."""
+    Simulated flexible logs: the error about its mean (std), and for every sample log also the
+    rms. (The rms of a flexible log is dominated by a constant offset no EKF observes: segment
+    accelerometer offsets b/g and the rigid-body model error, up to ~0.1 m, which the smoother
+    can shift by a few mm either way; on the 40 s simulation in this test it does, by 1.4 mm.)"""
     synthetic = [("synthetic-1", noisy_log(60.0, seed=11)), ("synthetic-2", noisy_log(60.0, seed=12))]
     sims = [("sim-pose1", sim_log)] + _sample_logs()
     for kind, logs in (("rigid", synthetic), ("flexible", sims)):
@@ -368,6 +369,8 @@ def test_rts_at_least_as_accurate_as_ekf(sim_log):
                     assert rms(smooth.y_tcp[w] - y[w]) <= rms(filt.y_tcp[w] - y[w]), label
                     assert rms(smooth.theta[w] - th[w]) <= rms(filt.theta[w] - th[w]), label
                 assert np.std(smooth.y_tcp[w] - y[w]) <= np.std(filt.y_tcp[w] - y[w]), label
+                if label.endswith(".csv"):  # the sample logs: also the plain rms error
+                    assert rms(smooth.y_tcp[w] - y[w]) <= rms(filt.y_tcp[w] - y[w]), label
 
 
 # -- static-stretch noise estimation ----------------------------------------------------------
