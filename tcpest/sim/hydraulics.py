@@ -393,6 +393,7 @@ class HydraulicActuators:
             raise ConfigError(f"{boom.source}: hydraulic parameters have {self.params.n_joints} "
                               f"joints but the boom has {n} segments")
         p = self.params
+        self.source = boom.source
         self.n = n
         self.n_states = 4 * n
         self.link = CylinderLinkage(p)
@@ -474,13 +475,15 @@ class HydraulicActuators:
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             raise ConfigError(
-                f"hydraulics: joint {i + 1} cannot hold this pose: static pressures p1 = "
-                f"{p1[i] / 1e5:.0f} bar, p2 = {p2[i] / 1e5:.0f} bar outside (p_t, p_s); use a "
+                f"{self.source}: [hydraulics] joint {i + 1} cannot hold this pose: static "
+                f"pressures p1 = {p1[i] / 1e5:.0f} bar, p2 = {p2[i] / 1e5:.0f} bar outside "
+                "(p_t, p_s); use a "
                 "larger bore or lever arm in [hydraulics] or another pose")
         s_p = self.link.piston_position(phi)
         if np.any(s_p < 0) or np.any(s_p > np.asarray(p.stroke)):
             i = int(np.flatnonzero((s_p < 0) | (s_p > np.asarray(p.stroke)))[0])
-            raise ConfigError(f"hydraulics: joint {i + 1} at {np.degrees(phi[i]):.1f} deg puts "
+            raise ConfigError(f"{self.source}: [hydraulics] joint {i + 1} at "
+                              f"{np.degrees(phi[i]):.1f} deg puts "
                               f"the piston at {s_p[i]:.3f} m outside its stroke "
                               f"0..{p.stroke[i]} m; "
                               "change [hydraulics] gamma0_deg/closed_length/stroke or the pose")
