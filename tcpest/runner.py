@@ -44,9 +44,15 @@ class RunResult:
 
 
 def _pipeline_params(name: str, params: dict):
-    """What pipeline ``name`` receives: a validated dataclass for ours, the raw table otherwise."""
+    """What pipeline ``name`` receives: a validated dataclass for ours, the raw table otherwise.
+
+    ``ekf_rts`` smooths ``ekf``: it starts from the ``[ekf]`` table, and keys of its own
+    ``[ekf_rts]`` table override those.
+    """
     if name in PARAM_CLASSES:
         return params_from_dict(name, params.get(name), observer=params.get("observer"))
+    if name == "ekf_rts" and "ekf" in params:
+        return {**params["ekf"], **(params.get("ekf_rts") or {})}
     return params.get(name)
 
 

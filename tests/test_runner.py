@@ -88,3 +88,12 @@ def test_missing_tcp_imu_skip_or_error():
         run_pipelines(log, BOOM, ["observer", "cf"], warmup=10)
     r = run_pipelines(log, BOOM, ["observer", "cf"], warmup=10, skip_unavailable=True)
     assert r.pipelines == ["observer"] and any("cf skipped" in n for n in r.notes)
+
+
+def test_ekf_rts_starts_from_the_ekf_table():
+    from tcpest.runner import _pipeline_params
+    params = {"ekf": {"trans_accel_std": 0.2, "height_crossover": 0.4},
+              "ekf_rts": {"height_crossover": 0.3}}
+    assert _pipeline_params("ekf_rts", params) == {"trans_accel_std": 0.2, "height_crossover": 0.3}
+    assert _pipeline_params("ekf", params) == params["ekf"]
+    assert _pipeline_params("ekf_rts", {}) is None
