@@ -312,7 +312,9 @@ class Ros2(OdeSolver):
     stiff, strongly damped high modes and the pressure dynamics cost two f evaluations per step.
     With ``extrapolate`` each step is one h step and two h/2 steps combined by Richardson
     extrapolation, (4 y_{h/2} - y_h) / 3: third order, still L-stable (R(inf) = 0), 6 f per step.
-    Use a subclass from :func:`ros2_method` (its own cache) as ``solve_ivp(method=...)``.
+    Use a subclass from :func:`ros2_method` (its own cache) as ``solve_ivp(method=...)``. Meant
+    for autonomous right-hand sides (the driver holds u and F_d over each call): an explicit time
+    dependence is not in the Jacobian and costs an order.
     """
 
     gamma = 1.0 + 1.0 / math.sqrt(2.0)

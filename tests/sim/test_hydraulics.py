@@ -350,3 +350,37 @@ def test_pose_that_cannot_be_held_is_a_config_error():
         rig.act.initial_state(None, np.array([PHI0]), np.array([-5 * gravity_torque(PHI0)]))
     with pytest.raises(ConfigError, match="outside its stroke"):
         rig.act.initial_state(None, np.array([math.radians(60)]), np.array([1e3]))
+
+
+# -- the recommended solver ---------------------------------------------------------------------
+def _prothero_robinson(method, lam, t_end=2.0):
+    """y' = lam (y - cos s) - sin s, s' = 1, y(0) = 1: exact y = cos t for every lam (stiff for
+    lam << 0); autonomous like the driver's calls (inputs held over each call)."""
+    f = lambda t, y: np.array([lam * (y[0] - np.cos(y[1])) - np.sin(y[1]), 1.0])  # noqa: E731
+    sol = solve_ivp(f, (0.0, t_end), [1.0, 0.0], method=method)
+    return abs(sol.y[0, -1] - math.cos(t_end))
+
+
+@pytest.mark.parametrize("extrapolate, order", [(False, 2), (True, 3)])
+def test_ros2_converges_at_its_order(extrapolate, order):
+    from tcpest.sim.hydraulics import ros2_method
+    f = lambda t, y: np.array([-y[1], y[0]])  # noqa: E731 harmonic oscillator, y = (cos, sin)
+    errs = []
+    for h in (0.02, 0.01):
+        sol = solve_ivp(f, (0.0, 2.0), [1.0, 0.0], method=ros2_method(h, 10, extrapolate))
+        errs.append(abs(sol.y[0, -1] - math.cos(2.0)))
+    assert math.log2(errs[0] / errs[1]) == pytest.approx(order, abs=0.3)
+
+
+def test_ros2_is_stable_and_accurate_on_a_stiff_problem():
+    from tcpest.sim.hydraulics import ros2_method
+    # |lam h| = 500: far outside any explicit method's stability region
+    assert _prothero_robinson(ros2_method(0.005, refresh=1), -1e5) < 1e-5
+    # with the Jacobian frozen over 100 steps (the default) it stays stable, one order less
+    assert _prothero_robinson(ros2_method(0.005), -1e5) < 1e-3
+    # a solve_ivp call reuses the cached Jacobian of the previous call
+    method = ros2_method(0.005, refresh=1000)
+    first = _prothero_robinson(method, -1e5)
+    assert method.cache["age"] == 400  # steps since the Jacobian was formed
+    assert _prothero_robinson(method, -1e5) < 2 * first
+    assert method.cache["age"] == 800  # kept across the two calls
