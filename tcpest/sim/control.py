@@ -193,11 +193,14 @@ def ziegler_nichols_pd(model, phi, params: ControlParams, actuators,
 
     Ultimate gain k_u: the smallest P gain (k_D = 0) at which an eigenvalue of the closed loop
     crosses the imaginary axis (bisection); ultimate period T_u = 2 pi / Im(lambda) there. ZN PD
-    rule: k_P = 0.8 k_u, k_D = k_P T_u / 8.
+    rule: k_P = 0.8 k_u, k_D = k_P T_u / 8. Structural zero eigenvalues (|lambda| < 1e-6 1/s,
+    e.g. one per joint of hydraulic actuators with the valve shut: the piston position is an
+    integrator of the flow) do not decide stability and are ignored.
     """
     def max_re(k):
         A = closed_loop_matrix(model, phi, params, actuators, pd=True, k_p=k, k_d=0.0)
         lam = np.linalg.eigvals(A)
+        lam = lam[np.abs(lam) >= 1e-6]
         i = int(np.argmax(lam.real))
         return lam[i].real, abs(lam[i].imag)
 

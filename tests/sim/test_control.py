@@ -95,3 +95,17 @@ def test_default_gains_stable_and_ordered(boom, model, phi, act):
     assert p2p[2] < 0.7 * p2p[1]
     if act == "compliant" or phi is POSE2:
         assert p2p[1] < p2p[0]
+
+
+def test_ziegler_nichols_with_hydraulic_actuators(boom, model):
+    """With hydraulic actuators the shut valves give one structural zero eigenvalue per joint;
+    ZN must find the imaginary-axis crossing of the oscillatory loop regardless, and the
+    defaults (half the compliant ZN gains) stay below the hydraulic ultimate gain."""
+    from tcpest.sim.hydraulics import HydraulicActuators
+    act = HydraulicActuators(boom)
+    p = ControlParams()
+    zn = ziegler_nichols_pd(model, POSE1, p, act)
+    lam = np.linalg.eigvals(closed_loop_matrix(model, POSE1, p, act, pd=True, k_p=zn["k_u"], k_d=0.0))
+    lam = lam[np.abs(lam) >= 1e-6]
+    assert abs(lam.real.max()) < 1e-6 and abs(lam[np.argmax(lam.real)].imag) > 1.0
+    assert 0.0 < p.k_p < zn["k_u"]
