@@ -37,10 +37,15 @@ def add_arguments(p):
 
 
 def default_log_path():
-    """The bundled sample log: <project root>/sample_logs/pose1.csv (editable install)."""
+    """The bundled sample log: ./sample_logs/pose1.csv (a checkout as working directory, which
+    also serves a non-editable install), else <project root>/sample_logs/pose1.csv (editable
+    install, any working directory)."""
     from pathlib import Path
 
     import tcpest
+    here = Path.cwd() / DEFAULT_LOG
+    if here.is_file():
+        return here
     return Path(tcpest.__file__).resolve().parent.parent / DEFAULT_LOG
 
 

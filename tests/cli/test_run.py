@@ -100,17 +100,28 @@ def test_errors_are_one_line_exit_2(csv_log, tmp_path, capsys, args, match):
     assert match in err and len(err.splitlines()) == 1 and err.startswith("tcpest: error:")
 
 
-def test_default_log_resolves_to_project_sample(tmp_path):
-    import tcpest_cli
+def test_default_log_resolves_to_project_sample(tmp_path, monkeypatch):
+    import tcpest
     from pathlib import Path
-    assert default_log_path() == Path(tcpest_cli.__file__).resolve().parent.parent / "sample_logs" / "pose1.csv"
+    # a checkout as working directory: its sample_logs/ (serves a non-editable install too)
+    (tmp_path / "sample_logs").mkdir()
+    _write(tmp_path / "sample_logs" / "pose1.csv")
+    monkeypatch.chdir(tmp_path)
+    assert default_log_path() == tmp_path / "sample_logs" / "pose1.csv"
     p = subprocess.run([sys.executable, "-m", "tcpest_cli", "run", "--out", str(tmp_path / "o"),
                         "--pipelines", "accel,observer"], capture_output=True, text=True, cwd=tmp_path)
-    if default_log_path().is_file():
-        assert p.returncode == 0, p.stderr
-        assert (tmp_path / "o" / "run.json").is_file()
-    else:
-        assert p.returncode == 2 and "bundled sample log not found" in p.stderr
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "o" / "run.json").is_file()
+    # elsewhere: the project's own sample log next to the package (editable install)
+    monkeypatch.chdir(tmp_path / "o")
+    project = Path(tcpest.__file__).resolve().parent.parent / "sample_logs" / "pose1.csv"
+    assert default_log_path() == project
+
+
+def test_missing_default_log_is_a_clear_error(tmp_path, monkeypatch):
+    import tcpest_cli.cmd_run as cmd_run
+    monkeypatch.setattr(cmd_run, "default_log_path", lambda: tmp_path / "nope" / "pose1.csv")
+    assert main(["run", "--out", str(tmp_path / "o")]) == 2
 
 
 def test_three_segment_log_needs_matching_boom(tmp_path, capsys):
