@@ -192,11 +192,5 @@ def load_boom(path: str | Path | None = None) -> Boom:
     if path is None:
         text = resources.files("tcpest.data").joinpath(DEFAULT_BOOM_NAME).read_text()
         return boom_from_dict(tomllib.loads(text), source=f"<default boom {DEFAULT_BOOM_NAME}>")
-    p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"{p}: boom file not found; pass an existing TOML file with --boom")
-    try:
-        data = tomllib.loads(p.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{p}: not a valid TOML boom file ({exc})") from None
-    return boom_from_dict(data, source=str(p))
+    from tcpest.tomlfile import read_toml
+    return boom_from_dict(read_toml(path, "boom", "--boom"), source=str(Path(path)))

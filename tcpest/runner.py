@@ -10,7 +10,6 @@ from __future__ import annotations
 import datetime as _dt
 import hashlib
 import json
-import math
 import platform
 import sys
 from dataclasses import dataclass, field
@@ -18,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tcpest.jsonsafe import json_safe
 from tcpest.boom import Boom
 from tcpest.errors import EstimatorError, InputError
 from tcpest.estimate.params import check_params, params_from_dict, PARAM_CLASSES
@@ -139,23 +139,6 @@ def estimate_columns(run: RunResult) -> dict[str, np.ndarray]:
     return cols
 
 
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, (np.floating, float)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (np.bool_,)):
-        return bool(obj)
-    if isinstance(obj, complex):
-        return [obj.real, obj.imag]
-    return obj
 
 
 def _versions() -> dict:
@@ -172,7 +155,7 @@ def _versions() -> dict:
 def run_info(run: RunResult) -> dict:
     """The run.json content."""
     log, boom = run.log, run.boom
-    return _jsonable({
+    return json_safe({
         "tcpest_run": 1,
         "versions": _versions(),
         "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
@@ -212,7 +195,7 @@ def write_run(run: RunResult, out_dir, force: bool = False) -> Path:
         _umask_mode(tmp, 0o777)
         pd.DataFrame(cols).to_csv(tmp / "estimates.csv", index=False, float_format="%.10g")
         if run.metrics is not None:
-            (tmp / "metrics.json").write_text(json.dumps(_jsonable(run.metrics), indent=1) + "\n")
+            (tmp / "metrics.json").write_text(json.dumps(json_safe(run.metrics), indent=1) + "\n")
         topics = {}
         for name, r in run.results.items():
             fields = {"y_tcp": r.y_tcp, "x_tcp": r.x_tcp}

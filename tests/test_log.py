@@ -47,3 +47,13 @@ def test_pieces_and_slice():
     sub = log.slice(slice(5, 20))
     assert [g.index for g in sub.meta.gaps] == [7]
     np.testing.assert_array_equal(sub.f_xi, log.f_xi[5:])
+
+
+def test_json_safe_handles_numpy_and_non_finite():
+    import json
+    from tcpest.jsonsafe import json_safe
+    obj = {"a": np.float64(1.5), "b": [np.nan, np.inf, 2.0], "c": np.arange(3), "d": (np.int64(4),),
+           "e": np.bool_(True), 5: complex(1, -2)}
+    out = json_safe(obj)
+    assert json.loads(json.dumps(out, allow_nan=False)) == {
+        "a": 1.5, "b": [None, None, 2.0], "c": [0, 1, 2], "d": [4], "e": True, "5": [1.0, -2.0]}

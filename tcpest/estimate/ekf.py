@@ -47,6 +47,7 @@ from dataclasses import asdict, dataclass, fields, replace
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
+from tcpest.jsonsafe import json_safe
 from tcpest.conventions import G, theta_from_specific_force
 from tcpest.errors import ConfigError, EstimatorError, InputError
 from tcpest.estimate.kinematics import rigid_body_tcp
@@ -675,9 +676,9 @@ def _setup(log, boom, params, where):
 
 
 def _info(p, p_used, static, noise: FilterNoise, extra: dict) -> dict:
-    info = {"parameters": _jsonable(asdict(p)),
-            "noise_used": {"gyro_noise_density": _jsonable(p_used.gyro_noise_density),
-                           "accel_noise_density": _jsonable(p_used.accel_noise_density),
+    info = {"parameters": json_safe(asdict(p)),
+            "noise_used": {"gyro_noise_density": json_safe(p_used.gyro_noise_density),
+                           "accel_noise_density": json_safe(p_used.accel_noise_density),
                            "tcp_accel_noise_density": p_used.tcp_accel_noise_density,
                            "per_sample_gyro_std": np.sqrt(noise.q_theta / noise.dt ** 2).tolist(),
                            "per_sample_accel_meas_std": np.sqrt(noise.r_f).tolist()},
@@ -686,14 +687,6 @@ def _info(p, p_used, static, noise: FilterNoise, extra: dict) -> dict:
         info["static_noise_estimate"] = static
     info.update(extra)
     return info
-
-
-def _jsonable(v):
-    if isinstance(v, dict):
-        return {k: _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (tuple, list)):
-        return [_jsonable(x) for x in v]
-    return v
 
 
 def _consider_var(p: EkfParams, theta, L):

@@ -25,11 +25,12 @@ are passed through unchanged to their owners, who validate them.
 """
 from __future__ import annotations
 
-import tomllib
+
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 from tcpest.errors import ConfigError
+from tcpest.tomlfile import read_toml
 
 Gain = float | tuple[float, ...]
 
@@ -181,14 +182,7 @@ def load_params(path: str | Path | None) -> dict[str, dict]:
     """
     if path is None:
         return {}
-    p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"{p}: params file not found; pass an existing TOML file with --params")
-    try:
-        data = tomllib.loads(p.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{p}: not a valid TOML params file ({exc})") from None
-    return check_params(data, str(p))
+    return check_params(read_toml(path, "params", "--params"), str(Path(path)))
 
 
 def check_params(data: dict, source: str = "<params>") -> dict[str, dict]:

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import glob
 import json
-import math
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -21,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tcpest.jsonsafe import json_safe
 from tcpest.errors import OutputExistsError, UsageError
 
 LOG_SUFFIXES = (".csv", ".mcap")
@@ -134,19 +134,11 @@ def run_batch(spec: str, out: str | Path, *, jobs: int = 1, boom: str | None = N
                     progress(len(records))
     recs = [records[i] for i in range(len(tasks))]
     write_text_atomic(out / "index.ndjson",
-                      "".join(json.dumps(_clean(r), sort_keys=False) + "\n" for r in recs), force=True)
+                      "".join(json.dumps(json_safe(r), sort_keys=False) + "\n" for r in recs), force=True)
     write_summary(out, recs, force=True)
     return recs
 
 
-def _clean(o):
-    if isinstance(o, dict):
-        return {k: _clean(v) for k, v in o.items()}
-    if isinstance(o, list):
-        return [_clean(v) for v in o]
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    return o
 
 
 def _errors_of(run_dir: Path) -> tuple[dict[str, np.ndarray], str]:

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tcpest.jsonsafe import json_safe
 from tcpest.errors import UsageError
 
 #: Field metrics of a run without truth (per pipeline, TCP height in m, after the warm-up).
@@ -147,13 +148,7 @@ def to_text(cmp: dict) -> str:
 
 def to_json(cmp: dict) -> str:
     """JSON text of a comparison (NaN/inf as null)."""
-    def clean(o):
-        if isinstance(o, dict):
-            return {k: clean(v) for k, v in o.items()}
-        if isinstance(o, list):
-            return [clean(v) for v in o]
-        return None if isinstance(o, float) and not math.isfinite(o) else o
-    return json.dumps(clean(cmp), indent=2, allow_nan=False, default=str) + "\n"
+    return json.dumps(json_safe(cmp), indent=2, allow_nan=False, default=str) + "\n"
 
 
 def boxplot_png(run_dirs, loaded, labels) -> bytes | None:

@@ -19,11 +19,13 @@ import fnmatch
 import hashlib
 import json
 import math
-import tomllib
+
 from dataclasses import dataclass
 from pathlib import Path
 
+from tcpest.jsonsafe import json_safe
 from tcpest.errors import ConfigError, UsageError
+from tcpest.tomlfile import read_toml
 
 BASELINE_FORMAT = "tcpest-regress-baseline"
 LOWER_IS_BETTER = ("rmse", "mae", "max_abs", "p95_abs", "p99_abs", "std", "rms_diff_ref")
@@ -77,12 +79,7 @@ def load_tolerances(path: str | Path | None) -> list[tuple[str, Tolerance]]:
     if path is None:
         return rules
     p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"{p}: tolerances file not found; pass an existing TOML file")
-    try:
-        data = tomllib.loads(p.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{p}: not a valid TOML tolerances file ({exc})") from None
+    data = read_toml(p, "tolerances")
     table = data.get("tolerances")
     if not isinstance(table, dict):
         raise ConfigError(f"{p}: missing table [tolerances] (keys: metric globs or 'default')")
@@ -245,22 +242,13 @@ def regress(logs, baseline_path, boom, pipelines, warmup=20.0, tolerances=None, 
         doc = {"format": BASELINE_FORMAT, "version": 1, "created": summary["date"],
                "tcpest_version": __version__, "pipelines": list(pipelines), "warmup": warmup,
                "boom": getattr(boom, "source", ""), "logs": logs_out}
-        write_text_atomic(bpath, json.dumps(_clean(doc), indent=1) + "\n", force=True)
+        write_text_atomic(bpath, json.dumps(json_safe(doc), indent=1) + "\n", force=True)
         summary["updated_baseline"] = True
     summary["exit_code"] = 1 if errors else (3 if regressions and not update else 0)
     summary["status"] = {0: "ok", 1: "error", 3: "regression"}[summary["exit_code"]]
-    return _clean(summary)
+    return json_safe(summary)
 
 
-def _clean(o):
-    """JSON-safe copy: NaN/inf -> None."""
-    if isinstance(o, dict):
-        return {k: _clean(v) for k, v in o.items()}
-    if isinstance(o, list):
-        return [_clean(v) for v in o]
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    return o
 
 
 def format_table(summary: dict, show_all: bool = False) -> str:

@@ -16,11 +16,12 @@ paper: a few cm of dynamic TCP error are acceptable (section 5), ~5 cm is "consi
 from __future__ import annotations
 
 import math
-import tomllib
+
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from tcpest.errors import ConfigError
+from tcpest.tomlfile import read_toml
 
 
 @dataclass(frozen=True)
@@ -51,12 +52,7 @@ def load_thresholds(path: str | Path | None) -> Thresholds:
     if path is None:
         return Thresholds()
     p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"{p}: thresholds file not found; pass an existing TOML file")
-    try:
-        data = tomllib.loads(p.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{p}: not a valid TOML thresholds file ({exc})") from None
+    data = read_toml(p, "thresholds")
     table = data.get("thresholds", data)
     if not isinstance(table, dict):
         raise ConfigError(f"{p}: [thresholds] must be a table")
