@@ -44,7 +44,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from scipy.integrate import OdeSolver
 from scipy.integrate._ivp.base import DenseOutput
-from scipy.linalg import lu_factor, lu_solve
+from scipy.linalg.lapack import dgetrf, dgetrs
 
 from tcpest.errors import ConfigError
 
@@ -311,10 +311,12 @@ class Ros2(OdeSolver):
     ``cache`` across steps and solve_ivp calls and refreshed every ``refresh`` steps, so the
     stiff, strongly damped high modes and the pressure dynamics cost two f evaluations per step.
     With ``extrapolate`` each step is one h step and two h/2 steps combined by Richardson
-    extrapolation, (4 y_{h/2} - y_h) / 3: third order, still L-stable (R(inf) = 0), 6 f per step.
-    Use a subclass from :func:`ros2_method` (its own cache) as ``solve_ivp(method=...)``. Meant
-    for autonomous right-hand sides (the driver holds u and F_d over each call): an explicit time
-    dependence is not in the Jacobian and costs an order.
+    extrapolation, (4 y_{h/2} - y_h) / 3: third order, still L-stable (R(inf) = 0), 5 f per step
+    (the h and the first h/2 step share f(y)).
+    Use a subclass from :func:`ros2_method` (its own cache) as ``solve_ivp(method=...)``, or its
+    :meth:`integrate` (the same steps without solve_ivp's per-call setup; the simulation driver's
+    path). Meant for autonomous right-hand sides (the driver holds u and F_d over each call): an
+    explicit time dependence is not in the Jacobian and costs an order.
     """
 
     gamma = 1.0 + 1.0 / math.sqrt(2.0)
@@ -325,43 +327,73 @@ class Ros2(OdeSolver):
 
     def __init__(self, fun, t0, y0, t_bound, vectorized=False, **extraneous):
         super().__init__(fun, t0, y0, t_bound, vectorized)
-        span = abs(t_bound - t0)
-        n_steps = max(1, math.ceil(span / self.h_max - 1e-9))
-        self.h = (t_bound - t0) / n_steps
+        self.h = (t_bound - t0) / self.n_steps(t0, t_bound)
         self.t_old = None
 
-    def _lu(self, t, y, f0, h):
-        c = self.cache
-        if c.get("jac") is None or c["n"] != y.size or c["age"] >= self.refresh:
+    @classmethod
+    def n_steps(cls, t0, t_bound) -> int:
+        """Number of equal steps of at most h_max covering [t0, t_bound]."""
+        return max(1, math.ceil(abs(t_bound - t0) / cls.h_max - 1e-9))
+
+    @classmethod
+    def _lu(cls, fun, t, y, f0, h):
+        """LU factors (getrf) of I - g h J, J refreshed every ``refresh`` steps."""
+        c = cls.cache
+        if c.get("jac") is None or c["n"] != y.size or c["age"] >= cls.refresh:
             n = y.size
             jac = np.empty((n, n))
             eps = 1e-7 * np.maximum(1.0, np.abs(y))
             for k in range(n):
                 yk = y.copy()
                 yk[k] += eps[k]
-                jac[:, k] = (self.fun(t, yk) - f0) / eps[k]
-            self.njev += 1
-            c.update(jac=jac, n=n, age=0, lu={})
-        if h not in c["lu"]:
-            self.nlu += 1
-            c["lu"][h] = lu_factor(np.eye(y.size) - self.gamma * h * c["jac"], check_finite=False)
-        return c["lu"][h]
+                jac[:, k] = (fun(t, yk) - f0) / eps[k]
+            c.update(jac=jac, n=n, age=0, lu={}, njev=c.get("njev", 0) + 1)
+        lu = c["lu"].get(h)
+        if lu is None:
+            a = np.eye(y.size) - cls.gamma * h * c["jac"]
+            lu_piv = dgetrf(a, overwrite_a=True)
+            lu = c["lu"][h] = lu_piv[:2]
+            c["nlu"] = c.get("nlu", 0) + 1
+        return lu
 
-    def _ros2(self, t, y, h, f0=None):
-        f0 = self.fun(t, y) if f0 is None else f0
-        lu = self._lu(t, y, f0, h)
-        k1 = lu_solve(lu, f0, check_finite=False)
-        k2 = lu_solve(lu, self.fun(t + h, y + h * k1) - 2.0 * k1, check_finite=False)
+    @classmethod
+    def _ros2(cls, fun, t, y, h, f0):
+        lu, piv = cls._lu(fun, t, y, f0, h)
+        k1 = dgetrs(lu, piv, f0)[0]
+        k2 = dgetrs(lu, piv, fun(t + h, y + h * k1) - 2.0 * k1, overwrite_b=True)[0]
         return y + h * (1.5 * k1 + 0.5 * k2)
+
+    @classmethod
+    def advance(cls, fun, t, y, h):
+        """One (extrapolated) step of size h from (t, y); y is not modified."""
+        f0 = fun(t, y)
+        y_new = cls._ros2(fun, t, y, h, f0)
+        if cls.extrapolate:
+            h2 = h / 2
+            y_mid = cls._ros2(fun, t, y, h2, f0)
+            y_half = cls._ros2(fun, t + h2, y_mid, h2, fun(t + h2, y_mid))
+            y_new = (4.0 * y_half - y_new) / 3.0
+        cls.cache["age"] += 1
+        return y_new
+
+    @classmethod
+    def integrate(cls, fun, t0, t_bound, y0, args=()):
+        """y(t_bound) from y(t0) = y0 by the steps a solve_ivp call takes; fun(t, y, *args)."""
+        f = (lambda t, y: fun(t, y, *args)) if args else fun
+        n = cls.n_steps(t0, t_bound)
+        h = (t_bound - t0) / n
+        y = np.asarray(y0, dtype=float)
+        for i in range(n):
+            y = cls.advance(f, t0 + i * h, y, h)
+        return y
 
     def _step_impl(self):
         t, y, h = self.t, self.y, self.h
-        f0 = self.fun(t, y)
-        y_new = self._ros2(t, y, h, f0)
-        if self.extrapolate:
-            y_half = self._ros2(t + h / 2, self._ros2(t, y, h / 2, f0), h / 2)
-            y_new = (4.0 * y_half - y_new) / 3.0
-        self.cache["age"] += 1
+        c = self.cache
+        n_jac, n_lu = c.get("njev", 0), c.get("nlu", 0)
+        y_new = self.advance(self.fun, t, y, h)
+        self.njev += c["njev"] - n_jac
+        self.nlu += c["nlu"] - n_lu
         self.t_old, self.y_old = t, y
         self.y = y_new
         self.t = t + h

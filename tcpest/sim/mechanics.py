@@ -141,6 +141,8 @@ class BoomModel:
         self._CaW = LwT @ self._Ca
         self._gB = np.linalg.solve(Lw, self.gm)
         self._wB = np.linalg.solve(Lw, self._wtip)
+        # v = CaW g + gB - F_d wB as one product with g extended by (1, F_d), see _terms_qq
+        self._CaW1 = np.column_stack([self._CaW, self._gB, -self._wB])
         self._KD = np.concatenate([self.K, np.zeros_like(self.K)], axis=1)
         # Rayleigh damping D = alpha M_hh(q_ref) + beta K_hh, M_hh of the straight boom (phi = 0)
         self.D = np.zeros((n_q, n_q))
@@ -166,21 +168,23 @@ class BoomModel:
         f, g = self._features_qq(np.concatenate((q, qd)))
         return self.A @ q, self.A @ qd, f, g
 
-    def _features_qq(self, qq):
+    def _features_qq(self, qq, tail=()):
         """Trigonometric features: J and P are linear in f, (dJ/dt) qd is linear in g.
 
         With T = (c, c, s, s) (c_i, s_i = cos, sin alpha_i, each block N long) and
         H = (h^b, h^o, h^b, h^o): f = (T, H T) and g = (ad^2 T, hd ad T, H ad^2 T); duplicated
-        columns get their weight split by the least-squares map, which stays exact.
+        columns get their weight split by the least-squares map, which stays exact. ``tail``
+        is appended to g (the constant inputs (1, F_d) of the extended map ``_CaW1``).
         """
         N = self.n
         r = self._A4 @ qq  # (alpha x4, ad x4, H, Hd)
         T = np.cos(r[:4 * N] + self._off4)
         ad = r[4 * N:8 * N]
         H = r[8 * N:12 * N]
-        ad2T = ad * ad * T
+        adT = ad * T
+        ad2T = ad * adT
         f = np.concatenate((T, H * T))
-        g = np.concatenate((ad2T, r[12 * N:] * ad * T, H * ad2T))
+        g = np.concatenate((ad2T, r[12 * N:] * adT, H * ad2T, tail))
         return f, g
 
     def _build_maps(self, seed: int = 12345):
@@ -263,16 +267,24 @@ class BoomModel:
         """(M, bias): bias = c + D qd + g + K q - Q_d (everything but the joint torques).
 
         With W = Lw Lw^T folded into the maps, B = Lw^T J: M = B^T B and
-        c + g - Q_d = B^T (Lw^T (dJ/dt) qd + Lw^-1 (g_m - F_d w_tip)), one product each.
+        c + g - Q_d = B^T (Lw^T (dJ/dt) qd + Lw^-1 (g_m - F_d w_tip)), one product each
+        (Q_d of eq. 13 by the F_d column of ``_CaW1``).
         """
-        qq = np.concatenate((q, qd))
-        f, g = self._features_qq(qq)
+        return self._terms_qq(np.concatenate((q, qd)), F_d)
+
+    def _terms_qq(self, qq, F_d=0.0):
+        """:meth:`_terms` from qq = [q; qd] (the simulator's hot path)."""
+        f, g1 = self._features_qq(qq, (1.0, F_d))
         B = (self._CB @ f).reshape(-1, self.n_q)
-        v = self._CaW @ g + self._gB
-        if F_d:
-            v = v - F_d * self._wB  # Q_d of eq. (13)
         Bt = B.T
-        return Bt @ B, Bt @ v + self._KD @ qq
+        return Bt @ B, Bt @ (self._CaW1 @ g1) + self._KD @ qq
+
+    def accelerations_torque_qq(self, qq, tau_joint, F_d=0.0) -> np.ndarray:
+        """:meth:`accelerations_torque` from qq = [q; qd] (one call less per evaluation)."""
+        M, bias = self._terms_qq(qq, F_d)
+        rhs = -bias
+        rhs[:self.n] += tau_joint
+        return _solve_pd(M, rhs)
 
     def mass_matrix(self, q) -> np.ndarray:
         """M(q), (n_q, n_q)."""
@@ -288,10 +300,7 @@ class BoomModel:
 
     def accelerations_torque(self, q, qd, tau_joint, F_d=0.0) -> np.ndarray:
         """qdd with the joints as DOF driven by generalised joint torques tau (N m), eq. (12)."""
-        M, bias = self._terms(q, qd, F_d)
-        rhs = -bias
-        rhs[:self.n] += tau_joint
-        return _solve_pd(M, rhs)
+        return self.accelerations_torque_qq(np.concatenate((q, qd)), tau_joint, F_d)
 
     def accelerations_prescribed(self, q, qd, phi_dd, F_d=0.0) -> np.ndarray:
         """qdd with prescribed joint accelerations phi_dd (ideal velocity servo)."""

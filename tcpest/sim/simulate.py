@@ -253,16 +253,24 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
     dist = params.disturbance
     method = method or getattr(act, "method", "LSODA")
     substeps = 0
+    # a fixed-step solver class with its own loop (hydraulics.Ros2) skips solve_ivp's setup
+    integrate = getattr(method, "integrate", None)
     if method == "rk4":
         substeps = params.substeps or _rk4_substeps(model, q, dt, getattr(act, "k", None))
 
     def accel(q, qd, xa, u, F):
         return state_accelerations(model, act, q, qd, xa, u, F)
 
-    def f_ivp(_t, x, u, F):
-        qdd, dxa, _ = state_accelerations(model, act, x[:n_q], x[n_q:2 * n_q], x[2 * n_q:], u, F,
-                                          False)
-        return np.concatenate((x[n_q:2 * n_q], qdd, dxa))
+    if prescribed:
+        def f_ivp(_t, x, u, F):
+            qdd, dxa, _ = state_accelerations(model, act, x[:n_q], x[n_q:2 * n_q], x[2 * n_q:],
+                                              u, F, False)
+            return np.concatenate((x[n_q:2 * n_q], qdd, dxa))
+    else:
+        def f_ivp(_t, x, u, F):  # state_accelerations for torque actuators, fewer calls
+            qd = x[n_q:2 * n_q]
+            dxa, tau = act.derivatives(x[2 * n_q:], x[:n_q], qd, u)
+            return np.concatenate((qd, model.accelerations_torque_qq(x[:2 * n_q], tau, F), dxa))
 
     out = {k: np.empty((n, m)) for k, m in
            (("q", n_q), ("qd", n_q), ("qdd", n_q), ("xa", n_a), ("u", N), ("tau", N))}
@@ -299,7 +307,10 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
         if y_meas is not None:
             y_used[k] = y_meas
         for name, val in act.outputs(xa, q, qd).items():
-            extra_out.setdefault(name, np.full(n, np.nan))[k] = val
+            col = extra_out.get(name)
+            if col is None:
+                col = extra_out[name] = np.full(n, np.nan)
+            col[k] = val
         if progress is not None and k % 100 == 0:
             progress(t)
         if k == n - 1:
@@ -313,6 +324,8 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
                 k3 = f_ivp(0, x + 0.5 * h * k2, u, F)
                 k4 = f_ivp(0, x + h * k3, u, F)
                 x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        elif integrate is not None:
+            x = integrate(f_ivp, t, t + dt, x, (u, F))
         else:
             from scipy.integrate import solve_ivp
             sol = solve_ivp(f_ivp, (t, t + dt), x, method=method, rtol=params.rtol,
