@@ -361,7 +361,11 @@ class Ros2(OdeSolver):
         lu, piv = cls._lu(fun, t, y, f0, h)
         k1 = dgetrs(lu, piv, f0)[0]
         k2 = dgetrs(lu, piv, fun(t + h, y + h * k1) - 2.0 * k1, overwrite_b=True)[0]
-        return y + h * (1.5 * k1 + 0.5 * k2)
+        k2 *= 0.5 * h  # y+ = y + 1.5 h k1 + 0.5 h k2
+        k2 += y
+        k1 *= 1.5 * h
+        k2 += k1
+        return k2
 
     @classmethod
     def advance(cls, fun, t, y, h):
@@ -448,11 +452,15 @@ class HydraulicActuators:
         self._sc_s_c2 = self.sc_s / self.c ** 2
         self._cav1, self._cav2 = self.c * self.av1, self.c * self.av2
         link = self.link
-        self._scalars = (p.p_s, p.p_t, p.beta, p.dp_reg ** 2, p.tau_v, p.t_load, p.v_coulomb)
+        # per-step constants of derivatives(), folded with the state scales P_SCALE, F_SCALE
+        self._scalars = (p.p_s, p.p_t, p.dp_reg ** 2, 1.0 / p.tau_v, p.beta / P_SCALE)
         self._joint_constants = [tuple(float(v) for v in row) for row in zip(
-            self.a1, self.a2, link._ab, link._a2b2, link.gamma0, link.closed_length, self.v01,
-            self.v02, self._cav1, self._cav2, self.f_ext, self.f_ret, self._sc_s_c2,
-            np.full(n, self._sc_reg2), self.d_v, self.f_c)]
+            self.a1, self.a2, link._ab, link._a2b2, link.gamma0, link.closed_length,
+            self.v01 / self.a1, self.v02 / self.a2, self.f_ext, self.f_ret,
+            self._sc_s_c2, np.full(n, self._sc_reg2), self.d_v, self.f_c,
+            self._cav1 / self.a1,
+            self._cav2 / self.a2, np.full(n, 1.0 / p.v_coulomb),
+            np.full(n, 1.0 / (p.t_load * F_SCALE)))]
         #: recommended integrator for the driver's solve_ivp: extrapolated ROS2, 5 ms steps
         self.method = ros2_method()
 
@@ -537,12 +545,11 @@ class HydraulicActuators:
         phi = q[:n].tolist()
         phid = qd[:n].tolist()
         u = u_cmd.tolist() if isinstance(u_cmd, np.ndarray) else list(u_cmd)
-        ps, pt, beta, dpr2, tau_v, t_load, v_c_fr = self._scalars
-        out = [0.0] * (4 * n)
-        tau = [0.0] * n
+        ps, pt, dpr2, inv_tau_v, bs = self._scalars
+        dp1, dp2, dsv, dff, tau = [], [], [], [], []
         sqrt, cos, sin, tanh = math.sqrt, math.cos, math.sin, math.tanh
-        for i, (a1, a2, ab, a2b2, g0, lc, v01, v02, cav1, cav2, fe, fr, sck, reg2, dv, fc) \
-                in enumerate(self._joint_constants):
+        for i, (a1, a2, ab, a2b2, g0, lc, l01, l02, fe, fr, sck, reg2, dv, fc,
+                ka1, ka2, inv_vc, inv_tl) in enumerate(self._joint_constants):
             p1, p2 = x[i] * P_SCALE, x[n + i] * P_SCALE
             s_v, f_f = x[2 * n + i], x[3 * n + i] * F_SCALE
             g = g0 + phi[i]
@@ -550,27 +557,27 @@ class HydraulicActuators:
             jac = ab * sin(g) / ell  # df/dphi, eq. (12)
             s_p = ell - lc  # eq. (11)
             v_p = jac * phid[i]
-            # valve flows, eq. (17), regularised square roots
+            # valve flows, eq. (17), regularised square roots (divided by A1, A2 below)
             if s_v >= 0.0:
                 d1, d2 = ps - p1, p2 - pt
             else:
                 d1, d2 = p1 - pt, ps - p2
-            q1 = cav1 * s_v * d1 / sqrt(sqrt(d1 * d1 + dpr2))
-            q2 = cav2 * s_v * d2 / sqrt(sqrt(d2 * d2 + dpr2))
-            # chamber pressures, eq. (16)
-            out[i] = beta / (v01 + a1 * s_p) * (q1 - a1 * v_p) / P_SCALE
-            out[n + i] = beta / (v02 - a2 * s_p) * (a2 * v_p - q2) / P_SCALE
+            # chamber pressures, eq. (16): beta / V1 (q1 - A1 v_p), beta / V2 (A2 v_p - q2) in bar/s
+            # with V1 = A1 (V01/A1 + s_p), V2 = A2 (V02/A2 - s_p)
+            dp1.append(bs * (ka1 * s_v * d1 / sqrt(sqrt(d1 * d1 + dpr2)) - v_p) / (l01 + s_p))
+            dp2.append(bs * (v_p - ka2 * s_v * d2 / sqrt(sqrt(d2 * d2 + dpr2))) / (l02 - s_p))
             # servo compensation and spool lag
             v_d = jac * u[i]
             m = fe - f_f if v_d >= 0.0 else f_f - fr
             m = 0.5 * (m + sqrt(m * m + reg2))
-            s_cmd = min(1.0, max(-1.0, v_d * sqrt(sck / m)))
-            out[2 * n + i] = (s_cmd - s_v) / tau_v
+            s_cmd = v_d * sqrt(sck / m)
+            s_cmd = 1.0 if s_cmd > 1.0 else (-1.0 if s_cmd < -1.0 else s_cmd)
+            dsv.append((s_cmd - s_v) * inv_tau_v)
             f_l = p1 * a1 - p2 * a2
-            out[3 * n + i] = (f_l - f_f) / t_load / F_SCALE
+            dff.append((f_l - f_f) * inv_tl)
             # cylinder force with friction, eq. (18), and joint torque, eq. (12)
-            tau[i] = (f_l - dv * v_p - fc * tanh(v_p / v_c_fr)) * jac
-        return np.array(out), np.array(tau)
+            tau.append((f_l - dv * v_p - fc * tanh(v_p * inv_vc)) * jac)
+        return np.array(dp1 + dp2 + dsv + dff), np.array(tau)
 
     def energy(self, x_act, q) -> float:
         """Hydraulic stored energy in J, sum of V (beta (exp(p/beta) - 1) - p) over chambers."""
