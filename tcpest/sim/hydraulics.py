@@ -461,6 +461,9 @@ class HydraulicActuators:
             self._cav1 / self.a1,
             self._cav2 / self.a2, np.full(n, 1.0 / p.v_coulomb),
             np.full(n, 1.0 / (p.t_load * F_SCALE)))]
+        self._output_names = [f"{c}_{i + 1}" for i in range(n)
+                              for c in ("p1", "p2", "s_v", "F", "s_p")]
+        self._output_order = np.arange(5 * n).reshape(5, n).T.ravel()  # channel-major -> joint
         #: recommended integrator for the driver's solve_ivp: extrapolated ROS2, 5 ms steps
         self.method = ros2_method()
 
@@ -604,17 +607,9 @@ class HydraulicActuators:
     def outputs(self, x_act, q, qd) -> dict[str, float]:
         """Channels p1_i, p2_i (Pa), s_v_i (-), F_i (N, eq. 18), s_p_i (m) for i = 1..N."""
         n = self.n
-        p1, p2, s_v, _ = self.split(np.asarray(x_act, float))
-        phi = np.asarray(q, float)[:n]
-        v_p = self.link.lever_arm(phi) * np.asarray(qd, float)[:n]
-        force = p1 * self.a1 - p2 * self.a2 - self.friction(v_p)
-        s_p = self.link.piston_position(phi)
-        out = {}
-        for i in range(n):
-            j = i + 1
-            out[f"p1_{j}"] = float(p1[i])
-            out[f"p2_{j}"] = float(p2[i])
-            out[f"s_v_{j}"] = float(s_v[i])
-            out[f"F_{j}"] = float(force[i])
-            out[f"s_p_{j}"] = float(s_p[i])
-        return out
+        x = np.asarray(x_act, float)
+        p1, p2 = x[:n] * P_SCALE, x[n:2 * n] * P_SCALE
+        s_p, jac = self.link.geometry(np.asarray(q, float)[:n])
+        force = p1 * self.a1 - p2 * self.a2 - self.friction(jac * np.asarray(qd, float)[:n])
+        values = np.concatenate((p1, p2, x[2 * n:3 * n], force, s_p))[self._output_order]
+        return dict(zip(self._output_names, values.tolist()))

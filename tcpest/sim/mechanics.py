@@ -115,7 +115,7 @@ class BoomModel:
                 hsel[k * N + i, self.h_index(i, k % 2)] = 1.0
         A4[8 * N:12 * N, :n_q] = hsel
         A4[12 * N:, n_q:] = hsel
-        self._A4 = A4
+        self._A4 = np.asfortranarray(A4)
         self._off4 = np.concatenate([np.zeros(2 * N), np.full(2 * N, -np.pi / 2)])
         self.A_tip = self.A[-1] + self.etapL[-1] @ self.E[-1]  # TCP inclination alpha_N + w_N'(L)
 
@@ -138,6 +138,10 @@ class BoomModel:
         LwT = Lw.T
         self._CB = (LwT @ self._CJ.reshape(8 * N, n_q, -1).transpose(2, 0, 1)).transpose(1, 2, 0)
         self._CB = self._CB.reshape(8 * N * n_q, -1).copy()
+        # B has structural zeros (about 40 % of its entries): map only the other rows (fewer
+        # flops, and a product small enough for OpenBLAS to keep on one thread)
+        self._B_rows = np.flatnonzero(np.any(self._CB != 0.0, axis=1))
+        self._CB_rows = np.asfortranarray(self._CB[self._B_rows])  # (column order: faster gemv)
         self._CaW = LwT @ self._Ca
         self._gB = np.linalg.solve(Lw, self.gm)
         self._wB = np.linalg.solve(Lw, self._wtip)
@@ -275,7 +279,9 @@ class BoomModel:
     def _terms_qq(self, qq, F_d=0.0):
         """:meth:`_terms` from qq = [q; qd] (the simulator's hot path)."""
         f, g1 = self._features_qq(qq, (1.0, F_d))
-        B = (self._CB @ f).reshape(-1, self.n_q)
+        B = np.zeros(self._CB.shape[0])
+        B[self._B_rows] = self._CB_rows @ f
+        B = B.reshape(-1, self.n_q)
         Bt = B.T
         return Bt @ B, Bt @ (self._CaW1 @ g1) + self._KD @ qq
 
