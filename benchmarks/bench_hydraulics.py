@@ -1,9 +1,10 @@
 """Hydraulic actuators: speed, solver accuracy, eigenfrequencies and static pressures.
 
-Run: python benchmarks/bench_hydraulics.py [--duration S] [--accuracy-seconds S]
+Run: python benchmarks/bench_hydraulics.py [--duration S] [--accuracy-seconds S] [--repeat N]
 
 1. 60 s of paper-pose1, damping+pd, realistic sensors: real-time factor (CPU time) with
-   hydraulic actuators (default solver: extrapolated ROS2, 5 ms) beside the ideal servo.
+   hydraulic actuators (default solver: extrapolated ROS2, 5 ms) beside the ideal servo;
+   with --repeat N the run with the least CPU time of N (the machine is shared).
 2. Solver accuracy on the first --accuracy-seconds: default solver and LSODA at the driver's
    tolerances against LSODA at rtol 1e-8 (TCP height, TCP accelerometer raw and 0-5 Hz).
 3. First eigenfrequencies of both paper poses, locked joints vs the oil-column stiffness, and
@@ -39,6 +40,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--accuracy-seconds", type=float, default=10.0)
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="runs per speed row; the one with the least CPU time is reported")
     args = ap.parse_args(argv)
     boom = load_boom(None)
     params = replace(sim_params_for_boom(boom), sensors=REALISTIC_SENSORS)
@@ -46,7 +49,8 @@ def main(argv=None):
     print("| actuators | simulated s | integrator | wall s | CPU s | real-time factor (CPU) |")
     print("|-----------|-------------|------------|--------|-------|------------------------|")
     for act in ("ideal", "hydraulic"):
-        out, wall, cpu = run(boom, act, args.duration, params)
+        out, wall, cpu = min((run(boom, act, args.duration, params)
+                              for _ in range(max(1, args.repeat))), key=lambda r: r[2])
         integ = out.log.meta.attrs["integrator"]
         integ = integ if isinstance(integ, str) else getattr(integ, "__name__", str(integ))
         print(f"| {act} | {args.duration:g} | {integ} | {wall:.2f} | {cpu:.2f} | "
