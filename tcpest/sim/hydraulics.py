@@ -31,7 +31,8 @@ phi_i. Model, all SI unless noted (the README section "Hydraulic actuators" docu
   friction (p^2 V / (2 beta) is its first-order term only).
 - Integration: the coupled system is stiff (oil columns against strongly damped high Ritz modes,
   |lambda| up to ~2600 1/s); `HydraulicActuators.method` is a fixed-step extrapolated ROS2
-  W-method (`Ros2`) with a cached Jacobian, which solve_ivp accepts as ``method``.
+  W-method (`Ros2`) with a cached Jacobian, which solve_ivp accepts as ``method``; the driver
+  calls its ``integrate`` (the same steps without solve_ivp).
 
 State ``x_act = [p1 (N, bar), p2 (N, bar), s_v (N, normalised), F_f (N, 100 kN)]``; pressures
 and force are scaled so that all states have order-one magnitudes for the integrator.
@@ -464,7 +465,7 @@ class HydraulicActuators:
         self._output_names = [f"{c}_{i + 1}" for i in range(n)
                               for c in ("p1", "p2", "s_v", "F", "s_p")]
         self._output_order = np.arange(5 * n).reshape(5, n).T.ravel()  # channel-major -> joint
-        #: recommended integrator for the driver's solve_ivp: extrapolated ROS2, 5 ms steps
+        #: recommended integrator for the driver: extrapolated ROS2, 5 ms steps
         self.method = ros2_method()
 
     # -- pieces of the model ------------------------------------------------------------------

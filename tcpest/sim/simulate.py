@@ -9,7 +9,10 @@ pumping force F_d(t_k) held (zero-order hold). Integration:
   ``SimParams.substeps`` steps per sample (0 = automatic: the smallest count with
   h * omega_max <= 2 for the highest locked mode, inside RK4's stability bound 2.78);
 - torque actuators ("hydraulic"): scipy ``solve_ivp`` per sample interval with the actuator's
-  method (e.g. "LSODA", stiff pressure dynamics) and ``SimParams.rtol/atol``.
+  method (e.g. "LSODA", stiff pressure dynamics) and ``SimParams.rtol/atol``; a fixed-step
+  method class with an ``integrate`` classmethod (:class:`tcpest.sim.hydraulics.Ros2`, the
+  hydraulic default) runs its own steps instead, the same steps without solve_ivp's per-call
+  setup.
 
 Deterministic for a seed (the noise generator is seeded, the integration is fixed).
 """
