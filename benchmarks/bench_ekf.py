@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import resource
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -24,17 +23,9 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent / "tests"))
 
+from timing import best_cpu  # noqa: E402
+
 NAMES = ("ekf_attitude", "ekf", "ekf_rts")
-
-
-def cpu(fn, repeat=1):
-    """Best process CPU time of ``repeat`` calls, and the last result."""
-    best, out = float("inf"), None
-    for _ in range(repeat):
-        t0 = time.process_time()
-        out = fn()
-        best = min(best, time.process_time() - t0)
-    return best, out
 
 
 def main(argv=None) -> int:
@@ -64,8 +55,8 @@ def main(argv=None) -> int:
     total_fast = total_ref = 0.0
     for name in NAMES:
         fn = get_pipeline(name)
-        t_fast, res = cpu(lambda: fn(log, boom, {"implementation": "fast"}), args.repeat)
-        t_ref_slice, ref = cpu(lambda: fn(ref_log, boom, {"implementation": "filterpy"}))
+        t_fast, res = best_cpu(lambda: fn(log, boom, {"implementation": "fast"}), args.repeat)
+        t_ref_slice, ref = best_cpu(lambda: fn(ref_log, boom, {"implementation": "filterpy"}))
         fast_slice = fn(ref_log, boom, {"implementation": "fast"})
         t_ref = t_ref_slice * n / n_ref
         diff = max(float(np.max(np.abs(fast_slice.y_tcp - ref.y_tcp))),

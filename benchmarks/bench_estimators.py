@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -24,16 +23,10 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent / "tests"))
+sys.path.insert(0, str(HERE.parent / "tests" / "estimate"))
 
-
-def best_of(fn, repeat):
-    """Best process CPU time of ``repeat`` calls (robust on a shared, loaded machine)."""
-    best, out = float("inf"), None
-    for _ in range(repeat):
-        t0 = time.process_time()
-        out = fn()
-        best = min(best, time.process_time() - t0)
-    return best, out
+from test_complementary import hand_tustin_first_order  # noqa: E402  the tests' reference Tustin coefficients
+from timing import best_cpu  # noqa: E402
 
 
 # ---- plain per-sample reference loops (the equations, no numpy) --------------------------
@@ -67,19 +60,9 @@ def loop_kinematics(theta, L, h0):
     return xs, ys
 
 
-def _tustin(kind, w, T):
-    k = 1 + w * T / 2
-    a1 = -(1 - w * T / 2) / k
-    if kind == "lp":
-        return w * T / 2 / k, w * T / 2 / k, a1
-    if kind == "int":
-        return T / 2 / k, T / 2 / k, a1
-    return 1 / k, -1 / k, a1
-
-
 def loop_cf(y_kin, fx, fz, theta_T, T, w_cf=0.5, w_a=0.2):
     g = 9.81
-    c_k, c_1, c_2 = _tustin("lp", w_cf, T), _tustin("int", w_a, T), _tustin("int", w_cf, T)
+    c_k, c_1, c_2 = hand_tustin_first_order("lp", w_cf, T), hand_tustin_first_order("int", w_a, T), hand_tustin_first_order("int", w_cf, T)
     out = []
     a0 = fx[0] * math.sin(theta_T[0]) + fz[0] * math.cos(theta_T[0]) - g
     xk, yk = y_kin[0], y_kin[0]
@@ -97,7 +80,7 @@ def loop_cf(y_kin, fx, fz, theta_T, T, w_cf=0.5, w_a=0.2):
 
 def loop_cf3(y_kin, fx, fz, theta_T, T, w=0.2):
     g = 9.81
-    hp, it = _tustin("hp", w, T), _tustin("int", w, T)
+    hp, it = hand_tustin_first_order("hp", w, T), hand_tustin_first_order("int", w, T)
 
     def stage(c, dc):
         state = {}
@@ -142,22 +125,22 @@ def main(argv=None):
     ingest = {}
     log = None
     for fmt in ("ros2", "json", "csv"):
-        ingest[fmt], lg = best_of(lambda: read_log(paths[fmt], boom), 1)
+        ingest[fmt], lg = best_cpu(lambda: read_log(paths[fmt], boom), 1)
         log = lg if fmt == "csv" else log
     n, dt, fs = log.n_samples, log.dt, log.fs
     L, h0 = boom.segment_lengths, boom.base_height
 
     # ---- vectorised stages ----
     stages = {}
-    stages["accel"], theta_a = best_of(lambda: accel_inclination(log.f_xi, log.f_zeta), args.repeat)
-    stages["observer"], (theta_hat, _) = best_of(
+    stages["accel"], theta_a = best_cpu(lambda: accel_inclination(log.f_xi, log.f_zeta), args.repeat)
+    stages["observer"], (theta_hat, _) = best_cpu(
         lambda: observe_segments(theta_a, log.omega, dt, ObserverParams()), args.repeat)
-    stages["kinematics"], (x_kin, y_kin) = best_of(lambda: rigid_body_tcp(theta_hat, L, h0), args.repeat)
+    stages["kinematics"], (x_kin, y_kin) = best_cpu(lambda: rigid_body_tcp(theta_hat, L, h0), args.repeat)
     theta_T = np.ascontiguousarray(theta_hat[:, -1])  # noqa: F841 (used in the stages below)
     cf_f, cf3_f = cf_filters(fs), cf3_filters(fs)
-    stages["cf"], y_cf = best_of(lambda: combine(
+    stages["cf"], y_cf = best_cpu(lambda: combine(
         y_kin, vertical_acceleration(log.tcp_f_xi, log.tcp_f_zeta, theta_T), cf_f), args.repeat)
-    stages["cf3"], y_cf3 = best_of(lambda: combine(
+    stages["cf3"], y_cf3 = best_cpu(lambda: combine(
         y_kin, vertical_acceleration(log.tcp_f_xi, log.tcp_f_zeta, theta_T), cf3_f), args.repeat)
 
     # ---- per-sample loops on a slice, extrapolated ----
@@ -179,7 +162,7 @@ def main(argv=None):
             "cf3": (lambda: loop_cf3(A["yk"], A["tfx"], A["tfz"], A["tT"], dt), y_cf3[:m]),
         }
         for k, (fn, ref) in cases.items():
-            loops[kind][k], out = best_of(fn, 3)
+            loops[kind][k], out = best_cpu(fn, 3)
             check[k] = max(check.get(k, 0.0), float(np.max(np.abs(np.asarray(out) - ref))))
     scale = n / m
 
@@ -187,11 +170,11 @@ def main(argv=None):
     from tcpest.estimate.stream import make_height_estimator
     pipes, streams = {}, {}
     for name in ("accel", "accel_lp", "observer", "cf", "cf3"):
-        pipes[name], _ = best_of(lambda: get_pipeline(name)(log, boom), args.repeat)
+        pipes[name], _ = best_cpu(lambda: get_pipeline(name)(log, boom), args.repeat)
         est = make_height_estimator(name, boom, fs)
         rows = [(log.f_xi[k], log.f_zeta[k], log.omega[k], log.tcp_f_xi[k], log.tcp_f_zeta[k])
                 for k in range(m)]
-        streams[name], _ = best_of(lambda: [est.update(*r) for r in rows], 1)
+        streams[name], _ = best_cpu(lambda: [est.update(*r) for r in rows], 1)
 
     total = sum(stages.values())
     print(f"Log: {n} samples ({n * dt / 3600:.3g} h at {fs:g} Hz), {log.n_segments} segment IMUs + "
