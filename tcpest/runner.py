@@ -12,6 +12,7 @@ import hashlib
 import json
 import platform
 import sys
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -83,6 +84,7 @@ def run_pipelines(log: SensorLog, boom: Boom, pipelines, params: dict | None = N
             continue
         results[name] = res
         used.append(name)
+        notes += _static_noise_notes(name, res.info)
     if not results:
         raise EstimatorError(f"{log.meta.source}: no pipeline could run on this log "
                              f"({'; '.join(notes)})")
@@ -95,6 +97,25 @@ def run_pipelines(log: SensorLog, boom: Boom, pipelines, params: dict | None = N
         metrics["parameters"] = parameters
     return RunResult(log=log, boom=boom, pipelines=used, results=results, metrics=metrics,
                      parameters=parameters, warmup=float(warmup), notes=notes)
+
+
+def _static_noise_notes(name: str, info: dict) -> list[str]:
+    """What a pipeline estimated from a static stretch (EKF ``static_noise``), as run notes;
+    a window that still moves is also a warning on stderr."""
+    est = info.get("static_noise_estimate")
+    if not est:
+        return []
+    w = est.get("window_s", [float("nan")] * 2)
+    dens = lambda key: ", ".join(f"{v:.3g}" for v in np.atleast_1d(est.get(key, [])))
+    note = (f"{name}: noise estimated from {w[0]:.1f}-{w[1]:.1f} s "
+            f"({'found automatically' if est.get('detected') else 'given range'}): gyro "
+            f"{dens('gyro_noise_density')} rad/s/sqrt(Hz), accel {dens('accel_noise_density')} "
+            "m/s^2/sqrt(Hz)")
+    out = [note]
+    if est.get("warning"):
+        warnings.warn(f"{name}: {est['warning']}", stacklevel=2)
+        out.append(f"{name}: {est['warning']}")
+    return out
 
 
 def file_sha256(path) -> str | None:

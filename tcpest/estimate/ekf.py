@@ -227,10 +227,14 @@ def estimate_static_noise(log, window: float = 5.0, time_range=None) -> dict:
     ``time_range`` (t0, t1) in s, or None: the gap-free window of ``window`` s (step window/2)
     whose summed variance of every gyro and every |f| (normalised by the default figures) is
     smallest. Returns per-sample stds, the equivalent densities (std * sqrt(dt)), the mean gyro
-    rate in the window (the gyro bias if the boom stood still) and whether it looks static.
+    rate in the window (the gyro bias if the boom stood still) and whether it looks static:
+    every std within 3x the default sensor figures of :class:`EkfParams` at the log's rate.
     """
     dt = log.dt
     N = log.n_segments
+    ref = EkfParams()
+    gyro_ref = float(np.max(ref.gyro_noise_density)) / math.sqrt(dt)  # rad/s per sample
+    acc_ref = float(np.max(ref.accel_noise_density)) / math.sqrt(dt)  # m/s^2 per sample
     if time_range is not None:
         t0, t1 = time_range
         idx = np.flatnonzero((log.t >= t0) & (log.t <= t1))
@@ -246,10 +250,10 @@ def estimate_static_noise(log, window: float = 5.0, time_range=None) -> dict:
         detected = False
     else:
         w = max(10, int(round(window / dt)))
-        chans = [log.omega[:, i] / 2.44e-3 for i in range(N)]
-        chans += [np.hypot(log.f_xi[:, i], log.f_zeta[:, i]) / 0.0172 for i in range(N)]
+        chans = [log.omega[:, i] / gyro_ref for i in range(N)]
+        chans += [np.hypot(log.f_xi[:, i], log.f_zeta[:, i]) / acc_ref for i in range(N)]
         if log.has_tcp:
-            chans.append(np.hypot(log.tcp_f_xi, log.tcp_f_zeta) / 0.0172)
+            chans.append(np.hypot(log.tcp_f_xi, log.tcp_f_zeta) / acc_ref)
         X = np.column_stack(chans)
         best = None
         for piece in log.pieces():
@@ -289,11 +293,12 @@ def estimate_static_noise(log, window: float = 5.0, time_range=None) -> dict:
         tstd = math.sqrt(0.5 * (np.nanvar(log.tcp_f_xi[sl]) + np.nanvar(log.tcp_f_zeta[sl])))
         out["tcp_accel_std"] = tstd
         out["tcp_accel_noise_density"] = tstd * math.sqrt(dt)
-    # "static" if the quietest window is within 10x the default sensor figures
-    out["static"] = bool(np.all(gyro_std < 10 * 2.44e-3) and np.all(acc_std < 10 * 0.0172))
+    # "static" if the quietest window is within 3x the default sensor figures
+    out["static"] = bool(np.all(gyro_std < 3 * gyro_ref) and np.all(acc_std < 3 * acc_ref))
     if not out["static"]:
-        out["warning"] = ("the static-noise window still moves (std > 10x the default sensor "
-                          "figures): the estimates are upper bounds of the sensor noise")
+        out["warning"] = (f"the static-noise window {out['window_s'][0]:.1f}-{out['window_s'][1]:.1f} s "
+                          "still moves (std > 3x the default sensor figures): the estimated noise "
+                          "figures are upper bounds; give a static time range with static_noise = [t0, t1]")
     return out
 
 

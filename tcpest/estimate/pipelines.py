@@ -24,7 +24,7 @@ PIPELINES: dict[str, tuple[str, str]] = {
     "cf3": ("tcpest.estimate.complementary:run_cf3",
             "exactly complementary 3rd-order filter, zero DC gain on acceleration"),
     "ekf_attitude": ("tcpest.estimate.ekf:run_ekf_attitude",
-                     "per-segment EKF (theta, gyro bias) on filterpy"),
+                     "per-segment EKF (theta, gyro bias); filterpy classes as reference"),
     "ekf": ("tcpest.estimate.ekf:run_ekf", "whole-boom EKF fusing the TCP accelerometer"),
     "ekf_rts": ("tcpest.estimate.ekf:run_ekf_rts", "offline RTS smoother over `ekf`"),
 }

@@ -155,3 +155,23 @@ def test_log_with_gap_runs_piecewise(tmp_path):
     info = json.loads((out / "run.json").read_text())
     assert len(info["log"]["gaps"]) == 1
     assert info["info"]["observer"]["pieces"] == 2 and info["info"]["cf"]["pieces"] == 2
+
+
+def test_ekf_pipelines_through_tcpest_run(tmp_path):
+    """The EKF pipelines appear in estimates.csv and metrics.json exactly like the others."""
+    import json
+
+    import pandas as pd
+    log = _write(tmp_path / "log.csv")
+    out = tmp_path / "run"
+    assert main(["run", str(log), "--pipelines", "observer,ekf_attitude,ekf,ekf_rts",
+                 "--warmup", "5", "--out", str(out), "-q"]) == 0
+    est = pd.read_csv(out / "estimates.csv")
+    for p in ("ekf_attitude", "ekf", "ekf_rts"):
+        for col in (f"y_tcp_{p}", f"x_tcp_{p}", f"theta1_{p}", f"theta4_{p}", f"bias1_{p}", f"nis_{p}"):
+            assert col in est.columns, col
+        err = est[f"y_tcp_{p}"] - est["true_y_tcp"]
+        m = json.loads((out / "metrics.json").read_text())["pipelines"][p]["y_tcp"]
+        keep = est["t"] >= est["t"].iloc[0] + 5.0
+        assert m["rmse"] == pytest.approx(float(np.sqrt(np.mean(err[keep] ** 2))), rel=1e-6)  # CSV rounding
+    assert "tcp_accel_bias_ekf" in est.columns and "tcp_accel_bias_ekf_rts" in est.columns

@@ -340,8 +340,7 @@ def test_three_sigma_on_a_simulated_flexible_boom(sim_log):
 
 def _sample_logs():
     paths = sorted((REPO / "sample_logs").glob("*.csv"))
-    if not paths:
-        return []
+    assert paths, "sample_logs/*.csv are part of the repository"
     from tcpest.io import read_log
 
     return [(p.name, read_log(p)) for p in paths]
@@ -406,6 +405,22 @@ def test_static_noise_detected_and_estimated():
     assert res.info["noise_source"] == "static stretch of the log"
     assert res.info["static_noise_estimate"]["window_s"] == est["window_s"]
     np.testing.assert_allclose(res.info["noise_used"]["gyro_noise_density"], est["gyro_noise_density"])
+
+
+def test_static_noise_of_a_pumping_log_is_not_called_static():
+    """sample_logs/pose1.csv pumps from t = 0: even its quietest window moves, so the estimate
+    must say so (and the runner passes the warning on, as a note and on stderr)."""
+    from tcpest.io import read_log
+    from tcpest.runner import run_pipelines
+    log = read_log(REPO / "sample_logs" / "pose1.csv")
+    est = ekf.estimate_static_noise(log, window=5.0)
+    assert est["detected"] and not est["static"] and "still moves" in est["warning"]
+    short = log.slice(slice(0, 3001))
+    with pytest.warns(UserWarning, match="still moves"):
+        run = run_pipelines(short, BOOM, ["ekf_attitude"], {"ekf_attitude": {"static_noise": "auto"}},
+                            warmup=5.0)
+    assert any("noise estimated from" in n for n in run.notes)
+    assert any("still moves" in n for n in run.notes)
 
 
 def test_static_noise_from_a_time_range_and_bad_ranges():
