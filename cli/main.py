@@ -4,12 +4,13 @@ One module per command (``tcpest_cli.cmd_<name>``) with ``HELP``, ``add_argument
 ``run(args) -> int``; command modules import the library lazily inside ``run`` so ``--help`` is
 fast. Exit codes (README "Exit codes"): 0 success; 1 unexpected internal error; 2 bad usage or
 unusable input (one line naming the file and the problem); 3 regression found (``tcpest regress``);
-130 interrupted. ``--verbose`` shows tracebacks.
+130 interrupted. ``--verbose`` adds the traceback; the exit code stays the same.
 """
 from __future__ import annotations
 
 import argparse
 import sys
+import traceback
 import warnings
 from importlib import import_module
 
@@ -70,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_OK if rc is None else int(rc)
     except TcpestError as exc:
         if args.verbose:
-            raise
+            traceback.print_exc()
         print(f"tcpest: error: {exc}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
@@ -80,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_OK
     except Exception as exc:  # noqa: BLE001 - the one place internal errors become exit 1
         if args.verbose:
-            raise
+            traceback.print_exc()
         print(f"tcpest: internal error: {type(exc).__name__}: {exc} "
               "(rerun with --verbose for the traceback and report it)", file=sys.stderr)
         return EXIT_INTERNAL

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import re
 import tomllib
+import warnings
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -21,6 +22,8 @@ from pathlib import Path
 from tcpest.errors import ConfigError
 
 _AXIS = re.compile(r"^[+-][xyz]$")
+_BOOM_KEYS = {"base_height", "segment_lengths", "label", "synthetic", "mass_per_length", "EI",
+              "tip_mass", "joint_offsets", "support_x1", "imu_positions"}
 
 #: The shipped synthetic 4-segment, 36 m class boom (not a measured machine).
 DEFAULT_BOOM_NAME = "default_boom.toml"
@@ -124,6 +127,10 @@ def boom_from_dict(data: dict, source: str = "<memory>") -> Boom:
     if "boom" not in data or not isinstance(data["boom"], dict):
         raise _err(source, "missing table [boom] (needs base_height and segment_lengths)")
     b = data["boom"]
+    unknown = sorted(set(b) - _BOOM_KEYS)
+    if unknown:
+        warnings.warn(f"{source}: unknown key(s) in [boom]: {', '.join(unknown)} (ignored; "
+                      f"known keys: {', '.join(sorted(_BOOM_KEYS))})", stacklevel=2)
     lengths = _float_list(source, b, "segment_lengths", required=True)
     if len(lengths) < 1:
         raise _err(source, "[boom].segment_lengths is empty")
@@ -151,6 +158,11 @@ def boom_from_dict(data: dict, source: str = "<memory>") -> Boom:
     for k, entry in enumerate(raw_imus, 1):
         if not isinstance(entry, dict) or "role" not in entry:
             raise _err(source, f"[[imu]] entry {k} has no role")
+        unknown = sorted(set(entry) - {"role", "topic", "xi", "zeta", "omega"})
+        if unknown:
+            warnings.warn(f"{source}: unknown key(s) in [[imu]] {entry['role']!r}: "
+                          f"{', '.join(unknown)} (ignored; known: role, topic, xi, zeta, omega)",
+                          stacklevel=2)
         role = entry["role"]
         if role not in roles:
             raise _err(source, f"[[imu]] entry {k}: unknown role {role!r}; use seg1..seg{n} or tcp")

@@ -27,5 +27,9 @@ class OutputExistsError(TcpestError):
     """An output that already exists and would be overwritten without ``--force``."""
 
 
+class OutputError(TcpestError):
+    """An output that cannot be written (missing permissions, a parent that is a file, ...)."""
+
+
 class EstimatorError(TcpestError):
     """Estimator parameters that cannot work (e.g. observer gains with unstable error dynamics)."""

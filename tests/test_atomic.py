@@ -54,3 +54,14 @@ def test_outputs_get_normal_permissions(tmp_path):
         os.umask(mask)
     assert (tmp_path / "c.txt").stat().st_mode & 0o777 == 0o644
     assert (tmp_path / "d").stat().st_mode & 0o777 == 0o755
+
+
+def test_unwritable_output_is_a_one_line_output_error(tmp_path):
+    from tcpest.errors import OutputError
+    parent_is_a_file = tmp_path / "f"
+    parent_is_a_file.write_text("x")
+    with pytest.raises(OutputError, match="cannot write the output"):
+        write_text_atomic(parent_is_a_file / "out.txt", "y")
+    with pytest.raises(OutputError, match="cannot write the output"):
+        with atomic_dir(parent_is_a_file / "run"):
+            pass

@@ -6,7 +6,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from tcpest.errors import OutputExistsError
+from tcpest.errors import OutputError, OutputExistsError
 
 
 def _umask() -> int:
@@ -18,6 +18,11 @@ def _umask() -> int:
 def _normal_mode(path: Path, directory: bool) -> None:
     """Give a temp file/dir the permissions a plain open()/mkdir() would (mkstemp uses 0600)."""
     os.chmod(path, (0o777 if directory else 0o666) & ~_umask())
+
+
+def _cannot_write(p: Path, exc: OSError) -> OutputError:
+    return OutputError(f"{p}: cannot write the output ({exc.strerror or exc}); choose a writable "
+                       "location")
 
 
 def check_writable(path: str | Path, force: bool = False) -> Path:
@@ -35,8 +40,11 @@ def atomic_path(path: str | Path, force: bool = False):
     On an exception the temporary file is removed and ``path`` is left untouched.
     """
     p = check_writable(path, force)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    except OSError as exc:
+        raise _cannot_write(p, exc) from None
     os.close(fd)
     _normal_mode(Path(tmp), directory=False)
     try:
@@ -68,8 +76,11 @@ def atomic_dir(path: str | Path, force: bool = False):
     p = Path(path)
     if p.exists() and not force and (not p.is_dir() or any(p.iterdir())):
         raise OutputExistsError(f"{p}: output folder exists and is not empty; use --force to replace it")
-    p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent))
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent))
+    except OSError as exc:
+        raise _cannot_write(p, exc) from None
     _normal_mode(tmp, directory=True)
     try:
         yield tmp

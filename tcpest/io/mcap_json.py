@@ -138,6 +138,7 @@ class Collector:
         self.parts: dict[int, list] = {}  # cid -> [("text", bytes, m) | ("arrays", dict)]
         self.template: dict[int, list | None] = {}
         self.bad = 0
+        self.bad_values = 0  # non-numeric field values read as NaN
 
     def __call__(self, buf, cid, log_time, starts, ends):
         mv = memoryview(buf)
@@ -193,14 +194,29 @@ class Collector:
         fields = {}
         if isinstance(msgs[0].get("t"), list):  # batch messages
             for k in msgs[0]:
-                fields[k] = np.concatenate([np.asarray(m.get(k, []), dtype=float) for m in msgs])
+                fields[k] = np.concatenate([self._floats(m.get(k, [])) for m in msgs])
         else:
             keys = list(msgs[0])
             for k in keys:
-                fields[k] = np.array([m.get(k) for m in msgs], dtype=float)
+                fields[k] = self._floats([m.get(k) for m in msgs])
             if "t" not in fields:
                 fields["t"] = log_time * 1e-9
         self.parts.setdefault(cid, []).append(("arrays", fields))
+
+    def _floats(self, values) -> np.ndarray:
+        """Values of one field as floats; a value that is not a number (or null) becomes NaN and
+        is counted in ``bad_values`` (reported as an ingest warning), never an exception."""
+        try:
+            return np.asarray(values, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            vals = values if isinstance(values, list) else [values]
+            out = np.full(len(vals), np.nan)
+            for i, v in enumerate(vals):
+                if isinstance(v, (int, float)) and not isinstance(v, bool):
+                    out[i] = v
+                elif v is not None:
+                    self.bad_values += 1
+            return out
 
     def _parse_text(self, cid, texts, m):
         import io
@@ -354,4 +370,7 @@ def json_channels(path, res, sink):
                                        if k in ("f_xi", "f_zeta", "omega")}, True))
     chans.sort(key=lambda c: (not c.required, c.name != "seg1"))
     warns = [f"{path}: {sink.bad} JSON messages could not be parsed and were skipped"] if sink.bad else []
+    if sink.bad_values:
+        warns.append(f"{path}: {sink.bad_values} JSON field values are not numbers; read as NaN "
+                     "(counted with the NaN samples)")
     return chans, warns

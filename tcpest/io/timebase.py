@@ -136,8 +136,9 @@ def _check_order(t, name, meta, strict):
     i = int(bad[0])
     kind = "duplicate" if d[i] == 0 else "decreasing"
     if strict or not np.all(np.isfinite(t)):
-        raise InputError(f"{meta.source}: {kind} time stamp in {name} at sample {i + 1} "
-                         f"(t = {t[i]!r} then {t[i + 1]!r}; {bad.size} such places); "
+        where = "" if name == meta.source else f" in {name}"
+        raise InputError(f"{meta.source}: {kind} time stamp{where} at sample {i + 1} "
+                         f"(t = {float(t[i]):.9g} then {float(t[i + 1]):.9g}; {bad.size} such places); "
                          "time must be strictly increasing")
     order = np.argsort(t, kind="stable")
     ts = t[order]

@@ -74,3 +74,17 @@ def test_segment_count_must_match_the_log(tmp_path):
                                           r"file with one segment length per segment IMU"):
         read_log(p, load_boom(None))
     assert read_log(p, boom_n(3)).n_segments == 3
+
+
+def test_unknown_keys_warn(tmp_path):
+    import warnings
+    p = tmp_path / "b.toml"
+    p.write_text('[boom]\nbase_height = 3.0\nsegment_lengths = [5.0, 4.0]\nsegment_length = [1.0]\n'
+                 '[[imu]]\nrole = "seg1"\ntopic = "/a"\nfoo = 1\n')
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        b = load_boom(p)
+    msgs = [str(c.message) for c in caught]
+    assert b.n_segments == 2
+    assert any("unknown key(s) in [boom]: segment_length" in m for m in msgs)
+    assert any("unknown key(s) in [[imu]] 'seg1': foo" in m for m in msgs)

@@ -110,7 +110,7 @@ def test_non_monotonic_time_says_where(tmp_path, kind):
     t[41] = t[40] if kind == "duplicate" else t[40] - 0.005
     cols["t"] = t
     p = _write_cols(tmp_path / "t.csv", cols)
-    with pytest.raises(InputError, match=rf"t\.csv: {kind} time stamp in .* at sample 41 "):
+    with pytest.raises(InputError, match=rf"t\.csv: {kind} time stamp at sample 41 \(t = 0\.4 then (0\.4|0\.395);"):
         read_log(p)
 
 

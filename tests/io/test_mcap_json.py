@@ -116,3 +116,40 @@ def test_negative_times_are_refused_clearly(tmp_path):
     with pytest.raises(UsageError, match=r"times before 0 s \(t starts at -1 s\)"):
         write_series(tmp_path / "n.mcap", np.arange(-1.0, 1.0, 0.5), {"/a": {"v": np.zeros(4)}})
     assert not (tmp_path / "n.mcap").exists()
+
+
+def test_non_numeric_value_in_one_message_is_nan_not_damage(tmp_path):
+    """A bad field value must not be mistaken for file damage (which dropped the other IMUs):
+    the value becomes NaN, is counted, and every channel is still read."""
+    import json
+    import warnings
+
+    from mcap.writer import Writer
+
+    from tcpest.io import read_log
+    p = tmp_path / "badvalue.mcap"
+    n = 300
+    with open(p, "wb") as fh:
+        w = Writer(fh)
+        w.start(profile="", library="test")
+        sid = w.register_schema(name="tcpest.ImuSample", encoding="jsonschema",
+                                data=json.dumps({"type": "object"}).encode())
+        chans = {f"seg{i}": w.register_channel(topic=f"/tcpest/imu/seg{i}", message_encoding="json",
+                                               schema_id=sid) for i in (1, 2, 3, 4)}
+        for k in range(n):
+            t = k / 100
+            for i, cid in enumerate(chans.values(), 1):
+                f_xi = "abc" if (i == 2 and k == 150) else 0.1 * i
+                msg = {"t": t, "f_xi": f_xi, "f_zeta": 9.8, "omega": 0.001 * i}
+                ns = round(t * 1e9)
+                w.add_message(channel_id=cid, log_time=ns, publish_time=ns,
+                              data=json.dumps(msg, separators=(",", ":")).encode())
+        w.finish()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        log = read_log(p)
+    assert log.n_segments == 4 and log.n_samples == n
+    assert not any("damaged" in str(c.message) for c in caught)
+    assert any("not numbers" in m for m in log.meta.warnings)
+    np.testing.assert_allclose(log.f_xi[:, 0], 0.1)
+    np.testing.assert_allclose(np.delete(log.f_xi[:, 1], 150), 0.2)
