@@ -53,6 +53,29 @@ def add_arguments(p):
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar or summary")
 
 
+def check_options(args) -> None:
+    """UsageError (exit 2, one line) for option values the simulator cannot use."""
+    import math
+
+    from tcpest.errors import UsageError
+
+    def bad(opt, val, need):
+        raise UsageError(f"{opt} {val:g} is not usable: {need}")
+
+    d = args.duration
+    if not (math.isfinite(d) and d > 0):
+        bad("--duration", d, "give a positive number of seconds, e.g. --duration 60")
+    if args.fs is not None and not (math.isfinite(args.fs) and args.fs > 0):
+        bad("--fs", args.fs, "give a positive sample rate in Hz, e.g. --fs 100")
+    if args.lowpass is not None and not (math.isfinite(args.lowpass) and args.lowpass > 0):
+        bad("--lowpass", args.lowpass, "give a positive corner frequency in Hz, e.g. --lowpass 5 "
+                                       "(omit it for no low pass)")
+    if args.pumping_start is not None and not math.isfinite(args.pumping_start):
+        bad("--pumping-start", args.pumping_start, "give a finite time in s, e.g. --pumping-start 5")
+    if args.seed < 0:
+        raise UsageError(f"--seed {args.seed} is not usable: give a non-negative integer, e.g. --seed 0")
+
+
 def _params(args, boom):
     from dataclasses import replace
 
@@ -150,8 +173,12 @@ def run(args) -> int:
     from tcpest.sim.simulate import run_simulation
     from tcpest_cli.progress import Progress
 
+    check_options(args)
     boom = load_boom(args.boom)
     scenario = get_scenario(args.scenario, boom.n_segments, args.pose)
+    if not np.all(np.isfinite(scenario.phi)):
+        raise UsageError(f"--pose {args.pose}: joint angles must be finite numbers in deg, "
+                         f"e.g. --pose 20,-10,-5,0")
     if args.modes:
         print(format_modes(boom, scenario))
         return 0
@@ -160,8 +187,6 @@ def run(args) -> int:
     if not str(args.out).lower().endswith((".csv", ".mcap")):
         raise UsageError(f"{args.out}: unknown output format; use .csv or .mcap")
     check_writable(args.out, args.force)
-    if args.duration <= 0:
-        raise UsageError(f"--duration must be positive, got {args.duration}")
     params = _params(args, boom)
     with Progress(args.duration, f"simulate {scenario.name}", quiet=args.quiet) as bar:
         out = run_simulation(boom, scenario.phi, args.duration, control=args.control,

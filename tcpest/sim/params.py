@@ -2,10 +2,14 @@
 
 ``[sim]`` may hold any field of :class:`SimParams` at top level and sub-tables ``[sim.sensors]``,
 ``[sim.control]``, ``[sim.disturbance]`` with the fields of :class:`SensorParams`,
-:class:`ControlParams` and :class:`DisturbanceParams`. Unknown keys are a ConfigError.
+:class:`ControlParams` and :class:`DisturbanceParams`. Unknown keys are a ConfigError, and so
+are values outside the ranges of :func:`check_sim_params` (every number finite; rates, time
+constants, filter corners and Rayleigh frequencies positive; noise, bias and damping ratios
+non-negative; f_rayleigh1 < f_rayleigh2; accel_lowpass 0 = off).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, fields
 
 from tcpest.errors import ConfigError
@@ -83,17 +87,93 @@ def _coerce(source, where, cls, table):
         if key not in names:
             raise ConfigError(f"{source}: unknown key [{where}].{key}; known: {', '.join(names)}")
         if isinstance(val, list):
+            if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in val):
+                raise ConfigError(f"{source}: [{where}].{key} must be a list of numbers, "
+                                  f"got {val!r}")
             val = tuple(float(v) for v in val)
         elif isinstance(val, bool) or not isinstance(val, (int, float)):
             raise ConfigError(f"{source}: [{where}].{key} must be a number, got {val!r}")
-        out[key] = int(val) if key == "substeps" else val
+        if key == "substeps":
+            if not (math.isfinite(val) and float(val).is_integer()):
+                raise ConfigError(f"{source}: [{where}].substeps must be a whole number "
+                                  f"(0 = automatic), got {val!r}")
+            val = int(val)
+        out[key] = val
     return out
+
+
+#: field -> (rule, what it is); rules: "pos" > 0, "nonneg" >= 0, "finite", "frac" in (0, 1],
+#: "nonneg_off" >= 0 with 0 meaning off. Every number must be finite in any case.
+_RULES = {
+    SimParams: {"damping_ratio": "nonneg", "f_rayleigh1": "pos", "f_rayleigh2": "pos",
+                "servo_tau": "pos", "joint_stiffness": "pos", "joint_damping_ratio": "nonneg",
+                "substeps": "nonneg", "rtol": "pos", "atol": "pos"},
+    SensorParams: {"fs": "pos", "noise_f": "nonneg", "noise_omega": "nonneg",
+                   "gyro_bias": "nonneg", "accel_bias": "nonneg", "tcp_accel_bias": "nonneg",
+                   "accel_lowpass": "nonneg_off", "noise_strain": "nonneg"},
+    ControlParams: {"k1": "finite", "k2": "finite", "omega_hp_strain": "pos", "k_p": "finite",
+                    "k_d": "finite", "T_R": "pos", "omega_hp": "pos", "t_damping": "finite",
+                    "t_pd": "finite"},
+    DisturbanceParams: {"amplitude": "finite", "frequency": "pos", "t_start": "finite",
+                        "stroke_fraction": "frac"},
+}
+_FIX = {"pos": "must be positive", "nonneg": "must not be negative",
+        "nonneg_off": "must not be negative (0 = off)", "frac": "must be in (0, 1]",
+        "finite": "must be a finite number"}
+
+
+def _bad(rule: str, v: float) -> bool:
+    if not math.isfinite(v):
+        return True
+    return {"pos": v <= 0, "nonneg": v < 0, "nonneg_off": v < 0, "frac": not 0 < v <= 1,
+            "finite": False}[rule]
+
+
+def check_sim_params(params: SimParams, source: str = "<SimParams>") -> SimParams:
+    """Range check of every simulator parameter; ConfigError "<source>: [sim...].key = v must
+    be ...; fix it" on the first bad one. Returns ``params``."""
+    parts = (("sim", params), ("sim.sensors", params.sensors), ("sim.control", params.control),
+             ("sim.disturbance", params.disturbance))
+    for where, obj in parts:
+        for name, rule in _RULES[type(obj)].items():
+            val = getattr(obj, name)
+            if val is None:
+                continue
+            vals = val if isinstance(val, (tuple, list)) else (val,)
+            for v in vals:
+                try:
+                    v = float(v)
+                except (TypeError, ValueError):
+                    raise ConfigError(f"{source}: [{where}].{name} must be a number, got "
+                                      f"{val!r}") from None
+                if _bad(rule, v):
+                    what = _FIX[rule] if math.isfinite(v) else "must be finite"
+                    raise ConfigError(f"{source}: [{where}].{name} = {_fmt(val)} {what}; "
+                                      f"set a valid value (default: {_default(type(obj), name)})")
+    if not params.f_rayleigh1 < params.f_rayleigh2:
+        raise ConfigError(f"{source}: [sim] f_rayleigh1 = {params.f_rayleigh1:g} Hz must be "
+                          f"below f_rayleigh2 = {params.f_rayleigh2:g} Hz (Rayleigh damping "
+                          f"band); swap or change them")
+    return params
+
+
+def _fmt(val) -> str:
+    if isinstance(val, (tuple, list)):
+        return "[" + ", ".join(f"{float(v):g}" for v in val) + "]"
+    return f"{float(val):g}"
+
+
+def _default(cls, name):
+    f = next(f for f in fields(cls) if f.name == name)
+    return "none" if f.default is None else f"{f.default:g}"
 
 
 def sim_params_from_table(table: dict | None, source: str = "<memory>") -> SimParams:
     """Build SimParams from a parsed ``[sim]`` table (None -> defaults)."""
     if not table:
         return SimParams()
+    if not isinstance(table, dict):
+        raise ConfigError(f"{source}: [sim] must be a table")
     top = {k: v for k, v in table.items() if k not in _SUB}
     kw = _coerce(source, "sim", SimParams, top)
     for name, cls in _SUB.items():
@@ -102,7 +182,7 @@ def sim_params_from_table(table: dict | None, source: str = "<memory>") -> SimPa
             if not isinstance(sub, dict):
                 raise ConfigError(f"{source}: [sim.{name}] must be a table")
             kw[name] = cls(**_coerce(source, f"sim.{name}", cls, sub))
-    return SimParams(**kw)
+    return check_sim_params(SimParams(**kw), source)
 
 
 def sim_params_for_boom(boom) -> SimParams:
@@ -111,4 +191,4 @@ def sim_params_for_boom(boom) -> SimParams:
 
 
 __all__ = ["SimParams", "SensorParams", "ControlParams", "DisturbanceParams", "REALISTIC_SENSORS",
-           "sim_params_from_table", "sim_params_for_boom"]
+           "check_sim_params", "sim_params_from_table", "sim_params_for_boom"]

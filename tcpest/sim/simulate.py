@@ -15,10 +15,20 @@ pumping force F_d(t_k) held (zero-order hold). Integration:
   setup.
 
 Deterministic for a seed (the noise generator is seeded, the integration is fixed).
+
+Failure handling: the parameters are range-checked (:func:`tcpest.sim.params.check_sim_params`,
+ConfigError); a state that becomes non-finite stops the run with :class:`SimulationError`
+("simulation diverged at t = ... s; ..."), never a NaN log. A run that stays finite but leaves
+the plausible range (a joint more than ``JOINT_LIMIT_DEG`` from its pose or the TCP more than
+``TCP_LIMIT_M`` from its initial position, e.g. the PD loop on the accelerometer-only height,
+which the paper's section 4.1 calls impossible) is kept, since it is a legitimate result, but a
+warning is issued (``warnings.warn``; the CLI prints ``tcpest: warning: ...``) and recorded in
+``log.meta.warnings`` and ``log.meta.attrs["out_of_range"]``.
 """
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from importlib import import_module
 from typing import Callable, Protocol
@@ -26,16 +36,24 @@ from typing import Callable, Protocol
 import numpy as np
 
 from tcpest.boom import Boom
-from tcpest.errors import ConfigError, UsageError
+from tcpest.errors import ConfigError, TcpestError, UsageError
 from tcpest.log import LogMeta, SensorLog
 from tcpest.sim.control import BoomController, ControlMode
 from tcpest.sim.disturbance import pumping_force
 from tcpest.sim.mechanics import BoomModel
-from tcpest.sim.params import SimParams, sim_params_for_boom
+from tcpest.sim.params import SimParams, check_sim_params, sim_params_for_boom
 from tcpest.sim.sensors import SensorGeometry, SensorNoise
 
 
 _EMPTY = np.zeros(0)
+
+#: plausible range of a held pose: larger deviations mean an unstable closed loop (warning)
+JOINT_LIMIT_DEG = 30.0  # deg, |phi_i - phi_i^d|
+TCP_LIMIT_M = 5.0  # m, |TCP - initial TCP|
+
+
+class SimulationError(TcpestError):
+    """The simulated state became non-finite or the integrator failed (CLI exit 2)."""
 
 
 class Actuators(Protocol):
@@ -218,6 +236,7 @@ def _rk4_substeps(model: BoomModel, q0, dt: float, joint_stiffness=None) -> int:
     return max(1, math.ceil(dt * 2 * np.pi * f_max / 2.0))
 
 
+@np.errstate(over="ignore", invalid="ignore")  # a diverging state is caught and reported below
 def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMode = "damping+pd",
                    estimator: str | None = None, seed: int = 0, actuators: str = "ideal",
                    params: SimParams | None = None, q0=None, qd0=None, method: str | None = None,
@@ -227,8 +246,15 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
 
     q0/qd0 override the initial state (default: static equilibrium at phi, at rest).
     """
-    params = params or sim_params_for_boom(boom)
+    params = check_sim_params(params) if params is not None else sim_params_for_boom(boom)
     sp = params.sensors
+    try:
+        duration = float(duration)
+    except (TypeError, ValueError):
+        raise UsageError(f"simulation duration must be a number, got {duration!r}") from None
+    if not (math.isfinite(duration) and duration > 0):
+        raise UsageError(f"simulation duration must be a positive finite number of seconds, "
+                         f"got {duration:g}")
     model = BoomModel(boom, params)
     N, n_q = model.n, model.n_q
     phi = np.asarray(phi, dtype=float)
@@ -334,13 +360,22 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
             sol = solve_ivp(f_ivp, (t, t + dt), x, method=method, rtol=params.rtol,
                             atol=params.atol, args=(u, F))
             if not sol.success:
-                raise RuntimeError(f"integration failed at t = {t:.3f} s: {sol.message}")
+                raise SimulationError(f"integration failed at t = {t:.3f} s: {sol.message}; "
+                                      f"check the [sim] parameters or shorten the run")
             x = sol.y[:, -1]
+        if not np.isfinite(x).all():
+            _diverged(t + dt, estimator, mode)
         u_prev, F_prev = u, F
     if progress is not None:
         progress(duration)
 
     t_arr = t0 + dt * np.arange(n)
+    for arr in (out["q"], out["qd"], out["qdd"], out["xa"], out["u"], meas["f_xi"],
+                meas["f_zeta"], meas["omega"], strain_m, pos):
+        bad = ~np.isfinite(arr.reshape(n, -1)).all(axis=1)
+        if bad.any():
+            _diverged(t_arr[np.argmax(bad)], estimator, mode)
+    note = _range_note(out["q"][:, :N], phi, pos, t_arr, estimator)
     truth = {"true_y_tcp": pos[:, 1], "true_x_tcp": pos[:, 0]}
     for i in range(N):
         truth[f"true_theta{i + 1}"] = meas["theta"][:, i]
@@ -364,12 +399,46 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
                           "integrator": (f"rk4 x{substeps}" if method == "rk4"
                                          else getattr(method, "__name__", str(method))),
                           **(attrs or {})})
+    if note is not None:
+        msg, info = note
+        meta.warnings.append(msg)
+        meta.attrs["out_of_range"] = info
+        warnings.warn(msg, RuntimeWarning, stacklevel=2)
     log = SensorLog(t=t_arr, f_xi=meas["f_xi"][:, :N], f_zeta=meas["f_zeta"][:, :N],
                     omega=meas["omega"][:, :N], tcp_f_xi=meas["f_xi"][:, N],
                     tcp_f_zeta=meas["f_zeta"][:, N], tcp_omega=meas["omega"][:, N],
                     truth=truth, extra=extra, meta=meta)
     return SimOutput(log, model, t_arr, out["q"], out["qd"], out["qdd"], out["xa"], out["u"],
                      out["F"], out["tau"], substeps)
+
+
+def _diverged(t: float, estimator, mode):
+    why = (f"the PD loop on the {estimator!r} height is unstable (paper section 4.1)"
+           if estimator else "check the [sim] parameters (damping, gains, servo_tau) and fs")
+    raise SimulationError(f"simulation diverged at t = {t:.2f} s (non-finite state, control "
+                          f"{mode.value}); {why}")
+
+
+def _range_note(phi_t, phi_d, pos, t, estimator):
+    """(warning text, attrs dict) if the run left the plausible range of the held pose."""
+    dev = np.degrees(np.abs(phi_t - phi_d))
+    dist = np.hypot(pos[:, 0] - pos[0, 0], pos[:, 1] - pos[0, 1])
+    bad = (dev.max(axis=1) > JOINT_LIMIT_DEG) | (dist > TCP_LIMIT_M)
+    if not bad.any():
+        return None
+    k = int(np.argmax(bad))
+    j = int(np.argmax(dev.max(axis=0)))
+    info = {"t": float(t[k]), "max_joint_deviation_deg": float(dev.max()), "joint": j + 1,
+            "max_tcp_distance_m": float(dist.max()), "joint_limit_deg": JOINT_LIMIT_DEG,
+            "tcp_limit_m": TCP_LIMIT_M}
+    why = (f"the PD loop on the {estimator!r} height estimate is unstable (the paper, section "
+           f"4.1: PD control with accelerometer-only inclinations is not possible)"
+           if estimator else "the closed loop is unstable")
+    msg = (f"simulation left the plausible range at t = {t[k]:.2f} s: joint {j + 1} up to "
+           f"{dev.max():.0f} deg from its pose (limit {JOINT_LIMIT_DEG:g}), TCP up to "
+           f"{dist.max():.1f} m from its start (limit {TCP_LIMIT_M:g}); {why}; the motion is "
+           f"not a usable result")
+    return msg, info
 
 
 def simulate(boom: Boom, phi, duration: float, **kw) -> SensorLog:

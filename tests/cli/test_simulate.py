@@ -42,3 +42,50 @@ def test_refuses_to_overwrite_and_validates(tmp_path, capsys):
     assert main(["simulate", "paper-pose1", "--out", str(tmp_path / "x.txt")]) == 2
     err = capsys.readouterr().err
     assert "tcpest: error:" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("opts, name", [
+    (["--fs", "0"], "--fs"), (["--fs", "-5"], "--fs"), (["--fs", "nan"], "--fs"),
+    (["--duration", "nan"], "--duration"), (["--duration", "0"], "--duration"),
+    (["--duration", "inf"], "--duration"), (["--seed", "-1"], "--seed"),
+    (["--lowpass", "-5"], "--lowpass"), (["--lowpass", "0"], "--lowpass"),
+    (["--pumping-start", "nan"], "--pumping-start"),
+])
+def test_bad_options_exit_2_with_one_line(tmp_path, capsys, opts, name):
+    out = tmp_path / "s.csv"
+    assert main(["simulate", "paper-pose1", "--out", str(out), "--quiet"] + opts) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("tcpest: error: ") and name in err and err.count("\n") == 1
+    assert "Traceback" not in err and not out.exists()
+
+
+def test_non_finite_pose_exits_2(tmp_path, capsys):
+    assert main(["simulate", "pose", "--pose", "nan,0,0,0", "--out", str(tmp_path / "s.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "--pose" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("sim, key", [("damping_ratio = -0.5", "damping_ratio"),
+                                      ("[sim.sensors]\nnoise_f = -1", "noise_f"),
+                                      ("f_rayleigh1 = 3.0\nf_rayleigh2 = 0.5", "f_rayleigh")])
+def test_bad_sim_table_in_boom_file_exits_2(tmp_path, capsys, sim, key):
+    from importlib.resources import files
+    text = (files("tcpest") / "data" / "default_boom.toml").read_text()
+    assert "[sim" not in text  # the shipped boom has no [sim] table to clash with
+    boom = tmp_path / "b.toml"
+    boom.write_text(text + "\n[sim]\n" + sim + "\n")
+    out = tmp_path / "s.csv"
+    assert main(["simulate", "paper-pose1", "--boom", str(boom), "--duration", "0.1",
+                 "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "b.toml" in err and key in err and err.count("\n") == 1 and not out.exists()
+
+
+def test_accel_in_the_loop_warns_on_stderr(tmp_path, capsys):
+    pytest.importorskip("tcpest.estimate.stream")
+    out = tmp_path / "s.csv"
+    assert main(["simulate", "paper-pose1", "--estimator", "accel", "--actuators", "ideal",
+                 "--duration", "1.5", "--out", str(out), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "tcpest: warning: simulation left the plausible range" in err
+    assert out.exists()

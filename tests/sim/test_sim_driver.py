@@ -64,9 +64,30 @@ def test_paper_pose1_amplitude_ordering(boom):
     assert pd < 0.8 * damping
 
 
+def _tustin_highpass(x, w, dt):
+    """s / (s + w) by the bilinear transform, started at rest on x[0] (reference loop)."""
+    k = 2.0 / dt
+    y, x_prev, y_prev = np.empty(len(x)), x[0], 0.0
+    for i, xi in enumerate(x):
+        y_prev = (k * (xi - x_prev) - (w - k) * y_prev) / (k + w)
+        x_prev, y[i] = xi, y_prev
+    return y
+
+
+def _tustin_pd(e, k_p, k_d, T_R, dt):
+    """k_P + k_D s / (1 + s T_R) by the bilinear transform, started at rest (reference loop)."""
+    k = 2.0 / dt
+    d, e_prev, d_prev = np.empty(len(e)), e[0], 0.0
+    for i, ei in enumerate(e):
+        d_prev = (k_d * k * (ei - e_prev) - (1.0 - k * T_R) * d_prev) / (1.0 + k * T_R)
+        e_prev, d[i] = ei, d_prev
+    return k_p * e + d
+
+
 def test_fig15_timeline(boom):
     """Commands follow eq. (19) from t_damping (recomputed from the logged strain gauges and
-    joint angles) and the last joint gets the PD term from t_pd."""
+    joint angles) and the last joint adds the PD command of eq. (20)-(21) from t_pd, recomputed
+    from the logged y_meas with independent Tustin filters and u_N = -sgn(dy_T/dphi_N) R_PD G_HP y."""
     from tcpest.sim.control import highpass
     c = ControlParams(t_damping=1.0, t_pd=2.0)
     p = replace(SimParams(), control=c)
@@ -81,7 +102,15 @@ def test_fig15_timeline(boom):
     np.testing.assert_allclose(u[on], u19[on], atol=1e-12)
     late = out.t >= 2.0
     np.testing.assert_allclose(u[late, :3], u19[late, :3], atol=1e-12)
-    assert np.max(np.abs(u[late, 3] - u19[late, 3])) > 1e-4
+    # eq. (20)-(21): the ideal measurement is the true height, filtered from t = 0
+    y = log.extra["y_meas"]
+    np.testing.assert_allclose(y, log.truth["true_y_tcp"], atol=0)
+    e = _tustin_highpass(y, c.omega_hp, log.dt)
+    sign = np.sign(np.cos(np.sum(POSE1)))  # dy_T/dphi_N = L_N cos(theta_N) (rigid, > 0 here)
+    u_pd = -sign * _tustin_pd(e, c.k_p, c.k_d, c.T_R, log.dt)
+    assert np.max(np.abs(u_pd[late])) > 1e-4  # the PD really acts
+    np.testing.assert_allclose(log.extra["u4"][late] - u19[late, 3], u_pd[late], rtol=1e-9,
+                               atol=1e-12)
 
 
 def test_estimator_in_the_loop(boom):
@@ -135,3 +164,65 @@ def test_actuator_registry_and_errors(boom):
                                      "mass_per_length": [200.0] * 3, "EI": [1e8] * 3}})
     with pytest.raises(ConfigError):  # no joint stiffness for a 3-joint boom
         simulate(three, np.radians([10, -10, -10]), 0.1, actuators="compliant")
+
+
+def test_nonfinite_state_raises_simulation_error(boom):
+    """One RK4 step per 10 ms sample is far outside RK4's stability bound for the highest
+    mode: the state explodes, and the run stops with a one-line error instead of a NaN log."""
+    from tcpest.sim.simulate import SimulationError
+    p = replace(SimParams(), substeps=1)
+    with pytest.raises(SimulationError, match=r"diverged at t = \d+\.\d+ s") as exc:
+        run_simulation(boom, POSE1, 5.0, control="damping", params=p, actuators="ideal")
+    assert "\n" not in str(exc.value)
+
+
+def test_bad_params_and_duration_rejected(boom):
+    from tcpest.errors import ConfigError, UsageError
+    with pytest.raises(ConfigError, match="damping_ratio"):
+        run_simulation(boom, POSE1, 1.0, params=SimParams(damping_ratio=-0.5))
+    for d in (float("nan"), 0.0, -1.0, float("inf")):
+        with pytest.raises(UsageError, match="duration"):
+            run_simulation(boom, POSE1, d)
+
+
+def _plausible(out, phi=POSE1):
+    """Max joint deviation (deg) and max TCP distance from the start (m), from the log."""
+    log = out.log
+    dev = np.degrees(np.max(np.abs(np.column_stack(
+        [log.extra[f"phi{i + 1}"] for i in range(len(phi))]) - phi)))
+    x, y = log.truth["true_x_tcp"], log.truth["true_y_tcp"]
+    return dev, np.max(np.hypot(x - x[0], y - y[0]))
+
+
+@pytest.mark.parametrize("est", ["accel", "accel_lp"])
+def test_accelerometer_height_in_the_loop_diverges_with_a_warning(boom, est):
+    """Paper section 4.1: the PD loop on the accelerometer-only height is not possible. The run
+    is kept (a legitimate result) but warned about and marked in the log."""
+    pytest.importorskip("tcpest.estimate.stream")
+    with pytest.warns(RuntimeWarning, match="plausible range") as rec:
+        out = run_simulation(boom, POSE1, 3.0, control="damping+pd", estimator=est)
+    dev, dist = _plausible(out)
+    assert dev > 30.0 or dist > 5.0  # it really left the range (independent of the driver)
+    assert any("section 4.1" in str(w.message) for w in rec)
+    meta = out.log.meta
+    assert any("plausible range" in w for w in meta.warnings)
+    rng = meta.attrs["out_of_range"]
+    assert 0.0 < rng["t"] < 3.0 and rng["max_joint_deviation_deg"] == pytest.approx(
+        max(dev, 0), rel=1e-9)
+
+
+def test_observer_and_cf_in_the_loop_stay_bounded(boom):
+    """Fig. 15: with the observer or the complementary filter measuring the height the closed
+    loop is stable: over 20 s the TCP moves less than without control, and no warning."""
+    pytest.importorskip("tcpest.estimate.stream")
+    import warnings
+    none = _p2p(boom, "none", duration=20.0, window=10.0)
+    for est in ("observer", "cf"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)
+            out = run_simulation(boom, POSE1, 20.0, control="damping+pd", estimator=est)
+        y = out.log.truth["true_y_tcp"]
+        assert np.ptp(y[out.t >= 10.0]) < 0.6 * none
+        dev, dist = _plausible(out)
+        assert dev < 10.0 and dist < 1.0
+        assert "out_of_range" not in out.log.meta.attrs and not out.log.meta.warnings

@@ -49,3 +49,46 @@ def test_defaults_without_table():
 def test_bad_tables_raise_config_error(table):
     with pytest.raises(ConfigError, match="b.toml"):
         sim_params_from_table(table, "b.toml")
+
+
+@pytest.mark.parametrize("table, key", [
+    ({"damping_ratio": -0.5}, "damping_ratio"),
+    ({"damping_ratio": float("nan")}, "damping_ratio"),
+    ({"servo_tau": 0.0}, "servo_tau"),
+    ({"f_rayleigh1": 3.0, "f_rayleigh2": 0.5}, "f_rayleigh1"),
+    ({"f_rayleigh1": -1.0}, "f_rayleigh1"),
+    ({"joint_stiffness": [3e7, -1.0, 7e6, 3e6]}, "joint_stiffness"),
+    ({"substeps": 2.5}, "substeps"),
+    ({"rtol": 0.0}, "rtol"),
+    ({"sensors": {"fs": 0}}, "fs"),
+    ({"sensors": {"fs": float("inf")}}, "fs"),
+    ({"sensors": {"noise_f": -1}}, "noise_f"),
+    ({"sensors": {"gyro_bias": -0.01}}, "gyro_bias"),
+    ({"sensors": {"accel_lowpass": -5}}, "accel_lowpass"),
+    ({"control": {"T_R": 0}}, "T_R"),
+    ({"control": {"omega_hp": -1}}, "omega_hp"),
+    ({"control": {"k1": [1.0, float("nan"), 1.0, 1.0]}}, "k1"),
+    ({"control": {"k1": [1.0, "x"]}}, "k1"),
+    ({"disturbance": {"frequency": 0}}, "frequency"),
+    ({"disturbance": {"stroke_fraction": 1.5}}, "stroke_fraction"),
+])
+def test_out_of_range_values_raise_one_line_config_error(table, key):
+    with pytest.raises(ConfigError, match="b.toml") as exc:
+        sim_params_from_table(table, "b.toml")
+    msg = str(exc.value)
+    assert key in msg and "\n" not in msg
+
+
+def test_boundary_values_are_accepted():
+    p = sim_params_from_table({"damping_ratio": 0.0, "sensors": {"accel_lowpass": 0, "noise_f": 0},
+                               "control": {"k_p": 0.0}, "disturbance": {"amplitude": 0.0}})
+    assert p.damping_ratio == 0.0 and p.sensors.accel_lowpass == 0  # 0 = no low pass
+
+
+def test_check_sim_params_on_dataclasses():
+    from dataclasses import replace
+
+    from tcpest.sim.params import SensorParams, check_sim_params
+    assert check_sim_params(SimParams()) == SimParams()
+    with pytest.raises(ConfigError, match=r"\[sim.sensors\].noise_omega"):
+        check_sim_params(replace(SimParams(), sensors=SensorParams(noise_omega=-1.0)))
