@@ -5,7 +5,8 @@ HELP = "compare the metrics of two or more run folders (text, JSON, HTML)"
 DESCRIPTION = ("Side-by-side table of the metrics of two or more runs with differences and ratios "
                "against the first, and a box plot of the TCP height errors of all. Runs without "
                "ground truth are compared on field metrics (mean, std, peak-to-peak of y_T, rms "
-               "difference to the reference pipeline).")
+               "difference to the reference pipeline). A folder with metrics.json but no estimates.csv "
+               "(e.g. a committed example report) is compared on its metrics only, without a box plot.")
 
 
 def add_arguments(p):
@@ -23,20 +24,18 @@ def run(args) -> int:
     from tcpest.errors import UsageError
     from tcpest.evaluate import compare as C
     from tcpest.io.atomic import check_writable, write_bytes_atomic, write_text_atomic
-    from tcpest.runner import load_run
 
     if len(args.runs) < 2:
         raise UsageError("compare needs at least two run folders")
-    for d in args.runs:
-        if not (Path(d) / "estimates.csv").is_file():
-            raise UsageError(f"{d}: not a run folder (no estimates.csv); create one with tcpest run")
+    # checked before anything is written: a folder cut short is "damaged" (exit 2); a folder
+    # with metrics.json but no estimates.csv (an example report) is compared metrics-only
+    loaded = [C.load_run_folder(d, need_estimates=False) for d in args.runs]
     out = Path(args.out) if args.out else None
     targets = [Path(args.html)] if args.html else []
     if out:
         targets += [out / n for n in ("comparison.txt", "comparison.json", "comparison.html", "errors_box.png")]
     for p in targets:
         check_writable(p, args.force)
-    loaded = [load_run(d) for d in args.runs]
     cmp = C.compare_runs(args.runs, loaded)
     text, js = C.to_text(cmp), C.to_json(cmp)
     print(js if args.json else text, end="")

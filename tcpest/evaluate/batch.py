@@ -2,7 +2,8 @@
 
 Layout of the output folder::
 
-    OUT/index.ndjson        one JSON object per log (input order): status, error, run folder, key metrics
+    OUT/index.ndjson        one JSON object per log (input order): status, error, run folder
+                            (null when no folder was written: a log that failed to read or run), key metrics
     OUT/runs/<log stem>/    the run folder of each log (estimates.csv, metrics.json, run.json, ...)
     OUT/summary.html|.md    summary across the logs: table and box plots per pipeline
     OUT/summary_figures/    the PNGs of summary.md
@@ -56,8 +57,8 @@ def run_names(logs: list[Path]) -> list[str]:
 def process_log(task: dict) -> dict:
     """Worker: read one log, run the pipelines, write its run folder (and report); one record."""
     t0 = time.perf_counter()
-    rec = {"log": task["log"], "name": task["name"], "run_dir": f"runs/{task['name']}",
-           "status": "ok", "error": None}
+    run_dir = f"runs/{task['name']}"
+    rec = {"log": task["log"], "name": task["name"], "run_dir": None, "status": "ok", "error": None}
     try:
         from tcpest.boom import load_boom
         from tcpest.io import read_log
@@ -65,8 +66,9 @@ def process_log(task: dict) -> dict:
         boom = load_boom(task["boom"])
         log = read_log(task["log"], boom)
         run = run_pipelines(log, boom, task["pipelines"], warmup=task["warmup"])
-        out = Path(task["out"]) / rec["run_dir"]
+        out = Path(task["out"]) / run_dir
         write_run(run, out, force=task["force"])
+        rec["run_dir"] = run_dir  # only once the folder exists (null for a failed log)
         rec.update(samples=int(log.n_samples), duration_s=float(log.duration), rate_hz=float(log.fs),
                    has_truth=bool(log.has_truth), gaps=len(log.meta.gaps),
                    warnings=list(log.meta.warnings), pipelines=list(run.pipelines),
@@ -74,7 +76,7 @@ def process_log(task: dict) -> dict:
         if task["report"]:
             from tcpest.report import build_report
             build_report(out, log=log, thresholds=task.get("thresholds"), force=True)
-            rec["report"] = f"{rec['run_dir']}/report.html"
+            rec["report"] = f"{run_dir}/report.html"
     except Exception as exc:  # noqa: BLE001 - recorded, the batch goes on
         rec.update(status="error", error=f"{type(exc).__name__}: {exc}",
                    traceback=traceback.format_exc(limit=4))
@@ -128,8 +130,8 @@ def run_batch(spec: str, out: str | Path, *, jobs: int = 1, boom: str | None = N
                 try:
                     records[i] = fut.result()
                 except Exception as exc:  # noqa: BLE001 - e.g. a worker killed by the OS
-                    records[i] = {"log": tasks[i]["log"], "name": tasks[i]["name"], "status": "error",
-                                  "error": f"{type(exc).__name__}: {exc}"}
+                    records[i] = {"log": tasks[i]["log"], "name": tasks[i]["name"], "run_dir": None,
+                                  "status": "error", "error": f"{type(exc).__name__}: {exc}"}
                 if progress:
                     progress(len(records))
     recs = [records[i] for i in range(len(tasks))]
@@ -144,8 +146,8 @@ def run_batch(spec: str, out: str | Path, *, jobs: int = 1, boom: str | None = N
 def _errors_of(run_dir: Path) -> tuple[dict[str, np.ndarray], str]:
     """Per pipeline the TCP height error (or difference to the reference without truth)."""
     from tcpest.evaluate.compare import FIELD_REFERENCE, run_errors
-    from tcpest.runner import load_run
-    loaded = load_run(run_dir)
+    from tcpest.evaluate.compare import load_run_folder
+    loaded = load_run_folder(run_dir)
     errs = run_errors(loaded)
     if errs:
         return errs, "error"
@@ -172,7 +174,7 @@ def write_summary(out: Path, recs: list[dict], force: bool = True) -> dict:
                    subtitle=f"{len(ok)} processed, {len(bad)} failed")
     s = doc.section("logs", "Logs")
     s.add(Table(["log", "status", "run folder", "duration / s", "truth", "report", "error"],
-                [[Path(r["log"]).name, r["status"], r.get("run_dir", "") if r["status"] == "ok" else "",
+                [[Path(r["log"]).name, r["status"], r.get("run_dir") or "",
                   f"{r['duration_s']:.1f}" if "duration_s" in r else "–",
                   {True: "yes", False: "no"}.get(r.get("has_truth"), "–"),
                   r.get("report", "–"), r.get("error") or ""] for r in recs],

@@ -13,11 +13,67 @@ from pathlib import Path
 import numpy as np
 
 from tcpest.jsonsafe import json_safe
-from tcpest.errors import UsageError
+from tcpest.errors import InputError, UsageError
 
 #: Field metrics of a run without truth (per pipeline, TCP height in m, after the warm-up).
 FIELD_STATS = ("mean", "std", "p2p", "rms_diff_ref")
 FIELD_REFERENCE = ("ekf_rts", "ekf", "cf3", "cf", "observer", "accel_lp", "accel")
+
+
+def load_run_folder(run_dir, need_estimates: bool = True) -> dict:
+    """Read a run folder like :func:`tcpest.runner.load_run`, checked for damage.
+
+    Returns {"estimates": DataFrame | None, "metrics": dict | None, "run": dict}. estimates.csv
+    must hold exactly the sample count recorded in run.json (``log.n_samples``) and end with a
+    newline; otherwise the folder is damaged (e.g. a copy cut short) and an InputError says so.
+    Without ``need_estimates`` a folder with metrics.json but no estimates.csv (the committed
+    example reports) loads metrics-only, with ``estimates`` None.
+    """
+    import json
+
+    import pandas as pd
+    d = Path(run_dir)
+    est_file, run_file, met_file = d / "estimates.csv", d / "run.json", d / "metrics.json"
+    if not est_file.is_file():
+        if need_estimates or not met_file.is_file():
+            raise UsageError(f"{d}: not a run folder (no estimates.csv); create one with tcpest run")
+    elif not run_file.is_file():
+        raise InputError(f"{d}: damaged run folder (estimates.csv without run.json); "
+                         "rerun `tcpest run` with --force")
+    try:
+        run = json.loads(run_file.read_text()) if run_file.is_file() else {}
+        metrics = json.loads(met_file.read_text()) if met_file.is_file() else None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{d}: damaged run folder ({exc}); rerun `tcpest run` with --force") from None
+    est = None
+    if est_file.is_file():
+        try:
+            est = pd.read_csv(est_file)
+        except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+            raise InputError(f"{d}: damaged run folder (estimates.csv: {str(exc).strip()}); "
+                             "rerun `tcpest run` with --force") from None
+        _check_estimates(d, est_file, est, run)
+    return {"estimates": est, "metrics": metrics, "run": run}
+
+
+def _check_estimates(d: Path, est_file: Path, est, run: dict) -> None:
+    """estimates.csv complete: ends with a newline, has a t column, one row per logged sample."""
+    with open(est_file, "rb") as fh:
+        fh.seek(0, 2)
+        size = fh.tell()
+        fh.seek(max(0, size - 1))
+        last = fh.read(1)
+    if size == 0 or last not in (b"\n", b"\r"):
+        raise InputError(f"{d}: damaged run folder (estimates.csv ends mid-line, the file was cut "
+                         "short); rerun `tcpest run` with --force")
+    if "t" not in est.columns:
+        raise InputError(f"{d}: damaged run folder (estimates.csv has no t column); "
+                         "rerun `tcpest run` with --force")
+    log = run.get("log") if isinstance(run.get("log"), dict) else {}
+    n = log.get("n_samples")
+    if isinstance(n, (int, float)) and not isinstance(n, bool) and len(est) != int(n):
+        raise InputError(f"{d}: damaged run folder (estimates.csv has {len(est)} rows, run.json "
+                         f"records {int(n)} samples); rerun `tcpest run` with --force")
 
 
 def flat_metrics(metrics: dict | None) -> dict[str, float]:
@@ -64,7 +120,10 @@ def run_metrics(loaded: dict) -> tuple[dict[str, float], str]:
     flat = flat_metrics(loaded.get("metrics"))
     if flat:
         return flat, "truth"
-    est = loaded["estimates"]
+    est = loaded.get("estimates")
+    if est is None:
+        raise UsageError("a run folder without estimates.csv has no truth metrics to compare "
+                         "(metrics.json holds none); rerun `tcpest run` on its log")
     heights = {c[len("y_tcp_"):]: est[c].to_numpy(float) for c in est.columns if c.startswith("y_tcp_")}
     warm = float((loaded.get("run") or {}).get("warmup", 20.0) or 0.0)
     return field_metrics(est["t"].to_numpy(float), heights, warm), "field"
@@ -72,8 +131,8 @@ def run_metrics(loaded: dict) -> tuple[dict[str, float], str]:
 
 def run_errors(loaded: dict) -> dict[str, np.ndarray]:
     """Per pipeline the TCP height error after the warm-up (empty without truth)."""
-    est = loaded["estimates"]
-    if "true_y_tcp" not in est.columns:
+    est = loaded.get("estimates")
+    if est is None or "true_y_tcp" not in est.columns:
         return {}
     t = est["t"].to_numpy(float)
     warm = float((loaded.get("run") or {}).get("warmup", 20.0) or 0.0)
@@ -99,13 +158,21 @@ def compare_runs(run_dirs: list, loaded: list[dict] | None = None) -> dict:
     if len(run_dirs) < 2:
         raise UsageError("compare needs at least two run folders")
     if loaded is None:
-        from tcpest.runner import load_run
-        loaded = []
-        for d in run_dirs:
-            if not (Path(d) / "estimates.csv").is_file():
-                raise UsageError(f"{d}: not a run folder (no estimates.csv); create one with tcpest run")
-            loaded.append(load_run(d))
-    flats, kinds = zip(*(run_metrics(r) for r in loaded))
+        loaded = [load_run_folder(d, need_estimates=False) for d in run_dirs]
+    flats, kinds = [], []
+    for d, r in zip(run_dirs, loaded):
+        try:
+            f, k = run_metrics(r)
+        except UsageError as exc:
+            raise UsageError(f"{d}: {exc}") from None
+        flats.append(f)
+        kinds.append(k)
+    labels = _labels(run_dirs)
+    metrics_only = [lab for lab, r in zip(labels, loaded) if r.get("estimates") is None]
+    notes = []
+    if metrics_only:
+        notes.append(f"{', '.join(metrics_only)}: no estimates.csv (metrics only, e.g. a committed "
+                     "example report), so not in the error box plot")
     keys = []
     for f in flats:
         keys += [k for k in f if k not in keys]
@@ -115,8 +182,9 @@ def compare_runs(run_dirs: list, loaded: list[dict] | None = None) -> dict:
         v0 = vals[0]
         diff[k] = [None if (v is None or v0 is None) else v - v0 for v in vals]
         ratio[k] = [None if (v is None or v0 is None or v0 == 0) else v / v0 for v in vals]
-    return {"runs": _labels(run_dirs), "paths": [str(d) for d in run_dirs], "kinds": list(kinds),
-            "metrics": metrics, "diff": diff, "ratio": ratio}
+    return {"runs": labels, "paths": [str(d) for d in run_dirs], "kinds": list(kinds),
+            "metrics": metrics, "diff": diff, "ratio": ratio, "metrics_only": metrics_only,
+            "notes": notes}
 
 
 def _f(v, fmt="{:.4g}"):
@@ -143,6 +211,7 @@ def to_text(cmp: dict) -> str:
     out = [f"runs ({kinds} metrics; diff and ratio against {cmp['runs'][0]})", line(head),
            line(["-" * w for w in widths])]
     out += [line(r) for r in rows]
+    out += [f"note: {n}" for n in cmp.get("notes", [])]
     return "\n".join(out) + "\n"
 
 
@@ -176,8 +245,12 @@ def to_html(cmp: dict, box_png: bytes | None) -> str:
     s = doc.section("errors", "Error distributions")
     if box_png:
         s.add(Figure("fig-compare-box", "TCP height error per pipeline and run", box_png))
+    elif len(cmp.get("metrics_only", [])) == len(cmp["runs"]):
+        s.add("No run folder holds estimates.csv (metrics only), so there is no error box plot.")
     else:
         s.add("No run has ground truth, so there are no errors to plot.")
+    for n in cmp.get("notes", []):
+        s.add(f"Note: {n}.")
     head, rows = table_rows(cmp)
     doc.section("metrics", "Metrics side by side").add(Table(head, rows))
     return render_html(doc)

@@ -207,6 +207,8 @@ def regress(logs, baseline_path, boom, pipelines, warmup=20.0, tolerances=None, 
         entry = {"log": str(path), "key": key, "status": "ok", "error": None, "rows": []}
         try:
             m = measure_log(path, boom, pipelines, warmup)
+        except UsageError:  # e.g. --warmup not shorter than the log: the caller's mistake (exit 2)
+            raise
         except Exception as exc:  # noqa: BLE001 - one failing log is a processing error, not a crash
             entry.update(status="error", error=f"{type(exc).__name__}: {exc}")
             results.append(entry)

@@ -91,12 +91,16 @@ def _pipelines_from_columns(columns) -> list[str]:
 
 
 def load_run_data(run_dir: str | Path, log=None) -> RunData:
-    """Load a run folder; re-read the log from run.json's path when ``log`` is None."""
-    from tcpest.runner import load_run
+    """Load a run folder; re-read the log from run.json's path when ``log`` is None.
+
+    InputError "damaged run folder" when estimates.csv does not hold run.json's sample count.
+    """
+    from tcpest.evaluate.compare import load_run_folder
     run_dir = Path(run_dir)
     if not (run_dir / "estimates.csv").is_file():
         raise InputError(f"{run_dir}: not a run folder (no estimates.csv); create one with tcpest run")
-    loaded = load_run(run_dir)
+    # damaged folders (estimates.csv cut short: fewer rows than run.json's samples) are refused
+    loaded = load_run_folder(run_dir)
     est, run = loaded["estimates"], loaded.get("run") or {}
     pipelines = [p for p in (run.get("pipelines") or []) if f"y_tcp_{p}" in est.columns] \
         or _pipelines_from_columns(est.columns)

@@ -278,6 +278,10 @@ def bias_over_time(t, biases: dict, warmup: float = 0.0):
     return fig
 
 
+#: Smallest half-width of the sample-interval histogram's x range, as a fraction of the nominal period.
+MIN_INTERVAL_HALF_WIDTH = 0.05
+
+
 def sample_intervals(dt: np.ndarray, nominal: float):
     """Histogram of the sample intervals in ms (log counts), nominal period marked.
 
@@ -290,9 +294,11 @@ def sample_intervals(dt: np.ndarray, nominal: float):
     long_ = d[d >= 1.5 * nominal]
     reg = d[d < 1.5 * nominal] * 1e3
     if reg.size:
-        lo, hi = float(reg.min()), float(reg.max())
-        half = max(hi - lo, 1e-4 * nominal * 1e3)
-        lo, hi = min(lo, nominal * 1e3) - 0.1 * half, max(hi, nominal * 1e3) + 0.1 * half
+        # centred on the nominal period; at least +-MIN_INTERVAL_HALF_WIDTH of it, so a uniform
+        # log (float noise of ~1e-13 s) shows one narrow bar, not noise stretched into a spread
+        nom = nominal * 1e3
+        half = max(1.1 * float(np.max(np.abs(reg - nom))), MIN_INTERVAL_HALF_WIDTH * nom)
+        lo, hi = nom - half, nom + half
         ax.hist(reg, bins=60, range=(lo, hi), color="#1f77b4", alpha=0.8, log=True,
                 label=f"{reg.size} intervals < 1.5 nominal")
         ax.set_ylim(bottom=0.7)
@@ -318,7 +324,8 @@ def cycle_amplitude(series: dict, f_pump: float):
     ax.set_ylabel("peak-to-peak $y_T$ in cm")
     ax.set_title(f"TCP movement amplitude per pumping cycle (period {1 / f_pump:.3g} s)")
     ax.set_ylim(bottom=0)
-    ax.legend(loc="upper right", ncol=4)
+    # outside the axes, right of them: the per-cycle points fill the whole plot area
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     return fig
 
 

@@ -49,6 +49,10 @@ def test_batch_with_a_broken_log_finishes_the_rest(folder, tmp_path):
     idx = [json.loads(ln) for ln in lines]
     assert [Path(r["log"]).name for r in idx] == ["a_truth.csv", "b_field.mcap", "c_broken.csv"]
     assert idx[2]["status"] == "error" and idx[2]["error"]
+    # run_dir names a folder that exists, and is null for the failed log (no folder was made)
+    assert idx[2]["run_dir"] is None
+    for rec in idx[:2]:
+        assert rec["run_dir"] == f"runs/{rec['name']}" and (out / rec["run_dir"] / "run.json").is_file()
     # the index metrics equal an independent computation from the run folder
     est = pd.read_csv(out / "runs" / "a_truth" / "estimates.csv")
     after = est["t"] >= est["t"].iloc[0] + 10.0

@@ -79,3 +79,57 @@ def test_compare_cli_text_json_html(runs, tmp_path, capsys):
     assert main(["compare", str(runs["a"])]) == 2
     assert main(["compare", str(runs["a"]), str(tmp_path)]) == 2  # not a run folder
     assert to_html(compare_runs([runs["field"], runs["field"]]), None).count("No run has ground truth") == 1
+
+
+def _metrics_only(src, dst):
+    """A folder like a committed example report: run.json + metrics.json, no estimates.csv."""
+    import shutil
+    dst.mkdir()
+    for name in ("run.json", "metrics.json"):
+        shutil.copy(src / name, dst / name)
+    return dst
+
+
+def test_metrics_only_folders_are_compared_without_a_box_plot(runs, tmp_path, capsys):
+    a_only = _metrics_only(runs["a"], tmp_path / "a_only")
+    cmp = compare_runs([a_only, runs["b"]])
+    ma = flat_metrics(json.loads((runs["a"] / "metrics.json").read_text()))
+    mb = flat_metrics(json.loads((runs["b"] / "metrics.json").read_text()))
+    assert cmp["kinds"] == ["truth", "truth"] and cmp["metrics_only"] == ["a_only"]
+    for p in PIPES:
+        k = f"{p}.y_tcp.bias"
+        assert cmp["metrics"][k] == [ma[k], mb[k]]
+        assert cmp["diff"][k][1] == pytest.approx(0.2, abs=1e-6)
+    assert "a_only: no estimates.csv (metrics only" in to_text(cmp)
+    out = tmp_path / "cmp"
+    assert main(["compare", str(a_only), str(runs["b"]), "--out", str(out)]) == 0
+    assert "metrics only" in capsys.readouterr().out
+    html = (out / "comparison.html").read_text()
+    assert "metrics only" in html
+    assert (out / "errors_box.png").is_file()  # run_b still has its errors plotted
+    b_only = _metrics_only(runs["b"], tmp_path / "b_only")
+    out2 = tmp_path / "cmp2"
+    assert main(["compare", str(a_only), str(b_only), "--out", str(out2)]) == 0
+    assert not (out2 / "errors_box.png").exists()
+    assert "No run folder holds estimates.csv" in (out2 / "comparison.html").read_text()
+    # without estimates.csv a run needs truth metrics: a folder with neither is refused
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    (empty / "run.json").write_text((runs["field"] / "run.json").read_text())
+    assert main(["compare", str(a_only), str(empty)]) == 2
+    assert "not a run folder" in capsys.readouterr().err
+
+
+def test_a_run_folder_cut_short_is_damaged(runs, tmp_path, capsys):
+    import shutil
+    bad = tmp_path / "cut"
+    shutil.copytree(runs["a"], bad)
+    text = (bad / "estimates.csv").read_text()
+    (bad / "estimates.csv").write_text(text[: len(text) // 3])  # ends mid-line
+    assert main(["compare", str(runs["a"]), str(bad)]) == 2
+    assert "damaged run folder" in capsys.readouterr().err
+    lines = text.splitlines(keepends=True)
+    (bad / "estimates.csv").write_text("".join(lines[:48]))  # 47 complete rows
+    from tcpest.errors import InputError
+    with pytest.raises(InputError, match="47 rows"):
+        compare_runs([runs["a"], bad])

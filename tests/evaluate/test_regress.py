@@ -145,3 +145,16 @@ def test_check_metric_directions_and_tolerance_rules(tmp_path):
     f.write_text('[tolerances]\n"x" = 0.1\n')
     with pytest.raises(ConfigError):
         load_tolerances(f)
+
+
+def test_warmup_longer_than_the_log_is_a_usage_error_exit_2(logs, tmp_path, capsys):
+    """The caller's mistake, not a processing error: exit 2, nothing written."""
+    out = tmp_path / "summary.json"
+    base = tmp_path / "new_baseline.json"
+    assert main(["regress", str(logs["a"]), "--baseline", str(logs["baseline"]), "--pipelines", PIPES,
+                 "--warmup", "100", "--json-out", str(out)]) == 2
+    assert "warm-up" in capsys.readouterr().err
+    assert not out.exists()
+    assert main(["regress", str(logs["a"]), "--baseline", str(base), "--pipelines", PIPES,
+                 "--warmup", "40", "--update-baseline"]) == 2  # 40 s log: no sample after 40 s
+    assert not base.exists()

@@ -142,8 +142,13 @@ def test_truth_report_has_every_section_and_figure_in_order(runs):
         order.index("fig-gyro-bias")
     text = " ".join(p.text)
     for needle in ("SHA-256", "duration", "rate / Hz", "IMUs", "boom.base_height", "versions.numpy",
-                   "date", "k_theta", "Gaps", "NaN", "jitter", "Sample-interval histogram"):
+                   "k_theta", "Gaps", "NaN", "jitter", "Sample-interval histogram"):
         assert needle.lower() in text.lower(), needle
+    # the run's date: a table row whose first cell is exactly "date", holding an ISO timestamp
+    dates = [r[1][0] for tb in p.tables for r in tb if len(r) >= 2 and r[0][0].strip() == "date"]
+    assert len(dates) == 1, dates
+    assert re.fullmatch(r"\d{4}-\d{2}-\d{2}T\d{2}:\d{2}:\d{2}(\.\d+)?([+-]\d{2}:\d{2}|Z)",
+                        dates[0].strip()), dates[0]
 
 
 def test_header_names_log_hash_and_every_parameter(runs):
@@ -157,26 +162,46 @@ def test_header_names_log_hash_and_every_parameter(runs):
             assert f"{pipe}.{k}" in text, f"parameter {pipe}.{k} missing from the header"
 
 
+def _highpass(x: np.ndarray, fs: float, w: float = 1.0) -> np.ndarray:
+    """s/(s + w) by the bilinear transform s = K (1 - z^-1)/(1 + z^-1), K = 2 fs, as a recursion
+    y[n] = (K (x[n] - x[n-1]) + (K - w) y[n-1]) / (K + w), started at rest (x[-1] = x[0], y = 0)."""
+    K = 2.0 * fs
+    y = np.zeros_like(x)
+    for n in range(1, x.size):
+        y[n] = (K * (x[n] - x[n - 1]) + (K - w) * y[n - 1]) / (K + w)
+    return y
+
+
 def test_key_figures_match_an_independent_computation(runs):
+    import json
     est = pd.read_csv(runs["truth"] / "estimates.csv")
     t = est["t"].to_numpy()
+    fs = 1.0 / float(np.median(np.diff(t)))
     after = t >= t[0] + 20.0
     truth = est["true_y_tcp"].to_numpy()
-    rmse = {}
+    stats = {}
     for pipe in PIPES_TRUTH:
-        e = (est[f"y_tcp_{pipe}"].to_numpy() - truth)[after]
-        rmse[pipe] = float(np.sqrt(np.mean(e ** 2)))
+        e_full = est[f"y_tcp_{pipe}"].to_numpy() - truth
+        e, dyn = e_full[after], _highpass(e_full, fs)[after]
+        a = np.abs(e)
+        stats[pipe] = {"rmse": float(np.sqrt(np.mean(e ** 2))), "dyn_rmse": float(np.sqrt(np.mean(dyn ** 2))),
+                       "max_abs": float(a.max()), "p95_abs": float(np.percentile(a, 95)),
+                       "bias": float(e.mean())}
     p = parse(runs["out_truth"]["html"])
     table = next(tb for tb in p.tables if tb and tb[0][0][0] == "pipeline" and "rmse / cm" == tb[0][1][0])
     header = [c[0] for c in table[0]]
+    assert header[1:6] == [f"{m} / cm" for m in ("rmse", "dyn_rmse", "max_abs", "p95_abs", "bias")]
     rows = {r[0][0].split()[0]: r for r in table[1:]}
     thr = load_thresholds(runs["thresholds"])
+    assert thr.dyn_rmse == (0.001, 0.01)  # the file's bands, not the defaults, colour the table
     for pipe in PIPES_TRUTH:
-        row = rows[pipe]
-        cell = row[header.index("rmse / cm")]
-        assert float(cell[0]) == pytest.approx(100 * rmse[pipe], abs=0.006)
-        band = thr.band("rmse", rmse[pipe])
-        assert band in cell[1].split()
+        for m, v in stats[pipe].items():
+            cell = rows[pipe][header.index(f"{m} / cm")]
+            assert float(cell[0]) == pytest.approx(100 * v, abs=0.006), (pipe, m)
+            band = thr.band(m, v)
+            assert band in ("green", "orange", "red")
+            assert band in cell[1].split(), (pipe, m, v, cell)
+    rmse = {pipe: st["rmse"] for pipe, st in stats.items()}
     best = min(rmse, key=rmse.get)
     assert "best" in rows[best][0][0] and "★" in rows[best][0][0]
     assert sum("★" in r[0][0] for r in table[1:]) == 1
@@ -185,6 +210,21 @@ def test_key_figures_match_an_independent_computation(runs):
     amp = float(tr[header.index("amplitude / cm")][0]) / 100
     y = truth[after]
     assert 0.5 * (y.max() - y.min()) < amp <= (y.max() - y.min()) + 1e-9
+    # the pumping frequency and where it came from
+    text = " ".join(p.text)
+    m = re.search(r"Pumping frequency ([0-9.eE+-]+) Hz \(([^)]*)\)", text)
+    assert m, "the report does not state the pumping frequency"
+    f_pump, source = float(m.group(1)), m.group(2)
+    metrics = json.loads((runs["truth"] / "metrics.json").read_text())
+    attrs = (json.loads((runs["truth"] / "run.json").read_text())["log"].get("attrs") or {})
+    if source.startswith("stated in log attrs."):
+        stated = attrs
+        for k in source[len("stated in log attrs."):].split("."):
+            stated = stated[k]
+        assert f_pump == pytest.approx(float(stated), rel=1e-3)
+    else:
+        assert source == "stated in metrics.json evaluation.f_pump", source
+        assert f_pump == pytest.approx(metrics["evaluation"]["f_pump"], rel=1e-3)
 
 
 def test_markdown_references_existing_pngs_same_set_as_html(runs):
@@ -325,3 +365,67 @@ def test_three_segment_boom_with_a_gap(tmp_path):
     gap_table = next(tb for tb in p.tables if tb and tb[0][0][0] == "first sample after")
     assert len(gap_table) == 2
     assert float(gap_table[1][3][0]) == pytest.approx(2.04, abs=0.05)  # 25.0 .. 27.04 s
+
+
+def _damage(src: Path, dst: Path, rows: int, cut_mid_line: bool) -> Path:
+    """Copy a run folder with estimates.csv cut to ``rows`` data rows (the last one cut mid-line)."""
+    shutil.copytree(src, dst)
+    lines = (src / "estimates.csv").read_text().splitlines(keepends=True)
+    kept = "".join(lines[: rows + 1])
+    if cut_mid_line:
+        kept = kept[: -len(lines[rows]) // 2]
+    (dst / "estimates.csv").write_text(kept)
+    return dst
+
+
+@pytest.mark.parametrize("cut_mid_line", [True, False])
+def test_a_damaged_run_folder_is_refused_exit_2(runs, tmp_path, capsys, cut_mid_line):
+    """estimates.csv cut to 47 rows (run.json: all samples): no report from mixed data."""
+    import json
+    from tcpest.errors import InputError
+    from tcpest_cli.main import main
+    n = json.loads((runs["truth"] / "run.json").read_text())["log"]["n_samples"]
+    assert n > 47
+    bad = _damage(runs["truth"], tmp_path / "damaged", 47, cut_mid_line)
+    for f in ("report.html", "report.md", "figures"):
+        shutil.rmtree(bad / f) if (bad / f).is_dir() else (bad / f).unlink()
+    with pytest.raises(InputError, match="damaged run folder"):
+        build_report(bad)
+    assert main(["report", str(bad)]) == 2
+    assert "damaged run folder" in capsys.readouterr().err
+    assert not (bad / "report.html").exists()
+    assert main(["compare", str(runs["truth"]), str(bad)]) == 2  # compare reads it the same way
+    assert "damaged run folder" in capsys.readouterr().err
+
+
+def test_sample_interval_histogram_range_of_a_uniform_log():
+    """Float noise of a uniform time base is not shown as spread: x range >= +-5 % of the period."""
+    import matplotlib.pyplot as plt
+    from tcpest.report import figures as F
+    dt = np.diff(np.arange(12001) * 0.01)  # 10 ms with ~1e-15 s round-off
+    fig = F.sample_intervals(dt, 0.01)
+    lo, hi = fig.axes[0].get_xlim()
+    plt.close(fig)
+    assert lo <= 10.0 - 0.5 and hi >= 10.0 + 0.5, (lo, hi)
+    assert hi - lo < 5.0  # still a close look at the nominal period
+    jit = np.full(1000, 0.01)
+    jit[10] = 0.0125  # a 2.5 ms late sample (below the 1.5x gap limit) stays in range
+    fig = F.sample_intervals(jit, 0.01)
+    lo, hi = fig.axes[0].get_xlim()
+    plt.close(fig)
+    assert lo < 10.0 and hi > 12.5
+
+
+def test_cycle_amplitude_legend_does_not_cover_the_data():
+    import matplotlib.pyplot as plt
+    from tcpest.report import figures as F
+    tm = np.arange(1.5, 120, 3.33)
+    series = {"truth": (tm, 0.2 + 0.01 * np.sin(tm))}
+    series.update({p: (tm, 0.2 + 0.005 * k + 0.01 * np.sin(tm)) for k, p in enumerate(PIPES_FIELD)})
+    fig = F.cycle_amplitude(series, 0.3)
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    leg, box = ax.get_legend().get_window_extent(), ax.get_window_extent()
+    plt.close(fig)
+    assert not leg.overlaps(box), (leg, box)
+    assert leg.x0 >= box.x1 and leg.x1 <= fig.bbox.x1 + 1  # right of the axes, inside the figure
