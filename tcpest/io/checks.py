@@ -63,4 +63,50 @@ def plausibility(log, accel_units: str = "m/s^2", gyro_units: str = "rad/s") -> 
                                  f"{p99 * math.pi / 180:.3g} if deg/s); pass --gyro-units deg/s")
             warn.append(f"{src}: p99 |omega| = {p99:.3g} rad/s is implausible for a boom; "
                         "check the gyro units and axis mapping")
+    slope = gyro_scale(log)
+    if slope is not None:
+        if gyro_units == "rad/s" and 25.0 < slope < 130.0:
+            raise InputError(f"{src}: gyro rates look like deg/s (they are {slope:.3g}x the rate of "
+                             "the accelerometer inclination; 57.3 means deg/s); pass --gyro-units deg/s")
+        if gyro_units == "deg/s" and slope < 1.0 / 25.0:
+            raise InputError(f"{src}: gyro rates are already in rad/s (after converting from deg/s "
+                             f"they are {slope:.3g}x the rate of the accelerometer inclination); "
+                             "drop --gyro-units deg/s")
     return warn
+
+
+def gyro_scale(log, max_samples: int = 30000, min_rate: float = 2e-3, min_corr: float = 0.7):
+    """Ratio of the gyro rate to d/dt of the accelerometer inclination atan2(f_xi, f_zeta).
+
+    Both are smoothed over 1 s (a moving mean, which suppresses noise and most of the
+    translational accelerations), on the first ``max_samples`` samples of the first gap-free
+    piece. ~1 for rad/s, ~57.3 for gyros in deg/s read as rad/s. None when the boom moves too
+    little (rate std below ``min_rate`` rad/s) or the two do not correlate in any segment.
+    """
+    piece = log.pieces()[0] if log.n_samples else slice(0, 0)
+    n = min(piece.stop - piece.start, max_samples)
+    w = max(1, int(round(1.0 / log.dt)))
+    if n < 3 * w:
+        return None
+    sl = slice(piece.start, piece.start + n)
+    th = np.unwrap(np.arctan2(log.f_xi[sl], log.f_zeta[sl]), axis=0)
+    om = log.omega[sl]
+    if not (np.isfinite(th).all() and np.isfinite(om).all()):
+        return None
+
+    def smooth(x):
+        c = np.cumsum(np.vstack([np.zeros((1, x.shape[1])), x]), axis=0)
+        return (c[w:] - c[:-w]) / w
+
+    dth = np.gradient(smooth(th), log.dt, axis=0)
+    oms = smooth(om)
+    best = None
+    for i in range(th.shape[1]):
+        d, o = dth[:, i] - dth[:, i].mean(), oms[:, i] - oms[:, i].mean()
+        sd, so = d.std(), o.std()
+        if sd < min_rate or so == 0:
+            continue
+        corr = float(np.mean(d * o) / (sd * so))
+        if corr >= min_corr and (best is None or corr > best[0]):
+            best = (corr, float(np.mean(d * o) / sd ** 2))
+    return None if best is None else best[1]

@@ -73,3 +73,35 @@ def test_unknown_unit_names():
         read_log("does-not-matter.csv", accel_units="mg")
     with pytest.raises(UsageError, match="unknown gyro units"):
         read_log("does-not-matter.csv", gyro_units="rpm")
+
+
+def test_deg_per_s_at_ordinary_boom_rates_is_caught_by_consistency(tmp_path):
+    """Gyros in deg/s at a boom's ordinary rates (|omega| well below the magnitude limit) are
+    recognised because they run 57.3x faster than the accelerometer inclination; the reverse
+    mistake (--gyro-units deg/s on rad/s data) too. Logs without enough motion give no verdict."""
+    import numpy as np
+    from io_fixtures import make_log
+
+    from tcpest.errors import InputError
+    from tcpest.io import read_log, write_log
+    from tcpest.io.checks import gyro_scale
+    log = make_log(n=3000, noise=0.005)
+    assert gyro_scale(log) == pytest.approx(1.0, rel=0.1)
+    assert np.percentile(np.abs(log.omega), 99) * 180 / np.pi < 10.0  # below the magnitude check
+    p = tmp_path / "rad.csv"
+    write_log(log, p)
+    read_log(p)  # fine in rad/s
+    with pytest.raises(InputError, match="drop --gyro-units deg/s"):
+        read_log(p, gyro_units="deg/s")
+    log.omega = log.omega * 180 / np.pi
+    q = tmp_path / "deg.csv"
+    write_log(log, q)
+    with pytest.raises(InputError, match="gyro rates look like deg/s.*pass --gyro-units deg/s"):
+        read_log(q)
+    back = read_log(q, gyro_units="deg/s")
+    assert gyro_scale(back) == pytest.approx(1.0, rel=0.1)
+    static = make_log(n=3000, noise=0.005)
+    static.omega[:] = 0.0
+    static.f_xi[:] = static.f_xi[0]
+    static.f_zeta[:] = static.f_zeta[0]
+    assert gyro_scale(static) is None
