@@ -104,11 +104,11 @@ def test_units_option(tmp_path, capsys):
     assert main(["info", str(p), "--accel-units", "g"]) == 0
 
 
-CONFORMANCE = Path(__file__).resolve().parents[3] / "shared" / "mcap-conformance"
+from shared_data import CONFORMANCE, require  # noqa: E402
 
 
-@pytest.mark.skipif(not CONFORMANCE.is_dir(), reason="../shared/mcap-conformance not present")
 def test_info_on_conformance_files(capsys):
+    require(CONFORMANCE, "../shared/mcap-conformance")
     # describe() is checked on all 416 in tests/io/test_mcap_scan.py; here the text output
     # of every 8th file (all six inputs, all feature combinations' kinds)
     files = sorted(CONFORMANCE.glob("*/*.mcap"))[::8]

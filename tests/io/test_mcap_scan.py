@@ -15,7 +15,7 @@ from tcpest.io import describe, read_log, write_log
 from tcpest.io.mcap_scan import scan
 from tcpest.io.reader import IngestWarning
 
-CONFORMANCE = Path(__file__).resolve().parents[3] / "shared" / "mcap-conformance"
+from shared_data import CONFORMANCE, require  # noqa: E402
 CONF_FILES = sorted(CONFORMANCE.glob("*/*.mcap"))
 
 
@@ -36,13 +36,13 @@ def _expected(json_path):
 
 
 def test_conformance_set_is_complete():
-    if not CONFORMANCE.is_dir():
-        pytest.skip("../shared/mcap-conformance not present beside the checkout")
+    require(CONFORMANCE, "../shared/mcap-conformance")
     assert len(CONF_FILES) == 416
 
 
-@pytest.mark.skipif(not CONF_FILES, reason="../shared/mcap-conformance not present")
 def test_describe_every_conformance_file():
+    require(CONFORMANCE, "../shared/mcap-conformance")
+    assert CONF_FILES
     failures = []
     for p in CONF_FILES:
         topics, schemas, counts, chan_schema = _expected(p.with_suffix(".json"))
