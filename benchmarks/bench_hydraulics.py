@@ -9,10 +9,14 @@ Run: python benchmarks/bench_hydraulics.py [--duration S] [--accuracy-seconds S]
    tolerances against LSODA at rtol 1e-8 (TCP height, TCP accelerometer raw and 0-5 Hz).
 3. First eigenfrequencies of both paper poses, locked joints vs the oil-column stiffness, and
    the static chamber pressures. Prints markdown tables.
+
+Pinned to one core (``os.sched_setaffinity``, the first CPU allowed) like bench_ingest.py, so
+the real-time factor is a one-core figure.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from dataclasses import replace
 
@@ -43,6 +47,10 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=1,
                     help="runs per speed row; the one with the least CPU time is reported")
     args = ap.parse_args(argv)
+    try:  # one core, as the issue's target says
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    except (AttributeError, OSError):
+        pass
     boom = load_boom(None)
     params = replace(sim_params_for_boom(boom), sensors=REALISTIC_SENSORS)
 

@@ -8,6 +8,8 @@ phi_i. Model, all SI unless noted (the README section "Hydraulic actuators" docu
   the joint is gamma = gamma0 + phi_i. Pin-to-pin length by the law of cosines
   l = sqrt(a^2 + b^2 - 2 a b cos gamma); piston position s_p = f(phi) = l - closed_length.
   Lever arm df/dphi = a b sin(gamma) / l; generalised joint force tau = F df/dphi, eq. (12).
+  A pose needs 0 < gamma < pi (positive lever arm; outside, the linkage is flipped) and the
+  piston inside 0..stroke (`HydraulicActuators.check_linkage`, a ConfigError naming the joint).
 - Chambers, eq. (16): V1 = V01 + A1 s_p, V2 = V02 - A2 s_p with V01 = dead_volume_1 and
   V02 = dead_volume_2 + A2 stroke.
 - Valve flows, eq. (17), with signed opening areas A_v(s_v) = A_v,max s_v for the normalised spool
@@ -152,18 +154,19 @@ def hydraulic_params_from_table(table: dict | None, n_joints: int,
     for key in _SCALARS:
         if key in table:
             val = table[key]
-            if not isinstance(val, (int, float)) or isinstance(val, bool) or not val > 0:
-                raise ConfigError(f"{source}: [hydraulics].{key} must be a positive number, "
-                                  f"got {val!r}")
+            if (not isinstance(val, (int, float)) or isinstance(val, bool)
+                    or not math.isfinite(val) or not val > 0):
+                raise ConfigError(f"{source}: [hydraulics].{key} must be a positive finite "
+                                  f"number, got {val!r}")
             kw[key] = float(val)
     for key in _PER_JOINT:
         if key in table:
             val = table[key]
             if (not isinstance(val, list) or len(val) != n_joints
                     or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                               for v in val)):
+                               and math.isfinite(v) for v in val)):
                 raise ConfigError(f"{source}: [hydraulics].{key} must be a list of {n_joints} "
-                                  f"numbers (one per joint), got {val!r}")
+                                  f"finite numbers (one per joint), got {val!r}")
             if key != "gamma0_deg" and not all(v > 0 if key not in ("viscous_friction",
                                                                      "coulomb_friction")
                                                else v >= 0 for v in val):
@@ -193,6 +196,10 @@ def check_hydraulic_params(params: HydraulicParams, source: str = "<params>") ->
     for key in _PER_JOINT:
         if len(getattr(params, key)) != n:
             raise ConfigError(f"{source}: [hydraulics].{key} needs {n} entries")
+    for key in _SCALARS + _PER_JOINT:
+        if not np.all(np.isfinite(getattr(params, key))):
+            raise ConfigError(f"{source}: [hydraulics].{key} must be finite, "
+                              f"got {getattr(params, key)!r}")
     for i in range(n):
         j = i + 1
         if not params.rod[i] < params.bore[i]:
@@ -314,10 +321,15 @@ class Ros2(OdeSolver):
     With ``extrapolate`` each step is one h step and two h/2 steps combined by Richardson
     extrapolation, (4 y_{h/2} - y_h) / 3: third order, still L-stable (R(inf) = 0), 5 f per step
     (the h and the first h/2 step share f(y)).
-    Use a subclass from :func:`ros2_method` (its own cache) as ``solve_ivp(method=...)``, or its
+    Use a subclass from :func:`ros2_method` as ``solve_ivp(method=...)``, or its
     :meth:`integrate` (the same steps without solve_ivp's per-call setup; the simulation driver's
     path). Meant for autonomous right-hand sides (the driver holds u and F_d over each call): an
     explicit time dependence is not in the Jacobian and costs an order.
+
+    The cache belongs to one method class (``Ros2`` and every subclass get their own dict) and
+    to one trajectory: a call that does not start at the (t, y) where the previous call of
+    this class ended (a new run, another problem) forms a fresh Jacobian, so reusing a method
+    for a second simulation never takes the first one's Jacobian.
     """
 
     gamma = 1.0 + 1.0 / math.sqrt(2.0)
@@ -326,10 +338,29 @@ class Ros2(OdeSolver):
     extrapolate = True
     cache: dict = {}
 
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if "cache" not in cls.__dict__:
+            cls.cache = {}  # never share the parent's Jacobian
+
     def __init__(self, fun, t0, y0, t_bound, vectorized=False, **extraneous):
         super().__init__(fun, t0, y0, t_bound, vectorized)
         self.h = (t_bound - t0) / self.n_steps(t0, t_bound)
         self.t_old = None
+        self._continue(t0, self.y)
+
+    @classmethod
+    def _continue(cls, t0, y0) -> None:
+        """Keep the cache only if this call continues where the last one ended."""
+        c = cls.cache
+        end = c.get("end")
+        if end is None or end[1].shape != np.shape(y0) or not np.array_equal(end[1], y0) \
+                or abs(end[0] - t0) > 1e-9 * max(1.0, abs(t0)):
+            c.pop("jac", None)
+
+    @classmethod
+    def _ended(cls, t, y) -> None:
+        cls.cache["end"] = (t, np.array(y, dtype=float))
 
     @classmethod
     def n_steps(cls, t0, t_bound) -> int:
@@ -388,8 +419,10 @@ class Ros2(OdeSolver):
         n = cls.n_steps(t0, t_bound)
         h = (t_bound - t0) / n
         y = np.asarray(y0, dtype=float)
+        cls._continue(t0, y)
         for i in range(n):
             y = cls.advance(f, t0 + i * h, y, h)
+        cls._ended(t_bound, y)
         return y
 
     def _step_impl(self):
@@ -404,6 +437,7 @@ class Ros2(OdeSolver):
         self.t = t + h
         if abs(self.t_bound - self.t) < 1e-12 * max(1.0, abs(self.t)):
             self.t = self.t_bound
+        self._ended(self.t, self.y)
         return True, None
 
     def _dense_output_impl(self):
@@ -412,8 +446,7 @@ class Ros2(OdeSolver):
 
 def ros2_method(h_max: float = 0.005, refresh: int = 100, extrapolate: bool = True) -> type:
     """A :class:`Ros2` solver class with its own Jacobian cache (one per simulation)."""
-    return type("Ros2", (Ros2,), {"h_max": h_max, "refresh": refresh, "extrapolate": extrapolate,
-                                  "cache": {}})
+    return type("Ros2", (Ros2,), {"h_max": h_max, "refresh": refresh, "extrapolate": extrapolate})
 
 
 class HydraulicActuators:
@@ -509,10 +542,13 @@ class HydraulicActuators:
         Of the pressure pairs with p1 A1 - p2 A2 = tau / f'(phi), the one the servo-compensated
         valve reaches when starting to move from rest: (p_s - p1) Av1^2/A1^2 = (p2 - p_t) Av2^2/A2^2
         (for the matched valve p1 + p2 = p_s + p_t; both directions start without a jump).
-        ``model`` is not needed (accepted for the Actuators protocol).
+        ``model`` is not needed (accepted for the Actuators protocol). ConfigError naming the
+        joint for a pose the linkage cannot take (:meth:`check_linkage`) or pressures outside
+        (p_t, p_s).
         """
         p = self.params
         phi = np.asarray(q0, float)[:self.n]
+        self.check_linkage(phi)
         force = np.asarray(tau_static, float) / self.link.lever_arm(phi)
         kap2 = (self.a1 * self.av2 / (self.a2 * self.av1)) ** 2
         p2 = (p.p_s * self.a1 + kap2 * p.p_t * self.a1 - force) / (kap2 * self.a1 + self.a2)
@@ -525,6 +561,28 @@ class HydraulicActuators:
                 f"pressures p1 = {p1[i] / 1e5:.0f} bar, p2 = {p2[i] / 1e5:.0f} bar outside "
                 "(p_t, p_s); use a "
                 "larger bore or lever arm in [hydraulics] or another pose")
+        f_l = p1 * self.a1 - p2 * self.a2
+        self.method.cache.clear()  # a new run starts with a fresh Jacobian
+        return np.concatenate([p1 / P_SCALE, p2 / P_SCALE, np.zeros(self.n), f_l / F_SCALE])
+
+    def check_linkage(self, phi) -> None:
+        """ConfigError naming the joint if the linkage cannot take the joint angles phi (rad).
+
+        The pin angle gamma = gamma0 + phi must lie in (0, pi): outside it the law of cosines
+        still gives a length but the lever arm a b sin(gamma) / l is <= 0 (a flipped linkage,
+        the cylinder would push the wrong way); and the piston must be inside 0..stroke.
+        """
+        p = self.params
+        phi = np.asarray(phi, float)[:self.n]
+        gamma = self.link.gamma0 + phi
+        bad = ~((gamma > 0) & (gamma < math.pi) & (self.link.lever_arm(phi) > 0))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise ConfigError(
+                f"{self.source}: [hydraulics] joint {i + 1} at {np.degrees(phi[i]):.1f} deg "
+                f"gives the linkage angle gamma = gamma0 + phi = {np.degrees(gamma[i]):.1f} deg "
+                "outside (0, 180) deg (flipped linkage, lever arm <= 0); change "
+                "[hydraulics] gamma0_deg or the pose")
         s_p = self.link.piston_position(phi)
         if np.any(s_p < 0) or np.any(s_p > np.asarray(p.stroke)):
             i = int(np.flatnonzero((s_p < 0) | (s_p > np.asarray(p.stroke)))[0])
@@ -533,9 +591,6 @@ class HydraulicActuators:
                               f"the piston at {s_p[i]:.3f} m outside its stroke "
                               f"0..{p.stroke[i]} m; "
                               "change [hydraulics] gamma0_deg/closed_length/stroke or the pose")
-        f_l = p1 * self.a1 - p2 * self.a2
-        self.method.cache.clear()  # a new run starts with a fresh Jacobian
-        return np.concatenate([p1 / P_SCALE, p2 / P_SCALE, np.zeros(self.n), f_l / F_SCALE])
 
     def derivatives(self, x_act, q, qd, u_cmd):
         """(d x_act / dt, tau_joint (N,) in N m): eq. (16)-(18), spool lag, servo compensation.

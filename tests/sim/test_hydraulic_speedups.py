@@ -72,6 +72,23 @@ def test_driver_direct_path_equals_the_solve_ivp_path():
     np.testing.assert_allclose(a.log.truth["true_y_tcp"], b.log.truth["true_y_tcp"], atol=1e-12)
 
 
+def test_a_reused_method_starts_each_run_with_a_fresh_jacobian():
+    """``run_simulation(..., method=Ros2)`` twice: the second run does not take the first
+    run's Jacobian (of another pose) from the class's cache; it equals a run with a new method."""
+    boom = load_boom(None)
+    pose1 = np.radians((10.0, -10.0, -10.0, -10.0))
+    pose2 = np.radians((60.0, -60.0, -45.0, 45.0))
+    run_simulation(boom, pose2, 0.3, control="damping+pd", actuators="hydraulic", method=Ros2)
+    assert Ros2.cache["age"] == 60  # 0.3 s of 5 ms steps, under pose 2's Jacobian
+    a = run_simulation(boom, pose1, 1.0, control="damping+pd", actuators="hydraulic",
+                       method=Ros2)
+    b = run_simulation(boom, pose1, 1.0, control="damping+pd", actuators="hydraulic",
+                       method=ros2_method())
+    assert np.ptp(a.q[:, :4]) > 1e-5  # it moves
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.x_act, b.x_act)
+
+
 @pytest.mark.parametrize("F_d", [0.0, 850.0])
 def test_fast_terms_equal_the_reference_assembly(F_d):
     """M = J^T W J, bias = J^T W (dJ/dt) qd + J^T g_m + K q + D qd - Q_d with

@@ -1,6 +1,7 @@
 """Hydraulic actuators on an independent test rig: one rigid link (point mass on a lever) driven by
 one cylinder, I phi_dd = tau - m g R cos(phi). Checks against geometry, closed forms and physics."""
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ from tcpest.boom import Boom, load_boom
 from tcpest.conventions import G
 from tcpest.errors import ConfigError
 from tcpest.sim.hydraulics import (P_SCALE, CylinderLinkage, HydraulicActuators, _sqrt_reg,
-                                   default_hydraulic_params, hydraulic_params_for,
+                                   check_hydraulic_params, default_hydraulic_params, hydraulic_params_for,
                                    hydraulic_params_from_table, joint_stiffness, oil_volumes,
                                    stored_energy)
 
@@ -331,7 +332,14 @@ def test_table_overrides_and_defaults():
 @pytest.mark.parametrize("table, n, match", [
     ({"betta": 1e9}, 4, "unknown key"),
     ({"beta": -1.0}, 4, "positive"),
-    ({"beta": "1e9"}, 4, "positive number"),
+    ({"beta": "1e9"}, 4, "positive finite number"),
+    ({"beta": math.inf}, 4, "positive finite number"),  # inf > 0, but a NaN log downstream
+    ({"beta": math.nan}, 4, "positive finite number"),
+    ({"p_s": math.inf}, 4, "positive finite number"),
+    ({"bore": [0.25, math.inf, 0.16, 0.125]}, 4, "finite numbers"),
+    ({"gamma0_deg": [35.5, math.nan, 98.0, 53.0]}, 4, "finite numbers"),
+    ({"viscous_friction": [math.inf, 0.0, 0.0, 0.0]}, 4, "finite numbers"),
+    ({"dead_volume_1": [0.07, 0.035, 0.015, -math.inf]}, 4, "finite numbers"),
     ({"bore": [0.2, 0.2]}, 4, "list of 4"),
     ({"rod": [0.3, 0.12, 0.1, 0.08]}, 4, "thinner than bore"),
     ({"p_t": 400e5}, 4, "must exceed"),
@@ -344,12 +352,43 @@ def test_table_validation(table, n, match):
         hydraulic_params_from_table(table, n, "boom.toml")
 
 
+@pytest.mark.parametrize("key, value", [("beta", math.inf), ("tau_v", math.nan),
+                                        ("stroke", (1.77, 1.34, math.inf, 0.75))])
+def test_parameters_given_directly_must_be_finite(key, value):
+    params = replace(default_hydraulic_params(), **{key: value})
+    with pytest.raises(ConfigError, match=f"{key} must be finite"):
+        check_hydraulic_params(params, "boom.toml")
+
+
 def test_pose_that_cannot_be_held_is_a_config_error():
     rig = Rig()
     with pytest.raises(ConfigError, match="cannot hold"):
         rig.act.initial_state(None, np.array([PHI0]), np.array([-5 * gravity_torque(PHI0)]))
     with pytest.raises(ConfigError, match="outside its stroke"):
         rig.act.initial_state(None, np.array([math.radians(60)]), np.array([1e3]))
+    # flipped linkage: gamma = gamma0 + phi = -30 deg gives the pin distance of +30 deg, a
+    # piston inside its stroke, but a negative lever arm (the cylinder pushes the wrong way)
+    phi = np.array([math.radians(-30.0 - 105.5)])
+    assert 0 < rig.act.link.piston_position(phi)[0] < rig.act.params.stroke[0]
+    assert rig.act.link.lever_arm(phi)[0] < 0
+    with pytest.raises(ConfigError, match=r"joint 1 .*gamma = gamma0 \+ phi = -30\.0 deg"):
+        rig.act.initial_state(None, phi, np.array([-gravity_torque(phi[0])]))
+    flipped = Rig(gamma0_deg=[150.0])  # gamma = 200 deg: past the straight line
+    with pytest.raises(ConfigError, match=r"joint 1 .*200\.0 deg outside \(0, 180\)"):
+        flipped.act.initial_state(None, np.array([math.radians(50.0)]), np.array([1e5]))
+
+
+@pytest.mark.parametrize("pose, joint", [((10, -10, -10, -170), 4), ((90, -170, 0, 0), 2)])
+def test_flipped_linkage_of_the_default_boom_is_a_config_error(pose, joint):
+    """The audit's poses: every piston inside its stroke, but one joint's lever arm < 0."""
+    boom = load_boom(None)
+    act = HydraulicActuators(boom)
+    phi = np.radians(pose)
+    s_p = act.link.piston_position(phi)
+    assert np.all((s_p >= 0) & (s_p <= np.asarray(act.params.stroke)))
+    assert act.link.lever_arm(phi)[joint - 1] < 0
+    with pytest.raises(ConfigError, match=f"joint {joint} at .*outside \\(0, 180\\) deg"):
+        act.initial_state(None, phi, np.full(4, 1e5))
 
 
 # -- the recommended solver ---------------------------------------------------------------------
@@ -378,9 +417,28 @@ def test_ros2_is_stable_and_accurate_on_a_stiff_problem():
     assert _prothero_robinson(ros2_method(0.005, refresh=1), -1e5) < 1e-5
     # with the Jacobian frozen over 100 steps (the default) it stays stable, one order less
     assert _prothero_robinson(ros2_method(0.005), -1e5) < 1e-3
-    # a solve_ivp call reuses the cached Jacobian of the previous call
+
+
+def test_ros2_cache_is_kept_along_a_trajectory_only():
+    """A solve_ivp call continuing where the previous one ended reuses its Jacobian; a call
+    starting elsewhere (a new run) forms a fresh one; every method class has its own cache."""
+    from tcpest.sim.hydraulics import Ros2, ros2_method
+    lam = -1e5
+    f = lambda t, y: np.array([lam * (y[0] - np.cos(y[1])) - np.sin(y[1]), 1.0])  # noqa: E731
     method = ros2_method(0.005, refresh=1000)
-    first = _prothero_robinson(method, -1e5)
-    assert method.cache["age"] == 400  # steps since the Jacobian was formed
-    assert _prothero_robinson(method, -1e5) < 2 * first
-    assert method.cache["age"] == 800  # kept across the two calls
+    sol = solve_ivp(f, (0.0, 1.0), [1.0, 0.0], method=method)
+    assert method.cache["age"] == 200 and method.cache["njev"] == 1
+    sol = solve_ivp(f, (1.0, 2.0), sol.y[:, -1], method=method)
+    assert method.cache["age"] == 400 and method.cache["njev"] == 1  # kept across the calls
+    whole = solve_ivp(f, (0.0, 2.0), [1.0, 0.0], method=ros2_method(0.005, refresh=1000))
+    np.testing.assert_allclose(sol.y[:, -1], whole.y[:, -1], rtol=1e-13)  # as one call
+    solve_ivp(f, (0.0, 1.0), [1.0, 0.0], method=method)  # a new start: fresh Jacobian
+    assert method.cache["age"] == 200 and method.cache["njev"] == 2
+    # the direct loop follows the same rule
+    y = method.integrate(f, 0.0, 0.5, np.array([1.0, 0.0]))
+    assert method.cache["age"] == 100 and method.cache["njev"] == 3
+    method.integrate(f, 0.5, 1.0, y)
+    assert method.cache["age"] == 200 and method.cache["njev"] == 3
+    # subclasses never share a cache with Ros2 or each other
+    sub = type("Sub", (Ros2,), {})
+    assert sub.cache is not Ros2.cache and sub.cache is not method.cache
