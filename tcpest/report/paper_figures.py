@@ -289,6 +289,10 @@ def make_all(out_dir, *, duration: float = 60.0, hydraulic: bool = True, force: 
     jobs = [(pose1_ideal_measurement, {}), (fig15_pose1, {}), (fig17_pose2, {})]
     if hydraulic:
         jobs.append((fig15_hydraulic, {}))
+    from tcpest.io.atomic import check_writable
+    for fn, _ in jobs:  # fail before minutes of simulation
+        check_writable(out_dir / f"{_stem_of(fn)}.png", force)
+    check_writable(out_dir / "README.md", force)
     figs = []
     for fn, kw in jobs:
         if fn is pose1_ideal_measurement:
