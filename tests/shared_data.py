@@ -1,5 +1,6 @@
-"""Test data beside the checkout (../shared/): skipped on a developer machine without it,
-a failure in CI (environment variable CI set), where it must be present."""
+"""Things some tests need from outside the repository (../shared/ beside the checkout, Debian's
+chromium): skipped with the reason on a developer machine without them, a failure in CI
+(environment variable CI set), where .ci/run provides them."""
 import os
 from pathlib import Path
 

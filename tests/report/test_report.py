@@ -301,7 +301,8 @@ CHECK_JS = """<script>window.addEventListener('load', function () {
 
 
 def _chromium(tmp: Path, *args) -> subprocess.CompletedProcess:
-    assert Path(CHROMIUM).exists(), "chromium not installed: run .ci/browser.sh (apt-get install chromium)"
+    from shared_data import require
+    require(Path(CHROMIUM), "chromium (Debian package chromium; `sh .ci/browser.sh` installs it)")
     cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
            "--disable-background-networking", "--disable-component-update", "--disable-sync",
            f"--user-data-dir={tmp / 'profile'}", *args]
