@@ -11,9 +11,9 @@ from tcpest.boom import Boom, load_boom
 from tcpest.conventions import G
 from tcpest.errors import ConfigError
 from tcpest.sim.hydraulics import (P_SCALE, CylinderLinkage, HydraulicActuators, _sqrt_reg,
-                                   check_hydraulic_params, default_hydraulic_params, hydraulic_params_for,
-                                   hydraulic_params_from_table, joint_stiffness, oil_volumes,
-                                   stored_energy)
+                                   check_hydraulic_params, default_hydraulic_params,
+                                   hydraulic_params_for, hydraulic_params_from_table,
+                                   joint_stiffness, oil_volumes, stored_energy)
 
 MASS = 5600.0  # kg at the end of the rig's link
 R = 8.0  # m
