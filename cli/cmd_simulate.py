@@ -10,7 +10,11 @@ DESCRIPTION = (
     "of the TCP height (eq. 20-21), and write the simulated IMUs, strain gauges, joint angles and "
     "the exact truth (true_y_tcp, true_x_tcp, true_theta{i}) as .csv or .mcap. Scenarios: "
     "paper-pose1 (10,-10,-10,-10 deg), paper-pose2 (60,-60,-45,45 deg), pose (--pose). "
-    "--modes prints the linearised eigenfrequencies of the pose instead.")
+    "--modes prints the linearised eigenfrequencies of the pose instead. Unusable values "
+    "(non-positive --fs/--duration/--lowpass, negative --seed, out-of-range [sim] entries) are "
+    "errors (exit 2); a non-finite state stops the run (exit 2); a run whose pose leaves the "
+    "plausible range (a joint > 30 deg off, the TCP > 5 m away, e.g. --estimator accel, which "
+    "the paper's section 4.1 calls impossible) is written with a warning.")
 
 
 def add_arguments(p):
