@@ -134,3 +134,15 @@ def test_make_all_writes_pngs_and_readme_with_amplitudes(tmp_path, boom):
     assert figs[2].info["scenario"] == get_scenario("paper-pose2", 4).name
     with pytest.raises(OutputExistsError):
         pf.make_all(tmp_path, duration=4.0, hydraulic=False, boom=boom)
+
+
+def test_hydraulic_fig15_data_equal_an_independent_simulation(boom):
+    fig = pf.fig15_hydraulic(None, boom=boom, duration=6.0, t_damping=2.0, t_pd=4.0)
+    assert fig.path is None and fig.info["actuators"] == "hydraulic"
+    base = sim_params_for_boom(boom)
+    params = replace(base, sensors=replace(REALISTIC_SENSORS, fs=base.sensors.fs),
+                     control=replace(base.control, t_damping=2.0, t_pd=4.0))
+    log = simulate(boom, POSE1, 6.0, control="fig15", estimator="cf", actuators="hydraulic",
+                   params=params)
+    np.testing.assert_array_equal(fig.arrays["y_T"], log.truth["true_y_tcp"])
+    np.testing.assert_array_equal(fig.arrays["y_hat"], log.extra["y_meas"])
