@@ -103,8 +103,10 @@ def _params(args, boom):
     return replace(params, sensors=sens, disturbance=dist)
 
 
-def format_modes(boom, scenario, n_show: int = 6) -> str:
-    """Eigenfrequency table: locked joints and with the compliant joints."""
+def format_modes(boom, scenario, n_show: int = 6, actuators: str = "compliant") -> str:
+    """Eigenfrequency table: locked joints, and with the joint stiffness of ``actuators``
+    (compliant: ``[sim] joint_stiffness`` or the oil columns; hydraulic: always the oil columns
+    of the ``[hydraulics]`` cylinders)."""
     import numpy as np
 
     from tcpest.sim.mechanics import BoomModel
@@ -115,12 +117,16 @@ def format_modes(boom, scenario, n_show: int = 6) -> str:
              f"({', '.join(f'{v:g}' for v in scenario.pose_deg)} deg), N = {model.n}:"]
     locked = model.modes(phi)[:n_show]
     lines.append(f"  locked joints (ideal servo): {'  '.join(f'{f:.3f}' for f in locked)}")
+    label = ("hydraulic actuators (oil column)" if actuators == "hydraulic"
+             else "compliant joints (oil column)")
     try:
-        k = _joint_stiffness(boom, model, phi)
+        k = _joint_stiffness(boom, model, phi, hydraulic=actuators == "hydraulic")
         comp = model.modes(phi, k)[:n_show]
-        lines.append(f"  compliant joints (oil column): {'  '.join(f'{f:.3f}' for f in comp)}")
+        lines.append(f"  {label}: {'  '.join(f'{f:.3f}' for f in comp)}")
     except Exception as exc:  # noqa: BLE001 - optional line
-        lines.append(f"  compliant joints: n/a ({exc})")
+        if actuators == "hydraulic":
+            raise
+        lines.append(f"  {label}: n/a ({exc})")
     h, _ = model.static_equilibrium(phi)
     q = model.join(phi, h)
     y_rigid = model.tcp(model.join(phi, np.zeros_like(h)))[1]
@@ -129,10 +135,10 @@ def format_modes(boom, scenario, n_show: int = 6) -> str:
     return "\n".join(lines)
 
 
-def _joint_stiffness(boom, model, phi):
+def _joint_stiffness(boom, model, phi, hydraulic: bool = False):
     from tcpest.sim.params import sim_params_for_boom
     p = sim_params_for_boom(boom)
-    if p.joint_stiffness is not None:
+    if p.joint_stiffness is not None and not hydraulic:
         return p.joint_stiffness
     from tcpest.sim.hydraulics import joint_stiffness
     _, tau = model.static_equilibrium(phi)
@@ -183,8 +189,11 @@ def run(args) -> int:
     if not np.all(np.isfinite(scenario.phi)):
         raise UsageError(f"--pose {args.pose}: joint angles must be finite numbers in deg, "
                          f"e.g. --pose 20,-10,-5,0")
+    from tcpest.sim.simulate import ACTUATORS
+    if args.actuators not in ACTUATORS:
+        raise UsageError(f"--actuators {args.actuators}: unknown; choose from {', '.join(ACTUATORS)}")
     if args.modes:
-        print(format_modes(boom, scenario))
+        print(format_modes(boom, scenario, actuators=args.actuators))
         return 0
     if not args.out:
         raise UsageError("simulate needs --out FILE.csv or FILE.mcap (or --modes)")

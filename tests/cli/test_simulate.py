@@ -1,4 +1,6 @@
 """`tcpest simulate`: modes table, CSV/MCAP output with truth, overwrite protection, errors."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -89,3 +91,26 @@ def test_accel_in_the_loop_warns_on_stderr(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "tcpest: warning: simulation left the plausible range" in err
     assert out.exists()
+
+
+def test_modes_with_hydraulic_actuators_use_the_oil_columns(tmp_path, capsys):
+    """--modes --actuators hydraulic prints the oil-column frequencies (the notes' frame model:
+    about 0.33 Hz in pose 1), even when [sim] joint_stiffness would override the compliant line;
+    an unknown actuator name is a usage error, also with --modes."""
+    import re
+
+    from tcpest_cli.main import main
+    assert main(["simulate", "paper-pose1", "--modes", "--actuators", "hydraulic"]) == 0
+    out = capsys.readouterr().out
+    f1 = float(re.search(r"hydraulic actuators \(oil column\): ([0-9.]+)", out).group(1))
+    assert 0.30 < f1 < 0.37
+    src = (Path(__file__).resolve().parents[2] / "tcpest" / "data" / "default_boom.toml").read_text()
+    boom = tmp_path / "stiff.toml"
+    boom.write_text(src.replace("[[imu]]", "[sim]\njoint_stiffness = [1e9, 1e9, 1e9, 1e9]\n\n[[imu]]", 1))
+    assert main(["simulate", "paper-pose1", "--modes", "--actuators", "hydraulic", "--boom", str(boom)]) == 0
+    out = capsys.readouterr().out
+    assert float(re.search(r"hydraulic actuators \(oil column\): ([0-9.]+)", out).group(1)) == f1
+    assert main(["simulate", "paper-pose1", "--modes", "--actuators", "compliant", "--boom", str(boom)]) == 0
+    out = capsys.readouterr().out
+    assert float(re.search(r"compliant joints \(oil column\): ([0-9.]+)", out).group(1)) > 0.45
+    assert main(["simulate", "paper-pose1", "--modes", "--actuators", "bogus"]) == 2
