@@ -38,5 +38,8 @@ done
     for stem in $done_stems; do
         echo "- $stem: [report.html]($stem/report.html) · [report.md]($stem/report.md) · [metrics.json]($stem/metrics.json)"
     done
+    echo
+    echo "The paper's simulator figures (Fig. 4, 15, 17) are in [paper/](paper/README.md)"
+    echo "(\`sh reports/make_paper_figures.sh\`)."
 } > reports/README.md
 echo "done:$done_stems"

@@ -1,4 +1,4 @@
-"""All matplotlib of tcpest (Agg backend): the report figures in the style of the paper.
+"""Report figures in the style of the paper (Agg backend); with paper_figures.py the only matplotlib of tcpest.
 
 Every function takes arrays (no files, no estimators) and returns a Figure; :func:`to_png`
 renders it. Heights in m, inclinations in deg, rates in deg/s, accelerations in m/s^2.
