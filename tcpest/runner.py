@@ -214,7 +214,11 @@ def write_run(run: RunResult, out_dir, force: bool = False) -> Path:
     cols = estimate_columns(run)
     with atomic_dir(out, force) as tmp:
         _umask_mode(tmp, 0o777)
-        pd.DataFrame(cols).to_csv(tmp / "estimates.csv", index=False, float_format="%.10g")
+        df = pd.DataFrame(cols)
+        # t exactly (shortest round-trip repr: epoch time stamps need more than 10 digits);
+        # the estimates to 10 significant digits
+        df["t"] = [repr(v) for v in np.asarray(cols["t"], float).tolist()]
+        df.to_csv(tmp / "estimates.csv", index=False, float_format="%.10g")
         if run.metrics is not None:
             (tmp / "metrics.json").write_text(json.dumps(json_safe(run.metrics), indent=1) + "\n")
         topics = {}

@@ -97,3 +97,23 @@ def test_ekf_rts_starts_from_the_ekf_table():
     assert _pipeline_params("ekf_rts", params) == {"trans_accel_std": 0.2, "height_crossover": 0.3}
     assert _pipeline_params("ekf", params) == params["ekf"]
     assert _pipeline_params("ekf_rts", {}) is None
+
+
+def test_estimates_csv_keeps_absolute_time_stamps_exact(tmp_path):
+    """Epoch time stamps (1.7e9 s at 100 Hz) must survive estimates.csv exactly; the estimates
+    themselves are written to 10 significant digits."""
+    import numpy as np
+    import pandas as pd
+
+    from synth import rigid_boom_log, sine_motion
+    from tcpest.boom import load_boom
+    from tcpest.runner import run_pipelines, write_run
+    boom = load_boom()
+    t = 1.7657e9 + np.arange(0, 30, 0.01)
+    th, thd, thdd = sine_motion(t - t[0], [0.5, 0.2, -0.1, -0.3], [0.003] * 4, [0.3] * 4)
+    log = rigid_boom_log(boom, t, th, thd, thdd)
+    run = run_pipelines(log, boom, ["accel", "observer"], warmup=5.0)
+    write_run(run, tmp_path / "r")
+    back = pd.read_csv(tmp_path / "r" / "estimates.csv")
+    np.testing.assert_array_equal(back["t"].to_numpy(), log.t)
+    assert len(np.unique(back["t"])) == log.n_samples
