@@ -26,6 +26,7 @@ are passed through unchanged to their owners, who validate them.
 from __future__ import annotations
 
 
+import math
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
@@ -97,6 +98,14 @@ def _is_num(v):
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def _check_finite(where, value):
+    """ConfigError for nan/inf (TOML allows them) in a single value or any list entry."""
+    vals = value if isinstance(value, list) else [value]
+    bad = [v for v in vals if _is_num(v) and not math.isfinite(v)]
+    if bad:
+        raise ConfigError(f"{where} must be finite, got {value!r}; give a finite number")
+
+
 def _convert(source, table, key, value, default):
     where = f"{source}: [{table}].{key}"
     if key in _CHOICES:
@@ -111,12 +120,15 @@ def _convert(source, table, key, value, default):
         if isinstance(value, list):
             if not value or not all(_is_num(v) for v in value):
                 raise ConfigError(f"{where} must be a number or a list of numbers, got {value!r}")
+            _check_finite(where, value)
             return tuple(float(v) for v in value)
         if not _is_num(value):
             raise ConfigError(f"{where} must be a number or a list of numbers, got {value!r}")
+        _check_finite(where, value)
         return float(value)
     if not _is_num(value):
         raise ConfigError(f"{where} must be a number, got {value!r}")
+    _check_finite(where, value)
     if value <= 0:
         raise ConfigError(f"{where} must be positive, got {value!r}")
     return float(value)

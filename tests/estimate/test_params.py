@@ -54,3 +54,47 @@ def test_missing_params_file(tmp_path):
 def test_per_segment_gain_count_checked():
     with pytest.raises(ConfigError, match="one per segment"):
         ObserverParams(k_theta=(-5e-3, -5e-3)).gains(4)
+
+
+@pytest.mark.parametrize("table, key, value", [
+    ("observer", "k_theta", "nan"),
+    ("observer", "k_b", "inf"),
+    ("observer", "k_theta", "[-5e-3, nan, -5e-3, -5e-3]"),
+    ("observer", "k_b", "[1e-4, 1e-4, -inf, 1e-4]"),
+    ("cf3", "w", "inf"),
+    ("cf3", "k_theta", "nan"),
+    ("cf", "w_cf", "nan"),
+    ("cf", "w_a", "-nan"),
+    ("accel_lp", "cutoff_hz", "inf"),
+])
+def test_non_finite_params_refused(tmp_path, table, key, value):
+    f = tmp_path / "p.toml"
+    f.write_text(f"[{table}]\n{key} = {value}\n")
+    with pytest.raises(ConfigError, match="must be finite") as exc:
+        load_params(f)
+    msg = str(exc.value)
+    assert str(f) in msg and f"[{table}].{key}" in msg and "\n" not in msg
+
+
+@pytest.mark.parametrize("text", ["[observer]\nk_theta = nan\n", "[cf3]\nw = inf\n",
+                                  "[observer]\nk_b = [1e-4, inf]\n"])
+def test_non_finite_params_cli_exit_2(tmp_path, capsys, text):
+    """The CLI maps the ConfigError to exit 2 with a one-line message (no estimates written)."""
+    import numpy as np
+    from synth import rigid_boom_log
+    from tcpest.boom import load_boom
+    from tcpest.io import write_log
+    from tcpest_cli.main import main
+
+    boom = load_boom(None)
+    t = np.arange(0, 2, 0.01)
+    th = np.tile([0.5, 0.2, -0.1, -0.3], (t.size, 1))
+    log_path = tmp_path / "pose.csv"
+    write_log(rigid_boom_log(boom, t, th, 0 * th, 0 * th), log_path)
+    p = tmp_path / "p.toml"
+    p.write_text(text)
+    out = tmp_path / "run"
+    assert main(["run", str(log_path), "--params", str(p), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "must be finite" in err[0] and str(p) in err[0]
+    assert not out.exists()
