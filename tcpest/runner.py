@@ -65,7 +65,8 @@ def run_pipelines(log: SensorLog, boom: Boom, pipelines, params: dict | None = N
     inherit the [observer] gains. With ``skip_unavailable`` a pipeline that cannot run on this
     log (e.g. cf without a TCP accelerometer) is skipped with a note instead of an error.
     """
-    from tcpest.evaluate.metrics import compute_metrics, warmup_mask
+    from tcpest.evaluate.metrics import check_warmup, compute_metrics, warmup_mask
+    warmup = check_warmup(warmup)  # always, with or without truth
     boom.check_segments(log.n_segments, log.meta.source)
     if log.n_samples < 2:
         raise InputError(f"{log.meta.source}: log has {log.n_samples} samples; need at least 2")

@@ -117,3 +117,30 @@ def test_estimates_csv_keeps_absolute_time_stamps_exact(tmp_path):
     back = pd.read_csv(tmp_path / "r" / "estimates.csv")
     np.testing.assert_array_equal(back["t"].to_numpy(), log.t)
     assert len(np.unique(back["t"])) == log.n_samples
+
+
+@pytest.mark.parametrize("truth", [True, False])
+@pytest.mark.parametrize("warmup", [-5.0, -1e-9, float("nan"), float("inf"), float("-inf")])
+def test_bad_warmup_refused_with_or_without_truth(truth, warmup):
+    from tcpest.errors import UsageError
+    with pytest.raises(UsageError, match="--warmup must be a finite number >= 0") as exc:
+        run_pipelines(_log(truth=truth), BOOM, ["accel"], warmup=warmup)
+    assert "\n" not in str(exc.value)
+
+
+def test_bad_warmup_on_no_truth_log_cli_exit_2(tmp_path, capsys):
+    from tcpest.io import write_log
+    from tcpest_cli.main import main
+    f = tmp_path / "nt.csv"
+    write_log(_log(truth=False), f)
+    for w in ("-5", "nan", "inf"):
+        out = tmp_path / f"r{w}"
+        assert main(["run", str(f), "--out", str(out), f"--warmup={w}"]) == 2
+        assert not out.exists()
+    err = capsys.readouterr().err
+    assert err.count("--warmup must be a finite number >= 0") == 3
+
+
+def test_zero_warmup_on_no_truth_log_runs():
+    r = run_pipelines(_log(truth=False), BOOM, ["accel"], warmup=0)
+    assert r.warmup == 0.0 and r.metrics is None

@@ -94,11 +94,22 @@ def signal_stats(est, truth, log, mask, w_hp: float = W_HP) -> dict:
     return out
 
 
+def check_warmup(warmup) -> float:
+    """The warm-up in s as a float; UsageError unless it is a finite number >= 0."""
+    try:
+        w = float(warmup)
+    except (TypeError, ValueError):
+        raise UsageError(f"--warmup must be a number of seconds, got {warmup!r}") from None
+    if not np.isfinite(w) or w < 0:
+        raise UsageError(f"--warmup must be a finite number >= 0 s, got {w:g}; "
+                         "give e.g. --warmup 20")
+    return w
+
+
 def warmup_mask(t, warmup: float) -> np.ndarray:
     """Samples at least ``warmup`` s after the first one; UsageError if none remain."""
     t = np.asarray(t, float)
-    if warmup < 0:
-        raise UsageError(f"--warmup must be >= 0 s, got {warmup:g}")
+    warmup = check_warmup(warmup)
     mask = t >= t[0] + warmup
     if not mask.any():
         raise UsageError(f"warm-up of {warmup:g} s is not shorter than the log "
