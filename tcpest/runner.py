@@ -65,8 +65,12 @@ def run_pipelines(log: SensorLog, boom: Boom, pipelines, params: dict | None = N
     inherit the [observer] gains. With ``skip_unavailable`` a pipeline that cannot run on this
     log (e.g. cf without a TCP accelerometer) is skipped with a note instead of an error.
     """
+    from tcpest.errors import UsageError
     from tcpest.evaluate.metrics import check_warmup, compute_metrics, warmup_mask
     warmup = check_warmup(warmup)  # always, with or without truth
+    pipelines = list(dict.fromkeys(pipelines))  # duplicates run once, order kept
+    if not pipelines:
+        raise UsageError("no pipeline selected; name at least one, e.g. --pipelines observer,cf")
     boom.check_segments(log.n_segments, log.meta.source)
     if log.n_samples < 2:
         raise InputError(f"{log.meta.source}: log has {log.n_samples} samples; need at least 2")

@@ -58,12 +58,19 @@ def get_pipeline(name: str):
 
 
 def parse_pipelines(spec: str | None) -> list[str]:
-    """Parse a comma-separated list (``None`` or ``"default"`` -> defaults, ``"all"`` -> all)."""
-    if spec is None or spec == "default":
+    """Parse a comma-separated list (``None`` or ``"default"`` -> defaults, ``"all"`` -> all).
+
+    Duplicates are dropped (first occurrence kept); an empty list is a UsageError.
+    """
+    if spec is None or spec.strip() == "default":
         return list(DEFAULT_PIPELINES)
-    if spec == "all":
+    if spec.strip() == "all":
         return available_pipelines()
-    names = [s.strip() for s in spec.split(",") if s.strip()]
+    names = list(dict.fromkeys(s.strip() for s in spec.split(",") if s.strip()))
+    if not names:
+        raise UsageError(f"--pipelines {spec!r} names no pipeline; give a comma-separated list "
+                         f"such as observer,cf (choose from {', '.join(PIPELINES)}), "
+                         "'default' or 'all'")
     for n in names:
         if n not in PIPELINES:
             raise UsageError(f"unknown pipeline {n!r}; choose from {', '.join(PIPELINES)}")

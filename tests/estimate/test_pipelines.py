@@ -75,3 +75,59 @@ def test_gap_pieces_start_afresh(name):
         assert np.array_equal(whole.channels[ch], np.concatenate([p.channels[ch] for p in parts]))
     if name == "observer":  # the bias estimate restarts at 0 after the gap
         assert whole.channels["bias1"][k] == 0.0 and whole.theta[k, 0] != whole.theta[k - 1, 0]
+
+
+def test_parse_pipelines_lists_defaults_and_duplicates():
+    from tcpest.estimate.pipelines import DEFAULT_PIPELINES, parse_pipelines
+    assert parse_pipelines(None) == parse_pipelines("default") == list(DEFAULT_PIPELINES)
+    assert parse_pipelines("observer, cf") == ["observer", "cf"]
+    assert parse_pipelines("observer,observer") == ["observer"]
+    assert parse_pipelines("cf,observer,cf,accel,observer") == ["cf", "observer", "accel"]
+
+
+@pytest.mark.parametrize("spec", [",", "", " ", " , ,", ",,,"])
+def test_parse_pipelines_refuses_an_empty_list(spec):
+    from tcpest.errors import UsageError
+    from tcpest.estimate.pipelines import parse_pipelines
+    with pytest.raises(UsageError, match="names no pipeline") as exc:
+        parse_pipelines(spec)
+    assert "\n" not in str(exc.value)
+
+
+def test_parse_pipelines_unknown_name():
+    from tcpest.errors import UsageError
+    from tcpest.estimate.pipelines import parse_pipelines
+    with pytest.raises(UsageError, match="unknown pipeline 'nope'"):
+        parse_pipelines("observer,nope")
+
+
+def test_cli_pipelines_empty_and_duplicate(tmp_path, capsys):
+    import pandas as pd
+    from tcpest.io import write_log
+    from tcpest_cli.main import main
+    boom = BOOMS[4]
+    t = np.arange(0, 3, 1 / FS)
+    th = np.tile(POSES[4], (t.size, 1))
+    f = tmp_path / "pose.csv"
+    write_log(rigid_boom_log(boom, t, th, 0 * th, 0 * th), f)
+    assert main(["run", str(f), "--pipelines", ",", "--warmup", "1", "--out", str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err
+    assert "names no pipeline" in err and "could run" not in err
+    out = tmp_path / "b"
+    assert main(["run", str(f), "--pipelines", "observer,observer", "--warmup", "1", "-q",
+                 "--out", str(out)]) == 0
+    cols = list(pd.read_csv(out / "estimates.csv").columns)
+    assert cols.count("y_tcp_observer") == 1
+
+
+def test_run_pipelines_drops_duplicates_and_refuses_none():
+    from tcpest.errors import UsageError
+    from tcpest.runner import run_pipelines
+    boom = BOOMS[3]
+    t = np.arange(0, 3, 1 / FS)
+    th = np.tile(POSES[3], (t.size, 1))
+    log = rigid_boom_log(boom, t, th, 0 * th, 0 * th)
+    r = run_pipelines(log, boom, ["accel", "observer", "accel"], warmup=1.0)
+    assert r.pipelines == ["accel", "observer"] and list(r.results) == ["accel", "observer"]
+    with pytest.raises(UsageError, match="no pipeline selected"):
+        run_pipelines(log, boom, [], warmup=1.0)
