@@ -47,24 +47,33 @@ def dynamic_error(err, fs: float, w_hp: float = W_HP) -> np.ndarray:
 def movement_amplitude(y, t, f_pump: float = F_PUMP) -> dict:
     """Peak-to-peak of y in consecutive full windows of 1/f_pump s: mean, median, max, n_cycles.
 
-    Any window of one period contains one full cycle of a periodic motion, so windows need not
-    be aligned with the pumping strokes.
+    Window k holds the samples with floor((t - t[0]) f_pump) = k, k < the number of full
+    periods; non-finite samples are ignored and windows without finite samples skipped. Any
+    window of one period contains one full cycle of a periodic motion, so windows need not be
+    aligned with the pumping strokes. O(n): window bounds by searchsorted, extrema by reduceat.
     """
     y, t = np.asarray(y, float), np.asarray(t, float)
+    none = {"mean": None, "median": None, "max": None, "n_cycles": 0}
     period = 1.0 / f_pump
     if t.size == 0 or t[-1] - t[0] < period:
-        return {"mean": None, "median": None, "max": None, "n_cycles": 0}
+        return none
     idx = np.floor((t - t[0]) / period).astype(int)
     n_full = int((t[-1] - t[0]) // period)
-    pp = []
-    for k in range(n_full):
-        seg = y[idx == k]
-        seg = seg[np.isfinite(seg)]
-        if seg.size:
-            pp.append(seg.max() - seg.min())
-    pp = np.array(pp)
+    if np.any(idx[1:] < idx[:-1]):  # unsorted time stamps: windows by index, order irrelevant
+        order = np.argsort(idx, kind="stable")
+        idx, y = idx[order], y[order]
+    lo = np.searchsorted(idx, np.arange(n_full), side="left")
+    hi = np.searchsorted(idx, np.arange(n_full), side="right")
+    used = hi > lo
+    if not used.any():
+        return none
+    yy = np.where(np.isfinite(y), y, np.nan)[:hi[used][-1]]
+    starts = lo[used]  # consecutive non-empty windows: each ends where the next starts
+    mx, mn = np.fmax.reduceat(yy, starts), np.fmin.reduceat(yy, starts)
+    keep = ~np.isnan(mx)  # windows without a finite sample
+    pp = mx[keep] - mn[keep]
     if pp.size == 0:
-        return {"mean": None, "median": None, "max": None, "n_cycles": 0}
+        return none
     return {"mean": float(pp.mean()), "median": float(np.median(pp)), "max": float(pp.max()),
             "n_cycles": int(pp.size)}
 

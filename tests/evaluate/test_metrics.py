@@ -98,3 +98,60 @@ def test_nan_truth_stretch_does_not_spoil_dynamic_error():
     assert m["n"] == np.sum(log.t >= 20) - 100
     assert m["dyn_n"] == m["n"] and np.isfinite(m["dyn_rmse"])
     assert m["dyn_max_abs"] == pytest.approx(0.01, rel=1e-2)  # the 1 cm step through s/(s+1)
+
+
+def _movement_amplitude_loop(y, t, f_pump):
+    """The former implementation's formula as a plain loop (y[idx == k] per window)."""
+    y, t = np.asarray(y, float), np.asarray(t, float)
+    period = 1.0 / f_pump
+    none = {"mean": None, "median": None, "max": None, "n_cycles": 0}
+    if t.size == 0 or t[-1] - t[0] < period:
+        return none
+    idx = np.floor((t - t[0]) / period).astype(int)
+    n_full = int((t[-1] - t[0]) // period)
+    pp = []
+    for k in range(n_full):
+        seg = [v for v, i in zip(y, idx) if i == k and np.isfinite(v)]
+        if seg:
+            pp.append(max(seg) - min(seg))
+    if not pp:
+        return none
+    pp = np.array(pp)
+    return {"mean": float(pp.mean()), "median": float(np.median(pp)), "max": float(pp.max()),
+            "n_cycles": int(pp.size)}
+
+
+AMP_CASES = ["plain", "nan", "inf", "gap", "all_nan_window", "jitter", "unsorted", "short",
+             "all_nan"]
+
+
+@pytest.mark.parametrize("case", AMP_CASES)
+def test_movement_amplitude_equals_reference_loop(case):
+    rng = np.random.default_rng(AMP_CASES.index(case))
+    t = np.arange(0, 40, 0.05) + 3.7
+    y = rng.normal(10, 0.3, t.size)
+    if case == "nan":
+        y[rng.random(t.size) < 0.2] = np.nan
+    if case == "inf":
+        y[rng.integers(0, t.size, 20)] = np.inf
+        y[rng.integers(0, t.size, 20)] = -np.inf
+        y[rng.integers(0, t.size, 20)] = np.nan
+    if case == "gap":  # 9 s without samples: whole windows empty
+        keep = (t < 12) | (t > 21)
+        t, y = t[keep], y[keep]
+    if case == "all_nan_window":
+        y[(t > 10) & (t < 17.5)] = np.nan
+    if case == "jitter":
+        t = np.sort(t + rng.uniform(-0.02, 0.02, t.size))
+    if case == "unsorted":
+        p = rng.permutation(t.size - 2) + 1  # keep first and last stamp in place
+        t = np.concatenate([t[:1], t[1:-1][p - 1], t[-1:]])
+    if case == "short":
+        t, y = t[:70], y[:70]  # 3.45 s: one full window of 1/0.3 s
+    if case == "all_nan":
+        y[:] = np.nan
+    for f in (0.3, 0.17, 1.0):
+        assert movement_amplitude(y, t, f) == _movement_amplitude_loop(y, t, f)
+    ref = _movement_amplitude_loop(y, t, 0.3)
+    assert ref["n_cycles"] == {"gap": 9, "all_nan_window": 9, "short": 1,
+                               "all_nan": 0}.get(case, 11)
