@@ -144,3 +144,50 @@ def test_bad_warmup_on_no_truth_log_cli_exit_2(tmp_path, capsys):
 def test_zero_warmup_on_no_truth_log_runs():
     r = run_pipelines(_log(truth=False), BOOM, ["accel"], warmup=0)
     assert r.warmup == 0.0 and r.metrics is None
+
+
+def test_estimates_mcap_time_stamps_and_message_counts(run, tmp_path):
+    """One message per sample and topic, JSON t == log.t exactly, log_time = publish_time =
+    round(t * 1e9) ns in sample order (the MCAP is time-aligned with the input)."""
+    from collections import defaultdict
+
+    from mcap.reader import make_reader
+
+    from tcpest.io.mcap_json import read_series
+    out = write_run(run, tmp_path / "r")
+    n = run.log.n_samples
+    expected_topics = {f"/tcpest/estimate/{p}" for p in run.pipelines} | {"/tcpest/truth"}
+    log_times, pub_times, body_t = defaultdict(list), defaultdict(list), defaultdict(list)
+    with open(out / "estimates.mcap", "rb") as fh:
+        reader = make_reader(fh)
+        stats = reader.get_summary().statistics
+        for _schema, channel, msg in reader.iter_messages(log_time_order=False):
+            log_times[channel.topic].append(msg.log_time)
+            pub_times[channel.topic].append(msg.publish_time)
+            body_t[channel.topic].append(json.loads(msg.data)["t"])
+    assert set(log_times) == expected_topics
+    ns = [round(v * 1e9) for v in run.log.t.tolist()]
+    for topic in expected_topics:
+        assert len(log_times[topic]) == n
+        assert log_times[topic] == ns and pub_times[topic] == ns
+        np.testing.assert_array_equal(np.array(body_t[topic]), run.log.t)
+    assert stats.message_count == n * len(expected_topics)
+    series = read_series(out / "estimates.mcap")
+    for topic in expected_topics:
+        np.testing.assert_array_equal(series[topic]["t"], run.log.t)
+        assert all(v.shape == (n,) for v in series[topic].values())
+
+
+def test_estimates_mcap_keeps_epoch_time_stamps_exact(tmp_path):
+    from mcap.reader import make_reader
+
+    from tcpest.io.mcap_json import read_series
+    t = 1.7657e9 + np.arange(0, 3, 0.01)
+    th = np.tile([0.5, 0.2, -0.1, -0.3], (t.size, 1))
+    log = rigid_boom_log(BOOM, t, th, 0 * th, 0 * th)
+    out = write_run(run_pipelines(log, BOOM, ["accel"], warmup=1.0), tmp_path / "r")
+    np.testing.assert_array_equal(read_series(out / "estimates.mcap")["/tcpest/estimate/accel"]["t"], t)
+    with open(out / "estimates.mcap", "rb") as fh:
+        times = [m.log_time for _s, c, m in make_reader(fh).iter_messages(log_time_order=False)
+                 if c.topic == "/tcpest/estimate/accel"]
+    assert times == [round(v * 1e9) for v in t.tolist()] and len(times) == t.size
