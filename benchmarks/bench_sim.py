@@ -50,12 +50,8 @@ def main(argv=None):
         for act in ("ideal", "compliant"):
             out, wall, cpu = run_case(boom, act, args.duration)
             rows.append((n, act, args.duration, str(out.log.meta.attrs["integrator"]), wall, cpu))
-    try:
-        import tcpest.sim.hydraulics  # noqa: F401
-        out, wall, cpu = run_case(load_boom(None), "hydraulic", args.hydraulic_duration)
-        rows.append((4, "hydraulic", args.hydraulic_duration, str(out.log.meta.attrs["integrator"]), wall, cpu))
-    except ImportError:
-        pass
+    out, wall, cpu = run_case(load_boom(None), "hydraulic", args.hydraulic_duration)
+    rows.append((4, "hydraulic", args.hydraulic_duration, str(out.log.meta.attrs["integrator"]), wall, cpu))
     print("| N | actuators | simulated s | integrator | wall s | CPU s | real-time factor (CPU) |")
     print("|---|-----------|-------------|------------|--------|-------|------------------------|")
     for n, act, dur, integ, wall, cpu in rows:

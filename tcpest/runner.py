@@ -208,17 +208,10 @@ def write_run(run: RunResult, out_dir, force: bool = False) -> Path:
     """Write the run folder atomically (either complete or not at all); returns its path."""
     import pandas as pd
     out = Path(out_dir)
-    try:
-        from tcpest.io.mcap_json import write_series
-    except ImportError:  # the JSON-MCAP writer is not part of this build
-        write_series = None
-        run.notes.append("estimates.mcap not written: tcpest.io.mcap_json is not available")
+    from tcpest.io.mcap_json import write_series
     info = run_info(run)
-    if write_series is None:
-        info["files"].remove("estimates.mcap")
     cols = estimate_columns(run)
     with atomic_dir(out, force) as tmp:
-        _umask_mode(tmp, 0o777)
         df = pd.DataFrame(cols)
         # t exactly (shortest round-trip repr: epoch time stamps need more than 10 digits);
         # the estimates to 10 significant digits
@@ -235,22 +228,11 @@ def write_run(run: RunResult, out_dir, force: bool = False) -> Path:
             topics[f"/tcpest/estimate/{name}"] = fields
         if run.log.truth:
             topics["/tcpest/truth"] = dict(run.log.truth)
-        if write_series is not None:
-            write_series(tmp / "estimates.mcap", run.log.t, topics, force=True,
-                         metadata={"source": str(run.log.meta.source),
-                                   "pipelines": ",".join(run.pipelines)})
+        write_series(tmp / "estimates.mcap", run.log.t, topics, force=True,
+                     metadata={"source": str(run.log.meta.source),
+                               "pipelines": ",".join(run.pipelines)})
         (tmp / "run.json").write_text(json.dumps(info, indent=1) + "\n")
-        for f in tmp.iterdir():
-            _umask_mode(f, 0o666)
     return out
-
-
-def _umask_mode(path: Path, mode: int) -> None:
-    """Give a temp-created file/folder the permissions a normal create would (mode & ~umask)."""
-    import os
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(path, mode & ~umask)
 
 
 def load_run(out_dir) -> dict:

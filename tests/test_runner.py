@@ -191,3 +191,15 @@ def test_estimates_mcap_keeps_epoch_time_stamps_exact(tmp_path):
         times = [m.log_time for _s, c, m in make_reader(fh).iter_messages(log_time_order=False)
                  if c.topic == "/tcpest/estimate/accel"]
     assert times == [round(v * 1e9) for v in t.tolist()] and len(times) == t.size
+
+
+def test_run_folder_has_normal_permissions(run, tmp_path):
+    import os
+    mask = os.umask(0o022)
+    try:
+        write_run(run, tmp_path / "r")
+    finally:
+        os.umask(mask)
+    assert (tmp_path / "r").stat().st_mode & 0o777 == 0o755
+    for f in (tmp_path / "r").iterdir():
+        assert f.stat().st_mode & 0o777 == 0o644, f.name

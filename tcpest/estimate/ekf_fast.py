@@ -127,7 +127,6 @@ def boom_ekf_fast(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, lengths, base_heigh
     rng = range(N)
     inv, dot = _inv, np.dot
     inv_g = 1.0 / G
-    diagN = (N + 1) * np.arange(N)  # flat diagonal of an N x N matrix
     diagN1 = (N + 2) * np.arange(N + 1)
     h_kin = np.zeros(d)
     h_kin[iy] = 1.0
