@@ -7,6 +7,8 @@ d theta/dt in rad/s.
 """
 import numpy as np
 
+from tcpest.trig import sin_cos
+
 #: Gravitational acceleration used everywhere in tcpest (m/s^2).
 G = 9.81
 
@@ -18,7 +20,8 @@ def theta_from_specific_force(f_xi, f_zeta):
 
 def vertical_acceleration(f_xi, f_zeta, theta):
     """Vertical acceleration a_y = f_xi sin(theta) + f_zeta cos(theta) - g in m/s^2, eq. (32)."""
-    return f_xi * np.sin(theta) + f_zeta * np.cos(theta) - G
+    s, c = sin_cos(theta)
+    return f_xi * s + f_zeta * c - G
 
 
 def specific_force(theta, a_x, a_y):
@@ -26,6 +29,6 @@ def specific_force(theta, a_x, a_y):
 
     f = R(theta)^T (a + g e_y): the inverse of eq. (25)/(32), used by the simulator's sensors.
     """
-    c, s = np.cos(theta), np.sin(theta)
+    s, c = sin_cos(theta)
     ay = a_y + G
     return c * a_x + s * ay, -s * a_x + c * ay

@@ -3,8 +3,11 @@
 With the enclosed angles phi_bar_i = theta_i - theta_{i-1} (theta_0 = 0) the product of the
 rotations (23) is a rotation by theta_i, so the chain (22)/(24) reduces to sums of L_i (cos, sin)
 theta_i. The single implementation used by every pipeline, the simulator's checks and the reports.
+The sines and cosines come from :mod:`tcpest.trig` (half-angle tangent, in chunks).
 """
 import numpy as np
+
+from tcpest.trig import SMALL, sin_cos, sin_cos_chunks
 
 
 def rigid_body_joints(theta, segment_lengths, base_height):
@@ -18,8 +21,9 @@ def rigid_body_joints(theta, segment_lengths, base_height):
     if theta.shape[-1] != L.shape[0]:
         raise ValueError(f"theta has {theta.shape[-1]} segments, segment_lengths {L.shape[0]}")
     zeros = np.zeros(theta.shape[:-1] + (1,))
-    x = np.concatenate([zeros, np.cumsum(L * np.cos(theta), axis=-1)], axis=-1)
-    y = base_height + np.concatenate([zeros, np.cumsum(L * np.sin(theta), axis=-1)], axis=-1)
+    s, c = sin_cos(theta)
+    x = np.concatenate([zeros, np.cumsum(L * c, axis=-1)], axis=-1)
+    y = base_height + np.concatenate([zeros, np.cumsum(L * s, axis=-1)], axis=-1)
     return x, y
 
 
@@ -32,6 +36,13 @@ def rigid_body_tcp(theta, segment_lengths, base_height):
     L = np.asarray(segment_lengths, dtype=float)
     if theta.shape[-1] != L.shape[0]:
         raise ValueError(f"theta has {theta.shape[-1]} segments, segment_lengths {L.shape[0]}")
-    x = np.cos(theta) @ L
-    y = base_height + np.sin(theta) @ L
-    return x, y
+    if theta.size < SMALL or theta.ndim == 1:
+        s, c = sin_cos(theta)
+        return c @ L, base_height + s @ L
+    flat = theta.reshape(-1, L.shape[0])
+    x, y = np.empty(flat.shape[0]), np.empty(flat.shape[0])
+    for rows, s, c in sin_cos_chunks(flat):
+        np.matmul(c, L, out=x[rows])
+        np.matmul(s, L, out=y[rows])
+    y += base_height
+    return x.reshape(theta.shape[:-1]), y.reshape(theta.shape[:-1])
