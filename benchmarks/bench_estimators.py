@@ -3,9 +3,14 @@
 Usage: python benchmarks/bench_estimators.py [--duration S] [--loop-seconds S] [--repeat K]
 
 Times, after ingest, the stages accel (eq. 25), observer (eq. 27), kinematics (eq. 22), cf (eq.
-32 + 33 filters) and cf3, each beside a plain per-sample Python loop of the same equations. The
-loops are timed on the first --loop-seconds of the log and extrapolated linearly to the whole
-log (they are O(n); the table says so). Also: the full pipelines (each including its own
+32 + 33 filters) and cf3, each beside per-sample Python loops of the same equations: the
+reference loops the tests compare against (imported from tests/estimate: eq. 27 as printed, the
+rotation chain of eq. 22-24, eq. 32 as R(theta) f, the first-order difference equations), a
+"naive" loop of the reduced formulas indexing the numpy arrays, and a "tight" loop over Python
+floats (the fastest plain Python can do). The loops are timed on the first --loop-seconds of
+the log and extrapolated linearly to the whole log (they are O(n); the table says so). A last
+table times the latency floor of the recursive stages: one scipy recursion per channel and
+nothing else. Also: the full pipelines (each including its own
 accel/observer/kinematics stages) and the ingest time of the same log from each file format
 (read_log), and the ratio of the five stages to each ingest time. Prints a markdown table.
 Best of --repeat runs in process CPU time (the machine is shared; ratios measured in the same
@@ -25,8 +30,40 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent / "tests"))
 sys.path.insert(0, str(HERE.parent / "tests" / "estimate"))
 
-from test_complementary import hand_tustin_first_order  # noqa: E402  the tests' reference Tustin coefficients
+from test_complementary import hand_tustin_first_order, loop_first_order  # noqa: E402
+from test_kinematics import _chain_one_sample, _matvec, _rot  # noqa: E402
+from test_observer import loop_27  # noqa: E402
 from timing import best_cpu  # noqa: E402
+
+G = 9.81
+
+
+# ---- the tests' reference loops, composed into the benchmark's stages ----------------------
+def ref_observer(theta_a, omega, dt, kt=-5e-3, kb=1e-4):
+    return np.array([loop_27(theta_a[:, i], omega[:, i], dt, kt, kb)[0]
+                     for i in range(theta_a.shape[1])]).T
+
+
+def ref_kinematics(theta, L, h0):
+    return np.array([_chain_one_sample(list(row), L, h0)[1][-1] for row in theta])
+
+
+def ref_eq32(fx, fz, theta_T):
+    return np.array([_matvec(_rot(theta_T[k]), [fx[k], fz[k]])[1] - G for k in range(len(fx))])
+
+
+def ref_cf(y_kin, fx, fz, theta_T, T, w_cf=0.5, w_a=0.2):
+    a = ref_eq32(fx, fz, theta_T)
+    return (loop_first_order(y_kin, hand_tustin_first_order("lp", w_cf, T), 1.0)
+            + loop_first_order(loop_first_order(a, hand_tustin_first_order("int", w_a, T), 1 / w_a),
+                               hand_tustin_first_order("int", w_cf, T), 1 / w_cf))
+
+
+def ref_cf3(y_kin, fx, fz, theta_T, T, w=0.2):
+    a = ref_eq32(fx, fz, theta_T)
+    hp, it = hand_tustin_first_order("hp", w, T), hand_tustin_first_order("int", w, T)
+    kin = y_kin - loop_first_order(loop_first_order(loop_first_order(y_kin, hp, 0), hp, 0), hp, 0)
+    return kin + loop_first_order(loop_first_order(loop_first_order(a, hp, 0), it, 1 / w), it, 1 / w)
 
 
 # ---- plain per-sample reference loops (the equations, no numpy) --------------------------
@@ -144,27 +181,51 @@ def main(argv=None):
         y_kin, vertical_acceleration(log.tcp_f_xi, log.tcp_f_zeta, theta_T), cf3_f), args.repeat)
 
     # ---- per-sample loops on a slice, extrapolated ----
-    # "naive": the loops index the numpy arrays sample by sample (as the tests' reference loops);
-    # "tight": the same loops over Python lists of floats (the fastest plain Python can do).
+    # "reference": the tests' loops; "naive": the reduced formulas indexing the numpy arrays;
+    # "tight": the same loops over Python lists of floats.
     m = min(n, int(round(args.loop_seconds * fs)))
     theta_T = np.ascontiguousarray(theta_hat[:, -1])
     arrays = {"fx": log.f_xi[:m], "fz": log.f_zeta[:m], "om": log.omega[:m],
               "tfx": log.tcp_f_xi[:m], "tfz": log.tcp_f_zeta[:m], "ta": theta_a[:m],
               "th": np.ascontiguousarray(theta_hat[:m]), "yk": y_kin[:m], "tT": theta_T[:m]}
-    loops, check = {"naive": {}, "tight": {}}, {}
-    for kind in ("naive", "tight"):
-        A = arrays if kind == "naive" else {k: v.tolist() for k, v in arrays.items()}
-        cases = {
-            "accel": (lambda: loop_accel(A["fx"], A["fz"]), theta_a[:m]),
-            "observer": (lambda: np.array(loop_observer(A["ta"], A["om"], dt)).T, theta_hat[:m]),
-            "kinematics": (lambda: loop_kinematics(A["th"], L, h0)[1], y_kin[:m]),
-            "cf": (lambda: loop_cf(A["yk"], A["tfx"], A["tfz"], A["tT"], dt), y_cf[:m]),
-            "cf3": (lambda: loop_cf3(A["yk"], A["tfx"], A["tfz"], A["tT"], dt), y_cf3[:m]),
-        }
-        for k, (fn, ref) in cases.items():
-            loops[kind][k], out = best_cpu(fn, 3)
-            check[k] = max(check.get(k, 0.0), float(np.max(np.abs(np.asarray(out) - ref))))
+    refs = {"accel": theta_a[:m], "observer": theta_hat[:m], "kinematics": y_kin[:m],
+            "cf": y_cf[:m], "cf3": y_cf3[:m]}
+    kinds = ("reference", "naive", "tight")
+    loops, check = {k: {} for k in kinds}, {}
+    for kind in kinds:
+        A = {k: v.tolist() for k, v in arrays.items()} if kind == "tight" else arrays
+        if kind == "reference":
+            cases = {
+                "accel": lambda: loop_accel(A["fx"], A["fz"]),
+                "observer": lambda: ref_observer(A["ta"], A["om"], dt),
+                "kinematics": lambda: ref_kinematics(A["th"], L, h0),
+                "cf": lambda: ref_cf(A["yk"], A["tfx"], A["tfz"], A["tT"], dt),
+                "cf3": lambda: ref_cf3(A["yk"], A["tfx"], A["tfz"], A["tT"], dt),
+            }
+        else:
+            cases = {
+                "accel": lambda: loop_accel(A["fx"], A["fz"]),
+                "observer": lambda: np.array(loop_observer(A["ta"], A["om"], dt)).T,
+                "kinematics": lambda: loop_kinematics(A["th"], L, h0)[1],
+                "cf": lambda: loop_cf(A["yk"], A["tfx"], A["tfz"], A["tT"], dt),
+                "cf3": lambda: loop_cf3(A["yk"], A["tfx"], A["tfz"], A["tT"], dt),
+            }
+        for k, fn in cases.items():
+            loops[kind][k], out = best_cpu(fn, 2 if kind == "reference" else 3)
+            check[k] = max(check.get(k, 0.0), float(np.max(np.abs(np.asarray(out) - refs[k]))))
     scale = n / m
+
+    # ---- latency floor of the recursive stages: one scipy recursion per channel, nothing else ----
+    from scipy import signal
+    chans = np.ascontiguousarray(theta_a.T)
+    first = ([1.0, 0.0], [1.0, -0.995])
+    floor = {
+        "lfilter, 1st order, one per segment (observer needs 2)": best_cpu(
+            lambda: [signal.lfilter(*first, c) for c in chans], args.repeat)[0],
+        "sosfilt, one call per segment": best_cpu(
+            lambda: [signal.sosfilt(np.array([[1.0, 0, 0, 1.0, -0.995, 0]] * 2), c) for c in chans],
+            args.repeat)[0],
+    }
 
     # ---- whole pipelines: batch vs the per-sample streaming implementation (numpy per sample) ----
     from tcpest.estimate.stream import make_height_estimator
@@ -179,14 +240,25 @@ def main(argv=None):
     total = sum(stages.values())
     print(f"Log: {n} samples ({n * dt / 3600:.3g} h at {fs:g} Hz), {log.n_segments} segment IMUs + "
           f"TCP IMU. Loops timed on the first {m} samples and extrapolated x{scale:.0f}.\n")
-    print("| stage | vectorised (s) | naive loop (s) | speed-up | tight loop (s) | speed-up | max diff loop vs vectorised |")
-    print("|---|---:|---:|---:|---:|---:|---:|")
+    print("| stage | vectorised (s) | tests' reference loop (s) | speed-up | naive loop (s) | speed-up | "
+          "tight loop (s) | speed-up | max diff loops vs vectorised |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for k in stages:
-        ln, lt = loops["naive"][k] * scale, loops["tight"][k] * scale
-        print(f"| {k} | {stages[k]:.4f} | {ln:.1f} | {ln / stages[k]:.0f}x | {lt:.2f} | "
-              f"{lt / stages[k]:.0f}x | {check[k]:.1e} |")
-    ln, lt = sum(loops["naive"].values()) * scale, sum(loops["tight"].values()) * scale
-    print(f"| **all five** | **{total:.4f}** | {ln:.1f} | {ln / total:.0f}x | {lt:.2f} | {lt / total:.0f}x | |")
+        cells = []
+        for kind in kinds:
+            t_loop = loops[kind][k] * scale
+            cells.append(f"{t_loop:.2f} | {t_loop / stages[k]:.0f}x")
+        print(f"| {k} | {stages[k]:.4f} | {' | '.join(cells)} | {check[k]:.1e} |")
+    cells = []
+    for kind in kinds:
+        t_loop = sum(loops[kind].values()) * scale
+        cells.append(f"{t_loop:.2f} | {t_loop / total:.0f}x")
+    print(f"| **all five** | **{total:.4f}** | {' | '.join(cells)} | |")
+    print()
+    print("| latency floor on the hour (4 segment channels) | s | x the observer's reference loop |")
+    print("|---|---:|---:|")
+    for k, v in floor.items():
+        print(f"| {k} | {v:.4f} | {loops['reference']['observer'] * scale / v:.0f}x |")
     print()
     print("| ingest format | read_log (s) | five stages / ingest |")
     print("|---|---:|---:|")

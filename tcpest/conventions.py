@@ -7,7 +7,7 @@ d theta/dt in rad/s.
 """
 import numpy as np
 
-from tcpest.trig import sin_cos
+from tcpest.trig import SMALL, sin_cos, sin_cos_chunks
 
 #: Gravitational acceleration used everywhere in tcpest (m/s^2).
 G = 9.81
@@ -20,8 +20,19 @@ def theta_from_specific_force(f_xi, f_zeta):
 
 def vertical_acceleration(f_xi, f_zeta, theta):
     """Vertical acceleration a_y = f_xi sin(theta) + f_zeta cos(theta) - g in m/s^2, eq. (32)."""
-    s, c = sin_cos(theta)
-    return f_xi * s + f_zeta * c - G
+    theta = np.asarray(theta, dtype=float)
+    f_xi, f_zeta = np.asarray(f_xi, dtype=float), np.asarray(f_zeta, dtype=float)
+    if theta.size < SMALL or not theta.shape == f_xi.shape == f_zeta.shape:
+        s, c = sin_cos(theta)
+        return f_xi * s + f_zeta * c - G
+    out = np.empty(theta.shape)
+    for rows, s, c in sin_cos_chunks(theta):  # in cache-sized chunks
+        a = out[rows]
+        np.multiply(f_xi[rows], s, out=a)
+        c *= f_zeta[rows]
+        a += c
+        a -= G
+    return out
 
 
 def specific_force(theta, a_x, a_y):

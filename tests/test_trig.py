@@ -61,3 +61,18 @@ def test_rigid_body_tcp_across_chunk_boundaries_matches_a_loop():
         rx = sum(L * math.cos(th) for L, th in zip(lengths, theta[k]))
         ry = h0 + sum(L * math.sin(th) for L, th in zip(lengths, theta[k]))
         assert abs(x[k] - rx) < 1e-13 and abs(y[k] - ry) < 1e-13
+
+
+def test_vertical_acceleration_across_chunk_boundaries_matches_a_loop():
+    from tcpest.conventions import G, vertical_acceleration
+    rng = np.random.default_rng(8)
+    n = 2 * CHUNK + 5
+    f_xi, f_zeta = rng.normal(0, 12, n), rng.normal(G, 12, n)
+    theta = rng.uniform(-math.pi, math.pi, n)
+    a_y = vertical_acceleration(f_xi, f_zeta, theta)
+    for k in rng.choice(n, 400, replace=False).tolist() + [0, n - 1, CHUNK - 1, CHUNK]:
+        ref = math.sin(theta[k]) * f_xi[k] + math.cos(theta[k]) * f_zeta[k] - G
+        assert abs(a_y[k] - ref) < 1e-13
+    # broadcasting (one theta for many samples) takes the plain path and agrees
+    assert np.max(np.abs(vertical_acceleration(f_xi[:100], f_zeta[:100], 0.3)
+                         - (f_xi[:100] * math.sin(0.3) + f_zeta[:100] * math.cos(0.3) - G))) < 1e-13

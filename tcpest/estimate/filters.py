@@ -63,22 +63,41 @@ def run_section(sec: Section, u) -> np.ndarray:
     return sec.dc * u0 + signal.lfilter(sec.b, sec.a, u - u0, axis=0)
 
 
+def cascade_sos(sections) -> np.ndarray | None:
+    """The sections as one ``sosfilt`` matrix (first-order ones padded), or None if any is > 2nd order."""
+    rows = []
+    for sec in sections:
+        k = len(sec.a) - 1
+        if k > 2 or len(sec.b) != k + 1:
+            return None
+        row = np.zeros(6)
+        row[:k + 1], row[3:4 + k] = sec.b, sec.a
+        rows.append(row)
+    return np.array(rows)
+
+
 def run_cascade(sections, u) -> np.ndarray:
     """Apply sections in series along axis 0, each started in steady state.
 
     Equivalent to :func:`run_section` one after the other: the deviation of every section's
     input from its first sample is the zero-state output of the previous sections, so the
-    deviation is formed once and the DC gains multiply.
+    deviation is formed once and the DC gains multiply. Several sections of order <= 2 run in
+    one ``scipy.signal.sosfilt`` call (the same transposed direct form II arithmetic as lfilter,
+    a padded first-order section adds exact zeros; one pass over the data instead of one per
+    section, which costs hardly more than a single section).
     """
     u = np.asarray(u, float)
     if u.shape[0] == 0 or not sections:
         return u.copy()
     u0 = u[0]
     y = u - u0
-    dc = 1.0
-    for sec in sections:
-        y = signal.lfilter(sec.b, sec.a, y, axis=0)
-        dc *= sec.dc
+    sos = cascade_sos(sections) if len(sections) > 1 else None
+    if sos is not None:
+        y = signal.sosfilt(sos, y, axis=0)
+    else:
+        for sec in sections:
+            y = signal.lfilter(sec.b, sec.a, y, axis=0)
+    dc = float(np.prod([sec.dc for sec in sections]))
     if dc != 0.0:
         y += dc * u0
     return y
