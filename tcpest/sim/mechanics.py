@@ -44,6 +44,74 @@ class Kinematics:
         self.P, self.J, self.a0 = P, J, a0  # (N, 4, 2), (N, 4, 2, n_q), (N, 4, 2)
 
 
+class LinearDrive:
+    """x' of x = [q, qd, x_a] for actuators linear in the state and the command u, eq. (15).
+
+    ``maps`` = (A, B, T): free joints (eq. 12) driven by the joint torques T x with actuator
+    states x_a' = A x + B u; or, ``prescribed``, joint accelerations phi_dd = A x + B u (ideal
+    servo, no x_a, T None) with the elastic rows of eq. (15) solved for h_dd. One product of a
+    constant matrix with x gives the features, K q + D qd minus the torques, and the linear
+    rows of x'; the command enters as c = U u, constant over a sample (:meth:`input`).
+    """
+
+    def __init__(self, model: BoomModel, n_a: int, maps, prescribed: bool = False):
+        A, B, T = maps
+        N, n_q = model.n, model.n_q
+        n_x = 2 * n_q + n_a
+        self.model, self.n_x, self.prescribed = model, n_x, prescribed
+        self._nz = nz = 16 * N + n_q
+        big = np.zeros((nz + n_x, n_x))
+        big[:nz, :2 * n_q] = model._Zq
+        big[nz:nz + n_q, n_q:2 * n_q] = np.eye(n_q)  # q' = qd
+        self.U = np.zeros((n_x, N))
+        rows = slice(n_q, n_q + N) if prescribed else slice(2 * n_q, n_x)
+        big[nz:][rows] = A
+        self.U[rows] = B
+        self.T = None if prescribed else np.asarray(T, float)
+        if not prescribed:
+            big[16 * N:16 * N + N] += self.T  # generalised forces of the joints: + tau
+        self._big = big
+        # views of the buffers evaluate() works in: Z = big @ x, [M | -(c + g - Q_d)]
+        self._Z = Z = np.empty(nz + n_x)
+        self._zv = model.feature_inputs(Z)
+        self._rhs = np.empty(n_q)
+        MB = model._MB
+        if prescribed:
+            self._views = (Z[nz:], Z[17 * N:nz], MB[N:, N:n_q], MB[N:, n_q], MB[N:, :N],
+                           slice(n_q, n_q + N), slice(n_q + N, 2 * n_q))
+        else:
+            self._views = (Z[nz:], Z[16 * N:nz], MB[:, :n_q], MB[:, n_q], None, None,
+                           slice(n_q, 2 * n_q))
+
+    def input(self, u) -> np.ndarray:
+        """c = U u, the command's part of x' (held over a sample)."""
+        return self.U @ u
+
+    def evaluate(self, x, c, F_d, out):
+        """x' into ``out``; returns (Z, [M | -(c + g - Q_d)]) (buffers, overwritten by the next
+        call) for :meth:`accelerations`."""
+        np.dot(self._big, x, out=self._Z)
+        MB = self.model._assemble(self._zv, F_d)
+        z_lin, z_k, M, mb, M_hphi, phi, acc = self._views
+        np.add(z_lin, c, out=out)
+        rhs = np.add(mb, z_k, out=self._rhs[:z_k.size])
+        if M_hphi is not None:  # prescribed joints: M_hh h_dd = rhs_h - M_hphi phi_dd
+            rhs -= M_hphi @ out[phi]
+        out[acc] = _solve_pd(M, rhs)
+        return self._Z, MB
+
+    def accelerations(self, x, c, F_d=0.0):
+        """(qdd, joint torques) at state x with input term c."""
+        m, n_q = self.model, self.model.n_q
+        xd = np.empty(self.n_x)
+        Z, MB = self.evaluate(x, c, F_d, xd)
+        qdd = xd[n_q:2 * n_q]
+        if self.prescribed:
+            N = m.n
+            return qdd, MB[:N, :n_q] @ qdd - (MB[:N, n_q] + Z[16 * N:17 * N])
+        return qdd, self.T @ x
+
+
 class BoomModel:
     """Equations of motion (15) of the flexible boom: M(q) qdd + c + D qd + g + K h = Q."""
 
@@ -104,19 +172,30 @@ class BoomModel:
                 self.E[i, k, self.h_index(i, k)] = 1.0
                 for j in range(i):
                     self.A[i, self.h_index(j, k)] = self.etapL[j, k]
-        # stacked maps for _features: [alpha x4; alpha_dot x4; H; H_dot] = A4 @ [q; qd]
-        A4 = np.zeros((16 * N, 2 * n_q))
-        for k in range(4):
-            A4[k * N:(k + 1) * N, :n_q] = self.A
-            A4[(4 + k) * N:(5 + k) * N, n_q:] = self.A
+        # Z = _Zq @ [q; qd] = [alpha x4, alpha_dot x4, H_dot, H, -(K q + D qd)] (rows 16N + n_q),
+        # H = (h^b, h^o, h^b, h^o); the features need the first 16N rows (see _fill_features)
         hsel = np.zeros((4 * N, n_q))
         for k in range(4):
             for i in range(N):
                 hsel[k * N + i, self.h_index(i, k % 2)] = 1.0
-        A4[8 * N:12 * N, :n_q] = hsel
-        A4[12 * N:, n_q:] = hsel
-        self._A4 = np.asfortranarray(A4)
+        Zq = np.zeros((16 * N + n_q, 2 * n_q))
+        for k in range(4):
+            Zq[k * N:(k + 1) * N, :n_q] = self.A
+            Zq[(4 + k) * N:(5 + k) * N, n_q:] = self.A
+        Zq[8 * N:12 * N, n_q:] = hsel
+        Zq[12 * N:16 * N, :n_q] = hsel
+        self._Zq = Zq
         self._off4 = np.concatenate([np.zeros(2 * N), np.full(2 * N, -np.pi / 2)])
+        # feature buffer fg = [T, H T, ad^2 T, H ad^2 T, H_dot ad T, 1, F_d, padding to 24N]
+        # and the views _fill_features writes (rows at 8N and 16N; row pairs at 0/8N, 4N/12N)
+        n4 = 4 * N
+        fg = self._fg = np.zeros(6 * n4)
+        fg[5 * n4] = 1.0
+        pairs = fg[:4 * n4].reshape(2, 2 * n4)
+        self._fg_views = (fg[:n4], np.empty(n4), fg[2 * n4:].reshape(2, 2 * n4)[:, :n4],
+                          pairs[:, :n4], pairs[:, n4:], fg[:2 * n4], fg[2 * n4:5 * n4 + 2])
+        self._Z = np.empty(16 * N + n_q)  # Z buffer of _terms_qq
+        self._Z_views = self.feature_inputs(self._Z)
         self.A_tip = self.A[-1] + self.etapL[-1] @ self.E[-1]  # TCP inclination alpha_N + w_N'(L)
 
         K = np.zeros((n_q, n_q))
@@ -136,24 +215,27 @@ class BoomModel:
         self._build_maps()
         Lw = np.linalg.cholesky(self.W)  # W = Lw Lw^T (Gram matrices are positive definite)
         LwT = Lw.T
-        self._CB = (LwT @ self._CJ.reshape(8 * N, n_q, -1).transpose(2, 0, 1)).transpose(1, 2, 0)
-        self._CB = self._CB.reshape(8 * N * n_q, -1).copy()
-        # B has structural zeros (about 40 % of its entries): map only the other rows (fewer
-        # flops, and a product small enough for OpenBLAS to keep on one thread)
-        self._B_rows = np.flatnonzero(np.any(self._CB != 0.0, axis=1))
-        self._CB_rows = np.asfortranarray(self._CB[self._B_rows])  # (column order: faster gemv)
-        self._CaW = LwT @ self._Ca
-        self._gB = np.linalg.solve(Lw, self.gm)
-        self._wB = np.linalg.solve(Lw, self._wtip)
-        # v = CaW g + gB - F_d wB as one product with g extended by (1, F_d), see _terms_qq
-        self._CaW1 = np.column_stack([self._CaW, self._gB, -self._wB])
-        self._KD = np.concatenate([self.K, np.zeros_like(self.K)], axis=1)
+        # B = Lw^T J (8N, n_q) and v (8N) live column-major in one buffer [B | v]: one gemm
+        # B^T [B | v] gives M and B^T v (see _assemble)
+        CB = (LwT @ self._CJ.reshape(8 * N, n_q, -1).transpose(2, 0, 1)).transpose(2, 1, 0)
+        CB = CB.reshape(n_q * 8 * N, -1)  # row c * 8N + r: B[r, c]
+        # B has structural zeros (about 40 % of its entries): map only the other rows
+        self._B_rows = np.flatnonzero(np.any(CB != 0.0, axis=1))
+        self._CB_rows = np.ascontiguousarray(CB[self._B_rows])
+        self._Bv = np.zeros((n_q + 1) * 8 * N)
+        Bv = self._Bv.reshape(n_q + 1, 8 * N).T  # (8N, n_q + 1) view
+        self._Bv_views = (Bv[:, :n_q].T, Bv, self._Bv[8 * N * n_q:])  # B^T, [B | v], v
+        self._y = np.empty(self._B_rows.size)
+        self._MB = np.empty((n_q, n_q + 1))
+        # -v = -(Lw^T (dJ/dt) qd + Lw^-1 (g_m - F_d w_tip)) as one map of g extended by (1, F_d)
+        self._CaWn = -np.column_stack([LwT @ self._Ca, np.linalg.solve(Lw, self.gm),
+                                       -np.linalg.solve(Lw, self._wtip)])
         # Rayleigh damping D = alpha M_hh(q_ref) + beta K_hh, M_hh of the straight boom (phi = 0)
         self.D = np.zeros((n_q, n_q))
         hs = self.hs
         self.D[hs, hs] = (self.rayleigh_alpha * self.mass_matrix(np.zeros(n_q))[hs, hs]
                           + self.rayleigh_beta * self.K[hs, hs])
-        self._KD = np.concatenate([self.K, self.D], axis=1)  # [K D] @ [q; qd]
+        self._Zq[16 * N:] = -np.concatenate([self.K, self.D], axis=1)
 
     # -- indexing -------------------------------------------------------------------------
     def h_index(self, i: int, k: int) -> int:
@@ -169,27 +251,36 @@ class BoomModel:
 
     # -- kinematics -----------------------------------------------------------------------
     def _features(self, q, qd):
-        f, g = self._features_qq(np.concatenate((q, qd)))
-        return self.A @ q, self.A @ qd, f, g
+        """(alpha, alpha_dot, f, g): J and P are linear in f, (dJ/dt) qd is linear in g."""
+        N = self.n
+        np.dot(self._Zq, np.concatenate((q, qd)), out=self._Z)
+        fg = self._fill_features(self._Z_views, 0.0)
+        return self.A @ q, self.A @ qd, fg[:8 * N].copy(), fg[8 * N:20 * N].copy()
 
-    def _features_qq(self, qq, tail=()):
-        """Trigonometric features: J and P are linear in f, (dJ/dt) qd is linear in g.
+    def feature_inputs(self, Z):
+        """Views (alpha x4, ad x4, [ad x4; H_dot], H) of a buffer Z whose first 16N entries
+        are those of ``_Zq @ [q; qd]``, for :meth:`_fill_features` and :meth:`_assemble`."""
+        n4 = 4 * self.n
+        return Z[:n4], Z[n4:2 * n4], Z[n4:3 * n4].reshape(2, n4), Z[3 * n4:4 * n4]
+
+    def _fill_features(self, zv, F_d):
+        """Trigonometric features of Z (views ``zv`` of :meth:`feature_inputs`) into ``_fg``.
 
         With T = (c, c, s, s) (c_i, s_i = cos, sin alpha_i, each block N long) and
-        H = (h^b, h^o, h^b, h^o): f = (T, H T) and g = (ad^2 T, hd ad T, H ad^2 T); duplicated
-        columns get their weight split by the least-squares map, which stays exact. ``tail``
-        is appended to g (the constant inputs (1, F_d) of the extended map ``_CaW1``).
+        H = (h^b, h^o, h^b, h^o): f = (T, H T) and g = (ad^2 T, H ad^2 T, H_dot ad T); duplicated
+        columns get their weight split by the least-squares map, which stays exact. The buffer
+        is fg = [f, g, 1, F_d] (the constant inputs of ``_CaWn``), in five ufunc calls.
         """
-        N = self.n
-        r = self._A4 @ qq  # (alpha x4, ad x4, H, Hd)
-        T = np.cos(r[:4 * N] + self._off4)
-        ad = r[4 * N:8 * N]
-        H = r[8 * N:12 * N]
-        adT = ad * T
-        ad2T = ad * adT
-        f = np.concatenate((T, H * T))
-        g = np.concatenate((ad2T, r[12 * N:] * adT, H * ad2T, tail))
-        return f, g
+        alpha, ad, ad_hd, H = zv
+        T, adT, rows, pairs_in, pairs_out = self._fg_views[:5]
+        np.add(alpha, self._off4, out=T)
+        np.cos(T, out=T)
+        np.multiply(ad, T, out=adT)
+        np.multiply(ad_hd, adT, out=rows)  # ad^2 T, H_dot ad T
+        np.multiply(H, pairs_in, out=pairs_out)  # H T, H ad^2 T
+        fg = self._fg
+        fg[20 * self.n + 1] = F_d
+        return fg
 
     def _build_maps(self, seed: int = 12345):
         """Constant maps f -> (J, P) and g -> (dJ/dt) qd, identified exactly (least squares on
@@ -268,29 +359,43 @@ class BoomModel:
 
     # -- dynamics -------------------------------------------------------------------------
     def _terms(self, q, qd, F_d=0.0):
-        """(M, bias): bias = c + D qd + g + K q - Q_d (everything but the joint torques).
-
-        With W = Lw Lw^T folded into the maps, B = Lw^T J: M = B^T B and
-        c + g - Q_d = B^T (Lw^T (dJ/dt) qd + Lw^-1 (g_m - F_d w_tip)), one product each
-        (Q_d of eq. 13 by the F_d column of ``_CaW1``).
-        """
+        """(M, bias): bias = c + D qd + g + K q - Q_d (everything but the joint torques)."""
         return self._terms_qq(np.concatenate((q, qd)), F_d)
 
+    def _assemble(self, zv, F_d):
+        """[M | -(c + g - Q_d)] (n_q, n_q + 1) from Z (views ``zv`` of :meth:`feature_inputs`),
+        eq. (15), in the buffer ``_MB`` (overwritten by the next call).
+
+        With W = Lw Lw^T folded into the maps, B = Lw^T J: M = B^T B and
+        c + g - Q_d = B^T v, v = Lw^T (dJ/dt) qd + Lw^-1 (g_m - F_d w_tip) (Q_d of eq. 13 by
+        the F_d column of ``_CaWn``): one gemm B^T [B | -v].
+        """
+        self._fill_features(zv, F_d)
+        f, g1 = self._fg_views[5:]
+        Bt, Bv, v = self._Bv_views
+        np.dot(self._CB_rows, f, out=self._y)
+        self._Bv[self._B_rows] = self._y
+        np.dot(self._CaWn, g1, out=v)
+        return np.matmul(Bt, Bv, out=self._MB)
+
     def _terms_qq(self, qq, F_d=0.0):
-        """:meth:`_terms` from qq = [q; qd] (the simulator's hot path)."""
-        f, g1 = self._features_qq(qq, (1.0, F_d))
-        B = np.zeros(self._CB.shape[0])
-        B[self._B_rows] = self._CB_rows @ f
-        B = B.reshape(-1, self.n_q)
-        Bt = B.T
-        return Bt @ B, Bt @ (self._CaW1 @ g1) + self._KD @ qq
+        """:meth:`_terms` from qq = [q; qd]."""
+        Z = np.dot(self._Zq, qq, out=self._Z)
+        MB = self._assemble(self._Z_views, F_d)
+        return MB[:, :self.n_q].copy(), -(MB[:, self.n_q] + Z[16 * self.n:])
 
     def accelerations_torque_qq(self, qq, tau_joint, F_d=0.0) -> np.ndarray:
         """:meth:`accelerations_torque` from qq = [q; qd] (one call less per evaluation)."""
-        M, bias = self._terms_qq(qq, F_d)
-        rhs = -bias
+        Z = np.dot(self._Zq, qq, out=self._Z)
+        MB = self._assemble(self._Z_views, F_d)
+        rhs = MB[:, self.n_q] + Z[16 * self.n:]
         rhs[:self.n] += tau_joint
-        return _solve_pd(M, rhs)
+        return _solve_pd(MB[:, :self.n_q], rhs)
+
+    def linear_drive(self, n_a: int, maps, prescribed: bool = False) -> LinearDrive:
+        """:class:`LinearDrive` of the boom with actuators linear in the state (``maps`` of
+        ``actuator.linear_maps``)."""
+        return LinearDrive(self, n_a, maps, prescribed)
 
     def mass_matrix(self, q) -> np.ndarray:
         """M(q), (n_q, n_q)."""

@@ -5,9 +5,11 @@ sensors are read (accelerations from the equations of motion at t_k with the pre
 the controller computes u_k, and the state is integrated over [t_k, t_k+1] with u_k and the
 pumping force F_d(t_k) held (zero-order hold). Integration:
 
-- prescribed actuators ("ideal" velocity servo): classical fixed-step RK4 with
+- "ideal" (prescribed joints) and "compliant" actuators: classical fixed-step RK4 with
   ``SimParams.substeps`` steps per sample (0 = automatic: the smallest count with
-  h * omega_max <= 2 for the highest locked mode, inside RK4's stability bound 2.78);
+  h * omega_max <= 2 for the highest mode, locked or with the compliant joint springs, inside
+  RK4's stability bound 2.78). Both are linear in the state and the command
+  (``linear_maps``), so the right-hand side is :class:`tcpest.sim.mechanics.LinearDrive`;
 - torque actuators ("hydraulic"): scipy ``solve_ivp`` per sample interval with the actuator's
   method (e.g. "LSODA", stiff pressure dynamics) and ``SimParams.rtol/atol``; a fixed-step
   method class with an ``integrate`` classmethod (:class:`tcpest.sim.hydraulics.Ros2`, the
@@ -92,6 +94,13 @@ class IdealServo:
     def joint_accelerations(self, phi_dot, u_cmd) -> np.ndarray:
         return (u_cmd - phi_dot) / self.tau
 
+    def linear_maps(self, n_q: int):
+        """(A, B, None): phi_dd = A [q; qd] + B u, the lag as a map (:class:`LinearDrive`)."""
+        N = self.n
+        A = np.zeros((N, 2 * n_q))
+        A[:, n_q:n_q + N] = -np.eye(N) / self.tau
+        return A, np.eye(N) / self.tau, None
+
     def derivatives(self, x_act, q, qd, u_cmd):
         """Not used for prescribed joints (torques follow from inverse dynamics)."""
         return np.zeros(0), np.full(self.n, np.nan)
@@ -147,16 +156,36 @@ class CompliantServo:
         M = model.mass_matrix(np.asarray(q0, float))
         inertia = np.diag(M)[:N]
         self.c = 2 * self.zeta * np.sqrt(self.k * inertia)
+        self._maps = self._build_maps(model.n_q)
         return np.concatenate([phi + np.asarray(tau_static) / self.k, np.zeros(N)])
 
-    def joint_torque(self, x_act, q, qd):
+    def _build_maps(self, n_q: int):
         N = self.n
-        return self.k * (x_act[:N] - q[:N]) + self.c * (x_act[N:] - qd[:N])
+        I = np.eye(N)
+        A = np.zeros((2 * N, 2 * n_q + 2 * N))  # x_a' = A x + B u, x = [q, qd, x_a]
+        A[:N, 2 * n_q + N:] = I
+        A[N:, 2 * n_q + N:] = -I / self.tau
+        B = np.zeros((2 * N, N))
+        B[N:] = I / self.tau
+        T = np.zeros((N, 2 * n_q + 2 * N))  # tau = k (phi_s - phi) + c (phi_s' - phi')
+        T[:, :N] = -np.diag(self.k)
+        T[:, n_q:n_q + N] = -np.diag(self.c)
+        T[:, 2 * n_q:2 * n_q + N] = np.diag(self.k)
+        T[:, 2 * n_q + N:] = np.diag(self.c)
+        return A, B, T
+
+    def linear_maps(self, n_q: int):
+        """(A, B, T): x_a' = A x + B u and the joint torques T x, x = [q, qd, x_a]
+        (after :meth:`initial_state`, which sets k and c)."""
+        return self._build_maps(n_q)
+
+    def joint_torque(self, x_act, q, qd):
+        return self._maps[2] @ np.concatenate((q, qd, x_act))
 
     def derivatives(self, x_act, q, qd, u_cmd):
-        N = self.n
-        return (np.concatenate([x_act[N:], (u_cmd - x_act[N:]) / self.tau]),
-                self.joint_torque(x_act, q, qd))
+        A, B, T = self._maps
+        x = np.concatenate((q, qd, x_act))
+        return A @ x + B @ u_cmd, T @ x
 
     def energy(self, x_act, q=None) -> float:
         d = x_act[:self.n] - np.asarray(q, float)[:self.n]
@@ -287,8 +316,10 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
     if method == "rk4":
         substeps = params.substeps or _rk4_substeps(model, q, dt, getattr(act, "k", None))
 
-    def accel(q, qd, xa, u, F):
-        return state_accelerations(model, act, q, qd, xa, u, F)
+    # actuators linear in the state (ideal, compliant) under RK4: the fused right-hand side
+    lin = getattr(act, "linear_maps", None)
+    drive = (model.linear_drive(n_a, lin(n_q), prescribed) if lin is not None and method == "rk4"
+             else None)
 
     if prescribed:
         def f_ivp(_t, x, u, F):
@@ -300,6 +331,9 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
             qd = x[n_q:2 * n_q]
             dxa, tau = act.derivatives(x[2 * n_q:], x[:n_q], qd, u)
             return np.concatenate((qd, model.accelerations_torque_qq(x[:2 * n_q], tau, F), dxa))
+
+    def f_rk4(x, u, F, out):
+        out[:] = f_ivp(0.0, x, u, F)
 
     out = {k: np.empty((n, m)) for k, m in
            (("q", n_q), ("qd", n_q), ("qdd", n_q), ("xa", n_a), ("u", N), ("tau", N))}
@@ -316,7 +350,10 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
     for k in range(n):
         t = t0 + k * dt
         q, qd, xa = x[:n_q], x[n_q:2 * n_q], x[2 * n_q:]
-        qdd, _, tau = accel(q, qd, xa, u_prev, F_prev)
+        if drive is not None:
+            qdd, tau = drive.accelerations(x, drive.input(u_prev), F_prev)
+        else:
+            qdd, _, tau = state_accelerations(model, act, q, qd, xa, u_prev, F_prev)
         fr = geo.frame(q, qd, qdd)
         f_xi, f_zeta, omega, strain = noise.apply(fr)
         y_meas = None
@@ -345,14 +382,10 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
         if k == n - 1:
             break
         # integrate to t + dt
-        if method == "rk4":
-            h = dt / substeps
-            for _ in range(substeps):
-                k1 = f_ivp(0, x, u, F)
-                k2 = f_ivp(0, x + 0.5 * h * k1, u, F)
-                k3 = f_ivp(0, x + 0.5 * h * k2, u, F)
-                k4 = f_ivp(0, x + h * k3, u, F)
-                x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        if drive is not None:
+            x = _rk4(drive.evaluate, x, (drive.input(u), F), dt / substeps, substeps)
+        elif method == "rk4":
+            x = _rk4(f_rk4, x, (u, F), dt / substeps, substeps)
         elif integrate is not None:
             x = integrate(f_ivp, t, t + dt, x, (u, F))
         else:
@@ -410,6 +443,26 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
                     truth=truth, extra=extra, meta=meta)
     return SimOutput(log, model, t_arr, out["q"], out["qd"], out["qdd"], out["xa"], out["u"],
                      out["F"], out["tau"], substeps)
+
+
+def _rk4(f, x, args, h, substeps):
+    """``substeps`` classical RK4 steps of size h of x' = f(x, *args, out) (args held)."""
+    K = np.empty((4, x.size))
+    xs = np.empty(x.size)
+    w = np.array([h / 6.0, h / 3.0, h / 3.0, h / 6.0])
+    for _ in range(substeps):
+        f(x, *args, K[0])
+        np.multiply(K[0], 0.5 * h, out=xs)
+        xs += x
+        f(xs, *args, K[1])
+        np.multiply(K[1], 0.5 * h, out=xs)
+        xs += x
+        f(xs, *args, K[2])
+        np.multiply(K[2], h, out=xs)
+        xs += x
+        f(xs, *args, K[3])
+        x = x + w @ K
+    return x
 
 
 def _diverged(t: float, estimator, mode):
