@@ -17,6 +17,10 @@ from tcpest.sim.params import DisturbanceParams
 def pumping_force(t, params: DisturbanceParams | None = None):
     """F_d(t) in N (+ up): -amplitude during each stroke, 0 at changeover and before t_start."""
     p = params or DisturbanceParams()
+    if isinstance(t, (float, int)):  # the simulator's per-sample call: scalar arithmetic
+        tau = float(t) - p.t_start
+        return -float(p.amplitude) if tau >= 0 and (tau * p.frequency) % 1.0 < p.stroke_fraction \
+            else 0.0
     t = np.asarray(t, dtype=float)
     tau = t - p.t_start
     phase = np.mod(tau * p.frequency, 1.0)

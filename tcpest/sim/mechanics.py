@@ -250,12 +250,13 @@ class BoomModel:
         return np.concatenate([np.asarray(phi, float), np.asarray(h, float).T.reshape(-1)])
 
     # -- kinematics -----------------------------------------------------------------------
-    def _features(self, q, qd):
-        """(alpha, alpha_dot, f, g): J and P are linear in f, (dJ/dt) qd is linear in g."""
+    def features(self, q, qd):
+        """(f, g): J and P are linear in f, (dJ/dt) qd is linear in g (maps ``_CJ``, ``_CP``,
+        ``_Ca``; see :meth:`_fill_features`)."""
         N = self.n
         np.dot(self._Zq, np.concatenate((q, qd)), out=self._Z)
         fg = self._fill_features(self._Z_views, 0.0)
-        return self.A @ q, self.A @ qd, fg[:8 * N].copy(), fg[8 * N:20 * N].copy()
+        return fg[:8 * N].copy(), fg[8 * N:20 * N].copy()
 
     def feature_inputs(self, Z):
         """Views (alpha x4, ad x4, [ad x4; H_dot], H) of a buffer Z whose first 16N entries
@@ -294,7 +295,7 @@ class BoomModel:
                 q = np.concatenate([rng.uniform(-np.pi, np.pi, N), rng.normal(0, 0.5, 2 * N)])
                 qd = rng.normal(0, 1.0, n_q)
                 kin = self._kinematics_reference(q, qd)
-                _, _, f, g = self._features(q, qd)
+                f, g = self.features(q, qd)
                 F.append(f)
                 Gf.append(g)
                 YJ.append(kin.J.reshape(-1))
@@ -316,8 +317,8 @@ class BoomModel:
     def kinematics(self, q, qd) -> Kinematics:
         """P_ia, J_ia and (dJ_ia/dt) qd of every beam (eq. 3-8), from the constant maps."""
         N = self.n
-        alpha, ad, f, g = self._features(q, qd)
-        return Kinematics(q, alpha, ad, (self._CP @ f).reshape(N, 4, 2),
+        f, g = self.features(q, qd)
+        return Kinematics(q, self.A @ q, self.A @ qd, (self._CP @ f).reshape(N, 4, 2),
                           (self._CJ @ f).reshape(N, 4, 2, self.n_q), (self._Ca @ g).reshape(N, 4, 2))
 
     def _kinematics_reference(self, q, qd) -> Kinematics:

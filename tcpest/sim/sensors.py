@@ -49,15 +49,23 @@ class SensorGeometry:
             for k in range(2):
                 self.strain_map[i, model.h_index(i, k)] = model.kappa_root[i, k]
         self.model = model
+        # constant maps of the model's features: [positions; J of the points] = C_fJ f,
+        # (dJ/dt) qd of the points = C_a g (psi applied to the maps of P_ia, J_ia, a0_ia)
+        S, n_q = self.beam.size, model.n_q
+        CP = np.einsum("sa,saxk->sxk", self.psi, model._CP.reshape(N, 4, 2, -1)[self.beam])
+        CJ = np.einsum("sa,saxk->sxk", self.psi, model._CJ.reshape(N, 4, 2 * n_q, -1)[self.beam])
+        Ca = np.einsum("sa,saxk->sxk", self.psi, model._Ca.reshape(N, 4, 2, -1)[self.beam])
+        self._C_fJ = np.concatenate([CP.reshape(2 * S, -1), CJ.reshape(2 * S * n_q, -1)])
+        self._C_a = Ca.reshape(2 * S, -1)
+        self._base = np.tile([0.0, model.base_height], S)
 
     def frame(self, q, qd, qdd) -> SensorFrame:
         """Ideal sensor values at one state (q, qd) with generalised accelerations qdd."""
-        kin = self.model.kinematics(q, qd)
-        Jb = kin.J[self.beam]  # (S, 4, 2, n_q)
-        Js = np.einsum("sa,saxq->sxq", self.psi, Jb)
-        acc = Js @ qdd + np.einsum("sa,sax->sx", self.psi, kin.a0[self.beam])
-        pos = np.einsum("sa,sax->sx", self.psi, kin.P[self.beam])
-        pos[:, 1] += self.model.base_height
+        S = self.beam.size
+        f, g = self.model.features(q, qd)
+        y = self._C_fJ @ f
+        pos = (y[:2 * S] + self._base).reshape(S, 2)
+        acc = (y[2 * S:].reshape(2 * S, -1) @ qdd + self._C_a @ g).reshape(S, 2)
         theta = self.theta_map @ q
         f_xi, f_zeta = specific_force(theta, acc[:, 0], acc[:, 1])
         return SensorFrame(theta, self.theta_map @ qd, f_xi, f_zeta, pos, acc, self.strain_map @ q)
@@ -84,7 +92,8 @@ class SensorNoise:
         """Measured (f_xi, f_zeta, omega) of all IMUs (N+1,) and strain (N,)."""
         p, rng, n = self.params, self.rng, self.n_imu
         noise = rng.standard_normal(3 * n + self.n_strain)
-        f = np.stack([fr.f_xi, fr.f_zeta]) + self.accel_bias + p.noise_f * noise[:2 * n].reshape(2, n)
+        f = (np.concatenate((fr.f_xi, fr.f_zeta)).reshape(2, n) + self.accel_bias
+             + p.noise_f * noise[:2 * n].reshape(2, n))
         if self.lp is not None:
             if self._state is None:
                 self._state = f.copy()
