@@ -135,6 +135,7 @@ class CompliantServo:
         self.k = None if stiffness is None else np.asarray(stiffness, float)
         self.zeta = damping_ratio
         self.c = np.zeros(self.n)
+        self._names = [f"phi_s{i + 1}" for i in range(self.n)]
 
     def initial_state(self, model, q0, tau_static) -> np.ndarray:
         N = self.n
@@ -192,7 +193,7 @@ class CompliantServo:
         return float(0.5 * np.sum(self.k * d * d))
 
     def outputs(self, x_act, q, qd) -> dict[str, float]:
-        return {f"phi_s{i + 1}": float(x_act[i]) for i in range(self.n)}
+        return dict(zip(self._names, x_act[:self.n].tolist()))
 
 
 #: actuator name -> "module:Class" (lazily imported)
@@ -335,15 +336,19 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
     def f_rk4(x, u, F, out):
         out[:] = f_ivp(0.0, x, u, F)
 
-    out = {k: np.empty((n, m)) for k, m in
-           (("q", n_q), ("qd", n_q), ("qdd", n_q), ("xa", n_a), ("u", N), ("tau", N))}
+    rec_x = np.empty((n, 2 * n_q + n_a))  # [q, qd, x_act] per sample, split after the loop
+    out = {k: np.empty((n, m)) for k, m in (("qdd", n_q), ("u", N), ("tau", N))}
     out["F"] = np.empty(n)
     meas = {k: np.empty((n, N + 1)) for k in ("f_xi", "f_zeta", "omega", "theta")}
+    rec_qdd, rec_u, rec_tau, rec_F = out["qdd"], out["u"], out["tau"], out["F"]
+    rec_f_xi, rec_f_zeta, rec_omega, rec_theta = (meas[k] for k in ("f_xi", "f_zeta", "omega",
+                                                                      "theta"))
     strain_m = np.empty((n, N))
     pos = np.empty((n, 2))
     y_used = np.full(n, np.nan)
     extra_out: dict[str, np.ndarray] = {}
     u_prev = np.zeros(N)
+    c_prev = None if drive is None else drive.input(u_prev)
     F_prev = float(pumping_force(-dt, dist))
     t0 = 0.0
     x = np.concatenate((q, qd, xa))
@@ -351,7 +356,7 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
         t = t0 + k * dt
         q, qd, xa = x[:n_q], x[n_q:2 * n_q], x[2 * n_q:]
         if drive is not None:
-            qdd, tau = drive.accelerations(x, drive.input(u_prev), F_prev)
+            qdd, tau = drive.accelerations(x, c_prev, F_prev)
         else:
             qdd, _, tau = state_accelerations(model, act, q, qd, xa, u_prev, F_prev)
         fr = geo.frame(q, qd, qdd)
@@ -364,10 +369,8 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
         u = ctrl.step(t, strain, q[:N], y_meas)
         F = float(pumping_force(t, dist))
         # record
-        out["q"][k], out["qd"][k], out["qdd"][k], out["xa"][k] = q, qd, qdd, xa
-        out["u"][k], out["tau"][k], out["F"][k] = u, tau, F
-        meas["f_xi"][k], meas["f_zeta"][k], meas["omega"][k] = f_xi, f_zeta, omega
-        meas["theta"][k] = fr.theta
+        rec_x[k], rec_qdd[k], rec_u[k], rec_tau[k], rec_F[k] = x, qdd, u, tau, F
+        rec_f_xi[k], rec_f_zeta[k], rec_omega[k], rec_theta[k] = f_xi, f_zeta, omega, fr.theta
         strain_m[k] = strain
         pos[k] = fr.position[-1]
         if y_meas is not None:
@@ -383,7 +386,8 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
             break
         # integrate to t + dt
         if drive is not None:
-            x = _rk4(drive.evaluate, x, (drive.input(u), F), dt / substeps, substeps)
+            c_prev = drive.input(u)
+            x = _rk4(drive.evaluate, x, (c_prev, F), dt / substeps, substeps)
         elif method == "rk4":
             x = _rk4(f_rk4, x, (u, F), dt / substeps, substeps)
         elif integrate is not None:
@@ -402,6 +406,8 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
     if progress is not None:
         progress(duration)
 
+    out["q"], out["qd"], out["xa"] = (np.ascontiguousarray(a)
+                                      for a in np.split(rec_x, [n_q, 2 * n_q], axis=1))
     t_arr = t0 + dt * np.arange(n)
     for arr in (out["q"], out["qd"], out["qdd"], out["xa"], out["u"], meas["f_xi"],
                 meas["f_zeta"], meas["omega"], strain_m, pos):

@@ -150,4 +150,5 @@ def test_sensor_frame_equals_reference_kinematics(boom):
             r = psi @ kin.P[i] + np.array([0.0, boom.base_height])
             a = np.tensordot(psi, kin.J[i], 1) @ qdd + psi @ kin.a0[i]
             np.testing.assert_allclose(fr.position[s], r, rtol=0, atol=1e-10)
-            np.testing.assert_allclose(fr.accel[s], a, rtol=0, atol=1e-9 * max(1.0, np.abs(a).max()))
+            np.testing.assert_allclose(fr.accel[s], a, rtol=0,
+                                       atol=1e-9 * max(1.0, np.abs(a).max()))
