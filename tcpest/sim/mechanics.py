@@ -113,7 +113,11 @@ class LinearDrive:
 
 
 class BoomModel:
-    """Equations of motion (15) of the flexible boom: M(q) qdd + c + D qd + g + K h = Q."""
+    """Equations of motion (15) of the flexible boom: M(q) qdd + c + D qd + g + K h = Q.
+
+    The hot path works in scratch buffers of the instance (one model per simulation run; not
+    for concurrent use from several threads); public methods return fresh arrays.
+    """
 
     def __init__(self, boom: Boom, params: SimParams | None = None):
         if boom.mass_per_length is None or boom.EI is None:

@@ -157,13 +157,15 @@ class CompliantServo:
         M = model.mass_matrix(np.asarray(q0, float))
         inertia = np.diag(M)[:N]
         self.c = 2 * self.zeta * np.sqrt(self.k * inertia)
-        self._maps = self._build_maps(model.n_q)
+        self._maps = self.linear_maps(model.n_q)
         return np.concatenate([phi + np.asarray(tau_static) / self.k, np.zeros(N)])
 
-    def _build_maps(self, n_q: int):
+    def linear_maps(self, n_q: int):
+        """(A, B, T): x_a' = A x + B u and the joint torques T x, x = [q, qd, x_a]
+        (k and c as set by :meth:`initial_state`)."""
         N = self.n
         I = np.eye(N)
-        A = np.zeros((2 * N, 2 * n_q + 2 * N))  # x_a' = A x + B u, x = [q, qd, x_a]
+        A = np.zeros((2 * N, 2 * n_q + 2 * N))
         A[:N, 2 * n_q + N:] = I
         A[N:, 2 * n_q + N:] = -I / self.tau
         B = np.zeros((2 * N, N))
@@ -174,11 +176,6 @@ class CompliantServo:
         T[:, 2 * n_q:2 * n_q + N] = np.diag(self.k)
         T[:, 2 * n_q + N:] = np.diag(self.c)
         return A, B, T
-
-    def linear_maps(self, n_q: int):
-        """(A, B, T): x_a' = A x + B u and the joint torques T x, x = [q, qd, x_a]
-        (after :meth:`initial_state`, which sets k and c)."""
-        return self._build_maps(n_q)
 
     def joint_torque(self, x_act, q, qd):
         return self._maps[2] @ np.concatenate((q, qd, x_act))
