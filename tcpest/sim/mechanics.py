@@ -101,15 +101,26 @@ class LinearDrive:
         return self._Z, MB
 
     def accelerations(self, x, c, F_d=0.0):
-        """(qdd, joint torques) at state x with input term c."""
+        """(qdd, joint torques, x') at state x with input term c."""
         m, n_q = self.model, self.model.n_q
         xd = np.empty(self.n_x)
         Z, MB = self.evaluate(x, c, F_d, xd)
         qdd = xd[n_q:2 * n_q]
         if self.prescribed:
             N = m.n
-            return qdd, MB[:N, :n_q] @ qdd - (MB[:N, n_q] + Z[16 * N:17 * N])
-        return qdd, self.T @ x
+            return qdd, MB[:N, :n_q] @ qdd - (MB[:N, n_q] + Z[16 * N:17 * N]), xd
+        return qdd, self.T @ x, xd
+
+    def with_input(self, xd, c):
+        """x' of the last :meth:`evaluate` (result ``xd``) with the input term c instead: for
+        torque-driven joints qdd does not depend on u, so only the x_a' rows change (the same
+        numbers as a new evaluation at that state and F_d). None for prescribed joints."""
+        if self.prescribed:
+            return None
+        out = np.add(self._views[0], c)
+        acc = self._views[6]
+        out[acc] = xd[acc]
+        return out
 
 
 class BoomModel:

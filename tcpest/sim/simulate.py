@@ -353,7 +353,7 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
         t = t0 + k * dt
         q, qd, xa = x[:n_q], x[n_q:2 * n_q], x[2 * n_q:]
         if drive is not None:
-            qdd, tau = drive.accelerations(x, c_prev, F_prev)
+            qdd, tau, xd = drive.accelerations(x, c_prev, F_prev)
         else:
             qdd, _, tau = state_accelerations(model, act, q, qd, xa, u_prev, F_prev)
         fr = geo.frame(q, qd, qdd)
@@ -384,7 +384,9 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
         # integrate to t + dt
         if drive is not None:
             c_prev = drive.input(u)
-            x = _rk4(drive.evaluate, x, (c_prev, F), dt / substeps, substeps)
+            # the first stage is the evaluation above with the new command, if F_d is unchanged
+            k1 = drive.with_input(xd, c_prev) if F == F_prev else None
+            x = _rk4(drive.evaluate, x, (c_prev, F), dt / substeps, substeps, k1)
         elif method == "rk4":
             x = _rk4(f_rk4, x, (u, F), dt / substeps, substeps)
         elif integrate is not None:
@@ -448,13 +450,17 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
                      out["F"], out["tau"], substeps)
 
 
-def _rk4(f, x, args, h, substeps):
-    """``substeps`` classical RK4 steps of size h of x' = f(x, *args, out) (args held)."""
+def _rk4(f, x, args, h, substeps, k1=None):
+    """``substeps`` classical RK4 steps of size h of x' = f(x, *args, out) (args held);
+    ``k1``: x' at x if already known."""
     K = np.empty((4, x.size))
     xs = np.empty(x.size)
     w = np.array([h / 6.0, h / 3.0, h / 3.0, h / 6.0])
-    for _ in range(substeps):
-        f(x, *args, K[0])
+    for i in range(substeps):
+        if i == 0 and k1 is not None:
+            K[0] = k1
+        else:
+            f(x, *args, K[0])
         np.multiply(K[0], 0.5 * h, out=xs)
         xs += x
         f(xs, *args, K[1])

@@ -73,9 +73,11 @@ def test_compliant_drive_equals_reference_equations(boom, F_d):
         np.testing.assert_allclose(xd[n_q:2 * n_q], qdd, rtol=1e-8, atol=1e-8 * np.abs(qdd).max())
         np.testing.assert_allclose(xd[2 * n_q:2 * n_q + N], phi_s_dot, rtol=0, atol=0)
         np.testing.assert_allclose(xd[2 * n_q + N:], (u - phi_s_dot) / 0.03, rtol=1e-14)
-        qdd_s, tau_s = drive.accelerations(x, drive.input(u), F_d)
-        np.testing.assert_allclose(qdd_s, xd[n_q:2 * n_q], rtol=0, atol=0)
+        qdd_s, tau_s, xd_s = drive.accelerations(x, drive.input(np.zeros(N)), F_d)
+        np.testing.assert_array_equal(qdd_s, xd[n_q:2 * n_q])  # qdd does not depend on u
         np.testing.assert_allclose(tau_s, tau, rtol=1e-12, atol=1e-9 * np.abs(tau).max())
+        # the driver's first RK4 stage: x' of that evaluation with the command u instead
+        np.testing.assert_array_equal(drive.with_input(xd_s, drive.input(u)), xd)
 
 
 @pytest.mark.parametrize("F_d", [0.0, -700.0])
@@ -98,7 +100,8 @@ def test_prescribed_drive_equals_reference_equations(boom, F_d):
         np.testing.assert_allclose(xd[:n_q], qd, rtol=0, atol=0)
         np.testing.assert_allclose(xd[n_q:], qdd, rtol=1e-8, atol=1e-8 * np.abs(qdd).max())
         # joint torques by inverse dynamics: M qdd + bias, phi rows, from the same reference
-        _, tau = drive.accelerations(x, drive.input(u), F_d)
+        _, tau, _ = drive.accelerations(x, drive.input(u), F_d)
+        assert drive.with_input(xd, drive.input(u)) is None  # phi_dd depends on u
         kin = model._kinematics_reference(q, qd)
         J = kin.J.reshape(8 * N, n_q)
         tip = np.zeros((N, 4, 2))
