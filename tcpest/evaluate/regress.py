@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tcpest.jsonsafe import json_safe
-from tcpest.errors import ConfigError, UsageError
+from tcpest.errors import ConfigError, InputError, UsageError
 from tcpest.tomlfile import read_toml
 
 BASELINE_FORMAT = "tcpest-regress-baseline"
@@ -85,11 +85,7 @@ def load_tolerances(path: str | Path | None) -> list[tuple[str, Tolerance]]:
         raise ConfigError(f"{p}: missing table [tolerances] (keys: metric globs or 'default')")
     user, default = [], None
     for pat, val in table.items():
-        if not isinstance(val, dict) or not val or set(val) - {"abs", "rel"}:
-            raise ConfigError(f"{p}: tolerance {pat!r} must be an inline table {{abs = ..., rel = ...}}")
-        for k, v in val.items():
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or v < 0:
-                raise ConfigError(f"{p}: tolerance {pat!r}.{k} must be a number >= 0, got {v!r}")
+        _check_tolerance(p, pat, val)
         tol = Tolerance(**{"abs": 0.0, "rel": 0.0, **{k: float(v) for k, v in val.items()}})
         if pat == "default":
             default = tol
@@ -100,6 +96,23 @@ def load_tolerances(path: str | Path | None) -> list[tuple[str, Tolerance]]:
     return user + rules
 
 
+def _check_tolerance(p: Path, pat: str, val) -> None:
+    """One ``[tolerances]`` entry: an inline table of abs/rel, each a finite number >= 0."""
+    keys = "accepted keys: abs, rel"
+    if not isinstance(val, dict):
+        raise ConfigError(f"{p}: tolerance {pat!r} must be an inline table {{abs = ..., rel = ...}}, "
+                          f"got {val!r}; {keys}")
+    unknown = [k for k in val if k not in ("abs", "rel")]
+    if unknown:
+        raise ConfigError(f"{p}: tolerance {pat!r} has unknown key {', '.join(map(repr, unknown))}; {keys}")
+    if not val:
+        raise ConfigError(f"{p}: tolerance {pat!r} is empty; give abs and/or rel ({keys})")
+    for k, v in val.items():
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v < 0:
+            raise ConfigError(f"{p}: tolerance {pat!r}.{k} must be a finite number >= 0, got {v!r}; "
+                              "fix it in the tolerances file")
+
+
 def tolerance_for(key: str, rules) -> Tolerance:
     for pat, tol in rules:
         if fnmatch.fnmatchcase(key, pat):
@@ -107,20 +120,37 @@ def tolerance_for(key: str, rules) -> Tolerance:
     return Tolerance()
 
 
-def check_metric(key: str, base: float | None, cur: float | None, tol: Tolerance) -> dict:
+def _unavailable(v) -> bool:
+    """A metric present but without a value: null in a baseline, NaN/inf in a run."""
+    return v is None or not math.isfinite(v)
+
+
+def check_metric(key: str, base: float | None, cur: float | None, tol: Tolerance, *,
+                 in_baseline: bool | None = None, in_current: bool | None = None) -> dict:
     """One row: baseline, current, delta, rel change, allowed, status.
 
-    status: 'ok' (identical to round-off), 'changed' (moved within tolerance), 'improved',
-    'regression', 'new', 'missing'.
+    status: 'ok' (identical to round-off, or unavailable in both), 'changed' (moved within
+    tolerance), 'improved', 'regression', 'new' (not in the baseline), 'missing' (not in the
+    current run). ``in_baseline`` / ``in_current`` say whether the key exists at all (default:
+    the value is not None); a key that exists with a null/NaN value is *unavailable* (e.g. an
+    amplitude ratio without motion), and a metric that is available on one side only regresses.
     """
+    in_baseline = base is not None if in_baseline is None else in_baseline
+    in_current = cur is not None if in_current is None else in_current
     row = {"metric": key, "baseline": base, "current": cur, "delta": None, "rel": None,
            "allowed": None, "status": "ok"}
-    if base is None:
+    if not in_baseline:
         row["status"] = "new"
         return row
-    if cur is None or not math.isfinite(cur):
-        row["status"] = "missing" if cur is None else "regression"
+    if not in_current:
+        row["status"] = "missing"
         return row
+    base_na, cur_na = _unavailable(base), _unavailable(cur)
+    if base_na or cur_na:
+        if base_na != cur_na:
+            row["status"] = "regression"
+            row["note"] = "unavailable in the baseline" if base_na else "unavailable now"
+        return row  # unavailable on both sides: identical
     allowed = tol.allowed(base)
     delta = cur - base
     row.update(delta=delta, allowed=allowed, rel=(delta / abs(base)) if base else None)
@@ -136,10 +166,11 @@ def check_metric(key: str, base: float | None, cur: float | None, tol: Tolerance
     return row
 
 
-def compare_to_baseline(base: dict[str, float], cur: dict[str, float], rules) -> list[dict]:
-    """Rows for every metric of the baseline and of the current run."""
+def compare_to_baseline(base: dict[str, float | None], cur: dict[str, float], rules) -> list[dict]:
+    """Rows for every metric of the baseline and of the current run (null = unavailable)."""
     keys = list(base) + [k for k in cur if k not in base]
-    return [check_metric(k, base.get(k), cur.get(k), tolerance_for(k, rules)) for k in keys]
+    return [check_metric(k, base.get(k), cur.get(k), tolerance_for(k, rules),
+                         in_baseline=k in base, in_current=k in cur) for k in keys]
 
 
 def sha256_file(path) -> str:
@@ -150,7 +181,14 @@ def sha256_file(path) -> str:
     return h.hexdigest()
 
 
+def _not_a_baseline(p: Path, why: str) -> UsageError:
+    # never overwritten, not even by --update-baseline: it may be some other file
+    return UsageError(f"{p}: not a tcpest regress baseline ({why}); remove it or choose another "
+                      "--baseline file, then create it with --update-baseline")
+
+
 def load_baseline(path: str | Path) -> dict:
+    """A baseline's JSON document; its top level checked (entries: :func:`baseline_entry_problem`)."""
     p = Path(path)
     if not p.is_file():
         raise UsageError(f"{p}: baseline not found; create it with --update-baseline")
@@ -158,9 +196,67 @@ def load_baseline(path: str | Path) -> dict:
         data = json.loads(p.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise UsageError(f"{p}: not a JSON baseline ({exc}); recreate it with --update-baseline") from None
-    if data.get("format") != BASELINE_FORMAT or not isinstance(data.get("logs"), dict):
-        raise UsageError(f"{p}: not a tcpest regress baseline; recreate it with --update-baseline")
+    if not isinstance(data, dict):
+        raise _not_a_baseline(p, f"the file holds {_json_type(data)}, not an object")
+    if data.get("format") != BASELINE_FORMAT:
+        raise _not_a_baseline(p, f'no "format": "{BASELINE_FORMAT}"')
+    if not isinstance(data.get("logs"), dict):
+        raise UsageError(f'{p}: "logs" must be an object of log entries; regenerate it with '
+                         "--update-baseline")
     return data
+
+
+def baseline_entry_problem(entry) -> str | None:
+    """What is wrong with one log entry of a baseline (None: usable).
+
+    An entry is what :func:`regress` writes: an object with a non-empty ``"metrics"`` object of
+    numbers, null where a metric was unavailable (NaN), optional ``"sha256"`` (string) and
+    ``"kind"`` (``truth`` or ``field``).
+    """
+    if not isinstance(entry, dict):
+        return f"is {_json_type(entry)}, not an object"
+    if "metrics" not in entry:
+        return 'has no "metrics"'
+    m = entry["metrics"]
+    if not isinstance(m, dict):
+        return f'"metrics" is {_json_type(m)}, not an object of numbers'
+    if not m:
+        return '"metrics" is empty'
+    for k, v in m.items():
+        if v is None:
+            continue
+        if not isinstance(v, (int, float)) or isinstance(v, bool):
+            return f"metric {k!r} is {_json_type(v)} {json.dumps(v)[:40]}, not a number or null"
+        if not math.isfinite(v):
+            return f"metric {k!r} is {v}; a baseline holds finite numbers (null if unavailable)"
+    if "sha256" in entry and not isinstance(entry["sha256"], str):
+        return f'"sha256" is {_json_type(entry["sha256"])}, not a string'
+    if "kind" in entry and entry["kind"] not in ("truth", "field"):
+        return f'"kind" is {json.dumps(entry["kind"])[:40]}, not "truth" or "field"'
+    return None
+
+
+def _json_type(v) -> str:
+    if v is None:
+        return "null"
+    if isinstance(v, bool):
+        return "a boolean"
+    if isinstance(v, (int, float)):
+        return "a number"
+    if isinstance(v, str):
+        return "a string"
+    if isinstance(v, list):
+        return "an array"
+    if isinstance(v, dict):
+        return "an object"
+    return type(v).__name__
+
+
+def _check_entries(p: Path, logs: dict, keys) -> None:
+    for key in keys:
+        problem = baseline_entry_problem(logs[key])
+        if problem:
+            raise UsageError(f"{p}: log entry {key!r} {problem}; regenerate it with --update-baseline")
 
 
 def log_key(path) -> str:
@@ -179,6 +275,9 @@ def measure_log(path, boom, pipelines, warmup: float) -> dict:
     if not flat:
         heights = {p: r.y_tcp for p, r in run.results.items()}
         flat, kind = field_metrics(log.t, heights, warmup), "field"
+    if not flat:  # never baselined: an empty entry would make every later check vacuous
+        raise InputError(f"{path}: no metric could be computed (no finite TCP height after the "
+                         f"{warmup:g} s warm-up); check the log and --warmup")
     return {"metrics": flat, "kind": kind, "sha256": sha256_file(path), "notes": list(run.notes)}
 
 
@@ -198,10 +297,16 @@ def regress(logs, baseline_path, boom, pipelines, warmup=20.0, tolerances=None, 
         raise UsageError(f"logs with the same file name cannot share a baseline: {', '.join(sorted(dup))}")
     bpath = Path(baseline_path)
     baseline = load_baseline(bpath) if (bpath.exists() or not update) else None
+    damaged = {}
     if baseline is not None and not update:
         missing = [k for k in keys if k not in baseline["logs"]]
         if missing:
             raise UsageError(f"{bpath}: no baseline for {', '.join(missing)}; add it with --update-baseline")
+        _check_entries(bpath, baseline["logs"], baseline["logs"])
+    elif baseline is not None:  # entries of logs re-run now are replaced; the others are kept
+        _check_entries(bpath, baseline["logs"], [k for k in baseline["logs"] if k not in keys])
+        damaged = {k: baseline_entry_problem(baseline["logs"][k]) for k in keys if k in baseline["logs"]}
+        damaged = {k: v for k, v in damaged.items() if v}
     results, new_entries = [], {}
     for n, (path, key) in enumerate(zip(logs, keys)):
         entry = {"log": str(path), "key": key, "status": "ok", "error": None, "rows": []}
@@ -218,12 +323,15 @@ def regress(logs, baseline_path, boom, pipelines, warmup=20.0, tolerances=None, 
         new_entries[key] = {"sha256": m["sha256"], "kind": m["kind"], "metrics": m["metrics"]}
         entry["kind"] = m["kind"]
         old = (baseline or {}).get("logs", {}).get(key)
-        if old is not None:
+        if key in damaged:
+            entry.update(status="new", damaged=f"its baseline entry {damaged[key]}")
+        elif old is not None:
             if old.get("sha256") and old["sha256"] != m["sha256"]:
                 entry["warning"] = "the log file differs from the one the baseline was made from"
-            entry["rows"] = compare_to_baseline(old.get("metrics", {}), m["metrics"], rules)
-            if any(r["status"] in ("regression", "missing") for r in entry["rows"]):
-                entry["status"] = "regression"
+            entry["rows"] = compare_to_baseline(old["metrics"], m["metrics"], rules)
+            if not any(r["status"] != "new" for r in entry["rows"]) or \
+                    any(r["status"] in ("regression", "missing") for r in entry["rows"]):
+                entry["status"] = "regression"  # (nothing compared is never a pass)
         else:
             entry["status"] = "new"
         results.append(entry)
@@ -262,7 +370,9 @@ def format_table(summary: dict, show_all: bool = False) -> str:
             head += f" ({e['error']})"
         if e.get("warning"):
             head += f" [warning: {e['warning']}]"
-        if e["status"] == "new":
+        if e.get("damaged"):
+            head += f" ({e['damaged']}: not compared, replaced)"
+        elif e["status"] == "new":
             head += " (not in the baseline)"
         lines.append(head)
         rows = [r for r in e["rows"] if show_all or r["status"] != "ok"]
@@ -270,11 +380,13 @@ def format_table(summary: dict, show_all: bool = False) -> str:
             if e["rows"]:
                 lines.append(f"  all {len(e['rows'])} metrics identical to the baseline")
             continue
+        na = lambda r, side: r["status"] not in ("new", "missing") and r[side] is None
         rows.sort(key=lambda r: (r["status"] != "regression", -abs(r["rel"] or 0)))
         tab = [["metric", "baseline", "current", "delta", "rel", "allowed", "status"]]
         fmt = lambda v, f="{:.5g}": "–" if v is None else f.format(v)
         for r in rows:
-            tab.append([r["metric"], fmt(r["baseline"]), fmt(r["current"]), fmt(r["delta"], "{:+.3g}"),
+            tab.append([r["metric"], "null" if na(r, "baseline") else fmt(r["baseline"]),
+                        "nan" if na(r, "current") else fmt(r["current"]), fmt(r["delta"], "{:+.3g}"),
                         fmt(None if r["rel"] is None else 100 * r["rel"], "{:+.2f} %"),
                         fmt(r["allowed"], "{:.3g}"), r["status"]])
         w = [max(len(x) for x in col) for col in zip(*tab)]
@@ -283,8 +395,17 @@ def format_table(summary: dict, show_all: bool = False) -> str:
             if i == 0:
                 lines.append("  " + "  ".join("-" * x for x in w))
         n_ok = sum(r["status"] in ("ok", "changed") for r in e["rows"])
-        lines.append(f"  {n_ok}/{len(e['rows'])} metrics within tolerance")
+        n_new = sum(r["status"] == "new" for r in e["rows"])
+        line = f"  {n_ok}/{len(e['rows']) - n_new} metrics within tolerance"
+        if n_new:
+            line += f" ({n_new} new, not in the baseline)"
+        lines.append(line)
     verdict = {0: "all metrics within tolerance", 1: "processing error", 3: "REGRESSION"}[summary["exit_code"]]
+    compared = sum(r["status"] != "new" for e in summary["logs"] for r in e["rows"])
+    if summary["exit_code"] == 0 and not compared:
+        verdict = "no metric compared (no log has a usable baseline entry)"
+    elif summary["exit_code"] == 0 and any(e["status"] == "regression" for e in summary["logs"]):
+        verdict = "regressions accepted into the new baseline"  # only with --update-baseline
     if summary.get("updated_baseline"):
         verdict += f"; baseline written to {summary['baseline']}"
     lines.append(f"regress: {verdict}")
