@@ -96,6 +96,8 @@ def run_pipelines(log: SensorLog, boom: Boom, pipelines, params: dict | None = N
     metrics = compute_metrics(log, results, warmup)
     if metrics is None:
         notes.append(NO_TRUTH_NOTE)
+    else:
+        notes += metrics.get("notes", [])
     parameters = {n: r.info.get("parameters", {}) for n, r in results.items()}
     if metrics is not None:
         metrics["log"] = log_summary(log)
@@ -204,12 +206,32 @@ def run_info(run: RunResult) -> dict:
     })
 
 
+def mcap_skip_reason(log: SensorLog) -> str | None:
+    """Why estimates.mcap cannot be written for this log (None if it can): MCAP log times are
+    unsigned nanoseconds, so time stamps before 0 s have no MCAP representation."""
+    t = np.asarray(log.t, float)
+    if t.size and np.nanmin(t) < 0:
+        return (f"{log.meta.source}: estimates.mcap not written: the log's time stamps start at "
+                f"{np.nanmin(t):g} s and MCAP log times cannot be negative; shift the log's time "
+                "column to t >= 0 to get it (estimates.csv holds the same data)")
+    return None
+
+
 def write_run(run: RunResult, out_dir, force: bool = False) -> Path:
-    """Write the run folder atomically (either complete or not at all); returns its path."""
+    """Write the run folder atomically (either complete or not at all); returns its path.
+
+    A log with time stamps before 0 s gets no estimates.mcap (one warning, also in run.json's
+    notes); everything else is written as usual.
+    """
     import pandas as pd
     out = Path(out_dir)
     from tcpest.io.mcap_json import write_series
     info = run_info(run)
+    skip_mcap = mcap_skip_reason(run.log)
+    if skip_mcap:
+        warnings.warn(skip_mcap, stacklevel=2)
+        info["notes"] = list(info.get("notes", [])) + [skip_mcap]
+        info["files"] = [f for f in info["files"] if f != "estimates.mcap"]
     cols = estimate_columns(run)
     with atomic_dir(out, force) as tmp:
         df = pd.DataFrame(cols)
@@ -228,15 +250,61 @@ def write_run(run: RunResult, out_dir, force: bool = False) -> Path:
             topics[f"/tcpest/estimate/{name}"] = fields
         if run.log.truth:
             topics["/tcpest/truth"] = dict(run.log.truth)
-        write_series(tmp / "estimates.mcap", run.log.t, topics, force=True,
-                     metadata={"source": str(run.log.meta.source),
-                               "pipelines": ",".join(run.pipelines)})
+        if not skip_mcap:
+            write_series(tmp / "estimates.mcap", run.log.t, topics, force=True,
+                         metadata={"source": str(run.log.meta.source),
+                                   "pipelines": ",".join(run.pipelines)})
         (tmp / "run.json").write_text(json.dumps(info, indent=1) + "\n")
     return out
 
 
+def _damaged(d: Path, what: str) -> InputError:
+    return InputError(f"{d}: damaged run folder ({what}); rerun `tcpest run` with --force")
+
+
+def expected_estimate_columns(run: dict) -> list[str] | None:
+    """The y_tcp_P / x_tcp_P columns estimates.csv must hold for run.json's pipelines
+    (None when run.json records no pipeline list)."""
+    pipes = run.get("pipelines") if isinstance(run, dict) else None
+    if not isinstance(pipes, list) or not all(isinstance(p, str) for p in pipes):
+        return None
+    return ["t"] + [f"{q}_{p}" for p in pipes for q in ("y_tcp", "x_tcp")]
+
+
+def check_estimates_frame(d, est, run: dict) -> None:
+    """InputError "damaged run folder" unless estimates.csv (DataFrame ``est``) has the columns
+    run.json's pipelines need and only numeric content (NaN allowed).
+
+    One line naming the file and the first bad column (and row, for a non-numeric value).
+    """
+    import pandas as pd
+    d = Path(d)
+    need = expected_estimate_columns(run)
+    if need is not None:
+        missing = [c for c in need if c not in est.columns]
+        if missing:
+            raise _damaged(d, f"{d / 'estimates.csv'} lacks column(s) {', '.join(missing)} "
+                              f"that run.json's pipelines {', '.join(run['pipelines'])} need")
+    for c in est.columns:
+        col = est[c]
+        if pd.api.types.is_numeric_dtype(col) and not pd.api.types.is_bool_dtype(col):
+            continue
+        num = pd.to_numeric(col, errors="coerce")
+        bad = num.isna() & col.notna()
+        if pd.api.types.is_bool_dtype(col):
+            bad = col.notna()
+        if bad.any():
+            i = int(np.flatnonzero(bad.to_numpy())[0])
+            raise _damaged(d, f"{d / 'estimates.csv'}: non-numeric value {str(col.iloc[i])!r} "
+                              f"in column {c}, data row {i + 1}")
+
+
 def load_run(out_dir) -> dict:
-    """Read a run folder: {"estimates": DataFrame, "metrics": dict | None, "run": dict}."""
+    """Read a run folder: {"estimates": DataFrame, "metrics": dict | None, "run": dict}.
+
+    Refuses (InputError "damaged run folder") unreadable JSON, an estimates.csv without the
+    columns of run.json's pipelines or with non-numeric cells (:func:`check_estimates_frame`).
+    """
     import pandas as pd
     d = Path(out_dir)
     if not (d / "run.json").is_file() or not (d / "estimates.csv").is_file():
@@ -246,6 +314,11 @@ def load_run(out_dir) -> dict:
         run = json.loads((d / "run.json").read_text())
         metrics = (json.loads((d / "metrics.json").read_text())
                    if (d / "metrics.json").is_file() else None)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{d}: damaged run folder ({exc}); rerun `tcpest run` with --force") from None
-    return {"estimates": pd.read_csv(d / "estimates.csv"), "metrics": metrics, "run": run}
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise _damaged(d, str(exc)) from None
+    try:
+        est = pd.read_csv(d / "estimates.csv")
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise _damaged(d, f"estimates.csv: {str(exc).strip()}") from None
+    check_estimates_frame(d, est, run)
+    return {"estimates": est, "metrics": metrics, "run": run}

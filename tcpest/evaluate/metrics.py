@@ -3,9 +3,11 @@
 Definitions (err = estimate - truth, after the warm-up):
 ``rmse`` sqrt(mean err^2); ``mae`` mean |err|; ``max_abs`` max |err|; ``p95_abs``/``p99_abs``
 percentiles of |err|; ``bias`` mean err; ``std`` standard deviation of err (ddof 0); ``n``
-number of finite samples used. ``dyn_*``: the same for the *dynamic error*, err after the
-high-pass s/(s + w_HP) of eq. (21) (w_HP = 1 rad/s, bilinear, started in steady state), i.e.
-the error of the height *variations* the paper's controller uses. Movement amplitude: the
+number of finite samples used, ``n_missing`` samples skipped because estimate or truth is
+NaN/inf. ``dyn_*``: the same for the *dynamic error*, err after the high-pass s/(s + w_HP) of
+eq. (21) (w_HP = 1 rad/s, bilinear), i.e. the error of the height *variations* the paper's
+controller uses; computed on every contiguous finite stretch of err (within a gap-free piece)
+separately, each started in steady state with its first 5/w_HP s excluded (start-up). Movement amplitude: the
 peak-to-peak of a signal in consecutive windows of one pumping period 1/f_pump (0.3 Hz).
 Heights in m, inclinations in rad. Pure numerics: no file I/O.
 """
@@ -19,6 +21,8 @@ from tcpest.estimate.filters import Section, run_section
 STAT_KEYS = ("rmse", "mae", "max_abs", "p95_abs", "p99_abs", "bias", "std", "n")
 W_HP = 1.0  # rad/s, eq. (21)
 F_PUMP = 0.3  # Hz, pumping cycle of the paper
+SETTLE_TIME_CONSTANTS = 5.0  # start-up of each stretch excluded from dyn_*, in units of 1/w_HP
+MIN_SAMPLES = 2  # fewest samples after the warm-up that give statistics
 
 
 def error_stats(err) -> dict:
@@ -78,27 +82,52 @@ def movement_amplitude(y, t, f_pump: float = F_PUMP) -> dict:
             "n_cycles": int(pp.size)}
 
 
-def _piecewise_dynamic(err, log, w_hp):
-    """Dynamic error restarted on every gap-free piece and every finite stretch (NaN truth)."""
+def finite_stretches(ok) -> list[tuple[int, int]]:
+    """(start, stop) index pairs of the runs of True in the boolean array ``ok``."""
+    ok = np.asarray(ok, bool)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(np.int8), [0]])))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
+
+
+def settle_time(w_hp: float = W_HP) -> float:
+    """Start-up excluded at the beginning of every stretch of the dynamic error: 5 / w_HP s."""
+    return SETTLE_TIME_CONSTANTS / w_hp
+
+
+def stretch_dynamic_error(err, t, pieces, fs: float, w_hp: float = W_HP) -> np.ndarray:
+    """Dynamic error (eq. 21) over every contiguous finite stretch of ``err``, NaN elsewhere.
+
+    Each gap-free piece (``pieces``: slices) is split at the non-finite samples of err (NaN
+    estimate or truth); each finite stretch is high-passed from its own start (steady state of
+    its first sample) and its first :func:`settle_time` s (5 time constants) are set to NaN,
+    so a stretch no longer than that gives no sample.
+    """
+    err, t = np.asarray(err, float), np.asarray(t, float)
     out = np.full_like(err, np.nan)
-    for sl in log.pieces():
-        e = err[sl]
-        ok = np.isfinite(e)
-        if ok.all():
-            out[sl] = dynamic_error(e, log.fs, w_hp)
-            continue
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(np.int8), [0]])))
+    settle = settle_time(w_hp)
+    sec = highpass_section(fs, w_hp)
+    for sl in pieces:
+        e, tt = err[sl], t[sl]
         seg = out[sl]
-        for a, b in zip(edges[::2], edges[1::2]):
-            seg[a:b] = dynamic_error(e[a:b], log.fs, w_hp)
+        for a, b in finite_stretches(np.isfinite(e)):
+            keep = tt[a:b] >= tt[a] + settle
+            if keep.any():
+                d = run_section(sec, e[a:b])
+                seg[a:b] = np.where(keep, d, np.nan)
     return out
 
 
 def signal_stats(est, truth, log, mask, w_hp: float = W_HP) -> dict:
-    """Error statistics and dyn_* statistics of est - truth over mask (dynamic error piecewise)."""
+    """Error statistics and dyn_* statistics of est - truth over mask.
+
+    Non-finite samples of est or truth are skipped: ``n`` counts the samples used,
+    ``n_missing`` the samples of the evaluation window skipped for NaN/inf. The dynamic error
+    uses only finite stretches (:func:`stretch_dynamic_error`); ``dyn_n`` counts its samples.
+    """
     err = np.asarray(est, float) - np.asarray(truth, float)
     out = error_stats(err[mask])
-    dyn = error_stats(_piecewise_dynamic(err, log, w_hp)[mask])
+    out["n_missing"] = int(np.count_nonzero(mask) - out["n"])
+    dyn = error_stats(stretch_dynamic_error(err, log.t, log.pieces(), log.fs, w_hp)[mask])
     out.update({f"dyn_{k}": v for k, v in dyn.items()})
     return out
 
@@ -116,14 +145,58 @@ def check_warmup(warmup) -> float:
 
 
 def warmup_mask(t, warmup: float) -> np.ndarray:
-    """Samples at least ``warmup`` s after the first one; UsageError if none remain."""
+    """Samples at least ``warmup`` s after the first one; UsageError unless the warm-up is
+    shorter than the log and leaves at least MIN_SAMPLES samples."""
     t = np.asarray(t, float)
     warmup = check_warmup(warmup)
     mask = t >= t[0] + warmup
-    if not mask.any():
+    duration = t[-1] - t[0]
+    if warmup >= duration or not mask.any():
         raise UsageError(f"warm-up of {warmup:g} s is not shorter than the log "
-                         f"({t[-1] - t[0]:.3g} s); use a smaller --warmup")
+                         f"({duration:.3g} s); use a smaller --warmup")
+    n = int(np.count_nonzero(mask))
+    if n < MIN_SAMPLES:
+        raise UsageError(f"warm-up of {warmup:g} s leaves {n} sample(s) of the {duration:.3g} s "
+                         f"log; the statistics need at least {MIN_SAMPLES}: use a smaller --warmup")
     return mask
+
+
+def _n_bad(x, mask) -> int:
+    return int(np.count_nonzero(~np.isfinite(np.asarray(x, float)[mask])))
+
+
+def metrics_notes(metrics: dict, log, mask, w_hp: float = W_HP) -> list[str]:
+    """One-line notes on samples skipped for NaN/inf and on null statistics."""
+    notes, n = [], int(np.count_nonzero(mask))
+    settle = settle_time(w_hp)
+    cols = ["true_y_tcp", "true_x_tcp"] + sorted(
+        (k for k in log.truth if k.startswith("true_theta")), key=lambda k: (len(k), k))
+    for c in (c for c in cols if c in log.truth):
+        bad = _n_bad(log.truth[c], mask)
+        if bad == n:
+            notes.append(f"{c} is NaN/inf in all {n} samples after the warm-up: its error "
+                         "statistics are null")
+        elif bad:
+            notes.append(f"{c} is NaN/inf in {bad} of {n} samples after the warm-up: statistics "
+                         f"skip them (n, n_missing); dyn_* use only the finite stretches, each "
+                         f"without its first {settle:g} s of filter start-up (dyn_n)")
+    dyn_null: dict[str, list[str]] = {}
+    for p, block in metrics["pipelines"].items():
+        est_nan = []
+        for q, st in block.items():
+            truth_bad = _n_bad(log.truth[f"true_{q}"], mask) if f"true_{q}" in log.truth else 0
+            if st.get("n_missing", 0) > truth_bad:
+                est_nan.append(q)
+            if st.get("n") and not st.get("dyn_n"):
+                dyn_null.setdefault(q, []).append(p)
+        if est_nan:
+            notes.append(f"pipeline {p}: estimate NaN/inf after the warm-up in "
+                         f"{', '.join(est_nan)}: those samples are skipped (n_missing)")
+    for q, pipes in dyn_null.items():
+        notes.append(f"dyn_* of {q} null for {', '.join(pipes)}: no stretch of finite estimate "
+                     f"and truth reaches past its first {settle:g} s (filter start-up) after the "
+                     "warm-up")
+    return notes
 
 
 def compute_metrics(log, results: dict, warmup: float = 20.0, w_hp: float = W_HP,
@@ -133,7 +206,8 @@ def compute_metrics(log, results: dict, warmup: float = 20.0, w_hp: float = W_HP
     None when the log has no ``true_y_tcp``. Each y_tcp block: the statistics above, dyn_*,
     and the movement amplitude (``amp_true``, ``amp_est``: mean peak-to-peak per pumping
     window, m; ``amp_ratio`` = amp_est / amp_true; ``n_cycles``). theta{i} blocks only for
-    per-segment pipelines when true_theta{i} is present. The runner adds "log" and "parameters".
+    per-segment pipelines when true_theta{i} is present. "notes": one-line notes on samples
+    skipped for NaN/inf and on null statistics. The runner adds "log" and "parameters".
     """
     if not log.has_truth:
         return None
@@ -156,7 +230,10 @@ def compute_metrics(log, results: dict, warmup: float = 20.0, w_hp: float = W_HP
                 block[f"theta{i + 1}"] = signal_stats(res.theta[:, i], theta_true[:, i], log,
                                                       mask, w_hp)
         out[name] = block
-    return {"pipelines": out,
-            "evaluation": {"warmup_s": float(warmup), "w_hp": float(w_hp), "f_pump": float(f_pump),
-                           "n_samples": int(mask.sum()),
-                           "units": {"y_tcp": "m", "x_tcp": "m", "theta": "rad"}}}
+    metrics = {"pipelines": out,
+               "evaluation": {"warmup_s": float(warmup), "w_hp": float(w_hp),
+                              "f_pump": float(f_pump), "n_samples": int(mask.sum()),
+                              "dyn_settle_s": settle_time(w_hp),
+                              "units": {"y_tcp": "m", "x_tcp": "m", "theta": "rad"}}}
+    metrics["notes"] = metrics_notes(metrics, log, mask, w_hp)
+    return metrics

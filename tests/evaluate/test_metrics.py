@@ -93,10 +93,11 @@ def test_nan_truth_stretch_does_not_spoil_dynamic_error():
     log = _log()
     log.truth["true_y_tcp"] = log.truth["true_y_tcp"].copy()
     log.truth["true_y_tcp"][2500:2600] = np.nan
-    dy = np.where(log.t < 30, 0.01, 0.02)
+    dy = np.where(log.t < 35, 0.01, 0.02)
     m = compute_metrics(log, {"a": _result(log, dy)}, 20.0)["pipelines"]["a"]["y_tcp"]
-    assert m["n"] == np.sum(log.t >= 20) - 100
-    assert m["dyn_n"] == m["n"] and np.isfinite(m["dyn_rmse"])
+    assert m["n"] == np.sum(log.t >= 20) - 100 and m["n_missing"] == 100
+    # the stretch after the NaNs (26-40 s) loses its first 5/w_HP = 5 s of start-up
+    assert m["dyn_n"] == m["n"] - 500 and np.isfinite(m["dyn_rmse"])
     assert m["dyn_max_abs"] == pytest.approx(0.01, rel=1e-2)  # the 1 cm step through s/(s+1)
 
 
