@@ -32,7 +32,7 @@ import numpy as np
 
 from tcpest.conventions import vertical_acceleration
 from tcpest.errors import EstimatorError
-from tcpest.estimate.filters import Path, Section
+from tcpest.estimate.filters import Path, Section, step_peak, warn_start_transient
 from tcpest.estimate.inclination import accel_inclination
 from tcpest.estimate.kinematics import rigid_body_tcp
 from tcpest.estimate.observer import (check_stable, luenberger_observer, observe_segments,
@@ -127,7 +127,10 @@ def _cf_piece(log, boom, name, p, obs, filters_of):
     x_kin, y_kin = rigid_body_tcp(theta_hat, boom.segment_lengths, boom.base_height)
     theta_T = tcp_inclination(log, theta_hat, p, obs)
     a_y = vertical_acceleration(log.tcp_f_xi, log.tcp_f_zeta, theta_T)
-    y = combine(y_kin, a_y, filters_of(log.fs))
+    filters = filters_of(log.fs)
+    warn_start_transient(a_y, log.fs, step_peak(filters[1], log.fs, 120.0),
+                         f"a_y (eq. 32, TCP accelerometer) in {name}", log.meta.source)
+    y = combine(y_kin, a_y, filters)
     info = {"parameters": to_jsonable(p), **observer_info(log.dt, obs, log.n_segments)}
     return PipelineResult(name=name, t=log.t, y_tcp=y, x_tcp=x_kin, theta=theta_hat,
                           channels={"y_kin": y_kin, "theta_T": theta_T, "a_y": a_y}, info=info)

@@ -15,10 +15,47 @@ arithmetic.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 from scipy import signal
+
+
+#: Predicted start-up transient (m of TCP height) above which the complementary filters warn.
+START_TRANSIENT_TOL = 1.0
+
+
+def warn_start_transient(x, fs: float, gain: float, what: str, source: str,
+                         window_s: float = 10.0) -> None:
+    """Warn when starting in the steady state of the first sample predicts a large transient.
+
+    Every filter starts in the steady state of its first input sample (no start-up transient
+    for a log that starts at rest). A log that starts in motion or on a spike has a first sample
+    away from the signal's level; the filters then follow the step delta = x_0 - mean(x over
+    the next ``window_s`` seconds) with their slowest time constants (tens of seconds, longer
+    than a usual warm-up). ``gain`` (the path's largest step response) turns delta into metres
+    of TCP height; above START_TRANSIENT_TOL this warns (the mean of a pumping log's first
+    10 s is not exactly its level, so the tolerance is generous: it catches gross starts).
+    """
+    x = np.asarray(x, float)
+    m = int(min(x.shape[0] - 1, round(window_s * fs)))
+    if m < 10:
+        return
+    delta = float(x[0] - np.mean(x[1:m + 1]))
+    peak = abs(delta) * gain
+    if peak > START_TRANSIENT_TOL:
+        warnings.warn(f"{source}: the first sample of {what} is {delta:+.3g} from its mean over the "
+                      f"next {m / fs:.3g} s; the filters start in its steady state, which predicts "
+                      f"a start-up transient of up to {peak:.2g} m in the TCP height (the log does "
+                      "not start at rest): drop the first seconds or raise --warmup", stacklevel=3)
+
+
+def step_peak(path, fs: float, horizon_s: float) -> float:
+    """Largest |zero-state step response| of a filter path over horizon_s seconds."""
+    u = np.ones(max(2, int(round(horizon_s * fs))))
+    u[0] = 0.0
+    return float(np.max(np.abs(path.run(u))))
 
 
 def bilinear_tf(num_s, den_s, fs: float) -> tuple[np.ndarray, np.ndarray]:
