@@ -283,7 +283,7 @@ def check_estimates_frame(d, est, run: dict) -> None:
     if need is not None:
         missing = [c for c in need if c not in est.columns]
         if missing:
-            raise _damaged(d, f"{d / 'estimates.csv'} lacks column(s) {', '.join(missing)} "
+            raise _damaged(d, f"estimates.csv lacks column(s) {', '.join(missing)} "
                               f"that run.json's pipelines {', '.join(run['pipelines'])} need")
     for c in est.columns:
         col = est[c]
@@ -295,7 +295,7 @@ def check_estimates_frame(d, est, run: dict) -> None:
             bad = col.notna()
         if bad.any():
             i = int(np.flatnonzero(bad.to_numpy())[0])
-            raise _damaged(d, f"{d / 'estimates.csv'}: non-numeric value {str(col.iloc[i])!r} "
+            raise _damaged(d, f"estimates.csv: non-numeric value {str(col.iloc[i])!r} "
                               f"in column {c}, data row {i + 1}")
 
 
