@@ -10,7 +10,9 @@ Every metric is a flat key ``"<pipeline>.<quantity>.<statistic>"`` (see
 - ``bias``: worse = larger |bias|;
 - every other number (means, amplitudes, counts): any change beyond tolerance in either direction.
 
-A metric present in the baseline but missing now regresses; a new metric is reported only.
+A metric present in the baseline but missing now regresses; a new metric is reported only. A
+metric that is unavailable (null in the baseline, NaN in a run) on one side only regresses; on
+both sides it is identical. Baselines and tolerances files are validated (exit-2 errors).
 """
 from __future__ import annotations
 
