@@ -7,11 +7,18 @@ The one place that loads and validates boom files. Keys (see README, "Boom file"
 ``joint_offsets`` (the paper's D_i in m, eq. 8; D_1 unused), ``support_x1`` (x_m of beam 1 in m,
 eq. 1b), ``imu_positions`` (fraction of each segment length where its IMU sits, default 0.5).
 ``[[imu]]``: ``role`` (seg1..segN or tcp), ``topic``, ``xi``, ``zeta``, ``omega`` (axis strings
-``[+-][xyz]``). Any other top-level table (e.g. ``[hydraulics]``) is kept in ``Boom.tables`` for
-the module that owns it to validate.
+``[+-][xyz]``). The tables ``[sim]`` (tcpest/sim/params.py) and ``[hydraulics]``
+(tcpest/sim/hydraulics.py) are kept in ``Boom.tables`` for the module that owns them to validate;
+any other top-level table is ignored with a warning (like unknown keys).
+
+Every number must be finite; lengths and heights must be plausible for a boom: each segment
+length and |base_height|, |joint_offsets| at most ``MAX_LENGTH`` = 1000 m; mass_per_length at
+most 1e6 kg/m, EI at most 1e15 N m^2, tip_mass at most 1e6 kg (far above any machine, low
+enough that the kinematics and the simulator cannot overflow).
 """
 from __future__ import annotations
 
+import math
 import re
 import tomllib
 import warnings
@@ -24,6 +31,13 @@ from tcpest.errors import ConfigError
 _AXIS = re.compile(r"^[+-][xyz]$")
 _BOOM_KEYS = {"base_height", "segment_lengths", "label", "synthetic", "mass_per_length", "EI",
               "tip_mass", "joint_offsets", "support_x1", "imu_positions"}
+#: top-level tables of a boom file: [boom], [[imu]] and those kept in Boom.tables for their owners
+_TABLES = ("boom", "imu", "sim", "hydraulics")
+MAX_LENGTH = 1000.0  # m, bound on each segment length, |base_height| and |joint_offsets|
+#: upper bounds (plausibility) of the [boom] numbers; lengths in m, see the module docstring
+_MAX = {"segment_lengths": (MAX_LENGTH, "m"), "base_height": (MAX_LENGTH, "m"),
+        "joint_offsets": (MAX_LENGTH, "m"), "support_x1": (MAX_LENGTH, "m"),
+        "mass_per_length": (1e6, "kg/m"), "EI": (1e15, "N m^2"), "tip_mass": (1e6, "kg")}
 
 #: The shipped synthetic 4-segment, 36 m class boom (not a measured machine).
 DEFAULT_BOOM_NAME = "default_boom.toml"
@@ -93,6 +107,16 @@ def _err(source, msg):
     return ConfigError(f"{source}: {msg}")
 
 
+def _check_range(src, key, val, shown):
+    """ConfigError unless val is finite and |val| within the plausibility bound of key."""
+    if not math.isfinite(val):
+        raise _err(src, f"[boom].{key} must be finite, got {shown!r}; give a finite number")
+    if key in _MAX and abs(val) > _MAX[key][0]:
+        bound, unit = _MAX[key]
+        raise _err(src, f"[boom].{key} = {shown!r} is implausible for a boom (|value| at most "
+                        f"{bound:g} {unit}); check the units and the value")
+
+
 def _float_list(src, table, key, n=None, positive=True, required=False):
     if key not in table:
         if required:
@@ -104,6 +128,8 @@ def _float_list(src, table, key, n=None, positive=True, required=False):
         raise _err(src, f"[boom].{key} must be a list of numbers, got {val!r}")
     if n is not None and len(val) != n:
         raise _err(src, f"[boom].{key} has {len(val)} entries but segment_lengths has {n}")
+    for v in val:
+        _check_range(src, key, v, val)
     if positive and any(v <= 0 for v in val):
         raise _err(src, f"[boom].{key} must be positive, got {val!r}")
     return tuple(float(v) for v in val)
@@ -117,6 +143,7 @@ def _number(src, table, key, default=None, required=False, minimum=None):
     val = table[key]
     if not isinstance(val, (int, float)) or isinstance(val, bool):
         raise _err(src, f"[boom].{key} must be a number, got {val!r}")
+    _check_range(src, key, val, val)
     if minimum is not None and val < minimum:
         raise _err(src, f"[boom].{key} must be >= {minimum}, got {val!r}")
     return float(val)
@@ -127,6 +154,12 @@ def boom_from_dict(data: dict, source: str = "<memory>") -> Boom:
     if "boom" not in data or not isinstance(data["boom"], dict):
         raise _err(source, "missing table [boom] (needs base_height and segment_lengths)")
     b = data["boom"]
+    tables = sorted(set(data) - set(_TABLES))
+    if tables:
+        known = "[boom], [[imu]], " + ", ".join(f"[{t}]" for t in _TABLES[2:])
+        warnings.warn(f"{source}: unknown top-level table(s) or key(s): "
+                      f"{', '.join(f'[{t}]' for t in tables)} (ignored; a boom file has the "
+                      f"tables {known})", stacklevel=2)
     unknown = sorted(set(b) - _BOOM_KEYS)
     if unknown:
         warnings.warn(f"{source}: unknown key(s) in [boom]: {', '.join(unknown)} (ignored; "
@@ -194,7 +227,7 @@ def boom_from_dict(data: dict, source: str = "<memory>") -> Boom:
         support_x1=xm,
         imu_positions=imu_pos,
         imus=tuple(imus),
-        tables={k: v for k, v in data.items() if k not in ("boom", "imu")},
+        tables={k: v for k, v in data.items() if k in _TABLES and k not in ("boom", "imu")},
         source=source,
     )
 

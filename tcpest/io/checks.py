@@ -12,6 +12,9 @@ ACCEL_UNITS = {"m/s^2": 1.0, "g": G}
 GYRO_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
 OMEGA_MAX = 10.0  # rad/s, p99 |omega| above this cannot be a boom (likely deg/s)
 CHECK_SAMPLES = 50_000  # the checks look at an evenly spaced subset of about this many rows
+F_MIN_G, F_MAX_G = 0.5, 1.5  # g, per-IMU median |f| outside this: dead, wrong axis or units
+ZETA_MIN_G = 0.05  # g, per-IMU median f_zeta below -this: upside down or zeta flipped
+STUCK_SAMPLES = 10  # a channel constant over at least this many checked samples is stuck
 
 
 def unit_factors(accel_units: str, gyro_units: str) -> tuple[float, float]:
@@ -50,9 +53,11 @@ def plausibility(log, accel_units: str = "m/s^2", gyro_units: str = "rad/s") -> 
         if accel_units == "g" and 0.5 * G * G < med < 2 * G * G:
             raise InputError(f"{src}: accelerations are already in m/s^2 (median |f| = "
                              f"{med / G:.3g} m/s^2 as read); drop --accel-units g")
-        if not 0.5 * G < med < 2.0 * G:
+        pooled_off = not 0.5 * G < med < 2.0 * G
+        if pooled_off:
             warn.append(f"{src}: median |f| of the segment IMUs is {med:.3g} m/s^2, far from "
                         f"g = {G}; check the accelerometer units and axis mapping")
+        warn += imu_checks(log, step, magnitude=not pooled_off)
     w = np.abs(log.omega[::step])
     w = w[np.isfinite(w)]
     if w.size:
@@ -73,6 +78,59 @@ def plausibility(log, accel_units: str = "m/s^2", gyro_units: str = "rad/s") -> 
                              f"they are {slope:.3g}x the rate of the accelerometer inclination); "
                              "drop --gyro-units deg/s")
     return warn
+
+
+def _imus(log):
+    """(role, column prefix, f_xi, f_zeta) of every accelerometer of the log (segments, TCP)."""
+    out = [(f"seg{i + 1}", f"imu{i + 1}", log.f_xi[:, i], log.f_zeta[:, i])
+           for i in range(log.n_segments)]
+    if log.tcp_f_xi is not None and log.tcp_f_zeta is not None:
+        out.append(("tcp", "tcp", log.tcp_f_xi, log.tcp_f_zeta))
+    return out
+
+
+def imu_checks(log, step: int = 1, magnitude: bool = True) -> list[str]:
+    """Per-IMU plausibility of the accelerometers (segment IMUs and TCP IMU): warnings.
+
+    A boom moves slowly, so each accelerometer measures about g: a median |f| = sqrt(f_xi^2 +
+    f_zeta^2) outside ``F_MIN_G`` .. ``F_MAX_G`` g means a dead sensor, a wrong axis or wrong
+    units (skipped with ``magnitude=False``, when the pooled check already warned); a median
+    f_zeta below ``-ZETA_MIN_G`` g (inclination beyond about 93 deg most of the time) an IMU
+    mounted upside down or a flipped zeta axis; a channel with one value throughout a stuck
+    sensor. Evaluated on every ``step``-th sample.
+    """
+    src = log.meta.source
+    roles = log.meta.channel_info.get("roles") or {}
+    out = []
+    for role, prefix, fx, fz in _imus(log):
+        fx, fz = np.asarray(fx)[::step], np.asarray(fz)[::step]
+        ok = np.isfinite(fx) & np.isfinite(fz)
+        if ok.sum() < 2:
+            continue
+        fx, fz = fx[ok], fz[ok]
+        topic = roles.get(role)
+        what = (f"IMU {role} ({prefix}_f_xi, {prefix}_f_zeta"
+                + (f", topic {topic}" if isinstance(topic, str) else "") + ")")
+        mapping = (f" and the xi/zeta mapping of [[imu]] {role} in the boom file"
+                   if log.meta.format == "mcap-ros2" else " and the column wiring")
+        stuck = [f"{prefix}_{c} = {float(x[0]):.4g} m/s^2" for c, x in (("f_xi", fx), ("f_zeta", fz))
+                 if x.size >= STUCK_SAMPLES and np.ptp(x) == 0]
+        if stuck:
+            out.append(f"{src}: {what}: constant {' and '.join(stuck)} in all {fx.size} samples "
+                       "checked: a stuck or disconnected accelerometer; check the sensor and its "
+                       "wiring")
+        med = float(np.median(np.hypot(fx, fz)))
+        if magnitude and not F_MIN_G * G <= med <= F_MAX_G * G:
+            out.append(f"{src}: {what}: median |f| = {med:.3g} m/s^2 = {med / G:.3g} g, outside "
+                       f"{F_MIN_G:g} g .. {F_MAX_G:g} g: a dead accelerometer, a wrong axis or "
+                       f"wrong units; check the sensor, its units{mapping}")
+        mz = float(np.median(fz))
+        if mz < -ZETA_MIN_G * G:
+            out.append(f"{src}: {what}: median f_zeta = {mz:.3g} m/s^2 is negative (f_zeta = +g "
+                       "at rest, horizontal): the IMU is mounted upside down or its zeta axis is "
+                       f"flipped (unless the segment points beyond vertical); check the mounting"
+                       f", the signs of f_xi/f_zeta{mapping}")
+    return out
 
 
 def gyro_scale(log, max_samples: int = 30000, min_rate: float = 2e-3, min_corr: float = 0.7):
