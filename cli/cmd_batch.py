@@ -23,6 +23,49 @@ def add_arguments(p):
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
 
 
+def check_batch_output(spec: str, logs, out, force: bool, others=()) -> None:
+    """Refuse, before any log is processed, an --out that would read or destroy inputs.
+
+    --out may not lie inside the input folder (a later batch would take its outputs for logs),
+    contain an input, or be the current folder; an existing non-empty --out must hold an
+    earlier batch (index.ndjson or runs/) and needs --force; with --force only run folders
+    (run.json) under runs/ are replaced.
+    """
+    from pathlib import Path
+
+    from tcpest.errors import OutputError, OutputExistsError, UsageError
+    from tcpest.evaluate.batch import run_names
+    from tcpest.io.atomic import check_output, refuse_inputs
+
+    out = Path(out)
+    src = Path(spec)
+    if src.is_dir():
+        real_out, real_src = Path(out).resolve(), src.resolve()
+        if real_out == real_src or real_src in real_out.parents:
+            raise UsageError(f"{out}: --out lies inside the input folder {spec}; a later batch "
+                             "would read its outputs as logs, choose a folder outside it")
+    inputs = [*logs, *others]
+    refuse_inputs(out, inputs, folder=True, flag="--out")
+    check_output(out, inputs, kind="into", flag="--out")
+    if out.is_dir() and any(out.iterdir()):
+        if (out / "index.ndjson").exists():
+            held = "a batch already (index.ndjson)"
+        elif (out / "runs").is_dir():
+            held = "run folders of an earlier, perhaps interrupted, batch (runs/)"
+        else:
+            raise OutputError(f"{out}: folder exists and is not a tcpest batch folder (no "
+                              "index.ndjson or runs/); choose a new or empty folder (--force "
+                              "replaces only earlier batches)")
+        if not force:
+            raise OutputExistsError(f"{out}: holds {held}; use --force to overwrite it")
+    for name in run_names(logs):
+        check_output(out / "runs" / name, inputs, force=True, kind="dir", marker="run.json",
+                     flag="--out")
+    check_output(out / "summary_figures", inputs, force=True, kind="dir", flag="--out")
+    for name in ("index.ndjson", "summary.html", "summary.md"):
+        check_output(out / name, inputs, force=True, flag="--out")
+
+
 def run(args) -> int:
     import os
 
@@ -40,7 +83,9 @@ def run(args) -> int:
     pipelines = parse_pipelines(args.pipelines)
     if args.thresholds:
         load_thresholds(args.thresholds)  # validate before starting
-    n = len(find_logs(args.spec))
+    logs = find_logs(args.spec)
+    check_batch_output(args.spec, logs, args.out, args.force, [args.boom, args.thresholds])
+    n = len(logs)
     with Progress(n, f"batch ({n} logs, {jobs} jobs)", quiet=args.quiet) as bar:
         recs = run_batch(args.spec, args.out, jobs=jobs, boom=args.boom, pipelines=pipelines,
                          warmup=args.warmup, report=args.report, thresholds=args.thresholds,

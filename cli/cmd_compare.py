@@ -23,28 +23,34 @@ def run(args) -> int:
 
     from tcpest.errors import UsageError
     from tcpest.evaluate import compare as C
-    from tcpest.io.atomic import check_writable, write_bytes_atomic, write_text_atomic
+    from tcpest.io.atomic import check_output, write_bytes_atomic, write_text_atomic
 
     if len(args.runs) < 2:
         raise UsageError("compare needs at least two run folders")
     # checked before anything is written: a folder cut short is "damaged" (exit 2); a folder
     # with metrics.json but no estimates.csv (an example report) is compared metrics-only
     loaded = [C.load_run_folder(d, need_estimates=False) for d in args.runs]
-    out = Path(args.out) if args.out else None
-    targets = [Path(args.html)] if args.html else []
-    if out:
-        targets += [out / n for n in ("comparison.txt", "comparison.json", "comparison.html", "errors_box.png")]
-    for p in targets:
-        check_writable(p, args.force)
+    out = Path(args.out) if args.out is not None else None
+    # before any output is printed or written: never into an input run folder, never a folder
+    # where a file is expected
+    if args.html is not None:
+        check_output(args.html, args.runs, force=args.force, flag="--html")
+    if out is not None:
+        check_output(out, args.runs, kind="into", flag="--out")
+        for n in ("comparison.txt", "comparison.json", "comparison.html", "errors_box.png"):
+            check_output(out / n, args.runs, force=args.force, flag="--out")
+            if args.html is not None and Path(args.html).resolve() == (out / n).resolve():
+                raise UsageError(f"{args.html}: --html is also written by --out {out}; "
+                                 "choose another file")
     cmp = C.compare_runs(args.runs, loaded)
     text, js = C.to_text(cmp), C.to_json(cmp)
     print(js if args.json else text, end="")
-    if args.html or out:
+    if args.html is not None or out is not None:
         png = C.boxplot_png(args.runs, loaded, cmp["runs"])
         html = C.to_html(cmp, png)
-        if args.html:
+        if args.html is not None:
             write_text_atomic(args.html, html, args.force)
-        if out:
+        if out is not None:
             write_text_atomic(out / "comparison.txt", text, args.force)
             write_text_atomic(out / "comparison.json", js, args.force)
             write_text_atomic(out / "comparison.html", html, args.force)

@@ -32,7 +32,7 @@ def run(args) -> int:
     from tcpest.boom import load_boom
     from tcpest.errors import UsageError
     from tcpest.io import read_log, write_log
-    from tcpest.io.atomic import check_writable
+    from tcpest.io.atomic import check_output
 
     out = Path(args.output)
     suffix = out.suffix.lower()
@@ -46,9 +46,7 @@ def run(args) -> int:
     if args.batch is not None and (to != "json" or not args.batch > 0):
         raise UsageError("--batch needs a positive number of seconds and a .mcap output")
     src = Path(args.input)
-    if src.exists() and out.exists() and src.resolve() == out.resolve():
-        raise UsageError(f"{out}: output is the input file; the input is never modified")
-    check_writable(out, args.force)
+    check_output(out, [src, args.boom], force=args.force, flag="OUT")
     boom = load_boom(args.boom) if args.boom else None
     log = read_log(src, boom, accel_units=args.accel_units, gyro_units=args.gyro_units)
     write_log(log, out, force=args.force, batch_seconds=args.batch)

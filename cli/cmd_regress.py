@@ -33,19 +33,20 @@ def run(args) -> int:
     from tcpest.errors import UsageError
     from tcpest.estimate.pipelines import parse_pipelines
     from tcpest.evaluate.regress import format_table, regress
-    from tcpest.io.atomic import check_writable, write_text_atomic
+    from tcpest.io.atomic import check_output, write_text_atomic
     from tcpest_cli.progress import Progress
 
     if args.warmup < 0:
         raise UsageError("--warmup must be >= 0")
     boom = load_boom(args.boom)
     pipelines = parse_pipelines(args.pipelines)
-    if args.json_out:
-        check_writable(args.json_out, args.force)
+    if args.json_out is not None:  # before any work; never over a log, the baseline, ...
+        check_output(args.json_out, [*args.logs, args.baseline, args.tolerances, args.boom],
+                     force=args.force, flag="--json-out")
     with Progress(len(args.logs), "regress", quiet=len(args.logs) < 2) as bar:
         summary = regress(args.logs, args.baseline, boom, pipelines, warmup=args.warmup,
                           tolerances=args.tolerances, update=args.update_baseline, progress=bar.update)
     sys.stdout.write(format_table(summary, show_all=args.all))
-    if args.json_out:
+    if args.json_out is not None:
         write_text_atomic(args.json_out, json.dumps(summary, indent=1) + "\n", args.force)
     return summary["exit_code"]

@@ -17,7 +17,17 @@ def add_arguments(p):
 
 
 def run(args) -> int:
+    from pathlib import Path
+
+    from tcpest.io.atomic import check_output
     from tcpest.report import build_report
+    from tcpest.report.builder import REPORT_FILES
+
+    # the report goes into the run folder, but never over (or, for figures/, around) an input
+    run_dir, inputs = Path(args.run_dir), [args.thresholds]
+    for name in REPORT_FILES if run_dir.is_dir() else ():  # else: build_report says what is wrong
+        check_output(run_dir / name, inputs, force=args.force,
+                     kind="dir" if name == "figures" else "file")
     out = build_report(args.run_dir, thresholds=args.thresholds, force=args.force)
     print(f"wrote {out['html']}")
     print(f"wrote {out['md']} (+ {len(out['figures'])} figures in {out['html'].parent / 'figures'})")

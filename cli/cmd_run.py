@@ -68,6 +68,19 @@ def format_table(run) -> str:
     return "\n".join(lines)
 
 
+def check_mcap_times(log, log_path) -> None:
+    """InputError (before the pipelines run) for time stamps before 0 s: the run folder's
+    estimates.mcap keeps the log's time base and MCAP log times cannot be negative."""
+    import numpy as np
+
+    from tcpest.errors import InputError
+    t0 = float(np.min(log.t)) if log.n_samples else 0.0
+    if t0 < 0:
+        raise InputError(f"{log_path}: time stamps start before 0 s (t = {t0:g} s), which the "
+                         "run folder's estimates.mcap cannot hold (MCAP log times are >= 0); "
+                         "shift its time stamps to start at or after 0 s (e.g. subtract the first t) and rerun")
+
+
 def run(args) -> int:
     from pathlib import Path
 
@@ -76,22 +89,26 @@ def run(args) -> int:
     from tcpest.estimate.params import load_params
     from tcpest.estimate.pipelines import parse_pipelines
     from tcpest.io import read_log
-    from tcpest.io.atomic import check_writable
+    from tcpest.io.atomic import check_output
+    from tcpest.io.reader import sniff_format
     from tcpest.runner import run_pipelines, write_run
 
     log_path = Path(args.log) if args.log else default_log_path()
-    if not log_path.is_file():
+    if not log_path.exists():
         what = "log file" if args.log else "bundled sample log"
         raise InputError(f"{log_path}: {what} not found; pass an existing CSV or MCAP log"
                          + ("" if args.log else " (or create the sample logs, README 'Sample logs')"))
-    out = Path(args.out) if args.out else Path("out") / f"run-{log_path.stem}"
-    if out.exists() and not args.force and (not out.is_dir() or any(out.iterdir())):
-        check_writable(out, False)  # fail before the work, with the usual message
+    sniff_format(log_path)  # a folder, an empty or a binary file: the same message as info/convert
+    out = Path(args.out) if args.out is not None else Path("out") / f"run-{log_path.stem}"
+    # before any work: never over an input, never replace a folder that is not a run folder
+    check_output(out, [log_path, args.boom, args.params], force=args.force, kind="dir",
+                 marker="run.json", flag="--out")
     pipelines = parse_pipelines(args.pipelines)
     params = load_params(args.params)
     boom = load_boom(args.boom)
     log = read_log(log_path, boom if args.boom else None, accel_units=args.accel_units,
                    gyro_units=args.gyro_units)
+    check_mcap_times(log, log_path)
     run_ = run_pipelines(log, boom, pipelines, params, warmup=args.warmup,
                          skip_unavailable=args.pipelines in (None, "default", "all"))
     write_run(run_, out, force=args.force)

@@ -178,7 +178,7 @@ def run(args) -> int:
     from tcpest.boom import load_boom
     from tcpest.errors import UsageError
     from tcpest.io import write_log
-    from tcpest.io.atomic import check_writable
+    from tcpest.io.atomic import check_output
     from tcpest.sim.scenarios import get_scenario
     from tcpest.sim.simulate import run_simulation
     from tcpest_cli.progress import Progress
@@ -199,7 +199,7 @@ def run(args) -> int:
         raise UsageError("simulate needs --out FILE.csv or FILE.mcap (or --modes)")
     if not str(args.out).lower().endswith((".csv", ".mcap")):
         raise UsageError(f"{args.out}: unknown output format; use .csv or .mcap")
-    check_writable(args.out, args.force)
+    check_output(args.out, [args.boom], force=args.force, flag="--out")
     params = _params(args, boom)
     with Progress(args.duration, f"simulate {scenario.name}", quiet=args.quiet) as bar:
         out = run_simulation(boom, scenario.phi, args.duration, control=args.control,

@@ -1,0 +1,290 @@
+"""Outputs never destroy inputs (also with --force), a folder is replaced only when it is ours,
+an output file may not be a folder, and all of it is refused (exit 2, one line) before any work."""
+import json
+import os
+
+import numpy as np
+import pytest
+
+from synth import rigid_boom_log, sine_motion
+from tcpest.boom import load_boom
+from tcpest.errors import OutputError, OutputExistsError, UsageError
+from tcpest.io import write_log
+from tcpest.io.atomic import atomic_dir, atomic_path, check_output
+from tcpest_cli.main import main
+
+FAST = ["--pipelines", "observer", "--warmup", "1", "-q"]
+
+
+def _log(path, t0=0.0):
+    boom = load_boom(None)
+    t = np.arange(0, 4, 0.01)
+    th, thd, thdd = sine_motion(t, [0.5, 0.2, -0.1, -0.3], [0.003] * 4, [0.3] * 4)
+    log = rigid_boom_log(boom, t, th, thd, thdd)
+    log.t = log.t + t0
+    write_log(log, path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def logbytes(tmp_path_factory):
+    return _log(tmp_path_factory.mktemp("src") / "log.csv").read_bytes()
+
+
+@pytest.fixture
+def log(tmp_path, logbytes):
+    p = tmp_path / "log.csv"
+    p.write_bytes(logbytes)
+    return p
+
+
+def _tree(d):
+    return sorted(str(p.relative_to(d)) for p in d.rglob("*"))
+
+
+def _err(capsys):
+    cap = capsys.readouterr()
+    lines = cap.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("tcpest: error: "), cap.err
+    return cap.out, lines[0]
+
+
+# ------------------------------------------------------------------------------- run (H1, M3)
+def test_run_out_is_the_log(log, logbytes, tmp_path, capsys):
+    for out in (log, tmp_path / "." / "log.csv", tmp_path / "sub" / ".." / "log.csv"):
+        (tmp_path / "sub").mkdir(exist_ok=True)
+        assert main(["run", str(log), "--out", str(out), "--force", *FAST]) == 2
+        assert "is the input" in _err(capsys)[1]
+        assert log.is_file() and log.read_bytes() == logbytes
+    link = tmp_path / "link.csv"
+    link.symlink_to(log)
+    assert main(["run", str(link), "--out", str(log), "--force", *FAST]) == 2
+    assert log.read_bytes() == logbytes
+
+
+def test_run_out_folder_holding_the_log(tmp_path, logbytes, capsys):
+    d = tmp_path / "d"
+    d.mkdir()
+    (d / "log.csv").write_bytes(logbytes)
+    (d / "notes.txt").write_text("keep me")
+    assert main(["run", str(d / "log.csv"), "--out", str(d), "--force", *FAST]) == 2
+    assert "contains the input" in _err(capsys)[1]
+    assert _tree(tmp_path) == ["d", "d/log.csv", "d/notes.txt"]
+    assert (d / "notes.txt").read_text() == "keep me"
+
+
+def test_run_out_cwd_or_parent(tmp_path, logbytes, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "log.csv").write_bytes(logbytes)
+    assert main(["run", "log.csv", "--out", ".", "--force", *FAST]) == 2
+    _err(capsys)
+    assert _tree(tmp_path) == ["log.csv"]  # no ..XXXX.old / .tmp leftovers
+    # a cwd that holds no input: still refused, nothing written beside it
+    w = tmp_path / "a" / "w"
+    w.mkdir(parents=True)
+    monkeypatch.chdir(w)
+    for out in (".", "..", "../w/", str(w)):
+        assert main(["run", str(tmp_path / "log.csv"), "--out", out, "--force", *FAST]) == 2
+        assert "current folder" in _err(capsys)[1]
+    assert _tree(tmp_path) == ["a", "a/w", "log.csv"]
+
+
+def test_force_replaces_only_run_folders(log, tmp_path, capsys):
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "data.txt").write_text("unrelated")
+    assert main(["run", str(log), "--out", str(other), "--force", *FAST]) == 2
+    assert "not a tcpest output folder" in _err(capsys)[1]
+    assert _tree(other) == ["data.txt"]
+    f = tmp_path / "victim.csv"
+    f.write_text("a file")
+    assert main(["run", str(log), "--out", str(f), "--force", *FAST]) == 2
+    assert "is a file, not a folder" in _err(capsys)[1]
+    assert f.read_text() == "a file"
+    # empty folder: fine; a run folder: needs --force, then replaced
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["run", str(log), "--out", str(empty), *FAST]) == 0
+    assert (empty / "run.json").is_file()
+    assert main(["run", str(log), "--out", str(empty), *FAST]) == 2
+    assert "--force" in _err(capsys)[1]
+    (empty / "run.json").write_text("{}")
+    assert main(["run", str(log), "--out", str(empty), "--force", *FAST]) == 0
+    assert json.loads((empty / "run.json").read_text())["pipelines"] == ["observer"]
+
+
+def test_run_messages_for_bad_paths(log, tmp_path, capsys):
+    assert main(["run", str(log), "--out", str(log / "sub"), *FAST]) == 2
+    assert "is a file, not a directory" in _err(capsys)[1]
+    assert main(["run", str(tmp_path), "--out", str(tmp_path / "r"), *FAST]) == 2
+    assert "is a directory, not a log file" in _err(capsys)[1]
+    assert main(["run", os.devnull, "--out", str(tmp_path / "r"), *FAST]) == 2
+    assert "empty file" in _err(capsys)[1]
+    assert not (tmp_path / "r").exists()
+
+
+def test_run_negative_time_stamps_named_by_log(tmp_path, capsys):
+    neg = _log(tmp_path / "neg.csv", t0=-1.0)
+    out = tmp_path / "r"
+    assert main(["run", str(neg), "--out", str(out), *FAST]) == 2
+    _, line = _err(capsys)
+    assert line.startswith(f"tcpest: error: {neg}: time stamps start before 0 s")
+    assert ".tmp" not in line and "write CSV" not in line
+    assert _tree(tmp_path) == ["neg.csv"]
+
+
+# ------------------------------------------------------------------------ regress, compare (H1, H7)
+@pytest.fixture
+def runs(log, tmp_path):
+    for name in ("ra", "rb"):
+        assert main(["run", str(log), "--out", str(tmp_path / name), *FAST]) == 0
+    return tmp_path / "ra", tmp_path / "rb"
+
+
+def test_regress_json_out_never_an_input_or_folder(log, logbytes, tmp_path, capsys):
+    base = tmp_path / "b.json"
+    assert main(["regress", str(log), "--baseline", str(base), "--update-baseline",
+                 "--pipelines", "observer", "--warmup", "1"]) == 0
+    capsys.readouterr()
+    before = base.read_bytes()
+    for target in (log, base):
+        assert main(["regress", str(log), "--baseline", str(base), "--pipelines", "observer",
+                     "--warmup", "1", "--json-out", str(target), "--force"]) == 2
+        out, line = _err(capsys)
+        assert "is the input" in line and out == ""
+    assert log.read_bytes() == logbytes and base.read_bytes() == before
+    d = tmp_path / "existing"
+    d.mkdir()
+    assert main(["regress", str(log), "--baseline", str(base), "--pipelines", "observer",
+                 "--warmup", "1", "--json-out", str(d), "--force"]) == 2
+    out, line = _err(capsys)
+    assert "existing folder" in line and out == ""  # refused before any work is printed
+
+
+def test_compare_html_never_in_a_run_or_a_folder(runs, tmp_path, capsys):
+    ra, rb = runs
+    before = (ra / "run.json").read_bytes()
+    assert main(["compare", str(ra), str(rb), "--html", str(ra / "run.json"), "--force"]) == 2
+    out, line = _err(capsys)
+    assert "inside the input folder" in line and out == ""
+    assert (ra / "run.json").read_bytes() == before
+    d = tmp_path / "somedir"
+    d.mkdir()
+    assert main(["compare", str(ra), str(rb), "--html", str(d), "--force"]) == 2
+    out, line = _err(capsys)
+    assert "existing folder" in line and out == ""
+    assert main(["compare", str(ra), str(rb), "--out", str(rb), "--force"]) == 2
+    assert "is the input" in _err(capsys)[1]
+    assert not (rb / "comparison.txt").exists()
+
+
+def test_report_never_over_its_thresholds(runs, capsys):
+    ra, _ = runs
+    th = ra / "report.md"
+    th.write_text("[thresholds]\nrmse = [0.01, 0.02]\n")
+    assert main(["report", str(ra), "--thresholds", str(th), "--force"]) == 2
+    assert "is the input" in _err(capsys)[1]
+    assert th.read_text().startswith("[thresholds]") and not (ra / "report.html").exists()
+
+
+# ------------------------------------------------------------------ convert, simulate (H1, H7)
+def test_convert_same_file_by_other_name(log, logbytes, tmp_path, capsys):
+    link = tmp_path / "link.csv"
+    link.symlink_to(log)
+    for out in (str(link), str(tmp_path / "." / "log.csv")):
+        assert main(["convert", str(log), out, "--force"]) == 2
+        assert "the input is never modified" in _err(capsys)[1]
+    assert log.read_bytes() == logbytes
+
+
+def test_simulate_out_existing_folder(tmp_path, capsys):
+    d = tmp_path / "x.csv"
+    d.mkdir()
+    assert main(["simulate", "paper-pose1", "--duration", "0.1", "--out", str(d), "--force",
+                 "--quiet"]) == 2
+    assert "existing folder" in _err(capsys)[1]
+    assert _tree(tmp_path) == ["x.csv"]
+
+
+# ------------------------------------------------------------------------------ batch (M6)
+def _logs(tmp_path, logbytes):
+    src = tmp_path / "logs"
+    src.mkdir()
+    for n in ("a", "b"):
+        (src / f"{n}.csv").write_bytes(logbytes)
+    return src
+
+
+def test_batch_out_inside_input_folder(tmp_path, logbytes, capsys):
+    src = _logs(tmp_path, logbytes)
+    for out in (src, src / "out"):
+        assert main(["batch", str(src), "--out", str(out), "--force", "--jobs", "1", *FAST]) == 2
+        out_, line = _err(capsys)
+        assert "inside the input folder" in line and out_ == ""
+    assert _tree(src) == ["a.csv", "b.csv"]
+    assert main(["batch", str(src), "--out", str(tmp_path), "--force", "--jobs", "1", *FAST]) == 2
+    assert "contains the input" in _err(capsys)[1]
+    assert _tree(src) == ["a.csv", "b.csv"]
+
+
+def test_batch_refuses_up_front(tmp_path, logbytes, capsys):
+    src = _logs(tmp_path, logbytes)
+    out = tmp_path / "out"
+    # an interrupted batch: a run folder under runs/, no index.ndjson yet
+    assert main(["run", str(src / "a.csv"), "--out", str(out / "runs" / "a"), *FAST]) == 0
+    assert main(["batch", str(src), "--out", str(out), "--jobs", "1", *FAST]) == 2
+    stdout, line = _err(capsys)
+    assert "--force" in line and stdout == ""  # not one "error" line per log
+    assert not (out / "index.ndjson").exists()
+    assert main(["batch", str(src), "--out", str(out), "--force", "--jobs", "1", *FAST]) == 0
+    assert len((out / "index.ndjson").read_text().splitlines()) == 2
+    capsys.readouterr()
+    # --force never touches a folder that holds no batch
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "keep.txt").write_text("x")
+    assert main(["batch", str(src), "--out", str(other), "--force", "--jobs", "1", *FAST]) == 2
+    assert "not a tcpest batch folder" in _err(capsys)[1]
+    assert _tree(other) == ["keep.txt"]
+
+
+# ------------------------------------------------------------------------------ the helpers
+def test_check_output_rules(tmp_path, monkeypatch):
+    inp = tmp_path / "in.csv"
+    inp.write_text("x")
+    d = tmp_path / "folder"
+    d.mkdir()
+    (d / "f.toml").write_text("x")
+    with pytest.raises(UsageError, match="is the input"):
+        check_output(tmp_path / "sub" / ".." / "in.csv", [inp], force=True)
+    with pytest.raises(UsageError, match="inside the input folder"):
+        check_output(d / "new.html", [d], force=True)
+    with pytest.raises(UsageError, match="contains the input"):
+        check_output(d, [d / "f.toml"], force=True, kind="dir")
+    with pytest.raises(OutputError, match="existing folder"):
+        check_output(d, [], force=True)
+    with pytest.raises(OutputError, match="not a tcpest output folder"):
+        check_output(d, [], force=True, kind="dir", marker="run.json")
+    with pytest.raises(OutputError, match="not a directory"):
+        check_output(inp / "x", [], force=True)
+    with pytest.raises(OutputExistsError):
+        check_output(inp, [])
+    assert check_output(tmp_path / "new" / "x.json", [inp, None]) == tmp_path / "new" / "x.json"
+    monkeypatch.chdir(d)
+    with pytest.raises(UsageError, match="current folder"):
+        check_output(tmp_path, [], force=True, kind="dir")
+
+
+def test_atomic_dir_never_replaces_cwd_or_a_file(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "keep").write_text("x")
+    with pytest.raises(UsageError, match="current folder"):
+        with atomic_dir(".", force=True):
+            pass
+    with pytest.raises(OutputError, match="is a file"):
+        with atomic_dir("keep", force=True):
+            pass
+    with pytest.raises(OutputError, match="existing folder"):
+        with atomic_path(tmp_path, force=True):
+            pass
+    assert _tree(tmp_path) == ["keep"]
