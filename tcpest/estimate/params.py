@@ -159,6 +159,25 @@ def params_from_dict(name: str, table: dict | None, source: str = "<params>",
     return p
 
 
+#: filter corner frequencies (rad/s) of the parameter dataclasses, checked against the log's rate
+CORNER_FREQUENCIES = ("w_cf", "w_a", "w")
+
+
+def check_below_nyquist(name: str, p, fs: float) -> None:
+    """ConfigError when a corner frequency (rad/s) of ``p`` is at or above the Nyquist frequency.
+
+    Needs the log's sample rate ``fs`` (Hz), so it runs when a pipeline starts, not when the
+    params file is read (which happens before any log is known). Nyquist = pi fs rad/s.
+    """
+    nyq = math.pi * fs
+    for key in CORNER_FREQUENCIES:
+        w = getattr(p, key, None)
+        if w is not None and w >= nyq:
+            raise ConfigError(f"{name}: [{name}].{key} = {w:g} rad/s is at or above the Nyquist "
+                              f"frequency {nyq:.4g} rad/s (pi x {fs:g} Hz) of the log; lower "
+                              f"[{name}].{key} (default {getattr(type(p)(), key):g} rad/s)")
+
+
 def observer_params_of(p) -> ObserverParams:
     """The observer gains a pipeline uses (cf/cf3 fall back to the paper's defaults)."""
     if isinstance(p, ObserverParams):
