@@ -74,6 +74,8 @@ def _check_estimates(d: Path, est_file: Path, est, run: dict) -> None:
     if isinstance(n, (int, float)) and not isinstance(n, bool) and len(est) != int(n):
         raise InputError(f"{d}: damaged run folder (estimates.csv has {len(est)} rows, run.json "
                          f"records {int(n)} samples); rerun `tcpest run` with --force")
+    from tcpest.runner import check_estimates_frame  # columns of run.json's pipelines, numbers
+    check_estimates_frame(d, est, run)
 
 
 def flat_metrics(metrics: dict | None) -> dict[str, float]:

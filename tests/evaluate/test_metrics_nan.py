@@ -1,6 +1,7 @@
 """NaN in truth/estimates: dyn_* per finite stretch (eq. 21), counts and notes; warm-up limits;
 run folders of logs with negative time stamps; damaged estimates.csv refused."""
 import json
+from pathlib import Path
 import warnings
 
 import numpy as np
@@ -195,3 +196,25 @@ def test_non_numeric_estimate_is_a_damaged_run_folder(run_dir):
     with pytest.raises(InputError, match=r"estimates.csv: non-numeric value 'abc' in column "
                                          r"y_tcp_observer, data row 3\); rerun"):
         load_run(run_dir)
+
+
+def test_report_and_compare_refuse_the_damaged_estimates_csv(tmp_path, capsys):
+    """compare.load_run_folder (report, compare, batch) runs the same run-folder check."""
+    import shutil
+
+    from tcpest.evaluate.compare import load_run_folder
+    src = Path(__file__).resolve().parents[2] / "sample_logs" / "pose1.csv"
+    run = tmp_path / "r"
+    assert main(["run", str(src), "--out", str(run), "--pipelines", "observer,cf3", "-q"]) == 0
+    bad = tmp_path / "bad"
+    shutil.copytree(run, bad)
+    text = (bad / "estimates.csv").read_text().splitlines()
+    text[0] = text[0].replace("y_tcp_cf3", "y_tcp_zzz")
+    (bad / "estimates.csv").write_text("\n".join(text) + "\n")
+    with pytest.raises(InputError, match="lacks column"):
+        load_run_folder(bad)
+    capsys.readouterr()
+    assert main(["report", str(bad), "--force"]) == 2
+    assert main(["compare", str(run), str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert all("damaged run folder" in line for line in err) and len(err) == 2
