@@ -37,7 +37,7 @@ from tcpest.estimate.inclination import accel_inclination
 from tcpest.estimate.kinematics import rigid_body_tcp
 from tcpest.estimate.observer import (check_stable, luenberger_observer, observe_segments,
                                       observer_info)
-from tcpest.estimate.params import observer_params_of, resolve, to_jsonable
+from tcpest.estimate.params import check_below_nyquist, observer_params_of, resolve, to_jsonable
 from tcpest.estimate.result import PipelineResult, run_piecewise
 
 
@@ -144,6 +144,7 @@ def _run(log, boom, name, p, filters_of):
         check_stable(log.dt, kt, kb, f"{name} observer segment {i + 1}")
     if p.theta_source == "tcp_gyro" and log.tcp_omega is None:
         tcp_inclination(log, None, p, obs)  # raises the clear error
+    check_below_nyquist(name, p, log.fs)
     filters_of(log.fs)  # fail early on bad parameters
     return run_piecewise(log, _cf_piece, boom, name, p, obs, filters_of)
 

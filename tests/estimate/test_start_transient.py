@@ -44,3 +44,16 @@ def test_log_starting_at_rest_does_not_warn(run):
         res = run(log, BOOM)
     # and its start-up error indeed stays far below the warning's tolerance
     assert np.max(np.abs(res.y_tcp - log.truth["true_y_tcp"])) < START_TRANSIENT_TOL / 5
+
+
+def test_cf3_corner_above_nyquist_is_refused_through_the_cli(tmp_path, capsys):
+    from tcpest_cli.main import main
+    from pathlib import Path
+    src = Path(__file__).resolve().parents[2] / "sample_logs" / "pose1.csv"
+    params = tmp_path / "p.toml"
+    params.write_text("[cf3]\nw = 1e9\n")
+    code = main(["run", str(src), "--pipelines", "cf3", "--params", str(params),
+                 "--out", str(tmp_path / "r"), "-q"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "Nyquist" in err[0]
+    assert not (tmp_path / "r").exists()
