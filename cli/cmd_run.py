@@ -68,19 +68,6 @@ def format_table(run) -> str:
     return "\n".join(lines)
 
 
-def check_mcap_times(log, log_path) -> None:
-    """InputError (before the pipelines run) for time stamps before 0 s: the run folder's
-    estimates.mcap keeps the log's time base and MCAP log times cannot be negative."""
-    import numpy as np
-
-    from tcpest.errors import InputError
-    t0 = float(np.min(log.t)) if log.n_samples else 0.0
-    if t0 < 0:
-        raise InputError(f"{log_path}: time stamps start before 0 s (t = {t0:g} s), which the "
-                         "run folder's estimates.mcap cannot hold (MCAP log times are >= 0); "
-                         "shift its time stamps to start at or after 0 s (e.g. subtract the first t) and rerun")
-
-
 def run(args) -> int:
     from pathlib import Path
 
@@ -108,7 +95,6 @@ def run(args) -> int:
     boom = load_boom(args.boom)
     log = read_log(log_path, boom if args.boom else None, accel_units=args.accel_units,
                    gyro_units=args.gyro_units)
-    check_mcap_times(log, log_path)
     run_ = run_pipelines(log, boom, pipelines, params, warmup=args.warmup,
                          skip_unavailable=args.pipelines in (None, "default", "all"))
     write_run(run_, out, force=args.force)

@@ -123,14 +123,15 @@ def test_run_messages_for_bad_paths(log, tmp_path, capsys):
     assert not (tmp_path / "r").exists()
 
 
-def test_run_negative_time_stamps_named_by_log(tmp_path, capsys):
+def test_run_negative_time_stamps_runs_without_estimates_mcap(tmp_path, capsys):
     neg = _log(tmp_path / "neg.csv", t0=-1.0)
     out = tmp_path / "r"
-    assert main(["run", str(neg), "--out", str(out), *FAST]) == 2
-    _, line = _err(capsys)
-    assert line.startswith(f"tcpest: error: {neg}: time stamps start before 0 s")
-    assert ".tmp" not in line and "write CSV" not in line
-    assert _tree(tmp_path) == ["neg.csv"]
+    assert main(["run", str(neg), "--out", str(out), *FAST]) == 0
+    err = capsys.readouterr().err
+    warn = [ln for ln in err.splitlines() if "estimates.mcap not written" in ln]
+    assert len(warn) == 1 and str(neg) in warn[0] and ".tmp" not in warn[0]
+    assert (out / "estimates.csv").exists() and not (out / "estimates.mcap").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["neg.csv", "r"]
 
 
 # ------------------------------------------------------------------------ regress, compare (H1, H7)
