@@ -76,7 +76,7 @@ def run_pipelines(log: SensorLog, boom: Boom, pipelines, params: dict | None = N
         raise InputError(f"{log.meta.source}: log has {log.n_samples} samples; need at least 2")
     params = check_params(params or {}, "parameters")
     if log.has_truth:
-        warmup_mask(log.t, warmup)  # fail before the estimators run
+        warmup_mask(log.t, warmup, log.meta.source)  # fail before the estimators run
     results, notes, used = {}, [], []
     for name in pipelines:
         fn = get_pipeline(name)

@@ -144,19 +144,21 @@ def check_warmup(warmup) -> float:
     return w
 
 
-def warmup_mask(t, warmup: float) -> np.ndarray:
+def warmup_mask(t, warmup: float, source: str | None = None) -> np.ndarray:
     """Samples at least ``warmup`` s after the first one; UsageError unless the warm-up is
-    shorter than the log and leaves at least MIN_SAMPLES samples."""
+    shorter than the log and leaves at least MIN_SAMPLES samples (``source``: the log's name
+    for the message)."""
     t = np.asarray(t, float)
+    where = f"{source}: " if source else ""
     warmup = check_warmup(warmup)
     mask = t >= t[0] + warmup
     duration = t[-1] - t[0]
     if warmup >= duration or not mask.any():
-        raise UsageError(f"warm-up of {warmup:g} s is not shorter than the log "
+        raise UsageError(f"{where}warm-up of {warmup:g} s is not shorter than the log "
                          f"({duration:.3g} s); use a smaller --warmup")
     n = int(np.count_nonzero(mask))
     if n < MIN_SAMPLES:
-        raise UsageError(f"warm-up of {warmup:g} s leaves {n} sample(s) of the {duration:.3g} s "
+        raise UsageError(f"{where}warm-up of {warmup:g} s leaves {n} sample(s) of the {duration:.3g} s "
                          f"log; the statistics need at least {MIN_SAMPLES}: use a smaller --warmup")
     return mask
 
@@ -211,7 +213,7 @@ def compute_metrics(log, results: dict, warmup: float = 20.0, w_hp: float = W_HP
     """
     if not log.has_truth:
         return None
-    mask = warmup_mask(log.t, warmup)
+    mask = warmup_mask(log.t, warmup, log.meta.source)
     y_true = log.truth["true_y_tcp"]
     theta_true = log.true_theta()
     amp_true = movement_amplitude(y_true[mask], log.t[mask], f_pump)

@@ -144,7 +144,7 @@ def test_cli_warmup_equal_to_log_exits_2(tmp_path, capsys):
     write_csv(_log(30.01), src)  # 3001 samples, 0 .. 30 s
     rc = main(["run", str(src), "--out", str(tmp_path / "o"), "--warmup", "30", "-q"])
     err = capsys.readouterr().err
-    assert rc == 2 and err.count("\n") == 1 and "warm-up of 30 s" in err
+    assert rc == 2 and err.count("\n") == 1 and f"{src}: warm-up of 30 s" in err
     assert not (tmp_path / "o").exists()
 
 
