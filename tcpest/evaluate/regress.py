@@ -231,6 +231,8 @@ def baseline_entry_problem(entry) -> str | None:
             return f"metric {k!r} is {_json_type(v)} {json.dumps(v)[:40]}, not a number or null"
         if not math.isfinite(v):
             return f"metric {k!r} is {v}; a baseline holds finite numbers (null if unavailable)"
+        if v < 0 and direction(k) == "lower":
+            return f"metric {k!r} is {v:g}, but an error statistic is never negative"
     if "sha256" in entry and not isinstance(entry["sha256"], str):
         return f'"sha256" is {_json_type(entry["sha256"])}, not a string'
     if "kind" in entry and entry["kind"] not in ("truth", "field"):

@@ -110,6 +110,9 @@ DAMAGES = {
     "entry_list": (lambda d: d["logs"].update({"pose.csv": [1, 2]}), None, "'pose.csv' is an array"),
     "logs_list": (lambda d: d.update(logs=[]), None, '"logs" must be an object'),
     "sha_number": (lambda d: d["logs"]["pose.csv"].update(sha256=7), None, '"sha256" is a number'),
+    "negative_rmse": (lambda d: d["logs"]["pose.csv"]["metrics"].update(
+        {next(k for k in d["logs"]["pose.csv"]["metrics"] if k.endswith(".rmse")): -0.01}), None,
+        "is -0.01, but an error statistic is never negative"),
 }
 
 
