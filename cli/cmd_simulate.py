@@ -11,8 +11,9 @@ DESCRIPTION = (
     "the exact truth (true_y_tcp, true_x_tcp, true_theta{i}) as .csv or .mcap. Scenarios: "
     "paper-pose1 (10,-10,-10,-10 deg), paper-pose2 (60,-60,-45,45 deg), pose (--pose). "
     "--modes prints the linearised eigenfrequencies of the pose instead. Unusable values "
-    "(non-positive --fs/--duration/--lowpass, negative --seed, out-of-range [sim] entries) are "
-    "errors (exit 2); a non-finite state stops the run (exit 2); a run whose pose leaves the "
+    "(non-positive --fs/--duration/--lowpass, a --duration shorter than 1/fs, a --lowpass at or "
+    "above fs/2, negative --seed, --pose angles outside +-180 deg or --pose with a paper-pose "
+    "scenario, out-of-range [sim] entries) are errors (exit 2); a non-finite state stops the run (exit 2); a run whose pose leaves the "
     "plausible range (a joint > 30 deg off, the TCP > 5 m away, e.g. --estimator accel, which "
     "the paper's section 4.1 calls impossible) is written with a warning.")
 
@@ -21,7 +22,9 @@ def add_arguments(p):
     from tcpest.sim.scenarios import SCENARIOS
     p.add_argument("scenario", metavar="SCENARIO", choices=list(SCENARIOS),
                    help="paper-pose1, paper-pose2 or pose (with --pose)")
-    p.add_argument("--pose", metavar="DEG", help="joint angles phi_1..phi_N in deg, e.g. 20,-10,-5,0")
+    p.add_argument("--pose", metavar="DEG",
+                   help="joint angles phi_1..phi_N in deg, each within +-180, e.g. 20,-10,-5,0 "
+                        "(scenario pose only)")
     p.add_argument("--duration", metavar="S", type=float, default=60.0, help="seconds (default 60)")
     p.add_argument("--control", default="damping+pd",
                    choices=["none", "damping", "damping+pd", "fig15"],
@@ -36,7 +39,7 @@ def add_arguments(p):
     p.add_argument("--sensors", choices=["realistic", "ideal"], default="realistic",
                    help="realistic: MEMS noise and biases (default); ideal: exact sensors")
     p.add_argument("--lowpass", metavar="HZ", type=float,
-                   help="first-order accelerometer low pass (the paper's sensors: 5 Hz)")
+                   help="first-order accelerometer low pass, below fs/2 (the paper's sensors: 5 Hz)")
     p.add_argument("--fs", metavar="HZ", type=float, help="sample and control rate (default 100)")
     p.add_argument("--pumping-start", metavar="S", type=float,
                    help="time the pumping force starts (default 0)")
@@ -78,6 +81,22 @@ def check_options(args) -> None:
         bad("--pumping-start", args.pumping_start, "give a finite time in s, e.g. --pumping-start 5")
     if args.seed < 0:
         raise UsageError(f"--seed {args.seed} is not usable: give a non-negative integer, e.g. --seed 0")
+
+
+def check_sampling(args, params, boom_source: str) -> None:
+    """UsageError/ConfigError (exit 2, one line) when the run's sample rate fs (--fs or the boom
+    file's) gives fewer than 2 samples in --duration or puts the accelerometer low pass at or
+    above the Nyquist frequency fs/2."""
+    from tcpest.errors import UsageError
+    from tcpest.sim.params import check_accel_lowpass
+    fs = params.sensors.fs
+    # run_simulation writes round(duration fs) + 1 samples: >= 2 needs one sample interval
+    if args.duration * fs < 1.0 - 1e-9:
+        raise UsageError(f"--duration {args.duration:g} is too short at {fs:g} Hz: a log needs "
+                         f"at least 2 samples; give --duration {1.0 / fs:g} or more (1/fs)")
+    what = ("--lowpass" if args.lowpass is not None
+            else f"{boom_source}: [sim.sensors].accel_lowpass =")
+    check_accel_lowpass(params.sensors, what)
 
 
 def _params(args, boom):
@@ -186,9 +205,6 @@ def run(args) -> int:
     check_options(args)
     boom = load_boom(args.boom)
     scenario = get_scenario(args.scenario, boom.n_segments, args.pose)
-    if not np.all(np.isfinite(scenario.phi)):
-        raise UsageError(f"--pose {args.pose}: joint angles must be finite numbers in deg, "
-                         f"e.g. --pose 20,-10,-5,0")
     from tcpest.sim.simulate import ACTUATORS
     if args.actuators not in ACTUATORS:
         raise UsageError(f"--actuators {args.actuators}: unknown; choose from {', '.join(ACTUATORS)}")
@@ -199,8 +215,9 @@ def run(args) -> int:
         raise UsageError("simulate needs --out FILE.csv or FILE.mcap (or --modes)")
     if not str(args.out).lower().endswith((".csv", ".mcap")):
         raise UsageError(f"{args.out}: unknown output format; use .csv or .mcap")
-    check_output(args.out, [args.boom], force=args.force, flag="--out")
     params = _params(args, boom)
+    check_sampling(args, params, boom.source)
+    check_output(args.out, [args.boom], force=args.force, flag="--out")
     with Progress(args.duration, f"simulate {scenario.name}", quiet=args.quiet) as bar:
         out = run_simulation(boom, scenario.phi, args.duration, control=args.control,
                              estimator=args.estimator, seed=args.seed, actuators=args.actuators,

@@ -5,7 +5,8 @@
 :class:`ControlParams` and :class:`DisturbanceParams`. Unknown keys are a ConfigError, and so
 are values outside the ranges of :func:`check_sim_params` (every number finite; rates, time
 constants, filter corners and Rayleigh frequencies positive; noise, bias and damping ratios
-non-negative; f_rayleigh1 < f_rayleigh2; accel_lowpass 0 = off).
+non-negative; f_rayleigh1 < f_rayleigh2; accel_lowpass 0 = off, else below the Nyquist frequency
+fs/2).
 """
 from __future__ import annotations
 
@@ -154,7 +155,18 @@ def check_sim_params(params: SimParams, source: str = "<SimParams>") -> SimParam
         raise ConfigError(f"{source}: [sim] f_rayleigh1 = {params.f_rayleigh1:g} Hz must be "
                           f"below f_rayleigh2 = {params.f_rayleigh2:g} Hz (Rayleigh damping "
                           f"band); swap or change them")
+    check_accel_lowpass(params.sensors, f"{source}: [sim.sensors].accel_lowpass =")
     return params
+
+
+def check_accel_lowpass(sensors: SensorParams, what: str) -> None:
+    """ConfigError "<what> 80 Hz is at or above the Nyquist frequency ..." when the
+    accelerometer low pass (Hz; None/0 = off) is not below fs/2 of the sample rate fs."""
+    lp, fs = sensors.accel_lowpass, sensors.fs
+    if lp and lp >= 0.5 * fs:
+        raise ConfigError(f"{what} {lp:g} Hz is at or above the Nyquist frequency {0.5 * fs:g} Hz "
+                          f"of the {fs:g} Hz sample rate; give a low pass below {0.5 * fs:g} Hz "
+                          f"(the paper's sensors: 5 Hz) or a higher sample rate")
 
 
 def _fmt(val) -> str:
@@ -191,4 +203,5 @@ def sim_params_for_boom(boom) -> SimParams:
 
 
 __all__ = ["SimParams", "SensorParams", "ControlParams", "DisturbanceParams", "REALISTIC_SENSORS",
-           "check_sim_params", "sim_params_from_table", "sim_params_for_boom"]
+           "check_sim_params", "check_accel_lowpass", "sim_params_from_table",
+           "sim_params_for_boom"]

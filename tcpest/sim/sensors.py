@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tcpest.conventions import specific_force
-from tcpest.sim.params import SensorParams
+from tcpest.sim.params import SensorParams, check_accel_lowpass
 
 
 @dataclass
@@ -75,6 +75,7 @@ class SensorNoise:
     """Seeded biases, white noise and accelerometer low pass, applied sample by sample."""
 
     def __init__(self, n_imu: int, n_strain: int, params: SensorParams, seed: int):
+        check_accel_lowpass(params, "[sim.sensors].accel_lowpass =")
         p = self.params = params
         rng = np.random.default_rng(seed)
         self.rng = rng
