@@ -1,6 +1,8 @@
 """Canonical CSV logs (README "Canonical CSV layout"), read and written with pandas."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from tcpest.errors import InputError
@@ -48,6 +50,101 @@ def _first_bad_cell(path, names):
     return best
 
 
+_BLOCK = 1 << 24  # bytes per block of the field-count passes
+
+
+def _last_line(path) -> tuple[bytes, bool]:
+    """(last line without its terminator, whether the file ends with a line break)."""
+    with open(path, "rb") as f:
+        end = f.seek(0, 2)
+        if end == 0:
+            return b"", True
+        f.seek(end - 1)
+        if f.read(1) in (b"\n", b"\r"):
+            return b"", True
+        tail, pos = b"", end
+        while pos > 0:
+            step = min(pos, 1 << 16)
+            pos -= step
+            f.seek(pos)
+            tail = f.read(step) + tail
+            cut = max(tail.rfind(b"\n"), tail.rfind(b"\r"))
+            if cut >= 0:
+                return tail[cut + 1:], False
+        return tail, False
+
+
+def _count_commas(path) -> int:
+    n = 0
+    with open(path, "rb") as f:
+        while block := f.read(_BLOCK):
+            n += block.count(b",")
+    return n
+
+
+def _first_ragged_line(path, n_fields: int, end: int):
+    """(1-based line number, field count) of the first non-blank line in the first ``end``
+    bytes whose field count is not ``n_fields``, or None (vectorised, block by block)."""
+    ws = np.zeros(256, bool)
+    ws[[9, 10, 13, 32]] = True
+    line0, rest, left = 0, b"", end
+    with open(path, "rb") as f:
+        while True:
+            block = f.read(min(_BLOCK, left))
+            left -= len(block)
+            data = rest + block
+            if not data:
+                return None
+            if block:
+                cut = data.rfind(b"\n") + 1  # (a file with bare \r breaks: one block)
+                if cut == 0:
+                    rest = data
+                    continue
+                data, rest = data[:cut], data[cut:]
+            else:
+                data, rest = data + b"\n", b""  # last line without a line break
+            data = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
+            buf = np.frombuffer(data, np.uint8)
+            starts = np.concatenate(([0], np.flatnonzero(buf == 10)[:-1] + 1))
+            commas = np.add.reduceat((buf == 44).view(np.uint8), starts, dtype=np.int64)
+            filled = np.add.reduceat((~ws[buf]).view(np.uint8), starts, dtype=np.int64)
+            bad = np.flatnonzero((filled > 0) & (commas != n_fields - 1))
+            if bad.size:
+                return line0 + int(bad[0]) + 1, int(commas[bad[0]]) + 1
+            line0 += starts.size
+            if not block:
+                return None
+
+
+def _check_field_counts(path, df):
+    """Refuse rows with too few fields (pandas pads them with NaN); drop a last row that was
+    cut short (no final line break). Returns (df, warnings).
+
+    A short row always leaves the last column NaN, so only files with a NaN there pay for the
+    comma count; only when that count is off is the file scanned line by line (vectorised).
+    """
+    n_fields = df.shape[1]
+    warns = []
+    last, ended = _last_line(path)
+    cut_commas, dropped = 0, False
+    if not ended and last.strip():
+        n = last.count(b",")
+        if n < n_fields - 1 or last.rstrip().endswith(b","):
+            df, cut_commas, dropped = df.iloc[:-1], n, True
+            warns.append(f"{path}: last line is incomplete (no newline): ignored; the file was "
+                         "probably cut short")
+    if df.shape[0] == 0 or not np.isnan(df.iloc[:, -1].to_numpy(dtype=np.float64)).any():
+        return df, warns
+    if _count_commas(path) - cut_commas == (df.shape[0] + 1) * (n_fields - 1):
+        return df, warns
+    end = Path(path).stat().st_size - (len(last) if dropped else 0)
+    bad = _first_ragged_line(path, n_fields, end)
+    if bad is not None:
+        raise InputError(f"{path}: line {bad[0]} has {bad[1]} fields, the header has {n_fields}; "
+                         "every row needs one value per column (the file may be damaged)")
+    return df, warns
+
+
 def read_csv_channels(path) -> tuple[list[Channel], dict]:
     """Parse a canonical CSV into time-base channels (IMU columns required, others optional)."""
     import pandas as pd
@@ -77,6 +174,9 @@ def read_csv_channels(path) -> tuple[list[Channel], dict]:
                  if bad else "a cell")
         raise InputError(f"{path}: non-numeric value in {where}; every cell must be a number "
                          "(NaN allowed)") from None
+    warns = []
+    if df.shape[0]:
+        df, warns = _check_field_counts(path, df)
     if df.shape[0] == 0:
         raise InputError(f"{path}: no data rows (header only); the log is empty")
     df.columns = [str(c).strip() for c in df.columns]
@@ -91,6 +191,8 @@ def read_csv_channels(path) -> tuple[list[Channel], dict]:
     if other:
         chans.append(Channel("optional columns", t, other, False))
     info = {"columns": list(df.columns), "rows": int(df.shape[0])}
+    if warns:
+        info["warnings"] = warns
     return chans, info
 
 

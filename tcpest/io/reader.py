@@ -65,6 +65,7 @@ def read_log(path, boom=None, *, accel_units: str = "m/s^2", gyro_units: str = "
     if fmt == "csv":
         chans, info = csvlog.read_csv_channels(path)
         meta.format = "csv"
+        meta.warnings += info.pop("warnings", [])
         meta.channel_info.update(info)
         strict = True
     else:

@@ -86,12 +86,46 @@ def _check_missing(name, col, bad, n, meta):
                          f"({k} of {n} samples); the log cannot be used for this channel")
 
 
+FS_MIN, FS_MAX = 5.0, 10e3  # Hz: plausible sample rates of boom IMUs
+FS_TYPICAL = (20.0, 2e3)  # Hz: a step this much too long by a unit factor is a unit error
+TIME_UNITS = ((1e3, "milliseconds"), (1e6, "microseconds"), (1e9, "nanoseconds"))
+
+
+def check_rate(dt: float, source: str) -> str | None:
+    """Sample-rate plausibility of the median step ``dt`` (s).
+
+    A step that is a typical IMU period (20 Hz .. 2 kHz) times 1e3, 1e6 or 1e9 means the time
+    column is not in seconds: InputError. Any other rate outside 5 Hz .. 10 kHz: the warning
+    text (a slow or fast logger may be meant), else None.
+    """
+    fs = 1.0 / dt
+    if FS_MIN <= fs <= FS_MAX:
+        return None
+    for factor, unit in TIME_UNITS:
+        if FS_TYPICAL[0] <= fs * factor <= FS_TYPICAL[1]:
+            raise InputError(f"{source}: time stamps look like {unit} (median step {dt:.6g} s, "
+                             f"{fs:.3g} Hz; {fs * factor:.4g} Hz if t were in {unit}); "
+                             "convert t to seconds")
+    return (f"{source}: sample rate {fs:.3g} Hz (median step {dt:.3g} s) is implausible for "
+            f"boom IMUs (expected {FS_MIN:g} Hz .. {FS_MAX / 1e3:g} kHz); check that t is in "
+            "seconds")
+
+
 def assemble(channels: list[Channel], meta: LogMeta, *, strict_order: bool = False,
              gap_factor: float = GAP_FACTOR, uniform_tol: float = UNIFORM_TOL):
     """Put ``channels`` on one uniform time base; returns (t, columns) and fills ``meta``.
 
     ``strict_order``: non-increasing stamps are an InputError (CSV) instead of being sorted.
+    The sample rate must be plausible (``check_rate``).
     """
+    t, cols = _assemble(channels, meta, strict_order, gap_factor, uniform_tol)
+    w = check_rate(meta.dt, meta.source)
+    if w:
+        meta.warnings.append(w)
+    return t, cols
+
+
+def _assemble(channels, meta, strict_order, gap_factor, uniform_tol):
     req = [c for c in channels if c.required]
     if not req:
         raise InputError(f"{meta.source}: no IMU channels found")
