@@ -75,10 +75,10 @@ def _last_line(path) -> tuple[bytes, bool]:
 
 
 def _count_commas(path) -> int:
-    n = 0
-    with open(path, "rb") as f:
-        while block := f.read(_BLOCK):
-            n += block.count(b",")
+    buf, n = np.empty(1 << 22, np.uint8), 0
+    with open(path, "rb", buffering=0) as f:
+        while k := f.readinto(buf):
+            n += int(np.count_nonzero(buf[:k] == 44))
     return n
 
 
