@@ -178,6 +178,9 @@ def read_csv_channels(path) -> tuple[list[Channel], dict]:
     if df.shape[0]:
         df, warns = _check_field_counts(path, df)
     if df.shape[0] == 0:
+        if warns:
+            raise InputError(f"{path}: no complete data row (the only one is cut short, no "
+                             "newline); the log is empty")
         raise InputError(f"{path}: no data rows (header only); the log is empty")
     df.columns = [str(c).strip() for c in df.columns]
     cols = {c: df[c].to_numpy(dtype=np.float64, copy=False) for c in df.columns}

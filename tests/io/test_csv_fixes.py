@@ -160,6 +160,15 @@ def test_cut_last_line_and_a_short_middle_row(tmp_path):
         _read_quiet(p)
 
 
+def test_only_data_row_cut_short(tmp_path):
+    _, lines = _lines(tmp_path)
+    p = tmp_path / "one.csv"
+    p.write_text(lines[0] + "\n" + lines[1][:25])
+    with pytest.raises(InputError, match=r"one\.csv: no complete data row \(the only one is cut "
+                                         r"short, no newline\); the log is empty"):
+        read_log(p)
+
+
 def test_cli_cut_last_line_warns_once(tmp_path, capsys):
     _, lines = _lines(tmp_path)
     p = tmp_path / "cut.csv"
