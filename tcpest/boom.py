@@ -238,7 +238,4 @@ def load_boom(path: str | Path | None = None) -> Boom:
         text = resources.files("tcpest.data").joinpath(DEFAULT_BOOM_NAME).read_text()
         return boom_from_dict(tomllib.loads(text), source=f"<default boom {DEFAULT_BOOM_NAME}>")
     from tcpest.tomlfile import read_toml
-    if Path(path).is_dir():
-        raise ConfigError(f"{Path(path)}: is a directory, not a boom file; pass a TOML file "
-                          "with --boom")
     return boom_from_dict(read_toml(path, "boom", "--boom"), source=str(Path(path)))

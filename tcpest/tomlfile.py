@@ -14,8 +14,10 @@ def read_toml(path: str | Path, kind: str, option: str | None = None) -> dict:
     option that passes it (e.g. "--boom").
     """
     p = Path(path)
+    how = f" with {option}" if option else ""
+    if p.is_dir():
+        raise ConfigError(f"{p}: is a directory, not a {kind} file; pass a TOML file{how}")
     if not p.is_file():
-        how = f" with {option}" if option else ""
         raise ConfigError(f"{p}: {kind} file not found; pass an existing TOML file{how}")
     try:
         return tomllib.loads(p.read_text())

@@ -15,3 +15,11 @@ def test_missing_and_invalid_files_are_one_line_config_errors(tmp_path):
     good = tmp_path / "g.toml"
     good.write_text("[a]\nb = 2\n")
     assert read_toml(good, "params") == {"a": {"b": 2}}
+
+
+@pytest.mark.parametrize("kind, option", [("params", "--params"), ("thresholds", "--thresholds"),
+                                          ("tolerances", "--tolerances")])
+def test_a_folder_is_not_a_toml_file(tmp_path, kind, option):
+    with pytest.raises(ConfigError, match=rf"is a directory, not a {kind} file; pass a TOML file "
+                                          rf"with {option}"):
+        read_toml(tmp_path, kind, option)
