@@ -16,6 +16,7 @@ from tcpest.boom import load_boom
 from tcpest.sim.hydraulics import Ros2, ros2_method
 from tcpest.sim.mechanics import BoomModel
 from tcpest.sim.simulate import run_simulation
+from eom_reference import reference_terms
 
 
 def _stiff_nonlinear(t, y, lam):
@@ -99,13 +100,7 @@ def test_fast_terms_equal_the_reference_assembly(F_d):
     for _ in range(5):
         q = np.concatenate([rng.uniform(-1.5, 1.5, N), rng.normal(0, 0.3, 2 * N)])
         qd = rng.normal(0, 0.5, n_q)
-        kin = model._kinematics_reference(q, qd)
-        J = kin.J.reshape(8 * N, n_q)
-        M = J.T @ model.W @ J
-        tip = np.zeros((N, 4, 2))
-        tip[-1, :, 1] = model.psiL[-1]
-        bias = (J.T @ (model.W @ kin.a0.reshape(-1) + model.gm - F_d * tip.reshape(-1))
-                + model.K @ q + model.D @ qd)
+        M, bias = reference_terms(model, q, qd, F_d)
         M_f, bias_f = model._terms_qq(np.concatenate((q, qd)), F_d)
         np.testing.assert_allclose(M_f, M, rtol=1e-10, atol=1e-8 * np.abs(M).max())
         np.testing.assert_allclose(bias_f, bias, rtol=1e-10, atol=1e-9 * np.abs(bias).max())

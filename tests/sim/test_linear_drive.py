@@ -18,6 +18,7 @@ from tcpest.sim.mechanics import BoomModel
 from tcpest.sim.params import DisturbanceParams, SimParams, sim_params_for_boom
 from tcpest.sim.sensors import SensorGeometry
 from tcpest.sim.simulate import CompliantServo, IdealServo, run_simulation
+from eom_reference import reference_terms
 
 POSE1 = np.radians([10, -10, -10, -10])
 
@@ -30,14 +31,8 @@ def boom():
 def _reference_qdd(model, q, qd, F_d, tau=None, phi_dd=None):
     """qdd of eq. (15) from the reference kinematics: free joints with torques tau, or
     prescribed joint accelerations phi_dd (elastic rows solved)."""
-    N, n_q = model.n, model.n_q
-    kin = model._kinematics_reference(q, qd)
-    J = kin.J.reshape(8 * N, n_q)
-    M = J.T @ model.W @ J
-    tip = np.zeros((N, 4, 2))
-    tip[-1, :, 1] = model.psiL[-1]
-    bias = (J.T @ (model.W @ kin.a0.reshape(-1) + model.gm - F_d * tip.reshape(-1))
-            + model.K @ q + model.D @ qd)
+    N = model.n
+    M, bias = reference_terms(model, q, qd, F_d)
     if phi_dd is None:
         rhs = -bias
         rhs[:N] += tau
