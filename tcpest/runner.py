@@ -302,23 +302,10 @@ def check_estimates_frame(d, est, run: dict) -> None:
 def load_run(out_dir) -> dict:
     """Read a run folder: {"estimates": DataFrame, "metrics": dict | None, "run": dict}.
 
-    Refuses (InputError "damaged run folder") unreadable JSON, an estimates.csv without the
-    columns of run.json's pipelines or with non-numeric cells (:func:`check_estimates_frame`).
+    The one run-folder reader, :func:`tcpest.evaluate.compare.load_run_folder` (what report,
+    compare and batch use): refuses unreadable JSON, an estimates.csv cut short or with another
+    sample count than run.json, without the columns of run.json's pipelines or with non-numeric
+    cells (:func:`check_estimates_frame`), as a "damaged run folder" InputError.
     """
-    import pandas as pd
-    d = Path(out_dir)
-    if not (d / "run.json").is_file() or not (d / "estimates.csv").is_file():
-        raise InputError(f"{d}: not a tcpest run folder (needs run.json and estimates.csv); "
-                         "create one with `tcpest run LOG --out DIR`")
-    try:
-        run = json.loads((d / "run.json").read_text())
-        metrics = (json.loads((d / "metrics.json").read_text())
-                   if (d / "metrics.json").is_file() else None)
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise _damaged(d, str(exc)) from None
-    try:
-        est = pd.read_csv(d / "estimates.csv")
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise _damaged(d, f"estimates.csv: {str(exc).strip()}") from None
-    check_estimates_frame(d, est, run)
-    return {"estimates": est, "metrics": metrics, "run": run}
+    from tcpest.evaluate.compare import load_run_folder
+    return load_run_folder(out_dir, need_estimates=True)
