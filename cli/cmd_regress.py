@@ -13,7 +13,7 @@ def add_arguments(p):
     p.add_argument("logs", nargs="+", metavar="LOG", help="log files (CSV or MCAP)")
     p.add_argument("--baseline", required=True, metavar="FILE", help="baseline JSON file")
     p.add_argument("--tolerances", metavar="FILE",
-                   help="TOML [tolerances] table: metric glob -> {abs, rel} (README 'Regression tolerances')")
+                   help="TOML [tolerances] table: metric glob -> {abs, rel} (docs/reports.md#tcpest-regress)")
     p.add_argument("--update-baseline", action="store_true",
                    help="write the current metrics as the new baseline")
     p.add_argument("--boom", metavar="FILE", help="boom file (default: the shipped synthetic boom)")

@@ -12,7 +12,7 @@ def add_arguments(p):
     p.add_argument("run_dir", metavar="RUN_DIR", help="run folder written by `tcpest run --out`")
     p.add_argument("--thresholds", metavar="FILE",
                    help="TOML file with [thresholds] rmse/dyn_rmse/max_abs/p95_abs/bias = "
-                        "[green_max, orange_max] in m (README 'Report thresholds')")
+                        "[green_max, orange_max] in m (docs/reports.md#report-thresholds)")
     p.add_argument("--force", action="store_true", help="overwrite an existing report")
 
 

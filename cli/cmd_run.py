@@ -22,7 +22,7 @@ def add_arguments(p):
                    help="comma-separated pipelines, 'all' or 'default' "
                         "(default: accel,accel_lp,observer,cf,cf3)")
     p.add_argument("--params", metavar="FILE",
-                   help="TOML file with one table of parameters per pipeline (README 'Params file')")
+                   help="TOML file with one table of parameters per pipeline (docs/estimators.md#params-file)")
     p.add_argument("--warmup", metavar="S", type=float, default=20.0,
                    help="seconds at the start left out of the statistics (default 20)")
     p.add_argument("--out", metavar="DIR", help="run folder to write (default out/run-<log stem>)")
@@ -84,7 +84,7 @@ def run(args) -> int:
     if not log_path.exists():
         what = "log file" if args.log else "bundled sample log"
         raise InputError(f"{log_path}: {what} not found; pass an existing CSV or MCAP log"
-                         + ("" if args.log else " (or create the sample logs, README 'Sample logs')"))
+                         + ("" if args.log else " (or create the sample logs, docs/simulator.md#sample-logs)"))
     sniff_format(log_path)  # a folder, an empty or a binary file: the same message as info/convert
     out = Path(args.out) if args.out is not None else Path("out") / f"run-{log_path.stem}"
     # before any work: never over an input, never replace a folder that is not a run folder

@@ -1,6 +1,6 @@
 """The boom file: geometry, mechanical data and IMU mapping of one boom (TOML).
 
-The one place that loads and validates boom files. Keys (see README, "Boom file"):
+The one place that loads and validates boom files. Keys (see docs/boom-file.md):
 
 ``[boom]``: ``base_height`` (m), ``segment_lengths`` (m, joint to joint, N = len), optional
 ``label``, ``synthetic`` (bool), ``mass_per_length`` (kg/m), ``EI`` (N m^2), ``tip_mass`` (kg),

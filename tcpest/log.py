@@ -4,7 +4,7 @@ A :class:`SensorLog` holds all channels on one time base ``t``. Within a *piece*
 uniform (period ``meta.dt``); pieces are separated by gaps (``meta.gaps``) across which nothing
 may be integrated or interpolated. Estimators run piece by piece (:meth:`SensorLog.pieces`).
 
-Canonical channel names (also the canonical CSV columns, see README "Canonical CSV layout"):
+Canonical channel names (also the canonical CSV columns, see docs/formats.md#canonical-csv):
 ``t``; per segment IMU i = 1..N ``imu{i}_f_xi``, ``imu{i}_f_zeta``, ``imu{i}_omega``; TCP IMU
 ``tcp_f_xi``, ``tcp_f_zeta``, optional ``tcp_omega``; truth ``true_y_tcp``, ``true_x_tcp``,
 ``true_theta{i}``; anything else lives in ``extra`` under its documented column name.
@@ -173,7 +173,7 @@ class SensorLog:
             missing += [c for c in imu_columns(i) if c not in cols]
         if missing:
             raise InputError(f"{meta.source}: missing required columns: {', '.join(missing)}; "
-                             "see README 'Canonical CSV layout'")
+                             "see docs/formats.md#canonical-csv")
         stack = lambda kind: np.column_stack([cols[f"imu{i}_{kind}"] for i in range(1, n_seg + 1)])
         used = {"t", "tcp_f_xi", "tcp_f_zeta", "tcp_omega"}
         for i in range(1, n_seg + 1):

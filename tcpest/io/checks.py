@@ -1,4 +1,4 @@
-"""Unit conversion on ingest and plausibility checks of IMU data (README "Units")."""
+"""Unit conversion on ingest and plausibility checks of IMU data (docs/formats.md#units-and-plausibility-checks)."""
 from __future__ import annotations
 
 import math

@@ -1,4 +1,4 @@
-"""Canonical CSV logs (README "Canonical CSV layout"), read and written with pandas."""
+"""Canonical CSV logs (docs/formats.md#canonical-csv), read and written with pandas."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -151,14 +151,14 @@ def read_csv_channels(path) -> tuple[list[Channel], dict]:
     names = _header(path)
     if not any(names):
         raise InputError(f"{path}: empty header line; the first line must name the columns "
-                         "(see README 'Canonical CSV layout')")
+                         "(see docs/formats.md#canonical-csv)")
     dup = sorted({c for c in names if names.count(c) > 1})
     if dup:
         raise InputError(f"{path}: duplicate columns {', '.join(dup)}; every column name must be unique")
     req, missing = required_columns(names)
     if missing:
         raise InputError(f"{path}: missing required columns: {', '.join(missing)}; "
-                         "see README 'Canonical CSV layout'")
+                         "see docs/formats.md#canonical-csv")
     try:
         # dtype inference is faster than dtype=float in pandas' C parser; non-float columns are
         # then converted (int) or diagnosed (object: a non-numeric cell)

@@ -1,4 +1,4 @@
-"""tcpest's own MCAP convention: JSON channels (README "JSON MCAP").
+"""tcpest's own MCAP convention: JSON channels (docs/formats.md#tcpest-json-mcap).
 
 Message encoding ``json``, schema encoding ``jsonschema``. Two message shapes, both read:
 
@@ -341,7 +341,7 @@ def json_channels(path, res, sink):
     if not segs:
         present = ", ".join(sorted(c.topic for c in res.channels.values())) or "none"
         raise InputError(f"{path}: no tcpest IMU messages (topics present: {present}); "
-                         "expected /tcpest/imu/seg1.. (see README 'JSON MCAP')")
+                         "expected /tcpest/imu/seg1.. (see docs/formats.md#tcpest-json-mcap)")
     missing = [f"/tcpest/imu/seg{i}" for i in range(1, segs[-1] + 1) if i not in segs]
     if missing:
         raise InputError(f"{path}: missing IMU topics {', '.join(missing)}; segment IMUs must be "

@@ -1,4 +1,4 @@
-"""ROS 2 MCAP with ``sensor_msgs/msg/Imu`` (CDR), as rosbag2 writes it (README "ROS 2 MCAP").
+"""ROS 2 MCAP with ``sensor_msgs/msg/Imu`` (CDR), as rosbag2 writes it (docs/formats.md#ros-2-mcap).
 
 Decoding is vectorised: the Imu message has a fixed layout except for ``header.frame_id``, so
 for every message the string length is read, the offset of the 8-byte aligned double block

@@ -1,4 +1,4 @@
-"""The uniform time base every reader puts its channels on (README "Time base").
+"""The uniform time base every reader puts its channels on (docs/formats.md#time-base).
 
 Rule, in order:
 

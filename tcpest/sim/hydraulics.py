@@ -1,7 +1,7 @@
 """Hydraulic joint actuators of the boom, paper section 2.2: cylinders, valves, servo compensation.
 
 Per joint i a differential cylinder between two pins of the linkage drives the rigid-body angle
-phi_i. Model, all SI unless noted (the README section "Hydraulic actuators" documents choices):
+phi_i. Model, all SI unless noted (docs/hydraulics.md documents choices):
 
 - Linkage, eq. (11): pin A on the previous body (the turret for joint 1) at distance ``anchor_a``
   from the joint, pin B on segment i at distance ``anchor_b``; the angle between them seen from
@@ -96,7 +96,7 @@ class HydraulicParams:
 _SCALARS = ("beta", "p_s", "p_t", "rho", "alpha", "tau_v", "dp_reg", "v_coulomb", "t_load")
 _PER_JOINT = tuple(f.name for f in fields(HydraulicParams) if f.name not in _SCALARS)
 
-# Synthetic defaults of the shipped 4-segment boom (README "Hydraulic actuators": how chosen).
+# Synthetic defaults of the shipped 4-segment boom (docs/hydraulics.md: how chosen).
 # Lever arm anchor_b, anchor_a = 3 anchor_b; gamma0 puts the largest lever arm (cos gamma = b/a)
 # at the middle of the paper's poses; closed_length and stroke span gamma = 20..160 deg; dead
 # volumes tuned so a frame FE of the boom gives the notes' 0.33 / 0.38 Hz; valves pass 0.15 rad/s

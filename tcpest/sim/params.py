@@ -33,7 +33,7 @@ class ControlParams:
     k1: tuple[float, ...] | float = 20.0  # (rad/s)/(1/m), gain on high-passed root curvature
     k2: tuple[float, ...] | float = 0.1  # 1/s, joint position gain
     omega_hp_strain: float = 0.5  # rad/s, high pass of the strain-gauge signal
-    k_p: float = 0.43  # (rad/s)/m, PD proportional gain k_TP (half Ziegler-Nichols, see README)
+    k_p: float = 0.43  # (rad/s)/m, PD proportional gain k_TP (half Ziegler-Nichols, see docs/simulator.md#disturbance-control-tuning)
     k_d: float = 0.041  # rad/m, PD derivative gain k_TD (half Ziegler-Nichols)
     T_R: float = 0.05  # s, derivative roll-off time constant of eq. (20)
     omega_hp: float = 1.0  # rad/s, high pass of the measured height, eq. (21)
