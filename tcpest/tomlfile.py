@@ -1,10 +1,33 @@
-"""Reading the project's TOML files (boom, params, thresholds, tolerances) with one-line errors."""
+"""Reading the project's TOML files (boom, params, thresholds, tolerances) with one-line errors.
+
+:func:`read_toml` parses a file. :func:`read_table` turns one parsed table into a frozen
+dataclass whose fields declare what they accept, with :func:`setting`::
+
+    @dataclass(frozen=True)
+    class CfParams:
+        w_cf: float = setting(0.5, unit="rad/s", gt=0)
+        theta_source: str = setting("observer", kind=str, choices=("observer", "tcp_gyro"))
+
+    p = read_table(CfParams, {"w_cf": 0.4}, source="params.toml", table="cf")
+
+Every message is one line ``<source>: [<table>].<key> <problem>, got <value>; <what to do>``;
+the same checks (a number and not a bool, finite, within bounds, one of the choices, a list of
+the right length) are written once, here.
+"""
 from __future__ import annotations
 
+import dataclasses
+import math
 import tomllib
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from tcpest.errors import ConfigError
+
+REQUIRED = dataclasses.MISSING
 
 
 def read_toml(path: str | Path, kind: str, option: str | None = None) -> dict:
@@ -23,3 +46,194 @@ def read_toml(path: str | Path, kind: str, option: str | None = None) -> dict:
         return tomllib.loads(p.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{p}: not a valid TOML {kind} file ({exc})") from None
+
+
+@dataclass(frozen=True)
+class Spec:
+    """What one field of a TOML table accepts.
+
+    ``kind``: float (any number, stored as float), int (a whole number), str, bool, or a
+    dataclass (a sub-table read with :func:`read_table`). ``shape``: "scalar", "list" (stored as
+    a tuple) or "either". Bounds apply to every number: ``gt``/``ge`` below, ``lt``/``le``
+    above; ``plausible`` bounds |value| ("implausible ...; check the units"). ``length``: the
+    name of a context entry (e.g. "n" = the segment count) a list must match. ``parse``: a
+    custom converter for values no declaration covers; it returns the value or raises
+    ValueError with the problem ("must be ..."). ``tune``: (low, high) bounds of a tunable
+    parameter, searched in log space.
+    """
+
+    kind: Any = float
+    shape: str = "scalar"
+    unit: str = ""
+    gt: float | None = None
+    ge: float | None = None
+    lt: float | None = None
+    le: float | None = None
+    plausible: float | None = None
+    choices: tuple | None = None
+    length: str | None = None
+    nonempty: bool = True
+    parse: Callable[[Any], Any] | None = None
+    tune: tuple[float, float] | None = None
+    doc: str = ""
+
+
+def setting(default=REQUIRED, **spec) -> Any:
+    """A dataclass field with a default and a :class:`Spec` (see the module docstring)."""
+    meta = {"spec": Spec(**spec)}
+    if isinstance(default, (list, dict)):
+        raise TypeError("use a tuple default, not a mutable list/dict")
+    if dataclasses.is_dataclass(default) and isinstance(default, type):
+        return dataclasses.field(default_factory=default, metadata=meta)
+    if dataclasses.is_dataclass(default):
+        return dataclasses.field(default_factory=lambda: default, metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def spec_of(f: dataclasses.Field) -> Spec:
+    return f.metadata.get("spec") or Spec(kind=_kind_of_default(f.default))
+
+
+def _kind_of_default(v):
+    return type(v) if isinstance(v, (bool, int, str)) else float
+
+
+def is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _fmt(v) -> str:
+    return repr(list(v)) if isinstance(v, tuple) else repr(v)
+
+
+class _Where:
+    """How a key is named in messages: "<source>: [<table>].<key>" by default."""
+
+    def __init__(self, source: str, table: str, label: str | None):
+        self.source, self.table = source, table
+        self.label = label if label is not None else f"[{table}]." + "{key}"
+
+    def key(self, key: str) -> str:
+        return self.label.format(key=key, table=self.table)
+
+    def error(self, key: str, problem: str) -> ConfigError:
+        return ConfigError(f"{self.source}: {self.key(key)} {problem}")
+
+
+def _bound_problem(s: Spec, v: float) -> str | None:
+    if s.gt is not None and not v > s.gt:
+        return "must be positive" if s.gt == 0 else f"must be > {s.gt:g}"
+    if s.ge is not None and not v >= s.ge:
+        return "must not be negative" if s.ge == 0 else f"must be >= {s.ge:g}"
+    if s.lt is not None and not v < s.lt:
+        return f"must be < {s.lt:g}"
+    if s.le is not None and not v <= s.le:
+        return f"must be <= {s.le:g}"
+    return None
+
+
+def _unit(s: Spec) -> str:
+    return f" {s.unit}" if s.unit else ""
+
+
+def _number(w: _Where, key: str, s: Spec, v, shown) -> float | int:
+    """One number of field ``key`` (``shown``: the whole value, for the message)."""
+    if not math.isfinite(v):
+        raise w.error(key, f"must be finite, got {_fmt(shown)}; give a finite number")
+    if s.plausible is not None and abs(v) > s.plausible:
+        raise w.error(key, f"= {_fmt(shown)} is implausible (|value| at most {s.plausible:g}"
+                           f"{_unit(s)}); check the units and the value")
+    problem = _bound_problem(s, v)
+    if problem:
+        raise w.error(key, f"{problem}, got {_fmt(shown)}")
+    if s.kind is int:
+        if not float(v).is_integer():
+            raise w.error(key, f"must be a whole number, got {_fmt(shown)}")
+        return int(v)
+    return float(v)
+
+
+def _noun(s: Spec) -> str:
+    return {float: "a number", int: "a whole number", str: "a string", bool: "true or false"}.get(
+        s.kind, "a table")
+
+
+def _value(w: _Where, key: str, s: Spec, val, context: dict):
+    if s.parse is not None:
+        try:
+            return s.parse(val)
+        except ValueError as exc:
+            raise w.error(key, f"{exc}, got {_fmt(val)}") from None
+    if dataclasses.is_dataclass(s.kind):
+        if not isinstance(val, dict):
+            raise ConfigError(f"{w.source}: [{w.table}.{key}] must be a table")
+        return read_table(s.kind, val, source=w.source, table=f"{w.table}.{key}", context=context)
+    if s.kind in (str, bool):
+        ok = isinstance(val, s.kind)
+        if not ok:
+            raise w.error(key, f"must be {_noun(s)}, got {_fmt(val)}")
+        if s.choices is not None and val not in s.choices:
+            raise w.error(key, f"= {val!r}; choose one of {', '.join(map(str, s.choices))}")
+        return val
+    is_list = isinstance(val, list)
+    if s.shape == "scalar" and (is_list or not is_number(val)):
+        raise w.error(key, f"must be {_noun(s)}, got {_fmt(val)}")
+    if s.shape == "list" and (not is_list or not all(is_number(v) for v in val)):
+        raise w.error(key, f"must be a list of numbers, got {_fmt(val)}")
+    if s.shape == "either" and not (is_number(val) or (is_list and all(is_number(v) for v in val))):
+        raise w.error(key, f"must be a number or a list of numbers, got {_fmt(val)}")
+    if not is_list:
+        out = _number(w, key, s, val, val)
+        if s.choices is not None and out not in s.choices:
+            raise w.error(key, f"= {val!r}; choose one of {', '.join(map(str, s.choices))}")
+        return out
+    if s.nonempty and not val:
+        raise w.error(key, "is empty; give at least one value")
+    if s.length is not None and s.length in context and len(val) != context[s.length]:
+        what = context.get(f"{s.length}_what", f"{context[s.length]} expected")
+        raise w.error(key, f"has {len(val)} entries but {what} has {context[s.length]}")
+    return tuple(_number(w, key, s, v, val) for v in val)
+
+
+def read_table(cls, data: dict | None, *, source: str = "<memory>", table: str = "table",
+               unknown: str = "error", label: str | None = None, context: dict | None = None):
+    """Build dataclass ``cls`` from a parsed TOML table ``data`` (None -> the defaults).
+
+    ``table``: the table's name in messages ("observer", "sim.sensors"); ``unknown``: "error"
+    (a ConfigError listing the known keys) or "warn" (a warning; the keys are ignored);
+    ``label``: how a key is named, a format string with ``{key}`` (default
+    ``[<table>].{key}``); ``context``: values declarations refer to (e.g.
+    ``{"n": 4, "n_what": "segment_lengths"}``). Required fields (no default) missing from
+    ``data`` are a ConfigError "missing key [<table>].<key>".
+    """
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: [{table}] must be a table of parameters")
+    context = context or {}
+    w = _Where(source, table, label)
+    flds = {f.name: f for f in dataclasses.fields(cls) if f.init and f.name != "source"}
+    extra = sorted(set(data) - set(flds))
+    if extra and unknown == "error":
+        raise ConfigError(f"{source}: unknown key(s) {', '.join(extra)} in [{table}]; "
+                          f"known keys: {', '.join(flds)}")
+    if extra:
+        warnings.warn(f"{source}: unknown key(s) in [{table}]: {', '.join(extra)} (ignored; "
+                      f"known keys: {', '.join(sorted(flds))})", stacklevel=3)
+    values = {}
+    for name, f in flds.items():
+        if name in data:
+            values[name] = _value(w, name, spec_of(f), data[name], context)
+        elif f.default is REQUIRED and f.default_factory is REQUIRED:
+            raise ConfigError(f"{source}: missing key {w.key(name)}")
+    return cls(**values)
+
+
+def table_fields(cls) -> list[tuple[str, Any, Spec]]:
+    """(name, default, spec) of every declared field of ``cls`` (for docs, tuning, checks)."""
+    out = []
+    for f in dataclasses.fields(cls):
+        default = f.default if f.default is not REQUIRED else (
+            f.default_factory() if f.default_factory is not REQUIRED else REQUIRED)
+        out.append((f.name, default, spec_of(f)))
+    return out

@@ -1,7 +1,10 @@
+import math
+import warnings
+from dataclasses import dataclass
 import pytest
 
 from tcpest.errors import ConfigError
-from tcpest.tomlfile import read_toml
+from tcpest.tomlfile import read_table, read_toml, setting, table_fields
 
 
 def test_missing_and_invalid_files_are_one_line_config_errors(tmp_path):
@@ -23,3 +26,93 @@ def test_a_folder_is_not_a_toml_file(tmp_path, kind, option):
     with pytest.raises(ConfigError, match=rf"is a directory, not a {kind} file; pass a TOML file "
                                           rf"with {option}"):
         read_toml(tmp_path, kind, option)
+
+
+
+
+
+
+@dataclass(frozen=True)
+class Sub:
+    a: float = setting(1.0, ge=0)
+
+
+@dataclass(frozen=True)
+class T:
+    lengths: tuple = setting(kind=float, shape="list", gt=0, length="n", plausible=1000, unit="m")
+    gain: float | tuple = setting(-5e-3, shape="either")
+    order: int = setting(2, kind=int, ge=1, le=8)
+    kind: str = setting("butter", kind=str, choices=("butter", "bessel"))
+    flag: bool = setting(False, kind=bool)
+    sub: Sub = setting(Sub, kind=Sub)
+    window: tuple | str = setting("auto", parse=lambda v: v if v == "auto" else _pair(v))
+
+
+def _pair(v):
+    if isinstance(v, list) and len(v) == 2 and v[1] > v[0]:
+        return (float(v[0]), float(v[1]))
+    raise ValueError('must be "auto" or [t0, t1] with t1 > t0')
+
+
+CTX = {"n": 2, "n_what": "segment_lengths"}
+
+
+def read(d, **kw):
+    return read_table(T, d, source="f.toml", table="t", context=CTX, **kw)
+
+
+def test_values_are_converted_and_defaults_kept():
+    t = read({"lengths": [1, 2.5], "gain": [1, 2], "order": 3.0, "sub": {"a": 2}})
+    assert t.lengths == (1.0, 2.5) and t.gain == (1.0, 2.0) and t.order == 3 and isinstance(t.order, int)
+    assert t.kind == "butter" and t.flag is False and t.sub == Sub(2.0) and t.window == "auto"
+    assert read({"lengths": [1, 2], "gain": 4}).gain == 4.0
+
+
+@pytest.mark.parametrize("data,msg", [
+    ({}, r"^f\.toml: missing key \[t\]\.lengths$"),
+    ({"lengths": [1, math.nan]}, r"^f\.toml: \[t\]\.lengths must be finite, got \[1, nan\]; give a finite number$"),
+    ({"lengths": [1, -1]}, r"\[t\]\.lengths must be positive, got \[1, -1\]"),
+    ({"lengths": [1, 1e9]}, r"\[t\]\.lengths = \[1, 1000000000.0\] is implausible \(\|value\| at most 1000 m\); check the units"),
+    ({"lengths": [1]}, r"\[t\]\.lengths has 1 entries but segment_lengths has 2"),
+    ({"lengths": "1"}, r"\[t\]\.lengths must be a list of numbers, got '1'"),
+    ({"lengths": [1, True]}, r"must be a list of numbers"),
+    ({"lengths": [1, 2], "gain": True}, r"\[t\]\.gain must be a number or a list of numbers, got True"),
+    ({"lengths": [1, 2], "order": 9}, r"\[t\]\.order must be <= 8, got 9"),
+    ({"lengths": [1, 2], "order": 2.5}, r"\[t\]\.order must be a whole number, got 2.5"),
+    ({"lengths": [1, 2], "kind": "cheby"}, r"\[t\]\.kind = 'cheby'; choose one of butter, bessel"),
+    ({"lengths": [1, 2], "flag": 1}, r"\[t\]\.flag must be true or false, got 1"),
+    ({"lengths": [1, 2], "sub": {"a": -1}}, r"\[t\.sub\]\.a must not be negative, got -1"),
+    ({"lengths": [1, 2], "sub": 3}, r"\[t\.sub\] must be a table"),
+    ({"lengths": [1, 2], "window": [3, 1]}, r'\[t\]\.window must be "auto" or \[t0, t1\] with t1 > t0, got \[3, 1\]'),
+    ({"lengths": [1, 2], "bogus": 1}, r"unknown key\(s\) bogus in \[t\]; known keys: lengths, gain"),
+])
+def test_one_line_errors(data, msg):
+    with pytest.raises(ConfigError, match=msg) as exc:
+        read(data)
+    assert "\n" not in str(exc.value)
+
+
+def test_unknown_keys_can_warn_instead():
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        t = read({"lengths": [1, 2], "bogus": 1}, unknown="warn")
+    assert t.lengths == (1.0, 2.0)
+    assert any("unknown key(s) in [t]: bogus (ignored" in str(r.message) for r in rec)
+
+
+def test_label_names_keys_of_array_tables():
+    with pytest.raises(ConfigError, match=r"^f\.toml: \[\[imu\]\] seg1: order must be"):
+        read_table(T, {"lengths": [1, 2], "order": 0}, source="f.toml", table="imu",
+                   label="[[imu]] seg1: {key}", context=CTX)
+
+
+def test_not_a_table():
+    with pytest.raises(ConfigError, match=r"\[t\] must be a table"):
+        read_table(T, 3, source="f.toml", table="t")
+
+
+def test_table_fields_lists_declarations():
+    names = [n for n, _, _ in table_fields(T)]
+    assert names == ["lengths", "gain", "order", "kind", "flag", "sub", "window"]
+    spec = dict((n, s) for n, _, s in table_fields(T))
+    assert spec["order"].le == 8 and spec["lengths"].unit == "m"
