@@ -46,3 +46,12 @@ def rigid_body_tcp(theta, segment_lengths, base_height):
         np.matmul(s, L, out=y[rows])
     y += base_height
     return x.reshape(theta.shape[:-1]), y.reshape(theta.shape[:-1])
+
+
+def boom_tcp(theta, boom):
+    """TCP position (x_T, y_T) in m of ``boom`` from its IMUs' inclinations theta (..., N) rad.
+
+    The one entry point every pipeline uses to turn inclinations into the TCP: the boom's
+    kinematics model applied to the measured angles (today the rigid-body chain, eq. 22).
+    """
+    return rigid_body_tcp(theta, boom.segment_lengths, boom.base_height)
