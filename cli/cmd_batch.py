@@ -9,13 +9,15 @@ DESCRIPTION = ("Run the pipelines over every log of a folder (*.csv, *.mcap, rec
 
 
 def add_arguments(p):
+    from tcpest_cli.options import add_log_options
     p.add_argument("spec", metavar="DIR_OR_GLOB", help="folder of logs or a quoted glob pattern")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--jobs", "-j", type=int, default=None, metavar="N",
                    help="worker processes (default: number of CPUs)")
     p.add_argument("--report", action="store_true", help="also write report.html/.md per log")
     p.add_argument("--thresholds", metavar="FILE", help="report thresholds TOML (with --report)")
-    p.add_argument("--boom", metavar="FILE", help="boom file (default: the shipped synthetic boom)")
+    add_log_options(p, boom_help="boom file (default: the shipped synthetic boom)", units=False,
+                    window=False, check=False)
     p.add_argument("--pipelines", metavar="LIST", help="comma-separated pipelines (default: the defaults)")
     p.add_argument("--warmup", type=float, default=20.0, metavar="S",
                    help="seconds skipped by the statistics (default 20)")

@@ -1,22 +1,20 @@
 """``tcpest info``: what a log (or any MCAP file) holds."""
 from __future__ import annotations
 
-HELP = "show what a log or MCAP file holds (format, duration, channels, gaps, NaN, truth)"
+HELP = "show what a log or MCAP file holds (format, duration, channels, gaps, NaN, truth, sensor check)"
 DESCRIPTION = (
     "Show format, duration, channels/topics with message counts and rates, detected roles, gaps, "
-    "NaN counts and whether ground truth is present. Works on any MCAP file: for files without "
-    "IMU data it lists topics, schemas and message counts per channel.")
+    "NaN counts, whether ground truth is present and the sensor-configuration check per IMU "
+    "(gyro vs accelerometer: units, signs, axes; docs/sensor-check.md). Never refuses a log for "
+    "its sensor check: it reports. Works on any MCAP file (for files without IMU data it lists "
+    "topics, schemas and message counts per channel) and on rosbag2 folders (lists the parts).")
 
 
 def add_arguments(p):
-    p.add_argument("log", metavar="LOG", help="CSV or MCAP file")
-    p.add_argument("--boom", metavar="FILE", help="boom file (TOML) mapping ROS 2 topics/axes; "
-                                                  "default: the shipped synthetic boom")
+    from tcpest_cli.options import add_log_options
+    p.add_argument("log", metavar="LOG", help="CSV or MCAP file, or a rosbag2 folder")
     p.add_argument("--json", action="store_true", help="print the description as JSON")
-    p.add_argument("--accel-units", choices=["m/s^2", "g"], default="m/s^2",
-                   help="units of the recorded accelerations (default m/s^2)")
-    p.add_argument("--gyro-units", choices=["rad/s", "deg/s"], default="rad/s",
-                   help="units of the recorded angular rates (default rad/s)")
+    add_log_options(p, check=False)
 
 
 def _fmt_rate(r):
@@ -26,6 +24,14 @@ def _fmt_rate(r):
 def format_text(d: dict) -> str:
     """Human-readable form of :func:`tcpest.io.describe` output."""
     lines = [f"file:       {d['file']} ({d['size_bytes']} bytes)", f"format:     {d['format']}"]
+    bag = d.get("rosbag2")
+    if bag:
+        lines.append(f"parts:      {len(bag['parts'])} MCAP file(s), in {bag['order']} order")
+        for part in bag["parts"]:
+            span = ("-" if part["start_ns"] is None else
+                    f"{part['start_ns'] * 1e-9:.3f} .. {part['end_ns'] * 1e-9:.3f} s")
+            lines.append(f"  {part['file']}: {part['messages']} messages, {span}"
+                         + ("" if part["complete"] else " (DAMAGED)"))
     mc = d.get("mcap")
     if mc:
         state = "complete" if mc["complete"] else "DAMAGED (see warnings)"
@@ -51,6 +57,12 @@ def format_text(d: dict) -> str:
         nan = log["nan_counts"]
         lines.append("NaN/inf:    " + (", ".join(f"{k} {v}" for k, v in nan.items()) if nan else "none"))
         lines.append(f"time base:  {log['time_base']}")
+        win = log.get("window")
+        if win:
+            lines.append(f"window:     {win['t_first']:.6g} .. {win['t_last']:.6g} s, {win['samples']} of "
+                         f"{win['log_samples']} samples (log {win['log_t_first']:.6g} .. "
+                         f"{win['log_t_last']:.6g} s)")
+        lines += format_sensor_check(log.get("sensor_check") or [])
         if log["format"] == "csv":
             lines.append(f"columns:    {', '.join(k for k in log['ranges'])}")
     if mc:
@@ -77,6 +89,23 @@ def format_text(d: dict) -> str:
     return "\n".join(lines)
 
 
+def format_sensor_check(checks: list) -> list[str]:
+    """Lines of the per-IMU sensor check (tcpest.io.sensor_check) for the text output."""
+    if not checks:
+        return ["sensor check: no IMU with a gyro"]
+    out = ["sensor check (gyro vs accelerometer inclination, docs/sensor-check.md):"]
+    for c in checks:
+        gain = "-" if c["gain"] is None else f"{c['gain']:.3g}"
+        coh = "-" if c["coherence"] is None else f"{c['coherence']:.2f}"
+        band = c["band_name"] or "-"
+        incl = "-" if c["inclination_deg"] is None else f"{c['inclination_deg']:.1f} deg"
+        out.append(f"  {c['imu']:5s} {c['verdict'].upper():10s} gain {gain:>7s}  coherence {coh:>4s}  "
+                   f"band {band:11s} inclination {incl}")
+        if c["verdict"] != "ok" and c["message"]:
+            out.append(f"        {c['message']}")
+    return out
+
+
 def run(args) -> int:
     import json
     import sys
@@ -84,12 +113,15 @@ def run(args) -> int:
     from tcpest.boom import load_boom
     from tcpest.io import describe
 
+    from tcpest.jsonsafe import json_safe
+    from tcpest_cli.options import read_options
+
     boom = load_boom(args.boom) if args.boom else None
-    d = describe(args.log, boom, accel_units=args.accel_units, gyro_units=args.gyro_units)
+    d = describe(args.log, boom, **read_options(args))
     for w in d.get("warnings", []):
         print(f"tcpest: warning: {w}", file=sys.stderr)
     if args.json:
-        print(json.dumps(d, indent=2, default=str))
+        print(json.dumps(json_safe(d), indent=2, default=str))
     else:
         print(format_text(d))
     return 0

@@ -10,13 +10,15 @@ DESCRIPTION = ("Re-run the pipelines on stored logs and check every metric again
 
 
 def add_arguments(p):
+    from tcpest_cli.options import add_log_options
     p.add_argument("logs", nargs="+", metavar="LOG", help="log files (CSV or MCAP)")
     p.add_argument("--baseline", required=True, metavar="FILE", help="baseline JSON file")
     p.add_argument("--tolerances", metavar="FILE",
                    help="TOML [tolerances] table: metric glob -> {abs, rel} (docs/reports.md#tcpest-regress)")
     p.add_argument("--update-baseline", action="store_true",
                    help="write the current metrics as the new baseline")
-    p.add_argument("--boom", metavar="FILE", help="boom file (default: the shipped synthetic boom)")
+    add_log_options(p, boom_help="boom file (default: the shipped synthetic boom)", units=False,
+                    window=False, check=False)
     p.add_argument("--pipelines", metavar="LIST", help="comma-separated pipelines (default: the defaults)")
     p.add_argument("--warmup", type=float, default=20.0, metavar="S",
                    help="seconds skipped by the statistics (default 20)")

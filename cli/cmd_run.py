@@ -15,9 +15,10 @@ DEFAULT_LOG = "sample_logs/pose1.csv"
 
 
 def add_arguments(p):
+    from tcpest_cli.options import add_log_options
     p.add_argument("log", metavar="LOG", nargs="?",
                    help=f"CSV or MCAP log (default: the bundled {DEFAULT_LOG})")
-    p.add_argument("--boom", metavar="FILE", help="boom file (TOML); default: the shipped synthetic boom")
+    add_log_options(p)
     p.add_argument("--pipelines", metavar="LIST",
                    help="comma-separated pipelines, 'all' or 'default' "
                         "(default: accel,accel_lp,observer,cf,cf3)")
@@ -27,10 +28,6 @@ def add_arguments(p):
                    help="seconds at the start left out of the statistics (default 20)")
     p.add_argument("--out", metavar="DIR", help="run folder to write (default out/run-<log stem>)")
     p.add_argument("--force", action="store_true", help="replace an existing run folder")
-    p.add_argument("--accel-units", choices=["m/s^2", "g"], default="m/s^2",
-                   help="units of the recorded accelerations (default m/s^2)")
-    p.add_argument("--gyro-units", choices=["rad/s", "deg/s"], default="rad/s",
-                   help="units of the recorded angular rates (default rad/s)")
     p.add_argument("--report", action="store_true",
                    help="also write report.html / report.md into the run folder")
     p.add_argument("--quiet", "-q", action="store_true", help="print nothing but errors")
@@ -75,10 +72,10 @@ def run(args) -> int:
     from tcpest.errors import InputError
     from tcpest.estimate.params import load_params
     from tcpest.estimate.pipelines import parse_pipelines
-    from tcpest.io import read_log
     from tcpest.io.atomic import check_output
     from tcpest.io.reader import sniff_format
     from tcpest.runner import run_pipelines, write_run
+    from tcpest_cli.options import read_log_args
 
     log_path = Path(args.log) if args.log else default_log_path()
     if not log_path.exists():
@@ -93,8 +90,7 @@ def run(args) -> int:
     pipelines = parse_pipelines(args.pipelines)
     params = load_params(args.params)
     boom = load_boom(args.boom)
-    log = read_log(log_path, boom if args.boom else None, accel_units=args.accel_units,
-                   gyro_units=args.gyro_units)
+    log = read_log_args(args, log_path, boom if args.boom else None)
     run_ = run_pipelines(log, boom, pipelines, params, warmup=args.warmup,
                          skip_unavailable=args.pipelines in (None, "default", "all"))
     write_run(run_, out, force=args.force)

@@ -12,7 +12,7 @@ Canonical channel names (also the canonical CSV columns, see docs/formats.md#can
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -61,6 +61,11 @@ class LogMeta:
     time_base: str = ""  # the rule used to build the uniform time base, in words
     channel_info: dict = field(default_factory=dict)  # reader-specific details (topics, rates)
     attrs: dict = field(default_factory=dict)  # free-form (e.g. simulator scenario)
+    #: per-IMU result of the sensor-configuration check (tcpest.io.sensor_check), JSON-ready
+    #: dicts: imu, verdict ("ok", "warning", "error", "no-verdict"), gain, coherence, band, message
+    sensor_check: list = field(default_factory=list)
+    #: the time window the log was cut to (SensorLog.window), None for the whole recording
+    window: dict | None = None
 
     @property
     def fs(self) -> float:
@@ -184,6 +189,48 @@ class SensorLog:
                    tcp_f_xi=cols.get("tcp_f_xi"), tcp_f_zeta=cols.get("tcp_f_zeta"),
                    tcp_omega=cols.get("tcp_omega"), truth=truth, extra=extra, meta=meta)
 
+    def window(self, start=None, end=None) -> SensorLog:
+        """The samples with ``start <= t < end`` (log time in s; None: from the first / to the last
+        sample; a string ``"+S"`` counts S seconds from the first sample).
+
+        Gaps are re-indexed and ``meta.window`` records the request and the result. InputError
+        (one line naming the log and its span) when start >= end, the window lies outside the
+        log or keeps fewer than 2 samples.
+        """
+        src = self.meta.source
+        if self.n_samples == 0:
+            raise InputError(f"{src}: the log is empty; no time window can be cut from it")
+        t0, t1 = float(self.t[0]), float(self.t[-1])
+        a, b = _window_time(start, t0, "start", src), _window_time(end, t0, "end", src)
+        span = f"the log spans {t0:.6g} .. {t1:.6g} s"
+        if a is not None and b is not None and not a < b:
+            raise InputError(f"{src}: window start {a:.6g} s is not before its end {b:.6g} s; "
+                             "give --start < --end")
+        if a is not None and a > t1:
+            raise InputError(f"{src}: window start {a:.6g} s is after the last sample ({span}); "
+                             "choose a start inside the log")
+        if b is not None and b <= t0:
+            raise InputError(f"{src}: window end {b:.6g} s is at or before the first sample "
+                             f"({span}); choose an end inside the log")
+        i = 0 if a is None else int(np.searchsorted(self.t, a, "left"))
+        j = self.n_samples if b is None else int(np.searchsorted(self.t, b, "left"))
+        if j - i < 2:
+            raise InputError(f"{src}: the window {_fmt_bound(a)} .. {_fmt_bound(b)} s keeps "
+                             f"{max(j - i, 0)} sample(s), at least 2 are needed ({span}); "
+                             "widen the window")
+        sub = self.slice(slice(i, j))
+        for v, what, outside in ((a, "start", a is not None and a < t0),
+                                 (b, "end", b is not None and b > t1)):
+            if outside:
+                sub.meta.warnings.append(
+                    f"{src}: window {what} {v:.6g} s lies outside the log ({span}); the window "
+                    f"{'starts' if what == 'start' else 'ends'} with the log")
+        sub.meta.window = {"start": a, "end": b, "requested": [_req(start), _req(end)],
+                           "t_first": float(sub.t[0]), "t_last": float(sub.t[-1]),
+                           "samples": sub.n_samples, "log_t_first": t0, "log_t_last": t1,
+                           "log_samples": self.n_samples}
+        return sub
+
     def slice(self, sl: slice) -> SensorLog:
         """A sub-log (samples ``sl``) with gaps re-indexed; used for piecewise processing."""
         cols = {k: v[sl] for k, v in self.columns().items()}
@@ -191,5 +238,31 @@ class SensorLog:
         stop = self.n_samples if sl.stop is None else sl.stop
         gaps = [Gap(g.index - start, g.t_before, g.t_after) for g in self.meta.gaps
                 if start < g.index < stop]
-        meta = LogMeta(**{**self.meta.__dict__, "gaps": gaps})
+        m = self.meta
+        meta = replace(m, gaps=gaps, warnings=list(m.warnings), units=dict(m.units),
+                       nan_counts=dict(m.nan_counts), channel_info=dict(m.channel_info),
+                       attrs=dict(m.attrs), sensor_check=list(m.sensor_check))
         return SensorLog.from_columns(cols, meta)
+
+
+def _req(v):
+    return None if v is None else (v if isinstance(v, str) else float(v))
+
+
+def _fmt_bound(v) -> str:
+    return "-" if v is None else f"{v:.6g}"
+
+
+def _window_time(v, t0: float, what: str, src: str) -> float | None:
+    """A window bound in log time (s): a number, or ``"+S"`` = S seconds after ``t0``."""
+    if v is None:
+        return None
+    rel = isinstance(v, str) and v.strip().startswith("+")
+    try:
+        x = float(v.strip()[1:] if rel else v)
+    except (TypeError, ValueError):
+        raise InputError(f"{src}: window {what} {v!r} is not a time in seconds; give a number "
+                         "(log time) or +SECONDS (from the first sample)") from None
+    if not np.isfinite(x):
+        raise InputError(f"{src}: window {what} {v!r} is not finite; give a time in seconds")
+    return t0 + x if rel else x

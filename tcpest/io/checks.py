@@ -7,6 +7,7 @@ import numpy as np
 
 from tcpest.conventions import G
 from tcpest.errors import InputError, UsageError
+from tcpest.io.sensor_check import K_DEG_ERROR, K_DEG_WARN, K_RAD_ERROR, K_RAD_WARN, check_imus
 
 ACCEL_UNITS = {"m/s^2": 1.0, "g": G}
 GYRO_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
@@ -17,8 +18,11 @@ ZETA_MIN_G = 0.05  # g, per-IMU median f_zeta below -this: upside down or zeta f
 STUCK_SAMPLES = 10  # a channel constant over at least this many checked samples is stuck
 
 
-def unit_factors(accel_units: str, gyro_units: str) -> tuple[float, float]:
-    """Factors that convert to m/s^2 and rad/s; UsageError for unknown unit names."""
+def unit_factors(accel_units: str | None, gyro_units: str | None) -> tuple[float, float]:
+    """Factors that convert to m/s^2 and rad/s (None: not stated, read as m/s^2 / rad/s);
+    UsageError for unknown unit names."""
+    accel_units = accel_units or "m/s^2"
+    gyro_units = gyro_units or "rad/s"
     if accel_units not in ACCEL_UNITS:
         raise UsageError(f"unknown accel units {accel_units!r}; use one of {', '.join(ACCEL_UNITS)}")
     if gyro_units not in GYRO_UNITS:
@@ -26,7 +30,7 @@ def unit_factors(accel_units: str, gyro_units: str) -> tuple[float, float]:
     return ACCEL_UNITS[accel_units], GYRO_UNITS[gyro_units]
 
 
-def convert_columns(cols: dict, accel_units: str, gyro_units: str) -> dict:
+def convert_columns(cols: dict, accel_units: str | None, gyro_units: str | None) -> dict:
     """Scale accelerometer (``*_f_xi``/``*_f_zeta``) and gyro (``*_omega``) columns in place."""
     ka, kg = unit_factors(accel_units, gyro_units)
     for k in list(cols):
@@ -37,47 +41,151 @@ def convert_columns(cols: dict, accel_units: str, gyro_units: str) -> dict:
     return cols
 
 
-def plausibility(log, accel_units: str = "m/s^2", gyro_units: str = "rad/s") -> list[str]:
-    """Check units of a converted log; InputError when the data cannot be meant, else warnings."""
+def plausibility(log, accel_units: str | None = None, gyro_units: str | None = None, *,
+                 sensor_check: str = "error") -> list[str]:
+    """Units and sensor configuration of a converted log: warnings; InputError for clear findings.
+
+    ``accel_units`` / ``gyro_units`` as given by the user (None: not stated). Stated units are
+    used as they are: data that disagree give a warning only. Unstated units are judged by the
+    magnitude heuristics, which the gyro-accelerometer consistency check
+    (:mod:`tcpest.io.sensor_check`) settles when it has a verdict. Sign, axis and mapping errors
+    found by the sensor check are InputErrors unless ``sensor_check="warn"``. Fills
+    ``log.meta.sensor_check``.
+    """
     src = log.meta.source
-    warn = []
+    found = []  # (level, message): level "error" raises (unless downgraded), "warning" warns
     step = max(1, -(-log.n_samples // CHECK_SAMPLES))
+    found += _accel_units(log, step, accel_units)
+    pooled_off = bool(found)  # a units finding already says the magnitudes are off
+    found += [("warning", m) for m in imu_checks(log, step, magnitude=not pooled_off)]
+    checks = check_imus(log)
+    found += _gyro_units(log, step, gyro_units, checks)
+    found += _mapping_findings(log, checks)
+    log.meta.sensor_check = [c.to_dict() for c in checks]
+    errors = [m for lvl, m in found if lvl == "error"]
+    if errors and sensor_check != "warn":
+        more = (f" ({len(errors) - 1} more finding(s): `tcpest info {src} --sensor-check warn` "
+                "lists them)") if len(errors) > 1 else ""
+        raise InputError(errors[0] + more)
+    return [m for _, m in found]
+
+
+def _accel_units(log, step, accel_units) -> list[tuple[str, str]]:
+    src = log.meta.source
     f = np.hypot(log.f_xi[::step], log.f_zeta[::step])
     f = f[np.isfinite(f)]
-    if f.size:
-        med = float(np.median(f))
-        if 0.5 < med < 2.0:
-            raise InputError(f"{src}: accelerations look like g units (median |f| = {med:.3g} "
-                             f"{'m/s^2 after converting from g' if accel_units == 'g' else 'm/s^2'});"
-                             " pass --accel-units g")
-        if accel_units == "g" and 0.5 * G * G < med < 2 * G * G:
-            raise InputError(f"{src}: accelerations are already in m/s^2 (median |f| = "
-                             f"{med / G:.3g} m/s^2 as read); drop --accel-units g")
-        pooled_off = not 0.5 * G < med < 2.0 * G
-        if pooled_off:
-            warn.append(f"{src}: median |f| of the segment IMUs is {med:.3g} m/s^2, far from "
-                        f"g = {G}; check the accelerometer units and axis mapping")
-        warn += imu_checks(log, step, magnitude=not pooled_off)
+    if not f.size:
+        return []
+    med = float(np.median(f))
+    if 0.5 < med < 2.0 and accel_units != "g":
+        msg = f"{src}: accelerations look like g units (median |f| = {med:.3g} m/s^2)"
+        if accel_units is None:
+            return [("error", msg + "; pass --accel-units g")]
+        return [("warning", msg + f"; read as {accel_units} as stated (--accel-units g if they "
+                                  "are in g)")]
+    if accel_units == "g" and 0.5 * G * G < med < 2 * G * G:
+        return [("warning", f"{src}: accelerations look like m/s^2 already (median |f| = "
+                            f"{med / G:.3g} m/s^2 as read); converted from g as stated (drop "
+                            "--accel-units g if they are in m/s^2)")]
+    if not 0.5 * G < med < 2.0 * G:
+        return [("warning", f"{src}: median |f| of the segment IMUs is {med:.3g} m/s^2, far from "
+                            f"g = {G}; check the accelerometer units and axis mapping")]
+    return []
+
+
+def _gyro_units(log, step, gyro_units, checks) -> list[tuple[str, str]]:
+    """Gyro units: the consistency check first, the p99 magnitude when it has no verdict."""
+    src = log.meta.source
+    ev = unit_evidence(checks)
+    gains = ", ".join(f"{c.imu} {c.gain:.3g}" for c in checks if c.gain is not None)
+    out = []
+    if ev in ("deg/s", "deg/s?"):
+        what = (f"{src}: gyro rates look like deg/s: the gyros read about 57x the rate of their "
+                f"accelerometer inclinations (gain per IMU: {gains}; 1 for rad/s, see "
+                "docs/sensor-check.md#findings)")
+        if gyro_units is None:
+            out.append(("error" if ev == "deg/s" else "warning",
+                        what + ("; pass --gyro-units deg/s" if ev == "deg/s" else
+                                "; pass --gyro-units deg/s if they are, --gyro-units rad/s if not")))
+        elif gyro_units == "rad/s":
+            out.append(("warning", what + "; read as rad/s as stated"))
+    elif ev in ("rad/s", "rad/s?") and gyro_units == "deg/s":
+        out.append(("warning", f"{src}: gyro rates look like rad/s already: after converting from "
+                               f"deg/s they read about 1/57 of the rate of their accelerometer "
+                               f"inclinations (gain per IMU: {gains}); converted as stated (drop "
+                               "--gyro-units deg/s if they are in rad/s)"))
     w = np.abs(log.omega[::step])
     w = w[np.isfinite(w)]
     if w.size:
         p99 = float(np.percentile(w, 99))
         if p99 > OMEGA_MAX:
-            if gyro_units == "rad/s" and p99 * math.pi / 180 <= OMEGA_MAX:
-                raise InputError(f"{src}: gyro rates look like deg/s (p99 |omega| = {p99:.3g}, "
-                                 f"{p99 * math.pi / 180:.3g} if deg/s); pass --gyro-units deg/s")
-            warn.append(f"{src}: p99 |omega| = {p99:.3g} rad/s is implausible for a boom; "
-                        "check the gyro units and axis mapping")
-    slope = gyro_scale(log)
-    if slope is not None:
-        if gyro_units == "rad/s" and 25.0 < slope < 130.0:
-            raise InputError(f"{src}: gyro rates look like deg/s (they are {slope:.3g}x the rate of "
-                             "the accelerometer inclination; 57.3 means deg/s); pass --gyro-units deg/s")
-        if gyro_units == "deg/s" and slope < 1.0 / 25.0:
-            raise InputError(f"{src}: gyro rates are already in rad/s (after converting from deg/s "
-                             f"they are {slope:.3g}x the rate of the accelerometer inclination); "
-                             "drop --gyro-units deg/s")
-    return warn
+            consistent = ev == "ok"
+            if gyro_units is None and p99 * math.pi / 180 <= OMEGA_MAX and not consistent \
+                    and ev not in ("deg/s", "deg/s?"):
+                out.append(("error", f"{src}: gyro rates look like deg/s (p99 |omega| = {p99:.3g}, "
+                                     f"{p99 * math.pi / 180:.3g} if deg/s); pass --gyro-units "
+                                     "deg/s (or --gyro-units rad/s if they really are rad/s)"))
+            elif consistent:
+                out.append(("warning", f"{src}: p99 |omega| = {p99:.3g} rad/s is fast for a boom, "
+                                       "but the gyros agree with the accelerometers (gain per "
+                                       f"IMU: {gains}); read as rad/s"))
+            else:
+                out.append(("warning", f"{src}: p99 |omega| = {p99:.3g} rad/s is implausible for a "
+                                       "boom; check the gyro units and axis mapping"))
+    if gyro_units is not None:
+        for c in checks:
+            if c.finding in ("deg/s", "rad/s") and c.verdict == "error":
+                c.verdict = "warning"
+                c.message += f" (units stated: --gyro-units {gyro_units})"
+    return out
+
+
+def unit_evidence(checks) -> str | None:
+    """The log's gyro units as the consistency check sees them: "deg/s" (clear), "deg/s?"
+    (uncertain), "rad/s" / "rad/s?" (rad/s converted as deg/s), "ok" (consistent with rad/s) or
+    None (no verdict). Decided by the median gain of the IMUs that have one."""
+    gains = [abs(c.gain) for c in checks if c.gain is not None and math.isfinite(c.gain)]
+    if not gains:
+        return None
+    k = float(np.median(gains))
+    clear = [c for c in checks if c.verdict == "error"]
+    if k >= K_DEG_WARN:
+        return "deg/s" if k >= K_DEG_ERROR and any(c.finding == "deg/s" for c in clear) else "deg/s?"
+    if k <= K_RAD_WARN:
+        return "rad/s" if k <= K_RAD_ERROR and any(c.finding == "rad/s" for c in clear) else "rad/s?"
+    return "ok"
+
+
+def _mapping_findings(log, checks) -> list[tuple[str, str]]:
+    """Sign, gain and coherence findings per IMU, with the fix for this log's format."""
+    src, ros2 = log.meta.source, log.meta.format == "mcap-ros2"
+    roles = log.meta.channel_info.get("roles") or {}
+    out = []
+    for c in checks:
+        if c.finding not in ("sign", "gain", "no-coherence"):
+            continue
+        topic = roles.get(c.imu)
+        what = f"IMU {c.imu} ({', '.join(c.columns)}" + (f", topic {topic}" if isinstance(topic, str) else "") + ")"
+        if c.finding == "sign":
+            incl = c.inclination_deg if c.inclination_deg is not None else 0.0
+            if abs(incl) > 93:
+                hint = (f"probably the zeta axis is flipped (f_zeta < 0: the accelerometer reads "
+                        f"{incl:.0f} deg)")
+            elif incl < -10:
+                hint = f"probably the xi axis is flipped (the accelerometer reads {incl:.0f} deg)"
+            else:
+                hint = ("the gyro sign is flipped, or xi/zeta are swapped or one of them is "
+                        f"flipped (the accelerometer reads {incl:.0f} deg: check it against the "
+                        "segment)")
+            fix = (f"fix the omega/xi/zeta signs of [[imu]] {c.imu} in the boom file" if ros2 else
+                   f"fix the column wiring ({c.columns[2]} sign, {c.columns[0]}/{c.columns[1]})")
+            out.append((c.verdict, f"{src}: {what}: {c.message}: {hint}; {fix} (see "
+                                   "docs/sensor-check.md#findings)"))
+        else:
+            fix = (f"check the omega axis of [[imu]] {c.imu} in the boom file" if ros2 else
+                   f"check which gyro feeds {c.columns[2]}")
+            out.append(("warning", f"{src}: {what}: {c.message}; {fix}"))
+    return out
 
 
 def _imus(log):
@@ -131,40 +239,3 @@ def imu_checks(log, step: int = 1, magnitude: bool = True) -> list[str]:
                        f"flipped (unless the segment points beyond vertical); check the mounting"
                        f", the signs of f_xi/f_zeta{mapping}")
     return out
-
-
-def gyro_scale(log, max_samples: int = 30000, min_rate: float = 2e-3, min_corr: float = 0.7):
-    """Ratio of the gyro rate to d/dt of the accelerometer inclination atan2(f_xi, f_zeta).
-
-    Both are smoothed over 1 s (a moving mean, which suppresses noise and most of the
-    translational accelerations), on the first ``max_samples`` samples of the first gap-free
-    piece. ~1 for rad/s, ~57.3 for gyros in deg/s read as rad/s. None when the boom moves too
-    little (rate std below ``min_rate`` rad/s) or the two do not correlate in any segment.
-    """
-    piece = log.pieces()[0] if log.n_samples else slice(0, 0)
-    n = min(piece.stop - piece.start, max_samples)
-    w = max(1, int(round(1.0 / log.dt)))
-    if n < 3 * w:
-        return None
-    sl = slice(piece.start, piece.start + n)
-    th = np.unwrap(np.arctan2(log.f_xi[sl], log.f_zeta[sl]), axis=0)
-    om = log.omega[sl]
-    if not (np.isfinite(th).all() and np.isfinite(om).all()):
-        return None
-
-    def smooth(x):
-        c = np.cumsum(np.vstack([np.zeros((1, x.shape[1])), x]), axis=0)
-        return (c[w:] - c[:-w]) / w
-
-    dth = np.gradient(smooth(th), log.dt, axis=0)
-    oms = smooth(om)
-    best = None
-    for i in range(th.shape[1]):
-        d, o = dth[:, i] - dth[:, i].mean(), oms[:, i] - oms[:, i].mean()
-        sd, so = d.std(), o.std()
-        if sd < min_rate or so == 0:
-            continue
-        corr = float(np.mean(d * o) / (sd * so))
-        if corr >= min_corr and (best is None or corr > best[0]):
-            best = (corr, float(np.mean(d * o) / sd ** 2))
-    return None if best is None else best[1]

@@ -1,6 +1,7 @@
 """Canonical CSV logs (docs/formats.md#canonical-csv), read and written with pandas."""
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,18 @@ def _header(path) -> list[str]:
         raise InputError(f"{path}: not a CSV or MCAP file (header is not text); "
                          "pass a canonical CSV or an MCAP log") from None
     return [c.strip() for c in text.split(",")]
+
+
+_DECIMAL_COMMA = re.compile(rb"(?:^|[;,\s])-?\d+,\d+(?:[eE][-+]?\d+)?(?=[;\s]|$)")
+
+
+def _decimal_commas(path) -> bool:
+    """Whether the first data lines hold numbers like ``9,81`` between ';' (or at the ends)."""
+    with open(path, "rb") as f:
+        f.readline(1 << 20)
+        lines = [f.readline(1 << 16) for _ in range(5)]
+    return any((b";" in x and _DECIMAL_COMMA.search(x.strip()))
+               or len(_DECIMAL_COMMA.findall(x.strip())) >= 2 for x in lines)
 
 
 def required_columns(names) -> tuple[list[str], list[str]]:
@@ -138,11 +151,18 @@ def _check_field_counts(path, df):
     if _count_commas(path) - cut_commas == (df.shape[0] + 1) * (n_fields - 1):
         return df, warns
     end = Path(path).stat().st_size - (len(last) if dropped else 0)
+    _ragged(path, n_fields, end)
+    return df, warns
+
+
+def _ragged(path, n_fields: int, end: int) -> None:
+    """InputError naming the first line (in the first ``end`` bytes) with a wrong field count."""
     bad = _first_ragged_line(path, n_fields, end)
     if bad is not None:
+        hint = (", or written with decimal commas: export with points as the decimal mark"
+                if bad[1] > n_fields else "")
         raise InputError(f"{path}: line {bad[0]} has {bad[1]} fields, the header has {n_fields}; "
-                         "every row needs one value per column (the file may be damaged)")
-    return df, warns
+                         f"every row needs one value per column (the file may be damaged{hint})")
 
 
 def read_csv_channels(path) -> tuple[list[Channel], dict]:
@@ -157,12 +177,21 @@ def read_csv_channels(path) -> tuple[list[Channel], dict]:
         raise InputError(f"{path}: duplicate columns {', '.join(dup)}; every column name must be unique")
     req, missing = required_columns(names)
     if missing:
+        semi = [c.strip() for c in ",".join(names).split(";")]
+        if len(semi) > len(names) and not required_columns(semi)[1]:
+            decimal = _decimal_commas(path)
+            raise InputError(f"{path}: looks like a semicolon-separated file (columns separated "
+                             f"by ';'{', decimal commas' if decimal else ''}, as a European Excel "
+                             "export writes it); export with commas as separator and points as "
+                             "decimal marks (see docs/formats.md#canonical-csv)")
         raise InputError(f"{path}: missing required columns: {', '.join(missing)}; "
                          "see docs/formats.md#canonical-csv")
     try:
         # dtype inference is faster than dtype=float in pandas' C parser; non-float columns are
         # then converted (int) or diagnosed (object: a non-numeric cell)
         df = pd.read_csv(path, engine="c")
+        if not isinstance(df.index, pd.RangeIndex):  # rows with more fields than the header
+            _ragged(path, len(names), Path(path).stat().st_size)
         if df.shape[0] and any(dt.kind not in "fiu" for dt in df.dtypes):
             raise ValueError("non-numeric column")
     except pd.errors.ParserError as exc:

@@ -7,8 +7,9 @@ import warnings
 import numpy as np
 
 from tcpest.errors import TcpestError
-from tcpest.io.mcap_scan import scan
+from tcpest.io.mcap_scan import scan, scan_parts
 from tcpest.io.reader import read_log, sniff_format
+from tcpest.io.rosbag2 import bag_parts, part_summary
 
 MAX_GAPS_LISTED = 20
 
@@ -61,38 +62,54 @@ def log_summary(log) -> dict:
         "time_base": m.time_base, "units": m.units, "input_units": m.attrs.get("input_units"),
         "channels": m.channel_info.get("channels", {}),
         "warnings": list(m.warnings),
+        "sensor_check": list(m.sensor_check),
+        "window": m.window,
         "ranges": {k: [float(np.nanmin(v)), float(np.nanmax(v))] if np.isfinite(v).any() else None
                    for k, v in cols.items() if k != "t"},
     }
 
 
-def describe(path, boom=None, *, accel_units: str = "m/s^2", gyro_units: str = "rad/s") -> dict:
-    """Describe a CSV log or any MCAP file (IMU log or not) as a JSON-ready dict.
+def describe(path, boom=None, *, accel_units: str | None = None, gyro_units: str | None = None,
+             start=None, end=None) -> dict:
+    """Describe a CSV log, a rosbag2 folder or any MCAP file (IMU log or not) as a JSON-ready dict.
 
-    MCAP files always get the topic/schema/count listing; if they hold IMU data the sensor-log
-    summary is added (``log``), or ``log_error`` when it cannot be read. CSV errors raise.
+    MCAP files and rosbag2 folders always get the topic/schema/count listing (folders also their
+    parts: file, messages, time span); if they hold IMU data the sensor-log summary is added
+    (``log``), or ``log_error`` when it cannot be read. The sensor check reports, it never
+    refuses (``sensor_check="warn"``). CSV errors raise.
     """
     fmt = sniff_format(path)
-    out = {"file": str(path), "size_bytes": os.path.getsize(path), "container": fmt}
+    kw = dict(accel_units=accel_units, gyro_units=gyro_units, start=start, end=end,
+              sensor_check="warn")
+    out = {"file": str(path), "container": fmt,
+           "size_bytes": os.path.getsize(path) if fmt != "rosbag2" else None}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         if fmt == "csv":
-            log = read_log(path, boom, accel_units=accel_units, gyro_units=gyro_units)
+            log = read_log(path, boom, **kw)
             out["format"] = "csv"
             out["log"] = log_summary(log)
             out["warnings"] = list(log.meta.warnings)
             return out
-        res = scan(path)
+        if fmt == "rosbag2":
+            parts = bag_parts(path)
+            res, part_res = scan_parts(parts.files, name=path)
+            out["size_bytes"] = res.size
+            out["rosbag2"] = {"order": parts.order, "metadata": parts.metadata is not None,
+                              "parts": [part_summary(r) for r in part_res], "listed": parts.listed}
+            out["warnings"] = list(parts.warnings) + [m for r in part_res if (m := r.damage_message())]
+        else:
+            res = scan(path)
+            out["warnings"] = [res.damage_message()] if res.damage else []
         out["mcap"] = _mcap_summary(res)
-        out["warnings"] = [res.damage_message()] if res.damage else []
         imu_like = any(ch.message_encoding == "json" and ch.topic.startswith("/tcpest/imu/")
                        or (res.schemas.get(ch.schema_id) is not None
                            and res.schemas[ch.schema_id].name == "sensor_msgs/msg/Imu")
                        for ch in res.channels.values())
-        out["format"] = "mcap"
+        out["format"] = fmt
         if imu_like:
             try:
-                log = read_log(path, boom, accel_units=accel_units, gyro_units=gyro_units)
+                log = read_log(path, boom, **kw)
             except TcpestError as exc:
                 out["log_error"] = str(exc)
                 out["warnings"].append(f"not readable as a sensor log: {exc}")

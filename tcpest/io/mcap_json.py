@@ -44,13 +44,28 @@ def _schema(name: str, fields: list[str], batch: bool) -> bytes:
                        "required": ["t", *fields]}, separators=(",", ":")).encode()
 
 
-def _reprs(a: np.ndarray) -> list[str]:
+def number_texts(a: np.ndarray) -> list[str]:
     """Shortest round-trip decimals; NaN/inf -> null."""
     a = np.asarray(a, dtype=float)
     out = [repr(x) for x in a.tolist()]
     for i in np.flatnonzero(~np.isfinite(a)).tolist():
         out[i] = "null"
     return out
+
+
+def register_json_channel(writer, topic: str, schema_name: str, fields: list[str],
+                          batch: bool = False) -> int:
+    """Register a JSON channel (schema encoding jsonschema) on an ``mcap`` Writer; its id."""
+    sid = writer.register_schema(schema_name, "jsonschema", _schema(schema_name, fields, batch))
+    return writer.register_channel(topic, "json", sid)
+
+
+def sample_messages(t_texts: list[str], fields: dict) -> list[bytes]:
+    """One JSON sample message per row, ``{"t":..,"<field>":..}`` (``t_texts``: the times as
+    ``number_texts`` gives them, shared by the topics of one writer)."""
+    tmpl = "{" + ",".join(f'"{k}":%s' for k in ["t", *fields]) + "}"
+    cols = [t_texts] + [number_texts(v) for v in fields.values()]
+    return [(tmpl % r).encode() for r in zip(*cols)]
 
 
 def write_series(path, t, topics: dict, *, force: bool = False, metadata: dict | None = None,
@@ -82,21 +97,13 @@ def write_series(path, t, topics: dict, *, force: bool = False, metadata: dict |
     with atomic_path(path, force) as tmp, open(tmp, "wb") as f:
         w = Writer(f, compression=comp)
         w.start(profile="", library="tcpest")
-        chans = []
-        for topic, fields in topics.items():
-            names = list(fields)
-            default = "tcpest.Batch" if batch else "tcpest.Sample"
-            sname = (schema_names or {}).get(topic, default)
-            sid = w.register_schema(sname, "jsonschema", _schema(sname, names, batch))
-            cid = w.register_channel(topic, "json", sid)
-            chans.append((cid, names, fields))
+        default = "tcpest.Batch" if batch else "tcpest.Sample"
+        chans = [(register_json_channel(w, topic, (schema_names or {}).get(topic, default),
+                                        list(fields), batch), list(fields), fields)
+                 for topic, fields in topics.items()]
         if not batch:
-            tstr = _reprs(t)
-            rows = []
-            for cid, names, fields in chans:
-                tmpl = "{" + ",".join(f'"{k}":%s' for k in ["t", *names]) + "}"
-                cols = [tstr] + [_reprs(fields[k]) for k in names]
-                rows.append((cid, [(tmpl % r).encode() for r in zip(*cols)]))
+            tstr = number_texts(t)
+            rows = [(cid, sample_messages(tstr, fields)) for cid, _, fields in chans]
             add = w.add_message
             for i, lt in enumerate(ns.tolist()):
                 for cid, msgs in rows:
@@ -109,8 +116,8 @@ def write_series(path, t, topics: dict, *, force: bool = False, metadata: dict |
                 if b <= a:
                     continue
                 for cid, names, fields in chans:
-                    body = {"t": "[" + ",".join(_reprs(t[a:b])) + "]"}
-                    body.update({k: "[" + ",".join(_reprs(fields[k][a:b])) + "]" for k in names})
+                    body = {"t": "[" + ",".join(number_texts(t[a:b])) + "]"}
+                    body.update({k: "[" + ",".join(number_texts(fields[k][a:b])) + "]" for k in names})
                     msg = "{" + ",".join(f'"{k}":{v}' for k, v in body.items()) + "}"
                     w.add_message(cid, int(ns[a]), msg.encode(), int(ns[a]))
         if metadata:
@@ -329,20 +336,25 @@ def read_json_channels(path):
     return json_channels(path, res, sink) + (res,)
 
 
-def json_channels(path, res, sink):
-    """Time-base channels from a finished scan with a :class:`Collector`; (channels, warnings)."""
+def json_channels(path, res, sink, optional_only: bool = False):
+    """Time-base channels from a finished scan with a :class:`Collector`; (channels, warnings).
+
+    ``optional_only``: only the truth and extra channels (beside the Imu topics of a ROS 2 file).
+    """
     by_topic: dict[str, dict] = {}
     for cid, ch in res.channels.items():
         if want_log(ch, None) and cid in sink.parts:
+            if optional_only and ch.topic not in (TRUTH_TOPIC, EXTRA_TOPIC):
+                continue
             r = sink.result(cid)
             if r:
                 by_topic.setdefault(ch.topic, r)
     segs = sorted(int(m.group(1)) for tp in by_topic if (m := _SEG.match(tp)))
-    if not segs:
+    if not segs and not optional_only:
         present = ", ".join(sorted(c.topic for c in res.channels.values())) or "none"
         raise InputError(f"{path}: no tcpest IMU messages (topics present: {present}); "
                          "expected /tcpest/imu/seg1.. (see docs/formats.md#tcpest-json-mcap)")
-    missing = [f"/tcpest/imu/seg{i}" for i in range(1, segs[-1] + 1) if i not in segs]
+    missing = [f"/tcpest/imu/seg{i}" for i in range(1, segs[-1] + 1) if i not in segs] if segs else []
     if missing:
         raise InputError(f"{path}: missing IMU topics {', '.join(missing)}; segment IMUs must be "
                          "numbered 1..N without holes")

@@ -4,13 +4,15 @@ Decoding is vectorised: the Imu message has a fixed layout except for ``header.f
 for every message the string length is read, the offset of the 8-byte aligned double block
 computed, and stamp, angular_velocity and linear_acceleration gathered with numpy. The boom
 file's ``[[imu]]`` entries map topics to roles and message axes to (xi, zeta, omega).
-``write_ros2_imu`` (tests and benchmarks only) encodes the same layout.
+``write_ros2_imu`` writes a SensorLog in the same layout (``tcpest convert --to ros2``), with the
+inverse of that mapping.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from tcpest.errors import ConfigError, InputError
+from tcpest.errors import ConfigError, InputError, UsageError
+from tcpest.io import mcap_json
 from tcpest.io.atomic import atomic_path
 from tcpest.io.mcap_scan import gather, scan
 from tcpest.io.timebase import Channel
@@ -47,7 +49,7 @@ float64 z
 _AX = {"x": 0, "y": 1, "z": 2}
 # offsets inside the 8-aligned double block (after header): orientation 0, its covariance 32,
 # angular_velocity 104, covariance 128, linear_acceleration 200, covariance 224, end 296
-_GYRO, _ACC, _BLOCK_END = 104, 200, 296
+_GYRO, _GYRO_COV, _ACC, _BLOCK_END = 104, 128, 200, 296
 
 
 def _axis(spec: str) -> tuple[int, float]:
@@ -89,14 +91,20 @@ class ImuSink:
             nsec = gather(arr, s, 8, bo + "u4").astype(np.int64)
             gyro = _vec(arr, s + block + _GYRO, bo)
             acc = _vec(arr, s + block + _ACC, bo)
-            self.parts.setdefault(cid, []).append((sec * 1_000_000_000 + nsec, gyro, acc))
+            cov0 = gather(arr, s + block, _GYRO_COV, bo + "f8")
+            self.parts.setdefault(cid, []).append((sec * 1_000_000_000 + nsec, gyro, acc, cov0))
         self.bad += int((~ok).sum() + (ok & (enc > 1)).sum())
 
     def result(self, cid):
+        """(stamp_ns (m,), angular_velocity (m, 3), linear_acceleration (m, 3))."""
+        return self.result_cov(cid)[:3]
+
+    def result_cov(self, cid):
+        """As :meth:`result`, plus angular_velocity_covariance[0] (m,) (-1: no gyro estimate)."""
         parts = self.parts.get(cid)
         if not parts:
-            return np.empty(0, np.int64), np.empty((0, 3)), np.empty((0, 3))
-        return tuple(np.concatenate([p[k] for p in parts]) for k in range(3))
+            return np.empty(0, np.int64), np.empty((0, 3)), np.empty((0, 3)), np.empty(0)
+        return tuple(np.concatenate([p[k] for p in parts]) for k in range(4))
 
 
 def _vec(arr, offs, bo):
@@ -157,13 +165,16 @@ def ros2_channels(path, res, sink, boom):
             sc = res.schemas.get(ch.schema_id)
             raise InputError(f"{path}: topic {topic} carries {sc.name if sc else 'schemaless'} "
                              f"({ch.message_encoding}), expected {IMU_SCHEMA} (cdr)")
-        stamps, gyro, acc = (np.concatenate(x) for x in zip(*(sink.result(c) for c in present[topic])))
+        stamps, gyro, acc, cov0 = (np.concatenate(x) for x in
+                                   zip(*(sink.result_cov(c) for c in present[topic])))
         ix, sx = _axis(spec.xi)
         iz, sz = _axis(spec.zeta)
         iw, sw = _axis(spec.omega)
         prefix = "tcp_" if spec.role == "tcp" else f"imu{spec.segment}_"
-        cols = {prefix + "f_xi": sx * acc[:, ix], prefix + "f_zeta": sz * acc[:, iz],
-                prefix + "omega": sw * gyro[:, iw]}
+        cols = {prefix + "f_xi": sx * acc[:, ix], prefix + "f_zeta": sz * acc[:, iz]}
+        # a TCP IMU whose every message says "no angular velocity" (covariance[0] = -1) has no gyro
+        if not (spec.role == "tcp" and cov0.size and np.all(cov0 == -1.0)):
+            cols[prefix + "omega"] = sw * gyro[:, iw]
         chans.append(Channel(spec.role, stamps * 1e-9, cols, True))
     chans.sort(key=lambda c: (c.name == "tcp", c.name))
     chans.sort(key=lambda c: c.name != "seg1")
@@ -171,8 +182,11 @@ def ros2_channels(path, res, sink, boom):
     return chans, warns
 
 
-def encode_imu(stamp_ns: np.ndarray, gyro: np.ndarray, acc: np.ndarray, frame_id: str = "") -> list[bytes]:
-    """CDR (little endian) payloads of sensor_msgs/msg/Imu; orientation unknown (cov[0] = -1)."""
+def encode_imu(stamp_ns: np.ndarray, gyro: np.ndarray, acc: np.ndarray, frame_id: str = "",
+               has_gyro: bool = True) -> list[bytes]:
+    """CDR (little endian) payloads of sensor_msgs/msg/Imu; orientation unknown (its
+    covariance[0] = -1, the ROS convention for "no estimate"), likewise the angular velocity
+    when ``has_gyro`` is False."""
     stamp_ns = np.asarray(stamp_ns, dtype=np.int64)
     n = stamp_ns.shape[0]
     fid = frame_id.encode() + b"\0"
@@ -191,6 +205,8 @@ def encode_imu(stamp_ns: np.ndarray, gyro: np.ndarray, acc: np.ndarray, frame_id
     dbl[:, 3] = 1.0  # orientation w
     dbl[:, 4] = -1.0  # orientation_covariance[0] = -1: no orientation estimate
     dbl[:, 13:16] = gyro
+    if not has_gyro:
+        dbl[:, _GYRO_COV // 8] = -1.0
     dbl[:, 25:28] = acc
     out[:, block:] = dbl.view(np.uint8).reshape(n, _BLOCK_END)
     raw = out.tobytes()
@@ -198,26 +214,37 @@ def encode_imu(stamp_ns: np.ndarray, gyro: np.ndarray, acc: np.ndarray, frame_id
 
 
 def write_ros2_imu(path, log, boom, *, force: bool = False, compression: str = "zstd",
-                   stamp_offset_ns: int = 0):
-    """Write a SensorLog as a rosbag2-style ROS 2 MCAP of sensor_msgs/msg/Imu (tests/benchmarks).
+                   stamp_offset_ns: int = 0, with_truth: bool = False, notes: list | None = None):
+    """Write a SensorLog as a rosbag2-style ROS 2 MCAP of sensor_msgs/msg/Imu; returns the path.
 
-    One topic per boom [[imu]] entry; the axes not used by the mapping are zero; stamps are
-    round(t * 1e9) + stamp_offset_ns; log_time = stamp.
+    One topic per boom ``[[imu]]`` entry with a topic; each IMU's (xi, zeta, omega) go to the
+    message axes of its mapping with their signs (the inverse of the reader's mapping), the other
+    axes are zero; a TCP IMU without gyro has angular_velocity_covariance[0] = -1. header.stamp =
+    log_time = publish_time = round(t * 1e9) + ``stamp_offset_ns``. Truth and extra columns have
+    no place in an Imu message: they are left out with a warning, or, with ``with_truth``, written
+    as the JSON channels ``/tcpest/truth`` and ``/tcpest/extra`` of the tcpest JSON convention.
+    Atomic; ``force`` replaces an existing file. UsageError for time stamps before 0 s. The
+    warnings are appended to ``notes`` (a list) when given.
     """
     from mcap.writer import CompressionType, Writer
+
     boom.check_segments(log.n_segments, f"log {log.meta.source}")
+    check_boom_topics(boom)
+    t = np.asarray(log.t, float)
+    if t.size and not (np.all(np.isfinite(t)) and t.min() >= 0 and t.max() < 2 ** 31):
+        raise UsageError(f"{path}: ROS 2 header stamps need times from 0 to 2^31 s (the log spans "
+                         f"{np.nanmin(t):g} .. {np.nanmax(t):g} s); shift the time base or write CSV")
     comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
             "none": CompressionType.NONE}[compression]
-    ns = np.round(log.t * 1e9).astype(np.int64) + int(stamp_offset_ns)
-    topics = []
+    ns = np.round(t * 1e9).astype(np.int64) + int(stamp_offset_ns)
+    warns, topics = [], []
     for spec in boom.imus:
         if not spec.topic:
             continue
         if spec.role == "tcp":
             if not log.has_tcp:
                 continue
-            fx, fz = log.tcp_f_xi, log.tcp_f_zeta
-            w = log.tcp_omega if log.tcp_omega is not None else np.zeros(log.n_samples)
+            fx, fz, w = log.tcp_f_xi, log.tcp_f_zeta, log.tcp_omega
         else:
             i = spec.segment - 1
             fx, fz, w = log.f_xi[:, i], log.f_zeta[:, i], log.omega[:, i]
@@ -227,8 +254,21 @@ def write_ros2_imu(path, log, boom, *, force: bool = False, compression: str = "
         iz, sz = _axis(spec.zeta)
         iw, sw = _axis(spec.omega)
         acc[:, ix], acc[:, iz] = sx * fx, sz * fz
-        gyro[:, iw] = sw * w
-        topics.append((spec.topic, encode_imu(ns, gyro, acc, frame_id=f"{spec.role}_imu")))
+        if w is not None:
+            gyro[:, iw] = sw * w
+        topics.append((spec.topic, encode_imu(ns, gyro, acc, frame_id=f"{spec.role}_imu",
+                                              has_gyro=w is not None)))
+    if log.has_tcp and boom.imu_for_role("tcp") is None:
+        warns.append(f"{path}: the TCP IMU is not written: {boom.source} has no [[imu]] entry "
+                     "with role tcp and a topic")
+    json_topics, names = mcap_json.log_topics(log)
+    json_topics = {k: v for k, v in json_topics.items() if not k.startswith("/tcpest/imu/")}
+    dropped = sorted({*log.truth, *log.extra})
+    if dropped and not with_truth:
+        warns.append(f"{path}: {len(dropped)} truth/extra column(s) not written "
+                     f"({', '.join(dropped[:6])}{', ...' if len(dropped) > 6 else ''}): "
+                     "sensor_msgs/msg/Imu has no place for them; --with-truth adds them as JSON "
+                     "channels /tcpest/truth and /tcpest/extra")
     with atomic_path(path, force) as tmp, open(tmp, "wb") as f:
         w = Writer(f, compression=comp)
         w.start(profile="ros2", library="tcpest write_ros2_imu (rosbag2 layout)")
@@ -237,9 +277,16 @@ def write_ros2_imu(path, log, boom, *, force: bool = False, compression: str = "
         for topic, msgs in topics:
             cids.append((w.register_channel(topic, "cdr", sid,
                                             {"offered_qos_profiles": ""}), msgs))
+        if with_truth and json_topics:
+            tstr = mcap_json.number_texts(t)
+            for topic, fields in json_topics.items():
+                cids.append((mcap_json.register_json_channel(w, topic, names[topic], list(fields)),
+                             mcap_json.sample_messages(tstr, fields)))
         add = w.add_message
         for k, lt in enumerate(ns.tolist()):
             for cid, msgs in cids:
                 add(cid, lt, msgs[k], lt, sequence=k)
         w.finish()
+    if notes is not None:
+        notes += warns
     return path

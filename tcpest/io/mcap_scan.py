@@ -349,6 +349,53 @@ def scan(path, sink=None, want=None) -> ScanResult:
     return _Scanner(path, sink, want).run()
 
 
+def scan_parts(paths, sink=None, want=None, name=None) -> tuple[ScanResult, list[ScanResult]]:
+    """Scan several MCAP files (the parts of one recording, in order) as one.
+
+    Channels with the same topic, encodings and schema name get one id across the parts (so the
+    sink sees one channel whose messages arrive part after part); schema ids likewise. Returns
+    (merged result, per-part results); damage stays in the per-part results.
+    """
+    chan_ids, schema_ids = {}, {}
+    merged = ScanResult(path=str(name if name is not None else paths[0]), size=0, footer=True)
+    parts = []
+    for path in paths:
+        local = {}
+
+        def want_part(ch, sc, _local=local):
+            key = (ch.topic, ch.message_encoding, sc.name if sc else None, sc.encoding if sc else None)
+            gid = chan_ids.setdefault(key, len(chan_ids) + 1)
+            sid = schema_ids.setdefault(key[2:], len(schema_ids) + 1) if sc else 0
+            _local[ch.id] = gid
+            merged.channels.setdefault(gid, ChannelInfo(gid, sid, ch.topic, ch.message_encoding,
+                                                        ch.metadata))
+            if sc is not None:
+                merged.schemas.setdefault(sid, SchemaInfo(sid, sc.name, sc.encoding, sc.data))
+            return want is not None and want(merged.channels[gid], merged.schemas.get(sid))
+
+        def sink_part(buf, cid, *rest, _local=local):
+            sink(buf, _local[cid], *rest)
+
+        res = scan(path, sink_part if sink is not None else None, want_part)
+        for cid, n in res.counts.items():
+            gid = local[cid]
+            merged.counts[gid] = merged.counts.get(gid, 0) + n
+            tr = res.time_range.get(cid)
+            if tr:
+                old = merged.time_range.get(gid)
+                merged.time_range[gid] = tr if old is None else [min(old[0], tr[0]), max(old[1], tr[1])]
+        merged.size += res.size
+        merged.profile = merged.profile or res.profile
+        merged.library = merged.library or res.library
+        merged.attachments += res.attachments
+        merged.metadata += res.metadata
+        merged.chunks += res.chunks
+        merged.compressions |= res.compressions
+        merged.footer = merged.footer and res.footer
+        parts.append(res)
+    return merged, parts
+
+
 def gather(arr, starts, offset: int, dtype: str) -> np.ndarray:
     """Vectorised read of one fixed-offset field (``dtype``, e.g. '<f8') at every start.
 

@@ -9,7 +9,8 @@ import numpy as np
 from tcpest.errors import InputError, UsageError
 from tcpest.io import csvlog, mcap_json, mcap_ros2
 from tcpest.io.checks import convert_columns, plausibility, unit_factors
-from tcpest.io.mcap_scan import MAGIC, scan
+from tcpest.io.mcap_scan import MAGIC, scan, scan_parts
+from tcpest.io.rosbag2 import bag_parts, is_bag_dir, part_summary
 from tcpest.io.timebase import assemble
 from tcpest.log import TRUTH_PREFIX, LogMeta, SensorLog, imu_columns, segment_count
 
@@ -18,13 +19,20 @@ class IngestWarning(UserWarning):
     """A problem with a log that did not stop it from being read (also in meta.warnings)."""
 
 
+LOG_SUFFIXES = (".csv", ".mcap")
+SENSOR_CHECK = ("error", "warn")
+
+
 def sniff_format(path) -> str:
-    """'mcap' or 'csv' by content; InputError for missing, empty or unrecognised files."""
+    """'mcap', 'csv' or 'rosbag2' (a folder) by content; InputError for missing, empty or
+    unrecognised files and folders that hold no rosbag2 recording."""
     p = Path(path)
     if not p.exists():
         raise InputError(f"{p}: file not found; check the path")
     if p.is_dir():
-        raise InputError(f"{p}: is a directory, not a log file; pass a CSV or MCAP file")
+        if is_bag_dir(p):
+            return "rosbag2"
+        bag_parts(p)  # names a sqlite3 bag, else "is a directory, not a log file ..."
     with open(p, "rb") as f:
         head = f.read(4096)
     if not head:
@@ -50,18 +58,59 @@ def _emit(meta: LogMeta, start: int = 0):
         warnings.warn(w, IngestWarning, stacklevel=3)
 
 
-def read_log(path, boom=None, *, accel_units: str = "m/s^2", gyro_units: str = "rad/s") -> SensorLog:
-    """Read a CSV, tcpest JSON MCAP or ROS 2 Imu MCAP log into a SensorLog on one time base.
+def is_log_path(path) -> bool:
+    """Whether ``path`` is something :func:`read_log` takes: a *.csv / *.mcap file or a rosbag2
+    folder (``tcpest batch`` discovery)."""
+    p = Path(path)
+    return (p.is_file() and p.suffix.lower() in LOG_SUFFIXES) or is_bag_dir(p)
+
+
+def find_logs(folder) -> list[Path]:
+    """The logs under ``folder``, recursively, sorted: *.csv and *.mcap files, and rosbag2
+    folders as one log each (their MCAP parts are not listed on their own)."""
+    out = []
+
+    def walk(d: Path):
+        for f in sorted(d.iterdir()):
+            if f.is_dir():
+                if is_bag_dir(f):
+                    out.append(f)
+                else:
+                    walk(f)
+            elif f.is_file() and f.suffix.lower() in LOG_SUFFIXES:
+                out.append(f)
+
+    root = Path(folder)
+    if is_bag_dir(root):
+        return [root]
+    walk(root)
+    return sorted(out)
+
+
+def read_log(path, boom=None, *, accel_units: str | None = None, gyro_units: str | None = None,
+             start=None, end=None, sensor_check: str = "error") -> SensorLog:
+    """Read a CSV, tcpest JSON MCAP, ROS 2 Imu MCAP or rosbag2 folder into one SensorLog.
 
     ``boom`` maps ROS 2 topics and axes (default: the shipped default boom); when given, its
-    segment count must match the log. Units are converted on ingest; plausibility checks raise
-    InputError for data that cannot be meant and warn otherwise (warnings.warn + meta.warnings).
+    segment count must match the log. ``accel_units`` ("m/s^2", "g") and ``gyro_units``
+    ("rad/s", "deg/s") as recorded, None when not stated: stated units are used as they are
+    (data that disagree give a warning), unstated ones are judged by the checks
+    (docs/formats.md#units-and-plausibility-checks). ``start``/``end``: a time window in log
+    seconds, ``start <= t < end`` (``"+S"``: S seconds after the first sample), see
+    :meth:`SensorLog.window`. Clear sensor-configuration findings raise InputError unless
+    ``sensor_check="warn"`` (docs/sensor-check.md); warnings go to warnings.warn and
+    meta.warnings, the per-IMU results to meta.sensor_check.
     """
     from tcpest.boom import load_boom
     unit_factors(accel_units, gyro_units)
+    if sensor_check not in SENSOR_CHECK:
+        raise UsageError(f"unknown sensor_check {sensor_check!r}; use one of {', '.join(SENSOR_CHECK)}")
     fmt = sniff_format(path)
     meta = LogMeta(source=str(path), units={"f": "m/s^2", "omega": "rad/s", "t": "s"})
     meta.attrs["input_units"] = {"accel": accel_units, "gyro": gyro_units}
+    #: the keywords this log was read with (a report that re-reads the log passes them again)
+    meta.attrs["read_options"] = {"accel_units": accel_units, "gyro_units": gyro_units,
+                                  "start": start, "end": end, "sensor_check": sensor_check}
     if fmt == "csv":
         chans, info = csvlog.read_csv_channels(path)
         meta.format = "csv"
@@ -70,7 +119,7 @@ def read_log(path, boom=None, *, accel_units: str = "m/s^2", gyro_units: str = "
         strict = True
     else:
         the_boom = boom if boom is not None else load_boom(None)
-        chans, res, warns = _read_mcap(path, the_boom, meta)
+        chans, res, warns = _read_mcap(path, the_boom, meta, bag=fmt == "rosbag2")
         meta.warnings += warns
         strict = False
     for c in chans:
@@ -79,8 +128,12 @@ def read_log(path, boom=None, *, accel_units: str = "m/s^2", gyro_units: str = "
     log = _to_log(t, cols, meta)
     if boom is not None:
         boom.check_segments(log.n_segments, f"log {path}")
-    meta.warnings += plausibility(log, accel_units, gyro_units)
-    _emit(meta)
+    if start is not None or end is not None:
+        log = log.window(start, end)
+    try:
+        log.meta.warnings += plausibility(log, accel_units, gyro_units, sensor_check=sensor_check)
+    finally:
+        _emit(log.meta)
     return log
 
 
@@ -103,8 +156,9 @@ def _to_log(t, cols: dict, meta: LogMeta) -> SensorLog:
                      tcp_omega=cols.get("tcp_omega"), truth=truth, extra=extra, meta=meta)
 
 
-def _read_mcap(path, boom, meta):
-    """One linear scan feeding both the JSON and the ROS 2 collectors; picks the flavour."""
+def _read_mcap(path, boom, meta, bag: bool = False):
+    """One linear scan (per part of a rosbag2 folder) feeding both the JSON and the ROS 2
+    collectors; picks the flavour."""
     jsink, rsink = mcap_json.Collector(str(path)), mcap_ros2.ImuSink()
     topics = {s.topic for s in boom.imus if s.topic}
     route = {}
@@ -118,28 +172,42 @@ def _read_mcap(path, boom, meta):
             return False
         return True
 
-    res = scan(path, lambda buf, cid, *a: route[cid](buf, cid, *a), want)
+    sink = lambda buf, cid, *a: route[cid](buf, cid, *a)  # noqa: E731
+    warns = []
+    if bag:
+        parts = bag_parts(path)
+        warns += parts.warnings
+        res, part_res = scan_parts(parts.files, sink, want, name=path)
+        meta.channel_info["rosbag2"] = {
+            "order": parts.order, "listed": parts.listed,
+            "parts": [part_summary(r) for r in part_res]}
+        damage = "; ".join(m for r in part_res if (m := r.damage_message()))
+        complete = not damage
+    else:
+        res = scan(path, sink, want)
+        damage, complete = res.damage_message(), res.damage is None
     meta.channel_info["mcap"] = {"profile": res.profile, "library": res.library,
-                                 "messages": res.n_messages, "complete": res.damage is None}
-    damage = res.damage_message()
+                                 "messages": res.n_messages, "complete": complete}
     if damage:
-        meta.warnings.append(damage)
+        warns.append(damage)
     if mcap_json.is_tcpest_json(res):
         meta.format = "mcap-json"
-        chans, warns = mcap_json.json_channels(path, res, jsink)
+        chans, w = mcap_json.json_channels(path, res, jsink)
         meta.channel_info["roles"] = {c.name: mcap_json.IMU_TOPIC.format(role=c.name)
                                       for c in chans if c.required}
     elif any(mcap_ros2.is_ros2_imu(ch, res.schemas.get(ch.schema_id)) for ch in res.channels.values()):
-        meta.format = "mcap-ros2"
-        chans, warns = mcap_ros2.ros2_channels(path, res, rsink, boom)
+        meta.format = "rosbag2" if bag else "mcap-ros2"
+        chans, w = mcap_ros2.ros2_channels(path, res, rsink, boom)
+        chans += mcap_json.json_channels(path, res, jsink, optional_only=True)[0]
         meta.channel_info["roles"] = {c.name: s.topic for c in chans
                                       for s in boom.imus if s.role == c.name}
     else:
         present = ", ".join(sorted({c.topic for c in res.channels.values()})) or "none"
         what = f" ({damage})" if damage else ""
-        raise InputError(f"{path}: no IMU data in this MCAP{what}: no /tcpest/imu/* JSON or "
-                         f"sensor_msgs/msg/Imu topics (topics present: {present}); use "
-                         "`tcpest info` to list its contents")
+        raise InputError(f"{path}: no IMU data in this {'rosbag2 folder' if bag else 'MCAP'}"
+                         f"{what}: no /tcpest/imu/* JSON or sensor_msgs/msg/Imu topics (topics "
+                         f"present: {present}); use `tcpest info` to list its contents")
+    warns += w
     empty = [c.name for c in chans if c.required and c.t.shape[0] == 0]
     if empty:
         what = f" ({damage})" if damage else ""
@@ -147,12 +215,33 @@ def _read_mcap(path, boom, meta):
     return chans, res, warns
 
 
-def write_log(log: SensorLog, path, *, force: bool = False, batch_seconds: float | None = None):
-    """Write by extension: ``.csv`` canonical CSV, ``.mcap`` tcpest JSON MCAP. Atomic."""
+WRITE_FORMATS = {".csv": "csv", ".mcap": "json"}
+
+
+def write_log(log: SensorLog, path, *, force: bool = False, batch_seconds: float | None = None,
+              to: str | None = None, boom=None, with_truth: bool = False):
+    """Write a log atomically; returns the path. The writer's warnings go to warnings.warn.
+
+    ``to``: "csv" (canonical CSV), "json" (tcpest JSON MCAP) or "ros2" (ROS 2
+    ``sensor_msgs/msg/Imu`` MCAP with the topics and axes of ``boom``'s ``[[imu]]`` entries,
+    default: the shipped boom; ``with_truth`` adds truth and extra columns as JSON channels);
+    default by extension: ``.csv`` -> csv, ``.mcap`` -> json.
+    """
     suffix = Path(path).suffix.lower()
-    if suffix == ".csv":
-        return csvlog.write_csv(log, path, force=force)
-    if suffix == ".mcap":
-        return mcap_json.write_json_log(log, path, force=force, batch_seconds=batch_seconds)
-    raise UsageError(f"{path}: unknown output format {suffix or '(no extension)'!r}; "
-                     "use .csv (canonical CSV) or .mcap (tcpest JSON MCAP)")
+    to = to or WRITE_FORMATS.get(suffix)
+    if to is None or (to == "csv") != (suffix == ".csv") or (to in ("json", "ros2")) != (suffix == ".mcap"):
+        raise UsageError(f"{path}: unknown output format {suffix or '(no extension)'!r}"
+                         + (f" for {to}" if to else "") + "; use .csv (canonical CSV) or .mcap "
+                         "(tcpest JSON MCAP, or ROS 2 MCAP with --to ros2)")
+    warns = []
+    if to == "csv":
+        csvlog.write_csv(log, path, force=force)
+    elif to == "json":
+        mcap_json.write_json_log(log, path, force=force, batch_seconds=batch_seconds)
+    else:
+        from tcpest.boom import load_boom
+        mcap_ros2.write_ros2_imu(path, log, boom if boom is not None else load_boom(None),
+                                 force=force, with_truth=with_truth, notes=warns)
+    for w in warns:
+        warnings.warn(w, IngestWarning, stacklevel=2)
+    return path

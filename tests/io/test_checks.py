@@ -38,10 +38,21 @@ def test_g_units_are_detected_and_converted(tmp_path):
 
 
 def test_g_option_on_data_already_in_m_s2(tmp_path):
+    """Stated units are used as stated; data that disagree give a warning, not a refusal."""
     p = tmp_path / "m.csv"
     write_log(make_log(n=100), p)
-    with pytest.raises(InputError, match="already in m/s\\^2.*drop --accel-units g"):
-        read_log(p, accel_units="g")
+    with pytest.warns(IngestWarning, match="look like m/s\\^2 already.*converted from g as stated"):
+        log = read_log(p, accel_units="g")
+    assert log.f_zeta.mean() > 50  # converted as asked
+    assert not any("IMU seg" in w and "median |f|" in w for w in log.meta.warnings)  # said once
+
+
+def test_m_s2_stated_on_g_data_warns(tmp_path):
+    log = make_log(n=300)
+    p = tmp_path / "g.csv"
+    write_log(_scaled(log, ka=1 / G), p)
+    with pytest.warns(IngestWarning, match="look like g units.*read as m/s\\^2 as stated"):
+        read_log(p, accel_units="m/s^2")
 
 
 def test_deg_per_s_is_detected_and_converted(tmp_path):
@@ -75,33 +86,15 @@ def test_unknown_unit_names():
         read_log("does-not-matter.csv", gyro_units="rpm")
 
 
-def test_deg_per_s_at_ordinary_boom_rates_is_caught_by_consistency(tmp_path):
-    """Gyros in deg/s at a boom's ordinary rates (|omega| well below the magnitude limit) are
-    recognised because they run 57.3x faster than the accelerometer inclination; the reverse
-    mistake (--gyro-units deg/s on rad/s data) too. Logs without enough motion give no verdict."""
-    import numpy as np
-    from io_fixtures import make_log
+def test_unit_evidence_is_the_median_gain_of_the_imus():
+    from tcpest.io.checks import unit_evidence
+    from tcpest.io.sensor_check import ImuCheck
 
-    from tcpest.errors import InputError
-    from tcpest.io import read_log, write_log
-    from tcpest.io.checks import gyro_scale
-    log = make_log(n=3000, noise=0.005)
-    assert gyro_scale(log) == pytest.approx(1.0, rel=0.1)
-    assert np.percentile(np.abs(log.omega), 99) * 180 / np.pi < 10.0  # below the magnitude check
-    p = tmp_path / "rad.csv"
-    write_log(log, p)
-    read_log(p)  # fine in rad/s
-    with pytest.raises(InputError, match="drop --gyro-units deg/s"):
-        read_log(p, gyro_units="deg/s")
-    log.omega = log.omega * 180 / np.pi
-    q = tmp_path / "deg.csv"
-    write_log(log, q)
-    with pytest.raises(InputError, match="gyro rates look like deg/s.*pass --gyro-units deg/s"):
-        read_log(q)
-    back = read_log(q, gyro_units="deg/s")
-    assert gyro_scale(back) == pytest.approx(1.0, rel=0.1)
-    static = make_log(n=3000, noise=0.005)
-    static.omega[:] = 0.0
-    static.f_xi[:] = static.f_xi[0]
-    static.f_zeta[:] = static.f_zeta[0]
-    assert gyro_scale(static) is None
+    def c(gain, verdict="ok", finding=None):
+        return ImuCheck("seg1", [], verdict=verdict, finding=finding, gain=gain)
+    assert unit_evidence([]) is None and unit_evidence([c(None)]) is None
+    assert unit_evidence([c(1.1), c(0.7), c(2.0)]) == "ok"
+    assert unit_evidence([c(70, "error", "deg/s"), c(60, "warning", "deg/s"), c(1.0)]) == "deg/s"
+    assert unit_evidence([c(70, "warning", "deg/s"), c(60, "warning", "deg/s")]) == "deg/s?"
+    assert unit_evidence([c(0.01, "error", "rad/s"), c(0.02, "error", "rad/s")]) == "rad/s"
+    assert unit_evidence([c(5.0, "warning", "deg/s")]) == "deg/s?"

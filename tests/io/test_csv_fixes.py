@@ -27,10 +27,10 @@ def _fields(line):
     return line.count(",") + 1
 
 
-def _read_quiet(path):
+def _read_quiet(path, **kw):
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always")
-        log = read_log(path)
+        log = read_log(path, **kw)
     return log, [str(w.message) for w in rec if issubclass(w.category, IngestWarning)]
 
 
@@ -186,6 +186,9 @@ def _rescaled(tmp_path, factor, name, n=300):
     write_log(make_log(n=n), p)
     df = pd.read_csv(p)
     df["t"] = df["t"] * factor
+    for c in df.columns:  # the same motion, slower: rates in rad/s of the new time base
+        if c.endswith("_omega"):
+            df[c] = df[c] / factor
     out = tmp_path / name
     df.to_csv(out, index=False)
     return out
@@ -214,7 +217,7 @@ def test_cli_run_t_in_ms_names_the_time_column_not_a_filter(tmp_path, capsys):
 @pytest.mark.parametrize("fs", [3.0, 1e5, 1e6])
 def test_other_implausible_rates_warn_naming_the_rate(tmp_path, fs):
     p = _rescaled(tmp_path, 100.0 / fs, "odd.csv")
-    back, warns = _read_quiet(p)
+    back, warns = _read_quiet(p, gyro_units="rad/s")  # 100 kHz: p99 |omega| 67 rad/s, as stated
     assert back.dt == pytest.approx(1 / fs)
     hits = [w for w in warns if "implausible for boom IMUs" in w]
     assert len(hits) == 1 and hits[0].startswith(f"{p}: sample rate {fs:.3g} Hz")

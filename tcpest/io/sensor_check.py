@@ -1,0 +1,354 @@
+"""Per-IMU sensor-configuration check: each gyro against the rate of its own accelerometer
+inclination (docs/sensor-check.md).
+
+Physics. The accelerometer inclination of eq. (25), theta_a = atan2(f_xi, f_zeta), is the
+segment inclination plus the tilt of the apparent gravity, theta_a = theta + beta with
+beta = atan2(a_x, g + a_y) ~ a_x / g (a_x: horizontal acceleration of the IMU). The gyro measures
+d theta / dt. At frequency f a horizontal motion X of the IMU adds (2 pi f)^2 X / g to theta_a,
+so the transfer function H(f) from omega to d theta_a / dt is
+
+    H(f) = G (1 + c(f)),   c(f) = -(2 pi f)^2 X(f) / (g Theta(f))   (a lever arm R = X / Theta)
+
+with G = 1 for a correctly configured IMU, 1/57.3 for a gyro in deg/s read as rad/s, -1 for a
+flipped gyro sign, a flipped xi or zeta axis, or xi/zeta swapped. Two bands are used:
+
+- *joint moves* (below ``F_MOVES`` = 0.1 Hz): c is small for any boom (|c| < 0.4 for a lever
+  arm of 10 m), so gain and sign are measured directly by a band-limited regression.
+- *vibration* (``F_VIB`` = 0.15 .. 1.5 Hz, pumping and the boom's modes): c is anything from
+  -5 to +100 on the outer segments, so only the order of magnitude (deg/s) is judged there,
+  by the largest coherent |H| scaled by 1 / (1 + (f / 0.3 Hz)^2); and the sign of the first
+  segment, which turns about a joint fixed to the machine (c >= 0 while it points upwards).
+
+Thresholds and their measured margins: docs/sensor-check.md#thresholds-and-margins.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from tcpest.conventions import G
+from tcpest.jsonsafe import json_safe
+
+F_MOVES = 0.1  # Hz, upper edge of the joint-move band
+F_VIB = (0.15, 1.5)  # Hz, vibration band
+F_SCALE = 0.3  # Hz, |H| is scaled by 1 / (1 + (f / F_SCALE)^2) in the vibration band
+F_SIGN1 = 0.45  # Hz, seg1 sign: coherent bins up to this frequency
+FS_WORK = 20.0  # Hz, the check works on block means at about this rate
+SEG_S = 10.0  # s, Welch segment length (0.1 Hz resolution)
+MIN_AVERAGES = 8  # Welch segments needed before coherence means anything
+COHERENT = 0.9  # coherence^2 of a bin that counts
+NO_COHERENCE = 0.5  # below this in every vibration bin: the gyro does not see the same motion
+MOVES_R = 0.9  # correlation needed in the joint-move band
+MOVES_SNR = 4.0  # band-limited signal std / white-noise std needed in the joint-move band
+MOVES_EDGE_S = 10.0  # s dropped at both ends of a piece (filter transients, about 1 / F_MOVES)
+MOVES_MIN_S = 20.0  # s of data needed in the joint-move band after the edges
+ACTIVE_SNR = 10.0  # vibration-band std / white-noise std of "the sensor sees motion"
+MAX_SECONDS = 600.0  # s analysed (the most active stretch of a longer log)
+NOISE_SAMPLES = 20000  # rows used for the white-noise estimates
+DEG = 180.0 / math.pi
+
+# verdict thresholds on the gain k = omega / (d theta_a / dt) (1: rad/s, 57.3: deg/s read as rad/s)
+K_DEG_ERROR, K_DEG_WARN = 12.0, 4.2  # vibration band: k above these
+K_RAD_ERROR, K_RAD_WARN = 1 / 40.0, 1 / 13.7  # vibration band: k below these (rad/s given as deg/s)
+K_MOVES_OK = (0.5, 2.0)  # joint moves: |k| inside: consistent
+K_MOVES_UNITS = (19.0, 172.0)  # joint moves: |k| inside: a factor 57.3 (deg/s) off
+SEG1_SIGN_ERROR, SEG1_LOW = -0.5, 0.8  # seg1, vibration band: H at or below / below these
+SEG1_HIGH = 5.0  # seg1: H above this: the gyro reads too little
+SEG1_SIN_MIN = -0.17  # seg1 sign rule only where sin(theta_a) >= this (theta_a in -10 .. 190 deg)
+
+
+@dataclass
+class ImuCheck:
+    """Result of the check for one IMU (``to_dict`` is what ``LogMeta.sensor_check`` keeps)."""
+
+    imu: str  # role: seg1..segN or tcp
+    columns: list  # canonical columns checked
+    verdict: str = "no-verdict"  # "ok", "warning", "error", "no-verdict"
+    finding: str | None = None  # "deg/s", "rad/s", "sign", "gain", "no-coherence", None
+    gain: float | None = None  # k = omega / (d theta_a / dt) in the band that decided
+    coherence: float | None = None  # coherence^2 (vibration) or r^2 (joint moves) of that estimate
+    band: list | None = None  # [lo, hi] Hz of that estimate
+    band_name: str | None = None  # "joint moves" or "vibration"
+    message: str = ""
+    inclination_deg: float | None = None  # median accelerometer inclination theta_a
+    accel_g: float | None = None  # median |f| / g
+    moves: dict = field(default_factory=dict)  # gain, r, snr of the joint-move band
+    vibration: dict = field(default_factory=dict)  # gain, coherence, f_hz, h_low, bins, ...
+
+    def to_dict(self) -> dict:
+        """JSON-ready (numbers as floats, non-finite as None)."""
+        return json_safe(asdict(self))
+
+
+def _imus(log):
+    """(role, columns, f_xi, f_zeta, omega) of every IMU with a gyro."""
+    out = [(f"seg{i + 1}", [f"imu{i + 1}_f_xi", f"imu{i + 1}_f_zeta", f"imu{i + 1}_omega"],
+            log.f_xi[:, i], log.f_zeta[:, i], log.omega[:, i]) for i in range(log.n_segments)]
+    if log.has_tcp and log.tcp_omega is not None:
+        out.append(("tcp", ["tcp_f_xi", "tcp_f_zeta", "tcp_omega"], log.tcp_f_xi, log.tcp_f_zeta,
+                    log.tcp_omega))
+    return out
+
+
+def analysis_pieces(log, max_seconds: float = MAX_SECONDS) -> list[slice]:
+    """Gap-free stretches to analyse, at most ``max_seconds`` in total: the longest pieces; a
+    piece longer than that is cut to its most active window (largest gyro variance)."""
+    n_max = max(2, int(max_seconds / log.dt))
+    pieces = sorted(log.pieces(), key=lambda s: s.start - s.stop)
+    out, total = [], 0
+    for sl in pieces:
+        n = sl.stop - sl.start
+        if total >= n_max:
+            break
+        if n > n_max - total:
+            k = n_max - total
+            block = max(1, int(10.0 / log.dt))
+            w = np.nan_to_num(log.omega[sl]) ** 2
+            nb = n // block
+            v = w[:nb * block].reshape(nb, block, -1).sum(axis=(1, 2))
+            kb = max(1, min(nb, k // block))
+            c = np.concatenate(([0.0], np.cumsum(v)))
+            best = int(np.argmax(c[kb:] - c[:-kb])) if nb >= kb else 0
+            a = sl.start + best * block
+            sl = slice(a, min(sl.stop, a + k))
+        out.append(sl)
+        total += sl.stop - sl.start
+    return sorted(out, key=lambda s: s.start)
+
+
+def _block_mean(x: np.ndarray, q: int) -> np.ndarray:
+    n = x.shape[0] // q * q
+    return x[:n].reshape(-1, q, *x.shape[1:]).mean(axis=1)
+
+
+def measure(log, max_seconds: float = MAX_SECONDS) -> dict:
+    """Spectra and joint-move regressions of every IMU with a gyro (the numbers behind the
+    verdicts). Works on block means at about ``FS_WORK`` Hz of :func:`analysis_pieces`."""
+    import scipy.signal as ss
+    imus = _imus(log)
+    k = len(imus)
+    q = max(1, int(log.fs // FS_WORK))
+    fs_d = log.fs / q
+    nper = int(round(SEG_S * fs_d))
+    acc = {"Pxx": 0.0, "Pyy": 0.0, "Pxy": 0.0, "avg": 0, "f": None,
+           "L": np.zeros((4, k)), "L_s": 0.0, "noise_w": [], "noise_th": [], "theta": [],
+           "fmag": [], "imus": imus, "fs_d": fs_d, "fs": log.fs}
+    if not imus or log.n_samples < 4 or not fs_d > 4 * F_MOVES:
+        return acc  # (a sample rate below 0.4 Hz: nothing to judge)
+    sos = ss.butter(4, F_MOVES, fs=fs_d, output="sos")
+    edge = int(MOVES_EDGE_S * fs_d)
+    for sl in analysis_pieces(log, max_seconds):
+        if sl.stop - sl.start < 2 * q + 1:
+            continue
+        a, b, w_full = (np.column_stack([m[c][sl] for m in imus]) for c in (2, 3, 4))
+        if not (np.isfinite(a).all() and np.isfinite(b).all() and np.isfinite(w_full).all()):
+            continue  # (the time base leaves IMU channels finite; never guess around NaN)
+        # white-noise levels from sample-to-sample differences (on up to NOISE_SAMPLES rows)
+        sub = slice(0, min(a.shape[0], NOISE_SAMPLES))
+        fmag = np.median(np.hypot(a[sub], b[sub]), axis=0)
+        acc["fmag"].append(fmag)
+        acc["noise_w"].append(np.std(np.diff(w_full[sub], axis=0), axis=0) / math.sqrt(2))
+        acc["noise_th"].append(np.std(np.diff(a[sub], axis=0), axis=0) / math.sqrt(2)
+                               / np.maximum(fmag, 1e-12))
+        # block means of the specific force (a vector average) give theta_a at the work rate
+        th = np.unwrap(np.arctan2(_block_mean(a, q), _block_mean(b, q)), axis=0)
+        w = _block_mean(w_full, q)
+        acc["theta"].append(th)
+        y = np.gradient(th, 1.0 / fs_d, axis=0)
+        if th.shape[0] >= 2 * nper:
+            f, pxx, pyy, pxy, n_avg = cross_spectra(w, y, fs_d, nper)
+            acc["Pxx"] = acc["Pxx"] + pxx
+            acc["Pyy"] = acc["Pyy"] + pyy
+            acc["Pxy"] = acc["Pxy"] + pxy
+            acc["avg"] += n_avg
+            acc["f"] = f
+        if th.shape[0] - 2 * edge >= MOVES_MIN_S * fs_d / 2 and th.shape[0] > 15:  # >= 10 s left
+            x = ss.sosfiltfilt(sos, w - w.mean(axis=0), axis=0)[edge:th.shape[0] - edge]
+            yl = np.gradient(ss.sosfiltfilt(sos, th - th.mean(axis=0), axis=0), 1.0 / fs_d,
+                             axis=0)[edge:th.shape[0] - edge]
+            x, yl = x - x.mean(axis=0), yl - yl.mean(axis=0)
+            acc["L"] += np.array([(x * x).sum(0), (yl * yl).sum(0), (x * yl).sum(0),
+                                  np.full(k, x.shape[0])])
+            acc["L_s"] += x.shape[0] / fs_d
+    return acc
+
+
+def cross_spectra(x: np.ndarray, y: np.ndarray, fs: float, nper: int):
+    """Welch estimates of (n, k) signals x, y: Hann window, 50 % overlap, linear detrend per
+    segment (as ``scipy.signal.csd(..., detrend="linear")``, vectorised). Returns (f, Pxx, Pyy,
+    Pxy, segments): one-sided densities summed (not averaged) over the segments."""
+    step = nper // 2
+    m = (x.shape[0] - nper) // step + 1
+    idx = np.arange(nper)[None, :] + step * np.arange(m)[:, None]
+    t = np.arange(nper) - (nper - 1) / 2.0
+    win = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(nper) / nper)  # periodic Hann (scipy's default)
+
+    def seg(a):
+        s = a[idx]  # (m, nper, k)
+        s = s - s.mean(axis=1, keepdims=True)
+        slope = (s * t[None, :, None]).sum(axis=1, keepdims=True) / (t * t).sum()
+        return np.fft.rfft((s - slope * t[None, :, None]) * win[None, :, None], axis=1)
+
+    fx, fy = seg(x), seg(y)
+    scale = 1.0 / (fs * (win * win).sum())
+    w1 = np.full(nper // 2 + 1, 2.0)
+    w1[0] = 1.0
+    if nper % 2 == 0:
+        w1[-1] = 1.0
+    w1 = (w1 * scale)[:, None]
+    pxx = (np.abs(fx) ** 2).sum(axis=0) * w1
+    pyy = (np.abs(fy) ** 2).sum(axis=0) * w1
+    pxy = (np.conj(fx) * fy).sum(axis=0) * w1
+    return np.fft.rfftfreq(nper, 1.0 / fs), pxx, pyy, pxy, m
+
+
+def _moves(acc, j) -> dict:
+    """Joint-move band of IMU j: gain k, correlation r, signal-to-noise of both signals."""
+    sxx, syy, sxy, n = acc["L"][:, j]
+    if n < 2 or acc["L_s"] < MOVES_MIN_S or sxx <= 0 or syy <= 0:
+        return {}
+    sx, sy = math.sqrt(sxx / n), math.sqrt(syy / n)
+    nw = float(np.mean([v[j] for v in acc["noise_w"]]))
+    nt = float(np.mean([v[j] for v in acc["noise_th"]]))
+    fs = acc["fs"]
+    band_w = nw * math.sqrt(2 * F_MOVES / fs)  # white gyro noise in the band
+    band_t = nt * math.sqrt(2 / fs * (2 * math.pi) ** 2 * F_MOVES ** 3 / 3)  # d/dt of theta_a noise
+    r = sxy / math.sqrt(sxx * syy)
+    g = sxy / sxx
+    return {"gain": (1.0 / g) if g != 0 else math.inf, "r": r, "seconds": acc["L_s"],
+            "snr": min(sx / band_w if band_w > 0 else math.inf, sy / band_t if band_t > 0 else math.inf),
+            "band": [0.0, F_MOVES]}
+
+
+def _vibration(acc, j) -> dict:
+    """Vibration band of IMU j: coherent bins, scaled gain, seg1 sign value, activity."""
+    if acc["f"] is None or acc["avg"] < MIN_AVERAGES:
+        return {}
+    f = acc["f"]
+    pxx, pyy, pxy = acc["Pxx"][:, j], acc["Pyy"][:, j], acc["Pxy"][:, j]
+    band = (f >= F_VIB[0]) & (f <= min(F_VIB[1], acc["fs_d"] / 4))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        coh = np.abs(pxy) ** 2 / (pxx * pyy)
+        h = (pxy / pxx).real
+    coh = np.where(np.isfinite(coh), coh, 0.0)
+    df = f[1] - f[0]
+    nw = float(np.mean([v[j] for v in acc["noise_w"]]))
+    nt = float(np.mean([v[j] for v in acc["noise_th"]]))
+    fs, width = acc["fs"], F_VIB[1] - F_VIB[0]
+    act_w = math.sqrt(max(pxx[band].sum() * df, 0.0)) / max(nw * math.sqrt(2 * width / fs), 1e-300)
+    act_t = math.sqrt(max(pyy[band].sum() * df, 0.0)) / max(
+        nt * math.sqrt(2 / fs * (2 * math.pi) ** 2 * (F_VIB[1] ** 3 - F_VIB[0] ** 3) / 3), 1e-300)
+    out = {"averages": int(acc["avg"]), "max_coherence": float(coh[band].max()) if band.any() else 0.0,
+           "activity_gyro": act_w, "activity_accel": act_t, "band": [F_VIB[0], F_VIB[1]]}
+    sel = band & (coh >= COHERENT)
+    if not sel.any():
+        return out
+    fk, hk, ck = f[sel], h[sel], coh[sel]
+    scaled = np.abs(hk) / (1 + (fk / F_SCALE) ** 2)
+    b = int(np.argmax(scaled))
+    fsort = np.sort(fk)
+    low = fk <= F_SIGN1
+    out.update(gain=1.0 / scaled[b] if scaled[b] > 0 else math.inf, coherence=float(ck[b]),
+               f_hz=float(fk[b]), bins=int(sel.sum()),
+               clusters=1 + int(np.sum(np.diff(fsort) > 1.5 * df)),
+               h_low=float(np.median(hk[low])) if low.any() else None,
+               h_low_coherence=float(np.median(ck[low])) if low.any() else None)
+    return out
+
+
+def check_imus(log, max_seconds: float = MAX_SECONDS) -> list[ImuCheck]:
+    """Measure and judge every IMU with a gyro (see the module docstring); no exceptions."""
+    acc = measure(log, max_seconds)
+    out = []
+    thetas = np.concatenate(acc["theta"]) if acc.get("theta") else None
+    for j, (role, cols, *_) in enumerate(acc["imus"]):
+        c = ImuCheck(imu=role, columns=cols)
+        if thetas is not None and thetas.shape[0]:
+            c.accel_g = float(np.mean([v[j] for v in acc["fmag"]]) / G)
+            c.inclination_deg = float(np.degrees(np.median(np.angle(np.exp(1j * thetas[:, j])))))
+        c.moves, c.vibration = _moves(acc, j), _vibration(acc, j)
+        judge(c)
+        out.append(c)
+    return out
+
+
+def judge(c: ImuCheck) -> None:
+    """Verdict, finding, gain and message of one IMU from its measurements (thresholds above)."""
+    mv, vb = c.moves, c.vibration
+    if mv and abs(mv["r"]) >= MOVES_R and mv["snr"] >= MOVES_SNR:
+        k = mv["gain"]
+        c.gain, c.coherence, c.band, c.band_name = k, mv["r"] ** 2, mv["band"], "joint moves"
+        where = (f"in the joint moves (below {F_MOVES:g} Hz, r = {mv['r']:.2f}) the gyro reads "
+                 f"{k:.3g} x the rate of the accelerometer inclination")
+        if K_MOVES_OK[0] <= k <= K_MOVES_OK[1]:
+            _set(c, "ok", None, where + " (1 expected)")
+        elif -K_MOVES_OK[1] <= k <= -K_MOVES_OK[0]:
+            _set(c, "error", "sign", where + "; gyro and accelerometer disagree in sign")
+        elif K_MOVES_UNITS[0] <= abs(k) <= K_MOVES_UNITS[1]:
+            _set(c, "error", "deg/s", where + "; 57.3 means deg/s read as rad/s")
+        elif K_MOVES_UNITS[0] <= abs(1 / k) <= K_MOVES_UNITS[1]:
+            _set(c, "error", "rad/s", where + "; 1/57.3 means rad/s converted as deg/s")
+        else:
+            _set(c, "warning", "gain", where + " (1 expected): a scale error, or the gyro of "
+                                           "another IMU")
+        return
+    if mv and abs(mv["r"]) < NO_COHERENCE and mv["snr"] >= ACTIVE_SNR and not (vb and "gain" in vb):
+        c.coherence, c.band, c.band_name = mv["r"] ** 2, mv["band"], "joint moves"
+        _set(c, "warning", "no-coherence",
+             f"gyro and accelerometer both see joint moves (below {F_MOVES:g} Hz, "
+             f"{mv['snr']:.0f}x the noise) but do not follow each other (r = {mv['r']:.2f}): the "
+             "gyro of another IMU, or a gyro axis outside the boom plane")
+        return
+    if not vb or "gain" not in vb:
+        if vb and vb.get("activity_gyro", 0) >= ACTIVE_SNR and vb.get("activity_accel", 0) >= ACTIVE_SNR \
+                and vb.get("max_coherence", 1) < NO_COHERENCE:
+            c.coherence, c.band, c.band_name = vb["max_coherence"], vb["band"], "vibration"
+            _set(c, "warning", "no-coherence",
+                 f"gyro and accelerometer both see motion in the vibration band "
+                 f"({F_VIB[0]:g}..{F_VIB[1]:g} Hz) but are not coherent (coherence^2 <= "
+                 f"{vb['max_coherence']:.2f}): the gyro of another IMU, or a gyro axis outside "
+                 "the boom plane")
+            return
+        c.message = ("no verdict: too little motion (a static log, or no stretch of "
+                     f"{MIN_AVERAGES // 2 * SEG_S:g} s with motion above the sensor noise)")
+        return
+    k = vb["gain"]
+    c.gain, c.coherence, c.band, c.band_name = k, vb["coherence"], vb["band"], "vibration"
+    where = (f"in the vibration band ({vb['f_hz']:.2g} Hz, coherence^2 {vb['coherence']:.2f}) the "
+             f"gyro reads {k:.3g} x the scaled rate of the accelerometer inclination")
+    single = vb["clusters"] < 2
+    if k >= K_DEG_ERROR and not single:
+        _set(c, "error", "deg/s", where + " (0.15 .. 2.1 measured for rad/s, about 57 for deg/s)")
+    elif k >= K_DEG_WARN:
+        _set(c, "warning", "deg/s", where + " (0.15 .. 2.1 measured for rad/s): deg/s?")
+    elif k <= K_RAD_ERROR and not single:
+        _set(c, "error", "rad/s", where + " (0.15 .. 2.1 measured for rad/s, about 1/57 for "
+                                         "rad/s converted as deg/s)")
+    elif k <= K_RAD_WARN:
+        _set(c, "warning", "rad/s", where + " (0.15 .. 2.1 measured for rad/s): rad/s converted "
+                                           "as deg/s?")
+    else:
+        _set(c, "ok", None, where + " (0.15 .. 2.1 measured for rad/s)")
+    h1 = vb.get("h_low")
+    if c.imu != "seg1" or h1 is None or c.inclination_deg is None or c.finding is not None:
+        return
+    up = math.sin(math.radians(c.inclination_deg)) >= SEG1_SIN_MIN
+    sign = (f"; segment 1 turns about a joint fixed to the machine, so below {F_SIGN1:g} Hz its "
+            "accelerometer inclination moves with the gyro, H >= 1 (0 < theta < 180 deg): "
+            f"measured H = {h1:.2f} at an inclination of {c.inclination_deg:.0f} deg")
+    if up and h1 <= SEG1_SIGN_ERROR:
+        _set(c, "error", "sign", where + sign + ": gyro and accelerometer disagree in sign")
+    elif up and h1 < SEG1_LOW:
+        _set(c, "warning", "gain", where + sign + ": the gyro reads too much (a scale error, or "
+                                                "the gyro of another IMU)")
+    elif up and h1 > SEG1_HIGH:
+        _set(c, "warning", "gain", where + sign + ": the gyro reads too little")
+    elif not up and h1 <= SEG1_SIGN_ERROR:
+        _set(c, "warning", "sign", where + sign + ": segment 1 pointing down and a sign "
+                                                "disagreement: probably a flipped xi axis")
+
+
+def _set(c: ImuCheck, verdict: str, finding, message: str) -> None:
+    c.verdict, c.finding, c.message = verdict, finding, message

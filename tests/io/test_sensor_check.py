@@ -1,0 +1,243 @@
+"""Per-IMU sensor-configuration check: gyro against the rate of its own accelerometer inclination.
+
+Exact rigid-boom logs (tests/synth.py) with slow joint moves, the simulated pumping sample logs
+(vibration only) and a closed-form fast hand-held IMU; each correct, and with the wiring mistakes
+the check exists for (deg/s, flipped gyro, flipped axes, swapped xi/zeta, mixed-up IMUs).
+"""
+import json
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.signal as ss
+
+from io_fixtures import boom_n
+from synth import rigid_boom_log, sine_motion
+from tcpest.boom import load_boom
+from tcpest.conventions import G
+from tcpest.errors import InputError
+from tcpest.io import read_log, write_log
+from tcpest.io.checks import plausibility
+from tcpest.io.sensor_check import check_imus, cross_spectra
+from tcpest.log import LogMeta, SensorLog
+
+REPO = Path(__file__).resolve().parents[2]
+POSE1 = REPO / "sample_logs" / "pose1.csv"
+DEG = 180.0 / math.pi
+
+
+def _quiet(fn, *a, **kw):
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        out = fn(*a, **kw)
+    return out, [str(w.message) for w in rec]
+
+
+def moving_boom(fs=50.0, duration=120.0, seed=3):
+    """Rigid default boom with slow joint moves (0.02 .. 0.05 Hz, 0.1 .. 0.2 rad) and MEMS noise."""
+    boom = load_boom(None)
+    t = np.arange(int(duration * fs)) / fs
+    th, thd, thdd = sine_motion(t, [0.5, 0.1, -0.2, -0.3], [0.2, 0.15, 0.1, 0.12],
+                                [0.02, 0.03, 0.045, 0.05])
+    return rigid_boom_log(boom, t, th, thd, thdd, gyro_bias=0.004, noise_f=0.02,
+                          noise_omega=0.002, seed=seed, tcp_omega=True)
+
+
+def mutate(log, imu=None, **how):
+    """Copy of ``log`` with columns rewired: gyro scale/sign, xi/zeta flips or swap, on one
+    segment IMU (1-based) or on all (imu=None)."""
+    cols = {k: v.copy() for k, v in log.columns().items()}
+    idx = range(1, log.n_segments + 1) if imu is None else [imu]
+    for i in idx:
+        fx, fz, w = cols[f"imu{i}_f_xi"], cols[f"imu{i}_f_zeta"], cols[f"imu{i}_omega"]
+        if how.get("swap"):
+            fx, fz = fz, fx
+        fx = -fx if how.get("xi") else fx
+        fz = -fz if how.get("zeta") else fz
+        w = w * how.get("gyro", 1.0)
+        cols[f"imu{i}_f_xi"], cols[f"imu{i}_f_zeta"], cols[f"imu{i}_omega"] = fx, fz, w
+    if imu is None and "tcp_omega" in cols:
+        cols["tcp_omega"] = cols["tcp_omega"] * how.get("gyro", 1.0)
+    return SensorLog.from_columns(cols, LogMeta(source="mutated.csv", dt=log.dt, format="csv"))
+
+
+def by_imu(log):
+    return {c.imu: c for c in check_imus(log)}
+
+
+# ---- the spectral estimate itself ------------------------------------------------------------
+
+def test_cross_spectra_equal_scipy_csd_and_welch():
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((3000, 3)).cumsum(axis=0)
+    y = 0.7 * x + rng.standard_normal((3000, 3))
+    f, pxx, pyy, pxy, m = cross_spectra(x, y, 20.0, 200)
+    f2, ref_xy = ss.csd(x, y, fs=20.0, nperseg=200, detrend="linear", axis=0)
+    _, ref_xx = ss.welch(x, fs=20.0, nperseg=200, detrend="linear", axis=0)
+    _, ref_yy = ss.welch(y, fs=20.0, nperseg=200, detrend="linear", axis=0)
+    assert m == 29 and np.allclose(f, f2)
+    np.testing.assert_allclose(pxy / m, ref_xy, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(pxx / m, ref_xx, rtol=1e-10)
+    np.testing.assert_allclose(pyy / m, ref_yy, rtol=1e-10)
+
+
+# ---- joint moves (rigid boom, exact kinematics) --------------------------------------------
+
+def test_joint_moves_measure_gain_one_and_the_mistakes():
+    log = moving_boom()
+    ok = by_imu(log)
+    for role in ("seg1", "seg2", "seg3", "seg4", "tcp"):
+        c = ok[role]
+        assert c.verdict == "ok" and c.band_name == "joint moves", (role, c.message)
+        assert c.gain == pytest.approx(1.0, abs=0.15) and c.coherence > 0.9
+    deg = by_imu(mutate(log, gyro=DEG))
+    assert all(deg[r].finding == "deg/s" and deg[r].verdict == "error" for r in deg if r != "tcp")
+    assert deg["seg2"].gain == pytest.approx(57.3, rel=0.15)
+    rad = by_imu(mutate(log, gyro=1 / DEG))
+    assert rad["seg3"].finding == "rad/s" and rad["seg3"].gain == pytest.approx(1 / 57.3, rel=0.15)
+    for how in ({"gyro": -1.0}, {"xi": True}, {"zeta": True}, {"swap": True}):
+        res = by_imu(mutate(log, imu=2, **how))
+        assert res["seg2"].verdict == "error" and res["seg2"].finding == "sign", how
+        assert res["seg2"].gain == pytest.approx(-1.0, abs=0.2)
+        assert all(res[r].verdict == "ok" for r in ("seg1", "seg3", "seg4")), how
+
+
+def test_gyro_of_another_imu_is_a_gain_warning():
+    log = moving_boom()
+    cols = log.columns()
+    cols["imu2_omega"], cols["imu4_omega"] = cols["imu4_omega"].copy(), cols["imu2_omega"].copy()
+    res = by_imu(SensorLog.from_columns(cols, LogMeta(source="mixed.csv", dt=log.dt)))
+    for role in ("seg2", "seg4"):
+        assert res[role].verdict == "warning" and res[role].finding == "no-coherence"
+        assert "another IMU" in res[role].message and res[role].band_name == "joint moves"
+    assert res["seg1"].verdict == res["seg3"].verdict == "ok"
+
+
+def test_static_log_has_no_verdict_and_no_warning():
+    log = moving_boom()
+    cols = {k: (np.full_like(v, v[0]) + 0.02 * np.random.default_rng(1).standard_normal(v.shape)
+                if k.endswith(("_f_xi", "_f_zeta")) else
+                0.002 * np.random.default_rng(2).standard_normal(v.shape) if k.endswith("_omega")
+                else v) for k, v in log.columns().items()}
+    static = SensorLog.from_columns(cols, LogMeta(source="static.csv", dt=log.dt))
+    assert {c.verdict for c in check_imus(static)} == {"no-verdict"}
+    warns = plausibility(static)
+    assert not [w for w in warns if "IMU" in w or "gyro" in w]
+
+
+# ---- vibration only: the pumping sample log --------------------------------------------------
+
+@pytest.fixture(scope="module")
+def pose1():
+    return read_log(POSE1)
+
+
+def test_sample_log_is_consistent(pose1):
+    res = check_imus(pose1)
+    assert [c.verdict for c in res] == ["ok"] * 5
+    assert all(c.band_name == "vibration" and 0.15 < c.gain < 2.2 for c in res)
+    assert pose1.meta.sensor_check == [c.to_dict() for c in res]
+    json.dumps(pose1.meta.sensor_check, allow_nan=False)  # JSON-ready
+    assert not [w for w in pose1.meta.warnings if "gyro" in w or "sign" in w]
+
+
+def test_deg_per_s_on_a_vibration_only_log_is_an_error_naming_the_fix(tmp_path, pose1):
+    p = tmp_path / "pose1_deg.csv"
+    write_log(mutate(pose1, gyro=DEG), p)
+    with pytest.raises(InputError) as exc:
+        read_log(p)
+    msg = str(exc.value)
+    assert msg.startswith(f"{p}: gyro rates look like deg/s") and msg.endswith(
+        "pass --gyro-units deg/s") and "\n" not in msg
+    assert "seg1 7" in msg  # the measured gain per IMU, about 57 (71 for seg1)
+    back = read_log(p, gyro_units="deg/s")
+    np.testing.assert_allclose(back.omega, pose1.omega, rtol=1e-12, atol=1e-15)
+    # stated explicitly, the units are used and the disagreement is a warning
+    log, warns = _quiet(read_log, p, gyro_units="rad/s")
+    assert any("look like deg/s" in w and "read as rad/s as stated" in w for w in warns)
+    assert [c["verdict"] for c in log.meta.sensor_check][:4] == ["warning"] * 4
+
+
+@pytest.mark.parametrize("how, hint", [({"gyro": -1.0}, "the gyro sign is flipped"),
+                                       ({"swap": True}, "the gyro sign is flipped"),
+                                       ({"zeta": True}, "zeta axis is flipped")])
+def test_first_segment_sign_mistakes_on_a_vibration_only_log(tmp_path, pose1, how, hint):
+    p = tmp_path / "m.csv"
+    write_log(mutate(pose1, imu=1, **how), p)
+    with pytest.raises(InputError) as exc:
+        read_log(p)
+    msg = str(exc.value)
+    assert msg.startswith(f"{p}: IMU seg1 (imu1_f_xi, imu1_f_zeta, imu1_omega)")
+    assert "disagree in sign" in msg and hint in msg and "fix the column wiring" in msg
+    assert "\n" not in msg
+    log, warns = _quiet(read_log, p, sensor_check="warn")  # reported, not refused
+    assert log.meta.sensor_check[0]["verdict"] == "error"
+    assert any("IMU seg1" in w and "disagree in sign" in w for w in warns)
+
+
+def test_ros2_messages_point_at_the_boom_file_mapping(tmp_path, pose1):
+    from tcpest.io.mcap_ros2 import write_ros2_imu
+    boom = load_boom(None)
+    p = write_ros2_imu(tmp_path / "r.mcap", mutate(pose1, imu=1, gyro=-1.0), boom)
+    with pytest.raises(InputError, match=r"topic /boom/seg1/imu\).*fix the omega/xi/zeta signs "
+                                         r"of \[\[imu\]\] seg1 in the boom file"):
+        read_log(p)
+
+
+# ---- explicit units beat the heuristics ----------------------------------------------------
+
+def hand_held(fs=100.0, duration=120.0, seed=4):
+    """One IMU turned by hand in its plane about itself (no translation): theta(t) in closed form,
+    f = g (sin theta, cos theta) + noise, omega = d theta/dt + noise; p99 |omega| about 12 rad/s."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(duration * fs)) / fs
+    parts = [(0.6, 0.04, 0.0), (2.0, 0.4, 1.0), (1.2, 0.9, 2.0)]  # (amplitude rad, f Hz, phase)
+    th = sum(a * np.sin(2 * np.pi * f * t + p) for a, f, p in parts)
+    w = sum(a * 2 * np.pi * f * np.cos(2 * np.pi * f * t + p) for a, f, p in parts)
+    cols = {"t": t, "imu1_f_xi": G * np.sin(th) + 0.02 * rng.standard_normal(t.size),
+            "imu1_f_zeta": G * np.cos(th) + 0.02 * rng.standard_normal(t.size),
+            "imu1_omega": w + 0.002 * rng.standard_normal(t.size)}
+    return SensorLog.from_columns(cols, LogMeta(source="hand.csv", dt=1 / fs))
+
+
+def test_fast_rad_per_s_motion_is_read_as_rad_per_s(tmp_path):
+    log = hand_held()
+    assert 11.0 < np.percentile(np.abs(log.omega), 99) < 13.0
+    p = tmp_path / "hand.csv"
+    write_log(log, p)
+    back, warns = _quiet(read_log, p)  # units not stated: the consistency check settles it
+    assert back.meta.sensor_check[0]["verdict"] == "ok"
+    assert any("fast for a boom, but the gyros agree" in w for w in warns)
+    back, warns = _quiet(read_log, p, gyro_units="rad/s")
+    np.testing.assert_array_equal(back.omega, log.omega)
+    q = tmp_path / "hand_deg.csv"
+    write_log(mutate(log, gyro=DEG), q)
+    with pytest.raises(InputError, match="gyro rates look like deg/s"):
+        read_log(q)
+    back, warns = _quiet(read_log, q, gyro_units="deg/s")
+    np.testing.assert_allclose(back.omega, log.omega, rtol=1e-12, atol=1e-15)
+
+
+def test_magnitude_heuristic_alone_still_decides_without_a_verdict(tmp_path):
+    """A short log (no verdict from the consistency check) with p99 |omega| 17 'rad/s' that
+    would be 0.3 rad/s in deg/s: refused unless the units are stated."""
+    log = hand_held(duration=8.0)
+    cols = log.columns()
+    cols["imu1_omega"] = 17.0 * np.sin(cols["t"])
+    p = tmp_path / "short.csv"
+    write_log(SensorLog.from_columns(cols, LogMeta(source="s")), p)
+    with pytest.raises(InputError, match=r"look like deg/s \(p99 \|omega\| = 1[67]"):
+        read_log(p)
+    _, warns = _quiet(read_log, p, gyro_units="rad/s")
+    assert any("implausible for a boom" in w for w in warns)
+
+
+# ---- synthetic logs of the other tests -----------------------------------------------------
+
+@pytest.mark.parametrize("n", [1, 3, 4, 5])
+def test_nothing_fires_on_the_synthetic_rigid_logs(n):
+    from io_fixtures import make_log
+    log = make_log(boom_n(n) if n != 4 else None, n=6000, noise=0.01)
+    assert {c.verdict for c in check_imus(log)} <= {"ok", "no-verdict"}
