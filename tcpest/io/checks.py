@@ -109,6 +109,10 @@ def _gyro_units(log, step, gyro_units, checks) -> list[tuple[str, str]]:
                                 "; pass --gyro-units deg/s if they are, --gyro-units rad/s if not")))
         elif gyro_units == "rad/s":
             out.append(("warning", what + "; read as rad/s as stated"))
+    elif ev in ("rad/s", "rad/s?") and gyro_units != "deg/s":
+        out.append(("warning", f"{src}: gyro rates look about 57x too small: they read about 1/57 "
+                               f"of the rate of their accelerometer inclinations (gain per IMU: "
+                               f"{gains}; 1 for rad/s); check the gyro units"))
     elif ev in ("rad/s", "rad/s?") and gyro_units == "deg/s":
         out.append(("warning", f"{src}: gyro rates look like rad/s already: after converting from "
                                f"deg/s they read about 1/57 of the rate of their accelerometer "

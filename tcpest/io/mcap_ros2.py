@@ -278,7 +278,7 @@ def write_ros2_imu(path, log, boom, *, force: bool = False, compression: str = "
             cids.append((w.register_channel(topic, "cdr", sid,
                                             {"offered_qos_profiles": ""}), msgs))
         if with_truth and json_topics:
-            tstr = mcap_json.number_texts(t)
+            tstr = mcap_json.number_texts(ns * 1e-9)  # the stamps' times, as the reader sees them
             for topic, fields in json_topics.items():
                 cids.append((mcap_json.register_json_channel(w, topic, names[topic], list(fields)),
                              mcap_json.sample_messages(tstr, fields)))

@@ -62,7 +62,7 @@ def is_log_path(path) -> bool:
     """Whether ``path`` is something :func:`read_log` takes: a *.csv / *.mcap file or a rosbag2
     folder (``tcpest batch`` discovery)."""
     p = Path(path)
-    return (p.is_file() and p.suffix.lower() in LOG_SUFFIXES) or is_bag_dir(p)
+    return (p.is_file() and p.suffix.lower() in LOG_SUFFIXES) or is_bag_dir(p, strict=True)
 
 
 def find_logs(folder) -> list[Path]:
@@ -73,7 +73,7 @@ def find_logs(folder) -> list[Path]:
     def walk(d: Path):
         for f in sorted(d.iterdir()):
             if f.is_dir():
-                if is_bag_dir(f):
+                if is_bag_dir(f, strict=True):
                     out.append(f)
                 else:
                     walk(f)
@@ -81,7 +81,7 @@ def find_logs(folder) -> list[Path]:
                 out.append(f)
 
     root = Path(folder)
-    if is_bag_dir(root):
+    if is_bag_dir(root, strict=True):
         return [root]
     walk(root)
     return sorted(out)

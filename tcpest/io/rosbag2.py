@@ -19,11 +19,20 @@ METADATA = "metadata.yaml"
 _INDEX = re.compile(r"(\d+)(?=\.mcap$)")
 
 
-def is_bag_dir(path) -> bool:
-    """Whether ``path`` is a folder holding a rosbag2 recording (metadata.yaml or MCAP parts)."""
+def is_bag_dir(path, strict: bool = False) -> bool:
+    """Whether ``path`` is a folder holding a rosbag2 recording: one with metadata.yaml or
+    MCAP parts. ``strict`` (when searching folders for logs): metadata.yaml, or parts named as
+    rosbag2 names them, ``<folder name>_<index>.mcap``; a plain folder of MCAP logs is not a bag."""
     p = Path(path)
-    return p.is_dir() and ((p / METADATA).is_file()
-                           or any(f.is_file() for f in p.glob("*.mcap")))
+    if not p.is_dir():
+        return False
+    if (p / METADATA).is_file():
+        return True
+    parts = [f for f in p.glob("*.mcap") if f.is_file()]
+    if strict:
+        return bool(parts) and all(re.fullmatch(re.escape(p.name) + r"_\d+\.mcap", f.name)
+                                   for f in parts)
+    return bool(parts)
 
 
 @dataclass

@@ -43,12 +43,40 @@ def test_ros2_input(tmp_path):
     assert np.array_equal(back.f_zeta, log.f_zeta) and np.array_equal(back.omega, log.omega)
 
 
-def test_ros2_output_refused(tmp_path):
+def test_ros2_output(tmp_path):
+    """--to ros2 writes sensor_msgs/msg/Imu with the boom's mapping; it reads back identically."""
     a = tmp_path / "a.csv"
-    write_log(make_log(n=50), a)
+    log = make_log(n=300)
+    write_log(log, a)
     r = _cli("convert", a, tmp_path / "o.mcap", "--to", "ros2")
-    assert r.returncode == 2 and "writing ROS 2 MCAP is not supported" in r.stderr
-    assert "Traceback" not in r.stderr and not (tmp_path / "o.mcap").exists()
+    assert r.returncode == 0, r.stderr
+    assert "tcpest: warning:" in r.stderr and "truth/extra column(s) not written" in r.stderr
+    back = read_log(tmp_path / "o.mcap")
+    assert back.meta.format == "mcap-ros2" and not back.truth
+    for name in ("f_xi", "f_zeta", "omega", "tcp_f_xi", "tcp_f_zeta", "tcp_omega"):
+        assert np.array_equal(getattr(back, name), getattr(log, name))
+    assert main(["convert", str(a), str(tmp_path / "t.mcap"), "--to", "ros2", "--with-truth"]) == 0
+    back = read_log(tmp_path / "t.mcap")
+    assert np.array_equal(back.truth["true_y_tcp"], log.truth["true_y_tcp"])
+    r = _cli("convert", a, tmp_path / "o.csv", "--to", "ros2")
+    assert r.returncode == 2 and "to match --to ros2" in r.stderr and "Traceback" not in r.stderr
+    r = _cli("convert", a, tmp_path / "x.mcap", "--with-truth")
+    assert r.returncode == 2 and "--with-truth is for --to ros2" in r.stderr
+
+
+def test_convert_window_and_rosbag2_input(tmp_path):
+    boom = load_boom(None)
+    log = make_log(boom, n=800, t0=50.0)
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    write_ros2_imu(bag / "bag_0.mcap", log.window(None, 54.0), boom)
+    write_ros2_imu(bag / "bag_1.mcap", log.window(54.0), boom)
+    out = tmp_path / "cut.csv"
+    assert main(["convert", str(bag), str(out), "--start", "53", "--end", "+5"]) == 0
+    back = read_log(out)
+    assert back.t[0] == 53.0 and back.n_samples == 200 and back.meta.gaps == []
+    ref = log.window(53.0, 55.0)
+    assert np.array_equal(back.omega, ref.omega) and np.array_equal(back.f_xi, ref.f_xi)
 
 
 def test_never_overwrites_without_force(tmp_path):

@@ -92,6 +92,7 @@ def test_bad_boom_file_exit_2(tmp_path):
 
 
 def test_units_option(tmp_path, capsys):
+    """g data: `info` reports the finding and the fix, and never refuses; --accel-units g reads it."""
     from tcpest.conventions import G
     from tcpest.log import LogMeta, SensorLog
     log = make_log(n=200)
@@ -99,9 +100,69 @@ def test_units_option(tmp_path, capsys):
             for k, v in log.columns().items()}
     p = tmp_path / "g.csv"
     write_log(SensorLog.from_columns(cols, LogMeta()), p)
-    assert main(["info", str(p)]) == 2
-    assert "pass --accel-units g" in capsys.readouterr().err
+    assert main(["info", str(p)]) == 0
+    cap = capsys.readouterr()
+    assert "pass --accel-units g" in cap.err and "pass --accel-units g" in cap.out
     assert main(["info", str(p), "--accel-units", "g"]) == 0
+    assert "--accel-units g" not in capsys.readouterr().err
+
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_info_prints_the_sensor_check_and_never_refuses(tmp_path, capsys):
+    import numpy as np
+    import pandas as pd
+    df = pd.read_csv(REPO / "sample_logs" / "pose1.csv")
+    for c in [c for c in df.columns if c.endswith("_omega")]:
+        df[c] = df[c] * (180 / np.pi)
+    p = tmp_path / "deg.csv"
+    df.to_csv(p, index=False)
+    assert main(["info", str(p)]) == 0
+    cap = capsys.readouterr()
+    assert "sensor check (gyro vs accelerometer inclination" in cap.out
+    assert "seg1  ERROR" in cap.out and "deg/s read as rad/s" not in cap.out
+    assert "gyro rates look like deg/s" in cap.err and "pass --gyro-units deg/s" in cap.err
+    assert main(["info", str(p), "--gyro-units", "deg/s", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    checks = d["log"]["sensor_check"]
+    assert [c["imu"] for c in checks] == ["seg1", "seg2", "seg3", "seg4", "tcp"]
+    assert all(c["verdict"] == "ok" and c["band_name"] == "vibration" for c in checks)
+    assert set(checks[0]) >= {"imu", "verdict", "gain", "coherence", "band", "message"}
+    r = _cli("run", p, "--out", tmp_path / "run", "-q")
+    assert r.returncode == 2 and r.stderr.count("tcpest: error:") == 1
+    assert "gyro rates look like deg/s" in r.stderr and not (tmp_path / "run").exists()
+
+
+def test_info_window(tmp_path, capsys):
+    p = tmp_path / "a.csv"
+    write_log(make_log(n=1000), p)
+    assert main(["info", str(p), "--start", "+2", "--end", "6.5", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["log"]["samples"] == 450 and d["log"]["t_start"] == 2.0
+    assert d["log"]["window"]["requested"] == ["+2", 6.5]
+    assert main(["info", str(p), "--start", "3", "--end", "4"]) == 0
+    assert "window:     3 .. 3.99 s, 100 of 1000 samples (log 0 .. 9.99 s)" in capsys.readouterr().out
+    r = _cli("info", p, "--start", "abc")
+    assert r.returncode == 2 and "'abc' is not a time in seconds" in r.stderr
+    r = _cli("info", p, "--start", "50")
+    assert r.returncode == 2 and r.stderr.strip().startswith(f"tcpest: error: {p}: window start 50 s")
+
+
+def test_info_lists_the_parts_of_a_rosbag2_folder(tmp_path, capsys):
+    from tcpest.boom import load_boom
+    boom = load_boom(None)
+    bag = tmp_path / "rec"
+    bag.mkdir()
+    log = make_log(boom, n=600, t0=10.0)
+    write_ros2_imu(bag / "rec_0.mcap", log.window(None, 13.0), boom)
+    write_ros2_imu(bag / "rec_1.mcap", log.window(13.0), boom)
+    assert main(["info", str(bag)]) == 0
+    cap = capsys.readouterr()
+    assert "format:     rosbag2" in cap.out and "parts:      2 MCAP file(s), in file index order" in cap.out
+    assert f"{bag / 'rec_0.mcap'}: 1500 messages, 10.000 .. 12.990 s" in cap.out
+    assert "600 samples at 100 Hz" in cap.out
+    assert "metadata.yaml: missing; parts taken in the order of their index" in cap.err
 
 
 from shared_data import CONFORMANCE, require  # noqa: E402

@@ -176,3 +176,31 @@ def test_jittery_csv_is_resampled_onto_uniform_grid(tmp_path):
     assert np.allclose(back.f_xi, 0.5 + 0.1 * back.t[:, None], atol=1e-12)
     assert np.allclose(back.omega, 0.02 * back.t[:, None], atol=1e-12)
     assert back.t[0] == t[0] and back.t[-1] <= t[-1]
+
+
+def test_semicolon_separated_export_gets_a_hint(tmp_path):
+    from tcpest.errors import InputError
+    from tcpest.io import read_log
+    p = tmp_path / "excel.csv"
+    p.write_text("t;imu1_f_xi;imu1_f_zeta;imu1_omega\n0;1,5;9,7;0,01\n0,01;1,5;9,7;0,01\n")
+    with pytest.raises(InputError) as exc:
+        read_log(p)
+    assert str(exc.value) == (f"{p}: looks like a semicolon-separated file (columns separated by "
+                              "';', decimal commas, as a European Excel export writes it); export "
+                              "with commas as separator and points as decimal marks (see "
+                              "docs/formats.md#canonical-csv)")
+    p.write_text("t;imu1_f_xi;imu1_f_zeta;imu1_omega\n0;1.5;9.7;0.01\n")
+    with pytest.raises(InputError, match=r"semicolon-separated file \(columns separated by ';', "
+                                         r"as a European"):
+        read_log(p)
+
+
+def test_decimal_commas_in_a_comma_file_get_a_hint(tmp_path):
+    from tcpest.errors import InputError
+    from tcpest.io import read_log
+    p = tmp_path / "dc.csv"
+    p.write_text("t,imu1_f_xi,imu1_f_zeta,imu1_omega\n0,0,1,5,9,7,0,01\n0,01,1,5,9,7,0,01\n")
+    with pytest.raises(InputError, match=r"line 2 has 8 fields, the header has 4; .*or written "
+                                         r"with decimal commas: export with points as the "
+                                         r"decimal mark\)$"):
+        read_log(p)

@@ -11,11 +11,11 @@ from tcpest.io import read_log
 from tcpest.io.mcap_ros2 import IMU_MSGDEF, IMU_SCHEMA, decode_imu_payloads, encode_imu, write_ros2_imu
 
 
-def _ros2_messages(path):
+def _ros2_messages(path, topics=None):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
         from mcap_ros2.reader import read_ros2_messages
-        return list(read_ros2_messages(str(path), log_time_order=False))
+        return list(read_ros2_messages(str(path), topics=topics, log_time_order=False))
 
 
 def _imu_dict(sec, nsec, frame, gyro, acc):
@@ -198,3 +198,96 @@ def test_big_endian_cdr():
     s2, g2, a2 = decode_imu_payloads(be)
     assert np.array_equal(s1, ns) and np.array_equal(s2, ns)
     assert np.array_equal(g2, gyro) and np.array_equal(a2, acc)
+
+
+# ---- the product writer (tcpest convert --to ros2) ------------------------------------------
+
+ODD = {"boom": {"base_height": 3.0, "segment_lengths": [5.0, 5.0]}, "imu": [
+    {"role": "seg1", "topic": "/s1", "xi": "-z", "zeta": "+x", "omega": "+y"},
+    {"role": "seg2", "topic": "/s2", "xi": "+y", "zeta": "-x", "omega": "-z"},
+    {"role": "tcp", "topic": "/tip", "xi": "+x", "zeta": "+z", "omega": "-y"}]}
+
+
+def test_writer_inverts_the_reader_mapping_axis_by_axis(tmp_path):
+    """Each IMU's xi/zeta/omega go to the message axes of its [[imu]] entry with their signs
+    (checked with mcap-ros2-support's decoder); the out-of-plane axes are zero; read back exact."""
+    boom = boom_from_dict(ODD)
+    log = make_log(boom, n=200, tcp_omega=True)
+    p = write_ros2_imu(tmp_path / "odd.mcap", log, boom)
+    msgs = {}
+    for m in _ros2_messages(p):
+        msgs.setdefault(m.channel.topic, []).append(m.ros_msg)
+    assert {m.channel.topic: m.schema.name for m in _ros2_messages(p)} == {
+        "/s1": IMU_SCHEMA, "/s2": IMU_SCHEMA, "/tip": IMU_SCHEMA}
+    s1, s2 = msgs["/s1"], msgs["/s2"]
+    assert [r.linear_acceleration.z for r in s1] == (-log.f_xi[:, 0]).tolist()
+    assert [r.linear_acceleration.x for r in s1] == log.f_zeta[:, 0].tolist()
+    assert [r.linear_acceleration.y for r in s1] == [0.0] * 200
+    assert [r.angular_velocity.y for r in s1] == log.omega[:, 0].tolist()
+    assert {r.angular_velocity.x for r in s1} == {r.angular_velocity.z for r in s1} == {0.0}
+    assert [r.linear_acceleration.y for r in s2] == log.f_xi[:, 1].tolist()
+    assert [r.linear_acceleration.x for r in s2] == (-log.f_zeta[:, 1]).tolist()
+    assert [r.angular_velocity.z for r in s2] == (-log.omega[:, 1]).tolist()
+    stamps = [r.header.stamp.sec * 1_000_000_000 + r.header.stamp.nanosec for r in s1]
+    assert stamps == np.round(log.t * 1e9).astype(np.int64).tolist()
+    back = read_log(p, boom)
+    for name in ("f_xi", "f_zeta", "omega", "tcp_f_xi", "tcp_f_zeta", "tcp_omega"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(log, name))
+    np.testing.assert_allclose(back.t, log.t, rtol=0, atol=1e-9)
+
+
+def test_tcp_without_gyro_round_trips_as_no_gyro(tmp_path):
+    boom = boom_n(2)
+    log = make_log(boom, n=100, tcp_omega=False)
+    p = write_ros2_imu(tmp_path / "r.mcap", log, boom)
+    tip = [m.ros_msg for m in _ros2_messages(p) if m.channel.topic == "/b/tcp/imu"]
+    assert {r.angular_velocity_covariance[0] for r in tip} == {-1.0}  # ROS: "no estimate"
+    back = read_log(p, boom)
+    assert back.has_tcp and back.tcp_omega is None
+    np.testing.assert_array_equal(back.tcp_f_zeta, log.tcp_f_zeta)
+
+
+def test_truth_is_dropped_with_a_warning_or_kept_as_json_channels(tmp_path):
+    boom = boom_n(3)
+    log = make_log(boom, n=150)
+    log.extra["strain1"] = np.linspace(0, 1, 150)
+    notes = []
+    p = write_ros2_imu(tmp_path / "a.mcap", log, boom, notes=notes)
+    assert len(notes) == 1 and "6 truth/extra column(s) not written (strain1, true_theta1" in notes[0]
+    assert "--with-truth" in notes[0]
+    assert not read_log(p, boom).truth
+    notes = []
+    q = write_ros2_imu(tmp_path / "b.mcap", log, boom, with_truth=True, notes=notes)
+    assert notes == []
+    back = read_log(q, boom)
+    assert back.meta.format == "mcap-ros2" and sorted(back.truth) == sorted(log.truth)
+    for k, v in {**log.truth, **log.extra}.items():
+        np.testing.assert_array_equal(back.columns()[k], v)
+    # ROS 2 readers decode the Imu topics; the JSON channels are for tcpest and Foxglove only
+    imu_topics = [f"/b/seg{i}/imu" for i in (1, 2, 3)] + ["/b/tcp/imu"]
+    assert len(_ros2_messages(q, topics=imu_topics)) == 4 * 150
+    from mcap.exceptions import DecoderNotFoundError
+    with pytest.raises(DecoderNotFoundError):
+        _ros2_messages(q)
+
+
+def test_writer_refuses_times_a_header_stamp_cannot_hold(tmp_path):
+    from tcpest.errors import UsageError
+    boom = boom_n(2)
+    log = make_log(boom, n=50, t0=-1.0)
+    with pytest.raises(UsageError, match=r"ROS 2 header stamps need times from 0 to 2\^31 s "
+                                         r"\(the log spans -1 \.\. -0\.51 s\)"):
+        write_ros2_imu(tmp_path / "neg.mcap", log, boom)
+    assert not (tmp_path / "neg.mcap").exists()
+
+
+def test_writer_never_overwrites_without_force(tmp_path):
+    from tcpest.errors import OutputExistsError
+    boom = boom_n(2)
+    p = tmp_path / "r.mcap"
+    p.write_bytes(b"keep")
+    with pytest.raises(OutputExistsError):
+        write_ros2_imu(p, make_log(boom, n=20), boom)
+    assert p.read_bytes() == b"keep"
+    write_ros2_imu(p, make_log(boom, n=20), boom, force=True)
+    assert read_log(p, boom).n_samples == 20

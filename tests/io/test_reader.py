@@ -49,3 +49,24 @@ def test_sniff_by_content_not_extension(tmp_path):
 def test_write_log_unknown_extension(tmp_path):
     with pytest.raises(UsageError, match="unknown output format '.txt'"):
         write_log(make_log(n=10), tmp_path / "x.txt")
+
+
+def test_read_log_window_equals_the_window_of_the_whole_log(tmp_path):
+    import numpy as np
+    log = make_log(n=1000)
+    p = tmp_path / "a.csv"
+    write_log(log, p)
+    w = read_log(p, start=2.0, end="+7.5")
+    ref = read_log(p).window(2.0, "+7.5")
+    np.testing.assert_array_equal(w.t, ref.t)
+    np.testing.assert_array_equal(w.omega, ref.omega)
+    assert w.t[0] == 2.0 and w.t[-1] == pytest.approx(7.49) and w.meta.window["start"] == 2.0
+    assert w.meta.attrs["read_options"]["end"] == "+7.5"
+    with pytest.raises(InputError, match=r"a\.csv: window start 20 s is after the last sample "
+                                         r"\(the log spans 0 \.\. 9\.99 s\)"):
+        read_log(p, start=20)
+
+
+def test_unknown_sensor_check_mode(tmp_path):
+    with pytest.raises(UsageError, match="unknown sensor_check 'off'"):
+        read_log(tmp_path / "x.csv", sensor_check="off")
