@@ -189,6 +189,14 @@ def _not_a_baseline(p: Path, why: str) -> UsageError:
                       "--baseline file, then create it with --update-baseline")
 
 
+def _is_baseline(path) -> bool:
+    """A regress baseline by its content (it may come from another checkout or machine)."""
+    try:
+        return json.loads(Path(path).read_text()).get("format") == BASELINE_FORMAT
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
 def load_baseline(path: str | Path) -> dict:
     """A baseline's JSON document; its top level checked (entries: :func:`baseline_entry_problem`)."""
     p = Path(path)
@@ -356,7 +364,8 @@ def regress(logs, baseline_path, boom, pipelines, warmup=20.0, tolerances=None, 
         doc = {"format": BASELINE_FORMAT, "version": 1, "created": summary["date"],
                "tcpest_version": __version__, "pipelines": list(pipelines), "warmup": warmup,
                "boom": getattr(boom, "source", ""), "logs": logs_out}
-        write_text_atomic(bpath, json.dumps(json_safe(doc), indent=1) + "\n", force=True)
+        write_text_atomic(bpath, json.dumps(json_safe(doc), indent=1) + "\n", force=True,
+                          ours=_is_baseline)
         summary["updated_baseline"] = True
     summary["exit_code"] = 1 if errors else (3 if regressions and not update else 0)
     summary["status"] = {0: "ok", 1: "error", 3: "regression"}[summary["exit_code"]]

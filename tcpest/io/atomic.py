@@ -1,18 +1,33 @@
-"""Safe output: never overwrite without ``force``, always write via temp file + rename.
+"""Safe output: never overwrite without ``force``, always write via temp file + rename, and never
+delete a file tcpest did not write.
 
 :func:`check_output` is the one check every command runs on its outputs BEFORE any work: an
 output may never be (or replace a folder holding) one of the command's inputs, a folder is
 never replaced by ``--force`` unless it is one of ours (or empty), and an output file may not
 be an existing folder.
+
+Ownership: every folder tcpest writes into holds a manifest ``.tcpest-files`` listing the
+files tcpest wrote there (:data:`MANIFEST`). ``--force`` replaces a file only when a manifest
+(of its folder or of a folder above it) lists it, or when the caller recognises the content
+as its own (``ours``, e.g. a regress baseline); when :func:`atomic_dir` replaces a folder, every
+file of the old folder that no manifest lists survives: it is moved into the new folder, or,
+when the new folder has a file of the same name, the command refuses before it starts
+(:func:`foreign_files`).
 """
 from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
 from tcpest.errors import OutputError, OutputExistsError, UsageError
+
+
+#: the manifest of the files tcpest wrote into a folder (one relative POSIX path per line)
+MANIFEST = ".tcpest-files"
+_MANIFEST_HEAD = "# files written by tcpest into this folder; --force replaces only these\n"
 
 
 def _umask() -> int:
@@ -87,15 +102,95 @@ def refuse_inputs(path, inputs=(), *, folder: bool = False, flag: str = "output"
     return p
 
 
+def recorded_files(root) -> set[str]:
+    """Relative paths (POSIX) under folder ``root`` that a manifest in it or below lists."""
+    root = Path(root)
+    out: set[str] = set()
+    if not root.is_dir():
+        return out
+    for man in root.rglob(MANIFEST):
+        base = man.parent.relative_to(root)
+        try:
+            lines = man.read_text(encoding="utf-8").splitlines()
+        except (OSError, UnicodeDecodeError):
+            continue
+        for line in lines:
+            line = line.strip()
+            if line and not line.startswith("#"):
+                out.add((base / line).as_posix())
+    return out
+
+
+def _files_under(root: Path) -> list[str]:
+    return sorted(f.relative_to(root).as_posix() for f in root.rglob("*")
+                  if (f.is_file() or f.is_symlink()) and f.name != MANIFEST)
+
+
+def is_recorded(path) -> bool:
+    """True when a manifest of ``path``'s folder, or of a folder above it, lists ``path``."""
+    p = Path(os.path.abspath(path))
+    for folder in p.parents:
+        if (folder / MANIFEST).is_file() and p.relative_to(folder).as_posix() in recorded_files(folder):
+            return True
+        if folder == folder.parent:
+            break
+    return False
+
+
+def record(folder, names) -> None:
+    """Add ``names`` (paths relative to ``folder``) to the folder's manifest (created if absent).
+
+    Appends one line per name (O_APPEND, so concurrent writers do not lose lines); duplicates
+    are harmless.
+    """
+    folder = Path(folder)
+    man = folder / MANIFEST
+    new = not man.exists()
+    with open(man, "a", encoding="utf-8") as fh:
+        if new:
+            fh.write(_MANIFEST_HEAD)
+        for n in names:
+            fh.write(Path(n).as_posix() + "\n")
+
+
+def foreign_files(folder, new_names=None) -> list[str]:
+    """Files of an existing output ``folder`` that tcpest did not write (no manifest lists them).
+
+    A folder without any manifest (written by an older tcpest) counts every file as foreign
+    except those the new output writes again (``new_names``: relative paths; those are taken
+    to be tcpest's own names).
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    files = _files_under(folder)
+    if any(folder.rglob(MANIFEST)):
+        rec = recorded_files(folder)
+        return [f for f in files if f not in rec]
+    new = set(new_names or ())
+    return [f for f in files if f not in new]
+
+
+def _refuse_clash(folder: Path, clash: list[str]) -> OutputError:
+    shown = ", ".join(str(folder / c) for c in clash[:3]) + (" ..." if len(clash) > 3 else "")
+    return OutputError(f"{shown}: not written by tcpest and the new output would replace it; "
+                       "move it out of the folder (tcpest never deletes a file it did not write) "
+                       "or choose another output folder")
+
+
 def check_output(path, inputs=(), *, force: bool = False, kind: str = "file",
-                 marker: str | None = None, flag: str = "output") -> Path:
+                 marker: str | None = None, flag: str = "output", ours=None,
+                 writes=None) -> Path:
     """Check an output before any work is done; returns it as a Path.
 
     ``kind``: ``"file"`` (one file, replaced with ``force``), ``"dir"`` (a folder replaced as a
     whole: with ``force`` only when it is empty or holds ``marker``, e.g. ``run.json``; never a
     file) or ``"into"`` (a folder files are written into; it must be a folder if it exists).
-    Raises UsageError (an input would be destroyed), OutputError (cannot be written there) or
-    OutputExistsError (exists, no ``force``).
+    Raises UsageError (an input would be destroyed), OutputError (cannot be written there, or
+    ``--force`` would replace a file tcpest did not write) or OutputExistsError (exists, no
+    ``force``). ``ours(path) -> bool`` recognises a file of the caller's own format that no
+    manifest lists; ``writes``: the relative paths a ``"dir"`` output will contain (a file of
+    the existing folder that tcpest did not write and that has one of these names is refused).
     """
     p = refuse_inputs(path, inputs, folder=kind == "dir", flag=flag)
     parent = _file_ancestor(p)
@@ -105,7 +200,7 @@ def check_output(path, inputs=(), *, force: bool = False, kind: str = "file",
         if p.is_dir():
             raise OutputError(f"{p}: {flag} is an existing folder, not a file; give a file name "
                               "(a folder is never replaced by a file)")
-        return check_writable(p, force)
+        return check_writable(p, force, ours=ours)
     if p.exists() and not p.is_dir():
         raise OutputError(f"{p}: {flag} exists and is a file, not a folder; choose another "
                           "folder name (a file is never replaced by a folder)")
@@ -117,27 +212,39 @@ def check_output(path, inputs=(), *, force: bool = False, kind: str = "file",
         if not force:
             raise OutputExistsError(f"{p}: output folder exists and is not empty; use --force "
                                     "to replace it")
+        if writes is not None:
+            clash = sorted(set(foreign_files(p, writes)) & set(writes))
+            if clash:
+                raise _refuse_clash(p, clash)
     return p
 
 
-def check_writable(path: str | Path, force: bool = False) -> Path:
-    """Raise OutputExistsError if ``path`` exists and ``force`` is not set."""
+def check_writable(path: str | Path, force: bool = False, ours=None) -> Path:
+    """OutputExistsError if ``path`` exists and ``force`` is not set; OutputError if it exists
+    and tcpest did not write it (no manifest lists it and ``ours(path)`` does not recognise it)."""
     p = Path(path)
     parent = _file_ancestor(p)
     if parent is not None:
         raise _not_a_directory(p, parent)
     if p.exists() and not force:
         raise OutputExistsError(f"{p}: output already exists; use --force to overwrite it")
+    if p.is_file() and not is_recorded(p) and not (ours is not None and ours(p)):
+        raise OutputError(f"{p}: exists and was not written by tcpest, so --force does not "
+                          "replace it (tcpest never deletes a file it did not write); remove it "
+                          "yourself or choose another name")
     return p
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | Path, force: bool = False):
-    """Yield a temporary path beside ``path``; on success rename it onto ``path``.
+def atomic_path(path: str | Path, force: bool = False, ours=None):
+    """Yield a temporary path beside ``path``; on success rename it onto ``path`` and record it
+    in the folder's manifest.
 
-    On an exception the temporary file is removed and ``path`` is left untouched.
+    On an exception the temporary file is removed and ``path`` is left untouched. An existing
+    ``path`` is replaced only with ``force`` and only when tcpest wrote it (see
+    :func:`check_writable`).
     """
-    p = check_writable(path, force)
+    p = check_writable(path, force, ours=ours)
     if p.is_dir():
         raise OutputError(f"{p}: output is an existing folder, not a file; give a file name")
     try:
@@ -154,16 +261,18 @@ def atomic_path(path: str | Path, force: bool = False):
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+    if not is_recorded(p):
+        record(p.parent, [p.name])
 
 
-def write_bytes_atomic(path, data: bytes, force: bool = False) -> Path:
-    with atomic_path(path, force) as tmp:
+def write_bytes_atomic(path, data: bytes, force: bool = False, ours=None) -> Path:
+    with atomic_path(path, force, ours=ours) as tmp:
         tmp.write_bytes(data)
     return Path(path)
 
 
-def write_text_atomic(path, text: str, force: bool = False) -> Path:
-    return write_bytes_atomic(path, text.encode("utf-8"), force)
+def write_text_atomic(path, text: str, force: bool = False, ours=None) -> Path:
+    return write_bytes_atomic(path, text.encode("utf-8"), force, ours=ours)
 
 
 @contextlib.contextmanager
@@ -172,9 +281,11 @@ def atomic_dir(path: str | Path, force: bool = False):
 
     Used for run folders: either the whole folder appears or nothing changes. With ``force``
     an existing folder is replaced only after the new one is complete; a file, the current
-    folder or one of its parents is never replaced.
+    folder or one of its parents is never replaced. The new folder gets a manifest of what it
+    holds; every file of the old folder that tcpest did not write (:func:`foreign_files`) is
+    moved into the new folder before the swap, and when the new folder holds a file of the same
+    name nothing is replaced (OutputError naming the file).
     """
-    import shutil
     p = Path(path)
     parent = _file_ancestor(p)
     if parent is not None:
@@ -196,7 +307,10 @@ def atomic_dir(path: str | Path, force: bool = False):
     _normal_mode(tmp, directory=True)
     try:
         yield tmp
+        written = _files_under(tmp)
+        record(tmp, [w for w in written if w not in recorded_files(tmp)])
         if p.exists():
+            _carry_foreign(p, tmp, written)
             old = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".old", dir=p.parent))
             try:
                 os.replace(p, old / p.name)
@@ -215,3 +329,19 @@ def atomic_dir(path: str | Path, force: bool = False):
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def _carry_foreign(old: Path, new: Path, written: list[str]) -> None:
+    """Move the files of ``old`` that tcpest did not write into ``new`` (refuse on a clash)."""
+    foreign = foreign_files(old, written)
+    clash = [f for f in foreign if (new / f).exists() or (new / f).is_symlink()]
+    if clash:
+        raise _refuse_clash(old, clash)
+    for f in foreign:
+        dest = new / f
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(old / f, dest)
+    for d in sorted((x for x in old.rglob("*") if x.is_dir()), reverse=True):
+        rel = d.relative_to(old)
+        if not any(d.iterdir()) and not (new / rel).exists():
+            (new / rel).mkdir(parents=True, exist_ok=True)  # an empty folder of the user's

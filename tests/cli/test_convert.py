@@ -59,8 +59,14 @@ def test_never_overwrites_without_force(tmp_path):
     r = _cli("convert", a, out)
     assert r.returncode == 2 and "already exists; use --force" in r.stderr
     assert out.read_bytes() == b"precious"
-    assert _cli("convert", a, out, "--force").returncode == 0
-    assert read_log(out).n_samples == 50
+    # a file tcpest did not write is never replaced, not even with --force
+    r = _cli("convert", a, out, "--force")
+    assert r.returncode == 2 and "not written by tcpest" in r.stderr and "Traceback" not in r.stderr
+    assert out.read_bytes() == b"precious"
+    mine = tmp_path / "mine.mcap"
+    assert _cli("convert", a, mine).returncode == 0
+    assert _cli("convert", a, mine, "--force").returncode == 0  # its own output: replaced
+    assert read_log(mine).n_samples == 50
 
 
 def test_input_is_never_the_output(tmp_path):

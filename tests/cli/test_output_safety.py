@@ -131,7 +131,7 @@ def test_run_negative_time_stamps_runs_without_estimates_mcap(tmp_path, capsys):
     warn = [ln for ln in err.splitlines() if "estimates.mcap not written" in ln]
     assert len(warn) == 1 and str(neg) in warn[0] and ".tmp" not in warn[0]
     assert (out / "estimates.csv").exists() and not (out / "estimates.mcap").exists()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["neg.csv", "r"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".tcpest-files", "neg.csv", "r"]
 
 
 # ------------------------------------------------------------------------ regress, compare (H1, H7)
@@ -289,3 +289,63 @@ def test_atomic_dir_never_replaces_cwd_or_a_file(tmp_path, monkeypatch):
         with atomic_path(tmp_path, force=True):
             pass
     assert _tree(tmp_path) == ["keep"]
+
+
+# ------------------------------------------- --force never deletes a file tcpest did not write
+def test_every_force_keeps_the_users_files(log, tmp_path, capsys):
+    """run, report, batch, compare and regress with --force: a note the user put into an output
+    folder survives; a user's file where tcpest would write its own is refused, named, kept."""
+    out = tmp_path / "r"
+    assert main(["run", str(log), "--out", str(out), *FAST]) == 0
+    (out / "mynotes.txt").write_text("mine")
+    (out / "figures").mkdir()
+    (out / "figures" / "sketch.png").write_bytes(b"mine")
+    assert main(["run", str(log), "--out", str(out), "--force", "--report", *FAST]) == 0
+    assert (out / "mynotes.txt").read_text() == "mine"
+    assert (out / "figures" / "sketch.png").read_bytes() == b"mine"
+    assert (out / "report.html").is_file()
+    assert main(["report", str(out), "--force"]) == 0  # report again: its own files replaced
+    assert (out / "figures" / "sketch.png").read_bytes() == b"mine"
+    capsys.readouterr()
+
+    # a file of the user's own where run would write its estimates: refused up front, kept
+    other = tmp_path / "r2"
+    assert main(["run", str(log), "--out", str(other), *FAST]) == 0
+    (other / "estimates.csv").unlink()
+    (other / "estimates.csv").write_text("the user's own table")
+    (other / ".tcpest-files").write_text((other / ".tcpest-files").read_text().replace("estimates.csv\n", ""))
+    assert main(["run", str(log), "--out", str(other), "--force", *FAST]) == 2
+    assert "estimates.csv: not written by tcpest" in _err(capsys)[1]
+    assert (other / "estimates.csv").read_text() == "the user's own table"
+
+    # batch --force: notes in the batch folder and in a run folder survive
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    _log(logs / "a.csv")
+    bout = tmp_path / "b"
+    args = ["batch", str(logs), "--out", str(bout), "--pipelines", "observer", "--warmup", "1", "-q"]
+    assert main(args) == 0
+    (bout / "notes.md").write_text("mine")
+    run_dir = next((bout / "runs").iterdir())
+    (run_dir / "notes.md").write_text("mine")
+    assert main(args + ["--force"]) == 0
+    assert (bout / "notes.md").read_text() == "mine" and (run_dir / "notes.md").read_text() == "mine"
+
+    # single output files the user owns: compare --html, regress --json-out, simulate/convert
+    html = tmp_path / "page.html"
+    html.write_text("mine")
+    assert main(["compare", str(out), str(out), "--html", str(html), "--force"]) == 2
+    assert "not written by tcpest" in _err(capsys)[1] and html.read_text() == "mine"
+    base = tmp_path / "base.json"
+    assert main(["regress", str(log), "--baseline", str(base), "--update-baseline",
+                 "--pipelines", "observer", "--warmup", "1"]) == 0
+    capsys.readouterr()
+    jout = tmp_path / "summary.json"
+    jout.write_text("mine")
+    assert main(["regress", str(log), "--baseline", str(base), "--pipelines", "observer",
+                 "--warmup", "1", "--json-out", str(jout), "--force"]) == 2
+    assert "not written by tcpest" in _err(capsys)[1] and jout.read_text() == "mine"
+    sim = tmp_path / "sim.csv"
+    sim.write_text("mine")
+    assert main(["simulate", "paper-pose1", "--duration", "1", "--out", str(sim), "--force", "-q"]) == 2
+    assert "not written by tcpest" in _err(capsys)[1] and sim.read_text() == "mine"

@@ -36,7 +36,8 @@ def test_run_writes_folder_and_table(csv_log, tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["run", str(csv_log), "--out", str(out), "--warmup", "10"]) == 0
     text = capsys.readouterr().out
-    assert {p.name for p in out.iterdir()} == {"estimates.csv", "metrics.json", "estimates.mcap", "run.json"}
+    assert {p.name for p in out.iterdir()} == {"estimates.csv", "metrics.json", "estimates.mcap", "run.json",
+                                              ".tcpest-files"}
     lines = text.splitlines()
     header = next(l for l in lines if l.startswith("pipeline"))
     assert header.split() == ["pipeline", "rmse_m", "dyn_rmse_m", "max_abs_m", "runtime_s"]

@@ -158,7 +158,8 @@ def test_negative_times_run_without_mcap(tmp_path):
     assert len(msgs) == 1 and msgs[0].startswith(f"{tmp_path / 'neg.csv'}: estimates.mcap not "
                                                  "written")
     assert "t >= 0" in msgs[0] and ".tmp" not in msgs[0] and "\n" not in msgs[0]
-    assert sorted(p.name for p in out.iterdir()) == ["estimates.csv", "metrics.json", "run.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".tcpest-files", "estimates.csv", "metrics.json",
+                                                     "run.json"]
     info = json.loads((out / "run.json").read_text())
     assert "estimates.mcap" not in info["files"] and msgs[0] in info["notes"]
     est = load_run(out)["estimates"]

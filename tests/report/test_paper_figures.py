@@ -123,7 +123,7 @@ def test_fig15_phase_ordering(fig15):
 
 def test_make_all_writes_pngs_and_readme_with_amplitudes(tmp_path, boom):
     figs = pf.make_all(tmp_path, duration=4.0, hydraulic=False, boom=boom)
-    names = sorted(p.name for p in tmp_path.iterdir())
+    names = sorted(p.name for p in tmp_path.iterdir() if p.name != ".tcpest-files")
     assert names == ["README.md", "fig04_pose1_ideal_measurement.png",
                      "fig15_pose1_timeline.png", "fig17_pose2_timeline.png"]
     text = (tmp_path / "README.md").read_text()
