@@ -17,10 +17,14 @@ def add_arguments(p):
     p.add_argument("--thresholds", metavar="FILE", help="report thresholds TOML (with --report)")
     p.add_argument("--boom", metavar="FILE", help="boom file (default: the shipped synthetic boom)")
     p.add_argument("--pipelines", metavar="LIST", help="comma-separated pipelines (default: the defaults)")
+    p.add_argument("--params", metavar="FILE", help="params file (TOML) for every log")
+    p.add_argument("--outputs", metavar="LIST",
+                   help="estimate files per run folder: csv, mcap or csv,mcap (default both)")
     p.add_argument("--warmup", type=float, default=20.0, metavar="S",
                    help="seconds skipped by the statistics (default 20)")
     p.add_argument("--force", action="store_true", help="overwrite an existing batch in DIR")
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", "-q", action="store_true",
+                   help="no progress bar (warnings and errors are still printed)")
 
 
 def check_batch_output(spec: str, logs, out, force: bool, others=()) -> None:
@@ -34,8 +38,8 @@ def check_batch_output(spec: str, logs, out, force: bool, others=()) -> None:
     from pathlib import Path
 
     from tcpest.errors import OutputError, OutputExistsError, UsageError
-    from tcpest.evaluate.batch import run_names
     from tcpest.io.atomic import check_output, refuse_inputs
+    from tcpest.workflows.batch import run_names
 
     out = Path(out)
     src = Path(spec)
@@ -58,7 +62,7 @@ def check_batch_output(spec: str, logs, out, force: bool, others=()) -> None:
                               "replaces only earlier batches)")
         if not force:
             raise OutputExistsError(f"{out}: holds {held}; use --force to overwrite it")
-    for name in run_names(logs):
+    for name in run_names(logs, spec if Path(spec).is_dir() else None):
         check_output(out / "runs" / name, inputs, force=True, kind="dir", marker="run.json",
                      flag="--out")
     check_output(out / "summary_figures", inputs, force=True, kind="dir", flag="--out")
@@ -70,9 +74,11 @@ def run(args) -> int:
     import os
 
     from tcpest.errors import UsageError
+    from tcpest.estimate.params import load_params
     from tcpest.estimate.pipelines import parse_pipelines
-    from tcpest.evaluate.batch import find_logs, run_batch
     from tcpest.report.thresholds import load_thresholds
+    from tcpest.runfolder import parse_outputs
+    from tcpest.workflows.batch import find_logs, run_batch
     from tcpest_cli.progress import Progress
 
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
@@ -81,15 +87,19 @@ def run(args) -> int:
     if args.warmup < 0:
         raise UsageError("--warmup must be >= 0")
     pipelines = parse_pipelines(args.pipelines)
+    outputs = parse_outputs(args.outputs)
     if args.thresholds:
         load_thresholds(args.thresholds)  # validate before starting
+    load_params(args.params)
     logs = find_logs(args.spec)
-    check_batch_output(args.spec, logs, args.out, args.force, [args.boom, args.thresholds])
+    check_batch_output(args.spec, logs, args.out, args.force, [args.boom, args.thresholds, args.params])
     n = len(logs)
     with Progress(n, f"batch ({n} logs, {jobs} jobs)", quiet=args.quiet) as bar:
-        recs = run_batch(args.spec, args.out, jobs=jobs, boom=args.boom, pipelines=pipelines,
-                         warmup=args.warmup, report=args.report, thresholds=args.thresholds,
-                         force=args.force, progress=bar.update)
+        recs = run_batch(args.spec, args.out, jobs=jobs, boom=args.boom, params=args.params,
+                         pipelines=pipelines, warmup=args.warmup, report=args.report,
+                         thresholds=args.thresholds, force=args.force, outputs=outputs,
+                         read={"accel_units": args.accel_units, "gyro_units": args.gyro_units}
+                         if hasattr(args, "accel_units") else None, progress=bar.update)
     bad = [r for r in recs if r["status"] != "ok"]
     for r in recs:
         line = f"{r['status']:5s}  {r['log']}"

@@ -16,10 +16,16 @@ def add_arguments(p):
                    help="TOML [tolerances] table: metric glob -> {abs, rel} (docs/reports.md#tcpest-regress)")
     p.add_argument("--update-baseline", action="store_true",
                    help="write the current metrics as the new baseline")
-    p.add_argument("--boom", metavar="FILE", help="boom file (default: the shipped synthetic boom)")
-    p.add_argument("--pipelines", metavar="LIST", help="comma-separated pipelines (default: the defaults)")
-    p.add_argument("--warmup", type=float, default=20.0, metavar="S",
-                   help="seconds skipped by the statistics (default 20)")
+    p.add_argument("--boom", metavar="FILE",
+                   help="boom file (default: the baseline's, else the shipped synthetic boom)")
+    p.add_argument("--params", metavar="FILE",
+                   help="params file (default: the baseline's, else the default parameters)")
+    p.add_argument("--pipelines", metavar="LIST",
+                   help="comma-separated pipelines (default: the baseline's, else the defaults)")
+    p.add_argument("--warmup", type=float, default=None, metavar="S",
+                   help="seconds skipped by the statistics (default: the baseline's, else 20)")
+    p.add_argument("--jobs", "-j", type=int, default=1, metavar="N",
+                   help="logs processed in parallel (default 1)")
     p.add_argument("--json-out", metavar="FILE", help="write the JSON summary to FILE")
     p.add_argument("--all", action="store_true", help="list every metric, not only those that moved")
     p.add_argument("--force", action="store_true", help="overwrite an existing --json-out file")
@@ -31,21 +37,29 @@ def run(args) -> int:
 
     from tcpest.boom import load_boom
     from tcpest.errors import UsageError
+    from tcpest.estimate.params import load_params
     from tcpest.estimate.pipelines import parse_pipelines
-    from tcpest.evaluate.regress import format_table, regress
+    from tcpest.evaluate.metrics import check_warmup
+    from tcpest.evaluate.regress import format_table
     from tcpest.io.atomic import check_output, write_text_atomic
+    from tcpest.workflows.regress import regress
     from tcpest_cli.progress import Progress
 
-    if args.warmup < 0:
-        raise UsageError("--warmup must be >= 0")
-    boom = load_boom(args.boom)
-    pipelines = parse_pipelines(args.pipelines)
+    if args.warmup is not None:
+        check_warmup(args.warmup)
+    if args.jobs < 1:
+        raise UsageError("--jobs must be >= 1")
+    if args.boom is not None:
+        load_boom(args.boom)  # a bad boom or params file: exit 2 before any work
+    load_params(args.params)
+    pipelines = parse_pipelines(args.pipelines) if args.pipelines is not None else None
     if args.json_out is not None:  # before any work; never over a log, the baseline, ...
-        check_output(args.json_out, [*args.logs, args.baseline, args.tolerances, args.boom],
-                     force=args.force, flag="--json-out")
+        check_output(args.json_out, [*args.logs, args.baseline, args.tolerances, args.boom,
+                                     args.params], force=args.force, flag="--json-out")
     with Progress(len(args.logs), "regress", quiet=len(args.logs) < 2) as bar:
-        summary = regress(args.logs, args.baseline, boom, pipelines, warmup=args.warmup,
-                          tolerances=args.tolerances, update=args.update_baseline, progress=bar.update)
+        summary = regress(args.logs, args.baseline, boom=args.boom, params=args.params,
+                          pipelines=pipelines, warmup=args.warmup, tolerances=args.tolerances,
+                          update=args.update_baseline, jobs=args.jobs, progress=bar.update)
     sys.stdout.write(format_table(summary, show_all=args.all))
     if args.json_out is not None:
         write_text_atomic(args.json_out, json.dumps(summary, indent=1) + "\n", args.force)

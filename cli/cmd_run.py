@@ -8,9 +8,9 @@ DESCRIPTION = (
     "estimates.csv, metrics.json (only when the log has ground truth), estimates.mcap and "
     "run.json. Prints a table of rmse, dyn_rmse (error after the high-pass of eq. 21), max_abs "
     "and run time per pipeline. Without LOG it runs on the bundled sample log "
-    "sample_logs/pose1.csv.")
+    "(sample_logs/pose1.csv, shipped with the package).")
 
-#: bundled default sample log, relative to the project root
+#: the bundled sample log, as shipped inside the package
 DEFAULT_LOG = "sample_logs/pose1.csv"
 
 
@@ -26,49 +26,56 @@ def add_arguments(p):
     p.add_argument("--warmup", metavar="S", type=float, default=20.0,
                    help="seconds at the start left out of the statistics (default 20)")
     p.add_argument("--out", metavar="DIR", help="run folder to write (default out/run-<log stem>)")
-    p.add_argument("--force", action="store_true", help="replace an existing run folder")
+    p.add_argument("--outputs", metavar="LIST",
+                   help="estimate files to write: csv, mcap or csv,mcap (default both)")
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing run folder (files tcpest did not write are kept)")
     p.add_argument("--accel-units", choices=["m/s^2", "g"], default="m/s^2",
                    help="units of the recorded accelerations (default m/s^2)")
     p.add_argument("--gyro-units", choices=["rad/s", "deg/s"], default="rad/s",
                    help="units of the recorded angular rates (default rad/s)")
+    p.add_argument("--kinematics", choices=["rigid", "elastic"],
+                   help="inclinations to TCP: rigid chain (eq. 22) or elastic beams (default: "
+                        "elastic when the boom file gives EI and mass_per_length, else rigid)")
     p.add_argument("--report", action="store_true",
                    help="also write report.html / report.md into the run folder")
-    p.add_argument("--quiet", "-q", action="store_true", help="print nothing but errors")
+    p.add_argument("--quiet", "-q", action="store_true",
+                   help="print nothing but warnings and errors")
 
 
 def default_log_path():
-    """The bundled sample log: ./sample_logs/pose1.csv (a checkout as working directory, which
-    also serves a non-editable install), else <project root>/sample_logs/pose1.csv (editable
-    install, any working directory)."""
-    from pathlib import Path
-
-    import tcpest
-    here = Path.cwd() / DEFAULT_LOG
-    if here.is_file():
-        return here
-    return Path(tcpest.__file__).resolve().parent.parent / DEFAULT_LOG
+    """The bundled sample log: shipped inside the package (tcpest/data/pose1.csv)."""
+    from importlib import resources
+    return resources.files("tcpest.data").joinpath("pose1.csv")
 
 
 def format_table(run) -> str:
-    """The stdout summary: one line per pipeline (errors in m, run time in s)."""
+    """The stdout summary: one line per pipeline (errors in m, run time in s); without truth the
+    mean and std of the estimated height over the same window as every other statistic."""
+    fmt = lambda v: f"{v:.4f}" if v is not None else "-"
     lines = []
     if run.metrics is not None:
         lines.append(f"{'pipeline':12s} {'rmse_m':>9s} {'dyn_rmse_m':>11s} {'max_abs_m':>10s} {'runtime_s':>10s}")
         for name, res in run.results.items():
             y = run.metrics["pipelines"][name]["y_tcp"]
-            fmt = lambda v: f"{v:.4f}" if v is not None else "-"
             lines.append(f"{name:12s} {fmt(y['rmse']):>9s} {fmt(y['dyn_rmse']):>11s} "
                          f"{fmt(y['max_abs']):>10s} {res.runtime_s:10.3f}")
+        settle = run.metrics.get("evaluation", {}).get("dyn_settle_s")
+        if any(run.metrics["pipelines"][n]["y_tcp"].get("dyn_rmse") is None for n in run.results):
+            lines.append(f"(dyn_rmse '-': no stretch of the log after the warm-up is longer than "
+                         f"the {settle:g} s start-up of the eq. (21) high-pass)")
     else:
+        sig = run.signal or {}
         lines.append(f"{'pipeline':12s} {'mean_y_m':>9s} {'std_y_m':>9s} {'runtime_s':>10s}")
         for name, res in run.results.items():
-            import numpy as np
-            lines.append(f"{name:12s} {np.nanmean(res.y_tcp):9.4f} {np.nanstd(res.y_tcp):9.4f} "
-                         f"{res.runtime_s:10.3f}")
+            lines.append(f"{name:12s} {fmt(sig.get(f'{name}.y_tcp.signal_mean')):>9s} "
+                         f"{fmt(sig.get(f'{name}.y_tcp.signal_std')):>9s} {res.runtime_s:10.3f}")
+        lines.append(f"(estimated height after the {run.warmup:g} s warm-up: no truth, so no errors)")
     return "\n".join(lines)
 
 
 def run(args) -> int:
+    from dataclasses import replace
     from pathlib import Path
 
     from tcpest.boom import load_boom
@@ -78,35 +85,40 @@ def run(args) -> int:
     from tcpest.io import read_log
     from tcpest.io.atomic import check_output
     from tcpest.io.reader import sniff_format
-    from tcpest.runner import run_pipelines, write_run
+    from tcpest.report import build_report
+    from tcpest.runfolder import files_written, parse_outputs, write_run
+    from tcpest.runner import run_pipelines
 
-    log_path = Path(args.log) if args.log else default_log_path()
+    log_path = Path(args.log) if args.log else Path(str(default_log_path()))
     if not log_path.exists():
         what = "log file" if args.log else "bundled sample log"
         raise InputError(f"{log_path}: {what} not found; pass an existing CSV or MCAP log"
-                         + ("" if args.log else " (or create the sample logs, docs/simulator.md#sample-logs)"))
+                         + ("" if args.log else " (reinstall tcpest: the package ships it)"))
     sniff_format(log_path)  # a folder, an empty or a binary file: the same message as info/convert
     out = Path(args.out) if args.out is not None else Path("out") / f"run-{log_path.stem}"
     # before any work: never over an input, never replace a folder that is not a run folder
+    outputs = parse_outputs(args.outputs)
     check_output(out, [log_path, args.boom, args.params], force=args.force, kind="dir",
-                 marker="run.json", flag="--out")
+                 marker="run.json", flag="--out", writes=files_written(outputs, args.report))
     pipelines = parse_pipelines(args.pipelines)
     params = load_params(args.params)
     boom = load_boom(args.boom)
+    if args.kinematics is not None:
+        boom = replace(boom, kinematics=args.kinematics)
     log = read_log(log_path, boom if args.boom else None, accel_units=args.accel_units,
                    gyro_units=args.gyro_units)
     run_ = run_pipelines(log, boom, pipelines, params, warmup=args.warmup,
                          skip_unavailable=args.pipelines in (None, "default", "all"))
-    write_run(run_, out, force=args.force)
+    write_run(run_, out, force=args.force, outputs=outputs)
     if not args.quiet:
         print(f"log:  {log_path} ({log.n_samples} samples, {log.duration:.1f} s at {log.fs:.4g} Hz,"
               f" {log.n_segments} segments)")
+        print(f"kinematics: {boom.kinematics}")
         print(format_table(run_))
         for note in run_.notes:
             print(f"note: {note}")
         print(f"wrote {out}/")
     if args.report:
-        from tcpest.report import build_report
         paths = build_report(out, log=log, force=args.force)
         if not args.quiet:
             print(f"wrote {paths.get('html')}")

@@ -12,18 +12,20 @@ import argparse
 import sys
 import traceback
 import warnings
-from importlib import import_module
+
+from tcpest_cli import (cmd_batch, cmd_compare, cmd_convert, cmd_info, cmd_regress, cmd_report,
+                        cmd_run, cmd_simulate)
 
 #: command name -> module, in display order
 COMMANDS = {
-    "info": "tcpest_cli.cmd_info",
-    "convert": "tcpest_cli.cmd_convert",
-    "run": "tcpest_cli.cmd_run",
-    "simulate": "tcpest_cli.cmd_simulate",
-    "report": "tcpest_cli.cmd_report",
-    "compare": "tcpest_cli.cmd_compare",
-    "regress": "tcpest_cli.cmd_regress",
-    "batch": "tcpest_cli.cmd_batch",
+    "info": cmd_info,
+    "convert": cmd_convert,
+    "run": cmd_run,
+    "simulate": cmd_simulate,
+    "report": cmd_report,
+    "compare": cmd_compare,
+    "regress": cmd_regress,
+    "batch": cmd_batch,
 }
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_REGRESSION, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
@@ -45,11 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"tcpest {__version__}")
     parser.add_argument("--verbose", "-v", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name, mod_name in COMMANDS.items():
-        try:
-            mod = import_module(mod_name)
-        except ImportError:
-            continue  # command not part of this build
+    for name, mod in COMMANDS.items():
         p = sub.add_parser(name, help=mod.HELP, description=getattr(mod, "DESCRIPTION", mod.HELP))
         p.add_argument("--verbose", "-v", action="store_true", default=argparse.SUPPRESS,
                        help="show tracebacks on errors")

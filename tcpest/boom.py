@@ -18,7 +18,6 @@ enough that the kinematics and the simulator cannot overflow).
 """
 from __future__ import annotations
 
-import math
 import re
 import tomllib
 import warnings
@@ -27,10 +26,11 @@ from importlib import resources
 from pathlib import Path
 
 from tcpest.errors import ConfigError
+from tcpest.tomlfile import read_table, read_toml, setting
 
 _AXIS = re.compile(r"^[+-][xyz]$")
-_BOOM_KEYS = {"base_height", "segment_lengths", "label", "synthetic", "mass_per_length", "EI",
-              "tip_mass", "joint_offsets", "support_x1", "imu_positions"}
+#: kinematics models of the boom: eq. (22) with the IMU angles, or the elastic beam correction
+KINEMATICS = ("rigid", "elastic")
 #: top-level tables of a boom file: [boom], [[imu]] and those kept in Boom.tables for their owners
 _TABLES = ("boom", "imu", "sim", "hydraulics")
 MAX_LENGTH = 1000.0  # m, bound on each segment length, |base_height| and |joint_offsets|
@@ -75,6 +75,7 @@ class Boom:
     imu_positions: tuple[float, ...] | None = None  # fraction of L_i, default 0.5
     imus: tuple[ImuSpec, ...] = ()
     tables: dict = field(default_factory=dict)  # other TOML tables, validated by their owners
+    kinematics: str = "rigid"  # "rigid" (eq. 22) or "elastic"; see load_boom
     source: str = "<memory>"
 
     @property
@@ -107,129 +108,98 @@ def _err(source, msg):
     return ConfigError(f"{source}: {msg}")
 
 
-def _check_range(src, key, val, shown):
-    """ConfigError unless val is finite and |val| within the plausibility bound of key."""
-    if not math.isfinite(val):
-        raise _err(src, f"[boom].{key} must be finite, got {shown!r}; give a finite number")
-    if key in _MAX and abs(val) > _MAX[key][0]:
-        bound, unit = _MAX[key]
-        raise _err(src, f"[boom].{key} = {shown!r} is implausible for a boom (|value| at most "
-                        f"{bound:g} {unit}); check the units and the value")
+def _lengths(v, name):
+    return dict(plausible=_MAX[name][0], unit=_MAX[name][1], context_name="a boom")
 
 
-def _float_list(src, table, key, n=None, positive=True, required=False):
-    if key not in table:
-        if required:
-            raise _err(src, f"missing key [boom].{key}")
-        return None
-    val = table[key]
-    if not isinstance(val, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                            for v in val):
-        raise _err(src, f"[boom].{key} must be a list of numbers, got {val!r}")
-    if n is not None and len(val) != n:
-        raise _err(src, f"[boom].{key} has {len(val)} entries but segment_lengths has {n}")
-    for v in val:
-        _check_range(src, key, v, val)
-    if positive and any(v <= 0 for v in val):
-        raise _err(src, f"[boom].{key} must be positive, got {val!r}")
-    return tuple(float(v) for v in val)
+@dataclass(frozen=True)
+class BoomTable:
+    """The ``[boom]`` table as declared (read by :func:`tcpest.tomlfile.read_table`)."""
+
+    segment_lengths: tuple[float, ...] = setting(shape="list", gt=0, **_lengths(0, "segment_lengths"))
+    base_height: float = setting(**_lengths(0, "base_height"))
+    label: str = setting("", kind=str)
+    synthetic: bool = setting(False, kind=bool)
+    mass_per_length: tuple[float, ...] | None = setting(None, shape="list", gt=0, length="n",
+                                                        **_lengths(0, "mass_per_length"))
+    EI: tuple[float, ...] | None = setting(None, shape="list", gt=0, length="n", **_lengths(0, "EI"))
+    tip_mass: float = setting(0.0, ge=0, **_lengths(0, "tip_mass"))
+    joint_offsets: tuple[float, ...] | None = setting(None, shape="list", length="n",
+                                                      **_lengths(0, "joint_offsets"))
+    support_x1: float | None = setting(None, **_lengths(0, "support_x1"))
+    imu_positions: tuple[float, ...] | None = setting(None, shape="list", gt=0, le=1, length="n")
+    kinematics: str | None = setting(None, kind=str, choices=KINEMATICS)
 
 
-def _number(src, table, key, default=None, required=False, minimum=None):
-    if key not in table:
-        if required:
-            raise _err(src, f"missing key [boom].{key}")
-        return default
-    val = table[key]
-    if not isinstance(val, (int, float)) or isinstance(val, bool):
-        raise _err(src, f"[boom].{key} must be a number, got {val!r}")
-    _check_range(src, key, val, val)
-    if minimum is not None and val < minimum:
-        raise _err(src, f"[boom].{key} must be >= {minimum}, got {val!r}")
-    return float(val)
+@dataclass(frozen=True)
+class ImuTable:
+    """One ``[[imu]]`` entry as declared."""
+
+    role: str = setting(kind=str)
+    topic: str | None = setting(None, kind=str)
+    xi: str = setting("+x", kind=str)
+    zeta: str = setting("+z", kind=str)
+    omega: str = setting("-y", kind=str)
+
+
+def _imu_specs(source: str, raw_imus, n: int) -> tuple[ImuSpec, ...]:
+    if not isinstance(raw_imus, list):
+        raise _err(source, "[[imu]] must be an array of tables")
+    roles = {f"seg{i}" for i in range(1, n + 1)} | {"tcp"}
+    imus: list[ImuSpec] = []
+    for k, entry in enumerate(raw_imus, 1):
+        if not isinstance(entry, dict) or "role" not in entry:
+            raise _err(source, f"[[imu]] entry {k} has no role")
+        role = entry["role"]
+        if role not in roles:
+            raise _err(source, f"[[imu]] entry {k}: unknown role {role!r}; use seg1..seg{n} or tcp")
+        if any(s.role == role for s in imus):
+            raise _err(source, f"[[imu]] role {role!r} appears twice")
+        spec = read_table(ImuTable, entry, source=source, table="imu", unknown="warn",
+                          label=f"[[imu]] {role}: " + "{key}", title=f"[[imu]] {role!r}")
+        for key in ("xi", "zeta", "omega"):
+            val = getattr(spec, key)
+            if not _AXIS.match(val):
+                raise _err(source, f"[[imu]] {role}: {key} = {val!r} is not an axis of the form "
+                                   "[+-][xyz], e.g. \"+x\" or \"-y\"")
+        if spec.xi[1] == spec.zeta[1]:
+            raise _err(source, f"[[imu]] {role}: xi and zeta use the same axis {spec.xi[1]}")
+        imus.append(ImuSpec(role=role, topic=spec.topic, xi=spec.xi, zeta=spec.zeta,
+                            omega=spec.omega))
+    return tuple(imus)
+
+
+def default_kinematics(b: BoomTable) -> str:
+    """elastic when the boom file gives EI and mass_per_length (the beam model needs them),
+    rigid (eq. 22) otherwise."""
+    return "elastic" if b.EI is not None and b.mass_per_length is not None else "rigid"
 
 
 def boom_from_dict(data: dict, source: str = "<memory>") -> Boom:
     """Validate a parsed boom file and build a :class:`Boom`."""
     if "boom" not in data or not isinstance(data["boom"], dict):
         raise _err(source, "missing table [boom] (needs base_height and segment_lengths)")
-    b = data["boom"]
+    raw = data["boom"]
     tables = sorted(set(data) - set(_TABLES))
     if tables:
         known = "[boom], [[imu]], " + ", ".join(f"[{t}]" for t in _TABLES[2:])
         warnings.warn(f"{source}: unknown top-level table(s) or key(s): "
                       f"{', '.join(f'[{t}]' for t in tables)} (ignored; a boom file has the "
                       f"tables {known})", stacklevel=2)
-    unknown = sorted(set(b) - _BOOM_KEYS)
-    if unknown:
-        warnings.warn(f"{source}: unknown key(s) in [boom]: {', '.join(unknown)} (ignored; "
-                      f"known keys: {', '.join(sorted(_BOOM_KEYS))})", stacklevel=2)
-    lengths = _float_list(source, b, "segment_lengths", required=True)
-    if len(lengths) < 1:
-        raise _err(source, "[boom].segment_lengths is empty")
-    n = len(lengths)
-    base = _number(source, b, "base_height", required=True)
-    imu_pos = _float_list(source, b, "imu_positions", n)
-    if imu_pos is not None and any(p > 1 for p in imu_pos):
-        raise _err(source, f"[boom].imu_positions are fractions of the segment length (0..1], got {imu_pos}")
-    offsets = _float_list(source, b, "joint_offsets", n, positive=False)
-    xm = _number(source, b, "support_x1")
-    if xm is not None and not 0 < xm < lengths[0]:
-        raise _err(source, f"[boom].support_x1 must lie inside segment 1 (0, {lengths[0]}), got {xm}")
-    label = b.get("label", "")
-    if not isinstance(label, str):
-        raise _err(source, "[boom].label must be a string")
-    synthetic = b.get("synthetic", False)
-    if not isinstance(synthetic, bool):
-        raise _err(source, "[boom].synthetic must be true or false")
-
-    imus = []
-    raw_imus = data.get("imu", [])
-    if not isinstance(raw_imus, list):
-        raise _err(source, "[[imu]] must be an array of tables")
-    roles = {f"seg{i}" for i in range(1, n + 1)} | {"tcp"}
-    for k, entry in enumerate(raw_imus, 1):
-        if not isinstance(entry, dict) or "role" not in entry:
-            raise _err(source, f"[[imu]] entry {k} has no role")
-        unknown = sorted(set(entry) - {"role", "topic", "xi", "zeta", "omega"})
-        if unknown:
-            warnings.warn(f"{source}: unknown key(s) in [[imu]] {entry['role']!r}: "
-                          f"{', '.join(unknown)} (ignored; known: role, topic, xi, zeta, omega)",
-                          stacklevel=2)
-        role = entry["role"]
-        if role not in roles:
-            raise _err(source, f"[[imu]] entry {k}: unknown role {role!r}; use seg1..seg{n} or tcp")
-        if any(s.role == role for s in imus):
-            raise _err(source, f"[[imu]] role {role!r} appears twice")
-        axes = {}
-        for key, default in (("xi", "+x"), ("zeta", "+z"), ("omega", "-y")):
-            val = entry.get(key, default)
-            if not isinstance(val, str) or not _AXIS.match(val):
-                raise _err(source, f"[[imu]] {role}: {key} = {val!r} is not an axis of the form "
-                                   "[+-][xyz], e.g. \"+x\" or \"-y\"")
-            axes[key] = val
-        if axes["xi"][1] == axes["zeta"][1]:
-            raise _err(source, f"[[imu]] {role}: xi and zeta use the same axis {axes['xi'][1]}")
-        topic = entry.get("topic")
-        if topic is not None and not isinstance(topic, str):
-            raise _err(source, f"[[imu]] {role}: topic must be a string")
-        imus.append(ImuSpec(role=role, topic=topic, **axes))
-
+    lengths = raw.get("segment_lengths")
+    n = len(lengths) if isinstance(lengths, list) else 0
+    b = read_table(BoomTable, raw, source=source, table="boom", unknown="warn",
+                   context={"n": n, "n_what": "segment_lengths"})
+    if b.support_x1 is not None and not 0 < b.support_x1 < b.segment_lengths[0]:
+        raise _err(source, f"[boom].support_x1 must lie inside segment 1 (0, "
+                           f"{b.segment_lengths[0]}), got {b.support_x1}")
     return Boom(
-        base_height=base,
-        segment_lengths=lengths,
-        label=label,
-        synthetic=synthetic,
-        mass_per_length=_float_list(source, b, "mass_per_length", n),
-        EI=_float_list(source, b, "EI", n),
-        tip_mass=_number(source, b, "tip_mass", default=0.0, minimum=0.0),
-        joint_offsets=offsets,
-        support_x1=xm,
-        imu_positions=imu_pos,
-        imus=tuple(imus),
+        base_height=b.base_height, segment_lengths=b.segment_lengths, label=b.label,
+        synthetic=b.synthetic, mass_per_length=b.mass_per_length, EI=b.EI, tip_mass=b.tip_mass,
+        joint_offsets=b.joint_offsets, support_x1=b.support_x1, imu_positions=b.imu_positions,
+        imus=_imu_specs(source, data.get("imu", []), n),
         tables={k: v for k, v in data.items() if k in _TABLES and k not in ("boom", "imu")},
-        source=source,
-    )
+        kinematics=b.kinematics or default_kinematics(b), source=source)
 
 
 def load_boom(path: str | Path | None = None) -> Boom:
@@ -237,5 +207,4 @@ def load_boom(path: str | Path | None = None) -> Boom:
     if path is None:
         text = resources.files("tcpest.data").joinpath(DEFAULT_BOOM_NAME).read_text()
         return boom_from_dict(tomllib.loads(text), source=f"<default boom {DEFAULT_BOOM_NAME}>")
-    from tcpest.tomlfile import read_toml
     return boom_from_dict(read_toml(path, "boom", "--boom"), source=str(Path(path)))

@@ -76,6 +76,7 @@ class Spec:
     parse: Callable[[Any], Any] | None = None
     tune: tuple[float, float] | None = None
     doc: str = ""
+    context_name: str = ""  # what "implausible" refers to ("a boom")
 
 
 def setting(default=REQUIRED, **spec) -> Any:
@@ -141,20 +142,21 @@ def _number(w: _Where, key: str, s: Spec, v, shown) -> float | int:
     if not math.isfinite(v):
         raise w.error(key, f"must be finite, got {_fmt(shown)}; give a finite number")
     if s.plausible is not None and abs(v) > s.plausible:
-        raise w.error(key, f"= {_fmt(shown)} is implausible (|value| at most {s.plausible:g}"
-                           f"{_unit(s)}); check the units and the value")
+        what = f" for {s.context_name}" if s.context_name else ""
+        raise w.error(key, f"= {_fmt(shown)} is implausible{what} (|value| at most "
+                           f"{s.plausible:g}{_unit(s)}); check the units and the value")
     problem = _bound_problem(s, v)
     if problem:
         raise w.error(key, f"{problem}, got {_fmt(shown)}")
     if s.kind is int:
         if not float(v).is_integer():
-            raise w.error(key, f"must be a whole number, got {_fmt(shown)}")
+            raise w.error(key, f"must be an integer, got {_fmt(shown)}")
         return int(v)
     return float(v)
 
 
 def _noun(s: Spec) -> str:
-    return {float: "a number", int: "a whole number", str: "a string", bool: "true or false"}.get(
+    return {float: "a number", int: "an integer", str: "a string", bool: "true or false"}.get(
         s.kind, "a table")
 
 
@@ -196,15 +198,18 @@ def _value(w: _Where, key: str, s: Spec, val, context: dict):
 
 
 def read_table(cls, data: dict | None, *, source: str = "<memory>", table: str = "table",
-               unknown: str = "error", label: str | None = None, context: dict | None = None):
+               unknown: str = "error", label: str | None = None, context: dict | None = None,
+               extra: dict | None = None, title: str | None = None):
     """Build dataclass ``cls`` from a parsed TOML table ``data`` (None -> the defaults).
 
     ``table``: the table's name in messages ("observer", "sim.sensors"); ``unknown``: "error"
     (a ConfigError listing the known keys) or "warn" (a warning; the keys are ignored);
     ``label``: how a key is named, a format string with ``{key}`` (default
     ``[<table>].{key}``); ``context``: values declarations refer to (e.g.
-    ``{"n": 4, "n_what": "segment_lengths"}``). Required fields (no default) missing from
-    ``data`` are a ConfigError "missing key [<table>].<key>".
+    ``{"n": 4, "n_what": "segment_lengths"}``); ``title``: how the table is named in messages
+    about unknown keys (default ``[<table>]``); ``extra``: further constructor arguments that
+    do not come from the table (e.g. ``{"source": path}``). Required fields (no default) missing
+    from ``data`` are a ConfigError "missing key [<table>].<key>".
     """
     if data is None:
         data = {}
@@ -213,12 +218,13 @@ def read_table(cls, data: dict | None, *, source: str = "<memory>", table: str =
     context = context or {}
     w = _Where(source, table, label)
     flds = {f.name: f for f in dataclasses.fields(cls) if f.init and f.name != "source"}
-    extra = sorted(set(data) - set(flds))
-    if extra and unknown == "error":
-        raise ConfigError(f"{source}: unknown key(s) {', '.join(extra)} in [{table}]; "
+    strange = sorted(set(data) - set(flds))
+    title = title or f"[{table}]"
+    if strange and unknown == "error":
+        raise ConfigError(f"{source}: unknown key(s) {', '.join(strange)} in {title}; "
                           f"known keys: {', '.join(flds)}")
-    if extra:
-        warnings.warn(f"{source}: unknown key(s) in [{table}]: {', '.join(extra)} (ignored; "
+    if strange:
+        warnings.warn(f"{source}: unknown key(s) in {title}: {', '.join(strange)} (ignored; "
                       f"known keys: {', '.join(sorted(flds))})", stacklevel=3)
     values = {}
     for name, f in flds.items():
@@ -226,7 +232,7 @@ def read_table(cls, data: dict | None, *, source: str = "<memory>", table: str =
             values[name] = _value(w, name, spec_of(f), data[name], context)
         elif f.default is REQUIRED and f.default_factory is REQUIRED:
             raise ConfigError(f"{source}: missing key {w.key(name)}")
-    return cls(**values)
+    return cls(**values, **(extra or {}))
 
 
 def table_fields(cls) -> list[tuple[str, Any, Spec]]:

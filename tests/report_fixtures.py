@@ -45,8 +45,22 @@ def make_run(log_path, out_dir, pipelines=("accel", "accel_lp", "observer", "cf"
              boom=None, warmup=20.0) -> Path:
     """Run the real pipelines on a log file into a run folder (as `tcpest run` does)."""
     from tcpest.io import read_log
-    from tcpest.runner import run_pipelines, write_run
+    from tcpest.runfolder import write_run
+    from tcpest.runner import run_pipelines
     boom = boom or load_boom(None)
     log = read_log(log_path, boom)
     run = run_pipelines(log, boom, list(pipelines), warmup=warmup)
     return write_run(run, out_dir)
+
+
+def shifted_truth_copy(src, dst, dy: float):
+    """A copy of the CSV log ``src`` (same file name in another folder) whose true TCP height is
+    lower by ``dy`` m: every pipeline's height error grows by exactly +dy (bias), its dynamic
+    error is unchanged. The regress tests' way to change the estimates' errors without touching
+    any setting."""
+    import pandas as pd
+    df = pd.read_csv(src)
+    df["true_y_tcp"] = df["true_y_tcp"] - dy
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    df.to_csv(dst, index=False, float_format="%.17g")
+    return dst

@@ -230,5 +230,8 @@ def test_corner_frequencies_at_or_above_nyquist_are_refused():
         check_below_nyquist("cf3", Cf3Params(w=1e9), fs)
     with pytest.raises(ConfigError, match=r"\[cf\]\.w_cf = 314\.159"):
         check_below_nyquist("cf", CfParams(w_cf=nyq, w_a=0.2), fs)
-    with pytest.raises(ConfigError, match=r"\[cf\]\.w_a = 1000 rad/s"):
-        check_below_nyquist("cf", CfParams(w_cf=100.0, w_a=1000.0), fs)
+    with pytest.raises(ConfigError, match=r"\[cf\] needs w_a < w_cf"):  # refused when built
+        CfParams(w_cf=100.0, w_a=1000.0)
+    # a params file's corner above Nyquist names the file
+    with pytest.raises(ConfigError, match=r"^p\.toml: \[cf3\]\.w = 1000 rad/s is at or above"):
+        check_below_nyquist("cf3", Cf3Params(w=1000.0, source="p.toml"), fs)

@@ -7,7 +7,8 @@ import pytest
 from synth import rigid_boom_log, sine_motion
 from tcpest.boom import Boom
 from tcpest.errors import EstimatorError, OutputExistsError
-from tcpest.runner import NO_TRUTH_NOTE, load_run, run_pipelines, write_run
+from tcpest.runfolder import load_run, write_run
+from tcpest.runner import NO_TRUTH_NOTE, run_pipelines
 
 BOOM = Boom(base_height=4.0, segment_lengths=(9.0, 8.0, 8.0, 7.5))
 PIPES = ["accel", "accel_lp", "observer", "cf", "cf3"]
@@ -91,12 +92,12 @@ def test_missing_tcp_imu_skip_or_error():
 
 
 def test_ekf_rts_starts_from_the_ekf_table():
-    from tcpest.runner import _pipeline_params
-    params = {"ekf": {"trans_accel_std": 0.2, "height_crossover": 0.4},
-              "ekf_rts": {"height_crossover": 0.3}}
-    assert _pipeline_params("ekf_rts", params) == {"trans_accel_std": 0.2, "height_crossover": 0.3}
-    assert _pipeline_params("ekf", params) == params["ekf"]
-    assert _pipeline_params("ekf_rts", {}) is None
+    from tcpest.estimate.params import params_from_tables
+    params = params_from_tables({"ekf": {"trans_accel_std": 0.2, "height_crossover": 0.4},
+                                 "ekf_rts": {"height_crossover": 0.3}})
+    assert (params.ekf_rts.trans_accel_std, params.ekf_rts.height_crossover) == (0.2, 0.3)
+    assert (params.ekf.trans_accel_std, params.ekf.height_crossover) == (0.2, 0.4)
+    assert params_from_tables({}).ekf_rts == params_from_tables({}).ekf
 
 
 def test_estimates_csv_keeps_absolute_time_stamps_exact(tmp_path):
@@ -107,7 +108,8 @@ def test_estimates_csv_keeps_absolute_time_stamps_exact(tmp_path):
 
     from synth import rigid_boom_log, sine_motion
     from tcpest.boom import load_boom
-    from tcpest.runner import run_pipelines, write_run
+    from tcpest.runfolder import write_run
+    from tcpest.runner import run_pipelines
     boom = load_boom()
     t = 1.7657e9 + np.arange(0, 30, 0.01)
     th, thd, thdd = sine_motion(t - t[0], [0.5, 0.2, -0.1, -0.3], [0.003] * 4, [0.3] * 4)

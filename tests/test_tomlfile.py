@@ -78,7 +78,7 @@ def test_values_are_converted_and_defaults_kept():
     ({"lengths": [1, True]}, r"must be a list of numbers"),
     ({"lengths": [1, 2], "gain": True}, r"\[t\]\.gain must be a number or a list of numbers, got True"),
     ({"lengths": [1, 2], "order": 9}, r"\[t\]\.order must be <= 8, got 9"),
-    ({"lengths": [1, 2], "order": 2.5}, r"\[t\]\.order must be a whole number, got 2.5"),
+    ({"lengths": [1, 2], "order": 2.5}, r"\[t\]\.order must be an integer, got 2.5"),
     ({"lengths": [1, 2], "kind": "cheby"}, r"\[t\]\.kind = 'cheby'; choose one of butter, bessel"),
     ({"lengths": [1, 2], "flag": 1}, r"\[t\]\.flag must be true or false, got 1"),
     ({"lengths": [1, 2], "sub": {"a": -1}}, r"\[t\.sub\]\.a must not be negative, got -1"),

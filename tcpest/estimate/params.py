@@ -1,4 +1,5 @@
-"""Parameters of the estimator pipelines: dataclasses with the paper's defaults, TOML loading.
+"""Parameters of the estimator pipelines: dataclasses with the paper's defaults, and the params
+file, read, inherited and validated in one place (:func:`load_params` -> :class:`Params`).
 
 The params file (``tcpest run --params FILE``) has one table per pipeline, e.g.::
 
@@ -19,19 +20,24 @@ The params file (``tcpest run --params FILE``) has one table per pipeline, e.g.:
     [cf3]
     w = 0.2                  # rad/s
 
-``cf`` and ``cf3`` run the observer of eq. (27) internally; they use the ``[observer]`` gains
-unless their own table sets ``k_theta`` / ``k_b``. Tables of other pipelines (e.g. ``[ekf]``)
-are passed through unchanged to their owners, who validate them.
+    [ekf]                    # the EKF tables: see tcpest.estimate.ekf (same keys for all three)
+
+Inheritance (resolved here, once): ``cf`` and ``cf3`` run the observer of eq. (27) internally and
+use the ``[observer]`` gains unless their own table sets ``k_theta`` / ``k_b``; ``[ekf_rts]``
+smooths ``ekf`` and starts from the ``[ekf]`` table, its own keys overriding. Every table is
+checked when the file is read (unknown tables and keys, types, finiteness, bounds, choices);
+what needs the log (the sample rate: filter corners below Nyquist, observer stability) is
+checked when a pipeline starts, and the message names the params file (``source``).
 """
 from __future__ import annotations
 
-
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from tcpest.errors import ConfigError
-from tcpest.tomlfile import read_toml
+from tcpest.estimate.ekf import EkfParams, ekf_params
+from tcpest.tomlfile import read_table, read_toml, setting
 
 Gain = float | tuple[float, ...]
 
@@ -40,17 +46,19 @@ Gain = float | tuple[float, ...]
 class AccelLpParams:
     """Low-pass of the paper's "realistic inclination sensor" (section 4.1), on f_xi and f_zeta."""
 
-    cutoff_hz: float = 5.0  # Hz, -3 dB frequency
-    order: int = 2  # filter order
-    kind: str = "butter"  # "butter" (Butterworth) or "bessel"
+    cutoff_hz: float = setting(5.0, unit="Hz", gt=0)  # -3 dB frequency
+    order: int = setting(2, kind=int, ge=1, le=8)  # filter order
+    kind: str = setting("butter", kind=str, choices=("butter", "bessel"))  # Butterworth / Bessel
+    source: str | None = field(default=None, compare=False)  # params file it came from
 
 
 @dataclass(frozen=True)
 class ObserverParams:
     """Gains of the discrete Luenberger observer, eq. (27); scalar or one per segment."""
 
-    k_theta: Gain = -5e-3  # 1, feedback of (theta_hat - theta_a) into theta_hat
-    k_b: Gain = 1e-4  # 1/s as printed in the paper, feedback into the bias estimate
+    k_theta: Gain = setting(-5e-3, shape="either")  # 1, feedback of (theta_hat - theta_a)
+    k_b: Gain = setting(1e-4, shape="either", unit="1/s")  # as printed in the paper
+    source: str | None = field(default=None, compare=False)
 
     def gains(self, n_segments: int) -> list[tuple[float, float]]:
         """(k_theta, k_b) for each of n_segments segments."""
@@ -59,7 +67,8 @@ class ObserverParams:
             v = getattr(self, name)
             if isinstance(v, tuple):
                 if len(v) != n_segments:
-                    raise ConfigError(f"observer: {name} has {len(v)} values but the log has "
+                    where = f"{self.source}: " if self.source else ""
+                    raise ConfigError(f"{where}[observer].{name} has {len(v)} values but the log has "
                                       f"{n_segments} segments; give one value or one per segment")
                 out.append(list(v))
             else:
@@ -71,92 +80,106 @@ class ObserverParams:
 class CfParams:
     """Complementary filter of eq. (30)-(33) (the paper's values)."""
 
-    w_cf: float = 0.5  # rad/s, cut-off of G_CF (30)
-    w_a: float = 0.2  # rad/s, cut-off of the extra high-pass G_HP,a (31), w_a < w_cf
-    theta_source: str = "observer"  # theta_T of eq. (32): "observer" (last segment) or "tcp_gyro"
-    k_theta: Gain | None = None  # observer gains of the kinematic path; None -> [observer] table
-    k_b: Gain | None = None
+    w_cf: float = setting(0.5, unit="rad/s", gt=0)  # cut-off of G_CF (30)
+    w_a: float = setting(0.2, unit="rad/s", gt=0)  # extra high-pass G_HP,a (31), w_a < w_cf
+    theta_source: str = setting("observer", kind=str, choices=("observer", "tcp_gyro"))  # eq. (32)
+    k_theta: Gain | None = setting(None, shape="either")  # observer gains; None -> [observer]
+    k_b: Gain | None = setting(None, shape="either", unit="1/s")
+    source: str | None = field(default=None, compare=False)
+
+    def __post_init__(self):
+        if not self.w_a < self.w_cf:
+            where = f"{self.source}: " if self.source else ""
+            raise ConfigError(f"{where}[cf] needs w_a < w_cf (eq. 31), got w_a = {self.w_a}, "
+                              f"w_cf = {self.w_cf}")
 
 
 @dataclass(frozen=True)
 class Cf3Params:
     """Exactly complementary third-order filter (beyond the paper), see complementary.py."""
 
-    w: float = 0.2  # rad/s, triple pole of both paths
-    theta_source: str = "observer"  # as in CfParams
-    k_theta: Gain | None = None
-    k_b: Gain | None = None
+    w: float = setting(0.2, unit="rad/s", gt=0)  # triple pole of both paths
+    theta_source: str = setting("observer", kind=str, choices=("observer", "tcp_gyro"))
+    k_theta: Gain | None = setting(None, shape="either")
+    k_b: Gain | None = setting(None, shape="either", unit="1/s")
+    source: str | None = field(default=None, compare=False)
 
 
-#: pipeline name -> its parameter dataclass (pipelines of this module only)
+#: pipeline name -> its parameter dataclass (the EKF tables share EkfParams)
 PARAM_CLASSES = {"accel_lp": AccelLpParams, "observer": ObserverParams, "cf": CfParams,
-                 "cf3": Cf3Params}
-_CHOICES = {"kind": ("butter", "bessel"), "theta_source": ("observer", "tcp_gyro")}
+                 "cf3": Cf3Params, "ekf_attitude": EkfParams, "ekf": EkfParams,
+                 "ekf_rts": EkfParams}
+#: pipelines without parameters (a table for them is an error that says so)
+NO_PARAMS = ("accel",)
+_OBSERVER_KEYS = ("k_theta", "k_b")
 
 
-def _is_num(v):
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
+@dataclass(frozen=True)
+class Params:
+    """Every pipeline's parameters, resolved (inherited and validated) from one params file."""
+
+    accel_lp: AccelLpParams = field(default_factory=AccelLpParams)
+    observer: ObserverParams = field(default_factory=ObserverParams)
+    cf: CfParams = field(default_factory=CfParams)
+    cf3: Cf3Params = field(default_factory=Cf3Params)
+    ekf_attitude: EkfParams = field(default_factory=EkfParams)
+    ekf: EkfParams = field(default_factory=EkfParams)
+    ekf_rts: EkfParams = field(default_factory=EkfParams)
+    source: str | None = None  # the params file (None: defaults)
+
+    def of(self, pipeline: str):
+        """The parameters pipeline ``pipeline`` receives (None for one without parameters)."""
+        return getattr(self, pipeline, None) if pipeline in PARAM_CLASSES else None
 
 
-def _check_finite(where, value):
-    """ConfigError for nan/inf (TOML allows them) in a single value or any list entry."""
-    vals = value if isinstance(value, list) else [value]
-    bad = [v for v in vals if _is_num(v) and not math.isfinite(v)]
-    if bad:
-        raise ConfigError(f"{where} must be finite, got {value!r}; give a finite number")
+def _read(name: str, table: dict | None, source: str):
+    if name.startswith("ekf"):
+        try:
+            return ekf_params(table, where=name)
+        except ConfigError as exc:
+            raise ConfigError(f"{source}: {exc}") from None
+    return read_table(PARAM_CLASSES[name], table, source=source, table=name,
+                      extra={"source": source})
 
 
-def _convert(source, table, key, value, default):
-    where = f"{source}: [{table}].{key}"
-    if key in _CHOICES:
-        if value not in _CHOICES[key]:
-            raise ConfigError(f"{where} = {value!r}; choose one of {', '.join(_CHOICES[key])}")
-        return value
-    if key == "order":
-        if not isinstance(value, int) or isinstance(value, bool) or not 1 <= value <= 8:
-            raise ConfigError(f"{where} must be an integer 1..8, got {value!r}")
-        return value
-    if key in ("k_theta", "k_b"):
-        if isinstance(value, list):
-            if not value or not all(_is_num(v) for v in value):
-                raise ConfigError(f"{where} must be a number or a list of numbers, got {value!r}")
-            _check_finite(where, value)
-            return tuple(float(v) for v in value)
-        if not _is_num(value):
-            raise ConfigError(f"{where} must be a number or a list of numbers, got {value!r}")
-        _check_finite(where, value)
-        return float(value)
-    if not _is_num(value):
-        raise ConfigError(f"{where} must be a number, got {value!r}")
-    _check_finite(where, value)
-    if value <= 0:
-        raise ConfigError(f"{where} must be positive, got {value!r}")
-    return float(value)
+def params_from_tables(data: dict | None, source: str = "<params>") -> Params:
+    """:class:`Params` from parsed tables {pipeline: table}: inherited and validated once."""
+    data = dict(data or {})
+    for name, table in data.items():
+        if name in NO_PARAMS:
+            raise ConfigError(f"{source}: pipeline {name} has no parameters; remove the [{name}] "
+                              "table")
+        if name not in PARAM_CLASSES:
+            raise ConfigError(f"{source}: unknown table [{name}]; tables are pipeline names: "
+                              f"{', '.join(PARAM_CLASSES)}")
+        if not isinstance(table, dict):
+            raise ConfigError(f"{source}: [{name}] must be a table of parameters")
+    tables = {name: dict(data.get(name) or {}) for name in PARAM_CLASSES}
+    for name in ("cf", "cf3"):
+        for key in _OBSERVER_KEYS:
+            if key in tables["observer"]:
+                tables[name].setdefault(key, tables["observer"][key])
+    tables["ekf_rts"] = {**tables["ekf"], **tables["ekf_rts"]}
+    return Params(**{name: _read(name, tables[name], source) for name in PARAM_CLASSES},
+                  source=source if data else None)
 
 
-def params_from_dict(name: str, table: dict | None, source: str = "<params>",
-                     observer: dict | None = None):
-    """Validated parameter dataclass of pipeline ``name`` from its table (None -> defaults).
+def load_params(path: str | Path | None) -> Params:
+    """Read and resolve a params TOML file (None -> the paper's defaults)."""
+    if path is None:
+        return Params()
+    return params_from_tables(read_toml(path, "params", "--params"), str(Path(path)))
 
-    ``observer`` is the ``[observer]`` table, inherited by cf/cf3 for gains they do not set.
-    """
-    cls = PARAM_CLASSES[name]
-    table = dict(table or {})
-    if name in ("cf", "cf3"):
-        for key in ("k_theta", "k_b"):
-            if key not in table and observer and key in observer:
-                table[key] = observer[key]
-    known = {f.name: f.default for f in fields(cls)}
-    unknown = sorted(set(table) - set(known))
-    if unknown:
-        raise ConfigError(f"{source}: unknown key(s) {', '.join(unknown)} in [{name}]; "
-                          f"known keys: {', '.join(known)}")
-    values = {k: _convert(source, name, k, v, known[k]) for k, v in table.items()}
-    p = cls(**values)
-    if name == "cf" and not p.w_a < p.w_cf:
-        raise ConfigError(f"{source}: [cf] needs w_a < w_cf (eq. 31), got w_a = {p.w_a}, "
-                          f"w_cf = {p.w_cf}")
-    return p
+
+def as_params(params) -> Params:
+    """``params`` as :class:`Params`: None -> defaults, a {pipeline: table} dict -> resolved."""
+    if params is None:
+        return Params()
+    if isinstance(params, Params):
+        return params
+    if isinstance(params, dict):
+        return params_from_tables(params, "parameters")
+    raise ConfigError(f"parameters: expected a params table or Params, got {type(params).__name__}")
 
 
 #: filter corner frequencies (rad/s) of the parameter dataclasses, checked against the log's rate
@@ -167,13 +190,15 @@ def check_below_nyquist(name: str, p, fs: float) -> None:
     """ConfigError when a corner frequency (rad/s) of ``p`` is at or above the Nyquist frequency.
 
     Needs the log's sample rate ``fs`` (Hz), so it runs when a pipeline starts, not when the
-    params file is read (which happens before any log is known). Nyquist = pi fs rad/s.
+    params file is read (which happens before any log is known). Nyquist = pi fs rad/s. The
+    message names the params file when ``p`` came from one.
     """
     nyq = math.pi * fs
+    where = f"{p.source}: " if getattr(p, "source", None) else f"{name}: "
     for key in CORNER_FREQUENCIES:
         w = getattr(p, key, None)
         if w is not None and w >= nyq:
-            raise ConfigError(f"{name}: [{name}].{key} = {w:g} rad/s is at or above the Nyquist "
+            raise ConfigError(f"{where}[{name}].{key} = {w:g} rad/s is at or above the Nyquist "
                               f"frequency {nyq:.4g} rad/s (pi x {fs:g} Hz) of the log; lower "
                               f"[{name}].{key} (default {getattr(type(p)(), key):g} rad/s)")
 
@@ -184,10 +209,10 @@ def observer_params_of(p) -> ObserverParams:
         return p
     d = ObserverParams()
     return ObserverParams(k_theta=d.k_theta if p.k_theta is None else p.k_theta,
-                          k_b=d.k_b if p.k_b is None else p.k_b)
+                          k_b=d.k_b if p.k_b is None else p.k_b, source=p.source)
 
 
-def resolve(name: str, params: dict | None, cls=None):
+def resolve(name: str, params, cls=None):
     """A pipeline's ``params`` argument (None, its table as dict, or a dataclass) -> dataclass."""
     cls = cls or PARAM_CLASSES[name]
     if params is None:
@@ -195,43 +220,22 @@ def resolve(name: str, params: dict | None, cls=None):
     if isinstance(params, cls):
         return params
     if isinstance(params, dict):
-        return params_from_dict(name, params)
+        return _read(name, params, "<params>")
     raise ConfigError(f"parameters of {name}: expected a dict or {cls.__name__}, got "
                       f"{type(params).__name__}")
 
 
 def to_jsonable(p) -> dict:
     """Parameters as a plain dict (tuples -> lists) for run.json / metrics.json."""
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(p).items()}
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(p).items()
+            if k != "source"}
 
 
-def load_params(path: str | Path | None) -> dict[str, dict]:
-    """Read a params TOML file into {pipeline: table}; validates the tables of this module.
-
-    Returns the raw tables (inheritance of the observer gains is applied for cf/cf3) so that
-    the runner can hand each pipeline its own table.
-    """
-    if path is None:
-        return {}
-    return check_params(read_toml(path, "params", "--params"), str(Path(path)))
-
-
-def check_params(data: dict, source: str = "<params>") -> dict[str, dict]:
-    """Validate a {pipeline: table} mapping; returns it with cf/cf3 observer gains inherited."""
-    from tcpest.estimate.pipelines import PIPELINES
-    out = {}
-    for name, table in data.items():
-        if name not in PIPELINES:
-            raise ConfigError(f"{source}: unknown table [{name}]; tables are pipeline names: "
-                              f"{', '.join(PIPELINES)}")
-        if not isinstance(table, dict):
-            raise ConfigError(f"{source}: [{name}] must be a table of parameters")
-        out[name] = dict(table)
-    for name in PARAM_CLASSES:
-        if name in ("cf", "cf3") and "observer" in out:
-            for key in ("k_theta", "k_b"):
-                if key in out["observer"]:
-                    out.setdefault(name, {}).setdefault(key, out["observer"][key])
-        if name in out:
-            params_from_dict(name, out[name], source)
-    return out
+def params_from_dict(name: str, table: dict | None, source: str = "<params>",
+                     observer: dict | None = None):
+    """Validated parameter dataclass of pipeline ``name`` from its table (``observer``: the
+    ``[observer]`` table cf/cf3 inherit gains from)."""
+    tables = {name: dict(table or {})}
+    if observer is not None and name != "observer":
+        tables["observer"] = observer
+    return params_from_tables(tables, source).of(name)

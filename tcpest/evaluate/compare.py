@@ -1,81 +1,39 @@
-"""Side-by-side comparison of the metrics of two or more runs (``tcpest compare``).
+"""Comparison of the metrics of two or more runs, as data (``tcpest compare``).
 
 Metrics are compared as flat ``"<pipeline>.<quantity>.<statistic>"`` keys (e.g.
-``observer.y_tcp.rmse``). Runs without ground truth are compared on :func:`field_metrics`.
-Differences and ratios are taken against the first run.
+``observer.y_tcp.rmse``). A run has one of two kinds of statistics:
+
+- **error statistics** (``kind`` "truth", or "reference" when the errors were taken against a
+  separate reference instrument): rmse, mae, max_abs, ..., std of the *error*;
+- **signal statistics** (``kind`` "field", a run without truth or reference): of the estimated
+  *height* itself, under their own names ``signal_mean``, ``signal_std``, ``signal_p2p``, and
+  ``rms_diff_ref`` (rms difference to the reference pipeline), see :func:`field_metrics`.
+
+The two are never paired: differences and ratios against the first run are taken only between
+runs whose statistics are of the same class. Every statistic uses the run's warm-up window.
+Numbers only: the caller loads the run folders (:mod:`tcpest.runfolder`) and renders pages.
 """
 from __future__ import annotations
 
+import fnmatch
 import json
 import math
 from pathlib import Path
 
 import numpy as np
 
+from tcpest.errors import UsageError
 from tcpest.jsonsafe import json_safe
-from tcpest.errors import InputError, UsageError
 
-#: Field metrics of a run without truth (per pipeline, TCP height in m, after the warm-up).
-FIELD_STATS = ("mean", "std", "p2p", "rms_diff_ref")
+#: signal statistics of a run without truth (per pipeline, TCP height in m, after the warm-up)
+FIELD_STATS = ("signal_mean", "signal_std", "signal_p2p", "rms_diff_ref")
 FIELD_REFERENCE = ("ekf_rts", "ekf", "cf3", "cf", "observer", "accel_lp", "accel")
-
-
-def load_run_folder(run_dir, need_estimates: bool = True) -> dict:
-    """Read a run folder like :func:`tcpest.runner.load_run`, checked for damage.
-
-    Returns {"estimates": DataFrame | None, "metrics": dict | None, "run": dict}. estimates.csv
-    must hold exactly the sample count recorded in run.json (``log.n_samples``) and end with a
-    newline; otherwise the folder is damaged (e.g. a copy cut short) and an InputError says so.
-    Without ``need_estimates`` a folder with metrics.json but no estimates.csv (the committed
-    example reports) loads metrics-only, with ``estimates`` None.
-    """
-    import json
-
-    import pandas as pd
-    d = Path(run_dir)
-    est_file, run_file, met_file = d / "estimates.csv", d / "run.json", d / "metrics.json"
-    if not est_file.is_file():
-        if need_estimates or not met_file.is_file():
-            raise UsageError(f"{d}: not a run folder (no estimates.csv); create one with tcpest run")
-    elif not run_file.is_file():
-        raise InputError(f"{d}: damaged run folder (estimates.csv without run.json); "
-                         "rerun `tcpest run` with --force")
-    try:
-        run = json.loads(run_file.read_text()) if run_file.is_file() else {}
-        metrics = json.loads(met_file.read_text()) if met_file.is_file() else None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{d}: damaged run folder ({exc}); rerun `tcpest run` with --force") from None
-    est = None
-    if est_file.is_file():
-        try:
-            est = pd.read_csv(est_file)
-        except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-            raise InputError(f"{d}: damaged run folder (estimates.csv: {str(exc).strip()}); "
-                             "rerun `tcpest run` with --force") from None
-        _check_estimates(d, est_file, est, run)
-    return {"estimates": est, "metrics": metrics, "run": run}
-
-
-def _check_estimates(d: Path, est_file: Path, est, run: dict) -> None:
-    """estimates.csv complete: ends with a newline, has a t column, one row per logged sample."""
-    with open(est_file, "rb") as fh:
-        fh.seek(0, 2)
-        size = fh.tell()
-        fh.seek(max(0, size - 1))
-        last = fh.read(1)
-    if size == 0 or last not in (b"\n", b"\r"):
-        raise InputError(f"{d}: damaged run folder (estimates.csv ends mid-line, the file was cut "
-                         "short); rerun `tcpest run` with --force")
-    if "t" not in est.columns:
-        raise InputError(f"{d}: damaged run folder (estimates.csv has no t column); "
-                         "rerun `tcpest run` with --force")
-    log = run.get("log") if isinstance(run.get("log"), dict) else {}
-    n = log.get("n_samples")
-    if isinstance(n, (int, float)) and not isinstance(n, bool) and len(est) != int(n):
-        raise InputError(f"{d}: damaged run folder (estimates.csv has {len(est)} rows, run.json "
-                         f"records {int(n)} samples); rerun `tcpest run` with --force")
-    from tcpest.runner import check_estimates_frame  # columns of run.json's pipelines, numbers
-    check_estimates_frame(d, est, run)
+#: the statistics of the short summary (error statistics), and of field runs
+SUMMARY_STATS = ("rmse", "dyn_rmse", "max_abs")
+FIELD_SUMMARY_STATS = ("signal_mean", "signal_std", "signal_p2p")
+#: statistics that count samples or cycles (printed as integers)
+COUNT_STATS = ("n", "n_missing", "dyn_n", "dyn_n_missing", "n_cycles")
+ERROR_KINDS = ("truth", "reference")
 
 
 def flat_metrics(metrics: dict | None) -> dict[str, float]:
@@ -95,11 +53,18 @@ def flat_metrics(metrics: dict | None) -> dict[str, float]:
     return out
 
 
-def field_metrics(t: np.ndarray, heights: dict[str, np.ndarray], warmup: float) -> dict[str, float]:
-    """Metrics of a run without truth: per pipeline mean, std and peak-to-peak of y_T and the rms
-    difference to the reference pipeline (the first of FIELD_REFERENCE present), in m."""
+def after_warmup(t, warmup: float) -> np.ndarray:
+    """The samples of the statistics window: at least ``warmup`` s after the first sample."""
     t = np.asarray(t, float)
-    after = t >= t[0] + warmup if t.size else np.zeros(0, bool)
+    return t >= t[0] + warmup if t.size else np.zeros(0, bool)
+
+
+def field_metrics(t: np.ndarray, heights: dict[str, np.ndarray], warmup: float) -> dict[str, float]:
+    """Signal statistics of a run without truth, after the warm-up: per pipeline the mean, std
+    and peak-to-peak of the estimated height y_T (``P.y_tcp.signal_mean`` ...) and the rms
+    difference to the reference pipeline (the first of FIELD_REFERENCE present,
+    ``P.y_tcp.rms_diff_ref``), in m."""
+    after = after_warmup(t, warmup)
     ref = next((p for p in FIELD_REFERENCE if p in heights), None)
     out = {}
     for p, y in heights.items():
@@ -107,9 +72,9 @@ def field_metrics(t: np.ndarray, heights: dict[str, np.ndarray], warmup: float) 
         y = y[np.isfinite(y)]
         if not y.size:
             continue
-        out[f"{p}.y_tcp.mean"] = float(y.mean())
-        out[f"{p}.y_tcp.std"] = float(y.std())
-        out[f"{p}.y_tcp.p2p"] = float(y.max() - y.min())
+        out[f"{p}.y_tcp.signal_mean"] = float(y.mean())
+        out[f"{p}.y_tcp.signal_std"] = float(y.std())
+        out[f"{p}.y_tcp.signal_p2p"] = float(y.max() - y.min())
         if ref is not None and p != ref:
             d = (np.asarray(heights[p], float) - np.asarray(heights[ref], float))[after]
             d = d[np.isfinite(d)]
@@ -117,18 +82,24 @@ def field_metrics(t: np.ndarray, heights: dict[str, np.ndarray], warmup: float) 
     return out
 
 
+def _warmup_of(loaded: dict) -> float:
+    return float((loaded.get("run") or {}).get("warmup", 20.0) or 0.0)
+
+
 def run_metrics(loaded: dict) -> tuple[dict[str, float], str]:
-    """Flat metrics of a loaded run folder (truth metrics, else field metrics) and their kind."""
-    flat = flat_metrics(loaded.get("metrics"))
+    """Flat metrics of a loaded run folder and their kind: error statistics ("truth", or
+    "reference" when metrics.json says the errors are against a reference), else signal
+    statistics ("field")."""
+    metrics = loaded.get("metrics")
+    flat = flat_metrics(metrics)
     if flat:
-        return flat, "truth"
+        return flat, ("reference" if (metrics or {}).get("reference") else "truth")
     est = loaded.get("estimates")
     if est is None:
         raise UsageError("a run folder without estimates.csv has no truth metrics to compare "
                          "(metrics.json holds none); rerun `tcpest run` on its log")
     heights = {c[len("y_tcp_"):]: est[c].to_numpy(float) for c in est.columns if c.startswith("y_tcp_")}
-    warm = float((loaded.get("run") or {}).get("warmup", 20.0) or 0.0)
-    return field_metrics(est["t"].to_numpy(float), heights, warm), "field"
+    return field_metrics(est["t"].to_numpy(float), heights, _warmup_of(loaded)), "field"
 
 
 def run_errors(loaded: dict) -> dict[str, np.ndarray]:
@@ -136,31 +107,45 @@ def run_errors(loaded: dict) -> dict[str, np.ndarray]:
     est = loaded.get("estimates")
     if est is None or "true_y_tcp" not in est.columns:
         return {}
-    t = est["t"].to_numpy(float)
-    warm = float((loaded.get("run") or {}).get("warmup", 20.0) or 0.0)
-    after = t >= t[0] + warm
+    after = after_warmup(est["t"].to_numpy(float), _warmup_of(loaded))
     truth = est["true_y_tcp"].to_numpy(float)
     return {c[len("y_tcp_"):]: (est[c].to_numpy(float) - truth)[after]
             for c in est.columns if c.startswith("y_tcp_")}
 
 
-def _labels(dirs) -> list[str]:
+def reference_differences(loaded: dict) -> tuple[dict[str, np.ndarray], str | None]:
+    """Without truth: per pipeline the difference of its height to the reference pipeline
+    (the first of FIELD_REFERENCE present) after the warm-up, and that pipeline's name."""
+    est = loaded.get("estimates")
+    if est is None:
+        return {}, None
+    heights = {c[len("y_tcp_"):]: est[c].to_numpy(float) for c in est.columns if c.startswith("y_tcp_")}
+    ref = next((p for p in FIELD_REFERENCE if p in heights), None)
+    if ref is None:
+        return {}, None
+    after = after_warmup(est["t"].to_numpy(float), _warmup_of(loaded))
+    return {p: (y - heights[ref])[after] for p, y in heights.items() if p != ref}, ref
+
+
+def labels_of(dirs) -> list[str]:
+    """Short, unique labels of run folders (their names; #k appended where names repeat)."""
     names = [Path(d).resolve().name or str(d) for d in dirs]
-    out = []
-    for i, n in enumerate(names):
-        out.append(n if names.count(n) == 1 else f"{n}#{i + 1}")
-    return out
+    return [n if names.count(n) == 1 else f"{n}#{i + 1}" for i, n in enumerate(names)]
 
 
-def compare_runs(run_dirs: list, loaded: list[dict] | None = None) -> dict:
-    """Comparison of runs: {"runs", "kinds", "metrics": {key: [v per run]}, "diff", "ratio"}.
+def _same_class(a: str, b: str) -> bool:
+    return (a in ERROR_KINDS) == (b in ERROR_KINDS)
 
-    ``diff[key][i] = v_i - v_0`` and ``ratio[key][i] = v_i / v_0`` (None where undefined).
+
+def compare_runs(run_dirs: list, loaded: list[dict]) -> dict:
+    """Comparison of loaded runs: {"runs", "paths", "kinds", "metrics": {key: [v per run]},
+    "diff", "ratio", "summary", "notes"}.
+
+    ``diff[key][i] = v_i - v_0`` and ``ratio[key][i] = v_i / v_0`` (None where undefined or
+    where run i and the first run hold different kinds of statistics).
     """
     if len(run_dirs) < 2:
         raise UsageError("compare needs at least two run folders")
-    if loaded is None:
-        loaded = [load_run_folder(d, need_estimates=False) for d in run_dirs]
     flats, kinds = [], []
     for d, r in zip(run_dirs, loaded):
         try:
@@ -169,12 +154,15 @@ def compare_runs(run_dirs: list, loaded: list[dict] | None = None) -> dict:
             raise UsageError(f"{d}: {exc}") from None
         flats.append(f)
         kinds.append(k)
-    labels = _labels(run_dirs)
+    labels = labels_of(run_dirs)
     metrics_only = [lab for lab, r in zip(labels, loaded) if r.get("estimates") is None]
     notes = []
     if metrics_only:
         notes.append(f"{', '.join(metrics_only)}: no estimates.csv (metrics only, e.g. a committed "
                      "example report), so not in the error box plot")
+    if len({k in ERROR_KINDS for k in kinds}) > 1:
+        notes.append("runs with error statistics and runs with signal statistics (no truth) are "
+                     "not compared with each other (different quantities)")
     keys = []
     for f in flats:
         keys += [k for k in f if k not in keys]
@@ -182,15 +170,66 @@ def compare_runs(run_dirs: list, loaded: list[dict] | None = None) -> dict:
     diff, ratio = {}, {}
     for k, vals in metrics.items():
         v0 = vals[0]
-        diff[k] = [None if (v is None or v0 is None) else v - v0 for v in vals]
-        ratio[k] = [None if (v is None or v0 is None or v0 == 0) else v / v0 for v in vals]
-    return {"runs": labels, "paths": [str(d) for d in run_dirs], "kinds": list(kinds),
-            "metrics": metrics, "diff": diff, "ratio": ratio, "metrics_only": metrics_only,
-            "notes": notes}
+        paired = [_same_class(kinds[0], kd) for kd in kinds]
+        diff[k] = [None if (v is None or v0 is None or not ok) else v - v0
+                   for v, ok in zip(vals, paired)]
+        ratio[k] = [None if (v is None or v0 is None or v0 == 0 or not ok) else v / v0
+                    for v, ok in zip(vals, paired)]
+    out = {"runs": labels, "paths": [str(d) for d in run_dirs], "kinds": list(kinds),
+           "warmup_s": [_warmup_of(r) for r in loaded],
+           "metrics": metrics, "diff": diff, "ratio": ratio, "metrics_only": metrics_only,
+           "notes": notes}
+    out["summary"] = summary(out)
+    return out
+
+
+def summary(cmp: dict) -> dict:
+    """The short table: per pipeline and run the key statistics, the best value per pipeline
+    and statistic marked (lowest error; for signal statistics nothing is "best")."""
+    rows = []
+    pipes = list(dict.fromkeys(k.split(".", 1)[0] for k in cmp["metrics"]))
+    for p in pipes:
+        for i, (run, kind) in enumerate(zip(cmp["runs"], cmp["kinds"])):
+            stats = SUMMARY_STATS if kind in ERROR_KINDS else FIELD_SUMMARY_STATS
+            vals = {s: cmp["metrics"].get(f"{p}.y_tcp.{s}", [None] * len(cmp["runs"]))[i]
+                    for s in stats}
+            if all(v is None for v in vals.values()):
+                continue
+            rows.append({"pipeline": p, "run": run, "kind": kind, **vals, "best": {}})
+    for p in pipes:
+        for s in SUMMARY_STATS:
+            cand = [r for r in rows if r["pipeline"] == p and r["kind"] in ERROR_KINDS
+                    and r.get(s) is not None and math.isfinite(r[s])]
+            if len(cand) > 1:
+                best = min(abs(r[s]) for r in cand)
+                for r in cand:
+                    r["best"][s] = abs(r[s]) == best
+    return {"stats": list(SUMMARY_STATS), "field_stats": list(FIELD_SUMMARY_STATS), "units": "m",
+            "rows": rows}
+
+
+def select(cmp: dict, pipelines=None, metrics=None) -> dict:
+    """The comparison restricted to ``pipelines`` (names) and ``metrics`` (globs on the flat key,
+    e.g. ``*.rmse`` or ``observer.theta1.*``); the summary recomputed."""
+    def keep(key):
+        if pipelines and key.split(".", 1)[0] not in pipelines:
+            return False
+        return not metrics or any(fnmatch.fnmatchcase(key, g) for g in metrics)
+    out = dict(cmp)
+    for part in ("metrics", "diff", "ratio"):
+        out[part] = {k: v for k, v in cmp[part].items() if keep(k)}
+    out["summary"] = summary(out)
+    return out
 
 
 def _f(v, fmt="{:.4g}"):
     return "–" if v is None or (isinstance(v, float) and not math.isfinite(v)) else fmt.format(v)
+
+
+def _value(key: str, v) -> str:
+    if key.rsplit(".", 1)[-1] in COUNT_STATS and v is not None and math.isfinite(v):
+        return f"{int(round(v))}"
+    return _f(v)
 
 
 def table_rows(cmp: dict) -> tuple[list[str], list[list[str]]]:
@@ -199,20 +238,53 @@ def table_rows(cmp: dict) -> tuple[list[str], list[list[str]]]:
     head = ["metric"] + runs + [f"{r} - {runs[0]}" for r in runs[1:]] + [f"{r} / {runs[0]}" for r in runs[1:]]
     rows = []
     for k, vals in cmp["metrics"].items():
-        rows.append([k] + [_f(v) for v in vals] + [_f(d, "{:+.3g}") for d in cmp["diff"][k][1:]]
+        count = k.rsplit(".", 1)[-1] in COUNT_STATS
+        dfmt = "{:+.0f}" if count else "{:+.3g}"
+        rows.append([k] + [_value(k, v) for v in vals] + [_f(d, dfmt) for d in cmp["diff"][k][1:]]
                     + [_f(r, "{:.3f}") for r in cmp["ratio"][k][1:]])
     return head, rows
 
 
-def to_text(cmp: dict) -> str:
-    """Plain-text side-by-side table."""
-    head, rows = table_rows(cmp)
+def summary_rows(cmp: dict) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of the short summary (values in cm, best marked with *)."""
+    summ = cmp["summary"]
+    err = any(r["kind"] in ERROR_KINDS for r in summ["rows"])
+    fld = any(r["kind"] not in ERROR_KINDS for r in summ["rows"])
+    stats = (summ["stats"] if err else []) + (summ["field_stats"] if fld else [])
+    head = ["pipeline", "run", "kind"] + [f"{s} / cm" for s in stats]
+    rows = []
+    for r in summ["rows"]:
+        cells = []
+        for s in stats:
+            v = r.get(s)
+            cell = _f(None if v is None else 100 * v, "{:.2f}")
+            cells.append(cell + ("*" if r["best"].get(s) else ""))
+        rows.append([r["pipeline"], r["run"], r["kind"]] + cells)
+    return head, rows
+
+
+def _align(head, rows) -> list[str]:
     widths = [max(len(str(x)) for x in col) for col in zip(head, *rows)]
-    line = lambda r: "  ".join(str(x).ljust(w) if i == 0 else str(x).rjust(w) for i, (x, w) in enumerate(zip(r, widths)))
+    line = lambda r: "  ".join(str(x).ljust(w) if i == 0 else str(x).rjust(w)
+                               for i, (x, w) in enumerate(zip(r, widths)))
+    return [line(head), line(["-" * w for w in widths])] + [line(r) for r in rows]
+
+
+def to_text(cmp: dict, full: bool = False) -> str:
+    """Plain text: the summary (per pipeline and run: rmse, dyn_rmse, max_abs in cm, the best
+    marked *), and with ``full`` the whole flat table with differences and ratios."""
     kinds = ", ".join(f"{r}: {k}" for r, k in zip(cmp["runs"], cmp["kinds"]))
-    out = [f"runs ({kinds} metrics; diff and ratio against {cmp['runs'][0]})", line(head),
-           line(["-" * w for w in widths])]
-    out += [line(r) for r in rows]
+    warm = sorted(set(cmp.get("warmup_s", [])))
+    window = f"after a {warm[0]:g} s warm-up" if len(warm) == 1 else \
+        "after each run's warm-up (" + ", ".join(f"{w:g} s" for w in cmp.get("warmup_s", [])) + ")"
+    out = [f"runs ({kinds}); TCP height statistics {window}; * = best per pipeline"]
+    out += _align(*summary_rows(cmp))
+    if full:
+        out += ["", f"all metrics (diff and ratio against {cmp['runs'][0]})"]
+        out += _align(*table_rows(cmp))
+    else:
+        out.append(f"({len(cmp['metrics'])} metrics in all: --all lists them with differences "
+                   "and ratios)")
     out += [f"note: {n}" for n in cmp.get("notes", [])]
     return "\n".join(out) + "\n"
 
@@ -222,37 +294,10 @@ def to_json(cmp: dict) -> str:
     return json.dumps(json_safe(cmp), indent=2, allow_nan=False, default=str) + "\n"
 
 
-def boxplot_png(run_dirs, loaded, labels) -> bytes | None:
-    """Box plot of the TCP height errors of all runs, one panel per pipeline (None without truth)."""
+def error_groups(labels, loaded) -> dict[str, dict[str, np.ndarray]]:
+    """{pipeline: {run label: TCP height errors after the warm-up}} of the runs with truth."""
     groups: dict[str, dict[str, np.ndarray]] = {}
     for lab, r in zip(labels, loaded):
         for p, e in run_errors(r).items():
             groups.setdefault(p, {})[lab] = e
-    if not groups:
-        return None
-    from tcpest.report import figures as F
-    fig = F.per_pipeline_boxes(groups, "TCP height error in m",
-                               "TCP height error per pipeline and run (after the warm-up)")
-    return F.to_png(fig)
-
-
-def to_html(cmp: dict, box_png: bytes | None) -> str:
-    """A self-contained HTML page: table with diffs/ratios and the error box plot."""
-    from tcpest.report.document import Document, Figure, Table
-    from tcpest.report.html import render_html
-    doc = Document(title="tcpest compare: " + " vs ".join(cmp["runs"]),
-                   subtitle=f"differences and ratios against {cmp['runs'][0]}")
-    s = doc.section("runs", "Runs")
-    s.add(Table(["run", "folder", "metrics"], [[r, p, k] for r, p, k in zip(cmp["runs"], cmp["paths"], cmp["kinds"])]))
-    s = doc.section("errors", "Error distributions")
-    if box_png:
-        s.add(Figure("fig-compare-box", "TCP height error per pipeline and run", box_png))
-    elif len(cmp.get("metrics_only", [])) == len(cmp["runs"]):
-        s.add("No run folder holds estimates.csv (metrics only), so there is no error box plot.")
-    else:
-        s.add("No run has ground truth, so there are no errors to plot.")
-    for n in cmp.get("notes", []):
-        s.add(f"Note: {n}.")
-    head, rows = table_rows(cmp)
-    doc.section("metrics", "Metrics side by side").add(Table(head, rows))
-    return render_html(doc)
+    return groups

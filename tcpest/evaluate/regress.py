@@ -1,4 +1,6 @@
-"""Regression check of the pipelines' metrics against a stored baseline (``tcpest regress``).
+"""Regression check of the pipelines' metrics against a stored baseline: the numbers (tolerances,
+baseline validation, the check of each metric, the text table). The workflow that re-runs the
+logs is :mod:`tcpest.workflows.regress`.
 
 Every metric is a flat key ``"<pipeline>.<quantity>.<statistic>"`` (see
 :func:`tcpest.evaluate.compare.flat_metrics`; logs without truth use ``field_metrics``). A metric
@@ -16,7 +18,6 @@ both sides it is identical. Baselines and tolerances files are validated (exit-2
 """
 from __future__ import annotations
 
-import datetime as _dt
 import fnmatch
 import hashlib
 import json
@@ -189,7 +190,7 @@ def _not_a_baseline(p: Path, why: str) -> UsageError:
                       "--baseline file, then create it with --update-baseline")
 
 
-def _is_baseline(path) -> bool:
+def is_baseline(path) -> bool:
     """A regress baseline by its content (it may come from another checkout or machine)."""
     try:
         return json.loads(Path(path).read_text()).get("format") == BASELINE_FORMAT
@@ -264,7 +265,7 @@ def _json_type(v) -> str:
     return type(v).__name__
 
 
-def _check_entries(p: Path, logs: dict, keys) -> None:
+def check_entries(p: Path, logs: dict, keys) -> None:
     for key in keys:
         problem = baseline_entry_problem(logs[key])
         if problem:
@@ -274,104 +275,6 @@ def _check_entries(p: Path, logs: dict, keys) -> None:
 def log_key(path) -> str:
     """Baseline key of a log: its file name (so a baseline works from any checkout)."""
     return Path(path).name
-
-
-def measure_log(path, boom, pipelines, warmup: float) -> dict:
-    """Run the pipelines on one log; {"metrics": flat dict, "kind", "sha256", "notes"}."""
-    from tcpest.evaluate.compare import field_metrics, flat_metrics
-    from tcpest.io import read_log
-    from tcpest.runner import run_pipelines
-    log = read_log(path, boom)
-    run = run_pipelines(log, boom, pipelines, warmup=warmup)
-    flat, kind = flat_metrics(run.metrics), "truth"
-    if not flat:
-        heights = {p: r.y_tcp for p, r in run.results.items()}
-        flat, kind = field_metrics(log.t, heights, warmup), "field"
-    if not flat:  # never baselined: an empty entry would make every later check vacuous
-        raise InputError(f"{path}: no metric could be computed (no finite TCP height after the "
-                         f"{warmup:g} s warm-up); check the log and --warmup")
-    return {"metrics": flat, "kind": kind, "sha256": sha256_file(path), "notes": list(run.notes)}
-
-
-def regress(logs, baseline_path, boom, pipelines, warmup=20.0, tolerances=None, update=False,
-            progress=None) -> dict:
-    """Re-run and check every log; returns the JSON summary (``exit_code`` 0, 1 or 3).
-
-    With ``update`` a new baseline is written (atomically) from the current metrics, keeping the
-    entries of logs not re-run here; the check against an existing baseline is still reported.
-    """
-    from tcpest import __version__
-    from tcpest.io.atomic import write_text_atomic
-    rules = load_tolerances(tolerances)
-    keys = [log_key(p) for p in logs]
-    dup = {k for k in keys if keys.count(k) > 1}
-    if dup:
-        raise UsageError(f"logs with the same file name cannot share a baseline: {', '.join(sorted(dup))}")
-    bpath = Path(baseline_path)
-    baseline = load_baseline(bpath) if (bpath.exists() or not update) else None
-    damaged = {}
-    if baseline is not None and not update:
-        missing = [k for k in keys if k not in baseline["logs"]]
-        if missing:
-            raise UsageError(f"{bpath}: no baseline for {', '.join(missing)}; add it with --update-baseline")
-        _check_entries(bpath, baseline["logs"], baseline["logs"])
-    elif baseline is not None:  # entries of logs re-run now are replaced; the others are kept
-        _check_entries(bpath, baseline["logs"], [k for k in baseline["logs"] if k not in keys])
-        damaged = {k: baseline_entry_problem(baseline["logs"][k]) for k in keys if k in baseline["logs"]}
-        damaged = {k: v for k, v in damaged.items() if v}
-    results, new_entries = [], {}
-    for n, (path, key) in enumerate(zip(logs, keys)):
-        entry = {"log": str(path), "key": key, "status": "ok", "error": None, "rows": []}
-        try:
-            m = measure_log(path, boom, pipelines, warmup)
-        except UsageError:  # e.g. --warmup not shorter than the log: the caller's mistake (exit 2)
-            raise
-        except Exception as exc:  # noqa: BLE001 - one failing log is a processing error, not a crash
-            entry.update(status="error", error=f"{type(exc).__name__}: {exc}")
-            results.append(entry)
-            if progress:
-                progress(n + 1)
-            continue
-        new_entries[key] = {"sha256": m["sha256"], "kind": m["kind"], "metrics": m["metrics"]}
-        entry["kind"] = m["kind"]
-        old = (baseline or {}).get("logs", {}).get(key)
-        if key in damaged:
-            entry.update(status="new", damaged=f"its baseline entry {damaged[key]}")
-        elif old is not None:
-            if old.get("sha256") and old["sha256"] != m["sha256"]:
-                entry["warning"] = "the log file differs from the one the baseline was made from"
-            entry["rows"] = compare_to_baseline(old["metrics"], m["metrics"], rules)
-            if not any(r["status"] != "new" for r in entry["rows"]) or \
-                    any(r["status"] in ("regression", "missing") for r in entry["rows"]):
-                entry["status"] = "regression"  # (nothing compared is never a pass)
-        else:
-            entry["status"] = "new"
-        results.append(entry)
-        if progress:
-            progress(n + 1)
-    errors = any(e["status"] == "error" for e in results)
-    regressions = any(e["status"] == "regression" for e in results)
-    summary = {
-        "format": "tcpest-regress-summary", "version": 1, "baseline": str(bpath),
-        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-        "tcpest_version": __version__, "pipelines": list(pipelines), "warmup": warmup,
-        "tolerances": [{"match": p, "abs": t.abs, "rel": t.rel} for p, t in rules],
-        "logs": results, "updated_baseline": False,
-    }
-    if update and not errors:
-        logs_out = dict((baseline or {}).get("logs", {}))
-        logs_out.update(new_entries)
-        doc = {"format": BASELINE_FORMAT, "version": 1, "created": summary["date"],
-               "tcpest_version": __version__, "pipelines": list(pipelines), "warmup": warmup,
-               "boom": getattr(boom, "source", ""), "logs": logs_out}
-        write_text_atomic(bpath, json.dumps(json_safe(doc), indent=1) + "\n", force=True,
-                          ours=_is_baseline)
-        summary["updated_baseline"] = True
-    summary["exit_code"] = 1 if errors else (3 if regressions and not update else 0)
-    summary["status"] = {0: "ok", 1: "error", 3: "regression"}[summary["exit_code"]]
-    return json_safe(summary)
-
-
 
 
 def format_table(summary: dict, show_all: bool = False) -> str:

@@ -95,7 +95,7 @@ def load_run_data(run_dir: str | Path, log=None) -> RunData:
 
     InputError "damaged run folder" when estimates.csv does not hold run.json's sample count.
     """
-    from tcpest.evaluate.compare import load_run_folder
+    from tcpest.runfolder import load_run_folder
     run_dir = Path(run_dir)
     if not (run_dir / "estimates.csv").is_file():
         raise InputError(f"{run_dir}: not a run folder (no estimates.csv); create one with tcpest run")

@@ -102,21 +102,17 @@ def test_errors_are_one_line_exit_2(csv_log, tmp_path, capsys, args, match):
 
 
 def test_default_log_resolves_to_project_sample(tmp_path, monkeypatch):
-    import tcpest
+    """The bundled sample log ships inside the package: `tcpest run` without LOG works from any
+    folder, also far from a checkout, and it is the project's sample log byte for byte."""
+    import json
     from pathlib import Path
-    # a checkout as working directory: its sample_logs/ (serves a non-editable install too)
-    (tmp_path / "sample_logs").mkdir()
-    _write(tmp_path / "sample_logs" / "pose1.csv")
-    monkeypatch.chdir(tmp_path)
-    assert default_log_path() == tmp_path / "sample_logs" / "pose1.csv"
+    project = Path(__file__).resolve().parents[2] / "sample_logs" / "pose1.csv"
+    assert Path(str(default_log_path())).read_bytes() == project.read_bytes()
     p = subprocess.run([sys.executable, "-m", "tcpest_cli", "run", "--out", str(tmp_path / "o"),
                         "--pipelines", "accel,observer"], capture_output=True, text=True, cwd=tmp_path)
     assert p.returncode == 0, p.stderr
-    assert (tmp_path / "o" / "run.json").is_file()
-    # elsewhere: the project's own sample log next to the package (editable install)
-    monkeypatch.chdir(tmp_path / "o")
-    project = Path(tcpest.__file__).resolve().parent.parent / "sample_logs" / "pose1.csv"
-    assert default_log_path() == project
+    run = json.loads((tmp_path / "o" / "run.json").read_text())
+    assert run["log"]["n_samples"] == 12001 and "pose1" in run["log"]["source"]
 
 
 def test_missing_default_log_is_a_clear_error(tmp_path, monkeypatch):

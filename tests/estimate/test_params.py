@@ -3,7 +3,7 @@ import pytest
 
 from tcpest.errors import ConfigError
 from tcpest.estimate.params import (AccelLpParams, CfParams, Cf3Params, ObserverParams,
-                                    load_params, params_from_dict)
+                                    load_params, params_from_dict)  # noqa: F401
 
 
 def test_paper_defaults():
@@ -14,16 +14,27 @@ def test_paper_defaults():
 
 
 def test_load_params_file(tmp_path):
+    """Every table read, inherited and validated once, into dataclasses."""
     f = tmp_path / "p.toml"
     f.write_text('[observer]\nk_theta = [-5e-3, -4e-3, -3e-3, -2e-3]\nk_b = 2e-4\n'
-                 '[cf]\nw_cf = 0.6\n[accel_lp]\ncutoff_hz = 3\n[ekf]\nanything = 1\n')
+                 '[cf]\nw_cf = 0.6\n[accel_lp]\ncutoff_hz = 3\n'
+                 '[ekf]\ntrans_accel_std = 0.2\nheight_crossover = 0.4\n'
+                 '[ekf_rts]\nheight_crossover = 0.3\n')
     p = load_params(f)
-    assert p["ekf"] == {"anything": 1}  # other pipelines' tables pass through
-    obs = params_from_dict("observer", p["observer"])
-    assert obs.gains(4)[2] == (-3e-3, 2e-4)
-    cf = params_from_dict("cf", p["cf"])
-    assert cf.w_cf == 0.6 and cf.k_theta == (-5e-3, -4e-3, -3e-3, -2e-3)  # inherited
-    assert params_from_dict("accel_lp", p["accel_lp"]).cutoff_hz == 3.0
+    assert p.source == str(f) and p.observer.source == str(f)
+    assert p.observer.gains(4)[2] == (-3e-3, 2e-4)
+    assert p.cf.w_cf == 0.6 and p.cf.k_theta == (-5e-3, -4e-3, -3e-3, -2e-3)  # inherited
+    assert p.cf.k_b == 2e-4 and p.cf3.k_b == 2e-4 and p.cf3.w == 0.2
+    assert p.accel_lp.cutoff_hz == 3.0 and p.accel_lp.order == 2
+    # [ekf_rts] smooths [ekf]: it starts from the [ekf] table, its own keys override
+    assert p.ekf.trans_accel_std == 0.2 and p.ekf.height_crossover == 0.4
+    assert p.ekf_rts.trans_accel_std == 0.2 and p.ekf_rts.height_crossover == 0.3
+    assert p.ekf_attitude.trans_accel_std != 0.2  # not inherited by the per-segment EKF
+    assert p.of("accel") is None and p.of("cf") is p.cf
+    # a table's own gains beat the inherited ones
+    f.write_text('[observer]\nk_b = 2e-4\n[cf3]\nk_b = 3e-4\n')
+    assert load_params(f).cf3.k_b == 3e-4 and load_params(f).cf.k_b == 2e-4
+    assert params_from_dict("cf", {"w_cf": 0.7}, observer={"k_b": 5e-4}).k_b == 5e-4
 
 
 @pytest.mark.parametrize("text, match", [
@@ -36,6 +47,8 @@ def test_load_params_file(tmp_path):
     ("[accel_lp]\norder = 2.5\n", "integer"),
     ("[accel_lp]\nkind = \"cheby\"\n", "choose one of"),
     ("observer = 3\n", "must be a table"),
+    ("[ekf]\nanything = 1\n", "unknown key"),  # every table is checked when the file is read
+    ("[accel]\nx = 1\n", "has no parameters"),
     ("[observer\n", "not a valid TOML"),
 ])
 def test_bad_params_file(tmp_path, text, match):

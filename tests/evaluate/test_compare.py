@@ -9,8 +9,19 @@ import pytest
 
 from report_fixtures import make_run, write_pumping_log
 from tcpest.boom import load_boom
-from tcpest.evaluate.compare import compare_runs, field_metrics, flat_metrics, to_html, to_text
+from tcpest.evaluate.compare import compare_runs as _compare_runs
+from tcpest.evaluate.compare import field_metrics, flat_metrics, to_text
+from tcpest.report.compare_page import compare_html
+from tcpest.runfolder import load_run_folder
 from tcpest_cli.main import main
+
+
+def compare_runs(dirs):
+    return _compare_runs(dirs, [load_run_folder(d, need_estimates=False) for d in dirs])
+
+
+def to_html(cmp, png):
+    return compare_html(cmp, png)
 
 PIPES = ("accel", "observer", "cf3")
 
@@ -44,7 +55,7 @@ def test_diffs_and_ratios_against_the_first_run(runs):
         assert cmp["diff"][f"{p}.y_tcp.bias"][1] == pytest.approx(0.2, abs=1e-6)
         assert cmp["diff"][f"{p}.y_tcp.dyn_rmse"][1] == pytest.approx(0.0, abs=1e-9)
         assert cmp["ratio"][f"{p}.theta1.rmse"][1] == pytest.approx(1.0)
-    text = to_text(cmp)
+    text = to_text(cmp, full=True)
     assert "observer.y_tcp.rmse" in text and "run_b - run_a" in text and "run_b / run_a" in text
 
 
@@ -54,10 +65,11 @@ def test_field_metrics_closed_form():
     other = ref + 0.05
     m = field_metrics(t, {"ekf_rts": ref, "observer": other}, warmup=10.0)
     after = t >= 10.0
-    assert m["ekf_rts.y_tcp.mean"] == pytest.approx(ref[after].mean())
-    assert m["ekf_rts.y_tcp.std"] == pytest.approx(0.1 / math.sqrt(2), rel=1e-3)
+    assert m["ekf_rts.y_tcp.signal_mean"] == pytest.approx(ref[after].mean())
+    assert m["ekf_rts.y_tcp.signal_std"] == pytest.approx(0.1 / math.sqrt(2), rel=1e-3)
     assert m["observer.y_tcp.rms_diff_ref"] == pytest.approx(0.05)
-    assert m["observer.y_tcp.p2p"] == pytest.approx(0.2, rel=1e-3)
+    assert m["observer.y_tcp.signal_p2p"] == pytest.approx(0.2, rel=1e-3)
+    assert not any(k.endswith((".std", ".mean", ".p2p")) for k in m)  # never an error's name
     assert "ekf_rts.y_tcp.rms_diff_ref" not in m
 
 
@@ -133,3 +145,51 @@ def test_a_run_folder_cut_short_is_damaged(runs, tmp_path, capsys):
     from tcpest.errors import InputError
     with pytest.raises(InputError, match="47 rows"):
         compare_runs([runs["a"], bad])
+
+
+def test_error_and_signal_statistics_are_never_paired(runs, capsys):
+    cmp = compare_runs([runs["a"], runs["field"]])
+    assert cmp["kinds"] == ["truth", "field"]
+    # the truth run's error std and the field run's height std are different rows ...
+    assert cmp["metrics"]["observer.y_tcp.std"][1] is None
+    assert cmp["metrics"]["observer.y_tcp.signal_std"][0] is None
+    # ... and no difference or ratio is ever taken between the two kinds
+    assert all(d[1] is None for d in cmp["diff"].values())
+    assert all(r[1] is None for r in cmp["ratio"].values())
+    assert any("not compared with each other" in n for n in cmp["notes"])
+
+
+def test_summary_first_best_marked_counts_as_integers(runs, tmp_path, capsys):
+    assert main(["compare", str(runs["a"]), str(runs["b"])]) == 0
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    assert lines[0].startswith("runs (run_a: truth, run_b: truth)") and "20 s warm-up" in lines[0]
+    head = lines[1].split()
+    assert head[:3] == ["pipeline", "run", "kind"] and "rmse" in head and "dyn_rmse" in head
+    ma = flat_metrics(json.loads((runs["a"] / "metrics.json").read_text()))
+    mb = flat_metrics(json.loads((runs["b"] / "metrics.json").read_text()))
+    for p in PIPES:  # the best of the two runs is marked, with its value in cm
+        best = "run_a" if abs(ma[f"{p}.y_tcp.rmse"]) <= abs(mb[f"{p}.y_tcp.rmse"]) else "run_b"
+        row = next(line for line in lines if line.split()[:2] == [p, best])
+        assert f"{100 * min(ma[f'{p}.y_tcp.rmse'], mb[f'{p}.y_tcp.rmse']):.2f}*" in row
+    assert "observer.y_tcp.bias" not in out  # the flat table only with --all
+    assert main(["compare", str(runs["a"]), str(runs["b"]), "--all"]) == 0
+    full = capsys.readouterr().out
+    n_row = next(line for line in full.splitlines() if line.startswith("observer.y_tcp.n "))
+    n = int(ma["observer.y_tcp.n"])
+    assert n_row.split()[1:3] == [str(n), str(int(mb["observer.y_tcp.n"]))] and "e+" not in n_row
+    # filters
+    assert main(["compare", str(runs["a"]), str(runs["b"]), "--all", "--pipelines", "cf3",
+                 "--metrics", "*.y_tcp.rmse,*.dyn_rmse"]) == 0
+    filt = capsys.readouterr().out
+    flat_rows = [line.split()[0] for line in filt.split("all metrics")[1].splitlines()[3:]
+                 if line and not line.startswith("note")]
+    assert set(flat_rows) == {"cf3.y_tcp.rmse", "cf3.y_tcp.dyn_rmse", "cf3.x_tcp.dyn_rmse"} | \
+        {k for k in ma if k.startswith("cf3.theta") and k.endswith("dyn_rmse")}
+    assert main(["compare", str(runs["a"]), str(runs["b"]), "--metrics", "nothing.*"]) == 2
+    # --out writes the full table but prints only the summary
+    out_dir = tmp_path / "c"
+    assert main(["compare", str(runs["a"]), str(runs["b"]), "--out", str(out_dir)]) == 0
+    printed = capsys.readouterr().out
+    assert "observer.y_tcp.bias" not in printed and "wrote" in printed
+    assert "observer.y_tcp.bias" in (out_dir / "comparison.txt").read_text()

@@ -14,7 +14,8 @@ from tcpest.errors import InputError, UsageError
 from tcpest.estimate.result import PipelineResult
 from tcpest.evaluate.metrics import (compute_metrics, stretch_dynamic_error, warmup_mask)
 from tcpest.io.csvlog import write_csv
-from tcpest.runner import load_run, run_pipelines, write_run
+from tcpest.runfolder import load_run, write_run
+from tcpest.runner import run_pipelines
 from tcpest_cli.main import main
 
 FS = 100.0
@@ -203,7 +204,7 @@ def test_report_and_compare_refuse_the_damaged_estimates_csv(tmp_path, capsys):
     """compare.load_run_folder (report, compare, batch) runs the same run-folder check."""
     import shutil
 
-    from tcpest.evaluate.compare import load_run_folder
+    from tcpest.runfolder import load_run_folder
     src = Path(__file__).resolve().parents[2] / "sample_logs" / "pose1.csv"
     run = tmp_path / "r"
     assert main(["run", str(src), "--out", str(run), "--pipelines", "observer,cf3", "-q"]) == 0

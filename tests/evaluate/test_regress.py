@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from report_fixtures import write_pumping_log
+from report_fixtures import shifted_truth_copy, write_pumping_log
 from tcpest.errors import ConfigError
 from tcpest.evaluate.regress import (DEFAULT_RULES, Tolerance, check_metric, direction,
                                      load_tolerances, tolerance_for)
@@ -53,16 +53,16 @@ def test_same_code_against_its_own_baseline_is_exit_0(logs, tmp_path, capsys):
     assert "regress: all metrics within tolerance" in capsys.readouterr().out
 
 
-def test_wrong_base_height_is_a_regression_exit_3(logs, tmp_path, capsys):
-    boom = _boom_with_base_height(tmp_path / "wrong_boom.toml", 4.3)
+def test_errors_that_grew_are_a_regression_exit_3(logs, tmp_path, capsys):
+    log = shifted_truth_copy(logs["a"], tmp_path / "shifted" / logs["a"].name, 0.3)
     out = tmp_path / "summary.json"
-    rc = main(["regress", str(logs["a"]), "--baseline", str(logs["baseline"]), "--pipelines", PIPES,
-               "--boom", str(boom), "--json-out", str(out)])
+    rc = main(["regress", str(log), "--baseline", str(logs["baseline"]), "--json-out", str(out)])
     assert rc == 3
     s = json.loads(out.read_text())
+    assert s["logs"][0]["warning"] == "the log file differs from the one the baseline was made from"
     rows = {r["metric"]: r for r in s["logs"][0]["rows"]}
     for p in PIPES.split(","):
-        # a 0.3 m offset of every height: the bias moves by exactly +0.3 m
+        # a 0.3 m offset of every height error: the bias moves by exactly +0.3 m
         assert rows[f"{p}.y_tcp.bias"]["delta"] == pytest.approx(0.3, abs=1e-6)
         assert rows[f"{p}.y_tcp.rmse"]["status"] == "regression"
         # the height *variations* are unchanged: dynamic error identical
@@ -71,15 +71,36 @@ def test_wrong_base_height_is_a_regression_exit_3(logs, tmp_path, capsys):
     assert "REGRESSION" in printed and "observer.y_tcp.rmse" in printed
 
 
+def test_the_baselines_settings_are_the_defaults_and_a_different_one_is_exit_2(logs, tmp_path, capsys):
+    """warm-up, pipelines, boom and params of the baseline apply without options; an option that
+    differs names both values (exit 2) instead of reporting hundreds of regressions."""
+    assert main(["regress", str(logs["a"]), "--baseline", str(logs["baseline"])]) == 0  # PIPES used
+    capsys.readouterr()
+    for extra, what in ((["--warmup", "10"], "--warmup 10 s differs from the baseline's 20 s"),
+                        (["--pipelines", "observer"], "--pipelines observer differs from the "
+                                                      "baseline's accel,observer,cf3"),
+                        (["--boom", str(_boom_with_base_height(tmp_path / "b.toml", 4.3))],
+                         "--boom")):
+        assert main(["regress", str(logs["a"]), "--baseline", str(logs["baseline"]), *extra]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and what in err and "differs" in err and "baseline" in err
+    params = tmp_path / "p.toml"
+    params.write_text("[observer]\nk_b = 2e-4\n")
+    assert main(["regress", str(logs["a"]), "--baseline", str(logs["baseline"]),
+                 "--params", str(params)]) == 2
+    assert "--params" in capsys.readouterr().err
+    # the same values given explicitly are fine
+    assert main(["regress", str(logs["a"]), "--baseline", str(logs["baseline"]),
+                 "--warmup", "20", "--pipelines", PIPES]) == 0
+
+
 def test_tolerance_file_can_accept_the_change(logs, tmp_path):
-    boom = _boom_with_base_height(tmp_path / "wrong_boom.toml", 4.01)
+    log = shifted_truth_copy(logs["a"], tmp_path / "shifted" / logs["a"].name, 0.01)
     tol = tmp_path / "tol.toml"
     tol.write_text('[tolerances]\ndefault = {abs = 0.02, rel = 0.0}\n"*.theta*.*" = {abs = 1e-4}\n')
-    rc = main(["regress", str(logs["a"]), "--baseline", str(logs["baseline"]), "--pipelines", PIPES,
-               "--boom", str(boom), "--tolerances", str(tol)])
+    rc = main(["regress", str(log), "--baseline", str(logs["baseline"]), "--tolerances", str(tol)])
     assert rc == 0
-    rc = main(["regress", str(logs["a"]), "--baseline", str(logs["baseline"]), "--pipelines", PIPES,
-               "--boom", str(boom)])
+    rc = main(["regress", str(log), "--baseline", str(logs["baseline"])])
     assert rc == 3  # 1 cm is beyond the default 1 mm
 
 
@@ -104,21 +125,42 @@ def test_processing_error_is_exit_1_and_usage_errors_exit_2(logs, tmp_path):
 def test_update_baseline_writes_atomically_and_keeps_other_logs(logs, tmp_path):
     base = tmp_path / "b.json"
     base.write_text(logs["baseline"].read_text())
-    boom = _boom_with_base_height(tmp_path / "boom.toml", 4.5)
-    rc = main(["regress", str(logs["a"]), "--baseline", str(base), "--pipelines", PIPES,
-               "--boom", str(boom), "--update-baseline"])
+    log = shifted_truth_copy(logs["a"], tmp_path / "shifted" / logs["a"].name, 0.5)
+    rc = main(["regress", str(log), "--baseline", str(base), "--update-baseline"])
     assert rc == 0
     new = json.loads(base.read_text())
     old = json.loads(logs["baseline"].read_text())
     assert set(new["logs"]) == set(old["logs"])  # field_b.csv kept
     assert new["logs"]["field_b.csv"] == old["logs"]["field_b.csv"]
+    assert new["settings"] == old["settings"]
     d = new["logs"]["pose_a.csv"]["metrics"]["observer.y_tcp.bias"] - \
         old["logs"]["pose_a.csv"]["metrics"]["observer.y_tcp.bias"]
     assert d == pytest.approx(0.5, abs=1e-6)
     assert not list(tmp_path.glob(".b.json.*"))  # no temp file left
-    # and the updated baseline now passes with that boom
-    assert main(["regress", str(logs["a"]), "--baseline", str(base), "--pipelines", PIPES,
-                 "--boom", str(boom)]) == 0
+    # and the updated baseline now passes with that log
+    assert main(["regress", str(log), "--baseline", str(base)]) == 0
+
+
+def test_update_baseline_never_mixes_settings(logs, tmp_path, capsys):
+    base = tmp_path / "b.json"
+    base.write_text(logs["baseline"].read_text())
+    boom = _boom_with_base_height(tmp_path / "boom.toml", 4.5)
+    # only pose_a re-run with another boom: field_b's entry would keep the old boom -> refused
+    assert main(["regress", str(logs["a"]), "--baseline", str(base), "--boom", str(boom),
+                 "--update-baseline"]) == 2
+    err = capsys.readouterr().err
+    assert "would mix settings" in err and "field_b.csv" in err
+    assert base.read_text() == logs["baseline"].read_text()
+    # every log re-run: the baseline is replaced as a whole, with the new settings
+    assert main(["regress", str(logs["a"]), str(logs["b"]), "--baseline", str(base),
+                 "--boom", str(boom), "--warmup", "10", "--update-baseline"]) == 0
+    new = json.loads(base.read_text())
+    assert new["settings"]["warmup"] == 10.0 and new["settings"]["boom"] == str(boom)
+    # ... and a check without options now uses them (the baseline's boom file, found by path)
+    assert main(["regress", str(logs["a"]), str(logs["b"]), "--baseline", str(base)]) == 0
+    boom.write_text(boom.read_text().replace("base_height = 4.5", "base_height = 4.6"))
+    assert main(["regress", str(logs["a"]), "--baseline", str(base)]) == 2
+    assert "pass that file with --boom" in capsys.readouterr().err
 
 
 def test_check_metric_directions_and_tolerance_rules(tmp_path):
@@ -151,8 +193,9 @@ def test_warmup_longer_than_the_log_is_a_usage_error_exit_2(logs, tmp_path, caps
     """The caller's mistake, not a processing error: exit 2, nothing written."""
     out = tmp_path / "summary.json"
     base = tmp_path / "new_baseline.json"
-    assert main(["regress", str(logs["a"]), "--baseline", str(logs["baseline"]), "--pipelines", PIPES,
-                 "--warmup", "100", "--json-out", str(out)]) == 2
+    assert main(["regress", str(logs["a"]), "--baseline", str(tmp_path / "other.json"),
+                 "--pipelines", PIPES, "--warmup", "100", "--update-baseline",
+                 "--json-out", str(out)]) == 2
     assert "warm-up" in capsys.readouterr().err
     assert not out.exists()
     assert main(["regress", str(logs["a"]), "--baseline", str(base), "--pipelines", PIPES,

@@ -7,11 +7,11 @@ import math
 
 import pytest
 
-import tcpest.evaluate.regress as rg
-from report_fixtures import write_pumping_log
-from tcpest.boom import load_boom
+import tcpest.workflows.regress as rg
+from report_fixtures import shifted_truth_copy, write_pumping_log
 from tcpest.errors import ConfigError
-from tcpest.evaluate.regress import Tolerance, check_metric, format_table, load_tolerances, regress
+from tcpest.evaluate.regress import Tolerance, check_metric, format_table, load_tolerances
+from tcpest.workflows.regress import regress
 from tcpest_cli.main import main
 
 PIPES = "observer"
@@ -50,14 +50,6 @@ def _damaged(base, tmp_path, edit, name="damaged.json", *, text=None):
     return p
 
 
-def _wrong_boom(path, h=4.3):
-    from importlib import resources
-    text = resources.files("tcpest.data").joinpath("default_boom.toml").read_text()
-    assert "base_height = 4.0" in text
-    path.write_text(text.replace("base_height = 4.0", f"base_height = {h}"))
-    return path
-
-
 # --- tolerances -------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("value, key", [("{abs = nan}", "abs"), ("{rel = inf}", "rel"),
@@ -66,12 +58,12 @@ def test_non_finite_or_negative_tolerance_is_exit_2_naming_file_and_key(base, tm
                                                                         value, key):
     tol = tmp_path / "tol.toml"
     tol.write_text(f'[tolerances]\n"*" = {value}\n')
-    # a real regression (0.3 m base-height offset): a NaN/inf tolerance must not let it pass
-    boom = _wrong_boom(tmp_path / "boom.toml")
-    assert _check(base, base["baseline"], "--boom", str(boom), "--tolerances", str(tol)) == 2
+    # a real regression (errors 0.3 m larger): a NaN/inf tolerance must not let it pass
+    shifted = dict(base, log=shifted_truth_copy(base["log"], tmp_path / "s" / base["log"].name, 0.3))
+    assert _check(shifted, base["baseline"], "--tolerances", str(tol)) == 2
     err = _one_line_error(capsys)
     assert str(tol) in err and f"'*'.{key}" in err and "finite number >= 0" in err
-    assert _check(base, base["baseline"], "--boom", str(boom)) == 3  # the regression is real
+    assert _check(shifted, base["baseline"]) == 3  # the regression is real
     with pytest.raises(ConfigError):
         load_tolerances(tol)
 
@@ -199,21 +191,20 @@ def test_unavailable_metric_round_trips_through_the_baseline(tmp_path, monkeypat
     log.write_text("not read: measure_log is replaced\n")
     current = {"p.y_tcp.rmse": 0.01, "p.y_tcp.amp_ratio": math.nan}
 
-    def fake_measure(path, boom, pipelines, warmup):
+    def fake_measure(task):
         return {"metrics": dict(current), "kind": "truth", "sha256": "0" * 64, "notes": []}
 
     monkeypatch.setattr(rg, "measure_log", fake_measure)
-    boom = load_boom(None)
     b = tmp_path / "b.json"
-    s = regress([log], b, boom, ["p"], update=True)
+    s = regress([log], b, pipelines=["p"], update=True)
     assert s["exit_code"] == 0
     assert "no metric compared" in format_table(s)  # nothing was compared: not a pass claim
     assert json.loads(b.read_text())["logs"]["x.csv"]["metrics"] == {"p.y_tcp.rmse": 0.01,
                                                                       "p.y_tcp.amp_ratio": None}
-    s = regress([log], b, boom, ["p"])
+    s = regress([log], b, pipelines=["p"])
     assert s["exit_code"] == 0 and {r["status"] for r in s["logs"][0]["rows"]} == {"ok"}
     current["p.y_tcp.amp_ratio"] = 1.0
-    s = regress([log], b, boom, ["p"])
+    s = regress([log], b, pipelines=["p"])
     assert s["exit_code"] == 3
     assert {r["metric"]: r["status"] for r in s["logs"][0]["rows"]}["p.y_tcp.amp_ratio"] == "regression"
 
@@ -222,9 +213,9 @@ def test_a_log_without_any_metric_is_a_processing_error_not_an_empty_baseline(tm
                                                                             capsys):
     """A log without truth whose pipelines give no finite height has no metric: exit 1, and no
     baseline with an empty entry (which would make every later check vacuous) is written."""
-    import tcpest.evaluate.compare as compare
+    import tcpest.runner as runner
     log = write_pumping_log(tmp_path / "field.csv", T=20.0, fs=25.0, truth=False)
-    monkeypatch.setattr(compare, "field_metrics", lambda t, heights, warmup: {})
+    monkeypatch.setattr(runner, "field_metrics", lambda t, heights, warmup: {})
     b = tmp_path / "b.json"
     assert main(["regress", str(log), "--baseline", str(b), "--update-baseline", "--pipelines", PIPES,
                  "--warmup", WARMUP]) == 1

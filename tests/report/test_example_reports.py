@@ -62,4 +62,6 @@ def test_example_reports_can_be_compared(capsys):
         pytest.fail(f"need two example reports with metrics.json, found {folders}")
     assert main(["compare", *map(str, folders)]) == 0
     out = capsys.readouterr().out
-    assert "metrics only" in out and ".y_tcp.rmse" in out
+    assert "metrics only" in out and "rmse / cm" in out
+    assert main(["compare", *map(str, folders), "--all"]) == 0
+    assert ".y_tcp.rmse" in capsys.readouterr().out

@@ -10,7 +10,7 @@ import pytest
 
 from report_fixtures import write_pumping_log
 from tcpest.errors import OutputExistsError, UsageError
-from tcpest.evaluate.batch import find_logs, run_batch, run_names
+from tcpest.workflows.batch import find_logs, run_batch, run_names
 from tcpest_cli.main import main
 
 PIPES = ["accel", "observer", "cf3"]
@@ -88,7 +88,11 @@ def test_find_logs_and_names(folder, tmp_path):
     assert [f.name for f in find_logs(str(folder / "*.mcap"))] == ["b_field.mcap"]
     with pytest.raises(UsageError):
         find_logs(str(tmp_path / "nothing*.csv"))
-    assert run_names([Path("x/p.csv"), Path("y/p.mcap"), Path("z/q.csv")]) == ["p_csv", "p_mcap", "q"]
+    # named after the path relative to the input folder: sub/a.csv and a.csv are distinct
+    assert run_names([Path("d/a.csv"), Path("d/sub/a.csv"), Path("d/sub/b.csv")], "d") == \
+        ["a", "sub/a", "sub/b"]
+    assert run_names([Path("x/p.csv"), Path("x/p.mcap"), Path("x/q.csv")]) == ["p_csv", "p_mcap", "q"]
+    assert run_names([Path("x/p.csv"), Path("y/p.mcap")]) == ["x/p", "y/p"]
     out = tmp_path / "o"
     out.mkdir()
     (out / "index.ndjson").write_text("")

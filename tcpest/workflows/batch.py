@@ -1,0 +1,165 @@
+"""Run the pipelines (and reports) over many logs (``tcpest batch``).
+
+Layout of the output folder::
+
+    OUT/index.ndjson        one JSON object per log (input order): status, error, run folder
+                            (null when no folder was written: a log that failed to read or run), key metrics
+    OUT/runs/<rel. path>/   the run folder of each log, named after its path relative to the
+                            input folder without the suffix (runs/sub/a for DIR/sub/a.csv)
+    OUT/summary.html|.md    summary across the logs: table and box plots per pipeline
+    OUT/summary_figures/    the PNGs of summary.md
+
+A log that fails is recorded with its error and does not stop the others.
+"""
+from __future__ import annotations
+
+import glob
+import json
+import os
+import time
+import traceback
+from pathlib import Path
+
+from tcpest.boom import load_boom
+from tcpest.errors import OutputExistsError, TcpestError, UsageError
+from tcpest.estimate.params import load_params
+from tcpest.estimate.pipelines import parse_pipelines
+from tcpest.io import read_log
+from tcpest.io.atomic import write_text_atomic
+from tcpest.jsonsafe import json_safe
+from tcpest.report import build_report
+from tcpest.report.batch_summary import SUMMARY_STATS, write_summary
+from tcpest.runfolder import DEFAULT_OUTPUTS, write_run
+from tcpest.runner import run_pipelines
+from tcpest.workflows.executor import run_tasks
+
+LOG_SUFFIXES = (".csv", ".mcap")
+
+
+def find_logs(spec: str) -> list[Path]:
+    """Logs named by a folder (its *.csv and *.mcap files, recursively) or a glob pattern."""
+    p = Path(spec)
+    if p.is_dir():
+        files = sorted(f for f in p.rglob("*") if f.is_file() and f.suffix.lower() in LOG_SUFFIXES)
+    elif p.is_file():
+        files = [p]
+    else:
+        files = sorted(Path(f) for f in glob.glob(spec, recursive=True) if Path(f).is_file())
+    if not files:
+        raise UsageError(f"{spec}: no log files (*.csv, *.mcap) found; pass a folder or a glob pattern")
+    return files
+
+
+def _common_root(logs: list[Path]) -> Path:
+    parents = [str(Path(os.path.abspath(f)).parent) for f in logs]
+    return Path(os.path.commonpath(parents)) if parents else Path(".")
+
+
+def run_names(logs: list[Path], root: str | Path | None = None) -> list[str]:
+    """Unique run-folder names: each log's path relative to ``root`` (default: the folder all
+    logs share) without the suffix, POSIX-style (``sub/a`` for ROOT/sub/a.csv); where two logs
+    differ only in their suffix the suffix is appended (``a_csv``, ``a_mcap``)."""
+    root = Path(os.path.abspath(root)) if root is not None else _common_root(logs)
+    rel = []
+    for f in logs:
+        r = Path(os.path.relpath(os.path.abspath(f), root))
+        rel.append((r.parent / r.stem).as_posix() if r.parent != Path(".") else r.stem)
+    names = []
+    for f, r in zip(logs, rel):
+        n = r if rel.count(r) == 1 else f"{r}_{f.suffix.lstrip('.')}"
+        while n in names:
+            n += "_"
+        names.append(n)
+    return names
+
+
+def error_text(exc: BaseException) -> str:
+    """How a failed log's error is shown: the message of a tcpest error (no class name), else
+    "internal error: <Class>: <message>"."""
+    if isinstance(exc, TcpestError):
+        return str(exc)
+    return f"internal error: {type(exc).__name__}: {exc}"
+
+
+def process_log(task: dict) -> dict:
+    """Worker: read one log, run the pipelines, write its run folder (and report); one record."""
+    t0 = time.perf_counter()
+    run_dir = f"runs/{task['name']}"
+    rec = {"log": task["log"], "name": task["name"], "run_dir": None, "status": "ok", "error": None}
+    try:
+        boom = load_boom(task["boom"])
+        log = read_log(task["log"], boom, **task.get("read", {}))
+        run = run_pipelines(log, boom, task["pipelines"], load_params(task.get("params")),
+                            warmup=task["warmup"])
+        out = Path(task["out"]) / run_dir
+        write_run(run, out, force=task["force"], outputs=task.get("outputs", DEFAULT_OUTPUTS))
+        rec["run_dir"] = run_dir  # only once the folder exists (null for a failed log)
+        rec.update(samples=int(log.n_samples), duration_s=float(log.duration), rate_hz=float(log.fs),
+                   has_truth=bool(log.has_truth), gaps=len(log.meta.gaps),
+                   warnings=list(log.meta.warnings), pipelines=list(run.pipelines),
+                   metrics=_key_metrics(run.metrics))
+        if task["report"]:
+            build_report(out, log=log, thresholds=task.get("thresholds"), force=True)
+            rec["report"] = f"{run_dir}/report.html"
+    except Exception as exc:  # noqa: BLE001 - recorded, the batch goes on
+        rec.update(status="error", error=error_text(exc), traceback=traceback.format_exc(limit=4))
+    rec["elapsed_s"] = round(time.perf_counter() - t0, 3)
+    return rec
+
+
+def _lost(task: dict, exc: BaseException) -> dict:
+    return {"log": task["log"], "name": task["name"], "run_dir": None, "status": "error",
+            "error": f"worker lost: {error_text(exc)}"}
+
+
+def _key_metrics(metrics):
+    if not metrics:
+        return None
+    out = {}
+    for p, block in (metrics.get("pipelines") or {}).items():
+        y = block.get("y_tcp", {}) if isinstance(block, dict) else {}
+        out[p] = {k: y.get(k) for k in SUMMARY_STATS if k in y}
+    return out
+
+
+def batch_tasks(spec: str, out, *, boom=None, params=None, pipelines=None, warmup: float = 20.0,
+                report: bool = False, thresholds=None, force: bool = False,
+                outputs=DEFAULT_OUTPUTS, read: dict | None = None) -> list[dict]:
+    """One task per log of ``spec`` (the input of :func:`process_log`)."""
+    logs = find_logs(spec)
+    root = Path(spec) if Path(spec).is_dir() else None
+    pipelines = list(pipelines) if pipelines else parse_pipelines(None)
+    return [{"log": str(f), "name": n, "out": str(out), "boom": boom, "params": params,
+             "pipelines": pipelines, "warmup": warmup, "report": report,
+             "thresholds": thresholds, "force": force, "outputs": tuple(outputs),
+             "read": dict(read or {})}
+            for f, n in zip(logs, run_names(logs, root))]
+
+
+def run_batch(spec: str, out: str | Path, *, jobs: int = 1, boom: str | None = None,
+              params: str | None = None, pipelines=None, warmup: float = 20.0,
+              report: bool = False, thresholds=None, force: bool = False,
+              outputs=DEFAULT_OUTPUTS, read: dict | None = None, progress=None) -> list[dict]:
+    """Process every log of ``spec`` into ``out``; writes index.ndjson and the summary report.
+
+    ``progress(done)`` is called after each log. Returns the records in input order.
+    """
+    out = Path(out)
+    if (out / "index.ndjson").exists() and not force:
+        raise OutputExistsError(f"{out}: holds a batch already (index.ndjson); use --force to overwrite it")
+    load_boom(boom)  # a bad boom or params file is a usage error before anything runs
+    load_params(params)
+    tasks = batch_tasks(spec, out, boom=boom, params=params, pipelines=pipelines, warmup=warmup,
+                        report=report, thresholds=thresholds, force=force, outputs=outputs,
+                        read=read)
+    out.mkdir(parents=True, exist_ok=True)
+    recs = run_tasks(process_log, tasks, jobs=jobs, progress=progress, on_lost=_lost)
+    write_index(out, recs)
+    return recs
+
+
+def write_index(out: Path, recs: list[dict]) -> None:
+    """index.ndjson and the summary pages of a finished batch."""
+    write_text_atomic(out / "index.ndjson",
+                      "".join(json.dumps(json_safe(r), sort_keys=False) + "\n" for r in recs), force=True)
+    write_summary(out, recs, force=True)
