@@ -16,8 +16,7 @@ def add_arguments(p):
                    help="worker processes (default: number of CPUs)")
     p.add_argument("--report", action="store_true", help="also write report.html/.md per log")
     p.add_argument("--thresholds", metavar="FILE", help="report thresholds TOML (with --report)")
-    add_log_options(p, boom_help="boom file (default: the shipped synthetic boom)", units=False,
-                    window=False, check=False)
+    add_log_options(p, boom_help="boom file (default: the shipped synthetic boom)")
     p.add_argument("--pipelines", metavar="LIST", help="comma-separated pipelines (default: the defaults)")
     p.add_argument("--params", metavar="FILE", help="params file (TOML) for every log")
     p.add_argument("--outputs", metavar="LIST",
@@ -81,6 +80,7 @@ def run(args) -> int:
     from tcpest.report.thresholds import load_thresholds
     from tcpest.runfolder import parse_outputs
     from tcpest.workflows.batch import find_logs, run_batch
+    from tcpest_cli.options import read_options
     from tcpest_cli.progress import Progress
 
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
@@ -100,8 +100,7 @@ def run(args) -> int:
         recs = run_batch(args.spec, args.out, jobs=jobs, boom=args.boom, params=args.params,
                          pipelines=pipelines, warmup=args.warmup, report=args.report,
                          thresholds=args.thresholds, force=args.force, outputs=outputs,
-                         read={"accel_units": args.accel_units, "gyro_units": args.gyro_units}
-                         if hasattr(args, "accel_units") else None, progress=bar.update)
+                         read=read_options(args), progress=bar.update)
     bad = [r for r in recs if r["status"] != "ok"]
     for r in recs:
         line = f"{r['status']:5s}  {r['log']}"

@@ -18,7 +18,7 @@ def add_arguments(p):
     p.add_argument("--update-baseline", action="store_true",
                    help="write the current metrics as the new baseline")
     add_log_options(p, boom_help="boom file (default: the baseline's, else the shipped synthetic "
-                                 "boom)", units=False, window=False, check=False)
+                                 "boom)")
     p.add_argument("--params", metavar="FILE",
                    help="params file (default: the baseline's, else the default parameters)")
     p.add_argument("--pipelines", metavar="LIST",
@@ -44,6 +44,7 @@ def run(args) -> int:
     from tcpest.evaluate.regress import format_table
     from tcpest.io.atomic import check_output, write_text_atomic
     from tcpest.workflows.regress import regress
+    from tcpest_cli.options import read_options
     from tcpest_cli.progress import Progress
 
     if args.warmup is not None:
@@ -60,7 +61,8 @@ def run(args) -> int:
     with Progress(len(args.logs), "regress", quiet=len(args.logs) < 2) as bar:
         summary = regress(args.logs, args.baseline, boom=args.boom, params=args.params,
                           pipelines=pipelines, warmup=args.warmup, tolerances=args.tolerances,
-                          update=args.update_baseline, jobs=args.jobs, progress=bar.update)
+                          update=args.update_baseline, read=read_options(args), jobs=args.jobs,
+                          progress=bar.update)
     sys.stdout.write(format_table(summary, show_all=args.all))
     if args.json_out is not None:
         write_text_atomic(args.json_out, json.dumps(summary, indent=1) + "\n", args.force)
