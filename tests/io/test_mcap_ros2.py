@@ -281,13 +281,17 @@ def test_writer_refuses_times_a_header_stamp_cannot_hold(tmp_path):
     assert not (tmp_path / "neg.mcap").exists()
 
 
-def test_writer_never_overwrites_without_force(tmp_path):
-    from tcpest.errors import OutputExistsError
+def test_writer_follows_the_output_safety_rules(tmp_path):
+    from tcpest.errors import OutputError, OutputExistsError
     boom = boom_n(2)
     p = tmp_path / "r.mcap"
     p.write_bytes(b"keep")
     with pytest.raises(OutputExistsError):
         write_ros2_imu(p, make_log(boom, n=20), boom)
+    with pytest.raises(OutputError, match="not written by tcpest"):
+        write_ros2_imu(p, make_log(boom, n=20), boom, force=True)
     assert p.read_bytes() == b"keep"
-    write_ros2_imu(p, make_log(boom, n=20), boom, force=True)
-    assert read_log(p, boom).n_samples == 20
+    q = tmp_path / "q.mcap"
+    write_ros2_imu(q, make_log(boom, n=30), boom)
+    write_ros2_imu(q, make_log(boom, n=20), boom, force=True)  # its own output: replaced
+    assert read_log(q, boom).n_samples == 20
