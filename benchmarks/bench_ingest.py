@@ -6,7 +6,9 @@ runs is reported with the peak resident memory of that process (ru_maxrss, inclu
 interpreter and libraries). Floors: the mcap package's stream reader iterating every record of
 the same file without decoding messages; ``pandas.read_csv`` of the same CSV.
 
-    python benchmarks/bench_ingest.py [--repeat 3] [--duration 3600]
+    python benchmarks/bench_ingest.py [--repeat 3] [--duration 3600] [--no-docs]
+
+Writes its table into docs/benchmarks.md (block bench_ingest.py).
 """
 from __future__ import annotations
 
@@ -61,7 +63,10 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--duration", type=float, default=3600.0, help="log length in s (default 1 h)")
+    ap.add_argument("--no-docs", action="store_true", help="print only, do not update the docs")
     args = ap.parse_args(argv)
+    from doctable import DocTable
+    out = DocTable(__file__)
     from hour_log import make_hour_log
     paths = make_hour_log(duration=args.duration)
     rows = []
@@ -75,15 +80,16 @@ def main(argv=None):
         rows.append((fmt, os.path.getsize(p) / 1e6, ing, floor, flo, ratio, target))
     name = {"ros2": "ROS 2 MCAP (CDR Imu, uncompressed)", "json": "JSON MCAP (sample msgs, zstd)",
             "csv": "canonical CSV"}
-    print(f"Ingest of a {args.duration / 3600:g} h log, 100 Hz, 4 segment + 1 TCP IMU "
-          f"(one core, best of {args.repeat})\n")
-    print("| format | file MB | ingest to SensorLog s | floor | floor s | ratio | target | "
-          "peak RSS ingest MB | peak RSS floor MB |")
-    print("|---|---:|---:|---|---:|---:|---:|---:|---:|")
+    out.print(f"Ingest of a {args.duration / 3600:g} h log, 100 Hz, 4 segment + 1 TCP IMU "
+              f"(one core, best of {args.repeat}; includes the sensor check)\n")
+    out.print("| format | file MB | ingest to SensorLog s | floor | floor s | ratio | target | "
+              "peak RSS ingest MB | peak RSS floor MB |")
+    out.print("|---|---:|---:|---|---:|---:|---:|---:|---:|")
     for fmt, mb, ing, floor, flo, ratio, target in rows:
         ok = "met" if ratio <= target else "MISSED"
-        print(f"| {name[fmt]} | {mb:.0f} | {ing['s']:.2f} | {floor} | {flo['s']:.2f} | "
-              f"{ratio:.2f} | <= {target} ({ok}) | {ing['rss_mb']:.0f} | {flo['rss_mb']:.0f} |")
+        out.print(f"| {name[fmt]} | {mb:.0f} | {ing['s']:.2f} | {floor} | {flo['s']:.2f} | "
+                  f"{ratio:.2f} | <= {target} ({ok}) | {ing['rss_mb']:.0f} | {flo['rss_mb']:.0f} |")
+    out.publish(["--no-docs"] if args.no_docs else [])
 
 
 if __name__ == "__main__":

@@ -51,7 +51,7 @@ SCENARIOS = {
 MISTAKES = {  # name: (segment IMUs it applies to or None for all, rewiring, read-with units)
     "correct": (None, {}, None),
     "gyros in deg/s": (None, {"gyro": DEG}, None),
-    "rad/s given as deg/s": (None, {"gyro": 1 / DEG}, "deg/s"),
+    "rad/s given as deg/s": (None, {}, "deg/s"),  # rad/s data, the user states deg/s
     "seg1 gyro sign": ([1], {"gyro": -1.0}, None),
     "seg1 xi/zeta swapped": ([1], {"swap": True}, None),
     "seg1 xi flipped": ([1], {"xi": True}, None),
@@ -153,7 +153,8 @@ def main(argv=None):
             for c in checks:
                 hit = imus is None or int(c["imu"][3:] if c["imu"] != "tcp" else 0) in imus
                 if c["gain"] is not None and hit and c["band_name"]:
-                    gains.setdefault((mname, c["band_name"]), []).append(abs(c["gain"]))
+                    k = c["gain"] if c["band_name"] == "joint moves" else abs(c["gain"])
+                    gains.setdefault((mname, c["band_name"]), []).append(k)
                 if c["imu"] == "seg1" and c["vibration"].get("h_low") is not None and \
                         (imus is None or 1 in imus):
                     h1.setdefault(mname, []).append(c["vibration"]["h_low"])
@@ -168,7 +169,9 @@ def main(argv=None):
     for m, c in counts.items():
         out.print(f"| {m} | {c['error']} | {c['warning']} | {c['silent']} |")
     out.print("\nMeasured gain k = omega / (d theta_a / dt) of the IMUs the mistake touches "
-              "(all IMUs for 'correct'), by the band that decided:\n")
+              "(all IMUs for 'correct'), by the band that decided (signed in the joint-move band; "
+              "the vibration band judges the magnitude only, so a sign mistake of an outer "
+              "segment looks like a correct IMU there):\n")
     out.print("| configuration | band | IMUs | k min | k max | thresholds |")
     out.print("|---|---|---:|---:|---:|---|")
     thr = {"vibration": f"ok below {sc.K_DEG_WARN:g}; deg/s from {sc.K_DEG_ERROR:g}; rad/s "

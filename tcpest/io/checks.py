@@ -12,7 +12,7 @@ from tcpest.io.sensor_check import K_DEG_ERROR, K_DEG_WARN, K_RAD_ERROR, K_RAD_W
 ACCEL_UNITS = {"m/s^2": 1.0, "g": G}
 GYRO_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
 OMEGA_MAX = 10.0  # rad/s, p99 |omega| above this cannot be a boom (likely deg/s)
-CHECK_SAMPLES = 50_000  # the checks look at an evenly spaced subset of about this many rows
+CHECK_SAMPLES = 20_000  # the checks look at an evenly spaced subset of about this many rows
 F_MIN_G, F_MAX_G = 0.5, 1.5  # g, per-IMU median |f| outside this: dead, wrong axis or units
 ZETA_MIN_G = 0.05  # g, per-IMU median f_zeta below -this: upside down or zeta flipped
 STUCK_SAMPLES = 10  # a channel constant over at least this many checked samples is stuck

@@ -50,6 +50,7 @@ _AX = {"x": 0, "y": 1, "z": 2}
 # offsets inside the 8-aligned double block (after header): orientation 0, its covariance 32,
 # angular_velocity 104, covariance 128, linear_acceleration 200, covariance 224, end 296
 _GYRO, _GYRO_COV, _ACC, _BLOCK_END = 104, 128, 200, 296
+COV_STEP = 64  # the "no gyro" flag is read from every COV_STEP-th message (it is per sensor)
 
 
 def _axis(spec: str) -> tuple[int, float]:
@@ -91,7 +92,8 @@ class ImuSink:
             nsec = gather(arr, s, 8, bo + "u4").astype(np.int64)
             gyro = _vec(arr, s + block + _GYRO, bo)
             acc = _vec(arr, s + block + _ACC, bo)
-            cov0 = gather(arr, s + block, _GYRO_COV, bo + "f8")
+            # angular_velocity_covariance[0] of every COV_STEP-th message ("-1": no gyro)
+            cov0 = gather(arr, s[::COV_STEP] + block[::COV_STEP], _GYRO_COV, bo + "f8")
             self.parts.setdefault(cid, []).append((sec * 1_000_000_000 + nsec, gyro, acc, cov0))
         self.bad += int((~ok).sum() + (ok & (enc > 1)).sum())
 
@@ -100,7 +102,8 @@ class ImuSink:
         return self.result_cov(cid)[:3]
 
     def result_cov(self, cid):
-        """As :meth:`result`, plus angular_velocity_covariance[0] (m,) (-1: no gyro estimate)."""
+        """As :meth:`result`, plus angular_velocity_covariance[0] of every ``COV_STEP``-th
+        message (-1: no gyro estimate)."""
         parts = self.parts.get(cid)
         if not parts:
             return np.empty(0, np.int64), np.empty((0, 3)), np.empty((0, 3)), np.empty(0)
@@ -172,7 +175,7 @@ def ros2_channels(path, res, sink, boom):
         iw, sw = _axis(spec.omega)
         prefix = "tcp_" if spec.role == "tcp" else f"imu{spec.segment}_"
         cols = {prefix + "f_xi": sx * acc[:, ix], prefix + "f_zeta": sz * acc[:, iz]}
-        # a TCP IMU whose every message says "no angular velocity" (covariance[0] = -1) has no gyro
+        # a TCP IMU whose messages say "no angular velocity" (covariance[0] = -1) has no gyro
         if not (spec.role == "tcp" and cov0.size and np.all(cov0 == -1.0)):
             cols[prefix + "omega"] = sw * gyro[:, iw]
         chans.append(Channel(spec.role, stamps * 1e-9, cols, True))

@@ -45,8 +45,8 @@ MOVES_SNR = 4.0  # band-limited signal std / white-noise std needed in the joint
 MOVES_EDGE_S = 10.0  # s dropped at both ends of a piece (filter transients, about 1 / F_MOVES)
 MOVES_MIN_S = 20.0  # s of data needed in the joint-move band after the edges
 ACTIVE_SNR = 10.0  # vibration-band std / white-noise std of "the sensor sees motion"
-MAX_SECONDS = 600.0  # s analysed (the most active stretch of a longer log)
-NOISE_SAMPLES = 20000  # rows used for the white-noise estimates
+MAX_SECONDS = 300.0  # s analysed (the most active stretch of a longer log)
+NOISE_SAMPLES = 5000  # rows used for the white-noise estimates
 DEG = 180.0 / math.pi
 
 # verdict thresholds on the gain k = omega / (d theta_a / dt) (1: rad/s, 57.3: deg/s read as rad/s)
@@ -104,10 +104,10 @@ def analysis_pieces(log, max_seconds: float = MAX_SECONDS) -> list[slice]:
             break
         if n > n_max - total:
             k = n_max - total
-            block = max(1, int(10.0 / log.dt))
-            w = np.nan_to_num(log.omega[sl]) ** 2
+            block = max(1, int(10.0 / log.dt))  # 10 s blocks, activity from every 8th sample
             nb = n // block
-            v = w[:nb * block].reshape(nb, block, -1).sum(axis=(1, 2))
+            w = log.omega[sl.start:sl.start + nb * block:8]
+            v = np.nansum((w * w).reshape(nb, -1, w.shape[1]), axis=(1, 2))
             kb = max(1, min(nb, k // block))
             c = np.concatenate(([0.0], np.cumsum(v)))
             best = int(np.argmax(c[kb:] - c[:-kb])) if nb >= kb else 0
@@ -126,7 +126,6 @@ def _block_mean(x: np.ndarray, q: int) -> np.ndarray:
 def measure(log, max_seconds: float = MAX_SECONDS) -> dict:
     """Spectra and joint-move regressions of every IMU with a gyro (the numbers behind the
     verdicts). Works on block means at about ``FS_WORK`` Hz of :func:`analysis_pieces`."""
-    import scipy.signal as ss
     imus = _imus(log)
     k = len(imus)
     q = max(1, int(log.fs // FS_WORK))
@@ -137,24 +136,22 @@ def measure(log, max_seconds: float = MAX_SECONDS) -> dict:
            "fmag": [], "imus": imus, "fs_d": fs_d, "fs": log.fs}
     if not imus or log.n_samples < 4 or not fs_d > 4 * F_MOVES:
         return acc  # (a sample rate below 0.4 Hz: nothing to judge)
-    sos = ss.butter(4, F_MOVES, fs=fs_d, output="sos")
     edge = int(MOVES_EDGE_S * fs_d)
     for sl in analysis_pieces(log, max_seconds):
         if sl.stop - sl.start < 2 * q + 1:
             continue
-        a, b, w_full = (np.column_stack([m[c][sl] for m in imus]) for c in (2, 3, 4))
-        if not (np.isfinite(a).all() and np.isfinite(b).all() and np.isfinite(w_full).all()):
-            continue  # (the time base leaves IMU channels finite; never guess around NaN)
-        # white-noise levels from sample-to-sample differences (on up to NOISE_SAMPLES rows)
-        sub = slice(0, min(a.shape[0], NOISE_SAMPLES))
-        fmag = np.median(np.hypot(a[sub], b[sub]), axis=0)
-        acc["fmag"].append(fmag)
-        acc["noise_w"].append(np.std(np.diff(w_full[sub], axis=0), axis=0) / math.sqrt(2))
-        acc["noise_th"].append(np.std(np.diff(a[sub], axis=0), axis=0) / math.sqrt(2)
-                               / np.maximum(fmag, 1e-12))
         # block means of the specific force (a vector average) give theta_a at the work rate
-        th = np.unwrap(np.arctan2(_block_mean(a, q), _block_mean(b, q)), axis=0)
-        w = _block_mean(w_full, q)
+        a, b, w = (np.column_stack([_block_mean(m[c][sl], q) for m in imus]) for c in (2, 3, 4))
+        if not (np.isfinite(a).all() and np.isfinite(b).all() and np.isfinite(w).all()):
+            continue  # (the time base leaves IMU channels finite; never guess around NaN)
+        # white-noise levels from sample-to-sample differences of the first NOISE_SAMPLES rows
+        sub = slice(sl.start, min(sl.stop, sl.start + NOISE_SAMPLES))
+        acc["noise_w"].append(np.array([np.std(np.diff(m[4][sub])) for m in imus]) / math.sqrt(2))
+        fmag = np.median(np.hypot(a, b), axis=0)
+        acc["fmag"].append(fmag)
+        acc["noise_th"].append(np.array([np.std(np.diff(m[2][sub])) for m in imus]) / math.sqrt(2)
+                               / np.maximum(fmag, 1e-12))
+        th = np.unwrap(np.arctan2(a, b), axis=0)
         acc["theta"].append(th)
         y = np.gradient(th, 1.0 / fs_d, axis=0)
         if th.shape[0] >= 2 * nper:
@@ -165,14 +162,27 @@ def measure(log, max_seconds: float = MAX_SECONDS) -> dict:
             acc["avg"] += n_avg
             acc["f"] = f
         if th.shape[0] - 2 * edge >= MOVES_MIN_S * fs_d / 2 and th.shape[0] > 15:  # >= 10 s left
-            x = ss.sosfiltfilt(sos, w - w.mean(axis=0), axis=0)[edge:th.shape[0] - edge]
-            yl = np.gradient(ss.sosfiltfilt(sos, th - th.mean(axis=0), axis=0), 1.0 / fs_d,
-                             axis=0)[edge:th.shape[0] - edge]
+            x = lowpass(w, fs_d, F_MOVES)[edge:th.shape[0] - edge]
+            yl = np.gradient(lowpass(th, fs_d, F_MOVES), 1.0 / fs_d, axis=0)[edge:th.shape[0] - edge]
             x, yl = x - x.mean(axis=0), yl - yl.mean(axis=0)
             acc["L"] += np.array([(x * x).sum(0), (yl * yl).sum(0), (x * yl).sum(0),
                                   np.full(k, x.shape[0])])
             acc["L_s"] += x.shape[0] / fs_d
     return acc
+
+
+def lowpass(x: np.ndarray, fs: float, fc: float, order: int = 4) -> np.ndarray:
+    """Zero-phase Butterworth low pass of (n, k) ``x`` along axis 0: the magnitude of an
+    ``order``-th order Butterworth applied forward and backward (as ``scipy.signal.sosfiltfilt``),
+    1 / (1 + (f / fc)^(2 order)), applied in the frequency domain to the even extension of x
+    (no jump at the ends, like filtfilt's even padding). Numpy only: the check stays cheap to
+    import."""
+    n = x.shape[0]
+    ext = np.concatenate([x, x[::-1]], axis=0)
+    spec = np.fft.rfft(ext, axis=0)
+    f = np.fft.rfftfreq(2 * n, 1.0 / fs)
+    gain = 1.0 / (1.0 + (f / fc) ** (2 * order))
+    return np.fft.irfft(spec * gain.reshape(-1, *([1] * (x.ndim - 1))), n=2 * n, axis=0)[:n]
 
 
 def cross_spectra(x: np.ndarray, y: np.ndarray, fs: float, nper: int):

@@ -241,3 +241,19 @@ def test_nothing_fires_on_the_synthetic_rigid_logs(n):
     from io_fixtures import make_log
     log = make_log(boom_n(n) if n != 4 else None, n=6000, noise=0.01)
     assert {c.verdict for c in check_imus(log)} <= {"ok", "no-verdict"}
+
+
+def test_lowpass_is_the_zero_phase_butterworth_of_scipy():
+    fs = 20.0
+    t = np.arange(2400) / fs
+    rng = np.random.default_rng(3)
+    x = np.column_stack([np.sin(2 * np.pi * 0.03 * t) + 0.5 * np.sin(2 * np.pi * 0.4 * t)
+                         + 0.1 * rng.standard_normal(t.size),
+                         np.cos(2 * np.pi * 0.05 * t + 1) + 0.3 * rng.standard_normal(t.size)])
+    from tcpest.io.sensor_check import lowpass
+    ref = ss.sosfiltfilt(ss.butter(4, 0.1, fs=fs, output="sos"), x, axis=0, padlen=1000)
+    ours = lowpass(x, fs, 0.1)
+    for edge, tol in ((200, 0.06), (600, 1e-3)):  # the two differ only in their edge handling
+        inner = slice(edge, -edge)
+        err = np.abs(ours[inner] - ref[inner]).max(axis=0)
+        assert np.all(err < tol * ref[inner].std(axis=0)), (edge, err)
