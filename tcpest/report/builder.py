@@ -97,9 +97,7 @@ def load_run_data(run_dir: str | Path, log=None) -> RunData:
     """
     from tcpest.runfolder import load_run_folder
     run_dir = Path(run_dir)
-    if not (run_dir / "estimates.csv").is_file():
-        raise InputError(f"{run_dir}: not a run folder (no estimates.csv); create one with tcpest run")
-    # damaged folders (estimates.csv cut short: fewer rows than run.json's samples) are refused
+    # not a run folder, or damaged (estimates cut short, ...): refused by the run folder's reader
     loaded = load_run_folder(run_dir)
     est, run = loaded["estimates"], loaded.get("run") or {}
     pipelines = [p for p in (run.get("pipelines") or []) if f"y_tcp_{p}" in est.columns] \
