@@ -88,6 +88,7 @@ def run(args) -> int:
     from tcpest.report import build_report
     from tcpest.runfolder import files_written, parse_outputs, write_run
     from tcpest.runner import run_pipelines
+    from tcpest_cli.progress import Progress
 
     log_path = Path(args.log) if args.log else Path(str(default_log_path()))
     if not log_path.exists():
@@ -105,11 +106,17 @@ def run(args) -> int:
     boom = load_boom(args.boom)
     if args.kinematics is not None:
         boom = replace(boom, kinematics=args.kinematics)
-    log = read_log(log_path, boom if args.boom else None, accel_units=args.accel_units,
-                   gyro_units=args.gyro_units)
-    run_ = run_pipelines(log, boom, pipelines, params, warmup=args.warmup,
-                         skip_unavailable=args.pipelines in (None, "default", "all"))
-    write_run(run_, out, force=args.force, outputs=outputs)
+    steps = 1 + len(pipelines) + 1 + len(outputs)
+    with Progress(steps, "run", quiet=args.quiet, unit="step") as bar:
+        done = iter(range(steps))
+        step = lambda what: bar.stage(what, next(done, steps))
+        step("reading")
+        log = read_log(log_path, boom if args.boom else None, accel_units=args.accel_units,
+                       gyro_units=args.gyro_units)
+        run_ = run_pipelines(log, boom, pipelines, params, warmup=args.warmup,
+                             skip_unavailable=args.pipelines in (None, "default", "all"),
+                             progress=step)
+        write_run(run_, out, force=args.force, outputs=outputs, progress=step)
     if not args.quiet:
         print(f"log:  {log_path} ({log.n_samples} samples, {log.duration:.1f} s at {log.fs:.4g} Hz,"
               f" {log.n_segments} segments)")
@@ -119,7 +126,9 @@ def run(args) -> int:
             print(f"note: {note}")
         print(f"wrote {out}/")
     if args.report:
-        paths = build_report(out, log=log, force=args.force)
+        with Progress(1, "report", quiet=args.quiet, unit="step") as bar:
+            bar.stage("figures")
+            paths = build_report(out, log=log, force=args.force)
         if not args.quiet:
             print(f"wrote {paths.get('html')}")
     return 0

@@ -1,39 +1,41 @@
-"""A dependency-free progress bar on stderr (redrawn in place on a terminal, sparse otherwise)."""
+"""Progress on stderr for the commands, drawn by tqdm.
+
+Shown only on a terminal (silent when stderr is redirected) and only for work that takes longer
+than ``delay`` seconds (default 2 s); ``quiet`` hides it always. The library never prints: it
+calls the ``update(done)`` / ``stage(what)`` callbacks of a :class:`Progress`.
+"""
 from __future__ import annotations
 
 import sys
-import time
+
+from tqdm import tqdm
 
 
 class Progress:
     """``with Progress(total, "simulate") as bar: bar.update(done)``; quiet=True prints nothing."""
 
-    def __init__(self, total: float, label: str, quiet: bool = False, stream=None):
-        self.total, self.label, self.quiet = float(total), label, quiet
-        self.stream = stream or sys.stderr
-        self.tty = getattr(self.stream, "isatty", lambda: False)()
-        self._last_pct = -1
-        self._t0 = time.perf_counter()
+    def __init__(self, total: float, label: str, quiet: bool = False, stream=None,
+                 delay: float = 2.0, unit: str = "it", mininterval: float = 0.1):
+        self.label = label
+        stream = stream or sys.stderr
+        self.bar = tqdm(total=total, desc=label, file=stream, delay=delay, leave=False,
+                        unit=unit, dynamic_ncols=True, mininterval=mininterval,
+                        disable=True if quiet else None)  # None: off when not a terminal
 
     def update(self, done: float) -> None:
-        if self.quiet or self.total <= 0:
-            return
-        pct = int(100 * min(done / self.total, 1.0))
-        step = 1 if self.tty else 25
-        if pct // step == self._last_pct // step and pct != 100:
-            return
-        if pct == self._last_pct:
-            return
-        self._last_pct = pct
-        bar = "#" * (pct // 4) + "." * (25 - pct // 4)
-        line = f"{self.label} [{bar}] {pct:3d}% {time.perf_counter() - self._t0:6.1f} s"
-        self.stream.write(("\r" + line) if self.tty else line + "\n")
-        self.stream.flush()
+        """Absolute progress: ``done`` of ``total``."""
+        self.bar.update(done - self.bar.n)
+
+    def stage(self, what: str, done: float | None = None) -> None:
+        """Name the step now running (and optionally the progress so far)."""
+        self.bar.set_description_str(f"{self.label}: {what}", refresh=False)
+        if done is not None:
+            self.update(done)
+        else:
+            self.bar.refresh()
 
     def __enter__(self):
         return self
 
     def __exit__(self, *exc):
-        if not self.quiet and self.tty and self._last_pct >= 0:
-            self.stream.write("\n")
-            self.stream.flush()
+        self.bar.close()

@@ -177,12 +177,13 @@ def write_estimates_csv(path: Path, cols: dict[str, np.ndarray]) -> None:
     df.to_csv(path, index=False, float_format="%.10g")
 
 
-def write_run(run: RunResult, out_dir, force: bool = False, outputs=DEFAULT_OUTPUTS) -> Path:
+def write_run(run: RunResult, out_dir, force: bool = False, outputs=DEFAULT_OUTPUTS,
+              progress=None) -> Path:
     """Write the run folder atomically (either complete or not at all); returns its path.
 
     ``outputs``: which estimate files ("csv", "mcap"). A log with time stamps before 0 s gets
     no estimates.mcap (one warning, also in run.json's notes); when that leaves no estimate
-    file, estimates.csv is written anyway.
+    file, estimates.csv is written anyway. ``progress(what)`` is called as each file starts.
     """
     out = Path(out_dir)
     outputs = tuple(outputs)
@@ -193,12 +194,15 @@ def write_run(run: RunResult, out_dir, force: bool = False, outputs=DEFAULT_OUTP
     info = run_info(run, outputs)
     if skip_mcap:
         info["notes"] = list(info.get("notes", [])) + [skip_mcap]
+    step = progress or (lambda what: None)
     with atomic_dir(out, force) as tmp:
         if "csv" in outputs:
+            step("estimates.csv")
             write_estimates_csv(tmp / "estimates.csv", estimate_columns(run))
         if run.metrics is not None:
             (tmp / "metrics.json").write_text(json.dumps(json_safe(run.metrics), indent=1) + "\n")
         if "mcap" in outputs:
+            step("estimates.mcap")
             topics = {f"/tcpest/estimate/{name}": result_fields(r) for name, r in run.results.items()}
             if run.log.truth:
                 topics["/tcpest/truth"] = dict(run.log.truth)  # the true_* columns

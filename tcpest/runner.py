@@ -21,13 +21,15 @@ NO_TRUTH_NOTE = "log has no ground truth (true_y_tcp): no error statistics, metr
 
 
 def run_pipelines(log: SensorLog, boom: Boom, pipelines, params=None,
-                  warmup: float = 20.0, skip_unavailable: bool = False) -> RunResult:
+                  warmup: float = 20.0, skip_unavailable: bool = False,
+                  progress=None) -> RunResult:
     """Run the named pipelines on ``log`` and compute metrics (when the log has truth).
 
     ``params``: :class:`tcpest.estimate.params.Params` (from ``load_params``), a
     {pipeline: table} dict, or None for the defaults; resolved once here. With
     ``skip_unavailable`` a pipeline that cannot run on this log (e.g. cf without a TCP
-    accelerometer) is skipped with a note instead of an error.
+    accelerometer) is skipped with a note instead of an error. ``progress(what)`` is called
+    as each step starts (a pipeline's name, then "metrics").
     """
     warmup = check_warmup(warmup)  # always, with or without truth
     pipelines = list(dict.fromkeys(pipelines))  # duplicates run once, order kept
@@ -40,6 +42,8 @@ def run_pipelines(log: SensorLog, boom: Boom, pipelines, params=None,
     warmup_mask(log.t, warmup, log.meta.source)  # fail before the estimators run
     results, notes = {}, []
     for name in pipelines:
+        if progress:
+            progress(name)
         fn = get_pipeline(name)
         try:
             res = fn(log, boom, params.of(name))
@@ -53,6 +57,8 @@ def run_pipelines(log: SensorLog, boom: Boom, pipelines, params=None,
     if not results:
         raise EstimatorError(f"{log.meta.source}: no pipeline could run on this log "
                              f"({'; '.join(notes)})")
+    if progress:
+        progress("metrics")
     metrics = compute_metrics(log, results, warmup)
     signal = None
     if metrics is None:
