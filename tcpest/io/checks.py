@@ -98,11 +98,12 @@ def _gyro_units(log, step, gyro_units, checks) -> list[tuple[str, str]]:
     src = log.meta.source
     ev = unit_evidence(checks)
     gains = ", ".join(f"{c.imu} {c.gain:.3g}" for c in checks if c.gain is not None)
+    k = _median_gain(checks)
     out = []
     if ev in ("deg/s", "deg/s?"):
-        what = (f"{src}: gyro rates look like deg/s: the gyros read about 57x the rate of their "
-                f"accelerometer inclinations (gain per IMU: {gains}; 1 for rad/s, see "
-                "docs/sensor-check.md#findings)")
+        what = (f"{src}: gyro rates look like deg/s: the gyros read {k:.3g}x the rate of their "
+                f"accelerometer inclinations (median; per IMU: {gains}; 1 for rad/s, 57.3 for "
+                "deg/s, see docs/sensor-check.md#findings)")
         if gyro_units is None:
             out.append(("error" if ev == "deg/s" else "warning",
                         what + ("; pass --gyro-units deg/s" if ev == "deg/s" else
@@ -110,14 +111,15 @@ def _gyro_units(log, step, gyro_units, checks) -> list[tuple[str, str]]:
         elif gyro_units == "rad/s":
             out.append(("warning", what + "; read as rad/s as stated"))
     elif ev in ("rad/s", "rad/s?") and gyro_units != "deg/s":
-        out.append(("warning", f"{src}: gyro rates look about 57x too small: they read about 1/57 "
-                               f"of the rate of their accelerometer inclinations (gain per IMU: "
-                               f"{gains}; 1 for rad/s); check the gyro units"))
+        out.append(("warning", f"{src}: gyro rates look too small: they read {k:.3g}x the rate "
+                               f"of their accelerometer inclinations (median; per IMU: {gains}; "
+                               "1 for rad/s); check the gyro units"))
     elif ev in ("rad/s", "rad/s?") and gyro_units == "deg/s":
         out.append(("warning", f"{src}: gyro rates look like rad/s already: after converting from "
-                               f"deg/s they read about 1/57 of the rate of their accelerometer "
-                               f"inclinations (gain per IMU: {gains}); converted as stated (drop "
-                               "--gyro-units deg/s if they are in rad/s)"))
+                               f"deg/s they read {k:.3g}x the rate of their accelerometer "
+                               f"inclinations (median; per IMU: {gains}; 1/57.3 for rad/s "
+                               "converted as deg/s); converted as stated (drop --gyro-units "
+                               "deg/s if they are in rad/s)"))
     w = np.abs(log.omega[::step])
     w = w[np.isfinite(w)]
     if w.size:
@@ -144,14 +146,19 @@ def _gyro_units(log, step, gyro_units, checks) -> list[tuple[str, str]]:
     return out
 
 
+def _median_gain(checks) -> float | None:
+    """Median |gain| of the IMUs that have one (None if none has)."""
+    gains = [abs(c.gain) for c in checks if c.gain is not None and math.isfinite(c.gain)]
+    return float(np.median(gains)) if gains else None
+
+
 def unit_evidence(checks) -> str | None:
     """The log's gyro units as the consistency check sees them: "deg/s" (clear), "deg/s?"
     (uncertain), "rad/s" / "rad/s?" (rad/s converted as deg/s), "ok" (consistent with rad/s) or
     None (no verdict). Decided by the median gain of the IMUs that have one."""
-    gains = [abs(c.gain) for c in checks if c.gain is not None and math.isfinite(c.gain)]
-    if not gains:
+    k = _median_gain(checks)
+    if k is None:
         return None
-    k = float(np.median(gains))
     clear = [c for c in checks if c.verdict == "error"]
     if k >= K_DEG_WARN:
         return "deg/s" if k >= K_DEG_ERROR and any(c.finding == "deg/s" for c in clear) else "deg/s?"

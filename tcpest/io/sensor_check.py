@@ -56,6 +56,7 @@ K_MOVES_OK = (0.5, 2.0)  # joint moves: |k| inside: consistent
 K_MOVES_UNITS = (19.0, 172.0)  # joint moves: |k| inside: a factor 57.3 (deg/s) off
 SEG1_SIGN_ERROR, SEG1_LOW = -0.5, 0.8  # seg1, vibration band: H at or below / below these
 SEG1_HIGH = 5.0  # seg1: H above this: the gyro reads too little
+VIB_MEASURED = "0.15 .. 2.1"  # k of correct IMUs in the vibration band (docs/sensor-check.md)
 SEG1_SIN_MIN = -0.17  # seg1 sign rule only where sin(theta_a) >= this (theta_a in -10 .. 190 deg)
 
 
@@ -285,79 +286,91 @@ def check_imus(log, max_seconds: float = MAX_SECONDS) -> list[ImuCheck]:
 
 
 def judge(c: ImuCheck) -> None:
-    """Verdict, finding, gain and message of one IMU from its measurements (thresholds above)."""
+    """Verdict, finding, gain and message of one IMU from its measurements (thresholds above):
+    the joint-move band when it has a verdict, else the vibration band (and segment 1's sign)."""
     mv, vb = c.moves, c.vibration
     if mv and abs(mv["r"]) >= MOVES_R and mv["snr"] >= MOVES_SNR:
-        k = mv["gain"]
-        c.gain, c.coherence, c.band, c.band_name = k, mv["r"] ** 2, mv["band"], "joint moves"
-        where = (f"in the joint moves (below {F_MOVES:g} Hz, r = {mv['r']:.2f}) the gyro reads "
-                 f"{k:.3g} x the rate of the accelerometer inclination")
-        if K_MOVES_OK[0] <= k <= K_MOVES_OK[1]:
-            _set(c, "ok", None, where + " (1 expected)")
-        elif -K_MOVES_OK[1] <= k <= -K_MOVES_OK[0]:
-            _set(c, "error", "sign", where + "; gyro and accelerometer disagree in sign")
-        elif K_MOVES_UNITS[0] <= abs(k) <= K_MOVES_UNITS[1]:
-            _set(c, "error", "deg/s", where + "; 57.3 means deg/s read as rad/s")
-        elif K_MOVES_UNITS[0] <= abs(1 / k) <= K_MOVES_UNITS[1]:
-            _set(c, "error", "rad/s", where + "; 1/57.3 means rad/s converted as deg/s")
-        else:
-            _set(c, "warning", "gain", where + " (1 expected): a scale error, or the gyro of "
-                                           "another IMU")
-        return
-    if mv and abs(mv["r"]) < NO_COHERENCE and mv["snr"] >= ACTIVE_SNR and not (vb and "gain" in vb):
+        _judge_moves(c, mv)
+    elif mv and abs(mv["r"]) < NO_COHERENCE and mv["snr"] >= ACTIVE_SNR and "gain" not in vb:
         c.coherence, c.band, c.band_name = mv["r"] ** 2, mv["band"], "joint moves"
         _set(c, "warning", "no-coherence",
              f"gyro and accelerometer both see joint moves (below {F_MOVES:g} Hz, "
              f"{mv['snr']:.0f}x the noise) but do not follow each other (r = {mv['r']:.2f}): the "
              "gyro of another IMU, or a gyro axis outside the boom plane")
-        return
-    if not vb or "gain" not in vb:
-        if vb and vb.get("activity_gyro", 0) >= ACTIVE_SNR and vb.get("activity_accel", 0) >= ACTIVE_SNR \
-                and vb.get("max_coherence", 1) < NO_COHERENCE:
-            c.coherence, c.band, c.band_name = vb["max_coherence"], vb["band"], "vibration"
-            _set(c, "warning", "no-coherence",
-                 f"gyro and accelerometer both see motion in the vibration band "
-                 f"({F_VIB[0]:g}..{F_VIB[1]:g} Hz) but are not coherent (coherence^2 <= "
-                 f"{vb['max_coherence']:.2f}): the gyro of another IMU, or a gyro axis outside "
-                 "the boom plane")
-            return
+    elif "gain" in vb:
+        _judge_vibration(c, vb)
+        if c.imu == "seg1" and c.finding is None:
+            _judge_seg1_sign(c, vb)
+    elif (vb.get("activity_gyro", 0) >= ACTIVE_SNR and vb.get("activity_accel", 0) >= ACTIVE_SNR
+          and vb.get("max_coherence", 1) < NO_COHERENCE):
+        c.coherence, c.band, c.band_name = vb["max_coherence"], vb["band"], "vibration"
+        _set(c, "warning", "no-coherence",
+             f"gyro and accelerometer both see motion in the vibration band "
+             f"({F_VIB[0]:g}..{F_VIB[1]:g} Hz) but are not coherent (coherence^2 <= "
+             f"{vb['max_coherence']:.2f}): the gyro of another IMU, or a gyro axis outside "
+             "the boom plane")
+    else:
         c.message = ("no verdict: too little motion (a static log, or no stretch of "
                      f"{MIN_AVERAGES // 2 * SEG_S:g} s with motion above the sensor noise)")
-        return
+
+
+def _judge_moves(c: ImuCheck, mv: dict) -> None:
+    k = mv["gain"]
+    c.gain, c.coherence, c.band, c.band_name = k, mv["r"] ** 2, mv["band"], "joint moves"
+    where = (f"in the joint moves (below {F_MOVES:g} Hz, r = {mv['r']:.2f}) the gyro reads "
+             f"{k:.3g} x the rate of the accelerometer inclination")
+    if K_MOVES_OK[0] <= k <= K_MOVES_OK[1]:
+        _set(c, "ok", None, where + " (1 expected)")
+    elif -K_MOVES_OK[1] <= k <= -K_MOVES_OK[0]:
+        _set(c, "error", "sign", where + "; gyro and accelerometer disagree in sign")
+    elif K_MOVES_UNITS[0] <= abs(k) <= K_MOVES_UNITS[1]:
+        _set(c, "error", "deg/s", where + "; 57.3 means deg/s read as rad/s")
+    elif K_MOVES_UNITS[0] <= abs(1 / k) <= K_MOVES_UNITS[1]:
+        _set(c, "error", "rad/s", where + "; 1/57.3 means rad/s converted as deg/s")
+    else:
+        _set(c, "warning", "gain", where + " (1 expected): a scale error, or the gyro of "
+                                           "another IMU")
+
+
+def _judge_vibration(c: ImuCheck, vb: dict) -> None:
     k = vb["gain"]
     c.gain, c.coherence, c.band, c.band_name = k, vb["coherence"], vb["band"], "vibration"
     where = (f"in the vibration band ({vb['f_hz']:.2g} Hz, coherence^2 {vb['coherence']:.2f}) the "
-             f"gyro reads {k:.3g} x the scaled rate of the accelerometer inclination")
-    single = vb["clusters"] < 2
+             f"gyro reads {k:.3g} x the scaled rate of the accelerometer inclination "
+             f"({VIB_MEASURED} measured for rad/s")
+    single = vb["clusters"] < 2  # one frequency: its translation term could cancel the rotation
     if k >= K_DEG_ERROR and not single:
-        _set(c, "error", "deg/s", where + " (0.15 .. 2.1 measured for rad/s, about 57 for deg/s)")
+        _set(c, "error", "deg/s", where + ", about 57 for deg/s)")
     elif k >= K_DEG_WARN:
-        _set(c, "warning", "deg/s", where + " (0.15 .. 2.1 measured for rad/s): deg/s?")
+        _set(c, "warning", "deg/s", where + "): deg/s?")
     elif k <= K_RAD_ERROR and not single:
-        _set(c, "error", "rad/s", where + " (0.15 .. 2.1 measured for rad/s, about 1/57 for "
-                                         "rad/s converted as deg/s)")
+        _set(c, "error", "rad/s", where + ", about 1/57 for rad/s converted as deg/s)")
     elif k <= K_RAD_WARN:
-        _set(c, "warning", "rad/s", where + " (0.15 .. 2.1 measured for rad/s): rad/s converted "
-                                           "as deg/s?")
+        _set(c, "warning", "rad/s", where + "): rad/s converted as deg/s?")
     else:
-        _set(c, "ok", None, where + " (0.15 .. 2.1 measured for rad/s)")
+        _set(c, "ok", None, where + ")")
+
+
+def _judge_seg1_sign(c: ImuCheck, vb: dict) -> None:
+    """Segment 1 turns about a joint fixed to the machine: its IMU's translation adds to the
+    rotation in theta_a (c >= 0 while sin theta >= 0), so H below F_SIGN1 is >= 1 when correct."""
     h1 = vb.get("h_low")
-    if c.imu != "seg1" or h1 is None or c.inclination_deg is None or c.finding is not None:
+    if h1 is None or c.inclination_deg is None:
         return
     up = math.sin(math.radians(c.inclination_deg)) >= SEG1_SIN_MIN
-    sign = (f"; segment 1 turns about a joint fixed to the machine, so below {F_SIGN1:g} Hz its "
-            "accelerometer inclination moves with the gyro, H >= 1 (0 < theta < 180 deg): "
-            f"measured H = {h1:.2f} at an inclination of {c.inclination_deg:.0f} deg")
+    what = (f"{c.message}; segment 1 turns about a joint fixed to the machine, so below "
+            f"{F_SIGN1:g} Hz its accelerometer inclination moves with the gyro, H >= 1 (0 < theta "
+            f"< 180 deg): measured H = {h1:.2f} at an inclination of {c.inclination_deg:.0f} deg")
     if up and h1 <= SEG1_SIGN_ERROR:
-        _set(c, "error", "sign", where + sign + ": gyro and accelerometer disagree in sign")
+        _set(c, "error", "sign", what + ": gyro and accelerometer disagree in sign")
     elif up and h1 < SEG1_LOW:
-        _set(c, "warning", "gain", where + sign + ": the gyro reads too much (a scale error, or "
-                                                "the gyro of another IMU)")
+        _set(c, "warning", "gain", what + ": the gyro reads too much (a scale error, or the "
+                                          "gyro of another IMU)")
     elif up and h1 > SEG1_HIGH:
-        _set(c, "warning", "gain", where + sign + ": the gyro reads too little")
+        _set(c, "warning", "gain", what + ": the gyro reads too little")
     elif not up and h1 <= SEG1_SIGN_ERROR:
-        _set(c, "warning", "sign", where + sign + ": segment 1 pointing down and a sign "
-                                                "disagreement: probably a flipped xi axis")
+        _set(c, "warning", "sign", what + ": segment 1 pointing down and a sign disagreement: "
+                                          "probably a flipped xi axis")
 
 
 def _set(c: ImuCheck, verdict: str, finding, message: str) -> None:

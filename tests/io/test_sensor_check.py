@@ -5,6 +5,7 @@ Exact rigid-boom logs (tests/synth.py) with slow joint moves, the simulated pump
 the check exists for (deg/s, flipped gyro, flipped axes, swapped xi/zeta, mixed-up IMUs).
 """
 import json
+import re
 import math
 import warnings
 from pathlib import Path
@@ -151,7 +152,7 @@ def test_deg_per_s_on_a_vibration_only_log_is_an_error_naming_the_fix(tmp_path, 
     msg = str(exc.value)
     assert msg.startswith(f"{p}: gyro rates look like deg/s") and msg.endswith(
         "pass --gyro-units deg/s") and "\n" not in msg
-    assert "seg1 7" in msg  # the measured gain per IMU, about 57 (71 for seg1)
+    assert re.search(r"the gyros read (5\d|6\d|7\d)\.?\d*x the rate .*seg1 7\d", msg)  # about 57
     back = read_log(p, gyro_units="deg/s")
     np.testing.assert_allclose(back.omega, pose1.omega, rtol=1e-12, atol=1e-15)
     # stated explicitly, the units are used and the disagreement is a warning
