@@ -358,9 +358,10 @@ def _judge_seg1_sign(c: ImuCheck, vb: dict) -> None:
     if h1 is None or c.inclination_deg is None:
         return
     up = math.sin(math.radians(c.inclination_deg)) >= SEG1_SIN_MIN
-    what = (f"{c.message}; segment 1 turns about a joint fixed to the machine, so below "
-            f"{F_SIGN1:g} Hz its accelerometer inclination moves with the gyro, H >= 1 (0 < theta "
-            f"< 180 deg): measured H = {h1:.2f} at an inclination of {c.inclination_deg:.0f} deg")
+    what = (f"segment 1 turns about a joint fixed to the machine, so below {F_SIGN1:g} Hz its "
+            "accelerometer inclination moves with its gyro, d theta_a/dt = H omega with H >= 1: "
+            f"measured H = {h1:.2f} (coherence^2 {vb['h_low_coherence']:.2f}) at an inclination "
+            f"of {c.inclination_deg:.0f} deg")
     if up and h1 <= SEG1_SIGN_ERROR:
         _set(c, "error", "sign", what + ": gyro and accelerometer disagree in sign")
     elif up and h1 < SEG1_LOW:
