@@ -36,14 +36,11 @@ def run(args) -> int:
     from tcpest.errors import UsageError
     from tcpest.io import write_log
     from tcpest.io.atomic import check_output
+    from tcpest.io.reader import output_format
     from tcpest_cli.options import read_log_args
 
     out = Path(args.output)
-    suffix = out.suffix.lower()
-    to = args.to or {".csv": "csv", ".mcap": "json"}.get(suffix)
-    if to is None or (to == "csv") != (suffix == ".csv"):
-        raise UsageError(f"{out}: output must end in .csv (canonical CSV) or .mcap (JSON or ROS 2 "
-                         "MCAP)" + (f" to match --to {to}" if to else ""))
+    to = output_format(out, args.to)  # before any work
     if args.batch is not None and (to != "json" or not args.batch > 0):
         raise UsageError("--batch needs a positive number of seconds and a JSON MCAP output")
     if args.with_truth and to != "ros2":

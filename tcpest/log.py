@@ -135,6 +135,15 @@ class SensorLog:
     def has_truth(self) -> bool:
         return "true_y_tcp" in self.truth
 
+    def imus(self) -> list[tuple[str, str, np.ndarray, np.ndarray, np.ndarray | None]]:
+        """(role, column prefix, f_xi, f_zeta, omega or None) of every IMU: seg1..segN, then
+        the TCP IMU if present (its omega None without a TCP gyro)."""
+        out = [(f"seg{i + 1}", f"imu{i + 1}", self.f_xi[:, i], self.f_zeta[:, i], self.omega[:, i])
+               for i in range(self.n_segments)]
+        if self.has_tcp:
+            out.append(("tcp", "tcp", self.tcp_f_xi, self.tcp_f_zeta, self.tcp_omega))
+        return out
+
     def true_theta(self) -> np.ndarray | None:
         """(n, N) true inclinations if every true_theta{i} is present, else None."""
         cols = [self.truth.get(f"true_theta{i}") for i in range(1, self.n_segments + 1)]

@@ -199,15 +199,6 @@ def _mapping_findings(log, checks) -> list[tuple[str, str]]:
     return out
 
 
-def _imus(log):
-    """(role, column prefix, f_xi, f_zeta) of every accelerometer of the log (segments, TCP)."""
-    out = [(f"seg{i + 1}", f"imu{i + 1}", log.f_xi[:, i], log.f_zeta[:, i])
-           for i in range(log.n_segments)]
-    if log.tcp_f_xi is not None and log.tcp_f_zeta is not None:
-        out.append(("tcp", "tcp", log.tcp_f_xi, log.tcp_f_zeta))
-    return out
-
-
 def imu_checks(log, step: int = 1, magnitude: bool = True) -> list[str]:
     """Per-IMU plausibility of the accelerometers (segment IMUs and TCP IMU): warnings.
 
@@ -221,7 +212,7 @@ def imu_checks(log, step: int = 1, magnitude: bool = True) -> list[str]:
     src = log.meta.source
     roles = log.meta.channel_info.get("roles") or {}
     out = []
-    for role, prefix, fx, fz in _imus(log):
+    for role, prefix, fx, fz, _ in log.imus():
         fx, fz = np.asarray(fx)[::step], np.asarray(fz)[::step]
         ok = np.isfinite(fx) & np.isfinite(fz)
         if ok.sum() < 2:

@@ -218,6 +218,18 @@ def _read_mcap(path, boom, meta, bag: bool = False):
 WRITE_FORMATS = {".csv": "csv", ".mcap": "json"}
 
 
+def output_format(path, to: str | None = None) -> str:
+    """The format ``write_log`` writes to ``path``: ``to`` ("csv", "json", "ros2") checked
+    against the extension, or the extension's default; UsageError when they do not fit."""
+    suffix = Path(path).suffix.lower()
+    fmt = to or WRITE_FORMATS.get(suffix)
+    if fmt not in ("csv", "json", "ros2") or (fmt == "csv") != (suffix == ".csv"):
+        raise UsageError(f"{path}: unknown output format {suffix or '(no extension)'!r}; the output "
+                         "must end in .csv (canonical CSV) or .mcap (tcpest JSON MCAP, or ROS 2 "
+                         "MCAP with --to ros2)" + (f" to match --to {to}" if to else ""))
+    return fmt
+
+
 def write_log(log: SensorLog, path, *, force: bool = False, batch_seconds: float | None = None,
               to: str | None = None, boom=None, with_truth: bool = False):
     """Write a log atomically; returns the path. The writer's warnings go to warnings.warn.
@@ -227,12 +239,7 @@ def write_log(log: SensorLog, path, *, force: bool = False, batch_seconds: float
     default: the shipped boom; ``with_truth`` adds truth and extra columns as JSON channels);
     default by extension: ``.csv`` -> csv, ``.mcap`` -> json.
     """
-    suffix = Path(path).suffix.lower()
-    to = to or WRITE_FORMATS.get(suffix)
-    if to is None or (to == "csv") != (suffix == ".csv") or (to in ("json", "ros2")) != (suffix == ".mcap"):
-        raise UsageError(f"{path}: unknown output format {suffix or '(no extension)'!r}"
-                         + (f" for {to}" if to else "") + "; use .csv (canonical CSV) or .mcap "
-                         "(tcpest JSON MCAP, or ROS 2 MCAP with --to ros2)")
+    to = output_format(path, to)
     warns = []
     if to == "csv":
         csvlog.write_csv(log, path, force=force)

@@ -85,12 +85,8 @@ class ImuCheck:
 
 def _imus(log):
     """(role, columns, f_xi, f_zeta, omega) of every IMU with a gyro."""
-    out = [(f"seg{i + 1}", [f"imu{i + 1}_f_xi", f"imu{i + 1}_f_zeta", f"imu{i + 1}_omega"],
-            log.f_xi[:, i], log.f_zeta[:, i], log.omega[:, i]) for i in range(log.n_segments)]
-    if log.has_tcp and log.tcp_omega is not None:
-        out.append(("tcp", ["tcp_f_xi", "tcp_f_zeta", "tcp_omega"], log.tcp_f_xi, log.tcp_f_zeta,
-                    log.tcp_omega))
-    return out
+    return [(role, [f"{pre}_f_xi", f"{pre}_f_zeta", f"{pre}_omega"], fx, fz, w)
+            for role, pre, fx, fz, w in log.imus() if w is not None]
 
 
 def analysis_pieces(log, max_seconds: float = MAX_SECONDS) -> list[slice]:
