@@ -1,8 +1,12 @@
 """Build the report of one run folder: ``report.html``, ``report.md`` + ``figures/*.png``.
 
 Reads what ``tcpest run`` wrote (estimates.csv, metrics.json, run.json via
-:func:`tcpest.runner.load_run`) and, for the raw-sensor panels, the log itself (passed in, or
-re-read from the path in run.json). Never re-runs an estimator.
+:func:`tcpest.evaluate.compare.load_run_folder`) and, for the raw-sensor panels, the log itself
+(passed in, or re-read from the path in run.json). Never re-runs an estimator.
+
+:func:`assemble` builds the document one section at a time; each section is one function
+below (``_header``, ``_key_figures``, ``_figures``, ``_data_quality``, ``_no_truth``) that
+reads the shared :class:`ReportContext`.
 """
 from __future__ import annotations
 
@@ -14,16 +18,23 @@ from pathlib import Path
 
 import numpy as np
 
+from tcpest.boom import load_boom
+from tcpest.conventions import theta_from_specific_force
 from tcpest.errors import InputError
+from tcpest.evaluate.compare import FIELD_REFERENCE as REFERENCE_ORDER  # one list
+from tcpest.evaluate.compare import load_run_folder
+from tcpest.evaluate.metrics import movement_amplitude
+from tcpest.io import read_log
 from tcpest.io.atomic import atomic_dir, check_writable, write_text_atomic
 from tcpest.report import analysis
+from tcpest.report import figures as F
 from tcpest.report.document import Document, Figure, Table
+from tcpest.report.html import render_html
+from tcpest.report.markdown import figure_path, render_markdown
 from tcpest.report.thresholds import Thresholds, load_thresholds
 
 #: Key figures of the TCP height error shown in the table, in this order.
 KEY_METRICS = ("rmse", "dyn_rmse", "max_abs", "p95_abs", "bias")
-#: Reference pipeline for logs without truth: the first of these present in the run.
-from tcpest.evaluate.compare import FIELD_REFERENCE as REFERENCE_ORDER  # noqa: E402  (one list)
 REPORT_FILES = ("report.html", "report.md", "figures")
 #: Readable names of the run.json "log" keys in the header.
 LOG_LABELS = {"source": "log file", "sha256": "SHA-256", "format": "format", "n_samples": "samples",
@@ -95,7 +106,6 @@ def load_run_data(run_dir: str | Path, log=None) -> RunData:
 
     InputError "damaged run folder" when estimates.csv does not hold run.json's sample count.
     """
-    from tcpest.evaluate.compare import load_run_folder
     run_dir = Path(run_dir)
     if not (run_dir / "estimates.csv").is_file():
         raise InputError(f"{run_dir}: not a run folder (no estimates.csv); create one with tcpest run")
@@ -122,8 +132,6 @@ def _reread_log(run: dict):
     if not p.is_file():
         return None, f"log {p} not found, so the raw-sensor panels are omitted"
     try:
-        from tcpest.boom import load_boom
-        from tcpest.io import read_log
         boom_info = run.get("boom") if isinstance(run.get("boom"), dict) else {}
         bsrc = boom_info.get("source") or boom_info.get("path")
         boom = load_boom(bsrc if bsrc and Path(str(bsrc)).is_file() else None)
@@ -185,29 +193,117 @@ def _stat(metrics, p, metric):
 
 
 # ---------------------------------------------------------------------------------------------
-def assemble(data: RunData, thresholds: Thresholds, dpi: int = 100) -> Document:
-    """The report document of a run (sections in the order of issue 7)."""
-    from tcpest.report import figures as F
+@dataclass
+class ReportContext:
+    """Everything the sections share: the run, the thresholds and the arrays derived once."""
 
+    data: RunData
+    thresholds: Thresholds
+    dpi: int
+    t: np.ndarray
+    truth: np.ndarray | None
+    after: np.ndarray  # samples after the warm-up (the statistics' window)
+    heights: dict[str, np.ndarray]
+    ref: str | None  # reference pipeline of a log without truth
+    yref: np.ndarray | None
+    f_pump: float | None
+    pump_src: str
+    amps: dict = field(default_factory=dict)  # name -> (t_mid, amplitude) per pumping cycle
+    mean_amp: dict = field(default_factory=dict)  # name -> mean peak-to-peak (m)
+
+    @property
+    def has_truth(self) -> bool:
+        return self.truth is not None
+
+    def png(self, fig) -> bytes:
+        return F.to_png(fig, self.dpi)
+
+
+def report_context(data: RunData, thresholds: Thresholds, dpi: int = 100) -> ReportContext:
+    """The arrays every section reads: heights, warm-up mask, reference, pumping frequency."""
     t = data.t
     truth = data.truth_y
-    has_truth = truth is not None
-    after = t >= t[0] + data.warmup
     heights = {p: data.col(f"y_tcp_{p}") for p in data.pipelines}
+    ref, yref = _reference_height(heights)
     params = {"run.json parameters": data.run.get("parameters", {}),
               "log attrs": (data.log.meta.attrs if data.log is not None
                             else (data.run.get("log") or {}).get("attrs", {})),
               "metrics.json evaluation": (data.metrics or {}).get("evaluation", {})}
-    f_pump, pump_src = analysis.find_pump_frequency(
-        params, truth if has_truth else _reference_height(data, heights)[1], data.fs)
+    f_pump, pump_src = analysis.find_pump_frequency(params, truth if truth is not None else yref, data.fs)
+    c = ReportContext(data=data, thresholds=thresholds, dpi=dpi, t=t, truth=truth,
+                      after=t >= t[0] + data.warmup, heights=heights, ref=ref, yref=yref,
+                      f_pump=f_pump, pump_src=pump_src)
+    if f_pump:
+        t_start = t[0] + data.warmup
+        if truth is not None:
+            c.amps["truth"] = analysis.cycle_amplitudes(t, truth, f_pump, t_start)
+        for p, y in heights.items():
+            c.amps[p] = analysis.cycle_amplitudes(t, y, f_pump, t_start)
+    c.mean_amp = _mean_amplitudes(c)
+    return c
 
+
+def _reference_height(heights):
+    for p in REFERENCE_ORDER:
+        if p in heights:
+            return p, heights[p]
+    if heights:
+        p = next(iter(heights))
+        return p, heights[p]
+    return None, None
+
+
+def _mean_amplitudes(c: ReportContext) -> dict:
+    """Movement amplitude per pipeline (and truth): metrics.json amp_est/amp_true, else computed."""
+    t, after, metrics = c.t, c.after, c.data.metrics
+    out = {}
+    for p, y in c.heights.items():
+        v = _stat(metrics, p, "amp_est")
+        if v is None and c.f_pump:
+            v = movement_amplitude(y[after], t[after], c.f_pump)["mean"]
+        out[p] = math.nan if v is None else v
+    if c.truth is not None:
+        v = next((x for p in c.heights if (x := _stat(metrics, p, "amp_true")) is not None), None)
+        if v is None and c.f_pump:
+            v = movement_amplitude(c.truth[after], t[after], c.f_pump)["mean"]
+        out["truth"] = math.nan if v is None else v
+    return out
+
+
+def assemble(data: RunData, thresholds: Thresholds, dpi: int = 100) -> Document:
+    """The report document of a run: header, key figures, figures, data quality (+ no truth)."""
+    c = report_context(data, thresholds, dpi)
     doc = Document(title=f"tcpest report: {data.log_name}",
                    subtitle=f"run folder {data.run_dir.name} · report generated "
                             f"{_dt.datetime.now(_dt.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}")
-    png = lambda fig: F.to_png(fig, dpi)
+    for section in (_header, _key_figures, _figures, _data_quality):
+        section(doc, c)
+    if not c.has_truth:
+        _no_truth(doc, c)
+    return doc
 
-    # 1 header ----------------------------------------------------------------------------
+
+def _fig(doc, fid, title, png, caption=""):
+    doc.sections[-1].add(Figure(fid, title, png, caption))
+
+
+# --- 1 header ---------------------------------------------------------------------------------
+def _header(doc: Document, c: ReportContext) -> None:
+    """Log, boom, versions, run and every parameter used."""
     s = doc.section("header", "1 Log, boom, versions and parameters")
+    _recording_tables(s, c.data)
+    run = c.data.run
+    s.add(_kv_table(_flatten(run.get("boom", {}), "boom"), "boom"))
+    vers = run.get("versions") or {k: v for k, v in run.items() if "version" in k}
+    s.add(_kv_table(_flatten(vers, "versions") or [("versions", "not recorded in run.json")], "versions"))
+    skip = ("log", "boom", "parameters", "info", "versions", "notes", "files", "tcpest_run")
+    other = [(k, " ".join(map(str, v)) if k == "command" and isinstance(v, list) else v)
+             for k, v in run.items() if k not in skip and "version" not in k]
+    s.add(_kv_table(_flatten(dict(other)), "run"))
+    _parameter_tables(s, c.data)
+
+
+def _recording_tables(s, data: RunData) -> None:
     log_all = data.run.get("log") or {}
     details = ("channel_info", "attrs", "units")
     log_info = {k: v for k, v in log_all.items()  # gaps, warnings, NaNs: under data quality
@@ -221,13 +317,9 @@ def assemble(data: RunData, thresholds: Thresholds, dpi: int = 100) -> Document:
     if any(k in log_all for k in details):
         s.add(_kv_table(_flatten({k: log_all[k] for k in details if k in log_all}, "log"),
                         "recording details", collapsed=True))
-    s.add(_kv_table(_flatten(data.run.get("boom", {}), "boom"), "boom"))
-    vers = data.run.get("versions") or {k: v for k, v in data.run.items() if "version" in k}
-    s.add(_kv_table(_flatten(vers, "versions") or [("versions", "not recorded in run.json")], "versions"))
-    skip = ("log", "boom", "parameters", "info", "versions", "notes", "files", "tcpest_run")
-    other = [(k, " ".join(map(str, v)) if k == "command" and isinstance(v, list) else v)
-             for k, v in data.run.items() if k not in skip and "version" not in k]
-    s.add(_kv_table(_flatten(dict(other)), "run"))
+
+
+def _parameter_tables(s, data: RunData) -> None:
     prm = data.run.get("parameters") or (data.metrics or {}).get("parameters") or {}
     s.add(f"Pipelines: {', '.join(data.pipelines)}.")
     s.add(_kv_table(_flatten(prm) or [("parameters", "none recorded")], "every parameter used", digits=8))
@@ -238,149 +330,40 @@ def assemble(data: RunData, thresholds: Thresholds, dpi: int = 100) -> Document:
     for n in data.run.get("notes", []) or []:
         s.add(f"Note: {n}")
 
-    # 2 key figures ---------------------------------------------------------------------------
+
+# --- 2 key figures ----------------------------------------------------------------------------
+def _key_figures(doc: Document, c: ReportContext) -> None:
+    """The error table with colour bands (truth) or the pipelines against the reference."""
     s = doc.section("key-figures", "2 Key figures")
-    amps = {}
-    if f_pump:
-        t_start = t[0] + data.warmup
-        if has_truth:
-            amps["truth"] = analysis.cycle_amplitudes(t, truth, f_pump, t_start)
-        for p, y in heights.items():
-            amps[p] = analysis.cycle_amplitudes(t, y, f_pump, t_start)
-    mean_amp = _mean_amplitudes(data, heights, truth, after, f_pump)
-    if has_truth and data.metrics:
-        s.add(_key_table(data, thresholds, mean_amp))
-        s.add(f"Bands ({thresholds.source}): green up to the first value, orange up to the second, "
-              f"red above (m): " + "; ".join(f"{k} {v[0]:g}/{v[1]:g}" for k, v in thresholds.as_dict().items())
+    data, th = c.data, c.thresholds
+    if c.has_truth and data.metrics:
+        s.add(_key_table(data, th, c.mean_amp))
+        s.add(f"Bands ({th.source}): green up to the first value, orange up to the second, "
+              f"red above (m): " + "; ".join(f"{k} {v[0]:g}/{v[1]:g}" for k, v in th.as_dict().items())
               + ". Statistics skip the first "
               f"{data.warmup:g} s (warm-up). dyn_*: error after the high-pass s/(s + w_HP) of eq. (21).")
     else:
         why = ("!No ground truth: the log has no true_y_tcp column (a field recording), so no error "
                "statistics can be computed; the sections below compare the pipelines with each other "
-               "instead (section 5).") if not has_truth else "!metrics.json is missing from the run folder."
+               "instead (section 5).") if not c.has_truth else "!metrics.json is missing from the run folder."
         s.add(why)
-        ref, yref = _reference_height(data, heights)
-        rows = []
-        for p, y in heights.items():
-            q = analysis.abs_error_quantiles((y - yref)[after]) if ref and p != ref else {}
-            rows.append([p, _cm(mean_amp.get(p)), _cm(q.get("rms")), _cm(q.get("p95_abs")), _cm(q.get("max_abs"))])
-        s.add(Table(["pipeline", "amplitude / cm", f"rms diff. to {ref} / cm", "p95 |diff| / cm",
-                     "max |diff| / cm"], rows,
-                    caption="amplitude: mean peak-to-peak TCP height per pumping window "
-                            "(tcpest.evaluate.metrics.movement_amplitude), after the warm-up"))
-    if f_pump:
-        s.add(f"Pumping frequency {f_pump:.4g} Hz ({pump_src}); movement amplitude = mean "
+        s.add(_reference_table(c))
+    if c.f_pump:
+        s.add(f"Pumping frequency {c.f_pump:.4g} Hz ({c.pump_src}); movement amplitude = mean "
               f"peak-to-peak of y_T over the complete pumping windows after the warm-up.")
     else:
         s.add("Pumping frequency unknown (no run parameter and no spectral peak), so no amplitudes.")
 
-    # 3 figures ------------------------------------------------------------------------------
-    doc.section("figures", "3 Figures")
-    title = "TCP height, truth against the pipelines" if has_truth else "TCP height of the pipelines"
-    _fig(doc, "fig-tcp-height", title, png(F.tcp_height(t, heights, truth, data.warmup)),
-         "Paper Fig. 8, 12, 14: rigid-body kinematics (eq. 22-24) of each pipeline's inclinations; "
-         "shaded: warm-up.")
-    _inclination_figures(doc, data, png)
-    if has_truth:
-        errors = {p: y - truth for p, y in heights.items()}
-        _fig(doc, "fig-error-time", "TCP height error over time",
-             png(F.error_over_time(t, errors, data.warmup)), "estimate minus truth")
-        _fig(doc, "fig-error-box", "TCP height error distribution per pipeline",
-             png(F.error_boxplot({p: e[after] for p, e in errors.items()})),
-             f"after the {data.warmup:g} s warm-up")
-        spectra = {f"{p} error": analysis.welch_psd(e[after], data.fs) for p, e in errors.items()}
-        movement = analysis.welch_psd(truth[after], data.fs)
-    else:
-        spectra = {f"{p} height": analysis.welch_psd(y[after], data.fs) for p, y in heights.items()}
-        movement = None
-    note = "" if pump_src.startswith("stated") else " (estimated)"
-    _fig(doc, "fig-psd", "Power spectral density of the TCP movement and the errors" if has_truth
-         else "Power spectral density of the TCP movement per pipeline",
-         png(F.psd(spectra, f_pump, note, movement, fmax=min(10.0, data.fs / 2))),
-         "after the warm-up, mean removed")
-    biases = data.channels_matching(r"bias\d+")
-    if biases:
-        per_seg: dict[int, dict[str, np.ndarray]] = {}
-        for c, v in biases.items():
-            m = re.match(r"bias(\d+)_(.+)", c)
-            per_seg.setdefault(int(m.group(1)), {})[m.group(2)] = v
-        _fig(doc, "fig-gyro-bias", "Gyro bias estimates over time",
-             png(F.bias_over_time(t, dict(sorted(per_seg.items())), data.warmup)),
-             "observer state b_g (eq. 27b) per segment and any EKF bias states")
-    else:
-        doc.sections[-1].add("No pipeline in this run estimates a gyro bias (run observer or an EKF).")
-    nis = data.channels_matching(r"nis\d*")
-    if has_truth and nis:
-        _nis_blocks(doc, data, nis, png)
 
-    # 4 data quality -------------------------------------------------------------------------
-    _data_quality(doc, data, png)
-
-    # 5 without truth ------------------------------------------------------------------------
-    if not has_truth:
-        s = doc.section("no-truth", "5 Without ground truth")
-        s.add("!This log carries no ground truth (no true_y_tcp), so there are no error sections; "
-              "instead the pipelines are compared with each other, the TCP movement amplitude is "
-              "shown per pumping cycle, and the EKF innovations are checked for consistency.")
-        ref, yref = _reference_height(data, heights)
-        if ref and len(heights) > 1:
-            diffs = {p: y - yref for p, y in heights.items() if p != ref}
-            doc.section("pipelines-vs-reference", f"Pipelines against {ref}", 3)
-            _fig(doc, "fig-pipelines-vs-reference", f"TCP height of each pipeline minus {ref}",
-                 png(F.error_over_time(t, diffs, data.warmup, ylabel=f"difference to {ref} in m",
-                                       title=f"TCP height minus {ref}")),
-                 f"reference {ref}: the first of {', '.join(REFERENCE_ORDER)} present in the run")
-            _fig(doc, "fig-pipelines-vs-reference-box", f"Distribution of the differences to {ref}",
-                 png(F.error_boxplot({p: d[after] for p, d in diffs.items()},
-                                     ylabel=f"difference to {ref} in m",
-                                     title=f"TCP height minus {ref}")))
-        else:
-            doc.sections[-1].add("Only one pipeline in this run, so nothing to compare it with.")
-        doc.section("cycle-amplitude", "TCP movement amplitude per pumping cycle", 3)
-        if f_pump and any(a.size for _, a in amps.values()):
-            _fig(doc, "fig-cycle-amplitude", "TCP movement amplitude per pumping cycle",
-                 png(F.cycle_amplitude(amps, f_pump)), f"pumping frequency {f_pump:.4g} Hz ({pump_src})")
-        else:
-            doc.sections[-1].add("No pumping frequency found, so no per-cycle amplitude.")
-        if nis:
-            _nis_blocks(doc, data, nis, png)
-        else:
-            doc.section("ekf-innovation", "EKF innovation statistics", 3).add(
-                "No EKF pipeline (ekf_attitude, ekf, ekf_rts) in this run, so no innovation "
-                "statistics; run with --pipelines including an EKF to get them.")
-    return doc
-
-
-def _fig(doc, fid, title, png, caption=""):
-    doc.sections[-1].add(Figure(fid, title, png, caption))
-
-
-def _reference_height(data, heights):
-    for p in REFERENCE_ORDER:
-        if p in heights:
-            return p, heights[p]
-    if heights:
-        p = next(iter(heights))
-        return p, heights[p]
-    return None, None
-
-
-def _mean_amplitudes(data, heights, truth, after, f_pump) -> dict:
-    """Movement amplitude per pipeline (and truth): metrics.json amp_est/amp_true, else computed."""
-    from tcpest.evaluate.metrics import movement_amplitude
-    t = data.t
-    out = {}
-    for p, y in heights.items():
-        v = _stat(data.metrics, p, "amp_est")
-        if v is None and f_pump:
-            v = movement_amplitude(y[after], t[after], f_pump)["mean"]
-        out[p] = math.nan if v is None else v
-    if truth is not None:
-        v = next((x for p in heights if (x := _stat(data.metrics, p, "amp_true")) is not None), None)
-        if v is None and f_pump:
-            v = movement_amplitude(truth[after], t[after], f_pump)["mean"]
-        out["truth"] = math.nan if v is None else v
-    return out
+def _reference_table(c: ReportContext) -> Table:
+    rows = []
+    for p, y in c.heights.items():
+        q = analysis.abs_error_quantiles((y - c.yref)[c.after]) if c.ref and p != c.ref else {}
+        rows.append([p, _cm(c.mean_amp.get(p)), _cm(q.get("rms")), _cm(q.get("p95_abs")), _cm(q.get("max_abs"))])
+    return Table(["pipeline", "amplitude / cm", f"rms diff. to {c.ref} / cm", "p95 |diff| / cm",
+                  "max |diff| / cm"], rows,
+                 caption="amplitude: mean peak-to-peak TCP height per pumping window "
+                         "(tcpest.evaluate.metrics.movement_amplitude), after the warm-up")
 
 
 def _key_table(data, thresholds, mean_amp) -> Table:
@@ -412,10 +395,68 @@ def _key_table(data, thresholds, mean_amp) -> Table:
                          "window (metrics.json amp_est / amp_true)")
 
 
-def _inclination_figures(doc, data, png):
-    from tcpest.report import figures as F
-    from tcpest.conventions import theta_from_specific_force
-    t = data.t
+# --- 3 figures --------------------------------------------------------------------------------
+def _figures(doc: Document, c: ReportContext) -> None:
+    """The paper's figures: TCP height, inclinations, errors, spectra, gyro bias, NIS."""
+    doc.section("figures", "3 Figures")
+    _tcp_height_figure(doc, c)
+    _inclination_figures(doc, c)
+    if c.has_truth:
+        _error_figures(doc, c)
+    _psd_figure(doc, c)
+    _bias_figure(doc, c)
+    nis = c.data.channels_matching(r"nis\d*")
+    if c.has_truth and nis:
+        _nis_blocks(doc, c, nis)
+
+
+def _tcp_height_figure(doc, c: ReportContext) -> None:
+    title = "TCP height, truth against the pipelines" if c.has_truth else "TCP height of the pipelines"
+    _fig(doc, "fig-tcp-height", title, c.png(F.tcp_height(c.t, c.heights, c.truth, c.data.warmup)),
+         "Paper Fig. 8, 12, 14: rigid-body kinematics (eq. 22-24) of each pipeline's inclinations; "
+         "shaded: warm-up.")
+
+
+def _error_figures(doc, c: ReportContext) -> None:
+    errors = {p: y - c.truth for p, y in c.heights.items()}
+    _fig(doc, "fig-error-time", "TCP height error over time",
+         c.png(F.error_over_time(c.t, errors, c.data.warmup)), "estimate minus truth")
+    _fig(doc, "fig-error-box", "TCP height error distribution per pipeline",
+         c.png(F.error_boxplot({p: e[c.after] for p, e in errors.items()})),
+         f"after the {c.data.warmup:g} s warm-up")
+
+
+def _psd_figure(doc, c: ReportContext) -> None:
+    after, fs = c.after, c.data.fs
+    if c.has_truth:
+        spectra = {f"{p} error": analysis.welch_psd((y - c.truth)[after], fs) for p, y in c.heights.items()}
+        movement = analysis.welch_psd(c.truth[after], fs)
+    else:
+        spectra = {f"{p} height": analysis.welch_psd(y[after], fs) for p, y in c.heights.items()}
+        movement = None
+    note = "" if c.pump_src.startswith("stated") else " (estimated)"
+    _fig(doc, "fig-psd", "Power spectral density of the TCP movement and the errors" if c.has_truth
+         else "Power spectral density of the TCP movement per pipeline",
+         c.png(F.psd(spectra, c.f_pump, note, movement, fmax=min(10.0, fs / 2))),
+         "after the warm-up, mean removed")
+
+
+def _bias_figure(doc, c: ReportContext) -> None:
+    biases = c.data.channels_matching(r"bias\d+")
+    if not biases:
+        doc.sections[-1].add("No pipeline in this run estimates a gyro bias (run observer or an EKF).")
+        return
+    per_seg: dict[int, dict[str, np.ndarray]] = {}
+    for col, v in biases.items():
+        m = re.match(r"bias(\d+)_(.+)", col)
+        per_seg.setdefault(int(m.group(1)), {})[m.group(2)] = v
+    _fig(doc, "fig-gyro-bias", "Gyro bias estimates over time",
+         c.png(F.bias_over_time(c.t, dict(sorted(per_seg.items())), c.data.warmup)),
+         "observer state b_g (eq. 27b) per segment and any EKF bias states")
+
+
+def _inclination_figures(doc, c: ReportContext) -> None:
+    data, t = c.data, c.t
     log = data.log
     if log is not None and log.n_samples != t.size:
         log = None
@@ -436,20 +477,20 @@ def _inclination_figures(doc, data, png):
         fz = log.f_zeta[:, i - 1] if log is not None else None
         om = log.omega[:, i - 1] if log is not None else None
         _fig(doc, f"fig-inclination-seg{i}", f"Segment {i}: inclination, accelerations and angular rate",
-             png(F.segment_inclination(t, i, th_acc, th_obs, th_true, fx, fz, om, data.warmup, extra)),
+             c.png(F.segment_inclination(t, i, th_acc, th_obs, th_true, fx, fz, om, data.warmup, extra)),
              "paper Fig. 10/11: accelerometer-only inclination (eq. 25), observer (eq. 27), truth; "
              "beneath the measured specific forces and gyro rate")
 
 
-def _nis_blocks(doc, data, nis, png):
+def _nis_blocks(doc, c: ReportContext, nis) -> None:
     """EKF innovation statistics: the EKF's own NIS summary (run.json info) and running means."""
-    from tcpest.report import figures as F
+    data = c.data
     s = doc.section("ekf-innovation", "EKF innovation statistics", 3)
     info = data.run.get("info") or {}
     rows, norm, dofs = [], {}, []
     w = max(1, int(round(10.0 * data.fs)))
-    for c, v in nis.items():
-        p = next(q for q in sorted(data.pipelines, key=len, reverse=True) if c.endswith("_" + q))
+    for col, v in nis.items():
+        p = next(q for q in sorted(data.pipelines, key=len, reverse=True) if col.endswith("_" + q))
         st = (info.get(p) or {}).get("nis") or {}
         dof = st.get("expected_mean") or st.get("dof") or 1.0
         dofs.append(dof)
@@ -469,69 +510,127 @@ def _nis_blocks(doc, data, nis, png):
                         "inside the per-sample chi-square interval"))
     band = analysis.nis_window_band(w, float(np.mean(dofs))) if dofs else None
     _fig(doc, "fig-nis", "EKF normalised innovation squared over time",
-         png(F.nis_over_time(data.t, norm, band)), "running mean over 10 s of NIS / dof")
+         c.png(F.nis_over_time(c.t, norm, band)), "running mean over 10 s of NIS / dof")
 
 
-def _data_quality(doc, data, png):
-    from tcpest.report import figures as F
+# --- 4 data quality ---------------------------------------------------------------------------
+def _data_quality(doc: Document, c: ReportContext) -> None:
+    """Sample intervals and jitter, time base, recorded channels, gaps, NaNs, ingest warnings."""
+    data = c.data
     s = doc.section("data-quality", "4 Data quality")
-    t = data.t
     meta = data.log.meta if data.log is not None else None
-    dt_nom = meta.dt if meta is not None else None
-    st = analysis.sample_interval_stats(t, dt_nom)
+    st = analysis.sample_interval_stats(c.t, meta.dt if meta is not None else None)
     _fig(doc, "fig-sample-intervals", "Sample-interval histogram",
-         png(F.sample_intervals(np.diff(t), st.get("nominal_s", 0.01))),
+         c.png(F.sample_intervals(np.diff(c.t), st.get("nominal_s", 0.01))),
          "intervals of the time base the estimators ran on; gaps appear as long intervals")
-    s.add(Table(["quantity", "value"],
-                [["nominal interval / ms", _fmt(1e3 * st.get("nominal_s", math.nan), 4)],
-                 ["median / min / max interval / ms", " / ".join(_fmt(1e3 * st.get(k, math.nan), 4)
-                                                                 for k in ("median_s", "min_s", "max_s"))],
-                 ["rate jitter (std of interval deviation) / ms", _fmt(1e3 * st.get("jitter_std_s", 0), 4)],
-                 ["max |interval deviation| / ms", _fmt(1e3 * st.get("jitter_max_abs_s", 0), 4)],
-                 ["intervals >= 1.5 nominal", _fmt(st.get("long_intervals", 0))]],
-                caption="rate jitter"))
-    if meta is not None:
-        gaps = [{"index": g.index, "t_before": g.t_before, "t_after": g.t_after} for g in meta.gaps]
-        nans, warns = meta.nan_counts, list(meta.warnings)
-        tb = meta.time_base
-    else:
-        info = data.run.get("log") if isinstance(data.run.get("log"), dict) else {}
-        gaps = info.get("gaps") or data.run.get("gaps") or []
-        nans = info.get("nan_counts", data.run.get("nan_counts"))
-        warns = list(info.get("warnings") or data.run.get("warnings") or [])
-        tb = info.get("time_base", "")
-    if tb:
-        s.add(f"Time base: {tb}")
-    chinfo = ((meta.channel_info if meta is not None else (data.run.get("log") or {}).get("channel_info"))
-              or {}).get("channels") or {}
-    if chinfo:
-        keys = [k for k in ("samples", "rate_hz", "max_jitter_s", "gaps", "start", "end")
-                if any(isinstance(v, dict) and k in v for v in chinfo.values())]
-        s.add(Table(["recorded channel"] + keys,
-                    [[name] + [_fmt(v.get(k), 6) for k in keys] for name, v in chinfo.items()
-                     if isinstance(v, dict)],
-                    caption="per recorded channel as ingested (max_jitter_s: largest deviation of "
-                            "a raw stamp interval from the channel's median period)"))
-    if gaps:
-        rows = []
-        for g in gaps:
-            g = g if isinstance(g, dict) else {"index": g[0], "t_before": g[1], "t_after": g[2]}
-            rows.append([_fmt(g.get("index")), _fmt(g.get("t_before"), 6), _fmt(g.get("t_after"), 6),
-                         _fmt(float(g.get("t_after", 0)) - float(g.get("t_before", 0)), 4)])
-        s.add(Table(["first sample after", "t before / s", "t after / s", "duration / s"], rows,
-                    caption="gaps: every estimator restarts after a gap"))
-    else:
-        s.add("Gaps: none.")
-    nz = {k: v for k, v in (nans or {}).items() if v}
+    s.add(_interval_table(st))
+    q = _quality_record(data)
+    if q["time_base"]:
+        s.add(f"Time base: {q['time_base']}")
+    if q["channels"]:
+        s.add(_channel_table(q["channels"]))
+    s.add(_gap_table(q["gaps"]) if q["gaps"] else "Gaps: none.")
+    nz = {k: v for k, v in (q["nans"] or {}).items() if v}
     if nz:
         s.add(Table(["channel", "NaN/inf samples"], [[k, _fmt(v)] for k, v in nz.items()],
                     caption="NaN counts per channel"))
     else:
-        s.add("NaN counts: none in any channel." if nans is not None else "NaN counts: not recorded.")
-    if warns:
-        s.add(Table(["plausibility / ingest warning"], [[w] for w in warns]))
+        s.add("NaN counts: none in any channel." if q["nans"] is not None else "NaN counts: not recorded.")
+    if q["warnings"]:
+        s.add(Table(["plausibility / ingest warning"], [[w] for w in q["warnings"]]))
     else:
         s.add("Plausibility warnings from ingest: none.")
+
+
+def _quality_record(data: RunData) -> dict:
+    """Gaps, NaN counts, warnings, time base and channel info: from the log, else run.json."""
+    meta = data.log.meta if data.log is not None else None
+    info = data.run.get("log") if isinstance(data.run.get("log"), dict) else {}
+    if meta is not None:
+        q = {"gaps": [{"index": g.index, "t_before": g.t_before, "t_after": g.t_after} for g in meta.gaps],
+             "nans": meta.nan_counts, "warnings": list(meta.warnings), "time_base": meta.time_base}
+    else:
+        q = {"gaps": info.get("gaps") or data.run.get("gaps") or [],
+             "nans": info.get("nan_counts", data.run.get("nan_counts")),
+             "warnings": list(info.get("warnings") or data.run.get("warnings") or []),
+             "time_base": info.get("time_base", "")}
+    q["channels"] = ((meta.channel_info if meta is not None else (data.run.get("log") or {}).get("channel_info"))
+                     or {}).get("channels") or {}
+    return q
+
+
+def _interval_table(st: dict) -> Table:
+    return Table(["quantity", "value"],
+                 [["nominal interval / ms", _fmt(1e3 * st.get("nominal_s", math.nan), 4)],
+                  ["median / min / max interval / ms", " / ".join(_fmt(1e3 * st.get(k, math.nan), 4)
+                                                                  for k in ("median_s", "min_s", "max_s"))],
+                  ["rate jitter (std of interval deviation) / ms", _fmt(1e3 * st.get("jitter_std_s", 0), 4)],
+                  ["max |interval deviation| / ms", _fmt(1e3 * st.get("jitter_max_abs_s", 0), 4)],
+                  ["intervals >= 1.5 nominal", _fmt(st.get("long_intervals", 0))]],
+                 caption="rate jitter")
+
+
+def _channel_table(chinfo: dict) -> Table:
+    keys = [k for k in ("samples", "rate_hz", "max_jitter_s", "gaps", "start", "end")
+            if any(isinstance(v, dict) and k in v for v in chinfo.values())]
+    return Table(["recorded channel"] + keys,
+                 [[name] + [_fmt(v.get(k), 6) for k in keys] for name, v in chinfo.items()
+                  if isinstance(v, dict)],
+                 caption="per recorded channel as ingested (max_jitter_s: largest deviation of "
+                         "a raw stamp interval from the channel's median period)")
+
+
+def _gap_table(gaps: list) -> Table:
+    rows = []
+    for g in gaps:
+        g = g if isinstance(g, dict) else {"index": g[0], "t_before": g[1], "t_after": g[2]}
+        rows.append([_fmt(g.get("index")), _fmt(g.get("t_before"), 6), _fmt(g.get("t_after"), 6),
+                     _fmt(float(g.get("t_after", 0)) - float(g.get("t_before", 0)), 4)])
+    return Table(["first sample after", "t before / s", "t after / s", "duration / s"], rows,
+                 caption="gaps: every estimator restarts after a gap")
+
+
+# --- 5 without truth --------------------------------------------------------------------------
+def _no_truth(doc: Document, c: ReportContext) -> None:
+    """Logs without true_y_tcp: pipelines against a reference, amplitude per cycle, NIS."""
+    s = doc.section("no-truth", "5 Without ground truth")
+    s.add("!This log carries no ground truth (no true_y_tcp), so there are no error sections; "
+          "instead the pipelines are compared with each other, the TCP movement amplitude is "
+          "shown per pumping cycle, and the EKF innovations are checked for consistency.")
+    _reference_figures(doc, c)
+    _cycle_amplitude_figure(doc, c)
+    nis = c.data.channels_matching(r"nis\d*")
+    if nis:
+        _nis_blocks(doc, c, nis)
+    else:
+        doc.section("ekf-innovation", "EKF innovation statistics", 3).add(
+            "No EKF pipeline (ekf_attitude, ekf, ekf_rts) in this run, so no innovation "
+            "statistics; run with --pipelines including an EKF to get them.")
+
+
+def _reference_figures(doc, c: ReportContext) -> None:
+    ref = c.ref
+    if not (ref and len(c.heights) > 1):
+        doc.sections[-1].add("Only one pipeline in this run, so nothing to compare it with.")
+        return
+    diffs = {p: y - c.yref for p, y in c.heights.items() if p != ref}
+    doc.section("pipelines-vs-reference", f"Pipelines against {ref}", 3)
+    _fig(doc, "fig-pipelines-vs-reference", f"TCP height of each pipeline minus {ref}",
+         c.png(F.error_over_time(c.t, diffs, c.data.warmup, ylabel=f"difference to {ref} in m",
+                                 title=f"TCP height minus {ref}")),
+         f"reference {ref}: the first of {', '.join(REFERENCE_ORDER)} present in the run")
+    _fig(doc, "fig-pipelines-vs-reference-box", f"Distribution of the differences to {ref}",
+         c.png(F.error_boxplot({p: d[c.after] for p, d in diffs.items()},
+                               ylabel=f"difference to {ref} in m", title=f"TCP height minus {ref}")))
+
+
+def _cycle_amplitude_figure(doc, c: ReportContext) -> None:
+    doc.section("cycle-amplitude", "TCP movement amplitude per pumping cycle", 3)
+    if c.f_pump and any(a.size for _, a in c.amps.values()):
+        _fig(doc, "fig-cycle-amplitude", "TCP movement amplitude per pumping cycle",
+             c.png(F.cycle_amplitude(c.amps, c.f_pump)), f"pumping frequency {c.f_pump:.4g} Hz ({c.pump_src})")
+    else:
+        doc.sections[-1].add("No pumping frequency found, so no per-cycle amplitude.")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -548,8 +647,6 @@ def build_report(run_dir, log=None, thresholds=None, force: bool = False, dpi: i
         check_writable(run_dir / name, force)
     data = load_run_data(run_dir, log)
     doc = assemble(data, th, dpi)
-    from tcpest.report.html import render_html
-    from tcpest.report.markdown import figure_path, render_markdown
     figs = doc.figures()
     with atomic_dir(run_dir / "figures", force=True) as tmp:
         for f in figs:
@@ -558,4 +655,3 @@ def build_report(run_dir, log=None, thresholds=None, force: bool = False, dpi: i
     write_text_atomic(run_dir / "report.html", render_html(doc), force)
     return {"html": run_dir / "report.html", "md": run_dir / "report.md",
             "figures": [run_dir / figure_path(f) for f in figs]}
-

@@ -1,0 +1,80 @@
+"""The batch summary pages from plain records and error arrays (no run folders needed)."""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from html_parse import decode_data_uri, parse, png_size
+from tcpest.report.batch_summary import SUMMARY_STATS, write_batch_summary
+
+
+def _records():
+    ok_truth = {"log": "/logs/a_truth.csv", "name": "a_truth", "run_dir": "runs/a_truth", "status": "ok",
+                "error": None, "duration_s": 30.0, "has_truth": True, "pipelines": ["accel", "observer"],
+                "metrics": {"accel": {"rmse": 0.1234, "dyn_rmse": 0.1, "max_abs": 0.4, "p95_abs": 0.3,
+                                      "bias": -0.02},
+                            "observer": {"rmse": 0.0151, "dyn_rmse": 0.009, "max_abs": 0.05,
+                                         "p95_abs": 0.03, "bias": None}}}
+    ok_field = {"log": "/logs/b_field.mcap", "name": "b_field", "run_dir": "runs/b_field", "status": "ok",
+                "error": None, "duration_s": 30.0, "has_truth": False, "pipelines": ["accel", "observer"],
+                "metrics": None}
+    bad = {"log": "/logs/c_broken.csv", "name": "c_broken", "run_dir": None, "status": "error",
+           "error": "InputError: c_broken.csv: line 3 has 3 fields"}
+    return [ok_truth, ok_field, bad]
+
+
+def _groups():
+    rng = np.random.default_rng(1)
+    err = {"accel": {"a_truth": rng.normal(0, 0.1, 300)}, "observer": {"a_truth": rng.normal(0, 0.02, 300)}}
+    diff = {"accel": {"b_field": rng.normal(0, 0.05, 300)}}
+    return err, diff
+
+
+def test_summary_lists_every_log_and_the_metrics(tmp_path):
+    err, diff = _groups()
+    out = write_batch_summary(tmp_path, _records(), err, diff, {"difference to observer"})
+    p = parse(out["html"])
+    assert p.sections == ["logs", "metrics", "boxes"] and not p.external
+    logs = next(tb for tb in p.tables if tb[0][0][0] == "log" and tb[0][1][0] == "status")
+    status = {r[0][0]: r[1] for r in logs[1:]}
+    assert status == {"a_truth.csv": ("ok", "green"), "b_field.mcap": ("ok", "green"),
+                      "c_broken.csv": ("error", "red")}
+    assert "InputError: c_broken.csv: line 3 has 3 fields" in " ".join(p.text)
+    assert "1 log(s) failed" in " ".join(p.text)
+    met = next(tb for tb in p.tables if tb[0][0][0] == "log" and tb[0][1][0] == "pipeline")
+    assert [c[0] for c in met[0]][2:] == [f"{k} / cm" for k in SUMMARY_STATS]
+    rows = {(r[0][0], r[1][0]): [c[0] for c in r[2:]] for r in met[1:]}
+    assert set(rows) == {("a_truth.csv", "accel"), ("a_truth.csv", "observer")}  # b_field: no truth
+    assert rows[("a_truth.csv", "accel")] == ["12.34", "10.00", "40.00", "30.00", "-2.00"]
+    assert rows[("a_truth.csv", "observer")][-1] == "–"
+
+
+def test_box_plots_are_embedded_and_written_for_the_markdown(tmp_path):
+    err, diff = _groups()
+    out = write_batch_summary(tmp_path, _records(), err, diff, {"difference to observer"})
+    p = parse(out["html"])
+    assert set(p.figures) == {"fig-batch-box", "fig-batch-box-field"}
+    md = out["md"].read_text()
+    refs = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md)
+    assert sorted(refs) == ["summary_figures/fig-batch-box-field.png", "summary_figures/fig-batch-box.png"]
+    for r in refs:
+        data = (tmp_path / r).read_bytes()
+        assert data == decode_data_uri(p.figures[r.split("/")[1][:-4]])  # the same PNG in both
+        w, h = png_size(data)
+        assert w > 500 and h > 200
+
+
+def test_nothing_processed(tmp_path):
+    out = write_batch_summary(tmp_path, [_records()[2]])
+    text = " ".join(parse(out["html"]).text)
+    assert "No processed log has ground truth" in text and "Nothing to plot" in text
+    assert not list((tmp_path / "summary_figures").iterdir())
+
+
+def test_existing_summary_needs_force(tmp_path):
+    from tcpest.errors import OutputExistsError
+    write_batch_summary(tmp_path, _records())
+    with pytest.raises(OutputExistsError):
+        write_batch_summary(tmp_path, _records(), force=False)

@@ -1,0 +1,95 @@
+"""The compare page from plain data: the runs, the error box plot, the metrics side by side."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from html_parse import decode_data_uri, parse, png_size
+from tcpest.report import figures as F
+from tcpest.report.compare_page import compare_html, errors_box_png, group_errors
+
+
+def _cmp(kinds=("truth", "truth"), metrics_only=()):
+    runs = ["run_a", "run_b"]
+    m = {"observer.y_tcp.rmse": [0.02, 0.03], "cf.y_tcp.rmse": [0.01, None]}
+    return {"runs": runs, "paths": ["/x/run_a", "/y/run_b"], "kinds": list(kinds), "metrics": m,
+            "diff": {k: [None if (v is None or v0 is None) else v - v0 for v, v0 in zip(vals, [vals[0]] * 2)]
+                     for k, vals in m.items()},
+            "ratio": {k: [None if (v is None or v0 is None) else v / v0 for v, v0 in zip(vals, [vals[0]] * 2)]
+                      for k, vals in m.items()},
+            "metrics_only": list(metrics_only), "notes": [f"{r}: metrics only" for r in metrics_only]}
+
+
+def _groups(seed=0):
+    rng = np.random.default_rng(seed)
+    return {"observer": {"run_a": rng.normal(0.0, 0.02, 500), "run_b": rng.normal(0.01, 0.03, 400)},
+            "cf": {"run_a": rng.normal(-0.005, 0.01, 500)}}
+
+
+def test_group_errors_transposes_runs_into_pipelines():
+    a = {"observer": np.array([1.0]), "cf": np.array([2.0])}
+    b = {"observer": np.array([3.0])}
+    g = group_errors(["A", "B"], [a, b])
+    assert list(g) == ["observer", "cf"] and list(g["observer"]) == ["A", "B"] and list(g["cf"]) == ["A"]
+    assert g["observer"]["B"] is b["observer"]
+    assert group_errors(["A"], [{}]) == {}
+
+
+def test_page_lists_runs_metrics_and_embeds_the_box_plot(tmp_path):
+    cmp = _cmp()
+    page = tmp_path / "c.html"
+    page.write_text(compare_html(cmp, _groups()))
+    p = parse(page)
+    assert p.sections == ["runs", "errors", "metrics"]
+    runs_table = next(tb for tb in p.tables if tb[0][0][0] == "run")
+    assert [[c[0] for c in r] for r in runs_table[1:]] == [["run_a", "/x/run_a", "truth"],
+                                                            ["run_b", "/y/run_b", "truth"]]
+    met = next(tb for tb in p.tables if tb[0][0][0] == "metric")
+    rows = {r[0][0]: [c[0] for c in r] for r in met[1:]}
+    assert rows["observer.y_tcp.rmse"][1:3] == ["0.02", "0.03"]
+    assert float(rows["observer.y_tcp.rmse"][3]) == pytest.approx(0.01)  # run_b - run_a
+    assert float(rows["observer.y_tcp.rmse"][4]) == pytest.approx(1.5)  # run_b / run_a
+    assert rows["cf.y_tcp.rmse"][2] == "–"
+    assert set(p.figures) == {"fig-compare-box"} and not p.external
+    w, h = png_size(decode_data_uri(p.figures["fig-compare-box"]))
+    assert w > 500 and h > 200
+
+
+def test_a_given_png_is_embedded_as_is_and_nothing_is_drawn_twice(tmp_path):
+    png = errors_box_png(_groups())
+    page = tmp_path / "c.html"
+    page.write_text(compare_html(_cmp(), None, box_png=png))
+    assert decode_data_uri(parse(page).figures["fig-compare-box"]) == png
+
+
+@pytest.mark.parametrize("kinds,metrics_only,message", [
+    (("field", "field"), (), "No run has ground truth"),
+    (("truth", "truth"), ("run_a", "run_b"), "No run folder holds estimates.csv"),
+])
+def test_without_errors_the_page_says_why(tmp_path, kinds, metrics_only, message):
+    page = tmp_path / "c.html"
+    page.write_text(compare_html(_cmp(kinds, metrics_only), {}))
+    p = parse(page)
+    text = " ".join(p.text)
+    assert not p.figures and text.count(message) == 1
+    for r in metrics_only:
+        assert f"Note: {r}: metrics only." in text
+    assert errors_box_png({}) is None
+
+
+def test_box_plot_panels_and_quartiles_match_numpy():
+    """One panel per pipeline titled by it, one box per run whose edges are the quartiles."""
+    import matplotlib.pyplot as plt
+    groups = _groups(3)
+    fig = F.per_pipeline_boxes(groups, "TCP height error in m", "title")
+    axes = [ax for ax in fig.axes if ax.get_visible()]
+    assert [ax.get_title() for ax in axes] == list(groups)
+    for ax, (name, runs) in zip(axes, groups.items()):
+        assert [t.get_text() for t in ax.get_xticklabels()] == list(runs)
+        boxes = [pch for pch in ax.patches]
+        assert len(boxes) == len(runs)
+        for box, e in zip(boxes, runs.values()):
+            ys = box.get_path().vertices[:, 1]
+            q1, q3 = np.percentile(e, [25, 75])
+            assert ys.min() == pytest.approx(q1) and ys.max() == pytest.approx(q3)
+    plt.close(fig)
