@@ -118,6 +118,38 @@ def sample_interval_stats(t: np.ndarray, dt_nominal: float | None = None) -> dic
     }
 
 
+#: Relative deviation from the nominal interval that is float round-off of the time stamps
+#: (1e-13 s at 100 Hz), not jitter: such intervals count as exactly nominal.
+ROUND_OFF = 1e-6
+#: Smallest half-width of the interval histogram's range, as a fraction of the nominal period.
+MIN_INTERVAL_HALF_WIDTH = 0.05
+#: Bins of the interval histogram; odd, so the nominal period is the centre of the middle bin.
+INTERVAL_BINS = 41
+
+
+def interval_histogram(dt: np.ndarray, nominal: float, bins: int = INTERVAL_BINS) -> dict:
+    """Histogram of the regular sample intervals (< 1.5 nominal, in s) centred on ``nominal``.
+
+    Deviations within ``ROUND_OFF * nominal`` count as none, so a uniform time base is one bar
+    at the nominal period; the range covers 1.1 x the largest deviation, at least
+    +-``MIN_INTERVAL_HALF_WIDTH`` of the period, in ``bins`` (odd) equal bins. Longer intervals
+    (gaps) are counted, not binned. Returns {"counts", "edges" (s), "n_regular", "n_long",
+    "max_long" (s or nan)}.
+    """
+    if bins < 1 or bins % 2 == 0:
+        raise ValueError(f"bins must be a positive odd number, got {bins}")
+    d = np.asarray(dt, float)
+    d = d[np.isfinite(d)]
+    long_ = d[d >= 1.5 * nominal]
+    dev = d[d < 1.5 * nominal] - nominal
+    dev[np.abs(dev) <= ROUND_OFF * nominal] = 0.0
+    half = max(1.1 * float(np.max(np.abs(dev))) if dev.size else 0.0, MIN_INTERVAL_HALF_WIDTH * nominal)
+    edges = nominal + np.linspace(-half, half, bins + 1)
+    counts = np.histogram(np.clip(nominal + dev, edges[0], edges[-1]), bins=edges)[0]
+    return {"counts": counts, "edges": edges, "n_regular": int(dev.size), "n_long": int(long_.size),
+            "max_long": float(long_.max()) if long_.size else math.nan}
+
+
 def running_mean(x: np.ndarray, n: int) -> np.ndarray:
     """Centred running mean over ``n`` samples ignoring NaNs (same length as ``x``)."""
     x = np.asarray(x, float)

@@ -1,0 +1,220 @@
+"""Report figures read back from the matplotlib objects: colours, labels, titles, limits, bins, ticks."""
+from __future__ import annotations
+
+import itertools
+
+import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+from tcpest.estimate.pipelines import PIPELINES
+from tcpest.report import analysis as A
+from tcpest.report import figures as F
+from tcpest.report import palette
+
+REGISTRY = list(PIPELINES)
+
+
+def _lab(color) -> np.ndarray:
+    """CIELAB (D65) of an sRGB colour: an independent check that colours are far apart."""
+    rgb = np.asarray(matplotlib.colors.to_rgb(color))
+    lin = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+    xyz = np.array([[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722],
+                    [0.0193, 0.1192, 0.9505]]) @ lin / np.array([0.95047, 1.0, 1.08883])
+    f = np.where(xyz > 0.008856, np.cbrt(xyz), 7.787 * xyz + 16 / 116)
+    return np.array([116 * f[1] - 16, 500 * (f[0] - f[1]), 200 * (f[1] - f[2])])
+
+
+@pytest.fixture
+def ten_pipelines(monkeypatch):
+    """The registry with two more pipelines, as when someone adds them."""
+    names = REGISTRY + ["observer_flex", "ekf_flex"]
+    monkeypatch.setattr(palette, "PIPELINES", {n: ("x:y", "") for n in names})
+    return names
+
+
+def _close(fig):
+    plt.close(fig)
+
+
+def test_ten_pipeline_names_get_ten_distinguishable_colours(ten_pipelines):
+    assert len(ten_pipelines) == 10
+    cols = [palette.pipeline_color(n) for n in ten_pipelines]
+    assert len(set(cols)) == 10
+    labs = [_lab(c) for c in cols + [palette.TRUTH_COLOR]]
+    worst = min(np.linalg.norm(a - b) for a, b in itertools.combinations(labs, 2))
+    assert worst > 20, worst  # CIE76: clearly different hues/lightness, truth (black) apart too
+
+
+def test_registry_pipelines_have_their_own_colour_and_outsiders_are_stable():
+    assert set(REGISTRY) <= set(palette.PIPELINE_COLORS)  # a new pipeline: give it a colour
+    inside = {palette.pipeline_color(n) for n in REGISTRY}
+    other = palette.pipeline_color("some_old_pipeline")
+    assert other == palette.pipeline_color("some_old_pipeline") and other not in inside
+    assert other != palette.TRUTH_COLOR
+
+
+def _line_colors(ax) -> dict:
+    return {ln.get_label(): matplotlib.colors.to_hex(ln.get_color()) for ln in ax.get_lines()}
+
+
+def test_the_same_name_gets_the_same_colour_in_every_figure():
+    """Fixed by name: two figures with the pipelines in opposite orders colour them alike."""
+    t = np.linspace(0.0, 60.0, 601)
+    series = {p: np.sin(t + k) for k, p in enumerate(REGISTRY)}
+    fig1 = F.tcp_height(t, series, None, warmup=10.0)
+    fig2 = F.error_boxplot({p: series[p] for p in reversed(REGISTRY)})
+    fig3 = F.per_pipeline_boxes({p: {"run": series[p]} for p in reversed(REGISTRY)}, "y", "title")
+    lines = _line_colors(fig1.axes[0])
+    boxes = dict(zip([t.get_text() for t in fig2.axes[0].get_xticklabels()],
+                     [matplotlib.colors.to_hex(p.get_facecolor()[:3]) for p in fig2.axes[0].patches]))
+    panels = {ax.get_title(): matplotlib.colors.to_hex(ax.patches[0].get_facecolor()[:3])
+              for ax in fig3.axes if ax.get_visible()}
+    for p in REGISTRY:
+        want = palette.pipeline_color(p).lower()
+        assert lines[p] == boxes[p] == panels[p] == want, p
+    assert len({lines[p] for p in REGISTRY}) == len(REGISTRY)
+    for f in (fig1, fig2, fig3):
+        _close(f)
+
+
+def _overlaps_axes(fig, legend) -> bool:
+    fig.canvas.draw()
+    box = legend.get_window_extent()
+    return any(box.overlaps(ax.get_window_extent()) for ax in fig.axes if ax.get_visible())
+
+
+def test_tcp_height_legend_covers_no_data():
+    t = np.linspace(0.0, 120.0, 1201)
+    series = {p: 0.1 * np.sin(t) + 0.01 * k for k, p in enumerate(REGISTRY)}
+    fig = F.tcp_height(t, series, 0.1 * np.sin(t), warmup=20.0)
+    legends = [ax.get_legend() for ax in fig.axes if ax.get_legend()]
+    assert len(legends) == 1
+    assert not _overlaps_axes(fig, legends[0])
+    assert legends[0].get_window_extent().x1 <= fig.bbox.x1 + 1  # and inside the figure
+    assert [t.get_text() for t in legends[0].get_texts()][:2] == ["truth", REGISTRY[0]]
+    _close(fig)
+
+
+# --- sample-interval histogram ------------------------------------------------------------------
+def test_a_uniform_log_is_one_bin_at_the_nominal_interval():
+    dt = np.diff(np.arange(12001) * 0.01)  # 10 ms with ~1e-15 s round-off
+    assert np.ptp(dt) > 0  # the round-off is there
+    h = A.interval_histogram(dt, 0.01)
+    full = np.flatnonzero(h["counts"])
+    assert full.size == 1 and h["counts"].sum() == 12000
+    lo, hi = h["edges"][full[0]], h["edges"][full[0] + 1]
+    assert lo < 0.01 < hi and 0.01 - lo == pytest.approx(hi - 0.01)  # nominal at the bin centre
+    assert h["edges"][0] <= 0.0095 and h["edges"][-1] >= 0.0105  # at least +-5 % around it
+    assert h["n_long"] == 0
+
+
+def test_jitter_spreads_over_the_bins_and_gaps_are_counted():
+    rng = np.random.default_rng(7)
+    dt = 0.01 + rng.normal(0.0, 2e-4, 5000)
+    dt[[10, 20]] = [0.05, 2.0]  # two gaps
+    h = A.interval_histogram(dt, 0.01)
+    assert h["n_long"] == 2 and h["max_long"] == 2.0 and h["n_regular"] == 4998
+    assert h["counts"].sum() == 4998  # every regular interval in range
+    assert np.count_nonzero(h["counts"]) >= 15
+    reg = dt[dt < 0.015]
+    assert h["edges"][0] < reg.min() and h["edges"][-1] > reg.max()
+    # the mode bin holds the nominal value: the histogram is centred where the data are
+    k = np.argmax(h["counts"])
+    assert abs(0.5 * (h["edges"][k] + h["edges"][k + 1]) - 0.01) < 3 * np.diff(h["edges"])[0]
+    with pytest.raises(ValueError):
+        A.interval_histogram(dt, 0.01, bins=40)
+
+
+def _bars(ax) -> np.ndarray:
+    return np.array([p.get_height() for p in ax.patches])
+
+
+@pytest.mark.parametrize("jitter,bins_at_least,bins_at_most", [(0.0, 1, 1), (2e-4, 10, 41)])
+def test_histogram_figure_shows_the_bins_unclipped(jitter, bins_at_least, bins_at_most):
+    rng = np.random.default_rng(1)
+    dt = np.diff(np.arange(3001) * 0.01) + rng.normal(0.0, jitter, 3000) if jitter else \
+        np.diff(np.arange(3001) * 0.01)
+    fig = F.sample_intervals(dt, 0.01)
+    ax = fig.axes[0]
+    bars = _bars(ax)
+    assert bins_at_least <= np.count_nonzero(bars) <= bins_at_most
+    assert bars.sum() == 3000
+    lo, hi = ax.get_ylim()
+    assert hi >= 2 * bars.max() and lo < 1  # the tallest bar well below the top, single counts shown
+    assert not _overlaps_axes(fig, ax.get_legend())
+    _close(fig)
+
+
+# --- error over time ----------------------------------------------------------------------------
+def test_error_figure_has_one_title_labelled_axes_and_margins():
+    t = np.arange(0.0, 60.0, 0.02)
+    after = t >= 10.0
+    errors = {"observer": 0.01 * np.sin(t) - 0.03,  # all negative: used to sit on the bottom edge
+              "cf": 0.2 * np.cos(3 * t), "ekf": np.where(t < 10.0, 1.0, 0.002 * np.sin(7 * t))}
+    fig = F.error_over_time(t, errors, warmup=10.0)
+    axes = fig.axes
+    assert len(axes) == 3
+    titles = [ax.get_title(loc) for ax in axes for loc in ("left", "center", "right") if ax.get_title(loc)]
+    assert titles == [] and fig._suptitle is not None and fig._suptitle.get_text()  # exactly one title
+    assert fig._suptitle.get_text().count("TCP height error") == 1
+    for ax, (name, e) in zip(axes, errors.items()):
+        assert ax.get_ylabel() == "TCP height error / m"
+        lo, hi = ax.get_ylim()
+        v = e[after]
+        span = max(v.max(), 0) - min(v.min(), 0)
+        assert lo <= v.min() - 0.05 * span and hi >= v.max() + 0.05 * span, name  # margins
+        assert lo < 0 < hi  # zero line visible
+        texts = [x.get_text() for x in ax.get_legend().get_texts()]
+        assert texts[0].startswith(name) and "rms" in texts[0]
+        assert not _overlaps_axes(fig, ax.get_legend())
+    assert axes[-1].get_xlabel() == "time t / s"
+    _close(fig)
+
+
+def test_reference_difference_figure_says_what_it_shows():
+    t = np.arange(0.0, 30.0, 0.05)
+    fig = F.error_over_time(t, {"cf": 0.01 * np.sin(t)}, 5.0, ylabel="difference to ekf_rts / m",
+                            title="TCP height minus ekf_rts")
+    assert fig.axes[0].get_ylabel() == "difference to ekf_rts / m"
+    assert fig._suptitle.get_text().startswith("TCP height minus ekf_rts")
+    _close(fig)
+
+
+# --- NIS ----------------------------------------------------------------------------------------
+def _tick_labels(fig, ax):
+    fig.canvas.draw()
+    lo, hi = ax.get_ylim()
+    return [(tk.get_loc(), tk.label1.get_text()) for tk in ax.yaxis.get_major_ticks()
+            if lo <= tk.get_loc() <= hi and tk.label1.get_visible()]
+
+
+@pytest.mark.parametrize("scale,low,high", [("log", 0.05, 30.0), ("log", 0.25, 1.6), ("linear", 0.8, 1.3)])
+def test_nis_ticks_are_plain_decimals(scale, low, high):
+    t = np.linspace(0.0, 100.0, 1001)
+    norm = {"ekf": low + (high - low) * (0.5 + 0.5 * np.sin(t / 5))}
+    fig = F.nis_over_time(t, norm, band=(0.9, 1.1))
+    ax = fig.axes[0]
+    assert ax.get_yscale() == scale
+    ticks = _tick_labels(fig, ax)
+    assert len(ticks) >= 3
+    for loc, text in ticks:
+        assert text and not any(ch in text for ch in "$^×e"), text
+        assert float(text.replace("−", "-")) == pytest.approx(loc, rel=1e-6)
+    minor = [tk.label1.get_text() for tk in ax.yaxis.get_minor_ticks() if tk.label1.get_visible()]
+    assert all(m == "" for m in minor)
+    _close(fig)
+
+
+def test_figure_axis_labels_use_quantity_slash_unit():
+    t = np.linspace(0.0, 60.0, 601)
+    y = 0.1 * np.sin(t)
+    figs = [F.tcp_height(t, {"observer": y}, y, 10.0), F.error_boxplot({"observer": y}),
+            F.bias_over_time(t, {1: {"observer": 1e-3 + 0 * t}}, 10.0),
+            F.psd({"observer error": A.welch_psd(y, 10.0)}, 0.3), F.cycle_amplitude({"observer": (t, y)}, 0.3)]
+    for fig in figs:
+        for ax in fig.axes:
+            for label in (ax.get_xlabel(), ax.get_ylabel()):
+                assert " in " not in label, label
+        _close(fig)
