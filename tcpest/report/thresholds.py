@@ -11,28 +11,32 @@ File format (all keys optional, values in metres, ``[green_max, orange_max]``)::
 
 A value <= green_max is green, <= orange_max orange, above it red. The defaults follow the
 paper: a few cm of dynamic TCP error are acceptable (section 5), ~5 cm is "considerable"
-(section 4.2).
+(section 4.2). The table is read with :func:`tcpest.tomlfile.read_table`; green_max <=
+orange_max is checked beside the dataclass (:func:`check_bands`).
 """
 from __future__ import annotations
 
 import math
-
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 from tcpest.errors import ConfigError
-from tcpest.tomlfile import read_toml
+from tcpest.tomlfile import read_table, read_toml, setting
+
+_BAND = dict(shape="list", ge=0, unit="m", length="bands")
+#: read_table context: every threshold is a pair.
+_PAIR = {"bands": 2, "bands_what": "[green_max, orange_max]"}
 
 
 @dataclass(frozen=True)
 class Thresholds:
     """(green_max, orange_max) per key figure of the TCP height error, in m."""
 
-    rmse: tuple[float, float] = (0.05, 0.15)  # m
-    dyn_rmse: tuple[float, float] = (0.02, 0.05)  # m, after the eq. (21) high-pass
-    max_abs: tuple[float, float] = (0.15, 0.40)  # m
-    p95_abs: tuple[float, float] = (0.10, 0.25)  # m
-    bias: tuple[float, float] = (0.03, 0.10)  # m, on |bias|
+    rmse: tuple[float, float] = setting((0.05, 0.15), **_BAND)
+    dyn_rmse: tuple[float, float] = setting((0.02, 0.05), **_BAND)  # after the eq. (21) high-pass
+    max_abs: tuple[float, float] = setting((0.15, 0.40), **_BAND)
+    p95_abs: tuple[float, float] = setting((0.10, 0.25), **_BAND)
+    bias: tuple[float, float] = setting((0.03, 0.10), **_BAND)  # compared on |bias|
     source: str = field(default="defaults", compare=False)
 
     def band(self, metric: str, value: float) -> str | None:
@@ -47,24 +51,24 @@ class Thresholds:
         return {f.name: list(getattr(self, f.name)) for f in fields(self) if f.name != "source"}
 
 
+def check_bands(th: Thresholds, source: str) -> Thresholds:
+    """ConfigError unless green_max <= orange_max for every threshold."""
+    for f in fields(th):
+        if f.name == "source":
+            continue
+        lo, hi = getattr(th, f.name)
+        if lo > hi:
+            raise ConfigError(f"{source}: [thresholds].{f.name} must be [green_max, orange_max] with "
+                              f"0 <= green_max <= orange_max (metres), got {[lo, hi]!r}")
+    return th
+
+
 def load_thresholds(path: str | Path | None) -> Thresholds:
     """Thresholds from a TOML file (``None`` -> defaults), validated with clear messages."""
     if path is None:
         return Thresholds()
     p = Path(path)
-    data = read_toml(p, "thresholds")
+    data = read_toml(p, "thresholds", "--thresholds")
     table = data.get("thresholds", data)
-    if not isinstance(table, dict):
-        raise ConfigError(f"{p}: [thresholds] must be a table")
-    known = {f.name for f in fields(Thresholds) if f.name != "source"}
-    kw = {}
-    for key, val in table.items():
-        if key not in known:
-            raise ConfigError(f"{p}: unknown threshold {key!r}; use one of {', '.join(sorted(known))}")
-        if (not isinstance(val, list) or len(val) != 2
-                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in val)
-                or not 0 <= val[0] <= val[1]):
-            raise ConfigError(f"{p}: threshold {key} must be [green_max, orange_max] with "
-                              f"0 <= green_max <= orange_max (metres), got {val!r}")
-        kw[key] = (float(val[0]), float(val[1]))
-    return Thresholds(**kw, source=str(p))
+    th = read_table(Thresholds, table, source=str(p), table="thresholds", context=_PAIR)
+    return check_bands(replace(th, source=str(p)), str(p))
