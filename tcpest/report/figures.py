@@ -290,8 +290,8 @@ def bias_over_time(t, biases: dict, warmup: float = 0.0):
         _warmup_shade(ax, t, warmup)
         ax.set_ylabel(f"$\\hat b_{{g,{seg}}}$ / (deg/s)")
     _legend_right(axes[0])
-    axes[0].set_title("Gyro bias estimates per segment (observer state of eq. 27b, EKF bias states); "
-                      "y range after the warm-up")
+    fig.suptitle("Gyro bias estimates per segment (observer state of eq. 27b, EKF bias states); "
+                 "y range after the warm-up")
     axes[-1].set_xlabel("time t / s")
     axes[-1].set_xlim(t[0], t[-1])
     return fig

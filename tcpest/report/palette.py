@@ -4,10 +4,9 @@ The eight pipelines of the registry have their own colours: the Okabe-Ito palett
 and yellow (colour-blind safe), plus Tol's wine and indigo. Two spare colours go, in registry
 order, to pipelines added to the registry without an entry here, so ten pipelines stay apart
 (smallest CIE76 distance between any two of the ten and black: 26). A name outside the registry
-(a run folder of another version) gets one of six extra colours by a stable hash of the name
-(each at least 25 from the ten and black):
-always the same colour, never one of the registry's, but possibly shared with another outsider.
-Black is the truth.
+(a run folder of another version) gets one of six extra colours by a stable hash of the name,
+each at least 22 from the ten and black: always the same colour, never one of the registry's,
+but possibly shared with another outsider. Black is the truth.
 """
 from __future__ import annotations
 

@@ -218,3 +218,29 @@ def test_figure_axis_labels_use_quantity_slash_unit():
             for label in (ax.get_xlabel(), ax.get_ylabel()):
                 assert " in " not in label, label
         _close(fig)
+
+
+def test_every_title_and_legend_fits_inside_its_figure():
+    """Long titles over axes narrowed by an outside legend are not cut off at the figure edge."""
+    t = np.linspace(0.0, 90.0, 901)
+    y = 0.1 * np.sin(t)
+    series = {p: y + 0.01 * k for k, p in enumerate(REGISTRY)}
+    figs = [F.tcp_height(t, series, y, 20.0), F.error_over_time(t, {p: v - y for p, v in series.items()}, 20.0),
+            F.bias_over_time(t, {i: {p: 1e-3 + 0 * t for p in REGISTRY[2:]} for i in (1, 2)}, 20.0),
+            F.psd({f"{p} error": A.welch_psd(v - y, 10.0) for p, v in series.items()}, 0.3,
+                  movement=A.welch_psd(y, 10.0)),
+            F.nis_over_time(t, {p: 0.3 + 0 * t for p in REGISTRY[5:]}, (0.9, 1.1)),
+            F.cycle_amplitude({p: (t, v) for p, v in series.items()}, 0.3),
+            F.sample_intervals(np.full(100, 0.01), 0.01), F.error_boxplot(series),
+            F.segment_inclination(t, 1, y, y, y, y, y + 9.8, y, 20.0, {"ekf": y})]
+    for fig in figs:
+        fig.canvas.draw()
+        r = fig.canvas.get_renderer()
+        texts = [ax.title for ax in fig.axes] + ([fig._suptitle] if fig._suptitle else [])
+        texts += [ax.get_legend() for ax in fig.axes if ax.get_legend()]
+        for a in texts:
+            if a is None or (hasattr(a, "get_text") and not a.get_text()):
+                continue
+            box = a.get_window_extent(r)
+            assert box.x0 >= -1 and box.x1 <= fig.bbox.x1 + 1 and box.y1 <= fig.bbox.y1 + 1, (a, box)
+        _close(fig)
