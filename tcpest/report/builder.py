@@ -4,16 +4,19 @@ Reads what ``tcpest run`` wrote (estimates.csv, metrics.json, run.json via
 :func:`tcpest.evaluate.compare.load_run_folder`) and, for the raw-sensor panels, the log itself
 (passed in, or re-read from the path in run.json). Never re-runs an estimator.
 
-:func:`assemble` builds the document one section at a time; each section is one function
-below (``_header``, ``_key_figures``, ``_figures``, ``_data_quality``, ``_no_truth``) that
-reads the shared :class:`ReportContext`.
+Results come first: the summary (verdict, summary table), the key figures, the figures, data
+quality, then an appendix with the log details, boom, versions and every parameter.
+:func:`report_steps` lists the steps (one per section or figure, each a short function below
+reading the shared :class:`ReportContext`); :func:`assemble` runs them, reporting progress.
 """
 from __future__ import annotations
 
 import datetime as _dt
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -23,24 +26,37 @@ from tcpest.conventions import theta_from_specific_force
 from tcpest.errors import InputError
 from tcpest.evaluate.compare import FIELD_REFERENCE as REFERENCE_ORDER  # one list
 from tcpest.evaluate.compare import load_run_folder
-from tcpest.evaluate.metrics import movement_amplitude
+from tcpest.evaluate.metrics import movement_amplitude, warmup_mask
 from tcpest.io import read_log
 from tcpest.io.atomic import atomic_dir, check_writable, write_text_atomic
 from tcpest.report import analysis
 from tcpest.report import figures as F
-from tcpest.report.document import Document, Figure, Table
+from tcpest.report.document import Document, Figure, Table, Verdict
 from tcpest.report.html import render_html
 from tcpest.report.markdown import figure_path, render_markdown
+from tcpest.report.palette import pipeline_color
 from tcpest.report.thresholds import Thresholds, load_thresholds
 
-#: Key figures of the TCP height error shown in the table, in this order.
+#: Key figures of the TCP height error in the key-figures table, in this order.
 KEY_METRICS = ("rmse", "dyn_rmse", "max_abs", "p95_abs", "bias")
+#: The shorter set of the summary table (the same statistics as the compare page's summary).
+SUMMARY_METRICS = ("rmse", "dyn_rmse", "max_abs")
+#: The pipeline the verdict leads with when it ran: the paper's observer of eq. (27).
+HEADLINE_PIPELINE = "observer"
 REPORT_FILES = ("report.html", "report.md", "figures")
-#: Readable names of the run.json "log" keys in the header.
+#: Readable names of the run.json "log" keys in the appendix.
 LOG_LABELS = {"source": "log file", "sha256": "SHA-256", "format": "format", "n_samples": "samples",
               "duration": "duration / s", "fs": "rate / Hz", "dt": "sample period / s",
               "n_segments": "segment IMUs (N)", "imus": "IMUs", "tcp_omega": "TCP gyro",
-              "truth": "ground-truth columns", "time_base": "time base"}
+              "truth": "ground-truth columns", "time_base": "time base", "window": "time window / s"}
+#: Readable names of the run.json "boom" keys.
+BOOM_LABELS = {"source": "boom file", "label": "label", "synthetic": "synthetic (not a measured machine)",
+               "base_height": "base height / m", "segment_lengths": "segment lengths / m",
+               "imu_positions": "IMU positions (fraction of the segment)"}
+#: Verdict of a sensor-configuration check -> colour band.
+CHECK_BANDS = {"ok": "green", "warning": "orange", "error": "red"}
+
+Progress = Callable[[int, int, str], None]
 
 
 @dataclass
@@ -81,8 +97,13 @@ class RunData:
         return max(idx) if idx else 0
 
     @property
+    def log_info(self) -> dict:
+        """run.json's "log" block ({} when missing)."""
+        return self.run.get("log") if isinstance(self.run.get("log"), dict) else {}
+
+    @property
     def log_name(self) -> str:
-        info = self.run.get("log", {}) if isinstance(self.run.get("log"), dict) else {}
+        info = self.log_info
         path = info.get("source") or info.get("path") or (self.log.meta.source if self.log is not None else "")
         return Path(str(path)).name if path else self.run_dir.name
 
@@ -101,6 +122,23 @@ def _pipelines_from_columns(columns) -> list[str]:
     return [c[len("y_tcp_"):] for c in columns if c.startswith("y_tcp_")]
 
 
+def statistics_warmup(run: dict, metrics: dict | None) -> tuple[float, str]:
+    """The warm-up (s) of the statistics: metrics.json's ``evaluation.warmup_s``, else run.json's.
+
+    One window everywhere: the report's own statistics and figures use the window of
+    metrics.json. Returns (warm-up, note); the note says when run.json records another one.
+    """
+    w_run = run.get("warmup")
+    w_run = float(w_run) if isinstance(w_run, (int, float)) and not isinstance(w_run, bool) else None
+    w_met = ((metrics or {}).get("evaluation") or {}).get("warmup_s")
+    if isinstance(w_met, (int, float)) and not isinstance(w_met, bool):
+        note = "" if w_run is None or w_run == float(w_met) else (
+            f"run.json records a warm-up of {w_run:g} s but metrics.json was computed after "
+            f"{float(w_met):g} s; the report uses metrics.json's {float(w_met):g} s")
+        return float(w_met), note
+    return (20.0 if w_run is None else w_run), ""
+
+
 def load_run_data(run_dir: str | Path, log=None) -> RunData:
     """Load a run folder; re-read the log from run.json's path when ``log`` is None.
 
@@ -114,8 +152,9 @@ def load_run_data(run_dir: str | Path, log=None) -> RunData:
     est, run = loaded["estimates"], loaded.get("run") or {}
     pipelines = [p for p in (run.get("pipelines") or []) if f"y_tcp_{p}" in est.columns] \
         or _pipelines_from_columns(est.columns)
+    warmup, note = statistics_warmup(run, loaded.get("metrics"))
     data = RunData(run_dir=run_dir, estimates=est, metrics=loaded.get("metrics"), run=run,
-                   pipelines=pipelines, warmup=float(run.get("warmup", 20.0) or 0.0))
+                   pipelines=pipelines, warmup=warmup, notes=[note] if note else [])
     if log is None:
         log, note = _reread_log(run)
         data.log_note = note
@@ -159,20 +198,23 @@ def _fmt(v, digits=3) -> str:
     return str(v)
 
 
-def _flatten(d, prefix="") -> list[tuple[str, object]]:
+def readable_rows(d, labels: dict | None = None, prefix: str = "") -> list[tuple[str, object]]:
+    """(label, value) rows of a nested dict: nested keys joined with " › ", list items of dicts
+    numbered (by their "segment" when they have one); ``labels`` renames top-level keys."""
     out = []
-    if isinstance(d, dict):
-        for k, v in d.items():
-            key = f"{prefix}.{k}" if prefix else str(k)
-            if isinstance(v, dict) and v:
-                out += _flatten(v, key)
-            elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
-                for i, x in enumerate(v):
-                    out += _flatten(x, f"{key}[{i}]")
-            else:
-                out.append((key, v))
-    else:
-        out.append((prefix, d))
+    if not isinstance(d, dict):
+        return [(prefix, d)]
+    for k, v in d.items():
+        name = (labels or {}).get(k, str(k)) if not prefix else str(k)
+        key = f"{prefix} › {name}" if prefix else name
+        if isinstance(v, dict) and v:
+            out += readable_rows(v, None, key)
+        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+            for i, x in enumerate(v, 1):
+                out += readable_rows({kk: vv for kk, vv in x.items() if kk != "segment"}, None,
+                                     f"{key} #{x.get('segment', i)}")
+        else:
+            out.append((key, v))
     return out
 
 
@@ -202,18 +244,27 @@ class ReportContext:
     dpi: int
     t: np.ndarray
     truth: np.ndarray | None
-    after: np.ndarray  # samples after the warm-up (the statistics' window)
+    after: np.ndarray  # samples after the warm-up: the window of metrics.json's statistics
     heights: dict[str, np.ndarray]
     ref: str | None  # reference pipeline of a log without truth
     yref: np.ndarray | None
     f_pump: float | None
     pump_src: str
+    log: object = None  # the SensorLog when it matches estimates.csv sample for sample
+    segments: list[int] = field(default_factory=list)  # segments with an inclination figure
+    nis: dict = field(default_factory=dict)  # NIS columns of the EKFs
     amps: dict = field(default_factory=dict)  # name -> (t_mid, amplitude) per pumping cycle
     mean_amp: dict = field(default_factory=dict)  # name -> mean peak-to-peak (m)
 
     @property
     def has_truth(self) -> bool:
         return self.truth is not None
+
+    @property
+    def window_s(self) -> float:
+        """Length of the statistics' window (s)."""
+        ta = self.t[self.after]
+        return float(ta[-1] - ta[0]) if ta.size else 0.0
 
     def png(self, fig) -> bytes:
         return F.to_png(fig, self.dpi)
@@ -226,13 +277,17 @@ def report_context(data: RunData, thresholds: Thresholds, dpi: int = 100) -> Rep
     heights = {p: data.col(f"y_tcp_{p}") for p in data.pipelines}
     ref, yref = _reference_height(heights)
     params = {"run.json parameters": data.run.get("parameters", {}),
-              "log attrs": (data.log.meta.attrs if data.log is not None
-                            else (data.run.get("log") or {}).get("attrs", {})),
+              "log attrs": (data.log.meta.attrs if data.log is not None else data.log_info.get("attrs", {})),
               "metrics.json evaluation": (data.metrics or {}).get("evaluation", {})}
     f_pump, pump_src = analysis.find_pump_frequency(params, truth if truth is not None else yref, data.fs)
     c = ReportContext(data=data, thresholds=thresholds, dpi=dpi, t=t, truth=truth,
-                      after=t >= t[0] + data.warmup, heights=heights, ref=ref, yref=yref,
-                      f_pump=f_pump, pump_src=pump_src)
+                      after=warmup_mask(t, data.warmup, data.log_name), heights=heights, ref=ref,
+                      yref=yref, f_pump=f_pump, pump_src=pump_src, log=data.log,
+                      nis=data.channels_matching(r"nis\d*"))
+    if c.log is not None and c.log.n_samples != t.size:
+        c.log = None
+        data.log_note = "the log has a different number of samples than estimates.csv; raw panels omitted"
+    c.segments = [i for i in range(1, data.n_segments + 1) if _inclination_inputs(c, i) is not None]
     if f_pump:
         t_start = t[0] + data.warmup
         if truth is not None:
@@ -270,16 +325,50 @@ def _mean_amplitudes(c: ReportContext) -> dict:
     return out
 
 
-def assemble(data: RunData, thresholds: Thresholds, dpi: int = 100) -> Document:
-    """The report document of a run: header, key figures, figures, data quality (+ no truth)."""
-    c = report_context(data, thresholds, dpi)
-    doc = Document(title=f"tcpest report: {data.log_name}",
-                   subtitle=f"run folder {data.run_dir.name} · report generated "
-                            f"{_dt.datetime.now(_dt.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}")
-    for section in (_header, _key_figures, _figures, _data_quality):
-        section(doc, c)
+# ---------------------------------------------------------------------------------------------
+def report_steps(c: ReportContext) -> list[tuple[str, Callable[[Document, ReportContext], None]]]:
+    """The report's steps in document order: (what, step(doc, context)), one per section or figure."""
+    steps = [("summary", _summary), ("key figures", _key_figures), ("figures", _figures_heading),
+             ("figure: TCP height", _tcp_height_figure)]
+    steps += [(f"figure: segment {i} inclination", partial(_inclination_figure, i=i)) for i in c.segments]
+    if c.has_truth:
+        steps += [("figure: error over time", _error_time_figure),
+                  ("figure: error distribution", _error_box_figure)]
+    steps += [("figure: spectra", _psd_figure), ("figure: gyro bias", _bias_figure)]
+    if c.has_truth and c.nis:
+        steps.append(("figure: EKF innovations", _nis_blocks))
+    steps.append(("data quality", _data_quality))
     if not c.has_truth:
-        _no_truth(doc, c)
+        steps += [("without truth", _no_truth_heading),
+                  ("figures: pipelines against the reference", _reference_figures),
+                  ("figure: amplitude per cycle", _cycle_amplitude_figure),
+                  ("figure: EKF innovations", _nis_or_none)]
+    steps.append(("appendix", _appendix))
+    return steps
+
+
+def _new_document(data: RunData) -> Document:
+    return Document(title=f"tcpest report: {data.log_name}",
+                    subtitle=f"run folder {data.run_dir.name} · report generated "
+                             f"{_dt.datetime.now(_dt.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}")
+
+
+def _run_steps(doc, c, steps, progress: Progress | None, done: int = 0, total: int | None = None):
+    total = len(steps) if total is None else total
+    for what, step in steps:
+        step(doc, c)
+        done += 1
+        if progress is not None:
+            progress(done, total, what)
+    return done
+
+
+def assemble(data: RunData, thresholds: Thresholds, dpi: int = 100,
+             progress: Progress | None = None) -> Document:
+    """The report document of a run; ``progress(done, total, what)`` after each step."""
+    c = report_context(data, thresholds, dpi)
+    doc = _new_document(data)
+    _run_steps(doc, c, report_steps(c), progress)
     return doc
 
 
@@ -287,57 +376,130 @@ def _fig(doc, fid, title, png, caption=""):
     doc.sections[-1].add(Figure(fid, title, png, caption))
 
 
-# --- 1 header ---------------------------------------------------------------------------------
-def _header(doc: Document, c: ReportContext) -> None:
-    """Log, boom, versions, run and every parameter used."""
-    s = doc.section("header", "1 Log, boom, versions and parameters")
-    _recording_tables(s, c.data)
-    run = c.data.run
-    s.add(_kv_table(_flatten(run.get("boom", {}), "boom"), "boom"))
-    vers = run.get("versions") or {k: v for k, v in run.items() if "version" in k}
-    s.add(_kv_table(_flatten(vers, "versions") or [("versions", "not recorded in run.json")], "versions"))
-    skip = ("log", "boom", "parameters", "info", "versions", "notes", "files", "tcpest_run")
-    other = [(k, " ".join(map(str, v)) if k == "command" and isinstance(v, list) else v)
-             for k, v in run.items() if k not in skip and "version" not in k]
-    s.add(_kv_table(_flatten(dict(other)), "run"))
-    _parameter_tables(s, c.data)
+def _colors(names) -> list[str | None]:
+    return [None if n == "truth" else pipeline_color(n) for n in names]
 
 
-def _recording_tables(s, data: RunData) -> None:
-    log_all = data.run.get("log") or {}
-    details = ("channel_info", "attrs", "units")
-    log_info = {k: v for k, v in log_all.items()  # gaps, warnings, NaNs: under data quality
-                if k not in ("gaps", "warnings", "nan_counts") + details}
-    log_pairs = [(LOG_LABELS.get(k, k), v) for k, v in log_info.items()]
-    if not log_pairs and data.log is not None:
-        log_pairs = [("log file", data.log.meta.source), ("samples", data.log.n_samples),
-                     ("duration / s", data.log.duration), ("rate / Hz", data.log.fs),
-                     ("segment IMUs (N)", data.log.n_segments), ("TCP IMU", data.log.has_tcp)]
-    s.add(_kv_table(log_pairs, "recording"))
-    if any(k in log_all for k in details):
-        s.add(_kv_table(_flatten({k: log_all[k] for k in details if k in log_all}, "log"),
-                        "recording details", collapsed=True))
+# --- 1 summary --------------------------------------------------------------------------------
+def _summary(doc: Document, c: ReportContext) -> None:
+    """Verdict, what was recorded in one line, the summary table and the run's notes."""
+    s = doc.section("header", "1 Summary")
+    s.add(_verdict(c))
+    s.add(_identity_line(c))
+    if c.has_truth and c.data.metrics:
+        s.add(_summary_table(c))
+    elif len(c.heights) > 1 or not c.has_truth:
+        s.add(_field_summary_table(c))
+    for n in list(c.data.notes) + list(c.data.run.get("notes", []) or []):
+        s.add(f"!{n}")
 
 
-def _parameter_tables(s, data: RunData) -> None:
-    prm = data.run.get("parameters") or (data.metrics or {}).get("parameters") or {}
-    s.add(f"Pipelines: {', '.join(data.pipelines)}.")
-    s.add(_kv_table(_flatten(prm) or [("parameters", "none recorded")], "every parameter used", digits=8))
-    if data.run.get("info"):
-        info = {p: {k: v for k, v in i.items() if k != "parameters"} if isinstance(i, dict) else i
-                for p, i in data.run["info"].items()}
-        s.add(_kv_table(_flatten(info), "pipeline info (error dynamics etc.)", digits=6, collapsed=True))
-    for n in data.run.get("notes", []) or []:
-        s.add(f"Note: {n}")
+def _verdict(c: ReportContext) -> Verdict:
+    """One line: the headline pipeline's TCP height RMSE with its band, the window, the best."""
+    window = f"over {c.window_s:.0f} s after a {c.data.warmup:g} s warm-up"
+    if not c.has_truth:
+        return _field_verdict(c, window)
+    rmse = {p: v for p in c.data.pipelines if (v := _stat(c.data.metrics, p, "rmse")) is not None}
+    if not rmse:
+        return Verdict("The log has ground truth but the run folder holds no error statistics "
+                       "(metrics.json missing or empty); rerun tcpest run to get them.")
+    best = min(rmse, key=rmse.get)
+    head = HEADLINE_PIPELINE if HEADLINE_PIPELINE in rmse else best
+    band = c.thresholds.band("rmse", rmse[head]) or ""
+    text = f"{head}: TCP height RMSE {_cm(rmse[head])} cm{_band_note(c, rmse[head])} {window}"
+    if best != head:
+        text += f"; best pipeline {best} {_cm(rmse[best])} cm{_band_note(c, rmse[best])}"
+    elif len(rmse) > 1:
+        text += f"; the best of the {len(rmse)} pipelines"
+    return Verdict(text + ".", band)
+
+
+def _band_note(c: ReportContext, rmse: float) -> str:
+    band = c.thresholds.band("rmse", rmse)
+    return f" ({band})" if band else ""
+
+
+def _field_verdict(c: ReportContext, window: str) -> Verdict:
+    text = "No ground truth in this log, so no error statistics"
+    if c.ref and len(c.heights) > 1:
+        rms = {p: analysis.abs_error_quantiles((y - c.yref)[c.after])["rms"]
+               for p, y in c.heights.items() if p != c.ref}
+        lo, hi = min(rms, key=rms.get), max(rms, key=rms.get)
+        text += (f". {window[0].upper() + window[1:]} the pipelines differ from {c.ref} by "
+                 f"{_cm(rms[lo])} cm ({lo}) to {_cm(rms[hi])} cm ({hi}) rms")
+    amp = c.mean_amp.get(c.ref)
+    if amp is not None and math.isfinite(amp):
+        text += f"; TCP movement amplitude {_cm(amp)} cm peak-to-peak ({c.ref})"
+    return Verdict(text + ".")
+
+
+def _identity_line(c: ReportContext) -> str:
+    """Log, duration, rate, sensors, truth, boom and run date in one line."""
+    info, data = c.data.log_info, c.data
+    n = info.get("n_samples", c.t.size)
+    dur = info.get("duration", float(c.t[-1] - c.t[0]))
+    fs = info.get("fs", data.fs)
+    imus = info.get("imus") or []
+    n_seg = info.get("n_segments", data.n_segments)
+    parts = [data.log_name, f"{_fmt(float(dur), 1)} s at {_fmt(float(fs), 4)} Hz ({n} samples)",
+             f"{n_seg} segment IMUs" + (" + TCP IMU" if "tcp" in imus else ""),
+             "ground truth" if c.has_truth else "no ground truth"]
+    win = info.get("window")
+    if isinstance(win, dict) and {"start", "end"} <= set(win):
+        parts.append(f"window {_fmt(win['start'])}-{_fmt(win['end'])} s of the recording")
+    boom = data.run.get("boom") if isinstance(data.run.get("boom"), dict) else {}
+    if boom.get("label"):
+        parts.append(f"boom: {boom['label']}")
+    if data.run.get("date"):
+        parts.append(f"run {data.run['date']}")
+    return " · ".join(parts)
+
+
+def _summary_table(c: ReportContext) -> Table:
+    names, rows, classes = c.data.pipelines, [], []
+    vals = {p: [_stat(c.data.metrics, p, m) for m in SUMMARY_METRICS] for p in names}
+    best = _column_best(vals, names, len(SUMMARY_METRICS))
+    for p in names:
+        rows.append([p + (" ★" if best[0] == p else "")] + [_cm(v) for v in vals[p]])
+        classes.append(["best" if best[0] == p else ""] + [
+            ((c.thresholds.band(m, vals[p][j]) or "") + (" best" if best[j] == p else "")).strip()
+            for j, m in enumerate(SUMMARY_METRICS)])
+    return Table(["pipeline"] + [f"{m} / cm" for m in SUMMARY_METRICS], rows, classes,
+                 caption=f"TCP height error (estimate minus truth) over the {c.window_s:.0f} s after "
+                         f"the {c.data.warmup:g} s warm-up; colour bands from the thresholds "
+                         f"({c.thresholds.source}); ★ lowest rmse, bold: best in its column; "
+                         "every statistic in section 2",
+                 colors=_colors(names))
+
+
+def _column_best(vals: dict, names, n: int) -> list[str | None]:
+    """Per column the pipeline with the smallest |value| (None when the column is empty)."""
+    out = []
+    for j in range(n):
+        cand = [(abs(vals[p][j]), p) for p in names if vals[p][j] is not None]
+        out.append(min(cand)[1] if cand else None)
+    return out
+
+
+def _field_summary_table(c: ReportContext) -> Table:
+    rows = []
+    for p, y in c.heights.items():
+        q = analysis.abs_error_quantiles((y - c.yref)[c.after]) if c.ref and p != c.ref else {}
+        rows.append([p + (" (reference)" if p == c.ref else ""), _cm(c.mean_amp.get(p)),
+                     _cm(q.get("rms")), _cm(q.get("max_abs"))])
+    return Table(["pipeline", "amplitude / cm", f"rms diff. to {c.ref} / cm", f"max |diff| to {c.ref} / cm"],
+                 rows, caption=f"over the {c.window_s:.0f} s after the {c.data.warmup:g} s warm-up; "
+                               "amplitude: mean peak-to-peak TCP height per pumping window",
+                 colors=_colors(c.heights))
 
 
 # --- 2 key figures ----------------------------------------------------------------------------
 def _key_figures(doc: Document, c: ReportContext) -> None:
-    """The error table with colour bands (truth) or the pipelines against the reference."""
+    """Every error statistic with colour bands (truth) or the pipelines against the reference."""
     s = doc.section("key-figures", "2 Key figures")
     data, th = c.data, c.thresholds
     if c.has_truth and data.metrics:
-        s.add(_key_table(data, th, c.mean_amp))
+        s.add(_key_table(c))
         s.add(f"Bands ({th.source}): green up to the first value, orange up to the second, "
               f"red above (m): " + "; ".join(f"{k} {v[0]:g}/{v[1]:g}" for k, v in th.as_dict().items())
               + ". Statistics skip the first "
@@ -363,51 +525,36 @@ def _reference_table(c: ReportContext) -> Table:
     return Table(["pipeline", "amplitude / cm", f"rms diff. to {c.ref} / cm", "p95 |diff| / cm",
                   "max |diff| / cm"], rows,
                  caption="amplitude: mean peak-to-peak TCP height per pumping window "
-                         "(tcpest.evaluate.metrics.movement_amplitude), after the warm-up")
+                         "(tcpest.evaluate.metrics.movement_amplitude), after the warm-up",
+                 colors=_colors(c.heights))
 
 
-def _key_table(data, thresholds, mean_amp) -> Table:
-    rows, classes = [], []
-    vals = {p: [_stat(data.metrics, p, m) for m in KEY_METRICS] for p in data.pipelines}
-    ranked = [p for p in data.pipelines if vals[p][0] is not None]
-    best = min(ranked, key=lambda p: vals[p][0]) if ranked else None
-    col_best = []
-    for j, m in enumerate(KEY_METRICS):
-        cand = [(abs(vals[p][j]), p) for p in data.pipelines if vals[p][j] is not None]
-        col_best.append(min(cand)[1] if cand else None)
-    for p in data.pipelines:
-        row = [p + (" ★ best" if p == best else "")]
-        cls = ["best" if p == best else ""]
-        for j, m in enumerate(KEY_METRICS):
-            row.append(_cm(vals[p][j]))
-            band = thresholds.band(m, vals[p][j]) or ""
-            cls.append((band + (" best" if col_best[j] == p else "")).strip())
-        row.append(_cm(mean_amp.get(p)))
-        cls.append("")
-        rows.append(row)
-        classes.append(cls)
-    if "truth" in mean_amp:
-        rows.append(["truth"] + ["–"] * len(KEY_METRICS) + [_cm(mean_amp["truth"])])
+def _key_table(c: ReportContext) -> Table:
+    names, rows, classes = c.data.pipelines, [], []
+    vals = {p: [_stat(c.data.metrics, p, m) for m in KEY_METRICS] for p in names}
+    col_best = _column_best(vals, names, len(KEY_METRICS))
+    best = col_best[0]
+    for p in names:
+        rows.append([p + (" ★ best" if p == best else "")] + [_cm(v) for v in vals[p]]
+                    + [_cm(c.mean_amp.get(p))])
+        classes.append(["best" if p == best else ""] + [
+            ((c.thresholds.band(m, vals[p][j]) or "") + (" best" if col_best[j] == p else "")).strip()
+            for j, m in enumerate(KEY_METRICS)] + [""])
+    if "truth" in c.mean_amp:
+        rows.append(["truth"] + ["–"] * len(KEY_METRICS) + [_cm(c.mean_amp["truth"])])
         classes.append([""] * (len(KEY_METRICS) + 2))
     return Table(["pipeline"] + [f"{m} / cm" for m in KEY_METRICS] + ["amplitude / cm"], rows, classes,
                  caption="TCP height error y_T (estimate minus truth); ★ lowest rmse, bold: best in "
                          "its column (|bias| for bias); amplitude: mean peak-to-peak per pumping "
-                         "window (metrics.json amp_est / amp_true)")
+                         "window (metrics.json amp_est / amp_true)",
+                 colors=_colors(names) + ([None] if "truth" in c.mean_amp else []))
 
 
 # --- 3 figures --------------------------------------------------------------------------------
-def _figures(doc: Document, c: ReportContext) -> None:
-    """The paper's figures: TCP height, inclinations, errors, spectra, gyro bias, NIS."""
+def _figures_heading(doc: Document, c: ReportContext) -> None:
     doc.section("figures", "3 Figures")
-    _tcp_height_figure(doc, c)
-    _inclination_figures(doc, c)
-    if c.has_truth:
-        _error_figures(doc, c)
-    _psd_figure(doc, c)
-    _bias_figure(doc, c)
-    nis = c.data.channels_matching(r"nis\d*")
-    if c.has_truth and nis:
-        _nis_blocks(doc, c, nis)
+    if c.data.log_note:
+        doc.sections[-1].add(f"Inclination figures: {c.data.log_note}.")
 
 
 def _tcp_height_figure(doc, c: ReportContext) -> None:
@@ -417,13 +564,16 @@ def _tcp_height_figure(doc, c: ReportContext) -> None:
          "shaded: warm-up.")
 
 
-def _error_figures(doc, c: ReportContext) -> None:
+def _error_time_figure(doc, c: ReportContext) -> None:
     errors = {p: y - c.truth for p, y in c.heights.items()}
     _fig(doc, "fig-error-time", "TCP height error over time",
-         c.png(F.error_over_time(c.t, errors, c.data.warmup)), "estimate minus truth")
+         c.png(F.error_over_time(c.t, errors, c.data.warmup)), "estimate minus truth; shaded: warm-up")
+
+
+def _error_box_figure(doc, c: ReportContext) -> None:
+    errors = {p: (y - c.truth)[c.after] for p, y in c.heights.items()}
     _fig(doc, "fig-error-box", "TCP height error distribution per pipeline",
-         c.png(F.error_boxplot({p: e[c.after] for p, e in errors.items()})),
-         f"after the {c.data.warmup:g} s warm-up")
+         c.png(F.error_boxplot(errors)), f"after the {c.data.warmup:g} s warm-up")
 
 
 def _psd_figure(doc, c: ReportContext) -> None:
@@ -455,41 +605,41 @@ def _bias_figure(doc, c: ReportContext) -> None:
          "observer state b_g (eq. 27b) per segment and any EKF bias states")
 
 
-def _inclination_figures(doc, c: ReportContext) -> None:
-    data, t = c.data, c.t
-    log = data.log
-    if log is not None and log.n_samples != t.size:
-        log = None
-        data.log_note = "the log has a different number of samples than estimates.csv; raw panels omitted"
-    if data.log_note:
-        doc.sections[-1].add(f"Inclination figures: {data.log_note}.")
-    for i in range(1, data.n_segments + 1):
-        th_acc = data.col(f"theta{i}_accel")
-        if th_acc is None and log is not None:
-            th_acc = theta_from_specific_force(log.f_xi[:, i - 1], log.f_zeta[:, i - 1])
-        th_obs = data.col(f"theta{i}_observer")
-        extra = {p: data.col(f"theta{i}_{p}") for p in data.pipelines
-                 if p.startswith("ekf") and data.col(f"theta{i}_{p}") is not None}
-        th_true = data.col(f"true_theta{i}")
-        if all(a is None for a in (th_acc, th_obs, th_true)) and not extra:
-            continue
-        fx = log.f_xi[:, i - 1] if log is not None else None
-        fz = log.f_zeta[:, i - 1] if log is not None else None
-        om = log.omega[:, i - 1] if log is not None else None
-        _fig(doc, f"fig-inclination-seg{i}", f"Segment {i}: inclination, accelerations and angular rate",
-             c.png(F.segment_inclination(t, i, th_acc, th_obs, th_true, fx, fz, om, data.warmup, extra)),
-             "paper Fig. 10/11: accelerometer-only inclination (eq. 25), observer (eq. 27), truth; "
-             "beneath the measured specific forces and gyro rate")
+def _inclination_inputs(c: ReportContext, i: int) -> dict | None:
+    """The arrays of segment i's inclination figure (None when there is nothing to draw)."""
+    data, log = c.data, c.log
+    th_acc = data.col(f"theta{i}_accel")
+    if th_acc is None and log is not None:
+        th_acc = theta_from_specific_force(log.f_xi[:, i - 1], log.f_zeta[:, i - 1])
+    extra = {p: data.col(f"theta{i}_{p}") for p in data.pipelines
+             if p.startswith("ekf") and data.col(f"theta{i}_{p}") is not None}
+    out = {"theta_accel": th_acc, "theta_obs": data.col(f"theta{i}_observer"),
+           "theta_true": data.col(f"true_theta{i}"), "extra": extra,
+           "f_xi": log.f_xi[:, i - 1] if log is not None else None,
+           "f_zeta": log.f_zeta[:, i - 1] if log is not None else None,
+           "omega": log.omega[:, i - 1] if log is not None else None}
+    if all(out[k] is None for k in ("theta_accel", "theta_obs", "theta_true")) and not extra:
+        return None
+    return out
 
 
-def _nis_blocks(doc, c: ReportContext, nis) -> None:
+def _inclination_figure(doc, c: ReportContext, i: int) -> None:
+    a = _inclination_inputs(c, i)
+    _fig(doc, f"fig-inclination-seg{i}", f"Segment {i}: inclination, accelerations and angular rate",
+         c.png(F.segment_inclination(c.t, i, a["theta_accel"], a["theta_obs"], a["theta_true"], a["f_xi"],
+                                     a["f_zeta"], a["omega"], c.data.warmup, a["extra"])),
+         "paper Fig. 10/11: accelerometer-only inclination (eq. 25), observer (eq. 27), truth; "
+         "beneath the measured specific forces and gyro rate")
+
+
+def _nis_blocks(doc, c: ReportContext) -> None:
     """EKF innovation statistics: the EKF's own NIS summary (run.json info) and running means."""
     data = c.data
     s = doc.section("ekf-innovation", "EKF innovation statistics", 3)
     info = data.run.get("info") or {}
     rows, norm, dofs = [], {}, []
     w = max(1, int(round(10.0 * data.fs)))
-    for col, v in nis.items():
+    for col, v in c.nis.items():
         p = next(q for q in sorted(data.pipelines, key=len, reverse=True) if col.endswith("_" + q))
         st = (info.get(p) or {}).get("nis") or {}
         dof = st.get("expected_mean") or st.get("dof") or 1.0
@@ -507,7 +657,7 @@ def _nis_blocks(doc, c: ReportContext, nis) -> None:
                  "% samples inside 95 %", "verdict"], rows,
                 caption="normalised innovation squared over the whole log (tcpest.estimate.ekf."
                         "nis_summary); a consistent filter has mean NIS = dof and 95 % of samples "
-                        "inside the per-sample chi-square interval"))
+                        "inside the per-sample chi-square interval", colors=_colors(norm)))
     band = analysis.nis_window_band(w, float(np.mean(dofs))) if dofs else None
     _fig(doc, "fig-nis", "EKF normalised innovation squared over time",
          c.png(F.nis_over_time(c.t, norm, band)), "running mean over 10 s of NIS / dof")
@@ -515,18 +665,23 @@ def _nis_blocks(doc, c: ReportContext, nis) -> None:
 
 # --- 4 data quality ---------------------------------------------------------------------------
 def _data_quality(doc: Document, c: ReportContext) -> None:
-    """Sample intervals and jitter, time base, recorded channels, gaps, NaNs, ingest warnings."""
+    """Sample intervals and jitter, time base and window, sensor check, channels, gaps, NaNs, warnings."""
     data = c.data
     s = doc.section("data-quality", "4 Data quality")
     meta = data.log.meta if data.log is not None else None
     st = analysis.sample_interval_stats(c.t, meta.dt if meta is not None else None)
     _fig(doc, "fig-sample-intervals", "Sample-interval histogram",
          c.png(F.sample_intervals(np.diff(c.t), st.get("nominal_s", 0.01))),
-         "intervals of the time base the estimators ran on; gaps appear as long intervals")
+         "intervals of the time base the estimators ran on; a uniform time base is one bar, "
+         "jitter spreads it, gaps are counted in the legend")
     s.add(_interval_table(st))
     q = _quality_record(data)
     if q["time_base"]:
         s.add(f"Time base: {q['time_base']}")
+    win = data.log_info.get("window")
+    if isinstance(win, dict) and {"start", "end"} <= set(win):
+        s.add(f"Time window: the run used {_fmt(win['start'])} s to {_fmt(win['end'])} s of the recording.")
+    s.add(_sensor_check_block(data.log_info.get("sensor_check")))
     if q["channels"]:
         s.add(_channel_table(q["channels"]))
     s.add(_gap_table(q["gaps"]) if q["gaps"] else "Gaps: none.")
@@ -542,10 +697,26 @@ def _data_quality(doc: Document, c: ReportContext) -> None:
         s.add("Plausibility warnings from ingest: none.")
 
 
+def _sensor_check_block(checks) -> Table | str:
+    """The per-IMU sensor-configuration check of run.json (imu, verdict, gain, coherence, message)."""
+    if not isinstance(checks, list) or not checks:
+        return "Sensor-configuration check: not recorded for this run."
+    rows, classes = [], []
+    for ch in checks:
+        ch = ch if isinstance(ch, dict) else {"message": str(ch)}
+        verdict = str(ch.get("verdict", "no verdict"))
+        rows.append([str(ch.get("imu", "–")), verdict, _fmt(ch.get("gain"), 4), _fmt(ch.get("coherence"), 4),
+                     str(ch.get("message", ""))])
+        classes.append(["", CHECK_BANDS.get(verdict, ""), "", "", ""])
+    return Table(["IMU", "verdict", "gain", "coherence", "message"], rows, classes,
+                 caption="sensor-configuration check per IMU as recorded by the run (run.json "
+                         "log.sensor_check)")
+
+
 def _quality_record(data: RunData) -> dict:
     """Gaps, NaN counts, warnings, time base and channel info: from the log, else run.json."""
     meta = data.log.meta if data.log is not None else None
-    info = data.run.get("log") if isinstance(data.run.get("log"), dict) else {}
+    info = data.log_info
     if meta is not None:
         q = {"gaps": [{"index": g.index, "t_before": g.t_before, "t_after": g.t_after} for g in meta.gaps],
              "nans": meta.nan_counts, "warnings": list(meta.warnings), "time_base": meta.time_base}
@@ -554,8 +725,7 @@ def _quality_record(data: RunData) -> dict:
              "nans": info.get("nan_counts", data.run.get("nan_counts")),
              "warnings": list(info.get("warnings") or data.run.get("warnings") or []),
              "time_base": info.get("time_base", "")}
-    q["channels"] = ((meta.channel_info if meta is not None else (data.run.get("log") or {}).get("channel_info"))
-                     or {}).get("channels") or {}
+    q["channels"] = ((meta.channel_info if meta is not None else info.get("channel_info")) or {}).get("channels") or {}
     return q
 
 
@@ -570,13 +740,17 @@ def _interval_table(st: dict) -> Table:
                  caption="rate jitter")
 
 
+#: Readable column names of the per-channel ingest table.
+CHANNEL_COLUMNS = {"samples": "samples", "rate_hz": "rate / Hz", "max_jitter_s": "max jitter / s",
+                   "gaps": "gaps", "start": "start / s", "end": "end / s"}
+
+
 def _channel_table(chinfo: dict) -> Table:
-    keys = [k for k in ("samples", "rate_hz", "max_jitter_s", "gaps", "start", "end")
-            if any(isinstance(v, dict) and k in v for v in chinfo.values())]
-    return Table(["recorded channel"] + keys,
+    keys = [k for k in CHANNEL_COLUMNS if any(isinstance(v, dict) and k in v for v in chinfo.values())]
+    return Table(["recorded channel"] + [CHANNEL_COLUMNS[k] for k in keys],
                  [[name] + [_fmt(v.get(k), 6) for k in keys] for name, v in chinfo.items()
                   if isinstance(v, dict)],
-                 caption="per recorded channel as ingested (max_jitter_s: largest deviation of "
+                 caption="per recorded channel as ingested (max jitter: largest deviation of "
                          "a raw stamp interval from the channel's median period)")
 
 
@@ -591,21 +765,11 @@ def _gap_table(gaps: list) -> Table:
 
 
 # --- 5 without truth --------------------------------------------------------------------------
-def _no_truth(doc: Document, c: ReportContext) -> None:
-    """Logs without true_y_tcp: pipelines against a reference, amplitude per cycle, NIS."""
+def _no_truth_heading(doc: Document, c: ReportContext) -> None:
     s = doc.section("no-truth", "5 Without ground truth")
     s.add("!This log carries no ground truth (no true_y_tcp), so there are no error sections; "
           "instead the pipelines are compared with each other, the TCP movement amplitude is "
           "shown per pumping cycle, and the EKF innovations are checked for consistency.")
-    _reference_figures(doc, c)
-    _cycle_amplitude_figure(doc, c)
-    nis = c.data.channels_matching(r"nis\d*")
-    if nis:
-        _nis_blocks(doc, c, nis)
-    else:
-        doc.section("ekf-innovation", "EKF innovation statistics", 3).add(
-            "No EKF pipeline (ekf_attitude, ekf, ekf_rts) in this run, so no innovation "
-            "statistics; run with --pipelines including an EKF to get them.")
 
 
 def _reference_figures(doc, c: ReportContext) -> None:
@@ -616,12 +780,12 @@ def _reference_figures(doc, c: ReportContext) -> None:
     diffs = {p: y - c.yref for p, y in c.heights.items() if p != ref}
     doc.section("pipelines-vs-reference", f"Pipelines against {ref}", 3)
     _fig(doc, "fig-pipelines-vs-reference", f"TCP height of each pipeline minus {ref}",
-         c.png(F.error_over_time(c.t, diffs, c.data.warmup, ylabel=f"difference to {ref} in m",
+         c.png(F.error_over_time(c.t, diffs, c.data.warmup, ylabel=f"difference to {ref} / m",
                                  title=f"TCP height minus {ref}")),
          f"reference {ref}: the first of {', '.join(REFERENCE_ORDER)} present in the run")
     _fig(doc, "fig-pipelines-vs-reference-box", f"Distribution of the differences to {ref}",
          c.png(F.error_boxplot({p: d[c.after] for p, d in diffs.items()},
-                               ylabel=f"difference to {ref} in m", title=f"TCP height minus {ref}")))
+                               ylabel=f"difference to {ref} / m", title=f"TCP height minus {ref}")))
 
 
 def _cycle_amplitude_figure(doc, c: ReportContext) -> None:
@@ -633,25 +797,118 @@ def _cycle_amplitude_figure(doc, c: ReportContext) -> None:
         doc.sections[-1].add("No pumping frequency found, so no per-cycle amplitude.")
 
 
+def _nis_or_none(doc, c: ReportContext) -> None:
+    if c.nis:
+        _nis_blocks(doc, c)
+    else:
+        doc.section("ekf-innovation", "EKF innovation statistics", 3).add(
+            "No EKF pipeline (ekf_attitude, ekf, ekf_rts) in this run, so no innovation "
+            "statistics; run with --pipelines including an EKF to get them.")
+
+
+# --- appendix ---------------------------------------------------------------------------------
+def _appendix(doc: Document, c: ReportContext) -> None:
+    """Folded: the recording, boom, versions, the run, every parameter and each pipeline's info."""
+    data, run = c.data, c.data.run
+    doc.section("appendix", "Appendix: log, boom, versions and parameters", folded=True)
+    _recording_tables(doc, data)
+    doc.section("appendix-boom", "Boom", 3).add(
+        _kv_table(readable_rows(run.get("boom") or {}, BOOM_LABELS) or [("boom", "not recorded")], "boom"))
+    vers = run.get("versions") or {k: v for k, v in run.items() if "version" in k}
+    doc.section("appendix-versions", "Versions", 3).add(
+        Table(["package", "version"], [[k, str(v)] for k, v in vers.items()] or [["versions", "not recorded"]]))
+    _run_tables(doc, data)
+    _parameter_tables(doc, data)
+
+
+def _recording_tables(doc, data: RunData) -> None:
+    s = doc.section("appendix-recording", "Recording", 3)
+    log_all = data.log_info
+    skip = ("gaps", "warnings", "nan_counts", "sensor_check", "channel_info", "attrs", "units")
+    pairs = [(LOG_LABELS.get(k, k.replace("_", " ")), _window_text(v) if k == "window" else v)
+             for k, v in log_all.items() if k not in skip]
+    if not pairs and data.log is not None:
+        pairs = [("log file", data.log.meta.source), ("samples", data.log.n_samples),
+                 ("duration / s", data.log.duration), ("rate / Hz", data.log.fs),
+                 ("segment IMUs (N)", data.log.n_segments), ("TCP IMU", data.log.has_tcp)]
+    s.add(_kv_table(pairs, "recording"))
+    units = log_all.get("units") or {}
+    cols = (log_all.get("channel_info") or {}).get("columns") or []
+    extra = [(f"unit of {k}", v) for k, v in units.items()]
+    extra += [("recorded columns", ", ".join(map(str, cols)))] if cols else []
+    extra += readable_rows({f"log attribute {k}": v for k, v in (log_all.get("attrs") or {}).items()})
+    if extra:
+        s.add(_kv_table(extra, "recording details", collapsed=True))
+
+
+def _window_text(win) -> str:
+    if isinstance(win, dict) and {"start", "end"} <= set(win):
+        return f"{_fmt(win['start'])} – {_fmt(win['end'])}"
+    return _fmt(win)
+
+
+def _run_tables(doc, data: RunData) -> None:
+    run = data.run
+    s = doc.section("appendix-run", "Run", 3)
+    cmd = run.get("command")
+    pairs = [("date", run.get("date")), ("command", " ".join(map(str, cmd)) if isinstance(cmd, list) else cmd),
+             ("pipelines", ", ".join(data.pipelines)), ("warm-up / s", data.warmup),
+             ("ground truth", run.get("has_truth", data.truth_y is not None))]
+    s.add(_kv_table([(k, v) for k, v in pairs if v is not None], "run"))
+    rt = run.get("runtime_s") or {}
+    if rt:
+        s.add(Table(["pipeline", "run time / s"], [[p, _fmt(v, 6)] for p, v in rt.items()],
+                    colors=_colors(rt)))
+
+
+def _parameter_tables(doc, data: RunData) -> None:
+    s = doc.section("appendix-parameters", "Every parameter used", 3)
+    prm = data.run.get("parameters") or (data.metrics or {}).get("parameters") or {}
+    rows = []
+    for p, block in prm.items():
+        items = readable_rows(block) if isinstance(block, dict) else [("value", block)]
+        rows += [[p, k, _fmt(v, 8)] for k, v in items] or [[p, "(none)", "–"]]
+    s.add(Table(["pipeline", "parameter", "value"], rows or [["–", "none recorded", "–"]]))
+    if data.run.get("info"):
+        rows = []
+        for p, i in data.run["info"].items():
+            items = readable_rows({k: v for k, v in i.items() if k != "parameters"}) if isinstance(i, dict) else []
+            rows += [[p, k, _fmt(v, 6)] for k, v in items]
+        if rows:
+            s.add(Table(["pipeline", "item", "value"], rows, collapsed=True,
+                        caption="what each pipeline derived (error dynamics, NIS summary, final states)"))
+
+
 # ---------------------------------------------------------------------------------------------
-def build_report(run_dir, log=None, thresholds=None, force: bool = False, dpi: int = 100) -> dict:
+def build_report(run_dir, log=None, thresholds=None, force: bool = False, dpi: int = 100,
+                 progress: Progress | None = None) -> dict:
     """Write report.html, report.md and figures/*.png into the run folder ``run_dir``.
 
     ``log``: the run's SensorLog (re-read from run.json's path when None); ``thresholds``: a
     :class:`Thresholds`, a TOML path, or None for the defaults. Existing report files are kept
-    unless ``force``. Returns {"html": path, "md": path, "figures": [paths]}.
+    unless ``force``. ``progress(done, total, what)`` is called after reading the run folder,
+    after each section and figure, and after writing the files (done == total). Returns
+    {"html": path, "md": path, "figures": [paths]}.
     """
     run_dir = Path(run_dir)
     th = thresholds if isinstance(thresholds, Thresholds) else load_thresholds(thresholds)
     for name in REPORT_FILES:
         check_writable(run_dir / name, force)
     data = load_run_data(run_dir, log)
-    doc = assemble(data, th, dpi)
+    c = report_context(data, th, dpi)
+    steps = report_steps(c)
+    total = len(steps) + 2
+    if progress is not None:
+        progress(1, total, "read the run folder")
+    doc = _new_document(data)
+    _run_steps(doc, c, steps, progress, done=1, total=total)
     figs = doc.figures()
     with atomic_dir(run_dir / "figures", force=True) as tmp:
         for f in figs:
             (tmp / f"{f.id}.png").write_bytes(f.png)
     write_text_atomic(run_dir / "report.md", render_markdown(doc), force)
     write_text_atomic(run_dir / "report.html", render_html(doc), force)
+    if progress is not None:
+        progress(total, total, "wrote report.html, report.md and figures/")
     return {"html": run_dir / "report.html", "md": run_dir / "report.md",
             "figures": [run_dir / figure_path(f) for f in figs]}

@@ -13,6 +13,7 @@ class Table:
     classes: list[list[str]] | None = None
     caption: str = ""
     collapsed: bool = False  # HTML: folded into <details> (long, secondary tables)
+    colors: list[str | None] | None = None  # per row: the colour of its pipeline (HTML swatch)
 
 
 @dataclass
@@ -26,13 +27,22 @@ class Figure:
 
 
 @dataclass
+class Verdict:
+    """The one-line result a reader sees first; ``band`` green/orange/red colours it."""
+
+    text: str
+    band: str = ""
+
+
+@dataclass
 class Section:
     """A (sub)section: ``level`` 2 for the numbered parts, 3 below them."""
 
     id: str
     title: str
     level: int = 2
-    blocks: list = field(default_factory=list)  # str (paragraph) | Table | Figure
+    blocks: list = field(default_factory=list)  # str (paragraph) | Table | Figure | Verdict
+    folded: bool = False  # HTML: the section and its subsections folded into <details>
 
     def add(self, block):
         self.blocks.append(block)
@@ -45,8 +55,8 @@ class Document:
     subtitle: str = ""
     sections: list[Section] = field(default_factory=list)
 
-    def section(self, id: str, title: str, level: int = 2) -> Section:
-        s = Section(id, title, level)
+    def section(self, id: str, title: str, level: int = 2, folded: bool = False) -> Section:
+        s = Section(id, title, level, folded=folded)
         self.sections.append(s)
         return s
 

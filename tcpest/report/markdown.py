@@ -1,7 +1,7 @@
 """Render a :class:`~tcpest.report.document.Document` as Markdown with PNG files beside it."""
 from __future__ import annotations
 
-from tcpest.report.document import Document, Figure, Table
+from tcpest.report.document import Document, Figure, Table, Verdict
 
 BAND_MARK = {"green": "🟢", "orange": "🟠", "red": "🔴"}
 
@@ -45,6 +45,9 @@ def render_markdown(doc: Document, folder: str = "figures") -> str:
                 out += [f"**{b.title}**", "", f"![{b.title}]({figure_path(b, folder)})", ""]
                 if b.caption:
                     out += [f"*{b.caption}*", ""]
+            elif isinstance(b, Verdict):
+                mark = f" {BAND_MARK[b.band]}" if b.band in BAND_MARK else ""
+                out += [f"**Verdict:** {b.text}{mark}", ""]
             elif isinstance(b, str) and b.startswith("!"):
                 out += [f"> **Note:** {b[1:]}", ""]
             else:

@@ -1,6 +1,7 @@
 """The committed example reports (reports/<stem>/) exist for every sample log and are current.
 
-Each reports/<stem>/report.html must hold the four main sections, and the SHA-256 recorded in
+Each reports/<stem>/report.html must hold the main sections results first (summary, key figures,
+figures, data quality, then the appendix), and the SHA-256 recorded in
 reports/<stem>/run.json must be that of sample_logs/<stem>.csv, so a report left stale after the
 sample logs were regenerated fails here (regenerate: ``sh reports/make_reports.sh``).
 """
@@ -15,7 +16,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 STEMS = sorted(p.stem for p in (ROOT / "sample_logs").glob("*.csv"))
-SECTIONS = ("header", "key-figures", "figures", "data-quality")
+SECTIONS = ("header", "key-figures", "figures", "data-quality", "appendix")
 
 
 class _Sections(HTMLParser):
@@ -45,7 +46,12 @@ def test_example_report_exists_has_its_sections_and_matches_the_sample_log(stem)
     p.feed(html.read_text(encoding="utf-8"))
     missing = [s for s in SECTIONS if s not in p.ids]
     assert not missing, f"{html}: sections {missing} missing"
-    assert [s for s in p.ids if s in SECTIONS] == list(SECTIONS)  # in the issue's order
+    assert [s for s in p.ids if s in SECTIONS] == list(SECTIONS)  # results first, appendix last
+    md = (folder / "report.md").read_text(encoding="utf-8").splitlines()
+    h2 = [ln for ln in md if ln.startswith("## ")]
+    assert h2[0] == "## 1 Summary" and h2[-1].startswith("## Appendix"), h2
+    verdict = next(i for i, ln in enumerate(md) if ln.startswith("**Verdict:**"))
+    assert verdict < md.index("## 2 Key figures")
     run = json.loads((folder / "run.json").read_text())
     log = ROOT / "sample_logs" / f"{stem}.csv"
     assert run["log"]["sha256"] == _sha256(log), (

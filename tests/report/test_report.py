@@ -59,9 +59,9 @@ def _check_images(p: ReportParser, expected: set[str]):
 
 def test_truth_report_has_every_section_and_figure_in_order(runs):
     p = parse(runs["out_truth"]["html"])
-    assert p.sections == ["header", "key-figures", "figures", "data-quality"]
+    assert p.sections == ["header", "key-figures", "figures", "data-quality", "appendix"]
     titles = [h[2] for h in p.headings if h[0] == "h2"]
-    assert [t.split()[0] for t in titles] == ["1", "2", "3", "4"]
+    assert [t.split()[0] for t in titles] == ["1", "2", "3", "4", "Appendix:"]
     _check_images(p, TRUTH_FIGS)
     # the figures appear in the issue's order
     order = [f for f in p.figures]
@@ -69,7 +69,7 @@ def test_truth_report_has_every_section_and_figure_in_order(runs):
         order.index("fig-error-time") < order.index("fig-error-box") < order.index("fig-psd") < \
         order.index("fig-gyro-bias")
     text = " ".join(p.text)
-    for needle in ("SHA-256", "duration", "rate / Hz", "IMUs", "boom.base_height", "versions.numpy",
+    for needle in ("SHA-256", "duration", "rate / Hz", "IMUs", "base height / m", "numpy",
                    "k_theta", "Gaps", "NaN", "jitter", "Sample-interval histogram"):
         assert needle.lower() in text.lower(), needle
     # the run's date: a table row whose first cell is exactly "date", holding an ISO timestamp
@@ -79,15 +79,103 @@ def test_truth_report_has_every_section_and_figure_in_order(runs):
                         dates[0].strip()), dates[0]
 
 
-def test_header_names_log_hash_and_every_parameter(runs):
+def test_appendix_names_log_hash_versions_and_every_parameter(runs):
     import json
     run = json.loads((runs["truth"] / "run.json").read_text())
     p = parse(runs["out_truth"]["html"])
     text = " ".join(p.text)
     assert run["log"]["sha256"] in text
-    for pipe, prm in run["parameters"].items():
-        for k in prm:
-            assert f"{pipe}.{k}" in text, f"parameter {pipe}.{k} missing from the header"
+    prm = next(tb for tb in p.tables if [c[0] for c in tb[0]] == ["pipeline", "parameter", "value"])
+    rows = {(r[0][0], r[1][0]): r[2][0] for r in prm[1:]}
+    for pipe, block in run["parameters"].items():
+        for k, v in block.items():
+            assert (pipe, k) in rows, f"parameter {pipe}.{k} missing from the appendix"
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                assert float(rows[(pipe, k)]) == pytest.approx(v, rel=1e-6, abs=1e-12), (pipe, k)
+        if not block:
+            assert (pipe, "(none)") in rows
+    vers = next(tb for tb in p.tables if [c[0] for c in tb[0]] == ["package", "version"])
+    assert {r[0][0]: r[1][0] for r in vers[1:]} == {k: str(v) for k, v in run["versions"].items()}
+
+
+def _flat_keys(d, prefix=""):
+    """The dotted keys an old report printed: log.channel_info..., boom.base_height, observer.k_theta."""
+    for k, v in d.items():
+        key = f"{prefix}.{k}" if prefix else str(k)
+        if isinstance(v, dict) and v:
+            yield from _flat_keys(v, key)
+        elif prefix:
+            yield key
+
+
+def _json_keys(run: dict) -> set[str]:
+    keys = set(_flat_keys({k: run[k] for k in ("log", "boom", "versions") if k in run}))
+    keys |= set(_flat_keys(run.get("parameters") or {}))
+    return {k for k in keys if k.count(".") >= 1}
+
+
+def test_results_come_first_and_the_appendix_is_folded(runs):
+    """Verdict and summary table open the page; log details only in the folded appendix; no
+    flattened JSON key anywhere before it (HTML and Markdown)."""
+    import json
+    run = json.loads((runs["truth"] / "run.json").read_text())
+    html = Path(runs["out_truth"]["html"]).read_text()
+    i_verdict = html.index('class="verdict')
+    i_summary = html.index("<table", i_verdict)
+    i_key = html.index('<section id="key-figures">')
+    i_app = html.index('<section id="appendix"><details><summary><h2>')
+    assert i_verdict < i_summary < i_key < i_app
+    assert html.index("</details></section>", i_app) > html.rindex("<table")  # every appendix table folded
+    keys = _json_keys(run)
+    assert "boom.base_height" in keys and "observer.k_theta" in keys  # the detector knows the old keys
+    for k in keys:
+        assert k not in html[:i_app], k  # before the appendix: none at all
+        assert k not in html, k  # and readable labels in it, too
+    assert run["log"]["sha256"] not in html[:i_app]  # log details wait in the appendix
+    md = Path(runs["out_truth"]["md"]).read_text()
+    lines = md.splitlines()
+    h2 = [ln for ln in lines if ln.startswith("## ")]
+    assert h2[0] == "## 1 Summary" and h2[-1].startswith("## Appendix")
+    i_v = next(i for i, ln in enumerate(lines) if ln.startswith("**Verdict:**"))
+    i_t = next(i for i, ln in enumerate(lines) if ln.startswith("| pipeline |"))
+    assert i_v < i_t < lines.index("## 2 Key figures")
+    before = "\n".join(lines[: lines.index(h2[-1])])
+    for k in keys:
+        assert k not in before, k
+
+
+def test_verdict_states_the_observer_rmse_band_window_and_best(runs):
+    import json
+    metrics = json.loads((runs["truth"] / "metrics.json").read_text())
+    est = pd.read_csv(runs["truth"] / "estimates.csv")
+    t = est["t"].to_numpy()
+    after = t >= t[0] + 20.0
+    rmse = {p: float(np.sqrt(np.mean((est[f"y_tcp_{p}"] - est["true_y_tcp"]).to_numpy()[after] ** 2)))
+            for p in PIPES_TRUTH}
+    assert metrics["evaluation"]["warmup_s"] == 20.0
+    p = parse(runs["out_truth"]["html"])
+    verdict = next(t for t in p.text if t.startswith("observer: TCP height RMSE"))
+    m = re.fullmatch(r"observer: TCP height RMSE ([0-9.]+) cm \((green|orange|red)\) over ([0-9]+) s "
+                     r"after a 20 s warm-up; (?:best pipeline (\w+) ([0-9.]+) cm \((\w+)\)|the best of the "
+                     r"\d+ pipelines)\.", verdict)
+    assert m, verdict
+    assert float(m.group(1)) == pytest.approx(100 * rmse["observer"], abs=0.006)
+    thr = load_thresholds(runs["thresholds"])
+    assert m.group(2) == thr.band("rmse", rmse["observer"])
+    assert int(m.group(3)) == round(t[after][-1] - t[after][0])
+    best = min(rmse, key=rmse.get)
+    if best != "observer":
+        assert m.group(4) == best and float(m.group(5)) == pytest.approx(100 * rmse[best], abs=0.006)
+        assert m.group(6) == thr.band("rmse", rmse[best])
+    # the summary table right after it: rmse/dyn_rmse/max_abs per pipeline, bands, the same best
+    summary = next(tb for tb in p.tables if [c[0] for c in tb[0]] == ["pipeline", "rmse / cm",
+                                                                       "dyn_rmse / cm", "max_abs / cm"])
+    rows = {r[0][0].replace(" ★", ""): r for r in summary[1:]}
+    assert list(rows) == list(PIPES_TRUTH)
+    for pipe in PIPES_TRUTH:
+        assert float(rows[pipe][1][0]) == pytest.approx(100 * rmse[pipe], abs=0.006)
+        assert thr.band("rmse", rmse[pipe]) in rows[pipe][1][1].split()
+    assert "★" in rows[best][0][0] and sum("★" in r[0][0] for r in summary[1:]) == 1
 
 
 def _highpass(x: np.ndarray, fs: float, w: float = 1.0) -> np.ndarray:
@@ -116,7 +204,9 @@ def test_key_figures_match_an_independent_computation(runs):
                        "max_abs": float(a.max()), "p95_abs": float(np.percentile(a, 95)),
                        "bias": float(e.mean())}
     p = parse(runs["out_truth"]["html"])
-    table = next(tb for tb in p.tables if tb and tb[0][0][0] == "pipeline" and "rmse / cm" == tb[0][1][0])
+    table = next(tb for tb in p.tables if tb and [c[0] for c in tb[0]][:4] == ["pipeline", "rmse / cm",
+                                                                             "dyn_rmse / cm", "max_abs / cm"]
+                 and "p95_abs / cm" in [c[0] for c in tb[0]])
     header = [c[0] for c in table[0]]
     assert header[1:6] == [f"{m} / cm" for m in ("rmse", "dyn_rmse", "max_abs", "p95_abs", "bias")]
     rows = {r[0][0].split()[0]: r for r in table[1:]}
@@ -167,14 +257,15 @@ def test_markdown_references_existing_pngs_same_set_as_html(runs):
         assert w > 500 and h > 200
     p = parse(runs["out_truth"]["html"])
     assert {Path(r).stem for r in refs} == set(p.figures)
-    for heading in ("## 1 ", "## 2 Key figures", "## 3 Figures", "## 4 Data quality"):
+    for heading in ("## 1 Summary", "## 2 Key figures", "## 3 Figures", "## 4 Data quality",
+                    "## Appendix: log, boom, versions and parameters"):
         assert heading in text
     assert (md.parent / "metrics.json").is_file()  # the run's metrics stay beside the report
 
 
 def test_field_log_yields_the_no_truth_sections(runs):
     p = parse(runs["out_field"]["html"])
-    assert p.sections == ["header", "key-figures", "figures", "data-quality", "no-truth"]
+    assert p.sections == ["header", "key-figures", "figures", "data-quality", "no-truth", "appendix"]
     _check_images(p, FIELD_FIGS)
     assert not {"fig-error-time", "fig-error-box"} & set(p.figures)
     h3 = {h[1] for h in p.headings if h[0] == "h3"}
@@ -200,6 +291,78 @@ def test_existing_report_needs_force(runs):
     assert Path(runs["out_truth"]["html"]).read_bytes() == before
 
 
+def test_progress_is_reported_per_section_and_figure(runs, tmp_path):
+    """progress(done, total, what): 1..total in order, one call per step, the report unchanged."""
+    run = tmp_path / "run"
+    shutil.copytree(runs["field"], run, ignore=shutil.ignore_patterns("report.*", "figures"))
+    calls = []
+    out = build_report(run, progress=lambda done, total, what: calls.append((done, total, what)))
+    totals = {c[1] for c in calls}
+    assert len(totals) == 1 and [c[0] for c in calls] == list(range(1, totals.pop() + 1))
+    whats = [c[2] for c in calls]
+    assert all(isinstance(w, str) and w for w in whats) and len(set(whats)) == len(whats)
+    p = parse(out["html"])
+    n_sections = len(p.sections)
+    assert len(calls) > n_sections + len(p.figures) // 2  # finer than one call per section
+    assert whats[-1].startswith("wrote")
+    assert sum(w.startswith("figure") for w in whats) >= len(p.figures) - 3  # ~one per figure
+    # the report is the same with or without a progress callback (figures byte for byte)
+    ref = {f.name: f.read_bytes() for f in (runs["field"] / "figures").iterdir()}
+    assert {f.name: f.read_bytes() for f in (run / "figures").iterdir()} == ref
+
+
+def _with_log_extras(src: Path, dst: Path, **extra) -> Path:
+    import json
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("report.*", "figures"))
+    run = json.loads((dst / "run.json").read_text())
+    run["log"].update(extra)
+    (dst / "run.json").write_text(json.dumps(run))
+    return dst
+
+
+def test_data_quality_shows_the_sensor_check_and_the_window(runs, tmp_path):
+    checks = [{"imu": "imu1", "verdict": "ok", "gain": 1.002, "coherence": 0.991, "message": "gyro matches"},
+              {"imu": "imu2", "verdict": "warning", "gain": -0.98, "coherence": 0.95,
+               "message": "gyro sign flipped?"},
+              {"imu": "imu3", "verdict": "error", "gain": None, "coherence": 0.1, "message": "no signal"},
+              {"imu": "tcp", "verdict": "no verdict", "gain": None, "coherence": None, "message": "too short"}]
+    run = _with_log_extras(runs["field"], tmp_path / "run", sensor_check=checks,
+                           window={"start": 2.5, "end": 57.5})
+    p = parse(build_report(run)["html"])
+    table = next(tb for tb in p.tables if [c[0] for c in tb[0]] == ["IMU", "verdict", "gain", "coherence",
+                                                                     "message"])
+    rows = {r[0][0]: r for r in table[1:]}
+    assert list(rows) == ["imu1", "imu2", "imu3", "tcp"]
+    assert [rows[k][1] for k in rows] == [("ok", "green"), ("warning", "orange"), ("error", "red"),
+                                          ("no verdict", "")]
+    assert float(rows["imu2"][2][0]) == pytest.approx(-0.98) and rows["imu3"][2][0] == "–"
+    assert rows["imu2"][4][0] == "gyro sign flipped?"
+    text = " ".join(p.text)
+    assert "Time window: the run used 2.5 s to 57.5 s of the recording." in text
+    assert "window 2.5-57.5 s of the recording" in text  # in the summary's one-line identity too
+    # absent: said so, no table
+    p = parse(runs["out_field"]["html"])
+    assert "Sensor-configuration check: not recorded for this run." in " ".join(p.text)
+    assert not any(tb[0][0][0] == "IMU" for tb in p.tables)
+
+
+def test_field_verdict_names_the_reference_and_the_spread(runs):
+    est = pd.read_csv(runs["field"] / "estimates.csv")
+    t = est["t"].to_numpy()
+    after = t >= t[0] + 20.0
+    ref = est["y_tcp_ekf_rts"].to_numpy()
+    rms = {p: float(np.sqrt(np.mean((est[f"y_tcp_{p}"].to_numpy() - ref)[after] ** 2)))
+           for p in PIPES_FIELD if p != "ekf_rts"}
+    lo, hi = min(rms, key=rms.get), max(rms, key=rms.get)
+    p = parse(runs["out_field"]["html"])
+    verdict = next(x for x in p.text if x.startswith("No ground truth in this log"))
+    m = re.search(r"differ from ekf_rts by ([0-9.]+) cm \((\w+)\) to ([0-9.]+) cm \((\w+)\) rms", verdict)
+    assert m, verdict
+    assert (m.group(2), m.group(4)) == (lo, hi)
+    assert float(m.group(1)) == pytest.approx(100 * rms[lo], abs=0.006)
+    assert float(m.group(3)) == pytest.approx(100 * rms[hi], abs=0.006)
+
+
 def test_thresholds_file_validation(tmp_path):
     assert Thresholds().band("rmse", 0.01) == "green"
     assert Thresholds().band("rmse", 0.10) == "orange"
@@ -211,8 +374,18 @@ def test_thresholds_file_validation(tmp_path):
     with pytest.raises(ConfigError, match="green_max <= orange_max"):
         load_thresholds(f)
     f.write_text("[thresholds]\nrmsee = [0.01, 0.05]\n")
-    with pytest.raises(ConfigError, match="unknown threshold"):
+    with pytest.raises(ConfigError, match=r"unknown key\(s\) rmsee in \[thresholds\]"):
         load_thresholds(f)
+    for text, msg in (("rmse = 0.05", "must be a list of numbers"),
+                      ("rmse = [0.01, 0.05, 0.1]", r"has 3 entries but \[green_max, orange_max\] has 2"),
+                      ("bias = [-0.01, 0.05]", "must not be negative"),
+                      ("rmse = [0.01, nan]", "must be finite")):
+        f.write_text(f"[thresholds]\n{text}\n")
+        with pytest.raises(ConfigError, match=msg):
+            load_thresholds(f)
+    f.write_text("[thresholds]\nrmse = [0.01, 0.04]\n")
+    th = load_thresholds(f)
+    assert th.rmse == (0.01, 0.04) and th.dyn_rmse == Thresholds().dyn_rmse and th.source == str(f)
     with pytest.raises(ConfigError, match="not found"):
         load_thresholds(tmp_path / "missing.toml")
 
@@ -271,6 +444,48 @@ def test_html_report_opens_in_headless_chromium(runs, tmp_path):
     img = mpimg.imread(shot)[..., :3]
     ink = np.mean(np.any(img < 0.8, axis=-1))  # share of clearly non-white pixels (text, tables)
     assert 0.01 < ink < 0.9 and img.std() > 0.02, (ink, img.std())
+
+
+LAYOUT_JS = """<script>window.addEventListener('load', function () {
+  var v = document.querySelector('#header .verdict'), tb = document.querySelector('#header table');
+  var d = document.createElement('div'); d.id = 'tcpest-layout';
+  var a = v.getBoundingClientRect(), b = tb.getBoundingClientRect();
+  d.textContent = [window.innerWidth, window.innerHeight, a.top, a.bottom, b.top, b.bottom].join(' ');
+  document.body.appendChild(d);
+});</script>"""
+
+
+def _first_screen_layout(tmp: Path, html: str, name: str) -> dict:
+    """Load a copy of the page at 1280x900 with a measuring script (the copy only) and read back
+    the viewport and the positions of the verdict and the summary table (CSS px)."""
+    page = tmp / name
+    page.write_text(html.replace("</body>", LAYOUT_JS + "</body>"))
+    res = _chromium(tmp, "--window-size=1280,900", "--hide-scrollbars", "--virtual-time-budget=10000",
+                    "--dump-dom", page.as_uri())
+    m = re.search(r'id="tcpest-layout">([^<]*)<', res.stdout)
+    assert m, res.stderr[-2000:]
+    keys = ("width", "height", "verdict_top", "verdict_bottom", "table_top", "table_bottom")
+    return dict(zip(keys, map(float, m.group(1).split())))
+
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "reports" / "pose1" / "report.html"
+
+
+@pytest.mark.parametrize("which", ["truth", "field", "example"])
+def test_verdict_and_summary_table_are_on_the_first_screen(runs, tmp_path, which):
+    """Headless Chromium, window 1280x900: the verdict and the whole summary table lie inside the
+    first screen, the viewport the window leaves (the committed example report too: 8 pipelines)."""
+    src = EXAMPLE if which == "example" else Path(runs[f"out_{which}"]["html"])
+    html = src.read_text()
+    assert "<script" not in html  # the shipped report stays script-free
+    lay = _first_screen_layout(tmp_path, html, "layout.html")
+    assert lay["width"] == 1280 and 700 <= lay["height"] <= 900, lay
+    screen = lay["height"]
+    assert 0 <= lay["verdict_top"] < lay["verdict_bottom"] <= lay["table_top"] < lay["table_bottom"] <= screen, lay
+    # the measurement sees a table pushed off the first screen
+    pushed = html.replace('<section id="header">', '<div style="height:1200px"></div><section id="header">')
+    lay = _first_screen_layout(tmp_path, pushed, "pushed.html")
+    assert lay["table_top"] > screen, lay
 
 
 def test_three_segment_boom_with_a_gap(tmp_path):
