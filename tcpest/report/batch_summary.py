@@ -2,32 +2,42 @@
 
 Takes plain data: the batch records (one dict per log, as in index.ndjson) and the TCP height
 errors (or differences to a reference pipeline) per pipeline and log; never reads a run folder.
+Results first: a verdict and one row per pipeline across the logs, then the statistics per log,
+the box plots and the status of every log.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from tcpest.io.atomic import atomic_dir, write_text_atomic
 from tcpest.report import figures as F
-from tcpest.report.document import Document, Figure, Table
+from tcpest.report.document import Document, Figure, Table, Verdict
 from tcpest.report.html import render_html
 from tcpest.report.markdown import render_markdown
+from tcpest.report.palette import pipeline_color
+from tcpest.report.thresholds import Thresholds, load_thresholds
 
 #: Error statistics per log and pipeline in the summary table (index.ndjson "metrics").
 SUMMARY_STATS = ("rmse", "dyn_rmse", "max_abs", "p95_abs", "bias")
 
 
 def write_batch_summary(out_dir, records: list[dict], error_groups: dict | None = None,
-                        field_groups: dict | None = None, references=(), force: bool = True) -> dict:
+                        field_groups: dict | None = None, references=(), *, warmup: float | None = None,
+                        thresholds=None, force: bool = True) -> dict:
     """Write summary.html, summary.md and summary_figures/ into ``out_dir``.
 
     ``records``: the batch records in input order; ``error_groups``: {pipeline: {log name: TCP
     height errors after the warm-up}} of the logs with truth; ``field_groups``: the same with the
     differences to the reference pipeline for logs without truth, whose ``references`` (e.g.
-    "difference to ekf_rts") name the reference. Returns {"html": path, "md": path}.
+    "difference to ekf_rts") name the reference; ``warmup``: the batch's warm-up in s (the window
+    of every metrics.json); ``thresholds``: colour bands (a Thresholds, a TOML path or None for
+    the defaults). Returns {"html": path, "md": path}.
     """
     out = Path(out_dir)
-    doc = _summary_document(records, error_groups or {}, field_groups or {}, set(references))
+    th = thresholds if isinstance(thresholds, Thresholds) else load_thresholds(thresholds)
+    doc = batch_document(records, error_groups or {}, field_groups or {}, set(references), warmup, th)
     with atomic_dir(out / "summary_figures", force=True) as tmp:
         for f in doc.figures():
             (tmp / f"{f.id}.png").write_bytes(f.png)
@@ -36,58 +46,125 @@ def write_batch_summary(out_dir, records: list[dict], error_groups: dict | None 
     return {"html": out / "summary.html", "md": out / "summary.md"}
 
 
-def _summary_document(recs, err_groups, diff_groups, refs) -> Document:
+def batch_document(recs, err_groups, diff_groups, refs, warmup, th: Thresholds) -> Document:
+    """The summary document: summary, statistics per log, distributions, logs."""
     ok = [r for r in recs if r["status"] == "ok"]
     bad = [r for r in recs if r["status"] != "ok"]
     doc = Document(title=f"tcpest batch summary: {len(recs)} logs",
-                   subtitle=f"{len(ok)} processed, {len(bad)} failed")
-    _logs_section(doc, recs, bad)
-    _metrics_section(doc, ok)
+                   subtitle=f"{len(ok)} processed, {len(bad)} failed; statistics "
+                            + (f"after the {warmup:g} s warm-up" if warmup is not None
+                               else "after each log's warm-up (the window of its metrics.json)"))
+    _summary_section(doc, ok, bad, th)
+    _metrics_section(doc, ok, th)
     _boxes_section(doc, err_groups, diff_groups, refs)
+    _logs_section(doc, recs, bad)
     return doc
 
 
+def pipeline_medians(ok: list[dict]) -> dict[str, dict]:
+    """Per pipeline across the logs with truth: number of logs, the median of each statistic
+    (of |bias| for bias) and the worst rmse as (value, log name)."""
+    per: dict[str, dict[str, list]] = {}
+    for r in ok:
+        for p, m in (r.get("metrics") or {}).items():
+            d = per.setdefault(p, {k: [] for k in SUMMARY_STATS} | {"worst": []})
+            for k in SUMMARY_STATS:
+                if m.get(k) is not None:
+                    d[k].append(abs(m[k]) if k == "bias" else m[k])
+            if m.get("rmse") is not None:
+                d["worst"].append((m["rmse"], Path(r["log"]).name))
+    return {p: {"logs": len(d["worst"]), **{k: float(np.median(v)) if v else None for k, v in d.items()
+                                            if k != "worst"},
+                "worst": max(d["worst"]) if d["worst"] else None} for p, d in per.items()}
+
+
+def _summary_section(doc, ok, bad, th: Thresholds) -> None:
+    s = doc.section("summary", "1 Summary")
+    med = pipeline_medians(ok)
+    n_truth = sum(1 for r in ok if r.get("metrics"))
+    text = f"{len(ok)} of {len(ok) + len(bad)} logs processed"
+    text += f" ({len(bad)} failed: {', '.join(Path(r['log']).name for r in bad)})" if bad else ""
+    ranked = {p: m["rmse"] for p, m in med.items() if m["rmse"] is not None}
+    band = ""
+    if ranked:
+        best = min(ranked, key=ranked.get)
+        band = th.band("rmse", ranked[best]) or ""
+        text += (f". Best pipeline by median TCP height RMSE over the {n_truth} log(s) with truth: "
+                 f"{best} {100 * ranked[best]:.2f} cm" + (f" ({band})" if band else ""))
+    else:
+        text += "; no processed log has ground truth, so there are no error statistics"
+    s.add(Verdict(text + ".", "red" if bad else band))
+    if ranked:
+        s.add(_median_table(med, th))
+
+
+def _median_table(med: dict, th: Thresholds) -> Table:
+    names = [p for p in med if med[p]["rmse"] is not None]
+    cols = ("rmse", "dyn_rmse", "max_abs")
+    best = {k: min(names, key=lambda p: med[p][k] if med[p][k] is not None else np.inf) for k in cols}
+    rows, classes = [], []
+    for p in names:
+        m = med[p]
+        rows.append([p, str(m["logs"])] + [_cm(m[k]) for k in cols]
+                    + [f"{_cm(m['worst'][0])} ({m['worst'][1]})"])
+        classes.append(["", ""] + [((th.band(k, m[k]) or "") + (" best" if best[k] == p else "")).strip()
+                                   for k in cols] + [th.band("rmse", m["worst"][0]) or ""])
+    return Table(["pipeline", "logs", "median rmse / cm", "median dyn_rmse / cm", "median max_abs / cm",
+                  "worst rmse / cm (log)"], rows, classes,
+                 caption=f"across the logs with ground truth; colour bands ({th.source}) on the medians; "
+                         "bold: the best median", colors=[pipeline_color(p) for p in names])
+
+
+def _cm(v) -> str:
+    return "–" if v is None else f"{100 * v:.2f}"
+
+
+def _metrics_section(doc, ok, th: Thresholds) -> None:
+    s = doc.section("metrics", "2 TCP height error per log and pipeline")
+    pipes = []
+    for r in ok:
+        pipes += [p for p in (r.get("pipelines") or []) if p not in pipes]
+    rows, classes = [], []
+    for r in ok:
+        ms = {p: m for p in pipes if (m := (r.get("metrics") or {}).get(p))}
+        rmse = {p: m["rmse"] for p, m in ms.items() if m.get("rmse") is not None}
+        best = min(rmse, key=rmse.get) if rmse else None
+        for p, m in ms.items():
+            rows.append([Path(r["log"]).name, p + (" ★" if p == best else "")] + [_cm(m.get(k)) for k in SUMMARY_STATS])
+            classes.append(["", "best" if p == best else ""] + [th.band(k, m.get(k)) or "" for k in SUMMARY_STATS])
+    if rows:
+        s.add(Table(["log", "pipeline"] + [f"{k} / cm" for k in SUMMARY_STATS], rows, classes,
+                    caption="★ the lowest rmse of each log; colour bands from the thresholds"))
+    else:
+        s.add("No processed log has ground truth, so there are no error statistics.")
+
+
+def _boxes_section(doc, err_groups, diff_groups, refs) -> None:
+    s = doc.section("boxes", "3 Distributions per pipeline")
+    if err_groups:
+        png = F.to_png(F.per_pipeline_boxes(err_groups, "TCP height error / m",
+                                            "TCP height error (estimate - truth) per pipeline, one box "
+                                            "per log with ground truth (after the warm-up)"))
+        s.add(Figure("fig-batch-box", "TCP height error per pipeline across the logs", png,
+                     "one panel per pipeline (in its colour), one box per log with ground truth"))
+    if diff_groups:
+        what = " / ".join(sorted(refs)) or "difference to the reference pipeline"
+        png = F.to_png(F.per_pipeline_boxes(diff_groups, "difference / m",
+                                            f"Logs without ground truth: TCP height {what}"
+                                            " per pipeline, one box per log (after the warm-up)"))
+        s.add(Figure("fig-batch-box-field", "Logs without truth: pipelines against the reference", png,
+                     f"logs without ground truth: TCP height {what}, one box per log"))
+    if not err_groups and not diff_groups:
+        s.add("Nothing to plot (no processed logs).")
+
+
 def _logs_section(doc, recs, bad) -> None:
-    s = doc.section("logs", "Logs")
+    s = doc.section("logs", "4 Logs")
+    if bad:
+        s.add(f"!{len(bad)} log(s) failed; see the error column (the others were processed).")
     s.add(Table(["log", "status", "run folder", "duration / s", "truth", "report", "error"],
                 [[Path(r["log"]).name, r["status"], r.get("run_dir") or "",
                   f"{r['duration_s']:.1f}" if "duration_s" in r else "–",
                   {True: "yes", False: "no"}.get(r.get("has_truth"), "–"),
                   r.get("report", "–"), r.get("error") or ""] for r in recs],
                 [["", "red" if r["status"] != "ok" else "green"] + [""] * 5 for r in recs]))
-    if bad:
-        s.add(f"!{len(bad)} log(s) failed; see the error column (the others were processed).")
-
-
-def _metrics_section(doc, ok) -> None:
-    s = doc.section("metrics", "TCP height error per log and pipeline")
-    pipes = []
-    for r in ok:
-        pipes += [p for p in (r.get("pipelines") or []) if p not in pipes]
-    rows = []
-    for r in ok:
-        for p in pipes:
-            m = (r.get("metrics") or {}).get(p)
-            if m:
-                rows.append([Path(r["log"]).name, p] + [("–" if m.get(k) is None else f"{100 * m[k]:.2f}")
-                                                         for k in SUMMARY_STATS])
-    if rows:
-        s.add(Table(["log", "pipeline"] + [f"{k} / cm" for k in SUMMARY_STATS], rows))
-    else:
-        s.add("No processed log has ground truth, so there are no error statistics.")
-
-
-def _boxes_section(doc, err_groups, diff_groups, refs) -> None:
-    s = doc.section("boxes", "Distributions per pipeline")
-    if err_groups:
-        png = F.to_png(F.per_pipeline_boxes(err_groups, "TCP height error in m",
-                                            "TCP height error (estimate - truth) per pipeline, one box "
-                                            "per log with ground truth (after the warm-up)"))
-        s.add(Figure("fig-batch-box", "TCP height error per pipeline across the logs", png))
-    if diff_groups:
-        png = F.to_png(F.per_pipeline_boxes(diff_groups, "difference in m",
-                                            f"Logs without ground truth: TCP height {' / '.join(sorted(refs))}"
-                                            " per pipeline, one box per log (after the warm-up)"))
-        s.add(Figure("fig-batch-box-field", "Logs without truth: pipelines against the reference", png))
-    if not err_groups and not diff_groups:
-        s.add("Nothing to plot (no processed logs).")

@@ -36,7 +36,7 @@ def test_summary_lists_every_log_and_the_metrics(tmp_path):
     err, diff = _groups()
     out = write_batch_summary(tmp_path, _records(), err, diff, {"difference to observer"})
     p = parse(out["html"])
-    assert p.sections == ["logs", "metrics", "boxes"] and not p.external
+    assert p.sections == ["summary", "metrics", "boxes", "logs"] and not p.external
     logs = next(tb for tb in p.tables if tb[0][0][0] == "log" and tb[0][1][0] == "status")
     status = {r[0][0]: r[1] for r in logs[1:]}
     assert status == {"a_truth.csv": ("ok", "green"), "b_field.mcap": ("ok", "green"),
@@ -45,10 +45,14 @@ def test_summary_lists_every_log_and_the_metrics(tmp_path):
     assert "1 log(s) failed" in " ".join(p.text)
     met = next(tb for tb in p.tables if tb[0][0][0] == "log" and tb[0][1][0] == "pipeline")
     assert [c[0] for c in met[0]][2:] == [f"{k} / cm" for k in SUMMARY_STATS]
-    rows = {(r[0][0], r[1][0]): [c[0] for c in r[2:]] for r in met[1:]}
+    rows = {(r[0][0], r[1][0].replace(" ★", "")): r[2:] for r in met[1:]}
     assert set(rows) == {("a_truth.csv", "accel"), ("a_truth.csv", "observer")}  # b_field: no truth
-    assert rows[("a_truth.csv", "accel")] == ["12.34", "10.00", "40.00", "30.00", "-2.00"]
-    assert rows[("a_truth.csv", "observer")][-1] == "–"
+    assert [c[0] for c in rows[("a_truth.csv", "accel")]] == ["12.34", "10.00", "40.00", "30.00", "-2.00"]
+    assert rows[("a_truth.csv", "observer")][-1][0] == "–"
+    # default bands: rmse 0.1234 m orange (0.05 < v <= 0.15), observer's 1.51 cm green
+    assert "orange" in rows[("a_truth.csv", "accel")][0][1].split()
+    assert "green" in rows[("a_truth.csv", "observer")][0][1].split()
+    assert [r[1][0] for r in met[1:]] == ["accel", "observer ★"]  # lowest rmse of the log
 
 
 def test_box_plots_are_embedded_and_written_for_the_markdown(tmp_path):
@@ -64,6 +68,7 @@ def test_box_plots_are_embedded_and_written_for_the_markdown(tmp_path):
         assert data == decode_data_uri(p.figures[r.split("/")[1][:-4]])  # the same PNG in both
         w, h = png_size(data)
         assert w > 500 and h > 200
+    assert "TCP height difference to observer, one box per log" in " ".join(p.text)  # the reference named
 
 
 def test_nothing_processed(tmp_path):
@@ -78,3 +83,31 @@ def test_existing_summary_needs_force(tmp_path):
     write_batch_summary(tmp_path, _records())
     with pytest.raises(OutputExistsError):
         write_batch_summary(tmp_path, _records(), force=False)
+
+
+def _truth_record(name, rmse: dict):
+    return {"log": f"/logs/{name}.csv", "name": name, "run_dir": f"runs/{name}", "status": "ok", "error": None,
+            "duration_s": 10.0, "has_truth": True, "pipelines": list(rmse),
+            "metrics": {p: {"rmse": v, "dyn_rmse": v / 2, "max_abs": 3 * v, "p95_abs": 2 * v, "bias": -v / 4}
+                        for p, v in rmse.items()}}
+
+
+def test_summary_first_a_verdict_and_the_medians_across_logs(tmp_path):
+    recs = [_truth_record("a", {"observer": 0.010, "cf": 0.20}), _truth_record("b", {"observer": 0.030, "cf": 0.04}),
+            _truth_record("c", {"observer": 0.020, "cf": 0.06}), _records()[2]]
+    out = write_batch_summary(tmp_path, recs, warmup=15.0)
+    p = parse(out["html"])
+    text = " ".join(p.text)
+    html = out["html"].read_text()
+    assert html.index('<section id="summary">') < html.index('<section id="logs">')
+    verdict = next(x for x in p.text if x.startswith("3 of 4 logs processed"))
+    assert "(1 failed: c_broken.csv)" in verdict
+    assert "median TCP height RMSE over the 3 log(s) with truth: observer 2.00 cm (green)" in verdict
+    assert 'class="verdict red"' in html  # a failed log colours the verdict
+    med = p.tables[0]
+    assert [c[0] for c in med[0]] == ["pipeline", "logs", "median rmse / cm", "median dyn_rmse / cm",
+                                      "median max_abs / cm", "worst rmse / cm (log)"]
+    rows = {r[0][0]: [c[0] for c in r] for r in med[1:]}
+    assert rows["observer"][1:] == ["3", "2.00", "1.00", "6.00", "3.00 (b.csv)"]
+    assert rows["cf"][1:] == ["3", "6.00", "3.00", "18.00", "20.00 (a.csv)"]
+    assert "after the 15 s warm-up" in text

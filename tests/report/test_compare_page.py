@@ -40,7 +40,7 @@ def test_page_lists_runs_metrics_and_embeds_the_box_plot(tmp_path):
     page = tmp_path / "c.html"
     page.write_text(compare_html(cmp, _groups()))
     p = parse(page)
-    assert p.sections == ["runs", "errors", "metrics"]
+    assert p.sections == ["metrics", "errors", "runs"]  # no summary in this comparison
     runs_table = next(tb for tb in p.tables if tb[0][0][0] == "run")
     assert [[c[0] for c in r] for r in runs_table[1:]] == [["run_a", "/x/run_a", "truth"],
                                                             ["run_b", "/y/run_b", "truth"]]
@@ -93,3 +93,50 @@ def test_box_plot_panels_and_quartiles_match_numpy():
             q1, q3 = np.percentile(e, [25, 75])
             assert ys.min() == pytest.approx(q1) and ys.max() == pytest.approx(q3)
     plt.close(fig)
+
+
+def _summary():
+    rows = [{"pipeline": "observer", "run": "run_a", "kind": "truth", "rmse": 0.0152, "dyn_rmse": 0.009,
+             "max_abs": 0.041, "best": {"rmse": True, "dyn_rmse": False, "max_abs": True}},
+            {"pipeline": "observer", "run": "run_b", "kind": "truth", "rmse": 0.0201, "dyn_rmse": 0.0081,
+             "max_abs": 0.05, "best": {"rmse": False, "dyn_rmse": True, "max_abs": False}},
+            {"pipeline": "cf", "run": "run_f", "kind": "field", "rmse": None, "dyn_rmse": None,
+             "max_abs": None, "best": {}}]
+    return {"stats": ["rmse", "dyn_rmse", "max_abs"], "units": "m", "rows": rows}
+
+
+def test_the_summary_comes_first_with_the_best_values_marked(tmp_path):
+    from tcpest.report.palette import pipeline_color
+    cmp = _cmp()
+    cmp["summary"] = _summary()
+    cmp["warmups"] = [20.0, 15.0]
+    page = tmp_path / "c.html"
+    html = compare_html(cmp, _groups())
+    page.write_text(html)
+    p = parse(page)
+    assert p.sections == ["summary", "metrics", "errors", "runs"]
+    first = p.tables[0]
+    assert [c[0] for c in first[0]] == ["pipeline", "run", "kind", "rmse / cm", "dyn_rmse / cm", "max_abs / cm"]
+    cells = [[c for c in r] for r in first[1:]]
+    assert [c[0] for c in cells[0]] == ["observer", "run_a", "truth", "1.52 ★", "0.90", "4.10 ★"]
+    assert ["best" in c[1].split() for c in cells[0]][3:] == [True, False, True]
+    assert [c[0] for c in cells[1]][3:] == ["2.01", "0.81 ★", "5.00"] and "best" in cells[1][4][1].split()
+    assert [c[0] for c in cells[2]] == ["cf", "run_f", "field", "–", "–", "–"]
+    assert html.index('<section id="summary">') < html.index('<section id="metrics">')
+    assert pipeline_color("observer") in html.split('<section id="metrics">')[0]  # swatch by name
+    assert "(20 s, 15 s)" in " ".join(p.text)
+
+
+def test_a_long_metric_table_is_folded_but_complete(tmp_path):
+    cmp = _cmp()
+    for k in range(40):
+        cmp["metrics"][f"cf.theta{k}.rmse"] = [0.001 * k, 0.002 * k]
+        cmp["diff"][f"cf.theta{k}.rmse"] = [0.0, 0.001 * k]
+        cmp["ratio"][f"cf.theta{k}.rmse"] = [None, 2.0 if k else None]
+    html = compare_html(cmp, None)
+    page = tmp_path / "c.html"
+    page.write_text(html)
+    met = next(tb for tb in parse(page).tables if tb[0][0][0] == "metric")
+    assert len(met) == 1 + len(cmp["metrics"])
+    i = html.index('<section id="metrics">')
+    assert html.index("<details>", i) < html.index("<table>", i)
