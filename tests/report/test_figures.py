@@ -48,8 +48,8 @@ def test_ten_pipeline_names_get_ten_distinguishable_colours(ten_pipelines):
 
 
 def test_registry_pipelines_have_their_own_colour_and_outsiders_are_stable():
-    assert set(REGISTRY) <= set(palette.PIPELINE_COLORS)  # a new pipeline: give it a colour
     inside = {palette.pipeline_color(n) for n in REGISTRY}
+    assert len(inside) == len(REGISTRY) <= len(palette.PIPELINE_COLORS) + len(palette.SPARE_COLORS)
     other = palette.pipeline_color("some_old_pipeline")
     assert other == palette.pipeline_color("some_old_pipeline") and other not in inside
     assert other != palette.TRUTH_COLOR
