@@ -27,6 +27,8 @@ for log in sample_logs/*.csv sample_logs/*.mcap; do
     for f in report.html report.md figures metrics.json run.json; do
         [ -e "$tmp/$stem/$f" ] && cp -r "$tmp/$stem/$f" "reports/$stem/"
     done
+    # the copy holds only part of the run folder, so not the run's ownership manifest
+    rm -f "reports/$stem/figures/.tcpest-files"
 done
 [ -n "$done_stems" ] || { echo "make_reports.sh: no logs in sample_logs/" >&2; exit 2; }
 {

@@ -15,6 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter  # noqa: E402
+from PIL import Image  # noqa: E402  (matplotlib's own dependency)
 
 from tcpest.report.analysis import interval_histogram  # noqa: E402
 from tcpest.report.palette import TRUTH_COLOR, pipeline_color  # noqa: E402
@@ -48,7 +49,6 @@ def _plain(v: float) -> str:
 
 def to_png(fig, dpi: int = DPI, colors: int = 192) -> bytes:
     """Render a figure to PNG bytes (palette PNG of ``colors`` colours, ~3x smaller) and close it."""
-    from PIL import Image  # matplotlib's own dependency
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)  # constrained layout: no second "tight" draw
     plt.close(fig)

@@ -75,7 +75,7 @@ def test_nothing_processed(tmp_path):
     out = write_batch_summary(tmp_path, [_records()[2]])
     text = " ".join(parse(out["html"]).text)
     assert "No processed log has ground truth" in text and "Nothing to plot" in text
-    assert not list((tmp_path / "summary_figures").iterdir())
+    assert not list((tmp_path / "summary_figures").glob("*.png"))
 
 
 def test_existing_summary_needs_force(tmp_path):

@@ -140,3 +140,22 @@ def test_a_long_metric_table_is_folded_but_complete(tmp_path):
     assert len(met) == 1 + len(cmp["metrics"])
     i = html.index('<section id="metrics">')
     assert html.index("<details>", i) < html.index("<table>", i)
+
+
+def test_a_real_comparison_renders_with_the_errors_of_its_runs(tmp_path):
+    """compare_runs + run_errors of two real run folders: the page shows both runs' boxes."""
+    from report_fixtures import make_run, write_pumping_log
+    from tcpest.evaluate.compare import compare_runs, load_run_folder, run_errors
+    log = write_pumping_log(tmp_path / "pose.csv", T=30.0, fs=25.0, seed=4)
+    dirs = [make_run(log, tmp_path / n, ("accel", "observer"), warmup=10.0) for n in ("run_a", "run_b")]
+    loaded = [load_run_folder(d) for d in dirs]
+    cmp = compare_runs(dirs, loaded)
+    groups = group_errors(cmp["runs"], [run_errors(r) for r in loaded])
+    assert set(groups) == {"accel", "observer"} and list(groups["observer"]) == ["run_a", "run_b"]
+    page = tmp_path / "c.html"
+    page.write_text(compare_html(cmp, groups))
+    p = parse(page)
+    assert set(p.figures) == {"fig-compare-box"}
+    met = next(tb for tb in p.tables if tb[0][0][0] == "metric")
+    rows = {r[0][0]: r for r in met[1:]}
+    assert float(rows["observer.y_tcp.rmse"][1][0]) == pytest.approx(cmp["metrics"]["observer.y_tcp.rmse"][0], rel=1e-3)

@@ -291,44 +291,45 @@ def test_existing_report_needs_force(runs):
     assert Path(runs["out_truth"]["html"]).read_bytes() == before
 
 
-def test_progress_is_reported_per_section_and_figure(runs, tmp_path):
-    """progress(done, total, what): 1..total in order, one call per step, the report unchanged."""
-    run = tmp_path / "run"
+CHECKS = [{"imu": "imu1", "verdict": "ok", "gain": 1.002, "coherence": 0.991, "message": "gyro matches"},
+          {"imu": "imu2", "verdict": "warning", "gain": -0.98, "coherence": 0.95, "message": "gyro sign flipped?"},
+          {"imu": "imu3", "verdict": "error", "gain": None, "coherence": 0.1, "message": "no signal"},
+          {"imu": "tcp", "verdict": "no verdict", "gain": None, "coherence": None, "message": "too short"}]
+
+
+@pytest.fixture(scope="module")
+def field_extras(runs, tmp_path_factory):
+    """The field run again, its run.json carrying a sensor check and a time window, reported with
+    a progress callback: (build_report's result, the progress calls)."""
+    import json
+    run = tmp_path_factory.mktemp("extras") / "run"
     shutil.copytree(runs["field"], run, ignore=shutil.ignore_patterns("report.*", "figures"))
+    rj = json.loads((run / "run.json").read_text())
+    rj["log"].update(sensor_check=CHECKS, window={"start": 2.5, "end": 57.5})
+    (run / "run.json").write_text(json.dumps(rj))
     calls = []
     out = build_report(run, progress=lambda done, total, what: calls.append((done, total, what)))
+    return out, calls
+
+
+def test_progress_is_reported_per_section_and_figure(runs, field_extras):
+    """progress(done, total, what): 1..total in order, one call per step, the report unchanged."""
+    out, calls = field_extras
     totals = {c[1] for c in calls}
     assert len(totals) == 1 and [c[0] for c in calls] == list(range(1, totals.pop() + 1))
     whats = [c[2] for c in calls]
     assert all(isinstance(w, str) and w for w in whats) and len(set(whats)) == len(whats)
     p = parse(out["html"])
-    n_sections = len(p.sections)
-    assert len(calls) > n_sections + len(p.figures) // 2  # finer than one call per section
+    assert len(calls) > len(p.sections) + len(p.figures) // 2  # finer than one call per section
     assert whats[-1].startswith("wrote")
     assert sum(w.startswith("figure") for w in whats) >= len(p.figures) - 3  # ~one per figure
-    # the report is the same with or without a progress callback (figures byte for byte)
-    ref = {f.name: f.read_bytes() for f in (runs["field"] / "figures").iterdir()}
-    assert {f.name: f.read_bytes() for f in (run / "figures").iterdir()} == ref
+    # the figures are the same with or without a progress callback, byte for byte
+    ref = {f.name: f.read_bytes() for f in (runs["field"] / "figures").glob("*.png")}
+    assert {f.name: f.read_bytes() for f in (out["html"].parent / "figures").glob("*.png")} == ref
 
 
-def _with_log_extras(src: Path, dst: Path, **extra) -> Path:
-    import json
-    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("report.*", "figures"))
-    run = json.loads((dst / "run.json").read_text())
-    run["log"].update(extra)
-    (dst / "run.json").write_text(json.dumps(run))
-    return dst
-
-
-def test_data_quality_shows_the_sensor_check_and_the_window(runs, tmp_path):
-    checks = [{"imu": "imu1", "verdict": "ok", "gain": 1.002, "coherence": 0.991, "message": "gyro matches"},
-              {"imu": "imu2", "verdict": "warning", "gain": -0.98, "coherence": 0.95,
-               "message": "gyro sign flipped?"},
-              {"imu": "imu3", "verdict": "error", "gain": None, "coherence": 0.1, "message": "no signal"},
-              {"imu": "tcp", "verdict": "no verdict", "gain": None, "coherence": None, "message": "too short"}]
-    run = _with_log_extras(runs["field"], tmp_path / "run", sensor_check=checks,
-                           window={"start": 2.5, "end": 57.5})
-    p = parse(build_report(run)["html"])
+def test_data_quality_shows_the_sensor_check_and_the_window(runs, field_extras):
+    p = parse(field_extras[0]["html"])
     table = next(tb for tb in p.tables if [c[0] for c in tb[0]] == ["IMU", "verdict", "gain", "coherence",
                                                                      "message"])
     rows = {r[0][0]: r for r in table[1:]}
