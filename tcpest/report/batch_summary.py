@@ -1,9 +1,10 @@
 """The summary pages of ``tcpest batch``: summary.html (self-contained), summary.md + figures.
 
-Takes plain data: the batch records (one dict per log, as in index.ndjson) and the TCP height
-errors (or differences to a reference pipeline) per pipeline and log; never reads a run folder.
-Results first: a verdict and one row per pipeline across the logs, then the statistics per log,
-the box plots and the status of every log.
+:func:`write_batch_summary` takes plain data: the batch records (one dict per log, as in
+index.ndjson) and the TCP height errors (or differences to a reference pipeline) per pipeline
+and log. :func:`write_summary` collects those from the batch's run folders first
+(:func:`batch_error_groups`). Results first: a verdict and one row per pipeline across the logs,
+then the statistics per log, the box plots and the status of every log.
 """
 from __future__ import annotations
 
@@ -11,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tcpest.errors import TcpestError
+from tcpest.evaluate.compare import reference_differences, run_errors
 from tcpest.io.atomic import atomic_dir, write_text_atomic
 from tcpest.report import figures as F
 from tcpest.report.document import Document, Figure, Table, Verdict
@@ -18,9 +21,42 @@ from tcpest.report.html import render_html
 from tcpest.report.markdown import render_markdown
 from tcpest.report.palette import pipeline_color
 from tcpest.report.thresholds import Thresholds, load_thresholds
+from tcpest.runfolder import load_run_folder
 
 #: Error statistics per log and pipeline in the summary table (index.ndjson "metrics").
 SUMMARY_STATS = ("rmse", "dyn_rmse", "max_abs", "p95_abs", "bias")
+
+
+def batch_error_groups(out_dir, records: list[dict]) -> tuple[dict, dict, set, float | None]:
+    """From the run folders of the processed logs: (error_groups, field_groups, references,
+    warm-up) for :func:`write_batch_summary`; the warm-up is the logs' common one (None if they
+    differ). A folder that cannot be read is left out of the box plots (its record stays)."""
+    errs, diffs, refs, warmups = {}, {}, set(), set()
+    for r in records:
+        if r.get("status") != "ok" or not r.get("run_dir"):
+            continue
+        try:
+            loaded = load_run_folder(Path(out_dir) / r["run_dir"])
+        except TcpestError:
+            continue
+        warmups.add(float((loaded.get("run") or {}).get("warmup", 20.0) or 0.0))
+        e = run_errors(loaded)
+        target = errs
+        if not e:
+            e, ref = reference_differences(loaded)
+            target = diffs
+            if ref is not None:
+                refs.add(f"difference to {ref}")
+        for p, v in e.items():
+            target.setdefault(p, {})[r["name"]] = v
+    return errs, diffs, refs, (warmups.pop() if len(warmups) == 1 else None)
+
+
+def write_summary(out, recs: list[dict], force: bool = True, *, thresholds=None) -> dict:
+    """The summary pages of a finished batch in ``out``, its run folders read for the box plots."""
+    errs, diffs, refs, warmup = batch_error_groups(out, recs)
+    return write_batch_summary(out, recs, errs, diffs, refs, warmup=warmup, thresholds=thresholds,
+                               force=force)
 
 
 def write_batch_summary(out_dir, records: list[dict], error_groups: dict | None = None,

@@ -1,7 +1,7 @@
 """Build the report of one run folder: ``report.html``, ``report.md`` + ``figures/*.png``.
 
-Reads what ``tcpest run`` wrote (estimates.csv, metrics.json, run.json via
-:func:`tcpest.evaluate.compare.load_run_folder`) and, for the raw-sensor panels, the log itself
+Reads what ``tcpest run`` wrote (estimates, metrics.json, run.json via
+:func:`tcpest.runfolder.load_run_folder`) and, for the raw-sensor panels, the log itself
 (passed in, or re-read from the path in run.json). Never re-runs an estimator.
 
 Results come first: the summary (verdict, summary table), the key figures, the figures, data
@@ -23,9 +23,7 @@ import numpy as np
 
 from tcpest.boom import load_boom
 from tcpest.conventions import theta_from_specific_force
-from tcpest.errors import InputError
 from tcpest.evaluate.compare import FIELD_REFERENCE as REFERENCE_ORDER  # one list
-from tcpest.evaluate.compare import load_run_folder
 from tcpest.evaluate.metrics import movement_amplitude, warmup_mask
 from tcpest.io import read_log
 from tcpest.io.atomic import atomic_dir, check_writable, write_text_atomic
@@ -36,6 +34,7 @@ from tcpest.report.html import render_html
 from tcpest.report.markdown import figure_path, render_markdown
 from tcpest.report.palette import pipeline_color
 from tcpest.report.thresholds import Thresholds, load_thresholds
+from tcpest.runfolder import load_run_folder
 
 #: Key figures of the TCP height error in the key-figures table, in this order.
 KEY_METRICS = ("rmse", "dyn_rmse", "max_abs", "p95_abs", "bias")
@@ -142,12 +141,11 @@ def statistics_warmup(run: dict, metrics: dict | None) -> tuple[float, str]:
 def load_run_data(run_dir: str | Path, log=None) -> RunData:
     """Load a run folder; re-read the log from run.json's path when ``log`` is None.
 
-    InputError "damaged run folder" when estimates.csv does not hold run.json's sample count.
+    Not a run folder, or a damaged one (estimates cut short, ...): the run folder reader's
+    UsageError/InputError.
     """
     run_dir = Path(run_dir)
-    if not (run_dir / "estimates.csv").is_file():
-        raise InputError(f"{run_dir}: not a run folder (no estimates.csv); create one with tcpest run")
-    # damaged folders (estimates.csv cut short: fewer rows than run.json's samples) are refused
+    # not a run folder, or damaged (estimates cut short, ...): refused by the run folder's reader
     loaded = load_run_folder(run_dir)
     est, run = loaded["estimates"], loaded.get("run") or {}
     pipelines = [p for p in (run.get("pipelines") or []) if f"y_tcp_{p}" in est.columns] \

@@ -1,9 +1,10 @@
-"""The HTML page of ``tcpest compare``: summary first, then every metric, the error box plot, the runs.
+"""The ``tcpest compare`` page: summary first, then every metric, the error box plot, the runs.
 
-Takes plain data: the comparison dict of :func:`tcpest.evaluate.compare.compare_runs` and the
-TCP height errors per pipeline and run; never reads a run folder. When the comparison carries a
-``"summary"`` ({"stats": [...], "units": "m", "rows": [{"pipeline", "run", "kind", <stat>: v,
-"best": {<stat>: bool}}]}) its table comes first, best values marked.
+A self-contained HTML page from the comparison data of :mod:`tcpest.evaluate.compare` (plain
+data: the comparison dict and the TCP height errors per pipeline and run from
+:func:`tcpest.evaluate.compare.error_groups`); never reads a run folder. The comparison's
+``"summary"`` ({"stats", "field_stats", "units", "rows": [{"pipeline", "run", "kind",
+<stat>: v, "best": {<stat>: bool}}]}) comes first, best values marked.
 """
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import math
 
 import numpy as np
 
-from tcpest.evaluate.compare import table_rows
+from tcpest.evaluate.compare import ERROR_KINDS, table_rows
 from tcpest.report import figures as F
 from tcpest.report.document import Document, Figure, Table
 from tcpest.report.html import render_html
@@ -21,33 +22,19 @@ from tcpest.report.palette import pipeline_color
 FOLD_ROWS = 30
 
 
-def group_errors(labels: list[str], errors_per_run: list[dict[str, np.ndarray]]) -> dict:
-    """{pipeline: {run label: errors}} from one {pipeline: errors} dict per run (in run order)."""
-    groups: dict[str, dict[str, np.ndarray]] = {}
-    for lab, errs in zip(labels, errors_per_run):
-        for p, e in errs.items():
-            groups.setdefault(p, {})[lab] = e
-    return groups
-
-
-def errors_box_png(error_groups: dict, dpi: int = F.DPI) -> bytes | None:
-    """Box plot of the TCP height errors, one panel per pipeline, one box per run (None if empty)."""
-    if not error_groups:
+def boxplot_png(groups: dict[str, dict[str, np.ndarray]], dpi: int = F.DPI) -> bytes | None:
+    """Box plot of the TCP height errors {pipeline: {run: errors}}: one panel per pipeline in its
+    colour, one box per run (None without errors)."""
+    if not groups:
         return None
-    fig = F.per_pipeline_boxes(error_groups, "TCP height error / m",
+    fig = F.per_pipeline_boxes(groups, "TCP height error / m",
                                "TCP height error per pipeline and run (after each run's warm-up)")
     return F.to_png(fig, dpi)
 
 
-def compare_html(cmp: dict, error_groups: dict | None = None, *, box_png: bytes | None = None) -> str:
-    """A self-contained HTML page: summary (when present), every metric, error box plot, runs.
-
-    ``error_groups``: {pipeline: {run label: TCP height errors after the run's warm-up}} (see
-    :func:`group_errors`); ``box_png``: the already drawn :func:`errors_box_png` of them, so a
-    caller that also writes the PNG draws it once.
-    """
-    if box_png is None and error_groups:
-        box_png = errors_box_png(error_groups)
+def compare_html(cmp: dict, box_png: bytes | None) -> str:
+    """A self-contained HTML page: summary, every metric side by side (folded when long), the
+    error box plot (``box_png`` from :func:`boxplot_png`, None without errors) and the runs."""
     doc = Document(title="tcpest compare: " + " vs ".join(cmp["runs"]),
                    subtitle=f"differences and ratios against {cmp['runs'][0]}; {_window_text(cmp)}")
     if cmp.get("summary"):
@@ -61,28 +48,33 @@ def compare_html(cmp: dict, error_groups: dict | None = None, *, box_png: bytes 
 
 
 def _window_text(cmp: dict) -> str:
-    w = cmp.get("warmups")
+    w = cmp.get("warmup_s")
     if isinstance(w, list) and w and all(isinstance(x, (int, float)) for x in w):
         return "statistics after each run's warm-up (" + ", ".join(f"{x:g} s" for x in w) + ")"
     return "statistics after each run's warm-up (the window of its metrics.json)"
 
 
 def summary_table(summary: dict) -> Table:
-    """The comparison's summary rows: pipeline, run, kind and each statistic, best ones ★ and bold."""
-    stats = list(summary.get("stats") or [])
+    """Per pipeline and run: its kind and the summary statistics (error statistics for truth and
+    reference runs, signal statistics for field runs), in cm; the best values ★ and bold."""
+    rows_in = summary.get("rows") or []
+    has_err = any(r.get("kind") in ERROR_KINDS for r in rows_in)
+    has_fld = any(r.get("kind") not in ERROR_KINDS for r in rows_in)
+    stats = (list(summary.get("stats") or []) if has_err else []) + \
+        (list(summary.get("field_stats") or []) if has_fld else [])
     to_cm = summary.get("units", "m") == "m"
     unit = "cm" if to_cm else summary.get("units", "")
     rows, classes, colors = [], [], []
-    for r in summary.get("rows") or []:
+    for r in rows_in:
         best = r.get("best") or {}
-        cells = [_value(r.get(s), to_cm) + (" ★" if best.get(s) else "") for s in stats]
-        rows.append([str(r.get("pipeline", "")), str(r.get("run", "")), str(r.get("kind", ""))] + cells)
+        rows.append([str(r.get("pipeline", "")), str(r.get("run", "")), str(r.get("kind", ""))]
+                    + [_value(r.get(s), to_cm) + (" ★" if best.get(s) else "") for s in stats])
         classes.append(["", "", ""] + ["best" if best.get(s) else "" for s in stats])
         colors.append(pipeline_color(str(r.get("pipeline", ""))))
     return Table(["pipeline", "run", "kind"] + [f"{s} / {unit}" if unit else s for s in stats], rows, classes,
-                 caption="TCP height error statistics per pipeline and run (truth runs) or field "
-                         "statistics (runs without truth); ★ and bold: the best value of a pipeline "
-                         "across the runs", colors=colors)
+                 caption="error statistics of the TCP height (truth and reference runs) and signal "
+                         "statistics of the estimated height (field runs); ★ and bold: the best "
+                         "value of a pipeline across the runs", colors=colors)
 
 
 def _value(v, to_cm: bool) -> str:

@@ -111,3 +111,30 @@ def test_summary_first_a_verdict_and_the_medians_across_logs(tmp_path):
     assert rows["observer"][1:] == ["3", "2.00", "1.00", "6.00", "3.00 (b.csv)"]
     assert rows["cf"][1:] == ["3", "6.00", "3.00", "18.00", "20.00 (a.csv)"]
     assert "after the 15 s warm-up" in text
+
+
+def test_the_run_folders_give_the_errors_and_the_reference_differences(tmp_path):
+    """batch_error_groups reads each processed log's run folder: errors against the truth, else
+    differences to the reference pipeline, and the common warm-up; write_summary draws them."""
+    from report_fixtures import make_run, write_pumping_log
+    from tcpest.evaluate.compare import reference_differences, run_errors
+    from tcpest.report.batch_summary import batch_error_groups, write_summary
+    from tcpest.runfolder import load_run_folder
+    pipes = ("accel", "observer", "cf3")
+    for name, truth in (("a", True), ("b", False)):
+        make_run(write_pumping_log(tmp_path / f"{name}.csv", T=30.0, fs=25.0, truth=truth, seed=2),
+                 tmp_path / "runs" / name, pipes, warmup=8.0)
+    recs = [{"log": f"{n}.csv", "name": n, "run_dir": f"runs/{n}", "status": "ok", "pipelines": list(pipes),
+             "metrics": None} for n in ("a", "b")] + [_records()[2]]
+    errs, diffs, refs, warmup = batch_error_groups(tmp_path, recs)
+    want_e = run_errors(load_run_folder(tmp_path / "runs" / "a"))
+    want_d, ref = reference_differences(load_run_folder(tmp_path / "runs" / "b"))
+    assert ref == "cf3" and refs == {"difference to cf3"} and warmup == 8.0
+    assert set(errs) == set(pipes) and set(diffs) == {"accel", "observer"}
+    for p in pipes:
+        assert list(errs[p]) == ["a"] and np.array_equal(errs[p]["a"], want_e[p])
+    for p in diffs:
+        assert list(diffs[p]) == ["b"] and np.array_equal(diffs[p]["b"], want_d[p])
+    p = parse(write_summary(tmp_path, recs)["html"])
+    assert set(p.figures) == {"fig-batch-box", "fig-batch-box-field"}
+    assert "after the 8 s warm-up" in " ".join(p.text)

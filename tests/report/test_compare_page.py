@@ -6,7 +6,8 @@ import pytest
 
 from html_parse import decode_data_uri, parse, png_size
 from tcpest.report import figures as F
-from tcpest.report.compare_page import compare_html, errors_box_png, group_errors
+from tcpest.evaluate.compare import error_groups
+from tcpest.report.compare_page import boxplot_png, compare_html
 
 
 def _cmp(kinds=("truth", "truth"), metrics_only=()):
@@ -26,19 +27,10 @@ def _groups(seed=0):
             "cf": {"run_a": rng.normal(-0.005, 0.01, 500)}}
 
 
-def test_group_errors_transposes_runs_into_pipelines():
-    a = {"observer": np.array([1.0]), "cf": np.array([2.0])}
-    b = {"observer": np.array([3.0])}
-    g = group_errors(["A", "B"], [a, b])
-    assert list(g) == ["observer", "cf"] and list(g["observer"]) == ["A", "B"] and list(g["cf"]) == ["A"]
-    assert g["observer"]["B"] is b["observer"]
-    assert group_errors(["A"], [{}]) == {}
-
-
 def test_page_lists_runs_metrics_and_embeds_the_box_plot(tmp_path):
     cmp = _cmp()
     page = tmp_path / "c.html"
-    page.write_text(compare_html(cmp, _groups()))
+    page.write_text(compare_html(cmp, boxplot_png(_groups())))
     p = parse(page)
     assert p.sections == ["metrics", "errors", "runs"]  # no summary in this comparison
     runs_table = next(tb for tb in p.tables if tb[0][0][0] == "run")
@@ -55,10 +47,10 @@ def test_page_lists_runs_metrics_and_embeds_the_box_plot(tmp_path):
     assert w > 500 and h > 200
 
 
-def test_a_given_png_is_embedded_as_is_and_nothing_is_drawn_twice(tmp_path):
-    png = errors_box_png(_groups())
+def test_the_given_png_is_embedded_as_is(tmp_path):
+    png = boxplot_png(_groups())
     page = tmp_path / "c.html"
-    page.write_text(compare_html(_cmp(), None, box_png=png))
+    page.write_text(compare_html(_cmp(), png))
     assert decode_data_uri(parse(page).figures["fig-compare-box"]) == png
 
 
@@ -68,13 +60,13 @@ def test_a_given_png_is_embedded_as_is_and_nothing_is_drawn_twice(tmp_path):
 ])
 def test_without_errors_the_page_says_why(tmp_path, kinds, metrics_only, message):
     page = tmp_path / "c.html"
-    page.write_text(compare_html(_cmp(kinds, metrics_only), {}))
+    page.write_text(compare_html(_cmp(kinds, metrics_only), boxplot_png({})))
     p = parse(page)
     text = " ".join(p.text)
     assert not p.figures and text.count(message) == 1
     for r in metrics_only:
         assert f"Note: {r}: metrics only." in text
-    assert errors_box_png({}) is None
+    assert boxplot_png({}) is None
 
 
 def test_box_plot_panels_and_quartiles_match_numpy():
@@ -100,28 +92,30 @@ def _summary():
              "max_abs": 0.041, "best": {"rmse": True, "dyn_rmse": False, "max_abs": True}},
             {"pipeline": "observer", "run": "run_b", "kind": "truth", "rmse": 0.0201, "dyn_rmse": 0.0081,
              "max_abs": 0.05, "best": {"rmse": False, "dyn_rmse": True, "max_abs": False}},
-            {"pipeline": "cf", "run": "run_f", "kind": "field", "rmse": None, "dyn_rmse": None,
-             "max_abs": None, "best": {}}]
-    return {"stats": ["rmse", "dyn_rmse", "max_abs"], "units": "m", "rows": rows}
+            {"pipeline": "cf", "run": "run_f", "kind": "field", "signal_mean": 2.0, "signal_std": 0.05,
+             "signal_p2p": 0.2, "best": {}}]
+    return {"stats": ["rmse", "dyn_rmse", "max_abs"], "field_stats": ["signal_mean", "signal_std", "signal_p2p"],
+            "units": "m", "rows": rows}
 
 
 def test_the_summary_comes_first_with_the_best_values_marked(tmp_path):
     from tcpest.report.palette import pipeline_color
     cmp = _cmp()
     cmp["summary"] = _summary()
-    cmp["warmups"] = [20.0, 15.0]
+    cmp["warmup_s"] = [20.0, 15.0]
     page = tmp_path / "c.html"
-    html = compare_html(cmp, _groups())
+    html = compare_html(cmp, boxplot_png(_groups()))
     page.write_text(html)
     p = parse(page)
     assert p.sections == ["summary", "metrics", "errors", "runs"]
     first = p.tables[0]
-    assert [c[0] for c in first[0]] == ["pipeline", "run", "kind", "rmse / cm", "dyn_rmse / cm", "max_abs / cm"]
+    assert [c[0] for c in first[0]] == ["pipeline", "run", "kind", "rmse / cm", "dyn_rmse / cm", "max_abs / cm",
+                                        "signal_mean / cm", "signal_std / cm", "signal_p2p / cm"]
     cells = [[c for c in r] for r in first[1:]]
-    assert [c[0] for c in cells[0]] == ["observer", "run_a", "truth", "1.52 ★", "0.90", "4.10 ★"]
-    assert ["best" in c[1].split() for c in cells[0]][3:] == [True, False, True]
-    assert [c[0] for c in cells[1]][3:] == ["2.01", "0.81 ★", "5.00"] and "best" in cells[1][4][1].split()
-    assert [c[0] for c in cells[2]] == ["cf", "run_f", "field", "–", "–", "–"]
+    assert [c[0] for c in cells[0]] == ["observer", "run_a", "truth", "1.52 ★", "0.90", "4.10 ★", "–", "–", "–"]
+    assert ["best" in c[1].split() for c in cells[0]][3:] == [True, False, True, False, False, False]
+    assert [c[0] for c in cells[1]][3:6] == ["2.01", "0.81 ★", "5.00"] and "best" in cells[1][4][1].split()
+    assert [c[0] for c in cells[2]] == ["cf", "run_f", "field", "–", "–", "–", "200.00", "5.00", "20.00"]
     assert html.index('<section id="summary">') < html.index('<section id="metrics">')
     assert pipeline_color("observer") in html.split('<section id="metrics">')[0]  # swatch by name
     assert "(20 s, 15 s)" in " ".join(p.text)
@@ -145,17 +139,24 @@ def test_a_long_metric_table_is_folded_but_complete(tmp_path):
 def test_a_real_comparison_renders_with_the_errors_of_its_runs(tmp_path):
     """compare_runs + run_errors of two real run folders: the page shows both runs' boxes."""
     from report_fixtures import make_run, write_pumping_log
-    from tcpest.evaluate.compare import compare_runs, load_run_folder, run_errors
+    from tcpest.evaluate.compare import compare_runs
+    from tcpest.runfolder import load_run_folder
     log = write_pumping_log(tmp_path / "pose.csv", T=30.0, fs=25.0, seed=4)
     dirs = [make_run(log, tmp_path / n, ("accel", "observer"), warmup=10.0) for n in ("run_a", "run_b")]
     loaded = [load_run_folder(d) for d in dirs]
     cmp = compare_runs(dirs, loaded)
-    groups = group_errors(cmp["runs"], [run_errors(r) for r in loaded])
+    groups = error_groups(cmp["runs"], loaded)
     assert set(groups) == {"accel", "observer"} and list(groups["observer"]) == ["run_a", "run_b"]
     page = tmp_path / "c.html"
-    page.write_text(compare_html(cmp, groups))
+    page.write_text(compare_html(cmp, boxplot_png(groups)))
     p = parse(page)
+    assert p.sections == ["summary", "metrics", "errors", "runs"]
     assert set(p.figures) == {"fig-compare-box"}
+    summ = p.tables[0]
+    obs = [r for r in summ[1:] if r[0][0] == "observer"]
+    assert [r[1][0] for r in obs] == ["run_a", "run_b"]  # the same log: equal values, both best
+    assert float(obs[0][3][0].rstrip(" ★")) == pytest.approx(100 * cmp["metrics"]["observer.y_tcp.rmse"][0], abs=0.006)
+    assert "(10 s, 10 s)" in " ".join(p.text)
     met = next(tb for tb in p.tables if tb[0][0][0] == "metric")
     rows = {r[0][0]: r for r in met[1:]}
     assert float(rows["observer.y_tcp.rmse"][1][0]) == pytest.approx(cmp["metrics"]["observer.y_tcp.rmse"][0], rel=1e-3)
