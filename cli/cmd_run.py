@@ -127,8 +127,7 @@ def run(args) -> int:
         print(f"wrote {out}/")
     if args.report:
         with Progress(1, "report", quiet=args.quiet, unit="step") as bar:
-            bar.stage("figures")
-            paths = build_report(out, log=log, force=args.force)
+            paths = build_report(out, log=log, force=args.force, progress=bar.steps)
         if not args.quiet:
             print(f"wrote {paths.get('html')}")
     return 0

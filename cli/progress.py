@@ -22,6 +22,12 @@ class Progress:
                         unit=unit, dynamic_ncols=True, mininterval=mininterval,
                         disable=True if quiet else None)  # None: off when not a terminal
 
+    def steps(self, done: int, total: int, what: str) -> None:
+        """A library callback ``progress(done, total, what)`` (total known only as work starts)."""
+        if self.bar.total != total:
+            self.bar.total = total
+        self.stage(what, done)
+
     def update(self, done: float) -> None:
         """Absolute progress: ``done`` of ``total``."""
         self.bar.update(done - self.bar.n)

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from tcpest.errors import UsageError
+from tcpest.evaluate.metrics import statistics_warmup
 from tcpest.jsonsafe import json_safe
 
 #: signal statistics of a run without truth (per pipeline, TCP height in m, after the warm-up)
@@ -83,7 +84,8 @@ def field_metrics(t: np.ndarray, heights: dict[str, np.ndarray], warmup: float) 
 
 
 def _warmup_of(loaded: dict) -> float:
-    return float((loaded.get("run") or {}).get("warmup", 20.0) or 0.0)
+    """The statistics window of a loaded run folder (one rule: metrics.statistics_warmup)."""
+    return statistics_warmup(loaded.get("run") or {}, loaded.get("metrics"))[0]
 
 
 def run_metrics(loaded: dict) -> tuple[dict[str, float], str]:

@@ -24,7 +24,7 @@ import numpy as np
 from tcpest.boom import load_boom
 from tcpest.conventions import theta_from_specific_force
 from tcpest.evaluate.compare import FIELD_REFERENCE as REFERENCE_ORDER  # one list
-from tcpest.evaluate.metrics import movement_amplitude, warmup_mask
+from tcpest.evaluate.metrics import movement_amplitude, statistics_warmup, warmup_mask
 from tcpest.io import read_log
 from tcpest.io.atomic import atomic_dir, check_writable, write_text_atomic
 from tcpest.report import analysis
@@ -119,23 +119,6 @@ class RunData:
 
 def _pipelines_from_columns(columns) -> list[str]:
     return [c[len("y_tcp_"):] for c in columns if c.startswith("y_tcp_")]
-
-
-def statistics_warmup(run: dict, metrics: dict | None) -> tuple[float, str]:
-    """The warm-up (s) of the statistics: metrics.json's ``evaluation.warmup_s``, else run.json's.
-
-    One window everywhere: the report's own statistics and figures use the window of
-    metrics.json. Returns (warm-up, note); the note says when run.json records another one.
-    """
-    w_run = run.get("warmup")
-    w_run = float(w_run) if isinstance(w_run, (int, float)) and not isinstance(w_run, bool) else None
-    w_met = ((metrics or {}).get("evaluation") or {}).get("warmup_s")
-    if isinstance(w_met, (int, float)) and not isinstance(w_met, bool):
-        note = "" if w_run is None or w_run == float(w_met) else (
-            f"run.json records a warm-up of {w_run:g} s but metrics.json was computed after "
-            f"{float(w_met):g} s; the report uses metrics.json's {float(w_met):g} s")
-        return float(w_met), note
-    return (20.0 if w_run is None else w_run), ""
 
 
 def load_run_data(run_dir: str | Path, log=None) -> RunData:

@@ -29,6 +29,7 @@ from tcpest.io.atomic import write_text_atomic
 from tcpest.jsonsafe import json_safe
 from tcpest.report import build_report
 from tcpest.report.batch_summary import SUMMARY_STATS, write_summary
+from tcpest.report.thresholds import load_thresholds
 from tcpest.runfolder import DEFAULT_OUTPUTS, write_run
 from tcpest.runner import run_pipelines
 from tcpest.workflows.executor import run_tasks
@@ -154,12 +155,13 @@ def run_batch(spec: str, out: str | Path, *, jobs: int = 1, boom: str | None = N
                         read=read)
     out.mkdir(parents=True, exist_ok=True)
     recs = run_tasks(process_log, tasks, jobs=jobs, progress=progress, on_lost=_lost)
-    write_index(out, recs)
+    write_index(out, recs, thresholds)
     return recs
 
 
-def write_index(out: Path, recs: list[dict]) -> None:
-    """index.ndjson and the summary pages of a finished batch."""
+def write_index(out: Path, recs: list[dict], thresholds=None) -> None:
+    """index.ndjson and the summary pages of a finished batch (colour bands from
+    ``thresholds``, a report thresholds file or None)."""
     write_text_atomic(out / "index.ndjson",
                       "".join(json.dumps(json_safe(r), sort_keys=False) + "\n" for r in recs), force=True)
-    write_summary(out, recs, force=True)
+    write_summary(out, recs, force=True, thresholds=load_thresholds(thresholds))
