@@ -7,6 +7,8 @@ conventions (tcpest.conventions.specific_force).
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from tcpest.conventions import specific_force
@@ -76,3 +78,13 @@ def sine_motion(t, theta0, amp, freq):
     thd = amp * w * np.cos(w * t)
     thdd = -amp * w ** 2 * np.sin(w * t)
     return th, thd, thdd
+
+
+def with_kinematics(boom, model: str):
+    """The boom with ``kinematics = model`` ("rigid" or "elastic"): dataclasses.replace once
+    Boom has that field, until then the attribute set on a copy (what boom_tcp reads)."""
+    if "kinematics" in {f.name for f in dataclasses.fields(boom)}:
+        return dataclasses.replace(boom, kinematics=model)
+    b = dataclasses.replace(boom)
+    object.__setattr__(b, "kinematics", model)
+    return b

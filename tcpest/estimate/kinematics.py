@@ -1,13 +1,26 @@
-"""Rigid-body kinematics of the boom from segment inclinations, eq. (22)-(24).
+"""Boom kinematics: from the IMUs' inclinations to the TCP, eq. (22)-(24).
 
 With the enclosed angles phi_bar_i = theta_i - theta_{i-1} (theta_0 = 0) the product of the
 rotations (23) is a rotation by theta_i, so the chain (22)/(24) reduces to sums of L_i (cos, sin)
-theta_i. The single implementation used by every pipeline, the simulator's checks and the reports.
-The sines and cosines come from :mod:`tcpest.trig` (half-angle tangent, in chunks).
+theta_i (:func:`rigid_body_tcp`, the one chain; sines and cosines from :mod:`tcpest.trig`).
+
+:func:`boom_tcp` is the one entry point every estimator uses: it applies the boom's kinematics
+model (``boom.kinematics``): "rigid" feeds the IMU inclinations to the chain, "elastic"
+(:mod:`tcpest.estimate.elastic`) first turns them into the chord inclinations of the sagging
+segments. :func:`boom_shape` gives the chords, tip deflections and tip slopes of either model.
 """
+from __future__ import annotations
+
+from dataclasses import dataclass
+
 import numpy as np
 
+from tcpest.errors import ConfigError
+from tcpest.estimate.elastic import elastic_shape
 from tcpest.trig import SMALL, sin_cos, sin_cos_chunks
+
+#: the kinematics models of ``Boom.kinematics``
+KINEMATICS = ("rigid", "elastic")
 
 
 def rigid_body_joints(theta, segment_lengths, base_height):
@@ -48,10 +61,56 @@ def rigid_body_tcp(theta, segment_lengths, base_height):
     return x.reshape(theta.shape[:-1]), y.reshape(theta.shape[:-1])
 
 
-def boom_tcp(theta, boom):
+@dataclass
+class BoomShape:
+    """The boom for IMU inclinations theta (..., N) under its kinematics model (angles in rad)."""
+
+    chord: np.ndarray  # (..., N) inclination of each segment's chord, joint to joint
+    tip_deflection: np.ndarray  # (..., N) m, bending deflection of each tip (0 when rigid)
+    tip_slope: np.ndarray  # (..., N) inclination of each segment at its tip (theta when rigid)
+
+
+def kinematics_of(boom) -> str:
+    """The boom's kinematics model, "rigid" or "elastic" (ConfigError for anything else)."""
+    model = getattr(boom, "kinematics", "rigid")
+    if model not in KINEMATICS:
+        raise ConfigError(f"{boom.source}: kinematics {model!r} is not one of "
+                          f"{', '.join(KINEMATICS)}")
+    return model
+
+
+def boom_shape(theta, boom) -> BoomShape:
+    """Chords, tip deflections and tip slopes of ``boom`` for IMU inclinations theta (..., N)."""
+    theta = np.asarray(theta, dtype=float)
+    if kinematics_of(boom) == "rigid":
+        return BoomShape(theta, np.zeros_like(theta), theta)
+    e = elastic_shape(theta, boom)
+    return BoomShape(e.chord, e.tip_deflection, e.tip_slope)
+
+
+def chord_inclinations(theta, boom) -> np.ndarray:
+    """Chord inclinations (..., N) in rad from IMU inclinations theta under the boom's model."""
+    return boom_shape(theta, boom).chord
+
+
+def tip_deflections(theta, boom) -> np.ndarray:
+    """Bending deflection (..., N) in m of each segment's tip, perpendicular to its root tangent
+    (negative: sagging below it; 0 for the rigid model)."""
+    return boom_shape(theta, boom).tip_deflection
+
+
+def tip_inclination(theta, boom) -> np.ndarray:
+    """Inclination (...) in rad of the boom at the TCP (the last segment's tip): theta_N when
+    rigid, the bending line's slope at the tip when elastic (the TCP IMU's theta_T, eq. 32)."""
+    return boom_shape(theta, boom).tip_slope[..., -1]
+
+
+def boom_tcp(theta, boom, shape: BoomShape | None = None):
     """TCP position (x_T, y_T) in m of ``boom`` from its IMUs' inclinations theta (..., N) rad.
 
-    The one entry point every pipeline uses to turn inclinations into the TCP: the boom's
-    kinematics model applied to the measured angles (today the rigid-body chain, eq. 22).
+    The one entry point every pipeline uses to turn inclinations into the TCP: the chain of
+    eq. (22) on the chord inclinations of the boom's kinematics model (rigid: theta itself).
+    ``shape``: :func:`boom_shape` of theta, when the caller has it already.
     """
-    return rigid_body_tcp(theta, boom.segment_lengths, boom.base_height)
+    shape = shape or boom_shape(theta, boom)
+    return rigid_body_tcp(shape.chord, boom.segment_lengths, boom.base_height)
