@@ -22,23 +22,42 @@ price: its kinematic low-pass falls off only as 3w/s (vs w_CF/s), so more of the
 dynamic error passes, and low-frequency accelerometer errors (e.g. gravity leaking through an
 error of theta_T) are amplified by up to ~1/(2.6 w^2) around w/sqrt(2).
 
-All filters are bilinear at the log rate and start in the steady state of the first sample.
-theta_T of eq. (32) is the observer's inclination of the last segment, or (``theta_source =
-"tcp_gyro"``) the observer of eq. (27) run on the TCP IMU itself (needs ``tcp_omega``).
+All filters are bilinear at the log rate. The batch pipelines start both paths from the
+mirror image of the first 8 slowest time constants of the pair (:meth:`FilterPath.run`,
+``start = "robust"``): the filters then start as if the boom's past had mirrored its first
+seconds, consistently for y_kin and a_y, instead of as if the first sample had been held
+forever (which turns a first a_y away from its mean into metres of transient).
+``start = "first"`` is the steady state of the first sample (the causal streaming estimator).
+theta_T of eq. (32) is the inclination of the TCP accelerometer: the boom's kinematics model
+applied to the observer's inclinations (:func:`tcpest.estimate.kinematics.tip_inclination`;
+rigid: the last segment's estimate), or (``theta_source = "tcp_gyro"``) the observer of eq. (27)
+run on the TCP IMU itself (needs ``tcp_omega``).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from tcpest.conventions import vertical_acceleration
-from tcpest.errors import EstimatorError
-from tcpest.estimate.filters import Path, Section, step_peak, warn_start_transient
+from tcpest.errors import ConfigError, EstimatorError
+from tcpest.estimate.filters import FilterPath, Section, mirror_samples, start_info
 from tcpest.estimate.inclination import accel_inclination
-from tcpest.estimate.kinematics import rigid_body_tcp
-from tcpest.estimate.observer import (check_stable, luenberger_observer, observe_segments,
-                                      observer_info)
-from tcpest.estimate.params import check_below_nyquist, observer_params_of, resolve, to_jsonable
+from tcpest.estimate.kinematics import boom_shape, boom_tcp
+from tcpest.estimate.observer import observe_segments, observer_info, observer_systems
+from tcpest.estimate.params import observer_params_of, resolve, to_jsonable
 from tcpest.estimate.result import PipelineResult, run_piecewise
+
+
+def _check_corner(fs: float, table: str, key: str, w: float, default: float, source) -> None:
+    """ConfigError unless 0 < w < pi fs (rad/s): a corner frequency at or above Nyquist."""
+    where = f"{source}: " if source else f"{table}: "
+    if not w > 0:
+        raise ConfigError(f"{where}[{table}].{key} = {w:g} rad/s must be positive "
+                          f"(default {default:g} rad/s)")
+    nyq = np.pi * fs
+    if w >= nyq:
+        raise ConfigError(f"{where}[{table}].{key} = {w:g} rad/s is at or above the Nyquist "
+                          f"frequency {nyq:.4g} rad/s (pi x {fs:g} Hz) of the log; lower "
+                          f"[{table}].{key} (default {default:g} rad/s)")
 
 
 def cf_continuous(w_cf: float = 0.5, w_a: float = 0.2):
@@ -52,59 +71,81 @@ def cf3_continuous(w: float = 0.2):
     return ([3 * w, 3 * w ** 2, w ** 3], den), ([1.0, 0.0], den)
 
 
-def cf_filters(fs: float, w_cf: float = 0.5, w_a: float = 0.2) -> tuple[Path, Path]:
+def cf_filters(fs: float, w_cf: float = 0.5, w_a: float = 0.2, *,
+               source: str | None = None) -> tuple[FilterPath, FilterPath]:
     """Bilinear filters of eq. (30)-(33) at fs Hz as (kinematic path, acceleration path).
 
     Kinematic: w_CF/(s + w_CF); acceleration: 1/(s + w_a) then 1/(s + w_CF) (first-order
-    sections, DC gains 1/w_a and 1/w_CF).
+    sections, DC gains 1/w_a and 1/w_CF). ConfigError (naming ``source``, the params file, if
+    given) for a corner that is not positive or not below the Nyquist frequency pi fs rad/s.
     """
-    if not (w_cf > 0 and w_a > 0):
-        raise EstimatorError(f"cf: w_cf = {w_cf} and w_a = {w_a} rad/s must be positive")
-    kin = Path((Section.bilinear([w_cf], [1.0, w_cf], fs),))
-    acc = Path((Section.bilinear([1.0], [1.0, w_a], fs), Section.bilinear([1.0], [1.0, w_cf], fs)))
+    _check_corner(fs, "cf", "w_cf", w_cf, 0.5, source)
+    _check_corner(fs, "cf", "w_a", w_a, 0.2, source)
+    kin = FilterPath((Section.bilinear([w_cf], [1.0, w_cf], fs),))
+    acc = FilterPath((Section.bilinear([1.0], [1.0, w_a], fs),
+                      Section.bilinear([1.0], [1.0, w_cf], fs)))
     return kin, acc
 
 
-def cf3_filters(fs: float, w: float = 0.2) -> tuple[Path, Path]:
+def cf3_filters(fs: float, w: float = 0.2, *,
+                source: str | None = None) -> tuple[FilterPath, FilterPath]:
     """Bilinear filters of cf3 at fs Hz as (kinematic path, acceleration path).
 
     With HP = s/(s + w) and LP = 1/(s + w): kinematic = 1 - HP^3, acceleration = HP LP LP.
     Since the bilinear LP times the bilinear s is the bilinear HP, the two discrete paths are
     exactly complementary (kin + acc s_d^2 = 1 for the bilinear differentiator s_d).
+    ConfigError as :func:`cf_filters`.
     """
-    if not w > 0:
-        raise EstimatorError(f"cf3: w = {w} rad/s must be positive")
+    _check_corner(fs, "cf3", "w", w, 0.2, source)
     hp = Section.bilinear([1.0, 0.0], [1.0, w], fs)
     lp = Section.bilinear([1.0], [1.0, w], fs)
-    return Path((hp, hp, hp), complement=True), Path((hp, lp, lp))
+    return FilterPath((hp, hp, hp), complement=True), FilterPath((hp, lp, lp))
 
 
-def combine(y_kin, a_y, filters) -> np.ndarray:
-    """Y_hat = F_kin Y_kin + F_acc A_y, both started in the steady state of their first sample."""
+def start_time_constant(filters, fs: float) -> float:
+    """Slowest time constant (s) of a (kinematic, acceleration) pair: sets the mirrored window."""
+    return max(path.time_constant(fs) for path in filters)
+
+
+def combine(y_kin, a_y, filters, fs: float, start: str = "robust") -> np.ndarray:
+    """Y_hat = F_kin Y_kin + F_acc A_y at fs Hz.
+
+    start "robust": both paths start from the mirror image of the same first samples (8 of
+    the pair's slowest time constant, :meth:`FilterPath.run`); "first": each in the steady
+    state of its first sample.
+    """
     kin, acc = filters
-    return kin.run(y_kin) + acc.run(a_y)
+    y_kin, a_y = np.asarray(y_kin, float), np.asarray(a_y, float)
+    m = 0
+    if start == "robust":
+        m = mirror_samples(start_time_constant(filters, fs), fs, y_kin.shape[0])
+    return kin.run(y_kin, m) + acc.run(a_y, m)
 
 
-def complementary_filter(y_kin, a_y, fs: float, w_cf: float = 0.5, w_a: float = 0.2):
-    """Complementary filter eq. (33): kinematic height y_kin (m), vertical acceleration a_y (m/s^2)."""
-    return combine(y_kin, a_y, cf_filters(fs, w_cf, w_a))
+def complementary_filter(y_kin, a_y, fs: float, w_cf: float = 0.5, w_a: float = 0.2,
+                         start: str = "robust"):
+    """Complementary filter eq. (33): kinematic height y_kin (m), vertical acceleration a_y
+    (m/s^2), sample rate fs (Hz); start as :func:`combine`."""
+    return combine(y_kin, a_y, cf_filters(fs, w_cf, w_a), fs, start)
 
 
-def complementary_filter3(y_kin, a_y, fs: float, w: float = 0.2):
+def complementary_filter3(y_kin, a_y, fs: float, w: float = 0.2, start: str = "robust"):
     """Exactly complementary third-order filter (cf3), inputs as :func:`complementary_filter`."""
-    return combine(y_kin, a_y, cf3_filters(fs, w))
+    return combine(y_kin, a_y, cf3_filters(fs, w), fs, start)
 
 
-def tcp_inclination(log, theta_hat, p, obs) -> np.ndarray:
-    """theta_T for eq. (32): last segment's observer estimate or the observer on the TCP gyro."""
+def tcp_inclination(log, theta_tip, p, tcp_system) -> np.ndarray:
+    """theta_T for eq. (32): ``theta_tip``, the TCP's inclination by the boom's kinematics model
+    from the observer's inclinations, or (theta_source "tcp_gyro") the observer on the TCP IMU
+    (``tcp_system``, the last segment's gains)."""
     if p.theta_source == "observer":
-        return theta_hat[:, -1]
+        return theta_tip
     if log.tcp_omega is None:
         raise _missing(f"{log.meta.source}: theta_source = \"tcp_gyro\" needs a TCP gyro "
                        "(column tcp_omega), which this log lacks; use theta_source = \"observer\"")
-    kt, kb = obs.gains(log.n_segments)[-1]
-    return luenberger_observer(accel_inclination(log.tcp_f_xi, log.tcp_f_zeta), log.tcp_omega,
-                               log.dt, kt, kb)[0]
+    theta_a = accel_inclination(log.tcp_f_xi, log.tcp_f_zeta)
+    return tcp_system.run(theta_a, log.tcp_omega, tcp_system.start(theta_a, log.tcp_omega,
+                                                                    p.start))[0]
 
 
 def _missing(msg) -> EstimatorError:
@@ -121,17 +162,16 @@ def _need_tcp(log, name):
                        "pipelines without cf/cf3")
 
 
-def _cf_piece(log, boom, name, p, obs, filters_of):
+def _cf_piece(log, boom, name, p, obs, systems, filters):
     theta_a = accel_inclination(log.f_xi, log.f_zeta)
-    theta_hat, _ = observe_segments(theta_a, log.omega, log.dt, obs)
-    x_kin, y_kin = rigid_body_tcp(theta_hat, boom.segment_lengths, boom.base_height)
-    theta_T = tcp_inclination(log, theta_hat, p, obs)
+    theta_hat, _ = observe_segments(theta_a, log.omega, systems, p.start)
+    shape = boom_shape(theta_hat, boom)
+    x_kin, y_kin = boom_tcp(theta_hat, boom, shape)
+    theta_T = tcp_inclination(log, shape.tip_slope[:, -1], p, systems[-1])
     a_y = vertical_acceleration(log.tcp_f_xi, log.tcp_f_zeta, theta_T)
-    filters = filters_of(log.fs)
-    warn_start_transient(a_y, log.fs, step_peak(filters[1], log.fs, 120.0),
-                         f"a_y (eq. 32, TCP accelerometer) in {name}", log.meta.source)
-    y = combine(y_kin, a_y, filters)
-    info = {"parameters": to_jsonable(p), **observer_info(log.dt, obs, log.n_segments)}
+    y = combine(y_kin, a_y, filters, log.fs, p.start)
+    info = {"parameters": to_jsonable(p), **observer_info(log.fs, obs, log.n_segments),
+            "start": start_info(p.start, start_time_constant(filters, log.fs), systems)}
     return PipelineResult(name=name, t=log.t, y_tcp=y, x_tcp=x_kin, theta=theta_hat,
                           channels={"y_kin": y_kin, "theta_T": theta_T, "a_y": a_y}, info=info)
 
@@ -139,23 +179,22 @@ def _cf_piece(log, boom, name, p, obs, filters_of):
 def _run(log, boom, name, p, filters_of):
     boom.check_segments(log.n_segments, log.meta.source)
     _need_tcp(log, name)
+    source = getattr(p, "source", None)
     obs = observer_params_of(p)
-    for i, (kt, kb) in enumerate(obs.gains(log.n_segments)):
-        check_stable(log.dt, kt, kb, f"{name} observer segment {i + 1}")
+    systems = observer_systems(log.fs, obs, log.n_segments, table=name, source=source)
     if p.theta_source == "tcp_gyro" and log.tcp_omega is None:
-        tcp_inclination(log, None, p, obs)  # raises the clear error
-    check_below_nyquist(name, p, log.fs)
-    filters_of(log.fs)  # fail early on bad parameters
-    return run_piecewise(log, _cf_piece, boom, name, p, obs, filters_of)
+        tcp_inclination(log, None, p, None)  # raises the clear error
+    filters = filters_of(log.fs, source)
+    return run_piecewise(log, _cf_piece, boom, name, p, obs, systems, filters)
 
 
 def run_cf(log, boom, params=None) -> PipelineResult:
     """Pipeline ``cf``: observer (27) + kinematics (22) fused with the TCP accelerometer, eq. (33)."""
     p = resolve("cf", params)
-    return _run(log, boom, "cf", p, lambda fs: cf_filters(fs, p.w_cf, p.w_a))
+    return _run(log, boom, "cf", p, lambda fs, src: cf_filters(fs, p.w_cf, p.w_a, source=src))
 
 
 def run_cf3(log, boom, params=None) -> PipelineResult:
     """Pipeline ``cf3``: as ``cf`` with the exactly complementary third-order filter."""
     p = resolve("cf3", params)
-    return _run(log, boom, "cf3", p, lambda fs: cf3_filters(fs, p.w))
+    return _run(log, boom, "cf3", p, lambda fs, src: cf3_filters(fs, p.w, source=src))

@@ -1,61 +1,60 @@
-"""Linear discrete filters shared by the pipelines: bilinear sections started in steady state.
+"""Linear discrete filters shared by the pipelines: bilinear sections, steady-state and mirrored starts.
 
 Every linear stage of tcpest is a cascade of low-order transfer-function sections (b, a) in
 z^-1, applied with ``scipy.signal.lfilter`` (transposed direct form II). Each section knows its
 exact DC gain ``dc`` (from the continuous design), and is run in *deviation form*:
 
-    y = dc * u_0 + lfilter(b, a, u - u_0)    (zero initial state)
+    y = dc * r + lfilter(b, a, u - r)    (zero initial state)
 
-which equals starting the section in the steady state of its first input sample u_0 (no
-start-up transient), but keeps the round-off of poles close to z = 1 (w T << 1) at the 1e-15
-level instead of amplifying it by the DC gain of the denominator. Higher-order designs are
-built from first-order sections for the same reason. :class:`CascadeStepper` runs the very same
-coefficients one sample at a time (for :mod:`tcpest.estimate.stream`), with lfilter's
-arithmetic.
+which equals starting the section in the steady state of the constant input r before the first
+sample (r = u_0 unless told otherwise), but keeps the round-off of poles close to z = 1
+(w T << 1) at the 1e-15 level instead of amplifying it by the DC gain of the denominator.
+Higher-order designs are built from first-order sections for the same reason.
+
+Start of the batch pipelines (:meth:`FilterPath.run` with ``mirror=m``): the filter is run
+over the mirror image of the m samples after the first, u_m, ..., u_1, before u_0, starting in
+the steady state of their median; the output for those m samples is dropped. That is the state the filter
+would have had if the signal before the log had been the time-reversed first m samples (an even
+extension about t = 0, as ``scipy.signal.filtfilt`` pads), instead of the first sample held
+forever, so a log that starts in motion or on a spike no longer starts on a transient. m =
+:data:`MIRROR_TIME_CONSTANTS` slowest time constants of the filter (:func:`mirror_samples`).
+
+:class:`CascadeStepper` runs the very same coefficients one sample at a time (for
+:mod:`tcpest.estimate.stream`, causal, started in the steady state of its first sample), with
+lfilter's arithmetic.
 """
 from __future__ import annotations
 
-import warnings
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy import signal
 
-
-#: Predicted start-up transient (m of TCP height) above which the complementary filters warn.
-START_TRANSIENT_TOL = 1.0
-
-
-def warn_start_transient(x, fs: float, gain: float, what: str, source: str,
-                         window_s: float = 10.0) -> None:
-    """Warn when starting in the steady state of the first sample predicts a large transient.
-
-    Every filter starts in the steady state of its first input sample (no start-up transient
-    for a log that starts at rest). A log that starts in motion or on a spike has a first sample
-    away from the signal's level; the filters then follow the step delta = x_0 - mean(x over
-    the next ``window_s`` seconds) with their slowest time constants (tens of seconds, longer
-    than a usual warm-up). ``gain`` (the path's largest step response) turns delta into metres
-    of TCP height; above START_TRANSIENT_TOL this warns (the mean of a pumping log's first
-    10 s is not exactly its level, so the tolerance is generous: it catches gross starts).
-    """
-    x = np.asarray(x, float)
-    m = int(min(x.shape[0] - 1, round(window_s * fs)))
-    if m < 10:
-        return
-    delta = float(x[0] - np.mean(x[1:m + 1]))
-    peak = abs(delta) * gain
-    if peak > START_TRANSIENT_TOL:
-        warnings.warn(f"{source}: the first sample of {what} is {delta:+.3g} from its mean over the "
-                      f"next {m / fs:.3g} s; the filters start in its steady state, which predicts "
-                      f"a start-up transient of up to {peak:.2g} m in the TCP height (the log does "
-                      "not start at rest): drop the first seconds or raise --warmup", stacklevel=3)
+#: Length of the mirrored start window in slowest time constants of the filter (see
+#: docs/estimators.md#gaps-and-start-up for the measurement behind it).
+MIRROR_TIME_CONSTANTS = 8.0
 
 
-def step_peak(path, fs: float, horizon_s: float) -> float:
-    """Largest |zero-state step response| of a filter path over horizon_s seconds."""
-    u = np.ones(max(2, int(round(horizon_s * fs))))
-    u[0] = 0.0
-    return float(np.max(np.abs(path.run(u))))
+def mirror_samples(tau_s: float, fs: float, n: int) -> int:
+    """Samples m of the mirrored start window: MIRROR_TIME_CONSTANTS * tau_s, at most n - 1."""
+    if n < 2 or not tau_s > 0:
+        return 0
+    return int(min(n - 1, round(MIRROR_TIME_CONSTANTS * tau_s * fs)))
+
+
+def start_info(rule: str, tau_s: float | None, observers=()) -> dict:
+    """How a pipeline started (for run.json): the rule and, for "robust", the nominal windows
+    in s (the mirrored window of filters with slowest time constant tau_s, if any; the
+    observers' carried-median window; each at most the length of a gap-free piece)."""
+    if rule != "robust":
+        return {"rule": rule}
+    out = {"rule": rule}
+    if tau_s is not None:
+        out["filter_window_s"] = MIRROR_TIME_CONSTANTS * tau_s
+    if observers:
+        out["observer_window_s"] = max(o.start_window_s() for o in observers)
+    return out
 
 
 def bilinear_tf(num_s, den_s, fs: float) -> tuple[np.ndarray, np.ndarray]:
@@ -90,14 +89,23 @@ class Section:
         _, h = signal.freqz(self.b, self.a, worN=np.atleast_1d(np.asarray(f_hz, float)), fs=fs)
         return h
 
+    def time_constant(self, fs: float) -> float:
+        """Slowest time constant -1 / (fs ln|z|) of the discrete poles z, in s (0 without poles)."""
+        return _time_constant(self.a, fs)
+
+
+def _time_constant(a, fs: float) -> float:
+    if len(a) < 2:
+        return 0.0
+    r = float(np.max(np.abs(np.roots(a))))
+    if r >= 1.0:
+        return math.inf
+    return 0.0 if r == 0.0 else -1.0 / (fs * math.log(r))
+
 
 def run_section(sec: Section, u) -> np.ndarray:
     """Apply one section along axis 0, started in the steady state of u[0] (deviation form)."""
-    u = np.asarray(u, float)
-    if u.shape[0] == 0:
-        return u.copy()
-    u0 = u[0]
-    return sec.dc * u0 + signal.lfilter(sec.b, sec.a, u - u0, axis=0)
+    return run_cascade((sec,), u)
 
 
 def cascade_sos(sections) -> np.ndarray | None:
@@ -113,20 +121,20 @@ def cascade_sos(sections) -> np.ndarray | None:
     return np.array(rows)
 
 
-def run_cascade(sections, u) -> np.ndarray:
-    """Apply sections in series along axis 0, each started in steady state.
+def run_cascade(sections, u, ref=None) -> np.ndarray:
+    """Apply sections in series along axis 0, each started in the steady state of ``ref``.
 
-    Equivalent to :func:`run_section` one after the other: the deviation of every section's
-    input from its first sample is the zero-state output of the previous sections, so the
-    deviation is formed once and the DC gains multiply. Several sections of order <= 2 run in
-    one ``scipy.signal.sosfilt`` call (the same transposed direct form II arithmetic as lfilter,
-    a padded first-order section adds exact zeros; one pass over the data instead of one per
-    section, which costs hardly more than a single section).
+    ``ref`` (default u[0]; per column for 2-D u) is the constant input assumed before the first
+    sample. The deviation of every section's input from its steady state is the zero-state
+    output of the previous sections, so the deviation u - ref is formed once and the DC gains
+    multiply. Several sections of order <= 2 run in one ``scipy.signal.sosfilt`` call (the same
+    transposed direct form II arithmetic as lfilter, a padded first-order section adds exact
+    zeros; one pass over the data instead of one per section).
     """
     u = np.asarray(u, float)
     if u.shape[0] == 0 or not sections:
         return u.copy()
-    u0 = u[0]
+    u0 = u[0] if ref is None else np.asarray(ref, float)
     y = u - u0
     sos = cascade_sos(sections) if len(sections) > 1 else None
     if sos is not None:
@@ -199,16 +207,30 @@ class MisoStepper:
 
 
 @dataclass(frozen=True)
-class Path:
+class FilterPath:
     """A filter path: sections in series, or (complement=True) u minus that cascade."""
 
     sections: tuple[Section, ...]
     complement: bool = False
 
-    def run(self, u) -> np.ndarray:
+    def run(self, u, mirror: int = 0) -> np.ndarray:
+        """Filter u (n,) or (n, k) along axis 0.
+
+        mirror = 0: started in the steady state of u[0]; mirror = m > 0: started from the
+        mirror image of the first m samples (see the module docstring; m < n).
+        """
         u = np.asarray(u, float)
-        y = run_cascade(self.sections, u)
+        m = int(min(mirror, u.shape[0] - 1))
+        if m > 0:
+            ref = np.median(u[1:m + 1], axis=0)
+            y = run_cascade(self.sections, np.concatenate([u[m:0:-1], u]), ref)[m:]
+        else:
+            y = run_cascade(self.sections, u)
         return u - y if self.complement else y
+
+    def time_constant(self, fs: float) -> float:
+        """Slowest time constant of the path's poles in s (the complement has the same poles)."""
+        return max((sec.time_constant(fs) for sec in self.sections), default=0.0)
 
     def response(self, f_hz, fs: float) -> np.ndarray:
         h = cascade_response(self.sections, f_hz, fs)
@@ -219,9 +241,9 @@ class Path:
 
 
 class PathStepper:
-    """Sample-by-sample :meth:`Path.run`."""
+    """Sample-by-sample :meth:`FilterPath.run` (steady-state start on the first sample u0)."""
 
-    def __init__(self, path: Path, u0):
+    def __init__(self, path: FilterPath, u0):
         self.complement = path.complement
         self.cascade = CascadeStepper(path.sections, u0)
 

@@ -1,13 +1,20 @@
 """Discrete Luenberger observer with gyro bias, eq. (27), and its error dynamics, eq. (29).
 
-State x_k = (theta_hat_k, b_hat_k), inputs u_k = (omega_k, theta_a_k):
+State x_k = (theta_hat_k, b_hat_k), inputs u_k = (omega_k, theta_a_k), T_a = 1/fs:
 
     x_{k+1} = A x_k + B u_k,  A = [[1 + k_theta, -T_a], [k_b, 1]],  B = [[T_a, -k_theta], [0, -k_b]]
 
 exactly (27a)/(27b). The estimate reported at sample k is theta_hat_k (it uses inputs up to
-k - 1). Initial state theta_hat_0 = theta_a,0, b_hat_0 = 0, which is the steady state of the
-observer for the constant past inputs omega = 0, theta_a = theta_a,0; the filter is therefore
-run with lfilter (see :class:`ObserverSystem`), never as a per-sample Python loop.
+k - 1). The gains are validated where the observer is built (:meth:`ObserverSystem.build`,
+:func:`check_gains`): once, for the log's sample rate.
+
+Start (batch pipelines, ``start = "robust"``): b_hat_0 = 0 and theta_hat_0 = the median over the
+observer's fast time constant (eq. 29) of the accelerometer inclinations carried back to t = 0
+with the gyro, theta_a,k - T_a sum_{j<k} omega_j (:func:`start_inclination`), so a spiked or
+moving first sample does not start the slow bias mode. ``start = "first"`` (the causal
+streaming estimator) uses theta_hat_0 = theta_a,0. Either way the observer is linear with unit
+DC gain from theta_a, so it runs on theta_a - theta_hat_0 from a zero state with lfilter (see
+:class:`ObserverSystem`), never as a per-sample Python loop.
 """
 from __future__ import annotations
 
@@ -16,63 +23,93 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from tcpest.errors import EstimatorError
-from tcpest.estimate.filters import MisoStepper, miso_lfilter
-from tcpest.estimate.kinematics import rigid_body_tcp
-from tcpest.estimate.params import ObserverParams, observer_params_of, resolve, to_jsonable
-from tcpest.estimate.result import PipelineResult, run_piecewise
+from tcpest.errors import ConfigError
+from tcpest.estimate.filters import MisoStepper, miso_lfilter, start_info
 from tcpest.estimate.inclination import accel_inclination
+from tcpest.estimate.kinematics import boom_tcp
+from tcpest.estimate.params import (START_RULES, ObserverParams, observer_params_of, resolve,
+                                    to_jsonable)
+from tcpest.estimate.result import PipelineResult, run_piecewise
 
-
-def observer_matrices(dt: float, k_theta: float, k_b: float):
-    """(A, B, C) of eq. (27); C stacks the outputs theta_hat and b_hat."""
-    A = np.array([[1.0 + k_theta, -dt], [k_b, 1.0]])
-    B = np.array([[dt, -k_theta], [0.0, -k_b]])
+def observer_matrices(fs: float, k_theta: float, k_b: float):
+    """(A, B, C) of eq. (27) at sample rate fs (Hz); C stacks the outputs theta_hat and b_hat."""
+    T = 1.0 / fs
+    A = np.array([[1.0 + k_theta, -T], [k_b, 1.0]])
+    B = np.array([[T, -k_theta], [0.0, -k_b]])
     return A, B, np.eye(2)
 
 
-def error_dynamics(dt: float, k_theta: float, k_b: float):
-    """Eigenvalues of Phi_e (eq. 29) and the equivalent continuous poles log(z)/T_a (1/s)."""
-    phi_e = observer_matrices(dt, k_theta, k_b)[0]
+def error_dynamics(fs: float, k_theta: float, k_b: float):
+    """Eigenvalues of Phi_e (eq. 29) and the equivalent continuous poles fs log(z) (1/s)."""
+    phi_e = observer_matrices(fs, k_theta, k_b)[0]
     eig = np.linalg.eigvals(phi_e)
     eig = eig[np.argsort(-np.abs(eig))]
-    return eig, np.log(eig.astype(complex)) / dt
+    return eig, np.log(eig.astype(complex)) * fs
 
 
-def check_stable(dt: float, k_theta: float, k_b: float, what: str = "observer") -> np.ndarray:
-    """Raise EstimatorError unless all eigenvalues of Phi_e lie inside the unit circle."""
-    eig, _ = error_dynamics(dt, k_theta, k_b)
+def check_gains(fs: float, k_theta: float, k_b: float, *, table: str = "observer",
+                segment: int | None = None, source: str | None = None) -> np.ndarray:
+    """Eigenvalues of Phi_e (eq. 29); ConfigError unless all lie inside the unit circle.
+
+    The one stability check of the observer gains, for the log's sample rate fs (Hz). The
+    message names ``source`` (the params file, when the caller knows it), the table and keys
+    and the segment. Stable exactly when k_b > 0 and -2 < k_theta + T k_b < 0 and
+    2 k_theta + T k_b > -4 (Jury's conditions for det(zI - Phi_e), T = 1/fs).
+    """
+    eig, _ = error_dynamics(fs, k_theta, k_b)
     if not np.all(np.abs(eig) < 1.0):
-        raise EstimatorError(
-            f"{what}: gains k_theta = {k_theta:g}, k_b = {k_b:g} at T_a = {dt:g} s give unstable "
-            f"error dynamics (eq. 29, |eigenvalues| = {', '.join(f'{abs(z):.6g}' for z in eig)}); "
-            "use -2 < k_theta < 0 and a small k_b > 0, e.g. the paper's -5e-3 and 1e-4")
+        where = f"{source}: " if source else ""
+        seg = f" of segment {segment}" if segment is not None else ""
+        raise ConfigError(
+            f"{where}[{table}].k_theta = {k_theta:g}, [{table}].k_b = {k_b:g}{seg} give unstable "
+            f"observer error dynamics at fs = {fs:g} Hz (eq. 29, |eigenvalues| = "
+            f"{', '.join(f'{abs(z):.6g}' for z in eig)}); stability needs k_b > 0 and "
+            f"-2 < k_theta + k_b/fs < 0, e.g. the paper's k_theta = -5e-3, k_b = 1e-4")
     return eig
 
 
-def observer_coefficients(dt: float, k_theta: float, k_b: float):
+def observer_coefficients(fs: float, k_theta: float, k_b: float):
     """Transfer functions of eq. (27) in z^-1, closed form (adj(zI - A) B / det(zI - A)).
 
     Returns (a, theta_nums, bias_nums); nums = [from omega, from theta_a].
     """
-    a = np.array([1.0, -(2.0 + k_theta), 1.0 + k_theta + dt * k_b])
-    theta_nums = [np.array([0.0, dt, -dt]), np.array([0.0, -k_theta, k_theta + dt * k_b])]
-    bias_nums = [np.array([0.0, 0.0, k_b * dt]), np.array([0.0, -k_b, k_b])]
+    T = 1.0 / fs
+    a = np.array([1.0, -(2.0 + k_theta), 1.0 + k_theta + T * k_b])
+    theta_nums = [np.array([0.0, T, -T]), np.array([0.0, -k_theta, k_theta + T * k_b])]
+    bias_nums = [np.array([0.0, 0.0, k_b * T]), np.array([0.0, -k_b, k_b])]
     return a, theta_nums, bias_nums
+
+
+def fast_time_constant(fs: float, k_theta: float, k_b: float) -> float:
+    """Shortest time constant -1/Re(s) of the continuous poles of eq. (29), in s."""
+    return float(np.min(-1.0 / error_dynamics(fs, k_theta, k_b)[1].real))
+
+
+def start_inclination(theta_a, omega_g, fs: float, window_s: float) -> float:
+    """Robust theta_hat_0: median of theta_a,k - T sum_{j<k} omega_j over the first window_s s.
+
+    Each accelerometer inclination of the window is carried back to t = 0 with the gyro (rad);
+    the median ignores spikes and the motion's own accelerations. The gyro bias b shifts it
+    by about b window_s / 2, hence the short window (the observer's fast time constant).
+    """
+    m = int(min(theta_a.shape[0] - 1, max(0, round(window_s * fs))))
+    back = np.concatenate([[0.0], np.cumsum(omega_g[:m])]) / fs
+    return float(np.median(theta_a[:m + 1] - back))
 
 
 @dataclass(frozen=True)
 class ObserverSystem:
     """Eq. (27) for one segment, in the form used by the batch and the streaming estimator.
 
-    Inputs are taken relative to ``theta_a,0`` (the observer is linear with unit DC gain from
-    theta_a, so theta_hat = theta_a,0 + observer(theta_a - theta_a,0) and the initial state
-    becomes zero). Normally the modal form of Phi_e (two first-order recursions q <- lam q + G u,
-    possibly complex; x = V q), which keeps the round-off of the slow poles near z = 1 at the
-    1e-15 level; for (nearly) repeated eigenvalues the closed-form transfer functions.
+    Inputs are taken relative to the initial estimate theta_hat_0 (the observer is linear with
+    unit DC gain from theta_a, so theta_hat = theta_hat_0 + observer(theta_a - theta_hat_0)
+    from a zero state, which starts it at (theta_hat_0, 0)). Normally the modal form of Phi_e
+    (two first-order recursions q <- lam q + G u, possibly complex; x = V q), which keeps the
+    round-off of the slow poles near z = 1 at the 1e-15 level; for (nearly) repeated
+    eigenvalues the closed-form transfer functions.
     """
 
-    dt: float
+    fs: float
     k_theta: float
     k_b: float
     lam: np.ndarray | None  # (2,) eigenvalues of Phi_e (real or complex pair)
@@ -80,23 +117,40 @@ class ObserverSystem:
     G: np.ndarray | None  # (2, 2) V^-1 B
 
     @classmethod
-    def build(cls, dt: float, k_theta: float, k_b: float, what: str = "observer") -> ObserverSystem:
-        check_stable(dt, k_theta, k_b, what)
-        A, B, _ = observer_matrices(dt, k_theta, k_b)
+    def build(cls, fs: float, k_theta: float, k_b: float, *, table: str = "observer",
+              segment: int | None = None, source: str | None = None) -> ObserverSystem:
+        """The observer at fs Hz; gains checked by :func:`check_gains` (arguments as there)."""
+        check_gains(fs, k_theta, k_b, table=table, segment=segment, source=source)
+        A, B, _ = observer_matrices(fs, k_theta, k_b)
         mu, V = np.linalg.eig(A - np.eye(2))
         if np.linalg.cond(V) > 1e6:  # (nearly) defective: use the transfer functions
-            return cls(dt, k_theta, k_b, None, None, None)
+            return cls(fs, k_theta, k_b, None, None, None)
         if np.all(np.isreal(mu)):  # two real modes: real arithmetic (4x faster than complex)
             mu, V = mu.real, V.real
         V = V / V[0]  # eigenvectors (T, k_theta - mu) scaled so that theta_hat = q_0 + q_1
-        return cls(dt, k_theta, k_b, 1.0 + mu, V, np.linalg.solve(V, B.astype(V.dtype)))
+        return cls(fs, k_theta, k_b, 1.0 + mu, V, np.linalg.solve(V, B.astype(V.dtype)))
 
-    def run(self, theta_a, omega_g):
-        """(theta_hat, b_hat) for inputs of shape (n,), vectorised with lfilter."""
-        ref = theta_a[0]
+    def start_window_s(self) -> float:
+        """Window of the robust start (s): the fast time constant of eq. (29)."""
+        return fast_time_constant(self.fs, self.k_theta, self.k_b)
+
+    def start(self, theta_a, omega_g, rule: str = "robust") -> float:
+        """theta_hat_0 by ``rule``: "robust" (:func:`start_inclination`) or "first" (theta_a,0)."""
+        if rule not in START_RULES:
+            raise ValueError(f"observer start rule {rule!r}; use one of {', '.join(START_RULES)}")
+        if rule == "first":
+            return float(theta_a[0])
+        return start_inclination(theta_a, omega_g, self.fs, self.start_window_s())
+
+    def run(self, theta_a, omega_g, theta0: float | None = None):
+        """(theta_hat, b_hat) for inputs of shape (n,) from (theta0, 0), vectorised with lfilter.
+
+        theta0: theta_hat_0 (default theta_a[0]).
+        """
+        ref = theta_a[0] if theta0 is None else theta0
         d = theta_a - ref
         if self.lam is None:
-            a, th_nums, b_nums = observer_coefficients(self.dt, self.k_theta, self.k_b)
+            a, th_nums, b_nums = observer_coefficients(self.fs, self.k_theta, self.k_b)
             zi = [np.zeros(2), np.zeros(2)]
             return (ref + miso_lfilter(th_nums, a, [omega_g, d], zi),
                     miso_lfilter(b_nums, a, [omega_g, d], zi))
@@ -117,7 +171,7 @@ class ObserverSystem:
         return theta, b
 
     def stepper(self, theta_a0: float) -> ObserverStepper:
-        """Per-sample version of :meth:`run` with the same coefficients (for stream.py)."""
+        """Per-sample version of :meth:`run` started at theta_a0 (for stream.py)."""
         return ObserverStepper(self, float(theta_a0))
 
 
@@ -127,7 +181,7 @@ class ObserverStepper:
     def __init__(self, sys: ObserverSystem, ref: float):
         self.sys, self.ref = sys, ref
         if sys.lam is None:
-            a, th_nums, b_nums = observer_coefficients(sys.dt, sys.k_theta, sys.k_b)
+            a, th_nums, b_nums = observer_coefficients(sys.fs, sys.k_theta, sys.k_b)
             self._th = MisoStepper(th_nums, a, np.zeros(2))
             self._b = MisoStepper(b_nums, a, np.zeros(2))
         else:
@@ -146,60 +200,69 @@ class ObserverStepper:
         return self.ref + x0.real, x1.real
 
 
-def luenberger_observer(theta_a, omega_g, dt: float, k_theta: float = -5e-3, k_b: float = 1e-4):
+def luenberger_observer(theta_a, omega_g, fs: float, k_theta: float = -5e-3, k_b: float = 1e-4,
+                        start: str = "robust"):
     """Discrete Luenberger observer with gyro bias, eq. (27), vectorised with lfilter.
 
-    theta_a: accelerometer inclination (n,) in rad; omega_g: gyro rate (n,) in rad/s; dt: T_a
-    in s. theta_hat_0 = theta_a[0], b_hat_0 = 0. Returns (theta_hat, b_hat) (rad, rad/s).
+    theta_a: accelerometer inclination (n,) in rad; omega_g: gyro rate (n,) in rad/s; fs:
+    sample rate 1/T_a in Hz. b_hat_0 = 0; theta_hat_0 by ``start`` ("robust": see
+    :func:`start_inclination`; "first": theta_a[0]). Returns (theta_hat, b_hat) (rad, rad/s).
     """
     theta_a = np.asarray(theta_a, float)
     omega_g = np.asarray(omega_g, float)
     if theta_a.shape != omega_g.shape or theta_a.ndim != 1:
         raise ValueError(f"theta_a {theta_a.shape} and omega_g {omega_g.shape} must be equal (n,)")
-    sys = ObserverSystem.build(dt, k_theta, k_b)
+    sys = ObserverSystem.build(fs, k_theta, k_b)
     if theta_a.shape[0] == 0:
         return theta_a.copy(), theta_a.copy()
-    return sys.run(theta_a, omega_g)
+    return sys.run(theta_a, omega_g, sys.start(theta_a, omega_g, start))
 
 
-def observe_segments(theta_a, omega, dt: float, p: ObserverParams):
-    """Observer (27) on every column of theta_a/omega (n, N) with per-segment gains."""
+def observer_systems(fs: float, p: ObserverParams, n_segments: int, *, table: str = "observer",
+                     source: str | None = None) -> list[ObserverSystem]:
+    """One validated :class:`ObserverSystem` per segment with the gains of ``p`` (eq. 27)."""
+    return [ObserverSystem.build(fs, kt, kb, table=table, segment=i + 1, source=source)
+            for i, (kt, kb) in enumerate(p.gains(n_segments))]
+
+
+def observe_segments(theta_a, omega, systems, start: str = "robust"):
+    """Observer (27) on every column of theta_a/omega (n, N), one system per segment."""
     n, N = theta_a.shape
     theta_a_rows, omega_rows = np.ascontiguousarray(theta_a.T), np.ascontiguousarray(omega.T)
     theta_hat = np.empty((N, n))
     b_hat = np.empty((N, n))
-    for i, (kt, kb) in enumerate(p.gains(N)):
-        check_stable(dt, kt, kb, f"observer segment {i + 1}")
-        theta_hat[i], b_hat[i] = luenberger_observer(theta_a_rows[i], omega_rows[i], dt, kt, kb)
+    for i, sys in enumerate(systems):
+        ta, om = theta_a_rows[i], omega_rows[i]
+        theta_hat[i], b_hat[i] = sys.run(ta, om, sys.start(ta, om, start))
     return theta_hat.T, b_hat.T  # (n, N) views
 
 
-def observer_info(dt: float, p: ObserverParams, n_segments: int) -> dict:
+def observer_info(fs: float, p: ObserverParams, n_segments: int) -> dict:
     """Parameters and eq. (29) error dynamics per segment, JSON-serialisable."""
     segs = []
     for i, (kt, kb) in enumerate(p.gains(n_segments)):
-        eig, poles = error_dynamics(dt, kt, kb)
+        eig, poles = error_dynamics(fs, kt, kb)
         segs.append({"segment": i + 1, "k_theta": kt, "k_b": kb,
                      "eigenvalues": [[float(z.real), float(z.imag)] for z in eig],
                      "poles_continuous": [[float(s.real), float(s.imag)] for s in poles],
                      "time_constants_s": [float(-1.0 / s.real) for s in poles]})
-    return {"T_a": dt, "error_dynamics": segs}
+    return {"T_a": 1.0 / fs, "error_dynamics": segs}
 
 
-def _observer_piece(log, boom, p):
+def _observer_piece(log, boom, p, systems):
     theta_a = accel_inclination(log.f_xi, log.f_zeta)
-    theta_hat, b_hat = observe_segments(theta_a, log.omega, log.dt, p)
-    x, y = rigid_body_tcp(theta_hat, boom.segment_lengths, boom.base_height)
+    theta_hat, b_hat = observe_segments(theta_a, log.omega, systems, p.start)
+    x, y = boom_tcp(theta_hat, boom)
     channels = {f"bias{i + 1}": b_hat[:, i] for i in range(log.n_segments)}
-    info = {"parameters": to_jsonable(p), **observer_info(log.dt, p, log.n_segments)}
+    info = {"parameters": to_jsonable(p), **observer_info(log.fs, p, log.n_segments),
+            "start": start_info(p.start, None, systems)}
     return PipelineResult(name="observer", t=log.t, y_tcp=y, x_tcp=x, theta=theta_hat,
                           channels=channels, info=info)
 
 
 def run_observer(log, boom, params=None) -> PipelineResult:
-    """Pipeline ``observer``: eq. (27) per segment, then the rigid-body kinematics (22)."""
+    """Pipeline ``observer``: eq. (27) per segment, then the boom's kinematics (eq. 22)."""
     boom.check_segments(log.n_segments, log.meta.source)
     p = observer_params_of(resolve("observer", params))
-    for i, (kt, kb) in enumerate(p.gains(log.n_segments)):
-        check_stable(log.dt, kt, kb, f"observer segment {i + 1}")
-    return run_piecewise(log, _observer_piece, boom, p)
+    systems = observer_systems(log.fs, p, log.n_segments, source=getattr(p, "source", None))
+    return run_piecewise(log, _observer_piece, boom, p, systems)

@@ -31,9 +31,12 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 from tcpest.errors import ConfigError
-from tcpest.tomlfile import read_toml
+from tcpest.tomlfile import read_toml, setting
 
 Gain = float | tuple[float, ...]
+#: how filters and observers start: "robust" (from the first seconds, batch) or "first" (in the
+#: steady state of the first sample, as the causal stream.py), docs/estimators.md#gaps-and-start-up
+START_RULES = ("robust", "first")
 
 
 @dataclass(frozen=True)
@@ -43,6 +46,7 @@ class AccelLpParams:
     cutoff_hz: float = 5.0  # Hz, -3 dB frequency
     order: int = 2  # filter order
     kind: str = "butter"  # "butter" (Butterworth) or "bessel"
+    start: str = setting("robust", kind=str, choices=START_RULES)  # see START_RULES
 
 
 @dataclass(frozen=True)
@@ -51,6 +55,7 @@ class ObserverParams:
 
     k_theta: Gain = -5e-3  # 1, feedback of (theta_hat - theta_a) into theta_hat
     k_b: Gain = 1e-4  # 1/s as printed in the paper, feedback into the bias estimate
+    start: str = setting("robust", kind=str, choices=START_RULES)  # see START_RULES
 
     def gains(self, n_segments: int) -> list[tuple[float, float]]:
         """(k_theta, k_b) for each of n_segments segments."""
@@ -76,6 +81,7 @@ class CfParams:
     theta_source: str = "observer"  # theta_T of eq. (32): "observer" (last segment) or "tcp_gyro"
     k_theta: Gain | None = None  # observer gains of the kinematic path; None -> [observer] table
     k_b: Gain | None = None
+    start: str = setting("robust", kind=str, choices=START_RULES)  # see START_RULES
 
 
 @dataclass(frozen=True)
@@ -86,12 +92,14 @@ class Cf3Params:
     theta_source: str = "observer"  # as in CfParams
     k_theta: Gain | None = None
     k_b: Gain | None = None
+    start: str = setting("robust", kind=str, choices=START_RULES)  # see START_RULES
 
 
 #: pipeline name -> its parameter dataclass (pipelines of this module only)
 PARAM_CLASSES = {"accel_lp": AccelLpParams, "observer": ObserverParams, "cf": CfParams,
                  "cf3": Cf3Params}
-_CHOICES = {"kind": ("butter", "bessel"), "theta_source": ("observer", "tcp_gyro")}
+_CHOICES = {"kind": ("butter", "bessel"), "theta_source": ("observer", "tcp_gyro"),
+            "start": START_RULES}
 
 
 def _is_num(v):

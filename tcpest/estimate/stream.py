@@ -72,7 +72,7 @@ class ObserverEstimator(_Base):
     def __init__(self, boom, fs, params=None, name="observer"):
         super().__init__(boom, fs)
         self.obs = observer_params_of(resolve(name, params))
-        self.systems = [ObserverSystem.build(self.dt, kt, kb, f"{name} observer segment {i + 1}")
+        self.systems = [ObserverSystem.build(self.fs, kt, kb, table=name, segment=i + 1)
                         for i, (kt, kb) in enumerate(self.obs.gains(self.n))]
         self.bias = None
 
@@ -100,7 +100,7 @@ class CfEstimator(ObserverEstimator):
                         else cf3_filters(self.fs, self.p.w))
         if self.p.theta_source == "tcp_gyro":
             kt, kb = self.obs.gains(self.n)[-1]
-            self._tcp_sys = ObserverSystem.build(self.dt, kt, kb, f"{name} TCP observer")
+            self._tcp_sys = ObserverSystem.build(self.fs, kt, kb, table=name, segment=self.n)
 
     def update(self, f_xi, f_zeta, omega, tcp_f_xi=None, tcp_f_zeta=None, tcp_omega=None) -> float:
         if tcp_f_xi is None or tcp_f_zeta is None:

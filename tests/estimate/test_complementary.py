@@ -1,10 +1,13 @@
 """Complementary filters eq. (30)-(33) (cf) and cf3: frequency responses, DC gains, loops."""
+import math
+import statistics
+
 import numpy as np
 import pytest
 
 from synth import rigid_boom_log, sine_motion
 from tcpest.boom import Boom
-from tcpest.errors import EstimatorError
+from tcpest.errors import ConfigError, EstimatorError
 from tcpest.estimate.complementary import (cf3_filters, cf_filters, complementary_filter,
                                            complementary_filter3, run_cf, run_cf3)
 from tcpest.estimate.observer import luenberger_observer
@@ -98,23 +101,53 @@ def _inputs(n, seed=3):
     return y_kin, a_y
 
 
-def test_cf_matches_per_sample_loop_of_eq33():
+def mirrored(x, w_slowest, T):
+    """The robust start by hand: m = 8 time constants of the slowest bilinear pole
+    z = (1 - wT/2)/(1 + wT/2); returns (x_m, ..., x_1, x_0, x_1, ...), m and the median of
+    x_1..x_m, the constant the loops are at rest on before the mirrored samples."""
+    tau = -T / math.log((1 - w_slowest * T / 2) / (1 + w_slowest * T / 2))
+    m = min(len(x) - 1, round(8 * tau / T))
+    return np.concatenate([x[m:0:-1], x]), m, statistics.median(x[1:m + 1].tolist())
+
+
+def loop_first_order_from(x, coef, dc, rest):
+    """:func:`loop_first_order` at rest on the constant input ``rest`` (y_{-1} = dc rest)."""
+    return loop_first_order(np.concatenate([[rest], x]), coef, dc)[1:]
+
+
+@pytest.mark.parametrize("start", ["robust", "first"])
+def test_cf_matches_per_sample_loop_of_eq33(start):
     T = 1 / FS
     y_kin, a_y = _inputs(30000)
-    ref = (loop_first_order(y_kin, hand_tustin_first_order("lp", W_CF, T), 1.0)
-           + loop_first_order(loop_first_order(a_y, hand_tustin_first_order("int", W_A, T), 1 / W_A),
-                              hand_tustin_first_order("int", W_CF, T), 1 / W_CF))
-    assert np.max(np.abs(complementary_filter(y_kin, a_y, FS, W_CF, W_A) - ref)) < 1e-12
+    lp, i_a, i_cf = (hand_tustin_first_order("lp", W_CF, T), hand_tustin_first_order("int", W_A, T),
+                     hand_tustin_first_order("int", W_CF, T))
+    if start == "first":
+        ref = (loop_first_order(y_kin, lp, 1.0)
+               + loop_first_order(loop_first_order(a_y, i_a, 1 / W_A), i_cf, 1 / W_CF))
+    else:  # one window for both paths, from the slowest pole w_a
+        (yk, m, r_k), (ay, _, r_a) = mirrored(y_kin, W_A, T), mirrored(a_y, W_A, T)
+        assert m == 4000
+        ref = (loop_first_order_from(yk, lp, 1.0, r_k)
+               + loop_first_order_from(loop_first_order_from(ay, i_a, 1 / W_A, r_a), i_cf,
+                                       1 / W_CF, r_a / W_A))[m:]
+    got = complementary_filter(y_kin, a_y, FS, W_CF, W_A, start=start)
+    assert np.max(np.abs(got - ref)) < 1e-12
 
 
-def test_cf3_matches_per_sample_loop():
+@pytest.mark.parametrize("start", ["robust", "first"])
+def test_cf3_matches_per_sample_loop(start):
     T, w = 1 / FS, 0.2
     y_kin, a_y = _inputs(30000)
     hp = hand_tustin_first_order("hp", w, T)
     it = hand_tustin_first_order("int", w, T)
-    kin = y_kin - loop_first_order(loop_first_order(loop_first_order(y_kin, hp, 0), hp, 0), hp, 0)
-    acc = loop_first_order(loop_first_order(loop_first_order(a_y, hp, 0), it, 1 / w), it, 1 / w)
-    assert np.max(np.abs(complementary_filter3(y_kin, a_y, FS, w) - (kin + acc))) < 1e-12
+    (yk, m, r_k), (ay, _, r_a) = mirrored(y_kin, w, T), mirrored(a_y, w, T)
+    if start == "first":
+        yk, ay, m, r_k, r_a = y_kin, a_y, 0, y_kin[0], a_y[0]
+    f = loop_first_order_from
+    kin = yk - f(f(f(yk, hp, 0, r_k), hp, 0, 0.0), hp, 0, 0.0)
+    acc = f(f(f(ay, hp, 0, r_a), it, 1 / w, 0.0), it, 1 / w, 0.0)
+    got = complementary_filter3(y_kin, a_y, FS, w, start=start)
+    assert np.max(np.abs(got - (kin + acc)[m:])) < 1e-12
 
 
 def test_cf3_is_one_at_every_frequency():
@@ -166,7 +199,7 @@ def test_cf_theta_source_tcp_gyro_uses_observer_on_tcp_imu():
     log = _moving_log(tcp_omega=True)
     res = run_cf(log, BOOM, {"theta_source": "tcp_gyro"})
     ref = luenberger_observer(accel_inclination(log.tcp_f_xi, log.tcp_f_zeta), log.tcp_omega,
-                              log.dt)[0]
+                              log.fs)[0]
     assert np.max(np.abs(res.channels["theta_T"] - ref)) == 0.0
     default = run_cf(log, BOOM)
     assert np.array_equal(default.channels["theta_T"], default.theta[:, -1])
@@ -186,3 +219,16 @@ def test_cf_better_than_observer_on_moving_boom():
     y = log.truth["true_y_tcp"][sl]
     rms = lambda r: float(np.sqrt(np.mean((r.y_tcp[sl] - y) ** 2)))
     assert rms(run_cf(log, BOOM)) < 0.6 * rms(run_observer(log, BOOM))
+
+
+@pytest.mark.parametrize("make, table, key, value", [
+    (lambda: cf_filters(FS, w_cf=1e9, w_a=0.2, source="p.toml"), "cf", "w_cf", "1e+09"),
+    (lambda: cf_filters(FS, w_cf=0.5, w_a=-1.0, source="p.toml"), "cf", "w_a", "-1"),
+    (lambda: cf3_filters(FS, w=FS * np.pi, source="p.toml"), "cf3", "w", "314.159"),
+])
+def test_corner_frequencies_checked_where_the_filters_are_built(make, table, key, value):
+    with pytest.raises(ConfigError) as exc:
+        make()
+    msg = str(exc.value)
+    assert msg.startswith(f"p.toml: [{table}].{key} = {value} rad/s") and "\n" not in msg
+    cf3_filters(FS, w=0.999 * FS * np.pi)  # just below Nyquist is allowed

@@ -1,21 +1,44 @@
-"""Luenberger observer of eq. (27) and its error dynamics (29): loop reference, closed forms."""
+"""Luenberger observer of eq. (27) and its error dynamics (29): loop reference, closed forms,
+the robust start, the one stability check."""
+import math
+import statistics
+
 import numpy as np
 import pytest
+from scipy import signal
 
 from synth import rigid_boom_log, sine_motion
 from tcpest.boom import Boom
-from tcpest.errors import EstimatorError
-from tcpest.estimate.observer import (error_dynamics, luenberger_observer, observer_coefficients,
-                                      run_observer)
+from tcpest.errors import ConfigError
+from tcpest.estimate.observer import (check_gains, error_dynamics, luenberger_observer,
+                                      observer_coefficients, observer_systems, run_observer)
 from tcpest.estimate.params import ObserverParams
 
 DT = 0.01
+FS = 1 / DT
 BOOM = Boom(base_height=4.0, segment_lengths=(9.0, 8.0, 8.0, 7.5))
 
 
-def loop_27(theta_a, omega, dt, kt, kb):
-    """Plain per-sample loop of eq. (27a)/(27b) as printed."""
-    th = [float(theta_a[0])]
+def fast_tau(dt, kt, kb):
+    """Shorter time constant of eq. (29) from the closed-form eigenvalues (real or complex)."""
+    disc = complex(kt * kt / 4 - dt * kb) ** 0.5
+    return min(-dt / math.log(abs(1 + kt / 2 + disc)), -dt / math.log(abs(1 + kt / 2 - disc)))
+
+
+def robust_start(theta_a, omega, dt, kt, kb):
+    """theta_hat_0 of the robust start, by hand: median over the fast time constant of the
+    accelerometer inclinations carried back to t = 0 by the integrated gyro."""
+    m = min(len(theta_a) - 1, int(round(fast_tau(dt, kt, kb) / dt)))
+    back, carried = 0.0, []
+    for k in range(m + 1):
+        carried.append(theta_a[k] - back)
+        back += dt * omega[k]
+    return statistics.median(carried)
+
+
+def loop_27(theta_a, omega, dt, kt, kb, theta0=None):
+    """Plain per-sample loop of eq. (27a)/(27b) as printed, from (theta0, 0)."""
+    th = [float(theta_a[0]) if theta0 is None else theta0]
     b = [0.0]
     for k in range(len(theta_a) - 1):
         innov = th[k] - theta_a[k]
@@ -32,31 +55,66 @@ def _signals(n, seed=0):
     return theta_a, omega
 
 
-@pytest.mark.parametrize("kt, kb", [
-    (-5e-3, 1e-4),                 # the paper's gains: two real eigenvalues
-    (-5e-3, 1e-2),                 # complex pair
-    (-0.2, 0.5),                   # fast
-    (-5e-3, (5e-3) ** 2 / (4 * DT)),  # repeated eigenvalue (defective Phi_e)
-])
-def test_matches_plain_loop_of_eq27(kt, kb):
+@pytest.mark.parametrize("kt, kb, tol", [
+    (-5e-3, 1e-4, 1e-12),                 # the paper's gains: two real eigenvalues
+    (-5e-3, 1e-2, 1e-12),                 # complex pair
+    (-0.2, 0.5, 1e-12),                   # fast
+    (-5e-3, (5e-3) ** 2 / (4 * DT), 5e-12),  # repeated eigenvalue (defective Phi_e): the
+])                                        # transfer functions, round-off of a double pole
+def test_matches_plain_loop_of_eq27(kt, kb, tol):
     theta_a, omega = _signals(20000)
-    th, b = luenberger_observer(theta_a, omega, DT, kt, kb)
+    th, b = luenberger_observer(theta_a, omega, FS, kt, kb)
+    th0 = robust_start(theta_a, omega, DT, kt, kb)
+    th_ref, b_ref = loop_27(theta_a, omega, DT, kt, kb, th0)
+    assert th[0] == pytest.approx(th0, abs=1e-15)
+    assert np.max(np.abs(th - th_ref)) < tol
+    assert np.max(np.abs(b - b_ref)) < tol
+    th, b = luenberger_observer(theta_a, omega, FS, kt, kb, start="first")
     th_ref, b_ref = loop_27(theta_a, omega, DT, kt, kb)
-    assert np.max(np.abs(th - th_ref)) < 1e-12
-    assert np.max(np.abs(b - b_ref)) < 1e-12
+    assert np.max(np.abs(th - th_ref)) < tol
+    assert np.max(np.abs(b - b_ref)) < tol
 
 
 def test_initial_state_and_report_time():
     theta_a, omega = _signals(50)
-    th, b = luenberger_observer(theta_a, omega, DT)
+    th, b = luenberger_observer(theta_a, omega, FS, start="first")
     assert th[0] == theta_a[0] and b[0] == 0.0
     # theta_hat_1 depends on sample 0 only (estimate at k uses inputs up to k - 1)
     assert th[1] == pytest.approx(theta_a[0] + DT * omega[0], abs=1e-15)
+    th, b = luenberger_observer(theta_a, omega, FS)
+    th0 = robust_start(theta_a, omega, DT, -5e-3, 1e-4)  # the window is the whole of 50 samples
+    assert th[0] == pytest.approx(th0, abs=1e-15) and b[0] == 0.0
+    assert th[1] == pytest.approx(th0 - 5e-3 * (th0 - theta_a[0]) + DT * omega[0], abs=1e-15)
+
+
+def test_robust_start_ignores_a_spiked_first_sample_and_follows_motion():
+    """Static pose with a 0.3 rad spike in sample 0: the robust start is the true angle, and the
+    spike then enters once, as the impulse response of eq. (27) from theta_a; the old start
+    (theta_a,0) starts the slow bias mode (4.6 % of the spike with a 48 s time constant)."""
+    n = 30000
+    theta_a = np.full(n, 0.4)
+    theta_a[0] += 0.3
+    omega = np.zeros(n)
+    th, b = luenberger_observer(theta_a, omega, FS)
+    a, th_nums, b_nums = observer_coefficients(FS, -5e-3, 1e-4)
+    imp = np.zeros(n)
+    imp[0] = 0.3
+    assert th[0] == 0.4
+    assert np.max(np.abs(th - 0.4 - signal.lfilter(th_nums[1], a, imp))) < 1e-14
+    assert np.max(np.abs(b - signal.lfilter(b_nums[1], a, imp))) < 1e-14
+    assert np.max(np.abs(th - 0.4)) <= 0.3 * 5e-3 * (1 + 1e-9)  # one innovation k_theta x spike
+    old, _ = luenberger_observer(theta_a, omega, FS, start="first")
+    assert abs(old[int(60 * FS)] - 0.4) > 0.045 * 0.3 * math.exp(-60 / 47.9) * 0.9
+    # a boom slewing at 0.05 rad/s from the first sample: the start carries the window back
+    t = np.arange(n) * DT
+    theta_a, omega = 0.4 + 0.05 * t, np.full(n, 0.05)
+    th, _ = luenberger_observer(theta_a, omega, FS)
+    assert abs(th[0] - 0.4) < 1e-12 and np.max(np.abs(th - theta_a)) < 1e-12
 
 
 def test_error_dynamics_closed_form():
     kt, kb = -5e-3, 1e-4
-    eig, poles = error_dynamics(DT, kt, kb)
+    eig, poles = error_dynamics(FS, kt, kb)
     # roots of det(zI - Phi_e) = z^2 - (2 + kt) z + (1 + kt + T kb):
     # z = 1 + kt/2 +- sqrt(kt^2/4 - T kb)
     disc = np.sqrt(kt * kt / 4 - DT * kb)
@@ -71,7 +129,7 @@ def test_error_dynamics_closed_form():
 def test_transfer_functions_are_eq27():
     """The closed-form z^-1 transfer functions reproduce the state-space impulse responses."""
     kt, kb = -0.01, 0.02
-    a, th_nums, b_nums = observer_coefficients(DT, kt, kb)
+    a, th_nums, b_nums = observer_coefficients(FS, kt, kb)
     A = np.array([[1 + kt, -DT], [kb, 1.0]])
     B = np.array([[DT, -kt], [0.0, -kb]])
     from scipy import signal
@@ -91,20 +149,48 @@ def test_transfer_functions_are_eq27():
 @pytest.mark.parametrize("kt, kb", [(0.01, 1e-4), (-5e-3, -1e-4), (-2.5, 1e-4), (-5e-3, 10.0)])
 def test_unstable_gains_are_refused(kt, kb):
     theta_a, omega = _signals(10)
-    with pytest.raises(EstimatorError, match="unstable"):
-        luenberger_observer(theta_a, omega, DT, kt, kb)
+    with pytest.raises(ConfigError, match="unstable") as exc:
+        luenberger_observer(theta_a, omega, FS, kt, kb)
+    msg = str(exc.value)
+    assert "[observer].k_theta" in msg and "[observer].k_b" in msg and "\n" not in msg
 
 
-def test_unstable_gain_of_one_segment_refused_in_pipeline():
+def test_stability_check_is_jurys_conditions():
+    """|z| < 1 for both roots of z^2 - (2 + kt) z + (1 + kt + T kb) exactly when kb > 0,
+    -2 < kt + T kb < 0 and 2 kt + T kb > -4 (checked on a grid against the roots)."""
+    T = DT
+    for kt in np.linspace(-2.2, 0.2, 25) + 0.0123:  # off the boundaries
+        for kb in (-1.0, -1e-4, 1e-6, 1e-4, 0.1, 10.0, 150.0, 250.0):
+            roots = np.roots([1.0, -(2.0 + kt), 1.0 + kt + T * kb])
+            jury = kb > 0 and -2 < kt + T * kb < 0 and 2 * kt + T * kb > -4
+            assert (np.max(np.abs(roots)) < 1) == jury
+            if jury:
+                check_gains(FS, kt, kb)
+            else:
+                with pytest.raises(ConfigError):
+                    check_gains(FS, kt, kb)
+
+
+def test_unstable_gain_of_one_segment_refused_in_pipeline_naming_file_table_keys():
     t = np.arange(0, 2, DT)
     th, thd, thdd = sine_motion(t, [0.3, 0.1, -0.1, -0.2], [0] * 4, [0.1] * 4)
     log = rigid_boom_log(BOOM, t, th, thd, thdd)
-    with pytest.raises(EstimatorError, match="segment 3"):
+    with pytest.raises(ConfigError, match="segment 3") as exc:
         run_observer(log, BOOM, ObserverParams(k_theta=(-5e-3, -5e-3, 0.1, -5e-3)))
+    assert str(exc.value).startswith("[observer].k_theta = 0.1, [observer].k_b = 0.0001 of segment 3")
+    p = ObserverParams(k_b=20.0)
+    with pytest.raises(ConfigError) as exc:
+        observer_systems(FS, p, 4, table="cf3", source="params.toml")
+    msg = str(exc.value)
+    assert msg.startswith("params.toml: [cf3].k_theta = -0.005, [cf3].k_b = 20 of segment 1")
+    assert "fs = 100 Hz" in msg and "\n" not in msg
 
 
 def test_constant_gyro_bias_converges_with_predicted_time_constant():
-    """Static pose, gyro bias b: e_k = Phi_e^k e_0 (eq. 29 with d_a = 0), slow pole dominates."""
+    """Static pose, gyro bias b: e_k = Phi_e^k e_0 (eq. 29 with d_a = 0), slow pole dominates.
+
+    e_0 = (theta_hat_0 - theta, -b): the robust start carries the window back with the biased
+    gyro, so theta_hat_0 = theta - b T m/2 (the median of theta - b T k, k = 0..m)."""
     kt, kb, bias = -5e-3, 1e-4, 0.01
     t = np.arange(0, 400, DT)
     th, thd, thdd = sine_motion(t, [0.3, 0.1, -0.1, -0.2], [0] * 4, [0.1] * 4)
@@ -114,7 +200,10 @@ def test_constant_gyro_bias_converges_with_predicted_time_constant():
     e_th = res.theta[:, 0] - 0.3
     # exact error sequence of eq. (29) by matrix powers
     phi = np.array([[1 + kt, -DT], [kb, 1.0]])
-    e = np.array([0.0, -bias])
+    th0 = robust_start(log.f_xi[:, 0] * 0 + 0.3, log.omega[:, 0], DT, kt, kb)
+    m = int(round(fast_tau(DT, kt, kb) / DT))
+    assert th0 - 0.3 == pytest.approx(-bias * DT * (m // 2), abs=1e-15)
+    e = np.array([th0 - 0.3, -bias])
     ref = np.empty((2000, 2))
     for k in range(2000):
         ref[k] = e
@@ -122,7 +211,7 @@ def test_constant_gyro_bias_converges_with_predicted_time_constant():
     assert np.max(np.abs(e_th[:2000] - ref[:, 0])) < 1e-12
     assert np.max(np.abs(e_b[:2000] - ref[:, 1])) < 1e-12
     # late decay rate equals the slowest continuous pole
-    eig, poles = error_dynamics(DT, kt, kb)
+    eig, poles = error_dynamics(FS, kt, kb)
     k1, k2 = int(150 / DT), int(350 / DT)
     rate = np.log(abs(e_b[k2]) / abs(e_b[k1])) / ((k2 - k1) * DT)
     assert rate == pytest.approx(poles[0].real, rel=1e-3)

@@ -11,6 +11,8 @@ def test_paper_defaults():
     assert CfParams().w_cf == 0.5 and CfParams().w_a == 0.2 and CfParams().theta_source == "observer"
     assert AccelLpParams() == AccelLpParams(cutoff_hz=5.0, order=2, kind="butter")
     assert Cf3Params().w == 0.2
+    for cls in (AccelLpParams, ObserverParams, CfParams, Cf3Params):
+        assert cls().start == "robust"
 
 
 def test_load_params_file(tmp_path):
@@ -35,6 +37,7 @@ def test_load_params_file(tmp_path):
     ("[cf]\ntheta_source = \"gps\"\n", "choose one of"),
     ("[accel_lp]\norder = 2.5\n", "integer"),
     ("[accel_lp]\nkind = \"cheby\"\n", "choose one of"),
+    ("[cf3]\nstart = \"median\"\n", "choose one of robust, first"),
     ("observer = 3\n", "must be a table"),
     ("[observer\n", "not a valid TOML"),
 ])

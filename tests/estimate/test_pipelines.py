@@ -1,9 +1,12 @@
-"""Properties every pipeline of issue 3 shares: static exactness, any N, gaps start afresh."""
+"""Properties every pipeline of the estimator modules shares: static exactness, any N, gaps
+start afresh, the boom's kinematics model."""
+import dataclasses
+
 import numpy as np
 import pytest
 
-from synth import rigid_boom_log, sine_motion
-from tcpest.boom import Boom
+from synth import rigid_boom_log, sine_motion, with_kinematics
+from tcpest.boom import Boom, load_boom
 from tcpest.estimate.pipelines import get_pipeline
 from tcpest.log import Gap
 
@@ -131,3 +134,21 @@ def test_run_pipelines_drops_duplicates_and_refuses_none():
     assert r.pipelines == ["accel", "observer"] and list(r.results) == ["accel", "observer"]
     with pytest.raises(UsageError, match="no pipeline selected"):
         run_pipelines(log, boom, [], warmup=1.0)
+
+
+def test_pipelines_on_a_static_simulated_log_use_the_boom_model():
+    """A simulated log at rest in paper pose 1 (no pumping, no control, ideal sensors, IMUs at
+    0.5/0.75/0.5/0.8 of their segments): every pipeline turns the measured slopes into the TCP
+    with the boom's kinematics model, rigid 6 cm or more off, elastic within 3 mm."""
+    from tcpest.sim.params import DisturbanceParams, SimParams
+    from tcpest.sim.simulate import simulate
+    boom = dataclasses.replace(load_boom(None), imu_positions=(0.5, 0.75, 0.5, 0.8))
+    log = simulate(boom, np.radians([10.0, -10.0, -10.0, -10.0]), 10.0, control="none",
+                   params=SimParams(disturbance=DisturbanceParams(amplitude=0.0)))
+    y = log.truth["true_y_tcp"]
+    assert np.ptp(y) < 1e-9  # at rest
+    for name in ("accel", "accel_lp", "observer", "cf", "cf3"):
+        rigid = get_pipeline(name)(log, with_kinematics(boom, "rigid")).y_tcp
+        flex = get_pipeline(name)(log, with_kinematics(boom, "elastic")).y_tcp
+        assert np.max(np.abs(rigid - y)) > 0.06, name
+        assert np.max(np.abs(flex - y)) < 3e-3, name

@@ -24,7 +24,8 @@ def log():
     ("observer", None), ("observer", {"k_theta": -2e-2, "k_b": 1e-2}),
     ("cf", None), ("cf", {"theta_source": "tcp_gyro", "w_cf": 0.8}), ("cf3", None)])
 def test_stream_equals_batch(log, name, params):
-    batch = get_pipeline(name)(log, BOOM, params)
+    # the causal estimator starts on its first sample: the batch start "first"
+    batch = get_pipeline(name)(log, BOOM, {**(params or {}), "start": "first"})
     est = make_height_estimator(name, BOOM, log.fs, params)
     y = np.array([est.update(log.f_xi[k], log.f_zeta[k], log.omega[k], log.tcp_f_xi[k],
                              log.tcp_f_zeta[k], tcp_omega=log.tcp_omega[k])
