@@ -17,10 +17,9 @@ with the IMU slopes has a pose-dependent bias. The model here (see docs/kinemati
 
 The loads depend on the angles, so beta and M are found by a fixed-point iteration, vectorised
 over samples (the correction is about 1e-2 rad and the loads change with it at the 1e-2
-relative level, so every iteration gains about two digits; it stops at 1e-10 rad, after five
-iterations on the default boom). The chord
-angles fed to the rigid chain of eq. (22) with the segment lengths then give the TCP; what that
-neglects is the axial shortening of a bent segment's chord (about 0.1 w_i(L)^2 / L_i, below a
+relative level, so every iteration gains about two digits; it stops at 1e-10 rad, after 4 to
+6 iterations on the default boom). The chord angles fed to the rigid chain of eq. (22) with the
+segment lengths then give the TCP; what that neglects is the axial shortening of a bent segment's chord (about 0.1 w_i(L)^2 / L_i, below a
 millimetre on the default boom) and every other axial effect (axial strain, axial force times
 deflection).
 """
@@ -31,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tcpest.conventions import G
-from tcpest.errors import ConfigError, InputError
+from tcpest.errors import ConfigError
 from tcpest.trig import sin_cos
 
 #: Iteration stops when no root angle changes by more than this (rad; 3 nm at 30 m).
@@ -171,8 +170,9 @@ def elastic_shape(theta, boom, beams: ElasticBeams | None = None) -> ElasticShap
     """Solve the cantilever model for IMU inclinations theta (..., N) in rad (vectorised).
 
     Fixed-point iteration on the root tangents beta and the outboard moments M, started from
-    the rigid pose (beta = theta); InputError if it does not converge (a boom far too
-    flexible for a linear beam model). Works on (N, samples) arrays internally.
+    the rigid pose (beta = theta); ConfigError if it does not converge (a boom far too
+    flexible for a linear beam model). Samples with a non-finite inclination come out NaN.
+    Works on (N, samples) arrays internally.
     """
     beams = beams or ElasticBeams.from_boom(boom)
     theta = np.asarray(theta, float)
@@ -197,14 +197,14 @@ def elastic_shape(theta, boom, beams: ElasticBeams | None = None) -> ElasticShap
         if change <= TOLERANCE:
             break
     else:
-        raise InputError(f"{boom.source}: the elastic kinematics did not converge in "
+        raise ConfigError(f"{boom.source}: the elastic kinematics did not converge in "
                          f"{MAX_ITERATIONS} iterations (last change {change:.2g} rad): the "
                          "boom is too flexible for a linear beam model; check [boom].EI and "
                          "mass_per_length, or use the rigid kinematics")
     sb, cb = sin_cos(beta)
     bend = col["chord"] * cb + dm["chord"] * M
     if bad.any():
-        beta[:, bad] = M[:, bad] = np.nan
+        beta[:, bad] = M[:, bad] = bend[:, bad] = np.nan
     back = lambda a: a.T.reshape(theta.shape)
     return ElasticShape(chord=back(beta + bend), root=back(beta),
                         tip_deflection=back(bend * beams.L[:, None]),

@@ -11,7 +11,7 @@ from scipy.integrate import cumulative_trapezoid
 from synth import with_kinematics
 from tcpest.boom import Boom, load_boom
 from tcpest.conventions import G
-from tcpest.errors import ConfigError, InputError
+from tcpest.errors import ConfigError
 from tcpest.estimate import elastic
 from tcpest.estimate.elastic import cantilever, cantilever_mean_deflection, elastic_shape
 from tcpest.estimate.kinematics import (boom_shape, boom_tcp, chord_inclinations,
@@ -149,7 +149,9 @@ def test_vectorised_over_samples_and_leading_axes_nan_rows_left_alone():
     theta = rng.uniform(-1.0, 1.0, (3, 7, 4))
     theta[1, 2] = np.nan
     s = elastic_shape(theta, boom)
-    assert s.chord.shape == theta.shape and np.all(np.isnan(s.chord[1, 2]))
+    assert s.chord.shape == theta.shape
+    for a in (s.chord, s.root, s.tip_deflection, s.tip_slope, s.moment):
+        assert np.all(np.isnan(a[1, 2])) and np.isfinite(np.delete(a.reshape(-1, 4), 9, 0)).all()
     for a in range(3):
         for b in range(7):
             if (a, b) != (1, 2):
@@ -159,12 +161,20 @@ def test_vectorised_over_samples_and_leading_axes_nan_rows_left_alone():
                 assert np.max(np.abs(one.tip_slope - s.tip_slope[a, b])) < elastic.TOLERANCE
 
 
+def test_cosine_of_a_sum_by_series_is_exact_to_round_off():
+    rng = np.random.default_rng(8)
+    beta = rng.uniform(-4, 4, 20000)
+    for delta in (rng.uniform(-0.2, 0.2, beta.size), rng.uniform(-1.5, 1.5, beta.size)):
+        got = elastic._cos_of_sum(beta, np.cos(beta), np.sin(beta), delta)
+        assert np.max(np.abs(got - np.cos(beta + delta))) < 1e-15
+
+
 def test_boom_without_mechanical_data_or_far_too_flexible_is_refused():
     rigid_only = Boom(base_height=4.0, segment_lengths=(9.0, 8.0), source="b.toml")
     with pytest.raises(ConfigError, match=r"b.toml: elastic kinematics need \[boom\].EI"):
         elastic_shape(np.zeros(2), rigid_only)
     limp = dataclasses.replace(load_boom(None), EI=(1e3,) * 4, source="limp.toml")
-    with pytest.raises(InputError, match="too flexible") as exc:
+    with pytest.raises(ConfigError, match="too flexible") as exc:
         elastic_shape(np.array([0.5, 0.2, -0.1, -0.4]), limp)
     assert str(exc.value).startswith("limp.toml: ") and "\n" not in str(exc.value)
 
