@@ -123,31 +123,12 @@ class ElasticShape:
     iterations: int
 
 
-#: |delta| up to which :func:`_cos_of_sum` uses its series (error below 1e-19 there)
-_SERIES_MAX = 0.2
-
-
-def _cos_of_sum(beta, cb, sb, delta):
-    """cos(beta + delta) from cos(beta), sin(beta) and a small delta (series to delta^12).
-
-    Saves a trigonometric pass per iteration; the direct form for |delta| > _SERIES_MAX.
-    """
-    if not np.max(np.abs(delta), initial=0.0) <= _SERIES_MAX:
-        return sin_cos(beta + delta)[1]
-    d2 = delta * delta
-    cd = 1.0 + d2 * (-1 / 2 + d2 * (1 / 24 + d2 * (-1 / 720 + d2 * (1 / 40320 + d2 * (
-        -1 / 3628800 + d2 / 479001600)))))
-    sd = delta * (1.0 + d2 * (-1 / 6 + d2 * (1 / 120 + d2 * (-1 / 5040 + d2 * (
-        1 / 362880 - d2 / 39916800)))))
-    return cb * cd - sb * sd
-
-
-def _outboard_moment(beams: ElasticBeams, beta, bend, cb, sb, M):
+def _outboard_moment(beams: ElasticBeams, chord, cb, sb, M):
     """M_i = W_i X_{i+1} - sum over j > i of (weight_j x horizontal position of its centroid),
-    minus the tip weight times X_TCP, for (N, m) arrays (segments first); ``bend`` is the
-    chord's angle to the root tangent, w_i(L_i)/L_i."""
+    minus the tip weight times X_TCP, for (N, m) arrays (segments first): ``chord`` the chord
+    inclinations, cb/sb cos/sin of the root tangents, M the moments of the last iteration."""
     L, c, d = beams.L[:, None], beams.c["mean"][:, None], beams.d["mean"][:, None]
-    cg = _cos_of_sum(beta, cb, sb, bend)
+    cg = np.cos(chord)
     cg *= L  # horizontal extent of each chord
     X = cg.copy()  # X_{i+1}, joint 1 at x = 0
     for i in range(1, X.shape[0]):
@@ -189,7 +170,7 @@ def elastic_shape(theta, boom, beams: ElasticBeams | None = None) -> ElasticShap
     M = np.zeros_like(th)
     for it in range(1, MAX_ITERATIONS + 1):
         sb, cb = sin_cos(beta)
-        M = _outboard_moment(beams, beta, col["chord"] * cb + dm["chord"] * M, cb, sb, M)
+        M = _outboard_moment(beams, beta + col["chord"] * cb + dm["chord"] * M, cb, sb, M)
         new = th - col["imu"] * cb
         new -= dm["imu"] * M
         change = float(np.max(np.abs(new - beta), initial=0.0))
@@ -201,7 +182,7 @@ def elastic_shape(theta, boom, beams: ElasticBeams | None = None) -> ElasticShap
                          f"{MAX_ITERATIONS} iterations (last change {change:.2g} rad): the "
                          "boom is too flexible for a linear beam model; check [boom].EI and "
                          "mass_per_length, or use the rigid kinematics")
-    sb, cb = sin_cos(beta)
+    # cos/sin of the last iterate: beta moved by at most TOLERANCE since (outputs to ~1e-12)
     bend = col["chord"] * cb + dm["chord"] * M
     if bad.any():
         beta[:, bad] = M[:, bad] = bend[:, bad] = np.nan

@@ -161,14 +161,6 @@ def test_vectorised_over_samples_and_leading_axes_nan_rows_left_alone():
                 assert np.max(np.abs(one.tip_slope - s.tip_slope[a, b])) < elastic.TOLERANCE
 
 
-def test_cosine_of_a_sum_by_series_is_exact_to_round_off():
-    rng = np.random.default_rng(8)
-    beta = rng.uniform(-4, 4, 20000)
-    for delta in (rng.uniform(-0.2, 0.2, beta.size), rng.uniform(-1.5, 1.5, beta.size)):
-        got = elastic._cos_of_sum(beta, np.cos(beta), np.sin(beta), delta)
-        assert np.max(np.abs(got - np.cos(beta + delta))) < 1e-15
-
-
 def test_boom_without_mechanical_data_or_far_too_flexible_is_refused():
     rigid_only = Boom(base_height=4.0, segment_lengths=(9.0, 8.0), source="b.toml")
     with pytest.raises(ConfigError, match=r"b.toml: elastic kinematics need \[boom\].EI"):
