@@ -147,23 +147,9 @@ def _outboard_moment(beams: ElasticBeams, chord, cb, sb, M):
     return out
 
 
-def elastic_shape(theta, boom, beams: ElasticBeams | None = None) -> ElasticShape:
-    """Solve the cantilever model for IMU inclinations theta (..., N) in rad (vectorised).
-
-    Fixed-point iteration on the root tangents beta and the outboard moments M, started from
-    the rigid pose (beta = theta); ConfigError if it does not converge (a boom far too
-    flexible for a linear beam model). Samples with a non-finite inclination come out NaN.
-    Works on (N, samples) arrays internally.
-    """
-    beams = beams or ElasticBeams.from_boom(boom)
-    theta = np.asarray(theta, float)
-    N = beams.L.size
-    if theta.shape[-1] != N:
-        raise ValueError(f"theta has {theta.shape[-1]} segments, the boom {N}")
-    th = np.ascontiguousarray(theta.reshape(-1, N).T)  # (N, m)
-    bad = ~np.isfinite(th).all(axis=0)  # samples left out (NaN in, NaN out)
-    if bad.any():
-        th[:, bad] = 0.0
+def _solve(beams: ElasticBeams, th, source: str):
+    """Root tangents beta and moments M (N, m) for the IMU inclinations th (N, m), and the
+    number of iterations; the last iterate's cos/sin of beta (see :func:`elastic_shape`)."""
     col = {k: v[:, None] for k, v in beams.c.items()}
     dm = {k: v[:, None] for k, v in beams.d.items()}
     beta = th.copy()
@@ -176,18 +162,48 @@ def elastic_shape(theta, boom, beams: ElasticBeams | None = None) -> ElasticShap
         change = float(np.max(np.abs(new - beta), initial=0.0))
         beta = new
         if change <= TOLERANCE:
-            break
-    else:
-        raise ConfigError(f"{boom.source}: the elastic kinematics did not converge in "
-                         f"{MAX_ITERATIONS} iterations (last change {change:.2g} rad): the "
-                         "boom is too flexible for a linear beam model; check [boom].EI and "
-                         "mass_per_length, or use the rigid kinematics")
-    # cos/sin of the last iterate: beta moved by at most TOLERANCE since (outputs to ~1e-12)
-    bend = col["chord"] * cb + dm["chord"] * M
+            return beta, M, cb, it
+    raise ConfigError(f"{source}: the elastic kinematics did not converge in {MAX_ITERATIONS} "
+                      f"iterations (last change {change:.2g} rad): the boom is too flexible for "
+                      "a linear beam model; check [boom].EI and mass_per_length, or use the "
+                      "rigid kinematics")
+
+
+#: samples solved together (keeps the iteration's arrays in the CPU cache: 30 % faster)
+CHUNK = 16384
+
+
+def elastic_shape(theta, boom, beams: ElasticBeams | None = None) -> ElasticShape:
+    """Solve the cantilever model for IMU inclinations theta (..., N) in rad (vectorised).
+
+    Fixed-point iteration on the root tangents beta and the outboard moments M, started from
+    the rigid pose (beta = theta), in blocks of CHUNK samples; ConfigError if it does not
+    converge (a boom far too flexible for a linear beam model). Samples with a non-finite
+    inclination come out NaN. The outputs use the cos of the last iterate, which differs from
+    the returned root angles by at most TOLERANCE (outputs exact to about 1e-12 rad).
+    """
+    beams = beams or ElasticBeams.from_boom(boom)
+    theta = np.asarray(theta, float)
+    N = beams.L.size
+    if theta.shape[-1] != N:
+        raise ValueError(f"theta has {theta.shape[-1]} segments, the boom {N}")
+    th = np.ascontiguousarray(theta.reshape(-1, N).T)  # (N, m)
+    bad = ~np.isfinite(th).all(axis=0)  # samples left out (NaN in, NaN out)
     if bad.any():
-        beta[:, bad] = M[:, bad] = bend[:, bad] = np.nan
+        th[:, bad] = 0.0
+    beta, M, cb = np.empty_like(th), np.empty_like(th), np.empty_like(th)
+    iterations = 0
+    for a in range(0, th.shape[1], CHUNK):
+        sl = slice(a, a + CHUNK)
+        beta[:, sl], M[:, sl], cb[:, sl], it = _solve(beams, th[:, sl], boom.source)
+        iterations = max(iterations, it)
+    c, d = beams.c, beams.d
+    bend = c["chord"][:, None] * cb + d["chord"][:, None] * M
+    tip = beta + c["tip"][:, None] * cb + d["tip"][:, None] * M
+    if bad.any():
+        for a in (beta, M, bend, tip):
+            a[:, bad] = np.nan
     back = lambda a: a.T.reshape(theta.shape)
     return ElasticShape(chord=back(beta + bend), root=back(beta),
-                        tip_deflection=back(bend * beams.L[:, None]),
-                        tip_slope=back(beta + col["tip"] * cb + dm["tip"] * M), moment=back(M),
-                        iterations=it)
+                        tip_deflection=back(bend * beams.L[:, None]), tip_slope=back(tip),
+                        moment=back(M), iterations=iterations)

@@ -159,6 +159,10 @@ def test_vectorised_over_samples_and_leading_axes_nan_rows_left_alone():
                 # equal to the tolerance: the whole array iterates until its slowest sample is done
                 assert np.max(np.abs(one.chord - s.chord[a, b])) < elastic.TOLERANCE
                 assert np.max(np.abs(one.tip_slope - s.tip_slope[a, b])) < elastic.TOLERANCE
+    long = rng.uniform(-1.0, 1.0, (2 * elastic.CHUNK + 5, 4))  # solved in three blocks
+    s = elastic_shape(long, boom)
+    for k in (0, elastic.CHUNK - 1, elastic.CHUNK, 2 * elastic.CHUNK + 4):
+        assert np.max(np.abs(elastic_shape(long[k], boom).chord - s.chord[k])) < elastic.TOLERANCE
 
 
 def test_boom_without_mechanical_data_or_far_too_flexible_is_refused():
