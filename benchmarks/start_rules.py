@@ -27,6 +27,7 @@ into docs/estimators.md (block start_rules.py).
 """
 from __future__ import annotations
 
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -125,7 +126,8 @@ def estimates(log, boom):
 
 
 def main(argv=None) -> int:
-    boom = load_boom(None)
+    # rigid kinematics: the columns compare start rules, not kinematics models
+    boom = dataclasses.replace(load_boom(None), kinematics="rigid")
     rows = {}
     for pose in (1, 2):
         log0 = read_log(REPO / "sample_logs" / f"pose{pose}.csv", boom)

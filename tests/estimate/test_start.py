@@ -1,6 +1,7 @@
 """How the batch pipelines start (``start = "robust"``): observers from the gyro-carried median
 of their first fast time constant, filters from the mirror image of their first samples. A log
 that starts in motion or on a spike no longer starts on a transient of metres."""
+import dataclasses
 import warnings
 from pathlib import Path
 
@@ -17,6 +18,8 @@ from tcpest.io import read_log
 BOOM = Boom(base_height=4.0, segment_lengths=(9.0, 8.0, 8.0, 7.5))
 FS = 100.0
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_logs" / "pose1.csv"
+#: the default boom with rigid kinematics, as in the measurement of docs/estimators.md
+DEFAULT_RIGID = dataclasses.replace(load_boom(None), kinematics="rigid")
 
 
 def _static_log(spike=0.0, duration=150.0, noise_f=0.0):
@@ -64,7 +67,7 @@ def test_log_starting_at_rest_starts_without_transient(run):
 
 @pytest.fixture(scope="module")
 def sample():
-    return read_log(SAMPLE, load_boom(None))
+    return read_log(SAMPLE, DEFAULT_RIGID)
 
 
 @pytest.mark.parametrize("drop, old_max", [(1, 6.0), (37, 0.9), (250, 0.5)])
@@ -74,7 +77,7 @@ def test_sample_log_cut_in_motion(sample, drop, old_max, name):
     After the 20 s warm-up the old start leaves cf3 errors of 6.8 m (one row dropped), 1.1 m
     (37) and 0.64 m (250); the robust start stays within 0.2 m of the full log's worst error
     (the transient of the 37-row cut, 0.58 m at most, has decayed to 0.18 m by then)."""
-    boom = load_boom(None)
+    boom = DEFAULT_RIGID
     full = get_pipeline(name)(sample, boom)
     log = sample.slice(slice(drop, None))
     sl = log.t - log.t[0] >= 20.0
@@ -91,7 +94,7 @@ def test_sample_log_cut_in_motion(sample, drop, old_max, name):
 def test_spiked_first_row_of_the_sample_log(sample):
     """Every accelerometer of the first row off by 3 m/s^2: observer, accel_lp and cf3 start
     from the spike-free state (the old start: metres, and 13 cm after the warm-up)."""
-    boom = load_boom(None)
+    boom = DEFAULT_RIGID
     log = sample.slice(slice(0, None))
     for name in ("f_xi", "f_zeta", "tcp_f_xi", "tcp_f_zeta"):
         a = getattr(log, name).copy()
