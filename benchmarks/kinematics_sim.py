@@ -37,15 +37,6 @@ POSES = {"paper pose 1": (10, -10, -10, -10), "paper pose 2": (60, -60, -45, 45)
 PLACEMENTS = ((0.5,) * 4, (0.5, 0.75, 0.5, 0.8), (0.75,) * 4, (1.0,) * 4)
 
 
-def with_model(boom, model):
-    """The boom with its kinematics set (the field once Boom has it, else the attribute)."""
-    if "kinematics" in {f.name for f in dataclasses.fields(boom)}:
-        return dataclasses.replace(boom, kinematics=model)
-    b = dataclasses.replace(boom)
-    object.__setattr__(b, "kinematics", model)
-    return b
-
-
 def static_table(out, boom):
     model = BoomModel(boom)
     zero = np.zeros(model.n_q)
@@ -83,10 +74,11 @@ def sample_table(out, boom):
         late = log.t - log.t[0] >= 20.0
         truth = log.truth["true_y_tcp"]
         rms = lambda y: float(np.sqrt(np.mean((y - truth)[late] ** 2)))
-        rigid, flex = with_model(boom, "rigid"), with_model(boom, "elastic")
+        rigid = dataclasses.replace(boom, kinematics="rigid")
+        flex = dataclasses.replace(boom, kinematics="elastic")
         th = log.true_theta()
-        cells = [f"{1e3 * rms(rigid_body_tcp(th, boom.segment_lengths, boom.base_height)[1]):.1f}"
-                 f" / {1e3 * rms(rigid_body_tcp(elastic_shape(th, boom).chord, boom.segment_lengths, boom.base_height)[1]):.1f}"]
+        chain = lambda theta: rigid_body_tcp(theta, boom.segment_lengths, boom.base_height)[1]
+        cells = [f"{1e3 * rms(chain(th)):.1f} / {1e3 * rms(chain(elastic_shape(th, boom).chord)):.1f}"]
         for n in names:
             cells.append(f"{100 * rms(get_pipeline(n)(log, rigid).y_tcp):.1f} / "
                          f"{100 * rms(get_pipeline(n)(log, flex).y_tcp):.1f}")

@@ -81,10 +81,5 @@ def sine_motion(t, theta0, amp, freq):
 
 
 def with_kinematics(boom, model: str):
-    """The boom with ``kinematics = model`` ("rigid" or "elastic"): dataclasses.replace once
-    Boom has that field, until then the attribute set on a copy (what boom_tcp reads)."""
-    if "kinematics" in {f.name for f in dataclasses.fields(boom)}:
-        return dataclasses.replace(boom, kinematics=model)
-    b = dataclasses.replace(boom)
-    object.__setattr__(b, "kinematics", model)
-    return b
+    """The boom with ``kinematics = model`` ("rigid" or "elastic")."""
+    return dataclasses.replace(boom, kinematics=model)

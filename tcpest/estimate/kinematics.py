@@ -15,12 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tcpest.boom import KINEMATICS
 from tcpest.errors import ConfigError
 from tcpest.estimate.elastic import elastic_shape
 from tcpest.trig import SMALL, sin_cos, sin_cos_chunks
-
-#: the kinematics models of ``Boom.kinematics``
-KINEMATICS = ("rigid", "elastic")
 
 
 def rigid_body_joints(theta, segment_lengths, base_height):
@@ -72,7 +70,7 @@ class BoomShape:
 
 def kinematics_of(boom) -> str:
     """The boom's kinematics model, "rigid" or "elastic" (ConfigError for anything else)."""
-    model = getattr(boom, "kinematics", "rigid")
+    model = boom.kinematics
     if model not in KINEMATICS:
         raise ConfigError(f"{boom.source}: kinematics {model!r} is not one of "
                           f"{', '.join(KINEMATICS)}")
