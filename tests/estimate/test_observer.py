@@ -236,3 +236,18 @@ def test_rotation_with_translational_acceleration_accel_wrong_observer_right():
         e_a = rms(acc.theta[sl, i] - th[sl, i])
         e_o = rms(obs.theta[sl, i] - th[sl, i])
         assert e_o < 0.2 * e_a
+
+
+@pytest.mark.parametrize("table", ["observer", "cf3"])
+def test_unstable_gains_through_the_cli_name_the_params_file(tmp_path, capsys, table):
+    from pathlib import Path
+    from tcpest_cli.main import main
+    src = Path(__file__).resolve().parents[2] / "sample_logs" / "pose1.csv"
+    params = tmp_path / "p.toml"
+    params.write_text(f"[{table}]\nk_b = 20.0\n")
+    code = main(["run", str(src), "--pipelines", table, "--params", str(params),
+                 "--out", str(tmp_path / "r"), "-q"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1
+    assert f"{params}: [{table}].k_theta = -0.005, [{table}].k_b = 20 of segment 1" in err[0]
+    assert not (tmp_path / "r").exists()

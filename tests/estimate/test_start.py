@@ -114,5 +114,6 @@ def test_cf3_corner_above_nyquist_is_refused_through_the_cli(tmp_path, capsys):
     code = main(["run", str(SAMPLE), "--pipelines", "cf3", "--params", str(params),
                  "--out", str(tmp_path / "r"), "-q"])
     err = capsys.readouterr().err.strip().splitlines()
-    assert code == 2 and len(err) == 1 and "Nyquist" in err[0] and "[cf3].w = 1e+09" in err[0]
+    assert code == 2 and len(err) == 1 and "Nyquist" in err[0]
+    assert f"{params}: [cf3].w = 1e+09 rad/s" in err[0]  # names the params file, table, key
     assert not (tmp_path / "r").exists()
