@@ -1,40 +1,96 @@
-"""The ``tcpest compare`` page: a self-contained HTML page of a comparison (summary, error box
-plot, every metric side by side), from the comparison data of :mod:`tcpest.evaluate.compare`."""
+"""The ``tcpest compare`` page: summary first, then every metric, the error box plot, the runs.
+
+A self-contained HTML page from the comparison data of :mod:`tcpest.evaluate.compare` (plain
+data: the comparison dict and the TCP height errors per pipeline and run from
+:func:`tcpest.evaluate.compare.error_groups`); never reads a run folder. The comparison's
+``"summary"`` ({"stats", "field_stats", "units", "rows": [{"pipeline", "run", "kind",
+<stat>: v, "best": {<stat>: bool}}]}) comes first, best values marked.
+"""
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
-from tcpest.evaluate.compare import summary_rows, table_rows
+from tcpest.evaluate.compare import ERROR_KINDS, table_rows
 from tcpest.report import figures as F
 from tcpest.report.document import Document, Figure, Table
 from tcpest.report.html import render_html
+from tcpest.report.palette import pipeline_color
+
+#: Full metric tables longer than this are folded (one click opens them).
+FOLD_ROWS = 30
 
 
-def boxplot_png(groups: dict[str, dict[str, np.ndarray]]) -> bytes | None:
-    """Box plot of the TCP height errors {pipeline: {run: errors}} (None without errors)."""
+def boxplot_png(groups: dict[str, dict[str, np.ndarray]], dpi: int = F.DPI) -> bytes | None:
+    """Box plot of the TCP height errors {pipeline: {run: errors}}: one panel per pipeline in its
+    colour, one box per run (None without errors)."""
     if not groups:
         return None
-    fig = F.per_pipeline_boxes(groups, "TCP height error in m",
-                               "TCP height error per pipeline and run (after the warm-up)")
-    return F.to_png(fig)
+    fig = F.per_pipeline_boxes(groups, "TCP height error / m",
+                               "TCP height error per pipeline and run (after each run's warm-up)")
+    return F.to_png(fig, dpi)
 
 
 def compare_html(cmp: dict, box_png: bytes | None) -> str:
-    """A self-contained HTML page: summary, the error box plot and every metric side by side."""
+    """A self-contained HTML page: summary, every metric side by side (folded when long), the
+    error box plot (``box_png`` from :func:`boxplot_png`, None without errors) and the runs."""
     doc = Document(title="tcpest compare: " + " vs ".join(cmp["runs"]),
-                   subtitle=f"differences and ratios against {cmp['runs'][0]}")
+                   subtitle=f"differences and ratios against {cmp['runs'][0]}; {_window_text(cmp)}")
+    if cmp.get("summary"):
+        doc.section("summary", "Summary").add(summary_table(cmp["summary"]))
+    head, rows = table_rows(cmp)
+    doc.section("metrics", "Metrics side by side").add(Table(head, rows, collapsed=len(rows) > FOLD_ROWS))
+    _errors_section(doc, cmp, box_png)
     s = doc.section("runs", "Runs")
     s.add(Table(["run", "folder", "metrics"], [[r, p, k] for r, p, k in zip(cmp["runs"], cmp["paths"], cmp["kinds"])]))
-    doc.section("summary", "Summary (best per pipeline marked *)").add(Table(*summary_rows(cmp)))
+    return render_html(doc)
+
+
+def _window_text(cmp: dict) -> str:
+    w = cmp.get("warmup_s")
+    if isinstance(w, list) and w and all(isinstance(x, (int, float)) for x in w):
+        return "statistics after each run's warm-up (" + ", ".join(f"{x:g} s" for x in w) + ")"
+    return "statistics after each run's warm-up (the window of its metrics.json)"
+
+
+def summary_table(summary: dict) -> Table:
+    """Per pipeline and run: its kind and the summary statistics (error statistics for truth and
+    reference runs, signal statistics for field runs), in cm; the best values ★ and bold."""
+    rows_in = summary.get("rows") or []
+    has_err = any(r.get("kind") in ERROR_KINDS for r in rows_in)
+    has_fld = any(r.get("kind") not in ERROR_KINDS for r in rows_in)
+    stats = (list(summary.get("stats") or []) if has_err else []) + \
+        (list(summary.get("field_stats") or []) if has_fld else [])
+    to_cm = summary.get("units", "m") == "m"
+    unit = "cm" if to_cm else summary.get("units", "")
+    rows, classes, colors = [], [], []
+    for r in rows_in:
+        best = r.get("best") or {}
+        rows.append([str(r.get("pipeline", "")), str(r.get("run", "")), str(r.get("kind", ""))]
+                    + [_value(r.get(s), to_cm) + (" ★" if best.get(s) else "") for s in stats])
+        classes.append(["", "", ""] + ["best" if best.get(s) else "" for s in stats])
+        colors.append(pipeline_color(str(r.get("pipeline", ""))))
+    return Table(["pipeline", "run", "kind"] + [f"{s} / {unit}" if unit else s for s in stats], rows, classes,
+                 caption="error statistics of the TCP height (truth and reference runs) and signal "
+                         "statistics of the estimated height (field runs); ★ and bold: the best "
+                         "value of a pipeline across the runs", colors=colors)
+
+
+def _value(v, to_cm: bool) -> str:
+    if v is None or not isinstance(v, (int, float)) or not math.isfinite(v):
+        return "–"
+    return f"{100 * v:.2f}" if to_cm else f"{v:.4g}"
+
+
+def _errors_section(doc, cmp, box_png) -> None:
     s = doc.section("errors", "Error distributions")
     if box_png:
-        s.add(Figure("fig-compare-box", "TCP height error per pipeline and run", box_png))
+        s.add(Figure("fig-compare-box", "TCP height error per pipeline and run", box_png,
+                     "one panel per pipeline (in its colour), one box per run: quartiles, whiskers 1.5 IQR"))
     elif len(cmp.get("metrics_only", [])) == len(cmp["runs"]):
         s.add("No run folder holds estimates.csv (metrics only), so there is no error box plot.")
     else:
         s.add("No run has ground truth, so there are no errors to plot.")
     for n in cmp.get("notes", []):
         s.add(f"Note: {n}.")
-    head, rows = table_rows(cmp)
-    doc.section("metrics", "Metrics side by side").add(Table(head, rows))
-    return render_html(doc)
