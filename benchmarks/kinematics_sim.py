@@ -78,7 +78,8 @@ def sample_table(out, boom):
         flex = dataclasses.replace(boom, kinematics="elastic")
         th = log.true_theta()
         chain = lambda theta: rigid_body_tcp(theta, boom.segment_lengths, boom.base_height)[1]
-        cells = [f"{1e3 * rms(chain(th)):.1f} / {1e3 * rms(chain(elastic_shape(th, boom).chord)):.1f}"]
+        flex_y = chain(elastic_shape(th, boom).chord)
+        cells = [f"{1e3 * rms(chain(th)):.1f} / {1e3 * rms(flex_y):.1f}"]
         for n in names:
             cells.append(f"{100 * rms(get_pipeline(n)(log, rigid).y_tcp):.1f} / "
                          f"{100 * rms(get_pipeline(n)(log, flex).y_tcp):.1f}")

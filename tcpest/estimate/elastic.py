@@ -19,9 +19,9 @@ The loads depend on the angles, so beta and M are found by a fixed-point iterati
 over samples (the correction is about 1e-2 rad and the loads change with it at the 1e-2
 relative level, so every iteration gains about two digits; it stops at 1e-10 rad, after 4 to
 6 iterations on the default boom). The chord angles fed to the rigid chain of eq. (22) with the
-segment lengths then give the TCP; what that neglects is the axial shortening of a bent segment's chord (about 0.1 w_i(L)^2 / L_i, below a
-millimetre on the default boom) and every other axial effect (axial strain, axial force times
-deflection).
+segment lengths then give the TCP; what that neglects is the axial shortening of a bent
+segment's chord (about 0.1 w_i(L)^2 / L_i, below a millimetre on the default boom) and every
+other axial effect (axial strain, axial force times deflection).
 """
 from __future__ import annotations
 

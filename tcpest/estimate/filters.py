@@ -1,4 +1,4 @@
-"""Linear discrete filters shared by the pipelines: bilinear sections, steady-state and mirrored starts.
+"""Linear discrete filters shared by the pipelines: bilinear sections, two ways to start them.
 
 Every linear stage of tcpest is a cascade of low-order transfer-function sections (b, a) in
 z^-1, applied with ``scipy.signal.lfilter`` (transposed direct form II). Each section knows its
@@ -13,11 +13,12 @@ Higher-order designs are built from first-order sections for the same reason.
 
 Start of the batch pipelines (:meth:`FilterPath.run` with ``mirror=m``): the filter is run
 over the mirror image of the m samples after the first, u_m, ..., u_1, before u_0, starting in
-the steady state of their median; the output for those m samples is dropped. That is the state the filter
-would have had if the signal before the log had been the time-reversed first m samples (an even
-extension about t = 0, as ``scipy.signal.filtfilt`` pads), instead of the first sample held
-forever, so a log that starts in motion or on a spike no longer starts on a transient. m =
-:data:`MIRROR_TIME_CONSTANTS` slowest time constants of the filter (:func:`mirror_samples`).
+the steady state of their median; the output for those m samples is dropped. That is the
+state the filter would have had if the signal before the log had been the time-reversed first
+m samples (an even extension about t = 0, as ``scipy.signal.filtfilt`` pads), instead of the
+first sample held forever, so a log that starts in motion or on a spike no longer starts on a
+transient. m = :data:`MIRROR_TIME_CONSTANTS` slowest time constants of the filter
+(:func:`mirror_samples`).
 
 :class:`CascadeStepper` runs the very same coefficients one sample at a time (for
 :mod:`tcpest.estimate.stream`, causal, started in the steady state of its first sample), with

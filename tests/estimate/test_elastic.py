@@ -81,7 +81,8 @@ def reference_shape(theta, boom, k=2000, iterations=15):
     tangent, perpendicular components, as linear beam theory; outboard: absolute positions of
     every point mass and the tip mass); w and w' by numerical integration of M/EI."""
     N = boom.n_segments
-    Ls, mus, EIs = (np.array(v, float) for v in (boom.segment_lengths, boom.mass_per_length, boom.EI))
+    Ls, mus, EIs = (np.array(v, float)
+                    for v in (boom.segment_lengths, boom.mass_per_length, boom.EI))
     xs = [np.linspace(0.0, Ls[i], k + 1) for i in range(N)]
     dm = [np.full(k + 1, mus[i] * Ls[i] / k) for i in range(N)]
     for d in dm:
@@ -120,7 +121,8 @@ def reference_shape(theta, boom, k=2000, iterations=15):
     return chord, np.array([w[i][-1] for i in range(N)]), tip_slope
 
 
-@pytest.mark.parametrize("pose", [(0.5, 0.2, -0.1, -0.4), (1.2, 0.4, -0.6, 0.1), (-0.2, -0.5, -1.0, -1.4)])
+@pytest.mark.parametrize("pose", [(0.5, 0.2, -0.1, -0.4), (1.2, 0.4, -0.6, 0.1),
+                                  (-0.2, -0.5, -1.0, -1.4)])
 def test_model_equals_a_discretised_reference(pose):
     boom = dataclasses.replace(load_boom(None), imu_positions=(0.5, 0.75, 0.5, 0.8))
     s = elastic_shape(np.array(pose), boom)
@@ -225,7 +227,8 @@ def test_simulated_boom_clamped_like_the_model_agrees_to_a_fraction_of_a_mm(pose
     p = np.array([0.0, boom.base_height])
     for i, length in enumerate(boom.segment_lengths):
         c, sn = math.cos(s.root[i]), math.sin(s.root[i])
-        p = p + np.array([c * length - sn * s.tip_deflection[i], sn * length + c * s.tip_deflection[i]])
+        w = s.tip_deflection[i]
+        p = p + np.array([c * length - sn * w, sn * length + c * w])
     assert np.max(np.abs(p - tcp)) < 5e-4
     x_e, y_e = boom_tcp(theta, with_kinematics(boom, "elastic"))
     assert abs(y_e - tcp[1]) < 2e-3 and x_e < tcp[0]  # the model's chords stay L long

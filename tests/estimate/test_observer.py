@@ -177,7 +177,8 @@ def test_unstable_gain_of_one_segment_refused_in_pipeline_naming_file_table_keys
     log = rigid_boom_log(BOOM, t, th, thd, thdd)
     with pytest.raises(ConfigError, match="segment 3") as exc:
         run_observer(log, BOOM, ObserverParams(k_theta=(-5e-3, -5e-3, 0.1, -5e-3)))
-    assert str(exc.value).startswith("[observer].k_theta = 0.1, [observer].k_b = 0.0001 of segment 3")
+    assert str(exc.value).startswith(
+        "[observer].k_theta = 0.1, [observer].k_b = 0.0001 of segment 3")
     p = ObserverParams(k_b=20.0)
     with pytest.raises(ConfigError) as exc:
         observer_systems(FS, p, 4, table="cf3", source="params.toml")
