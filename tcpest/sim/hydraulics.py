@@ -42,14 +42,15 @@ and force are scaled so that all states have order-one magnitudes for the integr
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.integrate import OdeSolver
-from scipy.integrate._ivp.base import DenseOutput
+from scipy.integrate import DenseOutput, OdeSolver
 from scipy.linalg.lapack import dgetrf, dgetrs
 
 from tcpest.errors import ConfigError
+from tcpest.sim.params import as_table
+from tcpest.tomlfile import read_table, setting
 
 #: Scale of the pressure states: x_act holds pressures in bar.
 P_SCALE = 1e5
@@ -57,44 +58,47 @@ P_SCALE = 1e5
 F_SCALE = 1e5
 
 
+def _per_joint(unit: str, **bounds):
+    """A per-joint list (one entry per joint, joint 1 first; () = the synthetic defaults)."""
+    return setting((), shape="list", length="n", unit=unit, **bounds)
+
+
 @dataclass(frozen=True)
 class HydraulicParams:
     """Hydraulic parameters; per-joint fields are tuples of length N (joint 1 first).
 
     The defaults (``default_hydraulic_params``) are SYNTHETIC values for the shipped 4-segment
-    boom, not a measured machine.
+    boom, not a measured machine. Every field declares its unit and bounds for the typed reader
+    (:func:`tcpest.tomlfile.read_table`); the cross-field rules are :func:`check_hydraulic_params`.
     """
 
-    beta: float = 1.2e9  # Pa, bulk modulus of the oil
-    p_s: float = 320e5  # Pa, supply pressure
-    p_t: float = 3e5  # Pa, tank pressure
-    rho: float = 860.0  # kg/m^3, oil density
-    alpha: float = 0.65  # -, contraction coefficient of the valve orifices
-    tau_v: float = 0.02  # s, time constant of the spool lag
-    dp_reg: float = 1e5  # Pa, regularisation of sqrt(dp) near dp = 0
-    v_coulomb: float = 5e-3  # m/s, velocity scale of the tanh-smoothed Coulomb friction
-    t_load: float = 0.01  # s, low pass of the measured load force (pressure transducers)
-    bore: tuple[float, ...] = ()  # m, piston diameter
-    rod: tuple[float, ...] = ()  # m, rod diameter
-    anchor_a: tuple[float, ...] = ()  # m, joint to cylinder pin on the previous body (turret for 1)
-    anchor_b: tuple[float, ...] = ()  # m, joint to cylinder pin on segment i
-    gamma0_deg: tuple[float, ...] = ()  # deg, angle between the pins at phi_i = 0
-    closed_length: tuple[float, ...] = ()  # m, pin-to-pin length at s_p = 0
-    stroke: tuple[float, ...] = ()  # m, usable stroke
-    dead_volume_1: tuple[float, ...] = ()  # m^3, piston-side dead volume V01 (incl. hose)
-    dead_volume_2: tuple[float, ...] = ()  # m^3, rod-side dead volume (V02 = this + A2 stroke)
-    valve_area_1: tuple[float, ...] = ()  # m^2, valve opening area to chamber 1 at |s_v| = 1
-    valve_area_2: tuple[float, ...] = ()  # m^2, valve opening area to chamber 2 at |s_v| = 1
-    viscous_friction: tuple[float, ...] = ()  # N s/m, d_v
-    coulomb_friction: tuple[float, ...] = ()  # N, F_c
+    beta: float = setting(1.2e9, unit="Pa", gt=0)  # bulk modulus of the oil
+    p_s: float = setting(320e5, unit="Pa", gt=0)  # supply pressure
+    p_t: float = setting(3e5, unit="Pa", gt=0)  # tank pressure
+    rho: float = setting(860.0, unit="kg/m^3", gt=0)  # oil density
+    alpha: float = setting(0.65, gt=0, le=1)  # contraction coefficient of the valve orifices
+    tau_v: float = setting(0.02, unit="s", gt=0)  # time constant of the spool lag
+    dp_reg: float = setting(1e5, unit="Pa", gt=0)  # regularisation of sqrt(dp) near dp = 0
+    v_coulomb: float = setting(5e-3, unit="m/s", gt=0)  # velocity scale of tanh-smoothed Coulomb
+    t_load: float = setting(0.01, unit="s", gt=0)  # low pass of the measured load force
+    bore: tuple[float, ...] = _per_joint("m", gt=0)  # piston diameter
+    rod: tuple[float, ...] = _per_joint("m", gt=0)  # rod diameter
+    anchor_a: tuple[float, ...] = _per_joint("m", gt=0)  # joint to pin on the previous body (turret)
+    anchor_b: tuple[float, ...] = _per_joint("m", gt=0)  # joint to cylinder pin on segment i
+    gamma0_deg: tuple[float, ...] = _per_joint("deg")  # angle between the pins at phi_i = 0
+    closed_length: tuple[float, ...] = _per_joint("m", gt=0)  # pin-to-pin length at s_p = 0
+    stroke: tuple[float, ...] = _per_joint("m", gt=0)  # usable stroke
+    dead_volume_1: tuple[float, ...] = _per_joint("m^3", gt=0)  # piston side V01 (incl. hose)
+    dead_volume_2: tuple[float, ...] = _per_joint("m^3", gt=0)  # rod side (V02 = this + A2 stroke)
+    valve_area_1: tuple[float, ...] = _per_joint("m^2", gt=0)  # opening to chamber 1 at |s_v| = 1
+    valve_area_2: tuple[float, ...] = _per_joint("m^2", gt=0)  # opening to chamber 2 at |s_v| = 1
+    viscous_friction: tuple[float, ...] = _per_joint("N s/m", ge=0)  # d_v
+    coulomb_friction: tuple[float, ...] = _per_joint("N", ge=0)  # F_c
 
     @property
     def n_joints(self) -> int:
         return len(self.bore)
 
-
-_SCALARS = ("beta", "p_s", "p_t", "rho", "alpha", "tau_v", "dp_reg", "v_coulomb", "t_load")
-_PER_JOINT = tuple(f.name for f in fields(HydraulicParams) if f.name not in _SCALARS)
 
 # Synthetic defaults of the shipped 4-segment boom (docs/hydraulics.md: how chosen).
 # Lever arm anchor_b, anchor_a = 3 anchor_b; gamma0 puts the largest lever arm (cos gamma = b/a)
@@ -137,70 +141,48 @@ def default_hydraulic_params() -> HydraulicParams:
 
 def hydraulic_params_from_table(table: dict | None, n_joints: int,
                                 source: str = "<boom>") -> HydraulicParams:
-    """Validate a ``[hydraulics]`` table (SI units, keys as the HydraulicParams fields).
+    """Read a ``[hydraulics]`` table (SI units, keys as the HydraulicParams fields).
 
     Missing scalars take the defaults; missing per-joint lists take the synthetic 4-joint
     defaults, which exist only for N = 4 (other N must give every per-joint list). A missing
     ``valve_area_2`` is matched to the area ratio: valve_area_1 A2 / A1.
     """
-    table = {} if table is None else table
-    if not isinstance(table, dict):
-        raise ConfigError(f"{source}: [hydraulics] must be a table")
-    unknown = sorted(set(table) - set(_SCALARS) - set(_PER_JOINT))
-    if unknown:
-        raise ConfigError(f"{source}: unknown key(s) [hydraulics].{', '.join(unknown)}; "
-                          f"valid keys are {', '.join(_SCALARS + _PER_JOINT)}")
-    kw = {}
-    for key in _SCALARS:
-        if key in table:
-            val = table[key]
-            if (not isinstance(val, (int, float)) or isinstance(val, bool)
-                    or not math.isfinite(val) or not val > 0):
-                raise ConfigError(f"{source}: [hydraulics].{key} must be a positive finite "
-                                  f"number, got {val!r}")
-            kw[key] = float(val)
-    for key in _PER_JOINT:
-        if key in table:
-            val = table[key]
-            if (not isinstance(val, list) or len(val) != n_joints
-                    or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                               and math.isfinite(v) for v in val)):
-                raise ConfigError(f"{source}: [hydraulics].{key} must be a list of {n_joints} "
-                                  f"finite numbers (one per joint), got {val!r}")
-            if key != "gamma0_deg" and not all(v > 0 if key not in ("viscous_friction",
-                                                                     "coulomb_friction")
-                                               else v >= 0 for v in val):
-                raise ConfigError(f"{source}: [hydraulics].{key} must be positive, got {val!r}")
-            kw[key] = tuple(float(v) for v in val)
-        elif key in _DEFAULT_4:
+    read = read_table(HydraulicParams, table, source=source, table="hydraulics",
+                      context={"n": n_joints, "n_what": "the boom"})
+    fill = {}
+    for key in _DEFAULT_4:
+        if not getattr(read, key):  # not in the table (an empty list is refused by the reader)
             if n_joints != 4:
                 raise ConfigError(
                     f"{source}: [hydraulics].{key} missing; synthetic hydraulic defaults exist "
                     f"only for 4 joints, this boom has {n_joints}: give one value per joint")
-            kw[key] = _DEFAULT_4[key]
-    if "valve_area_2" not in kw:
-        kw["valve_area_2"] = _matched_valve_area_2(kw["bore"], kw["rod"], kw["valve_area_1"])
-    params = HydraulicParams(**kw)
+            fill[key] = _DEFAULT_4[key]
+    params = replace(read, **fill)
+    _check_cylinders(params, source)  # before A2 enters the matched valve area
+    if not params.valve_area_2:
+        params = replace(params, valve_area_2=_matched_valve_area_2(params.bore, params.rod,
+                                                                    params.valve_area_1))
     check_hydraulic_params(params, source)
     return params
 
 
 def check_hydraulic_params(params: HydraulicParams, source: str = "<params>") -> None:
-    """Raise ConfigError for physically impossible combinations."""
+    """ConfigError for a value outside its declaration (parameters built in code are checked
+    like a ``[hydraulics]`` table) or a physically impossible combination: p_s > p_t, one entry
+    per joint in every list, rod thinner than bore, the stroke inside the reachable pin
+    distance |a - b|..a + b."""
+    read_table(HydraulicParams, as_table(params, source, "hydraulics"), source=source,
+               table="hydraulics", context={"n": params.n_joints, "n_what": "bore"})
     if not params.p_s > params.p_t:
         raise ConfigError(f"{source}: [hydraulics] p_s ({params.p_s} Pa) must exceed p_t "
                           f"({params.p_t} Pa)")
-    if not 0 < params.alpha <= 1:
-        raise ConfigError(f"{source}: [hydraulics].alpha must lie in (0, 1], got {params.alpha}")
-    n = params.n_joints
-    for key in _PER_JOINT:
-        if len(getattr(params, key)) != n:
-            raise ConfigError(f"{source}: [hydraulics].{key} needs {n} entries")
-    for key in _SCALARS + _PER_JOINT:
-        if not np.all(np.isfinite(getattr(params, key))):
-            raise ConfigError(f"{source}: [hydraulics].{key} must be finite, "
-                              f"got {getattr(params, key)!r}")
-    for i in range(n):
+    _check_cylinders(params, source)
+
+
+def _check_cylinders(params: HydraulicParams, source: str) -> None:
+    """ConfigError naming the joint: rod not thinner than bore, or a stroke outside the pin
+    distances the linkage can reach."""
+    for i in range(params.n_joints):
         j = i + 1
         if not params.rod[i] < params.bore[i]:
             raise ConfigError(f"{source}: [hydraulics] joint {j}: rod ({params.rod[i]} m) must be "
@@ -500,6 +482,12 @@ class HydraulicActuators:
         self._output_order = np.arange(5 * n).reshape(5, n).T.ravel()  # channel-major -> joint
         #: recommended integrator for the driver: extrapolated ROS2, 5 ms steps
         self.method = ros2_method()
+
+    @classmethod
+    def for_simulation(cls, boom, params=None) -> HydraulicActuators:
+        """The actuators of ``boom``'s ``[hydraulics]`` table (the simulator's SimParams are
+        not needed: the hydraulics have their own table)."""
+        return cls(boom)
 
     # -- pieces of the model ------------------------------------------------------------------
     def split(self, x_act):

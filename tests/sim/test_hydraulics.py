@@ -330,26 +330,29 @@ def test_table_overrides_and_defaults():
 
 
 @pytest.mark.parametrize("table, n, match", [
-    ({"betta": 1e9}, 4, "unknown key"),
-    ({"beta": -1.0}, 4, "positive"),
-    ({"beta": "1e9"}, 4, "positive finite number"),
-    ({"beta": math.inf}, 4, "positive finite number"),  # inf > 0, but a NaN log downstream
-    ({"beta": math.nan}, 4, "positive finite number"),
-    ({"p_s": math.inf}, 4, "positive finite number"),
-    ({"bore": [0.25, math.inf, 0.16, 0.125]}, 4, "finite numbers"),
-    ({"gamma0_deg": [35.5, math.nan, 98.0, 53.0]}, 4, "finite numbers"),
-    ({"viscous_friction": [math.inf, 0.0, 0.0, 0.0]}, 4, "finite numbers"),
-    ({"dead_volume_1": [0.07, 0.035, 0.015, -math.inf]}, 4, "finite numbers"),
-    ({"bore": [0.2, 0.2]}, 4, "list of 4"),
-    ({"rod": [0.3, 0.12, 0.1, 0.08]}, 4, "thinner than bore"),
+    ({"betta": 1e9}, 4, r"unknown key\(s\) betta in \[hydraulics\]"),
+    ({"beta": -1.0}, 4, r"\[hydraulics\].beta must be positive"),
+    ({"beta": "1e9"}, 4, r"\[hydraulics\].beta must be a number"),
+    ({"beta": math.inf}, 4, "beta must be finite"),  # inf > 0, but a NaN log downstream
+    ({"beta": math.nan}, 4, "beta must be finite"),
+    ({"p_s": math.inf}, 4, "p_s must be finite"),
+    ({"bore": [0.25, math.inf, 0.16, 0.125]}, 4, "bore must be finite"),
+    ({"gamma0_deg": [35.5, math.nan, 98.0, 53.0]}, 4, "gamma0_deg must be finite"),
+    ({"viscous_friction": [math.inf, 0.0, 0.0, 0.0]}, 4, "viscous_friction must be finite"),
+    ({"viscous_friction": [-1.0, 0.0, 0.0, 0.0]}, 4, "viscous_friction must not be negative"),
+    ({"dead_volume_1": [0.07, 0.035, 0.015, -math.inf]}, 4, "dead_volume_1 must be finite"),
+    ({"bore": [0.2, 0.2]}, 4, "bore has 2 entries but the boom has 4"),
+    ({"bore": []}, 4, "bore is empty"),
+    ({"rod": [0.3, 0.12, 0.1, 0.08]}, 4, "joint 1: rod .* must be thinner than bore"),
     ({"p_t": 400e5}, 4, "must exceed"),
     ({"stroke": [5.0, 1.34, 1.03, 0.75]}, 4, "reachable pin distance"),
     ({}, 3, "only for 4 joints"),
     ({"alpha": 1.5}, 4, "alpha"),
 ])
 def test_table_validation(table, n, match):
-    with pytest.raises(ConfigError, match=match):
+    with pytest.raises(ConfigError, match=match) as exc:
         hydraulic_params_from_table(table, n, "boom.toml")
+    assert str(exc.value).startswith("boom.toml: ") and "\n" not in str(exc.value)
 
 
 @pytest.mark.parametrize("key, value", [("beta", math.inf), ("tau_v", math.nan),
@@ -442,3 +445,54 @@ def test_ros2_cache_is_kept_along_a_trajectory_only():
     # subclasses never share a cache with Ros2 or each other
     sub = type("Sub", (Ros2,), {})
     assert sub.cache is not Ros2.cache and sub.cache is not method.cache
+
+
+# -- the solver through scipy's public API --------------------------------------------------------
+def test_no_private_scipy_modules_in_the_package():
+    """tcpest uses scipy's public API only (no ``scipy.<...>._private`` imports)."""
+    import re
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[2] / "tcpest"
+    private = re.compile(r"^\s*(from|import)\s+scipy(\.\w+)*\._", re.M)
+    bad = [str(p.relative_to(root)) for p in root.rglob("*.py") if private.search(p.read_text())]
+    assert not bad
+
+
+def _ros2_reference(A, y0, h, n_steps, extrapolate):
+    """ROS2 of y' = A y written out (exact Jacobian A): W k1 = A y, W k2 = A (y + h k1) - 2 k1,
+    y+ = y + h (3 k1 + k2) / 2, W = I - g h A, g = 1 + 1/sqrt(2); extrapolated: (4 y_h/2 - y_h) / 3."""
+    g = 1.0 + 1.0 / math.sqrt(2.0)
+
+    def step(y, h):
+        W = np.eye(len(y)) - g * h * A
+        k1 = np.linalg.solve(W, A @ y)
+        k2 = np.linalg.solve(W, A @ (y + h * k1) - 2.0 * k1)
+        return y + h * (1.5 * k1 + 0.5 * k2)
+
+    y = np.array(y0, float)
+    for _ in range(n_steps):
+        y_h = step(y, h)
+        y = (4.0 * step(step(y, h / 2), h / 2) - y_h) / 3.0 if extrapolate else y_h
+    return y
+
+
+@pytest.mark.parametrize("extrapolate", [False, True])
+def test_ros2_is_a_public_scipy_solver_equal_to_the_written_out_method(extrapolate):
+    """Ros2 subclasses scipy.integrate.OdeSolver and its dense output scipy.integrate.DenseOutput
+    (public classes); through solve_ivp it takes the steps of ROS2 written out independently, and
+    its dense output interpolates linearly between them."""
+    from scipy.integrate import DenseOutput, OdeSolver
+
+    from tcpest.sim.hydraulics import ros2_method
+    A = np.array([[0.0, 1.0], [-40.0, -2000.0]])  # a stiff, damped oscillator
+    method = ros2_method(0.01, refresh=1000, extrapolate=extrapolate)
+    assert issubclass(method, OdeSolver)
+    sol = solve_ivp(lambda t, y: A @ y, (0.0, 0.5), [1.0, 0.0], method=method, dense_output=True)
+    assert sol.success and len(sol.t) == 51
+    ref = _ros2_reference(A, [1.0, 0.0], 0.01, 50, extrapolate)
+    np.testing.assert_allclose(sol.y[:, -1], ref, rtol=1e-6, atol=1e-12)
+    assert abs(sol.y[0, -1] - 1.0) > 0.005  # it moved
+    assert all(isinstance(seg, DenseOutput) for seg in sol.sol.interpolants)
+    mid = 0.5 * (sol.t[10] + sol.t[11])
+    np.testing.assert_allclose(sol.sol(mid), 0.5 * (sol.y[:, 10] + sol.y[:, 11]), rtol=1e-12)
+    np.testing.assert_allclose(sol.sol(sol.t[7]), sol.y[:, 7], rtol=1e-12)

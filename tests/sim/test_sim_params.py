@@ -1,11 +1,15 @@
-"""The [sim] table of a boom file: fields, sub-tables, validation."""
+"""The [sim] table of a boom file: fields, sub-tables, validation (one set of declarations for
+the file and for parameters built in code)."""
+import dataclasses
 import tomllib
+from dataclasses import replace
 
 import pytest
 
 from tcpest.boom import boom_from_dict
 from tcpest.errors import ConfigError
-from tcpest.sim.params import SimParams, sim_params_for_boom, sim_params_from_table
+from tcpest.sim.params import (SensorParams, SimParams, check_sim_params, sim_params_for_boom,
+                               sim_params_from_table)
 
 TOML = """
 [boom]
@@ -86,9 +90,58 @@ def test_boundary_values_are_accepted():
 
 
 def test_check_sim_params_on_dataclasses():
-    from dataclasses import replace
-
-    from tcpest.sim.params import SensorParams, check_sim_params
     assert check_sim_params(SimParams()) == SimParams()
     with pytest.raises(ConfigError, match=r"\[sim.sensors\].noise_omega"):
         check_sim_params(replace(SimParams(), sensors=SensorParams(noise_omega=-1.0)))
+
+
+def test_per_joint_lists_must_match_the_boom():
+    boom = boom_from_dict(tomllib.loads(TOML.replace("joint_stiffness = [3e7, 1.3e7, 7.6e6, 3.6e6]",
+                                                     "joint_stiffness = [3e7, 1.3e7, 7.6e6]")),
+                          source="b.toml")
+    with pytest.raises(ConfigError, match=r"^b.toml: \[sim\].joint_stiffness has 3 entries but "
+                                          r"the boom has 4$"):
+        sim_params_for_boom(boom)
+    boom = boom_from_dict(tomllib.loads(TOML.replace("k1 = [10, 20, 20, 30]", "k1 = [10, 20]")),
+                          source="b.toml")
+    with pytest.raises(ConfigError, match=r"\[sim.control\].k1 has 2 entries but the boom has 4"):
+        sim_params_for_boom(boom)
+
+
+@pytest.mark.parametrize("table", [
+    {"damping_ratio": -0.5}, {"substeps": 2.5}, {"joint_stiffness": [3e7, -1.0, 7e6, 3e6]},
+    {"sensors": {"noise_f": -1.0}}, {"sensors": {"fs": float("inf")}},
+    {"control": {"k1": [1.0, float("nan"), 1.0, 1.0]}}, {"disturbance": {"stroke_fraction": 1.5}},
+    {"f_rayleigh1": 3.0, "f_rayleigh2": 0.5}, {"sensors": {"accel_lowpass": 60.0}},
+])
+def test_parameters_built_in_code_get_the_same_message_as_the_table(table):
+    """One set of declarations: a value set in code fails check_sim_params with the message the
+    boom file's table gets (source aside)."""
+    with pytest.raises(ConfigError) as from_file:
+        sim_params_from_table(table, "b.toml")
+    kw = {k: v for k, v in table.items() if not isinstance(v, dict)}
+    kw = {k: tuple(v) if isinstance(v, list) else v for k, v in kw.items()}
+    subs = {k: replace(getattr(SimParams(), k), **{kk: tuple(vv) if isinstance(vv, list) else vv
+                                                   for kk, vv in v.items()})
+            for k, v in table.items() if isinstance(v, dict)}
+    with pytest.raises(ConfigError) as from_code:
+        check_sim_params(SimParams(**kw, **subs), "b.toml")
+    assert str(from_code.value) == str(from_file.value)
+
+
+def test_every_field_is_declared_once_with_its_default():
+    from tcpest.sim.params import ControlParams, DisturbanceParams, SensorParams
+    from tcpest.tomlfile import table_fields
+    for cls in (SimParams, SensorParams, ControlParams, DisturbanceParams):
+        for name, default, spec in table_fields(cls):
+            assert dataclasses.fields(cls)[[f.name for f in dataclasses.fields(cls)].index(name)] \
+                .metadata.get("spec") is spec, f"{cls.__name__}.{name} not declared with setting()"
+            assert getattr(cls(), name) == default
+    # the defaults of a boom without [sim] are those declarations
+    assert sim_params_from_table({}) == SimParams() == check_sim_params(SimParams())
+
+
+def test_a_none_where_a_number_belongs_is_refused():
+    with pytest.raises(ConfigError, match=r"\[sim.sensors\].fs must be a number, got None"):
+        check_sim_params(replace(SimParams(), sensors=SensorParams(fs=None)))
+    assert check_sim_params(SimParams(sensors=SensorParams(accel_lowpass=None)))  # None = off
