@@ -10,7 +10,8 @@ DESCRIPTION = (
     "of the TCP height (eq. 20-21), and write the simulated IMUs, strain gauges, joint angles and "
     "the exact truth (true_y_tcp, true_x_tcp, true_theta{i}) as .csv or .mcap. Scenarios: "
     "paper-pose1 (10,-10,-10,-10 deg), paper-pose2 (60,-60,-45,45 deg), pose (--pose). "
-    "--modes prints the linearised eigenfrequencies of the pose instead. Unusable values "
+    "--modes prints the linearised eigenfrequencies of the pose instead. Without --out the log "
+    "goes to out/sim-<scenario>.csv (never over an existing file without --force). Unusable values "
     "(non-positive --fs/--duration/--lowpass, a --duration shorter than 1/fs, a --lowpass at or "
     "above fs/2, negative --seed, --pose angles outside +-180 deg or --pose with a paper-pose "
     "scenario, out-of-range [sim] entries) are errors (exit 2); a non-finite state stops the run (exit 2); a run whose pose leaves the "
@@ -19,6 +20,7 @@ DESCRIPTION = (
 
 
 def add_arguments(p):
+    from tcpest.sim.channels import EXTRA_CHOICES
     from tcpest.sim.scenarios import SCENARIOS
     p.add_argument("scenario", metavar="SCENARIO", choices=list(SCENARIOS),
                    help="paper-pose1, paper-pose2 or pose (with --pose)")
@@ -48,14 +50,15 @@ def add_arguments(p):
     p.add_argument("--boom", metavar="FILE", help="boom file (TOML); default: the shipped synthetic boom")
     p.add_argument("--modes", action="store_true",
                    help="print the linearised eigenfrequencies of the pose and exit (no --out)")
-    p.add_argument("--extra", choices=["all", "basic", "none"], default="all",
+    p.add_argument("--extra", choices=list(EXTRA_CHOICES), default="all",
                    help="extra channels: all (joint angles, strain gauges, F_d, commands, "
                         "actuator states), basic (phi{i}, strain{i}, F_d) or none")
     p.add_argument("--compact", action="store_true",
                    help="smaller files: round channels to their resolution (f 1e-4 m/s^2, omega "
                         "1e-5 rad/s, positions 1e-5 m, angles 1e-6 rad, strain 1e-8 1/m) and "
                         "write MCAP in 1 s batches")
-    p.add_argument("--out", metavar="FILE", help="output log, .csv or .mcap")
+    p.add_argument("--out", metavar="FILE",
+                   help="output log, .csv or .mcap (default out/sim-<scenario>.csv)")
     p.add_argument("--force", action="store_true", help="overwrite an existing output")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar or summary")
 
@@ -100,16 +103,12 @@ def check_sampling(args, params, boom_source: str) -> None:
 
 
 def _params(args, boom):
+    """The boom's [sim] parameters with the sensor, rate, low-pass and pumping options applied."""
     from dataclasses import replace
 
-    from tcpest.sim.params import REALISTIC_SENSORS, sim_params_for_boom
-    params = sim_params_for_boom(boom)
+    from tcpest.sim.params import sim_params_for_boom, with_sensors
+    params = with_sensors(sim_params_for_boom(boom), args.sensors, boom)
     sens = params.sensors
-    if args.sensors == "realistic" and "sensors" not in boom.tables.get("sim", {}):
-        sens = replace(REALISTIC_SENSORS, fs=sens.fs, accel_lowpass=sens.accel_lowpass)
-    elif args.sensors == "ideal":
-        sens = replace(sens, noise_f=0.0, noise_omega=0.0, gyro_bias=0.0, accel_bias=0.0,
-                       tcp_accel_bias=0.0, noise_strain=0.0)
     if args.fs is not None:
         sens = replace(sens, fs=args.fs)
     if args.lowpass is not None:
@@ -122,73 +121,9 @@ def _params(args, boom):
     return replace(params, sensors=sens, disturbance=dist)
 
 
-def format_modes(boom, scenario, n_show: int = 6, actuators: str = "compliant") -> str:
-    """Eigenfrequency table: locked joints, and with the joint stiffness of ``actuators``
-    (compliant: ``[sim] joint_stiffness`` or the oil columns; hydraulic: always the oil columns
-    of the ``[hydraulics]`` cylinders)."""
-    import numpy as np
-
-    from tcpest.sim.mechanics import BoomModel
-    from tcpest.sim.params import sim_params_for_boom
-    model = BoomModel(boom, sim_params_for_boom(boom))
-    phi = scenario.phi
-    lines = [f"linearised eigenfrequencies (Hz), {scenario.name} "
-             f"({', '.join(f'{v:g}' for v in scenario.pose_deg)} deg), N = {model.n}:"]
-    locked = model.modes(phi)[:n_show]
-    lines.append(f"  locked joints (ideal servo): {'  '.join(f'{f:.3f}' for f in locked)}")
-    label = ("hydraulic actuators (oil column)" if actuators == "hydraulic"
-             else "compliant joints (oil column)")
-    try:
-        k = _joint_stiffness(boom, model, phi, hydraulic=actuators == "hydraulic")
-        comp = model.modes(phi, k)[:n_show]
-        lines.append(f"  {label}: {'  '.join(f'{f:.3f}' for f in comp)}")
-    except Exception as exc:  # noqa: BLE001 - optional line
-        if actuators == "hydraulic":
-            raise
-        lines.append(f"  {label}: n/a ({exc})")
-    h, _ = model.static_equilibrium(phi)
-    q = model.join(phi, h)
-    y_rigid = model.tcp(model.join(phi, np.zeros_like(h)))[1]
-    lines.append(f"  static TCP height {model.tcp(q)[1]:.3f} m (rigid {y_rigid:.3f} m, "
-                 f"sag {y_rigid - model.tcp(q)[1]:.3f} m)")
-    return "\n".join(lines)
-
-
-def _joint_stiffness(boom, model, phi, hydraulic: bool = False):
-    from tcpest.sim.params import sim_params_for_boom
-    p = sim_params_for_boom(boom)
-    if p.joint_stiffness is not None and not hydraulic:
-        return p.joint_stiffness
-    from tcpest.sim.hydraulics import joint_stiffness
-    _, tau = model.static_equilibrium(phi)
-    return joint_stiffness(boom, phi, tau=tau)
-
-
-#: --compact resolution (decimals) per channel pattern, first match wins
-COMPACT_DECIMALS = ((r"^t$", None), (r"_f_(xi|zeta)$", 4), (r"_omega$", 5),
-                    (r"^true_(y|x)_tcp$", 5), (r"theta|^phi", 6), (r"^strain", 8),
-                    (r"^F_d$", 1), (r".*", 6))
-
-
-def _shrink(log, extra: str, compact: bool):
-    """Drop extra channels (``basic``: phi{i}, strain{i}, F_d) and, if compact, round."""
-    import re
-
-    import numpy as np
-
-    from tcpest.log import LogMeta, SensorLog
-    cols = log.columns()
-    basic = re.compile(r"^(phi\d+|strain\d+|F_d)$")
-    known = set(log.extra)
-    keep = {k: v for k, v in cols.items()
-            if k not in known or extra == "all" or (extra == "basic" and basic.match(k))}
-    if compact:
-        for k, v in keep.items():
-            dec = next(d for pat, d in COMPACT_DECIMALS if re.search(pat, k))
-            if dec is not None:
-                keep[k] = np.round(v, dec)
-        log.meta.attrs["compact"] = True
-    return SensorLog.from_columns(keep, LogMeta(**log.meta.__dict__))
+def default_out(scenario: str) -> str:
+    """The log written without --out: out/sim-<scenario>.csv (like ``run``'s out/run-<log>)."""
+    return f"out/sim-{scenario}.csv"
 
 
 def run(args) -> int:
@@ -196,8 +131,12 @@ def run(args) -> int:
 
     from tcpest.boom import load_boom
     from tcpest.errors import UsageError
+    from tcpest.estimate.stream import LoopEstimator
     from tcpest.io import write_log
     from tcpest.io.atomic import check_output
+    from tcpest.sim.actuators import ACTUATORS
+    from tcpest.sim.channels import select_channels
+    from tcpest.sim.modes import format_modes, pose_modes
     from tcpest.sim.scenarios import get_scenario
     from tcpest.sim.simulate import run_simulation
     from tcpest_cli.progress import Progress
@@ -205,31 +144,30 @@ def run(args) -> int:
     check_options(args)
     boom = load_boom(args.boom)
     scenario = get_scenario(args.scenario, boom.n_segments, args.pose)
-    from tcpest.sim.simulate import ACTUATORS
     if args.actuators not in ACTUATORS:
         raise UsageError(f"--actuators {args.actuators}: unknown; choose from {', '.join(ACTUATORS)}")
     if args.modes:
-        print(format_modes(boom, scenario, actuators=args.actuators))
+        print(format_modes(pose_modes(boom, scenario, actuators=args.actuators)))
         return 0
-    if not args.out:
-        raise UsageError("simulate needs --out FILE.csv or FILE.mcap (or --modes)")
-    if not str(args.out).lower().endswith((".csv", ".mcap")):
-        raise UsageError(f"{args.out}: unknown output format; use .csv or .mcap")
+    out_path = args.out if args.out is not None else default_out(scenario.name)
+    if not str(out_path).lower().endswith((".csv", ".mcap")):
+        raise UsageError(f"{out_path}: unknown output format; use .csv or .mcap")
     params = _params(args, boom)
     check_sampling(args, params, boom.source)
-    check_output(args.out, [args.boom], force=args.force, flag="--out")
+    estimator = LoopEstimator(args.estimator) if args.estimator else None
+    check_output(out_path, [args.boom], force=args.force, flag="--out")
     with Progress(args.duration, f"simulate {scenario.name}", quiet=args.quiet) as bar:
         out = run_simulation(boom, scenario.phi, args.duration, control=args.control,
-                             estimator=args.estimator, seed=args.seed, actuators=args.actuators,
+                             estimator=estimator, seed=args.seed, actuators=args.actuators,
                              params=params, progress=bar.update,
                              attrs={"scenario": scenario.name, "sensors": args.sensors,
                                     "boom": boom.source})
-    log = _shrink(out.log, args.extra, args.compact)
-    write_log(log, args.out, force=args.force, batch_seconds=1.0 if args.compact else None)
+    log = select_channels(out.log, args.extra, args.compact)
+    write_log(log, out_path, force=args.force, batch_seconds=1.0 if args.compact else None)
     if not args.quiet:
         y = out.log.truth["true_y_tcp"]
         late = out.t >= min(20.0, 0.5 * args.duration)
-        print(f"wrote {args.out}: {out.log.n_samples} samples at {out.log.fs:g} Hz, N = "
+        print(f"wrote {out_path}: {out.log.n_samples} samples at {out.log.fs:g} Hz, N = "
               f"{out.model.n}, TCP height {np.mean(y):.3f} m, peak-to-peak after "
               f"{out.t[late][0]:g} s {np.ptp(y[late]):.3f} m", file=sys.stderr)
     return 0

@@ -5,8 +5,16 @@ tcp_f_xi, tcp_f_zeta)`` takes one sample of all IMUs and returns the estimated T
 (m) at that sample. The first call initialises exactly like the batch pipeline on the first
 sample, and every stage uses the batch pipeline's coefficients (ObserverSystem, Path), so
 feeding a log sample by sample reproduces the batch output (to round-off).
+
+``LoopEstimator(name, params)`` is the factory the simulator takes for the height measurement of
+its PD loop (eq. 20-21): ``tcpest.sim.simulate.run_simulation(..., estimator=LoopEstimator("cf"))``
+calls it with (boom, fs) once per run and feeds the returned callable one sample of the simulated
+IMUs per control step; the simulator itself imports no estimator.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
 
 import numpy as np
 
@@ -139,3 +147,25 @@ def make_height_estimator(name: str, boom, fs: float, params=None):
         return CfEstimator(boom, fs, params, name)
     raise UsageError(f"no streaming height estimator {name!r}; choose from "
                      f"{', '.join(STREAM_PIPELINES)}")
+
+
+@dataclass(frozen=True)
+class LoopEstimator:
+    """Factory of the causal height estimator ``name`` for a closed-loop simulation.
+
+    ``LoopEstimator("cf")(boom, fs)`` returns a fresh estimator's ``update``: y_T (m) from one
+    sample ``(f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, tcp_omega)`` of all IMUs at fs Hz.
+    ``params``: that pipeline's table (dict) or parameter dataclass, None for the defaults. An
+    unknown ``name`` is a UsageError at construction, before any simulation.
+    """
+
+    name: str
+    params: Any = None
+
+    def __post_init__(self):
+        if self.name not in STREAM_PIPELINES:
+            raise UsageError(f"no streaming height estimator {self.name!r}; choose from "
+                             f"{', '.join(STREAM_PIPELINES)}")
+
+    def __call__(self, boom, fs: float) -> Callable[..., float]:
+        return make_height_estimator(self.name, boom, fs, self.params).update

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from tcpest.boom import Boom, load_boom
+from tcpest.estimate.stream import LoopEstimator
 from tcpest.sim.control import BoomController, ControlMode
 from tcpest.sim.params import REALISTIC_SENSORS, SimParams, sim_params_for_boom
 from tcpest.sim.scenarios import get_scenario
@@ -128,7 +129,7 @@ def timeline(path=None, *, scenario: str = "paper-pose1", estimator: str = "cf",
     params = params or realistic_params(boom)
     params = replace(params, control=replace(params.control, t_damping=t_damping, t_pd=t_pd))
     sc = get_scenario(scenario, boom.n_segments)
-    out = run_simulation(boom, sc.phi, duration, control="fig15", estimator=estimator, seed=seed,
+    out = run_simulation(boom, sc.phi, duration, control="fig15", estimator=LoopEstimator(estimator), seed=seed,
                          actuators=actuators, params=params, attrs={"scenario": sc.name})
     t = out.t
     y = out.log.truth["true_y_tcp"]

@@ -137,17 +137,28 @@ class BoomModel:
         self.boom = boom
         self.params = params or SimParams()
         N = self.n = boom.n_segments
-        self.n_q = n_q = 3 * N
-        L = self.L = np.array(boom.segment_lengths, dtype=float)
-        mu = np.array(boom.mass_per_length, dtype=float)
-        EI = np.array(boom.EI, dtype=float)
+        self.n_q = 3 * N
+        self.L = np.array(boom.segment_lengths, dtype=float)
         self.D_off = np.zeros(N) if boom.joint_offsets is None else np.array(boom.joint_offsets)
         self.base_height = float(boom.base_height)
+        mu = np.array(boom.mass_per_length, dtype=float)
+        self.basis: list[BeamBasis] = self._ritz_basis(mu, np.array(boom.EI, dtype=float))
+        self._mass_constants(mu)
+        self._angle_maps()
+        self._feature_buffers()
+        self._stiffness_and_rayleigh()
+        self._build_maps()
+        self._assembly_maps()
+        self._damping_matrix()
 
-        # reference loads (straight horizontal boom) for the static basis functions
+    # -- construction steps (in this order; each uses the results of the previous ones) ------
+    def _ritz_basis(self, mu, EI) -> list[BeamBasis]:
+        """Two shape functions per beam, eq. (9): static bending lines of the straight horizontal
+        boom under its own weight plus the outboard weight (tip shear and moment)."""
+        N, L, boom = self.n, self.L, self.boom
         ends = np.concatenate([[0.0], np.cumsum(L)])
         mids = ends[:-1] + L / 2
-        self.basis: list[BeamBasis] = []
+        basis = []
         for i in range(N):
             outer = list(range(i + 1, N))
             W = [G * mu[j] * L[j] for j in outer] + [G * boom.tip_mass]
@@ -155,8 +166,13 @@ class BoomModel:
             force = -sum(W)
             moment = -sum(w * a for w, a in zip(W, arm))
             support = boom.support_x1 if i == 0 else None
-            self.basis.append(beam_basis(L[i], mu[i], EI[i], support, force, moment))
+            basis.append(beam_basis(L[i], mu[i], EI[i], support, force, moment))
+        return basis
 
+    def _mass_constants(self, mu) -> None:
+        """The x-integrals of the kinetic and potential energy: Gram matrices W of psi (with
+        the tip mass), gravity moments gm, tip values and slopes, root curvatures, total mass."""
+        N, L, boom = self.n, self.L, self.boom
         gram = np.array([b.mass_gram() for b in self.basis])  # (N, 4, 4)
         mom = np.array([b.mass_moments() for b in self.basis])  # (N, 4)
         psiL = np.array([[1.0, L[i], self.basis[i].eta[0](L[i]), self.basis[i].eta[1](L[i])]
@@ -168,7 +184,6 @@ class BoomModel:
         self.etapL = np.array([[e.deriv()(L[i]) for e in self.basis[i].eta] for i in range(N)])
         self.kappa_root = np.array([[e.deriv(2)(b.root) for e in b.eta] for b in self.basis])
         self.mass = float(mu @ L + boom.tip_mass)
-
         # W = blockdiag_i(G_i kron I_2) in the (i, a, x) ordering of J.reshape(8N, n_q)
         self.W = np.zeros((8 * N, 8 * N))
         for i in range(N):
@@ -178,7 +193,9 @@ class BoomModel:
         self.gm[:, :, 1] = G * mom
         self.gm = self.gm.reshape(-1)
 
-        # constant Jacobians of the angles: alpha = A q
+    def _angle_maps(self) -> None:
+        """Constant Jacobians of the absolute angles, alpha = A q, and of the deflections E."""
+        N, n_q = self.n, self.n_q
         self.A = np.zeros((N, n_q))
         self.E = np.zeros((N, 2, n_q))
         for i in range(N):
@@ -187,6 +204,10 @@ class BoomModel:
                 self.E[i, k, self.h_index(i, k)] = 1.0
                 for j in range(i):
                     self.A[i, self.h_index(j, k)] = self.etapL[j, k]
+
+    def _feature_buffers(self) -> None:
+        """The map Z = _Zq [q; qd] of the trigonometric features and the scratch buffers."""
+        N, n_q = self.n, self.n_q
         # Z = _Zq @ [q; qd] = [alpha x4, alpha_dot x4, H_dot, H, -(K q + D qd)] (rows 16N + n_q),
         # H = (h^b, h^o, h^b, h^o); the features need the first 16N rows (see _fill_features)
         hsel = np.zeros((4 * N, n_q))
@@ -213,6 +234,9 @@ class BoomModel:
         self._Z_views = self.feature_inputs(self._Z)
         self.A_tip = self.A[-1] + self.etapL[-1] @ self.E[-1]  # TCP inclination alpha_N + w_N'(L)
 
+    def _stiffness_and_rayleigh(self) -> None:
+        """Bending stiffness K (eq. 15) and the Rayleigh coefficients of the damping ratio."""
+        N, n_q = self.n, self.n_q
         K = np.zeros((n_q, n_q))
         for i, b in enumerate(self.basis):
             idx = [self.h_index(i, 0), self.h_index(i, 1)]
@@ -223,11 +247,13 @@ class BoomModel:
             2 * np.pi * self.params.f_rayleigh2
         self.rayleigh_alpha = 2 * z * w1 * w2 / (w1 + w2)  # 1/s, mass-proportional part
         self.rayleigh_beta = 2 * z / (w1 + w2)  # s, stiffness-proportional part
-        # build the maps first (mass_matrix needs them), then the constant damping matrix
         self._wtip = np.zeros((N, 4, 2))
         self._wtip[-1, :, 1] = self.psiL[-1]
         self._wtip = self._wtip.reshape(-1)
-        self._build_maps()
+
+    def _assembly_maps(self) -> None:
+        """Fold W = Lw Lw^T into the maps, so that [M | -(c + g - Q_d)] is one gemm (_assemble)."""
+        N, n_q = self.n, self.n_q
         Lw = np.linalg.cholesky(self.W)  # W = Lw Lw^T (Gram matrices are positive definite)
         LwT = Lw.T
         # B = Lw^T J (8N, n_q) and v (8N) live column-major in one buffer [B | v]: one gemm
@@ -245,7 +271,11 @@ class BoomModel:
         # -v = -(Lw^T (dJ/dt) qd + Lw^-1 (g_m - F_d w_tip)) as one map of g extended by (1, F_d)
         self._CaWn = -np.column_stack([LwT @ self._Ca, np.linalg.solve(Lw, self.gm),
                                        -np.linalg.solve(Lw, self._wtip)])
-        # Rayleigh damping D = alpha M_hh(q_ref) + beta K_hh, M_hh of the straight boom (phi = 0)
+
+    def _damping_matrix(self) -> None:
+        """Rayleigh damping D = alpha M_hh(q_ref) + beta K_hh, M_hh of the straight boom (phi = 0),
+        and the -(K q + D qd) rows of _Zq (needs the assembly: mass_matrix)."""
+        N, n_q = self.n, self.n_q
         self.D = np.zeros((n_q, n_q))
         hs = self.hs
         self.D[hs, hs] = (self.rayleigh_alpha * self.mass_matrix(np.zeros(n_q))[hs, hs]

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.polynomial import Polynomial as P
 
+from tcpest.conventions import G
+
 
 @dataclass(frozen=True)
 class PiecewisePoly:
@@ -131,7 +133,6 @@ def beam_basis(length, mu, EI, support, tip_force, tip_moment) -> BeamBasis:
     tip_force/tip_moment: outboard load of the straight horizontal boom (N, N m, signs in +w /
     CCW), so that eta^b is the static bending line of that reference pose; eta^b(L) = 1.
     """
-    from tcpest.conventions import G
     q = -G * mu
     eta_b = static_profile(length, q, tip_force, tip_moment, EI, support)
     eta_b = eta_b.scale(1.0 / eta_b(length))

@@ -16,7 +16,15 @@ pumping force F_d(t_k) held (zero-order hold). Integration:
   hydraulic default) runs its own steps instead, the same steps without solve_ivp's per-call
   setup.
 
-Deterministic for a seed (the noise generator is seeded, the integration is fixed).
+Height measurement for the PD (eq. 20-21): the true y_T (the paper's "ideal measurement") or a
+causal estimator running in the loop on the simulated sensors. The simulator knows no
+estimator: its caller passes a factory ``estimator(boom, fs) -> HeightEstimator`` (e.g.
+``tcpest.estimate.stream.LoopEstimator("cf")``), called once per run.
+
+The run is three named steps: :func:`prepare_simulation` (model, actuators, sensors,
+controller, estimator, integrator: a :class:`SimSetup`), the sample loop (:func:`sample_step`,
+:func:`advance`) and :func:`to_output` (the SensorLog with truth). :func:`run_simulation` chains
+them. Deterministic for a seed (the noise generator is seeded, the integration is fixed).
 
 Failure handling: the parameters are range-checked (:func:`tcpest.sim.params.check_sim_params`,
 ConfigError); a state that becomes non-finite stops the run with :class:`SimulationError`
@@ -32,209 +40,50 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field
-from importlib import import_module
 from typing import Callable, Protocol
 
 import numpy as np
+from scipy.integrate import solve_ivp
 
 from tcpest.boom import Boom
-from tcpest.errors import ConfigError, TcpestError, UsageError
+from tcpest.errors import TcpestError, UsageError
 from tcpest.log import LogMeta, SensorLog
-from tcpest.sim.control import BoomController, ControlMode
+from tcpest.sim.actuators import Actuators, make_actuators, state_accelerations
+from tcpest.sim.control import BoomController, ControlMode, pd_feedback_sign
 from tcpest.sim.disturbance import pumping_force
-from tcpest.sim.mechanics import BoomModel
+from tcpest.sim.mechanics import BoomModel, LinearDrive
 from tcpest.sim.params import SimParams, check_sim_params, sim_params_for_boom
-from tcpest.sim.sensors import SensorGeometry, SensorNoise
-
-
-_EMPTY = np.zeros(0)
+from tcpest.sim.sensors import SensorFrame, SensorGeometry, SensorNoise
 
 #: plausible range of a held pose: larger deviations mean an unstable closed loop (warning)
 JOINT_LIMIT_DEG = 30.0  # deg, |phi_i - phi_i^d|
 TCP_LIMIT_M = 5.0  # m, |TCP - initial TCP|
+
+__all__ = ["JOINT_LIMIT_DEG", "TCP_LIMIT_M", "EstimatorFactory", "HeightEstimator",
+           "SimOutput", "SimSetup", "SimulationError", "advance", "prepare_simulation",
+           "run_simulation", "sample_step", "sim_params_for_boom", "simulate", "to_output"]
 
 
 class SimulationError(TcpestError):
     """The simulated state became non-finite or the integrator failed (CLI exit 2)."""
 
 
-class Actuators(Protocol):
-    """Joint actuators: turn the commanded joint velocities u_cmd (N,) in rad/s into joint torques."""
+class HeightEstimator(Protocol):
+    """Causal per-sample TCP height y_T (m) from one sample of every IMU: segment IMUs (N,) and
+    the TCP IMU (scalars), specific force in m/s^2, rates in rad/s."""
 
-    n_states: int
-
-    def initial_state(self, model, q0, tau_static) -> np.ndarray: ...
-
-    def derivatives(self, x_act, q, qd, u_cmd) -> tuple[np.ndarray, np.ndarray]: ...
-
-    def energy(self, x_act, q) -> float: ...
-
-    def outputs(self, x_act, q, qd) -> dict[str, float]: ...
+    def __call__(self, f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, tcp_omega) -> float: ...
 
 
-class IdealServo:
-    """Ideal velocity servo (paper section 3): joints prescribed, phi_dd = (u - phi_dot) / tau.
-
-    A first-order lag with time constant ``servo_tau`` (s, default 30 ms) keeps phi_dd a
-    function of the state. ``prescribed = True`` tells the driver to integrate only the elastic
-    coordinates' dynamics with the joint accelerations of :meth:`joint_accelerations`.
-    """
-
-    n_states = 0
-    prescribed = True
-    method = "rk4"
-
-    def __init__(self, boom: Boom, servo_tau: float = 0.03):
-        self.n = boom.n_segments
-        self.tau = float(servo_tau)
-
-    def initial_state(self, model, q0, tau_static) -> np.ndarray:
-        return np.zeros(0)
-
-    def joint_accelerations(self, phi_dot, u_cmd) -> np.ndarray:
-        return (u_cmd - phi_dot) / self.tau
-
-    def linear_maps(self, n_q: int):
-        """(A, B, None): phi_dd = A [q; qd] + B u, the lag as a map (:class:`LinearDrive`)."""
-        N = self.n
-        A = np.zeros((N, 2 * n_q))
-        A[:, n_q:n_q + N] = -np.eye(N) / self.tau
-        return A, np.eye(N) / self.tau, None
-
-    def derivatives(self, x_act, q, qd, u_cmd):
-        """Not used for prescribed joints (torques follow from inverse dynamics)."""
-        return np.zeros(0), np.full(self.n, np.nan)
-
-    def energy(self, x_act, q=None) -> float:
-        return 0.0
-
-    def outputs(self, x_act, q, qd) -> dict[str, float]:
-        return {}
+#: builds a fresh :class:`HeightEstimator` for one run from the boom and the sample rate fs (Hz)
+EstimatorFactory = Callable[[Boom, float], HeightEstimator]
 
 
-class CompliantServo:
-    """Velocity servo in series with the oil-column stiffness of each joint.
-
-    The servo angle phi_s follows the command with the lag of :class:`IdealServo`
-    (phi_s'' = (u - phi_s') / tau); the joint is a free coordinate driven by the spring torque
-    tau_i = k_i (phi_s,i - phi_i) + c_i (phi_s,i' - phi_i'). k_i is the linearised hydraulic
-    joint stiffness beta (A1^2/V1 + A2^2/V2) f'(phi)^2 of the pose
-    (:func:`tcpest.sim.hydraulics.joint_stiffness`) or ``[sim] joint_stiffness``; c_i gives the
-    joint mode ``joint_damping_ratio`` about the locked inertia. The cheap stand-in for the
-    hydraulics: lowers the first eigenfrequency to the pumping frequency as the cylinders do.
-    State x_act = [phi_s (N), phi_s' (N)].
-    """
-
-    method = "rk4"
-
-    def __init__(self, boom: Boom, servo_tau: float = 0.03, stiffness=None, damping_ratio: float = 0.0):
-        self.n = boom.n_segments
-        self.n_states = 2 * self.n
-        self.tau = float(servo_tau)
-        self.boom = boom
-        self.k = None if stiffness is None else np.asarray(stiffness, float)
-        self.zeta = damping_ratio
-        self.c = np.zeros(self.n)
-        self._names = [f"phi_s{i + 1}" for i in range(self.n)]
-
-    def initial_state(self, model, q0, tau_static) -> np.ndarray:
-        N = self.n
-        phi = np.asarray(q0[:N], float)
-        if self.k is None:
-            try:
-                from tcpest.sim.hydraulics import hydraulic_params_for, joint_stiffness
-                ok = hydraulic_params_for(self.boom).n_joints == N
-            except (ImportError, ConfigError):
-                ok = False
-            if not ok:
-                raise ConfigError(f"{self.boom.source}: compliant actuators need [sim] "
-                                  f"joint_stiffness (N m/rad, {N} values) or a [hydraulics] table "
-                                  f"for {N} joints; add one or use --actuators ideal")
-            self.k = np.asarray(joint_stiffness(self.boom, phi, tau=tau_static), float)
-        if self.k.shape != (N,):
-            raise ConfigError(f"{self.boom.source}: [sim] joint_stiffness has {self.k.size} "
-                              f"values, the boom has {N} joints")
-        M = model.mass_matrix(np.asarray(q0, float))
-        inertia = np.diag(M)[:N]
-        self.c = 2 * self.zeta * np.sqrt(self.k * inertia)
-        self._maps = self.linear_maps(model.n_q)
-        return np.concatenate([phi + np.asarray(tau_static) / self.k, np.zeros(N)])
-
-    def linear_maps(self, n_q: int):
-        """(A, B, T): x_a' = A x + B u and the joint torques T x, x = [q, qd, x_a]
-        (k and c as set by :meth:`initial_state`)."""
-        N = self.n
-        I = np.eye(N)
-        A = np.zeros((2 * N, 2 * n_q + 2 * N))
-        A[:N, 2 * n_q + N:] = I
-        A[N:, 2 * n_q + N:] = -I / self.tau
-        B = np.zeros((2 * N, N))
-        B[N:] = I / self.tau
-        T = np.zeros((N, 2 * n_q + 2 * N))  # tau = k (phi_s - phi) + c (phi_s' - phi')
-        T[:, :N] = -np.diag(self.k)
-        T[:, n_q:n_q + N] = -np.diag(self.c)
-        T[:, 2 * n_q:2 * n_q + N] = np.diag(self.k)
-        T[:, 2 * n_q + N:] = np.diag(self.c)
-        return A, B, T
-
-    def joint_torque(self, x_act, q, qd):
-        return self._maps[2] @ np.concatenate((q, qd, x_act))
-
-    def derivatives(self, x_act, q, qd, u_cmd):
-        A, B, T = self._maps
-        x = np.concatenate((q, qd, x_act))
-        return A @ x + B @ u_cmd, T @ x
-
-    def energy(self, x_act, q=None) -> float:
-        d = x_act[:self.n] - np.asarray(q, float)[:self.n]
-        return float(0.5 * np.sum(self.k * d * d))
-
-    def outputs(self, x_act, q, qd) -> dict[str, float]:
-        return dict(zip(self._names, x_act[:self.n].tolist()))
-
-
-#: actuator name -> "module:Class" (lazily imported)
-ACTUATORS = {
-    "ideal": "tcpest.sim.simulate:IdealServo",
-    "compliant": "tcpest.sim.simulate:CompliantServo",
-    "hydraulic": "tcpest.sim.hydraulics:HydraulicActuators",
-}
-
-
-def make_actuators(name: str, boom: Boom, params: SimParams):
-    """Instantiate actuators by registry name."""
-    if name not in ACTUATORS:
-        raise UsageError(f"unknown actuators {name!r}; use one of {', '.join(ACTUATORS)}")
-    mod_name, cls_name = ACTUATORS[name].split(":")
-    try:
-        cls = getattr(import_module(mod_name), cls_name)
-    except (ImportError, AttributeError):
-        raise UsageError(f"actuators {name!r} are not available in this build ({ACTUATORS[name]})") from None
-    if cls is IdealServo:
-        return IdealServo(boom, params.servo_tau)
-    if cls is CompliantServo:
-        return CompliantServo(boom, params.servo_tau, params.joint_stiffness,
-                              params.joint_damping_ratio)
-    return cls(boom)
-
-
-def state_accelerations(model: BoomModel, act, q, qd, x_act, u, F_d=0.0, torques=True):
-    """(qdd, d x_act/dt, joint torques) of the boom driven by actuators ``act`` with command u
-    (prescribed joints: torques by inverse dynamics, None unless ``torques``)."""
-    if getattr(act, "prescribed", False):
-        qdd, tau = model._prescribed(q, qd, act.joint_accelerations(qd[:model.n], u), F_d, torques)
-        return qdd, _EMPTY, tau
-    dxa, tau = act.derivatives(x_act, q, qd, u)
-    return model.accelerations_torque(q, qd, tau, F_d), dxa, tau
-
-
-def _height_estimator(name: str, boom: Boom, fs: float):
-    try:
-        stream = import_module("tcpest.estimate.stream")
-    except ImportError:
-        raise UsageError("an estimator in the loop needs tcpest.estimate.stream, which this build "
-                         "lacks; use the ideal measurement (no --estimator)") from None
-    return stream.make_height_estimator(name, boom, fs)
+def estimator_label(factory) -> str:
+    """Name of an estimator factory for the log and the messages: its ``name`` attribute, else
+    its ``__name__``."""
+    return str(getattr(factory, "name", None) or getattr(factory, "__name__", None)
+               or type(factory).__name__)
 
 
 @dataclass
@@ -255,6 +104,61 @@ class SimOutput:
     info: dict = field(default_factory=dict)
 
 
+@dataclass
+class SimSetup:
+    """Everything one run needs, built once by :func:`prepare_simulation`."""
+
+    boom: Boom
+    params: SimParams
+    model: BoomModel
+    phi: np.ndarray  # (N,) rad, the held pose
+    duration: float  # s
+    n: int  # number of samples
+    dt: float  # s, sample period 1/fs
+    mode: ControlMode
+    actuators: str  # name in ACTUATORS
+    act: Actuators
+    geo: SensorGeometry
+    noise: SensorNoise
+    ctrl: BoomController
+    estimate: HeightEstimator | None  # None: the PD measures the true y_T
+    estimator: str | None  # its name for the log and the messages
+    seed: int
+    x0: np.ndarray  # initial [q, qd, x_act]
+    method: object  # "rk4", a solve_ivp method name or an OdeSolver class
+    substeps: int  # RK4 steps per sample (0 unless "rk4")
+    drive: LinearDrive | None  # fused right-hand side (linear actuators under RK4)
+    f_ivp: Callable  # x' = f_ivp(t, x, u, F_d)
+    integrate: Callable | None  # a method's own fixed-step loop (hydraulics.Ros2.integrate)
+
+
+@dataclass
+class Sample:
+    """One sample of the loop (:func:`sample_step`): states' accelerations, sensors, command."""
+
+    qdd: np.ndarray
+    tau: np.ndarray
+    frame: SensorFrame  # ideal sensor values
+    f_xi: np.ndarray  # (N+1,) measured, the last one the TCP IMU
+    f_zeta: np.ndarray
+    omega: np.ndarray
+    strain: np.ndarray  # (N,)
+    y_meas: float | None  # height the PD measured
+    u: np.ndarray  # (N,) command, held to the next sample
+    F: float  # N, pumping force, held to the next sample
+
+
+@dataclass
+class Held:
+    """What the loop carries from one sample to the next: the state and the held inputs."""
+
+    x: np.ndarray
+    u_prev: np.ndarray
+    F_prev: float
+    c_prev: np.ndarray | None = None  # LinearDrive input term of u_prev
+    xd: np.ndarray | None = None  # x' at the current sample (LinearDrive)
+
+
 def _rk4_substeps(model: BoomModel, q0, dt: float, joint_stiffness=None) -> int:
     phi = model.split(q0)[0]
     f_max = float(np.max(model.modes(phi)))
@@ -263,18 +167,7 @@ def _rk4_substeps(model: BoomModel, q0, dt: float, joint_stiffness=None) -> int:
     return max(1, math.ceil(dt * 2 * np.pi * f_max / 2.0))
 
 
-@np.errstate(over="ignore", invalid="ignore")  # a diverging state is caught and reported below
-def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMode = "damping+pd",
-                   estimator: str | None = None, seed: int = 0, actuators: str = "ideal",
-                   params: SimParams | None = None, q0=None, qd0=None, method: str | None = None,
-                   progress: Callable[[float], None] | None = None,
-                   attrs: dict | None = None) -> SimOutput:
-    """Simulate the boom held at pose phi (rad) for ``duration`` s; see the module docstring.
-
-    q0/qd0 override the initial state (default: static equilibrium at phi, at rest).
-    """
-    params = check_sim_params(params) if params is not None else sim_params_for_boom(boom)
-    sp = params.sensors
+def _check_duration(duration) -> float:
     try:
         duration = float(duration)
     except (TypeError, ValueError):
@@ -282,44 +175,13 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
     if not (math.isfinite(duration) and duration > 0):
         raise UsageError(f"simulation duration must be a positive finite number of seconds, "
                          f"got {duration:g}")
-    model = BoomModel(boom, params)
-    N, n_q = model.n, model.n_q
-    phi = np.asarray(phi, dtype=float)
-    if phi.shape != (N,):
-        raise UsageError(f"pose has {phi.size} joint angles but the boom has {N} segments")
-    mode = ControlMode.parse(control) if isinstance(control, str) else control
-    dt = 1.0 / sp.fs
-    n = int(round(duration * sp.fs)) + 1
+    return duration
 
-    q = model.static_state(phi) if q0 is None else np.array(q0, dtype=float)
-    qd = np.zeros(n_q) if qd0 is None else np.array(qd0, dtype=float)
-    act = make_actuators(actuators, boom, params)
-    prescribed = getattr(act, "prescribed", False)
-    _, tau_static = model.static_equilibrium(q[:N])
-    xa = np.asarray(act.initial_state(model, q, tau_static), dtype=float)
-    n_a = xa.size
-    geo = SensorGeometry(model)
-    noise = SensorNoise(N + 1, N, sp, seed)
-    # sign of dy_T/dphi_N at the pose: makes the PD feedback negative
-    e_n = np.zeros(n_q)
-    e_n[N - 1] = 1e-6
-    pd_sign = (model.tcp(q + e_n)[1] - model.tcp(q - e_n)[1])
-    ctrl = BoomController(N, phi, params.control, mode, sp.fs, pd_sign)
-    est = _height_estimator(estimator, boom, sp.fs) if estimator else None
-    dist = params.disturbance
-    method = method or getattr(act, "method", "LSODA")
-    substeps = 0
-    # a fixed-step solver class with its own loop (hydraulics.Ros2) skips solve_ivp's setup
-    integrate = getattr(method, "integrate", None)
-    if method == "rk4":
-        substeps = params.substeps or _rk4_substeps(model, q, dt, getattr(act, "k", None))
 
-    # actuators linear in the state (ideal, compliant) under RK4: the fused right-hand side
-    lin = getattr(act, "linear_maps", None)
-    drive = (model.linear_drive(n_a, lin(n_q), prescribed) if lin is not None and method == "rk4"
-             else None)
-
-    if prescribed:
+def _right_hand_side(model: BoomModel, act) -> Callable:
+    """x' = f(t, x, u, F_d) of x = [q, qd, x_act], eq. (15) with the actuators' dynamics."""
+    n_q = model.n_q
+    if getattr(act, "prescribed", False):
         def f_ivp(_t, x, u, F):
             qdd, dxa, _ = state_accelerations(model, act, x[:n_q], x[n_q:2 * n_q], x[2 * n_q:],
                                               u, F, False)
@@ -329,125 +191,175 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
             qd = x[n_q:2 * n_q]
             dxa, tau = act.derivatives(x[2 * n_q:], x[:n_q], qd, u)
             return np.concatenate((qd, model.accelerations_torque_qq(x[:2 * n_q], tau, F), dxa))
+    return f_ivp
 
-    def f_rk4(x, u, F, out):
-        out[:] = f_ivp(0.0, x, u, F)
 
-    rec_x = np.empty((n, 2 * n_q + n_a))  # [q, qd, x_act] per sample, split after the loop
-    out = {k: np.empty((n, m)) for k, m in (("qdd", n_q), ("u", N), ("tau", N))}
-    out["F"] = np.empty(n)
-    meas = {k: np.empty((n, N + 1)) for k in ("f_xi", "f_zeta", "omega", "theta")}
-    rec_qdd, rec_u, rec_tau, rec_F = out["qdd"], out["u"], out["tau"], out["F"]
-    rec_f_xi, rec_f_zeta, rec_omega, rec_theta = (meas[k] for k in ("f_xi", "f_zeta", "omega",
-                                                                      "theta"))
-    strain_m = np.empty((n, N))
-    pos = np.empty((n, 2))
-    y_used = np.full(n, np.nan)
-    extra_out: dict[str, np.ndarray] = {}
-    u_prev = np.zeros(N)
-    c_prev = None if drive is None else drive.input(u_prev)
-    F_prev = float(pumping_force(-dt, dist))
-    t0 = 0.0
-    x = np.concatenate((q, qd, xa))
-    for k in range(n):
-        t = t0 + k * dt
-        q, qd, xa = x[:n_q], x[n_q:2 * n_q], x[2 * n_q:]
-        if drive is not None:
-            qdd, tau, xd = drive.accelerations(x, c_prev, F_prev)
-        else:
-            qdd, _, tau = state_accelerations(model, act, q, qd, xa, u_prev, F_prev)
-        fr = geo.frame(q, qd, qdd)
-        f_xi, f_zeta, omega, strain = noise.apply(fr)
-        y_meas = None
-        if est is not None:
-            y_meas = float(est.update(f_xi[:N], f_zeta[:N], omega[:N], f_xi[N], f_zeta[N]))
-        elif mode in (ControlMode.DAMPING_PD, ControlMode.FIG15):
-            y_meas = float(fr.position[-1, 1])
-        u = ctrl.step(t, strain, q[:N], y_meas)
-        F = float(pumping_force(t, dist))
-        # record
-        rec_x[k], rec_qdd[k], rec_u[k], rec_tau[k], rec_F[k] = x, qdd, u, tau, F
-        rec_f_xi[k], rec_f_zeta[k], rec_omega[k], rec_theta[k] = f_xi, f_zeta, omega, fr.theta
-        strain_m[k] = strain
-        pos[k] = fr.position[-1]
-        if y_meas is not None:
-            y_used[k] = y_meas
-        for name, val in act.outputs(xa, q, qd).items():
-            col = extra_out.get(name)
+def _estimator(estimator, boom: Boom, fs: float):
+    """(per-sample estimator, its name) from the caller's factory, (None, None) without one."""
+    if estimator is None:
+        return None, None
+    if isinstance(estimator, str):
+        raise UsageError(f"estimator {estimator!r}: the simulator takes an estimator factory "
+                         f"(boom, fs) -> per-sample height, e.g. "
+                         f"tcpest.estimate.stream.LoopEstimator({estimator!r})")
+    return estimator(boom, fs), estimator_label(estimator)
+
+
+def prepare_simulation(boom: Boom, phi, duration: float, *,
+                       control: str | ControlMode = "damping+pd",
+                       estimator: EstimatorFactory | None = None, seed: int = 0,
+                       actuators: str = "ideal", params: SimParams | None = None, q0=None,
+                       qd0=None, method: str | None = None) -> SimSetup:
+    """Build and check everything a run needs (arguments as :func:`run_simulation`)."""
+    N = boom.n_segments
+    params = (check_sim_params(params, n=N) if params is not None
+              else sim_params_for_boom(boom))
+    sp = params.sensors
+    duration = _check_duration(duration)
+    model = BoomModel(boom, params)
+    n_q = model.n_q
+    phi = np.asarray(phi, dtype=float)
+    if phi.shape != (N,):
+        raise UsageError(f"pose has {phi.size} joint angles but the boom has {N} segments")
+    mode = ControlMode.parse(control) if isinstance(control, str) else control
+    dt = 1.0 / sp.fs
+    q = model.static_state(phi) if q0 is None else np.array(q0, dtype=float)
+    qd = np.zeros(n_q) if qd0 is None else np.array(qd0, dtype=float)
+    act = make_actuators(actuators, boom, params)
+    prescribed = getattr(act, "prescribed", False)
+    _, tau_static = model.static_equilibrium(q[:N])
+    xa = np.asarray(act.initial_state(model, q, tau_static), dtype=float)
+    geo = SensorGeometry(model)
+    noise = SensorNoise(N + 1, N, sp, seed)
+    ctrl = BoomController(N, phi, params.control, mode, sp.fs, pd_feedback_sign(model, q))
+    estimate, label = _estimator(estimator, boom, sp.fs)
+    method = method or getattr(act, "method", "LSODA")
+    substeps = 0
+    if method == "rk4":
+        substeps = params.substeps or _rk4_substeps(model, q, dt, getattr(act, "k", None))
+    # actuators linear in the state (ideal, compliant) under RK4: the fused right-hand side
+    lin = getattr(act, "linear_maps", None)
+    drive = (model.linear_drive(xa.size, lin(n_q), prescribed)
+             if lin is not None and method == "rk4" else None)
+    return SimSetup(boom, params, model, phi, duration, int(round(duration * sp.fs)) + 1, dt,
+                    mode, actuators, act, geo, noise, ctrl, estimate, label, seed,
+                    np.concatenate((q, qd, xa)), method, substeps, drive,
+                    _right_hand_side(model, act), getattr(method, "integrate", None))
+
+
+def sample_step(s: SimSetup, held: Held, t: float) -> Sample:
+    """The sample at time t: accelerations with the held command, sensors, the height the PD
+    measures (the estimator's or the true y_T), the command u (eq. 19-21) and F_d(t)."""
+    N, n_q = s.model.n, s.model.n_q
+    x = held.x
+    q, qd, xa = x[:n_q], x[n_q:2 * n_q], x[2 * n_q:]
+    if s.drive is not None:
+        qdd, tau, held.xd = s.drive.accelerations(x, held.c_prev, held.F_prev)
+    else:
+        qdd, _, tau = state_accelerations(s.model, s.act, q, qd, xa, held.u_prev, held.F_prev)
+    fr = s.geo.frame(q, qd, qdd)
+    f_xi, f_zeta, omega, strain = s.noise.apply(fr)
+    y_meas = None
+    if s.estimate is not None:
+        y_meas = float(s.estimate(f_xi[:N], f_zeta[:N], omega[:N], f_xi[N], f_zeta[N], omega[N]))
+    elif s.mode in (ControlMode.DAMPING_PD, ControlMode.FIG15):
+        y_meas = float(fr.position[-1, 1])
+    u = s.ctrl.step(t, strain, q[:N], y_meas)
+    F = float(pumping_force(t, s.params.disturbance))
+    return Sample(qdd, tau, fr, f_xi, f_zeta, omega, strain, y_meas, u, F)
+
+
+def advance(s: SimSetup, held: Held, t: float, u, F: float) -> None:
+    """Integrate ``held.x`` from t to t + dt with u and F held; SimulationError if it diverges."""
+    x, dt = held.x, s.dt
+    if s.drive is not None:
+        held.c_prev = s.drive.input(u)
+        # the first stage is the evaluation of sample_step with the new command, if F_d is unchanged
+        k1 = s.drive.with_input(held.xd, held.c_prev) if F == held.F_prev else None
+        x = _rk4(s.drive.evaluate, x, (held.c_prev, F), dt / s.substeps, s.substeps, k1)
+    elif s.method == "rk4":
+        def f_rk4(x, u, F, out):
+            out[:] = s.f_ivp(0.0, x, u, F)
+        x = _rk4(f_rk4, x, (u, F), dt / s.substeps, s.substeps)
+    elif s.integrate is not None:
+        x = s.integrate(s.f_ivp, t, t + dt, x, (u, F))
+    else:
+        sol = solve_ivp(s.f_ivp, (t, t + dt), x, method=s.method, rtol=s.params.rtol,
+                        atol=s.params.atol, args=(u, F))
+        if not sol.success:
+            raise SimulationError(f"integration failed at t = {t:.3f} s: {sol.message}; "
+                                  f"check the [sim] parameters or shorten the run")
+        x = sol.y[:, -1]
+    if not np.isfinite(x).all():
+        _diverged(t + dt, s.estimator, s.mode)
+    held.x, held.u_prev, held.F_prev = x, u, F
+
+
+class SimRecord:
+    """The sampled trajectory, preallocated for the run's n samples."""
+
+    def __init__(self, s: SimSetup):
+        n, N, n_q = s.n, s.model.n, s.model.n_q
+        self.x = np.empty((n, s.x0.size))  # [q, qd, x_act] per sample, split by to_output
+        self.qdd, self.u, self.tau = np.empty((n, n_q)), np.empty((n, N)), np.empty((n, N))
+        self.F = np.empty(n)
+        self.f_xi, self.f_zeta, self.omega, self.theta = (np.empty((n, N + 1)) for _ in range(4))
+        self.strain = np.empty((n, N))
+        self.pos = np.empty((n, 2))  # TCP (x_T, y_T)
+        self.y_used = np.full(n, np.nan)
+        self.act_out: dict[str, np.ndarray] = {}  # actuator channels
+
+    def store(self, k: int, x, smp: Sample, act_outputs: dict[str, float]) -> None:
+        self.x[k], self.qdd[k], self.u[k], self.tau[k] = x, smp.qdd, smp.u, smp.tau
+        self.F[k] = smp.F
+        self.f_xi[k], self.f_zeta[k], self.omega[k] = smp.f_xi, smp.f_zeta, smp.omega
+        self.theta[k] = smp.frame.theta
+        self.strain[k] = smp.strain
+        self.pos[k] = smp.frame.position[-1]
+        if smp.y_meas is not None:
+            self.y_used[k] = smp.y_meas
+        for name, val in act_outputs.items():
+            col = self.act_out.get(name)
             if col is None:
-                col = extra_out[name] = np.full(n, np.nan)
+                col = self.act_out[name] = np.full(self.F.size, np.nan)
             col[k] = val
+
+
+@np.errstate(over="ignore", invalid="ignore")  # a diverging state is caught and reported
+def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMode = "damping+pd",
+                   estimator: EstimatorFactory | None = None, seed: int = 0,
+                   actuators: str = "ideal", params: SimParams | None = None, q0=None, qd0=None,
+                   method: str | None = None, progress: Callable[[float], None] | None = None,
+                   attrs: dict | None = None) -> SimOutput:
+    """Simulate the boom held at pose phi (rad) for ``duration`` s; see the module docstring.
+
+    ``control``: none, damping (eq. 19), damping+pd (eq. 19-21) or fig15; ``estimator``: a
+    factory (boom, fs) -> :class:`HeightEstimator` measuring the height for the PD (None: the
+    true y_T); ``actuators``: a name of :data:`tcpest.sim.actuators.ACTUATORS`; ``params``:
+    default the boom's ``[sim]`` table; q0/qd0 override the initial state (default: static equilibrium at phi, at
+    rest); ``method``: integrator (default the actuators'); ``progress(t)`` is called every
+    100 samples; ``attrs`` go into ``log.meta.attrs``.
+    """
+    s = prepare_simulation(boom, phi, duration, control=control, estimator=estimator, seed=seed,
+                           actuators=actuators, params=params, q0=q0, qd0=qd0, method=method)
+    rec = SimRecord(s)
+    held = Held(s.x0, np.zeros(s.model.n), float(pumping_force(-s.dt, s.params.disturbance)))
+    if s.drive is not None:
+        held.c_prev = s.drive.input(held.u_prev)
+    n_q = s.model.n_q
+    for k in range(s.n):
+        t = k * s.dt
+        smp = sample_step(s, held, t)
+        x = held.x
+        rec.store(k, x, smp, s.act.outputs(x[2 * n_q:], x[:n_q], x[n_q:2 * n_q]))
         if progress is not None and k % 100 == 0:
             progress(t)
-        if k == n - 1:
+        if k == s.n - 1:
             break
-        # integrate to t + dt
-        if drive is not None:
-            c_prev = drive.input(u)
-            # the first stage is the evaluation above with the new command, if F_d is unchanged
-            k1 = drive.with_input(xd, c_prev) if F == F_prev else None
-            x = _rk4(drive.evaluate, x, (c_prev, F), dt / substeps, substeps, k1)
-        elif method == "rk4":
-            x = _rk4(f_rk4, x, (u, F), dt / substeps, substeps)
-        elif integrate is not None:
-            x = integrate(f_ivp, t, t + dt, x, (u, F))
-        else:
-            from scipy.integrate import solve_ivp
-            sol = solve_ivp(f_ivp, (t, t + dt), x, method=method, rtol=params.rtol,
-                            atol=params.atol, args=(u, F))
-            if not sol.success:
-                raise SimulationError(f"integration failed at t = {t:.3f} s: {sol.message}; "
-                                      f"check the [sim] parameters or shorten the run")
-            x = sol.y[:, -1]
-        if not np.isfinite(x).all():
-            _diverged(t + dt, estimator, mode)
-        u_prev, F_prev = u, F
+        advance(s, held, t, smp.u, smp.F)
     if progress is not None:
-        progress(duration)
-
-    out["q"], out["qd"], out["xa"] = (np.ascontiguousarray(a)
-                                      for a in np.split(rec_x, [n_q, 2 * n_q], axis=1))
-    t_arr = t0 + dt * np.arange(n)
-    for arr in (out["q"], out["qd"], out["qdd"], out["xa"], out["u"], meas["f_xi"],
-                meas["f_zeta"], meas["omega"], strain_m, pos):
-        bad = ~np.isfinite(arr.reshape(n, -1)).all(axis=1)
-        if bad.any():
-            _diverged(t_arr[np.argmax(bad)], estimator, mode)
-    note = _range_note(out["q"][:, :N], phi, pos, t_arr, estimator)
-    truth = {"true_y_tcp": pos[:, 1], "true_x_tcp": pos[:, 0]}
-    for i in range(N):
-        truth[f"true_theta{i + 1}"] = meas["theta"][:, i]
-    truth["true_theta_tcp"] = meas["theta"][:, N]
-    extra = {}
-    for i in range(N):
-        extra[f"phi{i + 1}"] = out["q"][:, i]
-    for i in range(N):
-        extra[f"strain{i + 1}"] = strain_m[:, i]
-    for i in range(N):
-        extra[f"u{i + 1}"] = out["u"][:, i]
-    extra["F_d"] = out["F"]
-    if est is not None or np.isfinite(y_used).any():
-        extra["y_meas"] = y_used
-    extra.update(extra_out)
-    meta = LogMeta(source=f"<simulate {attrs.get('scenario', '') if attrs else ''}>".replace(" >", ">"),
-                   format="sim", dt=dt, time_base="simulated, uniform",
-                   attrs={"control": mode.value, "estimator": estimator or "ideal",
-                          "actuators": actuators, "seed": seed, "duration": duration,
-                          "pose_deg": [float(v) for v in np.degrees(phi)],
-                          "integrator": (f"rk4 x{substeps}" if method == "rk4"
-                                         else getattr(method, "__name__", str(method))),
-                          **(attrs or {})})
-    if note is not None:
-        msg, info = note
-        meta.warnings.append(msg)
-        meta.attrs["out_of_range"] = info
-        warnings.warn(msg, RuntimeWarning, stacklevel=2)
-    log = SensorLog(t=t_arr, f_xi=meas["f_xi"][:, :N], f_zeta=meas["f_zeta"][:, :N],
-                    omega=meas["omega"][:, :N], tcp_f_xi=meas["f_xi"][:, N],
-                    tcp_f_zeta=meas["f_zeta"][:, N], tcp_omega=meas["omega"][:, N],
-                    truth=truth, extra=extra, meta=meta)
-    return SimOutput(log, model, t_arr, out["q"], out["qd"], out["qdd"], out["xa"], out["u"],
-                     out["F"], out["tau"], substeps)
+        progress(s.duration)
+    return to_output(s, rec, attrs)
 
 
 def _rk4(f, x, args, h, substeps, k1=None):
@@ -472,6 +384,53 @@ def _rk4(f, x, args, h, substeps, k1=None):
         f(xs, *args, K[3])
         x = x + w @ K
     return x
+
+
+def to_output(s: SimSetup, rec: SimRecord, attrs: dict | None = None) -> SimOutput:
+    """The SensorLog (measured IMUs, truth, extra channels, meta) and the sampled states of a
+    finished loop; SimulationError for a non-finite sample, a warning when the run left the
+    plausible range of the pose."""
+    N, n_q, n = s.model.n, s.model.n_q, s.n
+    q, qd, xa = (np.ascontiguousarray(a) for a in np.split(rec.x, [n_q, 2 * n_q], axis=1))
+    t = s.dt * np.arange(n)
+    for arr in (q, qd, rec.qdd, xa, rec.u, rec.f_xi, rec.f_zeta, rec.omega, rec.strain, rec.pos):
+        bad = ~np.isfinite(arr.reshape(n, -1)).all(axis=1)
+        if bad.any():
+            _diverged(t[np.argmax(bad)], s.estimator, s.mode)
+    truth = {"true_y_tcp": rec.pos[:, 1], "true_x_tcp": rec.pos[:, 0]}
+    for i in range(N):
+        truth[f"true_theta{i + 1}"] = rec.theta[:, i]
+    truth["true_theta_tcp"] = rec.theta[:, N]
+    extra = {f"phi{i + 1}": q[:, i] for i in range(N)}
+    extra.update({f"strain{i + 1}": rec.strain[:, i] for i in range(N)})
+    extra.update({f"u{i + 1}": rec.u[:, i] for i in range(N)})
+    extra["F_d"] = rec.F
+    if s.estimate is not None or np.isfinite(rec.y_used).any():
+        extra["y_meas"] = rec.y_used
+    extra.update(rec.act_out)
+    meta = _meta(s, attrs)
+    note = _range_note(q[:, :N], s.phi, rec.pos, t, s.estimator)
+    if note is not None:
+        msg, info = note
+        meta.warnings.append(msg)
+        meta.attrs["out_of_range"] = info
+        warnings.warn(msg, RuntimeWarning, stacklevel=3)
+    log = SensorLog(t=t, f_xi=rec.f_xi[:, :N], f_zeta=rec.f_zeta[:, :N], omega=rec.omega[:, :N],
+                    tcp_f_xi=rec.f_xi[:, N], tcp_f_zeta=rec.f_zeta[:, N],
+                    tcp_omega=rec.omega[:, N], truth=truth, extra=extra, meta=meta)
+    return SimOutput(log, s.model, t, q, qd, rec.qdd, xa, rec.u, rec.F, rec.tau, s.substeps)
+
+
+def _meta(s: SimSetup, attrs: dict | None) -> LogMeta:
+    scenario = attrs.get("scenario", "") if attrs else ""
+    integrator = (f"rk4 x{s.substeps}" if s.method == "rk4"
+                  else getattr(s.method, "__name__", str(s.method)))
+    return LogMeta(source=f"<simulate {scenario}>".replace(" >", ">"), format="sim", dt=s.dt,
+                   time_base="simulated, uniform",
+                   attrs={"control": s.mode.value, "estimator": s.estimator or "ideal",
+                          "actuators": s.actuators, "seed": s.seed, "duration": s.duration,
+                          "pose_deg": [float(v) for v in np.degrees(s.phi)],
+                          "integrator": integrator, **(attrs or {})})
 
 
 def _diverged(t: float, estimator, mode):

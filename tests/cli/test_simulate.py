@@ -40,7 +40,6 @@ def test_refuses_to_overwrite_and_validates(tmp_path, capsys):
     assert "exists" in capsys.readouterr().err
     assert main(args + ["--force"]) == 0
     assert main(["simulate", "pose", "--pose", "20,-10", "--out", str(tmp_path / "b.csv")]) == 2
-    assert main(["simulate", "paper-pose1", "--duration", "1"]) == 2  # no --out
     assert main(["simulate", "paper-pose1", "--out", str(tmp_path / "x.txt")]) == 2
     err = capsys.readouterr().err
     assert "tcpest: error:" in err and "Traceback" not in err
@@ -83,8 +82,29 @@ def test_bad_sim_table_in_boom_file_exits_2(tmp_path, capsys, sim, key):
     assert "b.toml" in err and key in err and err.count("\n") == 1 and not out.exists()
 
 
+def test_default_out_is_out_sim_scenario_csv_and_never_overwritten(tmp_path, monkeypatch, capsys):
+    """Without --out the log goes to out/sim-<scenario>.csv in the working folder (like run's
+    out/run-<log>); a second run refuses to overwrite it (exit 2, file unchanged) unless --force."""
+    monkeypatch.chdir(tmp_path)
+    args = ["simulate", "paper-pose2", "--duration", "0.5", "--actuators", "ideal", "--seed", "1"]
+    assert main(args) == 0
+    out = tmp_path / "out" / "sim-paper-pose2.csv"
+    assert f"wrote out/sim-paper-pose2.csv: 51 samples" in capsys.readouterr().err
+    log = read_log(out)
+    assert log.n_samples == 51 and log.has_truth
+    before = out.read_bytes()
+    assert main(args + ["--seed", "2", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "already exists; use --force" in err and err.count("\n") == 1
+    assert out.read_bytes() == before
+    assert main(args + ["--seed", "2", "--quiet", "--force"]) == 0
+    assert out.read_bytes() != before  # another seed, other noise
+    assert main(["simulate", "pose", "--pose", "20,-10,-5,0", "--duration", "0.2", "--quiet",
+                 "--actuators", "ideal"]) == 0
+    assert (tmp_path / "out" / "sim-pose.csv").is_file()
+
+
 def test_accel_in_the_loop_warns_on_stderr(tmp_path, capsys):
-    pytest.importorskip("tcpest.estimate.stream")
     out = tmp_path / "s.csv"
     assert main(["simulate", "paper-pose1", "--estimator", "accel", "--actuators", "ideal",
                  "--duration", "1.5", "--out", str(out), "--quiet"]) == 0

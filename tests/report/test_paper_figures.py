@@ -11,6 +11,7 @@ from scipy.signal import bilinear, lfilter
 
 from tcpest.boom import load_boom
 from tcpest.errors import OutputExistsError
+from tcpest.estimate.stream import LoopEstimator
 from tcpest.report import paper_figures as pf
 from tcpest.sim.params import REALISTIC_SENSORS, sim_params_for_boom
 from tcpest.sim.scenarios import get_scenario
@@ -102,7 +103,7 @@ def test_fig15_data_equal_an_independent_simulation(fig15, boom):
     base = sim_params_for_boom(boom)
     params = replace(base, sensors=replace(REALISTIC_SENSORS, fs=base.sensors.fs),
                      control=replace(base.control, t_damping=8.0, t_pd=16.0))
-    log = simulate(boom, POSE1, 24.0, control="fig15", estimator="cf", actuators="compliant",
+    log = simulate(boom, POSE1, 24.0, control="fig15", estimator=LoopEstimator("cf"), actuators="compliant",
                    params=params)
     np.testing.assert_array_equal(fig15.arrays["y_T"], log.truth["true_y_tcp"])
     np.testing.assert_array_equal(fig15.arrays["y_hat"], log.extra["y_meas"])
@@ -142,7 +143,7 @@ def test_hydraulic_fig15_data_equal_an_independent_simulation(boom):
     base = sim_params_for_boom(boom)
     params = replace(base, sensors=replace(REALISTIC_SENSORS, fs=base.sensors.fs),
                      control=replace(base.control, t_damping=2.0, t_pd=4.0))
-    log = simulate(boom, POSE1, 6.0, control="fig15", estimator="cf", actuators="hydraulic",
+    log = simulate(boom, POSE1, 6.0, control="fig15", estimator=LoopEstimator("cf"), actuators="hydraulic",
                    params=params)
     np.testing.assert_array_equal(fig.arrays["y_T"], log.truth["true_y_tcp"])
     np.testing.assert_array_equal(fig.arrays["y_hat"], log.extra["y_meas"])

@@ -1,15 +1,16 @@
-"""Damping (19) and PD (20)-(21) controllers, their discretisation and the gain tuning."""
+"""Damping (19) and PD (20)-(21) controllers (sim.control), their discretisation and the gain
+tuning on the linearised loop (sim.tuning)."""
 import numpy as np
 import pytest
 from scipy import signal
 
 from tcpest.boom import load_boom
-from tcpest.sim.control import (BoomController, ControlMode, TustinFilter, closed_loop_matrix,
-                                highpass, periodic_response, ziegler_nichols_pd)
+from tcpest.sim.actuators import CompliantServo, IdealServo
+from tcpest.sim.control import BoomController, ControlMode, TustinFilter, highpass
 from tcpest.sim.disturbance import pumping_force
 from tcpest.sim.mechanics import BoomModel
 from tcpest.sim.params import ControlParams
-from tcpest.sim.simulate import CompliantServo, IdealServo
+from tcpest.sim.tuning import closed_loop_matrix, periodic_response, ziegler_nichols_pd
 
 POSE1 = np.radians([10, -10, -10, -10])
 POSE2 = np.radians([60, -60, -45, 45])

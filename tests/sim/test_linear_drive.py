@@ -17,7 +17,8 @@ from tcpest.boom import load_boom
 from tcpest.sim.mechanics import BoomModel
 from tcpest.sim.params import DisturbanceParams, SimParams, sim_params_for_boom
 from tcpest.sim.sensors import SensorGeometry
-from tcpest.sim.simulate import CompliantServo, IdealServo, run_simulation
+from tcpest.sim.actuators import CompliantServo, IdealServo
+from tcpest.sim.simulate import run_simulation
 from eom_reference import reference_terms
 
 POSE1 = np.radians([10, -10, -10, -10])

@@ -177,9 +177,9 @@ def test_power_balance_instantaneous(model):
 
 def test_rayleigh_damping_ratio_of_first_locked_mode(model):
     """The documented 1.5 % Rayleigh damping shows up on the first locked mode."""
-    from tcpest.sim.control import closed_loop_matrix, modal_damping
+    from tcpest.sim.actuators import IdealServo
     from tcpest.sim.params import ControlParams
-    from tcpest.sim.simulate import IdealServo
+    from tcpest.sim.tuning import closed_loop_matrix, modal_damping
     A = closed_loop_matrix(model, np.radians([10, -10, -10, -10]), ControlParams(),
                            IdealServo(model.boom), damping=False)
     f, z = modal_damping(A)

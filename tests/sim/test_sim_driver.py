@@ -1,4 +1,5 @@
 """Simulation driver: integration accuracy, energy over 60 s, the paper's qualitative results."""
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -6,9 +7,14 @@ import pytest
 from scipy import linalg
 
 from tcpest.boom import boom_from_dict, load_boom
+from tcpest.estimate.pipelines import get_pipeline
+from tcpest.estimate.stream import LoopEstimator
+from tcpest.sim.actuators import ACTUATORS, CompliantServo, IdealServo
+from tcpest.sim.control import highpass
+from tcpest.sim.hydraulics import HydraulicActuators
 from tcpest.sim.mechanics import BoomModel
-from tcpest.sim.params import ControlParams, DisturbanceParams, SimParams
-from tcpest.sim.simulate import ACTUATORS, run_simulation, simulate
+from tcpest.sim.params import ControlParams, DisturbanceParams, SimParams, sim_params_for_boom
+from tcpest.sim.simulate import run_simulation, simulate
 
 POSE1 = np.radians([10, -10, -10, -10])
 POSE2 = np.radians([60, -60, -45, 45])
@@ -88,7 +94,6 @@ def test_fig15_timeline(boom):
     """Commands follow eq. (19) from t_damping (recomputed from the logged strain gauges and
     joint angles) and the last joint adds the PD command of eq. (20)-(21) from t_pd, recomputed
     from the logged y_meas with independent Tustin filters and u_N = -sgn(dy_T/dphi_N) R_PD G_HP y."""
-    from tcpest.sim.control import highpass
     c = ControlParams(t_damping=1.0, t_pd=2.0)
     p = replace(SimParams(), control=c)
     out = run_simulation(boom, POSE1, 3.0, control="fig15", params=p, actuators="ideal")
@@ -113,13 +118,75 @@ def test_fig15_timeline(boom):
                                atol=1e-12)
 
 
-def test_estimator_in_the_loop(boom):
-    pytest.importorskip("tcpest.estimate.stream")
-    out = run_simulation(boom, POSE1, 3.0, control="damping+pd", estimator="cf", actuators="ideal")
+def test_estimator_in_the_loop_is_the_batch_pipeline_on_the_logged_sensors(boom):
+    """LoopEstimator("cf") in the loop: the heights the PD used are the batch cf pipeline run
+    afterwards over the log's (noisy, biased) sensors, and close to the truth."""
+    p = replace(sim_params_for_boom(boom), sensors=replace(SimParams().sensors, noise_f=0.02,
+                                                          noise_omega=0.002, gyro_bias=0.005))
+    out = run_simulation(boom, POSE1, 3.0, control="damping+pd", estimator=LoopEstimator("cf"),
+                         actuators="ideal", params=p)
     y_meas, y = out.log.extra["y_meas"], out.log.truth["true_y_tcp"]
-    assert np.all(np.isfinite(y_meas))
+    batch = get_pipeline("cf")(out.log, boom, None)
+    np.testing.assert_allclose(y_meas, batch.y_tcp, rtol=0, atol=1e-12)
     assert np.max(np.abs(y_meas - y)) < 0.3
     assert out.log.meta.attrs["estimator"] == "cf"
+
+
+class _Recorder:
+    """A user's height estimator: records what the loop gives it and returns a known signal."""
+
+    name = "recorder"
+
+    def __init__(self):
+        self.built, self.calls, self.returned = [], [], []
+
+    def __call__(self, boom, fs):  # the factory
+        self.built.append((boom, fs))
+        return self.estimate
+
+    def estimate(self, f_xi, f_zeta, omega, tcp_f_xi, tcp_f_zeta, tcp_omega):
+        self.calls.append(np.concatenate([f_xi, f_zeta, omega, [tcp_f_xi, tcp_f_zeta, tcp_omega]]))
+        k = len(self.calls) - 1
+        y = 5.0 + 0.02 * math.sin(2 * math.pi * 0.7 * k / 100.0) + 1e-3 * k / 100.0
+        self.returned.append(y)
+        return y
+
+
+def test_a_user_supplied_estimator_is_exactly_what_the_pd_uses(boom):
+    """The simulator takes the height estimator from its caller: the factory is built once with
+    (boom, fs), sees exactly the logged sensor samples, and its outputs are y_meas and the input
+    of eq. (20)-(21) (recomputed with independent Tustin filters)."""
+    rec = _Recorder()
+    c = ControlParams()
+    out = run_simulation(boom, POSE1, 2.0, control="damping+pd", estimator=rec, actuators="ideal",
+                         params=replace(SimParams(), control=c))
+    log = out.log
+    assert rec.built == [(boom, 100.0)] and len(rec.calls) == log.n_samples
+    seen = np.array(rec.calls)
+    logged = np.column_stack([log.f_xi, log.f_zeta, log.omega, log.tcp_f_xi, log.tcp_f_zeta,
+                              log.tcp_omega])
+    np.testing.assert_array_equal(seen, logged)
+    expected = np.array(rec.returned)
+    np.testing.assert_array_equal(log.extra["y_meas"], expected)
+    assert log.meta.attrs["estimator"] == "recorder"
+    # the last joint's command = damping (19) + PD (20)-(21) of exactly those heights
+    strain = np.column_stack([log.extra[f"strain{i}"] for i in range(1, 5)])
+    phi = np.column_stack([log.extra[f"phi{i}"] for i in range(1, 5)])
+    hp = highpass(c.omega_hp_strain, log.dt, 4)
+    u19 = np.array([c.k1 * hp.step(s) for s in strain]) - c.k2 * (phi - POSE1)
+    sign = np.sign(np.cos(np.sum(POSE1)))
+    u_pd = -sign * _tustin_pd(_tustin_highpass(expected, c.omega_hp, log.dt), c.k_p, c.k_d,
+                              c.T_R, log.dt)
+    np.testing.assert_allclose(log.extra["u4"] - u19[:, 3], u_pd, rtol=1e-9, atol=1e-12)
+    assert np.max(np.abs(u_pd)) > 1e-4
+
+
+def test_an_estimator_name_instead_of_a_factory_is_a_usage_error(boom):
+    from tcpest.errors import UsageError
+    with pytest.raises(UsageError, match=r"LoopEstimator\('cf'\)"):
+        run_simulation(boom, POSE1, 0.1, estimator="cf")
+    with pytest.raises(UsageError, match="choose from"):
+        LoopEstimator("ekf_rts")
 
 
 def test_log_layout_and_meta(boom):
@@ -146,14 +213,19 @@ def test_other_segment_counts():
         assert log.n_segments == n and np.all(np.isfinite(log.f_xi))
         stiff = {"sim": {"joint_stiffness": [3e7 / (k + 1) for k in range(n)]}}
         boom_c = replace(boom, tables=stiff)
-        from tcpest.sim.params import sim_params_for_boom
         log = simulate(boom_c, phi, 1.0, actuators="compliant", params=sim_params_for_boom(boom_c))
         assert np.all(np.isfinite(log.truth["true_y_tcp"]))
 
 
 def test_actuator_registry_and_errors(boom):
     from tcpest.errors import ConfigError, UsageError
-    assert set(ACTUATORS) >= {"ideal", "compliant", "hydraulic"}
+    assert set(ACTUATORS) == {"ideal", "compliant", "hydraulic"}
+    p = replace(SimParams(), servo_tau=0.05)
+    for name, cls in (("ideal", IdealServo), ("compliant", CompliantServo),
+                      ("hydraulic", HydraulicActuators)):
+        act = ACTUATORS[name](boom, p)  # plain factories (boom, SimParams) -> actuators
+        assert type(act) is cls
+    assert ACTUATORS["ideal"](boom, p).tau == 0.05
     with pytest.raises(UsageError):
         simulate(boom, POSE1, 0.1, actuators="magic")
     with pytest.raises(UsageError):
@@ -198,9 +270,8 @@ def _plausible(out, phi=POSE1):
 def test_accelerometer_height_in_the_loop_diverges_with_a_warning(boom, est):
     """Paper section 4.1: the PD loop on the accelerometer-only height is not possible. The run
     is kept (a legitimate result) but warned about and marked in the log."""
-    pytest.importorskip("tcpest.estimate.stream")
     with pytest.warns(RuntimeWarning, match="plausible range") as rec:
-        out = run_simulation(boom, POSE1, 3.0, control="damping+pd", estimator=est)
+        out = run_simulation(boom, POSE1, 3.0, control="damping+pd", estimator=LoopEstimator(est))
     dev, dist = _plausible(out)
     assert dev > 30.0 or dist > 5.0  # it really left the range (independent of the driver)
     assert any("section 4.1" in str(w.message) for w in rec)
@@ -214,13 +285,13 @@ def test_accelerometer_height_in_the_loop_diverges_with_a_warning(boom, est):
 def test_observer_and_cf_in_the_loop_stay_bounded(boom):
     """Fig. 15: with the observer or the complementary filter measuring the height the closed
     loop is stable: over 20 s the TCP moves less than without control, and no warning."""
-    pytest.importorskip("tcpest.estimate.stream")
     import warnings
     none = _p2p(boom, "none", duration=20.0, window=10.0)
     for est in ("observer", "cf"):
         with warnings.catch_warnings():
             warnings.simplefilter("error", RuntimeWarning)
-            out = run_simulation(boom, POSE1, 20.0, control="damping+pd", estimator=est)
+            out = run_simulation(boom, POSE1, 20.0, control="damping+pd",
+                                 estimator=LoopEstimator(est))
         y = out.log.truth["true_y_tcp"]
         assert np.ptp(y[out.t >= 10.0]) < 0.6 * none
         dev, dist = _plausible(out)
