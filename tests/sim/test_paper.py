@@ -1,8 +1,8 @@
-"""Paper simulator figures: valid PNGs, data equal to independent simulate() runs, physics ordering.
+"""The runs behind the paper's simulator figures: data equal to independent simulate() runs, the
+PD command of eq. (20) recomputed with scipy.signal, physics ordering of the amplitudes.
 
 Short runs (20-24 s, the Fig. 15 timeline compressed to switches at 8 and 16 s) keep this fast.
 """
-import struct
 from dataclasses import replace
 
 import numpy as np
@@ -10,23 +10,13 @@ import pytest
 from scipy.signal import bilinear, lfilter
 
 from tcpest.boom import load_boom
-from tcpest.errors import OutputExistsError
 from tcpest.estimate.stream import LoopEstimator
-from tcpest.report import paper_figures as pf
+from tcpest.sim import paper
 from tcpest.sim.params import REALISTIC_SENSORS, sim_params_for_boom
-from tcpest.sim.scenarios import get_scenario
 from tcpest.sim.simulate import simulate
 
 POSE1 = np.radians([10.0, -10.0, -10.0, -10.0])
-
-
-def _png_size(path):
-    data = path.read_bytes()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n"
-    assert data[12:16] == b"IHDR"
-    w, h = struct.unpack(">II", data[16:24])
-    assert data.endswith(b"IEND\xaeB`\x82")
-    return len(data), w, h
+CF = LoopEstimator("cf")
 
 
 @pytest.fixture(scope="module")
@@ -35,35 +25,28 @@ def boom():
 
 
 @pytest.fixture(scope="module")
-def fig4(boom, tmp_path_factory):
-    path = tmp_path_factory.mktemp("paper") / "fig4.png"
-    return pf.pose1_ideal_measurement(path, boom=boom, duration=20.0)
+def fig4(boom):
+    return paper.pose1_ideal_measurement(boom=boom, duration=20.0)
 
 
 @pytest.fixture(scope="module")
-def fig15(boom, tmp_path_factory):
-    path = tmp_path_factory.mktemp("paper") / "fig15.png"
-    return pf.fig15_pose1(path, boom=boom, duration=24.0, t_damping=8.0, t_pd=16.0)
+def fig15(boom):
+    return paper.fig15_pose1(CF, boom=boom, duration=24.0, t_damping=8.0, t_pd=16.0)
 
 
 def test_amplitude_of_a_sine_is_twice_its_amplitude():
     t = np.arange(0, 30, 0.01)
     y = 0.2 * np.sin(2 * np.pi * 0.3 * t) + np.where(t < 20, 5.0, 0.0)
-    amp, win = pf.amplitude(t, y, 0.0, 20.0, settle=10.0)
+    amp, win = paper.amplitude(t, y, 0.0, 20.0, settle=10.0)
     assert amp == pytest.approx(0.4, rel=1e-3)
     assert win == (10.0, 20.0)
-    assert pf.amplitude(t, y, 20.0, 26.0)[1] == (23.0, 26.0)  # half of a short phase
-
-
-def test_fig4_png_is_valid(fig4):
-    size, w, h = _png_size(fig4.path)
-    assert 10_000 < size < 400_000
-    assert 800 <= w <= 1200 and 600 <= h <= 1000  # ~10 x 7.6 in at dpi 100
+    assert paper.amplitude(t, y, 20.0, 26.0)[1] == (23.0, 26.0)  # half of a short phase
 
 
 def test_fig4_data_equal_an_independent_simulation(fig4, boom):
     log = simulate(boom, POSE1, 20.0, control="damping+pd", actuators="compliant",
                    params=sim_params_for_boom(boom))
+    assert fig4.kind == "ideal_measurement" and fig4.name == "fig04_pose1_ideal_measurement"
     np.testing.assert_array_equal(fig4.arrays["t"], log.t)
     np.testing.assert_array_equal(fig4.arrays["y_T_damping_pd"], log.truth["true_y_tcp"])
     np.testing.assert_array_equal(fig4.arrays["u_N_damping_pd"], log.extra["u4"])
@@ -88,29 +71,28 @@ def test_fig4_pose1_amplitude_ordering(fig4):
     a = fig4.amplitudes
     assert fig4.windows["none"] == pytest.approx((10.0, 20.0), abs=0.01)  # last 10 s
     assert a["none"] > 1.5 * a["damping"] > 1.5 * a["damping+pd"]
-    for ctrl in pf.CONTROLS:  # the amplitudes are those of the returned arrays
+    for ctrl in paper.CONTROLS:  # the amplitudes are those of the returned arrays
         t, y = fig4.arrays["t"], fig4.arrays[f"y_T_{ctrl.replace('+', '_')}"]
         assert a[ctrl] == pytest.approx(np.ptp(y[t >= fig4.windows[ctrl][0]]))
 
 
-def test_fig15_png_is_valid(fig15):
-    size, w, h = _png_size(fig15.path)
-    assert 10_000 < size < 400_000
-    assert 800 <= w <= 1200 and 600 <= h <= 1000
+def _realistic(boom, t_damping, t_pd):
+    base = sim_params_for_boom(boom)
+    return replace(base, sensors=replace(REALISTIC_SENSORS, fs=base.sensors.fs),
+                   control=replace(base.control, t_damping=t_damping, t_pd=t_pd))
 
 
 def test_fig15_data_equal_an_independent_simulation(fig15, boom):
-    base = sim_params_for_boom(boom)
-    params = replace(base, sensors=replace(REALISTIC_SENSORS, fs=base.sensors.fs),
-                     control=replace(base.control, t_damping=8.0, t_pd=16.0))
-    log = simulate(boom, POSE1, 24.0, control="fig15", estimator=LoopEstimator("cf"), actuators="compliant",
-                   params=params)
+    log = simulate(boom, POSE1, 24.0, control="fig15", estimator=LoopEstimator("cf"),
+                   actuators="compliant", params=_realistic(boom, 8.0, 16.0))
+    assert fig15.kind == "timeline" and fig15.name == "fig15_pose1_timeline"
     np.testing.assert_array_equal(fig15.arrays["y_T"], log.truth["true_y_tcp"])
     np.testing.assert_array_equal(fig15.arrays["y_hat"], log.extra["y_meas"])
     np.testing.assert_array_equal(fig15.arrays["F_d"], log.extra["F_d"])
     # the estimate is the cf pipeline on noisy sensors: close to, not equal to, the truth
     err = fig15.arrays["y_hat"] - fig15.arrays["y_T"]
     assert 0 < np.std(err) < 0.1
+    assert fig15.info["estimator"] == "cf" and "'cf' estimate in the loop" in fig15.title
 
 
 def test_fig15_phase_ordering(fig15):
@@ -122,28 +104,18 @@ def test_fig15_phase_ordering(fig15):
     assert np.all(u[t < 8.0] == 0.0)  # no control before the damping is switched on
 
 
-def test_make_all_writes_pngs_and_readme_with_amplitudes(tmp_path, boom):
-    figs = pf.make_all(tmp_path, duration=4.0, hydraulic=False, boom=boom)
-    names = sorted(p.name for p in tmp_path.iterdir())
-    assert names == ["README.md", "fig04_pose1_ideal_measurement.png",
-                     "fig15_pose1_timeline.png", "fig17_pose2_timeline.png"]
-    text = (tmp_path / "README.md").read_text()
-    for f in figs:
-        assert f"![{f.name}]({f.name}.png)" in text
-        for amp in f.amplitudes.values():
-            assert f"{amp:.3f}" in text
-    assert figs[2].info["scenario"] == get_scenario("paper-pose2", 4).name
-    with pytest.raises(OutputExistsError):
-        pf.make_all(tmp_path, duration=4.0, hydraulic=False, boom=boom)
-
-
 def test_hydraulic_fig15_data_equal_an_independent_simulation(boom):
-    fig = pf.fig15_hydraulic(None, boom=boom, duration=6.0, t_damping=2.0, t_pd=4.0)
-    assert fig.path is None and fig.info["actuators"] == "hydraulic"
-    base = sim_params_for_boom(boom)
-    params = replace(base, sensors=replace(REALISTIC_SENSORS, fs=base.sensors.fs),
-                     control=replace(base.control, t_damping=2.0, t_pd=4.0))
-    log = simulate(boom, POSE1, 6.0, control="fig15", estimator=LoopEstimator("cf"), actuators="hydraulic",
-                   params=params)
+    fig = paper.fig15_hydraulic(CF, boom=boom, duration=6.0, t_damping=2.0, t_pd=4.0)
+    assert fig.info["actuators"] == "hydraulic" and fig.name == "fig15_pose1_timeline_hydraulic"
+    log = simulate(boom, POSE1, 6.0, control="fig15", estimator=CF, actuators="hydraulic",
+                   params=_realistic(boom, 2.0, 4.0))
     np.testing.assert_array_equal(fig.arrays["y_T"], log.truth["true_y_tcp"])
     np.testing.assert_array_equal(fig.arrays["y_hat"], log.extra["y_meas"])
+
+
+def test_the_figure_set_of_reports_paper():
+    runs = paper.paper_figure_set(CF, duration=60.0)
+    assert [r.stem for r in runs] == ["fig04_pose1_ideal_measurement", "fig15_pose1_timeline",
+                                      "fig17_pose2_timeline", "fig15_pose1_timeline_hydraulic"]
+    assert [r.stem for r in paper.paper_figure_set(CF, hydraulic=False)] == \
+        [r.stem for r in runs[:3]]
