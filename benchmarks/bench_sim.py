@@ -1,7 +1,8 @@
 """Simulator speed: 60 s of paper-pose1 with damping+pd and sensors, real-time factor vs N.
 
-Run: python benchmarks/bench_sim.py [--duration S] [--hydraulic-duration S]
-Prints a markdown table. N = 3 and 6 are synthetic booms of the same 32.5 m class (lengths,
+Run: python benchmarks/bench_sim.py [--duration S] [--hydraulic-duration S] [--no-docs]
+Prints a markdown table and writes it into its block of docs/benchmarks.md (benchmarks/doctable.py;
+not with --no-docs). N = 3 and 6 are synthetic booms of the same 32.5 m class (lengths,
 mass per length and EI interpolated from the default boom, joint stiffness for the compliant
 servo likewise); N = 4 is the shipped default boom.
 """
@@ -13,6 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from doctable import DocTable
 from tcpest.boom import boom_from_dict, load_boom
 from tcpest.sim.params import REALISTIC_SENSORS, sim_params_for_boom
 from tcpest.sim.scenarios import paper_pose1
@@ -43,6 +45,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--hydraulic-duration", type=float, default=10.0)
+    ap.add_argument("--no-docs", action="store_true", help="print only, leave docs/benchmarks.md")
     args = ap.parse_args(argv)
     rows = []
     for n in (3, 4, 6):
@@ -52,10 +55,13 @@ def main(argv=None):
             rows.append((n, act, args.duration, str(out.log.meta.attrs["integrator"]), wall, cpu))
     out, wall, cpu = run_case(load_boom(None), "hydraulic", args.hydraulic_duration)
     rows.append((4, "hydraulic", args.hydraulic_duration, str(out.log.meta.attrs["integrator"]), wall, cpu))
-    print("| N | actuators | simulated s | integrator | wall s | CPU s | real-time factor (CPU) |")
-    print("|---|-----------|-------------|------------|--------|-------|------------------------|")
+    doc = DocTable(__file__)
+    doc.print("| N | actuators | simulated s | integrator | wall s | CPU s | real-time factor (CPU) |")
+    doc.print("|---|-----------|-------------|------------|--------|-------|------------------------|")
     for n, act, dur, integ, wall, cpu in rows:
-        print(f"| {n} | {act} | {dur:g} | {integ} | {wall:.2f} | {cpu:.2f} | {dur / cpu:.1f}x |")
+        doc.print(f"| {n} | {act} | {dur:g} | {integ} | {wall:.2f} | {cpu:.2f} | {dur / cpu:.1f}x |")
+    if not args.no_docs:
+        doc.publish([])
 
 
 if __name__ == "__main__":
