@@ -33,8 +33,9 @@ phi_i. Model, all SI unless noted (docs/hydraulics.md documents choices):
   friction (p^2 V / (2 beta) is its first-order term only).
 - Integration: the coupled system is stiff (oil columns against strongly damped high Ritz modes,
   |lambda| up to ~2600 1/s); `HydraulicActuators.method` is a fixed-step extrapolated ROS2
-  W-method (`Ros2`) with a cached Jacobian, which solve_ivp accepts as ``method``; the driver
-  calls its ``integrate`` (the same steps without solve_ivp).
+  W-method (`Ros2`) with a cached Jacobian, a subclass of scipy's public
+  ``scipy.integrate.OdeSolver`` (dense output ``scipy.integrate.DenseOutput``), which solve_ivp
+  accepts as ``method``; the driver calls its ``integrate`` (the same steps without solve_ivp).
 
 State ``x_act = [p1 (N, bar), p2 (N, bar), s_v (N, normalised), F_f (N, 100 kN)]``; pressures
 and force are scaled so that all states have order-one magnitudes for the integrator.
