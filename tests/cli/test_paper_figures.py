@@ -20,7 +20,7 @@ def command(monkeypatch):
 def test_writes_pngs_and_readme_with_the_librarys_amplitudes(tmp_path, capsys):
     out = tmp_path / "paper"
     assert cli.main(["paper-figures", "--out", str(out), "--duration", "4", "--no-hydraulic"]) == 0
-    names = sorted(p.name for p in out.iterdir())
+    names = sorted(p.name for p in out.iterdir() if p.name != ".tcpest-files")
     assert names == ["README.md", "fig04_pose1_ideal_measurement.png",
                      "fig15_pose1_timeline.png", "fig17_pose2_timeline.png"]
     for n in names[1:]:
@@ -47,6 +47,23 @@ def test_existing_files_are_kept_without_force(tmp_path, capsys):
     assert err.count("\n") == 1
     assert sorted(p.name for p in out.iterdir()) == ["fig15_pose1_timeline.png"]  # nothing ran
     assert (out / "fig15_pose1_timeline.png").read_bytes() == b"mine"
+    # --force replaces only what tcpest wrote: the user's own file stays, nothing runs
+    assert cli.main(["paper-figures", "--out", str(out), "--duration", "4", "--quiet",
+                     "--force"]) == 2
+    assert "not written by tcpest" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["fig15_pose1_timeline.png"]
+
+
+def test_the_committed_set_can_be_regenerated_with_force():
+    """reports/paper carries the manifest of the files the command writes there, so
+    make_paper_figures.sh (--force) may replace them."""
+    from pathlib import Path
+
+    from tcpest.io.atomic import is_recorded
+    folder = Path(__file__).resolve().parents[2] / "reports" / "paper"
+    for run in paper.paper_figure_set(LoopEstimator("cf")):
+        assert is_recorded(folder / f"{run.stem}.png"), run.stem
+    assert is_recorded(folder / "README.md")
 
 
 @pytest.mark.parametrize("opts, needle", [(["--duration", "0"], "--duration"),
