@@ -9,12 +9,13 @@ import pytest
 
 from tcpest.estimate.stream import LoopEstimator
 from tcpest.sim import paper
+from tcpest_cli import cmd_paper_figures
 from tcpest_cli import main as cli
 
 
 @pytest.fixture(autouse=True)
 def command(monkeypatch):
-    monkeypatch.setitem(cli.COMMANDS, "paper-figures", "tcpest_cli.cmd_paper_figures")
+    monkeypatch.setitem(cli.COMMANDS, "paper-figures", cmd_paper_figures)
 
 
 def test_writes_pngs_and_readme_with_the_librarys_amplitudes(tmp_path, capsys):
