@@ -1,6 +1,6 @@
 """Simulator speed: 60 s of paper-pose1 with damping+pd and sensors, real-time factor vs N.
 
-Run: python benchmarks/bench_sim.py [--duration S] [--hydraulic-duration S] [--no-docs]
+Run: python benchmarks/bench_sim.py [--duration S] [--hydraulic-duration S] [--repeat N] [--no-docs]
 Prints a markdown table and writes it into its block of docs/benchmarks.md (benchmarks/doctable.py;
 not with --no-docs). N = 3 and 6 are synthetic booms of the same 32.5 m class (lengths,
 mass per length and EI interpolated from the default boom, joint stiffness for the compliant
@@ -41,19 +41,27 @@ def run_case(boom, actuators: str, duration: float):
     return out, wall, cpu
 
 
+def best(run, repeat: int):
+    """(out, wall, cpu) of the run with the least CPU time of ``repeat``."""
+    return min((run() for _ in range(max(1, repeat))), key=lambda r: r[2])
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--hydraulic-duration", type=float, default=10.0)
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="runs per row; the one with the least CPU time is reported (shared machine)")
     ap.add_argument("--no-docs", action="store_true", help="print only, leave docs/benchmarks.md")
     args = ap.parse_args(argv)
     rows = []
     for n in (3, 4, 6):
         boom = load_boom(None) if n == 4 else synthetic_boom(n)
         for act in ("ideal", "compliant"):
-            out, wall, cpu = run_case(boom, act, args.duration)
+            out, wall, cpu = best(lambda: run_case(boom, act, args.duration), args.repeat)
             rows.append((n, act, args.duration, str(out.log.meta.attrs["integrator"]), wall, cpu))
-    out, wall, cpu = run_case(load_boom(None), "hydraulic", args.hydraulic_duration)
+    out, wall, cpu = best(lambda: run_case(load_boom(None), "hydraulic", args.hydraulic_duration),
+                          args.repeat)
     rows.append((4, "hydraulic", args.hydraulic_duration, str(out.log.meta.attrs["integrator"]), wall, cpu))
     doc = DocTable(__file__)
     doc.print("| N | actuators | simulated s | integrator | wall s | CPU s | real-time factor (CPU) |")
