@@ -107,3 +107,12 @@ def test_pages_speak_to_users(page):
     text = page.read_text()
     assert not re.search(r"\bissues?\b", text, re.I), f"{page.name} speaks of issues"
     assert "../shared" not in text and "shared/" not in text, f"{page.name} points at ../shared"
+
+
+def test_every_package_is_installed():
+    """A plain `pip install .` (not editable) ships every package of the library."""
+    import tomllib
+    cfg = tomllib.loads((REPO / "pyproject.toml").read_text())
+    listed = set(cfg["tool"]["setuptools"]["packages"])
+    found = {".".join(p.relative_to(REPO).parent.parts) for p in (REPO / "tcpest").rglob("__init__.py")}
+    assert found <= listed, f"packages missing from pyproject.toml: {sorted(found - listed)}"

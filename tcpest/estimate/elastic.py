@@ -25,6 +25,7 @@ other axial effect (axial strain, axial force times deflection).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -207,3 +208,70 @@ def elastic_shape(theta, boom, beams: ElasticBeams | None = None) -> ElasticShap
     return ElasticShape(chord=back(beta + bend), root=back(beta),
                         tip_deflection=back(bend * beams.L[:, None]), tip_slope=back(tip),
                         moment=back(M), iterations=iterations)
+
+
+class ElasticStepper:
+    """:func:`elastic_shape` one sample at a time, for the simulator's per-sample loop.
+
+    The same fixed point (same model, same TOLERANCE) solved in Python floats for N segments,
+    each sample's iteration started from the previous sample's root tangents and moments (the
+    pose moves little between samples: one or two iterations instead of four to six). Results
+    agree with :func:`elastic_shape` to the solver's tolerance (the two iterations stop at
+    different iterates of the same fixed point: about 1e-12 rad). ``step(theta)`` returns the
+    chord inclinations and the tip slopes as lists.
+    """
+
+    def __init__(self, boom):
+        b = ElasticBeams.from_boom(boom)
+        self.source = boom.source
+        self.L = [float(v) for v in b.L]
+        self.weight = [float(v) for v in b.weight]
+        self.outboard = [float(v) for v in b.outboard]
+        self.tip_weight = float(b.tip_weight)
+        self.c = {k: [float(v) for v in a] for k, a in b.c.items()}
+        self.d = {k: [float(v) for v in a] for k, a in b.d.items()}
+        self.beta: list[float] | None = None
+        self.M: list[float] | None = None
+
+    def _moment(self, chord, cb, sb, M):
+        """The scalar form of :func:`_outboard_moment`."""
+        n, L, c, d = len(self.L), self.L, self.c["mean"], self.d["mean"]
+        cg = [L[i] * math.cos(chord[i]) for i in range(n)]
+        X, acc = [], 0.0
+        for i in range(n):
+            acc += cg[i]
+            X.append(acc)
+        wx = [self.weight[i] * (X[i] - cg[i] + 0.5 * L[i] * cb[i] - (c[i] * cb[i] + d[i] * M[i]) * sb[i])
+              for i in range(n)]
+        out, beyond = [0.0] * n, 0.0
+        for i in range(n - 1, -1, -1):
+            out[i] = self.outboard[i] * X[i] - self.tip_weight * X[-1] - beyond
+            beyond += wx[i]
+        return out
+
+    def step(self, theta) -> tuple[list[float], list[float]]:
+        th = [float(v) for v in theta]
+        n = len(th)
+        if not all(math.isfinite(v) for v in th):
+            return [math.nan] * n, [math.nan] * n
+        beta = list(self.beta) if self.beta is not None else list(th)
+        M = list(self.M) if self.M is not None else [0.0] * n
+        c, d = self.c, self.d
+        for _ in range(MAX_ITERATIONS):
+            sb = [math.sin(b) for b in beta]
+            cb = [math.cos(b) for b in beta]
+            chord = [beta[i] + c["chord"][i] * cb[i] + d["chord"][i] * M[i] for i in range(n)]
+            M = self._moment(chord, cb, sb, M)
+            new = [th[i] - c["imu"][i] * cb[i] - d["imu"][i] * M[i] for i in range(n)]
+            change = max(abs(new[i] - beta[i]) for i in range(n))
+            beta = new
+            if change <= TOLERANCE:
+                break
+        else:
+            raise ConfigError(f"{self.source}: the elastic kinematics did not converge in "
+                              f"{MAX_ITERATIONS} iterations; check [boom].EI and mass_per_length, "
+                              "or use the rigid kinematics")
+        self.beta, self.M = beta, M
+        chord = [beta[i] + c["chord"][i] * cb[i] + d["chord"][i] * M[i] for i in range(n)]
+        tip = [beta[i] + c["tip"][i] * cb[i] + d["tip"][i] * M[i] for i in range(n)]
+        return chord, tip

@@ -22,7 +22,8 @@ from tcpest.conventions import vertical_acceleration
 from tcpest.errors import UsageError
 from tcpest.estimate.complementary import cf3_filters, cf_filters
 from tcpest.estimate.inclination import accel_inclination, lowpass_path
-from tcpest.estimate.kinematics import rigid_body_tcp
+from tcpest.estimate.elastic import ElasticStepper
+from tcpest.estimate.kinematics import kinematics_of, rigid_body_tcp
 from tcpest.estimate.observer import ObserverSystem
 from tcpest.estimate.params import observer_params_of, resolve
 
@@ -30,18 +31,26 @@ STREAM_PIPELINES = ("accel", "accel_lp", "observer", "cf", "cf3")
 
 
 class _Base:
-    """Common part: boom geometry and the per-sample kinematics (22)."""
+    """Common part: boom geometry and the per-sample kinematics (the boom's model, as batch)."""
 
     def __init__(self, boom, fs: float):
         self.boom, self.fs, self.dt = boom, float(fs), 1.0 / float(fs)
         self.n = boom.n_segments
-        self._L = np.asarray(boom.segment_lengths, float)
         self.theta = None  # (N,) inclinations of the last update (rad)
+        self.tip_slope = None  # the TCP's inclination under the boom's kinematics model
+        self._elastic = ElasticStepper(boom) if kinematics_of(boom) == "elastic" else None
+        self._L = np.asarray(boom.segment_lengths, float)
         self._started = False
 
     def _tcp(self, theta):
+        """y_T of the boom's kinematics model (kinematics.boom_tcp, one sample at a time)."""
         self.theta = theta
-        return float(rigid_body_tcp(theta[None, :], self._L, self.boom.base_height)[1][0])
+        chord = theta
+        self.tip_slope = float(theta[-1])
+        if self._elastic is not None:
+            chord, tip = self._elastic.step(theta)
+            chord, self.tip_slope = np.asarray(chord), tip[-1]
+        return float(rigid_body_tcp(chord[None, :], self._L, self.boom.base_height)[1][0])
 
     def _check(self, f_xi):
         if np.shape(f_xi) != (self.n,):
@@ -124,7 +133,7 @@ class CfEstimator(ObserverEstimator):
                 self._tcp_obs = self._tcp_sys.stepper(ta)
             theta_T = self._tcp_obs.step(ta, float(tcp_omega))[0]
         else:
-            theta_T = theta_hat[-1]
+            theta_T = self.tip_slope  # the TCP's inclination, as batch
         a_y = float(vertical_acceleration(tcp_f_xi, tcp_f_zeta, theta_T))
         if first:
             self._kin = self.filters[0].stepper(y_kin)

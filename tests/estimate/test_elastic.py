@@ -253,3 +253,26 @@ def test_dispatcher_rigid_and_elastic():
     assert boom_shape(theta, flex).tip_slope.shape == theta.shape
     with pytest.raises(ConfigError, match="kinematics 'bent'"):
         boom_tcp(theta, with_kinematics(boom, "bent"))
+
+
+def test_the_per_sample_stepper_is_the_vectorised_solution():
+    """ElasticStepper (the simulator's loop) reaches the fixed point of elastic_shape, sample by
+    sample warm-started, to the solver's tolerance; NaN in, NaN out, and the state survives it."""
+    import math as _m
+    from tcpest.boom import load_boom
+    from tcpest.estimate.elastic import ElasticStepper, elastic_shape
+    boom = load_boom(None)
+    rng = np.random.default_rng(3)
+    th = np.array([0.9, 0.3, -0.2, -0.6]) + np.cumsum(rng.normal(0, 2e-3, (600, 4)), axis=0)
+    th[300] = np.nan
+    s = ElasticStepper(boom)
+    steps = [s.step(x) for x in th]
+    chord = np.array([c for c, _ in steps])
+    tip = np.array([t for _, t in steps])
+    ref = elastic_shape(th, boom)
+    ok = np.isfinite(th).all(axis=1)
+    assert np.isnan(chord[~ok]).all() and np.isnan(tip[~ok]).all()
+    np.testing.assert_allclose(chord[ok], ref.chord[ok], rtol=0, atol=1e-11)
+    np.testing.assert_allclose(tip[ok], ref.tip_slope[ok], rtol=0, atol=1e-11)
+    assert np.abs(chord[ok] - th[ok]).max() > 1e-3  # the correction is really there
+    assert _m.isfinite(s.step(th[0])[0][0])

@@ -7,6 +7,7 @@ import pytest
 from scipy import linalg
 
 from tcpest.boom import boom_from_dict, load_boom
+from tcpest.estimate.params import CfParams
 from tcpest.estimate.pipelines import get_pipeline
 from tcpest.estimate.stream import LoopEstimator
 from tcpest.sim.actuators import ACTUATORS, CompliantServo, IdealServo
@@ -126,8 +127,14 @@ def test_estimator_in_the_loop_is_the_batch_pipeline_on_the_logged_sensors(boom)
     out = run_simulation(boom, POSE1, 3.0, control="damping+pd", estimator=LoopEstimator("cf"),
                          actuators="ideal", params=p)
     y_meas, y = out.log.extra["y_meas"], out.log.truth["true_y_tcp"]
-    batch = get_pipeline("cf")(out.log, boom, None)
-    np.testing.assert_allclose(y_meas, batch.y_tcp, rtol=0, atol=1e-12)
+    # the loop is causal: it starts in the steady state of the first sample (start = "first"),
+    # which the batch pipeline does too when asked to; the elastic kinematics of the loop
+    # iterate sample by sample from the last sample's shape, the batch from the rigid pose:
+    # the same fixed point to the solver's tolerance (1e-10 rad per iteration step, ~1e-12 rad
+    # at the end, i.e. well below 1e-9 m at the TCP)
+    assert boom.kinematics == "elastic"
+    batch = get_pipeline("cf")(out.log, boom, CfParams(start="first"))
+    np.testing.assert_allclose(y_meas, batch.y_tcp, rtol=0, atol=1e-9)
     assert np.max(np.abs(y_meas - y)) < 0.3
     assert out.log.meta.attrs["estimator"] == "cf"
 
