@@ -102,22 +102,25 @@ def refuse_inputs(path, inputs=(), *, folder: bool = False, flag: str = "output"
     return p
 
 
+def _manifest_lines(man: Path) -> list[str]:
+    """The paths one manifest lists (relative to its folder); [] when it cannot be read."""
+    try:
+        lines = man.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError):
+        return []
+    return [s for s in (line.strip() for line in lines) if s and not s.startswith("#")]
+
+
 def recorded_files(root) -> set[str]:
-    """Relative paths (POSIX) under folder ``root`` that a manifest in it or below lists."""
+    """Relative paths (POSIX) under folder ``root`` that a manifest in it or below lists (used
+    when ``root`` itself is replaced: the walk stays inside that output folder)."""
     root = Path(root)
     out: set[str] = set()
     if not root.is_dir():
         return out
     for man in root.rglob(MANIFEST):
         base = man.parent.relative_to(root)
-        try:
-            lines = man.read_text(encoding="utf-8").splitlines()
-        except (OSError, UnicodeDecodeError):
-            continue
-        for line in lines:
-            line = line.strip()
-            if line and not line.startswith("#"):
-                out.add((base / line).as_posix())
+        out.update((base / line).as_posix() for line in _manifest_lines(man))
     return out
 
 
@@ -127,10 +130,15 @@ def _files_under(root: Path) -> list[str]:
 
 
 def is_recorded(path) -> bool:
-    """True when a manifest of ``path``'s folder, or of a folder above it, lists ``path``."""
+    """True when the manifest of ``path``'s folder, or of a folder above it, lists ``path``.
+
+    Reads only the manifests of the folders on the way up (never walks a tree: an output in
+    a large shared folder such as /tmp costs one small read per level).
+    """
     p = Path(os.path.abspath(path))
     for folder in p.parents:
-        if (folder / MANIFEST).is_file() and p.relative_to(folder).as_posix() in recorded_files(folder):
+        man = folder / MANIFEST
+        if man.is_file() and p.relative_to(folder).as_posix() in _manifest_lines(man):
             return True
         if folder == folder.parent:
             break
