@@ -1,4 +1,4 @@
-"""EKF pipelines and the RTS smoother (tcpest.estimate.ekf, ekf_fast).
+"""EKF pipelines and the RTS smoother (tcpest.estimate.ekf, ekf_fast, ekf_reference, rts).
 
 References used here: filterpy's own ExtendedKalmanFilter / KalmanFilter.rts_smoother, exact
 rigid-boom sensor logs (tests/synth.py), chi-square statistics, the complementary filter's
@@ -18,8 +18,14 @@ from synth import rigid_boom_log, sine_motion
 from tcpest.boom import Boom, load_boom
 from tcpest.conventions import G
 from tcpest.errors import ConfigError, EstimatorError
-from tcpest.estimate import ekf, ekf_fast
+from tcpest.estimate import ekf, ekf_fast, rts
+from tcpest.estimate.ekf_model import initial_state, make_inputs, make_model, process_noise
+from tcpest.estimate.ekf_noise import filter_noise
+from tcpest.estimate.ekf_params import EkfParams
+from tcpest.estimate.ekf_reference import run_filter_filterpy
+from tcpest.estimate.nis import nis_summary
 from tcpest.estimate.pipelines import get_pipeline
+from tcpest.estimate.static_noise import estimate_static_noise
 from tcpest.log import Gap
 
 REPO = Path(__file__).resolve().parents[2]
@@ -68,13 +74,28 @@ def rms(e):
 # -- the fast implementations equal the filterpy reference -------------------------------------
 
 
+def _segment_filter(log, noise, i):
+    """Model, inputs and prior of the attitude EKF of segment i (0-based)."""
+    nz = noise.segment(i)
+    model = make_model(nz, BOOM.segment_lengths[i:i + 1], 0.0, height=False)
+    inp = make_inputs(nz, log.f_xi[:, i:i + 1], log.f_zeta[:, i:i + 1], log.omega[:, i:i + 1])
+    return model, inp, *initial_state(model, nz, inp)
+
+
+def _boom_filter(log, noise):
+    model = make_model(noise, BOOM.segment_lengths, BOOM.base_height, height=True)
+    inp = make_inputs(noise, log.f_xi, log.f_zeta, log.omega, log.tcp_f_xi, log.tcp_f_zeta)
+    return model, inp, *initial_state(model, noise, inp)
+
+
 def test_attitude_fast_equals_filterpy_per_segment():
     log = with_nans(noisy_log(6.0))
-    noise = ekf.filter_noise(ekf.EkfParams(), log.dt, log.n_segments)
+    noise = filter_noise(EkfParams(), log.dt, log.n_segments)
     for i in range(log.n_segments):
-        ref = ekf.attitude_ekf_filterpy(log.f_xi[:, i], log.f_zeta[:, i], log.omega[:, i], noise, i)
-        fast = ekf_fast.attitude_ekf_fast(log.f_xi[:, i], log.f_zeta[:, i], log.omega[:, i], noise, i)
-        for key in ("theta", "bias", "var_theta", "var_bias", "nis", "dof"):
+        args = _segment_filter(log, noise, i)
+        ref = run_filter_filterpy(*args)
+        fast = ekf_fast.run_filter(*args)
+        for key in ("x", "var", "nis", "dof"):
             np.testing.assert_allclose(fast[key], ref[key], rtol=0, atol=1e-9, err_msg=f"{key} seg {i}")
         assert np.isnan(ref["nis"]).sum() == np.isnan(fast["nis"]).sum() > 0 or i in (2, 3)
 
@@ -92,24 +113,21 @@ def test_attitude_pipeline_fast_equals_filterpy():
 @pytest.mark.parametrize("coupled", [False, True])
 def test_boom_fast_equals_filterpy(coupled):
     log = with_nans(noisy_log(4.0))
-    noise = ekf.filter_noise(ekf.EkfParams(coupled=coupled), log.dt, log.n_segments)
-    args = (log.f_xi, log.f_zeta, log.omega, log.tcp_f_xi, log.tcp_f_zeta, BOOM.segment_lengths,
-            BOOM.base_height, noise)
-    ref = ekf.boom_ekf_filterpy(*args, store=True)
-    fast = ekf_fast.boom_ekf_fast(*args, store=True)
-    for key in ("x", "var", "nis", "dof", "P", "x_prior", "fy", "fv"):
-        np.testing.assert_allclose(fast[key], ref[key], rtol=0, atol=1e-9, err_msg=key)
-    # without store the Schmidt blocks run as the structured scalar loop
-    lean = ekf_fast.boom_ekf_fast(*args, store=False)
+    noise = filter_noise(EkfParams(coupled=coupled), log.dt, log.n_segments)
+    args = _boom_filter(log, noise)
+    ref = run_filter_filterpy(*args, store=True)
+    fast = ekf_fast.run_filter(*args)
     for key in ("x", "var", "nis", "dof"):
-        np.testing.assert_allclose(lean[key], ref[key], rtol=0, atol=1e-9, err_msg=key)
-    # the fast smoother rebuilds the prediction covariances filterpy stored
-    xs_ref, Ps_ref = ekf.rts_smoother(ref["x"], ref["P"], ref["x_prior"], ref["P_prior"],
-                                      lambda k: ekf.transition_jacobian(log.n_segments, log.dt,
-                                                                        ref["fy"][k], ref["fv"][k]))
-    xs, vs = ekf_fast.rts_smoother_fast(fast, noise, log.n_segments)
-    np.testing.assert_allclose(xs, xs_ref, atol=1e-9)
-    np.testing.assert_allclose(vs, np.diagonal(Ps_ref, axis1=1, axis2=2), atol=1e-9)
+        np.testing.assert_allclose(fast[key], ref[key], rtol=0, atol=1e-9, err_msg=key)
+    # the compiled re-run keeps what filterpy stored: posteriors, predictions, Jacobians
+    tape = ekf_fast.full_tape(*args)
+    for key in ("x", "P", "x_prior", "P_prior", "F"):
+        np.testing.assert_allclose(tape[key], ref[key], rtol=0, atol=1e-9, err_msg=key)
+    # the checkpointed smoother equals the backward pass over filterpy's stored covariances
+    xs_ref, vs_ref = rts.smooth_full(ref["x"], ref["P"], ref["x_prior"], ref["P_prior"], ref["F"])
+    smooth = rts.rts_smooth(*args)
+    np.testing.assert_allclose(smooth["x"], xs_ref, atol=1e-9)
+    np.testing.assert_allclose(smooth["var"], vs_ref, atol=1e-9)
 
 
 def test_boom_pipelines_fast_equal_filterpy():
@@ -139,9 +157,9 @@ def test_rts_equals_filterpy_on_a_linear_system():
     zs = [rng.standard_normal((m, 1)) for _ in range(n)]
     mu, cov, mu_p, cov_p = kf.batch_filter(zs, Fs=Fs, Qs=[Q] * n)
     xs_ref, Ps_ref, _, _ = kf.rts_smoother(mu, cov, Fs=Fs, Qs=[Q] * n)  # Fs[k+1]: k -> k+1
-    xs, Ps = ekf.rts_smoother(mu[:, :, 0], cov, mu_p[:, :, 0], cov_p, np.array(Fs[1:] + Fs[:1]))
+    xs, vs = rts.smooth_full(mu[:, :, 0], cov, mu_p[:, :, 0], cov_p, np.array(Fs[1:] + Fs[:1]))
     np.testing.assert_allclose(xs, xs_ref[:, :, 0], atol=1e-10)
-    np.testing.assert_allclose(Ps, Ps_ref, atol=1e-10)
+    np.testing.assert_allclose(vs, np.diagonal(Ps_ref, axis1=1, axis2=2), atol=1e-10)
 
 
 @pytest.mark.parametrize("coupled", [False, True])
@@ -150,24 +168,23 @@ def test_rts_equals_filterpy_on_the_linearised_ekf(coupled):
     the linearisation, so shift by s_k+1 = F_k s_k + (x_k+1|k - F_k x_k) and compare."""
     log = noisy_log(8.0, seed=3)
     N = log.n_segments
-    noise = ekf.filter_noise(ekf.EkfParams(coupled=coupled), log.dt, N)
-    out = ekf_fast.boom_ekf_fast(log.f_xi, log.f_zeta, log.omega, log.tcp_f_xi, log.tcp_f_zeta,
-                                 BOOM.segment_lengths, BOOM.base_height, noise, store=True)
+    noise = filter_noise(EkfParams(coupled=coupled), log.dt, N)
+    args = _boom_filter(log, noise)
+    out = ekf_fast.full_tape(*args)
     n = log.n_samples
-    Fs = [ekf.transition_jacobian(N, log.dt, out["fy"][k], out["fv"][k]) for k in range(n)]
+    Fs = list(out["F"])
     s = np.zeros_like(out["x"])
     for k in range(n - 1):
         s[k + 1] = Fs[k] @ s[k] + out["x_prior"][k + 1] - Fs[k] @ out["x"][k]
-    Q = ekf.process_noise_boom(noise, N)
+    Q = process_noise(noise, N, True)
     xs_ref, Ps_ref, _, _ = filterpy_rts(out["x"] - s, out["P"].copy(), Fs, [Q] * n)
-    x_post, P_post = out["x"].copy(), out["P"].copy()
-    xs, vs = ekf_fast.rts_smoother_fast(out, noise, N)
-    np.testing.assert_allclose(xs, xs_ref + s, atol=1e-9)
-    np.testing.assert_allclose(vs, np.diagonal(Ps_ref, axis1=1, axis2=2), atol=1e-12)
-    # and the generic backward pass gives the same
-    P_prior = np.array([P_post[0]] + [Fs[k] @ P_post[k] @ Fs[k].T + Q for k in range(n - 1)])
-    xs2, Ps2 = ekf.rts_smoother(x_post, P_post, out["x_prior"], P_prior, np.array(Fs))
-    np.testing.assert_allclose(xs2, xs, atol=1e-9)
+    smooth = rts.rts_smooth(*args)
+    np.testing.assert_allclose(smooth["x"], xs_ref + s, atol=1e-9)
+    np.testing.assert_allclose(smooth["var"], np.diagonal(Ps_ref, axis1=1, axis2=2), atol=1e-12)
+    # and the backward pass over the stored covariances gives the same
+    P_prior = np.array([out["P"][0]] + [Fs[k] @ out["P"][k] @ Fs[k].T + Q for k in range(n - 1)])
+    xs2, _ = rts.smooth_full(out["x"], out["P"], out["x_prior"], P_prior, np.array(Fs))
+    np.testing.assert_allclose(xs2, smooth["x"], atol=1e-9)
 
 
 # -- physics --------------------------------------------------------------------------------
@@ -268,7 +285,7 @@ def test_first_order_hold_has_no_half_sample_lag():
 def test_nis_summary_matches_chi_square():
     rng = np.random.default_rng(0)
     x = rng.chisquare(3, 200_000)
-    s = ekf.nis_summary(x, 3)
+    s = nis_summary(x, 3)
     assert abs(s["mean"] - 3) < 0.03
     assert abs(s["fraction_inside_95"] - 0.95) < 0.005
     assert s["mean_bounds_95"][0] < s["mean"] < s["mean_bounds_95"][1]
@@ -393,7 +410,7 @@ def _static_then_moving(seconds=40.0):
 
 def test_static_noise_detected_and_estimated():
     log = _static_then_moving()
-    est = ekf.estimate_static_noise(log, window=5.0)
+    est = estimate_static_noise(log, window=5.0)
     assert est["detected"] and est["static"]
     assert est["window_s"][1] <= 15.0
     np.testing.assert_allclose(est["gyro_std"], 0.002, rtol=0.1)
@@ -413,7 +430,7 @@ def test_static_noise_of_a_pumping_log_is_not_called_static():
     from tcpest.io import read_log
     from tcpest.runner import run_pipelines
     log = read_log(REPO / "sample_logs" / "pose1.csv")
-    est = ekf.estimate_static_noise(log, window=5.0)
+    est = estimate_static_noise(log, window=5.0)
     assert est["detected"] and not est["static"] and "still moves" in est["warning"]
     short = log.slice(slice(0, 3001))
     with pytest.warns(UserWarning, match="still moves"):
@@ -425,10 +442,10 @@ def test_static_noise_of_a_pumping_log_is_not_called_static():
 
 def test_static_noise_from_a_time_range_and_bad_ranges():
     log = _static_then_moving()
-    est = ekf.estimate_static_noise(log, time_range=(2.0, 12.0))
+    est = estimate_static_noise(log, time_range=(2.0, 12.0))
     assert not est["detected"] and est["samples"] == 1001
     np.testing.assert_allclose(est["accel_std"], 0.02, rtol=0.1)
-    moving = ekf.estimate_static_noise(log, time_range=(25.0, 35.0))
+    moving = estimate_static_noise(log, time_range=(25.0, 35.0))
     assert np.all(np.array(moving["accel_std"]) > np.array(est["accel_std"]))
     res = ekf.run_ekf(log, BOOM, {"static_noise": [2.0, 12.0]})
     assert res.info["static_noise_estimate"]["window_s"] == [2.0, 12.0]
@@ -436,7 +453,7 @@ def test_static_noise_from_a_time_range_and_bad_ranges():
         ekf.run_ekf(log, BOOM, {"static_noise": [100.0, 200.0]})
     log.meta.gaps.append(Gap(index=800, t_before=7.99, t_after=8.0))
     with pytest.raises(ConfigError, match="gap"):
-        ekf.estimate_static_noise(log, time_range=(2.0, 12.0))
+        estimate_static_noise(log, time_range=(2.0, 12.0))
 
 
 # -- gaps, inputs, parameters, registry ---------------------------------------------------------
