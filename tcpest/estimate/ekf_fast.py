@@ -1,11 +1,13 @@
-"""Compiled loops of the Kalman pipelines over the model of :mod:`tcpest.estimate.ekf_model`.
+"""Compiled loop of the Kalman pipelines over the model of :mod:`tcpest.estimate.ekf_model`.
 
-:func:`run_filter` runs the EKF over a whole log (per sample: the update with the sample's
-accelerometers, then the prediction to the next sample) and optionally keeps checkpoints of the
-posterior every ``every`` samples; :func:`filter_tape` re-runs it from a checkpoint over one
-block keeping every posterior, prediction and Jacobian, which is what the RTS backward pass of
-:mod:`tcpest.estimate.rts` needs. Both loops call the model's :func:`~ekf_model.predict` and
-:func:`~ekf_model.update`, so a re-run reproduces the forward pass bit for bit.
+One loop, :func:`filter_loop`, compiled once (the model's :func:`~ekf_model.predict` and
+:func:`~ekf_model.update` inlined into it), serves two uses: :func:`run_filter` runs the EKF
+over a whole log (per sample: the update with the sample's accelerometers, then the prediction
+to the next sample), optionally keeping checkpoints of the posterior every ``every`` samples;
+:func:`filter_tape` re-runs it from a checkpoint over one block keeping every posterior,
+prediction and Jacobian, which is what the RTS backward pass of :mod:`tcpest.estimate.rts`
+needs. The re-run executes the same compiled code on the same numbers, so it reproduces the
+forward pass bit for bit.
 """
 from __future__ import annotations
 
@@ -30,78 +32,108 @@ class Checkpoints(NamedTuple):
         return self.x.nbytes + self.P.nbytes
 
 
+class Outputs(NamedTuple):
+    """Per-sample outputs of the loop (arrays with no rows are not written)."""
+
+    x: np.ndarray  # (n, d) posterior
+    var: np.ndarray  # (n, d) its variances
+    nis: np.ndarray  # (n,) normalised innovation squared (NaN without rows)
+    dof: np.ndarray  # (n,) rows used
+
+
+class Tape(NamedTuple):
+    """Everything of a block of m + 1 samples from sample k0 (arrays with no rows: not kept)."""
+
+    x_post: np.ndarray  # (m + 1, d) posterior of k0 + j
+    P_post: np.ndarray  # (m + 1, d, d)
+    x_prior: np.ndarray  # (m + 1, d) prediction of k0 + j from k0 + j - 1 (j >= 1)
+    P_prior: np.ndarray  # (m + 1, d, d)
+    F: np.ndarray  # (m, d, d) Jacobian of step k0 + j -> k0 + j + 1
+
+
+def empty_tape(d: int) -> Tape:
+    return Tape(np.empty((0, d)), np.empty((0, d, d)), np.empty((0, d)), np.empty((0, d, d)),
+                np.empty((0, d, d)))
+
+
+def empty_outputs(d: int) -> Outputs:
+    return Outputs(np.empty((0, d)), np.empty((0, d)), np.empty(0), np.empty(0))
+
+
 @jit
-def _forward(model, inp, x, P, out_x, out_var, nis, dof, every, ck_x, ck_P, w):
-    """The filter over all samples; x, P: the prior of sample 0, overwritten."""
-    n = nis.shape[0]
-    keep = out_x.shape[0] > 0
-    for k in range(n):
-        if k > 0:
+def filter_loop(model, inp, x, P, k0, k1, from_prior, out, every, ck_x, ck_P, tape, w):
+    """The EKF over samples k0..k1-1. ``from_prior``: (x, P) is the prediction of sample k0
+    (its update comes first); else the posterior of k0. Writes the outputs, the checkpoints
+    (posterior of every k with k % every == 0, when every > 0) and the tape that have rows."""
+    for k in range(k0, k1):
+        j = k - k0
+        if k > k0:
             predict(model, x, P, inp, k - 1, w)
-        e, m = update(model, x, P, inp, k, w)
-        nis[k] = e if m > 0 else np.nan
-        dof[k] = m
-        if keep:
-            copy_to(out_x[k], x)
+            if tape.F.shape[0] > 0:
+                copy2_to(tape.F[j - 1], w.F)
+                copy_to(tape.x_prior[j], x)
+                copy2_to(tape.P_prior[j], P)
+        if k > k0 or from_prior:
+            e, m = update(model, x, P, inp, k, w)
+            if out.nis.shape[0] > 0:
+                out.nis[k] = e if m > 0 else np.nan
+                out.dof[k] = m
+        if out.x.shape[0] > 0:
+            copy_to(out.x[k], x)
             for i in range(x.shape[0]):
-                out_var[k, i] = P[i, i]
+                out.var[k, i] = P[i, i]
         if every > 0 and k % every == 0:
             copy_to(ck_x[k // every], x)
             copy2_to(ck_P[k // every], P)
+        if tape.x_post.shape[0] > 0:
+            copy_to(tape.x_post[j], x)
+            copy2_to(tape.P_post[j], P)
 
 
 def run_filter(model: BoomModel, inp: StepInputs, x0, P0, keep: bool = True,
                every: int = 0) -> dict:
-    """The EKF over the log: x (n, d) posteriors, var (n, d) their variances (empty without
+    """The EKF over the log: x (n, d) posteriors, var (n, d) their variances (no rows without
     ``keep``), nis (n,) and dof (n,) (rows used; NaN NIS without rows) and with ``every`` > 0
     the :class:`Checkpoints` of the posterior every ``every`` samples."""
     n = inp.f_xi.shape[0]
     d = state_size(model.n_seg, model.height)
     rows = n if keep else 0
-    out = {"x": np.empty((rows, d)), "var": np.empty((rows, d)), "nis": np.empty(n),
-           "dof": np.zeros(n)}
+    out = Outputs(np.empty((rows, d)), np.empty((rows, d)), np.empty(n), np.zeros(n))
     c = -(-n // every) if every > 0 else 0
     ck = Checkpoints(every, np.empty((c, d)), np.empty((c, d, d)))
-    _forward(model, inp, np.array(x0, dtype=float), np.array(P0, dtype=float), out["x"], out["var"],
-             out["nis"], out["dof"], every, ck.x, ck.P, work_arrays(model))
+    filter_loop(model, inp, np.array(x0, dtype=float), np.array(P0, dtype=float), 0, n, True, out,
+                every, ck.x, ck.P, empty_tape(d), work_arrays(model))
+    res = out._asdict()
     if every > 0:
-        out["checkpoints"] = ck
-    return out
+        res["checkpoints"] = ck
+    return res
 
 
-@jit
-def filter_tape(model, inp, x, P, k0, x_post, P_post, x_prior, P_prior, F, w):
-    """Re-run the filter from the posterior (x, P) of sample k0 over the next m = len(x_post) - 1
-    samples: x_post, P_post[j] the posterior of sample k0 + j (j = 0..m), x_prior, P_prior[j] its
-    prediction from k0 + j - 1 (j >= 1), F[j] the Jacobian of step k0 + j -> k0 + j + 1."""
-    copy_to(x_post[0], x)
-    copy2_to(P_post[0], P)
-    for j in range(x_post.shape[0] - 1):
-        predict(model, x, P, inp, k0 + j, w)
-        copy2_to(F[j], w.F)
-        copy_to(x_prior[j + 1], x)
-        copy2_to(P_prior[j + 1], P)
-        update(model, x, P, inp, k0 + j + 1, w)
-        copy_to(x_post[j + 1], x)
-        copy2_to(P_post[j + 1], P)
-
-
-def tape_arrays(model: BoomModel, m: int) -> tuple:
-    """Arrays for :func:`filter_tape` over m steps: x_post, P_post, x_prior, P_prior, F."""
+def tape_arrays(model: BoomModel, m: int) -> Tape:
+    """A :class:`Tape` for blocks of up to m steps."""
     d = state_size(model.n_seg, model.height)
-    return (np.empty((m + 1, d)), np.empty((m + 1, d, d)), np.zeros((m + 1, d)),
-            np.zeros((m + 1, d, d)), np.empty((max(m, 1), d, d)))
+    return Tape(np.empty((m + 1, d)), np.empty((m + 1, d, d)), np.zeros((m + 1, d)),
+                np.zeros((m + 1, d, d)), np.zeros((max(m, 1), d, d)))
+
+
+def filter_tape(model: BoomModel, inp: StepInputs, x, P, k0: int, tape: Tape, m: int | None = None,
+                w=None) -> None:
+    """Re-run the filter from the posterior (x, P) of sample k0 over the next m samples
+    (default: as many as ``tape`` holds), filling ``tape`` (x, P overwritten)."""
+    d = state_size(model.n_seg, model.height)
+    m = tape.x_post.shape[0] - 1 if m is None else m
+    filter_loop(model, inp, x, P, k0, k0 + m + 1, False, empty_outputs(d), 0, np.empty((0, d)),
+                np.empty((0, d, d)), tape, work_arrays(model) if w is None else w)
 
 
 def full_tape(model: BoomModel, inp: StepInputs, x0, P0) -> dict:
     """Every posterior x, P, prediction x_prior, P_prior (of sample k from k - 1; entry 0 the
-    prior) and Jacobian F (of step k -> k + 1) of the filter over the whole log: n * 3 d^2
-    floats, for checks on short logs (the smoother itself re-runs blocks instead)."""
+    prior) and Jacobian F (of step k -> k + 1; F[n - 1] = 0) of the filter over the whole log:
+    n * 3 d^2 floats, for checks on short logs (the smoother itself re-runs blocks instead)."""
     n = inp.f_xi.shape[0]
     first = run_filter(model, inp, x0, P0, keep=False, every=n)["checkpoints"]
-    x_post, P_post, x_prior, P_prior, _ = tape_arrays(model, n - 1)
-    F = np.zeros((n,) + P_post.shape[1:])  # no step after the last sample: F[n - 1] = 0
-    filter_tape(model, inp, first.x[0].copy(), first.P[0].copy(), 0, x_post, P_post, x_prior,
-                P_prior, F, work_arrays(model))
-    x_prior[0], P_prior[0] = x0, P0
-    return {"x": x_post, "P": P_post, "x_prior": x_prior, "P_prior": P_prior, "F": F}
+    t = tape_arrays(model, n - 1)
+    t = t._replace(F=np.zeros((n,) + t.P_post.shape[1:]))
+    filter_tape(model, inp, first.x[0].copy(), first.P[0].copy(), 0, t)
+    t.x_prior[0], t.P_prior[0] = x0, P0
+    return {"x": t.x_post, "P": t.P_post, "x_prior": t.x_prior, "P_prior": t.P_prior, "F": t.F}

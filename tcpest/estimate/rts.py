@@ -6,7 +6,7 @@ P_s,k = P_k + C_k (P_s,k+1 - P_{k+1|k}) C_k^T.
 
 Memory: the forward pass keeps only checkpoints of the posterior (x, P) every ``every``
 samples. The backward pass walks the blocks from the end, re-runs the filter over each block
-from its checkpoint (:func:`tcpest.estimate.ekf_fast.filter_tape`, the same compiled steps, so
+from its checkpoint (:func:`tcpest.estimate.ekf_fast.filter_loop`, the same compiled steps, so
 the re-run reproduces the forward pass exactly) and smooths the block. What is kept for the
 backward pass grows as n / every * d^2, i.e. O(n d) for every >= d, instead of the
 n * 3 d^2 floats of keeping every covariance, prediction and Jacobian; the price is one more
@@ -17,7 +17,8 @@ from __future__ import annotations
 import numpy as np
 
 from tcpest.errors import EstimatorError
-from tcpest.estimate.ekf_fast import Checkpoints, filter_tape, run_filter, tape_arrays
+from tcpest.estimate.ekf_fast import (Checkpoints, Tape, empty_outputs, filter_loop, run_filter,
+                                      tape_arrays)
 from tcpest.estimate.ekf_model import (BoomModel, StepInputs, copy2_to, copy_to, fill, sparse_rows, state_size,
                                        work_arrays)
 from tcpest.estimate.jit import jit
@@ -110,30 +111,30 @@ def rts_step(x_post, P_post, x_prior, P_prior, F, xs, Ps, xs_out, Ps_out, w):
 
 
 @jit
-def rts_backward(x_post, P_post, x_prior, P_prior, F, xs_end, Ps_end, xs_out, var_out, w):
-    """Backward pass over one stretch of m + 1 samples (arrays as :func:`filter_tape` fills
-    them), starting from the smoothed last sample (xs_end, Ps_end), which it overwrites with the
-    smoothed first one. xs_out, var_out[j] <- smoothed state and variances of sample j < m.
-    Returns -1, or the index j where P_{j+1|j} was not positive definite."""
-    d = x_post.shape[1]
+def rts_backward(tape, m, xs_end, Ps_end, xs_out, var_out, k_out, w):
+    """Backward pass over samples 0..m of ``tape`` (as :func:`filter_tape` fills it), starting
+    from the smoothed sample m (xs_end, Ps_end), which it overwrites with the smoothed sample 0.
+    xs_out, var_out[k_out + j] <- smoothed state and variances of sample j < m. Returns -1, or
+    the j where P_{j+1|j} was not positive definite."""
+    d = xs_end.shape[0]
     xs_k = np.empty(d)
     Ps_k = np.empty((d, d))
-    for j in range(x_post.shape[0] - 2, -1, -1):
-        if not rts_step(x_post[j], P_post[j], x_prior[j + 1], P_prior[j + 1], F[j], xs_end, Ps_end,
-                        xs_k, Ps_k, w):
+    for j in range(m - 1, -1, -1):
+        if not rts_step(tape.x_post[j], tape.P_post[j], tape.x_prior[j + 1], tape.P_prior[j + 1],
+                        tape.F[j], xs_end, Ps_end, xs_k, Ps_k, w):
             return j
         copy_to(xs_end, xs_k)
         copy2_to(Ps_end, Ps_k)
-        copy_to(xs_out[j], xs_k)
+        copy_to(xs_out[k_out + j], xs_k)
         for i in range(d):
-            var_out[j, i] = Ps_k[i, i]
+            var_out[k_out + j, i] = Ps_k[i, i]
     return -1
 
 
 @jit
-def _smooth_blocks(model, inp, ck_x, ck_P, every, xs_out, var_out, x_post, P_post, x_prior, P_prior,
-                   F, w):
-    """Blocks from the last: re-run from the checkpoint, smooth; returns -1 or the failed sample."""
+def _smooth_blocks(model, inp, ck_x, ck_P, every, xs_out, var_out, tape, no_out, no_ck_x, no_ck_P, w):
+    """Blocks from the last: re-run from the checkpoint, smooth; returns -1 or the failed sample.
+    (no_out, no_ck_x, no_ck_P: empty arrays, the loop's outputs not wanted here.)"""
     n = xs_out.shape[0]
     d = xs_out.shape[1]
     xs_end = np.empty(d)
@@ -141,16 +142,15 @@ def _smooth_blocks(model, inp, ck_x, ck_P, every, xs_out, var_out, x_post, P_pos
     for c in range((n - 1) // every, -1, -1):
         k0 = c * every
         m = min(every, n - 1 - k0)
-        filter_tape(model, inp, ck_x[c].copy(), ck_P[c].copy(), k0, x_post[:m + 1], P_post[:m + 1],
-                    x_prior[:m + 1], P_prior[:m + 1], F[:max(m, 1)], w)
+        filter_loop(model, inp, ck_x[c].copy(), ck_P[c].copy(), k0, k0 + m + 1, False, no_out, 0,
+                    no_ck_x, no_ck_P, tape, w)
         if k0 + m == n - 1:  # the last sample: smoothed = filtered
-            copy_to(xs_end, x_post[m])
-            copy2_to(Ps_end, P_post[m])
-            copy_to(xs_out[n - 1], x_post[m])
+            copy_to(xs_end, tape.x_post[m])
+            copy2_to(Ps_end, tape.P_post[m])
+            copy_to(xs_out[n - 1], tape.x_post[m])
             for i in range(d):
-                var_out[n - 1, i] = P_post[m, i, i]
-        j = rts_backward(x_post[:m + 1], P_post[:m + 1], x_prior[:m + 1], P_prior[:m + 1], F[:max(m, 1)],
-                         xs_end, Ps_end, xs_out[k0:k0 + m], var_out[k0:k0 + m], w)
+                var_out[n - 1, i] = tape.P_post[m, i, i]
+        j = rts_backward(tape, m, xs_end, Ps_end, xs_out, var_out, k0, w)
         if j >= 0:
             return k0 + j
     return -1
@@ -161,9 +161,9 @@ def smooth_checkpointed(model: BoomModel, inp: StepInputs, checkpoints: Checkpoi
     n = inp.f_xi.shape[0]
     d = state_size(model.n_seg, model.height)
     xs, var = np.empty((n, d)), np.empty((n, d))
-    tape = tape_arrays(model, checkpoints.every)
-    k = _smooth_blocks(model, inp, checkpoints.x, checkpoints.P, checkpoints.every, xs, var, *tape,
-                       work_arrays(model))
+    k = _smooth_blocks(model, inp, checkpoints.x, checkpoints.P, checkpoints.every, xs, var,
+                       tape_arrays(model, checkpoints.every), empty_outputs(d), np.empty((0, d)),
+                       np.empty((0, d, d)), work_arrays(model))
     _check(k)
     return xs, var
 
@@ -177,8 +177,8 @@ def smooth_full(x_post, P_post, x_prior, P_prior, F) -> tuple:
     xs[-1] = x_post[-1]
     var[-1] = np.diagonal(P_post[-1])
     xs_end, Ps_end = np.array(x_post[-1], dtype=float), np.array(P_post[-1], dtype=float)
-    arrs = [np.ascontiguousarray(a, dtype=float) for a in (x_post, P_post, x_prior, P_prior, F)]
-    _check(rts_backward(*arrs, xs_end, Ps_end, xs, var, work_arrays(d=d)))
+    tape = Tape(*(np.ascontiguousarray(a, dtype=float) for a in (x_post, P_post, x_prior, P_prior, F)))
+    _check(rts_backward(tape, n - 1, xs_end, Ps_end, xs, var, 0, work_arrays(d=d)))
     return xs, var
 
 
