@@ -222,7 +222,8 @@ def _tables(out, ys, fc, sizes, run, rp, ref, args, load):
     out.print("|---|---:|---:|---:|---:|")
     for key, label in (("compile", "empty numba cache (compiles)"), ("cached", "cache written")):
         r = fc[key]
-        out.print(f"| {label} | {r['import']:.2f} | " + " | ".join(f"{r[n][0]:.2f}" for n in NAMES) + " |")
+        cells = " | ".join(f"{r[n][0]:.2f}" for n in NAMES)
+        out.print(f"| {label} | {r['import']:.2f} | {cells} |")
     r = fc["cached"]
     out.print("| compiled, second call | | " + " | ".join(f"{r[n][1]:.3f}" for n in NAMES) + " |")
     out.print("")

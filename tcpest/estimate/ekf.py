@@ -55,7 +55,7 @@ __all__ = ["run_ekf_attitude", "run_ekf", "run_ekf_rts", "nis_summary"]
 
 
 def _filter(p: EkfParams, model, inp, x0, P0) -> dict:
-    """The forward EKF by the chosen implementation."""
+    """The forward EKF (whole boom) by the chosen implementation."""
     if p.implementation == "fast":
         return run_filter(model, inp, x0, P0)
     return run_filter_filterpy(model, inp, x0, P0)
@@ -91,27 +91,40 @@ def _info(p, p_used, static, noise: FilterNoise, extra: dict) -> dict:
     return info
 
 
-def _attitude_piece(log, boom, p, noise):
-    """One EKF (theta_i, b_i) per segment i: the model of one segment without the height block."""
+def _attitude_filters(log, boom, p, noise):
+    """theta, b, var(theta) and each segment's NIS (n, N) of the attitude EKFs: the model
+    without the height block. Fast: one run over all segments (their filters are independent:
+    P stays block-diagonal, exactly); filterpy: one filter per segment."""
     N = log.n_segments
+    if p.implementation == "fast":
+        model = make_model(noise, boom.segment_lengths, 0.0, height=False)
+        inp = make_inputs(noise, log.f_xi, log.f_zeta, log.omega)
+        out = run_filter(model, inp, *initial_state(model, noise, inp), seg_nis=True)
+        return out["x"][:, :N], out["x"][:, N:], out["var"][:, :N], out["seg_nis"]
     outs = []
     for i in range(N):
         nz = noise.segment(i)
         model = make_model(nz, boom.segment_lengths[i:i + 1], 0.0, height=False)
         inp = make_inputs(nz, log.f_xi[:, i:i + 1], log.f_zeta[:, i:i + 1], log.omega[:, i:i + 1])
-        outs.append(_filter(p, model, inp, *initial_state(model, nz, inp)))
-    theta = np.column_stack([o["x"][:, 0] for o in outs])
-    var_th = np.column_stack([o["var"][:, 0] for o in outs])
+        outs.append(run_filter_filterpy(model, inp, *initial_state(model, nz, inp)))
+    theta, bias = (np.column_stack([o["x"][:, j] for o in outs]) for j in (0, 1))
+    return (theta, bias, np.column_stack([o["var"][:, 0] for o in outs]),
+            np.column_stack([o["nis"] for o in outs]))
+
+
+def _attitude_piece(log, boom, p, noise):
+    """One EKF (theta_i, b_i) per segment i."""
+    theta, bias, var_th, seg_nis = _attitude_filters(log, boom, p, noise)
+    N = log.n_segments
     x_tcp, y_tcp = boom_tcp(theta, boom)
     _, grad = kinematic_height_series(theta, np.asarray(boom.segment_lengths, float), boom.base_height)
     c_th, c_y = consider_variances(p, grad)
-    nis = np.sum([np.nan_to_num(o["nis"]) for o in outs], axis=0)
-    dof = np.sum([o["dof"] for o in outs], axis=0)
-    nis[dof == 0] = np.nan
-    ch = {f"bias{i + 1}": o["x"][:, 1] for i, o in enumerate(outs)}
-    ch.update({f"sigma_theta{i + 1}": np.sqrt(o["var"][:, 0] + c_th) for i, o in enumerate(outs)})
+    dof = 2.0 * np.isfinite(seg_nis).sum(axis=1)
+    nis = np.where(dof > 0, np.nansum(seg_nis, axis=1), np.nan)
+    ch = {f"bias{i + 1}": bias[:, i] for i in range(N)}
+    ch.update({f"sigma_theta{i + 1}": np.sqrt(var_th[:, i] + c_th) for i in range(N)})
     ch.update(sigma_y_tcp=np.sqrt(np.sum(grad ** 2 * var_th, axis=1) + c_y), nis=nis, nis_dof=dof)
-    ch.update({f"nis{i + 1}": o["nis"] for i, o in enumerate(outs)})
+    ch.update({f"nis{i + 1}": seg_nis[:, i] for i in range(N)})
     return PipelineResult(name="ekf_attitude", t=log.t, y_tcp=y_tcp, x_tcp=x_tcp, theta=theta,
                           channels=ch, info={})
 
@@ -121,7 +134,8 @@ def _finish(res, N, info, per_segment_nis=False):
     info = dict(info)
     info["nis"] = nis_summary(ch["nis"], ch.pop("nis_dof"))
     if per_segment_nis:
-        info["nis_per_segment"] = {f"seg{i}": nis_summary(ch.pop(f"nis{i}"), 2) for i in range(1, N + 1)}
+        info["nis_per_segment"] = {f"seg{i}": nis_summary(ch.pop(f"nis{i}"), 2)
+                                   for i in range(1, N + 1)}
     info["final_gyro_bias"] = [float(ch[f"bias{i}"][-1]) for i in range(1, N + 1)]
     if "tcp_accel_bias" in ch:
         info["final_tcp_accel_bias"] = float(ch["tcp_accel_bias"][-1])
@@ -173,8 +187,8 @@ def _run_boom(log, boom, params, smooth):
     noise = filter_noise(p_used, log.dt, log.n_segments)
     res = run_piecewise(log, _boom_piece, boom, p_used, noise, smooth, name)
     N = log.n_segments
-    extra = {"states": [f"theta{i}" for i in range(1, N + 1)] + [f"gyro_bias{i}" for i in range(1, N + 1)]
-             + ["y_tcp", "v_tcp", "tcp_accel_bias"],
+    extra = {"states": [f"theta{i}" for i in range(1, N + 1)]
+             + [f"gyro_bias{i}" for i in range(1, N + 1)] + ["y_tcp", "v_tcp", "tcp_accel_bias"],
              "measurements": ["g (sin theta_i, cos theta_i) per segment",
                               "0 = y_tcp - y_kin(theta) (eq. 22)"],
              "height_crossover_rad_s": noise.crossover(),

@@ -39,6 +39,7 @@ class Outputs(NamedTuple):
     var: np.ndarray  # (n, d) its variances
     nis: np.ndarray  # (n,) normalised innovation squared (NaN without rows)
     dof: np.ndarray  # (n,) rows used
+    seg_nis: np.ndarray  # (n, N) each segment's share of the NIS (NaN: no sample)
 
 
 class Tape(NamedTuple):
@@ -56,8 +57,8 @@ def empty_tape(d: int) -> Tape:
                 np.empty((0, d, d)))
 
 
-def empty_outputs(d: int) -> Outputs:
-    return Outputs(np.empty((0, d)), np.empty((0, d)), np.empty(0), np.empty(0))
+def empty_outputs(d: int, n_seg: int) -> Outputs:
+    return Outputs(np.empty((0, d)), np.empty((0, d)), np.empty(0), np.empty(0), np.empty((0, n_seg)))
 
 
 @jit
@@ -78,6 +79,8 @@ def filter_loop(model, inp, x, P, k0, k1, from_prior, out, every, ck_x, ck_P, ta
             if out.nis.shape[0] > 0:
                 out.nis[k] = e if m > 0 else np.nan
                 out.dof[k] = m
+            if out.seg_nis.shape[0] > 0:
+                copy_to(out.seg_nis[k], w.seg_nis)
         if out.x.shape[0] > 0:
             copy_to(out.x[k], x)
             for i in range(x.shape[0]):
@@ -90,15 +93,17 @@ def filter_loop(model, inp, x, P, k0, k1, from_prior, out, every, ck_x, ck_P, ta
             copy2_to(tape.P_post[j], P)
 
 
-def run_filter(model: BoomModel, inp: StepInputs, x0, P0, keep: bool = True,
-               every: int = 0) -> dict:
+def run_filter(model: BoomModel, inp: StepInputs, x0, P0, keep: bool = True, every: int = 0,
+               seg_nis: bool = False) -> dict:
     """The EKF over the log: x (n, d) posteriors, var (n, d) their variances (no rows without
-    ``keep``), nis (n,) and dof (n,) (rows used; NaN NIS without rows) and with ``every`` > 0
-    the :class:`Checkpoints` of the posterior every ``every`` samples."""
+    ``keep``), nis (n,) and dof (n,) (rows used; NaN NIS without rows), with ``seg_nis`` the
+    (n, N) share of each segment, and with ``every`` > 0 the :class:`Checkpoints` of the
+    posterior every ``every`` samples."""
     n = inp.f_xi.shape[0]
     d = state_size(model.n_seg, model.height)
     rows = n if keep else 0
-    out = Outputs(np.empty((rows, d)), np.empty((rows, d)), np.empty(n), np.zeros(n))
+    out = Outputs(np.empty((rows, d)), np.empty((rows, d)), np.empty(n), np.zeros(n),
+                  np.empty((n if seg_nis else 0, model.n_seg)))
     c = -(-n // every) if every > 0 else 0
     ck = Checkpoints(every, np.empty((c, d)), np.empty((c, d, d)))
     filter_loop(model, inp, np.array(x0, dtype=float), np.array(P0, dtype=float), 0, n, True, out,
@@ -122,8 +127,8 @@ def filter_tape(model: BoomModel, inp: StepInputs, x, P, k0: int, tape: Tape, m:
     (default: as many as ``tape`` holds), filling ``tape`` (x, P overwritten)."""
     d = state_size(model.n_seg, model.height)
     m = tape.x_post.shape[0] - 1 if m is None else m
-    filter_loop(model, inp, x, P, k0, k0 + m + 1, False, empty_outputs(d), 0, np.empty((0, d)),
-                np.empty((0, d, d)), tape, work_arrays(model) if w is None else w)
+    filter_loop(model, inp, x, P, k0, k0 + m + 1, False, empty_outputs(d, model.n_seg), 0,
+                np.empty((0, d)), np.empty((0, d, d)), tape, work_arrays(model) if w is None else w)
 
 
 def full_tape(model: BoomModel, inp: StepInputs, x0, P0) -> dict:

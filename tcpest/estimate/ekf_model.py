@@ -71,6 +71,7 @@ class Work(NamedTuple):
     M2: np.ndarray  # (d, d)
     cols: np.ndarray  # (d, d) int, nonzero columns per row of F
     cnt: np.ndarray  # (d,) int
+    seg_nis: np.ndarray  # (N,) NIS of each segment's accelerometer rows at the last update
 
 
 def state_size(n_seg: int, height: bool) -> int:
@@ -81,7 +82,8 @@ def state_size(n_seg: int, height: bool) -> int:
 # Building the model and its inputs (numpy)
 
 
-def process_noise(noise: FilterNoise, n_seg: int, height: bool, var_acc: float | None = None) -> np.ndarray:
+def process_noise(noise: FilterNoise, n_seg: int, height: bool,
+                  var_acc: float | None = None) -> np.ndarray:
     """Q: gyro white noise on theta, bias random walks, and on (y_T, v_T) white acceleration
     noise of variance ``var_acc`` integrated over the step (va T^4/4, va T^3/2, va T^2)."""
     d = state_size(n_seg, height)
@@ -105,7 +107,8 @@ def make_model(noise: FilterNoise, lengths, base_height: float, height: bool) ->
     L = np.ascontiguousarray(lengths, dtype=float)
     n_seg = L.size
     return BoomModel(n_seg=int(n_seg), height=bool(height), coupled=bool(noise.coupled or not height),
-                     dt=float(noise.dt), lengths=L, base_height=float(base_height), r_kin=float(noise.r_kin),
+                     dt=float(noise.dt), lengths=L, base_height=float(base_height),
+                     r_kin=float(noise.r_kin),
                      Q=process_noise(noise, n_seg, height),
                      Q_tcp_missing=process_noise(noise, n_seg, height, noise.var_acc_missing),
                      q_missing_theta=float(noise.q_missing_theta))
@@ -168,12 +171,12 @@ def initial_state(model: BoomModel, noise: FilterNoise, inp: StepInputs):
 
 def work_arrays(model: BoomModel | None = None, d: int | None = None) -> Work:
     """Scratch arrays for ``model`` (or for a d-state smoother without a model)."""
-    n_in = model.n_seg + 4 if model is not None else 1
+    n_seg = model.n_seg if model is not None else 1
     d = state_size(model.n_seg, model.height) if model is not None else d
-    return Work(u=np.zeros(n_in), xn=np.zeros(d), x_lin=np.zeros(d), h=np.zeros(d),
+    return Work(u=np.zeros(n_seg + 4), xn=np.zeros(d), x_lin=np.zeros(d), h=np.zeros(d),
                 a=np.zeros(d), F=np.zeros((d, d)), Qk=np.zeros((d, d)), M=np.zeros((d, d)),
                 M2=np.zeros((d, d)), cols=np.zeros((d, d), dtype=np.int64),
-                cnt=np.zeros(d, dtype=np.int64))
+                cnt=np.zeros(d, dtype=np.int64), seg_nis=np.zeros(n_seg))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -498,7 +501,7 @@ def update(model, x, P, inp, k, w):
     (its innovation corrected by -h.(x - x_lin)): joint mode (``coupled``) every row at the
     prior; Schmidt mode the accelerometer rows at the prior, correcting (theta, b) only, then the
     kinematic row at the updated theta, correcting (y_T, v_T, b_a) only. Accelerometer rows with
-    a NaN axis are skipped.
+    a NaN axis are skipped. ``w.seg_nis`` gets each segment's share of the NIS (NaN: skipped).
     """
     N = model.n_seg
     d = x.shape[0]
@@ -510,12 +513,15 @@ def update(model, x, P, inp, k, w):
     for i in range(N):
         fx, fz = inp.f_xi[k, i], inp.f_zeta[k, i]
         if not (isfinite(fx) and isfinite(fz)):
+            w.seg_nis[i] = np.nan
             continue
         nu, nrm, hh = accel_row(x_lin[i], fx, fz)
         r = inp.r_accel[k, i]
         fill(h, 0.0)
         h[i] = 1.0
-        nis += nrm * nrm / r + scalar_update(x, P, h, nu - (x[i] - x_lin[i]), r / hh, 0, hi, w.a)
+        e = nrm * nrm / r + scalar_update(x, P, h, nu - (x[i] - x_lin[i]), r / hh, 0, hi, w.a)
+        w.seg_nis[i] = e
+        nis += e
         dof += 2
     if model.height:
         if not model.coupled:

@@ -19,8 +19,8 @@ import numpy as np
 from tcpest.errors import EstimatorError
 from tcpest.estimate.ekf_fast import (Checkpoints, Tape, empty_outputs, filter_loop, run_filter,
                                       tape_arrays)
-from tcpest.estimate.ekf_model import (BoomModel, StepInputs, copy2_to, copy_to, fill, sparse_rows, state_size,
-                                       work_arrays)
+from tcpest.estimate.ekf_model import (BoomModel, StepInputs, copy2_to, copy_to, fill, sparse_rows,
+                                       state_size, work_arrays)
 from tcpest.estimate.jit import jit
 
 #: default checkpoint interval (samples); >= the state size keeps the checkpoints O(n d)
@@ -162,8 +162,8 @@ def smooth_checkpointed(model: BoomModel, inp: StepInputs, checkpoints: Checkpoi
     d = state_size(model.n_seg, model.height)
     xs, var = np.empty((n, d)), np.empty((n, d))
     k = _smooth_blocks(model, inp, checkpoints.x, checkpoints.P, checkpoints.every, xs, var,
-                       tape_arrays(model, checkpoints.every), empty_outputs(d), np.empty((0, d)),
-                       np.empty((0, d, d)), work_arrays(model))
+                       tape_arrays(model, checkpoints.every), empty_outputs(d, model.n_seg),
+                       np.empty((0, d)), np.empty((0, d, d)), work_arrays(model))
     _check(k)
     return xs, var
 

@@ -97,9 +97,11 @@ def estimate_static_noise(log, window: float = 5.0, time_range=None) -> dict:
     # "static" if the quietest window is within 3x the default sensor figures
     out["static"] = bool(np.all(gyro_std < 3 * gyro_ref) and np.all(acc_std < 3 * acc_ref))
     if not out["static"]:
-        out["warning"] = (f"the static-noise window {out['window_s'][0]:.1f}-{out['window_s'][1]:.1f} s "
+        w0, w1 = out["window_s"]
+        out["warning"] = (f"the static-noise window {w0:.1f}-{w1:.1f} s "
                           "still moves (std > 3x the default sensor figures): the estimated noise "
-                          "figures are upper bounds; give a static time range with static_noise = [t0, t1]")
+                          "figures are upper bounds; give a static time range with "
+                          "static_noise = [t0, t1]")
     return out
 
 
