@@ -14,7 +14,8 @@ from tcpest.errors import InputError, UsageError
 from tcpest.estimate.result import PipelineResult
 from tcpest.evaluate.metrics import (compute_metrics, stretch_dynamic_error, warmup_mask)
 from tcpest.io.csvlog import write_csv
-from tcpest.runner import load_run, run_pipelines, write_run
+from tcpest.runfolder import load_run, write_run
+from tcpest.runner import run_pipelines
 from tcpest_cli.main import main
 
 FS = 100.0
@@ -158,7 +159,8 @@ def test_negative_times_run_without_mcap(tmp_path):
     assert len(msgs) == 1 and msgs[0].startswith(f"{tmp_path / 'neg.csv'}: estimates.mcap not "
                                                  "written")
     assert "t >= 0" in msgs[0] and ".tmp" not in msgs[0] and "\n" not in msgs[0]
-    assert sorted(p.name for p in out.iterdir()) == ["estimates.csv", "metrics.json", "run.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".tcpest-files", "estimates.csv", "metrics.json",
+                                                     "run.json"]
     info = json.loads((out / "run.json").read_text())
     assert "estimates.mcap" not in info["files"] and msgs[0] in info["notes"]
     est = load_run(out)["estimates"]
@@ -202,7 +204,7 @@ def test_report_and_compare_refuse_the_damaged_estimates_csv(tmp_path, capsys):
     """compare.load_run_folder (report, compare, batch) runs the same run-folder check."""
     import shutil
 
-    from tcpest.evaluate.compare import load_run_folder
+    from tcpest.runfolder import load_run_folder
     src = Path(__file__).resolve().parents[2] / "sample_logs" / "pose1.csv"
     run = tmp_path / "r"
     assert main(["run", str(src), "--out", str(run), "--pipelines", "observer,cf3", "-q"]) == 0
