@@ -5,15 +5,16 @@ Usage: python benchmarks/bench_ekf.py [--sizes 600,3600,10800] [--repeat 3] [--r
 
 Measures, each in its own process so that peak memory is per measurement:
 * the yardstick: ``mcap.reader.NonSeekingReader(f).iter_messages()`` over the hour's ROS 2 MCAP
-  file of ``benchmarks/hour_log.py`` (best of 3, wall clock);
+  file of ``benchmarks/hour_log.py`` (best of 3; CPU seconds, the measure that a shared machine
+  disturbs least, and wall clock);
 * the compiled kernels' first call: with an empty numba cache (compilation) and with the cache
   written by that run (loading), on a 10 s log;
 * per log length (the SensorLog of ``hour_log.hour_sensor_log`` built in memory): each
   pipeline's CPU time (best of --repeat; one run for logs over 1 h), the resident memory after
   building the log and the peak while the three pipelines run (the kernel's high-water mark,
   reset after building the log);
-* ``tcpest run --pipelines ekf_attitude,ekf,ekf_rts`` on the hour's ROS 2 file (wall clock, peak
-  RSS), and the same without the writers (read the file, run the three pipelines);
+* ``tcpest run --pipelines ekf_attitude,ekf,ekf_rts`` on the hour's ROS 2 file (CPU and wall
+  clock, peak RSS), and the same without the writers (read the file, run the three pipelines);
 * the filterpy reference (``implementation = "filterpy"``) on the first --ref-seconds of the hour,
   extrapolated linearly (both are O(n)), and the largest difference fast vs filterpy there.
 Writes the tables into docs/benchmarks.md (block bench_ekf.py) unless --no-docs.
@@ -52,6 +53,7 @@ def _child(code: str, env: dict | None = None) -> dict:
         raise SystemExit(f"bench_ekf: child failed ({proc.returncode}):\n{code}")
     res = json.loads(out.strip().splitlines()[-1])
     res["child_peak_mb"] = usage.ru_maxrss / 1024
+    res["child_cpu_s"] = usage.ru_utime + usage.ru_stime
     return res
 
 
@@ -64,13 +66,13 @@ sys.path.insert(0, {str(HERE)!r})
 def yardstick(path: str) -> dict:
     return _child(PRELUDE + f"""
 from mcap.reader import NonSeekingReader
-best = 1e9
+wall = cpu = 1e9
 for _ in range(3):
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     with open({path!r}, "rb") as f:
         n = sum(1 for _ in NonSeekingReader(f).iter_messages())
-    best = min(best, time.perf_counter() - t0)
-print(json.dumps({{"seconds": best, "messages": n}}))
+    wall, cpu = min(wall, time.perf_counter() - t0), min(cpu, time.process_time() - c0)
+print(json.dumps({{"seconds": cpu, "wall": wall, "messages": n}}))
 """)
 
 
@@ -206,7 +208,8 @@ def _tables(out, ys, fc, sizes, run, rp, ref, args, load):
     out.print(f"Machine: 2 cores, load average {load:.1f} at the start "
               f"({'loaded' if load > 1.5 else 'otherwise idle'}). Yardstick: "
               f"`NonSeekingReader(f).iter_messages()` over the hour's ROS 2 MCAP "
-              f"({ys['messages']} messages) takes **{ys['seconds']:.2f} s** (best of 3).\n")
+              f"({ys['messages']} messages) takes **{ys['seconds']:.2f} CPU s** "
+              f"({ys['wall']:.2f} s wall; best of 3).\n")
     out.print("| log | samples | ekf_attitude s | ekf s | ekf_rts s | all three s | "
               "x yardstick | RSS with the log MB | peak RSS in the pipelines MB |")
     out.print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
@@ -215,9 +218,9 @@ def _tables(out, ys, fc, sizes, run, rp, ref, args, load):
         out.print(f"| {dur / 3600:g} h | {r['n']} | {r['ekf_attitude']:.2f} | {r['ekf']:.2f} | "
                   f"{r['ekf_rts']:.2f} | **{tot:.2f}** | {tot / ys['seconds']:.2f} | "
                   f"{r['rss_log_mb']:.0f} | {r['peak_mb']:.0f} |")
-    out.print(f"\nCPU seconds, best of {args.repeat} up to 1 h (one run above); each length in its "
-              "own process, peak RSS = the process's high-water mark while the three run "
-              "(log and results included).\n")
+    out.print(f"\nCPU seconds, best of {args.repeat} up to 1 h (one run above), against the "
+              "yardstick's CPU seconds; each length in its own process, peak RSS = the process's "
+              "high-water mark while the three run (log and results included).\n")
     out.print("| first call (10 s log) | import s | ekf_attitude s | ekf s | ekf_rts s |")
     out.print("|---|---:|---:|---:|---:|")
     for key, label in (("compile", "empty numba cache (compiles)"), ("cached", "cache written")):
@@ -230,13 +233,14 @@ def _tables(out, ys, fc, sizes, run, rp, ref, args, load):
     if run is not None:
         lim = TARGET_RATIO * ys["seconds"]
         out.print(f"Whole `tcpest run --pipelines ekf_attitude,ekf,ekf_rts` on the hour's ROS 2 "
-                  f"MCAP: {run['seconds']:.1f} s wall, peak RSS {run['child_peak_mb']:.0f} MB. "
-                  f"Without the writers (read into a SensorLog {rp['read']:.2f} s, then the three "
-                  f"pipelines {sum(rp[n] for n in NAMES):.2f} s, wall): peak RSS "
-                  f"{rp['child_peak_mb']:.0f} MB. Target: the whole run <= {lim:.1f} s "
+                  f"MCAP: {run['child_cpu_s']:.1f} CPU s ({run['seconds']:.1f} s wall), peak RSS "
+                  f"{run['child_peak_mb']:.0f} MB. Without the writers (read into a SensorLog, "
+                  f"then the three pipelines): {rp['child_cpu_s']:.1f} CPU s (wall: read "
+                  f"{rp['read']:.2f} s, pipelines {sum(rp[n] for n in NAMES):.2f} s), peak RSS "
+                  f"{rp['child_peak_mb']:.0f} MB. Target: the whole run <= {lim:.1f} CPU s "
                   f"({TARGET_RATIO:g}x the yardstick) -> "
-                  f"{'met' if run['seconds'] <= lim else 'missed'}; reading + the three pipelines "
-                  f"{'within' if rp['read'] + sum(rp[n] for n in NAMES) <= lim else 'over'} it; "
+                  f"{'met' if run['child_cpu_s'] <= lim else 'missed'}; reading + the three "
+                  f"pipelines {'within' if rp['child_cpu_s'] <= lim else 'over'} it; "
                   f"peak RSS <= {TARGET_RSS_MB:.0f} MB -> "
                   f"{'met' if run['child_peak_mb'] <= TARGET_RSS_MB else 'missed'} for the run, "
                   f"{'met' if rp['child_peak_mb'] <= TARGET_RSS_MB else 'missed'} without the "

@@ -131,40 +131,31 @@ def rts_backward(tape, m, xs_end, Ps_end, xs_out, var_out, k_out, w):
     return -1
 
 
-@jit
-def _smooth_blocks(model, inp, ck_x, ck_P, every, xs_out, var_out, tape, no_out, no_ck_x, no_ck_P, w):
-    """Blocks from the last: re-run from the checkpoint, smooth; returns -1 or the failed sample.
-    (no_out, no_ck_x, no_ck_P: empty arrays, the loop's outputs not wanted here.)"""
-    n = xs_out.shape[0]
-    d = xs_out.shape[1]
-    xs_end = np.empty(d)
-    Ps_end = np.empty((d, d))
+def smooth_checkpointed(model: BoomModel, inp: StepInputs, checkpoints: Checkpoints) -> tuple:
+    """Smoothed states and variances (n, d) from the checkpoints of the forward pass: blocks
+    from the last, each re-run from its checkpoint into one reused tape, then smoothed.
+
+    The loop over blocks stays in Python (one compiled call per block, ~10 us each): compiling
+    it would link the filter loop and the backward pass into one more kernel for seconds of
+    compile time and nothing at run time.
+    """
+    n = inp.f_xi.shape[0]
+    d = state_size(model.n_seg, model.height)
+    every = checkpoints.every
+    xs, var = np.empty((n, d)), np.empty((n, d))
+    tape, w = tape_arrays(model, every), work_arrays(model)
+    no_out, no_x, no_P = empty_outputs(d, model.n_seg), np.empty((0, d)), np.empty((0, d, d))
+    xs_end, Ps_end = np.empty(d), np.empty((d, d))  # the smoothed sample after the block
     for c in range((n - 1) // every, -1, -1):
         k0 = c * every
         m = min(every, n - 1 - k0)
-        filter_loop(model, inp, ck_x[c].copy(), ck_P[c].copy(), k0, k0 + m + 1, False, no_out, 0,
-                    no_ck_x, no_ck_P, tape, w)
+        filter_loop(model, inp, checkpoints.x[c].copy(), checkpoints.P[c].copy(), k0, k0 + m + 1,
+                    False, no_out, 0, no_x, no_P, tape, w)
         if k0 + m == n - 1:  # the last sample: smoothed = filtered
-            copy_to(xs_end, tape.x_post[m])
-            copy2_to(Ps_end, tape.P_post[m])
-            copy_to(xs_out[n - 1], tape.x_post[m])
-            for i in range(d):
-                var_out[n - 1, i] = tape.P_post[m, i, i]
-        j = rts_backward(tape, m, xs_end, Ps_end, xs_out, var_out, k0, w)
-        if j >= 0:
-            return k0 + j
-    return -1
-
-
-def smooth_checkpointed(model: BoomModel, inp: StepInputs, checkpoints: Checkpoints) -> tuple:
-    """Smoothed states and variances (n, d) from the checkpoints of the forward pass."""
-    n = inp.f_xi.shape[0]
-    d = state_size(model.n_seg, model.height)
-    xs, var = np.empty((n, d)), np.empty((n, d))
-    k = _smooth_blocks(model, inp, checkpoints.x, checkpoints.P, checkpoints.every, xs, var,
-                       tape_arrays(model, checkpoints.every), empty_outputs(d, model.n_seg),
-                       np.empty((0, d)), np.empty((0, d, d)), work_arrays(model))
-    _check(k)
+            xs_end[:], Ps_end[:] = tape.x_post[m], tape.P_post[m]
+            xs[n - 1], var[n - 1] = xs_end, np.diagonal(Ps_end)
+        j = rts_backward(tape, m, xs_end, Ps_end, xs, var, k0, w)
+        _check(k0 + j if j >= 0 else -1)
     return xs, var
 
 
@@ -177,7 +168,8 @@ def smooth_full(x_post, P_post, x_prior, P_prior, F) -> tuple:
     xs[-1] = x_post[-1]
     var[-1] = np.diagonal(P_post[-1])
     xs_end, Ps_end = np.array(x_post[-1], dtype=float), np.array(P_post[-1], dtype=float)
-    tape = Tape(*(np.ascontiguousarray(a, dtype=float) for a in (x_post, P_post, x_prior, P_prior, F)))
+    tape = Tape(*(np.ascontiguousarray(a, dtype=float)
+                  for a in (x_post, P_post, x_prior, P_prior, F)))
     _check(rts_backward(tape, n - 1, xs_end, Ps_end, xs, var, 0, work_arrays(d=d)))
     return xs, var
 
