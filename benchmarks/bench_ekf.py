@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -123,6 +124,7 @@ print(json.dumps(out))
 
 
 def whole_run(path: str, out_dir: str) -> dict:
+    """``tcpest run`` in a child; the run folder goes next to the cached log (benchmarks/.cache)."""
     t0 = time.perf_counter()
     res = _child(f"""
 import json, sys
@@ -132,6 +134,8 @@ rc = main(["run", {path!r}, "--pipelines", "ekf_attitude,ekf,ekf_rts", "--out", 
 print(json.dumps({{"rc": rc}}))
 """)
     res["seconds"] = time.perf_counter() - t0
+    if res["rc"] != 0:
+        raise SystemExit(f"bench_ekf: tcpest run failed (exit {res['rc']})")
     return res
 
 
@@ -193,9 +197,12 @@ def main(argv=None) -> int:
     ys = yardstick(ros2)
     with tempfile.TemporaryDirectory() as tmp:
         fc = first_calls(str(Path(tmp) / "numba-cache"))
-        sizes = {float(s): per_size(float(s), args.repeat if float(s) <= 3600 else 1)
-                 for s in args.sizes.split(",")}
-        run = None if args.skip_run else whole_run(ros2, str(Path(tmp) / "run"))
+    sizes = {float(s): per_size(float(s), args.repeat if float(s) <= 3600 else 1)
+             for s in args.sizes.split(",")}
+    run_dir = Path(ros2).parent / "bench_ekf_run"
+    shutil.rmtree(run_dir, ignore_errors=True)
+    run = None if args.skip_run else whole_run(ros2, str(run_dir))
+    shutil.rmtree(run_dir, ignore_errors=True)
     rp = read_and_pipelines(ros2)
     ref = reference(args.ref_seconds)
     _tables(out, ys, fc, sizes, run, rp, ref, args, load)

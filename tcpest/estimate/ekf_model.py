@@ -3,7 +3,7 @@
 State x = (theta_1..N, b_1..N[, y_T, v_T, b_a]): the inclinations and gyro biases of the N
 segment IMUs, and with the height block (``ekf``, ``ekf_rts``) the TCP height, its vertical
 velocity and the TCP accelerometer's bias. ``ekf_attitude`` runs the model without the height
-block, one segment at a time.
+block, where the segments' filters are independent (P stays block-diagonal).
 
 * Transition, eq. (26): theta_i += T (omega_i - b_i) with the gyro rate held first-order over
   the step ((omega_k + omega_k+1) / 2); y_T, v_T integrate a_y - b_a exactly for a_y of eq. (32)
