@@ -36,7 +36,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from tcpest.errors import ConfigError
-from tcpest.estimate.ekf import EkfParams, ekf_params
+from tcpest.estimate.ekf_params import EkfParams, ekf_params
 from tcpest.tomlfile import read_table, read_toml, setting
 
 Gain = float | tuple[float, ...]
@@ -141,10 +141,7 @@ class Params:
 
 def _read(name: str, table: dict | None, source: str):
     if name.startswith("ekf"):
-        try:
-            return ekf_params(table, where=name)
-        except ConfigError as exc:
-            raise ConfigError(f"{source}: {exc}") from None
+        return ekf_params(table, where=name, source=source)
     return read_table(PARAM_CLASSES[name], table, source=source, table=name,
                       extra={"source": source})
 

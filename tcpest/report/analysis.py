@@ -3,7 +3,7 @@
 Everything here takes arrays and returns arrays or plain dicts: spectra, the pumping frequency,
 the TCP movement amplitude per pumping cycle, sample-interval statistics and the consistency of
 EKF innovations (running means and chi-square bands; the NIS
-summary itself is the EKF's own, ``tcpest.estimate.ekf.nis_summary``).
+summary itself is the EKF's own, ``tcpest.estimate.nis.nis_summary``).
 """
 from __future__ import annotations
 
