@@ -636,7 +636,7 @@ def _nis_blocks(doc, c: ReportContext) -> None:
         norm[p] = analysis.running_mean(v / dof, w)
     s.add(Table(["pipeline", "samples", "dof (mean)", "mean NIS", "95 % band of the mean",
                  "% samples inside 95 %", "verdict"], rows,
-                caption="normalised innovation squared over the whole log (tcpest.estimate.ekf."
+                caption="normalised innovation squared over the whole log (tcpest.estimate.nis."
                         "nis_summary); a consistent filter has mean NIS = dof and 95 % of samples "
                         "inside the per-sample chi-square interval", colors=_colors(norm)))
     band = analysis.nis_window_band(w, float(np.mean(dofs))) if dofs else None
