@@ -9,7 +9,7 @@ DESCRIPTION = ("Run the pipelines over every log of a folder (*.csv, *.mcap, rec
 
 
 def add_arguments(p):
-    from tcpest_cli.options import add_log_options
+    from tcpest_cli.options import add_log_options, add_reference_options
     p.add_argument("spec", metavar="DIR_OR_GLOB", help="folder of logs or a quoted glob pattern")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--jobs", "-j", type=int, default=None, metavar="N",
@@ -23,6 +23,7 @@ def add_arguments(p):
                    help="estimate files per run folder: csv, mcap or csv,mcap (default both)")
     p.add_argument("--warmup", type=float, default=20.0, metavar="S",
                    help="seconds skipped by the statistics (default 20)")
+    add_reference_options(p, many=True)
     p.add_argument("--force", action="store_true", help="overwrite an existing batch in DIR")
     p.add_argument("--quiet", "-q", action="store_true",
                    help="no progress bar (warnings and errors are still printed)")
@@ -73,6 +74,7 @@ def check_batch_output(spec: str, logs, out, force: bool, others=()) -> None:
 
 def run(args) -> int:
     import os
+    from pathlib import Path
 
     from tcpest.errors import UsageError
     from tcpest.estimate.params import load_params
@@ -80,7 +82,7 @@ def run(args) -> int:
     from tcpest.report.thresholds import load_thresholds
     from tcpest.runfolder import parse_outputs
     from tcpest.workflows.batch import find_logs, run_batch
-    from tcpest_cli.options import read_options
+    from tcpest_cli.options import read_options, reference_options
     from tcpest_cli.progress import Progress
 
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
@@ -93,6 +95,10 @@ def run(args) -> int:
     if args.thresholds:
         load_thresholds(args.thresholds)  # validate before starting
     load_params(args.params)
+    align = reference_options(args)
+    if args.reference and not Path(args.reference).is_dir():
+        raise UsageError(f"{args.reference}: --reference of a batch names a folder of "
+                         "<log stem>.ref.csv files (or, alone, the files beside the logs)")
     logs = find_logs(args.spec)
     check_batch_output(args.spec, logs, args.out, args.force, [args.boom, args.thresholds, args.params])
     n = len(logs)
@@ -100,7 +106,8 @@ def run(args) -> int:
         recs = run_batch(args.spec, args.out, jobs=jobs, boom=args.boom, params=args.params,
                          pipelines=pipelines, warmup=args.warmup, report=args.report,
                          thresholds=args.thresholds, force=args.force, outputs=outputs,
-                         read=read_options(args), progress=bar.update)
+                         read=read_options(args), progress=bar.update,
+                         reference=args.reference, align=align)
     bad = [r for r in recs if r["status"] != "ok"]
     for r in recs:
         line = f"{r['status']:5s}  {r['log']}"
@@ -110,7 +117,13 @@ def run(args) -> int:
             line += f"  -> {r['run_dir']}" + (f"  (best {best[1]}: rmse {100 * best[0]:.2f} cm)" if best else "")
         else:
             line += f"  {r['error']}"
+        if r.get("reference_note"):
+            line += f"  ({r['reference_note']})"
         print(line)
+    if args.reference is not None:
+        n_ref = sum(1 for r in recs if r.get("reference"))
+        print(f"references: {n_ref} of {len(recs)} logs evaluated against a reference file; the "
+              "others without one")
     print(f"batch: {len(recs) - len(bad)}/{len(recs)} logs processed; index {args.out}/index.ndjson, "
           f"summary {args.out}/summary.html")
     return 1 if bad else 0

@@ -10,7 +10,7 @@ DESCRIPTION = ("Re-run the pipelines on stored logs and check every metric again
 
 
 def add_arguments(p):
-    from tcpest_cli.options import add_log_options
+    from tcpest_cli.options import add_log_options, add_reference_options
     p.add_argument("logs", nargs="+", metavar="LOG", help="log files (CSV or MCAP)")
     p.add_argument("--baseline", required=True, metavar="FILE", help="baseline JSON file")
     p.add_argument("--tolerances", metavar="FILE",
@@ -25,6 +25,7 @@ def add_arguments(p):
                    help="comma-separated pipelines (default: the baseline's, else the defaults)")
     p.add_argument("--warmup", type=float, default=None, metavar="S",
                    help="seconds skipped by the statistics (default: the baseline's, else 20)")
+    add_reference_options(p, many=True)
     p.add_argument("--jobs", "-j", type=int, default=1, metavar="N",
                    help="logs processed in parallel (default 1)")
     p.add_argument("--json-out", metavar="FILE", help="write the JSON summary to FILE")
@@ -44,7 +45,9 @@ def run(args) -> int:
     from tcpest.evaluate.regress import format_table
     from tcpest.io.atomic import check_output, write_text_atomic
     from tcpest.workflows.regress import regress
-    from tcpest_cli.options import read_options
+    from pathlib import Path
+
+    from tcpest_cli.options import read_options, reference_options
     from tcpest_cli.progress import Progress
 
     if args.warmup is not None:
@@ -55,14 +58,19 @@ def run(args) -> int:
         load_boom(args.boom)  # a bad boom or params file: exit 2 before any work
     load_params(args.params)
     pipelines = parse_pipelines(args.pipelines) if args.pipelines is not None else None
+    align = reference_options(args)
+    if args.reference and not Path(args.reference).is_dir() and len(args.logs) > 1:
+        raise UsageError(f"{args.reference}: with several logs --reference names a folder of "
+                         "<log stem>.ref.csv files (or, alone, the files beside the logs)")
     if args.json_out is not None:  # before any work; never over a log, the baseline, ...
         check_output(args.json_out, [*args.logs, args.baseline, args.tolerances, args.boom,
-                                     args.params], force=args.force, flag="--json-out")
+                                     args.params, args.reference], force=args.force,
+                     flag="--json-out")
     with Progress(len(args.logs), "regress", quiet=len(args.logs) < 2) as bar:
         summary = regress(args.logs, args.baseline, boom=args.boom, params=args.params,
                           pipelines=pipelines, warmup=args.warmup, tolerances=args.tolerances,
                           update=args.update_baseline, read=read_options(args), jobs=args.jobs,
-                          progress=bar.update)
+                          progress=bar.update, reference=args.reference, align=align)
     sys.stdout.write(format_table(summary, show_all=args.all))
     if args.json_out is not None:
         write_text_atomic(args.json_out, json.dumps(summary, indent=1) + "\n", args.force)

@@ -5,20 +5,23 @@ HELP = "run estimator pipelines over a log; write estimates, metrics and run inf
 DESCRIPTION = (
     "Run the paper's estimation chain (accel, accel_lp, observer, cf, cf3 by default; also the "
     "EKF pipelines when available) over a recorded log and write, atomically, into --out: "
-    "estimates.csv, metrics.json (only when the log has ground truth), estimates.mcap and "
-    "run.json. Prints a table of rmse, dyn_rmse (error after the high-pass of eq. 21), max_abs "
-    "and run time per pipeline. Without LOG it runs on the bundled sample log "
-    "(sample_logs/pose1.csv, shipped with the package).")
+    "estimates.csv, metrics.json (only when the log has ground truth or --reference is "
+    "given), estimates.mcap and run.json. Prints a table of rmse, dyn_rmse (error after the "
+    "high-pass of eq. 21), max_abs and run time per pipeline. With --reference FILE the errors "
+    "are taken against a separate instrument at its own sample times, its clock aligned "
+    "automatically (--time-offset auto) or by a given offset. Without LOG it runs on the "
+    "bundled sample log (sample_logs/pose1.csv, shipped with the package).")
 
 #: the bundled sample log, as shipped inside the package
 DEFAULT_LOG = "sample_logs/pose1.csv"
 
 
 def add_arguments(p):
-    from tcpest_cli.options import add_log_options
+    from tcpest_cli.options import add_log_options, add_reference_options
     p.add_argument("log", metavar="LOG", nargs="?",
                    help=f"CSV or MCAP log (default: the bundled {DEFAULT_LOG})")
     add_log_options(p)
+    add_reference_options(p)
     p.add_argument("--pipelines", metavar="LIST",
                    help="comma-separated pipelines, 'all' or 'default' "
                         "(default: accel,accel_lp,observer,cf,cf3)")
@@ -51,6 +54,8 @@ def format_table(run) -> str:
     mean and std of the estimated height over the same window as every other statistic."""
     fmt = lambda v: f"{v:.4f}" if v is not None else "-"
     lines = []
+    if run.alignment is not None:
+        lines.append(alignment_line(run))
     if run.metrics is not None:
         lines.append(f"{'pipeline':12s} {'rmse_m':>9s} {'dyn_rmse_m':>11s} {'max_abs_m':>10s} {'runtime_s':>10s}")
         for name, res in run.results.items():
@@ -71,6 +76,19 @@ def format_table(run) -> str:
     return "\n".join(lines)
 
 
+def alignment_line(run) -> str:
+    """One line on the reference and its clock alignment."""
+    ref, al = run.reference, run.alignment
+    q = al.quality
+    how = (f"auto: peak r = {q['peak_corr']:.4f}"
+           + (f", runner-up residual x{q['margin']:.3g}" if q.get("margin") else "")
+           if al.method == "auto" else "given")
+    drift = f", drift {al.drift_ppm:+.3g} ppm" if al.drift_ppm else ""
+    n = (run.metrics or {}).get("evaluation", {}).get("n_samples")
+    return (f"reference: {ref.source} ({ref.n} samples at {ref.rate_hz:.3g} Hz, {n} used); "
+            f"time offset {al.offset_s:+.4f} s ({how}){drift}; errors at the reference's times")
+
+
 def run(args) -> int:
     from dataclasses import replace
     from pathlib import Path
@@ -84,7 +102,7 @@ def run(args) -> int:
     from tcpest.report import build_report
     from tcpest.runfolder import files_written, parse_outputs, write_run
     from tcpest.runner import run_pipelines
-    from tcpest_cli.options import read_log_args
+    from tcpest_cli.options import read_log_args, read_reference_args, reference_options
     from tcpest_cli.progress import Progress
 
     log_path = Path(args.log) if args.log else Path(str(default_log_path()))
@@ -96,14 +114,17 @@ def run(args) -> int:
     out = Path(args.out) if args.out is not None else Path("out") / f"run-{log_path.stem}"
     # before any work: never over an input, never replace a folder that is not a run folder
     outputs = parse_outputs(args.outputs)
-    check_output(out, [log_path, args.boom, args.params], force=args.force, kind="dir",
-                 marker="run.json", flag="--out", writes=files_written(outputs, args.report))
+    align = reference_options(args)
+    check_output(out, [log_path, args.boom, args.params, args.reference], force=args.force,
+                 kind="dir", marker="run.json", flag="--out",
+                 writes=files_written(outputs, args.report))
     pipelines = parse_pipelines(args.pipelines)
     params = load_params(args.params)
     boom = load_boom(args.boom)
     if args.kinematics is not None:
         boom = replace(boom, kinematics=args.kinematics)
-    steps = 1 + len(pipelines) + 1 + len(outputs)
+    reference = read_reference_args(args, log_path, boom)  # bad reference: exit 2 before work
+    steps = 1 + len(pipelines) + 1 + len(outputs) + (reference is not None)
     with Progress(steps, "run", quiet=args.quiet, unit="step") as bar:
         done = iter(range(steps))
         step = lambda what: bar.stage(what, next(done, steps))
@@ -111,7 +132,7 @@ def run(args) -> int:
         log = read_log_args(args, log_path, boom if args.boom else None)
         run_ = run_pipelines(log, boom, pipelines, params, warmup=args.warmup,
                              skip_unavailable=args.pipelines in (None, "default", "all"),
-                             progress=step)
+                             progress=step, reference=reference, **align)
         write_run(run_, out, force=args.force, outputs=outputs, progress=step)
     if not args.quiet:
         print(f"log:  {log_path} ({log.n_samples} samples, {log.duration:.1f} s at {log.fs:.4g} Hz,"
@@ -123,7 +144,8 @@ def run(args) -> int:
         print(f"wrote {out}/")
     if args.report:
         with Progress(1, "report", quiet=args.quiet, unit="step") as bar:
-            paths = build_report(out, log=log, force=args.force, progress=bar.steps)
+            paths = build_report(out, log=log, force=args.force, progress=bar.steps,
+                                 reference=reference)
         if not args.quiet:
             print(f"wrote {paths.get('html')}")
     return 0

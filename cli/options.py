@@ -62,3 +62,74 @@ def read_log_args(args, path, boom=None):
     """``tcpest.io.read_log(path, boom, **read_options(args))``."""
     from tcpest.io import read_log
     return read_log(path, boom, **read_options(args))
+
+
+# ---------------------------------------------------------------------- reference instrument
+def add_reference_options(p, *, many: bool = False) -> None:
+    """Add --reference, --time-offset and --max-offset (docs/field.md) to the parser ``p``.
+
+    ``many``: the command takes several logs, so --reference names a folder (or, alone, means
+    <log stem>.ref.csv beside each log) instead of one file.
+    """
+    if many:
+        p.add_argument("--reference", metavar="DIR", nargs="?", const="", default=None,
+                       help="evaluate every log against its reference file <log stem>.ref.csv, "
+                            "beside the log (option alone; put it after the logs) or in DIR; a "
+                            "log without one runs without (docs/field.md)")
+    else:
+        p.add_argument("--reference", metavar="FILE", default=None,
+                       help="reference file of a separate instrument (CSV t, y_tcp[, x_tcp], "
+                            "its own clock): the errors are taken at its sample times "
+                            "(docs/field.md)")
+    p.add_argument("--time-offset", metavar="auto|S", default=None, type=_time_offset,
+                   help="clock offset of the reference, t_log = t_ref + S (s); auto (default): "
+                        "found by correlating the reference with a lag-free height estimate")
+    p.add_argument("--max-offset", metavar="S", default=None, type=_max_offset,
+                   help="search range of --time-offset auto in s, +- around 0 (default 30)")
+
+
+def _time_offset(text: str):
+    import argparse
+
+    from tcpest.errors import UsageError
+    from tcpest.evaluate.reference import parse_time_offset
+    try:
+        v = parse_time_offset(text)
+    except UsageError:
+        raise argparse.ArgumentTypeError(f"{text!r} is neither 'auto' nor a number of seconds "
+                                         "(e.g. auto, 2.35 or -0.8)") from None
+    return "auto" if v is None else v
+
+
+def _max_offset(text: str):
+    import argparse
+
+    from tcpest.errors import UsageError
+    from tcpest.evaluate.reference import check_max_offset
+    try:
+        return check_max_offset(text)
+    except UsageError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds > 0 (e.g. "
+                                         "30)") from None
+
+
+def reference_options(args) -> dict:
+    """The alignment keywords of ``run_pipelines`` / ``align_log`` (time_offset, max_offset);
+    UsageError when --time-offset or --max-offset is given without --reference."""
+    from tcpest.errors import UsageError
+    from tcpest.evaluate.align import MAX_OFFSET
+    ref = getattr(args, "reference", None)
+    for opt in ("time_offset", "max_offset"):
+        if getattr(args, opt, None) is not None and ref is None:
+            raise UsageError(f"--{opt.replace('_', '-')} needs --reference (it sets how the "
+                             "reference file's clock is aligned)")
+    return {"time_offset": getattr(args, "time_offset", None) or "auto",
+            "max_offset": getattr(args, "max_offset", None) or MAX_OFFSET}
+
+
+def read_reference_args(args, log_path=None, boom=None, root=None):
+    """The Reference that --reference names for ``log_path`` (None without --reference)."""
+    from tcpest.io.reference import read_reference, reference_path
+    if getattr(args, "reference", None) is None:
+        return None
+    return read_reference(reference_path(log_path or "", args.reference, root), boom)

@@ -51,6 +51,8 @@ class RunResult:
     warmup: float  # s
     notes: list[str] = field(default_factory=list)
     signal: dict | None = None  # without truth: signal statistics after the warm-up (flat keys)
+    reference: object = None  # tcpest.io.reference.Reference the metrics were taken against
+    alignment: object = None  # tcpest.evaluate.align.Alignment of that reference
 
 
 def parse_outputs(spec: str | None) -> tuple[str, ...]:
@@ -143,10 +145,25 @@ def run_info(run: RunResult, outputs=DEFAULT_OUTPUTS) -> dict:
         "runtime_s": {n: r.runtime_s for n, r in run.results.items()},
         "warmup": run.warmup,
         "notes": run.notes,
-        "has_truth": run.metrics is not None,
+        "has_truth": run.log.has_truth,
+        "has_reference": run.reference is not None,
+        "reference": reference_info(run),
         "outputs": list(outputs),
         "files": files + (["metrics.json"] if run.metrics is not None else []),
     })
+
+
+def reference_info(run: RunResult) -> dict | None:
+    """run.json's "reference" block: the file, its hash and the alignment (None without)."""
+    ref, al = run.reference, run.alignment
+    if ref is None:
+        return None
+    out = {"file": ref.source, "sha256": ref.sha256, "samples_read": ref.n,
+           "rate_hz": ref.rate_hz}
+    if al is not None:
+        out.update(time_offset_s=al.offset_s, drift_ppm=al.drift_ppm, pivot_s=al.pivot_s,
+                   method=al.method)
+    return out
 
 
 def mcap_skip_reason(log: SensorLog) -> str | None:

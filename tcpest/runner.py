@@ -12,8 +12,10 @@ from tcpest.boom import Boom
 from tcpest.errors import EstimatorError, InputError, UsageError
 from tcpest.estimate.params import as_params
 from tcpest.estimate.pipelines import get_pipeline
+from tcpest.evaluate.align import MAX_OFFSET
 from tcpest.evaluate.compare import field_metrics
 from tcpest.evaluate.metrics import check_warmup, compute_metrics, warmup_mask
+from tcpest.evaluate.reference import align_log, reference_metrics
 from tcpest.log import SensorLog
 from tcpest.runfolder import RunResult, log_summary
 
@@ -22,14 +24,21 @@ NO_TRUTH_NOTE = "log has no ground truth (true_y_tcp): no error statistics, metr
 
 def run_pipelines(log: SensorLog, boom: Boom, pipelines, params=None,
                   warmup: float = 20.0, skip_unavailable: bool = False,
-                  progress=None) -> RunResult:
-    """Run the named pipelines on ``log`` and compute metrics (when the log has truth).
+                  progress=None, reference=None, time_offset="auto",
+                  max_offset: float = MAX_OFFSET) -> RunResult:
+    """Run the named pipelines on ``log`` and compute metrics (when the log has truth or a
+    reference is given).
 
     ``params``: :class:`tcpest.estimate.params.Params` (from ``load_params``), a
     {pipeline: table} dict, or None for the defaults; resolved once here. With
     ``skip_unavailable`` a pipeline that cannot run on this log (e.g. cf without a TCP
     accelerometer) is skipped with a note instead of an error. ``progress(what)`` is called
-    as each step starts (a pipeline's name, then "metrics").
+    as each step starts ("alignment" with a reference, a pipeline's name, then "metrics").
+    ``reference``: a :class:`tcpest.io.reference.Reference`; it is aligned first
+    (``time_offset`` "auto" or seconds, search range ``max_offset`` s; an unalignable
+    reference fails before any estimator runs) and decides the metrics: the statistics at
+    the reference's times (:mod:`tcpest.evaluate.reference`), with the truth columns'
+    statistics, if the log has them, kept under ``metrics["truth_columns"]``.
     """
     warmup = check_warmup(warmup)  # always, with or without truth
     pipelines = list(dict.fromkeys(pipelines))  # duplicates run once, order kept
@@ -40,6 +49,14 @@ def run_pipelines(log: SensorLog, boom: Boom, pipelines, params=None,
         raise InputError(f"{log.meta.source}: log has {log.n_samples} samples; need at least 2")
     params = as_params(params)
     warmup_mask(log.t, warmup, log.meta.source)  # fail before the estimators run
+    alignment = None
+    if reference is not None:
+        if progress:
+            progress("alignment")
+        alignment = align_log(log, boom, reference, time_offset=time_offset,
+                              max_offset=max_offset)
+        for w in alignment.quality.get("warnings") or []:
+            warnings.warn(w, stacklevel=2)
     results, notes = {}, []
     for name in pipelines:
         if progress:
@@ -60,6 +77,8 @@ def run_pipelines(log: SensorLog, boom: Boom, pipelines, params=None,
     if progress:
         progress("metrics")
     metrics = compute_metrics(log, results, warmup)
+    if reference is not None:
+        metrics = _with_reference(log, results, reference, alignment, warmup, metrics)
     signal = None
     if metrics is None:
         notes.append(NO_TRUTH_NOTE)
@@ -72,7 +91,16 @@ def run_pipelines(log: SensorLog, boom: Boom, pipelines, params=None,
         metrics["parameters"] = parameters
     return RunResult(log=log, boom=boom, pipelines=list(results), results=results,
                      metrics=metrics, parameters=parameters, warmup=float(warmup), notes=notes,
-                     signal=signal)
+                     signal=signal, reference=reference, alignment=alignment)
+
+
+def _with_reference(log, results, reference, alignment, warmup, truth_metrics) -> dict:
+    """The reference decides the metrics; truth-column statistics are kept beside them."""
+    metrics = reference_metrics(log, results, reference, alignment, warmup)
+    if truth_metrics is not None:
+        metrics["truth_columns"] = {k: truth_metrics[k] for k in ("pipelines", "evaluation",
+                                                                   "notes") if k in truth_metrics}
+    return metrics
 
 
 def _static_noise_notes(name: str, info: dict) -> list[str]:

@@ -176,6 +176,50 @@ def read_reference(path, boom=None) -> Reference:
                      n_skipped=skipped, warnings=notes)
 
 
+#: the file name of a log's reference beside it (or in a reference folder): <log stem>.ref.csv
+SUFFIX = ".ref.csv"
+
+
+def is_reference_file(path) -> bool:
+    """A reference file by its name (``*.ref.csv``): never taken for a log."""
+    return Path(path).name.lower().endswith(SUFFIX)
+
+
+def reference_path(log_path, where=None, root=None) -> Path:
+    """Where the reference of ``log_path`` is expected: ``where`` None or "" -> beside the log,
+    <log folder>/<log stem>.ref.csv; a folder -> <folder>/<path of the log relative to root
+    without its suffix>.ref.csv (just <stem>.ref.csv without ``root``); a file -> that file."""
+    log_path = Path(log_path)
+    if not where:
+        return log_path.with_name(log_path.stem + SUFFIX)
+    w = Path(where)
+    if not w.is_dir():
+        return w
+    rel = Path(log_path.name)
+    if root is not None:
+        try:
+            rel = Path(log_path).resolve().relative_to(Path(root).resolve())
+        except ValueError:
+            pass
+    return w / rel.parent / (rel.stem + SUFFIX)
+
+
+def read_run_reference(block: dict, boom=None) -> Reference:
+    """The reference file a run's metrics were taken against (metrics.json "reference" block),
+    re-read; InputError when it is gone or no longer the file of the run (SHA-256)."""
+    p = Path(str(block.get("file", "")))
+    if not p.is_file():
+        raise InputError(f"{p}: the run's reference file is not found; the reference-time "
+                         "figures need it (the statistics in metrics.json do not)")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = read_reference(p, boom)
+    if block.get("sha256") and ref.sha256 != block["sha256"]:
+        raise InputError(f"{p}: the reference file changed since the run (SHA-256 differs); "
+                         "rerun tcpest run to evaluate against it")
+    return ref
+
+
 def write_reference(path, t, y_tcp, x_tcp=None, force: bool = False) -> Path:
     """Write a reference file (t, y_tcp[, x_tcp]; shortest round-trip decimals), atomically."""
     cols = {"t": np.asarray(t, float), "y_tcp": np.asarray(y_tcp, float)}

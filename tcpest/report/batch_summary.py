@@ -20,6 +20,7 @@ from tcpest.report.document import Document, Figure, Table, Verdict
 from tcpest.report.html import render_html
 from tcpest.report.markdown import render_markdown
 from tcpest.report.palette import pipeline_color
+from tcpest.report.reference_view import reference_view
 from tcpest.report.thresholds import Thresholds, load_thresholds
 from tcpest.runfolder import load_run_folder
 
@@ -39,8 +40,11 @@ def batch_error_groups(out_dir, records: list[dict]) -> tuple[dict, dict, set, f
             loaded = load_run_folder(Path(out_dir) / r["run_dir"])
         except TcpestError:
             continue
-        warmups.add(float((loaded.get("run") or {}).get("warmup", 20.0) or 0.0))
-        e = run_errors(loaded)
+        warmup = float((loaded.get("run") or {}).get("warmup", 20.0) or 0.0)
+        warmups.add(warmup)
+        view, _ = reference_view(loaded.get("estimates"), loaded.get("metrics"),
+                                 loaded.get("run") or {}, warmup=warmup)
+        e = view.errors if view is not None else run_errors(loaded)
         target = errs
         if not e:
             e, ref = reference_differences(loaded)
@@ -125,10 +129,11 @@ def _summary_section(doc, ok, bad, th: Thresholds) -> None:
     if ranked:
         best = min(ranked, key=ranked.get)
         band = th.band("rmse", ranked[best]) or ""
-        text += (f". Best pipeline by median TCP height RMSE over the {n_truth} log(s) with truth: "
+        what = "with truth or a reference" if any(r.get("reference") for r in ok) else "with truth"
+        text += (f". Best pipeline by median TCP height RMSE over the {n_truth} log(s) {what}: "
                  f"{best} {100 * ranked[best]:.2f} cm" + (f" ({band})" if band else ""))
     else:
-        text += "; no processed log has ground truth, so there are no error statistics"
+        text += "; no processed log has ground truth or a reference, so there are no error statistics"
     s.add(Verdict(text + ".", "red" if bad else band))
     if ranked:
         s.add(_median_table(med, th))
@@ -172,17 +177,18 @@ def _metrics_section(doc, ok, th: Thresholds) -> None:
         s.add(Table(["log", "pipeline"] + [f"{k} / cm" for k in SUMMARY_STATS], rows, classes,
                     caption="★ the lowest rmse of each log; colour bands from the thresholds"))
     else:
-        s.add("No processed log has ground truth, so there are no error statistics.")
+        s.add("No processed log has ground truth or a reference, so there are no error statistics.")
 
 
 def _boxes_section(doc, err_groups, diff_groups, refs) -> None:
     s = doc.section("boxes", "3 Distributions per pipeline")
     if err_groups:
         png = F.to_png(F.per_pipeline_boxes(err_groups, "TCP height error / m",
-                                            "TCP height error (estimate - truth) per pipeline, one box "
-                                            "per log with ground truth (after the warm-up)"))
+                                            "TCP height error (estimate - truth or reference) per "
+                                            "pipeline, one box per log (after the warm-up)"))
         s.add(Figure("fig-batch-box", "TCP height error per pipeline across the logs", png,
-                     "one panel per pipeline (in its colour), one box per log with ground truth"))
+                     "one panel per pipeline (in its colour), one box per log with ground truth or a "
+                     "reference instrument (its errors at the reference's times)"))
     if diff_groups:
         what = " / ".join(sorted(refs)) or "difference to the reference pipeline"
         png = F.to_png(F.per_pipeline_boxes(diff_groups, "difference / m",
@@ -198,9 +204,22 @@ def _logs_section(doc, recs, bad) -> None:
     s = doc.section("logs", "4 Logs")
     if bad:
         s.add(f"!{len(bad)} log(s) failed; see the error column (the others were processed).")
-    s.add(Table(["log", "status", "run folder", "duration / s", "truth", "report", "error"],
+    no_ref = [r for r in recs if r.get("reference_note")]
+    if no_ref:
+        s.add(f"!{len(no_ref)} log(s) have no reference file and were evaluated without one: "
+              + ", ".join(Path(r["log"]).name for r in no_ref) + ".")
+    s.add(Table(["log", "status", "run folder", "duration / s", "truth", "reference", "report",
+                 "error"],
                 [[Path(r["log"]).name, r["status"], r.get("run_dir") or "",
                   f"{r['duration_s']:.1f}" if "duration_s" in r else "–",
-                  {True: "yes", False: "no"}.get(r.get("has_truth"), "–"),
+                  {True: "yes", False: "no"}.get(r.get("has_truth"), "–"), _reference_cell(r),
                   r.get("report", "–"), r.get("error") or ""] for r in recs],
-                [["", "red" if r["status"] != "ok" else "green"] + [""] * 5 for r in recs]))
+                [["", "red" if r["status"] != "ok" else "green"] + [""] * 6 for r in recs]))
+
+
+def _reference_cell(r: dict) -> str:
+    """The reference column of a log: its file and offset, "none found", or "–"."""
+    if r.get("reference"):
+        off = r.get("time_offset_s")
+        return Path(r["reference"]).name + (f" ({off:+.3f} s)" if isinstance(off, float) else "")
+    return "none found" if r.get("reference_note") else "–"

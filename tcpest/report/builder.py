@@ -33,6 +33,7 @@ from tcpest.report.document import Document, Figure, Table, Verdict
 from tcpest.report.html import render_html
 from tcpest.report.markdown import figure_path, render_markdown
 from tcpest.report.palette import pipeline_color
+from tcpest.report.reference_view import ReferenceView, reference_block, reference_view
 from tcpest.report.thresholds import Thresholds, load_thresholds
 from tcpest.runfolder import load_run_folder
 
@@ -71,6 +72,7 @@ class RunData:
     log_note: str = ""
     warmup: float = 20.0
     notes: list[str] = field(default_factory=list)
+    reference: object = None  # the run's Reference, when the caller has it (else re-read)
 
     @property
     def t(self) -> np.ndarray:
@@ -121,8 +123,9 @@ def _pipelines_from_columns(columns) -> list[str]:
     return [c[len("y_tcp_"):] for c in columns if c.startswith("y_tcp_")]
 
 
-def load_run_data(run_dir: str | Path, log=None) -> RunData:
-    """Load a run folder; re-read the log from run.json's path when ``log`` is None.
+def load_run_data(run_dir: str | Path, log=None, reference=None) -> RunData:
+    """Load a run folder; re-read the log from run.json's path when ``log`` is None
+    (``reference``: the run's Reference; None re-reads metrics.json's reference file).
 
     Not a run folder, or a damaged one (estimates cut short, ...): the run folder reader's
     UsageError/InputError.
@@ -135,7 +138,8 @@ def load_run_data(run_dir: str | Path, log=None) -> RunData:
         or _pipelines_from_columns(est.columns)
     warmup, note = statistics_warmup(run, loaded.get("metrics"))
     data = RunData(run_dir=run_dir, estimates=est, metrics=loaded.get("metrics"), run=run,
-                   pipelines=pipelines, warmup=warmup, notes=[note] if note else [])
+                   pipelines=pipelines, warmup=warmup, notes=[note] if note else [],
+                   reference=reference)
     if log is None:
         log, note = _reread_log(run)
         data.log_note = note
@@ -236,10 +240,34 @@ class ReportContext:
     nis: dict = field(default_factory=dict)  # NIS columns of the EKFs
     amps: dict = field(default_factory=dict)  # name -> (t_mid, amplitude) per pumping cycle
     mean_amp: dict = field(default_factory=dict)  # name -> mean peak-to-peak (m)
+    instrument: ReferenceView | None = None  # the reference instrument with its errors
+    instrument_note: str = ""  # why the reference-time figures are missing
 
     @property
     def has_truth(self) -> bool:
         return self.truth is not None
+
+    @property
+    def against_reference(self) -> bool:
+        """metrics.json holds the errors against a reference instrument (at its times)."""
+        return reference_block(self.data.metrics) is not None
+
+    @property
+    def has_errors(self) -> bool:
+        """Error statistics exist: against truth columns or a reference instrument."""
+        return self.has_truth or self.against_reference
+
+    @property
+    def error_what(self) -> str:
+        """What the errors are taken against, for captions."""
+        if self.against_reference:
+            n = ((self.data.metrics or {}).get("evaluation") or {}).get("n_samples")
+            return f"estimate minus reference instrument, at its {n} sample times"
+        return "estimate minus truth"
+
+    @property
+    def truth_label(self) -> str:
+        return "reference" if self.against_reference else "truth"
 
     @property
     def window_s(self) -> float:
@@ -276,6 +304,8 @@ def report_context(data: RunData, thresholds: Thresholds, dpi: int = 100) -> Rep
         for p, y in heights.items():
             c.amps[p] = analysis.cycle_amplitudes(t, y, f_pump, t_start)
     c.mean_amp = _mean_amplitudes(c)
+    c.instrument, c.instrument_note = reference_view(data.estimates, data.metrics, data.run,
+                                                     data.reference, data.warmup)
     return c
 
 
@@ -298,11 +328,11 @@ def _mean_amplitudes(c: ReportContext) -> dict:
         if v is None and c.f_pump:
             v = movement_amplitude(y[after], t[after], c.f_pump)["mean"]
         out[p] = math.nan if v is None else v
-    if c.truth is not None:
+    if c.truth is not None or c.against_reference:
         v = next((x for p in c.heights if (x := _stat(metrics, p, "amp_true")) is not None), None)
-        if v is None and c.f_pump:
+        if v is None and c.f_pump and c.truth is not None:
             v = movement_amplitude(c.truth[after], t[after], c.f_pump)["mean"]
-        out["truth"] = math.nan if v is None else v
+        out[c.truth_label] = math.nan if v is None else v
     return out
 
 
@@ -312,14 +342,16 @@ def report_steps(c: ReportContext) -> list[tuple[str, Callable[[Document, Report
     steps = [("summary", _summary), ("key figures", _key_figures), ("figures", _figures_heading),
              ("figure: TCP height", _tcp_height_figure)]
     steps += [(f"figure: segment {i} inclination", partial(_inclination_figure, i=i)) for i in c.segments]
-    if c.has_truth:
+    if c.has_errors:
         steps += [("figure: error over time", _error_time_figure),
                   ("figure: error distribution", _error_box_figure)]
     steps += [("figure: spectra", _psd_figure), ("figure: gyro bias", _bias_figure)]
     if c.has_truth and c.nis:
         steps.append(("figure: EKF innovations", _nis_blocks))
     steps.append(("data quality", _data_quality))
-    if not c.has_truth:
+    if c.against_reference:
+        steps.append(("reference and clock alignment", _reference_quality))
+    if not c.has_errors:
         steps += [("without truth", _no_truth_heading),
                   ("figures: pipelines against the reference", _reference_figures),
                   ("figure: amplitude per cycle", _cycle_amplitude_figure),
@@ -358,7 +390,7 @@ def _fig(doc, fid, title, png, caption=""):
 
 
 def _colors(names) -> list[str | None]:
-    return [None if n == "truth" else pipeline_color(n) for n in names]
+    return [None if n in ("truth", "reference") else pipeline_color(n) for n in names]
 
 
 # --- 1 summary --------------------------------------------------------------------------------
@@ -367,7 +399,7 @@ def _summary(doc: Document, c: ReportContext) -> None:
     s = doc.section("header", "1 Summary")
     s.add(_verdict(c))
     s.add(_identity_line(c))
-    if c.has_truth and c.data.metrics:
+    if c.has_errors and c.data.metrics:
         s.add(_summary_table(c))
     elif len(c.heights) > 1 or not c.has_truth:
         s.add(_field_summary_table(c))
@@ -378,8 +410,10 @@ def _summary(doc: Document, c: ReportContext) -> None:
 def _verdict(c: ReportContext) -> Verdict:
     """One line: the headline pipeline's TCP height RMSE with its band, the window, the best."""
     window = f"over {c.window_s:.0f} s after a {c.data.warmup:g} s warm-up"
-    if not c.has_truth:
+    if not c.has_errors:
         return _field_verdict(c, window)
+    if c.against_reference:
+        window = f"against the reference instrument {window}"
     rmse = {p: v for p in c.data.pipelines if (v := _stat(c.data.metrics, p, "rmse")) is not None}
     if not rmse:
         return Verdict("The log has ground truth but the run folder holds no error statistics "
@@ -425,6 +459,11 @@ def _identity_line(c: ReportContext) -> str:
     parts = [data.log_name, f"{_fmt(float(dur), 1)} s at {_fmt(float(fs), 4)} Hz ({n} samples)",
              f"{n_seg} segment IMUs" + (" + TCP IMU" if "tcp" in imus else ""),
              "ground truth" if c.has_truth else "no ground truth"]
+    blk = reference_block(c.data.metrics)
+    if blk is not None:
+        parts.append(f"reference {Path(str(blk.get('file', ''))).name} at "
+                     f"{_fmt(blk.get('rate_hz'), 3)} Hz, offset {_fmt(blk['time_offset_s'], 4)} s "
+                     f"({blk.get('method', 'auto')})")
     win = info.get("window")
     if isinstance(win, dict) and {"start", "end"} <= set(win):
         parts.append(f"window {_fmt(win['start'])}-{_fmt(win['end'])} s of the recording")
@@ -446,7 +485,7 @@ def _summary_table(c: ReportContext) -> Table:
             ((c.thresholds.band(m, vals[p][j]) or "") + (" best" if best[j] == p else "")).strip()
             for j, m in enumerate(SUMMARY_METRICS)])
     return Table(["pipeline"] + [f"{m} / cm" for m in SUMMARY_METRICS], rows, classes,
-                 caption=f"TCP height error (estimate minus truth) over the {c.window_s:.0f} s after "
+                 caption=f"TCP height error ({c.error_what}) over the {c.window_s:.0f} s after "
                          f"the {c.data.warmup:g} s warm-up; colour bands from the thresholds "
                          f"({c.thresholds.source}); ★ lowest rmse, bold: best in its column; "
                          "every statistic in section 2",
@@ -479,8 +518,10 @@ def _key_figures(doc: Document, c: ReportContext) -> None:
     """Every error statistic with colour bands (truth) or the pipelines against the reference."""
     s = doc.section("key-figures", "2 Key figures")
     data, th = c.data, c.thresholds
-    if c.has_truth and data.metrics:
+    if c.has_errors and data.metrics:
         s.add(_key_table(c))
+        if c.against_reference and (data.metrics.get("truth_columns") or {}).get("pipelines"):
+            s.add(_truth_columns_table(c))
         s.add(f"Bands ({th.source}): green up to the first value, orange up to the second, "
               f"red above (m): " + "; ".join(f"{k} {v[0]:g}/{v[1]:g}" for k, v in th.as_dict().items())
               + ". Statistics skip the first "
@@ -521,14 +562,26 @@ def _key_table(c: ReportContext) -> Table:
         classes.append(["best" if p == best else ""] + [
             ((c.thresholds.band(m, vals[p][j]) or "") + (" best" if col_best[j] == p else "")).strip()
             for j, m in enumerate(KEY_METRICS)] + [""])
-    if "truth" in c.mean_amp:
-        rows.append(["truth"] + ["–"] * len(KEY_METRICS) + [_cm(c.mean_amp["truth"])])
+    lbl = c.truth_label
+    if lbl in c.mean_amp:
+        rows.append([lbl] + ["–"] * len(KEY_METRICS) + [_cm(c.mean_amp[lbl])])
         classes.append([""] * (len(KEY_METRICS) + 2))
     return Table(["pipeline"] + [f"{m} / cm" for m in KEY_METRICS] + ["amplitude / cm"], rows, classes,
-                 caption="TCP height error y_T (estimate minus truth); ★ lowest rmse, bold: best in "
+                 caption=f"TCP height error y_T ({c.error_what}); ★ lowest rmse, bold: best in "
                          "its column (|bias| for bias); amplitude: mean peak-to-peak per pumping "
                          "window (metrics.json amp_est / amp_true)",
-                 colors=_colors(names) + ([None] if "truth" in c.mean_amp else []))
+                 colors=_colors(names) + ([None] if lbl in c.mean_amp else []))
+
+
+def _truth_columns_table(c: ReportContext) -> Table:
+    """The statistics against the log's own truth columns, kept beside the reference's."""
+    tc = c.data.metrics["truth_columns"]
+    names = [p for p in c.data.pipelines if p in tc["pipelines"]]
+    rows = [[p] + [_cm(_stat(tc, p, m)) for m in SUMMARY_METRICS] for p in names]
+    return Table(["pipeline"] + [f"{m} / cm" for m in SUMMARY_METRICS], rows,
+                 caption="the same run against the log's own truth columns (true_y_tcp, every "
+                         "log sample after the warm-up; metrics.json truth_columns); the tables "
+                         "above are against the reference instrument", colors=_colors(names))
 
 
 # --- 3 figures --------------------------------------------------------------------------------
@@ -540,18 +593,45 @@ def _figures_heading(doc: Document, c: ReportContext) -> None:
 
 def _tcp_height_figure(doc, c: ReportContext) -> None:
     title = "TCP height, truth against the pipelines" if c.has_truth else "TCP height of the pipelines"
-    _fig(doc, "fig-tcp-height", title, c.png(F.tcp_height(c.t, c.heights, c.truth, c.data.warmup)),
+    inst = c.instrument
+    ref = (inst.t, inst.y) if inst is not None else None
+    if inst is not None:
+        title = title.replace("TCP height", "TCP height, reference instrument (points)", 1)
+    _fig(doc, "fig-tcp-height", title,
+         c.png(F.tcp_height(c.t, c.heights, c.truth, c.data.warmup, reference=ref)),
          "Paper Fig. 8, 12, 14: rigid-body kinematics (eq. 22-24) of each pipeline's inclinations; "
-         "shaded: warm-up.")
+         "shaded: warm-up" + ("; points: the reference instrument on the log's clock" if ref else "")
+         + ".")
 
 
 def _error_time_figure(doc, c: ReportContext) -> None:
+    if c.against_reference:
+        inst = c.instrument
+        if inst is None:
+            doc.sections[-1].add(f"Error figures: {c.instrument_note}.")
+            return
+        t, errors = inst.error_lines()
+        # the warm-up starts at the log's first sample, the errors at the first reference time
+        warm = max(c.t[0] + c.data.warmup - t[0], 0.0)
+        _fig(doc, "fig-error-time", "TCP height error over time at the reference's times",
+             c.png(F.error_over_time(t, errors, warm,
+                                     title="TCP height error $\\hat y_T - y_{ref}$ per pipeline")),
+             f"{c.error_what}; every reference sample inside the log, lines broken at dropouts "
+             "and gaps; shaded: warm-up")
+        return
     errors = {p: y - c.truth for p, y in c.heights.items()}
     _fig(doc, "fig-error-time", "TCP height error over time",
          c.png(F.error_over_time(c.t, errors, c.data.warmup)), "estimate minus truth; shaded: warm-up")
 
 
 def _error_box_figure(doc, c: ReportContext) -> None:
+    if c.against_reference:
+        if c.instrument is None:
+            return
+        _fig(doc, "fig-error-box", "TCP height error distribution per pipeline",
+             c.png(F.error_boxplot(c.instrument.errors)),
+             f"{c.error_what}, after the {c.data.warmup:g} s warm-up")
+        return
     errors = {p: (y - c.truth)[c.after] for p, y in c.heights.items()}
     _fig(doc, "fig-error-box", "TCP height error distribution per pipeline",
          c.png(F.error_boxplot(errors)), f"after the {c.data.warmup:g} s warm-up")
@@ -676,6 +756,87 @@ def _data_quality(doc: Document, c: ReportContext) -> None:
         s.add(Table(["plausibility / ingest warning"], [[w] for w in q["warnings"]]))
     else:
         s.add("Plausibility warnings from ingest: none.")
+
+
+def _reference_quality(doc: Document, c: ReportContext) -> None:
+    """The reference instrument: its rate, gaps, noise and samples used; the clock alignment
+    (correlation against lag with the chosen peak, window offsets and drift)."""
+    blk = reference_block(c.data.metrics) or {}
+    q = blk.get("quality") or {}
+    s = doc.section("reference-quality", "Reference instrument and clock alignment", 3)
+    step = blk.get("step_s") or {}
+    s.add(_kv_table([
+        ("reference file", blk.get("file")), ("SHA-256", blk.get("sha256")),
+        ("rows / samples read / skipped (NaN)", f"{_fmt(blk.get('rows'))} / "
+         f"{_fmt(blk.get('samples_read'))} / {_fmt(blk.get('skipped'))}"),
+        ("median rate / Hz", blk.get("rate_hz")),
+        ("median / longest step / s", f"{_fmt(step.get('median'), 4)} / {_fmt(step.get('max'), 4)}"),
+        ("dropouts (steps > 3 median steps)", len(blk.get("gaps") or [])),
+        ("noise / mm (3-point estimate, an upper bound)", 1e3 * blk["noise_m"]
+         if isinstance(blk.get("noise_m"), (int, float)) else None),
+        ("samples used / in the warm-up / outside the log / in log gaps",
+         " / ".join(_fmt(blk.get(k)) for k in ("samples_used", "samples_in_warmup",
+                                                "samples_outside_log", "samples_in_log_gaps"))),
+        ("span on the log's clock / s", f"{_fmt(blk.get('t_log_start'), 6)} – "
+                                        f"{_fmt(blk.get('t_log_end'), 6)}")], "reference", 6))
+    s.add(_alignment_table(blk, q))
+    for w in q.get("warnings") or []:
+        s.add(f"!{w}")
+    curve = blk.get("curve") or {}
+    if curve.get("lags_s"):
+        runner = (q.get("runner_up_lag_s"), q.get("runner_up_corr"))
+        _fig(doc, "fig-alignment", "Clock alignment of the reference",
+             c.png(F.alignment_curve(curve["lags_s"], curve["corr"], blk["time_offset_s"],
+                                     blk.get("method", "auto"), runner, q.get("windows"),
+                                     blk.get("drift_ppm") or 0.0, blk.get("pivot_s") or 0.0)),
+             "correlation of the reference height with the lag-free height estimate "
+             "(tcpest.evaluate.align.zero_phase_height) against t_log - t_ref; the dashed line is "
+             "the offset used" + ("; below: the offset of each window and the clock model"
+                                  if any("offset_s" in w for w in q.get("windows") or []) else ""))
+    elif (q.get("check") or {}).get("status") == "failed":
+        s.add(f"The automatic check of the given offset could not run: {q['check']['reason']}")
+    inst = c.instrument
+    if inst is not None and inst.t_ref is not None and inst.t_ref.size > 2:
+        d = np.diff(inst.t_ref)
+        _fig(doc, "fig-reference-intervals", "Sample intervals of the reference",
+             c.png(F.sample_intervals(d, float(np.median(d)))),
+             "intervals of the reference's own time stamps; dropouts are counted in the legend")
+    elif c.instrument_note:
+        s.add(f"!{c.instrument_note}")
+    gaps = blk.get("gaps") or []
+    if gaps:
+        s.add(Table(["t before / s", "t after / s", "duration / s"],
+                    [[_fmt(g.get("t_before"), 6), _fmt(g.get("t_after"), 6),
+                      _fmt(float(g["t_after"]) - float(g["t_before"]), 4)] for g in gaps],
+                    caption="dropouts of the reference (its own clock): no statistic "
+                            "interpolates across them", collapsed=len(gaps) > 10))
+
+
+def _alignment_table(blk: dict, q: dict) -> Table:
+    used = [w for w in q.get("windows") or [] if w.get("used")]
+    rows = [("how the offset was obtained", "automatic (correlation)" if blk.get("method") == "auto"
+             else "given (--time-offset)"),
+            ("time offset t_log - t_ref / s", _fmt(blk.get("time_offset_s"), 6)),
+            ("clock drift / ppm", _fmt(blk.get("drift_ppm"), 4)),
+            ("drift", q.get("drift") or "–")]
+    if blk.get("method") == "auto":
+        rows += [("peak correlation r", _fmt(q.get("peak_corr"), 6)),
+                 ("runner-up peak: offset / s, r", f"{_fmt(q.get('runner_up_lag_s'), 3)}, "
+                                                   f"{_fmt(q.get('runner_up_corr'), 4)}"),
+                 ("uniqueness margin (residual variance ratio, needs >= "
+                  f"{_fmt(q.get('min_margin'))})", _fmt(q.get("margin"), 4)),
+                 ("overlap / s", _fmt(q.get("overlap_s"), 4)),
+                 ("windows used", f"{len(used)} of {len(q.get('windows') or [])}"),
+                 ("residual lag std of the windows / ms",
+                  _fmt(1e3 * q["residual_lag_std_s"]) if q.get("residual_lag_std_s") is not None
+                  else "–")]
+    else:
+        chk = q.get("check") or {}
+        rows += [("automatic check", chk.get("status", "–")),
+                 ("offset found by the check / s", _fmt(chk.get("auto_offset_s"), 6))]
+    return Table(["alignment", "value"], [[k, str(v)] for k, v in rows],
+                 caption="clock alignment t_log = t_ref + offset + drift (t_ref - pivot) "
+                         "(docs/field.md)")
 
 
 def _sensor_check_block(checks) -> Table | str:
@@ -862,10 +1023,11 @@ def _parameter_tables(doc, data: RunData) -> None:
 
 # ---------------------------------------------------------------------------------------------
 def build_report(run_dir, log=None, thresholds=None, force: bool = False, dpi: int = 100,
-                 progress: Progress | None = None) -> dict:
+                 progress: Progress | None = None, reference=None) -> dict:
     """Write report.html, report.md and figures/*.png into the run folder ``run_dir``.
 
-    ``log``: the run's SensorLog (re-read from run.json's path when None); ``thresholds``: a
+    ``log``: the run's SensorLog (re-read from run.json's path when None); ``reference``: the
+    run's Reference (re-read from metrics.json's reference block when None); ``thresholds``: a
     :class:`Thresholds`, a TOML path, or None for the defaults. Existing report files are kept
     unless ``force``. ``progress(done, total, what)`` is called after reading the run folder,
     after each section and figure, and after writing the files (done == total). Returns
@@ -875,7 +1037,7 @@ def build_report(run_dir, log=None, thresholds=None, force: bool = False, dpi: i
     th = thresholds if isinstance(thresholds, Thresholds) else load_thresholds(thresholds)
     for name in REPORT_FILES:
         check_writable(run_dir / name, force)
-    data = load_run_data(run_dir, log)
+    data = load_run_data(run_dir, log, reference)
     c = report_context(data, th, dpi)
     steps = report_steps(c)
     total = len(steps) + 2

@@ -98,10 +98,11 @@ def _warmup_shade(ax, t, warmup):
                    label=f"warm-up ({warmup:g} s, excluded from statistics)")
 
 
-def tcp_height(t, series: dict, truth=None, warmup=0.0, title="TCP height"):
+def tcp_height(t, series: dict, truth=None, warmup=0.0, title="TCP height", reference=None):
     """TCP height y_T of every pipeline against the truth (paper Fig. 8, 12, 14).
 
     Top: whole log; bottom: a 20 s window after the warm-up. One legend, right of the panels.
+    ``reference``: (t on the log's clock, y) of a reference instrument, drawn as points.
     """
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(WIDTH, 6.4), constrained_layout=True)
     t0, t1 = _zoom_window(t, warmup)
@@ -113,6 +114,11 @@ def tcp_height(t, series: dict, truth=None, warmup=0.0, title="TCP height"):
             ax.plot(t[sl], truth[sl], **TRUTH_STYLE)
         for name, y in series.items():
             ax.plot(t[sl], y[sl], color=color(name), lw=1.0, label=name, alpha=0.9)
+        if reference is not None:
+            tr, yr = (np.asarray(a, float) for a in reference)
+            inside = (tr >= t[sl][0]) & (tr <= t[sl][-1])
+            ax.plot(tr[inside], yr[inside], ls="none", marker=".", ms=2.5 if ax is a1 else 4,
+                    color=TRUTH_COLOR, label="reference instrument")
         ax.set_xlabel("time t / s")
         ax.set_ylabel("TCP height $y_T$ / m")
         _ylim_from(ax, [truth, *series.values()], mask)
@@ -294,6 +300,52 @@ def bias_over_time(t, biases: dict, warmup: float = 0.0):
                  "y range after the warm-up")
     axes[-1].set_xlabel("time t / s")
     axes[-1].set_xlim(t[0], t[-1])
+    return fig
+
+
+def alignment_curve(lags, corr, offset: float, method: str = "auto", runner_up=None,
+                    windows=None, drift_ppm: float = 0.0, pivot: float = 0.0):
+    """Clock alignment of a reference: correlation against lag with the chosen offset (and the
+    runner-up peak); below, when the offset was found in windows, each window's offset over
+    reference time with the clock model t_log - t_ref = offset + drift (t_ref - pivot).
+
+    ``lags``/``corr``: the coarse correlation curve (s, dimensionless); ``runner_up``: (lag, r);
+    ``windows``: dicts with t_ref_mid, offset_s, used.
+    """
+    win = [w for w in (windows or []) if "offset_s" in w]
+    rows = 2 if win else 1
+    fig, axes = plt.subplots(rows, 1, figsize=(WIDTH, 3.4 * rows), constrained_layout=True,
+                             squeeze=False)
+    ax = axes[0, 0]
+    lags, corr = np.asarray(lags, float), np.asarray(corr, float)
+    ax.plot(lags, corr, color="#0072B2", lw=1.1, label="correlation (reference, lag-free estimate)")
+    ax.axvline(offset, color="black", ls="--", lw=1.0,
+               label=f"{'chosen' if method == 'auto' else 'given'} offset {offset:+.4f} s")
+    if runner_up is not None and runner_up[0] is not None:
+        ax.plot([runner_up[0]], [runner_up[1]], ls="none", marker="o", mfc="none", color="#D55E00",
+                ms=7, label=f"runner-up peak {runner_up[0]:+.2f} s (r = {runner_up[1]:.3f})")
+    ax.set_xlabel("time offset t_log - t_ref / s")
+    ax.set_ylabel("correlation r")
+    ax.set_xlim(lags[0], lags[-1]) if lags.size > 1 else None
+    ax.set_title("Clock alignment: correlation of the reference with the height estimate")
+    _legend_right(ax)
+    if win:
+        ax2 = axes[1, 0]
+        tw = np.array([w["t_ref_mid"] for w in win])
+        ow = np.array([w["offset_s"] for w in win])
+        ok = np.array([bool(w.get("used")) for w in win])
+        ax2.plot(tw[ok], 1e3 * (ow[ok] - offset), ls="none", marker="o", color="#0072B2",
+                 label="window offset (used)")
+        if (~ok).any():
+            ax2.plot(tw[~ok], 1e3 * (ow[~ok] - offset), ls="none", marker="x", color="0.5",
+                     label="window offset (not used)")
+        tt = np.linspace(tw.min(), tw.max(), 50)
+        ax2.plot(tt, 1e3 * drift_ppm * 1e-6 * (tt - pivot), color="black", lw=1.0,
+                 label=f"clock model: drift {drift_ppm:+.3g} ppm")
+        ax2.set_xlabel("reference time t_ref / s")
+        ax2.set_ylabel("offset - chosen offset / ms")
+        ax2.set_title("Offset per window (clock drift)")
+        _legend_right(ax2)
     return fig
 
 

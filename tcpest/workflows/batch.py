@@ -3,13 +3,17 @@
 Layout of the output folder::
 
     OUT/index.ndjson        one JSON object per log (input order): status, error, run folder
-                            (null when no folder was written: a log that failed to read or run), key metrics
+                            (null when no folder was written: a log that failed to read or run), key metrics,
+                            the reference file used (null without), or why none was
     OUT/runs/<rel. path>/   the run folder of each log, named after its path relative to the
                             input folder without the suffix (runs/sub/a for DIR/sub/a.csv)
     OUT/summary.html|.md    summary across the logs: table and box plots per pipeline
     OUT/summary_figures/    the PNGs of summary.md
 
-A log that fails is recorded with its error and does not stop the others.
+A log that fails is recorded with its error and does not stop the others. With ``reference``
+("" = beside each log, or a folder) each log is evaluated against its ``<log stem>.ref.csv``
+(:func:`tcpest.io.reference.reference_path`); a log without one runs without it, and its record
+says so (``reference_note``). Reference files (``*.ref.csv``) are never taken for logs.
 """
 from __future__ import annotations
 
@@ -26,6 +30,7 @@ from tcpest.estimate.params import load_params
 from tcpest.estimate.pipelines import parse_pipelines
 from tcpest.io import read_log
 from tcpest.io.atomic import write_text_atomic
+from tcpest.io.reference import is_reference_file, read_reference, reference_path
 from tcpest.jsonsafe import json_safe
 from tcpest.report import build_report
 from tcpest.report.batch_summary import SUMMARY_STATS, write_summary
@@ -41,11 +46,13 @@ def find_logs(spec: str) -> list[Path]:
     """Logs named by a folder (its *.csv and *.mcap files, recursively) or a glob pattern."""
     p = Path(spec)
     if p.is_dir():
-        files = sorted(f for f in p.rglob("*") if f.is_file() and f.suffix.lower() in LOG_SUFFIXES)
+        files = sorted(f for f in p.rglob("*") if f.is_file() and f.suffix.lower() in LOG_SUFFIXES
+                       and not is_reference_file(f))
     elif p.is_file():
         files = [p]
     else:
-        files = sorted(Path(f) for f in glob.glob(spec, recursive=True) if Path(f).is_file())
+        files = sorted(Path(f) for f in glob.glob(spec, recursive=True)
+                       if Path(f).is_file() and not is_reference_file(f))
     if not files:
         raise UsageError(f"{spec}: no log files (*.csv, *.mcap) found; pass a folder or a glob pattern")
     return files
@@ -89,9 +96,11 @@ def process_log(task: dict) -> dict:
     rec = {"log": task["log"], "name": task["name"], "run_dir": None, "status": "ok", "error": None}
     try:
         boom = load_boom(task["boom"])
+        reference = _task_reference(task, rec, boom)
         log = read_log(task["log"], boom, **task.get("read", {}))
         run = run_pipelines(log, boom, task["pipelines"], load_params(task.get("params")),
-                            warmup=task["warmup"])
+                            warmup=task["warmup"], reference=reference,
+                            **task.get("align", {}))
         out = Path(task["out"]) / run_dir
         write_run(run, out, force=task["force"], outputs=task.get("outputs", DEFAULT_OUTPUTS))
         rec["run_dir"] = run_dir  # only once the folder exists (null for a failed log)
@@ -99,6 +108,9 @@ def process_log(task: dict) -> dict:
                    has_truth=bool(log.has_truth), gaps=len(log.meta.gaps),
                    warnings=list(log.meta.warnings), pipelines=list(run.pipelines),
                    metrics=_key_metrics(run.metrics))
+        if run.alignment is not None:
+            rec.update(time_offset_s=run.alignment.offset_s, drift_ppm=run.alignment.drift_ppm,
+                       alignment=run.alignment.method)
         if task["report"]:
             build_report(out, log=log, thresholds=task.get("thresholds"), force=True)
             rec["report"] = f"{run_dir}/report.html"
@@ -106,6 +118,19 @@ def process_log(task: dict) -> dict:
         rec.update(status="error", error=error_text(exc), traceback=traceback.format_exc(limit=4))
     rec["elapsed_s"] = round(time.perf_counter() - t0, 3)
     return rec
+
+
+def _task_reference(task: dict, rec: dict, boom):
+    """The task's reference (None without), recorded in ``rec``; a missing file is a note."""
+    path = task.get("reference")
+    rec["reference"] = None
+    if path is None:
+        return None
+    if not Path(path).is_file():
+        rec["reference_note"] = f"no reference file {path}: evaluated without a reference"
+        return None
+    rec["reference"] = path
+    return read_reference(path, boom)
 
 
 def _lost(task: dict, exc: BaseException) -> dict:
@@ -125,25 +150,32 @@ def _key_metrics(metrics):
 
 def batch_tasks(spec: str, out, *, boom=None, params=None, pipelines=None, warmup: float = 20.0,
                 report: bool = False, thresholds=None, force: bool = False,
-                outputs=DEFAULT_OUTPUTS, read: dict | None = None) -> list[dict]:
-    """One task per log of ``spec`` (the input of :func:`process_log`)."""
+                outputs=DEFAULT_OUTPUTS, read: dict | None = None, reference: str | None = None,
+                align: dict | None = None) -> list[dict]:
+    """One task per log of ``spec`` (the input of :func:`process_log`); ``reference``: None, ""
+    (beside each log) or a folder; ``align``: time_offset / max_offset."""
     logs = find_logs(spec)
     root = Path(spec) if Path(spec).is_dir() else None
     pipelines = list(pipelines) if pipelines else parse_pipelines(None)
+    refs = [None if reference is None else str(reference_path(f, reference, root)) for f in logs]
     return [{"log": str(f), "name": n, "out": str(out), "boom": boom, "params": params,
              "pipelines": pipelines, "warmup": warmup, "report": report,
              "thresholds": thresholds, "force": force, "outputs": tuple(outputs),
-             "read": dict(read or {})}
-            for f, n in zip(logs, run_names(logs, root))]
+             "read": dict(read or {}), "reference": r, "align": dict(align or {})}
+            for f, n, r in zip(logs, run_names(logs, root), refs)]
 
 
 def run_batch(spec: str, out: str | Path, *, jobs: int = 1, boom: str | None = None,
               params: str | None = None, pipelines=None, warmup: float = 20.0,
               report: bool = False, thresholds=None, force: bool = False,
-              outputs=DEFAULT_OUTPUTS, read: dict | None = None, progress=None) -> list[dict]:
+              outputs=DEFAULT_OUTPUTS, read: dict | None = None, progress=None,
+              reference: str | None = None, align: dict | None = None) -> list[dict]:
     """Process every log of ``spec`` into ``out``; writes index.ndjson and the summary report.
 
-    ``progress(done)`` is called after each log. Returns the records in input order.
+    ``progress(done)`` is called after each log. ``reference``: None (no references), "" (each
+    log's ``<stem>.ref.csv`` beside it) or a folder of them; ``align``: the time_offset /
+    max_offset keywords of :func:`tcpest.runner.run_pipelines`. Returns the records in input
+    order.
     """
     out = Path(out)
     if (out / "index.ndjson").exists() and not force:
@@ -152,7 +184,7 @@ def run_batch(spec: str, out: str | Path, *, jobs: int = 1, boom: str | None = N
     load_params(params)
     tasks = batch_tasks(spec, out, boom=boom, params=params, pipelines=pipelines, warmup=warmup,
                         report=report, thresholds=thresholds, force=force, outputs=outputs,
-                        read=read)
+                        read=read, reference=reference, align=align)
     out.mkdir(parents=True, exist_ok=True)
     recs = run_tasks(process_log, tasks, jobs=jobs, progress=progress, on_lost=_lost)
     write_index(out, recs, thresholds)

@@ -28,6 +28,7 @@ from tcpest.evaluate.regress import (BASELINE_FORMAT, baseline_entry_problem, ch
                                      load_tolerances, sha256_file)
 from tcpest.io import read_log
 from tcpest.io.atomic import write_text_atomic
+from tcpest.io.reference import read_reference, reference_path
 from tcpest.jsonsafe import json_safe
 from tcpest.runner import run_pipelines
 from tcpest.workflows.batch import error_text
@@ -141,21 +142,31 @@ def measure_log(task: dict) -> dict:
     path = task["log"]
     try:
         boom = load_boom(task["boom"])
+        ref_path = task.get("reference")
+        reference = read_reference(ref_path, boom) if ref_path and Path(ref_path).is_file() else None
         log = read_log(path, boom, **task.get("read", {}))
         run = run_pipelines(log, boom, task["pipelines"], load_params(task["params"]),
-                            warmup=task["warmup"])
+                            warmup=task["warmup"], reference=reference, **task.get("align", {}))
     except UsageError as exc:  # e.g. --warmup not shorter than the log: the caller's mistake
         return {"usage_error": str(exc)}
     except Exception as exc:  # noqa: BLE001 - one failing log is a processing error, not a crash
         return {"error": error_text(exc)}
-    flat, kind = flat_metrics(run.metrics), "truth"
+    flat = flat_metrics(run.metrics)
+    kind = "reference" if (run.metrics or {}).get("reference") else "truth"
     if not flat:
         flat, kind = dict(run.signal or {}), "field"
     if not flat:  # never baselined: an empty entry would make every later check vacuous
         return {"error": str(InputError(
             f"{path}: no metric could be computed (no finite TCP height after the "
             f"{task['warmup']:g} s warm-up); check the log and --warmup"))}
-    return {"metrics": flat, "kind": kind, "sha256": sha256_file(path), "notes": list(run.notes)}
+    out = {"metrics": flat, "kind": kind, "sha256": sha256_file(path), "notes": list(run.notes)}
+    if reference is not None:
+        out["reference"] = {"file": reference.source, "sha256": reference.sha256,
+                            "time_offset_s": run.alignment.offset_s,
+                            "method": run.alignment.method}
+    elif ref_path:
+        out["reference_note"] = f"no reference file {ref_path}: checked without a reference"
+    return out
 
 
 def log_key(path) -> str:
@@ -165,13 +176,16 @@ def log_key(path) -> str:
 
 def regress(logs, baseline_path, *, boom=None, params=None, pipelines=None, warmup=None,
             tolerances=None, update=False, read: dict | None = None, jobs: int = 1,
-            progress=None) -> dict:
+            progress=None, reference: str | None = None, align: dict | None = None) -> dict:
     """Re-run and check every log; returns the JSON summary (``exit_code`` 0, 1 or 3).
 
     ``boom``/``params``: file paths (None: the baseline's, else the defaults); ``pipelines``,
     ``warmup``: None for the baseline's. With ``update`` a new baseline is written (atomically)
     from the current metrics, keeping the entries of logs not re-run here; the check against an
-    existing baseline is still reported.
+    existing baseline is still reported. ``reference``: None, "" (each log's
+    ``<stem>.ref.csv`` beside it), a folder of them, or (one log) a file; ``align``: the
+    time_offset / max_offset keywords of :func:`tcpest.runner.run_pipelines`. An entry made
+    against a reference records the reference file's SHA-256; a changed file is a warning.
     """
     rules = load_tolerances(tolerances)
     keys = [log_key(p) for p in logs]
@@ -187,7 +201,9 @@ def regress(logs, baseline_path, *, boom=None, params=None, pipelines=None, warm
         _check_no_mixing(bpath, baseline, settings, keys)
     tasks = [{"log": str(p), "boom": settings.boom, "params": settings.params,
               "pipelines": list(settings.pipelines), "warmup": settings.warmup,
-              "read": dict(read or {})} for p in logs]
+              "read": dict(read or {}), "align": dict(align or {}),
+              "reference": None if reference is None else str(reference_path(p, reference))}
+             for p in logs]
     measured = run_tasks(measure_log, tasks, jobs=jobs, progress=progress,
                          on_lost=lambda task, exc: {"error": f"worker lost: {error_text(exc)}"})
     usage = next((m["usage_error"] for m in measured if "usage_error" in m), None)
@@ -198,6 +214,8 @@ def regress(logs, baseline_path, *, boom=None, params=None, pipelines=None, warm
         entry = _check_log(path, key, m, baseline, damaged, rules)
         if "error" not in m:
             new_entries[key] = {"sha256": m["sha256"], "kind": m["kind"], "metrics": m["metrics"]}
+            if m.get("reference"):
+                new_entries[key]["reference"] = m["reference"]
         results.append(entry)
     return _summary(bpath, baseline, settings, rules, results, new_entries, update)
 
@@ -223,12 +241,21 @@ def _check_log(path, key, m: dict, baseline, damaged: dict, rules) -> dict:
         entry.update(status="error", error=m["error"])
         return entry
     entry["kind"] = m["kind"]
+    if m.get("reference"):
+        entry["reference"] = m["reference"]
+    if m.get("reference_note"):
+        entry["reference_note"] = entry["warning"] = m["reference_note"]
     old = (baseline or {}).get("logs", {}).get(key)
     if key in damaged:
         entry.update(status="new", damaged=f"its baseline entry {damaged[key]}")
     elif old is not None:
         if old.get("sha256") and old["sha256"] != m["sha256"]:
-            entry["warning"] = "the log file differs from the one the baseline was made from"
+            entry["warning"] = ((entry.get("warning", "") + "; ") if entry.get("warning") else "") \
+                + "the log file differs from the one the baseline was made from"
+        old_ref = (old.get("reference") or {}).get("sha256")
+        if old_ref and old_ref != (m.get("reference") or {}).get("sha256"):
+            entry["warning"] = ((entry.get("warning", "") + "; ") if entry.get("warning") else "") \
+                + "the reference file differs from the one the baseline was made with (or is missing)"
         entry["rows"] = compare_to_baseline(old["metrics"], m["metrics"], rules)
         if not any(r["status"] != "new" for r in entry["rows"]) or \
                 any(r["status"] in ("regression", "missing") for r in entry["rows"]):

@@ -1,0 +1,249 @@
+"""Error statistics against a reference instrument, taken at the reference's own sample times.
+
+The reference (:class:`tcpest.io.reference.Reference`) is put on the log's clock with an
+:class:`tcpest.evaluate.align.Alignment` (t_log = t_ref + time_offset_s, plus drift). A
+reference sample is *used* when it lies inside the log's span, after the warm-up (the same
+window as the statistics against truth columns) and not inside a gap of the log; there the
+estimates are interpolated linearly (never extrapolated) and err = estimate - reference.
+
+The metric set is the one of :mod:`tcpest.evaluate.metrics`: rmse, mae, max_abs, p95_abs,
+p99_abs, bias, std, n (used samples with a finite estimate), n_missing (used samples whose
+estimate is NaN/inf), and dyn_* of the dynamic error. The high-pass of eq. (21) needs a uniform
+rate, which the reference does not have, so the dynamic error is taken on the log's grid: the
+reference is interpolated linearly onto the log's time base (inside its gap-free stretches;
+a step longer than :data:`REF_GAP_STEPS` median steps is a dropout), the error on that grid is
+high-passed per finite stretch exactly as against truth
+(:func:`tcpest.evaluate.metrics.stretch_dynamic_error`, 5 / w_HP s of start-up excluded) and
+read at the used reference times. This is the estimate high-passed on its own grid minus the
+(interpolated) reference high-passed; on a simulated case it reproduces the truth-based dyn_*
+where treating the jittered reference as uniform does not (benchmarks/bench_align.py).
+Movement amplitude: ``amp_true`` is the reference's mean peak-to-peak per pumping window at the
+used samples, ``amp_est`` the estimate's at the same times.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tcpest.errors import InputError, UsageError
+from tcpest.evaluate.align import (MAX_OFFSET, Alignment, align_reference, median_step,
+                                   sample_at, three_point_noise, zero_phase_height)
+from tcpest.evaluate.metrics import (F_PUMP, MIN_SAMPLES, W_HP, check_warmup, error_stats,
+                                     movement_amplitude, settle_time, stretch_dynamic_error)
+
+#: a reference step longer than this many median steps is a dropout (as Reference.gaps)
+REF_GAP_STEPS = 3.0
+#: below this many samples per pumping period the reference's peak-to-peak is under-sampled
+AMPLITUDE_SAMPLES_PER_PERIOD = 10.0
+DYN_METHOD = ("error on the log's grid (reference interpolated linearly inside its gap-free "
+              "stretches), high-passed per finite stretch (eq. 21), read at the reference times")
+
+
+def parse_time_offset(value) -> float | None:
+    """``--time-offset``: "auto" (or None) -> None, a number of seconds -> float; UsageError
+    for anything else."""
+    if value is None or (isinstance(value, str) and value.strip().lower() == "auto"):
+        return None
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise UsageError(f"--time-offset {value!r} is neither 'auto' nor a number of seconds; "
+                         "give e.g. --time-offset auto or --time-offset -2.35") from None
+    if not math.isfinite(v):
+        raise UsageError(f"--time-offset {value!r} is not finite; give 'auto' or seconds")
+    return v
+
+
+def check_max_offset(value) -> float:
+    """``--max-offset`` in s: a finite number > 0 (UsageError otherwise)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise UsageError(f"--max-offset {value!r} is not a number of seconds; give e.g. "
+                         "--max-offset 30") from None
+    if not (math.isfinite(v) and v > 0):
+        raise UsageError(f"--max-offset must be a finite number of seconds > 0, got {value!r}")
+    return v
+
+
+def align_log(log, boom, reference, *, time_offset="auto",
+              max_offset: float = MAX_OFFSET) -> Alignment:
+    """The alignment of ``reference`` with ``log``: searched automatically (``time_offset``
+    "auto"/None) against :func:`zero_phase_height`, or the given offset in s (checked by the
+    same search); InputError naming the reference file when it cannot be aligned."""
+    given = parse_time_offset(time_offset)
+    max_offset = check_max_offset(max_offset)
+    y = zero_phase_height(log, boom)
+    return align_reference(log.t, y, reference.t, reference.y_tcp, max_offset=max_offset,
+                           given=given, log_max_step=1.5 * log.dt, source=reference.source)
+
+
+def in_gaps(gaps, t) -> np.ndarray:
+    """True for the times ``t`` strictly inside one of the ``gaps`` ((t_before, t_after) pairs)."""
+    t = np.asarray(t, float)
+    if not len(gaps):
+        return np.zeros(t.shape, bool)
+    g = np.asarray(sorted(gaps), float).reshape(-1, 2)
+    k = np.searchsorted(g[:, 0], t, side="left") - 1
+    kk = np.clip(k, 0, g.shape[0] - 1)
+    return (k >= 0) & (t > g[kk, 0]) & (t < g[kk, 1])
+
+
+def log_gaps(log) -> list[tuple[float, float]]:
+    """(t_before, t_after) of every gap of a SensorLog."""
+    return [(g.t_before, g.t_after) for g in log.meta.gaps]
+
+
+def reference_window(t_log, gaps, t, warmup: float = 20.0, source: str = "reference",
+                     offset_note: str = "") -> dict:
+    """Which reference samples the statistics use, for a log with time base ``t_log`` and
+    ``gaps`` ((t_before, t_after) pairs) and the reference times ``t`` on the log's clock.
+
+    {"t": t, "used": mask, "outside": outside the log, "warmup": in the warm-up, "gap": inside
+    a log gap}; InputError when no reference sample lies inside the log, UsageError when fewer
+    than MIN_SAMPLES are left after the warm-up. ``offset_note`` (e.g. "with time offset 2 s")
+    goes into the no-overlap message.
+    """
+    warmup = check_warmup(warmup)
+    t_log, t = np.asarray(t_log, float), np.asarray(t, float)
+    inside = (t >= t_log[0]) & (t <= t_log[-1])
+    if not inside.any():
+        raise InputError(
+            f"{source}: no overlap with the log: {offset_note + ' ' if offset_note else ''}the "
+            f"reference spans {t[0]:.6g}..{t[-1]:.6g} s on the log's clock, the log "
+            f"{t_log[0]:.6g}..{t_log[-1]:.6g} s; check the files and --time-offset")
+    gap = inside & in_gaps(gaps, t)
+    early = inside & ~gap & (t < t_log[0] + warmup)
+    used = inside & ~gap & ~early
+    if int(used.sum()) < MIN_SAMPLES:
+        raise UsageError(f"{source}: {int(used.sum())} reference sample(s) lie inside the log "
+                         f"after the {warmup:g} s warm-up, at least {MIN_SAMPLES} are needed; use "
+                         "a smaller --warmup or check --time-offset")
+    return {"t": t, "used": used, "outside": ~inside, "warmup": early, "gap": gap}
+
+
+def log_reference_window(log, reference, alignment: Alignment, warmup: float = 20.0) -> dict:
+    """:func:`reference_window` of a SensorLog and a Reference put on its clock by ``alignment``."""
+    note = f"with time offset {alignment.offset_s:.6g} s ({alignment.method})"
+    return reference_window(log.t, log_gaps(log), alignment.to_log_time(reference.t), warmup,
+                            reference.source, note)
+
+
+def errors_at(t_log, est, t_used, y_used, dt: float) -> np.ndarray:
+    """est (on the log's uniform time base ``t_log``, period ``dt``) interpolated at the used
+    reference times minus the reference values there."""
+    return sample_at(t_log, np.asarray(est, float), t_used, 1.5 * dt) - np.asarray(y_used, float)
+
+
+def reference_on_grid(log, t_ref_log, values) -> np.ndarray:
+    """Reference values interpolated onto the log's time base inside its gap-free stretches
+    (NaN elsewhere)."""
+    return sample_at(t_ref_log, values, log.t, REF_GAP_STEPS * median_step(t_ref_log))
+
+
+def error_at_reference(log, est, t_ref_log, values, used, w_hp: float = W_HP) -> tuple:
+    """(err, dyn) at the used reference samples: est interpolated minus the reference, and the
+    dynamic error of eq. (21) taken on the log's grid (see the module docstring)."""
+    t_used = t_ref_log[used]
+    est = np.asarray(est, float)
+    err = errors_at(log.t, est, t_used, values[used], log.dt)
+    grid = est - reference_on_grid(log, t_ref_log, values)
+    dyn_grid = stretch_dynamic_error(grid, log.t, log.pieces(), log.fs, w_hp)
+    return err, sample_at(log.t, dyn_grid, t_used, 1.5 * log.dt)
+
+
+def _stats(err, dyn, n_used: int) -> dict:
+    out = error_stats(err)
+    out["n_missing"] = int(n_used - out["n"])
+    out.update({f"dyn_{k}": v for k, v in error_stats(dyn).items()})
+    return out
+
+
+def reference_metrics(log, results: dict, reference, alignment: Alignment,
+                      warmup: float = 20.0, w_hp: float = W_HP, f_pump: float = F_PUMP) -> dict:
+    """metrics.json content against a reference: {"pipelines": {P: {"y_tcp": {...}, "x_tcp":
+    {...}}}, "evaluation", "reference", "notes"} with the statistics of the module docstring
+    (x_tcp only when the reference has it). ``results``: pipeline -> PipelineResult (or
+    anything with y_tcp and x_tcp on the log's time base)."""
+    win = log_reference_window(log, reference, alignment, warmup)
+    t, used = win["t"], win["used"]
+    n_used = int(used.sum())
+    amp_ref = movement_amplitude(reference.y_tcp[used], t[used], f_pump)
+    out, notes = {}, []
+    for name, res in results.items():
+        err, dyn = error_at_reference(log, res.y_tcp, t, reference.y_tcp, used, w_hp)
+        block = {"y_tcp": _stats(err, dyn, n_used)}
+        est_at = sample_at(log.t, res.y_tcp, t[used], 1.5 * log.dt)
+        amp_est = movement_amplitude(est_at, t[used], f_pump)
+        ratio = (amp_est["mean"] / amp_ref["mean"]
+                 if amp_ref["mean"] and amp_est["mean"] is not None else None)
+        block["y_tcp"].update({"amp_true": amp_ref["mean"], "amp_est": amp_est["mean"],
+                               "amp_ratio": ratio, "n_cycles": amp_ref["n_cycles"]})
+        if reference.x_tcp is not None and res.x_tcp is not None:
+            ex, dx = error_at_reference(log, res.x_tcp, t, reference.x_tcp, used, w_hp)
+            block["x_tcp"] = _stats(ex, dx, n_used)
+        out[name] = block
+    metrics = {"pipelines": out,
+               "evaluation": {"against": "reference", "warmup_s": float(warmup),
+                              "w_hp": float(w_hp), "f_pump": float(f_pump),
+                              "n_samples": n_used, "dyn_settle_s": settle_time(w_hp),
+                              "dyn_method": DYN_METHOD,
+                              "units": {"y_tcp": "m", "x_tcp": "m"}},
+               "reference": reference_block(reference, alignment, win)}
+    metrics["notes"] = reference_notes(metrics, reference, alignment, win, f_pump, w_hp)
+    return metrics
+
+
+def reference_block(reference, alignment: Alignment, win: dict) -> dict:
+    """The "reference" block of metrics.json: the file's facts, which samples were used, and
+    the alignment (time_offset_s, drift_ppm, method, quality, the correlation curve)."""
+    t = win["t"]
+    return {**reference.summary(), "noise_m": three_point_noise(reference.t, reference.y_tcp),
+            "samples_used": int(win["used"].sum()),
+            "samples_outside_log": int(win["outside"].sum()),
+            "samples_in_warmup": int(win["warmup"].sum()),
+            "samples_in_log_gaps": int(win["gap"].sum()),
+            "t_log_start": float(t[0]), "t_log_end": float(t[-1]), **alignment.summary()}
+
+
+def reference_notes(metrics: dict, reference, alignment: Alignment, win: dict, f_pump: float,
+                    w_hp: float = W_HP) -> list[str]:
+    """One-line notes: what was skipped, under-sampled amplitudes, null dyn_*, alignment warnings."""
+    src, notes = reference.source, list(alignment.quality.get("warnings") or [])
+    n_gap, n_out = int(win["gap"].sum()), int(win["outside"].sum())
+    if n_out:
+        notes.append(f"{src}: {n_out} of {reference.n} reference samples lie outside the log "
+                     "(on its clock) and are not used")
+    if n_gap:
+        notes.append(f"{src}: {n_gap} reference samples lie inside gaps of the log and are "
+                     "skipped (the estimates are never interpolated across a gap)")
+    rate = reference.rate_hz
+    if math.isfinite(rate) and rate < AMPLITUDE_SAMPLES_PER_PERIOD * f_pump:
+        notes.append(f"{src}: at {rate:.3g} Hz the reference has fewer than "
+                     f"{AMPLITUDE_SAMPLES_PER_PERIOD:g} samples per pumping period; the movement "
+                     "amplitudes (both read at the reference times) under-estimate the peaks")
+    dyn_null = []
+    for p, block in metrics["pipelines"].items():
+        st = block["y_tcp"]
+        if st["n_missing"]:
+            notes.append(f"pipeline {p}: estimate NaN/inf at {st['n_missing']} of "
+                         f"{metrics['evaluation']['n_samples']} reference samples (n_missing)")
+        if st["n"] and not st["dyn_n"]:
+            dyn_null.append(p)
+    if dyn_null:
+        notes.append(f"dyn_* of y_tcp null for {', '.join(dyn_null)}: no stretch of the "
+                     f"reference inside the log reaches past its first {settle_time(w_hp):g} s "
+                     "(filter start-up) after the warm-up")
+    return notes
+
+
+def evaluate_reference(log, boom, results: dict, reference, *, time_offset="auto",
+                       max_offset: float = MAX_OFFSET, warmup: float = 20.0,
+                       alignment: Alignment | None = None) -> tuple[dict, Alignment]:
+    """Align (unless ``alignment`` is given) and compute the reference metrics in one call:
+    (metrics dict of :func:`reference_metrics`, alignment). For tools that evaluate many
+    parameter sets on one log: align once with :func:`align_log`, pass ``alignment``."""
+    al = alignment or align_log(log, boom, reference, time_offset=time_offset,
+                                max_offset=max_offset)
+    return reference_metrics(log, results, reference, al, warmup), al

@@ -1,0 +1,81 @@
+"""The reference instrument of a run as the report and the batch summary draw it.
+
+A run evaluated against a reference records it in metrics.json's ``reference`` block (file,
+SHA-256, alignment). The per-sample errors at the reference's times are not stored; they are
+taken again here from the estimates and the reference file (re-read and checked against its
+SHA-256, or passed in), with the same rules as the statistics
+(:mod:`tcpest.evaluate.reference`). Never re-runs an estimator.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tcpest.errors import TcpestError
+from tcpest.evaluate.align import Alignment
+from tcpest.evaluate.reference import REF_GAP_STEPS, errors_at, reference_window
+from tcpest.io.reference import read_run_reference
+
+
+@dataclass
+class ReferenceView:
+    """The reference on the log's clock and the errors of each pipeline at its used samples."""
+
+    block: dict  # metrics.json "reference"
+    alignment: Alignment
+    t: np.ndarray  # s, log clock: every reference sample
+    y: np.ndarray  # m
+    used: np.ndarray  # mask of the samples the statistics use
+    errors: dict[str, np.ndarray] = field(default_factory=dict)  # at t[used]
+    t_ref: np.ndarray | None = None  # s, the reference's own clock
+    shown: np.ndarray | None = None  # mask: inside the log, not in a gap (warm-up included)
+    errors_shown: dict[str, np.ndarray] = field(default_factory=dict)  # at t[shown]
+
+    @property
+    def t_used(self) -> np.ndarray:
+        return self.t[self.used]
+
+    def error_lines(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """(t, errors) of every reference sample inside the log (warm-up included) with a NaN
+        inserted at each dropout and log gap, so a plotted line breaks there."""
+        t = self.t[self.shown]
+        d = np.diff(t)
+        cut = np.flatnonzero(d > REF_GAP_STEPS * np.median(d)) + 1 if d.size else np.zeros(0, int)
+        ins = lambda a: np.insert(np.asarray(a, float), cut, np.nan)
+        return ins(t), {p: ins(e) for p, e in self.errors_shown.items()}
+
+
+def reference_block(metrics: dict | None) -> dict | None:
+    """metrics.json's "reference" block, or None for a run without a reference."""
+    block = (metrics or {}).get("reference")
+    return block if isinstance(block, dict) and "time_offset_s" in block else None
+
+
+def reference_view(estimates, metrics: dict | None, run: dict, reference=None,
+                   warmup: float = 20.0) -> tuple[ReferenceView | None, str]:
+    """(view, note) for a loaded run folder: None and "" without a reference; None and a note
+    when the reference file is gone, changed or the estimates do not fit it."""
+    block = reference_block(metrics)
+    if block is None or estimates is None:
+        return None, ""
+    try:
+        ref = reference if reference is not None else read_run_reference(block)
+        al = Alignment.from_summary(block)
+        t_log = estimates["t"].to_numpy(float)
+        info = run.get("log") if isinstance(run.get("log"), dict) else {}
+        gaps = [(float(g["t_before"]), float(g["t_after"])) for g in info.get("gaps") or []
+                if isinstance(g, dict) and {"t_before", "t_after"} <= set(g)]
+        win = reference_window(t_log, gaps, al.to_log_time(ref.t), warmup, ref.source)
+    except (TcpestError, KeyError, TypeError, ValueError) as exc:
+        return None, f"reference-time figures omitted: {exc}"
+    dt = float(info.get("dt") or np.median(np.diff(t_log)))
+    t, used = win["t"], win["used"]
+    shown = ~win["outside"] & ~win["gap"]
+    cols = [c for c in estimates.columns if c.startswith("y_tcp_")]
+    shown_err = {c[len("y_tcp_"):]: errors_at(t_log, estimates[c].to_numpy(float), t[shown],
+                                              ref.y_tcp[shown], dt) for c in cols}
+    at_used = used[shown]
+    return ReferenceView(block=block, alignment=al, t=t, y=ref.y_tcp, used=used,
+                         errors={p: e[at_used] for p, e in shown_err.items()}, t_ref=ref.t,
+                         shown=shown, errors_shown=shown_err), ""
