@@ -40,6 +40,7 @@ import numpy as np
 from scipy import fft as sfft
 from scipy import optimize, signal, stats
 
+from tcpest.conventions import specific_force
 from tcpest.errors import InputError
 from tcpest.estimate.inclination import accel_inclination
 from tcpest.estimate.kinematics import boom_tcp
@@ -69,6 +70,8 @@ WINDOW_SEARCH_S = 0.5
 #: cross-over of the zero-phase complementary filter of :func:`zero_phase_height` (Hz, order)
 ZERO_PHASE_CUTOFF_HZ = 0.1
 ZERO_PHASE_ORDER = 2
+#: zero-phase low-pass of the gyro rates before they are differentiated (Hz)
+RATE_CUTOFF_HZ = 2.0
 
 
 @dataclass
@@ -150,36 +153,60 @@ def median_step(t) -> float:
 def zero_phase_height(log, boom, cutoff_hz: float = ZERO_PHASE_CUTOFF_HZ,
                       order: int = ZERO_PHASE_ORDER) -> np.ndarray:
     """Lag-free TCP height (m) of ``log`` for aligning a reference: a zero-phase complementary
-    filter of gyro and accelerometers, then the boom's kinematics (eq. 22,
+    filter of gyros and motion-compensated accelerometers, then the boom's kinematics (eq. 22,
     :func:`tcpest.estimate.kinematics.boom_tcp`).
 
-    theta = theta_g + LP(theta_a - theta_g) per segment, with theta_a = atan2(f_xi, f_zeta)
-    (eq. 25), theta_g the trapezoidal integral of the gyro rate and LP a Butterworth low-pass
-    (``order``, ``cutoff_hz``) run forwards and backwards (``scipy.signal.sosfiltfilt``, odd
-    padding): the slow part (and the gyro bias, a ramp in theta_g) comes from the
-    accelerometers, the fast part from the gyros, neither delayed. It fuses what the observer
-    of eq. (27) fuses causally (and lags by about 0.1 s during joint moves). Piece by piece
-    (gaps); NaN samples are bridged for the filter and NaN again in the result.
+    theta = theta_g + LP(theta_a - theta_g) per segment: theta_g the trapezoidal integral of
+    the gyro rate, theta_a = atan2(f_xi, f_zeta) (eq. 25) and LP a Butterworth low-pass
+    (``order``, ``cutoff_hz``) run forwards and backwards (``scipy.signal.sosfiltfilt``, zero
+    phase, odd padding): the slow part (and the gyro bias, a ramp in theta_g) comes from the
+    accelerometers, the fast part from the gyros, neither delayed. This fuses what the observer
+    of eq. (27) fuses causally (and lags by about 0.1 s during joint moves). The
+    accelerometers are first cleared of the IMUs' own acceleration (:func:`imu_accelerations`
+    of a first pass), whose centripetal part, always of one sign during a move, would
+    otherwise shift the estimate like a lag of several ms. Piece by piece (gaps); NaN samples
+    are bridged for the filters and NaN again in the result.
     """
     f_xi, f_zeta, omega = log.f_xi.copy(), log.f_zeta.copy(), log.omega.copy()
     bad = ~(np.isfinite(f_xi) & np.isfinite(f_zeta) & np.isfinite(omega)).all(axis=1)
     theta = np.empty_like(f_xi)
-    sos = signal.butter(order, cutoff_hz, btype="low", fs=log.fs, output="sos")
-    pad = int(round(2.0 * log.fs / cutoff_hz))  # two periods of the cut-off
+    lp = signal.butter(order, cutoff_hz, btype="low", fs=log.fs, output="sos")
+    rate_lp = signal.butter(2, min(RATE_CUTOFF_HZ, 0.4 * log.fs), btype="low", fs=log.fs,
+                            output="sos")
     for sl in log.pieces():
         for arr in (f_xi[sl], f_zeta[sl], omega[sl]):
             _bridge_nan(arr)
-        th_a = accel_inclination(f_xi[sl], f_zeta[sl])
-        n = th_a.shape[0]
-        if n < 3:
-            theta[sl] = th_a
-            continue
-        th_g = np.concatenate([np.zeros((1, th_a.shape[1])), np.cumsum(
-            0.5 * (omega[sl][1:] + omega[sl][:-1]) * np.diff(log.t[sl])[:, None], axis=0)])
-        theta[sl] = th_g + signal.sosfiltfilt(sos, th_a - th_g, axis=0, padlen=min(n - 1, pad))
+        t, n = log.t[sl], log.t[sl].size
+        theta[sl] = accel_inclination(f_xi[sl], f_zeta[sl])
+        if n < 3 * (2 * order + 1):
+            continue  # too short to filter: the accelerometer inclination as it is
+        pad = min(n - 1, int(round(2.0 * log.fs / cutoff_hz)))  # two periods of the cut-off
+        th_g = np.concatenate([np.zeros((1, omega.shape[1])), np.cumsum(
+            0.5 * (omega[sl][1:] + omega[sl][:-1]) * np.diff(t)[:, None], axis=0)])
+        th = th_g + signal.sosfiltfilt(lp, theta[sl] - th_g, axis=0, padlen=pad)
+        w = signal.sosfiltfilt(rate_lp, omega[sl], axis=0, padlen=min(n - 1, 3 * 5))
+        ax, ay = imu_accelerations(boom, th, w, np.gradient(w, t, axis=0))
+        gx, gz = specific_force(th, np.zeros_like(ax), np.zeros_like(ay))
+        fx, fz = specific_force(th, ax, ay)
+        th_a = accel_inclination(f_xi[sl] - (fx - gx), f_zeta[sl] - (fz - gz))
+        theta[sl] = th_g + signal.sosfiltfilt(lp, th_a - th_g, axis=0, padlen=pad)
     y = boom_tcp(theta, boom)[1]
     y[bad] = np.nan
     return y
+
+
+def imu_accelerations(boom, theta, theta_dot, theta_ddot) -> tuple[np.ndarray, np.ndarray]:
+    """Acceleration (a_x, a_y) in m/s^2, each (n, N), of every segment IMU of a rigid chain,
+    eq. (22) differentiated twice: sum over the segments j up to the IMU's of l_j (theta_dd_j
+    e_perp_j - theta_d_j^2 e_j), e_j = (cos, sin) theta_j, e_perp = (-sin, cos), l_j = L_j
+    inboard and the IMU's position on its own segment."""
+    L = np.asarray(boom.segment_lengths, float)
+    c, s = np.cos(theta), np.sin(theta)
+    ux = -theta_ddot * s - theta_dot ** 2 * c  # per unit length along each segment
+    uy = theta_ddot * c - theta_dot ** 2 * s
+    frac = np.array([boom.imu_fraction(i + 1) for i in range(L.size)])
+    inner = lambda u: np.cumsum(L * u, axis=1) - L * u  # the segments inboard of each IMU
+    return inner(ux) + frac * L * ux, inner(uy) + frac * L * uy
 
 
 def _bridge_nan(a: np.ndarray) -> None:

@@ -9,14 +9,19 @@ estimates are interpolated linearly (never extrapolated) and err = estimate - re
 The metric set is the one of :mod:`tcpest.evaluate.metrics`: rmse, mae, max_abs, p95_abs,
 p99_abs, bias, std, n (used samples with a finite estimate), n_missing (used samples whose
 estimate is NaN/inf), and dyn_* of the dynamic error. The high-pass of eq. (21) needs a uniform
-rate, which the reference does not have, so the dynamic error is taken on the log's grid: the
-reference is interpolated linearly onto the log's time base (inside its gap-free stretches;
-a step longer than :data:`REF_GAP_STEPS` median steps is a dropout), the error on that grid is
-high-passed per finite stretch exactly as against truth
-(:func:`tcpest.evaluate.metrics.stretch_dynamic_error`, 5 / w_HP s of start-up excluded) and
-read at the used reference times. This is the estimate high-passed on its own grid minus the
-(interpolated) reference high-passed; on a simulated case it reproduces the truth-based dyn_*
-where treating the jittered reference as uniform does not (benchmarks/bench_align.py).
+rate, which the reference does not have. The dynamic error is the continuous-time high-pass of
+the error sequence at the reference's times, interpolated linearly between them: the errors at
+every reference sample inside the log (warm-up included) are put on the log's uniform grid by
+linear interpolation (not across a reference dropout, a step longer than
+:data:`REF_GAP_STEPS` median steps, nor a log gap), high-passed there per finite stretch
+exactly as against truth (:func:`tcpest.evaluate.metrics.stretch_dynamic_error`, bilinear at
+the log's rate, 5 / w_HP s of start-up excluded) and read at the used reference times. Jitter
+costs nothing (the real times are used) and at the log's own times this is the truth-based
+computation exactly. Measured against the truth-based dyn_rmse on a simulated case
+(benchmarks/bench_align.py): within 1 % at 5-50 Hz and within 3 % at 1 Hz for the filtered
+pipelines, where treating the reference as uniform at its median rate is off by up to 6 % and
+high-passing the estimate on its grid minus the linearly interpolated reference by up to 22 %
+(the interpolated reference misses the pumping between 1 Hz samples).
 Movement amplitude: ``amp_true`` is the reference's mean peak-to-peak per pumping window at the
 used samples, ``amp_est`` the estimate's at the same times.
 """
@@ -36,8 +41,8 @@ from tcpest.evaluate.metrics import (F_PUMP, MIN_SAMPLES, W_HP, check_warmup, er
 REF_GAP_STEPS = 3.0
 #: below this many samples per pumping period the reference's peak-to-peak is under-sampled
 AMPLITUDE_SAMPLES_PER_PERIOD = 10.0
-DYN_METHOD = ("error on the log's grid (reference interpolated linearly inside its gap-free "
-              "stretches), high-passed per finite stretch (eq. 21), read at the reference times")
+DYN_METHOD = ("errors at the reference's times interpolated linearly onto the log's grid, "
+              "high-passed per finite stretch (eq. 21), read at the reference's times")
 
 
 def parse_time_offset(value) -> float | None:
@@ -136,21 +141,23 @@ def errors_at(t_log, est, t_used, y_used, dt: float) -> np.ndarray:
     return sample_at(t_log, np.asarray(est, float), t_used, 1.5 * dt) - np.asarray(y_used, float)
 
 
-def reference_on_grid(log, t_ref_log, values) -> np.ndarray:
-    """Reference values interpolated onto the log's time base inside its gap-free stretches
-    (NaN elsewhere)."""
-    return sample_at(t_ref_log, values, log.t, REF_GAP_STEPS * median_step(t_ref_log))
-
-
-def error_at_reference(log, est, t_ref_log, values, used, w_hp: float = W_HP) -> tuple:
-    """(err, dyn) at the used reference samples: est interpolated minus the reference, and the
-    dynamic error of eq. (21) taken on the log's grid (see the module docstring)."""
-    t_used = t_ref_log[used]
-    est = np.asarray(est, float)
-    err = errors_at(log.t, est, t_used, values[used], log.dt)
-    grid = est - reference_on_grid(log, t_ref_log, values)
+def error_at_reference(log, est, t_ref_log, values, used, shown=None,
+                       w_hp: float = W_HP) -> tuple[np.ndarray, np.ndarray]:
+    """(err, dyn) at the used reference samples (mask ``used`` of ``t_ref_log``): the estimate
+    interpolated there minus the reference, and the dynamic error of eq. (21) of that error
+    sequence (module docstring). ``shown``: the samples whose errors feed the high-pass
+    (default: every sample inside the log and not in one of its gaps, so the warm-up's samples
+    carry the filter's start-up)."""
+    t_ref_log, values = np.asarray(t_ref_log, float), np.asarray(values, float)
+    if shown is None:
+        shown = (t_ref_log >= log.t[0]) & (t_ref_log <= log.t[-1]) & \
+            ~in_gaps(log_gaps(log), t_ref_log)
+    t_s = t_ref_log[shown]
+    err_s = errors_at(log.t, est, t_s, values[shown], log.dt)
+    grid = sample_at(t_s, err_s, log.t, REF_GAP_STEPS * median_step(t_ref_log))
     dyn_grid = stretch_dynamic_error(grid, log.t, log.pieces(), log.fs, w_hp)
-    return err, sample_at(log.t, dyn_grid, t_used, 1.5 * log.dt)
+    at_used = used[shown]
+    return err_s[at_used], sample_at(log.t, dyn_grid, t_s[at_used], 1.5 * log.dt)
 
 
 def _stats(err, dyn, n_used: int) -> dict:
@@ -168,11 +175,12 @@ def reference_metrics(log, results: dict, reference, alignment: Alignment,
     anything with y_tcp and x_tcp on the log's time base)."""
     win = log_reference_window(log, reference, alignment, warmup)
     t, used = win["t"], win["used"]
+    shown = ~win["outside"] & ~win["gap"]
     n_used = int(used.sum())
     amp_ref = movement_amplitude(reference.y_tcp[used], t[used], f_pump)
     out, notes = {}, []
     for name, res in results.items():
-        err, dyn = error_at_reference(log, res.y_tcp, t, reference.y_tcp, used, w_hp)
+        err, dyn = error_at_reference(log, res.y_tcp, t, reference.y_tcp, used, shown, w_hp)
         block = {"y_tcp": _stats(err, dyn, n_used)}
         est_at = sample_at(log.t, res.y_tcp, t[used], 1.5 * log.dt)
         amp_est = movement_amplitude(est_at, t[used], f_pump)
@@ -181,7 +189,7 @@ def reference_metrics(log, results: dict, reference, alignment: Alignment,
         block["y_tcp"].update({"amp_true": amp_ref["mean"], "amp_est": amp_est["mean"],
                                "amp_ratio": ratio, "n_cycles": amp_ref["n_cycles"]})
         if reference.x_tcp is not None and res.x_tcp is not None:
-            ex, dx = error_at_reference(log, res.x_tcp, t, reference.x_tcp, used, w_hp)
+            ex, dx = error_at_reference(log, res.x_tcp, t, reference.x_tcp, used, shown, w_hp)
             block["x_tcp"] = _stats(ex, dx, n_used)
         out[name] = block
     metrics = {"pipelines": out,
