@@ -123,8 +123,9 @@ def reference_options(args) -> dict:
         if getattr(args, opt, None) is not None and ref is None:
             raise UsageError(f"--{opt.replace('_', '-')} needs --reference (it sets how the "
                              "reference file's clock is aligned)")
-    return {"time_offset": getattr(args, "time_offset", None) or "auto",
-            "max_offset": getattr(args, "max_offset", None) or MAX_OFFSET}
+    offset, search = getattr(args, "time_offset", None), getattr(args, "max_offset", None)
+    return {"time_offset": "auto" if offset is None else offset,
+            "max_offset": MAX_OFFSET if search is None else search}
 
 
 def read_reference_args(args, log_path=None, boom=None, root=None):

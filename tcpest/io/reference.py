@@ -114,13 +114,15 @@ def _numeric(p: Path, df: pd.DataFrame, col: str) -> np.ndarray:
     return num.to_numpy(float)
 
 
-def _check_time(p: Path, t: np.ndarray) -> list[str]:
+def _check_time(p: Path, t: np.ndarray, rows: np.ndarray) -> list[str]:
+    """Increasing time in seconds; ``rows``: the data row number of each sample in the file."""
     d = np.diff(t)
     bad = np.flatnonzero(d <= 0)
     if bad.size:
         i = int(bad[0])
-        raise InputError(f"{p}: reference time not increasing at sample {i + 2}: t = {t[i + 1]:g} "
-                         f"after {t[i]:g}; sort the file by t (the clock must not run backwards)")
+        raise InputError(f"{p}: reference time not increasing at data row {int(rows[i + 1])}: "
+                         f"t = {t[i + 1]:g} after {t[i]:g}; sort the file by t (the clock must "
+                         "not run backwards)")
     step = float(np.median(d))
     if MS_STEPS[0] <= step <= MS_STEPS[1]:
         raise InputError(f"{p}: reference time stamps look like milliseconds (median step "
@@ -162,7 +164,7 @@ def read_reference(path, boom=None) -> Reference:
     x = x[ok] if x is not None else None
     if x is not None and not np.isfinite(x).any():
         x = None
-    notes = _check_time(p, t)
+    notes = _check_time(p, t, np.flatnonzero(ok) + 1)
     _check_heights(p, y, boom)
     if extra:
         notes.append(f"{p}: reference columns {', '.join(extra)} ignored (known: t, y_tcp, x_tcp)")

@@ -48,7 +48,7 @@ def test_dropouts_are_listed_as_gaps(tmp_path):
 
 
 @pytest.mark.parametrize("text, match", [
-    ("t,y_tcp\n0,1\n0.1,1\n0.05,1\n", r"reference time not increasing at sample 3: t = 0.05 after 0.1; sort"),
+    ("t,y_tcp\n0,1\n0.1,1\n0.05,1\n", r"reference time not increasing at data row 3: t = 0.05 after 0.1; sort"),
     ("t,y_tcp\n0,1\n50,1\n100,1\n150,1\n", r"look like milliseconds \(median step 50; 20 Hz if t were in ms\)"),
     ("t,y_tcp\n0,3100\n0.05,3120\n0.1,3090\n", r"heights are implausible: median \|y_tcp\| = 3100.*\(millimetres\?\)"),
     ("t,height\n0,1\n1,2\n", r"lacks column\(s\) y_tcp \(has t, height\)"),
