@@ -244,8 +244,8 @@ def baseline_entry_problem(entry) -> str | None:
             return f"metric {k!r} is {v:g}, but an error statistic is never negative"
     if "sha256" in entry and not isinstance(entry["sha256"], str):
         return f'"sha256" is {_json_type(entry["sha256"])}, not a string'
-    if "kind" in entry and entry["kind"] not in ("truth", "field"):
-        return f'"kind" is {json.dumps(entry["kind"])[:40]}, not "truth" or "field"'
+    if "kind" in entry and entry["kind"] not in ("truth", "reference", "field"):
+        return f'"kind" is {json.dumps(entry["kind"])[:40]}, not "truth", "reference" or "field"'
     return None
 
 
