@@ -126,7 +126,8 @@ def test_estimator_in_the_loop_is_the_batch_pipeline_on_the_logged_sensors(boom)
     out = run_simulation(boom, POSE1, 3.0, control="damping+pd", estimator=LoopEstimator("cf"),
                          actuators="ideal", params=p)
     y_meas, y = out.log.extra["y_meas"], out.log.truth["true_y_tcp"]
-    batch = get_pipeline("cf")(out.log, boom, None)
+    # the loop estimator is causal (it starts on its first sample) and uses the rigid chain
+    batch = get_pipeline("cf")(out.log, replace(boom, kinematics="rigid"), {"start": "first"})
     np.testing.assert_allclose(y_meas, batch.y_tcp, rtol=0, atol=1e-12)
     assert np.max(np.abs(y_meas - y)) < 0.3
     assert out.log.meta.attrs["estimator"] == "cf"
