@@ -190,6 +190,9 @@ def boom_from_dict(data: dict, source: str = "<memory>") -> Boom:
     n = len(lengths) if isinstance(lengths, list) else 0
     b = read_table(BoomTable, raw, source=source, table="boom", unknown="warn",
                    context={"n": n, "n_what": "segment_lengths"})
+    if b.kinematics == "elastic" and (b.EI is None or b.mass_per_length is None):
+        raise _err(source, "[boom].kinematics = \"elastic\" needs [boom].EI and mass_per_length "
+                           "(the beams' stiffness and weight); add them or use \"rigid\"")
     if b.support_x1 is not None and not 0 < b.support_x1 < b.segment_lengths[0]:
         raise _err(source, f"[boom].support_x1 must lie inside segment 1 (0, "
                            f"{b.segment_lengths[0]}), got {b.support_x1}")

@@ -31,7 +31,6 @@ checked when a pipeline starts, and the message names the params file (``source`
 """
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -184,27 +183,6 @@ def as_params(params) -> Params:
     if isinstance(params, dict):
         return params_from_tables(params, "parameters")
     raise ConfigError(f"parameters: expected a params table or Params, got {type(params).__name__}")
-
-
-#: filter corner frequencies (rad/s) of the parameter dataclasses, checked against the log's rate
-CORNER_FREQUENCIES = ("w_cf", "w_a", "w")
-
-
-def check_below_nyquist(name: str, p, fs: float) -> None:
-    """ConfigError when a corner frequency (rad/s) of ``p`` is at or above the Nyquist frequency.
-
-    Needs the log's sample rate ``fs`` (Hz), so it runs when a pipeline starts, not when the
-    params file is read (which happens before any log is known). Nyquist = pi fs rad/s. The
-    message names the params file when ``p`` came from one.
-    """
-    nyq = math.pi * fs
-    where = f"{p.source}: " if getattr(p, "source", None) else f"{name}: "
-    for key in CORNER_FREQUENCIES:
-        w = getattr(p, key, None)
-        if w is not None and w >= nyq:
-            raise ConfigError(f"{where}[{name}].{key} = {w:g} rad/s is at or above the Nyquist "
-                              f"frequency {nyq:.4g} rad/s (pi x {fs:g} Hz) of the log; lower "
-                              f"[{name}].{key} (default {getattr(type(p)(), key):g} rad/s)")
 
 
 def observer_params_of(p) -> ObserverParams:

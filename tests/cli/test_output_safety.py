@@ -49,7 +49,7 @@ def _err(capsys):
     return cap.out, lines[0]
 
 
-# ------------------------------------------------------------------------------- run (H1, M3)
+# ------------------------------------------------------------------------------- run
 def test_run_out_is_the_log(log, logbytes, tmp_path, capsys):
     for out in (log, tmp_path / "." / "log.csv", tmp_path / "sub" / ".." / "log.csv"):
         (tmp_path / "sub").mkdir(exist_ok=True)
@@ -134,7 +134,7 @@ def test_run_negative_time_stamps_runs_without_estimates_mcap(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == [".tcpest-files", "neg.csv", "r"]
 
 
-# ------------------------------------------------------------------------ regress, compare (H1, H7)
+# ------------------------------------------------------------------------ regress, compare
 @pytest.fixture
 def runs(log, tmp_path):
     for name in ("ra", "rb"):
@@ -188,7 +188,7 @@ def test_report_never_over_its_thresholds(runs, capsys):
     assert th.read_text().startswith("[thresholds]") and not (ra / "report.html").exists()
 
 
-# ------------------------------------------------------------------ convert, simulate (H1, H7)
+# ------------------------------------------------------------------ convert, simulate
 def test_convert_same_file_by_other_name(log, logbytes, tmp_path, capsys):
     link = tmp_path / "link.csv"
     link.symlink_to(log)
@@ -207,7 +207,7 @@ def test_simulate_out_existing_folder(tmp_path, capsys):
     assert _tree(tmp_path) == ["x.csv"]
 
 
-# ------------------------------------------------------------------------------ batch (M6)
+# ------------------------------------------------------------------------------ batch
 def _logs(tmp_path, logbytes):
     src = tmp_path / "logs"
     src.mkdir()

@@ -88,3 +88,15 @@ def test_unknown_keys_warn(tmp_path):
     assert b.n_segments == 2
     assert any("unknown key(s) in [boom]: segment_length" in m for m in msgs)
     assert any("unknown key(s) in [[imu]] 'seg1': foo" in m for m in msgs)
+
+
+def test_elastic_kinematics_need_the_beam_data(tmp_path):
+    p = tmp_path / "b.toml"
+    p.write_text('[boom]\nbase_height = 4.0\nsegment_lengths = [9.0, 8.0]\nkinematics = "elastic"\n')
+    with pytest.raises(ConfigError, match=r'kinematics = "elastic" needs \[boom\]\.EI and mass_per_length'):
+        load_boom(p)
+    p.write_text('[boom]\nbase_height = 4.0\nsegment_lengths = [9.0, 8.0]\n')
+    assert load_boom(p).kinematics == "rigid"  # the default without beam data
+    p.write_text('[boom]\nbase_height = 4.0\nsegment_lengths = [9.0, 8.0]\nkinematics = "bent"\n')
+    with pytest.raises(ConfigError, match=r"kinematics = 'bent'; choose one of rigid, elastic"):
+        load_boom(p)

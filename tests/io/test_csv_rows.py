@@ -1,4 +1,4 @@
-"""QA fixes M2/M3: short CSV rows, a last line cut short, implausible sample rates, a boom
+"""CSV rows and time stamps: short rows, a last line cut short, implausible sample rates, a boom
 path that is a folder."""
 import warnings
 
@@ -34,7 +34,7 @@ def _read_quiet(path, **kw):
     return log, [str(w.message) for w in rec if issubclass(w.category, IngestWarning)]
 
 
-# ---- M2: rows with too few fields -------------------------------------------------------
+# ---- rows with too few fields -------------------------------------------------------
 
 @pytest.mark.parametrize("keep", [1, 5, -1])
 def test_short_row_is_refused_with_file_and_line(tmp_path, keep):
@@ -119,7 +119,7 @@ def test_ragged_scan_across_blocks_matches_a_line_by_line_reference(tmp_path, mo
         assert csvlog._first_ragged_line(p, n, p.stat().st_size) == ref
 
 
-# ---- M2: last line cut short (no final line break) ---------------------------------------
+# ---- last line cut short (no final line break) ---------------------------------------
 
 @pytest.mark.parametrize("cut", ["mid_row", "mid_number_of_a_middle_field", "after_a_comma",
                                  "only_t"])
@@ -179,7 +179,7 @@ def test_cli_cut_last_line_warns_once(tmp_path, capsys):
     assert f"tcpest: warning: {p}: last line is incomplete" in err
 
 
-# ---- M3: implausible sample rates -----------------------------------------------------------
+# ---- implausible sample rates -----------------------------------------------------------
 
 def _rescaled(tmp_path, factor, name, n=300):
     p = tmp_path / "src.csv"
@@ -238,7 +238,7 @@ def test_rate_bands():
         assert "implausible" in check_rate(dt, "x.csv")
 
 
-# ---- M3: boom path that is a folder ----------------------------------------------------------
+# ---- boom path that is a folder ----------------------------------------------------------
 
 def test_boom_folder_is_not_a_boom_file(tmp_path):
     d = tmp_path / "dir.toml"

@@ -1,5 +1,5 @@
-"""QA fixes: finite/plausible boom-file numbers, unknown boom tables, per-IMU accelerometer
-plausibility warnings (dead, upside down, wrong axis, stuck), corner frequencies vs Nyquist."""
+"""Plausibility of inputs: finite/plausible boom-file numbers, unknown boom tables, per-IMU
+accelerometer warnings (dead, upside down, wrong axis, stuck), corner frequencies vs Nyquist."""
 import math
 import sys
 import warnings
@@ -12,7 +12,7 @@ sys.path.insert(0, str(Path(__file__).parent / "io"))  # tests/io/io_fixtures.py
 from io_fixtures import boom_n, make_log  # noqa: E402
 from tcpest.boom import MAX_LENGTH, boom_from_dict, load_boom
 from tcpest.errors import ConfigError
-from tcpest.estimate.params import CfParams, Cf3Params, check_below_nyquist
+from tcpest.estimate.params import CfParams
 from tcpest.io import read_log, write_log
 from tcpest.io.checks import imu_checks
 from tcpest.io.mcap_ros2 import write_ros2_imu
@@ -40,7 +40,7 @@ def _boom_file(tmp_path, key, value, name="b.toml"):
     return p
 
 
-# ---------------------------------------------------------------- H2: boom file numbers
+# ---------------------------------------------------------------- boom file numbers
 
 
 @pytest.mark.parametrize("key, value", [
@@ -105,7 +105,7 @@ def test_unknown_table_warns_known_tables_do_not(tmp_path):
         load_boom(None)
 
 
-# ---------------------------------------------------------------- H5: per-IMU checks
+# ---------------------------------------------------------------- per-IMU checks
 
 
 def _ingest_warnings(path, boom=None):
@@ -219,19 +219,20 @@ def test_warnings_reach_info_and_run_stderr(tmp_path, capsys):
 # ---------------------------------------------------------------- params: Nyquist
 
 
-def test_corner_frequencies_at_or_above_nyquist_are_refused():
+def test_corner_frequencies_at_or_above_nyquist_are_refused_where_the_filters_are_built():
+    from tcpest.estimate.complementary import cf3_filters, cf_filters
     fs = 100.0
     nyq = math.pi * fs
-    check_below_nyquist("cf3", Cf3Params(w=0.999 * nyq), fs)
-    check_below_nyquist("cf", CfParams(w_cf=0.5 * nyq, w_a=0.1), fs)
+    cf3_filters(fs, 0.999 * nyq)
+    cf_filters(fs, 0.5 * nyq, 0.1)
     with pytest.raises(ConfigError, match=r"^cf3: \[cf3\]\.w = 1e\+09 rad/s is at or above the "
                                           r"Nyquist frequency 314\.2 rad/s \(pi x 100 Hz\) of the "
                                           r"log; lower \[cf3\]\.w \(default 0\.2 rad/s\)$"):
-        check_below_nyquist("cf3", Cf3Params(w=1e9), fs)
+        cf3_filters(fs, 1e9)
     with pytest.raises(ConfigError, match=r"\[cf\]\.w_cf = 314\.159"):
-        check_below_nyquist("cf", CfParams(w_cf=nyq, w_a=0.2), fs)
+        cf_filters(fs, nyq, 0.2)
     with pytest.raises(ConfigError, match=r"\[cf\] needs w_a < w_cf"):  # refused when built
         CfParams(w_cf=100.0, w_a=1000.0)
     # a params file's corner above Nyquist names the file
     with pytest.raises(ConfigError, match=r"^p\.toml: \[cf3\]\.w = 1000 rad/s is at or above"):
-        check_below_nyquist("cf3", Cf3Params(w=1000.0, source="p.toml"), fs)
+        cf3_filters(fs, 1000.0, source="p.toml")
