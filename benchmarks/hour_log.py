@@ -2,7 +2,7 @@
 
 ``make_hour_log(cache_dir) -> {"csv": path, "ros2": path, "json": path}``; files are generated
 once and cached (delete the cache folder to regenerate). Signals: a rigid boom
-(tests/synth.py) slewing through slow random-phase sinusoids of a few degrees per segment with
+(tcpest.sim.rigid) slewing through slow random-phase sinusoids of a few degrees per segment with
 gyro bias and sensor noise; ground truth included in CSV and JSON MCAP.
 """
 from __future__ import annotations
@@ -21,10 +21,8 @@ DURATION = 3600.0  # s
 
 def hour_sensor_log(duration: float = DURATION, fs: float = FS, seed: int = 7):
     """The synthetic SensorLog behind the benchmark files."""
-    sys.path.insert(0, str(REPO / "tests"))
-    from synth import rigid_boom_log
-
     from tcpest.boom import load_boom
+    from tcpest.sim.rigid import rigid_boom_log
     boom = load_boom(None)
     rng = np.random.default_rng(seed)
     n = int(round(duration * fs))
