@@ -5,6 +5,7 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from tcpest.errors import InputError
 from tcpest.io.atomic import atomic_path
@@ -50,7 +51,6 @@ def required_columns(names) -> tuple[list[str], list[str]]:
 
 def _first_bad_cell(path, names):
     """(column, 1-based data row, cell text) of the first non-numeric cell (slow path)."""
-    import pandas as pd
     df = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
     best = None
     for c in df.columns:
@@ -167,7 +167,6 @@ def _ragged(path, n_fields: int, end: int) -> None:
 
 def read_csv_channels(path) -> tuple[list[Channel], dict]:
     """Parse a canonical CSV into time-base channels (IMU columns required, others optional)."""
-    import pandas as pd
     names = _header(path)
     if not any(names):
         raise InputError(f"{path}: empty header line; the first line must name the columns "
@@ -239,7 +238,6 @@ def _ordered_columns(cols: dict) -> list[str]:
 
 def write_csv(log, path, *, force: bool = False):
     """Write the canonical CSV (floats as shortest round-trip decimals, NaN as `nan`). Atomic."""
-    import pandas as pd
     cols = log.columns()
     df = pd.DataFrame({c: cols[c] for c in _ordered_columns(cols)})
     with atomic_path(path, force) as tmp:

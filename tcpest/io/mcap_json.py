@@ -16,11 +16,14 @@ A Metadata record ``tcpest`` holds the source, dt, units and time-base note.
 """
 from __future__ import annotations
 
+import io
 import json
 import math
 import re
 
 import numpy as np
+import pandas as pd
+from mcap.writer import CompressionType, Writer
 
 from tcpest.errors import InputError, UsageError
 from tcpest.io.atomic import atomic_path
@@ -76,7 +79,6 @@ def write_series(path, t, topics: dict, *, force: bool = False, metadata: dict |
     ``topics`` maps topic -> {field: (n,) array}, all on the time base ``t`` (s, (n,)).
     ``schema_names`` maps topic -> schema name (default ``tcpest.Sample``/``tcpest.Batch``).
     """
-    from mcap.writer import CompressionType, Writer
     t = np.asarray(t, dtype=float)
     n = t.shape[0]
     batch = batch_seconds is not None
@@ -226,9 +228,7 @@ class Collector:
             return out
 
     def _parse_text(self, cid, texts, m):
-        import io
 
-        import pandas as pd
         keys = self.template[cid]
         df = pd.read_csv(io.BytesIO(b"".join(texts)), header=None, names=keys, engine="c",
                          na_values=["null"])

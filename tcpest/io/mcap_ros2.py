@@ -10,6 +10,7 @@ inverse of that mapping.
 from __future__ import annotations
 
 import numpy as np
+from mcap.writer import CompressionType, Writer
 
 from tcpest.errors import ConfigError, InputError, UsageError
 from tcpest.io import mcap_json
@@ -229,7 +230,6 @@ def write_ros2_imu(path, log, boom, *, force: bool = False, compression: str = "
     Atomic; ``force`` replaces an existing file. UsageError for time stamps before 0 s. The
     warnings are appended to ``notes`` (a list) when given.
     """
-    from mcap.writer import CompressionType, Writer
 
     boom.check_segments(log.n_segments, f"log {log.meta.source}")
     check_boom_topics(boom)

@@ -14,7 +14,9 @@ import struct
 import zlib
 from dataclasses import dataclass, field
 
+import lz4.frame
 import numpy as np
+import zstandard
 
 from tcpest.errors import InputError
 
@@ -109,10 +111,8 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
     if compression == "":
         return data
     if compression == "zstd":
-        import zstandard
         return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
     if compression == "lz4":
-        import lz4.frame
         return lz4.frame.decompress(data)
     raise ValueError(f"unsupported chunk compression {compression!r}")
 
@@ -122,10 +122,8 @@ def _decompress_partial(compression: str, data: bytes) -> bytes:
     if compression == "":
         return data
     if compression == "zstd":
-        import zstandard
         return zstandard.ZstdDecompressor().decompressobj().decompress(data)
     if compression == "lz4":
-        import lz4.frame
         return lz4.frame.LZ4FrameDecompressor().decompress(data)
     raise ValueError(f"unsupported chunk compression {compression!r}")
 

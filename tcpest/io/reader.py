@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tcpest.boom import load_boom
 from tcpest.errors import InputError, UsageError
 from tcpest.io import csvlog, mcap_json, mcap_ros2
 from tcpest.io.checks import convert_columns, plausibility, unit_factors
@@ -101,7 +102,6 @@ def read_log(path, boom=None, *, accel_units: str | None = None, gyro_units: str
     ``sensor_check="warn"`` (docs/sensor-check.md); warnings go to warnings.warn and
     meta.warnings, the per-IMU results to meta.sensor_check.
     """
-    from tcpest.boom import load_boom
     unit_factors(accel_units, gyro_units)
     if sensor_check not in SENSOR_CHECK:
         raise UsageError(f"unknown sensor_check {sensor_check!r}; use one of {', '.join(SENSOR_CHECK)}")
@@ -246,7 +246,6 @@ def write_log(log: SensorLog, path, *, force: bool = False, batch_seconds: float
     elif to == "json":
         mcap_json.write_json_log(log, path, force=force, batch_seconds=batch_seconds)
     else:
-        from tcpest.boom import load_boom
         mcap_ros2.write_ros2_imu(path, log, boom if boom is not None else load_boom(None),
                                  force=force, with_truth=with_truth, notes=warns)
     for w in warns:
