@@ -149,13 +149,15 @@ def _reread_log(run: dict):
     if not path:
         return None, "the run records no log path, so the raw-sensor panels are omitted"
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():  # a file, or a rosbag2 folder
         return None, f"log {p} not found, so the raw-sensor panels are omitted"
     try:
         boom_info = run.get("boom") if isinstance(run.get("boom"), dict) else {}
         bsrc = boom_info.get("source") or boom_info.get("path")
         boom = load_boom(bsrc if bsrc and Path(str(bsrc)).is_file() else None)
-        return read_log(p, boom), ""
+        opts = dict(((info.get("attrs") or {}).get("read_options")) or {})  # units, window
+        opts["sensor_check"] = "warn"  # the run already passed it; the report only re-reads
+        return read_log(p, boom, **opts), ""
     except Exception as exc:  # noqa: BLE001 - the report still works from the estimates
         return None, f"log {p} could not be re-read ({exc}), so the raw-sensor panels are omitted"
 

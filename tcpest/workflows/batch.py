@@ -24,7 +24,8 @@ from tcpest.boom import load_boom
 from tcpest.errors import OutputExistsError, TcpestError, UsageError
 from tcpest.estimate.params import load_params
 from tcpest.estimate.pipelines import parse_pipelines
-from tcpest.io import read_log
+from tcpest.io import find_logs as io_find_logs
+from tcpest.io import is_log_path, read_log
 from tcpest.io.atomic import write_text_atomic
 from tcpest.jsonsafe import json_safe
 from tcpest.report import build_report
@@ -34,20 +35,20 @@ from tcpest.runfolder import DEFAULT_OUTPUTS, write_run
 from tcpest.runner import run_pipelines
 from tcpest.workflows.executor import run_tasks
 
-LOG_SUFFIXES = (".csv", ".mcap")
-
 
 def find_logs(spec: str) -> list[Path]:
-    """Logs named by a folder (its *.csv and *.mcap files, recursively) or a glob pattern."""
+    """Logs named by a folder (its *.csv and *.mcap files and rosbag2 folders, recursively), one
+    log, or a glob pattern (:func:`tcpest.io.find_logs`, :func:`tcpest.io.is_log_path`)."""
     p = Path(spec)
     if p.is_dir():
-        files = sorted(f for f in p.rglob("*") if f.is_file() and f.suffix.lower() in LOG_SUFFIXES)
+        files = io_find_logs(p)
     elif p.is_file():
         files = [p]
     else:
-        files = sorted(Path(f) for f in glob.glob(spec, recursive=True) if Path(f).is_file())
+        files = sorted(Path(f) for f in glob.glob(spec, recursive=True) if is_log_path(f))
     if not files:
-        raise UsageError(f"{spec}: no log files (*.csv, *.mcap) found; pass a folder or a glob pattern")
+        raise UsageError(f"{spec}: no logs (*.csv, *.mcap files or rosbag2 folders) found; pass "
+                         "a folder or a glob pattern")
     return files
 
 

@@ -1,8 +1,8 @@
 """Re-run stored logs and check their metrics against a baseline (``tcpest regress``).
 
-A baseline records the **settings** it was made with: warm-up, pipelines, and the SHA-256 of
-the boom file and of the params file (the shipped default boom and the default parameters have
-hashes too). Those settings are the defaults of a check; an option given explicitly that
+A baseline records the **settings** it was made with: warm-up, pipelines, the SHA-256 of the
+boom file and of the params file (the shipped default boom and the default parameters have
+hashes too), and how the logs are read (stated units, time window). Those settings are the defaults of a check; an option given explicitly that
 differs from them is an error naming both (exit 2), because metrics made with other settings
 are not comparable. ``--update-baseline`` writes the settings it used and refuses to leave a
 baseline whose entries were made with different settings (it may replace all entries at once).
@@ -46,6 +46,7 @@ class Settings:
     boom_sha256: str | None
     params: str | None  # params file (None: the defaults)
     params_sha256: str | None
+    read: dict | None = None  # how the logs are read: units, time window (None: not stated)
 
     def as_json(self) -> dict:
         d = asdict(self)
@@ -100,8 +101,25 @@ def _resolve_file(bpath, option: str, given: str | None, base: dict, key: str,
                      f"{str(b_sha)[:12]}); pass that file with {option}")
 
 
+#: the read options that change a log's numbers (the sensor check does not)
+READ_SETTINGS = ("accel_units", "gyro_units", "start", "end")
+
+
+def _resolve_read(bpath, base: dict, read: dict | None, update: bool) -> dict:
+    """The read options of a check: those given, the baseline's for those not given."""
+    given = {k: v for k, v in (read or {}).items() if k in READ_SETTINGS and v is not None}
+    b_read = base.get("read") if isinstance(base.get("read"), dict) else {}
+    if not update:
+        for k, v in given.items():
+            if k in b_read and b_read[k] is not None and str(b_read[k]) != str(v):
+                raise _differs(bpath, f"--{k.replace('_', '-')}", str(v), str(b_read[k]))
+    if update:
+        return given
+    return {**{k: v for k, v in b_read.items() if k in READ_SETTINGS and v is not None}, **given}
+
+
 def resolve_settings(bpath, base: dict, *, warmup=None, pipelines=None, boom=None, params=None,
-                     update: bool = False) -> Settings:
+                     update: bool = False, read: dict | None = None) -> Settings:
     """The settings of a check: the baseline's, with the options given; a given option that
     differs from the baseline is a UsageError naming both (not with ``update``)."""
     b_warm, b_pipes = base.get("warmup"), base.get("pipelines")
@@ -114,7 +132,8 @@ def resolve_settings(bpath, base: dict, *, warmup=None, pipelines=None, boom=Non
     boom_path, boom_sha = _resolve_file(bpath, "--boom", boom, base, "boom", default_boom_sha256(),
                                         update)
     params_path, params_sha = _resolve_file(bpath, "--params", params, base, "params", None, update)
-    return Settings(warm, pipes, boom_path, boom_sha, params_path, params_sha)
+    return Settings(warm, pipes, boom_path, boom_sha, params_path, params_sha,
+                    _resolve_read(bpath, base, read, update))
 
 
 def _check_no_mixing(bpath, baseline: dict | None, settings: Settings, keys) -> None:
@@ -126,7 +145,7 @@ def _check_no_mixing(bpath, baseline: dict | None, settings: Settings, keys) -> 
     if not kept:
         return
     mine = settings.as_json()
-    for name in ("warmup", "pipelines", "boom_sha256", "params_sha256"):
+    for name in ("warmup", "pipelines", "boom_sha256", "params_sha256", "read"):
         if name in old and old[name] != mine[name] and not (
                 name == "warmup" and float(old[name]) == float(mine[name])):
             raise UsageError(f"{bpath}: --update-baseline would mix settings: the entries of "
@@ -181,13 +200,15 @@ def regress(logs, baseline_path, *, boom=None, params=None, pipelines=None, warm
     bpath = Path(baseline_path)
     baseline = load_baseline(bpath) if (bpath.exists() or not update) else None
     settings = resolve_settings(bpath, baseline_settings(baseline or {}), warmup=warmup,
-                                pipelines=pipelines, boom=boom, params=params, update=update)
+                                pipelines=pipelines, boom=boom, params=params, update=update,
+                                read=read)
     damaged = _check_baseline(bpath, baseline, keys, update)
     if update:
         _check_no_mixing(bpath, baseline, settings, keys)
+    read_kw = {**dict(read or {}), **(settings.read or {})}
     tasks = [{"log": str(p), "boom": settings.boom, "params": settings.params,
               "pipelines": list(settings.pipelines), "warmup": settings.warmup,
-              "read": dict(read or {})} for p in logs]
+              "read": read_kw} for p in logs]
     measured = run_tasks(measure_log, tasks, jobs=jobs, progress=progress,
                          on_lost=lambda task, exc: {"error": f"worker lost: {error_text(exc)}"})
     usage = next((m["usage_error"] for m in measured if "usage_error" in m), None)

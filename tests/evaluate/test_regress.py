@@ -201,3 +201,16 @@ def test_warmup_longer_than_the_log_is_a_usage_error_exit_2(logs, tmp_path, caps
     assert main(["regress", str(logs["a"]), "--baseline", str(base), "--pipelines", PIPES,
                  "--warmup", "40", "--update-baseline"]) == 2  # 40 s log: no sample after 40 s
     assert not base.exists()
+
+
+def test_the_time_window_is_a_setting_of_the_baseline(logs, tmp_path, capsys):
+    base = tmp_path / "w.json"
+    assert main(["regress", str(logs["a"]), "--baseline", str(base), "--update-baseline",
+                 "--end", "35"]) == 0
+    doc = json.loads(base.read_text())
+    assert doc["settings"]["read"] == {"end": 35.0} or doc["settings"]["read"] == {"end": "35"}
+    assert main(["regress", str(logs["a"]), "--baseline", str(base)]) == 0  # the window applies
+    capsys.readouterr()
+    assert main(["regress", str(logs["a"]), "--baseline", str(base), "--end", "30"]) == 2
+    err = capsys.readouterr().err
+    assert "--end 30" in err and "differs from the baseline's 35" in err
