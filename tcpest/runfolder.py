@@ -10,7 +10,6 @@ takes estimates.csv, or estimates.mcap when the folder has no CSV.
 from __future__ import annotations
 
 import datetime as _dt
-import hashlib
 import json
 import platform
 import sys
@@ -25,6 +24,7 @@ import pandas as pd
 from tcpest.boom import Boom
 from tcpest.errors import InputError, UsageError
 from tcpest.estimate.result import PipelineResult
+from tcpest.hashing import sha256_of
 from tcpest.io.atomic import atomic_dir
 from tcpest.io.mcap_json import read_series, write_series
 from tcpest.jsonsafe import json_safe
@@ -66,18 +66,8 @@ def parse_outputs(spec: str | None) -> tuple[str, ...]:
 
 
 def file_sha256(path) -> str | None:
-    """SHA-256 of a file, or None when ``path`` is not a readable file (e.g. an in-memory log)."""
-    try:
-        p = Path(path)
-        if not p.is_file():
-            return None
-        h = hashlib.sha256()
-        with p.open("rb") as fh:
-            for chunk in iter(lambda: fh.read(1 << 20), b""):
-                h.update(chunk)
-        return h.hexdigest()
-    except (OSError, ValueError):
-        return None
+    """SHA-256 of a log file or rosbag2 folder (None for an in-memory log)."""
+    return sha256_of(path)
 
 
 def log_summary(log: SensorLog) -> dict:

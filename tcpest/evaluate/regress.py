@@ -19,13 +19,13 @@ both sides it is identical. Baselines and tolerances files are validated (exit-2
 from __future__ import annotations
 
 import fnmatch
-import hashlib
 import json
 import math
 
 from dataclasses import dataclass
 from pathlib import Path
 
+from tcpest.hashing import sha256_of
 from tcpest.jsonsafe import json_safe
 from tcpest.errors import ConfigError, InputError, UsageError
 from tcpest.tomlfile import read_toml
@@ -176,12 +176,9 @@ def compare_to_baseline(base: dict[str, float | None], cur: dict[str, float], ru
                          in_baseline=k in base, in_current=k in cur) for k in keys]
 
 
-def sha256_file(path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+def sha256_file(path) -> str | None:
+    """SHA-256 of a log (file or rosbag2 folder), :func:`tcpest.hashing.sha256_of`."""
+    return sha256_of(path)
 
 
 def _not_a_baseline(p: Path, why: str) -> UsageError:

@@ -10,7 +10,6 @@ to 100 Hz; other rates are read with a warning. The clocks are related by
 """
 from __future__ import annotations
 
-import hashlib
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from tcpest.errors import InputError
+from tcpest.hashing import sha256_of
 from tcpest.io.atomic import atomic_path
 
 #: plausible reference rates (Hz); outside: a warning
@@ -71,14 +71,6 @@ class Reference:
                 "step_s": {"median": float(np.median(d)), "max": float(d.max())} if d.size else None,
                 "gaps": [{"t_before": a, "t_after": b} for a, b in self.gaps()],
                 "warnings": list(self.warnings)}
-
-
-def _sha256(p: Path) -> str:
-    h = hashlib.sha256()
-    with p.open("rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def _read_frame(p: Path) -> pd.DataFrame:
@@ -172,7 +164,7 @@ def read_reference(path, boom=None) -> Reference:
                      "skipped")
     for n in notes:
         warnings.warn(n, stacklevel=2)
-    return Reference(t=t, y_tcp=y, x_tcp=x, source=str(p), sha256=_sha256(p), n_rows=n_rows,
+    return Reference(t=t, y_tcp=y, x_tcp=x, source=str(p), sha256=sha256_of(p), n_rows=n_rows,
                      n_skipped=skipped, warnings=notes)
 
 
