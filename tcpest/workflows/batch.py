@@ -28,7 +28,8 @@ from tcpest.boom import load_boom
 from tcpest.errors import OutputExistsError, TcpestError, UsageError
 from tcpest.estimate.params import load_params
 from tcpest.estimate.pipelines import parse_pipelines
-from tcpest.io import read_log
+from tcpest.io import find_logs as io_find_logs
+from tcpest.io import is_log_path, read_log
 from tcpest.io.atomic import write_text_atomic
 from tcpest.io.reference import is_reference_file, read_reference, reference_path
 from tcpest.jsonsafe import json_safe
@@ -39,22 +40,21 @@ from tcpest.runfolder import DEFAULT_OUTPUTS, write_run
 from tcpest.runner import run_pipelines
 from tcpest.workflows.executor import run_tasks
 
-LOG_SUFFIXES = (".csv", ".mcap")
-
 
 def find_logs(spec: str) -> list[Path]:
-    """Logs named by a folder (its *.csv and *.mcap files, recursively) or a glob pattern."""
+    """Logs named by a folder (its *.csv and *.mcap files and rosbag2 folders, recursively), one
+    log, or a glob pattern (:func:`tcpest.io.find_logs`, :func:`tcpest.io.is_log_path`)."""
     p = Path(spec)
     if p.is_dir():
-        files = sorted(f for f in p.rglob("*") if f.is_file() and f.suffix.lower() in LOG_SUFFIXES
-                       and not is_reference_file(f))
+        files = [f for f in io_find_logs(p) if not is_reference_file(f)]
     elif p.is_file():
         files = [p]
     else:
         files = sorted(Path(f) for f in glob.glob(spec, recursive=True)
-                       if Path(f).is_file() and not is_reference_file(f))
+                       if is_log_path(f) and not is_reference_file(f))
     if not files:
-        raise UsageError(f"{spec}: no log files (*.csv, *.mcap) found; pass a folder or a glob pattern")
+        raise UsageError(f"{spec}: no logs (*.csv, *.mcap files or rosbag2 folders) found; pass "
+                         "a folder or a glob pattern")
     return files
 
 
