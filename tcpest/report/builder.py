@@ -692,8 +692,8 @@ def _sensor_check_block(checks) -> Table | str:
                      str(ch.get("message", ""))])
         classes.append(["", CHECK_BANDS.get(verdict, ""), "", "", ""])
     return Table(["IMU", "verdict", "gain", "coherence", "message"], rows, classes,
-                 caption="sensor-configuration check per IMU as recorded by the run (run.json "
-                         "log.sensor_check)")
+                 caption="sensor-configuration check per IMU: the gyro against the rate of its own "
+                         "accelerometer inclination, as recorded by the run")
 
 
 def _quality_record(data: RunData) -> dict:

@@ -5,6 +5,7 @@ images are decoded as PNG and their sizes read from the IHDR chunk.
 """
 from __future__ import annotations
 
+import json
 import re
 import shutil
 import subprocess
@@ -328,7 +329,7 @@ def test_progress_is_reported_per_section_and_figure(runs, field_extras):
     assert {f.name: f.read_bytes() for f in (out["html"].parent / "figures").glob("*.png")} == ref
 
 
-def test_data_quality_shows_the_sensor_check_and_the_window(runs, field_extras):
+def test_data_quality_shows_the_sensor_check_and_the_window(runs, field_extras, tmp_path):
     p = parse(field_extras[0]["html"])
     table = next(tb for tb in p.tables if [c[0] for c in tb[0]] == ["IMU", "verdict", "gain", "coherence",
                                                                      "message"])
@@ -341,8 +342,13 @@ def test_data_quality_shows_the_sensor_check_and_the_window(runs, field_extras):
     text = " ".join(p.text)
     assert "Time window: the run used 2.5 s to 57.5 s of the recording." in text
     assert "window 2.5-57.5 s of the recording" in text  # in the summary's one-line identity too
-    # absent: said so, no table
-    p = parse(runs["out_field"]["html"])
+    # absent (a run folder written before the check existed): said so, no table
+    run = tmp_path / "old_run"
+    shutil.copytree(runs["field"], run, ignore=shutil.ignore_patterns("report.*", "figures"))
+    rj = json.loads((run / "run.json").read_text())
+    assert rj["log"].pop("sensor_check")  # today's runs record it
+    (run / "run.json").write_text(json.dumps(rj))
+    p = parse(build_report(run)["html"])
     assert "Sensor-configuration check: not recorded for this run." in " ".join(p.text)
     assert not any(tb[0][0][0] == "IMU" for tb in p.tables)
 
