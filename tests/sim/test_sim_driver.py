@@ -120,13 +120,15 @@ def test_fig15_timeline(boom):
 
 def test_estimator_in_the_loop_is_the_batch_pipeline_on_the_logged_sensors(boom):
     """LoopEstimator("cf") in the loop: the heights the PD used are the batch cf pipeline run
-    afterwards over the log's (noisy, biased) sensors, and close to the truth."""
+    afterwards over the log's (noisy, biased) sensors, and close to the truth. The streaming
+    estimator starts on its first sample with the rigid kinematics (22): the batch run with
+    start = "first" on the rigid boom."""
     p = replace(sim_params_for_boom(boom), sensors=replace(SimParams().sensors, noise_f=0.02,
                                                           noise_omega=0.002, gyro_bias=0.005))
     out = run_simulation(boom, POSE1, 3.0, control="damping+pd", estimator=LoopEstimator("cf"),
                          actuators="ideal", params=p)
     y_meas, y = out.log.extra["y_meas"], out.log.truth["true_y_tcp"]
-    batch = get_pipeline("cf")(out.log, boom, None)
+    batch = get_pipeline("cf")(out.log, replace(boom, kinematics="rigid"), {"start": "first"})
     np.testing.assert_allclose(y_meas, batch.y_tcp, rtol=0, atol=1e-12)
     assert np.max(np.abs(y_meas - y)) < 0.3
     assert out.log.meta.attrs["estimator"] == "cf"
