@@ -7,6 +7,7 @@ import pytest
 from scipy import linalg
 
 from tcpest.boom import boom_from_dict, load_boom
+from tcpest.estimate.params import CfParams
 from tcpest.estimate.pipelines import get_pipeline
 from tcpest.estimate.stream import LoopEstimator
 from tcpest.sim.actuators import ACTUATORS, CompliantServo, IdealServo
@@ -120,16 +121,20 @@ def test_fig15_timeline(boom):
 
 def test_estimator_in_the_loop_is_the_batch_pipeline_on_the_logged_sensors(boom):
     """LoopEstimator("cf") in the loop: the heights the PD used are the batch cf pipeline run
-    afterwards over the log's (noisy, biased) sensors, and close to the truth. The streaming
-    estimator starts on its first sample with the rigid kinematics (22): the batch run with
-    start = "first" on the rigid boom."""
+    afterwards over the log's (noisy, biased) sensors, and close to the truth."""
     p = replace(sim_params_for_boom(boom), sensors=replace(SimParams().sensors, noise_f=0.02,
                                                           noise_omega=0.002, gyro_bias=0.005))
     out = run_simulation(boom, POSE1, 3.0, control="damping+pd", estimator=LoopEstimator("cf"),
                          actuators="ideal", params=p)
     y_meas, y = out.log.extra["y_meas"], out.log.truth["true_y_tcp"]
-    batch = get_pipeline("cf")(out.log, replace(boom, kinematics="rigid"), {"start": "first"})
-    np.testing.assert_allclose(y_meas, batch.y_tcp, rtol=0, atol=1e-12)
+    # the loop is causal: it starts in the steady state of the first sample (start = "first"),
+    # which the batch pipeline does too when asked to; the elastic kinematics of the loop
+    # iterate sample by sample from the last sample's shape, the batch from the rigid pose:
+    # the same fixed point to the solver's tolerance (1e-10 rad per iteration step, ~1e-12 rad
+    # at the end, i.e. well below 1e-9 m at the TCP)
+    assert boom.kinematics == "elastic"
+    batch = get_pipeline("cf")(out.log, boom, CfParams(start="first"))
+    np.testing.assert_allclose(y_meas, batch.y_tcp, rtol=0, atol=1e-9)
     assert np.max(np.abs(y_meas - y)) < 0.3
     assert out.log.meta.attrs["estimator"] == "cf"
 
