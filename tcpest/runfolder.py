@@ -3,14 +3,19 @@
 A run folder holds ``estimates.csv`` (t, per pipeline P: y_tcp_P, x_tcp_P, theta{i}_P,
 channels {name}_P, e.g. bias{i}_observer; truth columns copied), ``metrics.json`` (only with
 ground truth), ``estimates.mcap`` (JSON channels /tcpest/estimate/<P> and /tcpest/truth) and
-``run.json`` (everything needed to describe and report the run without re-running it).
-``outputs`` chooses which of the two estimate files are written (at least one); the reader
-takes estimates.csv, or estimates.mcap when the folder has no CSV.
+``run.json`` (everything needed to describe and report the run without re-running it), and
+with ``--outputs parquet`` ``estimates.parquet`` (the columns of estimates.csv as float64).
+``outputs`` chooses which estimate files are written (at least one); the reader takes
+estimates.csv, else estimates.parquet, else estimates.mcap. The writers format whole blocks
+of samples at once (:mod:`tcpest.io.numtext`, :mod:`tcpest.io.mcap_bulk`), so memory stays
+bounded by a block whatever the log's length.
 """
 from __future__ import annotations
 
+import csv
 import datetime as _dt
 import hashlib
+import io
 import json
 import platform
 import sys
@@ -26,15 +31,19 @@ from tcpest.boom import Boom
 from tcpest.errors import InputError, UsageError
 from tcpest.estimate.result import PipelineResult
 from tcpest.io.atomic import atomic_dir
-from tcpest.io.mcap_json import read_series, write_series
+from tcpest.io.mcap_bulk import write_json_samples
+from tcpest.io.mcap_json import read_series
+from tcpest.io.numtext import Text, g10_text, join, repr_text
 from tcpest.jsonsafe import json_safe
 from tcpest.log import SensorLog
 
 #: the estimate files a run can write (``--outputs``), and their file names
-OUTPUTS = {"csv": "estimates.csv", "mcap": "estimates.mcap"}
+OUTPUTS = {"csv": "estimates.csv", "mcap": "estimates.mcap", "parquet": "estimates.parquet"}
 DEFAULT_OUTPUTS = ("csv", "mcap")
 #: every file a run folder may hold (besides a report), in the order of run.json's "files"
-RUN_FILES = ("estimates.csv", "estimates.mcap", "run.json", "metrics.json")
+RUN_FILES = ("estimates.csv", "estimates.mcap", "estimates.parquet", "run.json", "metrics.json")
+#: samples formatted at a time by the estimate writers (their memory is bounded by a block)
+BLOCK = 8192
 REPORT_FILES = ("report.html", "report.md", "figures")
 
 
@@ -62,7 +71,19 @@ def parse_outputs(spec: str | None) -> tuple[str, ...]:
     if bad or not names:
         raise UsageError(f"--outputs {spec!r}: choose one or more of {', '.join(OUTPUTS)} "
                          "(comma-separated)")
+    if "parquet" in names and not has_pyarrow():
+        raise UsageError("--outputs parquet needs the optional package pyarrow; install it with "
+                         "pip install 'tcpest[parquet]' or leave parquet out of --outputs")
     return names
+
+
+def has_pyarrow() -> bool:
+    """Whether the optional parquet writer/reader (pyarrow) is installed."""
+    try:
+        import pyarrow.parquet  # noqa: F401 - optional extra
+    except ImportError:
+        return False
+    return True
 
 
 def file_sha256(path) -> str | None:
@@ -169,21 +190,68 @@ def files_written(run_or_outputs=DEFAULT_OUTPUTS, report: bool = False) -> list[
     return names
 
 
-def write_estimates_csv(path: Path, cols: dict[str, np.ndarray]) -> None:
+def _csv_text(v: np.ndarray) -> Text:
+    """A column's cells as pandas' ``to_csv(float_format="%.10g")`` writes them: floats with
+    10 significant digits, NaN empty; integers and booleans as Python prints them."""
+    if v.dtype.kind == "f":
+        return g10_text(v, nan=b"")
+    cells = [str(x).encode() for x in v.tolist()]
+    w = max(map(len, cells), default=0)
+    text = Text(np.zeros((len(cells), w), np.uint8), np.zeros((len(cells), w), bool))
+    for i, c in enumerate(cells):
+        text.chars[i, :len(c)] = np.frombuffer(c, np.uint8)
+        text.keep[i, :len(c)] = True
+    return text
+
+
+def write_estimates_csv(path: Path, cols: dict[str, np.ndarray], block: int = BLOCK) -> None:
     """estimates.csv: t exactly (shortest round-trip repr: epoch time stamps need more than 10
-    digits), the estimates to 10 significant digits."""
-    df = pd.DataFrame(cols)
-    df["t"] = [repr(v) for v in np.asarray(cols["t"], float).tolist()]
-    df.to_csv(path, index=False, float_format="%.10g")
+    digits), the estimates to 10 significant digits (``%.10g``), NaN as an empty cell; the
+    bytes pandas' ``DataFrame.to_csv(index=False, float_format="%.10g")`` writes, formatted
+    a block of rows at a time."""
+    names = list(cols)
+    arrays = [np.asarray(cols[k]) for k in names]
+    n = len(arrays[0]) if arrays else 0
+    head = io.StringIO()
+    csv.writer(head, lineterminator="\n").writerow(names)
+    with open(path, "wb") as f:
+        f.write(head.getvalue().encode())
+        for a in range(0, n, block):
+            b = min(a + block, n)
+            parts = []
+            for name, v in zip(names, arrays):
+                parts += [repr_text(v[a:b].astype(float), nonfinite=None) if name == "t"
+                          else _csv_text(v[a:b]), b","]
+            parts[-1] = b"\n"
+            data, _ = join([parts], b - a)
+            f.write(data)
+
+
+def write_estimates_parquet(path: Path, cols: dict[str, np.ndarray]) -> None:
+    """estimates.parquet: the columns of estimates.csv at full precision (float64; t exact),
+    zstd-compressed (needs the optional pyarrow)."""
+    import pyarrow as pa  # optional extra: tcpest[parquet]
+    import pyarrow.parquet as pq
+    pq.write_table(pa.table({k: np.asarray(v) for k, v in cols.items()}), str(path),
+                   compression="zstd")
+
+
+def estimate_topics(run: RunResult) -> dict[str, dict[str, np.ndarray]]:
+    """The topics of estimates.mcap: /tcpest/estimate/<P> (result fields), /tcpest/truth."""
+    topics = {f"/tcpest/estimate/{name}": result_fields(r) for name, r in run.results.items()}
+    if run.log.truth:
+        topics["/tcpest/truth"] = dict(run.log.truth)  # the true_* columns
+    return topics
 
 
 def write_run(run: RunResult, out_dir, force: bool = False, outputs=DEFAULT_OUTPUTS,
               progress=None) -> Path:
     """Write the run folder atomically (either complete or not at all); returns its path.
 
-    ``outputs``: which estimate files ("csv", "mcap"). A log with time stamps before 0 s gets
-    no estimates.mcap (one warning, also in run.json's notes); when that leaves no estimate
-    file, estimates.csv is written anyway. ``progress(what)`` is called as each file starts.
+    ``outputs``: which estimate files ("csv", "mcap", "parquet"). A log with time stamps before
+    0 s gets no estimates.mcap (one warning, also in run.json's notes); when that leaves no
+    estimate file, estimates.csv is written anyway. ``progress(what)`` is called as each file
+    starts.
     """
     out = Path(out_dir)
     outputs = tuple(outputs)
@@ -199,16 +267,16 @@ def write_run(run: RunResult, out_dir, force: bool = False, outputs=DEFAULT_OUTP
         if "csv" in outputs:
             step("estimates.csv")
             write_estimates_csv(tmp / "estimates.csv", estimate_columns(run))
+        if "parquet" in outputs:
+            step("estimates.parquet")
+            write_estimates_parquet(tmp / "estimates.parquet", estimate_columns(run))
         if run.metrics is not None:
             (tmp / "metrics.json").write_text(json.dumps(json_safe(run.metrics), indent=1) + "\n")
         if "mcap" in outputs:
             step("estimates.mcap")
-            topics = {f"/tcpest/estimate/{name}": result_fields(r) for name, r in run.results.items()}
-            if run.log.truth:
-                topics["/tcpest/truth"] = dict(run.log.truth)  # the true_* columns
-            write_series(tmp / "estimates.mcap", run.log.t, topics, force=True,
-                         metadata={"source": str(run.log.meta.source),
-                                   "pipelines": ",".join(run.pipelines)})
+            write_json_samples(tmp / "estimates.mcap", run.log.t, estimate_topics(run),
+                               force=True, metadata={"source": str(run.log.meta.source),
+                                                     "pipelines": ",".join(run.pipelines)})
         (tmp / "run.json").write_text(json.dumps(info, indent=1) + "\n")
     return out
 
@@ -296,13 +364,27 @@ def _read_mcap_estimates(d: Path, mcap_file: Path):
     return pd.DataFrame(cols)
 
 
+def _read_parquet_estimates(d: Path, path: Path):
+    if not has_pyarrow():
+        raise UsageError(f"{d}: the run folder holds its estimates only as estimates.parquet, "
+                         "which needs the optional package pyarrow; pip install 'tcpest[parquet]'")
+    try:
+        return pd.read_parquet(path)
+    except Exception as exc:  # noqa: BLE001 - any failure to read it is damage
+        raise _damaged(d, f"estimates.parquet: {str(exc).strip()}") from None
+
+
+_READERS = {"estimates.csv": _read_csv_estimates, "estimates.parquet": _read_parquet_estimates,
+            "estimates.mcap": _read_mcap_estimates}  # in order of preference
+
+
 def load_run_folder(run_dir, need_estimates: bool = True) -> dict:
     """Read a run folder: {"estimates": DataFrame | None, "metrics": dict | None, "run": dict}.
 
     Checked for damage (InputError "damaged run folder", exit 2): unreadable JSON; estimates
     cut short, with another sample count than run.json, without the columns of run.json's
-    pipelines or with non-numeric cells. The estimates come from estimates.csv, or from
-    estimates.mcap when the folder holds no CSV (``--outputs mcap``). Without
+    pipelines or with non-numeric cells. The estimates come from estimates.csv, else from
+    estimates.parquet, else from estimates.mcap (``--outputs`` without csv). Without
     ``need_estimates`` a folder with metrics.json but no estimates (the committed example
     reports) loads metrics-only, with ``estimates`` None.
     """
@@ -311,15 +393,14 @@ def load_run_folder(run_dir, need_estimates: bool = True) -> dict:
         raise UsageError(f"{d}: run folder not found; create it with tcpest run")
     if not d.is_dir():
         raise UsageError(f"{d}: is a file, not a run folder; pass the folder tcpest run wrote")
-    est_file, mcap_file = d / "estimates.csv", d / "estimates.mcap"
+    what = next((name for name in _READERS if (d / name).is_file()), None)
     run_file, met_file = d / "run.json", d / "metrics.json"
-    has_est = est_file.is_file() or mcap_file.is_file()
+    has_est = what is not None
     if not has_est:
         if need_estimates or not met_file.is_file():
             raise UsageError(f"{d}: not a run folder (no estimates.csv); create one with tcpest run")
     elif not run_file.is_file():
-        raise _damaged(d, f"{'estimates.csv' if est_file.is_file() else 'estimates.mcap'} "
-                          "without run.json")
+        raise _damaged(d, f"{what} without run.json")
     try:
         run = json.loads(run_file.read_text()) if run_file.is_file() else {}
         metrics = json.loads(met_file.read_text()) if met_file.is_file() else None
@@ -327,9 +408,7 @@ def load_run_folder(run_dir, need_estimates: bool = True) -> dict:
         raise _damaged(d, str(exc)) from None
     est = None
     if has_est:
-        what = "estimates.csv" if est_file.is_file() else "estimates.mcap"
-        est = (_read_csv_estimates(d, est_file) if est_file.is_file()
-               else _read_mcap_estimates(d, mcap_file))
+        est = _READERS[what](d, d / what)
         _check_row_count(d, est, run, what)
         check_estimates_frame(d, est, run, what)
     return {"estimates": est, "metrics": metrics, "run": run}

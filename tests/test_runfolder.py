@@ -26,7 +26,7 @@ def run():
 def test_parse_outputs():
     assert parse_outputs(None) == ("csv", "mcap") and parse_outputs("mcap") == ("mcap",)
     assert parse_outputs("mcap, csv,mcap") == ("mcap", "csv")
-    for bad in ("", "parquet", "csv,xls"):
+    for bad in ("", "xlsx", "csv,xls"):
         with pytest.raises(UsageError, match="--outputs"):
             parse_outputs(bad)
 

@@ -1,0 +1,342 @@
+"""MCAP writing in bulk: whole blocks of messages at a time, records built with numpy.
+
+The ``mcap`` package's ``Writer.add_message`` costs a few microseconds of Python per message;
+a one-hour run folder holds over a million. :class:`BulkWriter` takes arrays (channel ids, log
+times, payload bytes and lengths), lays the Message records out with one vectorised header
+build per block, cuts them into chunks of about ``chunk_size`` uncompressed bytes, compresses
+each chunk (zstd, lz4 or none) and writes it with its MessageIndex records; ``finish`` writes
+the DataEnd record (with the data section's CRC) and the summary section (schemas, channels,
+statistics, chunk and metadata indexes, summary offsets) and the footer with the summary CRC,
+as the format specifies (https://mcap.dev/spec). Memory stays bounded by one chunk.
+
+:func:`write_json_samples` writes tcpest's JSON sample channels with it: one message per sample
+and topic, ``{"t":..,"<field>":..}`` with every number as Python's ``repr`` prints it (NaN and
+infinities ``null``), the layout of :func:`tcpest.io.mcap_json.write_series`.
+"""
+from __future__ import annotations
+
+import struct
+import zlib
+
+import numpy as np
+
+from tcpest.errors import UsageError
+from tcpest.io.atomic import atomic_path
+from tcpest.io.mcap_json import _schema
+from tcpest.io.numtext import join, repr_text
+
+MAGIC = b"\x89MCAP0\r\n"
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_STATISTICS, OP_METADATA = 0x07, 0x08, 0x0B, 0x0C
+OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 0x0D, 0x0E, 0x0F
+_HEADER = np.dtype([("op", "u1"), ("length", "<u8"), ("channel_id", "<u2"), ("sequence", "<u4"),
+                    ("log_time", "<u8"), ("publish_time", "<u8")])  # 31 bytes, packed
+_INDEX_ENTRY = np.dtype([("log_time", "<u8"), ("offset", "<u8")])
+
+
+def _s(text: str) -> bytes:
+    b = text.encode()
+    return struct.pack("<I", len(b)) + b
+
+
+def _map(d: dict) -> bytes:
+    body = b"".join(_s(str(k)) + _s(str(v)) for k, v in d.items())
+    return struct.pack("<I", len(body)) + body
+
+
+def _record(op: int, body: bytes) -> bytes:
+    return struct.pack("<BQ", op, len(body)) + body
+
+
+def _compressor(compression: str):
+    if compression == "zstd":
+        import zstandard
+        return "zstd", zstandard.ZstdCompressor().compress
+    if compression == "lz4":
+        import lz4.frame
+        return "lz4", lz4.frame.compress
+    if compression in ("none", ""):
+        return "", None
+    raise UsageError(f"MCAP chunk compression {compression!r}: choose zstd, lz4 or none")
+
+
+class BulkWriter:
+    """MCAP writer for arrays of messages (see the module docstring).
+
+    ``stream``: a binary file opened for writing. The flags follow the writer features of the
+    MCAP conformance suite: ``chunked`` (ch), ``message_index`` (mx), ``chunk_index`` (chx),
+    ``statistics`` (st), ``repeat_schemas`` (rsh), ``repeat_channels`` (rch),
+    ``metadata_index`` (mdx), ``summary_offsets`` (sum).
+    """
+
+    def __init__(self, stream, *, compression: str = "zstd", chunk_size: int = 1 << 20,
+                 chunked: bool = True, message_index: bool = True, chunk_index: bool = True,
+                 statistics: bool = True, repeat_schemas: bool = True,
+                 repeat_channels: bool = True, metadata_index: bool = True,
+                 summary_offsets: bool = True):
+        self.f = stream
+        self.compression, self._compress = _compressor(compression)
+        self.chunk_size = int(chunk_size)
+        self.chunked, self.message_index, self.chunk_index = chunked, message_index, chunk_index
+        self.statistics, self.repeat_schemas = statistics, repeat_schemas
+        self.repeat_channels, self.metadata_index = repeat_channels, metadata_index
+        self.summary_offsets = summary_offsets
+        self.offset = 0
+        self.crc = 0  # of the data section so far
+        self.schemas: dict[int, bytes] = {}  # id -> Schema record
+        self.channels: dict[int, bytes] = {}  # id -> Channel record
+        self.counts: dict[int, int] = {}  # channel id -> messages
+        self.n_messages = 0
+        self.time_range: list[int] | None = None
+        self.chunk_indexes: list[bytes] = []
+        self.metadata_indexes: list[bytes] = []
+        self.n_metadata = 0
+        self._pending: list[bytes] = []  # Schema/Channel records for the next chunk
+        self._reset_chunk()
+
+    # -- low level -------------------------------------------------------------------------
+    def _write(self, data) -> None:
+        data = memoryview(data).cast("B")
+        self.f.write(data)
+        self.crc = zlib.crc32(data, self.crc)
+        self.offset += len(data)
+
+    def _reset_chunk(self) -> None:
+        self._parts: list = []  # records of the open chunk (bytes or uint8 arrays)
+        self._size = 0
+        self._index: list = []  # (channel ids, log times, offsets) per block
+        self._n_in_chunk = 0
+
+    def start(self, profile: str = "", library: str = "tcpest") -> None:
+        self._write(MAGIC)
+        self._write(_record(OP_HEADER, _s(profile) + _s(library)))
+
+    def add_schema(self, name: str, encoding: str, data: bytes) -> int:
+        sid = len(self.schemas) + 1
+        rec = _record(OP_SCHEMA, struct.pack("<H", sid) + _s(name) + _s(encoding)
+                      + struct.pack("<I", len(data)) + bytes(data))
+        self.schemas[sid] = rec
+        self._definition(rec)
+        return sid
+
+    def add_channel(self, topic: str, message_encoding: str, schema_id: int,
+                    metadata: dict | None = None) -> int:
+        cid = len(self.channels) + 1
+        rec = _record(OP_CHANNEL, struct.pack("<HH", cid, schema_id) + _s(topic)
+                      + _s(message_encoding) + _map(metadata or {}))
+        self.channels[cid] = rec
+        self.counts[cid] = 0
+        self._definition(rec)
+        return cid
+
+    def _definition(self, rec: bytes) -> None:
+        if self.chunked:
+            self._parts.append(rec)
+            self._size += len(rec)
+        else:
+            self._write(rec)
+
+    def add_metadata(self, name: str, data: dict) -> None:
+        """A Metadata record in the data section (between chunks)."""
+        self._flush_chunk()
+        rec = _record(OP_METADATA, _s(name) + _map(data))
+        self.metadata_indexes.append(_record(OP_METADATA_INDEX, struct.pack(
+            "<QQ", self.offset, len(rec)) + _s(name)))
+        self.n_metadata += 1
+        self._write(rec)
+
+    # -- messages --------------------------------------------------------------------------
+    def add_messages(self, channel_ids, log_times, data, lengths, publish_times=None,
+                     sequences=None) -> None:
+        """Messages k = 0..m-1 with payload ``data[o_k:o_k + lengths[k]]`` (o: running sum),
+        in this order; ``publish_times`` default to the log times, sequences to 0."""
+        lengths = np.asarray(lengths, np.int64).reshape(-1)
+        m = lengths.size
+        if m == 0:
+            return
+        cid = np.broadcast_to(np.asarray(channel_ids, np.uint16), (m,))
+        lt = np.broadcast_to(np.asarray(log_times, np.uint64), (m,))
+        unknown = set(np.unique(cid).tolist()) - set(self.channels)
+        if unknown:
+            raise ValueError(f"messages on unregistered channel(s) {sorted(unknown)}")
+        head = np.empty(m, _HEADER)
+        head["op"], head["length"], head["channel_id"] = OP_MESSAGE, 22 + lengths, cid
+        head["sequence"] = 0 if sequences is None else sequences
+        head["log_time"] = lt
+        head["publish_time"] = lt if publish_times is None else publish_times
+        size = 31 + lengths
+        ends = np.cumsum(size)
+        payload = np.frombuffer(memoryview(data).cast("B"), np.uint8)
+        pends = np.cumsum(lengths)
+        k = 0
+        while k < m:
+            room = self.chunk_size - self._size if self.chunked else np.inf
+            base = ends[k - 1] if k else 0
+            stop = int(np.searchsorted(ends, base + room, side="right"))
+            stop = min(max(stop, k + 1), m)  # at least one message per chunk
+            self._append(head[k:stop], size[k:stop], payload, pends, k, stop)
+            if self.chunked and self._size >= self.chunk_size:
+                self._flush_chunk()
+            k = stop
+        for c, n in zip(*np.unique(cid, return_counts=True)):
+            self.counts[int(c)] += int(n)
+        self.n_messages += m
+        lo, hi = int(lt.min()), int(lt.max())
+        self.time_range = [lo, hi] if self.time_range is None else [
+            min(self.time_range[0], lo), max(self.time_range[1], hi)]
+
+    def _append(self, head, size, payload, pends, a: int, b: int) -> None:
+        """Lay out Message records a..b-1 (headers + payloads) and add them to the chunk."""
+        rec_start = np.concatenate(([0], np.cumsum(size)[:-1]))
+        total = int(size.sum())
+        out = np.empty(total, np.uint8)
+        hdr_pos = (rec_start[:, None] + np.arange(31)).reshape(-1)
+        is_payload = np.ones(total, bool)
+        is_payload[hdr_pos] = False
+        out[hdr_pos] = head.view(np.uint8)
+        p0 = int(pends[a - 1]) if a else 0
+        out[is_payload] = payload[p0:int(pends[b - 1])]
+        if not self.chunked:
+            self._write(out)
+            return
+        self._index.append((head["channel_id"].copy(), head["log_time"].copy(),
+                            (self._size + rec_start).astype(np.uint64)))
+        self._parts.append(out)
+        self._size += total
+        self._n_in_chunk += b - a
+
+    def _flush_chunk(self) -> None:
+        if not self.chunked or self._n_in_chunk == 0:
+            return  # definitions wait for the chunk of the next message
+        records = b"".join(bytes(p) if not isinstance(p, bytes) else p for p in self._parts)
+        cids = np.concatenate([i[0] for i in self._index])
+        lts = np.concatenate([i[1] for i in self._index])
+        offs = np.concatenate([i[2] for i in self._index])
+        data = self._compress(records) if self._compress else records
+        start, end = int(lts.min()), int(lts.max())
+        body = (struct.pack("<QQQI", start, end, len(records), zlib.crc32(records))
+                + _s(self.compression) + struct.pack("<Q", len(data)))
+        chunk_start = self.offset
+        self._write(struct.pack("<BQ", OP_CHUNK, len(body) + len(data)) + body)
+        self._write(data)
+        chunk_length = self.offset - chunk_start
+        index_offsets = {}
+        index_start = self.offset
+        if self.message_index:
+            for c in self.channels:
+                sel = cids == c
+                if not sel.any():
+                    continue
+                entries = np.empty(int(sel.sum()), _INDEX_ENTRY)
+                entries["log_time"], entries["offset"] = lts[sel], offs[sel]
+                raw = entries.tobytes()
+                index_offsets[c] = self.offset
+                self._write(_record(OP_MESSAGE_INDEX, struct.pack("<HI", c, len(raw)) + raw))
+        offsets_map = b"".join(struct.pack("<HQ", c, o) for c, o in index_offsets.items())
+        self.chunk_indexes.append(_record(OP_CHUNK_INDEX, struct.pack(
+            "<QQQQ", start, end, chunk_start, chunk_length)
+            + struct.pack("<I", len(offsets_map)) + offsets_map
+            + struct.pack("<Q", self.offset - index_start) + _s(self.compression)
+            + struct.pack("<QQ", len(data), len(records))))
+        self._reset_chunk()
+
+    # -- the end ---------------------------------------------------------------------------
+    def finish(self) -> None:
+        self._flush_chunk()
+        if self._parts:  # definitions without any message: write them unchunked
+            for p in self._parts:
+                self._write(p)
+            self._parts = []
+        self._write(_record(OP_DATA_END, struct.pack("<I", self.crc)))
+        summary_start = self.offset
+        groups = []  # (opcode, records)
+        if self.repeat_schemas:
+            groups.append((OP_SCHEMA, list(self.schemas.values())))
+        if self.repeat_channels:
+            groups.append((OP_CHANNEL, list(self.channels.values())))
+        if self.statistics:
+            counts = b"".join(struct.pack("<HQ", c, n) for c, n in self.counts.items() if n)
+            t0, t1 = self.time_range or (0, 0)
+            groups.append((OP_STATISTICS, [_record(OP_STATISTICS, struct.pack(
+                "<QHIIIIQQ", self.n_messages, len(self.schemas), len(self.channels), 0,
+                self.n_metadata, len(self.chunk_indexes), t0, t1)
+                + struct.pack("<I", len(counts)) + counts)]))
+        if self.chunk_index:
+            groups.append((OP_CHUNK_INDEX, self.chunk_indexes))
+        if self.metadata_index:
+            groups.append((OP_METADATA_INDEX, self.metadata_indexes))
+        summary, offsets = [], []
+        pos = summary_start
+        for op, recs in groups:
+            if not recs:
+                continue
+            blob = b"".join(recs)
+            offsets.append(_record(OP_SUMMARY_OFFSET, struct.pack("<BQQ", op, pos, len(blob))))
+            summary.append(blob)
+            pos += len(blob)
+        summary_offset_start = 0
+        if self.summary_offsets and offsets:
+            summary_offset_start = pos
+            summary += offsets
+        blob = b"".join(summary)
+        start_field = summary_start if blob else 0
+        footer_head = struct.pack("<BQQQ", OP_FOOTER, 20, start_field, summary_offset_start)
+        crc = zlib.crc32(footer_head, zlib.crc32(blob))
+        self.f.write(blob)
+        self.f.write(footer_head + struct.pack("<I", crc))
+        self.f.write(MAGIC)
+
+
+# ------------------------------------------------------------------------- tcpest JSON samples
+def json_sample_block(t_text, fields_text: list[tuple[list[str], list]], n: int):
+    """Payloads of one block of samples for several topics, interleaved sample by sample:
+    (bytes, lengths). ``fields_text``: per topic (field names, their :class:`Text` columns)."""
+    layouts = []
+    for names, texts in fields_text:
+        parts = [b'{"t":', t_text]
+        for name, text in zip(names, texts):
+            parts += [f',"{name}":'.encode(), text]
+        layouts.append(parts + [b"}"])
+    return join(layouts, n)
+
+
+def write_json_samples(path, t, topics: dict, *, force: bool = False,
+                       metadata: dict | None = None, schema_names: dict | None = None,
+                       compression: str = "zstd", block: int = 4096, progress=None) -> str:
+    """tcpest JSON sample MCAP (``topics``: topic -> {field: (n,) array} on the time base
+    ``t``, s), the messages and schemas of :func:`tcpest.io.mcap_json.write_series` written in
+    bulk; returns ``path``. ``progress(fraction)`` is called after each block."""
+    t = np.asarray(t, dtype=float)
+    n = t.shape[0]
+    for topic, fields in topics.items():
+        for k, v in fields.items():
+            if np.shape(v) != (n,):
+                raise ValueError(f"{topic}.{k}: shape {np.shape(v)} does not match t ({n},)")
+            if k == "t":
+                raise ValueError(f"{topic}: field name 't' is reserved for the time")
+    if not np.all(np.isfinite(t)):
+        raise ValueError("t must be finite to be written as MCAP log times")
+    if n and t.min() < 0:
+        raise UsageError(f"{path}: times before 0 s (t starts at {t.min():g} s) cannot be "
+                         "written as MCAP log times; shift the time base or write CSV")
+    ns = np.round(t * 1e9).astype(np.int64)
+    with atomic_path(path, force) as tmp, open(tmp, "wb") as f:
+        w = BulkWriter(f, compression=compression)
+        w.start(profile="", library="tcpest")
+        chans = []
+        for topic, fields in topics.items():
+            name = (schema_names or {}).get(topic, "tcpest.Sample")
+            sid = w.add_schema(name, "jsonschema", _schema(name, list(fields), False))
+            chans.append((w.add_channel(topic, "json", sid), list(fields), list(fields.values())))
+        cids = np.array([c for c, _, _ in chans], np.uint16)
+        for a in range(0, n, block):
+            b = min(a + block, n)
+            cols = [(names, [repr_text(v[a:b]) for v in values]) for _, names, values in chans]
+            data, lengths = json_sample_block(repr_text(t[a:b]), cols, b - a)
+            w.add_messages(np.tile(cids, b - a), np.repeat(ns[a:b], len(chans)), data, lengths)
+            if progress:
+                progress(b / n)
+        if metadata:
+            w.add_metadata("tcpest", {str(k): str(v) for k, v in metadata.items()})
+        w.finish()
+    return path

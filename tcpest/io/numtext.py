@@ -1,0 +1,237 @@
+"""Decimal text of float arrays, vectorised, exactly as Python prints each number.
+
+Writing a run folder formats millions of floats; one ``'%.10g' % x`` or ``repr(x)`` per value
+costs 0.3-0.7 us each. Here whole arrays are formatted at once into fixed-width character
+matrices:
+
+* :func:`g10_text`: ``'%.10g' % x`` (estimates.csv), digits from a scaled float64 product
+  whose error bound is far below the rounding decision; the few values near a rounding tie,
+  zeros, non-finite and extreme magnitudes go through Python's own formatting;
+* :func:`repr_text`: ``repr(x)``, the shortest round-trip decimal (the time stamps of
+  estimates.csv, every number of estimates.mcap), from orjson's shortest-digit output, which
+  has the same digits and layout as ``repr`` for 1e-4 <= |x| < 1e16; other magnitudes go
+  through ``repr``.
+
+A :class:`Text` is ``chars`` (n, w) uint8 with ``keep`` (n, w) bool marking the characters
+that belong to each row's text. :func:`join` lays texts and literal separators out side by
+side, row by row (several layouts interleave their rows: one MCAP message per topic and
+sample), and compacts them into one byte buffer.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import orjson
+
+
+@dataclass
+class Text:
+    """Texts of n values: ``chars`` (n, w) uint8, ``keep`` (n, w) bool (the real characters)."""
+
+    chars: np.ndarray
+    keep: np.ndarray
+
+    @property
+    def lengths(self) -> np.ndarray:
+        return self.keep.sum(axis=1)
+
+    def strings(self) -> list[bytes]:
+        """The texts as bytes objects (for tests and small outputs)."""
+        return [bytes(c[k]) for c, k in zip(self.chars, self.keep)]
+
+
+def _override(text: Text, idx: np.ndarray, strings) -> None:
+    """Put ``strings`` (bytes) into rows ``idx`` of ``text``."""
+    w = text.chars.shape[1]
+    for i, s in zip(idx.tolist(), strings):
+        if len(s) > w:
+            raise ValueError(f"number text {s!r} longer than the column width {w}")
+        text.chars[i, :len(s)] = np.frombuffer(s, np.uint8)
+        text.keep[i, :len(s)] = True
+        text.keep[i, len(s):] = False
+
+
+# ----------------------------------------------------------------------------------- %.10g
+_W10 = 17  # "-1.234567891e-100"
+_POW10 = np.array([float(10 ** k) for k in range(309)])  # correctly rounded
+# a number's source bytes (24 per value, three uint64): the first and the last five digits
+# (bytes 0-4 and 8-12), then the literals '.', '0', 'e', the exponent's sign and three digits,
+# and the minus sign (bytes 16-23)
+_DIGIT = np.array([0, 1, 2, 3, 4, 8, 9, 10, 11, 12])
+_POINT, _ZERO, _E, _ESIGN, _E100, _E10, _E1, _MINUS = range(16, 24)
+
+
+def _tables():
+    """Five-digit groups as ASCII in a uint64 (100000,), their trailing zeros (100000,), and the
+    literal bytes for each decimal exponent -400..399 as uint64 (800,)."""
+    k = np.arange(100000)
+    digits = np.zeros((100000, 8), np.uint8)
+    digits[:, :5] = (k[:, None] // 10 ** np.arange(4, -1, -1)) % 10 + 48
+    tz = np.zeros(100000, np.int8)
+    for j in range(1, 6):
+        tz[k % 10 ** j == 0] = j
+    e = np.arange(-400, 400)
+    ae = np.abs(e)
+    lit = np.zeros((800, 8), np.uint8)
+    lit[:, :3] = np.frombuffer(b".0e", np.uint8)
+    lit[:, 3] = np.where(e < 0, ord("-"), ord("+"))
+    lit[:, 4], lit[:, 5], lit[:, 6] = ae // 100 % 10 + 48, ae // 10 % 10 + 48, ae % 10 + 48
+    lit[:, 7] = ord("-")
+    return digits.view(np.uint64).reshape(-1), tz, lit.view(np.uint64).reshape(-1)
+
+
+_DIGITS5, _TZ5, _LIT = _tables()
+
+
+def _layouts():
+    """Per layout class: the source byte of every output position and its rank: a position is
+    kept when its rank is below the row's kept length L (rank 0: always; 127: never). Class
+    X + 4 is fixed notation with decimal exponent X (-4..9), 14 and 15 scientific notation
+    with a two- and a three-digit exponent. Position 0 is the sign (set per row)."""
+    src = np.full((16, _W10), _ZERO, np.intp)
+    rank = np.full((16, _W10), 127, np.int8)
+    npoint = np.zeros(16, np.int8)  # digits before the decimal point (L = sig + 1 beyond)
+    for c in range(16):
+        if c < 14 and c >= 4:  # d.dd: digits 0..X always, the point and digit j from rank j+1
+            x = c - 4
+            seq = [(j, 0) for j in range(x + 1)] + [(-_POINT, x + 1)]
+            seq += [(j, j + 1) for j in range(x + 1, 10)]
+            npoint[c] = x + 1
+        elif c < 4:  # 0.000dd
+            seq = [(-_ZERO, 0), (-_POINT, 0)] + [(-_ZERO, 0)] * (3 - c)
+            seq += [(j, j + 1) for j in range(10)]
+        else:  # d.ddde+XX
+            seq = [(0, 0), (-_POINT, 1)] + [(j, j + 1) for j in range(1, 10)]
+            seq += [(-_E, 0), (-_ESIGN, 0)] + ([(-_E100, 0)] if c == 15 else [])
+            seq += [(-_E10, 0), (-_E1, 0)]
+            npoint[c] = 1
+        for p, (d, r) in enumerate(seq, start=1):
+            src[c, p] = _DIGIT[d] if d >= 0 else -d
+            rank[c, p] = r
+    src[:, 0] = _MINUS
+    return src, rank, npoint
+
+
+_SRC, _RANK, _NPOINT = _layouts()
+
+
+def _scaled(ax: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """ax * 10**(9 - e) with one rounding of a correctly rounded power (relative error < 3e-16)."""
+    k = 9 - e
+    pw = _POW10[np.minimum(np.abs(k), 308)]
+    return np.where(k >= 0, ax * pw, ax / pw)
+
+
+def g10_text(values, nan: bytes = b"") -> Text:
+    """``'%.10g' % x`` for every value (NaN as ``nan``, infinities as 'inf'/'-inf').
+
+    Ten significant digits, trailing zeros removed, scientific notation below 1e-4 and from
+    1e10 on, exactly as C's printf (round half to even on the binary value)."""
+    x = np.ascontiguousarray(values, dtype=float).reshape(-1)
+    n = x.size
+    ax = np.abs(x)
+    regular = (ax >= 1e-280) & (ax <= 1e280)  # excludes 0, subnormals, inf, NaN
+    safe = np.where(regular, ax, 1.0)
+    e = np.floor((np.frexp(safe)[1] - 1) * 0.3010299956639812).astype(np.int64)  # or one less
+    s = _scaled(safe, e)
+    for _ in range(2):  # the estimate may be one low; a carry may reach 1e10
+        up, down = s >= 9999999999.5, s < 999999999.5
+        if not (up.any() or down.any()):
+            break
+        e += up.astype(np.int64) - down
+        s = np.where(up | down, _scaled(safe, e), s)
+    # s is within 3e-6 of ax * 10**(9 - e): its nearest integer is the correctly rounded
+    # 10-digit mantissa unless s is within 1e-3 of a tie (then Python decides)
+    frac = s - np.floor(s)
+    ok = regular & (np.abs(frac - 0.5) > 1e-3) & (s >= 999999999.5) & (s < 9999999999.5)
+    m = np.where(ok, np.floor(s + 0.5), 1e9).astype(np.int64)
+    hi = m // 100000
+    lo = m - hi * 100000
+    e = np.where(ok, e, 0)
+    src = np.empty((n, 3), np.uint64)
+    src[:, 0], src[:, 1], src[:, 2] = _DIGITS5[hi], _DIGITS5[lo], _LIT[e + 400]
+    src = src.view(np.uint8)
+    sig = 10 - np.where(lo == 0, 5 + _TZ5[hi], _TZ5[lo])  # significant digits
+    cls = np.where((e >= -4) & (e < 10), e + 4, np.where(np.abs(e) < 100, 14, 15))
+    npoint = _NPOINT[cls]
+    length = np.where(sig > npoint, sig + 1, npoint).astype(np.int8)  # kept ranks
+    counts = np.bincount(cls, minlength=16)
+    order = np.argsort(-counts, kind="stable")[:np.count_nonzero(counts)].tolist()
+    c = order[0]  # the most common layout for every row, then the others' rows
+    chars = src[:, _SRC[c]]
+    keep = _RANK[c] < length[:, None]
+    for c in order[1:]:
+        rows = np.flatnonzero(cls == c)
+        chars[rows] = src[rows][:, _SRC[c]]
+        keep[rows] = _RANK[c] < length[rows, None]
+    keep[:, 0] = x < 0
+    text = Text(chars, keep)
+    rest = np.flatnonzero(~ok)
+    if rest.size:
+        vals = x[rest].tolist()
+        _override(text, rest, [nan if v != v else ("%.10g" % v).encode() for v in vals])
+    return text
+
+
+# ------------------------------------------------------------------------------------ repr
+_WR = 24  # "-2.2250738585072014e-308"
+
+
+def repr_text(values, nonfinite: bytes | None = b"null") -> Text:
+    """``repr(x)`` for every value, the shortest decimal that reads back as x.
+
+    ``nonfinite``: the text of NaN and infinities (JSON ``null``); None writes them as repr
+    does ('nan', 'inf', '-inf')."""
+    x = np.ascontiguousarray(values, dtype=float).reshape(-1)
+    n = x.size
+    if n == 0:
+        return Text(np.zeros((0, _WR), np.uint8), np.zeros((0, _WR), bool))
+    buf = np.frombuffer(orjson.dumps(x, option=orjson.OPT_SERIALIZE_NUMPY), np.uint8)[1:-1]
+    commas = np.flatnonzero(buf == ord(","))
+    if commas.size != n - 1:
+        raise ValueError(f"orjson wrote {commas.size + 1} numbers for {n} values")
+    starts = np.concatenate(([0], commas + 1))
+    lengths = np.diff(np.concatenate((starts, [buf.size + 1]))) - 1
+    pos = np.arange(_WR)
+    chars = buf[np.minimum(starts[:, None] + pos, buf.size - 1)]
+    keep = pos < lengths[:, None]
+    text = Text(chars, keep)
+    ax = np.abs(x)
+    finite = np.isfinite(x)
+    other = np.flatnonzero(finite & (ax != 0) & ((ax < 1e-4) | (ax >= 1e16)))
+    if other.size:
+        _override(text, other, [repr(v).encode() for v in x[other].tolist()])
+    bad = np.flatnonzero(~finite)
+    if bad.size:
+        _override(text, bad, [nonfinite if nonfinite is not None else repr(v).encode()
+                              for v in x[bad].tolist()])
+    return text
+
+
+# ----------------------------------------------------------------------------------- layout
+def _part(p, n: int):
+    if isinstance(p, Text):
+        return p.chars, p.keep
+    lit = np.frombuffer(bytes(p), np.uint8)
+    return np.broadcast_to(lit, (n, lit.size)), np.ones((n, lit.size), bool)
+
+
+def join(layouts, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of one or more layouts (each a list of :class:`Text` and literal bytes, all of ``n``
+    rows) laid out side by side and compacted: (bytes (uint8), lengths (n * len(layouts),)),
+    the rows in the order row 0 of every layout, row 1 of every layout, ..."""
+    blocks = []
+    for parts in layouts:
+        cs, ks = zip(*(_part(p, n) for p in parts))
+        blocks.append((np.concatenate(cs, axis=1), np.concatenate(ks, axis=1)))
+    if len(blocks) == 1:
+        chars, keep = blocks[0]
+        return chars[keep], keep.sum(axis=1)
+    w = max(c.shape[1] for c, _ in blocks)
+    chars = np.zeros((n, len(blocks), w), np.uint8)
+    keep = np.zeros((n, len(blocks), w), bool)
+    for j, (c, k) in enumerate(blocks):
+        chars[:, j, :c.shape[1]] = c
+        keep[:, j, :k.shape[1]] = k
+    return chars[keep], keep.sum(axis=2).reshape(-1)
