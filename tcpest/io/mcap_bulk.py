@@ -51,7 +51,8 @@ def _record(op: int, body: bytes) -> bytes:
 def _compressor(compression: str):
     if compression == "zstd":
         import zstandard
-        return "zstd", zstandard.ZstdCompressor().compress
+        # level 1: on tcpest's JSON text both faster and smaller than the default level 3
+        return "zstd", zstandard.ZstdCompressor(level=1).compress
     if compression == "lz4":
         import lz4.frame
         return "lz4", lz4.frame.compress
@@ -302,7 +303,8 @@ def json_sample_block(t_text, fields_text: list[tuple[list[str], list]], n: int)
 
 def write_json_samples(path, t, topics: dict, *, force: bool = False,
                        metadata: dict | None = None, schema_names: dict | None = None,
-                       compression: str = "zstd", block: int = 4096, progress=None) -> str:
+                       compression: str = "zstd", block: int = 4096, chunk_size: int = 1 << 20,
+                       progress=None) -> str:
     """tcpest JSON sample MCAP (``topics``: topic -> {field: (n,) array} on the time base
     ``t``, s), the messages and schemas of :func:`tcpest.io.mcap_json.write_series` written in
     bulk; returns ``path``. ``progress(fraction)`` is called after each block."""
@@ -321,7 +323,7 @@ def write_json_samples(path, t, topics: dict, *, force: bool = False,
                          "written as MCAP log times; shift the time base or write CSV")
     ns = np.round(t * 1e9).astype(np.int64)
     with atomic_path(path, force) as tmp, open(tmp, "wb") as f:
-        w = BulkWriter(f, compression=compression)
+        w = BulkWriter(f, compression=compression, chunk_size=chunk_size)
         w.start(profile="", library="tcpest")
         chans = []
         for topic, fields in topics.items():

@@ -120,7 +120,8 @@ def _scaled(ax: np.ndarray, e: np.ndarray) -> np.ndarray:
     """ax * 10**(9 - e) with one rounding of a correctly rounded power (relative error < 3e-16)."""
     k = 9 - e
     pw = _POW10[np.minimum(np.abs(k), 308)]
-    return np.where(k >= 0, ax * pw, ax / pw)
+    with np.errstate(over="ignore", under="ignore"):  # the branch np.where does not take
+        return np.where(k >= 0, ax * pw, ax / pw)
 
 
 def g10_text(values, nan: bytes = b"") -> Text:
@@ -130,22 +131,27 @@ def g10_text(values, nan: bytes = b"") -> Text:
     1e10 on, exactly as C's printf (round half to even on the binary value)."""
     x = np.ascontiguousarray(values, dtype=float).reshape(-1)
     n = x.size
+    if n == 0:
+        return Text(np.zeros((0, _W10), np.uint8), np.zeros((0, _W10), bool))
     ax = np.abs(x)
     regular = (ax >= 1e-280) & (ax <= 1e280)  # excludes 0, subnormals, inf, NaN
     safe = np.where(regular, ax, 1.0)
     e = np.floor((np.frexp(safe)[1] - 1) * 0.3010299956639812).astype(np.int64)  # or one less
     s = _scaled(safe, e)
-    for _ in range(2):  # the estimate may be one low; a carry may reach 1e10
-        up, down = s >= 9999999999.5, s < 999999999.5
+    for _ in range(2):  # the estimate may be one low
+        up, down = s >= 1e10, s < 1e9
         if not (up.any() or down.any()):
             break
         e += up.astype(np.int64) - down
         s = np.where(up | down, _scaled(safe, e), s)
-    # s is within 3e-6 of ax * 10**(9 - e): its nearest integer is the correctly rounded
-    # 10-digit mantissa unless s is within 1e-3 of a tie (then Python decides)
+    # s is within 3e-6 of ax * 10**(9 - e) (in [1e9, 1e10)): its nearest integer is the
+    # correctly rounded 10-digit mantissa unless s is within 1e-3 of a tie (Python decides)
     frac = s - np.floor(s)
-    ok = regular & (np.abs(frac - 0.5) > 1e-3) & (s >= 999999999.5) & (s < 9999999999.5)
+    ok = regular & (np.abs(frac - 0.5) > 1e-3) & (s >= 1e9) & (s < 1e10)
     m = np.where(ok, np.floor(s + 0.5), 1e9).astype(np.int64)
+    carry = m == 10_000_000_000  # 9999999999.5.. rounds up to the next power of ten
+    m[carry] = 1_000_000_000
+    e = e + carry
     hi = m // 100000
     lo = m - hi * 100000
     e = np.where(ok, e, 0)
@@ -221,17 +227,13 @@ def join(layouts, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Rows of one or more layouts (each a list of :class:`Text` and literal bytes, all of ``n``
     rows) laid out side by side and compacted: (bytes (uint8), lengths (n * len(layouts),)),
     the rows in the order row 0 of every layout, row 1 of every layout, ..."""
-    blocks = []
+    chars, keep, lengths = [], [], []
     for parts in layouts:
         cs, ks = zip(*(_part(p, n) for p in parts))
-        blocks.append((np.concatenate(cs, axis=1), np.concatenate(ks, axis=1)))
-    if len(blocks) == 1:
-        chars, keep = blocks[0]
-        return chars[keep], keep.sum(axis=1)
-    w = max(c.shape[1] for c, _ in blocks)
-    chars = np.zeros((n, len(blocks), w), np.uint8)
-    keep = np.zeros((n, len(blocks), w), bool)
-    for j, (c, k) in enumerate(blocks):
-        chars[:, j, :c.shape[1]] = c
-        keep[:, j, :k.shape[1]] = k
-    return chars[keep], keep.sum(axis=2).reshape(-1)
+        k = np.concatenate(ks, axis=1)
+        chars.append(np.concatenate(cs, axis=1))
+        keep.append(k)
+        lengths.append(k.sum(axis=1))
+    chars = np.concatenate(chars, axis=1) if len(chars) > 1 else chars[0]
+    keep = np.concatenate(keep, axis=1) if len(keep) > 1 else keep[0]
+    return chars[keep], np.stack(lengths, axis=1).reshape(-1)

@@ -1,0 +1,198 @@
+"""End-to-end benchmark of ``tcpest run`` on long ROS 2 recordings: 10 min, 1 h and 3 h.
+
+Usage: python benchmarks/bench_run.py [--sizes 600,3600,10800] [--sets fast,kalman]
+                                      [--repeat 3] [--prepare] [--no-docs]
+
+The logs: ``benchmarks/hour_log.py``'s synthetic boom (4 segment IMUs + a TCP IMU at 100 Hz)
+as uncompressed ROS 2 ``sensor_msgs/msg/Imu`` MCAP, cached in ``benchmarks/.cache/`` (the hour
+is hour_log's own file; the others are generated on first use, ``--prepare`` only does that).
+
+Measured, every run in its own process (peak RSS and CPU time from the kernel, ``os.wait4``):
+
+* the yardstick: ``mcap.reader.NonSeekingReader(f).iter_messages()`` merely iterating the
+  hour's messages (best of --repeat, wall clock; its CPU time too);
+* per size and pipeline set, the real CLI: ``tcpest run LOG --pipelines ... --outputs
+  csv,mcap[,parquet] -q`` (all outputs; parquet when pyarrow is installed): wall clock, CPU
+  time, peak RSS, and the ratio to the yardstick;
+* per size and pipeline set, the same steps through the library in one more process, timed
+  at each ``progress`` callback of ``run_pipelines`` and ``write_run`` (what the CLI's progress
+  display shows): reading, each pipeline, metrics, each writer.
+
+Targets (the hour): fast set (accel, observer, cf) <= 1.5x the yardstick and <= 600 MB peak;
+Kalman set (ekf_attitude, ekf, ekf_rts) <= 3x and <= 1 GB. Writes its tables into
+docs/benchmarks.md (block bench_run.py) unless --no-docs.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+sys.path.insert(0, str(HERE))
+
+from doctable import DocTable  # noqa: E402
+
+SETS = {"fast": ("accel", "observer", "cf"), "kalman": ("ekf_attitude", "ekf", "ekf_rts")}
+TARGETS = {"fast": (1.5, 600.0), "kalman": (3.0, 1024.0)}  # ratio, peak RSS MB (the hour)
+
+
+def ros2_log(duration: float) -> str:
+    """The cached ROS 2 MCAP of ``duration`` seconds (generated on first use)."""
+    from hour_log import DURATION, VERSION, hour_sensor_log, make_hour_log
+    if duration == DURATION:
+        return make_hour_log()["ros2"]
+    path = HERE / ".cache" / f"log{duration:g}s_{VERSION}_ros2.mcap"
+    if not path.exists():
+        from tcpest.io.mcap_ros2 import write_ros2_imu
+        t0 = time.perf_counter()
+        log, boom = hour_sensor_log(duration)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_ros2_imu(path, log, boom, force=True, compression="none")
+        print(f"bench_run: wrote {path} ({path.stat().st_size / 1e6:.0f} MB, "
+              f"{time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+    return str(path)
+
+
+def _child(argv: list[str]) -> dict:
+    """Run ``argv``; its wall time, CPU time (user + system) and peak RSS (MB), plus the JSON
+    its last stdout line holds, if any."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, cwd=REPO, text=True)
+    out = proc.stdout.read()
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise SystemExit(f"bench_run: failed: {' '.join(argv)}")
+    lines = out.strip().splitlines()
+    res = json.loads(lines[-1]) if lines and lines[-1].startswith("{") else {}
+    return {**res, "wall": wall, "cpu": usage.ru_utime + usage.ru_stime,
+            "peak_mb": usage.ru_maxrss / 1024}
+
+
+YARDSTICK = """
+import json, sys
+from mcap.reader import NonSeekingReader
+with open(sys.argv[1], "rb") as f:
+    n = sum(1 for _ in NonSeekingReader(f).iter_messages())
+print(json.dumps({"messages": n}))
+"""
+
+STAGES = """
+import json, sys, time
+from tcpest.boom import load_boom
+from tcpest.io import read_log
+from tcpest.runfolder import parse_outputs, write_run
+from tcpest.runner import run_pipelines
+log_path, pipes, outputs, out = sys.argv[1], sys.argv[2].split(","), sys.argv[3], sys.argv[4]
+marks = []
+step = lambda what: marks.append((what, time.perf_counter(), time.process_time()))
+step("reading")
+log = read_log(log_path, None)
+run = run_pipelines(log, load_boom(None), pipes, None, progress=step)
+write_run(run, out, force=True, outputs=parse_outputs(outputs), progress=step)
+step("end")
+print(json.dumps({"stages": {a[0]: [b[1] - a[1], b[2] - a[2]] for a, b in zip(marks, marks[1:])},
+                  "samples": log.n_samples}))
+"""
+
+
+def yardstick(path: str, repeat: int) -> dict:
+    runs = [_child([sys.executable, "-c", YARDSTICK, path]) for _ in range(repeat)]
+    return min(runs, key=lambda r: r["wall"])
+
+
+def measure(path: str, pipes, outputs: str, tmp: str) -> dict:
+    """The real CLI (total, CPU, peak RSS) and the library's stages, each in its own process."""
+    out = os.path.join(tmp, "run")
+    cli = _child([sys.executable, "-m", "tcpest_cli", "run", path, "--pipelines", ",".join(pipes),
+                  "--outputs", outputs, "--out", out, "--force", "-q"])
+    stages = _child([sys.executable, "-c", STAGES, path, ",".join(pipes), outputs, out + "-lib"])
+    return {"cli": cli, "stages": stages["stages"], "samples": stages["samples"],
+            "stages_peak_mb": stages["peak_mb"]}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="600,3600,10800", help="log lengths in s")
+    ap.add_argument("--sets", default="fast,kalman", help="pipeline sets: fast, kalman")
+    ap.add_argument("--repeat", type=int, default=3, help="yardstick runs (best taken)")
+    ap.add_argument("--prepare", action="store_true", help="only generate the cached logs")
+    ap.add_argument("--no-docs", action="store_true", help="print only, leave the docs alone")
+    args = ap.parse_args(argv)
+    sizes = [float(s) for s in args.sizes.split(",")]
+    logs = {s: ros2_log(s) for s in sizes}
+    hour = ros2_log(3600.0)
+    if args.prepare:
+        return 0
+    try:
+        import pyarrow  # noqa: F401
+        outputs = "csv,mcap,parquet"
+    except ImportError:
+        outputs = "csv,mcap"
+    doc = DocTable(__file__)
+    ys = yardstick(hour, args.repeat)
+    load = os.getloadavg()[0]
+    doc.print(f"`tcpest run`, every output ({outputs}), on uncompressed ROS 2 Imu MCAP logs at "
+              f"100 Hz (4 segment IMUs + TCP IMU, 5 messages per sample); each run its own "
+              f"process. Load average at the start: {load:.1f} on {os.cpu_count()} cores.")
+    doc.print()
+    doc.print(f"Yardstick: `NonSeekingReader(f).iter_messages()` over the hour "
+              f"({ys['messages']} messages, {Path(hour).stat().st_size / 1e6:.0f} MB): "
+              f"**{ys['wall']:.1f} s** wall (best of {args.repeat}), {ys['cpu']:.1f} s CPU, "
+              f"{ys['peak_mb']:.0f} MB peak RSS.")
+    doc.print()
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="bench_run.") as tmp:
+        for name in args.sets.split(","):
+            pipes = SETS[name]
+            for s in sizes:
+                r = measure(logs[s], pipes, outputs, tmp)
+                rows.append((name, s, r))
+                print(f"  {name} {s:g} s: {r['cli']['wall']:.1f} s wall, "
+                      f"{r['cli']['peak_mb']:.0f} MB", file=sys.stderr)
+    writers = [w for w in ("estimates.csv", "estimates.parquet", "estimates.mcap")
+               if w.split(".")[1] in outputs.split(",")]
+    for name in args.sets.split(","):
+        pipes = SETS[name]
+        doc.print(f"**{name}** ({', '.join(pipes)}): stages in s wall (from the library run's "
+                  "progress callbacks), total, CPU and peak RSS of the CLI run")
+        doc.print()
+        head = ["log", "read"] + list(pipes) + ["metrics"] + writers
+        doc.print("| " + " | ".join(head + ["total s", "CPU s", "x yardstick (wall)",
+                                           "x yardstick (CPU)", "peak RSS MB", "MB per h"]) + " |")
+        doc.print("|---|" + "---:|" * (len(head) + 5))
+        for set_name, s, r in rows:
+            if set_name != name:
+                continue
+            st, cli = r["stages"], r["cli"]
+            cells = [f"{s / 60:g} min" if s < 3600 else f"{s / 3600:g} h",
+                     f"{st['reading'][0]:.2f}"]
+            cells += [f"{st[p][0]:.2f}" if p in st else "-" for p in pipes]
+            cells += [f"{st['metrics'][0]:.2f}"] + [f"{st[w][0]:.2f}" for w in writers]
+            cells += [f"{cli['wall']:.1f}", f"{cli['cpu']:.1f}", f"{cli['wall'] / ys['wall']:.2f}",
+                      f"{cli['cpu'] / ys['cpu']:.2f}", f"{cli['peak_mb']:.0f}",
+                      f"{cli['peak_mb'] / (s / 3600):.0f}"]
+            doc.print("| " + " | ".join(cells) + " |")
+        doc.print()
+        ratio, rss = TARGETS[name]
+        hour_row = next((r for n_, s, r in rows if n_ == name and s == 3600.0), None)
+        if hour_row is not None:
+            cli = hour_row["cli"]
+            ok = cli["wall"] / ys["wall"] <= ratio and cli["peak_mb"] <= rss
+            doc.print(f"target (1 h): <= {ratio:g}x the yardstick, <= {rss:.0f} MB peak -> "
+                      f"{'met' if ok else 'missed'} ({cli['wall'] / ys['wall']:.2f}x wall, "
+                      f"{cli['cpu'] / ys['cpu']:.2f}x CPU, {cli['peak_mb']:.0f} MB)")
+            doc.print()
+    doc.publish(["--no-docs"] if args.no_docs else [])
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
