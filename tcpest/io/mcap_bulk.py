@@ -190,13 +190,15 @@ class BulkWriter:
         """Lay out Message records a..b-1 (headers + payloads) and add them to the chunk."""
         rec_start = np.concatenate(([0], np.cumsum(size)[:-1]))
         total = int(size.sum())
-        out = np.empty(total, np.uint8)
-        hdr_pos = (rec_start[:, None] + np.arange(31)).reshape(-1)
-        is_payload = np.ones(total, bool)
-        is_payload[hdr_pos] = False
-        out[hdr_pos] = head.view(np.uint8)
+        out = np.empty(total + 31, np.uint8)
+        is_payload = np.ones(total + 31, bool)
+        # a 31-byte element at every byte offset: one copy per header
+        np.ndarray((total + 1,), "V31", out, strides=(1,))[rec_start] = head.view("V31")
+        np.ndarray((total + 1,), "V31", is_payload, strides=(1,))[rec_start] = np.zeros(1, "V31")
+        is_payload[total:] = False
         p0 = int(pends[a - 1]) if a else 0
         out[is_payload] = payload[p0:int(pends[b - 1])]
+        out = out[:total]
         if not self.chunked:
             self._write(out)
             return

@@ -43,13 +43,25 @@ class Text:
 
 def _override(text: Text, idx: np.ndarray, strings) -> None:
     """Put ``strings`` (bytes) into rows ``idx`` of ``text``."""
+    if idx.size == 0:
+        return
+    lengths = np.fromiter(map(len, strings), np.int64, idx.size)
     w = text.chars.shape[1]
-    for i, s in zip(idx.tolist(), strings):
-        if len(s) > w:
-            raise ValueError(f"number text {s!r} longer than the column width {w}")
-        text.chars[i, :len(s)] = np.frombuffer(s, np.uint8)
-        text.keep[i, :len(s)] = True
-        text.keep[i, len(s):] = False
+    if lengths.max() > w:
+        raise ValueError(f"number text longer than the column width {w}")
+    rows = np.repeat(idx, lengths)
+    cols = np.arange(rows.size) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+    text.keep[idx] = False
+    text.chars[rows, cols] = np.frombuffer(b"".join(strings), np.uint8)
+    text.keep[rows, cols] = True
+
+
+def _windows(buf: np.ndarray, starts: np.ndarray, w: int) -> np.ndarray:
+    """(n, w) uint8: the w bytes of ``buf`` from each start (zeros past the end), copied as one
+    w-byte element per row (a strided view of the buffer at every byte offset)."""
+    padded = np.concatenate([buf, np.zeros(w, np.uint8)])
+    view = np.ndarray(shape=(padded.size - w + 1,), dtype=f"V{w}", buffer=padded, strides=(1,))
+    return view[starts].view(np.uint8).reshape(-1, w)
 
 
 # ----------------------------------------------------------------------------------- %.10g
@@ -199,9 +211,8 @@ def repr_text(values, nonfinite: bytes | None = b"null") -> Text:
         raise ValueError(f"orjson wrote {commas.size + 1} numbers for {n} values")
     starts = np.concatenate(([0], commas + 1))
     lengths = np.diff(np.concatenate((starts, [buf.size + 1]))) - 1
-    pos = np.arange(_WR)
-    chars = buf[np.minimum(starts[:, None] + pos, buf.size - 1)]
-    keep = pos < lengths[:, None]
+    chars = _windows(buf, starts, _WR)
+    keep = np.arange(_WR) < lengths[:, None]
     text = Text(chars, keep)
     ax = np.abs(x)
     finite = np.isfinite(x)
@@ -216,24 +227,24 @@ def repr_text(values, nonfinite: bytes | None = b"null") -> Text:
 
 
 # ----------------------------------------------------------------------------------- layout
-def _part(p, n: int):
-    if isinstance(p, Text):
-        return p.chars, p.keep
-    lit = np.frombuffer(bytes(p), np.uint8)
-    return np.broadcast_to(lit, (n, lit.size)), np.ones((n, lit.size), bool)
-
-
 def join(layouts, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Rows of one or more layouts (each a list of :class:`Text` and literal bytes, all of ``n``
     rows) laid out side by side and compacted: (bytes (uint8), lengths (n * len(layouts),)),
     the rows in the order row 0 of every layout, row 1 of every layout, ..."""
-    chars, keep, lengths = [], [], []
-    for parts in layouts:
-        cs, ks = zip(*(_part(p, n) for p in parts))
-        k = np.concatenate(ks, axis=1)
-        chars.append(np.concatenate(cs, axis=1))
-        keep.append(k)
-        lengths.append(k.sum(axis=1))
-    chars = np.concatenate(chars, axis=1) if len(chars) > 1 else chars[0]
-    keep = np.concatenate(keep, axis=1) if len(keep) > 1 else keep[0]
-    return chars[keep], np.stack(lengths, axis=1).reshape(-1)
+    width = lambda p: p.chars.shape[1] if isinstance(p, Text) else len(p)
+    spans = [sum(map(width, parts)) for parts in layouts]
+    chars = np.empty((n, sum(spans)), np.uint8)
+    keep = np.ones((n, sum(spans)), bool)
+    o = 0
+    for p in (p for parts in layouts for p in parts):
+        w = width(p)
+        if isinstance(p, Text):
+            chars[:, o:o + w] = p.chars
+            keep[:, o:o + w] = p.keep
+        else:
+            chars[:, o:o + w] = np.frombuffer(bytes(p), np.uint8)
+        o += w
+    bounds = np.cumsum([0] + spans)
+    lengths = np.stack([keep[:, a:b].sum(axis=1) for a, b in zip(bounds[:-1], bounds[1:])],
+                       axis=1)
+    return chars[keep], lengths.reshape(-1)
