@@ -103,6 +103,48 @@ print(json.dumps({"stages": {a[0]: [b[1] - a[1], b[2] - a[2]] for a, b in zip(ma
 """
 
 
+CANDIDATES = """
+import io, json, sys, time
+import numpy as np, pandas as pd
+sys.path.insert(0, {here!r})
+from timing import best_cpu
+from tcpest.runfolder import write_estimates_csv
+rng = np.random.default_rng(1)
+n, k = 36000, 25  # 6 min at 100 Hz, 25 estimate columns (the fast set's width)
+cols = {{"t": np.arange(n) / 100.0}}
+cols.update({{f"c{{j}}": np.cumsum(rng.normal(size=n)) * 10.0 ** rng.integers(-4, 2) for j in range(k)}})
+M = np.column_stack([cols[c] for c in cols])
+out = {{}}
+def pandas_csv():
+    df = pd.DataFrame(cols); df["t"] = [repr(v) for v in cols["t"].tolist()]
+    df.to_csv(io.StringIO(), index=False, float_format="%.10g")
+def savetxt():
+    np.savetxt(io.StringIO(), M, fmt="%.10g", delimiter=",")
+def rows():
+    fmt = "%r" + ",%.10g" * k + "\\n"
+    "".join([fmt % tuple(r) for r in M.tolist()])
+def csvmod():
+    import csv
+    w = csv.writer(io.StringIO())
+    w.writerows([repr(r[0])] + ["%.10g" % v for v in r[1:]] for r in M.tolist())
+def numtext():
+    write_estimates_csv("/dev/null", cols)
+fns = {{"pandas DataFrame.to_csv(float_format='%.10g') (the writer before)": pandas_csv,
+        "numpy.savetxt(fmt='%.10g')": savetxt, "csv.writer, '%.10g' % v per cell": csvmod,
+        "one '%r,%.10g,...' % row per row": rows,
+        "tcpest.io.numtext (write_estimates_csv)": numtext}}
+try:
+    import pyarrow as pa, pyarrow.csv as pcsv
+    tbl = pa.table(cols)
+    fns["pyarrow.csv.write_csv (shortest repr, not %.10g: other bytes)"] = lambda: pcsv.write_csv(tbl, io.BytesIO())
+except ImportError:
+    pass
+for name, fn in fns.items():
+    out[name] = best_cpu(fn, 3)[0] / (n * (k + 1)) * 1e9
+print(json.dumps(out))
+"""
+
+
 def yardstick(path: str, repeat: int) -> dict:
     runs = [_child([sys.executable, "-c", YARDSTICK, path]) for _ in range(repeat)]
     return min(runs, key=lambda r: r["wall"])
@@ -137,6 +179,7 @@ def main(argv=None) -> int:
     except ImportError:
         outputs = "csv,mcap"
     doc = DocTable(__file__)
+    cand = _child([sys.executable, "-c", CANDIDATES.format(here=str(HERE))])
     ys = yardstick(hour, args.repeat)
     load = os.getloadavg()[0]
     doc.print(f"`tcpest run`, every output ({outputs}), on uncompressed ROS 2 Imu MCAP logs at "
@@ -190,6 +233,15 @@ def main(argv=None) -> int:
                       f"{'met' if ok else 'missed'} ({cli['wall'] / ys['wall']:.2f}x wall, "
                       f"{cli['cpu'] / ys['cpu']:.2f}x CPU, {cli['peak_mb']:.0f} MB)")
             doc.print()
+    doc.print("CSV formatters measured for estimates.csv (ns of CPU per cell, best of 3, "
+              "6 min x 26 columns):")
+    doc.print()
+    doc.print("| formatter | ns per cell |")
+    doc.print("|---|---:|")
+    for k, v in cand.items():
+        if k not in ("wall", "cpu", "peak_mb"):
+            doc.print(f"| {k} | {v:.0f} |")
+    doc.print()
     doc.publish(["--no-docs"] if args.no_docs else [])
     return 0
 

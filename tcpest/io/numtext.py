@@ -45,6 +45,12 @@ def _override(text: Text, idx: np.ndarray, strings) -> None:
     """Put ``strings`` (bytes) into rows ``idx`` of ``text``."""
     if idx.size == 0:
         return
+    if idx.size < 32:
+        for i, b in zip(idx.tolist(), strings):
+            text.chars[i, :len(b)] = np.frombuffer(b, np.uint8)
+            text.keep[i] = False
+            text.keep[i, :len(b)] = True
+        return
     lengths = np.fromiter(map(len, strings), np.int64, idx.size)
     w = text.chars.shape[1]
     if lengths.max() > w:
@@ -66,23 +72,28 @@ def _windows(buf: np.ndarray, starts: np.ndarray, w: int) -> np.ndarray:
 
 # ----------------------------------------------------------------------------------- %.10g
 _W10 = 17  # "-1.234567891e-100"
-_POW10 = np.array([float(10 ** k) for k in range(309)])  # correctly rounded
-# a number's source bytes (24 per value, three uint64): the first and the last five digits
-# (bytes 0-4 and 8-12), then the literals '.', '0', 'e', the exponent's sign and three digits,
-# and the minus sign (bytes 16-23)
-_DIGIT = np.array([0, 1, 2, 3, 4, 8, 9, 10, 11, 12])
+# fl(10**k) for k = -330..330, correctly rounded (Python's float() of the decimal literal)
+_P10 = np.array([float(f"1e{k}") for k in range(-330, 331)])
+# a number's source bytes (24 per value, three uint64): digits 0-3, 4-6 and 7-9 of the
+# 10-digit mantissa (bytes 0-3, 4-6, 8-10), then the literals '.', '0', 'e', the exponent's
+# sign and three digits, and the minus sign (bytes 16-23)
+_DIGIT = np.array([0, 1, 2, 3, 4, 5, 6, 8, 9, 10])
 _POINT, _ZERO, _E, _ESIGN, _E100, _E10, _E1, _MINUS = range(16, 24)
 
 
-def _tables():
-    """Five-digit groups as ASCII in a uint64 (100000,), their trailing zeros (100000,), and the
-    literal bytes for each decimal exponent -400..399 as uint64 (800,)."""
-    k = np.arange(100000)
-    digits = np.zeros((100000, 8), np.uint8)
-    digits[:, :5] = (k[:, None] // 10 ** np.arange(4, -1, -1)) % 10 + 48
-    tz = np.zeros(100000, np.int8)
-    for j in range(1, 6):
+def _ascii(width: int) -> tuple[np.ndarray, np.ndarray]:
+    """All ``width``-digit groups as ASCII in a uint64 (10**width,), and their trailing zeros."""
+    k = np.arange(10 ** width)
+    digits = np.zeros((k.size, 8), np.uint8)
+    digits[:, :width] = (k[:, None] // 10 ** np.arange(width - 1, -1, -1)) % 10 + 48
+    tz = np.zeros(k.size, np.int8)
+    for j in range(1, width + 1):
         tz[k % 10 ** j == 0] = j
+    return digits.view(np.uint64).reshape(-1), tz
+
+
+def _literals() -> np.ndarray:
+    """The literal bytes for each decimal exponent -400..399 as uint64 (800,)."""
     e = np.arange(-400, 400)
     ae = np.abs(e)
     lit = np.zeros((800, 8), np.uint8)
@@ -90,10 +101,10 @@ def _tables():
     lit[:, 3] = np.where(e < 0, ord("-"), ord("+"))
     lit[:, 4], lit[:, 5], lit[:, 6] = ae // 100 % 10 + 48, ae // 10 % 10 + 48, ae % 10 + 48
     lit[:, 7] = ord("-")
-    return digits.view(np.uint64).reshape(-1), tz, lit.view(np.uint64).reshape(-1)
+    return lit.view(np.uint64).reshape(-1)
 
 
-_DIGITS5, _TZ5, _LIT = _tables()
+(_D4, _TZ4), (_D3, _TZ3), _LIT = _ascii(4), _ascii(3), _literals()
 
 
 def _layouts():
@@ -128,14 +139,6 @@ def _layouts():
 _SRC, _RANK, _NPOINT = _layouts()
 
 
-def _scaled(ax: np.ndarray, e: np.ndarray) -> np.ndarray:
-    """ax * 10**(9 - e) with one rounding of a correctly rounded power (relative error < 3e-16)."""
-    k = 9 - e
-    pw = _POW10[np.minimum(np.abs(k), 308)]
-    with np.errstate(over="ignore", under="ignore"):  # the branch np.where does not take
-        return np.where(k >= 0, ax * pw, ax / pw)
-
-
 def g10_text(values, nan: bytes = b"") -> Text:
     """``'%.10g' % x`` for every value (NaN as ``nan``, infinities as 'inf'/'-inf').
 
@@ -148,29 +151,27 @@ def g10_text(values, nan: bytes = b"") -> Text:
     ax = np.abs(x)
     regular = (ax >= 1e-280) & (ax <= 1e280)  # excludes 0, subnormals, inf, NaN
     safe = np.where(regular, ax, 1.0)
-    e = np.floor((np.frexp(safe)[1] - 1) * 0.3010299956639812).astype(np.int64)  # or one less
-    s = _scaled(safe, e)
-    for _ in range(2):  # the estimate may be one low
-        up, down = s >= 1e10, s < 1e9
-        if not (up.any() or down.any()):
-            break
-        e += up.astype(np.int64) - down
-        s = np.where(up | down, _scaled(safe, e), s)
-    # s is within 3e-6 of ax * 10**(9 - e) (in [1e9, 1e10)): its nearest integer is the
-    # correctly rounded 10-digit mantissa unless s is within 1e-3 of a tie (Python decides)
+    e = np.floor((np.frexp(safe)[1] - 1) * 0.3010299956639812).astype(np.int64)  # or one low
+    e += safe >= _P10[e + 331]
+    s = safe * _P10[339 - e]  # ax * 10**(9 - e), relative error < 3e-16
+    # s is within 3e-6 of the exact product: its nearest integer is the correctly rounded
+    # 10-digit mantissa unless s is within 1e-3 of a tie or off the range (Python decides)
     frac = s - np.floor(s)
     ok = regular & (np.abs(frac - 0.5) > 1e-3) & (s >= 1e9) & (s < 1e10)
     m = np.where(ok, np.floor(s + 0.5), 1e9).astype(np.int64)
     carry = m == 10_000_000_000  # 9999999999.5.. rounds up to the next power of ten
     m[carry] = 1_000_000_000
-    e = e + carry
-    hi = m // 100000
-    lo = m - hi * 100000
-    e = np.where(ok, e, 0)
+    e = np.where(ok, e + carry, 0)
+    d4 = m // 1_000_000
+    r = m - d4 * 1_000_000
+    d3a = r // 1000
+    d3b = r - d3a * 1000
     src = np.empty((n, 3), np.uint64)
-    src[:, 0], src[:, 1], src[:, 2] = _DIGITS5[hi], _DIGITS5[lo], _LIT[e + 400]
+    src[:, 0] = _D4[d4] | (_D3[d3a] << np.uint64(32))
+    src[:, 1], src[:, 2] = _D3[d3b], _LIT[e + 400]
     src = src.view(np.uint8)
-    sig = 10 - np.where(lo == 0, 5 + _TZ5[hi], _TZ5[lo])  # significant digits
+    tz = np.where(d3b != 0, _TZ3[d3b], np.where(d3a != 0, 3 + _TZ3[d3a], 6 + _TZ4[d4]))
+    sig = 10 - tz  # significant digits
     cls = np.where((e >= -4) & (e < 10), e + 4, np.where(np.abs(e) < 100, 14, 15))
     npoint = _NPOINT[cls]
     length = np.where(sig > npoint, sig + 1, npoint).astype(np.int8)  # kept ranks
@@ -179,9 +180,10 @@ def g10_text(values, nan: bytes = b"") -> Text:
     c = order[0]  # the most common layout for every row, then the others' rows
     chars = src[:, _SRC[c]]
     keep = _RANK[c] < length[:, None]
+    rowwise = src.view("V24").reshape(-1)  # one 24-byte element per row: fast row gathers
     for c in order[1:]:
         rows = np.flatnonzero(cls == c)
-        chars[rows] = src[rows][:, _SRC[c]]
+        chars[rows] = rowwise[rows].view(np.uint8).reshape(-1, 24)[:, _SRC[c]]
         keep[rows] = _RANK[c] < length[rows, None]
     keep[:, 0] = x < 0
     text = Text(chars, keep)
