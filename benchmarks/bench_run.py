@@ -112,7 +112,8 @@ from tcpest.runfolder import write_estimates_csv
 rng = np.random.default_rng(1)
 n, k = 36000, 25  # 6 min at 100 Hz, 25 estimate columns (the fast set's width)
 cols = {{"t": np.arange(n) / 100.0}}
-cols.update({{f"c{{j}}": np.cumsum(rng.normal(size=n)) * 10.0 ** rng.integers(-4, 2) for j in range(k)}})
+for j in range(k):
+    cols[f"c{{j}}"] = np.cumsum(rng.normal(size=n)) * 10.0 ** rng.integers(-4, 2)
 M = np.column_stack([cols[c] for c in cols])
 out = {{}}
 def pandas_csv():
@@ -136,7 +137,8 @@ fns = {{"pandas DataFrame.to_csv(float_format='%.10g') (the writer before)": pan
 try:
     import pyarrow as pa, pyarrow.csv as pcsv
     tbl = pa.table(cols)
-    fns["pyarrow.csv.write_csv (shortest repr, not %.10g: other bytes)"] = lambda: pcsv.write_csv(tbl, io.BytesIO())
+    fns["pyarrow.csv.write_csv (shortest repr, not %.10g: other bytes)"] = (
+        lambda: pcsv.write_csv(tbl, io.BytesIO()))
 except ImportError:
     pass
 for name, fn in fns.items():

@@ -19,7 +19,8 @@ def add_arguments(p):
     p.add_argument("--pipelines", metavar="LIST", help="comma-separated pipelines (default: the defaults)")
     p.add_argument("--params", metavar="FILE", help="params file (TOML) for every log")
     p.add_argument("--outputs", metavar="LIST",
-                   help="estimate files per run folder: csv, mcap or csv,mcap (default both)")
+                   help="estimate files per run folder, comma-separated: csv, mcap, parquet "
+                        "(default csv,mcap)")
     p.add_argument("--warmup", type=float, default=20.0, metavar="S",
                    help="seconds skipped by the statistics (default 20)")
     p.add_argument("--force", action="store_true", help="overwrite an existing batch in DIR")

@@ -27,7 +27,8 @@ def add_arguments(p):
                    help="seconds at the start left out of the statistics (default 20)")
     p.add_argument("--out", metavar="DIR", help="run folder to write (default out/run-<log stem>)")
     p.add_argument("--outputs", metavar="LIST",
-                   help="estimate files to write: csv, mcap or csv,mcap (default both)")
+                   help="estimate files to write, comma-separated: csv, mcap, parquet "
+                        "(default csv,mcap)")
     p.add_argument("--force", action="store_true",
                    help="replace an existing run folder (files tcpest did not write are kept)")
     p.add_argument("--accel-units", choices=["m/s^2", "g"], default="m/s^2",

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import zstandard
+from mcap.data_stream import ReadDataStream
 from mcap.reader import NonSeekingReader, make_reader
 from mcap.records import Chunk, ChunkIndex, MessageIndex
 from mcap.stream_reader import StreamReader
@@ -72,9 +74,11 @@ def _write_case(expected: dict) -> bytes:
         if kind == "Header":
             w.start(profile=d["profile"], library=d["library"])
         elif kind == "Schema":
-            assert w.add_schema(d["name"], d["encoding"], bytes(map(int, d["data"]))) == int(d["id"])
+            sid = w.add_schema(d["name"], d["encoding"], bytes(map(int, d["data"])))
+            assert sid == int(d["id"])
         elif kind == "Channel":
-            cid = w.add_channel(d["topic"], d["message_encoding"], int(d["schema_id"]), d["metadata"])
+            cid = w.add_channel(d["topic"], d["message_encoding"], int(d["schema_id"]),
+                                d["metadata"])
             assert cid == int(d["id"])
         elif kind == "Message":
             data = bytes(map(int, d["data"]))
@@ -131,7 +135,8 @@ def test_json_samples_are_todays_messages(series, tmp_path, compression, block):
     assert len(new[0]) == 3 * t.size and new == ref
     back = read_series(tmp_path / "new.mcap")
     assert np.array_equal(back["/tcpest/estimate/a"]["t"], t)
-    assert np.array_equal(back["/tcpest/estimate/a"]["x_tcp"], topics["/tcpest/estimate/a"]["x_tcp"])
+    a = "/tcpest/estimate/a"
+    assert np.array_equal(back[a]["x_tcp"], topics[a]["x_tcp"])
 
 
 def _decode_json(encoding):
@@ -190,10 +195,9 @@ def test_chunks_indexes_and_summary_are_consistent(series, tmp_path):
         assert isinstance(ci, ChunkIndex)
         op, body = records[ci.chunk_start_offset]
         assert op == 0x06 and 9 + len(body) == ci.chunk_length
-        chunk = Chunk.read(__import__("mcap.data_stream", fromlist=["x"]).ReadDataStream(
-            io.BytesIO(body)))
-        import zstandard
-        raw = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+        chunk = Chunk.read(ReadDataStream(io.BytesIO(body)))
+        raw = zstandard.ZstdDecompressor().decompress(chunk.data,
+                                                      max_output_size=chunk.uncompressed_size)
         assert zlib.crc32(raw) == chunk.uncompressed_crc and len(raw) == ci.uncompressed_size
         for cid, off in ci.message_index_offsets.items():
             op, body = records[off]
@@ -230,7 +234,8 @@ def _node_reader():
     """``node`` and a folder where @mcap/core and @mcap/support are installed (installed into a
     cache folder on first use); skipped without node or the packages, a failure under CI."""
     node, npm = shutil.which("node"), shutil.which("npm")
-    cache = Path(os.environ.get("TCPEST_NPM_CACHE", Path.home() / ".cache" / "tcpest-tests" / "npm"))
+    default = Path.home() / ".cache" / "tcpest-tests" / "npm"
+    cache = Path(os.environ.get("TCPEST_NPM_CACHE", default))
     pkg = cache / "node_modules" / "@mcap" / "core"
     if node and npm and not pkg.exists():
         cache.mkdir(parents=True, exist_ok=True)
