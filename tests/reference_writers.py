@@ -1,10 +1,31 @@
 """Today's run-folder writers before the bulk writers, kept as the reference the new writers
 are compared with (byte for byte for estimates.csv, message by message for estimates.mcap)."""
+import json
+
 import numpy as np
 import pandas as pd
 from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
 
-from tcpest.io.mcap_json import _reprs, _schema
+
+def _schema(name: str, fields: list[str], batch: bool) -> bytes:
+    """tcpest.io.mcap_json's JSON schema of a channel, as it was."""
+    num = {"type": ["number", "null"]}
+    item = {"type": "array", "items": num} if batch else num
+    props = {"t": ({"type": "array", "items": {"type": "number"}} if batch else {"type": "number"})}
+    props["t"]["description"] = "sample time, s"
+    props.update({f: dict(item) for f in fields})
+    return json.dumps({"title": name, "type": "object", "properties": props,
+                       "required": ["t", *fields]}, separators=(",", ":")).encode()
+
+
+def _reprs(a: np.ndarray) -> list[str]:
+    """Shortest round-trip decimals; NaN/inf -> null (tcpest.io.mcap_json, as it was)."""
+    a = np.asarray(a, dtype=float)
+    out = [repr(x) for x in a.tolist()]
+    for i in np.flatnonzero(~np.isfinite(a)).tolist():
+        out[i] = "null"
+    return out
 
 
 def reference_estimates_csv(path, cols) -> None:
@@ -17,7 +38,6 @@ def reference_estimates_csv(path, cols) -> None:
 def reference_write_series(path, t, topics, metadata=None, schema_names=None):
     """tcpest.io.mcap_json.write_series as it was before the bulk writer (sample messages):
     one ``Writer.add_message`` per sample and topic."""
-    from mcap.writer import CompressionType, Writer
     t = np.asarray(t, dtype=float)
     ns = np.round(t * 1e9).astype(np.int64)
     with open(path, "wb") as f:
