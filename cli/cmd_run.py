@@ -15,9 +15,10 @@ DEFAULT_LOG = "sample_logs/pose1.csv"
 
 
 def add_arguments(p):
+    from tcpest_cli.options import add_log_options
     p.add_argument("log", metavar="LOG", nargs="?",
                    help=f"CSV or MCAP log (default: the bundled {DEFAULT_LOG})")
-    p.add_argument("--boom", metavar="FILE", help="boom file (TOML); default: the shipped synthetic boom")
+    add_log_options(p)
     p.add_argument("--pipelines", metavar="LIST",
                    help="comma-separated pipelines, 'all' or 'default' "
                         "(default: accel,accel_lp,observer,cf,cf3)")
@@ -31,10 +32,6 @@ def add_arguments(p):
                         "(default csv,mcap)")
     p.add_argument("--force", action="store_true",
                    help="replace an existing run folder (files tcpest did not write are kept)")
-    p.add_argument("--accel-units", choices=["m/s^2", "g"], default="m/s^2",
-                   help="units of the recorded accelerations (default m/s^2)")
-    p.add_argument("--gyro-units", choices=["rad/s", "deg/s"], default="rad/s",
-                   help="units of the recorded angular rates (default rad/s)")
     p.add_argument("--kinematics", choices=["rigid", "elastic"],
                    help="inclinations to TCP: rigid chain (eq. 22) or elastic beams (default: "
                         "elastic when the boom file gives EI and mass_per_length, else rigid)")
@@ -83,12 +80,12 @@ def run(args) -> int:
     from tcpest.errors import InputError
     from tcpest.estimate.params import load_params
     from tcpest.estimate.pipelines import parse_pipelines
-    from tcpest.io import read_log
     from tcpest.io.atomic import check_output
     from tcpest.io.reader import sniff_format
     from tcpest.report import build_report
     from tcpest.runfolder import files_written, parse_outputs, write_run
     from tcpest.runner import run_pipelines
+    from tcpest_cli.options import read_log_args
     from tcpest_cli.progress import Progress
 
     log_path = Path(args.log) if args.log else Path(str(default_log_path()))
@@ -112,8 +109,7 @@ def run(args) -> int:
         done = iter(range(steps))
         step = lambda what: bar.stage(what, next(done, steps))
         step("reading")
-        log = read_log(log_path, boom if args.boom else None, accel_units=args.accel_units,
-                       gyro_units=args.gyro_units)
+        log = read_log_args(args, log_path, boom if args.boom else None)
         run_ = run_pipelines(log, boom, pipelines, params, warmup=args.warmup,
                              skip_unavailable=args.pipelines in (None, "default", "all"),
                              progress=step)
