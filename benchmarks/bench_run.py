@@ -13,7 +13,8 @@ Measured, every run in its own process (peak RSS and CPU time from the kernel, `
   hour's messages (best of --repeat, wall clock; its CPU time too);
 * per size and pipeline set, the real CLI: ``tcpest run LOG --pipelines ... --outputs
   csv,mcap[,parquet] -q`` (all outputs; parquet when pyarrow is installed): wall clock, CPU
-  time, peak RSS, and the ratio to the yardstick;
+  time, peak RSS, and the ratio to the yardstick (scaled to the log's length: iterating is
+  linear in the number of messages);
 * per size and pipeline set, the same steps through the library in one more process, timed
   at each ``progress`` callback of ``run_pipelines`` and ``write_run`` (what the CLI's progress
   display shows): reading, each pipeline, metrics, each writer.
@@ -32,6 +33,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -85,21 +88,22 @@ print(json.dumps({"messages": n}))
 """
 
 STAGES = """
-import json, sys, time
+import json, resource, sys, time
 from tcpest.boom import load_boom
 from tcpest.io import read_log
 from tcpest.runfolder import parse_outputs, write_run
 from tcpest.runner import run_pipelines
 log_path, pipes, outputs, out = sys.argv[1], sys.argv[2].split(","), sys.argv[3], sys.argv[4]
 marks = []
-step = lambda what: marks.append((what, time.perf_counter(), time.process_time()))
+step = lambda what: marks.append((what, time.perf_counter(), time.process_time(),
+                                   resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024))
 step("reading")
 log = read_log(log_path, None)
 run = run_pipelines(log, load_boom(None), pipes, None, progress=step)
 write_run(run, out, force=True, outputs=parse_outputs(outputs), progress=step)
 step("end")
-print(json.dumps({"stages": {a[0]: [b[1] - a[1], b[2] - a[2]] for a, b in zip(marks, marks[1:])},
-                  "samples": log.n_samples}))
+print(json.dumps({"stages": {a[0]: [b[1] - a[1], b[2] - a[2], b[3]]
+                             for a, b in zip(marks, marks[1:])}, "samples": log.n_samples}))
 """
 
 
@@ -211,7 +215,8 @@ def main(argv=None) -> int:
         doc.print()
         head = ["log", "read"] + list(pipes) + ["metrics"] + writers
         doc.print("| " + " | ".join(head + ["total s", "CPU s", "x yardstick (wall)",
-                                           "x yardstick (CPU)", "peak RSS MB", "MB per h"]) + " |")
+                                           "x yardstick (CPU)", "peak RSS MB",
+                                           "peak RSS after reading MB"]) + " |")
         doc.print("|---|" + "---:|" * (len(head) + 5))
         for set_name, s, r in rows:
             if set_name != name:
@@ -221,11 +226,21 @@ def main(argv=None) -> int:
                      f"{st['reading'][0]:.2f}"]
             cells += [f"{st[p][0]:.2f}" if p in st else "-" for p in pipes]
             cells += [f"{st['metrics'][0]:.2f}"] + [f"{st[w][0]:.2f}" for w in writers]
-            cells += [f"{cli['wall']:.1f}", f"{cli['cpu']:.1f}", f"{cli['wall'] / ys['wall']:.2f}",
-                      f"{cli['cpu'] / ys['cpu']:.2f}", f"{cli['peak_mb']:.0f}",
-                      f"{cli['peak_mb'] / (s / 3600):.0f}"]
+            scale = s / 3600.0  # the yardstick scaled to the log's length (linear in messages)
+            cells += [f"{cli['wall']:.1f}", f"{cli['cpu']:.1f}",
+                      f"{cli['wall'] / (ys['wall'] * scale):.2f}",
+                      f"{cli['cpu'] / (ys['cpu'] * scale):.2f}", f"{cli['peak_mb']:.0f}",
+                      f"{st['reading'][2]:.0f}"]
             doc.print("| " + " | ".join(cells) + " |")
         doc.print()
+        sz = [s / 3600.0 for n_, s, _ in rows if n_ == name]
+        mb = [r["cli"]["peak_mb"] for n_, _, r in rows if n_ == name]
+        if len(sz) > 1:
+            slope, icpt = np.polyfit(sz, mb, 1)
+            doc.print(f"peak RSS ~ {icpt:.0f} MB + {slope:.0f} MB per hour of log (least squares "
+                      f"over {len(sz)} lengths; largest deviation "
+                      f"{max(abs(m - (icpt + slope * x)) for x, m in zip(sz, mb)):.0f} MB)")
+            doc.print()
         ratio, rss = TARGETS[name]
         hour_row = next((r for n_, s, r in rows if n_ == name and s == 3600.0), None)
         if hour_row is not None:

@@ -229,11 +229,11 @@ def write_estimates_csv(path: Path, cols: dict[str, np.ndarray], block: int = BL
 
 def write_estimates_parquet(path: Path, cols: dict[str, np.ndarray]) -> None:
     """estimates.parquet: the columns of estimates.csv at full precision (float64; t exact),
-    zstd-compressed (needs the optional pyarrow)."""
+    zstd-compressed, in row groups of 65536 rows (needs the optional pyarrow)."""
     import pyarrow as pa  # optional extra: tcpest[parquet]
     import pyarrow.parquet as pq
     pq.write_table(pa.table({k: np.asarray(v) for k, v in cols.items()}), str(path),
-                   compression="zstd")
+                   compression="zstd", row_group_size=1 << 16)
 
 
 def estimate_topics(run: RunResult) -> dict[str, dict[str, np.ndarray]]:
