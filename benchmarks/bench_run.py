@@ -63,16 +63,24 @@ def ros2_log(duration: float) -> str:
     return str(path)
 
 
-def _child(argv: list[str]) -> dict:
-    """Run ``argv``; its wall time, CPU time (user + system) and peak RSS (MB), plus the JSON
-    its last stdout line holds, if any."""
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, cwd=REPO, text=True)
-    out = proc.stdout.read()
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - t0
-    if os.waitstatus_to_exitcode(status) != 0:
-        raise SystemExit(f"bench_run: failed: {' '.join(argv)}")
+def _child(argv: list[str], allow_failure: bool = False) -> dict:
+    """Run ``argv``; its wall time, CPU time (user + system) and peak RSS (MB) from the kernel,
+    plus the JSON its last stdout line holds, if any. A failing run is an error (or, with
+    ``allow_failure``, a result {"error": its last stderr line})."""
+    with tempfile.TemporaryFile(mode="w+") as err:
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=err, cwd=REPO, text=True)
+        out = proc.stdout.read()
+        _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - t0
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        err.seek(0)
+        msg = err.read()
+    if proc.returncode != 0:
+        last = (msg.strip().splitlines() or ["(no message)"])[-1]
+        if allow_failure:
+            return {"error": last}
+        raise SystemExit(f"bench_run: failed: {' '.join(argv)}\n{msg}")
     lines = out.strip().splitlines()
     res = json.loads(lines[-1]) if lines and lines[-1].startswith("{") else {}
     return {**res, "wall": wall, "cpu": usage.ru_utime + usage.ru_stime,
@@ -157,10 +165,13 @@ def yardstick(path: str, repeat: int) -> dict:
 
 
 def measure(path: str, pipes, outputs: str, tmp: str) -> dict:
-    """The real CLI (total, CPU, peak RSS) and the library's stages, each in its own process."""
+    """The real CLI (total, CPU, peak RSS) and the library's stages, each in its own process;
+    {"error": ...} when the CLI fails."""
     out = os.path.join(tmp, "run")
     cli = _child([sys.executable, "-m", "tcpest_cli", "run", path, "--pipelines", ",".join(pipes),
-                  "--outputs", outputs, "--out", out, "--force", "-q"])
+                  "--outputs", outputs, "--out", out, "--force", "-q"], allow_failure=True)
+    if "error" in cli:
+        return cli
     stages = _child([sys.executable, "-c", STAGES, path, ",".join(pipes), outputs, out + "-lib"])
     return {"cli": cli, "stages": stages["stages"], "samples": stages["samples"],
             "stages_peak_mb": stages["peak_mb"]}
@@ -204,8 +215,9 @@ def main(argv=None) -> int:
             for s in sizes:
                 r = measure(logs[s], pipes, outputs, tmp)
                 rows.append((name, s, r))
-                print(f"  {name} {s:g} s: {r['cli']['wall']:.1f} s wall, "
-                      f"{r['cli']['peak_mb']:.0f} MB", file=sys.stderr)
+                print(f"  {name} {s:g} s: " + (r["error"] if "error" in r else
+                      f"{r['cli']['wall']:.1f} s wall, {r['cli']['peak_mb']:.0f} MB"),
+                      file=sys.stderr)
     writers = [w for w in ("estimates.csv", "estimates.parquet", "estimates.mcap")
                if w.split(".")[1] in outputs.split(",")]
     for name in args.sets.split(","):
@@ -221,9 +233,12 @@ def main(argv=None) -> int:
         for set_name, s, r in rows:
             if set_name != name:
                 continue
+            label = f"{s / 60:g} min" if s < 3600 else f"{s / 3600:g} h"
+            if "error" in r:
+                doc.print(f"| {label} | run failed: {r['error']} |" + " |" * (len(head) + 4))
+                continue
             st, cli = r["stages"], r["cli"]
-            cells = [f"{s / 60:g} min" if s < 3600 else f"{s / 3600:g} h",
-                     f"{st['reading'][0]:.2f}"]
+            cells = [label, f"{st['reading'][0]:.2f}"]
             cells += [f"{st[p][0]:.2f}" if p in st else "-" for p in pipes]
             cells += [f"{st['metrics'][0]:.2f}"] + [f"{st[w][0]:.2f}" for w in writers]
             scale = s / 3600.0  # the yardstick scaled to the log's length (linear in messages)
@@ -233,8 +248,9 @@ def main(argv=None) -> int:
                       f"{st['reading'][2]:.0f}"]
             doc.print("| " + " | ".join(cells) + " |")
         doc.print()
-        sz = [s / 3600.0 for n_, s, _ in rows if n_ == name]
-        mb = [r["cli"]["peak_mb"] for n_, _, r in rows if n_ == name]
+        ok_rows = [(s, r) for n_, s, r in rows if n_ == name and "error" not in r]
+        sz = [s / 3600.0 for s, _ in ok_rows]
+        mb = [r["cli"]["peak_mb"] for _, r in ok_rows]
         if len(sz) > 1:
             slope, icpt = np.polyfit(sz, mb, 1)
             doc.print(f"peak RSS ~ {icpt:.0f} MB + {slope:.0f} MB per hour of log (least squares "
@@ -243,7 +259,7 @@ def main(argv=None) -> int:
             doc.print()
         ratio, rss = TARGETS[name]
         hour_row = next((r for n_, s, r in rows if n_ == name and s == 3600.0), None)
-        if hour_row is not None:
+        if hour_row is not None and "error" not in hour_row:
             cli = hour_row["cli"]
             ok = cli["wall"] / ys["wall"] <= ratio and cli["peak_mb"] <= rss
             doc.print(f"target (1 h): <= {ratio:g}x the yardstick, <= {rss:.0f} MB peak -> "
