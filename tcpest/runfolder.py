@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import csv
 import datetime as _dt
-import hashlib
 import io
 import json
 import platform
@@ -30,6 +29,7 @@ import pandas as pd
 from tcpest.boom import Boom
 from tcpest.errors import InputError, UsageError
 from tcpest.estimate.result import PipelineResult
+from tcpest.hashing import sha256_of
 from tcpest.io.atomic import atomic_dir
 from tcpest.io.mcap_bulk import write_json_samples
 from tcpest.io.mcap_json import read_series
@@ -87,18 +87,8 @@ def has_pyarrow() -> bool:
 
 
 def file_sha256(path) -> str | None:
-    """SHA-256 of a file, or None when ``path`` is not a readable file (e.g. an in-memory log)."""
-    try:
-        p = Path(path)
-        if not p.is_file():
-            return None
-        h = hashlib.sha256()
-        with p.open("rb") as fh:
-            for chunk in iter(lambda: fh.read(1 << 20), b""):
-                h.update(chunk)
-        return h.hexdigest()
-    except (OSError, ValueError):
-        return None
+    """SHA-256 of a log file or rosbag2 folder (None for an in-memory log)."""
+    return sha256_of(path)
 
 
 def log_summary(log: SensorLog) -> dict:
@@ -153,7 +143,8 @@ def run_info(run: RunResult, outputs=DEFAULT_OUTPUTS) -> dict:
         "command": sys.argv,
         "log": {**log_summary(log), "time_base": log.meta.time_base, "units": log.meta.units,
                 "warnings": log.meta.warnings, "nan_counts": log.meta.nan_counts,
-                "channel_info": log.meta.channel_info, "attrs": log.meta.attrs},
+                "channel_info": log.meta.channel_info, "attrs": log.meta.attrs,
+                "sensor_check": log.meta.sensor_check, "window": log.meta.window},
         "boom": {"source": boom.source, "label": boom.label, "synthetic": boom.synthetic,
                  "base_height": boom.base_height, "segment_lengths": list(boom.segment_lengths),
                  "imu_positions": [boom.imu_fraction(i) for i in range(1, boom.n_segments + 1)],

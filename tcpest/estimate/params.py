@@ -31,12 +31,11 @@ checked when a pipeline starts, and the message names the params file (``source`
 """
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from tcpest.errors import ConfigError
-from tcpest.estimate.ekf import EkfParams, ekf_params
+from tcpest.estimate.ekf_params import EkfParams, ekf_params
 from tcpest.tomlfile import read_table, read_toml, setting
 
 Gain = float | tuple[float, ...]
@@ -141,10 +140,7 @@ class Params:
 
 def _read(name: str, table: dict | None, source: str):
     if name.startswith("ekf"):
-        try:
-            return ekf_params(table, where=name)
-        except ConfigError as exc:
-            raise ConfigError(f"{source}: {exc}") from None
+        return ekf_params(table, where=name, source=source)
     return read_table(PARAM_CLASSES[name], table, source=source, table=name,
                       extra={"source": source})
 
@@ -187,27 +183,6 @@ def as_params(params) -> Params:
     if isinstance(params, dict):
         return params_from_tables(params, "parameters")
     raise ConfigError(f"parameters: expected a params table or Params, got {type(params).__name__}")
-
-
-#: filter corner frequencies (rad/s) of the parameter dataclasses, checked against the log's rate
-CORNER_FREQUENCIES = ("w_cf", "w_a", "w")
-
-
-def check_below_nyquist(name: str, p, fs: float) -> None:
-    """ConfigError when a corner frequency (rad/s) of ``p`` is at or above the Nyquist frequency.
-
-    Needs the log's sample rate ``fs`` (Hz), so it runs when a pipeline starts, not when the
-    params file is read (which happens before any log is known). Nyquist = pi fs rad/s. The
-    message names the params file when ``p`` came from one.
-    """
-    nyq = math.pi * fs
-    where = f"{p.source}: " if getattr(p, "source", None) else f"{name}: "
-    for key in CORNER_FREQUENCIES:
-        w = getattr(p, key, None)
-        if w is not None and w >= nyq:
-            raise ConfigError(f"{where}[{name}].{key} = {w:g} rad/s is at or above the Nyquist "
-                              f"frequency {nyq:.4g} rad/s (pi x {fs:g} Hz) of the log; lower "
-                              f"[{name}].{key} (default {getattr(type(p)(), key):g} rad/s)")
 
 
 def observer_params_of(p) -> ObserverParams:

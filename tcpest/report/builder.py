@@ -149,13 +149,15 @@ def _reread_log(run: dict):
     if not path:
         return None, "the run records no log path, so the raw-sensor panels are omitted"
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():  # a file, or a rosbag2 folder
         return None, f"log {p} not found, so the raw-sensor panels are omitted"
     try:
         boom_info = run.get("boom") if isinstance(run.get("boom"), dict) else {}
         bsrc = boom_info.get("source") or boom_info.get("path")
         boom = load_boom(bsrc if bsrc and Path(str(bsrc)).is_file() else None)
-        return read_log(p, boom), ""
+        opts = dict(((info.get("attrs") or {}).get("read_options")) or {})  # units, window
+        opts["sensor_check"] = "warn"  # the run already passed it; the report only re-reads
+        return read_log(p, boom, **opts), ""
     except Exception as exc:  # noqa: BLE001 - the report still works from the estimates
         return None, f"log {p} could not be re-read ({exc}), so the raw-sensor panels are omitted"
 
@@ -636,7 +638,7 @@ def _nis_blocks(doc, c: ReportContext) -> None:
         norm[p] = analysis.running_mean(v / dof, w)
     s.add(Table(["pipeline", "samples", "dof (mean)", "mean NIS", "95 % band of the mean",
                  "% samples inside 95 %", "verdict"], rows,
-                caption="normalised innovation squared over the whole log (tcpest.estimate.ekf."
+                caption="normalised innovation squared over the whole log (tcpest.estimate.nis."
                         "nis_summary); a consistent filter has mean NIS = dof and 95 % of samples "
                         "inside the per-sample chi-square interval", colors=_colors(norm)))
     band = analysis.nis_window_band(w, float(np.mean(dofs))) if dofs else None
