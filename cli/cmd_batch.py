@@ -1,18 +1,21 @@
-"""``tcpest batch DIR_OR_GLOB --out DIR``: many logs on a process pool."""
+"""``tcpest batch DIR_OR_GLOB --out DIR``: many logs on a process pool or a Dask cluster."""
 from __future__ import annotations
 
 HELP = "run the pipelines (and reports) over many logs in parallel"
 DESCRIPTION = ("Run the pipelines over every log of a folder (*.csv, *.mcap, recursively) or a glob "
-               "pattern on a process pool. Writes one run folder per log under OUT/runs/, an NDJSON "
-               "index OUT/index.ndjson and a summary report OUT/summary.html|.md. A failing log is "
-               "listed with its error and does not stop the others (exit 1 if any failed).")
+               "pattern on a process pool, or on a Dask cluster with --scheduler. Writes one run "
+               "folder per log under OUT/runs/, an NDJSON index OUT/index.ndjson and a summary "
+               "report OUT/summary.html|.md. A failing log is listed with its error and does not "
+               "stop the others (exit 1 if any failed).")
 
 
 def add_arguments(p):
     p.add_argument("spec", metavar="DIR_OR_GLOB", help="folder of logs or a quoted glob pattern")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--jobs", "-j", type=int, default=None, metavar="N",
-                   help="worker processes (default: number of CPUs)")
+                   help="worker processes of the local pool or of --scheduler local (default: "
+                        "number of CPUs)")
+    add_cluster_arguments(p)
     p.add_argument("--report", action="store_true", help="also write report.html/.md per log")
     p.add_argument("--thresholds", metavar="FILE", help="report thresholds TOML (with --report)")
     p.add_argument("--boom", metavar="FILE", help="boom file (default: the shipped synthetic boom)")
@@ -25,6 +28,44 @@ def add_arguments(p):
     p.add_argument("--force", action="store_true", help="overwrite an existing batch in DIR")
     p.add_argument("--quiet", "-q", action="store_true",
                    help="no progress bar (warnings and errors are still printed)")
+
+
+def add_cluster_arguments(p) -> None:
+    """--scheduler and --retries (batch and regress)."""
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run one task per log on the Dask scheduler at ADDRESS (tcp://HOST:8786), "
+                        "or 'local' for a Dask cluster of --jobs workers here; needs "
+                        "pip install 'tcpest[distributed]' and the logs at the same path on every "
+                        "worker (docs/cluster.md)")
+    p.add_argument("--retries", type=int, default=None, metavar="N",
+                   help="with --scheduler: how often a log runs again after the worker running it "
+                        "died (default 3; a scheduler you started applies its own setting, "
+                        "docs/cluster.md#retries-and-failed-logs)")
+
+
+def open_executor(args, jobs: int, *, jobs_given: bool, quiet: bool = False):
+    """The Dask cluster of ``--scheduler`` as a context manager (None without it); prints the
+    dashboard address on stderr when the scheduler serves one."""
+    import contextlib
+    import sys
+
+    from tcpest.errors import UsageError
+
+    if args.scheduler is None:
+        if args.retries is not None:
+            raise UsageError("--retries needs --scheduler (the local process pool does not run a "
+                             "log again)")
+        return contextlib.nullcontext(None)
+    if args.scheduler != "local" and jobs_given:
+        raise UsageError(f"--jobs sets the workers of the local pool or of --scheduler local; the "
+                         f"scheduler at {args.scheduler} uses the workers it has: drop --jobs")
+    from tcpest.workflows.distributed import connect
+
+    ex = connect(args.scheduler, workers=jobs, retries=args.retries)
+    link = ex.dashboard_link
+    if link and not quiet:
+        print(f"tcpest: Dask dashboard: {link}", file=sys.stderr)
+    return ex
 
 
 def check_batch_output(spec: str, logs, out, force: bool, others=()) -> None:
@@ -94,12 +135,15 @@ def run(args) -> int:
     logs = find_logs(args.spec)
     check_batch_output(args.spec, logs, args.out, args.force, [args.boom, args.thresholds, args.params])
     n = len(logs)
-    with Progress(n, f"batch ({n} logs, {jobs} jobs)", quiet=args.quiet) as bar:
+    with open_executor(args, jobs, jobs_given=args.jobs is not None, quiet=args.quiet) as ex, \
+            Progress(n, f"batch ({n} logs, {ex.describe() if ex else f'{jobs} jobs'})",
+                     quiet=args.quiet) as bar:
         recs = run_batch(args.spec, args.out, jobs=jobs, boom=args.boom, params=args.params,
                          pipelines=pipelines, warmup=args.warmup, report=args.report,
                          thresholds=args.thresholds, force=args.force, outputs=outputs,
                          read={"accel_units": args.accel_units, "gyro_units": args.gyro_units}
-                         if hasattr(args, "accel_units") else None, progress=bar.update)
+                         if hasattr(args, "accel_units") else None, progress=bar.update,
+                         executor=ex)
     bad = [r for r in recs if r["status"] != "ok"]
     for r in recs:
         line = f"{r['status']:5s}  {r['log']}"
@@ -109,6 +153,8 @@ def run(args) -> int:
             line += f"  -> {r['run_dir']}" + (f"  (best {best[1]}: rmse {100 * best[0]:.2f} cm)" if best else "")
         else:
             line += f"  {r['error']}"
+        if r.get("retried"):
+            line += f"  (retried: sent to {r['attempts']} workers)"
         print(line)
     print(f"batch: {len(recs) - len(bad)}/{len(recs)} logs processed; index {args.out}/index.ndjson, "
           f"summary {args.out}/summary.html")

@@ -1,6 +1,8 @@
 """``tcpest regress LOG... --baseline FILE``: metrics against a stored baseline (for CI)."""
 from __future__ import annotations
 
+from tcpest_cli.cmd_batch import add_cluster_arguments, open_executor
+
 HELP = "re-run the pipelines on logs and check every metric against a baseline"
 DESCRIPTION = ("Re-run the pipelines on stored logs and check every metric against a baseline "
                "with per-metric tolerances (absolute and relative). Prints what moved and by "
@@ -24,8 +26,10 @@ def add_arguments(p):
                    help="comma-separated pipelines (default: the baseline's, else the defaults)")
     p.add_argument("--warmup", type=float, default=None, metavar="S",
                    help="seconds skipped by the statistics (default: the baseline's, else 20)")
-    p.add_argument("--jobs", "-j", type=int, default=1, metavar="N",
-                   help="logs processed in parallel (default 1)")
+    p.add_argument("--jobs", "-j", type=int, default=None, metavar="N",
+                   help="logs processed in parallel, or the workers of --scheduler local "
+                        "(default 1)")
+    add_cluster_arguments(p)
     p.add_argument("--json-out", metavar="FILE", help="write the JSON summary to FILE")
     p.add_argument("--all", action="store_true", help="list every metric, not only those that moved")
     p.add_argument("--force", action="store_true", help="overwrite an existing --json-out file")
@@ -47,7 +51,8 @@ def run(args) -> int:
 
     if args.warmup is not None:
         check_warmup(args.warmup)
-    if args.jobs < 1:
+    jobs = 1 if args.jobs is None else args.jobs
+    if jobs < 1:
         raise UsageError("--jobs must be >= 1")
     if args.boom is not None:
         load_boom(args.boom)  # a bad boom or params file: exit 2 before any work
@@ -56,10 +61,13 @@ def run(args) -> int:
     if args.json_out is not None:  # before any work; never over a log, the baseline, ...
         check_output(args.json_out, [*args.logs, args.baseline, args.tolerances, args.boom,
                                      args.params], force=args.force, flag="--json-out")
-    with Progress(len(args.logs), "regress", quiet=len(args.logs) < 2) as bar:
+    with open_executor(args, jobs, jobs_given=args.jobs is not None) as ex, \
+            Progress(len(args.logs), f"regress ({ex.describe()})" if ex else "regress",
+                     quiet=len(args.logs) < 2) as bar:
         summary = regress(args.logs, args.baseline, boom=args.boom, params=args.params,
                           pipelines=pipelines, warmup=args.warmup, tolerances=args.tolerances,
-                          update=args.update_baseline, jobs=args.jobs, progress=bar.update)
+                          update=args.update_baseline, jobs=jobs, progress=bar.update,
+                          executor=ex)
     sys.stdout.write(format_table(summary, show_all=args.all))
     if args.json_out is not None:
         write_text_atomic(args.json_out, json.dumps(summary, indent=1) + "\n", args.force)

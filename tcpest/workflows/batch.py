@@ -16,6 +16,8 @@ from __future__ import annotations
 import glob
 import json
 import os
+import re
+import shutil
 import time
 import traceback
 from pathlib import Path
@@ -34,6 +36,8 @@ from tcpest.runner import run_pipelines
 from tcpest.workflows.executor import run_tasks
 
 LOG_SUFFIXES = (".csv", ".mcap")
+#: the task fields that name files (a cluster's workers get them absolute)
+TASK_PATHS = ("log", "out", "boom", "params", "thresholds")
 
 
 def find_logs(spec: str) -> list[Path]:
@@ -139,10 +143,14 @@ def batch_tasks(spec: str, out, *, boom=None, params=None, pipelines=None, warmu
 def run_batch(spec: str, out: str | Path, *, jobs: int = 1, boom: str | None = None,
               params: str | None = None, pipelines=None, warmup: float = 20.0,
               report: bool = False, thresholds=None, force: bool = False,
-              outputs=DEFAULT_OUTPUTS, read: dict | None = None, progress=None) -> list[dict]:
+              outputs=DEFAULT_OUTPUTS, read: dict | None = None, progress=None,
+              executor=None) -> list[dict]:
     """Process every log of ``spec`` into ``out``; writes index.ndjson and the summary report.
 
     ``progress(done)`` is called after each log. Returns the records in input order.
+    ``executor``: a Dask cluster (:func:`tcpest.workflows.distributed.connect`) instead of the
+    local pool; its workers write the run folders, and a record there also has ``attempts``,
+    ``retried`` and ``worker``.
     """
     out = Path(out)
     if (out / "index.ndjson").exists() and not force:
@@ -152,10 +160,50 @@ def run_batch(spec: str, out: str | Path, *, jobs: int = 1, boom: str | None = N
     tasks = batch_tasks(spec, out, boom=boom, params=params, pipelines=pipelines, warmup=warmup,
                         report=report, thresholds=thresholds, force=force, outputs=outputs,
                         read=read)
+    if executor is not None:
+        tasks = _for_retries(out, tasks, force)
     out.mkdir(parents=True, exist_ok=True)
-    recs = run_tasks(process_log, tasks, jobs=jobs, progress=progress, on_lost=_lost)
+    recs = run_tasks(process_log, tasks, jobs=jobs, progress=progress, on_lost=_lost,
+                     executor=executor, paths=TASK_PATHS)
+    remove_leftovers(out, [t["name"] for t in tasks])
     write_index(out, recs)
     return recs
+
+
+def _for_retries(out: Path, tasks: list[dict], force: bool) -> list[dict]:
+    """Tasks for a cluster, where a log runs again when its worker died, perhaps after its run
+    folder was complete: once no run folder of the batch exists before it starts (or --force
+    allows replacing them), every try may replace the folder of an earlier try (atomically)."""
+    if not force:
+        held = [t["name"] for t in tasks if (out / "runs" / t["name"]).exists()]
+        if held:
+            raise OutputExistsError(f"{out / 'runs' / held[0]}: run folder exists; use --force "
+                                    "to overwrite the batch")
+    return [{**t, "force": True} for t in tasks]
+
+
+#: temporary names of tcpest.io.atomic (mkstemp/mkdtemp: ".<name>.<8 random chars>.tmp|.old")
+_TEMP = re.compile(r"^\.(?P<name>.+)\.[a-z0-9_]{8}\.(?:tmp|old)$")
+
+
+def remove_leftovers(out: Path, names: list[str]) -> list[Path]:
+    """Remove what a worker that died while writing left of these run folders: the temporary
+    folders beside each ``runs/<name>`` and temporary files inside it (names of
+    :mod:`tcpest.io.atomic`, never a file of the user's); returns what was removed. Only called
+    once every task has finished, when nothing writes there any more."""
+    gone = []
+    for name in names:
+        run = Path(out) / "runs" / name
+        beside = [p for p in run.parent.glob(f".{glob.escape(run.name)}.*")
+                  if (m := _TEMP.match(p.name)) and m["name"] == run.name]
+        inside = [p for p in run.glob(".*") if _TEMP.match(p.name)] if run.is_dir() else []
+        for p in beside + inside:
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p, ignore_errors=True)
+            else:
+                p.unlink(missing_ok=True)
+            gone.append(p)
+    return gone
 
 
 def write_index(out: Path, recs: list[dict]) -> None:

@@ -165,13 +165,14 @@ def log_key(path) -> str:
 
 def regress(logs, baseline_path, *, boom=None, params=None, pipelines=None, warmup=None,
             tolerances=None, update=False, read: dict | None = None, jobs: int = 1,
-            progress=None) -> dict:
+            progress=None, executor=None) -> dict:
     """Re-run and check every log; returns the JSON summary (``exit_code`` 0, 1 or 3).
 
     ``boom``/``params``: file paths (None: the baseline's, else the defaults); ``pipelines``,
     ``warmup``: None for the baseline's. With ``update`` a new baseline is written (atomically)
     from the current metrics, keeping the entries of logs not re-run here; the check against an
-    existing baseline is still reported.
+    existing baseline is still reported. ``executor``: a Dask cluster
+    (:func:`tcpest.workflows.distributed.connect`) instead of the local pool.
     """
     rules = load_tolerances(tolerances)
     keys = [log_key(p) for p in logs]
@@ -189,7 +190,8 @@ def regress(logs, baseline_path, *, boom=None, params=None, pipelines=None, warm
               "pipelines": list(settings.pipelines), "warmup": settings.warmup,
               "read": dict(read or {})} for p in logs]
     measured = run_tasks(measure_log, tasks, jobs=jobs, progress=progress,
-                         on_lost=lambda task, exc: {"error": f"worker lost: {error_text(exc)}"})
+                         on_lost=lambda task, exc: {"error": f"worker lost: {error_text(exc)}"},
+                         executor=executor, paths=("log", "boom", "params"))
     usage = next((m["usage_error"] for m in measured if "usage_error" in m), None)
     if usage:
         raise UsageError(usage)
