@@ -110,15 +110,17 @@ def recorded_files(root) -> set[str]:
         return out
     for man in root.rglob(MANIFEST):
         base = man.parent.relative_to(root)
-        try:
-            lines = man.read_text(encoding="utf-8").splitlines()
-        except (OSError, UnicodeDecodeError):
-            continue
-        for line in lines:
-            line = line.strip()
-            if line and not line.startswith("#"):
-                out.add((base / line).as_posix())
+        out.update((base / line).as_posix() for line in _manifest_lines(man))
     return out
+
+
+def _manifest_lines(man: Path) -> list[str]:
+    """The paths one manifest lists (relative to its folder; none if unreadable)."""
+    try:
+        lines = man.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError):
+        return []
+    return [ln.strip() for ln in lines if ln.strip() and not ln.strip().startswith("#")]
 
 
 def _files_under(root: Path) -> list[str]:
@@ -129,8 +131,9 @@ def _files_under(root: Path) -> list[str]:
 def is_recorded(path) -> bool:
     """True when a manifest of ``path``'s folder, or of a folder above it, lists ``path``."""
     p = Path(os.path.abspath(path))
-    for folder in p.parents:
-        if (folder / MANIFEST).is_file() and p.relative_to(folder).as_posix() in recorded_files(folder):
+    for folder in p.parents:  # each folder's own manifest only: no walk through the folder
+        if (folder / MANIFEST).is_file() and \
+                p.relative_to(folder).as_posix() in _manifest_lines(folder / MANIFEST):
             return True
         if folder == folder.parent:
             break
