@@ -85,7 +85,7 @@ def _local(n: int, retries: int) -> DaskExecutor:
     with dask.config.set(cfg):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                host="127.0.0.1", scheduler_port=0, dashboard_address="127.0.0.1:0",
-                               silence_logs=logging.ERROR)
+                               silence_logs=logging.CRITICAL)  # failures come back as results
     return DaskExecutor(Client(cluster, set_as_default=False), cluster=cluster, address="local")
 
 
@@ -167,32 +167,37 @@ class DaskExecutor:
         """Results of ``fn(task)`` in task order, one Dask task per task; ``progress(done)`` as
         they complete. The ``paths`` fields are made absolute for the workers (and given back
         as spelled in dict results); a dict result gains ``attempts`` (workers the task was sent
-        to, the scheduler's count; None if it cannot tell), ``retried`` and ``worker``. A task
-        whose workers all died gets ``on_lost(task, TaskLost)``. On any exception (Ctrl-C) the
-        submitted tasks are cancelled before it propagates."""
+        to), ``retried`` and ``worker``. A task whose workers all died gets ``on_lost(task,
+        TaskLost)``. On any exception (Ctrl-C) the submitted tasks are cancelled first."""
         token = uuid.uuid4().hex[:8]
-        argv = list(sys.argv)
         keys = [f"{fn.__name__}-{token}-{i}" for i in range(len(tasks))]
         index = {k: i for i, k in enumerate(keys)}
-        futures = [self.client.submit(_on_worker, fn, _for_workers(t, paths), __version__, argv,
-                                      key=k, pure=False) for t, k in zip(tasks, keys)]
+        sent = dict.fromkeys(keys, 1)
+        self.client.subscribe_topic("all", _count_resends(sent))  # before the tasks exist
+        n = len(tasks)
         results: dict[int, object] = {}
+        futures = []
         try:
-            done = as_completed(futures, loop=self.client.loop, with_results=True, raise_errors=False)
-            for batch in done.batches():
-                sent = self._sent_counts([f.key for f, _ in batch])
-                for fut, out in batch:
+            futures = self.client.map(_on_worker, [fn] * n, [_for_workers(t, paths) for t in tasks],
+                                      [__version__] * n, [list(sys.argv)] * n, key=keys, pure=False)
+            for batch in as_completed(futures, loop=self.client.loop).batches():
+                ok = [f for f in batch if f.status == "finished"]
+                outs = dict(zip((f.key for f in ok), self.client.gather(ok))) if ok else {}
+                for fut in batch:  # (one gather per batch of completed tasks)
                     i = index[fut.key]
-                    results[i] = self._outcome(tasks[i], fut, out, sent.get(fut.key), on_lost, paths)
+                    results[i] = self._outcome(tasks[i], fut, outs.get(fut.key), sent[fut.key],
+                                               on_lost, paths)
                     fut.release()  # the result is here: a later worker loss must not re-run it
                 if progress:
                     progress(len(results))
         except BaseException:
             self.client.cancel(futures, force=True)
             raise
+        finally:
+            self.client.unsubscribe_topic("all")
         return [results[i] for i in range(len(tasks))]
 
-    def _outcome(self, task: dict, fut, out, sent: int | None, on_lost, paths):
+    def _outcome(self, task: dict, fut, out, sent: int, on_lost, paths):
         worker = None
         if fut.status == "finished":
             kind, result, worker = out
@@ -211,14 +216,13 @@ class DaskExecutor:
             for k in paths:  # the caller's spelling of a path the result echoes
                 if task.get(k) is not None and result.get(k) == os.path.abspath(task[k]):
                     result[k] = task[k]
-            result.update(attempts=sent, retried=None if sent is None else sent > 1, worker=worker)
+            result.update(attempts=sent, retried=sent > 1, worker=worker)
         return result
 
-    def _lost(self, fut, sent: int | None) -> TaskLost:
+    def _lost(self, fut, sent: int) -> TaskLost:
         exc = fut.exception() if fut.status == "error" else None
         if isinstance(exc, KilledWorker):
-            tries = f"each of the {sent} workers it was sent to" if sent else "every worker it was sent to"
-            lost = TaskLost(f"{tries} died while running it (the last "
+            lost = TaskLost(f"each of the {sent} workers it was sent to died (the last "
                             f"{getattr(exc.last_worker, 'address', '?')}; re-runs allowed: "
                             f"{exc.allowed_failures}); see that worker's log: a log that needs "
                             "more memory than a worker has kills each worker it is sent to")
@@ -230,13 +234,17 @@ class DaskExecutor:
         lost.__cause__ = exc
         return lost
 
-    def _sent_counts(self, keys: list) -> dict:
-        """How many workers each task was sent to: 1 + the workers that died while it was
-        assigned to them (the scheduler's ``suspicious`` count)."""
-        try:
-            return self.client.run_on_scheduler(_suspicious(), keys=keys)
-        except Exception:  # noqa: BLE001 - attempts unknown rather than a failed batch
-            return {}
+
+def _count_resends(sent: dict):
+    """Event handler: a worker that left while it held one of our tasks (running, queued, or
+    computed but not yet fetched) makes the scheduler send that task to another worker."""
+    def on_event(event):
+        msg = event[1]
+        if isinstance(msg, dict) and msg.get("action") == "remove-worker":
+            for key in {*msg.get("processing-tasks", ()), *msg.get("lost-computed-tasks", ())}:
+                if key in sent:
+                    sent[key] += 1
+    return on_event
 
 
 def _for_workers(task: dict, paths) -> dict:
@@ -261,13 +269,6 @@ def _on_worker(fn, task: dict, version: str, argv: list):
 # Functions sent to the scheduler or to every worker are made inside factories, so they are
 # pickled by value: they run where tcpest may not be installed (a scheduler image) or where
 # another version is (the version check).
-def _suspicious():
-    def counts(dask_scheduler, keys):
-        tasks = dask_scheduler.tasks
-        return {k: 1 + tasks[k].suspicious for k in keys if k in tasks}
-    return counts
-
-
 def _allowed_failures():
     def allowed(dask_scheduler):
         return dask_scheduler.allowed_failures
