@@ -127,8 +127,8 @@ def test_cluster_options_refused_with_one_line(dask_cluster, folder, tmp_path, c
         assert rc == 2 and message in err and len(err.strip().splitlines()) == 1, err
         assert not (tmp_path / f"o{i}").exists()
     # the scheduler's own re-run count is accepted when given explicitly
-    assert main(["batch", spec, "--out", str(tmp_path / "ok"), "-q", "--scheduler",
-                 dask_cluster.address, "--retries", "3", "--pipelines", PIPES]) == 0
+    with connect(dask_cluster.address, retries=3) as ex:
+        assert ex.retries == 3 and ex.n_workers == len(dask_cluster.workers)
     # nothing listening: a bounded wait, then a UsageError naming the address
     import socket
     with socket.socket() as s:

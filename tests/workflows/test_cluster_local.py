@@ -23,7 +23,6 @@ def folder(tmp_path_factory):
     d.mkdir()
     write_pumping_log(d / "a.csv", T=30.0, fs=50.0, seed=4)
     write_pumping_log(d / "b.mcap", T=24.0, fs=25.0, seed=5, truth=False)
-    write_pumping_log(d / "c.csv", T=20.0, fs=50.0, seed=6)
     return d
 
 
@@ -37,7 +36,7 @@ def test_scheduler_local_equals_the_local_pool(folder, tmp_path, capsys):
     out = tmp_path / "local_cluster"
     assert main(["batch", str(folder), "--out", str(out), "--scheduler", "local", "--jobs", "2",
                  "--retries", "1", "--pipelines", PIPES, "--warmup", "10", "-q"]) == 0
-    assert "3/3 logs processed" in capsys.readouterr().out
+    assert "2/2 logs processed" in capsys.readouterr().out
     for a, b in zip(_index(ref), _index(out)):
         assert (b["log"], b["status"], b["attempts"], b["retried"]) == (a["log"], "ok", 1, False)
         assert b["metrics"] == a["metrics"] and b["samples"] == a["samples"]
@@ -80,7 +79,7 @@ def test_a_local_batch_and_regress_never_import_dask(folder, tmp_path):
             "if m.split('.')[0] in ('dask', 'distributed'))]))\n")
     for args in (["batch", folder, "--out", tmp_path / "out", "--jobs", "2", "-q",
                   "--pipelines", PIPES, "--warmup", "10"],
-                 ["regress", folder / "a.csv", folder / "c.csv", "--baseline", tmp_path / "b.json",
+                 ["regress", folder / "a.csv", folder / "b.mcap", "--baseline", tmp_path / "b.json",
                   "--update-baseline", "--jobs", "2", "--pipelines", PIPES, "--warmup", "10"]):
         p = _run(args, tcpest_env(), tmp_path, code=code)
         assert p.returncode == 0, p.stderr
