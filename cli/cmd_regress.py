@@ -12,14 +12,15 @@ DESCRIPTION = ("Re-run the pipelines on stored logs and check every metric again
 
 
 def add_arguments(p):
+    from tcpest_cli.options import add_log_options
     p.add_argument("logs", nargs="+", metavar="LOG", help="log files (CSV or MCAP)")
     p.add_argument("--baseline", required=True, metavar="FILE", help="baseline JSON file")
     p.add_argument("--tolerances", metavar="FILE",
                    help="TOML [tolerances] table: metric glob -> {abs, rel} (docs/reports.md#tcpest-regress)")
     p.add_argument("--update-baseline", action="store_true",
                    help="write the current metrics as the new baseline")
-    p.add_argument("--boom", metavar="FILE",
-                   help="boom file (default: the baseline's, else the shipped synthetic boom)")
+    add_log_options(p, boom_help="boom file (default: the baseline's, else the shipped synthetic "
+                                 "boom)")
     p.add_argument("--params", metavar="FILE",
                    help="params file (default: the baseline's, else the default parameters)")
     p.add_argument("--pipelines", metavar="LIST",
@@ -47,6 +48,7 @@ def run(args) -> int:
     from tcpest.evaluate.regress import format_table
     from tcpest.io.atomic import check_output, write_text_atomic
     from tcpest.workflows.regress import regress
+    from tcpest_cli.options import read_options
     from tcpest_cli.progress import Progress
 
     if args.warmup is not None:
@@ -66,8 +68,8 @@ def run(args) -> int:
                      quiet=len(args.logs) < 2) as bar:
         summary = regress(args.logs, args.baseline, boom=args.boom, params=args.params,
                           pipelines=pipelines, warmup=args.warmup, tolerances=args.tolerances,
-                          update=args.update_baseline, jobs=jobs, progress=bar.update,
-                          executor=ex)
+                          update=args.update_baseline, read=read_options(args), jobs=jobs,
+                          progress=bar.update, executor=ex)
     sys.stdout.write(format_table(summary, show_all=args.all))
     if args.json_out is not None:
         write_text_atomic(args.json_out, json.dumps(summary, indent=1) + "\n", args.force)

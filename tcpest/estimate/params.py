@@ -40,6 +40,9 @@ from tcpest.estimate.ekf import EkfParams, ekf_params
 from tcpest.tomlfile import read_table, read_toml, setting
 
 Gain = float | tuple[float, ...]
+#: how filters and observers start: "robust" (from the first seconds, batch) or "first" (in the
+#: steady state of the first sample, as the causal stream.py), docs/estimators.md#gaps-and-start-up
+START_RULES = ("robust", "first")
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,7 @@ class AccelLpParams:
     cutoff_hz: float = setting(5.0, unit="Hz", gt=0)  # -3 dB frequency
     order: int = setting(2, kind=int, ge=1, le=8)  # filter order
     kind: str = setting("butter", kind=str, choices=("butter", "bessel"))  # Butterworth / Bessel
+    start: str = setting("robust", kind=str, choices=START_RULES)  # see START_RULES
     source: str | None = field(default=None, compare=False)  # params file it came from
 
 
@@ -58,6 +62,7 @@ class ObserverParams:
 
     k_theta: Gain = setting(-5e-3, shape="either")  # 1, feedback of (theta_hat - theta_a)
     k_b: Gain = setting(1e-4, shape="either", unit="1/s")  # as printed in the paper
+    start: str = setting("robust", kind=str, choices=START_RULES)  # see START_RULES
     source: str | None = field(default=None, compare=False)
 
     def gains(self, n_segments: int) -> list[tuple[float, float]]:
@@ -85,6 +90,7 @@ class CfParams:
     theta_source: str = setting("observer", kind=str, choices=("observer", "tcp_gyro"))  # eq. (32)
     k_theta: Gain | None = setting(None, shape="either")  # observer gains; None -> [observer]
     k_b: Gain | None = setting(None, shape="either", unit="1/s")
+    start: str = setting("robust", kind=str, choices=START_RULES)  # see START_RULES
     source: str | None = field(default=None, compare=False)
 
     def __post_init__(self):
@@ -102,6 +108,7 @@ class Cf3Params:
     theta_source: str = setting("observer", kind=str, choices=("observer", "tcp_gyro"))
     k_theta: Gain | None = setting(None, shape="either")
     k_b: Gain | None = setting(None, shape="either", unit="1/s")
+    start: str = setting("robust", kind=str, choices=START_RULES)  # see START_RULES
     source: str | None = field(default=None, compare=False)
 
 

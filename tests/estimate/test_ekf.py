@@ -24,7 +24,7 @@ from tcpest.log import Gap
 
 REPO = Path(__file__).resolve().parents[2]
 POSE1 = np.radians([10.0, -10.0, -10.0, -10.0])
-BOOM = load_boom()
+BOOM = replace(load_boom(), kinematics="rigid")  # the synthetic logs here are of a rigid boom
 
 
 def motion(t, theta0, parts):
