@@ -135,7 +135,9 @@ def log_hour(minutes: float, tmp: Path, out: DocTable) -> None:
     write_csv(log, path, force=True)
     # a fresh process, as a worker's: its peak memory is the task's
     p = subprocess.run([sys.executable, __file__, "--one-log", str(path), str(tmp / "long_out")],
-                       capture_output=True, text=True, check=True)
+                       capture_output=True, text=True)
+    if p.returncode:
+        raise SystemExit(f"--one-log failed:\n{p.stderr}")
     m = json.loads(p.stdout.strip().splitlines()[-1])
     scale = 60.0 / minutes
     out.print(f"Cost of a log-hour: a {minutes:g}-minute log at 100 Hz (4 segment IMUs + TCP IMU, "
@@ -149,6 +151,12 @@ def log_hour(minutes: float, tmp: Path, out: DocTable) -> None:
     out.print(f"| writing the run folder | {m['write_s'] * scale:.1f} |")
     out.print(f"| **one log-hour, as a batch task** | **{m['task_s'] * scale:.1f}** |")
     out.print()
+    out.print("| --outputs | writing the run folder, CPU s per log-hour | run folder MB per log-hour |")
+    out.print("|---|---:|---:|")
+    out.print(f"| csv,mcap (default) | {m['write_s'] * scale:.1f} | {m['folder_bytes'] * scale / 1e6:.0f} |")
+    for o, (t, size) in m["outputs"].items():
+        out.print(f"| {o} | {t * scale:.1f} | {size * scale / 1e6:.0f} |")
+    out.print()
     out.print(f"Peak memory of the process: {m['peak_mb']:.0f} MB"
               + (f" (for {minutes:g} min)" if scale != 1 else "") + f"; run folder: "
               f"{m['folder_bytes'] * scale / 1e6:.0f} MB per log-hour.")
@@ -159,6 +167,18 @@ def log_hour(minutes: float, tmp: Path, out: DocTable) -> None:
     out.print(f"| record returned (its index line) | {m['record_bytes']:,} |")
     out.print(f"| RunResult of a log-hour (what a client writing the run folders would receive) | "
               f"{m['run_bytes'] * scale:,.0f} |")
+    out.print()
+    per_hour = m["task_s"] * scale
+    hours = 10_000
+    out.print(f"Sizing {hours:,} log-hours at {per_hour:.0f} CPU s each: "
+              f"{hours * per_hour / 3600:,.0f} core-hours, "
+              f"{hours * m['folder_bytes'] * scale / 1e12:.1f} TB of run folders")
+    out.print()
+    out.print("| workers (one core each) | wall time |")
+    out.print("|---:|---:|")
+    for workers in (16, 64, 256, 1024):
+        t = hours * per_hour / workers
+        out.print(f"| {workers} | {t / 3600:.1f} h |" if t >= 3600 else f"| {workers} | {t / 60:.0f} min |")
     out.print()
 
 
@@ -188,7 +208,12 @@ def one_log(path: str, out_dir: str) -> None:
     write_run(run, Path(out_dir) / "again")
     write_s = time.process_time() - c0
     folder = sum(f.stat().st_size for f in (Path(out_dir) / "runs").rglob("*") if f.is_file())
-    print(json.dumps({"task_s": task_s, "compute_s": compute_s, "write_s": write_s,
+    outputs = {}
+    for o in ("csv", "mcap"):
+        c0 = time.process_time()
+        d = write_run(run, Path(out_dir) / f"only_{o}", outputs=(o,))
+        outputs[o] = (time.process_time() - c0, sum(f.stat().st_size for f in d.rglob("*") if f.is_file()))
+    print(json.dumps({"task_s": task_s, "compute_s": compute_s, "write_s": write_s, "outputs": outputs,
                       "peak_mb": peak, "folder_bytes": folder, "pipelines": ",".join(task["pipelines"]),
                       "task_bytes": len(pickle.dumps(task)), "record_bytes": len(pickle.dumps(rec)),
                       "run_bytes": len(pickle.dumps(run))}))

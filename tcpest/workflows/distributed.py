@@ -82,11 +82,22 @@ def _local(n: int, retries: int) -> DaskExecutor:
     """A LocalCluster: ``n`` worker processes of one thread each (the pipelines hold the GIL)."""
     cfg = {"distributed.scheduler.allowed-failures": retries,
            "distributed.scheduler.worker-saturation": 1.0}  # no task queued behind a running one
-    with dask.config.set(cfg):
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", scheduler_port=0, dashboard_address="127.0.0.1:0",
-                               silence_logs=logging.CRITICAL)  # failures come back as results
-    return DaskExecutor(Client(cluster, set_as_default=False), cluster=cluster, address="local")
+    # the scheduler runs in this process: its INFO lines would reach stderr (failures come back
+    # as results anyway)
+    log = logging.getLogger("distributed")
+    level = log.level
+    log.setLevel(logging.CRITICAL)
+    try:
+        with dask.config.set(cfg):
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   host="127.0.0.1", scheduler_port=0,
+                                   dashboard_address="127.0.0.1:0", silence_logs=logging.CRITICAL)
+        ex = DaskExecutor(Client(cluster, set_as_default=False), cluster=cluster, address="local")
+    except BaseException:
+        log.setLevel(level)
+        raise
+    ex.on_close = lambda: log.setLevel(level)
+    return ex
 
 
 class DaskExecutor:
@@ -96,6 +107,7 @@ class DaskExecutor:
     def __init__(self, client, *, cluster=None, address: str = ""):
         self.client, self.cluster, self.address = client, cluster, address
         self.retries: int | None = None
+        self.on_close = None
 
     def __enter__(self):
         return self
@@ -104,9 +116,13 @@ class DaskExecutor:
         self.close()
 
     def close(self) -> None:
-        self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
+        try:
+            self.client.close()
+            if self.cluster is not None:
+                self.cluster.close()
+        finally:
+            if self.on_close is not None:
+                self.on_close()
 
     @property
     def n_workers(self) -> int:
