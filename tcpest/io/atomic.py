@@ -102,8 +102,18 @@ def refuse_inputs(path, inputs=(), *, folder: bool = False, flag: str = "output"
     return p
 
 
+def _manifest_lines(man: Path) -> list[str]:
+    """The paths one manifest lists (relative to its folder); [] when it cannot be read."""
+    try:
+        lines = man.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError):
+        return []
+    return [s for s in (line.strip() for line in lines) if s and not s.startswith("#")]
+
+
 def recorded_files(root) -> set[str]:
-    """Relative paths (POSIX) under folder ``root`` that a manifest in it or below lists."""
+    """Relative paths (POSIX) under folder ``root`` that a manifest in it or below lists (used
+    when ``root`` itself is replaced: the walk stays inside that output folder)."""
     root = Path(root)
     out: set[str] = set()
     if not root.is_dir():
@@ -114,26 +124,21 @@ def recorded_files(root) -> set[str]:
     return out
 
 
-def _manifest_lines(man: Path) -> list[str]:
-    """The paths one manifest lists (relative to its folder; none if unreadable)."""
-    try:
-        lines = man.read_text(encoding="utf-8").splitlines()
-    except (OSError, UnicodeDecodeError):
-        return []
-    return [ln.strip() for ln in lines if ln.strip() and not ln.strip().startswith("#")]
-
-
 def _files_under(root: Path) -> list[str]:
     return sorted(f.relative_to(root).as_posix() for f in root.rglob("*")
                   if (f.is_file() or f.is_symlink()) and f.name != MANIFEST)
 
 
 def is_recorded(path) -> bool:
-    """True when a manifest of ``path``'s folder, or of a folder above it, lists ``path``."""
+    """True when the manifest of ``path``'s folder, or of a folder above it, lists ``path``.
+
+    Reads only the manifests of the folders on the way up (never walks a tree: an output in
+    a large shared folder such as /tmp costs one small read per level).
+    """
     p = Path(os.path.abspath(path))
-    for folder in p.parents:  # each folder's own manifest only: no walk through the folder
-        if (folder / MANIFEST).is_file() and \
-                p.relative_to(folder).as_posix() in _manifest_lines(folder / MANIFEST):
+    for folder in p.parents:
+        man = folder / MANIFEST
+        if man.is_file() and p.relative_to(folder).as_posix() in _manifest_lines(man):
             return True
         if folder == folder.parent:
             break
