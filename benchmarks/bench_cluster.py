@@ -84,7 +84,7 @@ def throughput(n_logs: int, seconds: float, repeat: int, tmp: Path, out: DocTabl
                 best[("pool", n)] = min(best.get(("pool", n), 1e9), batch(jobs=n))
                 best[("dask", n)] = min(best.get(("dask", n), 1e9), batch(executor=clusters[n]))
     finally:
-        for ex in clusters.values():
+        for ex in reversed(list(clusters.values())):  # last opened first (log levels)
             ex.close()
     out.print(f"Batch of {n_logs} logs ({seconds:g} s at 50 Hz, pipelines {','.join(PIPES)}, "
               f"estimates.csv + estimates.mcap per log), wall clock, best of {repeat}")

@@ -188,8 +188,8 @@ class DaskExecutor:
         token = uuid.uuid4().hex[:8]
         keys = [f"{fn.__name__}-{token}-{i}" for i in range(len(tasks))]
         index = {k: i for i, k in enumerate(keys)}
-        sent = dict.fromkeys(keys, 1)
-        self.client.subscribe_topic("all", _count_resends(sent))  # before the tasks exist
+        lost = dict.fromkeys(keys, 0)  # workers that left while they held the task
+        self.client.subscribe_topic("all", _count_losses(lost))  # before the tasks exist
         n = len(tasks)
         results: dict[int, object] = {}
         futures = []
@@ -201,7 +201,7 @@ class DaskExecutor:
                 outs = dict(zip((f.key for f in ok), self.client.gather(ok))) if ok else {}
                 for fut in batch:  # (one gather per batch of completed tasks)
                     i = index[fut.key]
-                    results[i] = self._outcome(tasks[i], fut, outs.get(fut.key), sent[fut.key],
+                    results[i] = self._outcome(tasks[i], fut, outs.get(fut.key), lost[fut.key],
                                                on_lost, paths)
                     fut.release()  # the result is here: a later worker loss must not re-run it
                 if progress:
@@ -213,8 +213,10 @@ class DaskExecutor:
             self.client.unsubscribe_topic("all")
         return [results[i] for i in range(len(tasks))]
 
-    def _outcome(self, task: dict, fut, out, sent: int, on_lost, paths):
-        worker = None
+    def _outcome(self, task: dict, fut, out, losses: int, on_lost, paths):
+        """The task's result; ``losses``: workers that left while they held it (each sent it on
+        to another worker, except the last one of a task that failed for good)."""
+        worker, sent = None, 1 + losses
         if fut.status == "finished":
             kind, result, worker = out
             if kind == "version":
@@ -222,9 +224,10 @@ class DaskExecutor:
                                  f"client tcpest {__version__}; install the same tcpest on every "
                                  f"worker ({DOCS}#the-same-tcpest-on-every-worker)")
         else:
-            lost = self._lost(fut, sent)
-            if isinstance(lost.__cause__, KilledWorker):
-                worker = getattr(lost.__cause__.last_worker, "address", None)
+            exc = fut.exception() if fut.status == "error" else None
+            if isinstance(exc, KilledWorker):
+                worker, sent = getattr(exc.last_worker, "address", None), max(losses, 1)
+            lost = self._lost(fut, exc, sent)
             if on_lost is None:
                 raise lost
             result = on_lost(task, lost)
@@ -235,8 +238,7 @@ class DaskExecutor:
             result.update(attempts=sent, retried=sent > 1, worker=worker)
         return result
 
-    def _lost(self, fut, sent: int) -> TaskLost:
-        exc = fut.exception() if fut.status == "error" else None
+    def _lost(self, fut, exc, sent: int) -> TaskLost:
         if isinstance(exc, KilledWorker):
             lost = TaskLost(f"each of the {sent} workers it was sent to died (the last "
                             f"{getattr(exc.last_worker, 'address', '?')}; re-runs allowed: "
@@ -251,15 +253,16 @@ class DaskExecutor:
         return lost
 
 
-def _count_resends(sent: dict):
-    """Event handler: a worker that left while it held one of our tasks (running, queued, or
-    computed but not yet fetched) makes the scheduler send that task to another worker."""
+def _count_losses(lost: dict):
+    """Event handler of the scheduler's topic "all": a worker that left while it held one of
+    our tasks (running, queued, or computed but not yet fetched); the scheduler then sends the
+    task to another worker, or fails it when its re-runs are used up (KilledWorker)."""
     def on_event(event):
         msg = event[1]
         if isinstance(msg, dict) and msg.get("action") == "remove-worker":
             for key in {*msg.get("processing-tasks", ()), *msg.get("lost-computed-tasks", ())}:
-                if key in sent:
-                    sent[key] += 1
+                if key in lost:
+                    lost[key] += 1
     return on_event
 
 

@@ -62,10 +62,13 @@ class DaskCluster:
         self.procs.append(p)
         return p
 
-    def start(self, n_workers: int = 2) -> DaskCluster:
+    def start(self, n_workers: int = 2, allowed_failures: int | None = None) -> DaskCluster:
+        """The scheduler (with its ``allowed-failures`` setting when given) and the workers."""
+        env = tcpest_env() if allowed_failures is None else tcpest_env(
+            DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES=str(allowed_failures))
         self._spawn(["scheduler", "--host", "127.0.0.1", "--port", "0", "--dashboard-address",
                      "127.0.0.1:0", "--scheduler-file", str(self.scheduler_file),
-                     "--idle-timeout", "900"], "scheduler.log")
+                     "--idle-timeout", "900"], "scheduler.log", env)
         wait_for(self._read_address, START_TIMEOUT, "the scheduler file")
         from distributed import Client
         self.client = Client(self.address, timeout=START_TIMEOUT, set_as_default=False)

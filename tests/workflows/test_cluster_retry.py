@@ -1,6 +1,7 @@
 """A worker killed while it writes a run folder loses nothing: its log runs again on the other
 worker, every log ends complete and equal to the local pool's, the index marks the retried
-logs, and the dead worker's half-written temporary folder is gone."""
+logs, and the dead worker's half-written temporary folder is gone. A log whose every try dies
+is a failed log."""
 from __future__ import annotations
 
 import json
@@ -8,7 +9,7 @@ import re
 import subprocess
 import sys
 
-from dask_cluster import executing_keys, tcpest_env, wait_for
+from dask_cluster import DaskCluster, executing_keys, tcpest_env, wait_for
 from report_fixtures import write_pumping_log
 from tcpest.workflows.batch import run_batch
 
@@ -28,30 +29,42 @@ def _being_written(runs):
     return None
 
 
-def test_a_killed_worker_loses_no_log(dask_cluster, tmp_path):
-    logs = tmp_path / "logs"
-    logs.mkdir()
-    for i in range(N_LOGS):  # 40 s at 50 Hz: writing a run folder takes a good part of a second
-        write_pumping_log(logs / f"l{i}.csv", T=40.0, fs=50.0, seed=20 + i)
-    names = [f"l{i}" for i in range(N_LOGS)]
-    out = tmp_path / "out"
+def _batch_killing_one_worker(cluster, logs, out, names, *extra):
+    """Run the CLI batch; kill the worker that is writing the first run folder. Returns the
+    process (finished), its output, the victim's address, the log's name and whether its run
+    folder was left half-written."""
     proc = subprocess.Popen([sys.executable, "-m", "tcpest_cli", "batch", str(logs), "--out",
-                             str(out), "--scheduler", dask_cluster.address, "--pipelines", PIPES,
-                             "--warmup", "10"], env=tcpest_env(), stdout=subprocess.PIPE,
+                             str(out), "--scheduler", cluster.address, "--pipelines", PIPES,
+                             "--warmup", "10", *extra], env=tcpest_env(), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
-        client = dask_cluster.client
         # the first run folder a worker starts writing, and the worker running that log
         name, temp = wait_for(lambda: _being_written(out / "runs"), 120, "a run folder in writing")
-        running = client.run(executing_keys())
+        running = cluster.client.run(executing_keys())
         victim = next(a for a, keys in running.items()
                       if any(k.endswith(f"-{names.index(name)}") for k in keys))
-        dask_cluster.kill(dask_cluster.worker_of(victim))
+        cluster.kill(cluster.worker_of(victim))
         half_written = temp.is_dir() and not (out / "runs" / name).exists()
         stdout, stderr = proc.communicate(timeout=180)
     finally:
         if proc.poll() is None:
             proc.kill()
+    return proc, stdout, stderr, victim, name, half_written
+
+
+def _logs(folder, n, seed, T=40.0):
+    """At 50 Hz: writing the run folder of a 40 s log takes a good part of a second."""
+    folder.mkdir()
+    for i in range(n):
+        write_pumping_log(folder / f"l{i}.csv", T=T, fs=50.0, seed=seed + i)
+    return [f"l{i}" for i in range(n)]
+
+
+def test_a_killed_worker_loses_no_log(dask_cluster, tmp_path):
+    logs, out = tmp_path / "logs", tmp_path / "out"
+    names = _logs(logs, N_LOGS, 20)
+    proc, stdout, stderr, victim, name, half_written = _batch_killing_one_worker(
+        dask_cluster, logs, out, names)
     assert proc.returncode == 0, stderr
     recs = [json.loads(line) for line in (out / "index.ndjson").read_text().splitlines()]
     assert [r["name"] for r in recs] == names and all(r["status"] == "ok" for r in recs)
@@ -74,3 +87,29 @@ def test_a_killed_worker_loses_no_log(dask_cluster, tmp_path):
         assert b["metrics"] == json.loads(json.dumps(a["metrics"]))
         for f in ("metrics.json", "estimates.csv", "estimates.mcap"):
             assert (out / b["run_dir"] / f).read_bytes() == (ref / a["run_dir"] / f).read_bytes()
+
+
+def test_a_log_whose_every_try_dies_is_a_failed_log(tmp_path):
+    """A scheduler that runs nothing again (allowed-failures 0, so --retries 0 is accepted):
+    the killed worker's log fails with its error in the index, the other log is processed."""
+    cluster = DaskCluster(tmp_path / "dask")
+    (tmp_path / "dask").mkdir()
+    try:
+        cluster.start(n_workers=2, allowed_failures=0)
+        logs, out = tmp_path / "logs", tmp_path / "out"
+        names = _logs(logs, 2, 40, T=100.0)  # a long write: the kill comes before its end
+        proc, stdout, stderr, victim, name, half_written = _batch_killing_one_worker(
+            cluster, logs, out, names, "--retries", "0")
+    finally:
+        cluster.stop()
+    assert half_written, "the worker finished writing before it was killed"
+    assert proc.returncode == 1, stderr  # a failed log
+    recs = {r["name"]: r for r in map(json.loads, (out / "index.ndjson").read_text().splitlines())}
+    dead, other = recs[name], recs[next(n for n in names if n != name)]
+    assert dead["status"] == "error" and dead["run_dir"] is None
+    assert dead["error"].startswith("worker lost: each of the 1 workers it was sent to died")
+    assert victim in dead["error"] and dead["attempts"] == 1 and dead["retried"] is False
+    assert other["status"] == "ok" and (out / other["run_dir"] / "run.json").is_file()
+    assert not (out / "runs" / name).exists()  # no folder under its name ...
+    assert not [p for p in out.rglob("*") if p.name.endswith((".tmp", ".old"))]  # ... or beside
+    assert "1/2 logs processed" in stdout and "worker lost" in stdout
