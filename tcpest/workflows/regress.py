@@ -195,7 +195,8 @@ def log_key(path) -> str:
 
 def regress(logs, baseline_path, *, boom=None, params=None, pipelines=None, warmup=None,
             tolerances=None, update=False, read: dict | None = None, jobs: int = 1,
-            progress=None, reference: str | None = None, align: dict | None = None) -> dict:
+            progress=None, reference: str | None = None, align: dict | None = None,
+            executor=None) -> dict:
     """Re-run and check every log; returns the JSON summary (``exit_code`` 0, 1 or 3).
 
     ``boom``/``params``: file paths (None: the baseline's, else the defaults); ``pipelines``,
@@ -205,6 +206,8 @@ def regress(logs, baseline_path, *, boom=None, params=None, pipelines=None, warm
     ``<stem>.ref.csv`` beside it), a folder of them, or (one log) a file; ``align``: the
     time_offset / max_offset keywords of :func:`tcpest.runner.run_pipelines`. An entry made
     against a reference records the reference file's SHA-256; a changed file is a warning.
+    ``executor``: a Dask cluster (:func:`tcpest.workflows.distributed.connect`) instead of the
+    local pool.
     """
     rules = load_tolerances(tolerances)
     keys = [log_key(p) for p in logs]
@@ -226,7 +229,8 @@ def regress(logs, baseline_path, *, boom=None, params=None, pipelines=None, warm
               "reference": None if reference is None else str(reference_path(p, reference))}
              for p in logs]
     measured = run_tasks(measure_log, tasks, jobs=jobs, progress=progress,
-                         on_lost=lambda task, exc: {"error": f"worker lost: {error_text(exc)}"})
+                         on_lost=lambda task, exc: {"error": f"worker lost: {error_text(exc)}"},
+                         executor=executor, paths=("log", "boom", "params", "reference"))
     usage = next((m["usage_error"] for m in measured if "usage_error" in m), None)
     if usage:
         raise UsageError(usage)
