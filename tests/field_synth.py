@@ -79,7 +79,9 @@ def make_reference(log, *, rate=20.0, offset=0.0, drift_ppm=0.0, jitter=0.2, noi
     b = (log.t[-1] - offset - 1.0) if t_end is None else t_end
     step = 1.0 / rate
     n = int((b - a) / step)
-    t_ref = a + step * np.arange(n) + (rng.uniform(-jitter / 2, jitter / 2, n) * step if jitter else 0)
+    t_ref = a + step * np.arange(n)
+    if jitter:
+        t_ref = t_ref + rng.uniform(-jitter / 2, jitter / 2, n) * step
     t_ref = t_ref[(t_ref >= a) & (t_ref <= b)]
     for lo, hi in dropouts:
         t_ref = t_ref[(t_ref < lo) | (t_ref > hi)]

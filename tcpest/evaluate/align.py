@@ -301,8 +301,8 @@ def _given(t_log, y_est, t_ref, y_ref, given, max_offset, min_corr, min_margin, 
     if abs(diff) > 0.05:
         al.quality["warnings"].append(
             f"{source}: the given --time-offset {given:g} s differs by {diff:+.3f} s from the "
-            f"offset the correlation finds ({auto.offset_s:.3f} s, peak {auto.quality['peak_corr']:.3f});"
-            " check the value, or use --time-offset auto")
+            f"offset the correlation finds ({auto.offset_s:.3f} s, peak "
+            f"{auto.quality['peak_corr']:.3f}); check the value, or use --time-offset auto")
     return al
 
 
@@ -368,11 +368,11 @@ def _std(n, s, ss) -> float:
 
 def _no_overlap(source, t_log, t_ref, center, max_offset) -> str:
     start = t_log[0] - t_ref[0] if t_ref.size else float("nan")
-    return (f"{source}: no overlap with the log: the reference spans {t_ref[0]:.6g}..{t_ref[-1]:.6g}"
-            f" s on its clock, the log {t_log[0]:.6g}..{t_log[-1]:.6g} s, and the search allows "
-            f"offsets {center - max_offset:g}..{center + max_offset:g} s; check that the files "
-            f"belong together, or pass --time-offset (start to start: {start:.6g} s) or a larger "
-            "--max-offset")
+    return (f"{source}: no overlap with the log: the reference spans "
+            f"{t_ref[0]:.6g}..{t_ref[-1]:.6g} s on its clock, the log {t_log[0]:.6g}.."
+            f"{t_log[-1]:.6g} s, and the search allows offsets {center - max_offset:g}.."
+            f"{center + max_offset:g} s; check that the files belong together, or pass "
+            f"--time-offset (start to start: {start:.6g} s) or a larger --max-offset")
 
 
 def _check_coarse(c: dict, t_ref, y_ref, min_corr, min_margin, max_offset, center,

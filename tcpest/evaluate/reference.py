@@ -217,7 +217,7 @@ def reference_block(reference, alignment: Alignment, win: dict) -> dict:
 
 def reference_notes(metrics: dict, reference, alignment: Alignment, win: dict, f_pump: float,
                     w_hp: float = W_HP) -> list[str]:
-    """One-line notes: what was skipped, under-sampled amplitudes, null dyn_*, alignment warnings."""
+    """One-line notes: skipped samples, under-sampled amplitudes, null dyn_*, alignment warnings."""
     src, notes = reference.source, list(alignment.quality.get("warnings") or [])
     n_gap, n_out = int(win["gap"].sum()), int(win["outside"].sum())
     if n_out:

@@ -147,7 +147,8 @@ def test_flat_and_ambiguous_references_suggest_a_time_offset(files, tmp_path, ca
     assert "cannot align" in msg and "no unique peak" in msg and "pass --time-offset" in msg
     # with the offset given, the periodic reference is evaluated
     rc, out = _run(files, tmp_path, "--time-offset", "1.0", log="pump.csv", ref="pump.ref.csv")
-    assert rc == 0 and json.loads((out / "metrics.json").read_text())["reference"]["method"] == "given"
+    assert rc == 0
+    assert json.loads((out / "metrics.json").read_text())["reference"]["method"] == "given"
 
 
 @pytest.mark.parametrize("args, words", [
@@ -186,7 +187,8 @@ def test_batch_with_references_beside_some_logs(batch_dir, tmp_path, capsys):
     assert set(recs) == {"moves", "field"}  # moves.ref.csv is not a log
     assert recs["moves"]["reference"].endswith("moves.ref.csv")
     assert abs(recs["moves"]["time_offset_s"] - OFFSET) < 0.010
-    assert recs["field"]["reference"] is None and "no reference file" in recs["field"]["reference_note"]
+    assert recs["field"]["reference"] is None
+    assert "no reference file" in recs["field"]["reference_note"]
     assert "references: 1 of 2 logs" in text and "evaluated without a reference" in text
     md = (out / "summary.md").read_text()
     assert "1 log(s) have no reference file and were evaluated without one: field.csv" in md

@@ -43,7 +43,8 @@ def test_three_point_noise_of_white_noise_on_a_slow_motion_at_irregular_times():
 def test_imu_accelerations_of_the_rigid_chain_match_finite_differences(moves):
     log, boom, _ = moves
     th = np.column_stack([log.truth[f"true_theta{i}"] for i in range(1, 5)])
-    thd, thdd = np.gradient(th, log.t, axis=0), np.gradient(np.gradient(th, log.t, axis=0), log.t, axis=0)
+    thd = np.gradient(th, log.t, axis=0)
+    thdd = np.gradient(thd, log.t, axis=0)
     ax, ay = imu_accelerations(boom, th, thd, thdd)
     # independent reference: positions of the IMUs from the chain, differentiated twice
     L = np.asarray(boom.segment_lengths)
