@@ -103,8 +103,8 @@ def analysis_pieces(log, max_seconds: float = MAX_SECONDS) -> list[slice]:
             k = n_max - total
             block = max(1, int(10.0 / log.dt))  # 10 s blocks, activity from every 8th sample
             nb = n // block
-            w = log.omega[sl.start:sl.start + nb * block:8]
-            v = np.nansum((w * w).reshape(nb, -1, w.shape[1]), axis=(1, 2))
+            w = log.omega[sl.start:sl.start + nb * block].reshape(nb, block, -1)[:, ::8]
+            v = np.nansum(w * w, axis=(1, 2))
             kb = max(1, min(nb, k // block))
             c = np.concatenate(([0.0], np.cumsum(v)))
             best = int(np.argmax(c[kb:] - c[:-kb])) if nb >= kb else 0

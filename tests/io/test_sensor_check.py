@@ -258,3 +258,24 @@ def test_lowpass_is_the_zero_phase_butterworth_of_scipy():
         inner = slice(edge, -edge)
         err = np.abs(ours[inner] - ref[inner]).max(axis=0)
         assert np.all(err < tol * ref[inner].std(axis=0)), (edge, err)
+
+
+@pytest.mark.parametrize("fs", [30.0, 100.0 / 1.0001])
+def test_long_log_analyses_its_most_active_stretch_at_any_rate(fs):
+    """A log longer than the analysed span is cut to its most active stretch, also when a 10 s
+    block is not a whole number of every-8th-sample strides (30 Hz: 300 samples; a 3 h 100 Hz
+    recording whose median period rounds 10 s to 999 samples)."""
+    from tcpest.io.sensor_check import MAX_SECONDS, analysis_pieces
+    log = moving_boom(fs=fs, duration=40.0)
+    n = len(log.t)
+    t = np.arange(int(3 * MAX_SECONDS * fs)) / fs
+    cols = {k: np.resize(v, t.shape) for k, v in log.columns().items()}
+    cols["t"] = t
+    quiet = t < 1.5 * MAX_SECONDS  # gyros silent over the first half: the active half is chosen
+    for k in cols:
+        if k.endswith("_omega"):
+            cols[k] = np.where(quiet, 0.0, cols[k])
+    long = SensorLog.from_columns(cols, LogMeta(source="long.csv", dt=1.0 / fs))
+    (sl,) = analysis_pieces(long)
+    assert sl.stop - sl.start == int(MAX_SECONDS / long.dt) and t[sl.start] >= 1.5 * MAX_SECONDS - 10.0
+    assert n and {c.verdict for c in check_imus(long)} == {"ok"}
