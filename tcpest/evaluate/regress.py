@@ -28,7 +28,7 @@ from pathlib import Path
 from tcpest.hashing import sha256_of
 from tcpest.jsonsafe import json_safe
 from tcpest.errors import ConfigError, InputError, UsageError
-from tcpest.tomlfile import read_toml
+from tcpest.tomlfile import read_table, read_toml, setting
 
 BASELINE_FORMAT = "tcpest-regress-baseline"
 LOWER_IS_BETTER = ("rmse", "mae", "max_abs", "p95_abs", "p99_abs", "std", "rms_diff_ref")
@@ -88,8 +88,7 @@ def load_tolerances(path: str | Path | None) -> list[tuple[str, Tolerance]]:
         raise ConfigError(f"{p}: missing table [tolerances] (keys: metric globs or 'default')")
     user, default = [], None
     for pat, val in table.items():
-        _check_tolerance(p, pat, val)
-        tol = Tolerance(**{"abs": 0.0, "rel": 0.0, **{k: float(v) for k, v in val.items()}})
+        tol = _read_tolerance(p, pat, val)
         if pat == "default":
             default = tol
         else:
@@ -99,21 +98,26 @@ def load_tolerances(path: str | Path | None) -> list[tuple[str, Tolerance]]:
     return user + rules
 
 
-def _check_tolerance(p: Path, pat: str, val) -> None:
-    """One ``[tolerances]`` entry: an inline table of abs/rel, each a finite number >= 0."""
-    keys = "accepted keys: abs, rel"
+@dataclass(frozen=True)
+class _Entry:
+    """One ``[tolerances]`` entry as written: what it does not give allows nothing."""
+
+    abs: float = setting(0.0, ge=0.0, doc="allowed change in the metric's unit")
+    rel: float = setting(0.0, ge=0.0, doc="allowed change as a fraction of |baseline|")
+
+
+def _read_tolerance(p: Path, pat: str, val) -> Tolerance:
+    """One ``[tolerances]`` entry: an inline table of abs/rel, each a finite number >= 0
+    (:func:`tcpest.tomlfile.read_table`)."""
     if not isinstance(val, dict):
         raise ConfigError(f"{p}: tolerance {pat!r} must be an inline table {{abs = ..., rel = ...}}, "
-                          f"got {val!r}; {keys}")
-    unknown = [k for k in val if k not in ("abs", "rel")]
-    if unknown:
-        raise ConfigError(f"{p}: tolerance {pat!r} has unknown key {', '.join(map(repr, unknown))}; {keys}")
+                          f"got {val!r}; accepted keys: abs, rel")
     if not val:
-        raise ConfigError(f"{p}: tolerance {pat!r} is empty; give abs and/or rel ({keys})")
-    for k, v in val.items():
-        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v < 0:
-            raise ConfigError(f"{p}: tolerance {pat!r}.{k} must be a finite number >= 0, got {v!r}; "
-                              "fix it in the tolerances file")
+        raise ConfigError(f"{p}: tolerance {pat!r} is empty; give abs and/or rel (accepted keys: "
+                          "abs, rel)")
+    e = read_table(_Entry, val, source=str(p), table="tolerances", label=f"tolerance {pat!r}." + "{key}",
+                   title=f"tolerance {pat!r}")
+    return Tolerance(abs=e.abs, rel=e.rel)
 
 
 def tolerance_for(key: str, rules) -> Tolerance:

@@ -62,7 +62,8 @@ def test_non_finite_or_negative_tolerance_is_exit_2_naming_file_and_key(base, tm
     shifted = dict(base, log=shifted_truth_copy(base["log"], tmp_path / "s" / base["log"].name, 0.3))
     assert _check(shifted, base["baseline"], "--tolerances", str(tol)) == 2
     err = _one_line_error(capsys)
-    assert str(tol) in err and f"'*'.{key}" in err and "finite number >= 0" in err
+    assert str(tol) in err and f"tolerance '*'.{key}" in err
+    assert ("must be finite" if "inf" in value or "nan" in value else "must not be negative") in err
     assert _check(shifted, base["baseline"]) == 3  # the regression is real
     with pytest.raises(ConfigError):
         load_tolerances(tol)
@@ -71,10 +72,10 @@ def test_non_finite_or_negative_tolerance_is_exit_2_naming_file_and_key(base, tm
 def test_unknown_tolerance_key_is_named_with_the_accepted_keys(tmp_path):
     tol = tmp_path / "tol.toml"
     tol.write_text('[tolerances]\n"*" = {abx = 1}\n')
-    with pytest.raises(ConfigError, match=r"tolerance '\*' has unknown key 'abx'; accepted keys: abs, rel"):
+    with pytest.raises(ConfigError, match=r"unknown key\(s\) abx in tolerance '\*'; known keys: abs, rel"):
         load_tolerances(tol)
     tol.write_text('[tolerances]\n"*" = {abs = 1, bogus = 2}\n')
-    with pytest.raises(ConfigError, match="unknown key 'bogus'"):
+    with pytest.raises(ConfigError, match=r"unknown key\(s\) bogus in"):
         load_tolerances(tol)
     tol.write_text('[tolerances]\n"*" = {}\n')
     with pytest.raises(ConfigError, match="is empty"):
