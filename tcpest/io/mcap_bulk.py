@@ -22,7 +22,7 @@ import numpy as np
 
 from tcpest.errors import UsageError
 from tcpest.io.atomic import atomic_path
-from tcpest.io.mcap_json import _schema
+from tcpest.io.mcap_json import _schema, series_times
 from tcpest.io.numtext import join, repr_text
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -310,20 +310,8 @@ def write_json_samples(path, t, topics: dict, *, force: bool = False,
     """tcpest JSON sample MCAP (``topics``: topic -> {field: (n,) array} on the time base
     ``t``, s), the messages and schemas of :func:`tcpest.io.mcap_json.write_series` written in
     bulk; returns ``path``. ``progress(fraction)`` is called after each block."""
-    t = np.asarray(t, dtype=float)
+    t, ns = series_times(path, t, topics)
     n = t.shape[0]
-    for topic, fields in topics.items():
-        for k, v in fields.items():
-            if np.shape(v) != (n,):
-                raise ValueError(f"{topic}.{k}: shape {np.shape(v)} does not match t ({n},)")
-            if k == "t":
-                raise ValueError(f"{topic}: field name 't' is reserved for the time")
-    if not np.all(np.isfinite(t)):
-        raise ValueError("t must be finite to be written as MCAP log times")
-    if n and t.min() < 0:
-        raise UsageError(f"{path}: times before 0 s (t starts at {t.min():g} s) cannot be "
-                         "written as MCAP log times; shift the time base or write CSV")
-    ns = np.round(t * 1e9).astype(np.int64)
     with atomic_path(path, force) as tmp, open(tmp, "wb") as f:
         w = BulkWriter(f, compression=compression, chunk_size=chunk_size)
         w.start(profile="", library="tcpest")

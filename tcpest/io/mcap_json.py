@@ -71,17 +71,12 @@ def sample_messages(t_texts: list[str], fields: dict) -> list[bytes]:
     return [(tmpl % r).encode() for r in zip(*cols)]
 
 
-def write_series(path, t, topics: dict, *, force: bool = False, metadata: dict | None = None,
-                 batch_seconds: float | None = None, schema_names: dict | None = None,
-                 compression: str = "zstd"):
-    """Write JSON-channel MCAP: per topic one message per sample (or per block of batch_seconds).
-
-    ``topics`` maps topic -> {field: (n,) array}, all on the time base ``t`` (s, (n,)).
-    ``schema_names`` maps topic -> schema name (default ``tcpest.Sample``/``tcpest.Batch``).
-    """
+def series_times(path, t, topics: dict) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, t in ns)`` of a JSON sample MCAP about to be written, after checking that every
+    field of ``topics`` (topic -> {field: (n,) array}) is on the time base ``t`` and that the
+    times are finite and >= 0 (MCAP log times are unsigned ns)."""
     t = np.asarray(t, dtype=float)
     n = t.shape[0]
-    batch = batch_seconds is not None
     for topic, fields in topics.items():
         for k, v in fields.items():
             if np.shape(v) != (n,):
@@ -94,6 +89,20 @@ def write_series(path, t, topics: dict, *, force: bool = False, metadata: dict |
         raise UsageError(f"{path}: times before 0 s (t starts at {t.min():g} s) cannot be "
                          "written as MCAP log times; shift the time base or write CSV")
     ns = np.round(t * 1e9).astype(np.int64)
+    return t, ns
+
+
+def write_series(path, t, topics: dict, *, force: bool = False, metadata: dict | None = None,
+                 batch_seconds: float | None = None, schema_names: dict | None = None,
+                 compression: str = "zstd"):
+    """Write JSON-channel MCAP: per topic one message per sample (or per block of batch_seconds).
+
+    ``topics`` maps topic -> {field: (n,) array}, all on the time base ``t`` (s, (n,)).
+    ``schema_names`` maps topic -> schema name (default ``tcpest.Sample``/``tcpest.Batch``).
+    """
+    t, ns = series_times(path, t, topics)
+    n = t.shape[0]
+    batch = batch_seconds is not None
     comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
             "none": CompressionType.NONE}[compression]
     with atomic_path(path, force) as tmp, open(tmp, "wb") as f:
