@@ -163,8 +163,9 @@ def test_a_worker_with_another_tcpest_version_is_refused(dask_cluster, folder, t
 def test_ctrl_c_cancels_the_submitted_logs(dask_cluster, tmp_path):
     logs = tmp_path / "logs"
     logs.mkdir()
-    for i in range(6):
-        write_pumping_log(logs / f"l{i}.csv", T=40.0, fs=50.0, seed=10 + i)
+    n = 16  # enough work that the batch cannot finish between its first task and the SIGINT
+    for i in range(n):
+        write_pumping_log(logs / f"l{i}.csv", T=120.0, fs=50.0, seed=10 + i)
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "tcpest_cli", "batch", str(logs), "--out",
                              str(out), "--scheduler", dask_cluster.address, "--pipelines", PIPES],
@@ -191,7 +192,7 @@ def test_ctrl_c_cancels_the_submitted_logs(dask_cluster, tmp_path):
     wait_for(lambda: client.run_on_scheduler(_process_log_tasks()) == 0, 60, "tasks released")
     wait_for(lambda: not any(client.run(executing_keys()).values()), 60, "idle workers")
     done = [p for p in (out / "runs").iterdir()] if (out / "runs").exists() else []
-    assert len(done) < 6, "cancelled logs were still processed"
+    assert len(done) < n, "cancelled logs were still processed"
     assert all((p / "run.json").is_file() for p in done)  # none half-written
 
 

@@ -53,7 +53,7 @@ def _batch_killing_one_worker(cluster, logs, out, names, *extra):
 
 
 def _logs(folder, n, seed, T=40.0):
-    """At 50 Hz: writing the run folder of a 40 s log takes a good part of a second."""
+    """Pumping logs at 50 Hz (writing the run folder of a 300 s log takes about a second)."""
     folder.mkdir()
     for i in range(n):
         write_pumping_log(folder / f"l{i}.csv", T=T, fs=50.0, seed=seed + i)
@@ -62,7 +62,7 @@ def _logs(folder, n, seed, T=40.0):
 
 def test_a_killed_worker_loses_no_log(dask_cluster, tmp_path):
     logs, out = tmp_path / "logs", tmp_path / "out"
-    names = _logs(logs, N_LOGS, 20)
+    names = _logs(logs, N_LOGS, 20, T=300.0)  # writes long enough that the kill lands inside one
     proc, stdout, stderr, victim, name, half_written = _batch_killing_one_worker(
         dask_cluster, logs, out, names)
     assert proc.returncode == 0, stderr
@@ -97,7 +97,7 @@ def test_a_log_whose_every_try_dies_is_a_failed_log(tmp_path):
     try:
         cluster.start(n_workers=2, allowed_failures=0)
         logs, out = tmp_path / "logs", tmp_path / "out"
-        names = _logs(logs, 2, 40, T=100.0)  # a long write: the kill comes before its end
+        names = _logs(logs, 2, 40, T=900.0)  # a long write (about 2 s): the kill comes before its end
         proc, stdout, stderr, victim, name, half_written = _batch_killing_one_worker(
             cluster, logs, out, names, "--retries", "0")
     finally:
