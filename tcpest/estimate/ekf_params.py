@@ -52,28 +52,31 @@ class EkfParams:
     """
 
     # gyro white noise (or one value per segment)
-    gyro_noise_density: Figure = setting(2.44e-4, shape="either", gt=0, unit="rad/s/sqrt(Hz)")
-    gyro_bias_rw: float = setting(1e-5, ge=0, unit="rad/s/sqrt(s)")  # gyro bias random walk
+    gyro_noise_density: Figure = setting(2.44e-4, shape="either", gt=0, unit="rad/s/sqrt(Hz)",
+                                         tune=(1e-5, 0.1))
+    gyro_bias_rw: float = setting(1e-5, ge=0, unit="rad/s/sqrt(s)", tune=(1e-8, 1e-2))  # bias walk
     gyro_bias_init_std: float = setting(0.0175, gt=0, unit="rad/s")  # gyro bias prior (1 deg/s)
     # accelerometer white noise (or one value per segment)
-    accel_noise_density: Figure = setting(1.72e-3, shape="either", gt=0, unit="m/s^2/sqrt(Hz)")
+    accel_noise_density: Figure = setting(1.72e-3, shape="either", gt=0, unit="m/s^2/sqrt(Hz)",
+                                          tune=(1e-4, 0.5))
     # TCP accelerometer white noise; None: the mean of accel_noise_density
     tcp_accel_noise_density: float | None = setting(None, parse=_optional_positive,
-                                                    unit="m/s^2/sqrt(Hz)")
+                                                    unit="m/s^2/sqrt(Hz)", tune=(1e-4, 1.0))
     # translational acceleration of the segment IMUs, as white noise
-    trans_accel_std: float = setting(0.1, ge=0, unit="m/s^2")
+    trans_accel_std: float = setting(0.1, ge=0, unit="m/s^2", tune=(1e-3, 10.0))
     # R += adaptive_gain * max(0, ||f| - g| - adaptive_deadband)^2 per axis
-    adaptive_gain: float = setting(1.0, ge=0)
+    adaptive_gain: float = setting(1.0, ge=0, tune=(1e-2, 1e2))
     adaptive_deadband: float = setting(0.05, ge=0, unit="m/s^2")
     # ekf: accelerometer above, kinematics below (sets R_kin)
-    height_crossover: float = setting(0.5, gt=0, unit="rad/s")
+    height_crossover: float = setting(0.5, gt=0, unit="rad/s", tune=(0.02, 10.0))
     # joint update (True) or Schmidt blocks (False); None: ekf False, ekf_rts True
     coupled: bool | None = setting(None, parse=_optional_bool)
     # consider terms of the reported sigmas: unobservable segment accelerometer offset, and
     # the offset of y_kin against the flexible boom
     accel_bias_std: float = setting(0.03, ge=0, unit="m/s^2")
     kin_model_std: float = setting(0.03, ge=0, unit="m")
-    tcp_accel_bias_rw: float = setting(1e-4, ge=0, unit="m/s^2/sqrt(s)")  # TCP accel bias walk
+    tcp_accel_bias_rw: float = setting(1e-4, ge=0, unit="m/s^2/sqrt(s)",
+                                       tune=(1e-7, 0.1))  # TCP accel bias walk
     tcp_accel_bias_init_std: float = setting(0.2, gt=0, unit="m/s^2")  # its prior (20 mg)
     theta_init_std: float = setting(0.2, gt=0, unit="rad")  # prior of theta (eq. 25 at sample 0)
     height_init_std: float = setting(1.0, gt=0, unit="m")  # prior of y_T (initial value: y_kin)
@@ -85,6 +88,18 @@ class EkfParams:
     static_window: float = setting(5.0, gt=0, unit="s")  # window of the automatic search
     # "fast" (compiled loop) or "filterpy" (reference)
     implementation: str = setting("fast", kind=str, choices=IMPLEMENTATIONS)
+
+
+#: the noise figures ``tcpest tune`` fits when no parameter is named: process noise (gyro,
+#: gyro bias walk; TCP accelerometer and its bias walk) and measurement noise (accelerometers,
+#: translational acceleration, adaptive inflation; the kinematic row through the crossover).
+#: ``ekf_attitude`` has no height block, so it leaves the TCP figures alone.
+_ATTITUDE_NOISE = ("gyro_noise_density", "gyro_bias_rw", "accel_noise_density",
+                   "trans_accel_std", "adaptive_gain")
+_HEIGHT_NOISE = ("tcp_accel_noise_density", "tcp_accel_bias_rw", "height_crossover")
+EKF_TUNE_DEFAULTS = {"ekf_attitude": _ATTITUDE_NOISE, "ekf": _ATTITUDE_NOISE + _HEIGHT_NOISE,
+                     "ekf_rts": _ATTITUDE_NOISE + _HEIGHT_NOISE}
+
 
 def ekf_params(params: dict | EkfParams | None, where: str = "ekf",
                source: str = "parameters") -> EkfParams:

@@ -48,23 +48,33 @@ def error_dynamics(fs: float, k_theta: float, k_b: float):
 
 
 def check_gains(fs: float, k_theta: float, k_b: float, *, table: str = "observer",
-                segment: int | None = None, source: str | None = None) -> np.ndarray:
+                segment: int | None = None, source: str | None = None,
+                max_time_constant: float | None = None) -> np.ndarray:
     """Eigenvalues of Phi_e (eq. 29); ConfigError unless all lie inside the unit circle.
 
     The one stability check of the observer gains, for the log's sample rate fs (Hz). The
     message names ``source`` (the params file, when the caller knows it), the table and keys
     and the segment. Stable exactly when k_b > 0 and -2 < k_theta + T k_b < 0 and
     2 k_theta + T k_b > -4 (Jury's conditions for det(zI - Phi_e), T = 1/fs).
+    ``max_time_constant`` (s): also require this margin, every mode decaying at least as fast
+    (-1/Re of the continuous poles fs log(z), as reported in run.json).
     """
-    eig, _ = error_dynamics(fs, k_theta, k_b)
+    eig, poles = error_dynamics(fs, k_theta, k_b)
+    where = f"{source}: " if source else ""
+    seg = f" of segment {segment}" if segment is not None else ""
     if not np.all(np.abs(eig) < 1.0):
-        where = f"{source}: " if source else ""
-        seg = f" of segment {segment}" if segment is not None else ""
         raise ConfigError(
             f"{where}[{table}].k_theta = {k_theta:g}, [{table}].k_b = {k_b:g}{seg} give unstable "
             f"observer error dynamics at fs = {fs:g} Hz (eq. 29, |eigenvalues| = "
             f"{', '.join(f'{abs(z):.6g}' for z in eig)}); stability needs k_b > 0 and "
             f"-2 < k_theta + k_b/fs < 0, e.g. the paper's k_theta = -5e-3, k_b = 1e-4")
+    if max_time_constant is not None:
+        tau = float(np.max(-1.0 / poles.real))
+        if tau > max_time_constant:
+            raise ConfigError(
+                f"{where}[{table}].k_theta = {k_theta:g}, [{table}].k_b = {k_b:g}{seg} leave a "
+                f"slowest error mode of {tau:.4g} s at fs = {fs:g} Hz (eq. 29), more than the "
+                f"margin of {max_time_constant:g} s; raise k_b or |k_theta|")
     return eig
 
 

@@ -34,9 +34,10 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import ClassVar
 
 from tcpest.errors import ConfigError
-from tcpest.estimate.ekf_params import EkfParams, ekf_params
+from tcpest.estimate.ekf_params import EKF_TUNE_DEFAULTS, EkfParams, ekf_params
 from tcpest.tomlfile import read_table, read_toml, setting
 
 Gain = float | tuple[float, ...]
@@ -49,7 +50,7 @@ START_RULES = ("robust", "first")
 class AccelLpParams:
     """Low-pass of the paper's "realistic inclination sensor" (section 4.1), on f_xi and f_zeta."""
 
-    cutoff_hz: float = setting(5.0, unit="Hz", gt=0)  # -3 dB frequency
+    cutoff_hz: float = setting(5.0, unit="Hz", gt=0, tune=(0.2, 40.0))  # -3 dB, below fs/2
     order: int = setting(2, kind=int, ge=1, le=8)  # filter order
     kind: str = setting("butter", kind=str, choices=("butter", "bessel"))  # Butterworth / Bessel
     start: str = setting("robust", kind=str, choices=START_RULES)  # see START_RULES
@@ -60,10 +61,16 @@ class AccelLpParams:
 class ObserverParams:
     """Gains of the discrete Luenberger observer, eq. (27); scalar or one per segment."""
 
-    k_theta: Gain = setting(-5e-3, shape="either")  # 1, feedback of (theta_hat - theta_a)
-    k_b: Gain = setting(1e-4, shape="either", unit="1/s")  # as printed in the paper
+    # 1, feedback of (theta_hat - theta_a); k_b in 1/s as printed in the paper
+    k_theta: Gain = setting(-5e-3, shape="either", tune=(-0.5, -1e-4))
+    k_b: Gain = setting(1e-4, shape="either", unit="1/s", tune=(1e-7, 0.05))
     start: str = setting("robust", kind=str, choices=START_RULES)  # see START_RULES
     source: str | None = field(default=None, compare=False)
+
+    #: tuned gains must leave the error dynamics (eq. 29) stable with margin: every mode decays
+    #: with a time constant of at most this many seconds (``tcpest tune``; the run accepts any
+    #: stable gains)
+    TUNE_MAX_TIME_CONSTANT: ClassVar[float] = 600.0
 
     def gains(self, n_segments: int) -> list[tuple[float, float]]:
         """(k_theta, k_b) for each of n_segments segments."""
@@ -85,11 +92,11 @@ class ObserverParams:
 class CfParams:
     """Complementary filter of eq. (30)-(33) (the paper's values)."""
 
-    w_cf: float = setting(0.5, unit="rad/s", gt=0)  # cut-off of G_CF (30)
-    w_a: float = setting(0.2, unit="rad/s", gt=0)  # extra high-pass G_HP,a (31), w_a < w_cf
+    w_cf: float = setting(0.5, unit="rad/s", gt=0, tune=(0.01, 10.0))  # cut-off of G_CF (30)
+    w_a: float = setting(0.2, unit="rad/s", gt=0, tune=(0.005, 5.0))  # G_HP,a (31), w_a < w_cf
     theta_source: str = setting("observer", kind=str, choices=("observer", "tcp_gyro"))  # eq. (32)
-    k_theta: Gain | None = setting(None, shape="either")  # observer gains; None -> [observer]
-    k_b: Gain | None = setting(None, shape="either", unit="1/s")
+    k_theta: Gain | None = setting(None, shape="either", tune=(-0.5, -1e-4))  # None: [observer]
+    k_b: Gain | None = setting(None, shape="either", unit="1/s", tune=(1e-7, 0.05))
     start: str = setting("robust", kind=str, choices=START_RULES)  # see START_RULES
     source: str | None = field(default=None, compare=False)
 
@@ -104,10 +111,10 @@ class CfParams:
 class Cf3Params:
     """Exactly complementary third-order filter (beyond the paper), see complementary.py."""
 
-    w: float = setting(0.2, unit="rad/s", gt=0)  # triple pole of both paths
+    w: float = setting(0.2, unit="rad/s", gt=0, tune=(0.01, 5.0))  # triple pole of both paths
     theta_source: str = setting("observer", kind=str, choices=("observer", "tcp_gyro"))
-    k_theta: Gain | None = setting(None, shape="either")
-    k_b: Gain | None = setting(None, shape="either", unit="1/s")
+    k_theta: Gain | None = setting(None, shape="either", tune=(-0.5, -1e-4))
+    k_b: Gain | None = setting(None, shape="either", unit="1/s", tune=(1e-7, 0.05))
     start: str = setting("robust", kind=str, choices=START_RULES)  # see START_RULES
     source: str | None = field(default=None, compare=False)
 
@@ -118,6 +125,10 @@ PARAM_CLASSES = {"accel_lp": AccelLpParams, "observer": ObserverParams, "cf": Cf
                  "ekf_rts": EkfParams}
 #: pipelines without parameters (a table for them is an error that says so)
 NO_PARAMS = ("accel",)
+#: what ``tcpest tune`` fits when no parameter is named (bounds: ``tune=`` of each field; the
+#: cross-field checks stay in the dataclasses and the pipelines' own start checks)
+TUNE_DEFAULTS = {"accel_lp": ("cutoff_hz",), "observer": ("k_theta", "k_b"),
+                 "cf": ("w_cf", "w_a"), "cf3": ("w",), **EKF_TUNE_DEFAULTS}
 _OBSERVER_KEYS = ("k_theta", "k_b")
 
 
