@@ -35,6 +35,8 @@ run on the TCP IMU itself (needs ``tcp_omega``).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from tcpest.conventions import vertical_acceleration
@@ -162,39 +164,90 @@ def _need_tcp(log, name):
                        "pipelines without cf/cf3")
 
 
-def _cf_piece(log, boom, name, p, obs, systems, filters):
+@dataclass(frozen=True)
+class FusionInputs:
+    """What cf and cf3 compute before the filters of eq. (33) on one gap-free piece: the
+    observer's inclinations (27), the kinematic TCP (22) and eq. (32)'s theta_T and a_y. They
+    do not depend on the filter corners (``tcpest tune`` computes them once per log)."""
+
+    theta_hat: np.ndarray  # (n, N) rad
+    x_kin: np.ndarray  # (n,) m
+    y_kin: np.ndarray  # (n,) m
+    theta_T: np.ndarray  # (n,) rad
+    a_y: np.ndarray  # (n,) m/s^2
+
+
+def fusion_inputs(log, boom, p, systems) -> FusionInputs:
+    """:class:`FusionInputs` of one gap-free piece with the observer ``systems`` (one per
+    segment) and the theta_source of ``p``."""
     theta_a = accel_inclination(log.f_xi, log.f_zeta)
     theta_hat, _ = observe_segments(theta_a, log.omega, systems, p.start)
     shape = boom_shape(theta_hat, boom)
     x_kin, y_kin = boom_tcp(theta_hat, boom, shape)
     theta_T = tcp_inclination(log, shape.tip_slope[:, -1], p, systems[-1])
     a_y = vertical_acceleration(log.tcp_f_xi, log.tcp_f_zeta, theta_T)
-    y = combine(y_kin, a_y, filters, log.fs, p.start)
+    return FusionInputs(theta_hat, x_kin, y_kin, theta_T, a_y)
+
+
+def corner_filters(name: str, p, fs: float, source: str | None = None):
+    """The (kinematic, acceleration) filters of pipeline ``name`` ("cf": eq. 30-33, "cf3") with
+    the corners of ``p`` at fs Hz (ConfigError as :func:`cf_filters`)."""
+    if name == "cf":
+        return cf_filters(fs, p.w_cf, p.w_a, source=source)
+    return cf3_filters(fs, p.w, source=source)
+
+
+def _cf_piece(log, boom, name, p, obs, systems, filters):
+    inp = fusion_inputs(log, boom, p, systems)
+    y = combine(inp.y_kin, inp.a_y, filters, log.fs, p.start)
     info = {"parameters": to_jsonable(p), **observer_info(log.fs, obs, log.n_segments),
             "start": start_info(p.start, start_time_constant(filters, log.fs), systems)}
-    return PipelineResult(name=name, t=log.t, y_tcp=y, x_tcp=x_kin, theta=theta_hat,
-                          channels={"y_kin": y_kin, "theta_T": theta_T, "a_y": a_y}, info=info)
+    return PipelineResult(name=name, t=log.t, y_tcp=y, x_tcp=inp.x_kin, theta=inp.theta_hat,
+                          channels={"y_kin": inp.y_kin, "theta_T": inp.theta_T, "a_y": inp.a_y},
+                          info=info)
 
 
-def _run(log, boom, name, p, filters_of):
+def _setup(log, boom, name, p):
+    """The checks of a cf/cf3 run and its observers: (observer params, one system per segment)."""
     boom.check_segments(log.n_segments, log.meta.source)
     _need_tcp(log, name)
-    source = getattr(p, "source", None)
     obs = observer_params_of(p)
-    systems = observer_systems(log.fs, obs, log.n_segments, table=name, source=source)
+    systems = observer_systems(log.fs, obs, log.n_segments, table=name,
+                               source=getattr(p, "source", None))
     if p.theta_source == "tcp_gyro" and log.tcp_omega is None:
         tcp_inclination(log, None, p, None)  # raises the clear error
-    filters = filters_of(log.fs, source)
+    return obs, systems
+
+
+def _run(log, boom, name, p):
+    obs, systems = _setup(log, boom, name, p)
+    filters = corner_filters(name, p, log.fs, getattr(p, "source", None))
     return run_piecewise(log, _cf_piece, boom, name, p, obs, systems, filters)
+
+
+def fusion_pieces(log, boom, name: str, params=None) -> list[FusionInputs]:
+    """:class:`FusionInputs` of every gap-free piece of ``log`` for pipeline ``name`` (cf or
+    cf3), with the checks of its run (TCP accelerometer present, observer gains stable)."""
+    p = resolve(name, params)
+    _, systems = _setup(log, boom, name, p)
+    pieces = log.pieces()
+    logs = [log] if len(pieces) == 1 else [log.slice(sl) for sl in pieces]
+    return [fusion_inputs(piece, boom, p, systems) for piece in logs]
+
+
+def fused_height(pieces: list[FusionInputs], name: str, params, fs: float) -> np.ndarray:
+    """y_T of pipeline ``name`` over prepared pieces (:func:`fusion_pieces`) with the corners
+    of ``params``: the same numbers as its run, the observer and eq. (32) not recomputed."""
+    p = resolve(name, params)
+    filters = corner_filters(name, p, fs, getattr(p, "source", None))
+    return np.concatenate([combine(inp.y_kin, inp.a_y, filters, fs, p.start) for inp in pieces])
 
 
 def run_cf(log, boom, params=None) -> PipelineResult:
     """Pipeline ``cf``: observer (27) + kinematics (22) fused with the TCP accelerometer, eq. (33)."""
-    p = resolve("cf", params)
-    return _run(log, boom, "cf", p, lambda fs, src: cf_filters(fs, p.w_cf, p.w_a, source=src))
+    return _run(log, boom, "cf", resolve("cf", params))
 
 
 def run_cf3(log, boom, params=None) -> PipelineResult:
     """Pipeline ``cf3``: as ``cf`` with the exactly complementary third-order filter."""
-    p = resolve("cf3", params)
-    return _run(log, boom, "cf3", p, lambda fs, src: cf3_filters(fs, p.w, source=src))
+    return _run(log, boom, "cf3", resolve("cf3", params))
