@@ -14,7 +14,7 @@ import traceback
 import warnings
 
 from tcpest_cli import (cmd_batch, cmd_compare, cmd_convert, cmd_info, cmd_paper_figures,
-                        cmd_regress, cmd_report, cmd_run, cmd_simulate)
+                        cmd_regress, cmd_report, cmd_run, cmd_simulate, cmd_tune)
 
 #: command name -> module, in display order
 COMMANDS = {
@@ -26,6 +26,7 @@ COMMANDS = {
     "compare": cmd_compare,
     "regress": cmd_regress,
     "batch": cmd_batch,
+    "tune": cmd_tune,
     "paper-figures": cmd_paper_figures,
 }
 

@@ -1,0 +1,98 @@
+"""``tcpest tune LOG... --pipelines P --out PARAMS.toml``: fit parameters on logs, validate on others."""
+from __future__ import annotations
+
+HELP = "fit pipeline parameters on logs with truth and write a params file (validate on others)"
+DESCRIPTION = (
+    "Fit the parameters of the named pipelines (e.g. the cf3 corner, the observer gains, the EKF "
+    "noise figures) so that one error statistic of the TCP height, summed (or with --worst the "
+    "largest) over the training logs, is as small as possible: a bounded search in log space "
+    "(start values, a Sobol sample of the box, then Powell's method), deterministic for a "
+    "--seed. Writes a params file for `tcpest run --params` (atomically, never over an input) "
+    "whose header records the objective, the logs with their SHA-256 and the values before and "
+    "after. --validate logs are only evaluated before and after, never fitted on; when they get "
+    "worse while the training logs improve, tcpest says so. Prints a before/after table. "
+    "See docs/tuning.md.")
+
+
+def add_arguments(p):
+    from tcpest_cli.options import add_log_options
+    p.add_argument("logs", nargs="+", metavar="LOG", help="training logs (CSV or MCAP) with truth")
+    p.add_argument("--pipelines", required=True, metavar="LIST",
+                   help="comma-separated pipelines to tune (accel_lp, observer, cf, cf3, "
+                        "ekf_attitude, ekf, ekf_rts)")
+    p.add_argument("--objective", default="dyn_rmse",
+                   choices=["dyn_rmse", "rmse", "p99_abs", "max_abs"],
+                   help="error statistic of y_tcp to minimise (default dyn_rmse, the error "
+                        "after the high-pass of eq. 21)")
+    p.add_argument("--worst", action="store_true",
+                   help="minimise the largest objective over the training logs, not their sum")
+    p.add_argument("--out", required=True, metavar="PARAMS.toml", help="params file to write")
+    p.add_argument("--validate", nargs="+", action="extend", default=[], metavar="LOG",
+                   help="validation logs: evaluated before and after, never used for fitting")
+    p.add_argument("--validate-boom", metavar="FILE",
+                   help="boom file of the validation logs (default: --boom)")
+    add_log_options(p)
+    p.add_argument("--params", metavar="FILE",
+                   help="start parameters (TOML; default: the paper's defaults); their other "
+                        "tables are copied into --out")
+    p.add_argument("--parameters", metavar="LIST",
+                   help="PIPELINE.KEY names to fit, e.g. observer.k_theta,cf3.w (default: each "
+                        "pipeline's tunable set, docs/tuning.md#what-is-tuned)")
+    p.add_argument("--per-segment", action="store_true",
+                   help="one value per segment for the keys that take one (observer gains, EKF "
+                        "noise densities)")
+    p.add_argument("--budget", type=int, default=None, metavar="N",
+                   help="objective evaluations per pipeline (each runs every training log once; "
+                        "default 20 + 30 per tuned number)")
+    p.add_argument("--seed", type=int, default=0, metavar="S",
+                   help="seed of the search's Sobol sample (default 0)")
+    p.add_argument("--jobs", "-j", type=int, default=1, metavar="N",
+                   help="worker processes holding the logs (default 1)")
+    p.add_argument("--warmup", type=float, default=20.0, metavar="S",
+                   help="seconds at the start of each log left out of the objective (default 20)")
+    p.add_argument("--kinematics", choices=["rigid", "elastic"],
+                   help="inclinations to TCP: rigid (eq. 22) or elastic (default: the boom file's)")
+    p.add_argument("--report", metavar="DIR",
+                   help="also write tune.html, tune.md, tune.json and figures/ into DIR")
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing --out file or --report folder written by tcpest")
+    p.add_argument("--quiet", "-q", action="store_true",
+                   help="print nothing but warnings and errors")
+
+
+def run(args) -> int:
+    import warnings
+
+    from tcpest.io.atomic import check_output
+    from tcpest.report.tune_page import MARKER, write_tune_report
+    from tcpest.workflows.tune import summary_table, tune, write_params
+    from tcpest_cli.options import read_options
+    from tcpest_cli.progress import Progress
+
+    inputs = [*args.logs, *args.validate, args.boom, args.validate_boom, args.params]
+    check_output(args.out, inputs, force=args.force, flag="--out")
+    if args.report is not None:
+        check_output(args.report, [*inputs, args.out], force=args.force, kind="dir",
+                     marker=MARKER, flag="--report")
+    with Progress(1, "tune", quiet=args.quiet, unit="eval") as bar:
+        result = tune(args.logs, args.pipelines, objective=args.objective, boom=args.boom,
+                      params=args.params, validate=args.validate,
+                      validate_boom=args.validate_boom, parameters=args.parameters,
+                      per_segment=args.per_segment, budget=args.budget, seed=args.seed,
+                      jobs=args.jobs, warmup=args.warmup, worst=args.worst,
+                      read=read_options(args), kinematics=args.kinematics, progress=bar.steps)
+    write_params(result, args.out, args.force)
+    for pt in result.pipelines:
+        if pt.overfit:
+            warnings.warn(f"{pt.pipeline}: {pt.overfit}", stacklevel=1)
+    if not args.quiet:
+        print(summary_table(result))
+        for pt in result.pipelines:
+            for note in pt.notes:
+                print(f"note: {pt.pipeline}: {note}")
+        print(f"wrote {args.out}")
+    if args.report is not None:
+        paths = write_tune_report(result.to_json(), args.report, force=args.force)
+        if not args.quiet:
+            print(f"wrote {paths['html']}")
+    return 0
