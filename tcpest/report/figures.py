@@ -397,5 +397,39 @@ def per_pipeline_boxes(groups: dict, ylabel: str, title: str):
     return fig
 
 
+def objective_convergence(histories: dict, ylabel: str, title: str):
+    """Objective of every evaluation of a parameter search, one panel per pipeline.
+
+    ``histories``: name -> (n, value, phase, start) with n the evaluation numbers, value the
+    objective (NaN: infeasible, not drawn), phase the search phase of each evaluation and start
+    the objective of the start parameters. Dots per phase, the best so far as a line in the
+    pipeline's colour, the start as a dashed line; a log axis when the values span a factor 10.
+    """
+    names = list(histories)
+    fig, axes = plt.subplots(max(len(names), 1), 1, figsize=(WIDTH, 2.6 * max(len(names), 1) + 0.5),
+                             constrained_layout=True, squeeze=False)
+    marks = {"start": ("s", "black"), "explore": ("o", "0.6"), "local": (".", "0.25")}
+    for ax, name in zip(axes[:, 0], names):
+        n, v, phase, start = histories[name]
+        n, v, phase = np.asarray(n), np.asarray(v, float), np.asarray(phase)
+        for ph, (m, c) in marks.items():
+            sel = (phase == ph) & np.isfinite(v)
+            if sel.any():
+                ax.plot(n[sel], v[sel], ls="none", marker=m, color=c, ms=4, label=ph)
+        best = np.fmin.accumulate(np.where(np.isfinite(v), v, np.inf))
+        ax.step(n, np.where(np.isfinite(best), best, np.nan), where="post", color=color(name),
+                lw=1.6, label="best so far")
+        ax.axhline(start, color="black", lw=0.8, ls="--", label="start")
+        ok = v[np.isfinite(v) & (v > 0)]
+        if ok.size and ok.max() / ok.min() >= 10.0:
+            ax.set_yscale("log")
+        ax.set_title(name)
+        ax.set_ylabel(ylabel)
+        _legend_right(ax)
+    axes[-1, 0].set_xlabel("evaluation")
+    fig.suptitle(title)
+    return fig
+
+
 def _short(label: str, n: int = 18) -> str:
     return label if len(label) <= n else label[: n - 1] + "…"
