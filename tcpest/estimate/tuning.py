@@ -32,13 +32,15 @@ from tcpest.errors import ConfigError, UsageError
 from tcpest.estimate import complementary
 from tcpest.estimate.ekf_noise import tcp_noise_density
 from tcpest.estimate.observer import check_gains
-from tcpest.estimate.params import (CORNER_FREQUENCIES, NO_PARAMS, PARAM_CLASSES, TUNE_DEFAULTS,
-                                    ObserverParams, observer_params_of, resolve, to_jsonable)
+from tcpest.estimate.params import (NO_PARAMS, PARAM_CLASSES, TUNE_DEFAULTS, ObserverParams,
+                                    observer_params_of, resolve, to_jsonable)
 from tcpest.estimate.pipelines import get_pipeline
 from tcpest.tomlfile import table_fields
 
 #: observer gains, tuned in observer, cf and cf3 (checked with the tuning margin)
 GAIN_KEYS = ("k_theta", "k_b")
+#: the filter corners of eq. (33) (rad/s): with only these tuned, cf/cf3 reuse what comes before
+CORNER_KEYS = {"cf": ("w_cf", "w_a"), "cf3": ("w",)}
 #: noise densities that ``static_noise`` of the EKF tables replaces from the log
 STATIC_NOISE_KEYS = ("gyro_noise_density", "accel_noise_density", "tcp_accel_noise_density")
 
@@ -222,7 +224,7 @@ def height_function(space: ParameterSpace, log, boom) -> Callable:
     cf3 with only their corners tuned, everything before the filters of eq. (33)."""
     name = space.pipeline
     run = get_pipeline(name)
-    if name in ("cf", "cf3") and set(space.keys) <= set(CORNER_FREQUENCIES):
+    if name in CORNER_KEYS and set(space.keys) <= set(CORNER_KEYS[name]):
         pieces = complementary.fusion_pieces(log, boom, name, space.base)
         return lambda p: complementary.fused_height(pieces, name, p, log.fs)
 

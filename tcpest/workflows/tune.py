@@ -41,7 +41,7 @@ from tcpest.io import read_log
 from tcpest.io.reader import sniff_format
 from tcpest.io.atomic import write_text_atomic
 from tcpest.jsonsafe import json_safe
-from tcpest.runfolder import file_sha256
+from tcpest.hashing import sha256_of
 from tcpest.tomlfile import read_toml
 
 #: the statistics of the TCP height error a tuning can minimise (keys of signal_stats)
@@ -446,7 +446,7 @@ def tune(logs, pipelines, *, objective: str = "dyn_rmse", boom=None, params=None
             objective=objective, aggregate="worst" if worst else "sum", warmup=warmup,
             seed=seed, logs=infos, pipelines=found,
             start_params=None if params is None else str(params),
-            start_sha256=None if params is None else file_sha256(params),
+            start_sha256=None if params is None else sha256_of(params),
             boom=str(boom) if boom is not None else "default", boom_sha256=b_train_sha(boom),
             tables={}, comments={},
             date=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
@@ -455,7 +455,7 @@ def tune(logs, pipelines, *, objective: str = "dyn_rmse", boom=None, params=None
 
 
 def b_train_sha(boom) -> str | None:
-    return file_sha256(boom) if boom is not None else None
+    return sha256_of(boom) if boom is not None else None
 
 
 def _boom(path, kinematics):
@@ -468,7 +468,7 @@ def _log_infos(tasks, facts, boom, vboom) -> list[LogInfo]:
     for t in tasks:
         f = facts[t["index"]]
         b = boom if t["role"] == "train" or vboom is None else vboom
-        out.append(LogInfo(t["index"], t["path"], t["role"], file_sha256(t["path"]),
+        out.append(LogInfo(t["index"], t["path"], t["role"], sha256_of(t["path"]),
                            str(b) if b is not None else "default", f["n_samples"],
                            float(f["duration"]), float(f["fs"]), f["n_segments"]))
     return out

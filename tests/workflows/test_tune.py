@@ -295,7 +295,7 @@ def test_overfitting_is_reported(tmp_path, capsys):
     assert rc == 0
     err = capsys.readouterr().err
     assert "tcpest: warning: observer: the validation logs got worse" in err and "overfit" in err
-    assert "# warning: the validation logs got worse" in (tmp_path / "o.toml").read_text()
+    assert "#   warning: the validation logs got worse" in (tmp_path / "o.toml").read_text()
 
 
 # -- the command ----------------------------------------------------------------------------------
