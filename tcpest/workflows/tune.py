@@ -509,7 +509,25 @@ def _search(pool: LogPool, space, objective, worst, budget, seed, done, total,
     if kept:
         tuned = dict(start_vals)
     return PipelineTuning(name, dims, start_vals, tuned, before=before, history=history,
-                          budget=budget, stop=res.stop, kept_start=kept)
+                          budget=budget, stop=res.stop, kept_start=kept,
+                          notes=[] if kept else bound_notes(space, res.best.u))
+
+
+#: a tuned value this close to a bound (unit coordinate, i.e. share of the log range) is "at" it
+AT_BOUND = 0.01
+
+
+def bound_notes(space, u) -> list[str]:
+    """A note for every tuned number that ended at a bound of its search box: the optimum may
+    lie beyond it (a start value outside the bounds, given with --params, widens the box)."""
+    out = []
+    for d, ui in zip(space.dims, u):
+        for bound in (d.low, d.high):
+            if abs(ui - d.to_unit(bound)) <= AT_BOUND:
+                out.append(f"{d.label} = {d.value(ui):.4g} is at its search bound {bound:g}; "
+                           "the best value may lie beyond it (a start value beyond the bound, "
+                           "given with --params, widens the search)")
+    return out
 
 
 def _rounded(v):
@@ -534,7 +552,7 @@ def _finish(result: TuneResult, pool: LogPool, raw: dict, start: Params, spaces:
         if not worse:
             break
         for pt in worse:  # rounding to DIGITS lost the gain: keep the start
-            pt.kept_start, pt.tuned = True, dict(pt.start)
+            pt.kept_start, pt.tuned, pt.notes = True, dict(pt.start), []
     result.tables, result.comments = tables, comments
     for pt in result.pipelines:
         if pt.kept_start:

@@ -376,3 +376,15 @@ def test_objective_choices_are_those_of_the_library(tmp_path, capsys):
     cmd_tune.add_arguments(p)
     choices = next(a.choices for a in p._actions if a.dest == "objective")
     assert tuple(choices) == tune_mod.OBJECTIVES
+
+
+def test_a_value_at_its_search_bound_is_noted():
+    """Where the objective keeps falling towards a bound, the tuned value ends there and tune
+    says that the optimum may lie beyond it."""
+    from tcpest.estimate.params import ObserverParams
+    from tcpest.estimate.tuning import parameter_space
+    space = parameter_space("observer", ObserverParams(), 4)
+    notes = tune_mod.bound_notes(space, [0.0, 0.5])  # unit 0: the smallest |k_theta|
+    assert len(notes) == 1 and "observer.k_theta = -0.0001 is at its search bound -0.0001" in notes[0]
+    assert tune_mod.bound_notes(space, space.start_unit()) == []
+    assert len(tune_mod.bound_notes(space, [1.0, 1.0])) == 2
