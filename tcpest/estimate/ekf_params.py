@@ -90,12 +90,14 @@ class EkfParams:
     implementation: str = setting("fast", kind=str, choices=IMPLEMENTATIONS)
 
 
-#: the noise figures ``tcpest tune`` fits when no parameter is named: process noise (gyro,
-#: gyro bias walk; TCP accelerometer and its bias walk) and measurement noise (accelerometers,
+#: the noise figures ``tcpest tune`` fits when no parameter is named: process noise (gyro bias
+#: walk; TCP accelerometer and its bias walk) and measurement noise (accelerometers,
 #: translational acceleration, adaptive inflation; the kinematic row through the crossover).
-#: ``ekf_attitude`` has no height block, so it leaves the TCP figures alone.
-_ATTITUDE_NOISE = ("gyro_noise_density", "gyro_bias_rw", "accel_noise_density",
-                   "trans_accel_std", "adaptive_gain")
+#: The gyro's white noise stays as given: scaling every noise figure and prior of
+#: ``ekf_attitude`` by one factor leaves its estimates unchanged, so the gyro anchors the scale
+#: and keeps the reported sigmas in physical units (tunable when named). ``ekf_attitude`` leaves
+#: the TCP figures alone.
+_ATTITUDE_NOISE = ("gyro_bias_rw", "accel_noise_density", "trans_accel_std", "adaptive_gain")
 _HEIGHT_NOISE = ("tcp_accel_noise_density", "tcp_accel_bias_rw", "height_crossover")
 EKF_TUNE_DEFAULTS = {"ekf_attitude": _ATTITUDE_NOISE, "ekf": _ATTITUDE_NOISE + _HEIGHT_NOISE,
                      "ekf_rts": _ATTITUDE_NOISE + _HEIGHT_NOISE}

@@ -141,7 +141,10 @@ def _worker(conn, tasks, warmup, objective) -> None:
         conn.send(_error_reply(exc))
         return
     while True:
-        msg = conn.recv()
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):  # the parent is gone (killed, interrupted): stop quietly
+            return
         if msg is None:
             return
         try:

@@ -88,7 +88,7 @@ def test_bad_parameter_names(pipeline, keys, match):
 
 
 def test_static_noise_densities_cannot_be_tuned():
-    with pytest.raises(UsageError, match="static_noise replaces gyro_noise_density"):
+    with pytest.raises(UsageError, match="static_noise replaces accel_noise_density"):
         parameter_space("ekf_attitude", EkfParams(static_noise="auto"), 4)
     space = parameter_space("ekf_attitude", EkfParams(static_noise="auto"), 4,
                             keys=["trans_accel_std"])
@@ -175,3 +175,18 @@ def test_minimize_is_never_worse_than_the_start():
 
 def test_explore_count():
     assert [explore_count(b) for b in (1, 7, 8, 20, 50, 80, 200)] == [0, 0, 2, 4, 8, 16, 32]
+
+
+def test_ekf_attitude_noise_has_one_free_scale():
+    """Why the gyro's white noise is not in the default fit: scaling every noise figure and
+    prior of ekf_attitude by one factor gives the same estimates, so one figure must anchor the
+    scale (the variances scale by c^2, the adaptive inflation gain too)."""
+    from tcpest.estimate.ekf import run_ekf_attitude
+    log = pumping_log(T=20.0, fs=50.0, seed=2)
+    p0, c = EkfParams(), 7.0
+    p1 = EkfParams(**{k: c * getattr(p0, k) for k in (
+        "gyro_noise_density", "gyro_bias_rw", "gyro_bias_init_std", "accel_noise_density",
+        "trans_accel_std", "theta_init_std")}, adaptive_gain=c * c * p0.adaptive_gain)
+    y0, y1 = run_ekf_attitude(log, RIGID, p0).y_tcp, run_ekf_attitude(log, RIGID, p1).y_tcp
+    np.testing.assert_allclose(y1, y0, rtol=0, atol=1e-9)
+    assert "gyro_noise_density" not in TUNE_DEFAULTS["ekf_attitude"]
