@@ -83,8 +83,8 @@ def run(args) -> int:
                       read=read_options(args), kinematics=args.kinematics, progress=bar.steps)
     write_params(result, args.out, args.force)
     for pt in result.pipelines:
-        if pt.overfit:
-            warnings.warn(f"{pt.pipeline}: {pt.overfit}", stacklevel=1)
+        for message in pt.warnings:
+            warnings.warn(f"{pt.pipeline}: {message}", stacklevel=1)
     if not args.quiet:
         print(summary_table(result))
         for pt in result.pipelines:

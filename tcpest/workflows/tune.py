@@ -289,11 +289,16 @@ class PipelineTuning:
     stop: str = ""
     kept_start: bool = False  # no better values found: the start values are written
     overfit: str | None = None  # validation worse while training improved: the message
+    tradeoff: str | None = None  # the objective improved but the absolute error (rmse) did not
     notes: list[str] = field(default_factory=list)
 
     @property
     def evaluations(self) -> int:
         return len(self.history)
+
+    @property
+    def warnings(self) -> list[str]:
+        return [m for m in (self.overfit, self.tradeoff) if m]
 
 
 @dataclass
@@ -562,7 +567,8 @@ def _finish(result: TuneResult, pool: LogPool, raw: dict, start: Params, spaces:
             pt.notes.append(f"no values better than the start found in {pt.evaluations} "
                             "evaluations; the start values are kept")
         pt.overfit = overfit_message(result, pt)
-        result.notes += [f"{pt.pipeline}: {m}" for m in pt.notes + [pt.overfit] if m]
+        pt.tradeoff = tradeoff_message(result, pt)
+        result.notes += [f"{pt.pipeline}: {m}" for m in pt.notes + pt.warnings]
 
 
 def overfit_message(result: TuneResult, pt: PipelineTuning) -> str | None:
@@ -575,6 +581,31 @@ def overfit_message(result: TuneResult, pt: PipelineTuning) -> str | None:
         return (f"the validation logs got worse ({result.objective} {vb:.4g} -> {va:.4g} m) "
                 f"while the training logs improved ({tb:.4g} -> {ta:.4g} m): the tuned "
                 "parameters overfit the training logs")
+    return None
+
+
+#: rmse may grow by this share (summed over the logs of a role) before tune warns about a
+#: tuning of another statistic
+TRADEOFF_SHARE = 0.1
+
+
+def tradeoff_message(result: TuneResult, pt: PipelineTuning) -> str | None:
+    """The warning when another objective improved but the absolute error (rmse) grew by more
+    than TRADEOFF_SHARE, on the training or the validation logs: e.g. dyn_rmse (eq. 21 high-
+    passes the error) cannot see a slow offset, so it may favour a slow bias estimate."""
+    if result.objective == "rmse" or result.total(pt, "after") >= result.total(pt, "before"):
+        return None
+    for role, what in (("train", "training"), ("validate", "validation")):
+        vals = [(pt.before[g.index].get("rmse"), pt.after[g.index].get("rmse"))
+                for g in result.role(role)]
+        if not vals or any(b is None or a is None for b, a in vals):
+            continue
+        b, a = sum(v[0] for v in vals), sum(v[1] for v in vals)
+        if a > (1.0 + TRADEOFF_SHARE) * b:
+            return (f"{result.objective} improved but the rmse of the {what} logs grew "
+                    f"({b:.4g} -> {a:.4g} m summed, {100.0 * (a - b) / b:+.0f} %): the tuned "
+                    f"parameters trade absolute accuracy for {result.objective}; tune with "
+                    "--objective rmse if the absolute height counts")
     return None
 
 
@@ -687,8 +718,7 @@ def header_lines(result: TuneResult) -> list[str]:
             lines.append(f"#   {g.name} ({g.role}): {result.objective} {_m(b)} -> {_m(a)} m"
                          f"{_change(b, a)}")
         lines += [f"#   note: {m}" for m in pt.notes]
-        if pt.overfit:
-            lines.append(f"#   warning: {pt.overfit}")
+        lines += [f"#   warning: {m}" for m in pt.warnings]
     return lines
 
 

@@ -388,3 +388,30 @@ def test_a_value_at_its_search_bound_is_noted():
     assert len(notes) == 1 and "observer.k_theta = -0.0001 is at its search bound -0.0001" in notes[0]
     assert tune_mod.bound_notes(space, space.start_unit()) == []
     assert len(tune_mod.bound_notes(space, [1.0, 1.0])) == 2
+
+
+def _result(objective, before, after, roles=("train", "validate")):
+    """A TuneResult of one pipeline over logs with the given roles and statistics."""
+    logs = [tune_mod.LogInfo(i, f"l{i}.csv", r, None, "default") for i, r in enumerate(roles)]
+    pt = tune_mod.PipelineTuning("observer", [], {}, {}, before=dict(enumerate(before)),
+                                 after=dict(enumerate(after)))
+    res = tune_mod.TuneResult(objective, "sum", 20.0, 0, logs, [pt], None, None, "default", None,
+                              {}, {})
+    return res, pt
+
+
+def test_an_absolute_error_traded_for_the_objective_is_a_warning():
+    """dyn_rmse better, rmse of the validation logs 3x worse: a warning naming both; none when
+    rmse is the objective, or when rmse grew by less than TRADEOFF_SHARE."""
+    b = [{"dyn_rmse": 0.05, "rmse": 0.1}, {"dyn_rmse": 0.05, "rmse": 0.1}]
+    a = [{"dyn_rmse": 0.02, "rmse": 0.1}, {"dyn_rmse": 0.02, "rmse": 0.3}]
+    res, pt = _result("dyn_rmse", b, a)
+    msg = tune_mod.tradeoff_message(res, pt)
+    assert "rmse of the validation logs grew (0.1 -> 0.3 m summed, +200 %)" in msg
+    assert "--objective rmse" in msg
+    assert tune_mod.tradeoff_message(*_result("rmse", b, a)) is None
+    small = [{"dyn_rmse": 0.02, "rmse": 0.1}, {"dyn_rmse": 0.02, "rmse": 0.105}]
+    assert tune_mod.tradeoff_message(*_result("dyn_rmse", b, small)) is None
+    # the objective itself got no better: nothing was traded
+    worse = [{"dyn_rmse": 0.06, "rmse": 0.3}, {"dyn_rmse": 0.06, "rmse": 0.3}]
+    assert tune_mod.tradeoff_message(*_result("dyn_rmse", b, worse)) is None
