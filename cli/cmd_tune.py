@@ -10,7 +10,8 @@ DESCRIPTION = (
     "--seed. Writes a params file for `tcpest run --params` (atomically, never over an input) "
     "whose header records the objective, the logs with their SHA-256 and the values before and "
     "after. --validate logs are only evaluated before and after, never fitted on; when they get "
-    "worse while the training logs improve, tcpest says so. Prints a before/after table. "
+    "worse while the training logs improve, or the rmse grows while the objective improves, tcpest "
+    "says so. Prints a before/after table. "
     "See docs/tuning.md.")
 
 
@@ -23,7 +24,8 @@ def add_arguments(p):
     p.add_argument("--objective", default="dyn_rmse",
                    choices=["dyn_rmse", "rmse", "p99_abs", "max_abs"],
                    help="error statistic of y_tcp to minimise (default dyn_rmse, the error "
-                        "after the high-pass of eq. 21)")
+                        "after the high-pass of eq. 21, blind to slow offsets; rmse when the "
+                        "absolute height counts)")
     p.add_argument("--worst", action="store_true",
                    help="minimise the largest objective over the training logs, not their sum")
     p.add_argument("--out", required=True, metavar="PARAMS.toml", help="params file to write")
