@@ -18,7 +18,9 @@ from __future__ import annotations
 import struct
 import zlib
 
+import lz4.frame
 import numpy as np
+import zstandard
 
 from tcpest.errors import UsageError
 from tcpest.io.atomic import atomic_path
@@ -50,11 +52,9 @@ def _record(op: int, body: bytes) -> bytes:
 
 def _compressor(compression: str):
     if compression == "zstd":
-        import zstandard
         # level 1: on tcpest's JSON text both faster and smaller than the default level 3
         return "zstd", zstandard.ZstdCompressor(level=1).compress
     if compression == "lz4":
-        import lz4.frame
         return "lz4", lz4.frame.compress
     if compression in ("none", ""):
         return "", None
