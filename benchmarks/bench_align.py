@@ -3,7 +3,7 @@
 Usage: python benchmarks/bench_align.py [--duration S] [--seeds K] [--repeat K] [--no-docs]
 
 1. **Which height to correlate**: on a 300 s rigid-boom recording with slow joint moves and
-   pumping (the test data of tests/field_synth.py), a 20 Hz reference made from the truth on a
+   pumping (tcpest.sim.field), a 20 Hz reference made from the truth on a
    clock 4 s off (3 mm noise, jittered stamps) is aligned against the heights of the causal
    pipelines (accel_lp, observer, cf3), the offline RTS smoother (ekf_rts) and
    tcpest.evaluate.align.zero_phase_height; offset error (ms) over --seeds recordings and the
@@ -35,12 +35,11 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-sys.path.insert(0, str(HERE.parent / "tests"))  # the field-like test data (tests/field_synth.py)
 
 from doctable import DocTable  # noqa: E402
-from field_synth import joint_move_log, make_reference  # noqa: E402
 from timing import best_cpu  # noqa: E402
 
+from tcpest.sim.field import joint_move_log, make_reference  # noqa: E402
 from tcpest.estimate.pipelines import DEFAULT_PIPELINES, get_pipeline  # noqa: E402
 from tcpest.evaluate.align import (Alignment, align_reference, sample_at,  # noqa: E402
                                    zero_phase_height)

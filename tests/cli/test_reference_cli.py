@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from field_synth import joint_move_log, make_reference
+from tcpest.sim.field import joint_move_log, make_reference
 from tcpest.evaluate.compare import run_metrics
 from tcpest.io import write_log
 from tcpest.io.reference import write_reference

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from field_synth import joint_move_log, make_reference
+from tcpest.sim.field import joint_move_log, make_reference
 from tcpest.errors import InputError
 from tcpest.estimate.pipelines import get_pipeline
 from tcpest.evaluate.align import (Alignment, align_reference, imu_accelerations, sample_at,

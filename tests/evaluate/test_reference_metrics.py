@@ -4,7 +4,7 @@ skipping rules (warm-up, log gaps, outside the log, NaN estimates)."""
 import numpy as np
 import pytest
 
-from field_synth import joint_move_log, make_reference
+from tcpest.sim.field import joint_move_log, make_reference
 from tcpest.errors import InputError, UsageError
 from tcpest.estimate.pipelines import DEFAULT_PIPELINES, get_pipeline
 from tcpest.evaluate.align import Alignment, sample_at
