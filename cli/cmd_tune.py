@@ -1,7 +1,8 @@
 """``tcpest tune LOG... --pipelines P --out PARAMS.toml``: fit parameters on logs, validate on others."""
 from __future__ import annotations
 
-HELP = "fit pipeline parameters on logs with truth and write a params file (validate on others)"
+HELP = ("fit pipeline parameters on logs with truth or a reference file and write a params file "
+        "(validate on others)")
 DESCRIPTION = (
     "Fit the parameters of the named pipelines (e.g. the cf3 corner, the observer gains, the EKF "
     "noise figures) so that one error statistic of the TCP height, summed (or with --worst the "
@@ -11,13 +12,17 @@ DESCRIPTION = (
     "whose header records the objective, the logs with their SHA-256 and the values before and "
     "after. --validate logs are only evaluated before and after, never fitted on; when they get "
     "worse while the training logs improve, or the rmse grows while the objective improves, tcpest "
-    "says so. Prints a before/after table. "
+    "says so. With --reference, a log with a <log stem>.ref.csv reference file is tuned against "
+    "it at the reference's sample times (its clock aligned once, when the log is read). "
+    "Prints a before/after table. "
     "See docs/tuning.md.")
 
 
 def add_arguments(p):
-    from tcpest_cli.options import add_log_options
-    p.add_argument("logs", nargs="+", metavar="LOG", help="training logs (CSV or MCAP) with truth")
+    from tcpest_cli.options import add_log_options, add_reference_options
+    p.add_argument("logs", nargs="+", metavar="LOG",
+                   help="training logs (CSV or MCAP) with truth or, with --reference, a "
+                        "reference file")
     p.add_argument("--pipelines", required=True, metavar="LIST",
                    help="comma-separated pipelines to tune (accel_lp, observer, cf, cf3, "
                         "ekf_attitude, ekf, ekf_rts)")
@@ -34,6 +39,7 @@ def add_arguments(p):
     p.add_argument("--validate-boom", metavar="FILE",
                    help="boom file of the validation logs (default: --boom)")
     add_log_options(p)
+    add_reference_options(p, many=True)
     p.add_argument("--params", metavar="FILE",
                    help="start parameters (TOML; default: the paper's defaults); their other "
                         "tables are copied into --out")
@@ -68,10 +74,14 @@ def run(args) -> int:
     from tcpest.io.atomic import check_output
     from tcpest.report.tune_page import MARKER, write_tune_report
     from tcpest.workflows.tune import summary_table, tune, write_params
-    from tcpest_cli.options import read_options
+    from tcpest.io.reference import reference_path
+    from tcpest_cli.options import read_options, reference_options
     from tcpest_cli.progress import Progress
 
-    inputs = [*args.logs, *args.validate, args.boom, args.validate_boom, args.params]
+    reference_options(args)  # --time-offset / --max-offset without --reference: exit 2
+    refs = ([] if args.reference is None else
+            [reference_path(p, args.reference) for p in [*args.logs, *args.validate]])
+    inputs = [*args.logs, *args.validate, *refs, args.boom, args.validate_boom, args.params]
     check_output(args.out, inputs, force=args.force, flag="--out")
     if args.report is not None:
         check_output(args.report, [*inputs, args.out], force=args.force, kind="dir",
@@ -82,16 +92,19 @@ def run(args) -> int:
                       validate_boom=args.validate_boom, parameters=args.parameters,
                       per_segment=args.per_segment, budget=args.budget, seed=args.seed,
                       jobs=args.jobs, warmup=args.warmup, worst=args.worst,
-                      read=read_options(args), kinematics=args.kinematics, progress=bar.steps)
+                      read=read_options(args), kinematics=args.kinematics,
+                      reference=args.reference, time_offset=args.time_offset,
+                      max_offset=args.max_offset, progress=bar.steps)
     write_params(result, args.out, args.force)
     for pt in result.pipelines:
         for message in pt.warnings:
             warnings.warn(f"{pt.pipeline}: {message}", stacklevel=1)
     if not args.quiet:
         print(summary_table(result))
-        for pt in result.pipelines:
-            for note in pt.notes:
-                print(f"note: {pt.pipeline}: {note}")
+        for note in result.notes:
+            if not any(note == f"{pt.pipeline}: {m}" for pt in result.pipelines
+                       for m in pt.warnings):
+                print(f"note: {note}")
         print(f"wrote {args.out}")
     if args.report is not None:
         paths = write_tune_report(result.to_json(), args.report, force=args.force)

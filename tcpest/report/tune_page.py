@@ -27,6 +27,15 @@ SHOWN = ("rmse", "dyn_rmse", "p99_abs", "max_abs")
 MARKER = "tune.json"
 
 
+def _against(g: dict) -> str:
+    """The log's objective compared with: its truth columns or a reference file (alignment)."""
+    if not g.get("reference"):
+        return "truth columns" + (f" ({g['reference_note']})" if g.get("reference_note") else "")
+    al = g.get("alignment") or {}
+    return (f"reference {g['reference']}, time offset {al.get('time_offset_s', 0.0):.6g} s "
+            f"({al.get('method', '?')})")
+
+
 def _total(res: dict, pt: dict, when: str, role: str):
     vals = [pt[when][str(g["index"])].get(res["objective"]) for g in res["logs"]
             if g["role"] == role]
@@ -149,9 +158,11 @@ def tune_document(res: dict, convergence: bytes | None) -> Document:
     else:
         c.add("No evaluation to show.")
     logs = doc.section("logs", "Logs")
-    logs.add(Table(["log", "role", "duration / s", "rate / Hz", "segments", "boom", "sha256"],
+    logs.add(Table(["log", "role", "duration / s", "rate / Hz", "segments", "boom", "sha256",
+                    "against"],
                    [[g["path"], g["role"], f"{g['duration']:.1f}", f"{g['fs']:.4g}",
-                     str(g["n_segments"]), g["boom"], str(g["sha256"])] for g in res["logs"]]))
+                     str(g["n_segments"]), g["boom"], str(g["sha256"]), _against(g)]
+                    for g in res["logs"]]))
     st = doc.section("settings", "Settings")
     st.add(Table(["setting", "value"], [
         ["objective", f"{res['objective']} ({res['aggregate']})"],

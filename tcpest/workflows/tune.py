@@ -4,7 +4,11 @@ For each named pipeline, the search of :mod:`tcpest.estimate.tuning` minimises o
 statistic of the TCP height (``dyn_rmse``, ``rmse``, ``p99_abs`` or ``max_abs`` of
 :func:`tcpest.evaluate.metrics.signal_stats`, the numbers ``tcpest run`` writes to
 metrics.json) summed over the training logs (or their worst, ``worst=True``), from the start
-parameters (a params file or the defaults). Logs are read once and kept in memory; with
+parameters (a params file or the defaults). With ``reference`` a log that has a reference file
+(``<log stem>.ref.csv``, beside it or in a folder) is scored against it instead of its truth
+columns, with the statistics of :mod:`tcpest.evaluate.reference` at the reference's sample
+times (same names); its clock is aligned once, when the log is read, against the lag-free
+height, so the alignment does not depend on the candidate parameters. Logs are read once and kept in memory; with
 ``jobs > 1`` they are spread over worker processes that live for the whole tuning (one message
 per worker and evaluation). Validation logs are evaluated only with the start and the written
 parameters, never during the search.
@@ -36,8 +40,12 @@ from tcpest.estimate.params import PARAM_CLASSES, Params, observer_params_of, pa
 from tcpest.estimate.pipelines import get_pipeline, parse_pipelines
 from tcpest.estimate.tuning import (GAIN_KEYS, effective_value, height_function, minimize,
                                     parameter_space)
+from tcpest.evaluate.align import MAX_OFFSET
 from tcpest.evaluate.metrics import check_warmup, signal_stats, warmup_mask
+from tcpest.evaluate.reference import (align_log, check_max_offset, log_reference_window,
+                                       parse_time_offset, reference_metrics)
 from tcpest.io import read_log
+from tcpest.io.reference import read_reference, reference_path
 from tcpest.io.reader import sniff_format
 from tcpest.io.atomic import write_text_atomic
 from tcpest.jsonsafe import json_safe
@@ -71,20 +79,62 @@ class _Entry:
     mask: object
     truth: object
     height: object = None  # height(params) -> y_T of the prepared pipeline
+    warmup: float = 20.0
+    reference: object = None  # a tcpest.io.reference.Reference: it decides the objective
+    alignment: object = None  # its Alignment with the log, found once when the log is read
+    note: str | None = None  # why a log tuned against its truth has no reference
+
+    def facts(self) -> dict:
+        out = {"index": self.index, "n_samples": self.log.n_samples,
+               "duration": self.log.duration, "fs": self.log.fs,
+               "n_segments": self.log.n_segments,
+               "against": "truth" if self.reference is None else "reference",
+               "reference": None, "reference_note": self.note}
+        if self.reference is not None:
+            al = self.alignment.summary()
+            al.pop("curve", None)
+            out.update(reference=self.reference.source, alignment=al)
+        return out
+
+
+class _Height:
+    """A height estimate where the reference statistics expect a PipelineResult."""
+
+    def __init__(self, y):
+        self.y_tcp, self.x_tcp = y, None
 
 
 def _read_entry(task: dict, warmup: float) -> _Entry:
+    """Read one log; with a reference file, read it too and align it with the log once (the
+    lag-free height of :func:`tcpest.evaluate.align.zero_phase_height`, so the alignment does
+    not depend on the candidate parameters)."""
     log = read_log(task["path"], task["boom"], **task["read"])
-    if "true_y_tcp" not in log.truth:
-        raise UsageError(f"{task['path']}: log has no ground truth (true_y_tcp), so the "
-                         "objective cannot be computed; tune on logs with truth")
+    ref_path, ref, al, note = task.get("reference"), None, None, None
+    if ref_path is not None and Path(ref_path).is_file():
+        ref = read_reference(ref_path, task["boom"])
+        al = align_log(log, task["boom"], ref, **task["align"])
+        log_reference_window(log, ref, al, warmup)  # no overlap, too few samples: now
+    elif ref_path is not None:
+        note = f"no reference file {ref_path}: tuned against the truth columns"
+    if ref is None and "true_y_tcp" not in log.truth:
+        where = (f" and no reference file {ref_path}" if ref_path is not None else "")
+        raise UsageError(f"{task['path']}: log has no ground truth (true_y_tcp){where}, so the "
+                         "objective cannot be computed; tune on logs with truth or give "
+                         "--reference with a <log stem>.ref.csv reference file (docs/field.md)")
     mask = warmup_mask(log.t, warmup, log.meta.source)
     return _Entry(task["index"], task["role"], task["path"], log, task["boom"], mask,
-                  log.truth["true_y_tcp"])
+                  log.truth.get("true_y_tcp"), warmup=warmup, reference=ref, alignment=al,
+                  note=note)
 
 
 def _log_stats(entry: _Entry, y) -> dict:
-    """The error statistics of y_T on one log (as metrics.json's y_tcp block)."""
+    """The error statistics of y_T on one log (as metrics.json's y_tcp block): against the
+    reference at its sample times when the log has one (it decides, as in ``tcpest run``),
+    else against the truth column."""
+    if entry.reference is not None:
+        m = reference_metrics(entry.log, {"y": _Height(y)}, entry.reference, entry.alignment,
+                              entry.warmup)
+        return m["pipelines"]["y"]["y_tcp"]
     return signal_stats(y, entry.truth, entry.log, entry.mask)
 
 
@@ -106,8 +156,7 @@ class _Logs:
         self.objective = objective
 
     def facts(self) -> list[dict]:
-        return [{"index": e.index, "n_samples": e.log.n_samples, "duration": e.log.duration,
-                 "fs": e.log.fs, "n_segments": e.log.n_segments} for e in self.entries]
+        return [e.facts() for e in self.entries]
 
     def prepare(self, space) -> None:
         for e in self.entries:
@@ -267,6 +316,15 @@ class LogInfo:
     duration: float = 0.0
     fs: float = 0.0
     n_segments: int = 0
+    against: str = "truth"  # what the objective compares with: "truth" or "reference"
+    reference: str | None = None  # the reference file (None: the truth columns)
+    reference_sha256: str | None = None
+    alignment: dict | None = None  # Alignment.summary() without the curve
+    reference_note: str | None = None  # --reference given but this log has no file
+
+    @property
+    def time_offset_s(self) -> float | None:
+        return None if self.alignment is None else self.alignment["time_offset_s"]
 
     @property
     def name(self) -> str:
@@ -375,7 +433,7 @@ def parse_parameters(spec, pipelines) -> dict[str, list[str]]:
     return out
 
 
-def _log_tasks(logs, validate, boom, vboom, read) -> list[dict]:
+def _log_tasks(logs, validate, boom, vboom, read, reference=None, align=None) -> list[dict]:
     train = list(dict.fromkeys(str(p) for p in logs))
     val = list(dict.fromkeys(str(p) for p in validate or ()))
     if not train:
@@ -389,9 +447,29 @@ def _log_tasks(logs, validate, boom, vboom, read) -> list[dict]:
         for path in paths:
             sniff_format(path)  # a missing, empty or unknown file: before any log is read
             size = Path(path).stat().st_size if Path(path).is_file() else 0
+            ref = None if reference is None else str(reference_path(path, reference))
             tasks.append({"index": len(tasks), "path": path, "role": role, "boom": b,
-                          "read": dict(read or {}), "size": float(size)})
+                          "read": dict(read or {}), "size": float(size), "reference": ref,
+                          "align": dict(align or {})})
     return tasks
+
+
+def _align_options(reference, time_offset, max_offset) -> dict:
+    """The keywords of align_log; UsageError for a --reference that is not a folder or for
+    --time-offset / --max-offset without --reference."""
+    if reference is None:
+        for opt, v in (("time-offset", time_offset), ("max-offset", max_offset)):
+            if v is not None:
+                raise UsageError(f"--{opt} needs --reference (it sets how the reference file's "
+                                 "clock is aligned)")
+        return {}
+    if reference and not Path(reference).is_dir():
+        raise UsageError(f"{reference}: --reference of tune names a folder of <log stem>.ref.csv "
+                         "files (or, alone, means the file beside each log), not a file or a "
+                         "missing folder")
+    given = parse_time_offset(time_offset)
+    return {"time_offset": "auto" if given is None else given,
+            "max_offset": MAX_OFFSET if max_offset is None else check_max_offset(max_offset)}
 
 
 def _start_params(path) -> tuple[dict, Params]:
@@ -416,14 +494,18 @@ def _spaces(pipelines, start: Params, keys: dict, per_segment: bool, boom, vboom
 def tune(logs, pipelines, *, objective: str = "dyn_rmse", boom=None, params=None, validate=(),
          validate_boom=None, parameters=None, per_segment: bool = False, budget=None,
          seed: int = 0, jobs: int = 1, warmup: float = 20.0, worst: bool = False, read=None,
-         kinematics: str | None = None, progress=None) -> TuneResult:
+         kinematics: str | None = None, reference=None, time_offset=None, max_offset=None,
+         progress=None) -> TuneResult:
     """Fit ``pipelines`` (names or a comma-separated string) on the training ``logs``.
 
     ``boom``/``params``/``validate_boom``: file paths (None: the shipped boom, the defaults,
     the training boom); ``parameters``: "pipeline.key" names to fit (default: each pipeline's
     ``TUNE_DEFAULTS``); ``budget``: objective evaluations per pipeline (default
-    :func:`default_budget`); ``read``: keywords of ``read_log``; ``progress(done, total,
-    what)`` after each evaluation. UsageError/ConfigError/InputError on bad input, before the
+    :func:`default_budget`); ``read``: keywords of ``read_log``; ``reference``: None (the
+    truth columns), "" (each log's ``<stem>.ref.csv`` beside it) or a folder of them (a log
+    with a reference file is tuned against it at its sample times, aligned once when read with
+    ``time_offset`` "auto"/seconds and search range ``max_offset`` s; one without falls back to
+    its truth); ``progress(done, total, what)`` after each evaluation. UsageError/ConfigError/InputError on bad input, before the
     search starts.
     """
     objective, warmup = check_objective(objective), check_warmup(warmup)
@@ -440,7 +522,8 @@ def tune(logs, pipelines, *, objective: str = "dyn_rmse", boom=None, params=None
     b_val = _boom(validate_boom, kinematics) if validate_boom is not None else b_train
     raw, start = _start_params(params)
     spaces = _spaces(names, start, keys, per_segment, b_train, b_val)
-    tasks = _log_tasks(logs, validate, b_train, b_val, read)
+    align = _align_options(reference, time_offset, max_offset)
+    tasks = _log_tasks(logs, validate, b_train, b_val, read, reference, align)
     total = sum(budget or default_budget(len(s.dims)) for s in spaces.values())
     with LogPool(tasks, warmup, objective, jobs) as pool:
         infos = _log_infos(tasks, pool.facts(), boom, validate_boom)
@@ -459,7 +542,31 @@ def tune(logs, pipelines, *, objective: str = "dyn_rmse", boom=None, params=None
             tables={}, comments={},
             date=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
         _finish(result, pool, raw, start, spaces)
+    result.notes = log_notes(infos) + result.notes
     return result
+
+
+def log_notes(infos: list[LogInfo]) -> list[str]:
+    """Per log: a missing reference file (tuned against the truth instead) and the warnings of
+    its alignment."""
+    out = []
+    for g in infos:
+        if g.reference_note:
+            out.append(f"{g.name}: {g.reference_note}")
+        out += [f"{g.name}: {w}" for w in ((g.alignment or {}).get("quality") or {}).get(
+            "warnings") or []]
+    return out
+
+
+def reference_line(g: LogInfo) -> str:
+    """What the objective of log ``g`` compared with: "truth columns" or the reference file
+    with its alignment."""
+    if g.reference is None:
+        return "truth columns"
+    al = g.alignment or {}
+    drift = f", drift {al['drift_ppm']:.3g} ppm" if al.get("drift_ppm") else ""
+    return (f"reference {g.reference} (sha256 {g.reference_sha256}), time offset "
+            f"{al['time_offset_s']:.6g} s ({al['method']}){drift}")
 
 
 def b_train_sha(boom) -> str | None:
@@ -476,9 +583,13 @@ def _log_infos(tasks, facts, boom, vboom) -> list[LogInfo]:
     for t in tasks:
         f = facts[t["index"]]
         b = boom if t["role"] == "train" or vboom is None else vboom
+        ref = f.get("reference")
         out.append(LogInfo(t["index"], t["path"], t["role"], sha256_of(t["path"]),
                            str(b) if b is not None else "default", f["n_samples"],
-                           float(f["duration"]), float(f["fs"]), f["n_segments"]))
+                           float(f["duration"]), float(f["fs"]), f["n_segments"],
+                           against=f["against"], reference=ref,
+                           reference_sha256=sha256_of(ref) if ref else None,
+                           alignment=f.get("alignment"), reference_note=f.get("reference_note")))
     return out
 
 
@@ -701,7 +812,8 @@ def header_lines(result: TuneResult) -> list[str]:
     lines = [f"# tcpest tune, {result.date}, tcpest {result.version}: read with "
              "`tcpest run --params FILE`",
              f"# objective: {result.objective} of y_tcp (m) after a {result.warmup:g} s warm-up, "
-             f"{agg} the training logs; seed {result.seed}",
+             f"{agg} the training logs; seed {result.seed}; against "
+             + _against(result),
              f"# start: {result.start_params or 'the default parameters'}"
              + (f" (sha256 {result.start_sha256})" if result.start_sha256 else ""),
              f"# boom: {result.boom}" + (f" (sha256 {result.boom_sha256})" if result.boom_sha256 else "")]
@@ -709,7 +821,11 @@ def header_lines(result: TuneResult) -> list[str]:
                         ("validate", "validation logs (never used for fitting)")):
         if result.role(role):
             lines.append(f"# {title}:")
-            lines += [f"#   {g.path}  sha256 {g.sha256}" for g in result.role(role)]
+            for g in result.role(role):
+                lines.append(f"#   {g.path}  sha256 {g.sha256}")
+                if g.reference is not None or g.reference_note:
+                    lines.append(f"#     against {reference_line(g)}"
+                                 + (f" ({g.reference_note})" if g.reference_note else ""))
     for pt in result.pipelines:
         changes = ", ".join(f"{k} {_show(pt.start[k])} -> {_show(pt.tuned[k])}" for k in pt.tuned)
         lines.append(f"# [{pt.pipeline}] {changes} ({pt.evaluations} evaluations, {pt.stop})")
@@ -720,6 +836,15 @@ def header_lines(result: TuneResult) -> list[str]:
         lines += [f"#   note: {m}" for m in pt.notes]
         lines += [f"#   warning: {m}" for m in pt.warnings]
     return lines
+
+
+def _against(result: TuneResult) -> str:
+    kinds = {g.against for g in result.logs}
+    if kinds == {"truth"}:
+        return "the truth columns"
+    if kinds == {"reference"}:
+        return "reference files at their sample times"
+    return "reference files at their sample times where given, else the truth columns"
 
 
 def _m(v) -> str:
@@ -763,4 +888,7 @@ def summary_table(result: TuneResult) -> str:
             lines.append(f"{pt.pipeline}.{k}: {_show(pt.start[k])} -> {_show(pt.tuned[k])}"
                          f"{' ' + unit if unit else ''}")
         lines.append(f"{pt.pipeline}: {pt.evaluations} of {pt.budget} evaluations ({pt.stop})")
+    for g in result.logs:
+        if g.reference is not None:
+            lines.append(f"{g.name}: against {reference_line(g)}")
     return "\n".join(lines)

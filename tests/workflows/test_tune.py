@@ -3,6 +3,7 @@ worse than the start, validation logs kept out of the fit, the params file, the 
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from pathlib import Path
 
@@ -359,6 +360,7 @@ def test_logs_without_truth_cannot_be_tuned_on(tmp_path, capsys):
     rc = main(["tune", str(log), "--pipelines", "cf3", "--out", str(tmp_path / "o.toml")])
     err = capsys.readouterr().err
     assert rc == 2 and "field.csv: log has no ground truth (true_y_tcp)" in err
+    assert "--reference" in err and len(err.strip().splitlines()) == 1
     with pytest.raises(UsageError, match="unknown objective"):
         tune([log], "cf3", objective="mean")
 
@@ -415,3 +417,135 @@ def test_an_absolute_error_traded_for_the_objective_is_a_warning():
     # the objective itself got no better: nothing was traded
     worse = [{"dyn_rmse": 0.06, "rmse": 0.3}, {"dyn_rmse": 0.06, "rmse": 0.3}]
     assert tune_mod.tradeoff_message(*_result("dyn_rmse", b, worse)) is None
+
+
+# -- against a reference instrument (docs/tuning.md#field-recordings-with-a-reference) ----------
+
+from field_synth import joint_move_log, make_reference  # noqa: E402
+from tcpest.io.reference import write_reference  # noqa: E402
+
+REF_OFFSET = 3.7  # s, the reference clock's offset in test (b): t_log = t_ref + 3.7
+
+
+def test_a_reference_equal_to_the_truth_tunes_as_the_truth(tmp_path):
+    """A reference file that holds the truth at the log's own times, aligned with a given zero
+    offset, is the truth-based computation exactly (tcpest.evaluate.reference): every
+    evaluation of the search has the same objective to round-off, so the search takes the same
+    path and ends at the same parameters."""
+    log, _ = joint_move_log(120.0, fs=50.0, seed=7)
+    path = write_log(log, tmp_path / "moves.csv")
+    refs = tmp_path / "refs"
+    refs.mkdir()
+    write_reference(refs / "moves.ref.csv", log.t, log.truth["true_y_tcp"],
+                    log.truth["true_x_tcp"])
+    kw = dict(kinematics="rigid", warmup=10.0, budget=30)
+    a = tune([path], "observer,cf3", **kw)
+    b = tune([path], "observer,cf3", reference=str(refs), time_offset=0.0, **kw)
+    assert a.logs[0].against == "truth" and b.logs[0].against == "reference"
+    assert b.logs[0].reference == str(refs / "moves.ref.csv")
+    assert b.logs[0].alignment["time_offset_s"] == 0.0 and b.logs[0].alignment["method"] == "given"
+    for pa, pb in zip(a.pipelines, b.pipelines):
+        va = np.array([e["objective"] for e in pa.history], float)  # None (infeasible): NaN
+        vb = np.array([e["objective"] for e in pb.history], float)
+        assert va.shape == vb.shape and np.isfinite(va).sum() > 10
+        assert np.allclose(va, vb, rtol=1e-9, atol=0.0, equal_nan=True)
+        assert pb.tuned == pa.tuned
+        for when in ("before", "after"):
+            sa, sb = getattr(pa, when)[0], getattr(pb, when)[0]
+            for k, v in sa.items():
+                assert sb[k] == pytest.approx(v, rel=1e-9, abs=1e-15), (pa.pipeline, when, k)
+
+
+@pytest.fixture(scope="module")
+def field_files(tmp_path_factory):
+    """A 180 s recording without truth columns (field.csv) with a 20 Hz reference on a clock
+    3.7 s off (jitter, 3 mm noise, a 3 s dropout), and the same recording with truth columns
+    (moves.csv, no reference file beside it)."""
+    d = tmp_path_factory.mktemp("tune_field")
+    log, _ = joint_move_log(180.0, fs=50.0, seed=4)
+    write_log(log, d / "moves.csv")
+    t, y, x = make_reference(log, rate=20.0, offset=REF_OFFSET, noise=0.003,
+                             dropouts=[(60.0, 63.0)])
+    write_reference(d / "field.ref.csv", t, y, x)
+    log.truth = {}
+    write_log(log, d / "field.csv")
+    return d
+
+
+def test_a_noisy_shifted_reference_tunes_close_to_the_truth(field_files, tmp_path):
+    """Tuned against a 20 Hz reference with a 3.7 s clock offset, noise and a dropout, the cf3
+    corner and the observer gains land within 10 % of the truth-tuned values, and the
+    reference-tuned parameters, scored against the truth, are within 2 % of the truth-tuned
+    optimum (rmse of y_tcp).
+
+    Why these bounds: the reference noise (3 mm, white) is independent of the estimate, so it
+    adds a constant (its variance) to the expected squared rmse and cannot move the minimum;
+    what remains is the sample cross-term of estimate error and noise over the ~3000 used
+    reference samples, of relative size ~1/sqrt(3000) = 2 % of the objective, which shifts a
+    minimiser by a few per cent where the objective is flat (measured: 0.5-2 %), and the
+    alignment error (< 1 ms here) is far below the 0.3 Hz pumping's period. The
+    truth-scored check is the one that counts for a user: the reference's parameters are
+    scored on moves.csv, the same recording with truth columns, as a validation log (it has
+    no reference file, so it falls back to its truth)."""
+    kw = dict(kinematics="rigid", warmup=10.0, objective="rmse")
+    a = tune([field_files / "moves.csv"], "observer,cf3", **kw)
+    b = tune([field_files / "field.csv"], "observer,cf3", reference="",
+             validate=[field_files / "moves.csv"], jobs=2, **kw)  # the logs in workers
+    g, v = b.logs
+    assert g.against == "reference" and v.against == "truth"
+    assert "no reference file" in v.reference_note
+    assert g.reference == str(field_files / "field.ref.csv") and len(g.reference_sha256) == 64
+    assert abs(g.alignment["time_offset_s"] - REF_OFFSET) < 0.010
+    assert g.alignment["method"] == "auto"
+    for pa, pb in zip(a.pipelines, b.pipelines):
+        for k, va in pa.tuned.items():
+            assert math.log(pb.tuned[k] / va) == pytest.approx(0.0, abs=math.log(1.1)), k
+        assert pb.after[1]["rmse"] <= 1.02 * pa.after[0]["rmse"]
+        assert pb.after[1]["rmse"] < pb.before[1]["rmse"]  # and it is a real improvement
+    # the reference and its alignment are recorded: JSON, params header, report
+    js = b.to_json()["logs"][0]
+    assert js["reference"] == g.reference and js["alignment"]["time_offset_s"] == \
+        g.alignment["time_offset_s"] and "curve" not in js["alignment"]
+    text = write_params(b, tmp_path / "tuned.toml").read_text()
+    assert f"#     against reference {g.reference} (sha256 {g.reference_sha256}), time offset " \
+        f"{g.alignment['time_offset_s']:.6g} s (auto)" in text
+    assert "no reference file" in text and "against reference files at their sample times " \
+        "where given, else the truth columns" in text
+
+
+def test_command_tunes_against_references(field_files, tmp_path, capsys):
+    out, rep = tmp_path / "t.toml", tmp_path / "rep"
+    rc = main(["tune", str(field_files / "field.csv"), "--pipelines", "cf3", "--kinematics",
+               "rigid", "--warmup", "10", "--budget", "10", "--out", str(out), "--report",
+               str(rep), "--reference", "--max-offset", "10"])
+    text = capsys.readouterr().out
+    assert rc == 0 and "field.csv: against reference " in text and "(auto)" in text
+    assert re.search(r"time offset 3\.(69|70)\d* s \(auto\)", out.read_text())
+    assert "reference " in (rep / "tune.md").read_text()
+
+
+def test_reference_bad_input(field_files, tmp_path, capsys):
+    base = ["tune", "--pipelines", "cf3", "--kinematics", "rigid", "--warmup", "10",
+            "--out", str(tmp_path / "o.toml")]
+    rc = main(base + [str(field_files / "moves.csv"), "--time-offset", "2"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "--time-offset needs --reference" in err and len(err.splitlines()) == 1
+    # no truth and no reference: the error suggests --reference
+    rc = main(base + [str(field_files / "field.csv")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "field.csv: log has no ground truth" in err and "--reference" in err
+    assert len(err.splitlines()) == 1
+    # a reference that never overlaps the log
+    d = tmp_path / "late"
+    d.mkdir()
+    log = read_log(field_files / "field.csv")
+    write_reference(d / "field.ref.csv", log.t + 1000.0, np.full(log.t.size, 20.0))
+    rc = main(base + [str(field_files / "field.csv"), "--reference", str(d)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and str(d / "field.ref.csv") in err and "overlap" in err
+    assert len(err.splitlines()) == 1
+    # --reference of tune names a folder
+    rc = main(base + [str(field_files / "field.csv"), "--reference",
+                      str(field_files / "field.ref.csv")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "names a folder" in err and len(err.splitlines()) == 1
