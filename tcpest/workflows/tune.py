@@ -323,10 +323,6 @@ class LogInfo:
     reference_note: str | None = None  # --reference given but this log has no file
 
     @property
-    def time_offset_s(self) -> float | None:
-        return None if self.alignment is None else self.alignment["time_offset_s"]
-
-    @property
     def name(self) -> str:
         return Path(self.path).name
 
