@@ -7,7 +7,9 @@ The one place that loads and validates boom files. Keys (see docs/boom-file.md):
 ``joint_offsets`` (the paper's D_i in m, eq. 8; D_1 unused), ``support_x1`` (x_m of beam 1 in m,
 eq. 1b), ``imu_positions`` (fraction of each segment length where its IMU sits, default 0.5).
 ``[[imu]]``: ``role`` (seg1..segN or tcp), ``topic``, ``xi``, ``zeta``, ``omega`` (axis strings
-``[+-][xyz]``). The tables ``[sim]`` (tcpest/sim/params.py) and ``[hydraulics]``
+``[+-][xyz]``). ``[calibration]``: the IMU mounting calibration written by ``tcpest calibrate``
+(:class:`Calibration`, docs/calibration.md), applied to every log read with this boom file
+(:func:`tcpest.io.reader.read_log`). The tables ``[sim]`` (tcpest/sim/params.py) and ``[hydraulics]``
 (tcpest/sim/hydraulics.py) are kept in ``Boom.tables`` for the module that owns them to validate;
 any other top-level table is ignored with a warning (like unknown keys).
 
@@ -18,12 +20,17 @@ enough that the kinematics and the simulator cannot overflow).
 """
 from __future__ import annotations
 
+import dataclasses
+import json
+import math
 import re
 import tomllib
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
+
+import numpy as np
 
 from tcpest.errors import ConfigError
 from tcpest.tomlfile import read_table, read_toml, setting
@@ -32,7 +39,7 @@ _AXIS = re.compile(r"^[+-][xyz]$")
 #: kinematics models of the boom: eq. (22) with the IMU angles, or the elastic beam correction
 KINEMATICS = ("rigid", "elastic")
 #: top-level tables of a boom file: [boom], [[imu]] and those kept in Boom.tables for their owners
-_TABLES = ("boom", "imu", "sim", "hydraulics")
+_TABLES = ("boom", "imu", "calibration", "sim", "hydraulics")
 MAX_LENGTH = 1000.0  # m, bound on each segment length, |base_height| and |joint_offsets|
 #: upper bounds (plausibility) of the [boom] numbers; lengths in m, see the module docstring
 _MAX = {"segment_lengths": (MAX_LENGTH, "m"), "base_height": (MAX_LENGTH, "m"),
@@ -74,6 +81,7 @@ class Boom:
     support_x1: float | None = None  # m, x_m of beam 1, eq. (1b)
     imu_positions: tuple[float, ...] | None = None  # fraction of L_i, default 0.5
     imus: tuple[ImuSpec, ...] = ()
+    calibration: Calibration | None = None  # [calibration]: IMU mounting offsets, biases
     tables: dict = field(default_factory=dict)  # other TOML tables, validated by their owners
     kinematics: str = "rigid"  # "rigid" (eq. 22) or "elastic"; see load_boom
     source: str = "<memory>"
@@ -169,6 +177,165 @@ def _imu_specs(source: str, raw_imus, n: int) -> tuple[ImuSpec, ...]:
     return tuple(imus)
 
 
+# --- [calibration]: IMU mounting calibration (written by tcpest calibrate) -----------------------
+#: |mounting offset| at most this (deg): more is an IMU mounted on the wrong axis, not an offset
+MAX_OFFSET_DEG = 45.0
+#: |accelerometer bias| at most this (m/s^2, half a g): more is a broken sensor or wrong units
+MAX_ACCEL_BIAS = 5.0
+_PAIR = {"pair": 2, "pair_what": "(xi, zeta)"}
+
+
+def _strings(v) -> tuple[str, ...]:
+    if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
+        raise ValueError("must be a list of strings")
+    return tuple(v)
+
+
+def _tables(v) -> tuple[dict, ...]:
+    if not isinstance(v, list) or not all(isinstance(x, dict) for x in v):
+        raise ValueError("must be an array of tables")
+    return tuple(v)
+
+
+def _deg(default=None, shape="scalar", **kw):
+    return setting(default, shape=shape, plausible=MAX_OFFSET_DEG, unit="deg", **kw)
+
+
+def _bias(**kw):
+    return setting(None, shape="list", plausible=MAX_ACCEL_BIAS, unit="m/s^2", **kw)
+
+
+@dataclass(frozen=True)
+class CalibrationFile:
+    """One ``[[calibration.file]]``: a log or reference file the calibration was fitted on."""
+
+    role: str = setting(kind=str, choices=("log", "reference"))
+    name: str = setting(kind=str)
+    sha256: str = setting("", kind=str)
+    time_offset_s: float | None = setting(None, unit="s")  # reference: t_log = t_ref + offset
+    alignment: str = setting("", kind=str)  # reference: "auto" or "given"
+
+
+@dataclass(frozen=True)
+class CalibrationPose:
+    """One ``[[calibration.pose]]``: a still pose used by the fit and its residual."""
+
+    t_start: float = setting(unit="s")  # log time
+    t_end: float = setting(unit="s")
+    log: str = setting("", kind=str)
+    theta_deg: tuple[float, ...] | None = setting(None, shape="list", unit="deg")  # calibrated
+    y_ref_m: float | None = setting(None, unit="m")  # the reference averaged over the pose
+    x_ref_m: float | None = setting(None, unit="m")
+    residual_y_m: float | None = setting(None, unit="m")  # model - reference, after the fit
+    residual_x_m: float | None = setting(None, unit="m")
+    residual_y_before_m: float | None = setting(None, unit="m")  # with the input boom file
+    residual_tcp_m: float | None = setting(None, unit="m")  # TCP IMU inclination x L_N
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """The ``[calibration]`` table: each IMU's measured inclination is its segment's tangent
+    inclination plus its mounting offset (and, when fitted, its accelerometer biases).
+
+    Only the offsets and biases are applied (:meth:`segment_force`); the rest records the fit
+    (standard errors, residuals, the files it was fitted on) for the reports.
+    """
+
+    imu_offsets_deg: tuple[float, ...] = setting(shape="list", length="n", plausible=MAX_OFFSET_DEG,
+                                                 unit="deg")
+    tcp_imu_offset_deg: float = _deg(0.0)
+    accel_bias_xi: tuple[float, ...] | None = _bias(length="n")  # m/s^2, segment IMUs
+    accel_bias_zeta: tuple[float, ...] | None = _bias(length="n")
+    tcp_accel_bias: tuple[float, ...] | None = _bias(length="pair")  # (xi, zeta)
+    imu_offsets_se_deg: tuple[float, ...] | None = setting(None, shape="list", ge=0, length="n")
+    tcp_imu_offset_se_deg: float | None = setting(None, ge=0)
+    accel_bias_xi_se: tuple[float, ...] | None = setting(None, shape="list", ge=0, length="n")
+    accel_bias_zeta_se: tuple[float, ...] | None = setting(None, shape="list", ge=0, length="n")
+    tcp_accel_bias_se: tuple[float, ...] | None = setting(None, shape="list", ge=0, length="pair")
+    base_height_m: float | None = setting(None, plausible=MAX_LENGTH, unit="m")  # fitted
+    base_height_se_m: float | None = setting(None, ge=0, unit="m")
+    base_height_input_m: float | None = setting(None, plausible=MAX_LENGTH, unit="m")
+    base_tilt_deg: float | None = _deg()  # reference frame tilt (reported, not applied)
+    base_tilt_se_deg: float | None = setting(None, ge=0)
+    fitted: tuple[str, ...] = setting((), parse=_strings)
+    kinematics: str = setting("", kind=str)
+    poses: int = setting(0, kind=int, ge=0)
+    equations: int = setting(0, kind=int, ge=0)
+    rms_before_m: float | None = setting(None, ge=0, unit="m")
+    rms_after_m: float | None = setting(None, ge=0, unit="m")
+    condition: float | None = setting(None, ge=0)
+    date: str = setting("", kind=str)
+    version: str = setting("", kind=str)
+    file: tuple = setting((), parse=_tables)
+    pose: tuple = setting((), parse=_tables)
+
+    def offsets_rad(self) -> np.ndarray:
+        """Mounting offsets of the segment IMUs (N,) in rad."""
+        return np.radians(np.asarray(self.imu_offsets_deg, float))
+
+    def bias(self, i: int | None) -> tuple[float, float]:
+        """(b_xi, b_zeta) in m/s^2 of segment IMU i (0-based) or of the TCP IMU (None)."""
+        if i is None:
+            return tuple(self.tcp_accel_bias) if self.tcp_accel_bias else (0.0, 0.0)
+        return (self.accel_bias_xi[i] if self.accel_bias_xi else 0.0,
+                self.accel_bias_zeta[i] if self.accel_bias_zeta else 0.0)
+
+    def segment_force(self, f_xi, f_zeta, i: int | None):
+        """Specific force of IMU i (0-based; None: the TCP IMU) in its segment's tangent frame,
+        :func:`mounting_correction` with this table's offset and biases."""
+        off = math.radians(self.tcp_imu_offset_deg if i is None else self.imu_offsets_deg[i])
+        return mounting_correction(f_xi, f_zeta, off, *self.bias(i))
+
+    def summary(self, source: str) -> dict:
+        """What a run records about the calibration it applied (JSON-ready)."""
+        out = {"source": source}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if v is None or v == () or v == "":
+                continue
+            out[f.name] = [dataclasses.asdict(e) for e in v] if f.name in ("file", "pose") \
+                else (list(v) if isinstance(v, tuple) else v)
+        return out
+
+
+def mounting_correction(f_xi, f_zeta, offset, bias_xi=0.0, bias_zeta=0.0):
+    """(f_xi, f_zeta) of an IMU in its segment's tangent frame from what it measures.
+
+    An IMU whose frame is rotated by ``offset`` (rad, about the boom-plane normal) from its
+    segment's tangent, with accelerometer biases (m/s^2), measures f_m = R(offset)^T f + b; this
+    returns f = R(offset) (f_m - b), so theta_a = atan2(f_xi, f_zeta) (eq. 25) is the measured
+    inclination minus ``offset``. Gyros (d theta/dt) are unchanged by a constant rotation.
+    """
+    fx = np.asarray(f_xi, float) - bias_xi
+    fz = np.asarray(f_zeta, float) - bias_zeta
+    c, s = math.cos(offset), math.sin(offset)
+    return c * fx - s * fz, s * fx + c * fz
+
+
+def _calibration(source: str, raw, n: int, base_height: float) -> Calibration | None:
+    """The [calibration] table read and checked (None when absent)."""
+    if raw is None:
+        return None
+    if not isinstance(raw, dict):
+        raise _err(source, "[calibration] must be a table")
+    if "imu_offsets_deg" not in raw:
+        raise _err(source, f"missing key [calibration].imu_offsets_deg (one mounting offset in deg "
+                           f"per segment IMU, {n} here); rerun tcpest calibrate or remove the table")
+    cal = read_table(Calibration, raw, source=source, table="calibration", unknown="warn",
+                     context={"n": n, "n_what": "segment_lengths", **_PAIR})
+    files = tuple(read_table(CalibrationFile, e, source=source, table="calibration.file",
+                             unknown="warn", label=f"[[calibration.file]] {k}: " + "{key}")
+                  for k, e in enumerate(cal.file, 1))
+    poses = tuple(read_table(CalibrationPose, e, source=source, table="calibration.pose",
+                             unknown="warn", label=f"[[calibration.pose]] {k}: " + "{key}")
+                  for k, e in enumerate(cal.pose, 1))
+    if cal.base_height_m is not None and abs(cal.base_height_m - base_height) > 1e-9:
+        warnings.warn(f"{source}: [boom].base_height = {base_height:g} m differs from the "
+                      f"calibrated [calibration].base_height_m = {cal.base_height_m:g} m; "
+                      "[boom].base_height is used", stacklevel=3)
+    return replace(cal, file=files, pose=poses)
+
+
 def default_kinematics(b: BoomTable) -> str:
     """elastic when the boom file gives EI and mass_per_length (the beam model needs them),
     rigid (eq. 22) otherwise."""
@@ -198,7 +365,8 @@ def boom_from_dict(data: dict, source: str = "<memory>") -> Boom:
         synthetic=b.synthetic, mass_per_length=b.mass_per_length, EI=b.EI, tip_mass=b.tip_mass,
         joint_offsets=b.joint_offsets, support_x1=b.support_x1, imu_positions=b.imu_positions,
         imus=_imu_specs(source, data.get("imu", []), n),
-        tables={k: v for k, v in data.items() if k in _TABLES and k not in ("boom", "imu")},
+        calibration=_calibration(source, data.get("calibration"), n, b.base_height),
+        tables={k: v for k, v in data.items() if k in _TABLES[3:]},
         kinematics=b.kinematics or default_kinematics(b), source=source)
 
 
@@ -208,3 +376,92 @@ def load_boom(path: str | Path | None = None) -> Boom:
         text = resources.files("tcpest.data").joinpath(DEFAULT_BOOM_NAME).read_text()
         return boom_from_dict(tomllib.loads(text), source=f"<default boom {DEFAULT_BOOM_NAME}>")
     return boom_from_dict(read_toml(path, "boom", "--boom"), source=str(Path(path)))
+
+
+# --- writing boom files ------------------------------------------------------------------------
+_HEADER = re.compile(r"^\s*(\[\[?)\s*([A-Za-z0-9_.\-\s\"']+?)\s*(\]\]?)\s*(#.*)?$")
+_BASE_HEIGHT = re.compile(r"^(\s*base_height\s*=\s*)([^#\n]*?)(\s*#.*)?$")
+
+
+def toml_value(v) -> str:
+    """One TOML value: bool, int, float (shortest round-trip text), string, array of them."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        v = float(v)
+        if not math.isfinite(v):
+            raise ValueError(f"TOML value {v!r} is not finite")
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    raise TypeError(f"no TOML form for {type(v).__name__}")
+
+
+def toml_text(data: dict, prefix: str = "") -> str:
+    """A TOML document of ``data`` (nested dicts are tables, lists of dicts arrays of tables;
+    None values left out)."""
+    plain = {k: v for k, v in data.items() if v is not None and not isinstance(v, dict)
+             and not (isinstance(v, (list, tuple)) and v and all(isinstance(e, dict) for e in v))}
+    lines = [f"{k} = {toml_value(v)}" for k, v in plain.items()]
+    for k, v in data.items():
+        name = f"{prefix}{k}"
+        if isinstance(v, dict):
+            lines += ["", f"[{name}]", toml_text(v, f"{name}.").strip("\n")]
+        elif isinstance(v, (list, tuple)) and v and all(isinstance(e, dict) for e in v):
+            for e in v:
+                lines += ["", f"[[{name}]]", toml_text(e, f"{name}.").strip("\n")]
+    return "\n".join(line for line in lines if line is not None) + "\n"
+
+
+def _table_name(line: str) -> str | None:
+    m = _HEADER.match(line)
+    return None if m is None else re.sub(r"\s|[\"']", "", m.group(2))
+
+
+#: comment lines written above [calibration] start with this (replaced with the table)
+CALIBRATION_MARK = "# tcpest calibrate"
+
+
+def calibrated_boom_text(text: str, base_height: float, calibration: dict,
+                         header: str = "") -> str:
+    """The boom file ``text`` with ``[boom].base_height`` replaced by ``base_height`` and its
+    ``[calibration]`` table (and sub-tables) replaced by ``calibration``, appended at the end
+    after the comment lines ``header`` (each should start with :data:`CALIBRATION_MARK`, so a
+    later calibration replaces them too); every other line (tables, comments) is kept as it was.
+
+    The result is checked by parsing it; where the line edits cannot be made safely (dotted or
+    quoted keys, an unusual layout) the whole file is written anew from its parsed content,
+    without its comments.
+    """
+    data = tomllib.loads(text)
+    expected = {k: v for k, v in data.items() if k != "calibration"}
+    expected["boom"] = {**data["boom"], "base_height": float(base_height)}
+    expected["calibration"] = json.loads(json.dumps(calibration))
+    out, table, done = [], None, False
+    for line in text.splitlines():
+        name = _table_name(line)
+        if name is not None:
+            table = name
+        if table is not None and (table == "calibration" or table.startswith("calibration.")):
+            while out and (not out[-1].strip() or out[-1].startswith(CALIBRATION_MARK)):
+                out.pop()  # the header comments an earlier calibration wrote
+            continue
+        m = _BASE_HEIGHT.match(line) if table == "boom" and not done else None
+        if m is not None:
+            line, done = f"{m.group(1)}{toml_value(float(base_height))}{m.group(3) or ''}", True
+        out.append(line)
+    while out and not out[-1].strip():
+        out.pop()
+    body = "\n".join(header.rstrip("\n").splitlines()) + "\n" if header else ""
+    new = "\n".join(out) + "\n\n" + body + toml_text({"calibration": calibration})
+    try:
+        ok = tomllib.loads(new) == expected
+    except tomllib.TOMLDecodeError:
+        ok = False
+    if not ok:
+        new = body + toml_text(expected)
+    return new

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -99,7 +100,8 @@ def read_log(path, boom=None, *, accel_units: str | None = None, gyro_units: str
     seconds, ``start <= t < end`` (``"+S"``: S seconds after the first sample), see
     :meth:`SensorLog.window`. Clear sensor-configuration findings raise InputError unless
     ``sensor_check="warn"`` (docs/sensor-check.md); warnings go to warnings.warn and
-    meta.warnings, the per-IMU results to meta.sensor_check.
+    meta.warnings, the per-IMU results to meta.sensor_check. A ``boom`` with a
+    ``[calibration]`` table is applied after the checks (:func:`apply_calibration`).
     """
     from tcpest.boom import load_boom
     unit_factors(accel_units, gyro_units)
@@ -134,7 +136,26 @@ def read_log(path, boom=None, *, accel_units: str | None = None, gyro_units: str
         log.meta.warnings += plausibility(log, accel_units, gyro_units, sensor_check=sensor_check)
     finally:
         _emit(log.meta)
+    if boom is not None and boom.calibration is not None:
+        log = apply_calibration(log, boom)
     return log
+
+
+def apply_calibration(log: SensorLog, boom) -> SensorLog:
+    """The log as seen in the segments' tangent frames: every IMU's specific force corrected by
+    the boom's ``[calibration]`` (biases subtracted, rotated by -offset,
+    :meth:`tcpest.boom.Calibration.segment_force`), so theta_a = atan2(f_xi, f_zeta) loses
+    exactly the mounting offset; gyros are unchanged. The one place a calibration is applied;
+    ``meta.attrs["calibration"]`` records it (docs/calibration.md)."""
+    cal = boom.calibration
+    f_xi, f_zeta = np.empty_like(log.f_xi), np.empty_like(log.f_zeta)
+    for i in range(log.n_segments):
+        f_xi[:, i], f_zeta[:, i] = cal.segment_force(log.f_xi[:, i], log.f_zeta[:, i], i)
+    tcp = {}
+    if log.has_tcp:
+        tcp["tcp_f_xi"], tcp["tcp_f_zeta"] = cal.segment_force(log.tcp_f_xi, log.tcp_f_zeta, None)
+    meta = replace(log.meta, attrs={**log.meta.attrs, "calibration": cal.summary(boom.source)})
+    return replace(log, f_xi=f_xi, f_zeta=f_zeta, meta=meta, **tcp)
 
 
 def _to_log(t, cols: dict, meta: LogMeta) -> SensorLog:
