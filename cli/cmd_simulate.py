@@ -9,7 +9,10 @@ DESCRIPTION = (
     "pump excites the TCP (700 N, 0.3 Hz), with the active damping (eq. 19) and the PD control "
     "of the TCP height (eq. 20-21), and write the simulated IMUs, strain gauges, joint angles and "
     "the exact truth (true_y_tcp, true_x_tcp, true_theta{i}) as .csv or .mcap. Scenarios: "
-    "paper-pose1 (10,-10,-10,-10 deg), paper-pose2 (60,-60,-45,45 deg), pose (--pose). "
+    "paper-pose1 (10,-10,-10,-10 deg), paper-pose2 (60,-60,-45,45 deg), pose (--pose), "
+    "still-poses (a tour of --poses N still poses for tcpest calibrate; its duration is the tour's "
+    "unless --duration is given). --mounting-offsets rotates the IMU frames from their segments' "
+    "tangents (docs/calibration.md). "
     "--modes prints the linearised eigenfrequencies of the pose instead. Without --out the log "
     "goes to out/sim-<scenario>.csv (never over an existing file without --force). Unusable values "
     "(non-positive --fs/--duration/--lowpass, a --duration shorter than 1/fs, a --lowpass at or "
@@ -23,15 +26,28 @@ def add_arguments(p):
     from tcpest.sim.channels import EXTRA_CHOICES
     from tcpest.sim.scenarios import SCENARIOS
     p.add_argument("scenario", metavar="SCENARIO", choices=list(SCENARIOS),
-                   help="paper-pose1, paper-pose2 or pose (with --pose)")
+                   help="paper-pose1, paper-pose2, pose (with --pose) or still-poses")
     p.add_argument("--pose", metavar="DEG",
                    help="joint angles phi_1..phi_N in deg, each within +-180, e.g. 20,-10,-5,0 "
-                        "(scenario pose only)")
-    p.add_argument("--duration", metavar="S", type=float, default=60.0, help="seconds (default 60)")
-    p.add_argument("--control", default="damping+pd",
+                        "(scenario pose); still-poses: the poses themselves, separated by ';'")
+    p.add_argument("--duration", metavar="S", type=float, default=None,
+                   help="seconds (default 60; still-poses: the whole tour)")
+    p.add_argument("--control", default=None,
                    choices=["none", "damping", "damping+pd", "fig15"],
                    help="controllers: none, damping (eq. 19), damping+pd (eq. 19-21), fig15 "
-                        "(none, damping from 20 s, PD from 40 s); default damping+pd")
+                        "(none, damping from 20 s, PD from 40 s); default damping+pd "
+                        "(still-poses: damping)")
+    p.add_argument("--poses", metavar="N", type=int,
+                   help="still-poses: number of generated distinct poses (default 8)")
+    p.add_argument("--hold", metavar="S", type=float,
+                   help="still-poses: seconds each pose is held (default 12)")
+    p.add_argument("--joint-rate", metavar="DEG_S", type=float,
+                   help="still-poses: peak joint rate of the moves in deg/s (default 5)")
+    p.add_argument("--mounting-offsets", metavar="DEG",
+                   help="mounting offset of each segment IMU in deg, comma-separated (the IMU "
+                        "frame rotated from the segment's tangent; default [sim.sensors] or 0)")
+    p.add_argument("--tcp-mounting-offset", metavar="DEG", type=float,
+                   help="mounting offset of the TCP IMU in deg (default [sim.sensors] or 0)")
     p.add_argument("--estimator", metavar="P",
                    help="measure the height for the PD with this causal estimator on the "
                         "simulated sensors (accel, accel_lp, observer, cf, cf3); default: true y_T")
@@ -73,7 +89,7 @@ def check_options(args) -> None:
         raise UsageError(f"{opt} {val:g} is not usable: {need}")
 
     d = args.duration
-    if not (math.isfinite(d) and d > 0):
+    if d is not None and not (math.isfinite(d) and d > 0):
         bad("--duration", d, "give a positive number of seconds, e.g. --duration 60")
     if args.fs is not None and not (math.isfinite(args.fs) and args.fs > 0):
         bad("--fs", args.fs, "give a positive sample rate in Hz, e.g. --fs 100")
@@ -84,6 +100,24 @@ def check_options(args) -> None:
         bad("--pumping-start", args.pumping_start, "give a finite time in s, e.g. --pumping-start 5")
     if args.seed < 0:
         raise UsageError(f"--seed {args.seed} is not usable: give a non-negative integer, e.g. --seed 0")
+
+
+def mounting_offsets(text: str | None, n: int):
+    """--mounting-offsets "a,b,..." -> n finite angles in deg (None when not given)."""
+    import math
+
+    from tcpest.errors import UsageError
+    if text is None:
+        return None
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise UsageError(f"--mounting-offsets {text!r} is not a comma-separated list of angles in "
+                         "deg, e.g. --mounting-offsets 0.3,-0.2,0.25,-0.15") from None
+    if len(vals) != n or not all(math.isfinite(v) for v in vals):
+        raise UsageError(f"--mounting-offsets {text}: give {n} finite angles in deg, one per "
+                         "segment IMU")
+    return vals
 
 
 def check_sampling(args, params, boom_source: str) -> None:
@@ -102,12 +136,18 @@ def check_sampling(args, params, boom_source: str) -> None:
     check_accel_lowpass(params.sensors, what)
 
 
-def _params(args, boom):
-    """The boom's [sim] parameters with the sensor, rate, low-pass and pumping options applied."""
+def _params(args, boom, scenario=None):
+    """The boom's [sim] parameters with the sensor, rate, low-pass, pumping and mounting options
+    applied; a tour of poses (still-poses) gets the joint position gain TOUR_K2 unless the boom
+    file's [sim.control] gives k2."""
     from dataclasses import replace
 
-    from tcpest.sim.params import sim_params_for_boom, with_sensors
+    from tcpest.sim.params import check_sim_params, sim_params_for_boom, with_sensors
+    from tcpest.sim.scenarios import TOUR_K2
     params = with_sensors(sim_params_for_boom(boom), args.sensors, boom)
+    if scenario is not None and scenario.trajectory is not None \
+            and "k2" not in boom.tables.get("sim", {}).get("control", {}):
+        params = replace(params, control=replace(params.control, k2=TOUR_K2))
     sens = params.sensors
     if args.fs is not None:
         sens = replace(sens, fs=args.fs)
@@ -118,7 +158,22 @@ def _params(args, boom):
         dist = replace(dist, t_start=args.pumping_start)
     if args.no_pumping:
         dist = replace(dist, amplitude=0.0)
-    return replace(params, sensors=sens, disturbance=dist)
+    offsets = mounting_offsets(args.mounting_offsets, boom.n_segments)
+    if offsets is not None:
+        sens = replace(sens, mounting_offsets_deg=offsets)
+    if args.tcp_mounting_offset is not None:
+        sens = replace(sens, tcp_mounting_offset_deg=args.tcp_mounting_offset)
+    params = replace(params, sensors=sens, disturbance=dist)
+    return check_sim_params(params, boom.source, boom.n_segments)
+
+
+def _attrs(args, scenario, boom) -> dict:
+    """log.meta.attrs of a simulated log: scenario, sensors, boom; a tour's poses and holds."""
+    out = {"scenario": scenario.name, "sensors": args.sensors, "boom": boom.source}
+    if scenario.trajectory is not None:
+        out["poses_deg"] = [list(p) for p in scenario.trajectory.poses_deg]
+        out["holds_s"] = [list(h) for h in scenario.trajectory.holds()]
+    return out
 
 
 def default_out(scenario: str) -> str:
@@ -143,7 +198,12 @@ def run(args) -> int:
 
     check_options(args)
     boom = load_boom(args.boom)
-    scenario = get_scenario(args.scenario, boom.n_segments, args.pose)
+    scenario = get_scenario(args.scenario, boom.n_segments, args.pose, boom=boom,
+                            poses=args.poses, hold_s=args.hold, joint_rate=args.joint_rate)
+    if args.duration is None:
+        args.duration = scenario.duration or 60.0
+    if args.control is None:
+        args.control = "damping" if scenario.trajectory is not None else "damping+pd"
     if args.actuators not in ACTUATORS:
         raise UsageError(f"--actuators {args.actuators}: unknown; choose from {', '.join(ACTUATORS)}")
     if args.modes:
@@ -152,7 +212,7 @@ def run(args) -> int:
     out_path = args.out if args.out is not None else default_out(scenario.name)
     if not str(out_path).lower().endswith((".csv", ".mcap")):
         raise UsageError(f"{out_path}: unknown output format; use .csv or .mcap")
-    params = _params(args, boom)
+    params = _params(args, boom, scenario)
     check_sampling(args, params, boom.source)
     estimator = LoopEstimator(args.estimator) if args.estimator else None
     check_output(out_path, [args.boom], force=args.force, flag="--out")
@@ -160,8 +220,7 @@ def run(args) -> int:
         out = run_simulation(boom, scenario.phi, args.duration, control=args.control,
                              estimator=estimator, seed=args.seed, actuators=args.actuators,
                              params=params, progress=bar.update,
-                             attrs={"scenario": scenario.name, "sensors": args.sensors,
-                                    "boom": boom.source})
+                             trajectory=scenario.trajectory, attrs=_attrs(args, scenario, boom))
     log = select_channels(out.log, args.extra, args.compact)
     write_log(log, out_path, force=args.force, batch_seconds=1.0 if args.compact else None)
     if not args.quiet:

@@ -6,6 +6,9 @@ bilinear (Tustin) transform. The command u (N,) is the desired joint angular vel
 - Damping, eq. (19): u_i = k1_i HP_i(kappa_i) - k2_i (phi_i - phi_i^d), kappa_i the strain-gauge
   signal (root curvature of beam i in 1/m; beam 1 at its support x_m), HP_i = s / (s + w_s).
   k1 > 0 dissipates: the root curvature is proportional to minus the joint torque.
+- A pose trajectory (``trajectory(t) -> (phi_d, d phi_d/dt)``, e.g.
+  :class:`tcpest.sim.scenarios.PoseTrajectory`): its rate is fed forward in every mode and the
+  damping's position term follows phi_d(t).
 - PD, eq. (20)-(21), on the last joint: u_T = -sgn(dy_T/dphi_N) R_PD(s) G_HP(s) y_meas, with
   R_PD = k_P + k_D s / (1 + s T_R) and G_HP = s / (s + w_HP); the sign makes the feedback
   negative whatever the orientation of the last segment.
@@ -87,9 +90,10 @@ class BoomController:
     """Damping (19) on every joint and PD (20)-(21) on the last one, with the mode timeline."""
 
     def __init__(self, n: int, phi_d, params: ControlParams, mode: ControlMode, fs: float,
-                 pd_sign: float = 1.0):
+                 pd_sign: float = 1.0, trajectory=None):
         self.n, self.params, self.mode, self.dt = n, params, ControlMode(mode), 1.0 / fs
         self.phi_d = np.asarray(phi_d, dtype=float).copy()
+        self.trajectory = trajectory  # t -> (phi_d, d phi_d/dt), None: phi_d held
         self.k1 = per_joint(params.k1, n, "k1")
         self.k2 = per_joint(params.k2, n, "k2")
         self.pd_sign = float(np.sign(pd_sign) or 1.0)
@@ -114,6 +118,9 @@ class BoomController:
         hp = self.hp_strain.step(strain)
         damp_on, pd_on = self.active(t)
         u = np.zeros(self.n)
+        if self.trajectory is not None:
+            self.phi_d, rate = self.trajectory(t)
+            u += rate
         if damp_on:
             u += self.k1 * hp - self.k2 * (np.asarray(phi) - self.phi_d)
         if y_meas is not None:

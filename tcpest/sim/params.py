@@ -63,6 +63,10 @@ class SensorParams:
     tcp_accel_bias: float = setting(0.0, unit="m/s^2", ge=0)  # same, TCP accelerometer
     accel_lowpass: float | None = setting(None, unit="Hz", ge=0)  # 1st-order, 0/None = off (paper 5)
     noise_strain: float = setting(0.0, unit="1/m", ge=0)  # strain-gauge (curvature) noise std
+    #: IMU frames rotated by these angles from their segments' tangents (tcpest.sim.sensors)
+    mounting_offsets_deg: tuple[float, ...] | None = setting(None, shape="list", length="n",
+                                                             plausible=45.0, unit="deg")
+    tcp_mounting_offset_deg: float = setting(0.0, plausible=45.0, unit="deg")
 
 
 #: "realistic" sensors of the sample logs and of the Fig. 15 runs (MEMS IMU class values).

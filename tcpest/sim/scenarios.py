@@ -1,29 +1,89 @@
-"""Simulation scenarios: the paper's pumping poses and user-defined poses."""
+"""Simulation scenarios: the paper's pumping poses, user-defined poses, and a tour of still poses
+for the IMU mounting calibration (``still-poses``, a :class:`PoseTrajectory`)."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
-import math
-
 import numpy as np
+from scipy.stats import qmc
 
 from tcpest.errors import UsageError
 
 #: largest |phi_i| (deg) of a pose: relative joint angles in [-180, 180] reach every configuration
 POSE_LIMIT_DEG = 180.0
+#: still-poses defaults: poses, hold per pose (s), peak joint rate of a move (deg/s), shortest move
+STILL_POSES, HOLD_S, JOINT_RATE_DEG_S, MIN_MOVE_S = 8, 12.0, 5.0, 3.0
+#: still-poses generated inclinations: segment 1 within 10..70 deg, the last within -60..0 deg,
+#: the others in between (each range 60 deg wide); joints and TCP at least CLEARANCE_M above the
+#: ground by the rigid chain (the sag of the default boom lowers the TCP by up to 2 m)
+_THETA_FIRST, _THETA_LAST, _THETA_HALF = 40.0, -30.0, 30.0
+CLEARANCE_M = 3.0
+#: still-poses: joint position gain k2 of eq. (19) (1/s) unless the boom file's [sim.control]
+#: sets one; the paper's 0.1 1/s, made for holding one pose while pumping, lets a joint creep for
+#: tens of seconds after each move (the curvature change passes the damping's high pass)
+TOUR_K2 = 1.0
+
+
+@dataclass(frozen=True)
+class PoseTrajectory:
+    """Desired joint angles phi_d(t) that visit ``poses_deg`` (deg, eq. 10) in turn: each held
+    for ``hold_s`` seconds, the moves between them minimum-jerk profiles lasting ``move_s``
+    (s[i] = 10 u^3 - 15 u^4 + 6 u^5 of the normalised time u: rest to rest, no jump in rate or
+    acceleration). The joints follow it through the velocity feedforward d phi_d/dt
+    (:class:`tcpest.sim.control.BoomController`)."""
+
+    poses_deg: tuple[tuple[float, ...], ...]
+    hold_s: float
+    move_s: tuple[float, ...]  # one per move, len(poses) - 1
+
+    @property
+    def starts(self) -> np.ndarray:
+        """(M,) s: the time each hold starts."""
+        return np.concatenate([[0.0], np.cumsum(self.hold_s + np.asarray(self.move_s))])
+
+    @property
+    def duration(self) -> float:
+        """s: the end of the last hold."""
+        return float(self.starts[-1] + self.hold_s)
+
+    def holds(self) -> list[tuple[float, float]]:
+        """(start, end) in s of every hold."""
+        return [(float(a), float(a + self.hold_s)) for a in self.starts]
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """phi_d (N,) in rad and d phi_d/dt (N,) in rad/s at time t (s)."""
+        P = np.radians(np.asarray(self.poses_deg, float))
+        k = int(np.searchsorted(self.starts, t, side="right")) - 1
+        k = min(max(k, 0), len(P) - 1)
+        dt = t - self.starts[k] - self.hold_s
+        if k == len(P) - 1 or dt <= 0.0:
+            return P[k], np.zeros(P.shape[1])
+        T = self.move_s[k]
+        u = min(dt / T, 1.0)
+        s = u ** 3 * (10 - 15 * u + 6 * u * u)
+        ds = 30 * u * u * (1 - u) ** 2 / T
+        return P[k] + s * (P[k + 1] - P[k]), ds * (P[k + 1] - P[k])
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """A pose (joint angles phi_i in deg, eq. 10) held by the controllers while pumping."""
+    """A pose (joint angles phi_i in deg, eq. 10) held by the controllers while pumping, or, with
+    a ``trajectory``, a tour of poses starting at ``pose_deg``."""
 
     name: str
     pose_deg: tuple[float, ...]
     description: str = ""
+    trajectory: PoseTrajectory | None = None
 
     @property
     def phi(self) -> np.ndarray:
         return np.radians(self.pose_deg)
+
+    @property
+    def duration(self) -> float | None:
+        """The scenario's own length in s (a tour of poses), None for a held pose."""
+        return None if self.trajectory is None else self.trajectory.duration
 
 
 def paper_pose1(n: int) -> tuple[float, ...]:
@@ -35,6 +95,8 @@ SCENARIOS = {
     "paper-pose1": "joint angles 10, -10, -10, -10 deg: the sprawled, weak pose (Fig. 4, 5, 15)",
     "paper-pose2": "joint angles 60, -60, -45, 45 deg: the stiffer pose (Fig. 16, 17); 4 segments",
     "pose": "user pose from --pose PHI1,...,PHIN (deg, each within +-180)",
+    "still-poses": "the IMU calibration tour: --poses N distinct poses (or --pose P1;P2;...), "
+                   "each held --hold s, minimum-jerk moves between them",
 }
 
 
@@ -66,14 +128,23 @@ def check_pose(pose: tuple[float, ...], n: int) -> tuple[float, ...]:
     return pose
 
 
-def get_scenario(name: str, n: int, pose: str | tuple | None = None) -> Scenario:
+def get_scenario(name: str, n: int, pose: str | tuple | None = None, *, boom=None,
+                 poses: int | None = None, hold_s: float | None = None,
+                 joint_rate: float | None = None) -> Scenario:
     """Scenario by name for an n-segment boom. ``pose`` (deg) defines the pose of scenario
     ``pose`` and is refused for the named paper poses (a log called paper-pose1 always holds
-    the paper's pose)."""
-    if isinstance(pose, str):
-        pose = parse_pose(pose)
+    the paper's pose). ``still-poses``: see :func:`still_poses_scenario` (``boom`` needed for
+    generated poses; ``pose`` may list the poses, separated by ';')."""
     if name not in SCENARIOS:
         raise UsageError(f"unknown scenario {name!r}; use one of {', '.join(SCENARIOS)}")
+    if name == "still-poses":
+        return still_poses_scenario(n, pose, boom=boom, poses=poses, hold_s=hold_s,
+                                    joint_rate=joint_rate)
+    if poses is not None or hold_s is not None or joint_rate is not None:
+        raise UsageError(f"--poses, --hold and --joint-rate belong to scenario still-poses, not "
+                         f"{name}; drop them or use tcpest simulate still-poses")
+    if isinstance(pose, str):
+        pose = parse_pose(pose)
     if name != "pose":
         if pose is not None:
             raise UsageError(f"--pose overrides the pose of scenario {name}; use scenario "
@@ -89,3 +160,58 @@ def get_scenario(name: str, n: int, pose: str | tuple | None = None) -> Scenario
     elif pose is None:
         raise UsageError("scenario 'pose' needs --pose PHI1,...,PHIN (deg)")
     return Scenario(name, check_pose(pose, n), SCENARIOS[name])
+
+
+def generated_poses(boom, count: int) -> list[tuple[float, ...]]:
+    """``count`` distinct poses (joint angles in deg) spread over the working range: segment
+    inclinations from a Halton sequence (unscrambled: deterministic) in 60 deg wide ranges from
+    10..70 deg (segment 1) down to -60..0 deg (the last), keeping every joint and the TCP
+    ``CLEARANCE_M`` above the ground (rigid chain)."""
+    n = boom.n_segments
+    centre = np.linspace(_THETA_FIRST, _THETA_LAST, n) if n > 1 else np.array([_THETA_FIRST])
+    L = np.asarray(boom.segment_lengths, float)
+    out, sampler = [], qmc.Halton(d=n, scramble=False)
+    sampler.fast_forward(1)  # skip the corner point (0, ..., 0)
+    for _ in range(100 * count):
+        theta = centre + _THETA_HALF * (2.0 * sampler.random(1)[0] - 1.0)
+        y = boom.base_height + np.cumsum(L * np.sin(np.radians(theta)))
+        if y.min() >= CLEARANCE_M:
+            out.append(tuple(float(v) for v in np.round(np.diff(theta, prepend=0.0), 3)))
+            if len(out) == count:
+                return out
+    raise UsageError(f"{boom.source}: found only {len(out)} of {count} poses with the joints and "
+                     f"the TCP {CLEARANCE_M:g} m above the ground; give the poses with --pose "
+                     "P1;P2;... (deg)")
+
+
+def still_poses_scenario(n: int, pose: str | tuple | None = None, *, boom=None,
+                         poses: int | None = None, hold_s: float | None = None,
+                         joint_rate: float | None = None) -> Scenario:
+    """The calibration tour: ``poses`` generated poses (:func:`generated_poses`, default 8) or
+    the poses given in ``pose`` ("p1;p2;..." of comma-separated angles in deg, or a tuple of
+    poses), each held ``hold_s`` (default 12 s); every move takes 1.875 max|d phi| / joint_rate
+    (the minimum-jerk profile's peak rate is ``joint_rate``, default 5 deg/s), at least 3 s."""
+    hold_s = HOLD_S if hold_s is None else float(hold_s)
+    rate = JOINT_RATE_DEG_S if joint_rate is None else float(joint_rate)
+    if not (math.isfinite(hold_s) and hold_s > 0):
+        raise UsageError(f"--hold {hold_s:g} is not usable: give a positive time in s, e.g. --hold 12")
+    if not (math.isfinite(rate) and rate > 0):
+        raise UsageError(f"--joint-rate {rate:g} is not usable: give a positive rate in deg/s, "
+                         "e.g. --joint-rate 5")
+    if pose is not None:
+        if poses is not None:
+            raise UsageError("give either --poses N (generated poses) or --pose P1;P2;... (the "
+                             "poses themselves), not both")
+        items = pose.split(";") if isinstance(pose, str) else list(pose)
+        tour = [check_pose(parse_pose(p) if isinstance(p, str) else p, n) for p in items]
+    else:
+        count = STILL_POSES if poses is None else int(poses)
+        if count < 1:
+            raise UsageError(f"--poses {count} is not usable: give at least 1 pose, e.g. --poses 8")
+        if boom is None:
+            raise UsageError("scenario still-poses needs the boom to generate its poses")
+        tour = generated_poses(boom, count)
+    moves = tuple(max(MIN_MOVE_S, 1.875 * float(np.max(np.abs(np.subtract(b, a)))) / rate)
+                  for a, b in zip(tour[:-1], tour[1:]))
+    traj = PoseTrajectory(tuple(tuple(p) for p in tour), hold_s, moves)
+    return Scenario("still-poses", traj.poses_deg[0], SCENARIOS["still-poses"], traj)

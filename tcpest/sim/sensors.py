@@ -3,8 +3,11 @@
 Segment IMU i sits at x = boom.imu_fraction(i) L_i on beam i, the TCP IMU at x = L_N. The sensor
 inclination is theta = alpha_i + w_i'(x) (frame angle plus local bending slope, linear in q), the
 gyro gives d theta/dt, the accelerometer the specific force
-``tcpest.conventions.specific_force(theta, r_ddot)`` with r_ddot of the mounting point from the
-equations of motion (not differenced positions). Measurement = ideal value + constant bias +
+``tcpest.conventions.specific_force(theta + delta, r_ddot)`` with r_ddot of the mounting point
+from the equations of motion (not differenced positions) and delta the IMU's mounting offset
+(``[sim.sensors].mounting_offsets_deg``, ``tcp_mounting_offset_deg``; default 0): the IMU frame
+rotated by delta about the boom-plane normal, so theta_a = theta + delta at rest while the gyro
+and the truth (``true_theta{i}``, the segment's tangent) are unchanged. Measurement = ideal value + constant bias +
 white noise, then the optional first-order accelerometer low pass (the sensor's vibration filter,
 so it also filters the noise). Strain gauge i gives the root curvature w_i'' (1/m) at x = 0 (beam
 1: at the support x_m) plus white noise.
@@ -35,10 +38,13 @@ class SensorFrame:
 class SensorGeometry:
     """Constant maps from the model state to the ideal sensor values."""
 
-    def __init__(self, model, fractions=None):
+    def __init__(self, model, fractions=None, offsets_deg=None):
         N = model.n
         boom = model.boom
         frac = [boom.imu_fraction(i + 1) for i in range(N)] if fractions is None else list(fractions)
+        #: (N+1,) rad, mounting offset of each IMU frame (the last one the TCP IMU)
+        self.offset = np.radians(mounting_offsets(model.params.sensors, N) if offsets_deg is None
+                                 else np.asarray(offsets_deg, float))
         self.beam = np.array(list(range(N)) + [N - 1])
         self.x = np.array([frac[i] * model.L[i] for i in range(N)] + [model.L[-1]])
         psi, dpsi = zip(*(model.psi_at(int(i), float(x)) for i, x in zip(self.beam, self.x)))
@@ -67,8 +73,15 @@ class SensorGeometry:
         pos = (y[:2 * S] + self._base).reshape(S, 2)
         acc = (y[2 * S:].reshape(2 * S, -1) @ qdd + self._C_a @ g).reshape(S, 2)
         theta = self.theta_map @ q
-        f_xi, f_zeta = specific_force(theta, acc[:, 0], acc[:, 1])
+        f_xi, f_zeta = specific_force(theta + self.offset, acc[:, 0], acc[:, 1])
         return SensorFrame(theta, self.theta_map @ qd, f_xi, f_zeta, pos, acc, self.strain_map @ q)
+
+
+def mounting_offsets(sensors: SensorParams, n: int) -> np.ndarray:
+    """(n+1,) deg: the mounting offsets of the n segment IMUs and the TCP IMU."""
+    seg = sensors.mounting_offsets_deg
+    seg = np.zeros(n) if seg is None else np.asarray(seg, float)
+    return np.append(seg, sensors.tcp_mounting_offset_deg)
 
 
 class SensorNoise:

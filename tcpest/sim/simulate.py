@@ -125,6 +125,7 @@ class SimSetup:
     estimator: str | None  # its name for the log and the messages
     seed: int
     x0: np.ndarray  # initial [q, qd, x_act]
+    trajectory: Callable | None  # t -> (phi_d, d phi_d/dt) of a tour of poses, None: phi held
     method: object  # "rk4", a solve_ivp method name or an OdeSolver class
     substeps: int  # RK4 steps per sample (0 unless "rk4")
     drive: LinearDrive | None  # fused right-hand side (linear actuators under RK4)
@@ -209,7 +210,7 @@ def prepare_simulation(boom: Boom, phi, duration: float, *,
                        control: str | ControlMode = "damping+pd",
                        estimator: EstimatorFactory | None = None, seed: int = 0,
                        actuators: str = "ideal", params: SimParams | None = None, q0=None,
-                       qd0=None, method: str | None = None) -> SimSetup:
+                       qd0=None, method: str | None = None, trajectory=None) -> SimSetup:
     """Build and check everything a run needs (arguments as :func:`run_simulation`)."""
     N = boom.n_segments
     params = (check_sim_params(params, n=N) if params is not None
@@ -231,7 +232,8 @@ def prepare_simulation(boom: Boom, phi, duration: float, *,
     xa = np.asarray(act.initial_state(model, q, tau_static), dtype=float)
     geo = SensorGeometry(model)
     noise = SensorNoise(N + 1, N, sp, seed)
-    ctrl = BoomController(N, phi, params.control, mode, sp.fs, pd_feedback_sign(model, q))
+    ctrl = BoomController(N, phi, params.control, mode, sp.fs, pd_feedback_sign(model, q),
+                          trajectory)
     estimate, label = _estimator(estimator, boom, sp.fs)
     method = method or getattr(act, "method", "LSODA")
     substeps = 0
@@ -243,7 +245,7 @@ def prepare_simulation(boom: Boom, phi, duration: float, *,
              if lin is not None and method == "rk4" else None)
     return SimSetup(boom, params, model, phi, duration, int(round(duration * sp.fs)) + 1, dt,
                     mode, actuators, act, geo, noise, ctrl, estimate, label, seed,
-                    np.concatenate((q, qd, xa)), method, substeps, drive,
+                    np.concatenate((q, qd, xa)), trajectory, method, substeps, drive,
                     _right_hand_side(model, act), getattr(method, "integrate", None))
 
 
@@ -330,7 +332,7 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
                    estimator: EstimatorFactory | None = None, seed: int = 0,
                    actuators: str = "ideal", params: SimParams | None = None, q0=None, qd0=None,
                    method: str | None = None, progress: Callable[[float], None] | None = None,
-                   attrs: dict | None = None) -> SimOutput:
+                   attrs: dict | None = None, trajectory=None) -> SimOutput:
     """Simulate the boom held at pose phi (rad) for ``duration`` s; see the module docstring.
 
     ``control``: none, damping (eq. 19), damping+pd (eq. 19-21) or fig15; ``estimator``: a
@@ -338,10 +340,13 @@ def run_simulation(boom: Boom, phi, duration: float, *, control: str | ControlMo
     true y_T); ``actuators``: a name of :data:`tcpest.sim.actuators.ACTUATORS`; ``params``:
     default the boom's ``[sim]`` table; q0/qd0 override the initial state (default: static equilibrium at phi, at
     rest); ``method``: integrator (default the actuators'); ``progress(t)`` is called every
-    100 samples; ``attrs`` go into ``log.meta.attrs``.
+    100 samples; ``attrs`` go into ``log.meta.attrs``; ``trajectory(t) -> (phi_d, d phi_d/dt)``
+    (rad, rad/s; e.g. :class:`tcpest.sim.scenarios.PoseTrajectory`) drives the joints through
+    a tour of poses starting at phi (the plausible range is then checked against phi_d(t)).
     """
     s = prepare_simulation(boom, phi, duration, control=control, estimator=estimator, seed=seed,
-                           actuators=actuators, params=params, q0=q0, qd0=qd0, method=method)
+                           actuators=actuators, params=params, q0=q0, qd0=qd0, method=method,
+                           trajectory=trajectory)
     rec = SimRecord(s)
     held = Held(s.x0, np.zeros(s.model.n), float(pumping_force(-s.dt, s.params.disturbance)))
     if s.drive is not None:
@@ -409,7 +414,8 @@ def to_output(s: SimSetup, rec: SimRecord, attrs: dict | None = None) -> SimOutp
         extra["y_meas"] = rec.y_used
     extra.update(rec.act_out)
     meta = _meta(s, attrs)
-    note = _range_note(q[:, :N], s.phi, rec.pos, t, s.estimator)
+    phi_d = s.phi if s.trajectory is None else np.array([s.trajectory(tk)[0] for tk in t])
+    note = _range_note(q[:, :N], phi_d, rec.pos, t, s.estimator, s.trajectory is None)
     if note is not None:
         msg, info = note
         meta.warnings.append(msg)
@@ -440,10 +446,11 @@ def _diverged(t: float, estimator, mode):
                           f"{mode.value}); {why}")
 
 
-def _range_note(phi_t, phi_d, pos, t, estimator):
-    """(warning text, attrs dict) if the run left the plausible range of the held pose."""
+def _range_note(phi_t, phi_d, pos, t, estimator, held: bool = True):
+    """(warning text, attrs dict) if the run left the plausible range of the held pose (or of
+    the trajectory phi_d (n, N): then the joints only, the TCP travels)."""
     dev = np.degrees(np.abs(phi_t - phi_d))
-    dist = np.hypot(pos[:, 0] - pos[0, 0], pos[:, 1] - pos[0, 1])
+    dist = np.hypot(pos[:, 0] - pos[0, 0], pos[:, 1] - pos[0, 1]) if held else np.zeros(len(t))
     bad = (dev.max(axis=1) > JOINT_LIMIT_DEG) | (dist > TCP_LIMIT_M)
     if not bad.any():
         return None
