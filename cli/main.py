@@ -13,8 +13,8 @@ import sys
 import traceback
 import warnings
 
-from tcpest_cli import (cmd_batch, cmd_compare, cmd_convert, cmd_info, cmd_paper_figures,
-                        cmd_regress, cmd_report, cmd_run, cmd_simulate)
+from tcpest_cli import (cmd_batch, cmd_calibrate, cmd_compare, cmd_convert, cmd_info,
+                        cmd_paper_figures, cmd_regress, cmd_report, cmd_run, cmd_simulate)
 
 #: command name -> module, in display order
 COMMANDS = {
@@ -26,6 +26,7 @@ COMMANDS = {
     "compare": cmd_compare,
     "regress": cmd_regress,
     "batch": cmd_batch,
+    "calibrate": cmd_calibrate,
     "paper-figures": cmd_paper_figures,
 }
 

@@ -1,0 +1,264 @@
+"""IMU mounting calibration (``tcpest calibrate``): logs and reference files in, a calibrated boom
+file out (docs/calibration.md).
+
+For each log and its reference: read the raw log (a ``[calibration]`` already in the boom file
+is not applied: the fit starts from scratch), read the reference, put it on the log's clock
+(a given offset, or :func:`tcpest.evaluate.align.align_reference`), find the still stretches
+(:func:`tcpest.estimate.calibration.still_stretches`) and average the reference over each. Then
+fit every pose of every log at once (:func:`tcpest.estimate.calibration.fit_calibration`) and
+write the input boom file with the fitted ``[boom].base_height`` and a ``[calibration]`` table.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from tcpest import __version__
+from tcpest.boom import CALIBRATION_MARK, calibrated_boom_text, load_boom
+from tcpest.errors import InputError, UsageError
+from tcpest.estimate.calibration import (PoseData, StillRules, distinct_poses, fit_calibration,
+                                         parse_fit, reference_means, segment_inclinations,
+                                         still_stretches)
+from tcpest.io import read_log
+from tcpest.io.atomic import check_output, write_text_atomic
+from tcpest.io.reference import read_reference
+from tcpest.runfolder import file_sha256
+
+try:  # the reference's clock alignment (docs/field.md); a given offset works without it
+    from tcpest.evaluate.align import align_reference, zero_phase_height
+except ImportError:  # pragma: no cover - an installation without the alignment module
+    align_reference = zero_phase_height = None
+
+#: reference samples a still stretch needs to be used (fewer: a dropout, the pose is skipped)
+MIN_REFERENCE_SAMPLES = 3
+
+
+@dataclass
+class GivenOffset:
+    """A clock offset given by the user: t_log = t_ref + offset_s (no drift)."""
+
+    offset_s: float
+    drift_ppm: float = 0.0
+    method: str = "given"
+    quality: dict = field(default_factory=dict)
+
+    def to_log_time(self, t_ref) -> np.ndarray:
+        return np.asarray(t_ref, float) + self.offset_s
+
+
+@dataclass
+class PoseRecord:
+    """One still pose as used by the fit."""
+
+    log: str
+    t_start: float
+    t_end: float
+    samples: int
+    reference_samples: int
+    y_ref: float
+    x_ref: float | None
+
+
+@dataclass
+class CalibrationRun:
+    """Everything ``tcpest calibrate`` found, fitted and wrote."""
+
+    fit: object  # tcpest.estimate.calibration.CalibrationFit
+    poses: list[PoseRecord]
+    theta: np.ndarray  # (K, N) rad, calibrated inclinations of the poses
+    n_distinct: int
+    files: list[dict]
+    alignments: list[dict]
+    still: list[dict]  # per log: the thresholds still_stretches used
+    boom_in: object
+    base_height_in: float
+    out: Path | None
+    notes: list[str] = field(default_factory=list)
+    table: dict = field(default_factory=dict)  # the [calibration] table written
+
+
+def parse_time_offsets(spec, n_refs: int) -> list:
+    """--time-offset "auto", a number, or one of those per reference (comma-separated) ->
+    a list of n_refs entries ("auto" or float seconds)."""
+    items = [s.strip() for s in str(spec if spec is not None else "auto").split(",")]
+    if len(items) == 1:
+        items = items * n_refs
+    if len(items) != n_refs:
+        raise UsageError(f"--time-offset {spec}: give one value for all references or one per "
+                         f"reference ({n_refs}), e.g. --time-offset auto or --time-offset 3.2")
+    out = []
+    for s in items:
+        if s == "auto":
+            out.append("auto")
+            continue
+        try:
+            v = float(s)
+        except ValueError:
+            v = math.nan
+        if not math.isfinite(v):
+            raise UsageError(f"--time-offset {s!r} is not a number of seconds or auto; "
+                             "t_log = t_ref + offset, e.g. --time-offset 3.2")
+        out.append(v)
+    return out
+
+
+def _align(log, boom, ref, spec, max_offset: float):
+    """The reference's clock model (offset_s, drift_ppm, method, to_log_time)."""
+    if align_reference is None:
+        if spec == "auto":
+            raise UsageError(f"{ref.source}: automatic clock alignment is not available in this "
+                             "installation; pass --time-offset SECONDS (t_log = t_ref + offset)")
+        return GivenOffset(float(spec))
+    y_est = zero_phase_height(log, boom)
+    return align_reference(log.t, y_est, ref.t, ref.y_tcp, max_offset=max_offset,
+                           given=None if spec == "auto" else float(spec))
+
+
+def _log_poses(log_path, ref_path, boom, spec, max_offset, rules, read_options):
+    """(still stretches with their reference means, alignment, still info, notes) of one log."""
+    log = read_log(log_path, boom, **read_options)
+    ref = read_reference(ref_path, boom)
+    al = _align(log, boom, ref, spec, max_offset)
+    found, info = still_stretches(log, rules)
+    notes = []
+    if not found:
+        notes.append(f"{log_path}: no still stretch of at least {rules.min_duration_s:g} s "
+                     f"(thresholds: accelerometer std {_fmt_list(info.get('threshold_accel'))} "
+                     f"m/s^2, gyro std {_fmt_list(info.get('threshold_gyro'))} rad/s)")
+    t_ref = al.to_log_time(ref.t)
+    y, x, n = reference_means(t_ref, ref.y_tcp, ref.x_tcp, found, MIN_REFERENCE_SAMPLES)
+    keep = [k for k in range(len(found)) if np.isfinite(y[k])]
+    for k in sorted(set(range(len(found))) - set(keep)):
+        s = found[k]
+        notes.append(f"{log_path}: still stretch {s.t_start:.2f}-{s.t_end:.2f} s skipped: "
+                     f"{n[k]} reference sample(s) in it (a dropout or outside the reference), "
+                     f"{MIN_REFERENCE_SAMPLES} needed")
+    recs = [PoseRecord(str(log_path), found[k].t_start, found[k].t_end,
+                       found[k].stop - found[k].start, int(n[k]), float(y[k]),
+                       None if x is None or not np.isfinite(x[k]) else float(x[k]))
+            for k in keep]
+    alignment = {"reference": str(ref_path), "time_offset_s": float(al.offset_s),
+                 "drift_ppm": float(al.drift_ppm), "method": al.method,
+                 "quality": getattr(al, "quality", {})}
+    return [found[k] for k in keep], recs, alignment, info, notes, ref, log
+
+
+def _fmt_list(v) -> str:
+    return "-" if not v else "/".join(f"{x:.3g}" for x in v)
+
+
+def calibrate(logs, references, boom_path, out=None, *, fit=None, time_offset="auto",
+              max_offset: float = 30.0, rules: StillRules = StillRules(), force: bool = False,
+              read_options: dict | None = None) -> CalibrationRun:
+    """Fit the mounting calibration of ``boom_path`` to ``logs`` and their ``references`` (one
+    per log, same order) and write the calibrated boom file to ``out`` (None: fit only).
+
+    ``fit``: the --fit names (:func:`tcpest.estimate.calibration.parse_fit`); ``time_offset``:
+    "auto", seconds, or one per reference (:func:`parse_time_offsets`). Refuses to write over
+    the input boom file or any input.
+    """
+    logs, references = [Path(p) for p in logs], [Path(p) for p in references]
+    if not logs or len(logs) != len(references):
+        raise UsageError(f"{len(logs)} log(s) and {len(references)} reference file(s): give one "
+                         "reference per log, in the same order (--reference REF [REF ...])")
+    if boom_path is None:
+        raise UsageError("calibrate needs the boom file to calibrate: pass --boom FILE")
+    if out is not None:
+        out = check_output(out, [*logs, *references, boom_path], force=force, flag="--out")
+    offsets = parse_time_offsets(time_offset, len(references))
+    boom_in = load_boom(boom_path)
+    boom = replace(boom_in, calibration=None)
+    notes = []
+    if boom_in.calibration is not None:
+        notes.append(f"{boom_path} already has a [calibration]; it is not applied: the fit starts "
+                     "from the raw data and the new table replaces it")
+    stretches, poses, alignments, still, files = [], [], [], [], []
+    has_tcp = True
+    for lp, rp, spec in zip(logs, references, offsets):
+        st, recs, al, info, n, ref, log = _log_poses(lp, rp, boom, spec, max_offset, rules,
+                                                     read_options or {})
+        has_tcp &= log.has_tcp
+        stretches += st
+        poses += recs
+        alignments.append(al)
+        still.append({"log": str(lp), **info, "stretches": len(st)})
+        notes += n
+        files += [{"role": "log", "name": lp.name, "sha256": file_sha256(lp) or ""},
+                  {"role": "reference", "name": rp.name, "sha256": ref.sha256 or "",
+                   "time_offset_s": al["time_offset_s"], "alignment": al["method"]}]
+    names = parse_fit(fit, boom.n_segments, has_tcp)
+    what = ", ".join(str(p) for p in logs)
+    if not stretches:
+        raise InputError(f"{what}: no still stretch with reference samples found; record the "
+                         f"boom held still (at least {rules.min_duration_s:g} s each) in several "
+                         "distinct poses, at least 8 for small standard errors")
+    x_ref = (np.array([np.nan if p.x_ref is None else p.x_ref for p in poses])
+             if any(p.x_ref is not None for p in poses) else None)
+    data = PoseData.from_stretches(stretches, [p.y_ref for p in poses], x_ref)
+    n_distinct = distinct_poses(np.array([s.theta_a for s in stretches]))
+    result = fit_calibration(data, boom, names, n_distinct=n_distinct, source=what)
+    notes += result.notes
+    run = CalibrationRun(result, poses, segment_inclinations(result.values, data), n_distinct,
+                         files, alignments, still, boom_in, boom_in.base_height, out, notes)
+    run.table = calibration_table(run)
+    if out is not None:
+        header = (f"{CALIBRATION_MARK} {__version__}, {run.table['date']}: mounting offsets "
+                  f"and base height fitted on {len(poses)} still poses of {len(logs)} log(s)")
+        text = calibrated_boom_text(Path(boom_path).read_text(), result.values["base_height"],
+                                    run.table, header)
+        write_text_atomic(out, text, force=force)
+    return run
+
+
+def _opt(v):
+    return None if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
+
+
+def calibration_table(run: CalibrationRun) -> dict:
+    """The ``[calibration]`` table of a run (see tcpest.boom.Calibration), None entries dropped."""
+    f, N = run.fit, run.boom_in.n_segments
+    v, se = f.values, f.se
+    seg = lambda key: [v[f"{key}{i}"] for i in range(1, N + 1)]
+    seg_se = lambda key: ([_opt(se.get(f"{key}{i}")) for i in range(1, N + 1)]
+                          if f"{key}1" in f.names else None)
+    bias = "bias_xi1" in f.names
+    t = {"imu_offsets_deg": seg("offset"), "imu_offsets_se_deg": seg_se("offset"),
+         "tcp_imu_offset_deg": v["tcp_offset"],
+         "tcp_imu_offset_se_deg": _opt(se.get("tcp_offset")),
+         "accel_bias_xi": seg("bias_xi") if bias else None,
+         "accel_bias_zeta": seg("bias_zeta") if bias else None,
+         "accel_bias_xi_se": seg_se("bias_xi"), "accel_bias_zeta_se": seg_se("bias_zeta"),
+         "tcp_accel_bias": ([v["tcp_bias_xi"], v["tcp_bias_zeta"]]
+                            if "tcp_bias_xi" in f.names else None),
+         "tcp_accel_bias_se": ([_opt(se["tcp_bias_xi"]), _opt(se["tcp_bias_zeta"])]
+                               if "tcp_bias_xi" in f.names else None),
+         "base_height_m": v["base_height"], "base_height_se_m": _opt(se.get("base_height")),
+         "base_height_input_m": run.base_height_in,
+         "base_tilt_deg": v["base_tilt"] if "base_tilt" in f.names else None,
+         "base_tilt_se_deg": _opt(se.get("base_tilt")),
+         "fitted": list(f.names), "kinematics": run.boom_in.kinematics,
+         "poses": len(run.poses), "equations": f.n_equations,
+         "rms_before_m": _opt(f.rms_before), "rms_after_m": _opt(f.rms_after),
+         "condition": _opt(f.condition),
+         "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+         "version": __version__, "file": run.files, "pose": _pose_entries(run)}
+    if t["imu_offsets_se_deg"] is not None and None in t["imu_offsets_se_deg"]:
+        t["imu_offsets_se_deg"] = None
+    return {k: val for k, val in t.items() if val is not None}
+
+
+def _pose_entries(run: CalibrationRun) -> list[dict]:
+    out = []
+    for k, p in enumerate(run.poses):
+        r, r0 = run.fit.residuals[k], run.fit.residuals_before[k]
+        e = {"log": Path(p.log).name, "t_start": p.t_start, "t_end": p.t_end,
+             "theta_deg": [float(np.degrees(a)) for a in run.theta[k]], "y_ref_m": p.y_ref,
+             "x_ref_m": p.x_ref, "residual_y_m": float(r[0]),
+             "residual_x_m": _opt(float(r[1])), "residual_tcp_m": _opt(float(r[2])),
+             "residual_y_before_m": float(r0[0])}
+        out.append({k2: val for k2, val in e.items() if val is not None})
+    return out
