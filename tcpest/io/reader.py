@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tcpest.boom import load_boom
 from tcpest.errors import InputError, UsageError
 from tcpest.io import csvlog, mcap_json, mcap_ros2
 from tcpest.io.checks import convert_columns, plausibility, unit_factors
@@ -103,7 +104,6 @@ def read_log(path, boom=None, *, accel_units: str | None = None, gyro_units: str
     meta.warnings, the per-IMU results to meta.sensor_check. A ``boom`` with a
     ``[calibration]`` table is applied after the checks (:func:`apply_calibration`).
     """
-    from tcpest.boom import load_boom
     unit_factors(accel_units, gyro_units)
     if sensor_check not in SENSOR_CHECK:
         raise UsageError(f"unknown sensor_check {sensor_check!r}; use one of {', '.join(SENSOR_CHECK)}")
@@ -267,7 +267,6 @@ def write_log(log: SensorLog, path, *, force: bool = False, batch_seconds: float
     elif to == "json":
         mcap_json.write_json_log(log, path, force=force, batch_seconds=batch_seconds)
     else:
-        from tcpest.boom import load_boom
         mcap_ros2.write_ros2_imu(path, log, boom if boom is not None else load_boom(None),
                                  force=force, with_truth=with_truth, notes=warns)
     for w in warns:
