@@ -255,6 +255,8 @@ class Calibration:
     base_height_m: float | None = setting(None, plausible=MAX_LENGTH, unit="m")  # fitted
     base_height_se_m: float | None = setting(None, ge=0, unit="m")
     base_height_input_m: float | None = setting(None, plausible=MAX_LENGTH, unit="m")
+    base_x_m: float | None = setting(None, plausible=MAX_LENGTH, unit="m")  # reference's x of
+    base_x_se_m: float | None = setting(None, ge=0, unit="m")  # joint 1 (reported, not applied)
     base_tilt_deg: float | None = _deg()  # reference frame tilt (reported, not applied)
     base_tilt_se_deg: float | None = setting(None, ge=0)
     fitted: tuple[str, ...] = setting((), parse=_strings)
@@ -308,7 +310,7 @@ def mounting_correction(f_xi, f_zeta, offset, bias_xi=0.0, bias_zeta=0.0):
     """
     fx = np.asarray(f_xi, float) - bias_xi
     fz = np.asarray(f_zeta, float) - bias_zeta
-    c, s = math.cos(offset), math.sin(offset)
+    c, s = np.cos(offset), np.sin(offset)
     return c * fx - s * fz, s * fx + c * fz
 
 

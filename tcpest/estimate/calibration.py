@@ -11,7 +11,10 @@ theta = atan2 of :func:`tcpest.boom.mounting_correction` (F, delta, b); the boom
 (:func:`tcpest.estimate.kinematics.boom_tcp`: eq. 22 on the rigid or the elastic chords) with the
 base height h_0 give the TCP. Residuals (all in m): the model TCP minus the reference averaged
 over the same stretch, y always, x where the reference has it, and with ``tcp_offset`` the TCP
-IMU's inclination minus its offset minus the model's tip slope, times L_N.
+IMU's inclination minus its offset minus the model's tip slope, times L_N. Two parameters
+describe the reference's frame, not the boom (reported, never applied): ``base_x``, the
+horizontal position of joint 1 in the reference's x, and ``base_tilt``, a rotation of the
+reference's frame about joint 1 (positive: its x axis above the horizontal).
 """
 from __future__ import annotations
 
@@ -20,6 +23,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import least_squares
+from scipy.stats import norm
 
 from tcpest.boom import mounting_correction
 from tcpest.conventions import theta_from_specific_force
@@ -42,19 +46,21 @@ _STEP = {"deg": 1e-4, "m": 1e-4, "m/s^2": 1e-4}
 class StillRules:
     """How still stretches are found (docs/calibration.md#still-stretches).
 
-    Statistics over a moving window of ``window_s``; the noise of each channel is the
+    Statistics over a moving window of ``window_s``; the noise sigma of each channel is the
     ``noise_quantile`` of its window standard deviations over the log (the quietest windows are
-    sensor noise); a window is still when, for every IMU, the standard deviation of each
-    accelerometer axis and of the gyro stays below ``k_noise`` times that noise and the gyro's
-    window mean stays within ``k_noise`` standard errors of its bias (the median of the still
-    windows' means); floors keep noise-free logs usable, caps keep a log that never rests from
-    calling its quietest windows noise. A sample is still when every window holding it is;
-    stretches shorter than ``min_duration_s`` are dropped.
+    sensor noise), divided by that quantile's expected value for white noise,
+    1 + z_q / sqrt(2 (w - 1)) for w samples; a window is still when, for every IMU, the
+    standard deviation of each accelerometer axis and of the gyro stays below ``k_noise``
+    sigma and the gyro's window mean stays within ``k_rate`` standard errors sigma / sqrt(w)
+    of its bias (the median of the quiet windows' means); floors keep noise-free logs usable,
+    caps keep a log that never rests from calling its quietest windows noise. A sample is still
+    when every window holding it is; stretches shorter than ``min_duration_s`` are dropped.
     """
 
     window_s: float = 1.0  # s
     min_duration_s: float = 3.0  # s
     k_noise: float = 4.0
+    k_rate: float = 5.0
     noise_quantile: float = 0.1
     floor_f: float = 0.003  # m/s^2, least accelerometer threshold (std over a window)
     floor_omega: float = 3e-4  # rad/s, least gyro threshold (std over a window)
@@ -83,12 +89,13 @@ class StillStretch:
 
 def _window_stats(X: np.ndarray, w: int) -> tuple[np.ndarray, np.ndarray]:
     """Mean and standard deviation of every column over each window of w samples (n - w + 1)."""
-    X = X - X[:1]  # cumulative sums of deviations from the first sample: fewer digits lost
+    x0 = X[:1]
+    X = X - x0  # cumulative sums of deviations from the first sample: fewer digits lost
     c1 = np.concatenate([np.zeros((1, X.shape[1])), np.cumsum(X, axis=0)])
     c2 = np.concatenate([np.zeros((1, X.shape[1])), np.cumsum(X * X, axis=0)])
     s1, s2 = c1[w:] - c1[:-w], c2[w:] - c2[:-w]
     mean = s1 / w
-    return mean, np.sqrt(np.maximum(s2 / w - mean * mean, 0.0) * w / (w - 1))
+    return mean + x0, np.sqrt(np.maximum(s2 / w - mean * mean, 0.0) * w / (w - 1))
 
 
 def _channels(log) -> tuple[np.ndarray, np.ndarray]:
@@ -111,13 +118,14 @@ def still_stretches(log, rules: StillRules = StillRules()) -> tuple[list[StillSt
     if not stats:
         return [], {"window_samples": w, "reason": "no gap-free piece as long as the window"}
     q = rules.noise_quantile
+    unbias = 1.0 + norm.ppf(q) / math.sqrt(2.0 * (w - 1))  # E quantile / sigma, white noise
     sd_f = np.concatenate([a[1] for _, a, _ in stats])
     sd_w = np.concatenate([g[1] for _, _, g in stats])
-    noise_f = np.minimum(np.quantile(sd_f, q, axis=0), rules.cap_f)
-    noise_w = np.minimum(np.quantile(sd_w, q, axis=0), rules.cap_omega)
+    noise_f = np.minimum(np.quantile(sd_f, q, axis=0) / unbias, rules.cap_f)
+    noise_w = np.minimum(np.quantile(sd_w, q, axis=0) / unbias, rules.cap_omega)
     thr_f = np.maximum(rules.k_noise * noise_f, rules.floor_f)
     thr_w = np.maximum(rules.k_noise * noise_w, rules.floor_omega)
-    thr_rate = np.maximum(rules.k_noise * noise_w / math.sqrt(w), rules.floor_rate)
+    thr_rate = np.maximum(rules.k_rate * noise_w / math.sqrt(w), rules.floor_rate)
     quiet = [(np.all(a[1] <= thr_f, axis=1) & np.all(g[1] <= thr_w, axis=1)) for _, a, g in stats]
     means = np.concatenate([g[0][k] for (_, _, g), k in zip(stats, quiet)])
     bias = (np.median(means, axis=0) if means.size else
@@ -127,7 +135,7 @@ def still_stretches(log, rules: StillRules = StillRules()) -> tuple[list[StillSt
         ok = ok & np.all(np.abs(g[0] - bias) <= thr_rate, axis=1)
         found += _runs(log, piece, ok, w, rules.min_duration_s)
     info = {"window_samples": w, "window_s": w * log.dt, "min_duration_s": rules.min_duration_s,
-            "k_noise": rules.k_noise, "noise_accel": noise_f.tolist(),
+            "k_noise": rules.k_noise, "k_rate": rules.k_rate, "noise_accel": noise_f.tolist(),
             "noise_gyro": noise_w.tolist(), "threshold_accel": thr_f.tolist(),
             "threshold_gyro": thr_w.tolist(), "threshold_rate": thr_rate.tolist(),
             "gyro_bias": bias.tolist()}
@@ -190,20 +198,23 @@ def parameter_names(n: int) -> dict[str, str]:
     return out
 
 
-def parse_fit(spec, n: int, has_tcp: bool) -> tuple[str, ...]:
+def parse_fit(spec, n: int, has_tcp: bool, has_x: bool = False) -> tuple[str, ...]:
     """``--fit`` ("offsets,base_height", a list, or None for the default) -> parameter names.
 
-    Groups: offsets (offset1..offsetN), base_height, tcp_offset, base_tilt, accel_bias
+    Default: the offsets and base_height, and base_x when the references have x_tcp
+    (``has_x``). Groups: offsets (offset1..offsetN), base_height, base_x, tcp_offset, base_tilt,
+    accel_bias
     (bias_xi{i}, bias_zeta{i} of every segment IMU, and of the TCP IMU with tcp_offset); single
     names of :func:`parameter_names` work too. UsageError for an unknown name or a TCP
     parameter without a TCP IMU.
     """
-    items = DEFAULT_FIT if spec is None else (
+    items = DEFAULT_FIT + (("base_x",) if has_x else ()) if spec is None else (
         [s.strip() for s in spec.split(",") if s.strip()] if isinstance(spec, str) else list(spec))
     known = parameter_names(n)
     bad = [s for s in items if s not in FIT_GROUPS and s not in known]
     if bad or not items:
-        raise UsageError(f"--fit {','.join(items) or spec!r}: unknown parameter(s) "
+        given = ",".join(items) if items else repr(spec)
+        raise UsageError(f"--fit {given}: unknown parameter(s) "
                          f"{', '.join(bad) or '(none given)'}; choose from "
                          f"{', '.join(FIT_GROUPS)} or single names offset1..offset{n}, "
                          f"bias_xi1.., bias_zeta1.., tcp_bias_xi, tcp_bias_zeta")
@@ -267,7 +278,8 @@ def model_residuals(values: dict, data: PoseData, boom, tcp_residual: bool = Fal
     x, y = boom_tcp(theta, replace(boom, base_height=0.0), shape)
     tau = math.radians(values["base_tilt"])  # reference frame rotated by tau about joint 1
     c, s = math.cos(tau), math.sin(tau)
-    x_r, y_r = c * x + s * y + values["base_x"], -s * x + c * y + values["base_height"]
+    x_r = c * x + s * y + values["base_x"]  # base_x: the reference's x of joint 1
+    y_r = -s * x + c * y + values["base_height"]
     out = np.full((data.n_poses, 3), np.nan)
     out[:, 0] = y_r - data.y_ref
     if data.x_ref is not None:
@@ -394,24 +406,28 @@ def check_separable(J: np.ndarray, prob: _Problem, n_distinct: int, source: str)
     """(rank, condition); InputError saying how many distinct poses are needed when the poses
     cannot separate the parameters."""
     m, p = J.shape
-    rank, cond = condition_of(J)[:2]
+    rank, cond, v = condition_of(J)
     if rank == p and cond <= MAX_CONDITION:
         return rank, cond
-    v = condition_of(J)[2]
+    dead = [n for n, c in zip(prob.names, np.linalg.norm(J, axis=0)) if c == 0]
+    if dead:
+        why = " (the references have no x_tcp)" if "base_x" in dead else ""
+        raise InputError(f"{source}: {', '.join(dead)} change(s) no residual of these poses{why}; "
+                         "drop it from --fit")
     per_pose = int(prob.used.any(axis=0).sum())
     need = math.ceil(p / per_pose)
     what = ", ".join(prob.names)
     eqs = "y" + (", x" if prob.used[:, 1].any() else "") + (", TCP IMU" if prob.tcp else "")
     head = (f"{source}: {n_distinct} distinct still pose(s) ({m} equations) cannot separate "
             f"the {p} parameters asked for ({what}): ")
-    cond_txt = "rank " + f"{rank} of {p}" + (f", condition {cond:.3g}" if math.isfinite(cond)
-                                              else "")
+    cond_txt = f"Jacobian rank {rank} of {p}" + (f", condition {cond:.3g}"
+                                                 if math.isfinite(cond) else "")
     if n_distinct < need or m < p:
         raise InputError(head + f"{cond_txt}; record at least {need} distinct poses (each gives "
                                 f"{per_pose} equation(s): {eqs}) that differ in every joint, "
                                 "8 or more for small standard errors")
     tied = [n for n, c in zip(prob.names, v) if abs(c) >= 0.2]
-    raise InputError(head + f"{cond_txt} above {MAX_CONDITION:g}: {', '.join(tied)} change the "
-                            f"residuals together in these poses; record poses that differ more "
+    raise InputError(head + f"{cond_txt} (limit {MAX_CONDITION:g}): {', '.join(tied)} change "
+                            f"the residuals together in these poses; record poses that differ more "
                             f"in every joint (at least {need}, 8 or more recommended) or fit "
                             "fewer parameters (--fit)")

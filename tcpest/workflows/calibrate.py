@@ -190,7 +190,7 @@ def calibrate(logs, references, boom_path, out=None, *, fit=None, time_offset="a
         files += [{"role": "log", "name": lp.name, "sha256": file_sha256(lp) or ""},
                   {"role": "reference", "name": rp.name, "sha256": ref.sha256 or "",
                    "time_offset_s": al["time_offset_s"], "alignment": al["method"]}]
-    names = parse_fit(fit, boom.n_segments, has_tcp)
+    names = parse_fit(fit, boom.n_segments, has_tcp, any(p.x_ref is not None for p in poses))
     what = ", ".join(str(p) for p in logs)
     if not stretches:
         raise InputError(f"{what}: no still stretch with reference samples found; record the "
@@ -238,6 +238,8 @@ def calibration_table(run: CalibrationRun) -> dict:
                                if "tcp_bias_xi" in f.names else None),
          "base_height_m": v["base_height"], "base_height_se_m": _opt(se.get("base_height")),
          "base_height_input_m": run.base_height_in,
+         "base_x_m": v["base_x"] if "base_x" in f.names else None,
+         "base_x_se_m": _opt(se.get("base_x")),
          "base_tilt_deg": v["base_tilt"] if "base_tilt" in f.names else None,
          "base_tilt_se_deg": _opt(se.get("base_tilt")),
          "fitted": list(f.names), "kinematics": run.boom_in.kinematics,
