@@ -60,7 +60,8 @@ def add_arguments(p):
                    help="first-order accelerometer low pass, below fs/2 (the paper's sensors: 5 Hz)")
     p.add_argument("--fs", metavar="HZ", type=float, help="sample and control rate (default 100)")
     p.add_argument("--pumping-start", metavar="S", type=float,
-                   help="time the pumping force starts (default 0)")
+                   help="time the pumping force starts (default 0; still-poses: no pumping "
+                        "unless given)")
     p.add_argument("--no-pumping", action="store_true", help="no disturbance force")
     p.add_argument("--seed", metavar="N", type=int, default=0, help="noise seed (default 0)")
     p.add_argument("--boom", metavar="FILE", help="boom file (TOML); default: the shipped synthetic boom")
@@ -139,7 +140,8 @@ def check_sampling(args, params, boom_source: str) -> None:
 def _params(args, boom, scenario=None):
     """The boom's [sim] parameters with the sensor, rate, low-pass, pumping and mounting options
     applied; a tour of poses (still-poses) gets the joint position gain TOUR_K2 unless the boom
-    file's [sim.control] gives k2."""
+    file's [sim.control] gives k2, and no pumping force unless --pumping-start is given (the
+    pump stands still while the boom is calibrated)."""
     from dataclasses import replace
 
     from tcpest.sim.params import check_sim_params, sim_params_for_boom, with_sensors
@@ -156,7 +158,8 @@ def _params(args, boom, scenario=None):
     dist = params.disturbance
     if args.pumping_start is not None:
         dist = replace(dist, t_start=args.pumping_start)
-    if args.no_pumping:
+    tour = scenario is not None and scenario.trajectory is not None
+    if args.no_pumping or (tour and args.pumping_start is None):  # a calibration tour: no pump
         dist = replace(dist, amplitude=0.0)
     offsets = mounting_offsets(args.mounting_offsets, boom.n_segments)
     if offsets is not None:
