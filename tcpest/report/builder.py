@@ -665,6 +665,8 @@ def _data_quality(doc: Document, c: ReportContext) -> None:
     if isinstance(win, dict) and {"start", "end"} <= set(win):
         s.add(f"Time window: the run used {_fmt(win['start'])} s to {_fmt(win['end'])} s of the recording.")
     s.add(_sensor_check_block(data.log_info.get("sensor_check")))
+    attrs = (data.log.meta.attrs if data.log is not None else data.log_info.get("attrs")) or {}
+    s.add(_calibration_block(attrs.get("calibration")))
     if q["channels"]:
         s.add(_channel_table(q["channels"]))
     s.add(_gap_table(q["gaps"]) if q["gaps"] else "Gaps: none.")
@@ -694,6 +696,35 @@ def _sensor_check_block(checks) -> Table | str:
     return Table(["IMU", "verdict", "gain", "coherence", "message"], rows, classes,
                  caption="sensor-configuration check per IMU as recorded by the run (run.json "
                          "log.sensor_check)")
+
+
+def _calibration_block(cal) -> Table | str:
+    """The IMU mounting calibration the run applied (run.json log.attrs.calibration, written by
+    tcpest calibrate into the boom file): offsets with standard errors, base height, the
+    residual of every still pose it was fitted on (docs/calibration.md)."""
+    if not isinstance(cal, dict) or "imu_offsets_deg" not in cal:
+        return "IMU mounting calibration: none applied (the boom file has no [calibration])."
+    se = cal.get("imu_offsets_se_deg") or [None] * len(cal["imu_offsets_deg"])
+    rows = [[f"IMU {i} offset / deg", _fmt(v, 4), _fmt(e, 4)]
+            for i, (v, e) in enumerate(zip(cal["imu_offsets_deg"], se), 1)]
+    rows.append(["TCP IMU offset / deg", _fmt(cal.get("tcp_imu_offset_deg", 0.0), 4),
+                 _fmt(cal.get("tcp_imu_offset_se_deg"), 4)])
+    rows.append(["base height / m", _fmt(cal.get("base_height_m"), 4),
+                 _fmt(cal.get("base_height_se_m"), 4)])
+    rows.append(["residual RMS before / after / mm",
+                 f"{_fmt(1e3 * cal.get('rms_before_m', math.nan), 3)} / "
+                 f"{_fmt(1e3 * cal.get('rms_after_m', math.nan), 3)}", ""])
+    for k, p in enumerate(cal.get("pose") or [], 1):
+        rows.append([f"pose {k} ({p.get('log', '')} {_fmt(p.get('t_start'), 4)}-"
+                     f"{_fmt(p.get('t_end'), 4)} s) residual y / x / mm",
+                     f"{_fmt(1e3 * p.get('residual_y_m', math.nan), 3)} / "
+                     f"{_fmt(1e3 * p['residual_x_m'], 3) if 'residual_x_m' in p else '–'}", ""])
+    files = ", ".join(f.get("name", "") for f in cal.get("file") or [])
+    return Table(["IMU mounting calibration", "value", "std. error"], rows,
+                 caption=f"applied from {cal.get('source', 'the boom file')} (fitted "
+                         f"{cal.get('date', '')} by tcpest {cal.get('version', '')} on "
+                         f"{cal.get('poses', '?')} still poses of {files or 'unrecorded files'}); "
+                         "every IMU's specific force is rotated by -offset before the pipelines")
 
 
 def _quality_record(data: RunData) -> dict:

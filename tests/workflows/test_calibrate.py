@@ -127,6 +127,17 @@ def test_calibration_applied_gives_the_estimates_of_the_offset_free_log(tour, ca
     assert applied["imu_offsets_deg"] == list(load_boom(calibrated).calibration.imu_offsets_deg)
     assert "calibration" not in json.loads((tmp_path / "run_plain" / "run.json").read_text())[
         "log"]["attrs"]
+    # and the report's data-quality section shows it: offsets, standard errors, pose residuals
+    assert main(["report", str(tmp_path / "run_mounted")]) == 0
+    md = (tmp_path / "run_mounted" / "report.md").read_text()
+    cal = load_boom(calibrated).calibration
+    row = next(line for line in md.splitlines() if "IMU 2 offset / deg" in line).split("|")
+    assert float(row[2]) == pytest.approx(cal.imu_offsets_deg[1], abs=1e-4)
+    assert float(row[3]) == pytest.approx(cal.imu_offsets_se_deg[1], abs=1e-4)
+    assert sum("residual y / x / mm" in line for line in md.splitlines()) == 8
+    assert main(["report", str(tmp_path / "run_plain")]) == 0
+    assert "IMU mounting calibration: none applied" in (tmp_path / "run_plain" /
+                                                        "report.md").read_text()
 
 
 def test_recalibrating_a_calibrated_file_starts_from_the_raw_data(tour, calibrated, tmp_path,
