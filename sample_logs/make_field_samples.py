@@ -80,7 +80,7 @@ def main() -> int:
         out.mkdir(exist_ok=True)
         for old in out.iterdir():
             old.unlink()
-        part = f"{out.name}_0.mcap"
+        part = f"{out.name}_0.mcap"  # rosbag2 names its parts <folder>_<index>.mcap
         subprocess.run(tcpest + ["convert", str(plain), str(out / part), "--to", "ros2",
                                  "--boom", a.ros2, "--force"], check=True)
         (out / ".tcpest-files").unlink(missing_ok=True)  # a recorded bag has none

@@ -6,12 +6,12 @@
 # 0.5 / 0.75 / 0.5 / 0.8), IMUs mounted with TRUE offsets of 0.35, -0.25, 0.30, -0.20 deg
 # (TCP IMU 0.15 deg) and a TRUE base height of 4.06 m; realistic MEMS noise and gyro biases,
 # accelerometer biases of 0.002 m/s^2. These true values are written here and in
-# docs/calibration.md only: sample_logs/field_boom.toml, the file a user starts from, has the
+# docs/calibration.md only: sample_logs/field/boom.toml, the file a user starts from, has the
 # nominal base height 4.0 m and no offsets.
-#   field_still.mcap  + field_still_ref.csv : calibration tour, 8 still poses (no pumping)
-#   field_pump/       + field_pump_ref.csv  : 120 s of pumping in one pose (rosbag2 folder)
-# The logs have no truth columns; the references run on their own clocks (field_still_ref.csv:
-# t_log = t_ref - 12.5 s, field_pump_ref.csv: - 8.25 s), at 20 Hz, with 4 mm noise and dropouts.
+#   field/still.mcap  + field/still_ref.csv : calibration tour, 8 still poses (no pumping)
+#   field/pump/       + field/pump_ref.csv  : 120 s of pumping in one pose (rosbag2 folder)
+# The logs have no truth columns; the references run on their own clocks (still_ref.csv:
+# t_log = t_ref - 12.5 s, pump_ref.csv: - 8.25 s), at 20 Hz, with 4 mm noise and dropouts.
 set -e
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
@@ -34,8 +34,8 @@ tcpest simulate still-poses --boom "$tmp/machine.toml" --seed 21 --extra none --
   --force --out "$tmp/still.csv"
 tcpest simulate pose --pose 40,-35,-20,-10 --duration 120 --control damping --seed 22 \
   --boom "$tmp/machine.toml" --extra none --quiet --force --out "$tmp/pump.csv"
-python sample_logs/make_field_samples.py "$tmp/still.csv" sample_logs/field_still.mcap \
-  sample_logs/field_still_ref.csv --offset -12.5 --seed 31
-python sample_logs/make_field_samples.py "$tmp/pump.csv" sample_logs/field_pump \
-  sample_logs/field_pump_ref.csv --offset -8.25 --seed 32 --ros2 sample_logs/field_boom.toml
-du -sh sample_logs/field_still.mcap sample_logs/field_pump sample_logs/field_*_ref.csv
+python sample_logs/make_field_samples.py "$tmp/still.csv" sample_logs/field/still.mcap \
+  sample_logs/field/still_ref.csv --offset -12.5 --seed 31
+python sample_logs/make_field_samples.py "$tmp/pump.csv" sample_logs/field/pump \
+  sample_logs/field/pump_ref.csv --offset -8.25 --seed 32 --ros2 sample_logs/field/boom.toml
+du -sh sample_logs/field/*

@@ -10,9 +10,9 @@ rosbag2_bagfile_information:
   compression_format: ""
   compression_mode: ""
   relative_file_paths:
-    - field_pump_0.mcap
+    - pump_0.mcap
   files:
-    - path: field_pump_0.mcap
+    - path: pump_0.mcap
       starting_time:
         nanoseconds_since_epoch: 0
       duration:
