@@ -28,7 +28,9 @@ from tcpest.io.atomic import check_output, write_text_atomic
 from tcpest.io.reference import read_reference
 from tcpest.runfolder import file_sha256
 
-try:  # the reference's clock alignment (docs/field.md); a given offset works without it
+# the clock alignment (docs/calibration.md#the-reference-and-its-clock); a given offset works
+# without it
+try:
     from tcpest.evaluate.align import align_reference, zero_phase_height
 except ImportError:  # pragma: no cover - an installation without the alignment module
     align_reference = zero_phase_height = None
