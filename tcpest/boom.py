@@ -321,8 +321,9 @@ def _calibration(source: str, raw, n: int, base_height: float) -> Calibration | 
     if not isinstance(raw, dict):
         raise _err(source, "[calibration] must be a table")
     if "imu_offsets_deg" not in raw:
-        raise _err(source, f"missing key [calibration].imu_offsets_deg (one mounting offset in deg "
-                           f"per segment IMU, {n} here); rerun tcpest calibrate or remove the table")
+        raise _err(source, "missing key [calibration].imu_offsets_deg (one mounting offset in "
+                           f"deg per segment IMU, {n} here); rerun tcpest calibrate or remove "
+                           "the table")
     cal = read_table(Calibration, raw, source=source, table="calibration", unknown="warn",
                      context={"n": n, "n_what": "segment_lengths", **_PAIR})
     files = tuple(read_table(CalibrationFile, e, source=source, table="calibration.file",

@@ -23,10 +23,10 @@ from tcpest.errors import InputError, UsageError
 from tcpest.estimate.calibration import (PoseData, StillRules, distinct_poses, fit_calibration,
                                          parse_fit, reference_means, segment_inclinations,
                                          still_stretches)
+from tcpest.hashing import sha256_of
 from tcpest.io import read_log
 from tcpest.io.atomic import check_output, write_text_atomic
 from tcpest.io.reference import read_reference
-from tcpest.runfolder import file_sha256
 
 # the clock alignment (docs/calibration.md#the-reference-and-its-clock); a given offset works
 # without it
@@ -189,7 +189,7 @@ def calibrate(logs, references, boom_path, out=None, *, fit=None, time_offset="a
         alignments.append(al)
         still.append({"log": str(lp), **info, "stretches": len(st)})
         notes += n
-        files += [{"role": "log", "name": lp.name, "sha256": file_sha256(lp) or ""},
+        files += [{"role": "log", "name": lp.name, "sha256": sha256_of(lp) or ""},
                   {"role": "reference", "name": rp.name, "sha256": ref.sha256 or "",
                    "time_offset_s": al["time_offset_s"], "alignment": al["method"]}]
     names = parse_fit(fit, boom.n_segments, has_tcp, any(p.x_ref is not None for p in poses))

@@ -99,3 +99,12 @@ def test_the_simulated_tour_is_still_in_its_holds(boom):
         assert np.all(np.ptp(log.true_theta()[m], axis=0) < np.radians(0.5))
         th_a = theta_from_specific_force(log.f_xi[m], log.f_zeta[m]).mean(axis=0)
         np.testing.assert_allclose(th_a, log.true_theta()[m].mean(axis=0), atol=np.radians(0.005))
+
+
+def test_mounting_offsets_option_needs_one_finite_angle_per_segment():
+    from tcpest_cli.cmd_simulate import mounting_offsets
+    assert mounting_offsets("0.3,-0.2,0.25,-0.15", 4) == OFFSETS
+    assert mounting_offsets(None, 4) is None
+    for bad in ("0.3,-0.2,0.25", "0.3,x,0.25,0.1", "0.3,nan,0.25,0.1"):
+        with pytest.raises(UsageError, match="--mounting-offsets"):
+            mounting_offsets(bad, 4)
