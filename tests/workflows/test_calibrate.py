@@ -262,3 +262,14 @@ def test_the_readme_walkthrough_runs_as_written(tmp_path, monkeypatch, capsys):
     assert len(cal.imu_offsets_deg) == 4 and cal.poses >= 7
     assert "IMU mounting calibration" in (tmp_path / "out" / "field-pump" / "report.md").read_text()
     assert not list((REPO / "sample_logs").rglob("*.tmp*"))  # inputs untouched
+
+
+def test_convert_keeps_the_raw_data_so_the_calibration_is_applied_once(tour, calibrated,
+                                                                       tmp_path):
+    out = tmp_path / "converted.csv"
+    assert main(["convert", str(tour / "tour.csv"), str(out), "--boom", str(calibrated)]) == 0
+    raw, conv = read_log(tour / "tour.csv"), read_log(out)
+    np.testing.assert_allclose(conv.f_xi, raw.f_xi, rtol=0, atol=1e-12)
+    once = read_log(out, load_boom(calibrated))
+    direct = read_log(tour / "tour.csv", load_boom(calibrated))
+    np.testing.assert_allclose(once.f_xi, direct.f_xi, rtol=0, atol=1e-12)
