@@ -8,8 +8,9 @@ DESCRIPTION = (
     "measured on the log, for at least --min-still s), average each IMU's accelerometer "
     "inclination and the reference (put on the log's clock with --time-offset) over each, and "
     "fit by nonlinear least squares the mounting offset of every segment IMU and the base "
-    "height (--fit adds tcp_offset, base_tilt, accel_bias). Prints each parameter with its "
-    "standard error, the residual RMS before and after and the residual of every pose, and "
+    "height (and base_x, the reference's x of joint 1, when the references have x_tcp; "
+    "--fit adds tcp_offset, base_tilt, accel_bias). Prints each parameter with its standard "
+    "error, the residual RMS before and after and the residual of every pose, and "
     "writes --out: the boom file with the fitted [boom].base_height and a [calibration] table, "
     "which every command reading that boom file applies (docs/calibration.md). Refused "
     "(exit 2): no still stretch, poses that cannot separate the parameters (says how many "
@@ -25,8 +26,9 @@ def add_arguments(p):
     p.add_argument("--out", metavar="FILE", required=True,
                    help="calibrated boom file to write (never the input boom file)")
     p.add_argument("--fit", metavar="LIST",
-                   help="parameters: offsets, base_height (default both), tcp_offset, base_tilt, "
-                        "accel_bias, or single names such as offset2")
+                   help="parameters: offsets, base_height (default both, and base_x when the "
+                        "references have x_tcp), tcp_offset, base_tilt, accel_bias, or single "
+                        "names such as offset2")
     p.add_argument("--time-offset", metavar="auto|S", default="auto",
                    help="reference clock: t_log = t_ref + S seconds, auto (estimated), or one "
                         "value per reference (comma-separated); default auto")
