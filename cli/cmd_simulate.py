@@ -167,6 +167,7 @@ def _params(args, boom, scenario=None):
     if args.tcp_mounting_offset is not None:
         sens = replace(sens, tcp_mounting_offset_deg=args.tcp_mounting_offset)
     params = replace(params, sensors=sens, disturbance=dist)
+    check_sampling(args, params, boom.source)  # the option's own message before the table's
     return check_sim_params(params, boom.source, boom.n_segments)
 
 
