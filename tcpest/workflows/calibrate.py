@@ -28,28 +28,10 @@ from tcpest.io import read_log
 from tcpest.io.atomic import check_output, write_text_atomic
 from tcpest.io.reference import read_reference
 
-# the clock alignment (docs/calibration.md#the-reference-and-its-clock); a given offset works
-# without it
-try:
-    from tcpest.evaluate.align import align_reference, zero_phase_height
-except ImportError:  # pragma: no cover - an installation without the alignment module
-    align_reference = zero_phase_height = None
+from tcpest.evaluate.reference import align_log
 
 #: reference samples a still stretch needs to be used (fewer: a dropout, the pose is skipped)
 MIN_REFERENCE_SAMPLES = 3
-
-
-@dataclass
-class GivenOffset:
-    """A clock offset given by the user: t_log = t_ref + offset_s (no drift)."""
-
-    offset_s: float
-    drift_ppm: float = 0.0
-    method: str = "given"
-    quality: dict = field(default_factory=dict)
-
-    def to_log_time(self, t_ref) -> np.ndarray:
-        return np.asarray(t_ref, float) + self.offset_s
 
 
 @dataclass
@@ -108,23 +90,11 @@ def parse_time_offsets(spec, n_refs: int) -> list:
     return out
 
 
-def _align(log, boom, ref, spec, max_offset: float):
-    """The reference's clock model (offset_s, drift_ppm, method, to_log_time)."""
-    if align_reference is None:
-        if spec == "auto":
-            raise UsageError(f"{ref.source}: automatic clock alignment is not available in this "
-                             "installation; pass --time-offset SECONDS (t_log = t_ref + offset)")
-        return GivenOffset(float(spec))
-    y_est = zero_phase_height(log, boom)
-    return align_reference(log.t, y_est, ref.t, ref.y_tcp, max_offset=max_offset,
-                           given=None if spec == "auto" else float(spec))
-
-
 def _log_poses(log_path, ref_path, boom, spec, max_offset, rules, read_options):
     """(still stretches with their reference means, alignment, still info, notes) of one log."""
     log = read_log(log_path, boom, **read_options)
     ref = read_reference(ref_path, boom)
-    al = _align(log, boom, ref, spec, max_offset)
+    al = align_log(log, boom, ref, time_offset=spec, max_offset=max_offset)  # as run aligns
     found, info = still_stretches(log, rules)
     notes = []
     if not found:
