@@ -167,15 +167,21 @@ def _boom_piece(log, boom, p, noise, smooth: bool, name: str):
     x, var = out["x"], out["var"]
     theta = x[:, :N]
     x_tcp, y_kin = boom_tcp(theta, boom)
-    _, grad = kinematic_height_series(theta, model.lengths, model.base_height)
+    y_rigid, grad = kinematic_height_series(theta, model.lengths, model.base_height)
     iy, iv, iba = 2 * N, 2 * N + 1, 2 * N + 2
+    y_tcp = x[:, iy].copy()
+    if boom.kinematics == "elastic":
+        # the filter's pseudo-measurement is eq. (22) of the IMU angles; the sag of the elastic
+        # kinematics is a function of the (slowly changing) pose, added to the height it
+        # follows below the crossover (docs/kalman.md#kinematics)
+        y_tcp += y_kin - y_rigid
     ch = {f"bias{i + 1}": x[:, N + i] for i in range(N)}
     c_th, c_y = consider_variances(p, grad)
     ch.update({f"sigma_theta{i + 1}": np.sqrt(var[:, i] + c_th) for i in range(N)})
     ch.update(sigma_y_tcp=np.sqrt(var[:, iy] + c_y), y_kin=y_kin, v_tcp=x[:, iv],
               tcp_accel_bias=x[:, iba], sigma_tcp_accel_bias=np.sqrt(var[:, iba]),
               nis=out["nis"], nis_dof=out["dof"])
-    return PipelineResult(name=name, t=log.t, y_tcp=x[:, iy].copy(), x_tcp=x_tcp, theta=theta,
+    return PipelineResult(name=name, t=log.t, y_tcp=y_tcp, x_tcp=x_tcp, theta=theta,
                           channels=ch, info={})
 
 

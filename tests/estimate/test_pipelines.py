@@ -138,7 +138,8 @@ def test_run_pipelines_drops_duplicates_and_refuses_none():
 
 def test_pipelines_on_a_static_simulated_log_use_the_boom_model():
     """A simulated log at rest in paper pose 1 (no pumping, no control, ideal sensors, IMUs at
-    0.5/0.75/0.5/0.8 of their segments): every pipeline turns the measured slopes into the TCP
+    0.5/0.75/0.5/0.8 of their segments): every pipeline, the Kalman filters' height state
+    included, turns the measured slopes into the TCP
     with the boom's kinematics model, rigid 6 cm or more off, elastic within 3 mm."""
     from tcpest.sim.params import DisturbanceParams, SimParams
     from tcpest.sim.simulate import simulate
@@ -147,7 +148,7 @@ def test_pipelines_on_a_static_simulated_log_use_the_boom_model():
                    params=SimParams(disturbance=DisturbanceParams(amplitude=0.0)))
     y = log.truth["true_y_tcp"]
     assert np.ptp(y) < 1e-9  # at rest
-    for name in ("accel", "accel_lp", "observer", "cf", "cf3"):
+    for name in ("accel", "accel_lp", "observer", "cf", "cf3", "ekf_attitude", "ekf", "ekf_rts"):
         rigid = get_pipeline(name)(log, with_kinematics(boom, "rigid")).y_tcp
         flex = get_pipeline(name)(log, with_kinematics(boom, "elastic")).y_tcp
         assert np.max(np.abs(rigid - y)) > 0.06, name
