@@ -28,10 +28,12 @@ used samples, ``amp_est`` the estimate's at the same times.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
-from tcpest.errors import InputError, UsageError
+from tcpest.errors import InputError, TcpestError, UsageError
+from tcpest.estimate.pipelines import get_pipeline
 from tcpest.evaluate.align import (MAX_OFFSET, Alignment, align_reference, median_step,
                                    sample_at, three_point_noise, zero_phase_height)
 from tcpest.evaluate.metrics import (F_PUMP, MIN_SAMPLES, W_HP, check_warmup, error_stats,
@@ -72,16 +74,37 @@ def check_max_offset(value) -> float:
     return v
 
 
+def alignment_height(log, boom) -> tuple[np.ndarray, str]:
+    """The lag-free TCP height (m) a reference is aligned against, and its name: the offline
+    RTS smoother ``ekf_rts`` (the TCP accelerometer fused with the kinematics without lag) when
+    the log has a TCP accelerometer, else :func:`zero_phase_height` (segment IMUs only).
+
+    Why the smoother first: on a flexible boom with realistic sensors the zero-phase height
+    follows the reference less closely (correlation 0.97 against 0.998 on the field-like
+    sample's pumping log) and its correlation peak sits tens of ms off; see docs/field.md."""
+    if log.tcp_f_xi is not None and log.tcp_f_zeta is not None:
+        try:
+            with warnings.catch_warnings():  # the run reports the pipelines' own warnings
+                warnings.simplefilter("ignore")
+                return get_pipeline("ekf_rts")(log, boom).y_tcp, "ekf_rts"
+        except TcpestError:
+            pass
+    return zero_phase_height(log, boom), "zero_phase_height"
+
+
 def align_log(log, boom, reference, *, time_offset="auto",
               max_offset: float = MAX_OFFSET) -> Alignment:
     """The alignment of ``reference`` with ``log``: searched automatically (``time_offset``
-    "auto"/None) against :func:`zero_phase_height`, or the given offset in s (checked by the
-    same search); InputError naming the reference file when it cannot be aligned."""
+    "auto"/None) against :func:`alignment_height`, or the given offset in s (checked by the
+    same search); InputError naming the reference file when it cannot be aligned. The
+    height used is recorded in ``quality["height"]``."""
     given = parse_time_offset(time_offset)
     max_offset = check_max_offset(max_offset)
-    y = zero_phase_height(log, boom)
-    return align_reference(log.t, y, reference.t, reference.y_tcp, max_offset=max_offset,
-                           given=given, log_max_step=1.5 * log.dt, source=reference.source)
+    y, height = alignment_height(log, boom)
+    al = align_reference(log.t, y, reference.t, reference.y_tcp, max_offset=max_offset,
+                         given=given, log_max_step=1.5 * log.dt, source=reference.source)
+    al.quality["height"] = height
+    return al
 
 
 def in_gaps(gaps, t) -> np.ndarray:

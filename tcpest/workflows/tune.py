@@ -106,8 +106,8 @@ class _Height:
 
 def _read_entry(task: dict, warmup: float) -> _Entry:
     """Read one log; with a reference file, read it too and align it with the log once (the
-    lag-free height of :func:`tcpest.evaluate.align.zero_phase_height`, so the alignment does
-    not depend on the candidate parameters)."""
+    lag-free height of :func:`tcpest.evaluate.reference.alignment_height` with the default
+    parameters, so the alignment does not depend on the candidate parameters)."""
     log = read_log(task["path"], task["boom"], **task["read"])
     ref_path, ref, al, note = task.get("reference"), None, None, None
     if ref_path is not None and Path(ref_path).is_file():

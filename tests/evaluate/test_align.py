@@ -243,3 +243,41 @@ def test_alignment_through_a_reference_file(tmp_path, moves):
     ref = read_reference(write_reference(tmp_path / "a.ref.csv", t, yr, xr), boom)
     assert ref.n_skipped == math.ceil(t.size / 50)
     assert abs(align_reference(log.t, y, ref.t, ref.y_tcp).offset_s + 2.2) < 0.01
+
+
+FIELD = __import__("pathlib").Path(__file__).resolve().parents[2] / "sample_logs" / "field"
+
+
+@pytest.mark.parametrize("log_name, ref_name, true_offset", [
+    ("pump", "pump_ref.csv", -8.25), ("still.mcap", "still_ref.csv", -12.5)])
+def test_field_sample_aligns_within_10_ms_on_the_smoothed_height(log_name, ref_name, true_offset):
+    """The field-like sample (a simulated flexible boom, realistic sensors, IMUs mounted off,
+    20 Hz references with noise and dropouts; offsets set by sample_logs/make_field_samples.sh):
+    the automatic alignment, against the RTS smoother's height, is within 10 ms of the
+    generator's offset; the zero-phase height of the segment IMUs alone is further off (its
+    kinematics cannot follow the flexible boom's dynamic deflection)."""
+    import warnings
+    from tcpest.boom import load_boom
+    from tcpest.evaluate.reference import align_log
+    boom = load_boom(FIELD / "boom.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        log = read_log(FIELD / log_name, boom)
+    ref = read_reference(FIELD / ref_name, boom)
+    al = align_log(log, boom, ref)
+    assert al.quality["height"] == "ekf_rts"
+    assert abs(al.offset_s - true_offset) < 0.010
+    zp = align_reference(log.t, zero_phase_height(log, boom), ref.t, ref.y_tcp, max_offset=30.0)
+    assert abs(zp.offset_s - true_offset) > abs(al.offset_s - true_offset)
+
+
+def test_without_a_tcp_accelerometer_the_zero_phase_height_aligns():
+    """A log of segment IMUs only: the alignment falls back to the zero-phase height."""
+    from dataclasses import replace
+    from tcpest.evaluate.reference import alignment_height
+    log, boom = joint_move_log(120.0, seed=4)
+    bare = replace(log, tcp_f_xi=None, tcp_f_zeta=None, tcp_omega=None)
+    y, height = alignment_height(bare, boom)
+    assert height == "zero_phase_height"
+    assert np.array_equal(y, zero_phase_height(bare, boom), equal_nan=True)
+    assert alignment_height(log, boom)[1] == "ekf_rts"
