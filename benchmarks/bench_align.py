@@ -17,7 +17,8 @@ Usage: python benchmarks/bench_align.py [--duration S] [--seeds K] [--repeat K] 
    high-passed on its grid minus the high-passed, linearly interpolated reference.
 4. **Cost on the hour log** of benchmarks/hour_log.py (1 h at 100 Hz, 4 + 1 IMUs) with a 20 Hz
    reference made from its truth on a clock 7.3 s off, without and with a 20 ppm drift:
-   zero_phase_height, align_reference (coarse FFT correlation, refinement, drift windows) and
+   the lag-free height run aligns against (tcpest.evaluate.reference.alignment_height),
+   align_reference (coarse FFT correlation, refinement, drift windows) and
    the five default pipelines' statistics at the reference's times, with the offset and drift
    errors. CPU seconds, best of --repeat.
 
@@ -45,7 +46,8 @@ from tcpest.evaluate.align import (Alignment, align_reference, sample_at,  # noq
                                    zero_phase_height)
 from tcpest.evaluate.metrics import (compute_metrics, dynamic_error, error_stats,  # noqa: E402
                                      finite_stretches, settle_time, stretch_dynamic_error)
-from tcpest.evaluate.reference import log_reference_window, reference_metrics  # noqa: E402
+from tcpest.evaluate.reference import (alignment_height, log_reference_window,  # noqa: E402
+                                       reference_metrics)
 from tcpest.io.reference import Reference  # noqa: E402
 
 LAG_SOURCES = ("accel_lp", "observer", "cf3", "ekf_rts")
@@ -127,11 +129,12 @@ def dyn_table(seed: int = 2):
 
 
 def hour_table(duration: float, repeat: int):
-    """Rows of section 4: (case, zero-phase s, align s, metrics s, offset err ms, drift)."""
+    """Rows of section 4: (case, height s, align s, metrics s, offset err ms, drift), the
+    lag-free height's name."""
     from hour_log import hour_sensor_log
 
     log, boom = hour_sensor_log(duration)
-    t_zero, y = best_cpu(lambda: zero_phase_height(log, boom), repeat)
+    t_zero, (y, height) = best_cpu(lambda: alignment_height(log, boom), repeat)
     res = {p: get_pipeline(p)(log, boom) for p in DEFAULT_PIPELINES}
     t_obs, _ = best_cpu(lambda: get_pipeline("observer")(log, boom), repeat)
     rows = []
@@ -150,7 +153,7 @@ def hour_table(duration: float, repeat: int):
         rows.append((f"{drift:g} ppm", t_zero, t_al, t_m, clock_err, al.drift_ppm,
                      q.get("drift_ppm_estimate"), q.get("drift_ppm_std"),
                      sum(bool(w.get("used")) for w in q.get("windows", [])), int(ok.sum())))
-    return rows, t_obs, log
+    return rows, t_obs, log, height
 
 
 def _ms(v):
@@ -201,12 +204,12 @@ def main(argv=None) -> int:
         out.print(f"| {r} | {100 * w['rule']:.1f} % | {100 * w['uniform']:.1f} % | "
                   f"{100 * w['separate']:.1f} % |")
     out.print()
-    rows, t_obs, log = hour_table(args.duration, args.repeat)
+    rows, t_obs, log, height = hour_table(args.duration, args.repeat)
     out.print(f"**Cost on the hour log** ({log.n_samples} samples, {log.t[-1] / 3600:.3g} h at "
               f"{log.fs:g} Hz; 20 Hz reference 7.3 s off, 3 mm noise, a 30 s dropout; the "
               f"observer pipeline takes {t_obs:.2f} s on the same log):")
     out.print()
-    out.print("| clock drift | zero_phase_height (s) | align_reference (s) | statistics of 5 "
+    out.print(f"| clock drift | lag-free height, {height} (s) | align_reference (s) | statistics of 5 "
               "pipelines at the reference times (s) | largest clock error (ms) | drift "
               "applied (ppm) | windows' drift estimate (ppm) | windows used | reference "
               "samples |")
