@@ -2,6 +2,7 @@
 an output file may not be a folder, and all of it is refused (exit 2, one line) before any work."""
 import json
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -293,7 +294,7 @@ def test_atomic_dir_never_replaces_cwd_or_a_file(tmp_path, monkeypatch):
 
 # ------------------------------------------- --force never deletes a file tcpest did not write
 def test_every_force_keeps_the_users_files(log, tmp_path, capsys):
-    """run, report, batch, compare and regress with --force: a note the user put into an output
+    """run, report, batch, compare, regress, simulate, calibrate and tune with --force: a note the user put into an output
     folder survives; a user's file where tcpest would write its own is refused, named, kept."""
     out = tmp_path / "r"
     assert main(["run", str(log), "--out", str(out), *FAST]) == 0
@@ -349,3 +350,12 @@ def test_every_force_keeps_the_users_files(log, tmp_path, capsys):
     sim.write_text("mine")
     assert main(["simulate", "paper-pose1", "--duration", "1", "--out", str(sim), "--force", "-q"]) == 2
     assert "not written by tcpest" in _err(capsys)[1] and sim.read_text() == "mine"
+    # the files calibrate and tune write: a user's file of that name is refused with --force
+    field = Path(__file__).resolve().parents[2] / "sample_logs" / "field"
+    mine = tmp_path / "mine.toml"
+    mine.write_text("mine")
+    assert main(["calibrate", str(field / "still.mcap"), "--reference", str(field / "still_ref.csv"),
+                 "--boom", str(field / "boom.toml"), "--out", str(mine), "--force"]) == 2
+    assert "not written by tcpest" in _err(capsys)[1] and mine.read_text() == "mine"
+    assert main(["tune", str(log), "--pipelines", "cf3", "--out", str(mine), "--force"]) == 2
+    assert "not written by tcpest" in _err(capsys)[1] and mine.read_text() == "mine"
