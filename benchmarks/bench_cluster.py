@@ -34,6 +34,7 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent / "tests"))
 
@@ -168,11 +169,19 @@ def log_hour(minutes: float, tmp: Path, out: DocTable) -> None:
     out.print(f"| RunResult of a log-hour (what a client writing the run folders would receive) | "
               f"{m['run_bytes'] * scale:,.0f} |")
     out.print()
+    sizing(m, scale, out)
+    sizing(m, scale, out.sizing)
+
+
+def sizing(m: dict, scale: float, out: DocTable) -> None:
+    """The 10 000 log-hour estimate from the measured log-hour (also docs/cluster.md's block)."""
     per_hour = m["task_s"] * scale
     hours = 10_000
     out.print(f"Sizing {hours:,} log-hours at {per_hour:.0f} CPU s each: "
               f"{hours * per_hour / 3600:,.0f} core-hours, "
-              f"{hours * m['folder_bytes'] * scale / 1e12:.1f} TB of run folders")
+              f"{hours * m['folder_bytes'] * scale / 1e12:.1f} TB of run folders "
+              f"({m['folder_bytes'] * scale / 1e6:.0f} MB per log-hour); peak memory of a worker "
+              f"on an hour-long log: {m['peak_mb']:.0f} MB")
     out.print()
     out.print("| workers (one core each) | wall time |")
     out.print("|---:|---:|")
@@ -233,6 +242,7 @@ def main(argv=None) -> int:
         one_log(*args.one_log)
         return 0
     out = DocTable(__file__)
+    out.sizing = DocTable(__file__, doc=REPO / "docs" / "cluster.md")
     load = os.getloadavg()[0]
     out.print(f"Measured on this project's 2-core machine, load average {load:.1f} at the start "
               f"({'loaded: other work shared the cores' if load > 1.5 else 'otherwise idle'}).")
@@ -244,6 +254,7 @@ def main(argv=None) -> int:
         round_trip(out)
         log_hour(args.hour_minutes, Path(d), out)
     out.publish(sys.argv[1:] if argv is None else argv)
+    out.sizing.publish(sys.argv[1:] if argv is None else argv)
     return 0
 
 
