@@ -77,14 +77,13 @@ def run(args) -> int:
     from tcpest.errors import UsageError
     from tcpest.estimate.calibration import StillRules
     from tcpest.workflows.calibrate import calibrate
+    from tcpest.evaluate.reference import check_max_offset
     from tcpest_cli.options import read_options
 
     if not (math.isfinite(args.min_still) and args.min_still > 0):
         raise UsageError(f"--min-still {args.min_still:g} is not usable: give a positive "
                          "duration in s, e.g. --min-still 3")
-    if not (math.isfinite(args.max_offset) and args.max_offset > 0):
-        raise UsageError(f"--max-offset {args.max_offset:g} is not usable: give a positive "
-                         "number of seconds, e.g. --max-offset 30")
+    check_max_offset(args.max_offset)
     res = calibrate(args.logs, args.reference, args.boom, args.out, fit=args.fit,
                     time_offset=args.time_offset, max_offset=args.max_offset,
                     rules=StillRules(min_duration_s=args.min_still), force=args.force,

@@ -28,7 +28,7 @@ from tcpest.io import read_log
 from tcpest.io.atomic import check_output, write_text_atomic
 from tcpest.io.reference import read_reference
 
-from tcpest.evaluate.reference import align_log
+from tcpest.evaluate.reference import align_log, parse_time_offset
 
 #: reference samples a still stretch needs to be used (fewer: a dropout, the pose is skipped)
 MIN_REFERENCE_SAMPLES = 3
@@ -74,20 +74,7 @@ def parse_time_offsets(spec, n_refs: int) -> list:
     if len(items) != n_refs:
         raise UsageError(f"--time-offset {spec}: give one value for all references or one per "
                          f"reference ({n_refs}), e.g. --time-offset auto or --time-offset 3.2")
-    out = []
-    for s in items:
-        if s == "auto":
-            out.append("auto")
-            continue
-        try:
-            v = float(s)
-        except ValueError:
-            v = math.nan
-        if not math.isfinite(v):
-            raise UsageError(f"--time-offset {s!r} is not a number of seconds or auto; "
-                             "t_log = t_ref + offset, e.g. --time-offset 3.2")
-        out.append(v)
-    return out
+    return ["auto" if v is None else v for v in map(parse_time_offset, items)]
 
 
 def _log_poses(log_path, ref_path, boom, spec, max_offset, rules, read_options):
