@@ -421,7 +421,7 @@ def test_an_absolute_error_traded_for_the_objective_is_a_warning():
 
 # -- against a reference instrument (docs/tuning.md#field-recordings-with-a-reference) ----------
 
-from field_synth import joint_move_log, make_reference  # noqa: E402
+from tcpest.sim.field import joint_move_log, make_reference  # noqa: E402
 from tcpest.io.reference import write_reference  # noqa: E402
 
 REF_OFFSET = 3.7  # s, the reference clock's offset in test (b): t_log = t_ref + 3.7
