@@ -418,31 +418,32 @@ def sparse_rows(F, cols, cnt):
 
 
 @jit(inline=True)
+def sparse_matmul(F, cols, cnt, A, out):
+    """out <- F A, using the nonzeros of F listed by :func:`sparse_rows` (out is not A)."""
+    d = F.shape[0]
+    for i in range(d):
+        for j in range(A.shape[1]):
+            out[i, j] = 0.0
+        for c in range(cnt[i]):
+            l = cols[i, c]
+            f = F[i, l]
+            for j in range(A.shape[1]):
+                out[i, j] += f * A[l, j]
+
+
+@jit(inline=True)
 def propagate_covariance(P, F, Q, w):
     """P <- F P F^T + Q = F (F P)^T + Q (P symmetric; the upper triangle mirrored, so exactly
     symmetric), using the few nonzeros of F per row; row operations (vectorisable)."""
     d = P.shape[0]
     cols, cnt, FP, G = w.cols, w.cnt, w.M, w.M2
     sparse_rows(F, cols, cnt)
-    for i in range(d):
-        for j in range(d):
-            FP[i, j] = 0.0
-        for c in range(cnt[i]):
-            l = cols[i, c]
-            f = F[i, l]
-            for j in range(d):
-                FP[i, j] += f * P[l, j]
+    sparse_matmul(F, cols, cnt, P, FP)
     for i in range(d):
         for j in range(d):
             G[i, j] = FP[j, i]
+    sparse_matmul(F, cols, cnt, G, P)
     for i in range(d):
-        for j in range(d):
-            P[i, j] = 0.0
-        for c in range(cnt[i]):
-            l = cols[i, c]
-            f = F[i, l]
-            for j in range(d):
-                P[i, j] += f * G[l, j]
         for j in range(d):
             P[i, j] += Q[i, j]
     for i in range(d):

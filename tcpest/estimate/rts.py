@@ -19,8 +19,8 @@ import numpy as np
 from tcpest.errors import EstimatorError
 from tcpest.estimate.ekf_fast import (Checkpoints, Tape, empty_outputs, filter_loop, run_filter,
                                       tape_arrays)
-from tcpest.estimate.ekf_model import (BoomModel, StepInputs, copy2_to, copy_to, fill, sparse_rows,
-                                       state_size, work_arrays)
+from tcpest.estimate.ekf_model import (BoomModel, StepInputs, copy2_to, copy_to, fill, sparse_matmul,
+                                       sparse_rows, state_size, work_arrays)
 from tcpest.estimate.jit import jit
 
 #: default checkpoint interval (samples); >= the state size keeps the checkpoints O(n d)
@@ -60,13 +60,7 @@ def rts_step(x_post, P_post, x_prior, P_prior, F, xs, Ps, xs_out, Ps_out, w):
         return False
     cols, cnt = w.cols, w.cnt
     sparse_rows(F, cols, cnt)
-    for i in range(d):  # C^T <- F P_post ...
-        fill(Ct[i], 0.0)
-        for c in range(cnt[i]):
-            l = cols[i, c]
-            f = F[i, l]
-            for j in range(d):
-                Ct[i, j] += f * P_post[l, j]
+    sparse_matmul(F, cols, cnt, P_post, Ct)  # C^T <- F P_post ...
     for i in range(d):  # ... <- P_prior^-1 F P_post: L z = C^T, then L^T C^T = z
         for c in range(i):
             f = L[i, c]
