@@ -47,20 +47,9 @@ TARGETS = {"fast": (1.5, 600.0), "kalman": (3.0, 1024.0)}  # ratio, peak RSS MB 
 
 
 def ros2_log(duration: float) -> str:
-    """The cached ROS 2 MCAP of ``duration`` seconds (generated on first use)."""
-    from hour_log import DURATION, VERSION, hour_sensor_log, make_hour_log
-    if duration == DURATION:
-        return make_hour_log()["ros2"]
-    path = HERE / ".cache" / f"log{duration:g}s_{VERSION}_ros2.mcap"
-    if not path.exists():
-        from tcpest.io.mcap_ros2 import write_ros2_imu
-        t0 = time.perf_counter()
-        log, boom = hour_sensor_log(duration)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        write_ros2_imu(path, log, boom, force=True, compression="none")
-        print(f"bench_run: wrote {path} ({path.stat().st_size / 1e6:.0f} MB, "
-              f"{time.perf_counter() - t0:.0f} s)", file=sys.stderr)
-    return str(path)
+    """The cached ROS 2 MCAP of ``duration`` seconds (hour_log's, generated on first use)."""
+    from hour_log import make_hour_log
+    return make_hour_log(duration=duration, formats=("ros2",))["ros2"]
 
 
 def _child(argv: list[str], allow_failure: bool = False) -> dict:

@@ -7,6 +7,7 @@ gyro bias and sensor noise; ground truth included in CSV and JSON MCAP.
 """
 from __future__ import annotations
 
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -46,32 +47,53 @@ def hour_sensor_log(duration: float = DURATION, fs: float = FS, seed: int = 7):
     return log, boom
 
 
-def make_hour_log(cache_dir="benchmarks/.cache", duration: float = DURATION) -> dict:
-    """Paths of the cached hour log as canonical CSV, ROS 2 Imu MCAP and tcpest JSON MCAP."""
-    from tcpest.io.csvlog import write_csv
-    from tcpest.io.mcap_json import write_json_log
-    from tcpest.io.mcap_ros2 import write_ros2_imu
+FORMATS = ("csv", "ros2", "json")
+
+
+def _path(cache: Path, duration: float, fmt: str) -> Path:
+    tag = f"hour_{VERSION}" if duration == DURATION else f"log{duration:g}s_{VERSION}"
+    return cache / (f"{tag}.csv" if fmt == "csv" else f"{tag}_{fmt}.mcap")
+
+
+def make_hour_log(cache_dir="benchmarks/.cache", duration: float = DURATION,
+                  formats=FORMATS) -> dict:
+    """Paths of the cached hour log (or a log of ``duration`` s) in ``formats``: canonical CSV,
+    ROS 2 Imu MCAP and tcpest JSON MCAP.
+
+    Missing files are generated in a child process, so that the caller never holds the
+    generated log: on Linux a child's peak RSS (``ru_maxrss``) starts from the RSS of the
+    process it was forked from, and the benchmarks measure their runs as such children."""
     cache = Path(cache_dir)
     if not cache.is_absolute():
         cache = REPO / cache
-    tag = f"hour_{VERSION}" if duration == DURATION else f"log{duration:g}s_{VERSION}"
-    paths = {"csv": cache / f"{tag}.csv", "ros2": cache / f"{tag}_ros2.mcap",
-             "json": cache / f"{tag}_json.mcap"}
-    if all(p.exists() for p in paths.values()):
-        return {k: str(v) for k, v in paths.items()}
+    paths = {k: _path(cache, duration, k) for k in formats}
+    missing = [k for k, p in paths.items() if not p.exists()]
+    if missing:
+        subprocess.run([sys.executable, __file__, str(cache), repr(duration), ",".join(missing)],
+                       check=True)
+    return {k: str(v) for k, v in paths.items()}
+
+
+def _generate(cache: Path, duration: float, formats: list[str]) -> None:
+    """Write the log of ``duration`` s in ``formats`` into ``cache`` (make_hour_log's child)."""
+    from tcpest.io.csvlog import write_csv
+    from tcpest.io.mcap_json import write_json_log
+    from tcpest.io.mcap_ros2 import write_ros2_imu
     cache.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     log, boom = hour_sensor_log(duration)
     writers = {"csv": lambda p: write_csv(log, p, force=True),
                "ros2": lambda p: write_ros2_imu(p, log, boom, force=True, compression="none"),
                "json": lambda p: write_json_log(log, p, force=True)}
-    for k, p in paths.items():
-        if not p.exists():
-            writers[k](p)
-            print(f"hour_log: wrote {p} ({p.stat().st_size / 1e6:.0f} MB, "
-                  f"{time.perf_counter() - t0:.0f} s)", file=sys.stderr)
-    return {k: str(v) for k, v in paths.items()}
+    for k in formats:
+        p = _path(cache, duration, k)
+        writers[k](p)
+        print(f"hour_log: wrote {p} ({p.stat().st_size / 1e6:.0f} MB, "
+              f"{time.perf_counter() - t0:.0f} s)", file=sys.stderr)
 
 
 if __name__ == "__main__":
-    print(make_hour_log())
+    if len(sys.argv) == 4:  # make_hour_log's child: CACHE DURATION FORMATS
+        _generate(Path(sys.argv[1]), float(sys.argv[2]), sys.argv[3].split(","))
+    else:
+        print(make_hour_log())
