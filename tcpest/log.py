@@ -8,6 +8,11 @@ Canonical channel names (also the canonical CSV columns, see docs/formats.md#can
 ``t``; per segment IMU i = 1..N ``imu{i}_f_xi``, ``imu{i}_f_zeta``, ``imu{i}_omega``; TCP IMU
 ``tcp_f_xi``, ``tcp_f_zeta``, optional ``tcp_omega``; truth ``true_y_tcp``, ``true_x_tcp``,
 ``true_theta{i}``; anything else lives in ``extra`` under its documented column name.
+
+3-axis IMUs (optional, in boom axes xi, zeta, n with n = xi x zeta the boom-plane normal):
+``imu{i}_f_n`` (specific force along n), ``imu{i}_omega_xi``, ``imu{i}_omega_zeta`` (rates about
+xi and zeta) and ``tcp_f_n``, ``tcp_omega_xi``, ``tcp_omega_zeta``. Each of the three kinds is
+present for every segment IMU or for none (:data:`AXES3`); a planar log has none of them.
 """
 from __future__ import annotations
 
@@ -20,12 +25,20 @@ from tcpest.errors import InputError
 
 TRUTH_PREFIX = "true_"
 _IMU_COL = re.compile(r"^imu(\d+)_(f_xi|f_zeta|omega)$")
+#: the out-of-plane channels of 3-axis IMUs, as SensorLog attributes (segment arrays (n, N);
+#: the TCP IMU's as ``tcp_<kind>``, (n,)) and column suffixes: ``imu{i}_<kind>``, ``tcp_<kind>``
+AXES3 = ("f_n", "omega_xi", "omega_zeta")
 _TRUE_THETA = re.compile(r"^true_theta(\d+)$")
 
 
 def imu_columns(i: int) -> list[str]:
     """Canonical column names of segment IMU i (1-based)."""
     return [f"imu{i}_f_xi", f"imu{i}_f_zeta", f"imu{i}_omega"]
+
+
+def axes3_columns(prefix: str) -> list[str]:
+    """The 3-axis column names of one IMU (``prefix`` "imu{i}" or "tcp"), see :data:`AXES3`."""
+    return [f"{prefix}_{kind}" for kind in AXES3]
 
 
 def segment_count(columns) -> int:
@@ -86,6 +99,13 @@ class SensorLog:
     truth: dict[str, np.ndarray] = field(default_factory=dict)  # canonical true_* columns
     extra: dict[str, np.ndarray] = field(default_factory=dict)  # other documented channels
     meta: LogMeta = field(default_factory=LogMeta)
+    # 3-axis IMUs (None for a planar log), boom axes; see AXES3
+    f_n: np.ndarray | None = None  # (n, N) m/s^2, specific force along the plane normal n
+    omega_xi: np.ndarray | None = None  # (n, N) rad/s, rate about xi
+    omega_zeta: np.ndarray | None = None  # (n, N) rad/s, rate about zeta
+    tcp_f_n: np.ndarray | None = None  # (n,) m/s^2
+    tcp_omega_xi: np.ndarray | None = None  # (n,) rad/s
+    tcp_omega_zeta: np.ndarray | None = None  # (n,) rad/s
 
     def __post_init__(self):
         self.t = np.asarray(self.t, dtype=float)
@@ -99,7 +119,16 @@ class SensorLog:
             setattr(self, name, a)
         if not (self.f_xi.shape == self.f_zeta.shape == self.omega.shape):
             raise InputError(f"{self.meta.source}: segment IMU arrays differ in shape")
-        for name in ("tcp_f_xi", "tcp_f_zeta", "tcp_omega"):
+        for name in AXES3:
+            a = getattr(self, name)
+            if a is not None:
+                a = np.asarray(a, dtype=float)
+                a = a[:, None] if a.ndim == 1 else a
+                if a.shape != self.f_xi.shape:
+                    raise InputError(f"{self.meta.source}: 3-axis channel {name} has shape "
+                                     f"{a.shape}, the segment IMUs {self.f_xi.shape}")
+                setattr(self, name, a)
+        for name in ("tcp_f_xi", "tcp_f_zeta", "tcp_omega") + tuple(f"tcp_{k}" for k in AXES3):
             a = getattr(self, name)
             if a is not None:
                 setattr(self, name, np.asarray(a, dtype=float).reshape(n))
@@ -130,6 +159,11 @@ class SensorLog:
     @property
     def has_tcp(self) -> bool:
         return self.tcp_f_xi is not None and self.tcp_f_zeta is not None
+
+    @property
+    def has_axes3(self) -> bool:
+        """Whether the segment IMUs carry all three out-of-plane channels (:data:`AXES3`)."""
+        return all(getattr(self, k) is not None for k in AXES3)
 
     @property
     def has_truth(self) -> bool:
@@ -166,6 +200,13 @@ class SensorLog:
             a = getattr(self, name)
             if a is not None:
                 out[name] = a
+        for i in range(self.n_segments):
+            out.update({f"imu{i + 1}_{kind}": getattr(self, kind)[:, i] for kind in AXES3
+                        if getattr(self, kind) is not None})
+        for kind in AXES3:
+            a = getattr(self, f"tcp_{kind}")
+            if a is not None:
+                out[f"tcp_{kind}"] = a
         out.update(self.truth)
         out.update(self.extra)
         return out
@@ -189,14 +230,17 @@ class SensorLog:
             raise InputError(f"{meta.source}: missing required columns: {', '.join(missing)}; "
                              "see docs/formats.md#canonical-csv")
         stack = lambda kind: np.column_stack([cols[f"imu{i}_{kind}"] for i in range(1, n_seg + 1)])
-        used = {"t", "tcp_f_xi", "tcp_f_zeta", "tcp_omega"}
+        axes3 = axes3_of(cols, n_seg, meta.source)
+        used = {"t", "tcp_f_xi", "tcp_f_zeta", "tcp_omega"} | {f"tcp_{k}" for k in AXES3}
         for i in range(1, n_seg + 1):
             used.update(imu_columns(i))
+            used.update(axes3_columns(f"imu{i}"))
         truth = {k: v for k, v in cols.items() if k.startswith(TRUTH_PREFIX)}
         extra = {k: v for k, v in cols.items() if k not in used and k not in truth}
         return cls(t=cols["t"], f_xi=stack("f_xi"), f_zeta=stack("f_zeta"), omega=stack("omega"),
                    tcp_f_xi=cols.get("tcp_f_xi"), tcp_f_zeta=cols.get("tcp_f_zeta"),
-                   tcp_omega=cols.get("tcp_omega"), truth=truth, extra=extra, meta=meta)
+                   tcp_omega=cols.get("tcp_omega"), truth=truth, extra=extra, meta=meta,
+                   **axes3, **{f"tcp_{k}": cols.get(f"tcp_{k}") for k in AXES3})
 
     def window(self, start=None, end=None) -> SensorLog:
         """The samples with ``start <= t < end`` (log time in s; None: from the first / to the last
@@ -252,6 +296,22 @@ class SensorLog:
                        nan_counts=dict(m.nan_counts), channel_info=dict(m.channel_info),
                        attrs=dict(m.attrs), sensor_check=list(m.sensor_check))
         return SensorLog.from_columns(cols, meta)
+
+
+def axes3_of(cols: dict, n_seg: int, source: str) -> dict[str, np.ndarray | None]:
+    """The segment IMUs' 3-axis arrays (n, N) of canonical columns, by kind (None when no IMU
+    has that kind); InputError naming the missing columns when only some IMUs have it."""
+    out = {}
+    for kind in AXES3:
+        names = [f"imu{i}_{kind}" for i in range(1, n_seg + 1)]
+        have = [c for c in names if c in cols]
+        if have and len(have) < len(names):
+            missing = [c for c in names if c not in cols]
+            raise InputError(f"{source}: 3-axis column(s) {', '.join(have)} without "
+                             f"{', '.join(missing)}; give {kind} for every segment IMU or for "
+                             "none (see docs/formats.md#canonical-csv)")
+        out[kind] = np.column_stack([cols[c] for c in names]) if have else None
+    return out
 
 
 def _req(v):

@@ -14,7 +14,8 @@ from tcpest.io.checks import convert_columns, plausibility, unit_factors
 from tcpest.io.mcap_scan import MAGIC, scan, scan_parts
 from tcpest.io.rosbag2 import bag_parts, is_bag_dir, part_summary
 from tcpest.io.timebase import assemble
-from tcpest.log import TRUTH_PREFIX, LogMeta, SensorLog, imu_columns, segment_count
+from tcpest.log import (AXES3, TRUTH_PREFIX, LogMeta, SensorLog, axes3_columns, axes3_of,
+                        imu_columns, segment_count)
 
 
 class IngestWarning(UserWarning):
@@ -168,13 +169,14 @@ def _to_log(t, cols: dict, meta: LogMeta) -> SensorLog:
     def stack(kind):
         return np.array([cols[f"imu{i}_{kind}"] for i in range(1, n_seg + 1)], dtype=float).T
 
-    used = {"tcp_f_xi", "tcp_f_zeta", "tcp_omega"} | {c for i in range(1, n_seg + 1)
-                                                      for c in imu_columns(i)}
+    tcp = ("tcp_f_xi", "tcp_f_zeta", "tcp_omega") + tuple(f"tcp_{k}" for k in AXES3)
+    used = set(tcp) | {c for i in range(1, n_seg + 1)
+                       for c in imu_columns(i) + axes3_columns(f"imu{i}")}
     truth = {k: v for k, v in cols.items() if k.startswith(TRUTH_PREFIX)}
     extra = {k: v for k, v in cols.items() if k not in used and k not in truth}
     return SensorLog(t=t, f_xi=stack("f_xi"), f_zeta=stack("f_zeta"), omega=stack("omega"),
-                     tcp_f_xi=cols.get("tcp_f_xi"), tcp_f_zeta=cols.get("tcp_f_zeta"),
-                     tcp_omega=cols.get("tcp_omega"), truth=truth, extra=extra, meta=meta)
+                     truth=truth, extra=extra, meta=meta, **axes3_of(cols, n_seg, meta.source),
+                     **{k: cols.get(k) for k in tcp})
 
 
 def _read_mcap(path, boom, meta, bag: bool = False):
