@@ -12,6 +12,8 @@ DESCRIPTION = ("Re-run the pipelines on stored logs and check every metric again
 
 
 def add_arguments(p):
+    from tcpest.boom import KINEMATICS
+    from tcpest.io.reader import SENSOR_CHECK
     from tcpest_cli.options import add_log_options, add_reference_options
     p.add_argument("logs", nargs="+", metavar="LOG", help="log files (CSV or MCAP)")
     p.add_argument("--baseline", required=True, metavar="FILE", help="baseline JSON file")
@@ -19,10 +21,18 @@ def add_arguments(p):
                    help="TOML [tolerances] table: metric glob -> {abs, rel} (docs/reports.md#tcpest-regress)")
     p.add_argument("--update-baseline", action="store_true",
                    help="write the current metrics as the new baseline")
-    add_log_options(p, boom_help="boom file (default: the baseline's, else the shipped synthetic "
-                                 "boom)")
+    add_log_options(p, check=False,
+                    boom_help="boom file (default: the baseline's, else the shipped synthetic "
+                              "boom); one that differs from the baseline's is checked against it")
+    p.add_argument("--sensor-check", choices=list(SENSOR_CHECK), default=None,
+                   help="clear sensor-configuration findings stop a log (error) or only warn "
+                        "(default: the baseline's, else error; docs/sensor-check.md)")
     p.add_argument("--params", metavar="FILE",
-                   help="params file (default: the baseline's, else the default parameters)")
+                   help="params file (default: the baseline's, else the default parameters); "
+                        "one that differs from the baseline's is checked against it")
+    p.add_argument("--kinematics", choices=list(KINEMATICS), default=None,
+                   help="inclinations to TCP: rigid chain (eq. 22) or elastic beams (default: "
+                        "the baseline's, else the boom file's)")
     p.add_argument("--pipelines", metavar="LIST",
                    help="comma-separated pipelines (default: the baseline's, else the defaults)")
     p.add_argument("--warmup", type=float, default=None, metavar="S",
@@ -49,9 +59,9 @@ def run(args) -> int:
     from tcpest.evaluate.regress import format_table
     from tcpest.io.atomic import check_output, write_text_atomic
     from tcpest.workflows.regress import regress
-    from pathlib import Path
+    from tcpest.workflows.regress_settings import format_header
 
-    from tcpest_cli.options import read_options, reference_options
+    from tcpest_cli.options import read_options
     from tcpest_cli.progress import Progress
 
     if args.warmup is not None:
@@ -63,10 +73,9 @@ def run(args) -> int:
         load_boom(args.boom)  # a bad boom or params file: exit 2 before any work
     load_params(args.params)
     pipelines = parse_pipelines(args.pipelines) if args.pipelines is not None else None
-    align = reference_options(args)
-    if args.reference and not Path(args.reference).is_dir() and len(args.logs) > 1:
-        raise UsageError(f"{args.reference}: with several logs --reference names a folder of "
-                         "<log stem>.ref.csv files (or, alone, the files beside the logs)")
+    # --time-offset / --max-offset as given (None: the baseline's); they need a reference,
+    # given or the baseline's, which regress checks
+    align = {"time_offset": args.time_offset, "max_offset": args.max_offset}
     if args.json_out is not None:  # before any work; never over a log, the baseline, ...
         check_output(args.json_out, [*args.logs, args.baseline, args.tolerances, args.boom,
                                      args.params, args.reference], force=args.force,
@@ -75,11 +84,11 @@ def run(args) -> int:
             Progress(len(args.logs), f"regress ({ex.describe()})" if ex else "regress",
                      quiet=len(args.logs) < 2) as bar:
         summary = regress(args.logs, args.baseline, boom=args.boom, params=args.params,
-                          pipelines=pipelines, warmup=args.warmup, tolerances=args.tolerances,
-                          update=args.update_baseline, read=read_options(args), jobs=jobs,
-                          progress=bar.update, reference=args.reference, align=align,
-                          executor=ex)
-    sys.stdout.write(format_table(summary, show_all=args.all))
+                          pipelines=pipelines, warmup=args.warmup, kinematics=args.kinematics,
+                          tolerances=args.tolerances, update=args.update_baseline,
+                          read=read_options(args), jobs=jobs, progress=bar.update,
+                          reference=args.reference, align=align, executor=ex)
+    sys.stdout.write(format_header(summary) + format_table(summary, show_all=args.all))
     if args.json_out is not None:
         write_text_atomic(args.json_out, json.dumps(summary, indent=1) + "\n", args.force)
     return summary["exit_code"]

@@ -311,19 +311,30 @@ def format_table(summary: dict, show_all: bool = False) -> str:
             lines.append("  " + "  ".join(x.ljust(w[j]) if j in (0, 6) else x.rjust(w[j]) for j, x in enumerate(row)))
             if i == 0:
                 lines.append("  " + "  ".join("-" * x for x in w))
-        n_ok = sum(r["status"] in ("ok", "changed") for r in e["rows"])
-        n_new = sum(r["status"] == "new" for r in e["rows"])
-        line = f"  {n_ok}/{len(e['rows']) - n_new} metrics within tolerance"
-        if n_new:
-            line += f" ({n_new} new, not in the baseline)"
-        lines.append(line)
+        n = {k: sum(r["status"] == k for r in e["rows"]) for k in ("ok", "changed", "improved", "new")}
+        line = f"  {n['ok'] + n['changed']}/{len(e['rows']) - n['new']} metrics within tolerance"
+        extra = [f"{n['improved']} improved"] * bool(n["improved"]) + \
+            [f"{n['new']} new, not in the baseline"] * bool(n["new"])
+        lines.append(line + (f" ({'; '.join(extra)})" if extra else ""))
+    lines.append(_verdict(summary))
+    return "\n".join(lines) + "\n"
+
+
+def _verdict(summary: dict) -> str:
+    """The last line: the outcome, the improvements and the changes checked (--boom, ...)."""
     verdict = {0: "all metrics within tolerance", 1: "processing error", 3: "REGRESSION"}[summary["exit_code"]]
-    compared = sum(r["status"] != "new" for e in summary["logs"] for r in e["rows"])
+    rows = [r for e in summary["logs"] for r in e["rows"]]
+    compared = sum(r["status"] != "new" for r in rows)
+    improved = sum(r["status"] == "improved" for r in rows)
     if summary["exit_code"] == 0 and not compared:
         verdict = "no metric compared (no log has a usable baseline entry)"
     elif summary["exit_code"] == 0 and any(e["status"] == "regression" for e in summary["logs"]):
         verdict = "regressions accepted into the new baseline"  # only with --update-baseline
+    elif summary["exit_code"] == 0 and improved:
+        verdict = f"no regression, {improved} metric{'s' if improved != 1 else ''} improved"
+    checked = [c["option"] for c in summary.get("changes", []) if c.get("effect") == "validated"]
+    if checked:
+        verdict += f" (with the changed {', '.join(checked)})"
     if summary.get("updated_baseline"):
         verdict += f"; baseline written to {summary['baseline']}"
-    lines.append(f"regress: {verdict}")
-    return "\n".join(lines) + "\n"
+    return f"regress: {verdict}"

@@ -1,31 +1,30 @@
 """Re-run stored logs and check their metrics against a baseline (``tcpest regress``).
 
-A baseline records the **settings** it was made with: warm-up, pipelines, the SHA-256 of the
-boom file and of the params file (the shipped default boom and the default parameters have
-hashes too), and how the logs are read (stated units, time window). Those settings are the defaults of a check; an option given explicitly that
-differs from them is an error naming both (exit 2), because metrics made with other settings
-are not comparable. ``--update-baseline`` writes the settings it used and refuses to leave a
-baseline whose entries were made with different settings (it may replace all entries at once).
-The numbers (tolerances, the check of each metric) are :mod:`tcpest.evaluate.regress`.
+A baseline records the **settings** it was made with (:mod:`tcpest.workflows.regress_settings`):
+they are the defaults of a check. A given boom or params file (or kinematics, sensor check,
+clock alignment) that differs from the baseline's is checked like a code change and stated in
+the summary; a setting that changes what the statistics mean (warm-up, pipelines, time window,
+units, a reference or none) is an error naming both values (exit 2). ``--update-baseline``
+writes the settings it used and refuses to leave a baseline whose entries were made with
+different settings (it may replace all entries at once). The numbers (tolerances, the check of
+each metric) are :mod:`tcpest.evaluate.regress`.
 """
 from __future__ import annotations
 
 import datetime as _dt
-import hashlib
 import json
-from dataclasses import asdict, dataclass
-from importlib import resources
+from dataclasses import replace
 from pathlib import Path
 
 from tcpest import __version__
 from tcpest.boom import DEFAULT_BOOM_NAME, load_boom
 from tcpest.errors import InputError, UsageError
+from tcpest.estimate.elastic import ElasticBeams
 from tcpest.estimate.params import load_params
-from tcpest.estimate.pipelines import DEFAULT_PIPELINES
 from tcpest.evaluate.compare import flat_metrics
 from tcpest.evaluate.regress import (BASELINE_FORMAT, baseline_entry_problem, check_entries,
                                      compare_to_baseline, is_baseline, load_baseline,
-                                     load_tolerances, sha256_file)
+                                     load_tolerances, log_key, sha256_file)
 from tcpest.io import read_log
 from tcpest.io.atomic import write_text_atomic
 from tcpest.io.reference import read_reference, reference_path
@@ -33,126 +32,8 @@ from tcpest.jsonsafe import json_safe
 from tcpest.runner import run_pipelines
 from tcpest.workflows.batch import error_text
 from tcpest.workflows.executor import run_tasks
-
-DEFAULT_WARMUP = 20.0
-
-
-@dataclass(frozen=True)
-class Settings:
-    """What a baseline's metrics depend on besides the logs."""
-
-    warmup: float
-    pipelines: tuple[str, ...]
-    boom: str | None  # boom file as given (None: the shipped default boom)
-    boom_sha256: str | None
-    params: str | None  # params file (None: the defaults)
-    params_sha256: str | None
-    read: dict | None = None  # how the logs are read: units, time window (None: not stated)
-
-    def as_json(self) -> dict:
-        d = asdict(self)
-        d["pipelines"] = list(self.pipelines)
-        return d
-
-
-def default_boom_sha256() -> str:
-    """SHA-256 of the shipped default boom file (a baseline made with it records this)."""
-    data = resources.files("tcpest.data").joinpath(DEFAULT_BOOM_NAME).read_bytes()
-    return hashlib.sha256(data).hexdigest()
-
-
-def _file_setting(path: str | None) -> tuple[str | None, str | None]:
-    return (None, None) if path is None else (str(path), sha256_file(path))
-
-
-def baseline_settings(doc: dict) -> dict:
-    """The settings a baseline records; a baseline written before settings were kept records
-    only its warm-up and pipelines ({} for none)."""
-    s = doc.get("settings")
-    if isinstance(s, dict):
-        return s
-    return {k: doc[k] for k in ("warmup", "pipelines") if k in doc}
-
-
-def _differs(bpath, option: str, given: str, base: str) -> UsageError:
-    return UsageError(f"{bpath}: {option} {given} differs from the baseline's {base}; a check uses "
-                      f"the settings the baseline was made with: drop {option} (or pass the "
-                      "baseline's value), or write a new baseline file with --update-baseline")
-
-
-def _resolve_file(bpath, option: str, given: str | None, base: dict, key: str,
-                  default_sha: str | None, update: bool) -> tuple[str | None, str | None]:
-    """(path, sha256) of the boom or params file a check uses."""
-    g_path, g_sha = _file_setting(given)
-    if given is None:
-        g_sha = default_sha
-    if f"{key}_sha256" not in base:
-        return g_path, g_sha  # an old baseline: nothing recorded
-    b_sha, b_path = base.get(f"{key}_sha256"), base.get(key)
-    if given is not None:
-        if g_sha != b_sha and not update:
-            raise _differs(bpath, option, f"{given} (sha256 {str(g_sha)[:12]})",
-                           f"{b_path or 'default'} (sha256 {str(b_sha)[:12]})")
-        return g_path, g_sha
-    if b_sha == default_sha or update:
-        return None, default_sha
-    if b_path and Path(b_path).is_file() and sha256_file(b_path) == b_sha:
-        return b_path, b_sha  # the baseline's own file, unchanged
-    raise UsageError(f"{bpath}: the baseline was made with {option} {b_path} (sha256 "
-                     f"{str(b_sha)[:12]}); pass that file with {option}")
-
-
-#: the read options that change a log's numbers (the sensor check does not)
-READ_SETTINGS = ("accel_units", "gyro_units", "start", "end")
-
-
-def _resolve_read(bpath, base: dict, read: dict | None, update: bool) -> dict:
-    """The read options of a check: those given, the baseline's for those not given."""
-    given = {k: v for k, v in (read or {}).items() if k in READ_SETTINGS and v is not None}
-    b_read = base.get("read") if isinstance(base.get("read"), dict) else {}
-    if not update:
-        for k, v in given.items():
-            if k in b_read and b_read[k] is not None and str(b_read[k]) != str(v):
-                raise _differs(bpath, f"--{k.replace('_', '-')}", str(v), str(b_read[k]))
-    if update:
-        return given
-    return {**{k: v for k, v in b_read.items() if k in READ_SETTINGS and v is not None}, **given}
-
-
-def resolve_settings(bpath, base: dict, *, warmup=None, pipelines=None, boom=None, params=None,
-                     update: bool = False, read: dict | None = None) -> Settings:
-    """The settings of a check: the baseline's, with the options given; a given option that
-    differs from the baseline is a UsageError naming both (not with ``update``)."""
-    b_warm, b_pipes = base.get("warmup"), base.get("pipelines")
-    if warmup is not None and b_warm is not None and float(warmup) != float(b_warm) and not update:
-        raise _differs(bpath, "--warmup", f"{float(warmup):g} s", f"{float(b_warm):g} s")
-    if pipelines is not None and b_pipes is not None and list(pipelines) != list(b_pipes) and not update:
-        raise _differs(bpath, "--pipelines", ",".join(pipelines), ",".join(b_pipes))
-    warm = float(warmup if warmup is not None else b_warm if b_warm is not None else DEFAULT_WARMUP)
-    pipes = tuple(pipelines if pipelines is not None else b_pipes or DEFAULT_PIPELINES)
-    boom_path, boom_sha = _resolve_file(bpath, "--boom", boom, base, "boom", default_boom_sha256(),
-                                        update)
-    params_path, params_sha = _resolve_file(bpath, "--params", params, base, "params", None, update)
-    return Settings(warm, pipes, boom_path, boom_sha, params_path, params_sha,
-                    _resolve_read(bpath, base, read, update))
-
-
-def _check_no_mixing(bpath, baseline: dict | None, settings: Settings, keys) -> None:
-    """--update-baseline may not leave entries made with other settings beside the new ones."""
-    if not baseline:
-        return
-    old = baseline_settings(baseline)
-    kept = [k for k in baseline["logs"] if k not in keys]
-    if not kept:
-        return
-    mine = settings.as_json()
-    for name in ("warmup", "pipelines", "boom_sha256", "params_sha256", "read"):
-        if name in old and old[name] != mine[name] and not (
-                name == "warmup" and float(old[name]) == float(mine[name])):
-            raise UsageError(f"{bpath}: --update-baseline would mix settings: the entries of "
-                             f"{', '.join(kept[:3])}{' ...' if len(kept) > 3 else ''} were made "
-                             f"with {name} = {old[name]}, these with {mine[name]}; re-run those "
-                             "logs too, or write a new baseline file")
+from tcpest.workflows.regress_settings import (Resolved, Settings, baseline_settings,
+                                               check_no_mixing, resolve_settings)
 
 
 def measure_log(task: dict) -> dict:
@@ -161,6 +42,8 @@ def measure_log(task: dict) -> dict:
     path = task["log"]
     try:
         boom = load_boom(task["boom"])
+        if task.get("kinematics"):
+            boom = replace(boom, kinematics=task["kinematics"])
         ref_path = task.get("reference")
         reference = read_reference(ref_path, boom) if ref_path and Path(ref_path).is_file() else None
         log = read_log(path, boom, **task.get("read", {}))
@@ -188,26 +71,24 @@ def measure_log(task: dict) -> dict:
     return out
 
 
-def log_key(path) -> str:
-    """Baseline key of a log: its file name (so a baseline works from any checkout)."""
-    return Path(path).name
-
-
 def regress(logs, baseline_path, *, boom=None, params=None, pipelines=None, warmup=None,
-            tolerances=None, update=False, read: dict | None = None, jobs: int = 1,
-            progress=None, reference: str | None = None, align: dict | None = None,
-            executor=None) -> dict:
+            kinematics=None, tolerances=None, update=False, read: dict | None = None,
+            jobs: int = 1, progress=None, reference: str | None = None,
+            align: dict | None = None, executor=None) -> dict:
     """Re-run and check every log; returns the JSON summary (``exit_code`` 0, 1 or 3).
 
-    ``boom``/``params``: file paths (None: the baseline's, else the defaults); ``pipelines``,
-    ``warmup``: None for the baseline's. With ``update`` a new baseline is written (atomically)
-    from the current metrics, keeping the entries of logs not re-run here; the check against an
-    existing baseline is still reported. ``reference``: None, "" (each log's
-    ``<stem>.ref.csv`` beside it), a folder of them, or (one log) a file; ``align``: the
-    time_offset / max_offset keywords of :func:`tcpest.runner.run_pipelines`. An entry made
-    against a reference records the reference file's SHA-256; a changed file is a warning.
-    ``executor``: a Dask cluster (:func:`tcpest.workflows.distributed.connect`) instead of the
-    local pool.
+    Every setting left None is the baseline's (else its default): ``boom``/``params`` file
+    paths, ``pipelines``, ``warmup`` (s), ``kinematics`` ("rigid"/"elastic"), ``read`` (the
+    ``read_log`` keywords: accel_units, gyro_units, start, end, sensor_check), ``reference``
+    (None, "" for each log's ``<stem>.ref.csv`` beside it, a folder of them, or for one log a
+    file) and ``align`` (time_offset, max_offset of :func:`tcpest.runner.run_pipelines`).
+    A given boom/params file, kinematics, sensor check or alignment that differs from the
+    baseline's is checked against it and listed in ``changes``; see
+    :mod:`tcpest.workflows.regress_settings`. With ``update`` a new baseline is written
+    (atomically) from the current metrics, keeping the entries of logs not re-run here; the
+    check against an existing baseline is still reported. An entry made against a reference
+    records the reference file's SHA-256; a changed file is a warning. ``executor``: a Dask
+    cluster (:func:`tcpest.workflows.distributed.connect`) instead of the local pool.
     """
     rules = load_tolerances(tolerances)
     keys = [log_key(p) for p in logs]
@@ -216,17 +97,23 @@ def regress(logs, baseline_path, *, boom=None, params=None, pipelines=None, warm
         raise UsageError(f"logs with the same file name cannot share a baseline: {', '.join(sorted(dup))}")
     bpath = Path(baseline_path)
     baseline = load_baseline(bpath) if (bpath.exists() or not update) else None
-    settings = resolve_settings(bpath, baseline_settings(baseline or {}), warmup=warmup,
-                                pipelines=pipelines, boom=boom, params=params, update=update,
-                                read=read)
+    given = {**dict(read or {}), **dict(align or {}), "boom": boom, "params": params,
+             "pipelines": pipelines, "warmup": warmup, "kinematics": kinematics,
+             "reference": reference}
+    resolved = resolve_settings(bpath, None if baseline is None else baseline_settings(baseline),
+                                given, update=update)
+    settings = resolved.settings
+    _check_usable(settings, logs, given)
     damaged = _check_baseline(bpath, baseline, keys, update)
     if update:
-        _check_no_mixing(bpath, baseline, settings, keys)
-    read_kw = {**dict(read or {}), **(settings.read or {})}
+        check_no_mixing(bpath, baseline, settings, keys)
     tasks = [{"log": str(p), "boom": settings.boom, "params": settings.params,
               "pipelines": list(settings.pipelines), "warmup": settings.warmup,
-              "read": read_kw, "align": dict(align or {}),
-              "reference": None if reference is None else str(reference_path(p, reference))}
+              "kinematics": settings.kinematics,
+              "read": {**settings.read, "sensor_check": settings.sensor_check},
+              "align": {"time_offset": settings.time_offset, "max_offset": settings.max_offset},
+              "reference": (None if settings.reference is None else
+                            str(reference_path(p, settings.reference)))}
              for p in logs]
     measured = run_tasks(measure_log, tasks, jobs=jobs, progress=progress,
                          on_lost=lambda task, exc: {"error": f"worker lost: {error_text(exc)}"},
@@ -242,7 +129,23 @@ def regress(logs, baseline_path, *, boom=None, params=None, pipelines=None, warm
             if m.get("reference"):
                 new_entries[key]["reference"] = m["reference"]
         results.append(entry)
-    return _summary(bpath, baseline, settings, rules, results, new_entries, update)
+    return _summary(bpath, baseline, resolved, rules, results, new_entries, update)
+
+
+def _check_usable(settings: Settings, logs, given: dict) -> None:
+    """Settings that cannot work together, refused before any log is run (exit 2)."""
+    if settings.reference is None:
+        for opt in ("time_offset", "max_offset"):
+            if given.get(opt) is not None:
+                raise UsageError(f"--{opt.replace('_', '-')} needs --reference (it sets how the "
+                                 "reference file's clock is aligned; the baseline has none)")
+    elif settings.reference and len(logs) > 1 and not Path(settings.reference).is_dir():
+        raise UsageError(f"{settings.reference}: with several logs --reference names a folder of "
+                         "<log stem>.ref.csv files (or, alone, the files beside the logs)")
+    boom = load_boom(settings.boom)  # a bad boom or params file: exit 2 before any work
+    load_params(settings.params)
+    if settings.kinematics == "elastic":
+        ElasticBeams.from_boom(boom)  # the elastic kinematics need EI and mass_per_length
 
 
 def _check_baseline(bpath, baseline, keys, update) -> dict:
@@ -266,31 +169,38 @@ def _check_log(path, key, m: dict, baseline, damaged: dict, rules) -> dict:
         entry.update(status="error", error=m["error"])
         return entry
     entry["kind"] = m["kind"]
+    warnings = []
     if m.get("reference"):
         entry["reference"] = m["reference"]
     if m.get("reference_note"):
-        entry["reference_note"] = entry["warning"] = m["reference_note"]
+        entry["reference_note"] = m["reference_note"]
+        warnings.append(m["reference_note"])
     old = (baseline or {}).get("logs", {}).get(key)
     if key in damaged:
         entry.update(status="new", damaged=f"its baseline entry {damaged[key]}")
     elif old is not None:
         if old.get("sha256") and old["sha256"] != m["sha256"]:
-            entry["warning"] = ((entry.get("warning", "") + "; ") if entry.get("warning") else "") \
-                + "the log file differs from the one the baseline was made from"
+            warnings.append("the log file differs from the one the baseline was made from")
         old_ref = (old.get("reference") or {}).get("sha256")
         if old_ref and old_ref != (m.get("reference") or {}).get("sha256"):
-            entry["warning"] = ((entry.get("warning", "") + "; ") if entry.get("warning") else "") \
-                + "the reference file differs from the one the baseline was made with (or is missing)"
+            warnings.append("the reference file differs from the one the baseline was made with "
+                            "(or is missing)")
+        if old.get("kind") and old["kind"] != m["kind"]:
+            warnings.append(f"the baseline entry has {old['kind']} statistics, this run "
+                            f"{m['kind']} statistics")
         entry["rows"] = compare_to_baseline(old["metrics"], m["metrics"], rules)
         if not any(r["status"] != "new" for r in entry["rows"]) or \
                 any(r["status"] in ("regression", "missing") for r in entry["rows"]):
             entry["status"] = "regression"  # (nothing compared is never a pass)
     else:
         entry["status"] = "new"
+    if warnings:
+        entry["warning"] = "; ".join(warnings)
     return entry
 
 
-def _summary(bpath, baseline, settings: Settings, rules, results, new_entries, update) -> dict:
+def _summary(bpath, baseline, resolved: Resolved, rules, results, new_entries, update) -> dict:
+    settings = resolved.settings
     errors = any(e["status"] == "error" for e in results)
     regressions = any(e["status"] == "regression" for e in results)
     summary = {
@@ -298,6 +208,8 @@ def _summary(bpath, baseline, settings: Settings, rules, results, new_entries, u
         "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "tcpest_version": __version__, "pipelines": list(settings.pipelines),
         "warmup": settings.warmup, "settings": settings.as_json(),
+        "baseline_settings": None if baseline is None else baseline_settings(baseline),
+        "changes": resolved.changes, "notes": resolved.notes,
         "tolerances": [{"match": p, "abs": t.abs, "rel": t.rel} for p, t in rules],
         "logs": results, "updated_baseline": False,
     }

@@ -71,24 +71,17 @@ def test_errors_that_grew_are_a_regression_exit_3(logs, tmp_path, capsys):
     assert "REGRESSION" in printed and "observer.y_tcp.rmse" in printed
 
 
-def test_the_baselines_settings_are_the_defaults_and_a_different_one_is_exit_2(logs, tmp_path, capsys):
-    """warm-up, pipelines, boom and params of the baseline apply without options; an option that
-    differs names both values (exit 2) instead of reporting hundreds of regressions."""
+def test_the_baselines_settings_are_the_defaults_and_a_different_one_is_exit_2(logs, capsys):
+    """warm-up and pipelines of the baseline apply without options; an option that differs names
+    both values (exit 2) instead of reporting hundreds of "regressions"."""
     assert main(["regress", str(logs["a"]), "--baseline", str(logs["baseline"])]) == 0  # PIPES used
     capsys.readouterr()
     for extra, what in ((["--warmup", "10"], "--warmup 10 s differs from the baseline's 20 s"),
                         (["--pipelines", "observer"], "--pipelines observer differs from the "
-                                                      "baseline's accel,observer,cf3"),
-                        (["--boom", str(_boom_with_base_height(tmp_path / "b.toml", 4.3))],
-                         "--boom")):
+                                                      "baseline's accel,observer,cf3")):
         assert main(["regress", str(logs["a"]), "--baseline", str(logs["baseline"]), *extra]) == 2
         err = capsys.readouterr().err.strip()
-        assert err.count("\n") == 0 and what in err and "differs" in err and "baseline" in err
-    params = tmp_path / "p.toml"
-    params.write_text("[observer]\nk_b = 2e-4\n")
-    assert main(["regress", str(logs["a"]), "--baseline", str(logs["baseline"]),
-                 "--params", str(params)]) == 2
-    assert "--params" in capsys.readouterr().err
+        assert err.count("\n") == 0 and what in err and "what the statistics mean" in err
     # the same values given explicitly are fine
     assert main(["regress", str(logs["a"]), "--baseline", str(logs["baseline"]),
                  "--warmup", "20", "--pipelines", PIPES]) == 0
