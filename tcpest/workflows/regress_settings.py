@@ -145,8 +145,8 @@ def describe(name: str, v, sha256: str | None = None) -> str:
         return what + (f", sha256 {sha256}" if sha256 else "")
     if v is None:
         return {"start": "from the first sample", "end": "to the last sample",
-                "accel_units": "not stated", "gyro_units": "not stated", "reference": "no reference instrument",
-                "kinematics": "the boom file's"}.get(name, "not set")
+                "accel_units": "not stated", "gyro_units": "not stated",
+                "reference": "no reference instrument", "kinematics": "the boom file's"}.get(name, "not set")
     if name == "reference" and v == "":
         return "<log stem>.ref.csv beside each log"
     if name == "pipelines":
@@ -156,14 +156,13 @@ def describe(name: str, v, sha256: str | None = None) -> str:
     return str(v)
 
 
-@dataclass
+@dataclass(frozen=True)
 class Resolved:
     """The settings of a check, the options that differ from the baseline's and the notes."""
 
     settings: Settings
-    changes: list = field(default_factory=list)  # JSON rows: setting, option, effect, baseline, current
-    notes: list = field(default_factory=list)
-    unrecorded: list = field(default_factory=list)  # (rule, given) the baseline does not record
+    changes: list  # JSON rows: setting, option, effect, baseline, current
+    notes: list  # e.g. the settings an older baseline does not record
 
 
 def _recorded(base: dict, key: str) -> tuple[bool, object]:
@@ -188,13 +187,14 @@ def _bad_setting(bpath, key: str, v, why) -> UsageError:
                       "baseline with --update-baseline")
 
 
-def _resolve_value(bpath, rule: SettingRule, base: dict | None, given, update: bool, out: Resolved):
+def _resolve_value(bpath, rule: SettingRule, base: dict | None, given, update: bool,
+                   changes: list, unrecorded: list):
     """The value of one setting: the given one, else the baseline's, else the default."""
     if base is None:
         return rule.default if given is None else given
     known, b = _recorded(base, rule.key)
     if not known:
-        out.unrecorded.append((rule, given is not None))
+        unrecorded.append((rule, given is not None))
         return rule.default if given is None else given
     try:
         b = normalize(rule.name, b)
@@ -205,12 +205,13 @@ def _resolve_value(bpath, rule: SettingRule, base: dict | None, given, update: b
     effect = rule.effect_of(b, given)
     if effect == STATISTICS and not update:
         raise _differs(bpath, rule, given, b)
-    out.changes.append({"setting": rule.name, "option": rule.option, "effect": effect,
-                        "baseline": b, "current": given})
+    changes.append({"setting": rule.name, "option": rule.option, "effect": effect,
+                    "baseline": b, "current": given})
     return given
 
 
-def _resolve_file(bpath, rule: SettingRule, base: dict | None, given, out: Resolved):
+def _resolve_file(bpath, rule: SettingRule, base: dict | None, given, changes: list,
+                  unrecorded: list):
     """(path, sha256) of the boom or params file of a check; a given file with other bytes than
     the baseline's is a change to validate, the baseline's own file is found by its path."""
     name = rule.name
@@ -219,7 +220,7 @@ def _resolve_file(bpath, rule: SettingRule, base: dict | None, given, out: Resol
     if base is None:
         return g
     if f"{name}_sha256" not in base:
-        out.unrecorded.append((rule, given is not None))
+        unrecorded.append((rule, given is not None))
         return g
     b = (base.get(name), base.get(f"{name}_sha256"))
     if given is None:
@@ -233,9 +234,9 @@ def _resolve_file(bpath, rule: SettingRule, base: dict | None, given, out: Resol
                          f"{b[1][:12]}...), which {state}; pass that file with {rule.option} (a "
                          "changed file is then checked against the baseline)")
     if g[1] != b[1]:
-        out.changes.append({"setting": name, "option": rule.option, "effect": VALIDATED,
-                            "baseline": {"path": b[0], "sha256": b[1]},
-                            "current": {"path": g[0], "sha256": g[1]}})
+        changes.append({"setting": name, "option": rule.option, "effect": VALIDATED,
+                        "baseline": {"path": b[0], "sha256": b[1]},
+                        "current": {"path": g[0], "sha256": g[1]}})
     return g
 
 
@@ -248,27 +249,25 @@ def resolve_settings(bpath, base: dict | None, given: dict, *, update: bool = Fa
     given). A given value that changes what the statistics mean and differs from the
     baseline's is a UsageError naming both (not with ``update``).
     """
-    out = Resolved(settings=None)  # type: ignore[arg-type]
-    values, files = {}, {}
+    values, files, changes, unrecorded = {}, {}, [], []
     for rule in RULES:
         g = given.get(rule.name)
         if rule.name in FILE_SETTINGS:
-            files[rule.name] = _resolve_file(bpath, rule, base, g, out)
+            files[rule.name] = _resolve_file(bpath, rule, base, g, changes, unrecorded)
             continue
         try:
             g = normalize(rule.name, g)
         except (TypeError, ValueError) as exc:
             raise UsageError(f"{rule.option} {g!r}: {exc}") from None
-        values[rule.name] = _resolve_value(bpath, rule, base, g, update, out)
+        values[rule.name] = _resolve_value(bpath, rule, base, g, update, changes, unrecorded)
     read = {k: values.pop(k) for k in READ_SETTINGS}
-    out.settings = Settings(
+    settings = Settings(
         warmup=values.pop("warmup"), pipelines=tuple(values.pop("pipelines")),
         boom=files["boom"][0], boom_sha256=files["boom"][1], params=files["params"][0],
         params_sha256=files["params"][1], read={k: v for k, v in read.items() if v is not None},
         **values)
-    if out.unrecorded:
-        out.notes.append(_unrecorded_note(bpath, out.unrecorded, out.settings))
-    return out
+    notes = [_unrecorded_note(bpath, unrecorded, settings)] if unrecorded else []
+    return Resolved(settings, changes, notes)
 
 
 def setting_value(settings: Settings, name: str):
