@@ -112,6 +112,31 @@ def test_regress_on_the_cluster_gives_the_local_verdict_and_json(dask_cluster, f
     assert any(r["status"] == "regression" for e in summaries["local"]["logs"] for r in e["rows"])
 
 
+def test_regress_of_a_changed_boom_file_on_the_cluster_gives_the_local_json(
+        dask_cluster, folder, tmp_path, monkeypatch):
+    """A boom file given by a relative path (the workers run elsewhere) with the base height
+    0.2 m off: the same change, verdict and metrics as the local pool."""
+    monkeypatch.chdir(tmp_path)
+    a = folder / "a_truth.csv"
+    assert main(["regress", str(a), "--baseline", "base.json", "--update-baseline",
+                 "--pipelines", PIPES, "--kinematics", "rigid"]) == 0
+    from importlib import resources
+    text = resources.files("tcpest.data").joinpath("default_boom.toml").read_text()
+    Path("boom.toml").write_text(text.replace("base_height = 4.0", "base_height = 4.2"))
+    summaries = {}
+    for where, extra in (("local", ["--jobs", "2"]), ("cluster", ["--scheduler", dask_cluster.address])):
+        rc = main(["regress", str(a), "--baseline", "base.json", "--boom", "boom.toml",
+                   "--json-out", f"{where}.json", *extra])
+        assert rc == 3
+        summaries[where] = json.loads(Path(f"{where}.json").read_text())
+        summaries[where].pop("date")
+    assert summaries["cluster"] == summaries["local"]
+    s = summaries["cluster"]
+    assert [c["current"]["path"] for c in s["changes"]] == ["boom.toml"]
+    rows = {r["metric"]: r for r in s["logs"][0]["rows"]}
+    assert rows["observer.y_tcp.bias"]["delta"] == pytest.approx(0.2, abs=1e-9)
+
+
 def test_cluster_options_refused_with_one_line(dask_cluster, folder, tmp_path, capsys):
     spec = str(folder / "a_truth.csv")
     cases = [
