@@ -336,7 +336,9 @@ def format_header(summary: dict) -> str:
     lines.append("settings: " + "; ".join(shown))
     for c in summary.get("changes", []):
         head = ("checked like a code change" if c["effect"] == VALIDATED else
-                "changes what the statistics mean; the new baseline takes it")
+                "changes what the statistics mean")
+        if summary.get("updated_baseline"):
+            head += "; the new baseline takes it"
         lines.append(f"{c['option']} differs from the baseline's ({head}):")
         for side, label in (("baseline", "baseline"), ("current", "now")):
             v = c[side]
