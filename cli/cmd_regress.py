@@ -7,8 +7,13 @@ HELP = "re-run the pipelines on logs and check every metric against a baseline"
 DESCRIPTION = ("Re-run the pipelines on stored logs and check every metric against a baseline "
                "with per-metric tolerances (absolute and relative). Prints what moved and by "
                "how much. Exit 0: all within tolerance; 3: a regression; 1: a log could not be "
-               "processed; 2: usage error. --update-baseline writes a new baseline (atomically) "
-               "only when asked.")
+               "processed; 2: usage error. The baseline's settings are the defaults; a given "
+               "--boom, --params, --kinematics, --sensor-check or reference clock option that "
+               "differs from them is checked against the baseline like a code change, while "
+               "--warmup, --pipelines, --start/--end, units and whether a reference is used must "
+               "match them "
+               "(docs/reports.md#settings-what-a-baseline-was-made-with). --update-baseline "
+               "writes a new baseline (atomically) only when asked.")
 
 
 def add_arguments(p):
