@@ -270,29 +270,22 @@ def resolve_settings(bpath, base: dict | None, given: dict, *, update: bool = Fa
     return Resolved(settings, changes, notes)
 
 
-def setting_value(settings: Settings, name: str):
-    """A setting's value by its name (``start``: from the ``read`` table)."""
-    d = settings.as_json()
-    return d["read"].get(name) if name in READ_SETTINGS else d[name]
+def _value(d: dict, name: str):
+    """A setting's value in recorded settings ``d`` (units and window: in its ``read`` table)."""
+    return (d.get("read") or {}).get(name) if name in READ_SETTINGS else d.get(name)
 
 
 def _unrecorded_note(bpath, missing, settings: Settings) -> str:
-    used = ", ".join(f"{r.option} {describe_setting(settings, r.name)} "
+    d = settings.as_json()
+    used = ", ".join(f"{r.option} {describe(r.name, _value(d, r.name), d.get(r.name + '_sha256'))} "
                      f"({'given' if given else 'default'})" for r, given in missing)
     return (f"{bpath} records no {', '.join(r.option for r, _ in missing)} setting (written by an "
             f"older tcpest), so they are not compared; used: {used}")
 
 
-def describe_setting(settings: Settings, name: str) -> str:
-    """A setting of ``settings`` as printed (files with their SHA-256)."""
-    sha = getattr(settings, f"{name}_sha256") if name in FILE_SETTINGS else None
-    return describe(name, setting_value(settings, name), sha)
-
-
-_BY_KEY = {r.key for r in RULES} - set(FILE_SETTINGS)
-#: the settings two sets of entries of one baseline must share
-MIXED = ("warmup", "pipelines", "boom_sha256", "params_sha256", "read", "kinematics",
-         "sensor_check", "reference", "time_offset", "max_offset")
+#: the recorded settings two sets of entries of one baseline must share
+MIXED = tuple(dict.fromkeys("read" if r.name in READ_SETTINGS else
+                            f"{r.key}_sha256" if r.key in FILE_SETTINGS else r.key for r in RULES))
 
 
 def check_no_mixing(bpath, baseline: dict | None, settings: Settings, keys) -> None:
@@ -308,7 +301,8 @@ def check_no_mixing(bpath, baseline: dict | None, settings: Settings, keys) -> N
         if name not in old:
             continue
         try:
-            was = normalize(name, old[name]) if name in _BY_KEY else old[name]
+            was = old[name] if name == "read" or name.endswith("_sha256") else \
+                normalize(name, old[name])
         except (TypeError, ValueError, UsageError):
             was = old[name]
         if was != mine[name]:
@@ -330,7 +324,7 @@ def format_header(summary: dict) -> str:
     shown = []
     for rule in RULES:
         name = rule.name
-        v = s["read"].get(name) if name in READ_SETTINGS else s.get(name)
+        v = _value(s, name)
         if name in ("warmup", "pipelines", "boom", "params") or v != rule.default:
             shown.append(f"{rule.option} {describe(name, v)}")
     lines.append("settings: " + "; ".join(shown))
