@@ -129,12 +129,16 @@ def _first_ragged_line(path, n_fields: int, end: int):
                 return None
 
 
-def _check_field_counts(path, df):
-    """Refuse rows with too few fields (pandas pads them with NaN); drop a last row that was
-    cut short (no final line break). Returns (df, warnings).
+def check_field_counts(path, df, *, any_unterminated: bool = False):
+    """The line rules of a CSV read by pandas into ``df``: refuse rows with too few fields
+    (pandas pads them with NaN), naming the line; drop a last line that was cut short (no final
+    line break) with a warning. Returns (df, warnings).
 
-    A short row always leaves the last column NaN, so only files with a NaN there pay for the
-    comma count; only when that count is off is the file scanned line by line (vectorised).
+    A last line without a line break is cut short when it has too few fields or ends in a
+    comma; with ``any_unterminated`` every last line without a line break is (it may be cut
+    inside its last number, ``3.7916`` -> ``3.``, which a field count cannot see). A short
+    row always leaves the last column NaN, so only files with a NaN there pay for the comma
+    count; only when that count is off is the file scanned line by line (vectorised).
     """
     n_fields = df.shape[1]
     warns = []
@@ -142,20 +146,20 @@ def _check_field_counts(path, df):
     cut_commas, dropped = 0, False
     if not ended and last.strip():
         n = last.count(b",")
-        if n < n_fields - 1 or last.rstrip().endswith(b","):
+        if any_unterminated or n < n_fields - 1 or last.rstrip().endswith(b","):
             df, cut_commas, dropped = df.iloc[:-1], n, True
             warns.append(f"{path}: last line is incomplete (no newline): ignored; the file was "
                          "probably cut short")
-    if df.shape[0] == 0 or not np.isnan(df.iloc[:, -1].to_numpy(dtype=np.float64)).any():
+    if df.shape[0] == 0 or not df.iloc[:, -1].isna().to_numpy().any():
         return df, warns
     if _count_commas(path) - cut_commas == (df.shape[0] + 1) * (n_fields - 1):
         return df, warns
     end = Path(path).stat().st_size - (len(last) if dropped else 0)
-    _ragged(path, n_fields, end)
+    refuse_ragged(path, n_fields, end)
     return df, warns
 
 
-def _ragged(path, n_fields: int, end: int) -> None:
+def refuse_ragged(path, n_fields: int, end: int) -> None:
     """InputError naming the first line (in the first ``end`` bytes) with a wrong field count."""
     bad = _first_ragged_line(path, n_fields, end)
     if bad is not None:
@@ -190,7 +194,7 @@ def read_csv_channels(path) -> tuple[list[Channel], dict]:
         # then converted (int) or diagnosed (object: a non-numeric cell)
         df = pd.read_csv(path, engine="c")
         if not isinstance(df.index, pd.RangeIndex):  # rows with more fields than the header
-            _ragged(path, len(names), Path(path).stat().st_size)
+            refuse_ragged(path, len(names), Path(path).stat().st_size)
         if df.shape[0] and any(dt.kind not in "fiu" for dt in df.dtypes):
             raise ValueError("non-numeric column")
     except pd.errors.ParserError as exc:
@@ -204,7 +208,7 @@ def read_csv_channels(path) -> tuple[list[Channel], dict]:
                          "(NaN allowed)") from None
     warns = []
     if df.shape[0]:
-        df, warns = _check_field_counts(path, df)
+        df, warns = check_field_counts(path, df)
     if df.shape[0] == 0:
         if warns:
             raise InputError(f"{path}: no complete data row (the only one is cut short, no "

@@ -20,6 +20,7 @@ import pandas as pd
 from tcpest.errors import InputError
 from tcpest.hashing import sha256_of
 from tcpest.io.atomic import atomic_path
+from tcpest.io.csvlog import check_field_counts, refuse_ragged
 
 #: plausible reference rates (Hz); outside: a warning
 RATE_RANGE = (1.0, 100.0)
@@ -73,7 +74,10 @@ class Reference:
                 "warnings": list(self.warnings)}
 
 
-def _read_frame(p: Path) -> pd.DataFrame:
+def _read_frame(p: Path) -> tuple[pd.DataFrame, list[str]]:
+    """The file's rows and the warnings of the log reader's line rules
+    (:func:`tcpest.io.csvlog.check_field_counts`: a ragged row refused naming its line, a last
+    line without a line break ignored, whatever its field count)."""
     if p.is_dir():
         raise InputError(f"{p}: is a directory, not a reference file; pass a CSV with t and y_tcp")
     if not p.is_file():
@@ -83,16 +87,20 @@ def _read_frame(p: Path) -> pd.DataFrame:
     except pd.errors.EmptyDataError:
         raise InputError(f"{p}: empty reference file; it needs a header t,y_tcp[,x_tcp] and rows") from None
     except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        if isinstance(exc, pd.errors.ParserError):  # a row with more fields than the header
+            refuse_ragged(p, len(pd.read_csv(p, nrows=0).columns), p.stat().st_size)
         raise InputError(f"{p}: not a readable CSV reference file ({str(exc).strip()})") from None
     df.columns = [str(c).strip() for c in df.columns]
     if len(df.columns) == 1 and ";" in df.columns[0]:
         raise InputError(f"{p}: looks like a semicolon-separated file; a reference file is "
                          "comma-separated (t,y_tcp[,x_tcp])")
+    if not isinstance(df.index, pd.RangeIndex):  # the first row has more fields than the header
+        refuse_ragged(p, len(df.columns), p.stat().st_size)
     missing = [c for c in ("t", "y_tcp") if c not in df.columns]
     if missing:
         raise InputError(f"{p}: reference file lacks column(s) {', '.join(missing)} (has "
                          f"{', '.join(df.columns)}); it needs t (s) and y_tcp (m), optional x_tcp")
-    return df
+    return check_field_counts(p, df, any_unterminated=True)
 
 
 def _numeric(p: Path, df: pd.DataFrame, col: str) -> np.ndarray:
@@ -143,7 +151,7 @@ def read_reference(path, boom=None) -> Reference:
     ``boom`` (optional) bounds the plausible heights.
     """
     p = Path(path)
-    df = _read_frame(p)
+    df, notes = _read_frame(p)
     extra = [c for c in df.columns if c not in KNOWN]
     t, y = _numeric(p, df, "t"), _numeric(p, df, "y_tcp")
     x = _numeric(p, df, "x_tcp") if "x_tcp" in df.columns else None
@@ -156,7 +164,7 @@ def read_reference(path, boom=None) -> Reference:
     x = x[ok] if x is not None else None
     if x is not None and not np.isfinite(x).any():
         x = None
-    notes = _check_time(p, t, np.flatnonzero(ok) + 1)
+    notes += _check_time(p, t, np.flatnonzero(ok) + 1)
     _check_heights(p, y, boom)
     if extra:
         notes.append(f"{p}: reference columns {', '.join(extra)} ignored (known: t, y_tcp, x_tcp)")

@@ -140,6 +140,36 @@ def test_bad_reference_files(files, tmp_path, capsys, name, fn, words):
     assert msg.startswith(f"tcpest: error: {p}: ") and words in msg
 
 
+def _cut(files, tmp_path, name, edit):
+    """moves.ref.csv with its lines edited by ``edit(lines) -> text``."""
+    p = tmp_path / name
+    p.write_text(edit((files / "moves.ref.csv").read_text().splitlines()))
+    return p
+
+
+def test_a_reference_cut_in_its_last_row_warns_and_ignores_it(files, tmp_path, capsys):
+    """A reference whose last line lost its end (``85.58,3.``) was evaluated with y = 3 m."""
+    lines = (files / "moves.ref.csv").read_text().splitlines()
+    cut = lines[-1][:lines[-1].index(",") + 3]  # t, then the first two characters of y
+    p = _cut(files, tmp_path, "cut.ref.csv", lambda ls: "\n".join(ls[:-1] + [cut]))
+    rc, out = _run(files, tmp_path, ref=p)
+    assert rc == 0
+    err = capsys.readouterr().err
+    assert f"tcpest: warning: {p}: last line is incomplete (no newline): ignored" in err
+    ref = json.loads((out / "metrics.json").read_text())["reference"]
+    assert ref["rows"] == len(lines) - 2  # the header and the cut line are no rows
+    assert any("last line is incomplete" in w for w in ref["warnings"])
+
+
+def test_a_reference_row_with_a_missing_cell_is_refused(files, tmp_path, capsys):
+    def drop_x(ls):
+        ls[200] = ls[200][:ls[200].rindex(",")]
+        return "\n".join(ls) + "\n"
+    p = _cut(files, tmp_path, "ragged.ref.csv", drop_x)
+    msg = _bad(files, tmp_path, capsys, ref=p)
+    assert msg.startswith(f"tcpest: error: {p}: line 201 has 2 fields, the header has 3;")
+
+
 def test_flat_and_ambiguous_references_suggest_a_time_offset(files, tmp_path, capsys):
     msg = _bad(files, tmp_path, capsys, log="still.csv", ref="still.ref.csv")
     assert "cannot align" in msg and "too flat" in msg and "pass --time-offset" in msg

@@ -83,3 +83,76 @@ def test_odd_rate_and_extra_columns_warn(tmp_path):
     assert any("reference rate 500 Hz" in m for m in msgs)
     assert any("columns quality ignored" in m for m in msgs)
     assert ref.warnings == msgs
+
+
+# ---- rows: a cut last line, ragged rows (the log reader's rules, tcpest.io.csvlog) ----------
+def _rows(tmp_path, n=100, x=True):
+    t = 10.0 + 0.05 * np.arange(n)
+    y = 3.7 + 0.1 * np.sin(t)
+    p = write_reference(tmp_path / "src.csv", t, y, 29.0 + 0.01 * np.cos(t) if x else None)
+    return t, y, p.read_text().splitlines()
+
+
+def _read_warned(p):
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        ref = read_reference(p)
+    return ref, [str(w.message) for w in rec]
+
+
+@pytest.mark.parametrize("x", [True, False])
+@pytest.mark.parametrize("cut", ["inside_y", "after_y_comma", "inside_last_number", "only_t"])
+def test_a_last_line_without_line_break_is_ignored_with_a_warning(tmp_path, x, cut):
+    """The field pump reference cut to ``85.58,3.`` was read as y = 3.0 m: a line without its
+    line break may be cut anywhere, also inside its last number, so it is never used."""
+    t, y, lines = _rows(tmp_path, x=x)
+    last = lines[-1]
+    cells = last.split(",")
+    cutted = {"inside_y": f"{cells[0]},{cells[1][:2]}", "after_y_comma": f"{cells[0]},",
+              "inside_last_number": last[:-2], "only_t": cells[0][:3]}[cut]
+    p = tmp_path / "cut.csv"
+    p.write_text("\n".join(lines[:-1] + [cutted]))
+    ref, msgs = _read_warned(p)
+    assert ref.n == t.size - 1 and ref.n_rows == t.size - 1 and ref.n_skipped == 0
+    np.testing.assert_array_equal(ref.t, t[:-1])
+    np.testing.assert_array_equal(ref.y_tcp, y[:-1])
+    assert [m for m in msgs if "last line" in m] == [
+        f"{p}: last line is incomplete (no newline): ignored; the file was probably cut short"]
+    assert ref.warnings == msgs
+
+
+def test_a_complete_file_with_its_line_break_loses_nothing(tmp_path):
+    t, y, lines = _rows(tmp_path)
+    p = tmp_path / "ok.csv"
+    p.write_text("\n".join(lines) + "\n")
+    ref, msgs = _read_warned(p)
+    assert msgs == [] and ref.n == t.size
+    np.testing.assert_array_equal(ref.y_tcp, y)
+
+
+@pytest.mark.parametrize("row, keep, n_fields", [(40, 2, 2), (40, 1, 1), (77, 4, 4)])
+def test_a_ragged_row_is_refused_naming_its_line(tmp_path, row, keep, n_fields):
+    _, _, lines = _rows(tmp_path)
+    cells = lines[row].split(",")
+    lines[row] = ",".join((cells + ["1.5"])[:keep])  # too few fields, or one too many
+    p = tmp_path / "ragged.csv"
+    p.write_text("\n".join(lines) + "\n")
+    with pytest.raises(InputError) as exc:
+        read_reference(p)
+    msg = str(exc.value)
+    assert msg.startswith(f"{p}: line {row + 1} has {n_fields} fields, the header has 3;")
+    assert "\n" not in msg
+
+
+def test_empty_cells_are_nan_rows_not_ragged_rows(tmp_path):
+    t, y, lines = _rows(tmp_path)
+    c = lines[30].split(",")
+    lines[30] = f"{c[0]},,{c[2]}"  # the prism lost: y empty, every field there
+    c = lines[50].split(",")
+    lines[50] = f"{c[0]},{c[1]},"  # x empty
+    p = tmp_path / "nan.csv"
+    p.write_text("\n".join(lines) + "\n")
+    ref, msgs = _read_warned(p)
+    assert ref.n == t.size - 1 and ref.n_skipped == 1
+    assert msgs == [f"{p}: 1 of {t.size} reference rows without a finite t and y_tcp skipped"]
+    assert np.isnan(ref.x_tcp[49 - 1])  # data row 50 -> sample 48 after the skipped row 30
