@@ -15,7 +15,7 @@ from tcpest.estimate.pipelines import get_pipeline
 from tcpest.evaluate.align import MAX_OFFSET
 from tcpest.evaluate.compare import field_metrics
 from tcpest.evaluate.metrics import check_warmup, compute_metrics, warmup_mask
-from tcpest.evaluate.reference import align_log, reference_metrics
+from tcpest.evaluate.reference import align_log, log_reference_window, reference_metrics
 from tcpest.log import SensorLog
 from tcpest.runfolder import RunResult, log_summary
 
@@ -36,7 +36,9 @@ def run_pipelines(log: SensorLog, boom: Boom, pipelines, params=None,
     as each step starts ("alignment" with a reference, a pipeline's name, then "metrics").
     ``reference``: a :class:`tcpest.io.reference.Reference`; it is aligned first
     (``time_offset`` "auto" or seconds, search range ``max_offset`` s; an unalignable
-    reference fails before any estimator runs) and decides the metrics: the statistics at
+    reference, or one without overlap, fails before any estimator runs; the alignment's
+    warnings, a given offset the correlation contradicts or a reference covering less than
+    half of the log after the warm-up, are warned at once) and decides the metrics: the statistics at
     the reference's times (:mod:`tcpest.evaluate.reference`), with the truth columns'
     statistics, if the log has them, kept under ``metrics["truth_columns"]``.
     """
@@ -55,6 +57,7 @@ def run_pipelines(log: SensorLog, boom: Boom, pipelines, params=None,
             progress("alignment")
         alignment = align_log(log, boom, reference, time_offset=time_offset,
                               max_offset=max_offset)
+        log_reference_window(log, reference, alignment, warmup)  # no overlap: now; coverage
         for w in alignment.quality.get("warnings") or []:
             warnings.warn(w, stacklevel=2)
     results, notes = {}, []

@@ -47,6 +47,8 @@ from tcpest.estimate.kinematics import boom_tcp
 
 #: default search range (s) around the nominal offset
 MAX_OFFSET = 30.0
+#: a given offset further than this (s) from the one the correlation finds is warned about
+GIVEN_TOLERANCE_S = 0.05
 #: rate (Hz) of the common grid of the coarse correlation (the lag resolution before refinement)
 GRID_FS = 20.0
 #: weakest peak correlation that aligns
@@ -231,8 +233,9 @@ def align_reference(t_log, y_est, t_ref, y_ref, *, max_offset: float = MAX_OFFSE
     ``t_log``, ``y_est``: the log's time base (s) and its lag-free height estimate
     (:func:`zero_phase_height`); ``t_ref``, ``y_ref``: the reference (its clock, m).
     ``given``: a known offset (s): returned as method "given"; the automatic search still runs
-    around it as a check (its result and curve in ``quality["check"]``, a difference of more
-    than 50 ms in ``quality["warnings"]``), never refusing. ``center``: the nominal offset the
+    around it and around 0 as a check (the better-correlating peak): its result, the correlation
+    at the given offset and the curve in ``quality["check"]``, a difference of more than
+    :data:`GIVEN_TOLERANCE_S` in ``quality["warnings"]``; never refusing. ``center``: the nominal offset the
     search is centred on. ``window_s``: drift window length (default: overlap / 12, 60-300 s).
     ``log_max_step``: longest step of ``t_log`` that is not a gap (default 1.5 median steps).
     ``source`` names the reference in messages. InputError when the search cannot align.
@@ -279,31 +282,52 @@ def _overlapping(t_log, t_ref, lag_lo, lag_hi) -> np.ndarray:
 
 def _given(t_log, y_est, t_ref, y_ref, given, max_offset, min_corr, min_margin, min_overlap,
            window_s, drift_after, max_step, source) -> Alignment:
+    """The given offset, checked by the automatic search around it and around 0 (the range of
+    ``--time-offset auto``; the better-correlating peak of the two counts); never refused."""
     if not math.isfinite(given):
         raise InputError(f"{source}: --time-offset must be a finite number of seconds or "
                          f"'auto', got {given!r}")
     al = Alignment(offset_s=given, method="given", quality={"warnings": []})
     sel = np.isfinite(t_ref)
     al.pivot_s = _pivot(t_ref[sel])
-    try:
-        auto = align_reference(t_log, y_est, t_ref, y_ref, max_offset=max_offset, center=given,
-                               min_corr=min_corr, min_margin=min_margin,
-                               min_overlap=min_overlap, window_s=window_s,
-                               drift_after=drift_after, log_max_step=max_step, source=source)
-    except InputError as exc:
-        al.quality["check"] = {"status": "failed", "reason": str(exc)}
+    found, reasons = [], []
+    for center in dict.fromkeys((given, 0.0)):
+        try:
+            found.append(align_reference(t_log, y_est, t_ref, y_ref, max_offset=max_offset,
+                                         center=center, min_corr=min_corr,
+                                         min_margin=min_margin, min_overlap=min_overlap,
+                                         window_s=window_s, drift_after=drift_after,
+                                         log_max_step=max_step, source=source))
+        except InputError as exc:
+            reasons.append(str(exc))
+    if not found:
+        al.quality["check"] = {"status": "failed", "reason": reasons[0]}
         return al
+    auto = max(found, key=lambda a: a.quality["peak_corr"])
     al.lags_s, al.corr = auto.lags_s, auto.corr
+    ok = np.isfinite(t_ref) & np.isfinite(y_ref)
+    r_given = _pearson(y_ref[ok], sample_at(t_log, y_est, t_ref[ok] + given, max_step))
+    peak = auto.quality.get("peak_corr")
     al.quality["check"] = {"status": "ok", "auto_offset_s": auto.offset_s,
-                           "auto_drift_ppm": auto.drift_ppm, "peak_corr":
-                           auto.quality.get("peak_corr"), "margin": auto.quality.get("margin")}
-    diff = auto.offset_s - given
-    if abs(diff) > 0.05:
-        al.quality["warnings"].append(
-            f"{source}: the given --time-offset {given:g} s differs by {diff:+.3f} s from the "
-            f"offset the correlation finds ({auto.offset_s:.3f} s, peak "
-            f"{auto.quality['peak_corr']:.3f}); check the value, or use --time-offset auto")
+                           "auto_drift_ppm": auto.drift_ppm, "peak_corr": peak,
+                           "margin": auto.quality.get("margin"), "given_corr": r_given,
+                           "search_s": auto.quality.get("search_s")}
+    if abs(auto.offset_s - given) > GIVEN_TOLERANCE_S:
+        al.quality["warnings"].append(given_offset_warning(source, given, auto.offset_s, peak,
+                                                           r_given))
     return al
+
+
+def given_offset_warning(source, given: float, found: float, peak: float,
+                         r_given: float) -> str:
+    """The warning when the correlation finds another offset than the given one: both offsets
+    with the convention, the correlation at each, and a flipped sign named."""
+    at_given = f", {r_given:.3f} at the given one" if math.isfinite(r_given) else ""
+    flipped = (": the opposite sign (a reference clock ahead of the log's has a negative offset)"
+               if abs(found + given) <= GIVEN_TOLERANCE_S else "")
+    return (f"{source}: given --time-offset {given:+.3f} s, the correlation finds {found:+.3f} s "
+            f"(t_log = t_ref + offset; r = {peak:.3f} there{at_given}){flipped}; the given "
+            "offset is used: check it, or use --time-offset auto")
 
 
 def _grid_values(t, y, t0: float, dt: float, n: int, max_step) -> tuple[np.ndarray, np.ndarray]:

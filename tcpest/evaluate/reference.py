@@ -41,6 +41,8 @@ from tcpest.evaluate.metrics import (F_PUMP, MIN_SAMPLES, W_HP, check_warmup, er
 
 #: a reference step longer than this many median steps is a dropout (as Reference.gaps)
 REF_GAP_STEPS = 3.0
+#: a reference covering less than this share of the log after the warm-up is warned about
+MIN_COVERAGE = 0.5
 #: below this many samples per pumping period the reference's peak-to-peak is under-sampled
 AMPLITUDE_SAMPLES_PER_PERIOD = 10.0
 DYN_METHOD = ("errors at the reference's times interpolated linearly onto the log's grid, "
@@ -129,9 +131,9 @@ def reference_window(t_log, gaps, t, warmup: float = 20.0, source: str = "refere
     ``gaps`` ((t_before, t_after) pairs) and the reference times ``t`` on the log's clock.
 
     {"t": t, "used": mask, "outside": outside the log, "warmup": in the warm-up, "gap": inside
-    a log gap}; InputError when no reference sample lies inside the log, UsageError when fewer
-    than MIN_SAMPLES are left after the warm-up. ``offset_note`` (e.g. "with time offset 2 s")
-    goes into the no-overlap message.
+    a log gap, "coverage": :func:`reference_coverage`}; InputError when no reference sample
+    lies inside the log, UsageError when fewer than MIN_SAMPLES are left after the warm-up.
+    ``offset_note`` (e.g. "with time offset 2 s") goes into the no-overlap message.
     """
     warmup = check_warmup(warmup)
     t_log, t = np.asarray(t_log, float), np.asarray(t, float)
@@ -148,14 +150,47 @@ def reference_window(t_log, gaps, t, warmup: float = 20.0, source: str = "refere
         raise UsageError(f"{source}: {int(used.sum())} reference sample(s) lie inside the log "
                          f"after the {warmup:g} s warm-up, at least {MIN_SAMPLES} are needed; use "
                          "a smaller --warmup or check --time-offset")
-    return {"t": t, "used": used, "outside": ~inside, "warmup": early, "gap": gap}
+    return {"t": t, "used": used, "outside": ~inside, "warmup": early, "gap": gap,
+            "coverage": reference_coverage(t_log, gaps, t[used], median_step(t), warmup)}
+
+
+def reference_coverage(t_log, gaps, t_used, step: float, warmup: float) -> dict:
+    """How much of the log the used reference samples ``t_used`` (log clock) cover:
+    {"fraction", "covered_s", "log_s"}. ``log_s``: the log after the warm-up less its
+    ``gaps``; ``covered_s``: the time between consecutive used samples at most
+    :data:`REF_GAP_STEPS` median steps ``step`` apart (a dropout covers nothing)."""
+    a, b = float(t_log[0]) + warmup, float(t_log[-1])
+    log_s = b - a - sum(max(0.0, min(g1, b) - max(g0, a)) for g0, g1 in gaps)
+    d = np.diff(np.asarray(t_used, float))
+    covered = float(d[d <= REF_GAP_STEPS * step].sum()) if d.size else 0.0
+    return {"fraction": min(covered / log_s, 1.0) if log_s > 0 else 0.0,
+            "covered_s": covered, "log_s": log_s}
+
+
+def coverage_warning(win: dict, source: str, warmup: float, offset_note: str) -> str | None:
+    """The warning of a reference that covers less than :data:`MIN_COVERAGE` of the log after
+    the warm-up (window ``win`` of :func:`reference_window`), else None."""
+    frac = win["coverage"]["fraction"]
+    if frac >= MIN_COVERAGE:
+        return None
+    return (f"{source}: the reference covers {100 * frac:.0f} % of the log after the "
+            f"{warmup:g} s warm-up ({int(win['used'].sum())} of {win['t'].size} reference "
+            f"samples used, {offset_note}); the statistics describe that part only: check "
+            "--time-offset (t_log = t_ref + offset) and that the files belong together")
 
 
 def log_reference_window(log, reference, alignment: Alignment, warmup: float = 20.0) -> dict:
-    """:func:`reference_window` of a SensorLog and a Reference put on its clock by ``alignment``."""
+    """:func:`reference_window` of a SensorLog and a Reference put on its clock by
+    ``alignment``; a :func:`coverage_warning` joins ``alignment.quality["warnings"]`` (once),
+    which run, batch, tune and calibrate report with the alignment's own warnings."""
     note = f"with time offset {alignment.offset_s:.6g} s ({alignment.method})"
-    return reference_window(log.t, log_gaps(log), alignment.to_log_time(reference.t), warmup,
-                            reference.source, note)
+    win = reference_window(log.t, log_gaps(log), alignment.to_log_time(reference.t), warmup,
+                           reference.source, note)
+    msg = coverage_warning(win, reference.source, warmup, note)
+    found = alignment.quality.setdefault("warnings", [])
+    if msg is not None and msg not in found:
+        found.append(msg)
+    return win
 
 
 def errors_at(t_log, est, t_used, y_used, dt: float) -> np.ndarray:
@@ -235,6 +270,9 @@ def reference_block(reference, alignment: Alignment, win: dict) -> dict:
             "samples_outside_log": int(win["outside"].sum()),
             "samples_in_warmup": int(win["warmup"].sum()),
             "samples_in_log_gaps": int(win["gap"].sum()),
+            "coverage": win["coverage"]["fraction"],
+            "covered_s": win["coverage"]["covered_s"],
+            "evaluated_log_s": win["coverage"]["log_s"],
             "t_log_start": float(t[0]), "t_log_end": float(t[-1]), **alignment.summary()}
 
 

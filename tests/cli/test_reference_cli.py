@@ -103,6 +103,40 @@ def test_given_offset_and_a_field_log(files, tmp_path, capsys):
     assert not json.loads((out / "run.json").read_text())["has_truth"]
 
 
+def test_a_given_offset_of_the_wrong_sign_warns_with_both_offsets(files, tmp_path, capsys):
+    rc, out = _run(files, tmp_path, "--time-offset", str(-OFFSET))
+    assert rc == 0
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "time-offset" in ln]
+    found = json.loads((out / "metrics.json").read_text())["reference"]["quality"]["check"]
+    assert abs(found["auto_offset_s"] - OFFSET) < 0.010
+    assert err == [f"tcpest: warning: {files / 'moves.ref.csv'}: given --time-offset "
+                   f"{-OFFSET:+.3f} s, the correlation finds {found['auto_offset_s']:+.3f} s "
+                   f"(t_log = t_ref + offset; r = {found['peak_corr']:.3f} there, "
+                   f"{found['given_corr']:.3f} at the given one): the opposite sign (a reference "
+                   "clock ahead of the log's has a negative offset); the given offset is used: "
+                   "check it, or use --time-offset auto"]
+
+
+def test_a_given_offset_that_leaves_little_overlap_warns_with_the_coverage(files, tmp_path,
+                                                                           capsys):
+    """--time-offset -60 on a 100 s log whose reference runs 2.3 s behind: the statistics come
+    from the last 40 s of the log only; the coverage is in metrics.json and in a warning."""
+    rc, out = _run(files, tmp_path, "--time-offset", "-60")
+    assert rc == 0
+    err = capsys.readouterr().err
+    ref = json.loads((out / "metrics.json").read_text())["reference"]
+    log_end = float(pd.read_csv(files / "moves.csv", usecols=["t"])["t"].iloc[-1])
+    t_ref = pd.read_csv(files / "moves.ref.csv")["t"].to_numpy() - 60.0
+    expected = (t_ref.max() - 10.0) / (log_end - 10.0)  # the reference's end, after the warm-up
+    assert ref["coverage"] == pytest.approx(expected, abs=0.01) and ref["coverage"] < 0.5
+    assert ref["evaluated_log_s"] == pytest.approx(log_end - 10.0)
+    assert "given --time-offset -60.000 s, the correlation finds +2.3" in err
+    assert (f"{files / 'moves.ref.csv'}: the reference covers {100 * ref['coverage']:.0f} % of "
+            f"the log after the 10 s warm-up ({ref['samples_used']} of {ref['samples_read']} "
+            "reference samples used, with time offset -60 s (given))") in err
+    assert err.count("the reference covers") == 1
+
+
 def _bad(files, tmp_path, capsys, *extra, **kw):
     rc, _ = _run(files, tmp_path, *extra, **kw)
     err = capsys.readouterr().err.strip().splitlines()

@@ -157,11 +157,53 @@ def test_given_offset_is_used_and_checked(moves):
     al = align_reference(log.t, y, t, yr, given=2.5)
     assert al.method == "given" and al.offset_s == 2.5 and al.quality["warnings"] == []
     assert abs(al.quality["check"]["auto_offset_s"] - 2.5) < 0.01
-    wrong = align_reference(log.t, y, t, yr, given=1.9)
-    assert wrong.offset_s == 1.9 and "differs by +0.6" in wrong.quality["warnings"][0]
+    wrong = align_reference(log.t, y, t, yr, given=1.9, source="r.csv")
+    assert wrong.offset_s == 1.9 and len(wrong.quality["warnings"]) == 1
+    msg = wrong.quality["warnings"][0]
+    assert msg.startswith("r.csv: given --time-offset +1.900 s, the correlation finds +2.50")
+    assert "(t_log = t_ref + offset" in msg and "sign" not in msg
     # a flat reference cannot be checked, but a given offset is never refused
     flat = align_reference(log.t, y, t, np.full_like(yr, 10.0), given=2.5)
     assert flat.offset_s == 2.5 and flat.quality["check"]["status"] == "failed"
+
+
+def _peak_at(log, y, t, yr, lag):
+    """Pearson correlation of the reference with the estimate at one offset (the oracle)."""
+    e = np.interp(t + lag, log.t, y)
+    ok = (t + lag >= log.t[0]) & (t + lag <= log.t[-1]) & np.isfinite(yr)
+    return float(np.corrcoef(e[ok], yr[ok])[0, 1])
+
+
+def test_a_given_offset_with_the_wrong_sign_is_named_as_such(moves):
+    """+8.25 given for a reference whose clock runs 8.25 s ahead (t_log = t_ref - 8.25): the
+    warning states both offsets with the convention, both correlations and the sign."""
+    log, boom, y = moves
+    t, yr, _ = make_reference(log, rate=20, offset=-8.25, noise=0.003)
+    al = align_reference(log.t, y, t, yr, given=8.25, source="r.csv")
+    assert al.offset_s == 8.25 and al.method == "given"
+    [msg] = al.quality["warnings"]
+    found = al.quality["check"]["auto_offset_s"]
+    assert abs(found + 8.25) < 0.01
+    assert msg.startswith(f"r.csv: given --time-offset +8.250 s, the correlation finds "
+                          f"{found:+.3f} s (t_log = t_ref + offset;")
+    assert "at the given one): the opposite sign (a reference clock ahead of the log's" in msg
+    r_given = al.quality["check"]["given_corr"]
+    assert r_given == pytest.approx(_peak_at(log, y, t, yr, 8.25), abs=2e-3)
+    assert r_given < al.quality["check"]["peak_corr"] - 0.1
+    assert f"r = {al.quality['check']['peak_corr']:.3f} there, {r_given:.3f} at the given" in msg
+
+
+def test_a_given_offset_far_outside_the_search_range_is_checked_around_zero(moves):
+    """-100 s given, 2.5 s true: the search around -100 s finds nothing; the check then
+    searches the automatic range around 0 and names the offset it finds."""
+    log, boom, y = moves
+    t, yr, _ = make_reference(log, rate=20, offset=2.5, noise=0.003)
+    al = align_reference(log.t, y, t, yr, given=-100.0, source="r.csv")
+    assert al.offset_s == -100.0 and al.quality["check"]["status"] == "ok"
+    assert abs(al.quality["check"]["auto_offset_s"] - 2.5) < 0.01
+    assert al.quality["check"]["search_s"] == [-30.0, 30.0]
+    [msg] = al.quality["warnings"]
+    assert msg.startswith("r.csv: given --time-offset -100.000 s, the correlation finds +2.50")
 
 
 def test_alignment_round_trips_through_its_summary(moves):

@@ -163,3 +163,46 @@ def test_parse_time_offset(text, value):
 def test_time_offset_not_a_number(text):
     with pytest.raises(UsageError, match="--time-offset"):
         parse_time_offset(text)
+
+
+# ---------------------------------------------------------------------------------- coverage
+@pytest.mark.parametrize("a, b", [(0.0, 300.0), (100.0, 190.0), (250.0, 320.0)])
+def test_coverage_is_the_share_of_the_log_after_the_warmup_the_reference_spans(run, a, b):
+    """A 20 Hz reference over [a, b] on the log's clock: it covers the part of [20 s, end]
+    outside the log's 6 s gap that [a, b] spans; below half, a warning with the fraction."""
+    log, boom, res = run
+    t = np.arange(a, b, 0.05)
+    ref = Reference(t=t, y_tcp=np.full(t.size, 10.0), x_tcp=None, source="r.ref.csv")
+    al = Alignment(offset_s=0.0, method="given", quality={"warnings": []})
+    m = reference_metrics(log, res, ref, al, 20.0)
+    gap = float(log.t[log.meta.gaps[0].index] - log.t[log.meta.gaps[0].index - 1])
+    lo, hi = max(a, 20.0), min(t[-1], log.t[-1])
+    overlap_gap = max(0.0, min(hi, 156.0) - max(lo, 150.0)) > 0
+    expected = (hi - lo - (gap if overlap_gap else 0.0)) / (log.t[-1] - 20.0 - gap)
+    cov = m["reference"]["coverage"]
+    assert cov == pytest.approx(expected, abs=0.002)
+    warned = [w for w in al.quality["warnings"] if "of the log after the 20 s warm-up" in w]
+    if expected < 0.5:
+        n = m["reference"]["samples_used"]
+        assert warned == [f"r.ref.csv: the reference covers {100 * cov:.0f} % of the log after "
+                          f"the 20 s warm-up ({n} of {t.size} reference samples used, with time "
+                          "offset 0 s (given)); the statistics describe that part only: check "
+                          "--time-offset (t_log = t_ref + offset) and that the files belong "
+                          "together"]
+        assert warned[0] in m["notes"]
+        # the warning is recorded once, however often the window is taken (tune: per candidate)
+        reference_metrics(log, res, ref, al, 20.0)
+        assert al.quality["warnings"].count(warned[0]) == 1
+    else:
+        assert warned == []
+
+
+def test_a_reference_dropout_is_not_coverage(run):
+    log, boom, res = run
+    t = np.r_[np.arange(0.0, 60.0, 0.05), np.arange(230.0, 300.0, 0.05)]  # 170 s without
+    ref = Reference(t=t, y_tcp=np.full(t.size, 10.0), x_tcp=None, source="r.ref.csv")
+    m = reference_metrics(log, res, ref, ZERO, 20.0)
+    gap = float(log.t[log.meta.gaps[0].index] - log.t[log.meta.gaps[0].index - 1])
+    span = log.t[-1] - 20.0 - gap
+    assert m["reference"]["coverage"] == pytest.approx((40.0 + (log.t[-1] - 230.0)) / span,
+                                                       abs=0.002)
