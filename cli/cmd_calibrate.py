@@ -13,8 +13,11 @@ DESCRIPTION = (
     "error, the residual RMS before and after and the residual of every pose, and "
     "writes --out: the boom file with the fitted [boom].base_height and a [calibration] table, "
     "which every command reading that boom file applies (docs/calibration.md). Refused "
-    "(exit 2): no still stretch, poses that cannot separate the parameters (says how many "
-    "distinct poses are needed), --out equal to an input.")
+    "(exit 2, nothing written): no still stretch, poses that cannot separate the parameters "
+    "(says how many distinct poses are needed), a residual RMS after the fit above "
+    "max(5 x the reference's noise on the still poses, 10 mm) (a wrong clock offset, a pose "
+    "that moved, a wrong boom file), --out equal to an input. A given --time-offset is "
+    "checked by the correlation as in run.")
 
 
 def add_arguments(p):
@@ -37,8 +40,9 @@ def add_arguments(p):
     p.add_argument("--min-still", metavar="S", type=float, default=3.0,
                    help="shortest still stretch used as a pose, in s (default 3)")
     p.add_argument("--force", action="store_true", help="replace an existing --out")
-    p.add_argument("--quiet", "-q", action="store_true", help="print nothing but the result file")
-    add_log_options(p, boom_help="boom file (TOML) to calibrate (required)")
+    p.add_argument("--quiet", "-q", action="store_true",
+                   help="print nothing but the result file (no progress, no summary)")
+    add_log_options(p, boom_help="boom file (TOML) to calibrate", boom_required=True)
 
 
 def format_result(run) -> str:
@@ -60,7 +64,9 @@ def format_result(run) -> str:
                      f"{se:11.5f}{extra}" if math.isfinite(se) else
                      f"{n + ' / ' + f.units[n]:18s} {f.values[n]:11.5f} {'-':>11s}{extra}")
     lines.append(f"residual RMS: before {f.rms_before * 1e3:.1f} mm, after "
-                 f"{f.rms_after * 1e3:.2f} mm (condition {f.condition:.3g})")
+                 f"{f.rms_after * 1e3:.2f} mm (condition {f.condition:.3g}); reference noise "
+                 f"on the still poses {run.reference_noise_m * 1e3:.1f} mm, refused above "
+                 f"{run.residual_limit_m * 1e3:.1f} mm")
     lines.append(f"{'pose':>4s} {'t / s':>17s} {'y_ref / m':>10s} {'res. y / mm':>12s} "
                  f"{'res. x / mm':>12s}  log")
     for k, p in enumerate(run.poses):
@@ -79,15 +85,20 @@ def run(args) -> int:
     from tcpest.workflows.calibrate import calibrate
     from tcpest.evaluate.reference import check_max_offset
     from tcpest_cli.options import read_options
+    from tcpest_cli.progress import Progress
 
     if not (math.isfinite(args.min_still) and args.min_still > 0):
         raise UsageError(f"--min-still {args.min_still:g} is not usable: give a positive "
                          "duration in s, e.g. --min-still 3")
     check_max_offset(args.max_offset)
-    res = calibrate(args.logs, args.reference, args.boom, args.out, fit=args.fit,
-                    time_offset=args.time_offset, max_offset=args.max_offset,
-                    rules=StillRules(min_duration_s=args.min_still), force=args.force,
-                    read_options=read_options(args))
+    steps = 3 * len(args.logs) + 2  # per log: reading, aligning, still poses; fit, write
+    with Progress(steps, "calibrate", quiet=args.quiet, unit="step") as bar:
+        done = iter(range(steps))
+        res = calibrate(args.logs, args.reference, args.boom, args.out, fit=args.fit,
+                        time_offset=args.time_offset, max_offset=args.max_offset,
+                        rules=StillRules(min_duration_s=args.min_still), force=args.force,
+                        read_options=read_options(args),
+                        progress=lambda what: bar.stage(what, next(done, steps)))
     if not args.quiet:
         print(format_result(res))
         for note in res.notes:

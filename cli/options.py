@@ -11,10 +11,10 @@ BOOM_HELP = "boom file (TOML) with the geometry and the ROS 2 topic/axis mapping
 
 
 def add_log_options(p, *, boom_help: str = BOOM_HELP, units: bool = True, window: bool = True,
-                    check: bool = True) -> None:
-    """Add --boom and (unless switched off) --accel-units/--gyro-units, --start/--end and
-    --sensor-check to the parser ``p``."""
-    p.add_argument("--boom", metavar="FILE", help=boom_help)
+                    check: bool = True, boom_required: bool = False) -> None:
+    """Add --boom (a required option with ``boom_required``) and (unless switched off)
+    --accel-units/--gyro-units, --start/--end and --sensor-check to the parser ``p``."""
+    p.add_argument("--boom", metavar="FILE", help=boom_help, required=boom_required)
     if units:
         p.add_argument("--accel-units", choices=["m/s^2", "g"], default=None,
                        help="units of the recorded accelerations; not stated: judged from the "

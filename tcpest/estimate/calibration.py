@@ -37,6 +37,10 @@ DEFAULT_FIT = ("offsets", "base_height")
 MAX_CONDITION = 1e3
 #: two still stretches whose inclinations differ by less than this (deg) are the same pose
 SAME_POSE_DEG = 0.5
+#: a fit leaving a residual RMS above this many times the reference's noise is refused ...
+RESIDUAL_NOISE_FACTOR = 5.0
+#: ... or above this floor (m), whichever is larger: the model's own misfit is millimetres
+RESIDUAL_FLOOR_M = 0.01
 #: central-difference steps of the Jacobian per unit (deg, m, m/s^2)
 _STEP = {"deg": 1e-4, "m": 1e-4, "m/s^2": 1e-4}
 
@@ -400,6 +404,15 @@ def fit_calibration(data: PoseData, boom, names, *, n_distinct: int | None = Non
                           {n: float(math.sqrt(cov[k, k])) for k, n in enumerate(prob.names)},
                           {n: units[n] for n in prob.names}, prob.table(res.x), prob.table(x0),
                           rank, cond, m, sigma, int(res.nfev), notes)
+
+
+def residual_limit(noise_m: float) -> float:
+    """The largest residual RMS (m) a calibration may leave: max(RESIDUAL_NOISE_FACTOR x the
+    reference's noise ``noise_m`` (m, per sample), RESIDUAL_FLOOR_M); the floor alone for an
+    unknown (NaN) noise. A good fit leaves the model's misfit plus the noise averaged over a
+    pose, far below one sample's noise; a wrong clock offset or boom file leaves centimetres."""
+    k = RESIDUAL_NOISE_FACTOR * noise_m
+    return max(k, RESIDUAL_FLOOR_M) if math.isfinite(k) else RESIDUAL_FLOOR_M
 
 
 def check_separable(J: np.ndarray, prob: _Problem, n_distinct: int, source: str):

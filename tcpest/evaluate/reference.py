@@ -173,8 +173,9 @@ def coverage_warning(win: dict, source: str, warmup: float, offset_note: str) ->
     frac = win["coverage"]["fraction"]
     if frac >= MIN_COVERAGE:
         return None
-    return (f"{source}: the reference covers {100 * frac:.0f} % of the log after the "
-            f"{warmup:g} s warm-up ({int(win['used'].sum())} of {win['t'].size} reference "
+    after = f" after the {warmup:g} s warm-up" if warmup > 0 else ""
+    return (f"{source}: the reference covers {100 * frac:.0f} % of the log{after} "
+            f"({int(win['used'].sum())} of {win['t'].size} reference "
             f"samples used, {offset_note}); the statistics describe that part only: check "
             "--time-offset (t_log = t_ref + offset) and that the files belong together")
 

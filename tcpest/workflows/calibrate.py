@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import math
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -20,15 +21,16 @@ import numpy as np
 from tcpest import __version__
 from tcpest.boom import CALIBRATION_MARK, calibrated_boom_text, load_boom
 from tcpest.errors import InputError, UsageError
-from tcpest.estimate.calibration import (PoseData, StillRules, distinct_poses, fit_calibration,
-                                         parse_fit, reference_means, segment_inclinations,
-                                         still_stretches)
+from tcpest.estimate.calibration import (RESIDUAL_FLOOR_M, RESIDUAL_NOISE_FACTOR, PoseData,
+                                         StillRules, distinct_poses, fit_calibration,
+                                         parse_fit, reference_means, residual_limit,
+                                         segment_inclinations, still_stretches)
+from tcpest.evaluate.align import GIVEN_TOLERANCE_S, three_point_noise
+from tcpest.evaluate.reference import align_log, log_reference_window, parse_time_offset
 from tcpest.hashing import sha256_of
 from tcpest.io import read_log
 from tcpest.io.atomic import check_output, write_text_atomic
 from tcpest.io.reference import read_reference
-
-from tcpest.evaluate.reference import align_log, parse_time_offset
 
 #: reference samples a still stretch needs to be used (fewer: a dropout, the pose is skipped)
 MIN_REFERENCE_SAMPLES = 3
@@ -63,6 +65,8 @@ class CalibrationRun:
     out: Path | None
     notes: list[str] = field(default_factory=list)
     table: dict = field(default_factory=dict)  # the [calibration] table written
+    reference_noise_m: float = float("nan")  # the reference's noise on the still poses (m)
+    residual_limit_m: float = float("nan")  # a larger residual RMS is refused (m)
 
 
 def parse_time_offsets(spec, n_refs: int) -> list:
@@ -77,11 +81,34 @@ def parse_time_offsets(spec, n_refs: int) -> list:
     return ["auto" if v is None else v for v in map(parse_time_offset, items)]
 
 
-def _log_poses(log_path, ref_path, boom, spec, max_offset, rules, read_options):
-    """(still stretches with their reference means, alignment, still info, notes) of one log."""
+@dataclass
+class _LogPoses:
+    """What one log and its reference give the fit."""
+
+    stretches: list  # the still stretches with reference samples
+    poses: list[PoseRecord]
+    alignment: dict
+    still: dict  # the thresholds still_stretches used
+    notes: list[str]
+    reference: object  # tcpest.io.reference.Reference
+    log: object  # tcpest.log.SensorLog
+    noise: list[float]  # m, the reference's three-point noise in each still stretch
+
+
+def _log_poses(log_path, ref_path, boom, spec, max_offset, rules, read_options,
+               progress) -> _LogPoses:
+    """The still stretches of one log with their reference means; the alignment's warnings
+    (a given offset the correlation contradicts, a reference covering less than half of the
+    log) are warned as in ``tcpest run``."""
+    progress(f"reading {Path(log_path).name}")
     log = read_log(log_path, boom, **read_options)
     ref = read_reference(ref_path, boom)
+    progress(f"aligning {Path(ref_path).name}")
     al = align_log(log, boom, ref, time_offset=spec, max_offset=max_offset)  # as run aligns
+    log_reference_window(log, ref, al, warmup=0.0)  # no overlap: now; the coverage
+    for w in al.quality.get("warnings") or []:
+        warnings.warn(w, stacklevel=3)
+    progress(f"still poses of {Path(log_path).name}")
     found, info = still_stretches(log, rules)
     notes = []
     if not found:
@@ -103,7 +130,20 @@ def _log_poses(log_path, ref_path, boom, spec, max_offset, rules, read_options):
     alignment = {"reference": str(ref_path), "time_offset_s": float(al.offset_s),
                  "drift_ppm": float(al.drift_ppm), "method": al.method,
                  "quality": getattr(al, "quality", {})}
-    return [found[k] for k in keep], recs, alignment, info, notes, ref, log
+    kept = [found[k] for k in keep]
+    return _LogPoses(kept, recs, alignment, info, notes, ref, log,
+                     _stretch_noise(t_ref, ref, kept))
+
+
+def _stretch_noise(t_ref, ref, stretches) -> list[float]:
+    """The reference's noise (m) in each still stretch: the larger of the three-point estimates
+    (:func:`tcpest.evaluate.align.three_point_noise`) of its y_tcp and x_tcp samples there."""
+    out = []
+    for s in stretches:
+        m = (t_ref >= s.t_start) & (t_ref <= s.t_end)
+        v = [three_point_noise(t_ref[m], c[m]) for c in (ref.y_tcp, ref.x_tcp) if c is not None]
+        out.append(float(np.nanmax(v)) if np.isfinite(v).any() else float("nan"))
+    return out
 
 
 def _fmt_list(v) -> str:
@@ -112,13 +152,14 @@ def _fmt_list(v) -> str:
 
 def calibrate(logs, references, boom_path, out=None, *, fit=None, time_offset="auto",
               max_offset: float = 30.0, rules: StillRules = StillRules(), force: bool = False,
-              read_options: dict | None = None) -> CalibrationRun:
+              read_options: dict | None = None, progress=None) -> CalibrationRun:
     """Fit the mounting calibration of ``boom_path`` to ``logs`` and their ``references`` (one
     per log, same order) and write the calibrated boom file to ``out`` (None: fit only).
 
     ``fit``: the --fit names (:func:`tcpest.estimate.calibration.parse_fit`); ``time_offset``:
     "auto", seconds, or one per reference (:func:`parse_time_offsets`). Refuses to write over
-    the input boom file or any input.
+    the input boom file or any input, and a fit whose residual RMS exceeds the limit of
+    :func:`check_fit`. ``progress(what)`` is called as each step starts.
     """
     logs, references = [Path(p) for p in logs], [Path(p) for p in references]
     if not logs or len(logs) != len(references):
@@ -135,20 +176,22 @@ def calibrate(logs, references, boom_path, out=None, *, fit=None, time_offset="a
     if boom_in.calibration is not None:
         notes.append(f"{boom_path} already has a [calibration]; it is not applied: the fit starts "
                      "from the raw data and the new table replaces it")
-    stretches, poses, alignments, still, files = [], [], [], [], []
+    stretches, poses, alignments, still, files, noise = [], [], [], [], [], []
     has_tcp = True
+    step = progress or (lambda what: None)
     for lp, rp, spec in zip(logs, references, offsets):
-        st, recs, al, info, n, ref, log = _log_poses(lp, rp, boom, spec, max_offset, rules,
-                                                     read_options or {})
-        has_tcp &= log.has_tcp
-        stretches += st
-        poses += recs
-        alignments.append(al)
-        still.append({"log": str(lp), **info, "stretches": len(st)})
-        notes += n
+        got = _log_poses(lp, rp, boom, spec, max_offset, rules, read_options or {}, step)
+        has_tcp &= got.log.has_tcp
+        stretches += got.stretches
+        poses += got.poses
+        noise += got.noise
+        alignments.append(got.alignment)
+        still.append({"log": str(lp), **got.still, "stretches": len(got.stretches)})
+        notes += got.notes
         files += [{"role": "log", "name": lp.name, "sha256": sha256_of(lp) or ""},
-                  {"role": "reference", "name": rp.name, "sha256": ref.sha256 or "",
-                   "time_offset_s": al["time_offset_s"], "alignment": al["method"]}]
+                  {"role": "reference", "name": rp.name, "sha256": got.reference.sha256 or "",
+                   "time_offset_s": got.alignment["time_offset_s"],
+                   "alignment": got.alignment["method"]}]
     names = parse_fit(fit, boom.n_segments, has_tcp, any(p.x_ref is not None for p in poses))
     what = ", ".join(str(p) for p in logs)
     if not stretches:
@@ -159,18 +202,58 @@ def calibrate(logs, references, boom_path, out=None, *, fit=None, time_offset="a
              if any(p.x_ref is not None for p in poses) else None)
     data = PoseData.from_stretches(stretches, [p.y_ref for p in poses], x_ref)
     n_distinct = distinct_poses(np.array([s.theta_a for s in stretches]))
+    step("fitting")
     result = fit_calibration(data, boom, names, n_distinct=n_distinct, source=what)
     notes += result.notes
     run = CalibrationRun(result, poses, segment_inclinations(result.values, data), n_distinct,
                          files, alignments, still, boom_in, boom_in.base_height, out, notes)
+    finite = [v for v in noise if math.isfinite(v)]
+    run.reference_noise_m = float(np.median(finite)) if finite else float("nan")
+    run.residual_limit_m = residual_limit(run.reference_noise_m)
+    check_fit(run, what)
     run.table = calibration_table(run)
     if out is not None:
+        step("writing")
         header = (f"{CALIBRATION_MARK} {__version__}, {run.table['date']}: mounting offsets "
                   f"and base height fitted on {len(poses)} still poses of {len(logs)} log(s)")
         text = calibrated_boom_text(Path(boom_path).read_text(), result.values["base_height"],
                                     run.table, header)
         write_text_atomic(out, text, force=force)
     return run
+
+
+def check_fit(run: CalibrationRun, what: str) -> None:
+    """InputError (nothing is written) when the fit's residual RMS exceeds
+    :func:`tcpest.estimate.calibration.residual_limit` of the reference's noise on the still
+    poses, naming the worst pose, the clock offsets used and the likely causes."""
+    f = run.fit
+    if not f.rms_after > run.residual_limit_m:
+        return
+    worst = int(np.nanargmax(np.nanmax(np.abs(f.residuals), axis=1)))
+    p, r = run.poses[worst], float(np.nanmax(np.abs(f.residuals[worst])))
+    noise = (f"{1e3 * run.reference_noise_m:.1f} mm" if math.isfinite(run.reference_noise_m)
+             else "unknown")
+    clocks = "; ".join(_offset_text(a, len(run.alignments) > 1) for a in run.alignments)
+    raise InputError(
+        f"{what}: the calibration does not fit: residual RMS {1e3 * f.rms_after:.1f} mm after "
+        f"the fit, while the reference's noise on the still poses is {noise} (limit max("
+        f"{RESIDUAL_NOISE_FACTOR:g} x noise, {1e3 * RESIDUAL_FLOOR_M:g} mm) = "
+        f"{1e3 * run.residual_limit_m:.1f} mm; worst: pose {worst + 1}, {Path(p.log).name} "
+        f"{p.t_start:.1f}-{p.t_end:.1f} s, {1e3 * r:.1f} mm); likely a wrong clock offset "
+        f"({clocks}), a pose that moved, or a wrong boom file (segment lengths, IMU positions); "
+        "nothing written")
+
+
+def _offset_text(a: dict, named: bool) -> str:
+    """"-6.250 s given; the correlation finds +6.249 s" for one reference's alignment."""
+    out = (f"{Path(a['reference']).name} " if named else "") + \
+        f"{a['time_offset_s']:+.3f} s {a['method']}"
+    check = (a.get("quality") or {}).get("check") or {}
+    auto = check.get("auto_offset_s")
+    if a["method"] == "given" and auto is not None and \
+            abs(auto - a["time_offset_s"]) > GIVEN_TOLERANCE_S:
+        out += f"; the correlation finds {auto:+.3f} s"
+    return out
 
 
 def _opt(v):

@@ -237,3 +237,10 @@ def test_parse_fit_names_and_groups():
         parse_fit("offsets,heigth", 4, True)
     with pytest.raises(UsageError, match="tcp_offset: the log has no TCP IMU"):
         parse_fit("offsets,tcp_offset", 4, False)
+
+
+def test_the_residual_limit_is_five_noise_sigmas_with_a_one_centimetre_floor():
+    from tcpest.estimate.calibration import residual_limit
+    assert residual_limit(0.004) == pytest.approx(0.020)  # 4 mm noise: 20 mm
+    assert residual_limit(0.0001) == 0.01  # a laser tracker: the floor, the model's misfit
+    assert residual_limit(float("nan")) == 0.01

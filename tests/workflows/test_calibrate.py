@@ -188,6 +188,97 @@ def test_too_few_distinct_poses_say_how_many_are_needed(tour, tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "Traceback" not in err
 
 
+def test_a_given_offset_of_the_wrong_sign_is_warned_and_the_fit_refused(tour, capsys):
+    """--time-offset -6.25 for +6.25: the reference's means come from the wrong stretches; the
+    correlation's offset is named in a warning, and the fit, with residuals far above the
+    reference's noise, is refused before anything is written."""
+    rc = main(["calibrate", str(tour / "tour.csv"), "--reference", str(tour / "tour_ref.csv"),
+               "--boom", str(tour / "boom.toml"), "--out", str(tour / "never.toml"),
+               "--time-offset", str(-CLOCK)])
+    assert rc == 2 and not (tour / "never.toml").exists()
+    err = capsys.readouterr().err.strip().splitlines()
+    warned = [ln for ln in err if "given --time-offset" in ln]
+    assert len(warned) == 1 and warned[0].startswith(f"tcpest: warning: {tour / 'tour_ref.csv'}: "
+                                                     "given --time-offset -6.250 s, the "
+                                                     "correlation finds +6.2")
+    assert "the opposite sign" in warned[0]
+    msg = err[-1]
+    assert msg.startswith(f"tcpest: error: {tour / 'tour.csv'}: the calibration does not fit: "
+                          "residual RMS ")
+    rms = float(re.search(r"residual RMS (\d+(?:\.\d+)?) mm", msg).group(1))
+    noise = float(re.search(r"noise on the still poses is (\d+(?:\.\d+)?) mm", msg).group(1))
+    assert rms > 50 and noise == pytest.approx(2.0, rel=0.2)  # the tour's reference: 2 mm
+    assert "(-6.250 s given; the correlation finds +6.2" in msg
+    for cause in ("wrong clock offset", "a pose that moved", "wrong boom file", "nothing written"):
+        assert cause in msg
+
+
+def test_the_reference_noise_of_the_still_poses_is_measured(tour):
+    """The tour's reference has 2 mm of white noise: the still poses give it back; the good fit
+    stays far below the refusal limit."""
+    from tcpest.workflows.calibrate import calibrate
+    run = calibrate([tour / "tour.csv"], [tour / "tour_ref.csv"], tour / "boom.toml",
+                    time_offset=CLOCK)
+    assert run.reference_noise_m == pytest.approx(0.002, rel=0.15)
+    assert run.fit.rms_after < 0.2 * run.residual_limit_m
+    assert run.residual_limit_m == pytest.approx(max(5 * run.reference_noise_m, 0.01))
+
+
+def test_the_walkthrough_still_log_with_its_offset_2_5_s_off_warns(tmp_path, capsys):
+    """The field sample's reference runs 12.5 s ahead (t_log = t_ref - 12.5); -10 given was used
+    silently and moved offset1 by 0.1 deg."""
+    field = REPO / "sample_logs" / "field"
+    ref = next(p for p in (field / "still.ref.csv", field / "still_ref.csv") if p.exists())
+    rc = main(["calibrate", str(field / "still.mcap"), "--reference", str(ref), "--boom",
+               str(field / "boom.toml"), "--out", str(tmp_path / "c.toml"), "--time-offset",
+               "-10", "-q"])
+    assert rc == 0
+    err = capsys.readouterr().err
+    assert f"tcpest: warning: {ref}: given --time-offset -10.000 s, the correlation finds -12.5" \
+        in err
+
+
+def test_boom_is_a_required_option(tour, capsys):
+    from tcpest_cli.main import build_parser
+    sub = build_parser()._subparsers._group_actions[0].choices["calibrate"]
+    usage = sub.format_usage()
+    assert " --boom FILE" in usage and "[--boom FILE]" not in usage
+    with pytest.raises(SystemExit) as exc:
+        main(["calibrate", str(tour / "tour.csv"), "--reference", str(tour / "tour_ref.csv"),
+              "--out", str(tour / "never.toml")])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "the following arguments are required: --boom" in err[0]
+
+
+def test_progress_is_shown_on_a_terminal_and_hidden_with_quiet(tour, tmp_path, monkeypatch):
+    import io
+    import sys
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    from tcpest_cli import progress
+    monkeypatch.setattr(progress.Progress.__init__, "__defaults__",
+                        (False, None, 0.0, "it", 0.0))  # no delay, no rate limit
+    for quiet in (False, True):
+        tty = Tty()
+        monkeypatch.setattr(sys, "stderr", tty)
+        args = ["calibrate", str(tour / "tour.csv"), "--reference", str(tour / "tour_ref.csv"),
+                "--boom", str(tour / "boom.toml"), "--out", str(tmp_path / f"c{quiet}.toml"),
+                "--time-offset", str(CLOCK)] + (["-q"] if quiet else [])
+        assert main(args) == 0
+        text = tty.getvalue()
+        if quiet:
+            assert "calibrate:" not in text
+        else:
+            for stage in ("calibrate: reading tour.csv", "calibrate: aligning tour_ref.csv",
+                          "calibrate: still poses of tour.csv", "calibrate: fitting",
+                          "calibrate: writing"):
+                assert stage in text, stage
+
+
 def test_unknown_fit_parameter_and_overwriting_the_input_are_refused(tour, capsys):
     assert _calibrate(tour, tour / "tour.csv", tour / "tour_ref.csv", "--fit",
                       "offsets,heigth") == 2

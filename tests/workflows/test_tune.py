@@ -549,3 +549,15 @@ def test_reference_bad_input(field_files, tmp_path, capsys):
                       str(field_files / "field.ref.csv")])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and "names a folder" in err and len(err.splitlines()) == 1
+
+
+def test_a_given_offset_far_off_is_noted_with_both_offsets_and_the_coverage(field_files):
+    """--time-offset -100 for a reference 3.7 s behind: tune names the offset the correlation
+    finds and the share of the log the reference still covers (the evaluate/ checks of run)."""
+    res = tune([field_files / "field.csv"], "cf3", reference="", time_offset=-100.0,
+               kinematics="rigid", warmup=10.0, budget=3)
+    notes = [n for n in res.notes if n.startswith("field.csv: ")]
+    assert any("given --time-offset -100.000 s, the correlation finds +3.70" in n for n in notes)
+    cover = [n for n in notes if "the reference covers" in n]
+    assert len(cover) == 1 and "of the log after the 10 s warm-up" in cover[0]
+    assert "with time offset -100 s (given)" in cover[0]
