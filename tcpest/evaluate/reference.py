@@ -281,6 +281,7 @@ def reference_notes(metrics: dict, reference, alignment: Alignment, win: dict, f
                     w_hp: float = W_HP) -> list[str]:
     """One-line notes: skipped samples, under-sampled amplitudes, null dyn_*, alignment warnings."""
     src, notes = reference.source, list(alignment.quality.get("warnings") or [])
+    notes += unchecked_offset_note(alignment, src)
     n_gap, n_out = int(win["gap"].sum()), int(win["outside"].sum())
     if n_out:
         notes.append(f"{src}: {n_out} of {reference.n} reference samples lie outside the log "
@@ -306,6 +307,17 @@ def reference_notes(metrics: dict, reference, alignment: Alignment, win: dict, f
                      f"reference inside the log reaches past its first {settle_time(w_hp):g} s "
                      "(filter start-up) after the warm-up")
     return notes
+
+
+def unchecked_offset_note(alignment: Alignment, source: str) -> list[str]:
+    """[the note] when a given offset could not be checked by the correlation (a flat or
+    purely periodic reference, say), else []."""
+    check = alignment.quality.get("check") or {}
+    if alignment.method != "given" or check.get("status") != "failed":
+        return []
+    why = str(check.get("reason", "")).removeprefix(f"{source}: ").split("; pass --time-off")[0]
+    return [f"{source}: the given --time-offset {alignment.offset_s:+.3f} s is used unchecked: "
+            f"the correlation cannot confirm it ({why})"]
 
 
 def evaluate_reference(log, boom, results: dict, reference, *, time_offset="auto",

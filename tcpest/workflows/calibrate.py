@@ -26,7 +26,8 @@ from tcpest.estimate.calibration import (RESIDUAL_FLOOR_M, RESIDUAL_NOISE_FACTOR
                                          parse_fit, reference_means, residual_limit,
                                          segment_inclinations, still_stretches)
 from tcpest.evaluate.align import GIVEN_TOLERANCE_S, three_point_noise
-from tcpest.evaluate.reference import align_log, log_reference_window, parse_time_offset
+from tcpest.evaluate.reference import (align_log, log_reference_window, parse_time_offset,
+                                       unchecked_offset_note)
 from tcpest.hashing import sha256_of
 from tcpest.io import read_log
 from tcpest.io.atomic import check_output, write_text_atomic
@@ -110,7 +111,7 @@ def _log_poses(log_path, ref_path, boom, spec, max_offset, rules, read_options,
         warnings.warn(w, stacklevel=3)
     progress(f"still poses of {Path(log_path).name}")
     found, info = still_stretches(log, rules)
-    notes = []
+    notes = unchecked_offset_note(al, str(ref_path))
     if not found:
         notes.append(f"{log_path}: no still stretch of at least {rules.min_duration_s:g} s "
                      f"(thresholds: accelerometer std {_fmt_list(info.get('threshold_accel'))} "

@@ -212,7 +212,13 @@ def test_flat_and_ambiguous_references_suggest_a_time_offset(files, tmp_path, ca
     # with the offset given, the periodic reference is evaluated
     rc, out = _run(files, tmp_path, "--time-offset", "1.0", log="pump.csv", ref="pump.ref.csv")
     assert rc == 0
-    assert json.loads((out / "metrics.json").read_text())["reference"]["method"] == "given"
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["reference"]["method"] == "given"
+    # ... and says that the correlation could not confirm the offset, and why
+    note = (f"{files / 'pump.ref.csv'}: the given --time-offset +1.000 s is used unchecked: the "
+            "correlation cannot confirm it (cannot align: ")
+    assert any(n.startswith(note) for n in m["notes"])
+    assert f"note: {note}" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("args, words", [
