@@ -63,10 +63,11 @@ def format_result(run) -> str:
         lines.append(f"{n + ' / ' + f.units[n]:18s} {f.values[n]:11.5f} "
                      f"{se:11.5f}{extra}" if math.isfinite(se) else
                      f"{n + ' / ' + f.units[n]:18s} {f.values[n]:11.5f} {'-':>11s}{extra}")
+    noise = (f"{run.reference_noise_m * 1e3:.1f} mm" if math.isfinite(run.reference_noise_m)
+             else "unknown")
     lines.append(f"residual RMS: before {f.rms_before * 1e3:.1f} mm, after "
                  f"{f.rms_after * 1e3:.2f} mm (condition {f.condition:.3g}); reference noise "
-                 f"on the still poses {run.reference_noise_m * 1e3:.1f} mm, refused above "
-                 f"{run.residual_limit_m * 1e3:.1f} mm")
+                 f"on the still poses {noise}, refused above {run.residual_limit_m * 1e3:.1f} mm")
     lines.append(f"{'pose':>4s} {'t / s':>17s} {'y_ref / m':>10s} {'res. y / mm':>12s} "
                  f"{'res. x / mm':>12s}  log")
     for k, p in enumerate(run.poses):

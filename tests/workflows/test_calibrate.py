@@ -97,6 +97,11 @@ def test_stdout_names_parameters_standard_errors_rms_and_poses(tour, tmp_path, c
     assert float(row[3]) == pytest.approx(boom.calibration.imu_offsets_deg[1], abs=1e-5)
     assert float(row[4]) == pytest.approx(boom.calibration.imu_offsets_se_deg[1], abs=1e-5)
     assert "poses: 8 still stretches, 8 distinct" in text and "residual RMS: before" in text
+    line = next(ln for ln in text.splitlines() if ln.startswith("residual RMS: before"))
+    noise, limit = map(float, re.search(r"reference noise on the still poses (\S+) mm, refused "
+                                        r"above (\S+) mm", line).groups())
+    assert noise == pytest.approx(2.0, rel=0.2) and limit == pytest.approx(max(5 * noise, 10.0),
+                                                                           abs=0.3)
 
 
 def test_calibration_applied_gives_the_estimates_of_the_offset_free_log(tour, calibrated,
