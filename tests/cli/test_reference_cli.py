@@ -103,6 +103,40 @@ def test_given_offset_and_a_field_log(files, tmp_path, capsys):
     assert not json.loads((out / "run.json").read_text())["has_truth"]
 
 
+def test_a_given_offset_of_the_wrong_sign_warns_with_both_offsets(files, tmp_path, capsys):
+    rc, out = _run(files, tmp_path, "--time-offset", str(-OFFSET))
+    assert rc == 0
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "time-offset" in ln]
+    found = json.loads((out / "metrics.json").read_text())["reference"]["quality"]["check"]
+    assert abs(found["auto_offset_s"] - OFFSET) < 0.010
+    assert err == [f"tcpest: warning: {files / 'moves.ref.csv'}: given --time-offset "
+                   f"{-OFFSET:+.3f} s, the correlation finds {found['auto_offset_s']:+.3f} s "
+                   f"(t_log = t_ref + offset; r = {found['peak_corr']:.3f} there, "
+                   f"{found['given_corr']:.3f} at the given one): the opposite sign (a reference "
+                   "clock ahead of the log's has a negative offset); the given offset is used: "
+                   "check it, or use --time-offset auto"]
+
+
+def test_a_given_offset_that_leaves_little_overlap_warns_with_the_coverage(files, tmp_path,
+                                                                           capsys):
+    """--time-offset -60 on a 100 s log whose reference runs 2.3 s behind: the statistics come
+    from the last 40 s of the log only; the coverage is in metrics.json and in a warning."""
+    rc, out = _run(files, tmp_path, "--time-offset", "-60")
+    assert rc == 0
+    err = capsys.readouterr().err
+    ref = json.loads((out / "metrics.json").read_text())["reference"]
+    log_end = float(pd.read_csv(files / "moves.csv", usecols=["t"])["t"].iloc[-1])
+    t_ref = pd.read_csv(files / "moves.ref.csv")["t"].to_numpy() - 60.0
+    expected = (t_ref.max() - 10.0) / (log_end - 10.0)  # the reference's end, after the warm-up
+    assert ref["coverage"] == pytest.approx(expected, abs=0.01) and ref["coverage"] < 0.5
+    assert ref["evaluated_log_s"] == pytest.approx(log_end - 10.0)
+    assert "given --time-offset -60.000 s, the correlation finds +2.3" in err
+    assert (f"{files / 'moves.ref.csv'}: the reference covers {100 * ref['coverage']:.0f} % of "
+            f"the log after the 10 s warm-up ({ref['samples_used']} of {ref['samples_read']} "
+            "reference samples used, with time offset -60 s (given))") in err
+    assert err.count("the reference covers") == 1
+
+
 def _bad(files, tmp_path, capsys, *extra, **kw):
     rc, _ = _run(files, tmp_path, *extra, **kw)
     err = capsys.readouterr().err.strip().splitlines()
@@ -140,6 +174,36 @@ def test_bad_reference_files(files, tmp_path, capsys, name, fn, words):
     assert msg.startswith(f"tcpest: error: {p}: ") and words in msg
 
 
+def _cut(files, tmp_path, name, edit):
+    """moves.ref.csv with its lines edited by ``edit(lines) -> text``."""
+    p = tmp_path / name
+    p.write_text(edit((files / "moves.ref.csv").read_text().splitlines()))
+    return p
+
+
+def test_a_reference_cut_in_its_last_row_warns_and_ignores_it(files, tmp_path, capsys):
+    """A reference whose last line lost its end (``85.58,3.``) was evaluated with y = 3 m."""
+    lines = (files / "moves.ref.csv").read_text().splitlines()
+    cut = lines[-1][:lines[-1].index(",") + 3]  # t, then the first two characters of y
+    p = _cut(files, tmp_path, "cut.ref.csv", lambda ls: "\n".join(ls[:-1] + [cut]))
+    rc, out = _run(files, tmp_path, ref=p)
+    assert rc == 0
+    err = capsys.readouterr().err
+    assert f"tcpest: warning: {p}: last line is incomplete (no newline): ignored" in err
+    ref = json.loads((out / "metrics.json").read_text())["reference"]
+    assert ref["rows"] == len(lines) - 2  # the header and the cut line are no rows
+    assert any("last line is incomplete" in w for w in ref["warnings"])
+
+
+def test_a_reference_row_with_a_missing_cell_is_refused(files, tmp_path, capsys):
+    def drop_x(ls):
+        ls[200] = ls[200][:ls[200].rindex(",")]
+        return "\n".join(ls) + "\n"
+    p = _cut(files, tmp_path, "ragged.ref.csv", drop_x)
+    msg = _bad(files, tmp_path, capsys, ref=p)
+    assert msg.startswith(f"tcpest: error: {p}: line 201 has 2 fields, the header has 3;")
+
+
 def test_flat_and_ambiguous_references_suggest_a_time_offset(files, tmp_path, capsys):
     msg = _bad(files, tmp_path, capsys, log="still.csv", ref="still.ref.csv")
     assert "cannot align" in msg and "too flat" in msg and "pass --time-offset" in msg
@@ -148,7 +212,13 @@ def test_flat_and_ambiguous_references_suggest_a_time_offset(files, tmp_path, ca
     # with the offset given, the periodic reference is evaluated
     rc, out = _run(files, tmp_path, "--time-offset", "1.0", log="pump.csv", ref="pump.ref.csv")
     assert rc == 0
-    assert json.loads((out / "metrics.json").read_text())["reference"]["method"] == "given"
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["reference"]["method"] == "given"
+    # ... and says that the correlation could not confirm the offset, and why
+    note = (f"{files / 'pump.ref.csv'}: the given --time-offset +1.000 s is used unchecked: the "
+            "correlation cannot confirm it (cannot align: ")
+    assert any(n.startswith(note) for n in m["notes"])
+    assert f"note: {note}" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("args, words", [
