@@ -1,5 +1,6 @@
-"""Simulation scenarios: the paper's pumping poses, user-defined poses, and a tour of still poses
-for the IMU mounting calibration (``still-poses``, a :class:`PoseTrajectory`)."""
+"""Simulation scenarios: the paper's pumping poses, user-defined poses, a tour of still poses
+for the IMU mounting calibration (``still-poses``, a :class:`PoseTrajectory`), and the slews of
+the turret that carries the boom (:class:`SlewProfile`, ``--slew``)."""
 from __future__ import annotations
 
 import math
@@ -23,14 +24,25 @@ CLEARANCE_M = 3.0
 #: sets one; the paper's 0.1 1/s, made for holding one pose while pumping, lets a joint creep for
 #: tens of seconds after each move (the curvature change passes the damping's high pass)
 TOUR_K2 = 1.0
+#: slews: ramp time (s) when --slew leaves it out; largest |rate| (rad/s) taken as plausible
+SLEW_RAMP_S, MAX_SLEW_RATE = 3.0, 1.0
+
+
+def min_jerk(u):
+    """Minimum-jerk step s(u) = 10 u^3 - 15 u^4 + 6 u^5 on u in [0, 1] (clipped), its derivative
+    ds/du and its integral int_0^u s: rest to rest, no jump in value, rate or acceleration."""
+    u = np.clip(u, 0.0, 1.0)
+    u3 = u ** 3
+    return (u3 * (10 - 15 * u + 6 * u * u), 30 * u * u * (1 - u) ** 2,
+            u3 * u * (2.5 - 3 * u + u * u))
 
 
 @dataclass(frozen=True)
 class PoseTrajectory:
     """Desired joint angles phi_d(t) that visit ``poses_deg`` (deg, eq. 10) in turn: each held
     for ``hold_s`` seconds, the moves between them minimum-jerk profiles lasting ``move_s``
-    (s[i] = 10 u^3 - 15 u^4 + 6 u^5 of the normalised time u: rest to rest, no jump in rate or
-    acceleration). The joints follow it through the velocity feedforward d phi_d/dt
+    (:func:`min_jerk` of the normalised time: rest to rest, no jump in rate or acceleration).
+    The joints follow it through the velocity feedforward d phi_d/dt
     (:class:`tcpest.sim.control.BoomController`)."""
 
     poses_deg: tuple[tuple[float, ...], ...]
@@ -60,10 +72,116 @@ class PoseTrajectory:
         if k == len(P) - 1 or dt <= 0.0:
             return P[k], np.zeros(P.shape[1])
         T = self.move_s[k]
-        u = min(dt / T, 1.0)
-        s = u ** 3 * (10 - 15 * u + 6 * u * u)
-        ds = 30 * u * u * (1 - u) ** 2 / T
-        return P[k] + s * (P[k + 1] - P[k]), ds * (P[k + 1] - P[k])
+        s, ds, _ = min_jerk(dt / T)
+        return P[k] + s * (P[k + 1] - P[k]), ds / T * (P[k + 1] - P[k])
+
+
+@dataclass(frozen=True)
+class Slew:
+    """One slew of the turret: from ``t_start`` the slew rate ramps up to ``rate`` in ``ramp_s``
+    (minimum jerk), holds it for ``hold_s``, and ramps back to rest in ``ramp_s``; it turns the
+    boom by rate (ramp_s + hold_s). Rates in rad/s about +y0 (counter-clockwise seen from
+    above), times in s."""
+
+    t_start: float
+    rate: float
+    hold_s: float
+    ramp_s: float = SLEW_RAMP_S
+
+    @property
+    def t_end(self) -> float:
+        """s: the slew is over (rate and acceleration back to 0)."""
+        return self.t_start + 2 * self.ramp_s + self.hold_s
+
+    def motion(self, t):
+        """(psi rad, Omega rad/s, dOmega/dt rad/s^2) of this slew alone at times t (s), exact."""
+        t = np.asarray(t, dtype=float)
+        R, T, H = self.rate, self.ramp_s, self.hold_s
+        up = (t - self.t_start) / T
+        down = (t - self.t_start - T - H) / T
+        s_up, ds_up, S_up = min_jerk(up)
+        s_dn, ds_dn, S_dn = min_jerk(down)
+        held = np.clip(t - self.t_start - T, 0.0, H)
+        # psi = R T S(u_up) + R held + R T (u_dn - S(u_dn)); Omega = R (s_up - s_dn)
+        psi = R * (T * S_up + held + T * (np.clip(down, 0.0, 1.0) - S_dn))
+        return psi, R * (s_up - s_dn), R * (ds_up - ds_dn) / T
+
+
+@dataclass(frozen=True)
+class SlewProfile:
+    """The slews of one run, in time order and apart (:func:`check_slews`): the turret's slew
+    angle psi(t), rate Omega(t) = d psi/dt and acceleration dOmega/dt, exact closed forms. The
+    turret is at rest at psi = 0 before the first slew."""
+
+    slews: tuple[Slew, ...]
+
+    def __call__(self, t):
+        """(psi rad, Omega rad/s, dOmega/dt rad/s^2) at times t (s, scalar or array)."""
+        t = np.asarray(t, dtype=float)
+        out = [np.zeros(t.shape) for _ in range(3)]
+        for slew in self.slews:
+            for acc, v in zip(out, slew.motion(t)):
+                acc += v
+        return tuple(out)
+
+    @property
+    def t_end(self) -> float:
+        """s: the end of the last slew."""
+        return max((s.t_end for s in self.slews), default=0.0)
+
+    def as_list(self) -> list[list[float]]:
+        """[[t_start, rate, hold_s, ramp_s], ...] (the log's meta.attrs["slews"])."""
+        return [[s.t_start, s.rate, s.hold_s, s.ramp_s] for s in self.slews]
+
+
+SLEW_FORMAT = "t0:rate:hold[:ramp] (s, rad/s, s, s), e.g. --slew 10:0.1:15,40:-0.15:15:4"
+
+
+def parse_slews(text: str) -> SlewProfile:
+    """--slew "t0:rate:hold[:ramp],..." -> a checked :class:`SlewProfile` (UsageError naming the
+    bad entry)."""
+    slews = []
+    for item in text.split(","):
+        parts = item.strip().split(":")
+        try:
+            vals = [float(v) for v in parts]
+        except ValueError:
+            vals = []
+        if len(vals) not in (3, 4):
+            raise UsageError(f"--slew {text!r}: entry {item.strip()!r} is not "
+                             f"{SLEW_FORMAT}") from None
+        slews.append(Slew(*vals))
+    return check_slews(SlewProfile(tuple(slews)))
+
+
+def check_slews(profile: SlewProfile, duration: float | None = None) -> SlewProfile:
+    """UsageError unless every slew has finite values, t_start >= 0, 0 < |rate| <=
+    MAX_SLEW_RATE rad/s, hold_s >= 0, ramp_s > 0, the slews come in time order without
+    overlapping, and (with ``duration``) each starts before the end of the run."""
+    prev = None
+    for k, s in enumerate(profile.slews, 1):
+        what = (f"--slew entry {k} ({s.t_start:g}:{s.rate:g}:{s.hold_s:g}:{s.ramp_s:g}, "
+                "t0:rate:hold:ramp)")
+        vals = (s.t_start, s.rate, s.hold_s, s.ramp_s)
+        if not all(math.isfinite(v) for v in vals):
+            raise UsageError(f"{what}: every value must be finite; give {SLEW_FORMAT}")
+        if s.t_start < 0:
+            raise UsageError(f"{what}: starts before t = 0; give a start time >= 0 s")
+        if not 0 < abs(s.rate) <= MAX_SLEW_RATE:
+            raise UsageError(f"{what}: the rate must be non-zero and at most {MAX_SLEW_RATE:g} "
+                             "rad/s in size (a pump slews at 0.05-0.2 rad/s; the rate is in "
+                             "rad/s, not deg/s)")
+        if s.hold_s < 0 or s.ramp_s <= 0:
+            raise UsageError(f"{what}: the hold must be >= 0 s and the ramp > 0 s")
+        if prev is not None and s.t_start < prev.t_end:
+            raise UsageError(f"{what}: starts at {s.t_start:g} s, before the previous slew ends "
+                             f"at {prev.t_end:g} s (ramp, hold, ramp); give the slews in time "
+                             "order, each after the previous one")
+        if duration is not None and s.t_start >= duration:
+            raise UsageError(f"{what}: starts at {s.t_start:g} s, at or after the end of the "
+                             f"{duration:g} s run; give a longer --duration or an earlier start")
+        prev = s
+    return profile
 
 
 @dataclass(frozen=True)
