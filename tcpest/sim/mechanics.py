@@ -11,6 +11,15 @@ every x-integral of the energies is a constant Gram matrix of psi (computed once
 M(q) = sum_i sum_ab G_i[a,b] J_ia^T J_ib, c = sum G_i[a,b] J_ia^T (dJ_ib/dt qd) (Kane's form of
 the Lagrange equations (14)), g = g sum_a m_ia dP_ia,y/dq, with J_ia = dP_ia/dq. No quadrature
 in the right-hand side.
+
+On a slewing turret (rate Omega about the vertical, ``BoomModel.slew_rate_sq`` = Omega^2) the
+boom plane turns and every point feels the centrifugal force density mu Omega^2 r along +x0,
+r = x + c its horizontal distance from the slewing axis (c = ``[boom].slew_axis_offset``). Its
+generalised force Q_c = Omega^2 sum_i int mu r dr_x/dq dx = Omega^2 J^T (W S_x P + c S_x m)
+(S_x picks the x components, m the mass moments) is folded into the same assembly; for constant
+Omega it derives from the potential V_c = -Omega^2/2 int mu r^2 dx
+(:meth:`BoomModel.centrifugal_potential`). The Euler and Coriolis forces are normal to the plane
+and carried by the turret (the boom is planar).
 """
 from __future__ import annotations
 
@@ -123,12 +132,22 @@ class LinearDrive:
         return out
 
 
+def slew_axis_offset(boom: Boom) -> float:
+    """``[boom].slew_axis_offset`` in m: horizontal distance of joint 1 from the slewing axis
+    (0 for a boom file without it)."""
+    return float(getattr(boom, "slew_axis_offset", 0.0) or 0.0)
+
+
 class BoomModel:
     """Equations of motion (15) of the flexible boom: M(q) qdd + c + D qd + g + K h = Q.
 
     The hot path works in scratch buffers of the instance (one model per simulation run; not
     for concurrent use from several threads); public methods return fresh arrays.
+    ``slew_rate_sq`` (1/s^2, default 0) is the squared slew rate of the centrifugal load, an
+    input the driver holds over each sample interval like the pumping force.
     """
+
+    slew_rate_sq: float = 0.0
 
     def __init__(self, boom: Boom, params: SimParams | None = None):
         if boom.mass_per_length is None or boom.EI is None:
@@ -141,6 +160,7 @@ class BoomModel:
         self.L = np.array(boom.segment_lengths, dtype=float)
         self.D_off = np.zeros(N) if boom.joint_offsets is None else np.array(boom.joint_offsets)
         self.base_height = float(boom.base_height)
+        self.slew_axis_offset = slew_axis_offset(boom)  # m
         mu = np.array(boom.mass_per_length, dtype=float)
         self.basis: list[BeamBasis] = self._ritz_basis(mu, np.array(boom.EI, dtype=float))
         self._mass_constants(mu)
@@ -149,6 +169,7 @@ class BoomModel:
         self._stiffness_and_rayleigh()
         self._build_maps()
         self._assembly_maps()
+        self._centrifugal_maps()
         self._damping_matrix()
 
     # -- construction steps (in this order; each uses the results of the previous ones) ------
@@ -179,6 +200,7 @@ class BoomModel:
                          for i in range(N)])
         gram[-1] += boom.tip_mass * np.outer(psiL[-1], psiL[-1])
         mom[-1] += boom.tip_mass * psiL[-1]
+        self._mom = mom  # (N, 4) int mu psi_a dx with the tip mass
         self.psiL = psiL
         self.etaL = psiL[:, 2:]  # (N, 2) eta_ik(L_i)
         self.etapL = np.array([[e.deriv()(L[i]) for e in self.basis[i].eta] for i in range(N)])
@@ -271,6 +293,27 @@ class BoomModel:
         # -v = -(Lw^T (dJ/dt) qd + Lw^-1 (g_m - F_d w_tip)) as one map of g extended by (1, F_d)
         self._CaWn = -np.column_stack([LwT @ self._Ca, np.linalg.solve(Lw, self.gm),
                                        -np.linalg.solve(Lw, self._wtip)])
+
+    def _centrifugal_maps(self) -> None:
+        """The centrifugal load per Omega^2 in the assembly's terms: Q_c = B^T v_c with
+        v_c = Lw^T S_x P + c Lw^-1 S_x m = _Cc f + _cm (P = _CP f, see the module docstring)."""
+        N = self.n
+        Lw = np.linalg.cholesky(self.W)
+        sx = np.tile([1.0, 0.0], 4 * N)  # S_x in the (i, a, x) ordering
+        mx = np.zeros((N, 4, 2))
+        mx[:, :, 0] = self._mom
+        self._Cc = Lw.T @ (sx[:, None] * self._CP)
+        self._cm = self.slew_axis_offset * np.linalg.solve(Lw, mx.reshape(-1))
+        self._mx = mx.reshape(-1)
+
+    def centrifugal_potential(self, q, omega: float) -> float:
+        """V_c = -Omega^2/2 sum_i int mu r^2 dx in J (with the tip mass; r = x + c, the horizontal
+        distance from the slewing axis) at slew rate ``omega`` (rad/s): the potential of the
+        centrifugal load in the turning boom plane."""
+        Px = np.tile([1.0, 0.0], 4 * self.n) * self.kinematics(q, np.zeros(self.n_q)).P.reshape(-1)
+        c = self.slew_axis_offset
+        return float(-0.5 * omega ** 2 * (Px @ self.W @ Px + 2 * c * self._mx @ Px
+                                          + c * c * self.mass))
 
     def _damping_matrix(self) -> None:
         """Rayleigh damping D = alpha M_hh(q_ref) + beta K_hh, M_hh of the straight boom (phi = 0),
@@ -422,6 +465,8 @@ class BoomModel:
         np.dot(self._CB_rows, f, out=self._y)
         self._Bv[self._B_rows] = self._y
         np.dot(self._CaWn, g1, out=v)
+        if self.slew_rate_sq:  # the centrifugal load Q_c = B^T v_c Omega^2
+            v += self.slew_rate_sq * (self._Cc @ f + self._cm)
         return np.matmul(Bt, Bv, out=self._MB)
 
     def _terms_qq(self, qq, F_d=0.0):

@@ -67,6 +67,14 @@ class SensorParams:
     mounting_offsets_deg: tuple[float, ...] | None = setting(None, shape="list", length="n",
                                                              plausible=45.0, unit="deg")
     tcp_mounting_offset_deg: float = setting(0.0, plausible=45.0, unit="deg")
+    #: out of the boom plane: roll about xi, then yaw about zeta, after the offset
+    #: (tcpest.conventions.mounting_rotation), per segment IMU and for the TCP IMU
+    mounting_roll_deg: tuple[float, ...] | None = setting(None, shape="list", length="n",
+                                                          plausible=45.0, unit="deg")
+    mounting_yaw_deg: tuple[float, ...] | None = setting(None, shape="list", length="n",
+                                                         plausible=45.0, unit="deg")
+    tcp_mounting_roll_deg: float = setting(0.0, plausible=45.0, unit="deg")
+    tcp_mounting_yaw_deg: float = setting(0.0, plausible=45.0, unit="deg")
 
 
 #: "realistic" sensors of the sample logs and of the Fig. 15 runs (MEMS IMU class values).
