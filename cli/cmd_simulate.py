@@ -12,7 +12,10 @@ DESCRIPTION = (
     "paper-pose1 (10,-10,-10,-10 deg), paper-pose2 (60,-60,-45,45 deg), pose (--pose), "
     "still-poses (a tour of --poses N still poses for tcpest calibrate; its duration is the tour's "
     "unless --duration is given). --mounting-offsets rotates the IMU frames from their segments' "
-    "tangents (docs/calibration.md). "
+    "tangents (docs/calibration.md), --mounting-roll/--mounting-yaw out of the boom plane. "
+    "--slew T0:RATE:HOLD[:RAMP],... turns the boom plane about the vertical (slew rates in "
+    "rad/s, docs/simulator.md#slewing); the log then carries the IMUs' out-of-plane axes and "
+    "true_slew_rate, true_slew_angle (--imu-axes). "
     "--modes prints the linearised eigenfrequencies of the pose instead. Without --out the log "
     "goes to out/sim-<scenario>.csv (never over an existing file without --force). Unusable values "
     "(non-positive --fs/--duration/--lowpass, a --duration shorter than 1/fs, a --lowpass at or "
@@ -48,6 +51,25 @@ def add_arguments(p):
                         "frame rotated from the segment's tangent; default [sim.sensors] or 0)")
     p.add_argument("--tcp-mounting-offset", metavar="DEG", type=float,
                    help="mounting offset of the TCP IMU in deg (default [sim.sensors] or 0)")
+    p.add_argument("--mounting-roll", metavar="DEG",
+                   help="roll of each segment IMU about its xi axis in deg, comma-separated "
+                        "(out of the boom plane, after the offset; default [sim.sensors] or 0)")
+    p.add_argument("--mounting-yaw", metavar="DEG",
+                   help="yaw of each segment IMU about its zeta axis in deg, comma-separated "
+                        "(after the roll; default [sim.sensors] or 0)")
+    p.add_argument("--tcp-mounting-roll", metavar="DEG", type=float,
+                   help="roll of the TCP IMU in deg (default [sim.sensors] or 0)")
+    p.add_argument("--tcp-mounting-yaw", metavar="DEG", type=float,
+                   help="yaw of the TCP IMU in deg (default [sim.sensors] or 0)")
+    p.add_argument("--slew", metavar="T0:RATE:HOLD[:RAMP],...",
+                   help="slews of the turret: from T0 s the slew rate ramps to RATE rad/s "
+                        "(counter-clockwise seen from above; minimum jerk in RAMP s, default "
+                        "3), holds HOLD s and ramps back to rest; several, comma-separated, "
+                        "in time order, e.g. 10:0.1:15,40:-0.15:15")
+    p.add_argument("--imu-axes", choices=["auto", "planar", "3"], default="auto",
+                   help="IMU axes in the log: 3 adds f_n, omega_xi, omega_zeta of every IMU; "
+                        "auto (default): 3 when the run slews or an IMU is mounted out of the "
+                        "boom plane, planar otherwise")
     p.add_argument("--estimator", metavar="P",
                    help="measure the height for the PD with this causal estimator on the "
                         "simulated sensors (accel, accel_lp, observer, cf, cf3); default: true y_T")
@@ -103,8 +125,9 @@ def check_options(args) -> None:
         raise UsageError(f"--seed {args.seed} is not usable: give a non-negative integer, e.g. --seed 0")
 
 
-def mounting_offsets(text: str | None, n: int):
-    """--mounting-offsets "a,b,..." -> n finite angles in deg (None when not given)."""
+def mounting_angles(text: str | None, n: int, option: str = "--mounting-offsets"):
+    """--mounting-offsets (or --mounting-roll, --mounting-yaw: ``option``) "a,b,..." -> n
+    finite angles in deg (None when not given)."""
     import math
 
     from tcpest.errors import UsageError
@@ -113,10 +136,10 @@ def mounting_offsets(text: str | None, n: int):
     try:
         vals = tuple(float(v) for v in text.split(","))
     except ValueError:
-        raise UsageError(f"--mounting-offsets {text!r} is not a comma-separated list of angles in "
-                         "deg, e.g. --mounting-offsets 0.3,-0.2,0.25,-0.15") from None
+        raise UsageError(f"{option} {text!r} is not a comma-separated list of angles in "
+                         f"deg, e.g. {option} 0.3,-0.2,0.25,-0.15") from None
     if len(vals) != n or not all(math.isfinite(v) for v in vals):
-        raise UsageError(f"--mounting-offsets {text}: give {n} finite angles in deg, one per "
+        raise UsageError(f"{option} {text}: give {n} finite angles in deg, one per "
                          "segment IMU")
     return vals
 
@@ -161,11 +184,15 @@ def _params(args, boom, scenario=None):
     tour = scenario is not None and scenario.trajectory is not None
     if args.no_pumping or (tour and args.pumping_start is None):  # a calibration tour: no pump
         dist = replace(dist, amplitude=0.0)
-    offsets = mounting_offsets(args.mounting_offsets, boom.n_segments)
-    if offsets is not None:
-        sens = replace(sens, mounting_offsets_deg=offsets)
-    if args.tcp_mounting_offset is not None:
-        sens = replace(sens, tcp_mounting_offset_deg=args.tcp_mounting_offset)
+    for kind in ("offsets", "roll", "yaw"):
+        vals = mounting_angles(getattr(args, f"mounting_{kind}"), boom.n_segments,
+                               f"--mounting-{kind}")
+        if vals is not None:
+            sens = replace(sens, **{f"mounting_{kind}_deg": vals})
+    for kind in ("offset", "roll", "yaw"):
+        val = getattr(args, f"tcp_mounting_{kind}")
+        if val is not None:
+            sens = replace(sens, **{f"tcp_mounting_{kind}_deg": val})
     params = replace(params, sensors=sens, disturbance=dist)
     check_sampling(args, params, boom.source)  # the option's own message before the table's
     return check_sim_params(params, boom.source, boom.n_segments)
@@ -196,7 +223,7 @@ def run(args) -> int:
     from tcpest.sim.actuators import ACTUATORS
     from tcpest.sim.channels import select_channels
     from tcpest.sim.modes import format_modes, pose_modes
-    from tcpest.sim.scenarios import get_scenario
+    from tcpest.sim.scenarios import check_slews, get_scenario, parse_slews
     from tcpest.sim.simulate import run_simulation
     from tcpest_cli.progress import Progress
 
@@ -218,13 +245,15 @@ def run(args) -> int:
         raise UsageError(f"{out_path}: unknown output format; use .csv or .mcap")
     params = _params(args, boom, scenario)
     check_sampling(args, params, boom.source)
+    slew = None if args.slew is None else check_slews(parse_slews(args.slew), args.duration)
     estimator = LoopEstimator(args.estimator) if args.estimator else None
     check_output(out_path, [args.boom], force=args.force, flag="--out")
     with Progress(args.duration, f"simulate {scenario.name}", quiet=args.quiet) as bar:
         out = run_simulation(boom, scenario.phi, args.duration, control=args.control,
                              estimator=estimator, seed=args.seed, actuators=args.actuators,
                              params=params, progress=bar.update,
-                             trajectory=scenario.trajectory, attrs=_attrs(args, scenario, boom))
+                             trajectory=scenario.trajectory, attrs=_attrs(args, scenario, boom),
+                             slew=slew, imu_axes=args.imu_axes)
     log = select_channels(out.log, args.extra, args.compact)
     write_log(log, out_path, force=args.force, batch_seconds=1.0 if args.compact else None)
     if not args.quiet:
@@ -232,5 +261,8 @@ def run(args) -> int:
         late = out.t >= min(20.0, 0.5 * args.duration)
         print(f"wrote {out_path}: {out.log.n_samples} samples at {out.log.fs:g} Hz, N = "
               f"{out.model.n}, TCP height {np.mean(y):.3f} m, peak-to-peak after "
-              f"{out.t[late][0]:g} s {np.ptp(y[late]):.3f} m", file=sys.stderr)
+              f"{out.t[late][0]:g} s {np.ptp(y[late]):.3f} m"
+              + ("" if slew is None else f", {len(slew.slews)} slew(s) up to "
+                 f"{max(abs(s.rate) for s in slew.slews):g} rad/s")
+              + (", 3-axis IMUs" if out.log.has_axes3 else ""), file=sys.stderr)
     return 0

@@ -20,8 +20,8 @@ EXTRA_CHOICES = ("all", "basic", "none")
 _BASIC = re.compile(r"^(phi\d+|strain\d+|F_d)$")
 
 #: --compact resolution (decimals) per channel pattern, first match wins: f 1e-4 m/s^2, omega
-#: 1e-5 rad/s, positions 1e-5 m, angles 1e-6 rad, strain 1e-8 1/m, F_d 0.1 N
-COMPACT_DECIMALS = ((r"^t$", None), (r"_f_(xi|zeta)$", 4), (r"_omega$", 5),
+#: 1e-5 rad/s (every IMU axis), positions 1e-5 m, angles 1e-6 rad, strain 1e-8 1/m, F_d 0.1 N
+COMPACT_DECIMALS = ((r"^t$", None), (r"_f_(xi|zeta|n)$", 4), (r"_omega(_xi|_zeta)?$", 5),
                     (r"^true_(y|x)_tcp$", 5), (r"theta|^phi", 6), (r"^strain", 8),
                     (r"^F_d$", 1), (r".*", 6))
 
