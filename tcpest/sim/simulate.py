@@ -19,9 +19,9 @@ pumping force F_d(t_k) held (zero-order hold). Integration:
 Slewing: with a :class:`tcpest.sim.scenarios.SlewProfile` the boom plane turns about the vertical
 at Omega(t); the centrifugal load Omega(t)^2 (``BoomModel.slew_rate_sq``) follows the profile
 inside each sample interval too (:class:`SlewLoad`: exact at the RK4 stage times), and the
-sensors see the turning frame (:func:`tcpest.sim.sensors.slewing_specific_force`). ``imu_axes`` ("auto", "planar", "3") says
-whether the log carries the IMUs' out-of-plane axes: "auto" does when the run slews or an IMU is
-mounted out of the boom plane.
+sensors see the turning frame (:func:`tcpest.sim.sensors.slewing_specific_force`).
+``imu_axes`` (:data:`IMU_AXES`) says whether the log carries the IMUs' out-of-plane axes: "auto"
+does when the run slews or an IMU is mounted out of the boom plane.
 
 Height measurement for the PD (eq. 20-21): the true y_T (the paper's "ideal measurement") or a
 causal estimator running in the loop on the simulated sensors. The simulator knows no
@@ -312,8 +312,8 @@ def prepare_simulation(boom: Boom, phi, duration: float, *,
 
 def sample_step(s: SimSetup, held: Held, t: float, k: int | None = None) -> Sample:
     """The sample at time t (index k, default round(t fs)): accelerations with the held command
-    and the centrifugal load of Omega(t) (held to the next sample), sensors, the height the PD
-    measures (the estimator's or the true y_T), the command u (eq. 19-21) and F_d(t)."""
+    and the centrifugal load at Omega(t), sensors, the height the PD measures (the estimator's
+    or the true y_T), the command u (eq. 19-21) and F_d(t)."""
     N, n_q = s.model.n, s.model.n_q
     x = held.x
     q, qd, xa = x[:n_q], x[n_q:2 * n_q], x[2 * n_q:]
