@@ -70,6 +70,21 @@ def test_sensor_model_matches_the_3d_rigid_boom_oracle(boom):
         np.testing.assert_allclose(vals, ref, rtol=0, atol=1e-6, err_msg=name)
 
 
+def test_oracle_without_slews_is_the_planar_rigid_boom_log(boom):
+    """The 3D oracle with psi = 0 gives the planar channels of tcpest.sim.rigid's closed forms
+    (analytic accelerations of the chain) and nothing on the out-of-plane axes."""
+    from tcpest.sim.rigid import rigid_boom_log, sine_motion
+    t = np.linspace(0.0, 4.0, 81)
+    th0, amp, freq = np.array([0.6, 0.2, -0.1, -0.4]), np.array([0.1, 0.2, 0.3, 0.2]), \
+        np.array([0.3, 0.4, 0.6, 0.9])
+    ref = rigid_boom_log(boom, t, *sine_motion(t, th0, amp, freq), tcp_omega=True)
+    log = slewing_rigid_log(boom, t, joint_sines(th0, amp, freq), lambda x: 0.0 * x)
+    for name, v in ref.columns().items():
+        np.testing.assert_allclose(log.columns()[name], v, rtol=0, atol=1e-7, err_msg=name)
+    for name in ("f_n", "omega_xi", "omega_zeta", "tcp_f_n"):
+        assert np.max(np.abs(getattr(log, name))) < 1e-7
+
+
 def test_flexible_boom_tcp_imu_sees_the_turning_frame(boom):
     """A slewing flexible boom at 1 kHz: the TCP IMU's specific force in boom axes is
     R(theta)^T (r_dd - Omega^2 r x0 + g y0) in the plane and -(r dOmega/dt + 2 Omega x_dot) along
