@@ -102,7 +102,7 @@ def test_the_simulated_tour_is_still_in_its_holds(boom):
 
 
 def test_mounting_offsets_option_needs_one_finite_angle_per_segment():
-    from tcpest_cli.cmd_simulate import mounting_offsets
+    from tcpest_cli.cmd_simulate import mounting_angles as mounting_offsets
     assert mounting_offsets("0.3,-0.2,0.25,-0.15", 4) == OFFSETS
     assert mounting_offsets(None, 4) is None
     for bad in ("0.3,-0.2,0.25", "0.3,x,0.25,0.1", "0.3,nan,0.25,0.1"):
