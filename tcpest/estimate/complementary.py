@@ -24,7 +24,8 @@ error of theta_T) are amplified by up to ~1/(2.6 w^2) around w/sqrt(2).
 
 All filters are bilinear at the log rate. The batch pipelines start both paths from the
 mirror image of the first 8 slowest time constants of the pair (:meth:`FilterPath.run`,
-``start = "robust"``): the filters then start as if the boom's past had mirrored its first
+``start = "fit"`` or ``"robust"``, which differ in the observer stage only,
+:mod:`tcpest.estimate.observer`): the filters then start as if the boom's past had mirrored its first
 seconds, consistently for y_kin and a_y, instead of as if the first sample had been held
 forever (which turns a first a_y away from its mean into metres of transient).
 ``start = "first"`` is the steady state of the first sample (the causal streaming estimator).
@@ -41,7 +42,7 @@ import numpy as np
 
 from tcpest.conventions import vertical_acceleration
 from tcpest.errors import ConfigError, EstimatorError
-from tcpest.estimate.filters import FilterPath, Section, mirror_samples, start_info
+from tcpest.estimate.filters import FilterPath, Section, mirror_samples, mirrors, start_info
 from tcpest.estimate.inclination import accel_inclination
 from tcpest.estimate.kinematics import boom_shape, boom_tcp
 from tcpest.estimate.observer import observe_segments, observer_info, observer_systems
@@ -109,29 +110,29 @@ def start_time_constant(filters, fs: float) -> float:
     return max(path.time_constant(fs) for path in filters)
 
 
-def combine(y_kin, a_y, filters, fs: float, start: str = "robust") -> np.ndarray:
+def combine(y_kin, a_y, filters, fs: float, start: str = "fit") -> np.ndarray:
     """Y_hat = F_kin Y_kin + F_acc A_y at fs Hz.
 
-    start "robust": both paths start from the mirror image of the same first samples (8 of
-    the pair's slowest time constant, :meth:`FilterPath.run`); "first": each in the steady
-    state of its first sample.
+    start "fit" or "robust": both paths start from the mirror image of the same first samples
+    (8 of the pair's slowest time constant, :meth:`FilterPath.run`); "first": each in the
+    steady state of its first sample.
     """
     kin, acc = filters
     y_kin, a_y = np.asarray(y_kin, float), np.asarray(a_y, float)
     m = 0
-    if start == "robust":
+    if mirrors(start):
         m = mirror_samples(start_time_constant(filters, fs), fs, y_kin.shape[0])
     return kin.run(y_kin, m) + acc.run(a_y, m)
 
 
 def complementary_filter(y_kin, a_y, fs: float, w_cf: float = 0.5, w_a: float = 0.2,
-                         start: str = "robust"):
+                         start: str = "fit"):
     """Complementary filter eq. (33): kinematic height y_kin (m), vertical acceleration a_y
     (m/s^2), sample rate fs (Hz); start as :func:`combine`."""
     return combine(y_kin, a_y, cf_filters(fs, w_cf, w_a), fs, start)
 
 
-def complementary_filter3(y_kin, a_y, fs: float, w: float = 0.2, start: str = "robust"):
+def complementary_filter3(y_kin, a_y, fs: float, w: float = 0.2, start: str = "fit"):
     """Exactly complementary third-order filter (cf3), inputs as :func:`complementary_filter`."""
     return combine(y_kin, a_y, cf3_filters(fs, w), fs, start)
 
@@ -146,8 +147,8 @@ def tcp_inclination(log, theta_tip, p, tcp_system) -> np.ndarray:
         raise _missing(f"{log.meta.source}: theta_source = \"tcp_gyro\" needs a TCP gyro "
                        "(column tcp_omega), which this log lacks; use theta_source = \"observer\"")
     theta_a = accel_inclination(log.tcp_f_xi, log.tcp_f_zeta)
-    return tcp_system.run(theta_a, log.tcp_omega, tcp_system.start(theta_a, log.tcp_omega,
-                                                                    p.start))[0]
+    return tcp_system.run(theta_a, log.tcp_omega, *tcp_system.start(theta_a, log.tcp_omega,
+                                                                     p.start))[0]
 
 
 def _missing(msg) -> EstimatorError:

@@ -44,6 +44,8 @@ from tcpest.estimate.ekf_model import initial_state, kinematic_height_series, ma
 from tcpest.estimate.ekf_noise import FilterNoise, consider_variances, filter_noise
 from tcpest.estimate.ekf_params import EkfParams, ekf_params
 from tcpest.estimate.ekf_reference import run_filter_filterpy
+from tcpest.estimate.gyro_bias import BIAS_FIT_WINDOW_S, fit_gyro_bias
+from tcpest.estimate.inclination import accel_inclination
 from tcpest.estimate.kinematics import boom_tcp
 from tcpest.estimate.nis import nis_summary
 from tcpest.estimate.result import PipelineResult, run_piecewise
@@ -84,11 +86,24 @@ def _info(p, p_used, static, noise: FilterNoise, extra: dict) -> dict:
                            "tcp_accel_noise_density": p_used.tcp_accel_noise_density,
                            "per_sample_gyro_std": np.sqrt(noise.q_theta / noise.dt ** 2).tolist(),
                            "per_sample_accel_meas_std": np.sqrt(noise.r_f).tolist()},
-            "noise_source": "static stretch of the log" if static else "defaults / params file"}
+            "noise_source": "static stretch of the log" if static else "defaults / params file",
+            "start": {"rule": p.start, **({"bias_fit_window_s": BIAS_FIT_WINDOW_S}
+                                          if p.start == "fit" else {})}}
     if static:
         info["static_noise_estimate"] = static
     info.update(extra)
     return info
+
+
+def initial_biases(log, p: EkfParams) -> np.ndarray | None:
+    """The gyro biases (N,) rad/s the filters start from on this piece: start "fit", each
+    segment's :func:`fit_gyro_bias` (eq. 26 integrated over the first seconds); "first": None
+    (zero)."""
+    if p.start == "first":
+        return None
+    theta_a = accel_inclination(log.f_xi, log.f_zeta)
+    return np.array([fit_gyro_bias(theta_a[:, i], log.omega[:, i], log.fs).bias
+                     for i in range(log.n_segments)])
 
 
 def _attitude_filters(log, boom, p, noise):
@@ -96,17 +111,19 @@ def _attitude_filters(log, boom, p, noise):
     without the height block. Fast: one run over all segments (their filters are independent:
     P stays block-diagonal, exactly); filterpy: one filter per segment."""
     N = log.n_segments
+    b0 = initial_biases(log, p)
     if p.implementation == "fast":
         model = make_model(noise, boom.segment_lengths, 0.0, height=False)
         inp = make_inputs(noise, log.f_xi, log.f_zeta, log.omega)
-        out = run_filter(model, inp, *initial_state(model, noise, inp), seg_nis=True)
+        out = run_filter(model, inp, *initial_state(model, noise, inp, b0), seg_nis=True)
         return out["x"][:, :N], out["x"][:, N:], out["var"][:, :N], out["seg_nis"]
     outs = []
     for i in range(N):
         nz = noise.segment(i)
         model = make_model(nz, boom.segment_lengths[i:i + 1], 0.0, height=False)
         inp = make_inputs(nz, log.f_xi[:, i:i + 1], log.f_zeta[:, i:i + 1], log.omega[:, i:i + 1])
-        outs.append(run_filter_filterpy(model, inp, *initial_state(model, nz, inp)))
+        outs.append(run_filter_filterpy(model, inp, *initial_state(
+            model, nz, inp, None if b0 is None else b0[i:i + 1])))
     theta, bias = (np.column_stack([o["x"][:, j] for o in outs]) for j in (0, 1))
     return (theta, bias, np.column_stack([o["var"][:, 0] for o in outs]),
             np.column_stack([o["nis"] for o in outs]))
@@ -163,7 +180,8 @@ def _boom_piece(log, boom, p, noise, smooth: bool, name: str):
     N = log.n_segments
     model = make_model(noise, boom.segment_lengths, boom.base_height, height=True)
     inp = make_inputs(noise, log.f_xi, log.f_zeta, log.omega, log.tcp_f_xi, log.tcp_f_zeta)
-    out = (_smoother if smooth else _filter)(p, model, inp, *initial_state(model, noise, inp))
+    out = (_smoother if smooth else _filter)(p, model, inp,
+                                             *initial_state(model, noise, inp, initial_biases(log, p)))
     x, var = out["x"], out["var"]
     theta = x[:, :N]
     x_tcp, y_kin = boom_tcp(theta, boom)

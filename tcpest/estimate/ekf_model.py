@@ -157,11 +157,14 @@ def first_theta(f_xi, f_zeta) -> float:
     return 0.0 if ok.size == 0 else float(theta_from_specific_force(f_xi[ok[0]], f_zeta[ok[0]]))
 
 
-def initial_state(model: BoomModel, noise: FilterNoise, inp: StepInputs):
-    """x0 (theta from eq. 25 at the first valid sample, y_T = y_kin, the rest 0) and diagonal P0."""
+def initial_state(model: BoomModel, noise: FilterNoise, inp: StepInputs, bias0=None):
+    """x0 (theta from eq. 25 at the first valid sample, the gyro biases ``bias0`` (N,) rad/s or
+    0, y_T = y_kin, the rest 0) and diagonal P0."""
     N = model.n_seg
     x0 = np.zeros(state_size(N, model.height))
     x0[:N] = [first_theta(inp.f_xi[:, i], inp.f_zeta[:, i]) for i in range(N)]
+    if bias0 is not None:
+        x0[N:2 * N] = bias0
     p0 = [np.full(N, noise.p0_theta), np.full(N, noise.p0_bias)]
     if model.height:
         x0[2 * N] = kinematic_height(x0[:N], model.lengths, model.base_height, np.empty(N))

@@ -13,6 +13,9 @@ from tcpest.tomlfile import read_table, setting
 
 Figure = float | tuple[float, ...]
 IMPLEMENTATIONS = ("fast", "filterpy")
+#: initial gyro biases: "fit" (each segment's fitted over the first seconds of the piece,
+#: :func:`tcpest.estimate.gyro_bias.fit_gyro_bias`) or "first" (0, the previous release)
+EKF_START_RULES = ("fit", "first")
 
 
 def _static_noise(v):
@@ -79,6 +82,8 @@ class EkfParams:
                                        tune=(1e-7, 0.1))  # TCP accel bias walk
     tcp_accel_bias_init_std: float = setting(0.2, gt=0, unit="m/s^2")  # its prior (20 mg)
     theta_init_std: float = setting(0.2, gt=0, unit="rad")  # prior of theta (eq. 25 at sample 0)
+    # initial gyro biases (their prior std stays gyro_bias_init_std)
+    start: str = setting("fit", kind=str, choices=EKF_START_RULES)
     height_init_std: float = setting(1.0, gt=0, unit="m")  # prior of y_T (initial value: y_kin)
     velocity_init_std: float = setting(0.1, gt=0, unit="m/s")  # prior of v_T (initial value 0)
     missing_rate_std: float = setting(0.1, ge=0, unit="rad/s")  # NaN gyro: theta held, this noise

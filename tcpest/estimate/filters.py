@@ -32,6 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
+from tcpest.estimate.gyro_bias import BIAS_FIT_WINDOW_S
+
 #: Length of the mirrored start window in slowest time constants of the filter (see
 #: docs/estimators.md#gaps-and-start-up for the measurement behind it).
 MIRROR_TIME_CONSTANTS = 8.0
@@ -44,17 +46,26 @@ def mirror_samples(tau_s: float, fs: float, n: int) -> int:
     return int(min(n - 1, round(MIRROR_TIME_CONSTANTS * tau_s * fs)))
 
 
+def mirrors(rule: str) -> bool:
+    """Whether the filters start from the mirrored first samples under start rule ``rule``
+    (every rule but "first": "fit" differs from "robust" in the observers only)."""
+    return rule != "first"
+
+
 def start_info(rule: str, tau_s: float | None, observers=()) -> dict:
-    """How a pipeline started (for run.json): the rule and, for "robust", the nominal windows
-    in s (the mirrored window of filters with slowest time constant tau_s, if any; the
-    observers' carried-median window; each at most the length of a gap-free piece)."""
-    if rule != "robust":
+    """How a pipeline started (for run.json): the rule and, for "fit" and "robust", the nominal
+    windows in s (the mirrored window of filters with slowest time constant tau_s, if any; the
+    observers' carried-median window; with "fit" the gyro-bias fit window; each at most the
+    length of a gap-free piece)."""
+    if not mirrors(rule):
         return {"rule": rule}
     out = {"rule": rule}
     if tau_s is not None:
         out["filter_window_s"] = MIRROR_TIME_CONSTANTS * tau_s
     if observers:
         out["observer_window_s"] = max(o.start_window_s() for o in observers)
+        if rule == "fit":
+            out["bias_fit_window_s"] = BIAS_FIT_WINDOW_S
     return out
 
 

@@ -8,13 +8,16 @@ exactly (27a)/(27b). The estimate reported at sample k is theta_hat_k (it uses i
 k - 1). The gains are validated where the observer is built (:meth:`ObserverSystem.build`,
 :func:`check_gains`): once, for the log's sample rate.
 
-Start (batch pipelines, ``start = "robust"``): b_hat_0 = 0 and theta_hat_0 = the median over the
-observer's fast time constant (eq. 29) of the accelerometer inclinations carried back to t = 0
-with the gyro, theta_a,k - T_a sum_{j<k} omega_j (:func:`start_inclination`), so a spiked or
-moving first sample does not start the slow bias mode. ``start = "first"`` (the causal
-streaming estimator) uses theta_hat_0 = theta_a,0. Either way the observer is linear with unit
-DC gain from theta_a, so it runs on theta_a - theta_hat_0 from a zero state with lfilter (see
-:class:`ObserverSystem`), never as a per-sample Python loop.
+Start (batch pipelines, ``start = "fit"``): b_hat_0 = the gyro bias fitted over the first 30 s
+(:func:`tcpest.estimate.gyro_bias.fit_gyro_bias`, eq. 26 integrated) and theta_hat_0 = the median
+over the observer's fast time constant (eq. 29) of the accelerometer inclinations carried back
+to t = 0 with the bias-corrected gyro, theta_a,k - T_a sum_{j<k} (omega_j - b_hat_0)
+(:func:`start_inclination`), so neither the slow bias mode (48 s with the paper's gains) nor a
+spiked or moving first sample starts a transient. ``start = "robust"``: the same with
+b_hat_0 = 0 (the rule of the previous release); ``start = "first"`` (the causal streaming
+estimator): b_hat_0 = 0, theta_hat_0 = theta_a,0. The observer is linear with unit DC gain from
+theta_a, so it runs on theta_a - theta_hat_0 and omega - b_hat_0 from a zero state with lfilter
+(see :class:`ObserverSystem`), never as a per-sample Python loop.
 """
 from __future__ import annotations
 
@@ -25,6 +28,7 @@ from scipy import signal
 
 from tcpest.errors import ConfigError
 from tcpest.estimate.filters import MisoStepper, miso_lfilter, start_info
+from tcpest.estimate.gyro_bias import fit_gyro_bias
 from tcpest.estimate.inclination import accel_inclination
 from tcpest.estimate.kinematics import boom_tcp
 from tcpest.estimate.params import (START_RULES, ObserverParams, observer_params_of, resolve,
@@ -98,9 +102,10 @@ def fast_time_constant(fs: float, k_theta: float, k_b: float) -> float:
 def start_inclination(theta_a, omega_g, fs: float, window_s: float) -> float:
     """Robust theta_hat_0: median of theta_a,k - T sum_{j<k} omega_j over the first window_s s.
 
-    Each accelerometer inclination of the window is carried back to t = 0 with the gyro (rad);
-    the median ignores spikes and the motion's own accelerations. The gyro bias b shifts it
-    by about b window_s / 2, hence the short window (the observer's fast time constant).
+    Each accelerometer inclination of the window is carried back to t = 0 with the gyro (rad;
+    omega_g in rad/s, bias-corrected by the "fit" start); the median ignores spikes and the
+    motion's own accelerations. A gyro bias b left in omega_g shifts it by about
+    b window_s / 2, hence the short window (the observer's fast time constant).
     """
     m = int(min(theta_a.shape[0] - 1, max(0, round(window_s * fs))))
     back = np.concatenate([[0.0], np.cumsum(omega_g[:m])]) / fs
@@ -111,9 +116,10 @@ def start_inclination(theta_a, omega_g, fs: float, window_s: float) -> float:
 class ObserverSystem:
     """Eq. (27) for one segment, in the form used by the batch and the streaming estimator.
 
-    Inputs are taken relative to the initial estimate theta_hat_0 (the observer is linear with
-    unit DC gain from theta_a, so theta_hat = theta_hat_0 + observer(theta_a - theta_hat_0)
-    from a zero state, which starts it at (theta_hat_0, 0)). Normally the modal form of Phi_e
+    Inputs are taken relative to the initial estimate (theta_hat_0, b_hat_0) (the observer is
+    linear with unit DC gain from theta_a and from omega to b_hat, so theta_hat = theta_hat_0 +
+    observer(theta_a - theta_hat_0, omega - b_hat_0) from a zero state, and b_hat_0 is added
+    to its bias, which starts it at (theta_hat_0, b_hat_0)). Normally the modal form of Phi_e
     (two first-order recursions q <- lam q + G u, possibly complex; x = V q), which keeps the
     round-off of the slow poles near z = 1 at the 1e-15 level; for (nearly) repeated
     eigenvalues the closed-form transfer functions.
@@ -144,26 +150,32 @@ class ObserverSystem:
         """Window of the robust start (s): the fast time constant of eq. (29)."""
         return fast_time_constant(self.fs, self.k_theta, self.k_b)
 
-    def start(self, theta_a, omega_g, rule: str = "robust") -> float:
-        """theta_hat_0 by ``rule``: "robust" (:func:`start_inclination`) or "first" (theta_a,0)."""
+    def start(self, theta_a, omega_g, rule: str = "fit") -> tuple[float, float]:
+        """(theta_hat_0, b_hat_0) by ``rule``: "fit" (b_hat_0 by :func:`fit_gyro_bias`,
+        theta_hat_0 by :func:`start_inclination` with the corrected gyro), "robust" (the same
+        with b_hat_0 = 0) or "first" (theta_a,0 and 0)."""
         if rule not in START_RULES:
             raise ValueError(f"observer start rule {rule!r}; use one of {', '.join(START_RULES)}")
         if rule == "first":
-            return float(theta_a[0])
-        return start_inclination(theta_a, omega_g, self.fs, self.start_window_s())
+            return float(theta_a[0]), 0.0
+        b0 = fit_gyro_bias(theta_a, omega_g, self.fs).bias if rule == "fit" else 0.0
+        om = omega_g - b0 if b0 else omega_g
+        return start_inclination(theta_a, om, self.fs, self.start_window_s()), b0
 
-    def run(self, theta_a, omega_g, theta0: float | None = None):
-        """(theta_hat, b_hat) for inputs of shape (n,) from (theta0, 0), vectorised with lfilter.
+    def run(self, theta_a, omega_g, theta0: float | None = None, b0: float = 0.0):
+        """(theta_hat, b_hat) for inputs of shape (n,) from (theta0, b0), vectorised with lfilter.
 
-        theta0: theta_hat_0 (default theta_a[0]).
+        theta0: theta_hat_0 (default theta_a[0]); b0: b_hat_0 in rad/s.
         """
         ref = theta_a[0] if theta0 is None else theta0
         d = theta_a - ref
+        if b0:
+            omega_g = omega_g - b0
         if self.lam is None:
             a, th_nums, b_nums = observer_coefficients(self.fs, self.k_theta, self.k_b)
             zi = [np.zeros(2), np.zeros(2)]
             return (ref + miso_lfilter(th_nums, a, [omega_g, d], zi),
-                    miso_lfilter(b_nums, a, [omega_g, d], zi))
+                    b0 + miso_lfilter(b_nums, a, [omega_g, d], zi))
         G, V, lam = self.G, self.V, self.lam
         tmp = np.multiply(d, G[0, 1])
         u = np.multiply(omega_g, G[0, 0])
@@ -178,6 +190,8 @@ class ObserverSystem:
         if np.iscomplexobj(theta):
             theta, b = theta.real, b.real
         theta += ref
+        if b0:
+            b += b0
         return theta, b
 
     def stepper(self, theta_a0: float) -> ObserverStepper:
@@ -211,12 +225,12 @@ class ObserverStepper:
 
 
 def luenberger_observer(theta_a, omega_g, fs: float, k_theta: float = -5e-3, k_b: float = 1e-4,
-                        start: str = "robust"):
+                        start: str = "fit"):
     """Discrete Luenberger observer with gyro bias, eq. (27), vectorised with lfilter.
 
     theta_a: accelerometer inclination (n,) in rad; omega_g: gyro rate (n,) in rad/s; fs:
-    sample rate 1/T_a in Hz. b_hat_0 = 0; theta_hat_0 by ``start`` ("robust": see
-    :func:`start_inclination`; "first": theta_a[0]). Returns (theta_hat, b_hat) (rad, rad/s).
+    sample rate 1/T_a in Hz. (theta_hat_0, b_hat_0) by ``start`` (:meth:`ObserverSystem.start`:
+    "fit", "robust" or "first"). Returns (theta_hat, b_hat) (rad, rad/s).
     """
     theta_a = np.asarray(theta_a, float)
     omega_g = np.asarray(omega_g, float)
@@ -225,7 +239,7 @@ def luenberger_observer(theta_a, omega_g, fs: float, k_theta: float = -5e-3, k_b
     sys = ObserverSystem.build(fs, k_theta, k_b)
     if theta_a.shape[0] == 0:
         return theta_a.copy(), theta_a.copy()
-    return sys.run(theta_a, omega_g, sys.start(theta_a, omega_g, start))
+    return sys.run(theta_a, omega_g, *sys.start(theta_a, omega_g, start))
 
 
 def observer_systems(fs: float, p: ObserverParams, n_segments: int, *, table: str = "observer",
@@ -235,7 +249,7 @@ def observer_systems(fs: float, p: ObserverParams, n_segments: int, *, table: st
             for i, (kt, kb) in enumerate(p.gains(n_segments))]
 
 
-def observe_segments(theta_a, omega, systems, start: str = "robust"):
+def observe_segments(theta_a, omega, systems, start: str = "fit"):
     """Observer (27) on every column of theta_a/omega (n, N), one system per segment."""
     n, N = theta_a.shape
     theta_a_rows, omega_rows = np.ascontiguousarray(theta_a.T), np.ascontiguousarray(omega.T)
@@ -243,7 +257,7 @@ def observe_segments(theta_a, omega, systems, start: str = "robust"):
     b_hat = np.empty((N, n))
     for i, sys in enumerate(systems):
         ta, om = theta_a_rows[i], omega_rows[i]
-        theta_hat[i], b_hat[i] = sys.run(ta, om, sys.start(ta, om, start))
+        theta_hat[i], b_hat[i] = sys.run(ta, om, *sys.start(ta, om, start))
     return theta_hat.T, b_hat.T  # (n, N) views
 
 

@@ -40,9 +40,13 @@ from tcpest.estimate.ekf_params import EKF_TUNE_DEFAULTS, EkfParams, ekf_params
 from tcpest.tomlfile import read_table, read_toml, setting
 
 Gain = float | tuple[float, ...]
-#: how filters and observers start: "robust" (from the first seconds, batch) or "first" (in the
-#: steady state of the first sample, as the causal stream.py), docs/estimators.md#gaps-and-start-up
-START_RULES = ("robust", "first")
+#: how filters and observers start (docs/estimators.md#gaps-and-start-up): "fit" (batch: the
+#: observers' gyro bias fitted over the first seconds, theta and the filters from the first
+#: seconds), "robust" (the same with the gyro bias started at 0) or "first" (in the steady state
+#: of the first sample, as the causal stream.py)
+START_RULES = ("fit", "robust", "first")
+#: the start rules of accel_lp, which has no gyro to fit a bias to
+FILTER_START_RULES = ("robust", "first")
 
 
 @dataclass(frozen=True)
@@ -52,7 +56,7 @@ class AccelLpParams:
     cutoff_hz: float = setting(5.0, unit="Hz", gt=0, tune=(0.2, 40.0))  # -3 dB, below fs/2
     order: int = setting(2, kind=int, ge=1, le=8)  # filter order
     kind: str = setting("butter", kind=str, choices=("butter", "bessel"))  # Butterworth / Bessel
-    start: str = setting("robust", kind=str, choices=START_RULES)  # see START_RULES
+    start: str = setting("robust", kind=str, choices=FILTER_START_RULES)  # see START_RULES
     source: str | None = field(default=None, compare=False)  # params file it came from
 
 
@@ -63,7 +67,7 @@ class ObserverParams:
     # 1, feedback of (theta_hat - theta_a); k_b in 1/s as printed in the paper
     k_theta: Gain = setting(-5e-3, shape="either", tune=(-0.5, -1e-4))
     k_b: Gain = setting(1e-4, shape="either", unit="1/s", tune=(1e-7, 0.05))
-    start: str = setting("robust", kind=str, choices=START_RULES)  # see START_RULES
+    start: str = setting("fit", kind=str, choices=START_RULES)  # see START_RULES
     source: str | None = field(default=None, compare=False)
 
     #: tuned gains must leave the error dynamics (eq. 29) stable with margin: every mode decays
@@ -96,7 +100,7 @@ class CfParams:
     theta_source: str = setting("observer", kind=str, choices=("observer", "tcp_gyro"))  # eq. (32)
     k_theta: Gain | None = setting(None, shape="either", tune=(-0.5, -1e-4))  # None: [observer]
     k_b: Gain | None = setting(None, shape="either", unit="1/s", tune=(1e-7, 0.05))
-    start: str = setting("robust", kind=str, choices=START_RULES)  # see START_RULES
+    start: str = setting("fit", kind=str, choices=START_RULES)  # see START_RULES
     source: str | None = field(default=None, compare=False)
 
     def __post_init__(self):
@@ -114,7 +118,7 @@ class Cf3Params:
     theta_source: str = setting("observer", kind=str, choices=("observer", "tcp_gyro"))
     k_theta: Gain | None = setting(None, shape="either", tune=(-0.5, -1e-4))
     k_b: Gain | None = setting(None, shape="either", unit="1/s", tune=(1e-7, 0.05))
-    start: str = setting("robust", kind=str, choices=START_RULES)  # see START_RULES
+    start: str = setting("fit", kind=str, choices=START_RULES)  # see START_RULES
     source: str | None = field(default=None, compare=False)
 
 

@@ -25,11 +25,11 @@ def full_storage_rts(x_post, P_post, x_prior, P_prior, F):
     return xs, np.diagonal(Ps, axis1=1, axis2=2)
 
 
-def _filter_args(log, coupled=True):
+def _filter_args(log, coupled=True, bias0=None):
     noise = filter_noise(EkfParams(coupled=coupled), log.dt, log.n_segments)
     model = make_model(noise, BOOM.segment_lengths, BOOM.base_height, height=True)
     inp = make_inputs(noise, log.f_xi, log.f_zeta, log.omega, log.tcp_f_xi, log.tcp_f_zeta)
-    return model, inp, *initial_state(model, noise, inp)
+    return model, inp, *initial_state(model, noise, inp, bias0)
 
 
 def _assert_same(xs, vs, xs_ref, vs_ref):
@@ -70,8 +70,9 @@ def test_pipeline_with_gaps_equals_full_storage_per_piece():
     res = ekf.run_ekf_rts(log, BOOM)
     assert res.info["pieces"] == 3
     N = log.n_segments
-    for sl in log.pieces():
-        tape = ekf_fast.full_tape(*_filter_args(log.slice(sl)))
+    for sl in log.pieces():  # each piece from its own fitted gyro biases (start "fit")
+        piece = log.slice(sl)
+        tape = ekf_fast.full_tape(*_filter_args(piece, bias0=ekf.initial_biases(piece, EkfParams())))
         xs_ref, vs_ref = full_storage_rts(tape["x"], tape["P"], tape["x_prior"], tape["P_prior"],
                                           tape["F"])
         np.testing.assert_allclose(res.theta[sl], xs_ref[:, :N], rtol=0, atol=1e-10)

@@ -1,5 +1,5 @@
 """Luenberger observer of eq. (27) and its error dynamics (29): loop reference, closed forms,
-the robust start, the one stability check."""
+the starts (gyro bias fitted, robust, first), the one stability check."""
 import math
 import statistics
 
@@ -10,6 +10,7 @@ from scipy import signal
 from synth import rigid_boom_log, sine_motion
 from tcpest.boom import Boom
 from tcpest.errors import ConfigError
+from tcpest.estimate.gyro_bias import fit_gyro_bias
 from tcpest.estimate.observer import (check_gains, error_dynamics, luenberger_observer,
                                       observer_coefficients, observer_systems, run_observer)
 from tcpest.estimate.params import ObserverParams
@@ -25,21 +26,21 @@ def fast_tau(dt, kt, kb):
     return min(-dt / math.log(abs(1 + kt / 2 + disc)), -dt / math.log(abs(1 + kt / 2 - disc)))
 
 
-def robust_start(theta_a, omega, dt, kt, kb):
+def robust_start(theta_a, omega, dt, kt, kb, b0=0.0):
     """theta_hat_0 of the robust start, by hand: median over the fast time constant of the
-    accelerometer inclinations carried back to t = 0 by the integrated gyro."""
+    accelerometer inclinations carried back to t = 0 by the integrated gyro (minus b0)."""
     m = min(len(theta_a) - 1, int(round(fast_tau(dt, kt, kb) / dt)))
     back, carried = 0.0, []
     for k in range(m + 1):
         carried.append(theta_a[k] - back)
-        back += dt * omega[k]
+        back += dt * (omega[k] - b0)
     return statistics.median(carried)
 
 
-def loop_27(theta_a, omega, dt, kt, kb, theta0=None):
-    """Plain per-sample loop of eq. (27a)/(27b) as printed, from (theta0, 0)."""
+def loop_27(theta_a, omega, dt, kt, kb, theta0=None, b0=0.0):
+    """Plain per-sample loop of eq. (27a)/(27b) as printed, from (theta0, b0)."""
     th = [float(theta_a[0]) if theta0 is None else theta0]
-    b = [0.0]
+    b = [b0]
     for k in range(len(theta_a) - 1):
         innov = th[k] - theta_a[k]
         th.append(th[k] - dt * b[k] + dt * omega[k] + kt * innov)
@@ -63,10 +64,19 @@ def _signals(n, seed=0):
 ])                                        # transfer functions, round-off of a double pole
 def test_matches_plain_loop_of_eq27(kt, kb, tol):
     theta_a, omega = _signals(20000)
-    th, b = luenberger_observer(theta_a, omega, FS, kt, kb)
+    th, b = luenberger_observer(theta_a, omega, FS, kt, kb, start="robust")
     th0 = robust_start(theta_a, omega, DT, kt, kb)
     th_ref, b_ref = loop_27(theta_a, omega, DT, kt, kb, th0)
     assert th[0] == pytest.approx(th0, abs=1e-15)
+    assert np.max(np.abs(th - th_ref)) < tol
+    assert np.max(np.abs(b - b_ref)) < tol
+    # the default start: from the fitted gyro bias (0.02 rad/s in these signals)
+    th, b = luenberger_observer(theta_a, omega, FS, kt, kb)
+    b0 = fit_gyro_bias(theta_a, omega, FS).bias
+    th0 = robust_start(theta_a, omega, DT, kt, kb, b0)
+    th_ref, b_ref = loop_27(theta_a, omega, DT, kt, kb, th0, b0)
+    assert b[0] == b0 and abs(b0 - 0.02) < 1e-3
+    assert th[0] == pytest.approx(th0, abs=1e-14)
     assert np.max(np.abs(th - th_ref)) < tol
     assert np.max(np.abs(b - b_ref)) < tol
     th, b = luenberger_observer(theta_a, omega, FS, kt, kb, start="first")
@@ -81,7 +91,7 @@ def test_initial_state_and_report_time():
     assert th[0] == theta_a[0] and b[0] == 0.0
     # theta_hat_1 depends on sample 0 only (estimate at k uses inputs up to k - 1)
     assert th[1] == pytest.approx(theta_a[0] + DT * omega[0], abs=1e-15)
-    th, b = luenberger_observer(theta_a, omega, FS)
+    th, b = luenberger_observer(theta_a, omega, FS, start="robust")
     th0 = robust_start(theta_a, omega, DT, -5e-3, 1e-4)  # the window is the whole of 50 samples
     assert th[0] == pytest.approx(th0, abs=1e-15) and b[0] == 0.0
     assert th[1] == pytest.approx(th0 - 5e-3 * (th0 - theta_a[0]) + DT * omega[0], abs=1e-15)
@@ -95,7 +105,7 @@ def test_robust_start_ignores_a_spiked_first_sample_and_follows_motion():
     theta_a = np.full(n, 0.4)
     theta_a[0] += 0.3
     omega = np.zeros(n)
-    th, b = luenberger_observer(theta_a, omega, FS)
+    th, b = luenberger_observer(theta_a, omega, FS, start="robust")
     a, th_nums, b_nums = observer_coefficients(FS, -5e-3, 1e-4)
     imp = np.zeros(n)
     imp[0] = 0.3
@@ -108,8 +118,18 @@ def test_robust_start_ignores_a_spiked_first_sample_and_follows_motion():
     # a boom slewing at 0.05 rad/s from the first sample: the start carries the window back
     t = np.arange(n) * DT
     theta_a, omega = 0.4 + 0.05 * t, np.full(n, 0.05)
-    th, _ = luenberger_observer(theta_a, omega, FS)
+    th, _ = luenberger_observer(theta_a, omega, FS, start="robust")
     assert abs(th[0] - 0.4) < 1e-12 and np.max(np.abs(th - theta_a)) < 1e-12
+    # the fitted start: the spike is one of the m = 3000 samples of the 30 s fit, whose slope
+    # weighs sample 0 by (0 - t_mean) / S_tt = -6 / (T m (m + 1)): b_hat_0 = 2.0e-5 rad/s;
+    # the slewing boom has no bias to fit
+    theta_a = np.full(n, 0.4)
+    theta_a[0] += 0.3
+    _, b = luenberger_observer(theta_a, np.zeros(n), FS)
+    m = 3000
+    assert b[0] == pytest.approx(0.3 * 6 / (DT * m * (m + 1)), rel=1e-9)
+    th, b = luenberger_observer(0.4 + 0.05 * t, np.full(n, 0.05), FS)
+    assert abs(b[0]) < 1e-12 and np.max(np.abs(th - (0.4 + 0.05 * t))) < 1e-11
 
 
 def test_error_dynamics_closed_form():
@@ -196,7 +216,7 @@ def test_constant_gyro_bias_converges_with_predicted_time_constant():
     t = np.arange(0, 400, DT)
     th, thd, thdd = sine_motion(t, [0.3, 0.1, -0.1, -0.2], [0] * 4, [0.1] * 4)
     log = rigid_boom_log(BOOM, t, th, thd, thdd, gyro_bias=bias)
-    res = run_observer(log, BOOM)
+    res = run_observer(log, BOOM, {"start": "robust"})
     e_b = res.channels["bias1"] - bias
     e_th = res.theta[:, 0] - 0.3
     # exact error sequence of eq. (29) by matrix powers

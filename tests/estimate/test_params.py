@@ -11,8 +11,10 @@ def test_paper_defaults():
     assert CfParams().w_cf == 0.5 and CfParams().w_a == 0.2 and CfParams().theta_source == "observer"
     assert AccelLpParams() == AccelLpParams(cutoff_hz=5.0, order=2, kind="butter")
     assert Cf3Params().w == 0.2
-    for cls in (AccelLpParams, ObserverParams, CfParams, Cf3Params):
-        assert cls().start == "robust"
+    # the pipelines with observers start from the fitted gyro bias; accel_lp has no gyro
+    for cls in (ObserverParams, CfParams, Cf3Params):
+        assert cls().start == "fit"
+    assert AccelLpParams().start == "robust"
 
 
 def test_load_params_file(tmp_path):
@@ -48,7 +50,9 @@ def test_load_params_file(tmp_path):
     ("[cf]\ntheta_source = \"gps\"\n", "choose one of"),
     ("[accel_lp]\norder = 2.5\n", "integer"),
     ("[accel_lp]\nkind = \"cheby\"\n", "choose one of"),
-    ("[cf3]\nstart = \"median\"\n", "choose one of robust, first"),
+    ("[cf3]\nstart = \"median\"\n", "choose one of fit, robust, first"),
+    ("[accel_lp]\nstart = \"fit\"\n", "choose one of robust, first"),
+    ("[ekf]\nstart = \"robust\"\n", "choose one of fit, first"),
     ("observer = 3\n", "must be a table"),
     ("[ekf]\nanything = 1\n", "unknown key"),  # every table is checked when the file is read
     ("[accel]\nx = 1\n", "has no parameters"),

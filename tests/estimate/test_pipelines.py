@@ -76,8 +76,14 @@ def test_gap_pieces_start_afresh(name):
         assert np.array_equal(getattr(whole, key), joined)
     for ch in whole.channels:
         assert np.array_equal(whole.channels[ch], np.concatenate([p.channels[ch] for p in parts]))
-    if name == "observer":  # the bias estimate restarts at 0 after the gap
-        assert whole.channels["bias1"][k] == 0.0 and whole.theta[k, 0] != whole.theta[k - 1, 0]
+    if name == "observer":  # the bias estimate restarts from the second piece's own fit
+        from tcpest.estimate.gyro_bias import fit_gyro_bias
+        from tcpest.estimate.inclination import accel_inclination
+        second = log.slice(slice(k, None))
+        fit = fit_gyro_bias(accel_inclination(second.f_xi[:, 0], second.f_zeta[:, 0]),
+                            second.omega[:, 0], FS)
+        assert whole.channels["bias1"][k] == fit.bias and abs(fit.bias - 0.005) < 1e-3
+        assert whole.theta[k, 0] != whole.theta[k - 1, 0]
 
 
 def test_parse_pipelines_lists_defaults_and_duplicates():
