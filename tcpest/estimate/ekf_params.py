@@ -67,8 +67,9 @@ class EkfParams:
                                                     unit="m/s^2/sqrt(Hz)", tune=(1e-4, 1.0))
     # translational acceleration of the segment IMUs, as white noise
     trans_accel_std: float = setting(0.1, ge=0, unit="m/s^2", tune=(1e-3, 10.0))
-    # R += adaptive_gain * max(0, ||f| - g| - adaptive_deadband)^2 per axis
-    adaptive_gain: float = setting(1.0, ge=0, tune=(1e-2, 1e2))
+    # R += adaptive_gain * max(0, ||f| - g| - adaptive_deadband)^2 per axis; 0: off (default,
+    # a variance that follows the motion biases the mean inclination, docs/kalman.md)
+    adaptive_gain: float = setting(0.0, ge=0, tune=(1e-2, 1e2))
     adaptive_deadband: float = setting(0.05, ge=0, unit="m/s^2")
     # ekf: accelerometer above, kinematics below (sets R_kin)
     height_crossover: float = setting(0.5, gt=0, unit="rad/s", tune=(0.02, 10.0))
@@ -97,12 +98,13 @@ class EkfParams:
 
 #: the noise figures ``tcpest tune`` fits when no parameter is named: process noise (gyro bias
 #: walk; TCP accelerometer and its bias walk) and measurement noise (accelerometers,
-#: translational acceleration, adaptive inflation; the kinematic row through the crossover).
+#: translational acceleration; the kinematic row through the crossover; the adaptive inflation is
+#: off by default and tuned only when named).
 #: The gyro's white noise stays as given: scaling every noise figure and prior of
 #: ``ekf_attitude`` by one factor leaves its estimates unchanged, so the gyro anchors the scale
 #: and keeps the reported sigmas in physical units (tunable when named). ``ekf_attitude`` leaves
 #: the TCP figures alone.
-_ATTITUDE_NOISE = ("gyro_bias_rw", "accel_noise_density", "trans_accel_std", "adaptive_gain")
+_ATTITUDE_NOISE = ("gyro_bias_rw", "accel_noise_density", "trans_accel_std")
 _HEIGHT_NOISE = ("tcp_accel_noise_density", "tcp_accel_bias_rw", "height_crossover")
 EKF_TUNE_DEFAULTS = {"ekf_attitude": _ATTITUDE_NOISE, "ekf": _ATTITUDE_NOISE + _HEIGHT_NOISE,
                      "ekf_rts": _ATTITUDE_NOISE + _HEIGHT_NOISE}

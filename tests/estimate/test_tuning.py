@@ -183,7 +183,7 @@ def test_ekf_attitude_noise_has_one_free_scale():
     scale (the variances scale by c^2, the adaptive inflation gain too)."""
     from tcpest.estimate.ekf import run_ekf_attitude
     log = pumping_log(T=20.0, fs=50.0, seed=2)
-    p0, c = EkfParams(), 7.0
+    p0, c = EkfParams(adaptive_gain=1.0), 7.0  # the inflation on, to scale it too
     p1 = EkfParams(**{k: c * getattr(p0, k) for k in (
         "gyro_noise_density", "gyro_bias_rw", "gyro_bias_init_std", "accel_noise_density",
         "trans_accel_std", "theta_init_std")}, adaptive_gain=c * c * p0.adaptive_gain)

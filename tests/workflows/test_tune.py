@@ -486,8 +486,16 @@ def test_a_noisy_shifted_reference_tunes_close_to_the_truth(field_files, tmp_pat
     alignment error (< 1 ms here) is far below the 0.3 Hz pumping's period. The
     truth-scored check is the one that counts for a user: the reference's parameters are
     scored on moves.csv, the same recording with truth columns, as a validation log (it has
-    no reference file, so it falls back to its truth)."""
-    kw = dict(kinematics="rigid", warmup=10.0, objective="rmse")
+    no reference file, so it falls back to its truth).
+
+    The observers start with b_hat_0 = 0 here (start = "robust"): then the slow bias mode is
+    excited and k_b has a sharp optimum. From the fitted gyro bias (the default start) this
+    log's constant bias leaves the objective flat in the gains (truth- and reference-tuned k_b
+    3e-4 and 6e-5 within 0.3 % of each other's rmse), where only the rmse check means
+    anything."""
+    robust = tmp_path / "robust.toml"
+    robust.write_text('[observer]\nstart = "robust"\n[cf3]\nstart = "robust"\n')
+    kw = dict(kinematics="rigid", warmup=10.0, objective="rmse", params=str(robust))
     a = tune([field_files / "moves.csv"], "observer,cf3", **kw)
     b = tune([field_files / "field.csv"], "observer,cf3", reference="",
              validate=[field_files / "moves.csv"], jobs=2, **kw)  # the logs in workers
