@@ -541,3 +541,34 @@ def test_info_is_json_serialisable_and_complete():
     res = ekf.run_ekf(log, BOOM)
     assert abs(res.info["height_crossover_rad_s"] - 0.5) < 1e-12
     assert {"bias1", "sigma_y_tcp", "tcp_accel_bias", "nis", "y_kin"} <= set(res.channels)
+
+
+def test_calibration_improves_the_kalman_filters_on_the_field_walkthrough(tmp_path):
+    """The README walkthrough, pumping log against its reference: with the calibrated boom
+    file every EKF's mean error after the warm-up is within 1 cm of accel_lp's and its rmse
+    below the nominal boom file's. (With the adaptive inflation of R the EKFs carried an offset
+    of their own, +1.8 cm against accel_lp, which the nominal file's -3.8 cm hid: calibration
+    then raised ekf's rmse from 2.06 to 2.18 cm.)"""
+    import warnings
+
+    from test_start import _field_file
+    from tcpest.io import read_log
+    from tcpest.io.reference import read_reference
+    from tcpest.runner import run_pipelines
+    from tcpest.workflows.calibrate import calibrate
+    d = REPO / "sample_logs" / "field"
+    cal = tmp_path / "field-boom.toml"
+    names = ["accel_lp", "ekf_attitude", "ekf", "ekf_rts"]
+    stats = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        calibrate([d / "still.mcap"], [_field_file(d, "still")], d / "boom.toml", cal)
+        for label, path in (("nominal", d / "boom.toml"), ("calibrated", cal)):
+            boom = load_boom(path)
+            run = run_pipelines(read_log(d / "pump", boom), boom, names,
+                                reference=read_reference(_field_file(d, "pump"), boom))
+            stats[label] = {p: run.metrics["pipelines"][p]["y_tcp"] for p in names}
+    cal_stats, nom = stats["calibrated"], stats["nominal"]
+    for p in names[1:]:
+        assert abs(cal_stats[p]["bias"] - cal_stats["accel_lp"]["bias"]) < 0.01, p
+        assert cal_stats[p]["rmse"] < nom[p]["rmse"], p
