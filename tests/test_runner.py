@@ -30,7 +30,7 @@ def run():
 
 def test_run_pipelines(run):
     assert run.pipelines == PIPES and list(run.results) == PIPES
-    assert run.parameters["observer"] == {"k_theta": -5e-3, "k_b": 2e-4, "start": "robust"}
+    assert run.parameters["observer"] == {"k_theta": -5e-3, "k_b": 2e-4, "start": "fit"}
     assert run.parameters["cf"]["k_b"] == 2e-4  # cf's observer inherits [observer]
     assert set(run.metrics) >= {"pipelines", "log", "parameters"}
     assert run.metrics["log"]["n_segments"] == 4 and run.metrics["log"]["fs"] == pytest.approx(100)

@@ -64,7 +64,7 @@ def test_params_file_and_default_out(csv_log, tmp_path, monkeypatch, capsys):
     info = json.loads((tmp_path / "out" / "run-pose" / "run.json").read_text())
     assert info["parameters"]["observer"]["k_theta"] == -1e-2
     assert info["parameters"]["cf"] == {"w_cf": 0.7, "w_a": 0.2, "theta_source": "observer",
-                                        "k_theta": -1e-2, "k_b": None, "start": "robust"}
+                                        "k_theta": -1e-2, "k_b": None, "start": "fit"}
 
 
 def test_accel_units_g(tmp_path):
