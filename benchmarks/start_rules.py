@@ -13,17 +13,19 @@ Rules of the linear filters (accel_lp low-pass; cf / cf3 paths on y_kin and a_y)
   median  the steady state of the median of the first 8 slowest time constants;
   trimmed the same with the 20 % trimmed mean;
   mirror  the filter run over the mirror image of those samples first (tcpest's "robust").
-Rules of the observer (eq. 27) theta_hat_0 (b_hat_0 = 0 in all):
+Rules of the observer (eq. 27) theta_hat_0 (b_hat_0 = 0 in all but "fit"):
   first   theta_a,0;
   median  the median of theta_a over the observer's fast time constant (2.08 s);
   carried the median of theta_a,k - T sum_{j<k} omega_j over that window (tcpest's "robust");
   mirror  the observer run over the mirror image of its first 8 slow time constants (theta_a
-          mirrored, omega mirrored and negated).
+          mirrored, omega mirrored and negated);
+  fit     b_hat_0 the gyro bias fitted over the first 30 s (eq. 26 integrated, least squares),
+          theta_hat_0 "carried" with the corrected gyro (tcpest's "fit", the default).
 cf and cf3 run on the observer's inclinations with the chosen observer start in every column,
 so their columns compare the filter rules alone. A last table cuts pieces of 2 to 40 s out of
 each sample log at 30 random points (a gap-free piece after a gap starts like this) and gives
-the worst max |error| of the pipelines with start = "robust" and "first". Writes its tables
-into docs/estimators.md (block start_rules.py).
+the worst max |error| of the pipelines with start = "fit", "robust" and "first". Writes its
+tables into docs/estimators.md (block start_rules.py).
 """
 from __future__ import annotations
 
@@ -52,6 +54,8 @@ from tcpest.io import read_log  # noqa: E402
 
 CASES = ("0", "1", "37", "250", "spike")
 WARMUP = 20.0
+OBSERVER_RULES = ("first", "median", "carried", "mirror", "fit")
+PIECE_STARTS = ("fit", "robust", "first")
 
 
 def case_log(log, case):
@@ -83,23 +87,24 @@ def run_filter(path, u, fs, rule, tau):
 
 
 def observer_start(sys_, ta, om, rule):
+    """(theta_hat_0, b_hat_0) of an observer start rule."""
     fs = sys_.fs
-    if rule in ("first", "carried"):
-        return sys_.start(ta, om, "first" if rule == "first" else "robust")
+    if rule in ("first", "carried", "fit"):
+        return sys_.start(ta, om, {"carried": "robust"}.get(rule, rule))
     if rule == "median":
         m = int(min(ta.size - 1, round(fast_time_constant(fs, sys_.k_theta, sys_.k_b) * fs)))
-        return float(np.median(ta[:m + 1]))
+        return float(np.median(ta[:m + 1])), 0.0
     tau = float(np.max(-1.0 / error_dynamics(fs, sys_.k_theta, sys_.k_b)[1].real))
     m = mirror_samples(tau, fs, ta.size)  # mirrored past: theta_a(-t) = theta_a(t), omega negated
     ext_ta = np.concatenate([ta[m:0:-1], ta[:1]])
     ext_om = np.concatenate([-om[m - 1::-1], om[:1]]) if m else om[:1]
-    return float(sys_.run(ext_ta, ext_om, float(np.median(ta[1:m + 1])) if m else None)[0][m])
+    return float(sys_.run(ext_ta, ext_om, float(np.median(ta[1:m + 1])) if m else None)[0][m]), 0.0
 
 
 def observe(log, rule):
     systems = [ObserverSystem.build(log.fs, -5e-3, 1e-4) for _ in range(log.n_segments)]
     ta = accel_inclination(log.f_xi, log.f_zeta)
-    cols = [s.run(ta[:, i], log.omega[:, i], observer_start(s, ta[:, i], log.omega[:, i], rule))[0]
+    cols = [s.run(ta[:, i], log.omega[:, i], *observer_start(s, ta[:, i], log.omega[:, i], rule))[0]
             for i, s in enumerate(systems)]
     return np.column_stack(cols)
 
@@ -107,14 +112,14 @@ def observe(log, rule):
 def estimates(log, boom):
     """{(pipeline, rule): y_tcp} for one log."""
     out = {}
-    for rule in ("first", "median", "carried", "mirror"):
+    for rule in OBSERVER_RULES:
         out[("observer", rule)] = boom_tcp(observe(log, rule), boom)[1]
     lp = lowpass_path(log.fs)
     for rule in ("first", "mirror"):
         fx = run_filter(lp, log.f_xi, log.fs, rule, lp.time_constant(log.fs))
         fz = run_filter(lp, log.f_zeta, log.fs, rule, lp.time_constant(log.fs))
         out[("accel_lp", rule)] = boom_tcp(accel_inclination(fx, fz), boom)[1]
-    theta = observe(log, "carried")
+    theta = observe(log, "fit")
     y_kin = boom_tcp(theta, boom)[1]
     a_y = vertical_acceleration(log.tcp_f_xi, log.tcp_f_zeta, tip_inclination(theta, boom))
     for name, (kin, acc) in (("cf", cf_filters(log.fs)), ("cf3", cf3_filters(log.fs))):
@@ -143,10 +148,10 @@ def main(argv=None) -> int:
     out.print("Sample logs pose 1/2 with 0, 1, 37 or 250 leading rows dropped or the first row's "
               "accelerometers spiked by +3 m/s^2: max |y_T error| over the whole log / RMSE after "
               "the 20 s warm-up, in m (bold: tcpest's rule).")
-    rules = {"observer": ("first", "median", "carried", "mirror"), "accel_lp": ("first", "mirror"),
+    rules = {"observer": OBSERVER_RULES, "accel_lp": ("first", "mirror"),
              "cf": ("first", "median", "trimmed", "mirror"),
              "cf3": ("first", "median", "trimmed", "mirror")}
-    chosen = {"observer": "carried", "accel_lp": "mirror", "cf": "mirror", "cf3": "mirror"}
+    chosen = {"observer": "fit", "accel_lp": "mirror", "cf": "mirror", "cf3": "mirror"}
     for name, rs in rules.items():
         out.print()
         out.print(f"| {name} | " + " | ".join(f"**{r}**" if r == chosen[name] else r for r in rs)
@@ -164,16 +169,15 @@ def main(argv=None) -> int:
                 out.print(f"| {label} | " + " | ".join(cells) + " |")
     out.print()
     out.print("Pieces of the sample logs cut at 30 random points each: worst max |y_T error| "
-              "over the piece (m), start = \"robust\" / \"first\".")
+              "over the piece (m), start = \"fit\" / \"robust\" / \"first\".")
     out.print()
     lengths = (2, 5, 10, 20, 40)
     out.print("| pipeline | " + " | ".join(f"{L} s" for L in lengths) + " |")
     out.print("|---|" + "---:|" * len(lengths))
     worst = pieces(boom, lengths)
     for name in ("observer", "cf", "cf3"):
-        out.print(f"| {name} | " + " | ".join(
-            f"{worst[(name, L, 'robust')]:.2f} / {worst[(name, L, 'first')]:.2f}" for L in lengths)
-            + " |")
+        out.print(f"| {name} | " + " | ".join(" / ".join(
+            f"{worst[(name, L, s)]:.2f}" for s in PIECE_STARTS) for L in lengths) + " |")
     out.publish(argv)
     return 0
 
@@ -189,7 +193,7 @@ def pieces(boom, lengths, n_cuts=30, seed=1):
             for a in rng.integers(0, log.n_samples - n, n_cuts):
                 piece = log.slice(slice(int(a), int(a) + n))
                 for name in ("observer", "cf", "cf3"):
-                    for start in ("robust", "first"):
+                    for start in PIECE_STARTS:
                         y = get_pipeline(name)(piece, boom, {"start": start}).y_tcp
                         e = float(np.max(np.abs(y - piece.truth["true_y_tcp"])))
                         key = (name, L, start)
