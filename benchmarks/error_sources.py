@@ -106,19 +106,28 @@ def estimators_tables(out: DocTable, cases) -> None:
             f"{cm(stats[p]['y_tcp']['bias'])} / {100 * stats[p]['y_tcp']['rmse']:.2f} / "
             f"{100 * stats[p]['y_tcp']['dyn_rmse']:.2f}" for p in PIPES) + " |")
     out.print()
-    out.print("The observer's mean error (cm) in windows of the log, from b_hat_0 = 0 "
-              "(start = \"robust\", the previous default) and from the fitted gyro bias "
-              "(start = \"fit\"), against accel_lp's:")
+    out.print("The observer's mean error (cm) in windows of the log and its rmse after the "
+              "warm-up, from b_hat_0 = 0 (start = \"robust\", the previous default) and from "
+              "the fitted gyro bias (start = \"fit\", whose b_hat_0 is given), against "
+              "accel_lp's:")
     out.print()
-    out.print("| log | pipeline | " + " | ".join(f"{a}-{b} s" for a, b in WINDOWS) + " |")
-    out.print("|---|---|" + "---:|" * len(WINDOWS))
+    out.print("| log | pipeline | " + " | ".join(f"{a}-{b} s" for a, b in WINDOWS)
+              + " | rmse after 20 s | fitted gyro biases (mrad/s) |")
+    out.print("|---|---|" + "---:|" * len(WINDOWS) + "---:|---|")
     for c in cases:
         t0 = c.log.t[0]
-        for label, series in (("observer, robust", c.series_old["observer"]),
-                              ("observer, fit", c.series_new["observer"]),
-                              ("accel_lp", c.series_new["accel_lp"])):
+        for label, series, stats in (
+                ("observer, robust", c.series_old["observer"], c.stats_old["observer"]),
+                ("observer, fit", c.series_new["observer"], c.stats_new["observer"]),
+                ("accel_lp", c.series_new["accel_lp"], c.stats_new["accel_lp"])):
+            fit = ""
+            if label == "observer, fit":
+                b0 = c.run_new.results["observer"].channels
+                fit = ", ".join(f"{1e3 * b0[f'bias{i + 1}'][0]:+.1f}"
+                                for i in range(c.log.n_segments))
             out.print(f"| {c.label} | {label} | "
-                      + " | ".join(cm(v) for v in window_means(series, t0)) + " |")
+                      + " | ".join(cm(v) for v in window_means(series, t0))
+                      + f" | {100 * stats['y_tcp']['rmse']:.2f} | {fit} |")
 
 
 def calibration_table(out: DocTable, nominal, calibrated) -> None:
