@@ -25,9 +25,9 @@ error of theta_T) are amplified by up to ~1/(2.6 w^2) around w/sqrt(2).
 All filters are bilinear at the log rate. The batch pipelines start both paths from the
 mirror image of the first 8 slowest time constants of the pair (:meth:`FilterPath.run`,
 ``start = "fit"`` or ``"robust"``, which differ in the observer stage only,
-:mod:`tcpest.estimate.observer`): the filters then start as if the boom's past had mirrored its first
-seconds, consistently for y_kin and a_y, instead of as if the first sample had been held
-forever (which turns a first a_y away from its mean into metres of transient).
+:mod:`tcpest.estimate.observer`): the filters then start as if the boom's past had mirrored
+its first seconds, consistently for y_kin and a_y, instead of as if the first sample had been
+held forever (which turns a first a_y away from its mean into metres of transient).
 ``start = "first"`` is the steady state of the first sample (the causal streaming estimator).
 theta_T of eq. (32) is the inclination of the TCP accelerometer: the boom's kinematics model
 applied to the observer's inclinations (:func:`tcpest.estimate.kinematics.tip_inclination`;

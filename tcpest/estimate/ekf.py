@@ -29,7 +29,9 @@ One model (:mod:`tcpest.estimate.ekf_model`) serves all three:
 The reported TCP (x_T of all three, y_T of ``ekf_attitude``, the ``y_kin`` channel) comes from
 :func:`tcpest.estimate.kinematics.boom_tcp` of the estimated theta. Reported sigmas add consider
 terms the filters cannot reduce (:func:`tcpest.estimate.ekf_noise.consider_variances`). Log gaps
-restart the filters (``run_piecewise``). ``implementation``: "fast" (the compiled loops of
+restart the filters (``run_piecewise``); on each piece the gyro-bias states start at the
+biases fitted over its first seconds (``start = "fit"``, :mod:`tcpest.estimate.gyro_bias`) or
+at 0 (``"first"``). ``implementation``: "fast" (the compiled loops of
 :mod:`tcpest.estimate.ekf_fast`) or "filterpy" (:mod:`tcpest.estimate.ekf_reference`).
 """
 from __future__ import annotations
@@ -180,8 +182,8 @@ def _boom_piece(log, boom, p, noise, smooth: bool, name: str):
     N = log.n_segments
     model = make_model(noise, boom.segment_lengths, boom.base_height, height=True)
     inp = make_inputs(noise, log.f_xi, log.f_zeta, log.omega, log.tcp_f_xi, log.tcp_f_zeta)
-    out = (_smoother if smooth else _filter)(p, model, inp,
-                                             *initial_state(model, noise, inp, initial_biases(log, p)))
+    x0, P0 = initial_state(model, noise, inp, initial_biases(log, p))
+    out = (_smoother if smooth else _filter)(p, model, inp, x0, P0)
     x, var = out["x"], out["var"]
     theta = x[:, :N]
     x_tcp, y_kin = boom_tcp(theta, boom)

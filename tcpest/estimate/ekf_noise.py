@@ -1,8 +1,10 @@
 """Noise model of the Kalman pipelines: per-sample figures at the log's sample period.
 
 White noise of density D gives the per-sample std D / sqrt(dt); a random walk of density D
-adds D^2 dt per sample. The segment accelerometer rows get an adaptive variance (translational
-acceleration shows as |f| != g); the kinematic pseudo-measurement gets the variance that puts
+adds D^2 dt per sample. The segment accelerometer rows can get an adaptive variance
+(translational acceleration shows as |f| != g; ``adaptive_gain``, off by default because a
+variance that follows the motion biases the mean inclination, docs/kalman.md); the kinematic
+pseudo-measurement gets the variance that puts
 the height loop's crossover at ``height_crossover``. The consider terms are variances the
 filters cannot reduce and that are added to the reported sigmas only.
 """
