@@ -565,7 +565,10 @@ def test_a_given_offset_far_off_is_noted_with_both_offsets_and_the_coverage(fiel
     res = tune([field_files / "field.csv"], "cf3", reference="", time_offset=-100.0,
                kinematics="rigid", warmup=10.0, budget=3)
     notes = [n for n in res.notes if n.startswith("field.csv: ")]
-    assert any("given --time-offset -100.000 s, the correlation finds +3.70" in n for n in notes)
+    found = [re.search(r"given --time-offset -100\.000 s, the correlation finds ([+-][0-9.]+) s", n)
+             for n in notes]
+    found = [float(m.group(1)) for m in found if m]
+    assert len(found) == 1 and abs(found[0] - REF_OFFSET) < 0.01  # the true offset, to 10 ms
     cover = [n for n in notes if "the reference covers" in n]
     assert len(cover) == 1 and "of the log after the 10 s warm-up" in cover[0]
     assert "with time offset -100 s (given)" in cover[0]
