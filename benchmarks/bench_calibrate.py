@@ -167,7 +167,7 @@ def field(out: DocTable) -> str:
         cal_file = Path(tmp) / "calibrated.toml"
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            run = calibrate([d / "still.mcap"], [d / "still_ref.csv"], d / "boom.toml", cal_file,
+            run = calibrate([d / "still.mcap"], [d / "still.ref.csv"], d / "boom.toml", cal_file,
                             time_offset=str(FIELD_CLOCK["still"]))
         f = run.fit
         out.print(f"Field-like sample (sample_logs/field/, {len(run.poses)} still poses, "
@@ -183,7 +183,7 @@ def field(out: DocTable) -> str:
         out.print(f"| base_height / m | {FIELD_BASE:.3f} | {bh:.4f} | {f.se['base_height']:.4f} "
                   f"| {bh - FIELD_BASE:+.4f} |")
         out.print()
-        ref = read_reference(d / "pump_ref.csv")
+        ref = read_reference(d / "pump.ref.csv")
         out.print("The pumping log (sample_logs/field/pump/, 120 s) against its reference, after "
                   "the 20 s warm-up:")
         out.print()

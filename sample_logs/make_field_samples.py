@@ -1,12 +1,13 @@
 """Field-like sample recordings from simulated ones (called by make_field_samples.sh).
 
-python make_field_samples.py SIM_LOG.csv OUT_LOG REF.csv --offset S --seed N [--ros2 BOOM]
+python make_field_samples.py SIM_LOG.csv OUT_LOG --offset S --seed N [--ros2 BOOM]
 
 Writes OUT_LOG: the simulated log without its truth columns (a field log has none), as CSV,
 tcpest JSON MCAP, or with --ros2 a rosbag2 folder (metadata.yaml + one ROS 2 MCAP part); and
-REF.csv: the reference instrument, on its own clock (t_log = t_ref + S), at 20 Hz from its own
-start, with 4 mm white noise on y_tcp and x_tcp, and dropouts (2 % of the samples, and one
-outage of 4 s).
+beside it its reference file <OUT_LOG stem>.ref.csv (the name `--reference` alone and `tcpest
+batch` expect, tcpest.io.reference.reference_path): the reference instrument, on its own clock
+(t_log = t_ref + S), at 20 Hz from its own start, with 4 mm white noise on y_tcp and x_tcp, and
+dropouts (2 % of the samples, and one outage of 4 s).
 """
 import argparse
 import subprocess
@@ -16,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from tcpest.io.reference import reference_path
 
 REF_FS, REF_NOISE_M, DROP_FRACTION, OUTAGE_S = 20.0, 0.004, 0.02, 4.0
 
@@ -60,13 +63,13 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("sim")
     ap.add_argument("out")
-    ap.add_argument("ref")
     ap.add_argument("--offset", type=float, required=True)
     ap.add_argument("--seed", type=int, required=True)
     ap.add_argument("--ros2", metavar="BOOM")
     a = ap.parse_args()
     sim = pd.read_csv(a.sim)
-    reference(sim, a.offset, np.random.default_rng(a.seed)).to_csv(a.ref, index=False)
+    ref = reference_path(a.out)  # <log stem>.ref.csv beside the log
+    reference(sim, a.offset, np.random.default_rng(a.seed)).to_csv(ref, index=False)
     field = sim[[c for c in sim.columns if not c.startswith("true_")]]
     tcpest = [str(Path(sys.executable).with_name("tcpest"))]
     with tempfile.TemporaryDirectory() as tmp:

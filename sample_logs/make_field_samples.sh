@@ -8,10 +8,11 @@
 # accelerometer biases of 0.002 m/s^2. These true values are written here and in
 # docs/calibration.md only: sample_logs/field/boom.toml, the file a user starts from, has the
 # nominal base height 4.0 m and no offsets.
-#   field/still.mcap  + field/still_ref.csv : calibration tour, 8 still poses (no pumping)
-#   field/pump/       + field/pump_ref.csv  : 120 s of pumping in one pose (rosbag2 folder)
-# The logs have no truth columns; the references run on their own clocks (still_ref.csv:
-# t_log = t_ref - 12.5 s, pump_ref.csv: - 8.25 s), at 20 Hz, with 4 mm noise and dropouts.
+#   field/still.mcap  + field/still.ref.csv : calibration tour, 8 still poses (no pumping)
+#   field/pump/       + field/pump.ref.csv  : 120 s of pumping in one pose (rosbag2 folder)
+# The logs have no truth columns; the references (named <log stem>.ref.csv, beside the log) run
+# on their own clocks (still.ref.csv: t_log = t_ref - 12.5 s, pump.ref.csv: - 8.25 s), at 20 Hz,
+# with 4 mm noise and dropouts.
 set -e
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
@@ -35,7 +36,7 @@ tcpest simulate still-poses --boom "$tmp/machine.toml" --seed 21 --extra none --
 tcpest simulate pose --pose 40,-35,-20,-10 --duration 120 --control damping --seed 22 \
   --boom "$tmp/machine.toml" --extra none --quiet --force --out "$tmp/pump.csv"
 python sample_logs/make_field_samples.py "$tmp/still.csv" sample_logs/field/still.mcap \
-  sample_logs/field/still_ref.csv --offset -12.5 --seed 31
+  --offset -12.5 --seed 31
 python sample_logs/make_field_samples.py "$tmp/pump.csv" sample_logs/field/pump \
-  sample_logs/field/pump_ref.csv --offset -8.25 --seed 32 --ros2 sample_logs/field/boom.toml
+  --offset -8.25 --seed 32 --ros2 sample_logs/field/boom.toml
 du -sh sample_logs/field/*

@@ -354,7 +354,7 @@ def test_every_force_keeps_the_users_files(log, tmp_path, capsys):
     field = Path(__file__).resolve().parents[2] / "sample_logs" / "field"
     mine = tmp_path / "mine.toml"
     mine.write_text("mine")
-    assert main(["calibrate", str(field / "still.mcap"), "--reference", str(field / "still_ref.csv"),
+    assert main(["calibrate", str(field / "still.mcap"), "--reference", str(field / "still.ref.csv"),
                  "--boom", str(field / "boom.toml"), "--out", str(mine), "--force"]) == 2
     assert "not written by tcpest" in _err(capsys)[1] and mine.read_text() == "mine"
     assert main(["tune", str(log), "--pipelines", "cf3", "--out", str(mine), "--force"]) == 2

@@ -249,7 +249,7 @@ FIELD = __import__("pathlib").Path(__file__).resolve().parents[2] / "sample_logs
 
 
 @pytest.mark.parametrize("log_name, ref_name, true_offset", [
-    ("pump", "pump_ref.csv", -8.25), ("still.mcap", "still_ref.csv", -12.5)])
+    ("pump", "pump.ref.csv", -8.25), ("still.mcap", "still.ref.csv", -12.5)])
 def test_field_sample_aligns_within_10_ms_on_the_smoothed_height(log_name, ref_name, true_offset):
     """The field-like sample (a simulated flexible boom, realistic sensors, IMUs mounted off,
     20 Hz references with noise and dropouts; offsets set by sample_logs/make_field_samples.sh):

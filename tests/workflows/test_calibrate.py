@@ -3,8 +3,6 @@ CLI, the calibrated boom file applied exactly by every reader, and every refusal
 from __future__ import annotations
 
 import json
-import re
-import shlex
 import tomllib
 from importlib.resources import files
 from pathlib import Path
@@ -235,33 +233,6 @@ def test_calibration_table_errors_exit_2_in_the_cli(tour, tmp_path, capsys):
     assert main(["info", str(tour / "tour.csv"), "--boom", str(p)]) == 2
     err = capsys.readouterr().err
     assert "b.toml" in err and "imu_offsets_deg" in err and len(err.strip().splitlines()) == 1
-
-
-# --- the README walkthrough --------------------------------------------------------------------
-REPO = Path(__file__).resolve().parents[2]
-
-
-def test_the_readme_walkthrough_runs_as_written(tmp_path, monkeypatch, capsys):
-    """Every command of the README's "Your own recording" section, run as written from a copy
-    of the repository root (the sample logs linked in): each exits 0; the calibrated boom file
-    and the report carry the calibration."""
-    text = (REPO / "README.md").read_text()
-    section = text[text.index("## Your own recording"):]
-    section = section[:section.index("\n## ", 3)]
-    blocks = re.findall(r"```\n(.*?)\n *```", section, re.S)
-    commands = [shlex.split(line.strip()) for b in blocks for line in b.splitlines()
-                if line.strip().startswith("tcpest ")]
-    assert [c[1] for c in commands] == ["info", "calibrate", "run", "report"]
-    (tmp_path / "sample_logs").symlink_to(REPO / "sample_logs")
-    monkeypatch.chdir(tmp_path)
-    for cmd in commands:
-        assert main(cmd[1:]) == 0, (cmd, capsys.readouterr().err)
-    out = capsys.readouterr().out
-    assert "offset1 / deg" in out and "residual RMS: before" in out
-    cal = load_boom(tmp_path / "out" / "field-boom.toml").calibration
-    assert len(cal.imu_offsets_deg) == 4 and cal.poses >= 7
-    assert "IMU mounting calibration" in (tmp_path / "out" / "field-pump" / "report.md").read_text()
-    assert not list((REPO / "sample_logs").rglob("*.tmp*"))  # inputs untouched
 
 
 def test_convert_keeps_the_raw_data_so_the_calibration_is_applied_once(tour, calibrated,

@@ -1,0 +1,77 @@
+"""The README's walkthrough "Your own recording", run as written: the commands are parsed from
+the README's code blocks (so the README and this test cannot drift apart) and run from a copy of
+the repository root with the bundled field-like sample linked in."""
+from __future__ import annotations
+
+import json
+import re
+import shlex
+import tomllib
+from pathlib import Path
+
+from tcpest.boom import load_boom
+from tcpest_cli.main import main
+
+REPO = Path(__file__).resolve().parent.parent
+SAMPLES = REPO / "sample_logs"
+
+
+def walkthrough_commands() -> list[list[str]]:
+    """Every ``tcpest ...`` line of the code blocks of the README section "Your own recording"."""
+    text = (REPO / "README.md").read_text()
+    section = text[text.index("## Your own recording"):]
+    section = section[:section.index("\n## ", 3)]
+    blocks = re.findall(r"```\n(.*?)\n *```", section, re.S)
+    return [shlex.split(line.strip()) for b in blocks for line in b.splitlines()
+            if line.strip().startswith("tcpest ")]
+
+
+def _inputs() -> dict[str, tuple[int, int]]:
+    return {str(f.relative_to(SAMPLES)): (f.stat().st_size, f.stat().st_mtime_ns)
+            for f in SAMPLES.rglob("*")}
+
+
+def _metric(run: Path, pipeline: str, stat: str) -> float:
+    return json.loads((run / "metrics.json").read_text())["pipelines"][pipeline]["y_tcp"][stat]
+
+
+def test_the_walkthrough_names_every_step():
+    assert [c[1] for c in walkthrough_commands()] == [
+        "info", "calibrate", "run", "report", "run", "compare", "regress", "regress", "tune",
+        "run"]
+
+
+def test_the_readme_walkthrough_runs_as_written(tmp_path, monkeypatch, capsys):
+    """Each command exits 0; the calibrated boom file and the report carry the calibration; the
+    calibration lowers the absolute height error against the reference; the regress baseline
+    is written and then checked; tune finds the pumping log's reference by its name and the
+    tuned params file is no worse on it; the sample files are untouched."""
+    before = _inputs()
+    (tmp_path / "sample_logs").symlink_to(SAMPLES)
+    monkeypatch.chdir(tmp_path)
+    outs = []
+    for cmd in walkthrough_commands():
+        rc = main(cmd[1:])
+        outs.append(capsys.readouterr())
+        assert rc == 0, (cmd, outs[-1].err)
+    info, calibrate, _, _, _, compare, update, check, tune, _ = (o.out for o in outs)
+    assert "rosbag2" in info and "seg4" in info
+    assert "offset1 / deg" in calibrate and "residual RMS: before" in calibrate
+    out = tmp_path / "out"
+    cal = load_boom(out / "field-boom.toml").calibration
+    assert len(cal.imu_offsets_deg) == 4 and cal.poses >= 7
+    assert "IMU mounting calibration" in (out / "field-pump" / "report.md").read_text()
+    # step 5: the calibrated run is closer to the reference in absolute height
+    for p in ("observer", "cf", "cf3"):
+        assert _metric(out / "field-pump", p, "rmse") < _metric(out / "field-pump-nominal", p, "rmse")
+    assert "field-pump-nominal" in compare and "field-pump " in compare
+    baseline = json.loads((out / "field-baseline.json").read_text())
+    assert baseline["format"] == "tcpest-regress-baseline" and "pump" in baseline["logs"]
+    assert "baseline written" in update and "within tolerance" in check
+    # step 6: pump.ref.csv found beside the log; the tuned corner is no worse there
+    assert "against reference sample_logs/field/pump.ref.csv" in tune
+    tuned = tomllib.loads((out / "field-params.toml").read_text())
+    assert tuned["cf3"]["w"] > 0
+    assert (_metric(out / "field-pump-tuned", "cf3", "dyn_rmse")
+            <= _metric(out / "field-pump", "cf3", "dyn_rmse") + 1e-9)
+    assert _inputs() == before  # inputs never modified, nothing written beside them
