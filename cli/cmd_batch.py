@@ -6,7 +6,8 @@ DESCRIPTION = ("Run the pipelines over every log of a folder (*.csv, *.mcap, rec
                "pattern on a process pool, or on a Dask cluster with --scheduler. Writes one run "
                "folder per log under OUT/runs/, an NDJSON index OUT/index.ndjson and a summary "
                "report OUT/summary.html|.md. A failing log is listed with its error and does not "
-               "stop the others (exit 1 if any failed).")
+               "stop the others (exit 1 if any failed). Reference files (*.ref.csv, or a CSV "
+               "of only t, y_tcp, x_tcp) are never taken for logs: they are listed as skipped.")
 
 
 def add_arguments(p):
@@ -30,7 +31,8 @@ def add_arguments(p):
     add_reference_options(p, many=True)
     p.add_argument("--force", action="store_true", help="overwrite an existing batch in DIR")
     p.add_argument("--quiet", "-q", action="store_true",
-                   help="no progress bar (warnings and errors are still printed)")
+                   help="print nothing but warnings and errors (a failed log: one line on "
+                        "stderr); the index and summary have the results")
 
 
 def add_cluster_arguments(p) -> None:
@@ -116,6 +118,7 @@ def check_batch_output(spec: str, logs, out, force: bool, others=()) -> None:
 
 def run(args) -> int:
     import os
+    import sys
     from pathlib import Path
 
     from tcpest.errors import UsageError
@@ -123,7 +126,7 @@ def run(args) -> int:
     from tcpest.estimate.pipelines import parse_pipelines
     from tcpest.report.thresholds import load_thresholds
     from tcpest.runfolder import parse_outputs
-    from tcpest.workflows.batch import find_logs, run_batch
+    from tcpest.workflows.batch import discover, find_logs, run_batch
     from tcpest_cli.options import read_options, reference_options
     from tcpest_cli.progress import Progress
 
@@ -141,8 +144,10 @@ def run(args) -> int:
     if args.reference and not Path(args.reference).is_dir():
         raise UsageError(f"{args.reference}: --reference of a batch names a folder of "
                          "<log stem>.ref.csv files (or, alone, the files beside the logs)")
-    logs = find_logs(args.spec)
-    check_batch_output(args.spec, logs, args.out, args.force, [args.boom, args.thresholds, args.params])
+    found = discover(args.spec)
+    logs = find_logs(args.spec, found)
+    check_batch_output(args.spec, logs, args.out, args.force,
+                       [*found[1], args.boom, args.thresholds, args.params])
     n = len(logs)
     with open_executor(args, jobs, jobs_given=args.jobs is not None, quiet=args.quiet) as ex, \
             Progress(n, f"batch ({n} logs, {ex.describe() if ex else f'{jobs} jobs'})",
@@ -152,24 +157,41 @@ def run(args) -> int:
                          thresholds=args.thresholds, force=args.force, outputs=outputs,
                          read=read_options(args), progress=bar.update,
                          reference=args.reference, align=align, executor=ex)
-    bad = [r for r in recs if r["status"] != "ok"]
+    bad = [r for r in recs if r["status"] == "error"]
+    if args.quiet:  # only the errors, on stderr
+        for r in bad:
+            named = r["error"].startswith(r["log"])
+            print(f"tcpest: error: {'' if named else r['log'] + ': '}{r['error']}", file=sys.stderr)
+        return 1 if bad else 0
     for r in recs:
-        line = f"{r['status']:5s}  {r['log']}"
-        if r["status"] == "ok":
-            m = r.get("metrics") or {}
-            best = min(((v.get("rmse"), p) for p, v in m.items() if v.get("rmse") is not None), default=None)
-            line += f"  -> {r['run_dir']}" + (f"  (best {best[1]}: rmse {100 * best[0]:.2f} cm)" if best else "")
-        else:
-            line += f"  {r['error']}"
-        if r.get("reference_note"):
-            line += f"  ({r['reference_note']})"
-        if r.get("retried"):
-            line += f"  (retried: sent to {r['attempts']} workers)"
-        print(line)
+        print(record_line(r))
+    done = [r for r in recs if r["status"] != "skipped"]
     if args.reference is not None:
-        n_ref = sum(1 for r in recs if r.get("reference"))
-        print(f"references: {n_ref} of {len(recs)} logs evaluated against a reference file; the "
+        n_ref = sum(1 for r in done if r.get("reference"))
+        print(f"references: {n_ref} of {len(done)} logs evaluated against a reference file; the "
               "others without one")
-    print(f"batch: {len(recs) - len(bad)}/{len(recs)} logs processed; index {args.out}/index.ndjson, "
-          f"summary {args.out}/summary.html")
+    skipped = len(recs) - len(done)
+    print(f"batch: {len(done) - len(bad)}/{len(done)} logs processed"
+          + (f", {skipped} reference file(s) skipped" if skipped else "")
+          + f"; index {args.out}/index.ndjson, summary {args.out}/summary.html")
     return 1 if bad else 0
+
+
+def record_line(r: dict) -> str:
+    """One line of the batch's stdout per index record."""
+    line = f"{r['status']:7s}  {r['log']}"
+    if r["status"] == "ok":
+        m = r.get("metrics") or {}
+        best = min(((v.get("rmse"), p) for p, v in m.items() if v.get("rmse") is not None),
+                   default=None)
+        line += f"  -> {r['run_dir']}" + (f"  (best {best[1]}: rmse {100 * best[0]:.2f} cm)"
+                                          if best else "")
+    elif r["status"] == "skipped":
+        line += f"  ({r['reason']})"
+    else:
+        line += f"  {r['error']}"
+    if r.get("reference_note"):
+        line += f"  ({r['reference_note']})"
+    if r.get("retried"):
+        line += f"  (retried: sent to {r['attempts']} workers)"
+    return line

@@ -174,9 +174,21 @@ def read_reference(path, boom=None) -> Reference:
 SUFFIX = ".ref.csv"
 
 
-def is_reference_file(path) -> bool:
-    """A reference file by its name (``*.ref.csv``): never taken for a log."""
-    return Path(path).name.lower().endswith(SUFFIX)
+def is_reference_file(path, *, by_content: bool = False) -> bool:
+    """A reference file by its name (``*.ref.csv``), and with ``by_content`` also a CSV whose
+    header names only reference columns (t and y_tcp, perhaps x_tcp): never taken for a log."""
+    p = Path(path)
+    if p.name.lower().endswith(SUFFIX):
+        return True
+    if not by_content or p.suffix.lower() != ".csv" or not p.is_file():
+        return False
+    try:
+        with open(p, encoding="utf-8", errors="replace") as fh:
+            head = fh.readline(4096)
+    except OSError:
+        return False
+    cols = {c.strip().strip('"') for c in head.strip().split(",")}
+    return {"t", "y_tcp"} <= cols <= set(KNOWN)
 
 
 def reference_path(log_path, where=None, root=None) -> Path:

@@ -13,7 +13,8 @@ Layout of the output folder::
 A log that fails is recorded with its error and does not stop the others. With ``reference``
 ("" = beside each log, or a folder) each log is evaluated against its ``<log stem>.ref.csv``
 (:func:`tcpest.io.reference.reference_path`); a log without one runs without it, and its record
-says so (``reference_note``). Reference files (``*.ref.csv``) are never taken for logs.
+says so (``reference_note``). Reference files (``*.ref.csv``, or a CSV of only t, y_tcp, x_tcp)
+are never taken for logs: the index lists them with status "skipped" after the logs.
 """
 from __future__ import annotations
 
@@ -33,7 +34,7 @@ from tcpest.estimate.pipelines import parse_pipelines
 from tcpest.io import find_logs as io_find_logs
 from tcpest.io import is_log_path, read_log
 from tcpest.io.atomic import write_text_atomic
-from tcpest.io.reference import is_reference_file, read_reference, reference_path
+from tcpest.io.reference import SUFFIX, is_reference_file, read_reference, reference_path
 from tcpest.jsonsafe import json_safe
 from tcpest.report import build_report
 from tcpest.report.batch_summary import SUMMARY_STATS, write_summary
@@ -46,21 +47,41 @@ from tcpest.workflows.executor import run_tasks
 TASK_PATHS = ("log", "out", "boom", "params", "thresholds", "reference")
 
 
-def find_logs(spec: str) -> list[Path]:
-    """Logs named by a folder (its *.csv and *.mcap files and rosbag2 folders, recursively), one
-    log, or a glob pattern (:func:`tcpest.io.find_logs`, :func:`tcpest.io.is_log_path`)."""
+def discover(spec: str) -> tuple[list[Path], list[Path]]:
+    """(logs, reference files) named by a folder (its *.csv and *.mcap files and rosbag2
+    folders, recursively), one file, or a glob pattern (:func:`tcpest.io.find_logs`,
+    :func:`tcpest.io.is_log_path`). Reference files (``*.ref.csv``, or a CSV of only t, y_tcp
+    and x_tcp: :func:`tcpest.io.reference.is_reference_file`) are never taken for logs."""
     p = Path(spec)
     if p.is_dir():
-        files = [f for f in io_find_logs(p) if not is_reference_file(f)]
+        found = io_find_logs(p)
     elif p.is_file():
-        files = [p]
+        found = [p]
     else:
-        files = sorted(Path(f) for f in glob.glob(spec, recursive=True)
-                       if is_log_path(f) and not is_reference_file(f))
-    if not files:
-        raise UsageError(f"{spec}: no logs (*.csv, *.mcap files or rosbag2 folders) found; pass "
-                         "a folder or a glob pattern")
-    return files
+        found = sorted(Path(f) for f in glob.glob(spec, recursive=True) if is_log_path(f))
+    refs = [f for f in found if is_reference_file(f, by_content=True)]
+    skipped = set(refs)
+    return [f for f in found if f not in skipped], refs
+
+
+def find_logs(spec: str, found: tuple[list[Path], list[Path]] | None = None) -> list[Path]:
+    """The logs of :func:`discover` (or of its result ``found``); UsageError when there are
+    none."""
+    logs, refs = discover(spec) if found is None else found
+    if not logs:
+        also = (f" (only {len(refs)} reference file(s), e.g. {refs[0]}, which are read with "
+                "--reference, not as logs)") if refs else ""
+        raise UsageError(f"{spec}: no logs (*.csv, *.mcap files or rosbag2 folders) found{also}; "
+                         "pass a folder or a glob pattern")
+    return logs
+
+
+def skipped_record(path: Path) -> dict:
+    """The index record of a reference file the batch did not take for a log."""
+    how = (f"its name ends in {SUFFIX}" if path.name.lower().endswith(SUFFIX)
+           else "its only columns are t, y_tcp[, x_tcp]; name it <log stem>.ref.csv")
+    return {"log": str(path), "name": None, "run_dir": None, "status": "skipped", "error": None,
+            "reason": f"reference file ({how}): read with --reference, not as a log"}
 
 
 def _common_root(logs: list[Path]) -> Path:
@@ -156,10 +177,11 @@ def _key_metrics(metrics):
 def batch_tasks(spec: str, out, *, boom=None, params=None, pipelines=None, warmup: float = 20.0,
                 report: bool = False, thresholds=None, force: bool = False,
                 outputs=DEFAULT_OUTPUTS, read: dict | None = None, reference: str | None = None,
-                align: dict | None = None) -> list[dict]:
+                align: dict | None = None, logs: list[Path] | None = None) -> list[dict]:
     """One task per log of ``spec`` (the input of :func:`process_log`); ``reference``: None, ""
-    (beside each log) or a folder; ``align``: time_offset / max_offset."""
-    logs = find_logs(spec)
+    (beside each log) or a folder; ``align``: time_offset / max_offset; ``logs``: the logs of
+    ``spec`` when already found (:func:`find_logs`)."""
+    logs = find_logs(spec) if logs is None else logs
     root = Path(spec) if Path(spec).is_dir() else None
     pipelines = list(pipelines) if pipelines else parse_pipelines(None)
     refs = [None if reference is None else str(reference_path(f, reference, root)) for f in logs]
@@ -178,7 +200,8 @@ def run_batch(spec: str, out: str | Path, *, jobs: int = 1, boom: str | None = N
               executor=None) -> list[dict]:
     """Process every log of ``spec`` into ``out``; writes index.ndjson and the summary report.
 
-    ``progress(done)`` is called after each log. Returns the records in input order.
+    ``progress(done)`` is called after each log. Returns the records in input order, then one
+    record with status "skipped" per reference file found among the logs (:func:`discover`).
     ``reference``: None (no references), "" (each log's ``<stem>.ref.csv`` beside it) or a
     folder of them; ``align``: the time_offset / max_offset keywords of
     :func:`tcpest.runner.run_pipelines`. ``executor``: a Dask cluster
@@ -190,15 +213,17 @@ def run_batch(spec: str, out: str | Path, *, jobs: int = 1, boom: str | None = N
         raise OutputExistsError(f"{out}: holds a batch already (index.ndjson); use --force to overwrite it")
     load_boom(boom)  # a bad boom or params file is a usage error before anything runs
     load_params(params)
+    found = discover(spec)
     tasks = batch_tasks(spec, out, boom=boom, params=params, pipelines=pipelines, warmup=warmup,
                         report=report, thresholds=thresholds, force=force, outputs=outputs,
-                        read=read, reference=reference, align=align)
+                        read=read, reference=reference, align=align, logs=find_logs(spec, found))
     if executor is not None:
         tasks = _for_retries(out, tasks, force)
     out.mkdir(parents=True, exist_ok=True)
     recs = run_tasks(process_log, tasks, jobs=jobs, progress=progress, on_lost=_lost,
                      executor=executor, paths=TASK_PATHS)
     remove_leftovers(out, [t["name"] for t in tasks])
+    recs = list(recs) + [skipped_record(f) for f in found[1]]
     write_index(out, recs, thresholds)
     return recs
 
@@ -240,8 +265,10 @@ def remove_leftovers(out: Path, names: list[str]) -> list[Path]:
 
 
 def write_index(out: Path, recs: list[dict], thresholds=None) -> None:
-    """index.ndjson and the summary pages of a finished batch (colour bands from
-    ``thresholds``, a report thresholds file or None)."""
+    """index.ndjson (every record) and the summary pages (the logs, not the skipped reference
+    files) of a finished batch (colour bands from ``thresholds``, a report thresholds file or
+    None)."""
     write_text_atomic(out / "index.ndjson",
                       "".join(json.dumps(json_safe(r), sort_keys=False) + "\n" for r in recs), force=True)
-    write_summary(out, recs, force=True, thresholds=load_thresholds(thresholds))
+    write_summary(out, [r for r in recs if r["status"] != "skipped"], force=True,
+                  thresholds=load_thresholds(thresholds))

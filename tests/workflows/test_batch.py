@@ -72,15 +72,21 @@ def test_batch_cli_reports_and_exit_code(folder, tmp_path, capsys):
                "--pipelines", ",".join(PIPES), "--warmup", "10", "--report", "--quiet"])
     assert rc == 0
     assert (out / "runs" / "a_truth" / "report.html").is_file()
-    assert "1/1 logs processed" in capsys.readouterr().out
+    assert capsys.readouterr().out == ""  # --quiet: the index and summary have the results
     # existing batch output is not overwritten without --force
     rc = main(["batch", str(folder / "a_*.csv"), "--out", str(out), "--jobs", "1", "--quiet",
                "--pipelines", ",".join(PIPES)])
-    assert rc == 2
+    assert rc == 2 and "holds a batch already" in capsys.readouterr().err
     rc = main(["batch", str(folder), "--out", str(tmp_path / "o2"), "--jobs", "1", "--quiet",
                "--pipelines", ",".join(PIPES), "--warmup", "10"])
-    assert rc == 1  # one log failed
-    assert "c_broken.csv" in capsys.readouterr().out
+    assert rc == 1  # one log failed: with --quiet one error line on stderr, nothing on stdout
+    cap = capsys.readouterr()
+    assert cap.out == ""
+    err = cap.err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("tcpest: error: ") and "c_broken.csv" in err[0]
+    rc = main(["batch", str(folder), "--out", str(tmp_path / "o3"), "--jobs", "1",
+               "--pipelines", ",".join(PIPES), "--warmup", "10"])
+    assert rc == 1 and "c_broken.csv" in capsys.readouterr().out  # without: the per-log table
 
 
 def test_find_logs_and_names(folder, tmp_path):
@@ -98,3 +104,41 @@ def test_find_logs_and_names(folder, tmp_path):
     (out / "index.ndjson").write_text("")
     with pytest.raises(OutputExistsError):
         run_batch(str(folder / "a_*.csv"), out, pipelines=PIPES)
+
+
+def test_reference_files_are_skipped_and_listed(tmp_path, capsys):
+    """A reference beside its log (<stem>.ref.csv) and a CSV of only reference columns are
+    never read as logs: the batch processes the log, lists both as skipped (stdout and index,
+    after the logs) and exits 0; the summary is about the logs."""
+    d = tmp_path / "logs"
+    d.mkdir()
+    write_pumping_log(d / "a.csv", T=30.0, fs=50.0, seed=1)
+    (d / "a.ref.csv").write_text("t,y_tcp,x_tcp\n0.0,1.5,30.0\n0.05,1.5,30.0\n")
+    (d / "tracker_ref.csv").write_text("t,y_tcp\n0.0,1.5\n0.05,1.5\n")
+    out = tmp_path / "out"
+    rc = main(["batch", str(d), "--out", str(out), "--jobs", "1", "--pipelines", ",".join(PIPES),
+               "--warmup", "10"])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    idx = [json.loads(line) for line in (out / "index.ndjson").read_text().splitlines()]
+    assert [(Path(r["log"]).name, r["status"]) for r in idx] == [
+        ("a.csv", "ok"), ("a.ref.csv", "skipped"), ("tracker_ref.csv", "skipped")]
+    assert all(r["run_dir"] is None and "--reference" in r["reason"] for r in idx[1:])
+    assert "name it <log stem>.ref.csv" in idx[2]["reason"]
+    assert sorted(p.name for p in (out / "runs").iterdir()) == ["a"]
+    skipped = [line for line in text.splitlines() if line.startswith("skipped")]
+    assert len(skipped) == 2 and "a.ref.csv" in skipped[0] and "tracker_ref.csv" in skipped[1]
+    assert "1/1 logs processed, 2 reference file(s) skipped" in text
+    assert "tracker_ref.csv" not in (out / "summary.md").read_text()
+    # with --reference the log is evaluated against the file the batch skipped
+    recs = run_batch(str(d), tmp_path / "o2", pipelines=PIPES, warmup=10.0, reference="")
+    assert recs[0]["reference"] == str(d / "a.ref.csv")
+
+
+def test_a_folder_of_references_only_names_them(tmp_path):
+    (tmp_path / "x.ref.csv").write_text("t,y_tcp\n0,1\n")
+    with pytest.raises(UsageError, match=r"no logs .* found \(only 1 reference file\(s\), e\.g\. "
+                                          r".*x\.ref\.csv, which are read with --reference"):
+        find_logs(str(tmp_path))
+    with pytest.raises(UsageError, match="reference file"):
+        find_logs(str(tmp_path / "x.ref.csv"))
