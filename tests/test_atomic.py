@@ -133,3 +133,82 @@ def test_a_folder_written_by_an_older_version_keeps_what_the_new_one_does_not_wr
     with atomic_dir(d, force=True) as tmp:
         (tmp / "run.json").write_text('{"new": 1}')
     assert (d / "notes.txt").read_text() == "mine" and (d / "run.json").read_text() == '{"new": 1}'
+
+
+# --- folders that cannot be renamed or written -----------------------------------------------
+from mounts import read_only, unswappable  # noqa: E402,F401 (fixtures)
+
+
+def _names(d):
+    return sorted(p.relative_to(d).as_posix() for p in d.rglob("*"))
+
+
+def test_a_folder_that_cannot_be_renamed_gets_its_files_replaced_inside(unswappable):
+    """A mount point (a container volume), a folder whose parent may not change: the folder
+    stays where it is (still the same folder) and its files are replaced one by one; tcpest's
+    old files the new output lacks go, the user's files stay, nothing is left beside it."""
+    d = unswappable.path
+    ino = d.stat().st_ino
+    with atomic_dir(d) as tmp:
+        (tmp / "estimates.csv").write_text("1")
+        (tmp / "estimates.mcap").write_text("1")
+        (tmp / "figures").mkdir()
+        (tmp / "figures" / "a.png").write_text("1")
+    assert _names(d) == [MANIFEST, "estimates.csv", "estimates.mcap", "figures", "figures/a.png"]
+    (d / "mynotes.txt").write_text("mine")
+    (d / "figures" / "sketch.png").write_text("mine too")
+    with atomic_dir(d, force=True) as tmp:
+        (tmp / "estimates.csv").write_text("2")
+        (tmp / "run.json").write_text("{}")
+    assert d.stat().st_ino == ino, unswappable.mechanism
+    assert _names(d) == [MANIFEST, "estimates.csv", "figures", "figures/sketch.png",
+                         "mynotes.txt", "run.json"]
+    assert (d / "estimates.csv").read_text() == "2" and (d / "mynotes.txt").read_text() == "mine"
+    assert foreign_files(d) == ["figures/sketch.png", "mynotes.txt"]
+    assert sorted(p.name for p in d.parent.iterdir()) == ["vol"]  # no temporary folder left
+    # a user's file with an output's name stops it before anything changes
+    (d / "report.html").write_text("the user's page")
+    with pytest.raises(OutputError, match=r"report\.html: not written by tcpest"):
+        with atomic_dir(d, force=True) as tmp:
+            (tmp / "report.html").write_text("tcpest's page")
+    assert (d / "report.html").read_text() == "the user's page"
+    assert (d / "estimates.csv").read_text() == "2"
+    # a failed write leaves the folder as it was
+    with pytest.raises(RuntimeError):
+        with atomic_dir(d, force=True) as tmp:
+            (tmp / "estimates.csv").write_text("3")
+            raise RuntimeError
+    assert (d / "estimates.csv").read_text() == "2" and not list(d.glob(".*.tmp"))
+
+
+def test_a_failed_swap_keeps_the_users_files(tmp_path, monkeypatch):
+    """A rename error that is not about the folder's place (here EIO) is an OutputError; the
+    old folder is back with every file, the user's too."""
+    import errno
+
+    from mounts import _simulate_busy
+    d = tmp_path / "run"
+    with atomic_dir(d) as tmp:
+        (tmp / "estimates.csv").write_text("old")
+    (d / "mynotes.txt").write_text("mine")
+    _simulate_busy(monkeypatch, d, errno.EIO)
+    with pytest.raises(OutputError, match="cannot write the output"):
+        with atomic_dir(d, force=True) as tmp:
+            (tmp / "estimates.csv").write_text("new")
+    assert (d / "mynotes.txt").read_text() == "mine" and (d / "estimates.csv").read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+@pytest.mark.parametrize("kind, where", [("file", "x.csv"), ("file", "sub/deeper/x.csv"),
+                                         ("dir", "run"), ("dir", ""), ("into", ""),
+                                         ("into", "new")])
+def test_a_read_only_folder_is_refused_before_any_work(read_only, kind, where):
+    d = read_only.seal()
+    out = d / where if where else d
+    with pytest.raises(OutputError) as exc:
+        check_output(out, kind=kind, flag="--out")
+    msg = str(exc.value)
+    assert msg.startswith(f"{d}: folder is not writable (") and "; choose an output in a " \
+        "writable folder, or make" in msg and "\n" not in msg, (read_only.mechanism, msg)
+    assert (f"so --out {out} cannot be written" in msg) == (out != d)
+    assert not list(d.iterdir())

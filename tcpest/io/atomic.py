@@ -13,10 +13,17 @@ as its own (``ours``, e.g. a regress baseline); when :func:`atomic_dir` replaces
 file of the old folder that no manifest lists survives: it is moved into the new folder, or,
 when the new folder has a file of the same name, the command refuses before it starts
 (:func:`foreign_files`).
+
+Writability: :func:`check_output` also creates (and removes) a temporary file where the output
+will go, so a read-only folder or file system is refused before any work. An existing output
+folder that cannot be swapped as a whole (a mount point such as a container volume, a folder
+whose parent is read-only: the rename fails with one of :data:`NO_SWAP`) keeps its place and
+gets its files replaced one by one, each atomically (:func:`_replace_inside`).
 """
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import shutil
 import tempfile
@@ -28,6 +35,10 @@ from tcpest.errors import OutputError, OutputExistsError, UsageError
 #: the manifest of the files tcpest wrote into a folder (one relative POSIX path per line)
 MANIFEST = ".tcpest-files"
 _MANIFEST_HEAD = "# files written by tcpest into this folder; --force replaces only these\n"
+#: errors of renaming an existing output folder (or of creating its temporary folder beside it)
+#: that mean the folder cannot be swapped as a whole: a mount point (EBUSY), another file system
+#: (EXDEV), a parent folder that may not change (EPERM, EACCES, EROFS)
+NO_SWAP = frozenset({errno.EBUSY, errno.EXDEV, errno.EPERM, errno.EACCES, errno.EROFS})
 
 
 def _umask() -> int:
@@ -111,21 +122,33 @@ def _manifest_lines(man: Path) -> list[str]:
     return [s for s in (line.strip() for line in lines) if s and not s.startswith("#")]
 
 
-def recorded_files(root) -> set[str]:
+def _walk(root: Path, pattern: str, skip: Path | None):
+    """``root.rglob(pattern)`` without the subtree ``skip`` (a temporary folder inside root)."""
+    for f in root.rglob(pattern):
+        if skip is None or not (f == skip or skip in f.parents):
+            yield f
+
+
+def _manifests(root: Path, skip: Path | None = None) -> list[Path]:
+    return list(_walk(root, MANIFEST, skip))
+
+
+def recorded_files(root, skip: Path | None = None) -> set[str]:
     """Relative paths (POSIX) under folder ``root`` that a manifest in it or below lists (used
-    when ``root`` itself is replaced: the walk stays inside that output folder)."""
+    when ``root`` itself is replaced: the walk stays inside that output folder); ``skip``: a
+    subtree left out."""
     root = Path(root)
     out: set[str] = set()
     if not root.is_dir():
         return out
-    for man in root.rglob(MANIFEST):
+    for man in _manifests(root, skip):
         base = man.parent.relative_to(root)
         out.update((base / line).as_posix() for line in _manifest_lines(man))
     return out
 
 
-def _files_under(root: Path) -> list[str]:
-    return sorted(f.relative_to(root).as_posix() for f in root.rglob("*")
+def _files_under(root: Path, skip: Path | None = None) -> list[str]:
+    return sorted(f.relative_to(root).as_posix() for f in _walk(root, "*", skip)
                   if (f.is_file() or f.is_symlink()) and f.name != MANIFEST)
 
 
@@ -161,19 +184,19 @@ def record(folder, names) -> None:
             fh.write(Path(n).as_posix() + "\n")
 
 
-def foreign_files(folder, new_names=None) -> list[str]:
+def foreign_files(folder, new_names=None, skip: Path | None = None) -> list[str]:
     """Files of an existing output ``folder`` that tcpest did not write (no manifest lists them).
 
     A folder without any manifest (written by an older tcpest) counts every file as foreign
     except those the new output writes again (``new_names``: relative paths; those are taken
-    to be tcpest's own names).
+    to be tcpest's own names). ``skip``: a subtree left out (the temporary folder inside it).
     """
     folder = Path(folder)
     if not folder.is_dir():
         return []
-    files = _files_under(folder)
-    if any(folder.rglob(MANIFEST)):
-        rec = recorded_files(folder)
+    files = _files_under(folder, skip)
+    if _manifests(folder, skip):
+        rec = recorded_files(folder, skip)
         return [f for f in files if f not in rec]
     new = set(new_names or ())
     return [f for f in files if f not in new]
@@ -208,7 +231,9 @@ def check_output(path, inputs=(), *, force: bool = False, kind: str = "file",
         if p.is_dir():
             raise OutputError(f"{p}: {flag} is an existing folder, not a file; give a file name "
                               "(a folder is never replaced by a file)")
-        return check_writable(p, force, ours=ours)
+        check_writable(p, force, ours=ours)
+        check_folder_writable(p, kind, flag)
+        return p
     if p.exists() and not p.is_dir():
         raise OutputError(f"{p}: {flag} exists and is a file, not a folder; choose another "
                           "folder name (a file is never replaced by a folder)")
@@ -224,7 +249,36 @@ def check_output(path, inputs=(), *, force: bool = False, kind: str = "file",
             clash = sorted(set(foreign_files(p, writes)) & set(writes))
             if clash:
                 raise _refuse_clash(p, clash)
+    check_folder_writable(p, kind, flag)
     return p
+
+
+def _existing(p: Path) -> Path:
+    """``p`` or its nearest existing ancestor."""
+    for a in (p, *p.parents):
+        if a.exists():
+            return a
+    return Path(os.path.abspath("."))
+
+
+def check_folder_writable(path, kind: str = "file", flag: str = "output") -> Path:
+    """OutputError unless tcpest can create files where output ``path`` goes (tried: a
+    temporary file, removed at once), so that a read-only folder or file system stops a command
+    before its work. The folder tried: for ``kind`` "into" and "dir" the existing folder
+    ``path`` itself (a folder replaced as a whole is built beside it or, where that is not
+    possible, inside it), else the folder ``path`` goes into (or its nearest existing ancestor,
+    where the missing ones will be made). Returns the folder tried."""
+    p = Path(os.path.abspath(path))
+    folder = p if kind != "file" and p.is_dir() else _existing(p.parent)
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".tcpest-probe.", suffix=".tmp", dir=folder)
+    except OSError as exc:
+        so = "" if folder == p else f", so {flag} {path} cannot be written"
+        raise OutputError(f"{folder}: folder is not writable ({exc.strerror or exc}){so}; choose "
+                          f"an output in a writable folder, or make {folder} writable") from None
+    os.close(fd)
+    os.unlink(probe)
+    return folder
 
 
 def check_writable(path: str | Path, force: bool = False, ours=None) -> Path:
@@ -285,14 +339,16 @@ def write_text_atomic(path, text: str, force: bool = False, ours=None) -> Path:
 
 @contextlib.contextmanager
 def atomic_dir(path: str | Path, force: bool = False):
-    """Yield a temporary directory beside ``path``; on success it replaces ``path``.
+    """Yield a temporary directory; on success its files replace the folder ``path``.
 
     Used for run folders: either the whole folder appears or nothing changes. With ``force``
     an existing folder is replaced only after the new one is complete; a file, the current
     folder or one of its parents is never replaced. The new folder gets a manifest of what it
     holds; every file of the old folder that tcpest did not write (:func:`foreign_files`) is
-    moved into the new folder before the swap, and when the new folder holds a file of the same
-    name nothing is replaced (OutputError naming the file).
+    kept, and when the new folder holds a file of the same name nothing is replaced
+    (OutputError naming the file). The temporary folder is built beside ``path`` and swapped in
+    by renames; an existing folder that cannot be swapped (a mount point, a read-only parent:
+    :data:`NO_SWAP`) gets it inside and its files replaced one by one (:func:`_replace_inside`).
     """
     p = Path(path)
     parent = _file_ancestor(p)
@@ -307,49 +363,150 @@ def atomic_dir(path: str | Path, force: bool = False):
         raise UsageError(f"{p}: output is the current folder or one of its parents and cannot be "
                          "replaced; give a new folder, e.g. out/run1")
     p = Path(os.path.abspath(p)) if p.name in ("", ".", "..") else p
-    try:
-        p.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent))
-    except OSError as exc:
-        raise _cannot_write(p, exc) from None
-    _normal_mode(tmp, directory=True)
+    tmp = _temp_dir(p)
     try:
         yield tmp
         written = _files_under(tmp)
         record(tmp, [w for w in written if w not in recorded_files(tmp)])
-        if p.exists():
-            _carry_foreign(p, tmp, written)
-            old = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".old", dir=p.parent))
-            try:
-                os.replace(p, old / p.name)
-            except BaseException:
-                old.rmdir()
-                raise
-            try:
-                os.replace(tmp, p)
-            except BaseException:
-                os.replace(old / p.name, p)  # put the original back
-                old.rmdir()
-                raise
-            shutil.rmtree(old, ignore_errors=True)
+        if p in tmp.parents:
+            _replace_inside(p, tmp, written)
+        elif p.exists():
+            _swap(p, tmp, written)
         else:
             os.replace(tmp, p)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)  # gone after a swap; emptied or a failed try
 
 
-def _carry_foreign(old: Path, new: Path, written: list[str]) -> None:
-    """Move the files of ``old`` that tcpest did not write into ``new`` (refuse on a clash)."""
-    foreign = foreign_files(old, written)
+def _temp_dir(p: Path) -> Path:
+    """The temporary folder of :func:`atomic_dir`: beside ``p``, or inside the existing folder
+    ``p`` when it is a mount point or nothing can be created beside it."""
+    inside = p.is_dir() and os.path.ismount(p)
+    try:
+        if not inside:
+            p.parent.mkdir(parents=True, exist_ok=True)
+            tmp = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent))
+    except OSError as exc:
+        if not (p.is_dir() and exc.errno in NO_SWAP):
+            raise _cannot_write(p, exc) from None
+        inside = True
+    if inside:
+        try:
+            tmp = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".tmp", dir=p))
+        except OSError as exc:
+            raise _cannot_write(p, exc) from None
+    _normal_mode(tmp, directory=True)
+    return tmp
+
+
+def _swap(p: Path, new: Path, written: list[str]) -> None:
+    """Replace folder ``p`` by folder ``new`` (beside it) with two renames, the files of ``p``
+    that tcpest did not write moved into ``new`` first; where ``p`` cannot be renamed
+    (:data:`NO_SWAP`), its files are replaced one by one instead."""
+    foreign = foreign_files(p, written)
     clash = [f for f in foreign if (new / f).exists() or (new / f).is_symlink()]
     if clash:
-        raise _refuse_clash(old, clash)
-    for f in foreign:
-        dest = new / f
+        raise _refuse_clash(p, clash)
+    old = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".old", dir=p.parent))
+    try:
+        os.replace(p, old / p.name)
+    except OSError as exc:
+        old.rmdir()
+        if exc.errno not in NO_SWAP:
+            raise _cannot_write(p, exc) from None
+        _replace_inside(p, new, written)
+        return
+    try:
+        _move_files(old / p.name, new, foreign)
+        _keep_empty_dirs(old / p.name, new)
+        os.replace(new, p)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            _move_files(new, old / p.name, [f for f in foreign if (new / f).exists()])
+        os.replace(old / p.name, p)  # put the original back, the user's files in it
+        old.rmdir()
+        raise
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _move_files(src: Path, dst: Path, names: list[str]) -> None:
+    for f in names:
+        dest = dst / f
         dest.parent.mkdir(parents=True, exist_ok=True)
-        os.replace(old / f, dest)
+        os.replace(src / f, dest)
+
+
+def _keep_empty_dirs(old: Path, new: Path) -> None:
+    """Empty folders of the user's in ``old`` made again in ``new``."""
     for d in sorted((x for x in old.rglob("*") if x.is_dir()), reverse=True):
         rel = d.relative_to(old)
         if not any(d.iterdir()) and not (new / rel).exists():
-            (new / rel).mkdir(parents=True, exist_ok=True)  # an empty folder of the user's
+            (new / rel).mkdir(parents=True, exist_ok=True)
+
+
+def _put(src: Path, dest: Path) -> None:
+    """Move file ``src`` onto ``dest`` atomically: a rename, or across file systems a copy to a
+    temporary file beside ``dest`` renamed over it."""
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        os.replace(src, dest)
+        return
+    except OSError as exc:
+        if exc.errno != errno.EXDEV:
+            raise
+    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
+    try:
+        with os.fdopen(fd, "wb") as out, open(src, "rb") as inp:
+            shutil.copyfileobj(inp, out)
+        _normal_mode(Path(tmp), directory=False)
+        os.replace(tmp, dest)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def _replace_inside(p: Path, new: Path, written: list[str]) -> None:
+    """Replace the contents of folder ``p``, which cannot be swapped as a whole, by the files of
+    ``new`` (``written``: their relative paths), one file at a time and each atomically; the
+    files of ``p`` tcpest wrote that the new output lacks are removed, every other file stays.
+
+    The new names are entered into ``p``'s manifest before they arrive (an interruption leaves
+    tcpest's files recorded as tcpest's); the manifest is rewritten at the end.
+    """
+    skip = new if p in new.parents else None
+    clash = [f for f in foreign_files(p, written, skip) if f in set(written)]
+    if clash:
+        raise _refuse_clash(p, clash)
+    stale = recorded_files(p, skip) - set(written)
+    record(p, written)
+    for w in written:
+        _put(new / w, p / w)
+    for f in sorted(stale):
+        target = p / f
+        if (target.is_file() or target.is_symlink()) and p in target.parents:
+            target.unlink()
+            _prune_empty(target.parent, p)
+    for man in _manifests(p, skip):
+        if man != p / MANIFEST:
+            man.unlink()
+    _write_manifest(p, written)
+
+
+def _prune_empty(d: Path, top: Path) -> None:
+    """Remove ``d`` and its parents below ``top`` while they are empty."""
+    while d != top and top in d.parents:
+        try:
+            d.rmdir()
+        except OSError:
+            return
+        d = d.parent
+
+
+def _write_manifest(folder: Path, names) -> None:
+    """The manifest of ``folder`` listing exactly ``names``, written atomically."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{MANIFEST}.", suffix=".tmp", dir=folder)
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(_MANIFEST_HEAD + "".join(Path(n).as_posix() + "\n" for n in names))
+    _normal_mode(Path(tmp), directory=False)
+    os.replace(tmp, folder / MANIFEST)
