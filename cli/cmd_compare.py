@@ -26,6 +26,9 @@ def add_arguments(p):
                         "into DIR (stdout then shows only the summary)")
     p.add_argument("--force", action="store_true",
                    help="overwrite output files written earlier by tcpest")
+    p.add_argument("--quiet", "-q", action="store_true",
+                   help="print only the comparison as JSON (as --json), nothing with --out; "
+                        "warnings and errors still go to stderr")
 
 
 def _split(spec):
@@ -66,9 +69,9 @@ def run(args) -> int:
             raise UsageError(f"no metric matches --pipelines {args.pipelines or '(all)'} "
                              f"--metrics {args.metrics or '(all)'}; see the full list with --all")
     full_text, js = C.to_text(cmp, full=True), C.to_json(cmp)
-    if args.json and out is None:
+    if (args.json or args.quiet) and out is None:
         print(js, end="")
-    else:
+    elif not args.quiet:
         print(C.to_text(cmp, full=args.all and out is None), end="")
     if args.html is not None or out is not None:
         png = boxplot_png(C.error_groups(cmp["runs"], loaded))
@@ -81,6 +84,7 @@ def run(args) -> int:
             write_text_atomic(out / "comparison.html", html, args.force)
             if png:
                 write_bytes_atomic(out / "errors_box.png", png, args.force)
-            print(f"wrote {out}/comparison.txt, comparison.json, comparison.html"
-                  + (", errors_box.png" if png else ""))
+            if not args.quiet:
+                print(f"wrote {out}/comparison.txt, comparison.json, comparison.html"
+                      + (", errors_box.png" if png else ""))
     return 0

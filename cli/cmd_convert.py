@@ -24,6 +24,8 @@ def add_arguments(p):
                         "/tcpest/truth, /tcpest/extra (read by tcpest and Foxglove; ROS tools "
                         "skip or refuse them)")
     p.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
+    p.add_argument("--quiet", "-q", action="store_true",
+                   help="print nothing but warnings and errors")
     add_log_options(p, boom_help="boom file (TOML) with the ROS 2 topic/axis mapping, for a ROS 2 "
                                  "input and for --to ros2; default: the shipped synthetic boom")
 
@@ -54,6 +56,8 @@ def run(args) -> int:
     log = read_log_args(args, src, boom)
     write_log(log, out, force=args.force, batch_seconds=args.batch, to=to, boom=boom,
               with_truth=args.with_truth)
+    if args.quiet:
+        return 0
     win = log.meta.window
     cut = f", window {win['t_first']:.6g} .. {win['t_last']:.6g} s" if win else ""
     print(f"wrote {out} ({to}, {log.n_samples} samples, {log.n_segments} segment IMUs, "

@@ -14,6 +14,9 @@ def add_arguments(p):
     from tcpest_cli.options import add_log_options
     p.add_argument("log", metavar="LOG", help="CSV or MCAP file, or a rosbag2 folder")
     p.add_argument("--json", action="store_true", help="print the description as JSON")
+    p.add_argument("--quiet", "-q", action="store_true",
+                   help="print only the description as JSON (as --json), for scripts; warnings "
+                        "and errors still go to stderr")
     add_log_options(p, check=False)
 
 
@@ -120,7 +123,7 @@ def run(args) -> int:
     d = describe(args.log, boom, **read_options(args))
     for w in d.get("warnings", []):
         print(f"tcpest: warning: {w}", file=sys.stderr)
-    if args.json:
+    if args.json or args.quiet:
         print(json.dumps(json_safe(d), indent=2, default=str))
     else:
         print(format_text(d))

@@ -16,6 +16,8 @@ def add_arguments(p):
                    help="TOML file with [thresholds] rmse/dyn_rmse/max_abs/p95_abs/bias = "
                         "[green_max, orange_max] in m (docs/reports.md#report-thresholds)")
     p.add_argument("--force", action="store_true", help="overwrite an existing report")
+    p.add_argument("--quiet", "-q", action="store_true",
+                   help="print nothing but warnings and errors (no progress, no file list)")
 
 
 def run(args) -> int:
@@ -31,9 +33,11 @@ def run(args) -> int:
     for name in REPORT_FILES if run_dir.is_dir() else ():  # else: build_report says what is wrong
         check_output(run_dir / name, inputs, force=args.force,
                      kind="dir" if name == "figures" else "file")
-    with Progress(1, "report", unit="step") as bar:
+    with Progress(1, "report", unit="step", quiet=args.quiet) as bar:
         out = build_report(args.run_dir, thresholds=args.thresholds, force=args.force,
                            progress=bar.steps)
+    if args.quiet:
+        return 0
     print(f"wrote {out['html']}")
     print(f"wrote {out['md']} (+ {len(out['figures'])} figures in {out['html'].parent / 'figures'})")
     return 0
