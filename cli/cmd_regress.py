@@ -35,6 +35,9 @@ def add_arguments(p):
     p.add_argument("--json-out", metavar="FILE", help="write the JSON summary to FILE")
     p.add_argument("--all", action="store_true", help="list every metric, not only those that moved")
     p.add_argument("--force", action="store_true", help="overwrite an existing --json-out file")
+    p.add_argument("--quiet", "-q", action="store_true",
+                   help="print nothing but warnings and errors: the exit code (and --json-out) "
+                        "has the result")
 
 
 def run(args) -> int:
@@ -47,7 +50,7 @@ def run(args) -> int:
     from tcpest.estimate.pipelines import parse_pipelines
     from tcpest.evaluate.metrics import check_warmup
     from tcpest.evaluate.regress import format_table
-    from tcpest.io.atomic import check_output, write_text_atomic
+    from tcpest.io.atomic import check_folder_writable, check_output, write_text_atomic
     from tcpest.workflows.regress import regress
     from pathlib import Path
 
@@ -71,15 +74,18 @@ def run(args) -> int:
         check_output(args.json_out, [*args.logs, args.baseline, args.tolerances, args.boom,
                                      args.params, args.reference], force=args.force,
                      flag="--json-out")
-    with open_executor(args, jobs, jobs_given=args.jobs is not None) as ex, \
+    if args.update_baseline:  # a read-only place: exit 2 before any work
+        check_folder_writable(args.baseline, flag="--baseline")
+    with open_executor(args, jobs, jobs_given=args.jobs is not None, quiet=args.quiet) as ex, \
             Progress(len(args.logs), f"regress ({ex.describe()})" if ex else "regress",
-                     quiet=len(args.logs) < 2) as bar:
+                     quiet=args.quiet or len(args.logs) < 2) as bar:
         summary = regress(args.logs, args.baseline, boom=args.boom, params=args.params,
                           pipelines=pipelines, warmup=args.warmup, tolerances=args.tolerances,
                           update=args.update_baseline, read=read_options(args), jobs=jobs,
                           progress=bar.update, reference=args.reference, align=align,
                           executor=ex)
-    sys.stdout.write(format_table(summary, show_all=args.all))
+    if not args.quiet:
+        sys.stdout.write(format_table(summary, show_all=args.all))
     if args.json_out is not None:
         write_text_atomic(args.json_out, json.dumps(summary, indent=1) + "\n", args.force)
     return summary["exit_code"]
