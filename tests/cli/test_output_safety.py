@@ -2,6 +2,7 @@
 an output file may not be a folder, and all of it is refused (exit 2, one line) before any work."""
 import json
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -359,3 +360,81 @@ def test_every_force_keeps_the_users_files(log, tmp_path, capsys):
     assert "not written by tcpest" in _err(capsys)[1] and mine.read_text() == "mine"
     assert main(["tune", str(log), "--pipelines", "cf3", "--out", str(mine), "--force"]) == 2
     assert "not written by tcpest" in _err(capsys)[1] and mine.read_text() == "mine"
+
+
+# ------------------------------------------------ read-only outputs, folders that cannot move
+from mounts import read_only, unswappable  # noqa: E402,F401 (fixtures)
+
+
+def _no_work(monkeypatch):
+    """The work of run and simulate fails the test if it starts."""
+    def work(*a, **kw):
+        raise AssertionError("the work started before the output was checked")
+    monkeypatch.setattr("tcpest.runner.run_pipelines", work)
+    monkeypatch.setattr("tcpest.sim.simulate.run_simulation", work)
+
+
+def test_every_command_refuses_a_read_only_output_before_any_work(read_only, log, runs, tmp_path,
+                                                                  monkeypatch, capsys):
+    """run, simulate, convert, report, compare, regress, batch, calibrate, tune, paper-figures
+    into a read-only folder (a read-only mount, for root too): exit 2, one line naming the folder
+    and what to do, nothing printed or written."""
+    ro = read_only.path
+    assert main(["run", str(log), "--out", str(ro / "run"), *FAST]) == 0  # a run to report on
+    capsys.readouterr()
+    base = tmp_path / "base.json"
+    assert main(["regress", str(log), "--baseline", str(base), "--update-baseline",
+                 "--pipelines", "observer", "--warmup", "1", "-q"]) == 0
+    ref = tmp_path / "log.ref.csv"
+    ref.write_text("t,y_tcp\n0,1\n")
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    (logs / "a.csv").write_bytes(log.read_bytes())
+    ra, rb = (str(r) for r in runs)
+    commands = [
+        ["run", str(log), "--out", str(ro / "new"), *FAST],
+        ["run", str(log), "--out", str(ro / "run"), "--force", *FAST],
+        ["simulate", "paper-pose1", "--duration", "1", "--out", str(ro / "sim.csv")],
+        ["convert", str(log), str(ro / "log.mcap")],
+        ["report", str(ro / "run")],
+        ["compare", ra, rb, "--out", str(ro / "cmp")],
+        ["compare", ra, rb, "--html", str(ro / "cmp.html")],
+        ["regress", str(log), "--baseline", str(base), "--json-out", str(ro / "r.json")],
+        ["regress", str(log), "--baseline", str(ro / "b.json"), "--update-baseline"],
+        ["batch", str(logs), "--out", str(ro / "batch"), "-j", "1"],
+        ["calibrate", str(log), "--reference", str(ref), "--boom", str(tmp_path / "nope.toml"),
+         "--out", str(ro / "cal.toml")],
+        ["tune", str(log), "--pipelines", "cf3", "--out", str(ro / "p.toml")],
+        ["tune", str(log), "--pipelines", "cf3", "--out", str(tmp_path / "p.toml"), "--report",
+         str(ro / "tune")],
+        ["paper-figures", "--out", str(ro / "figures")],
+    ]
+    before = _tree(ro)
+    read_only.seal()
+    _no_work(monkeypatch)
+    for cmd in commands:
+        assert main(cmd) == 2, (read_only.mechanism, cmd)
+        out, line = _err(capsys)
+        assert out == "" and re.search(rf"error: {re.escape(str(ro))}(/run)?: folder is not "
+                                       r"writable \(", line), (cmd, line)
+        assert "; choose an output in a writable folder" in line
+    assert _tree(ro) == before
+    assert not (tmp_path / "p.toml").exists()
+
+
+def test_run_into_a_folder_that_cannot_be_renamed(unswappable, log, tmp_path, capsys):
+    """run --out on a mount point (a container volume) or a folder whose parent may not
+    change: written inside it, also again with --force (the user's file kept, tcpest's file the
+    new run does not write removed, nothing left over), exit 0 both times."""
+    d = unswappable.path
+    assert main(["run", str(log), "--out", str(d), *FAST, "--outputs", "csv,mcap"]) == 0, \
+        (unswappable.mechanism, capsys.readouterr().err)
+    assert {"run.json", "estimates.csv", "estimates.mcap"} <= set(os.listdir(d))
+    (d / "mynotes.txt").write_text("mine")
+    assert main(["run", str(log), "--out", str(d), *FAST, "--outputs", "csv", "--force"]) == 0, \
+        capsys.readouterr().err
+    names = set(os.listdir(d))
+    assert names == {".tcpest-files", "run.json", "metrics.json", "estimates.csv", "mynotes.txt"}
+    assert (d / "mynotes.txt").read_text() == "mine"
+    assert "estimates.mcap" not in (d / ".tcpest-files").read_text()
+    assert sorted(os.listdir(d.parent)) == ["vol"]  # no temporary folder left beside it
