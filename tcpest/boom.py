@@ -152,26 +152,30 @@ class ImuTable:
 
 def _imu_specs(source: str, raw_imus, n: int) -> tuple[ImuSpec, ...]:
     if not isinstance(raw_imus, list):
-        raise _err(source, "[[imu]] must be an array of tables")
+        raise _err(source, "[[imu]] must be an array of tables; write each IMU as an [[imu]] "
+                           "section with its role, topic and axes")
     roles = {f"seg{i}" for i in range(1, n + 1)} | {"tcp"}
     imus: list[ImuSpec] = []
     for k, entry in enumerate(raw_imus, 1):
         if not isinstance(entry, dict) or "role" not in entry:
-            raise _err(source, f"[[imu]] entry {k} has no role")
+            raise _err(source, f"[[imu]] entry {k} has no role; add role = \"seg1\" .. "
+                               f"\"seg{n}\" or \"tcp\"")
         role = entry["role"]
         if role not in roles:
             raise _err(source, f"[[imu]] entry {k}: unknown role {role!r}; use seg1..seg{n} or tcp")
         if any(s.role == role for s in imus):
-            raise _err(source, f"[[imu]] role {role!r} appears twice")
+            raise _err(source, f"[[imu]] role {role!r} appears twice; keep one [[imu]] entry "
+                               "per role")
         spec = read_table(ImuTable, entry, source=source, table="imu", unknown="warn",
                           label=f"[[imu]] {role}: " + "{key}", title=f"[[imu]] {role!r}")
         for key in ("xi", "zeta", "omega"):
             val = getattr(spec, key)
             if not _AXIS.match(val):
                 raise _err(source, f"[[imu]] {role}: {key} = {val!r} is not an axis of the form "
-                                   "[+-][xyz], e.g. \"+x\" or \"-y\"")
+                                   "[+-][xyz]; write a sign and an axis, e.g. \"+x\" or \"-y\"")
         if spec.xi[1] == spec.zeta[1]:
-            raise _err(source, f"[[imu]] {role}: xi and zeta use the same axis {spec.xi[1]}")
+            raise _err(source, f"[[imu]] {role}: xi and zeta use the same axis {spec.xi[1]}; "
+                               "give zeta the axis of xi rotated +90 deg in the boom plane")
         imus.append(ImuSpec(role=role, topic=spec.topic, xi=spec.xi, zeta=spec.zeta,
                             omega=spec.omega))
     return tuple(imus)
@@ -319,7 +323,8 @@ def _calibration(source: str, raw, n: int, base_height: float) -> Calibration | 
     if raw is None:
         return None
     if not isinstance(raw, dict):
-        raise _err(source, "[calibration] must be a table")
+        raise _err(source, "[calibration] must be a table; rerun tcpest calibrate or remove "
+                           "it")
     if "imu_offsets_deg" not in raw:
         raise _err(source, "missing key [calibration].imu_offsets_deg (one mounting offset in "
                            f"deg per segment IMU, {n} here); rerun tcpest calibrate or remove "
@@ -348,7 +353,8 @@ def default_kinematics(b: BoomTable) -> str:
 def boom_from_dict(data: dict, source: str = "<memory>") -> Boom:
     """Validate a parsed boom file and build a :class:`Boom`."""
     if "boom" not in data or not isinstance(data["boom"], dict):
-        raise _err(source, "missing table [boom] (needs base_height and segment_lengths)")
+        raise _err(source, "missing table [boom]; add a [boom] table with base_height (m) and "
+                           "segment_lengths (m)")
     raw = data["boom"]
     tables = sorted(set(data) - set(_TABLES))
     if tables:
@@ -365,7 +371,8 @@ def boom_from_dict(data: dict, source: str = "<memory>") -> Boom:
                            "(the beams' stiffness and weight); add them or use \"rigid\"")
     if b.support_x1 is not None and not 0 < b.support_x1 < b.segment_lengths[0]:
         raise _err(source, f"[boom].support_x1 must lie inside segment 1 (0, "
-                           f"{b.segment_lengths[0]}), got {b.support_x1}")
+                           f"{b.segment_lengths[0]}), got {b.support_x1}; give the distance of "
+                           "the cylinder attachment from joint 1 in m")
     return Boom(
         base_height=b.base_height, segment_lengths=b.segment_lengths, label=b.label,
         synthetic=b.synthetic, mass_per_length=b.mass_per_length, EI=b.EI, tip_mass=b.tip_mass,

@@ -45,7 +45,8 @@ def read_toml(path: str | Path, kind: str, option: str | None = None) -> dict:
     try:
         return tomllib.loads(p.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{p}: not a valid TOML {kind} file ({exc})") from None
+        raise ConfigError(f"{p}: not a valid TOML {kind} file ({exc}); fix the TOML syntax "
+                          "there") from None
 
 
 @dataclass(frozen=True)
@@ -121,15 +122,16 @@ class _Where:
         return ConfigError(f"{self.source}: {self.key(key)} {problem}")
 
 
-def _bound_problem(s: Spec, v: float) -> str | None:
+def _bound_problem(s: Spec, v: float) -> tuple[str, str] | None:
+    """(problem, the bound a value must keep) when ``v`` is out of the declared bounds."""
     if s.gt is not None and not v > s.gt:
-        return "must be positive" if s.gt == 0 else f"must be > {s.gt:g}"
+        return ("must be positive" if s.gt == 0 else f"must be > {s.gt:g}"), f"> {s.gt:g}"
     if s.ge is not None and not v >= s.ge:
-        return "must not be negative" if s.ge == 0 else f"must be >= {s.ge:g}"
+        return ("must not be negative" if s.ge == 0 else f"must be >= {s.ge:g}"), f">= {s.ge:g}"
     if s.lt is not None and not v < s.lt:
-        return f"must be < {s.lt:g}"
+        return f"must be < {s.lt:g}", f"< {s.lt:g}"
     if s.le is not None and not v <= s.le:
-        return f"must be <= {s.le:g}"
+        return f"must be <= {s.le:g}", f"<= {s.le:g}"
     return None
 
 
@@ -145,12 +147,13 @@ def _number(w: _Where, key: str, s: Spec, v, shown) -> float | int:
         what = f" for {s.context_name}" if s.context_name else ""
         raise w.error(key, f"= {_fmt(shown)} is implausible{what} (|value| at most "
                            f"{s.plausible:g}{_unit(s)}); check the units and the value")
-    problem = _bound_problem(s, v)
-    if problem:
-        raise w.error(key, f"{problem}, got {_fmt(shown)}")
+    bound = _bound_problem(s, v)
+    if bound:
+        values = "values" if isinstance(shown, (list, tuple)) else "a value"
+        raise w.error(key, f"{bound[0]}, got {_fmt(shown)}; give {values} {bound[1]}{_unit(s)}")
     if s.kind is int:
         if not float(v).is_integer():
-            raise w.error(key, f"must be an integer, got {_fmt(shown)}")
+            raise w.error(key, f"must be an integer, got {_fmt(shown)}; give a whole number")
         return int(v)
     return float(v)
 
@@ -160,30 +163,56 @@ def _noun(s: Spec) -> str:
         s.kind, "a table")
 
 
+#: how to write a value of each kind in TOML (the what-to-do part of a wrong type)
+_WRITE = {float: "write a number such as 4.0 (no quotes)",
+          int: "write a whole number such as 3 (no quotes)",
+          str: 'write it in double quotes, e.g. "text"', bool: "write true or false (no quotes)"}
+
+
+def _expected(s: Spec) -> str:
+    """What a field holds, for a missing key: "a list of numbers in m", ..."""
+    what = {"list": "a list of numbers", "either": "a number or a list of numbers"}.get(
+        s.shape, _noun(s))
+    return what + (f" in {s.unit}" if s.unit else "")
+
+
+def _todo(problem: str) -> str:
+    """A what-to-do part for a problem of a custom parser that has none: "must be X" -> "give
+    X"."""
+    if "; " in problem:
+        return ""
+    if problem.startswith("must be "):
+        return "; give " + problem[len("must be "):]
+    return "; correct the value"
+
+
 def _value(w: _Where, key: str, s: Spec, val, context: dict):
     if s.parse is not None:
         try:
             return s.parse(val)
         except ValueError as exc:
-            raise w.error(key, f"{exc}, got {_fmt(val)}") from None
+            raise w.error(key, f"{exc}, got {_fmt(val)}{_todo(str(exc))}") from None
     if dataclasses.is_dataclass(s.kind):
         if not isinstance(val, dict):
-            raise ConfigError(f"{w.source}: [{w.table}.{key}] must be a table")
+            raise ConfigError(f"{w.source}: [{w.table}.{key}] must be a table; write it as a "
+                              f"[{w.table}.{key}] section of key = value lines")
         return read_table(s.kind, val, source=w.source, table=f"{w.table}.{key}", context=context)
     if s.kind in (str, bool):
         ok = isinstance(val, s.kind)
         if not ok:
-            raise w.error(key, f"must be {_noun(s)}, got {_fmt(val)}")
+            raise w.error(key, f"must be {_noun(s)}, got {_fmt(val)}; {_WRITE[s.kind]}")
         if s.choices is not None and val not in s.choices:
             raise w.error(key, f"= {val!r}; choose one of {', '.join(map(str, s.choices))}")
         return val
     is_list = isinstance(val, list)
     if s.shape == "scalar" and (is_list or not is_number(val)):
-        raise w.error(key, f"must be {_noun(s)}, got {_fmt(val)}")
+        raise w.error(key, f"must be {_noun(s)}, got {_fmt(val)}; {_WRITE[s.kind]}")
     if s.shape == "list" and (not is_list or not all(is_number(v) for v in val)):
-        raise w.error(key, f"must be a list of numbers, got {_fmt(val)}")
+        raise w.error(key, f"must be a list of numbers, got {_fmt(val)}; write a list such as "
+                           "[9.0, 8.0] (numbers, no quotes)")
     if s.shape == "either" and not (is_number(val) or (is_list and all(is_number(v) for v in val))):
-        raise w.error(key, f"must be a number or a list of numbers, got {_fmt(val)}")
+        raise w.error(key, f"must be a number or a list of numbers, got {_fmt(val)}; write a "
+                           "number such as 0.5 or a list such as [0.5, 0.4] (no quotes)")
     if not is_list:
         out = _number(w, key, s, val, val)
         if s.choices is not None and out not in s.choices:
@@ -193,7 +222,8 @@ def _value(w: _Where, key: str, s: Spec, val, context: dict):
         raise w.error(key, "is empty; give at least one value")
     if s.length is not None and s.length in context and len(val) != context[s.length]:
         what = context.get(f"{s.length}_what", f"{context[s.length]} expected")
-        raise w.error(key, f"has {len(val)} entries but {what} has {context[s.length]}")
+        raise w.error(key, f"has {len(val)} entries but {what} has {context[s.length]}; give "
+                           f"{context[s.length]} values")
     return tuple(_number(w, key, s, v, val) for v in val)
 
 
@@ -214,7 +244,8 @@ def read_table(cls, data: dict | None, *, source: str = "<memory>", table: str =
     if data is None:
         data = {}
     if not isinstance(data, dict):
-        raise ConfigError(f"{source}: [{table}] must be a table of parameters")
+        raise ConfigError(f"{source}: [{table}] must be a table of parameters; write it as a "
+                          f"[{table}] section of key = value lines")
     context = context or {}
     w = _Where(source, table, label)
     flds = {f.name: f for f in dataclasses.fields(cls) if f.init and f.name != "source"}
@@ -222,7 +253,7 @@ def read_table(cls, data: dict | None, *, source: str = "<memory>", table: str =
     title = title or f"[{table}]"
     if strange and unknown == "error":
         raise ConfigError(f"{source}: unknown key(s) {', '.join(strange)} in {title}; "
-                          f"known keys: {', '.join(flds)}")
+                          f"known keys: {', '.join(flds)}; correct or remove it")
     if strange:
         warnings.warn(f"{source}: unknown key(s) in {title}: {', '.join(strange)} (ignored; "
                       f"known keys: {', '.join(sorted(flds))})", stacklevel=3)
@@ -231,7 +262,8 @@ def read_table(cls, data: dict | None, *, source: str = "<memory>", table: str =
         if name in data:
             values[name] = _value(w, name, spec_of(f), data[name], context)
         elif f.default is REQUIRED and f.default_factory is REQUIRED:
-            raise ConfigError(f"{source}: missing key {w.key(name)}")
+            raise ConfigError(f"{source}: missing key {w.key(name)}; add it: "
+                              f"{_expected(spec_of(f))}")
     return cls(**values, **(extra or {}))
 
 

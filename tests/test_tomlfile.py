@@ -69,27 +69,39 @@ def test_values_are_converted_and_defaults_kept():
 
 
 @pytest.mark.parametrize("data,msg", [
-    ({}, r"^f\.toml: missing key \[t\]\.lengths$"),
-    ({"lengths": [1, math.nan]}, r"^f\.toml: \[t\]\.lengths must be finite, got \[1, nan\]; give a finite number$"),
-    ({"lengths": [1, -1]}, r"\[t\]\.lengths must be positive, got \[1, -1\]"),
-    ({"lengths": [1, 1e9]}, r"\[t\]\.lengths = \[1, 1000000000.0\] is implausible \(\|value\| at most 1000 m\); check the units"),
-    ({"lengths": [1]}, r"\[t\]\.lengths has 1 entries but segment_lengths has 2"),
-    ({"lengths": "1"}, r"\[t\]\.lengths must be a list of numbers, got '1'"),
-    ({"lengths": [1, True]}, r"must be a list of numbers"),
-    ({"lengths": [1, 2], "gain": True}, r"\[t\]\.gain must be a number or a list of numbers, got True"),
-    ({"lengths": [1, 2], "order": 9}, r"\[t\]\.order must be <= 8, got 9"),
-    ({"lengths": [1, 2], "order": 2.5}, r"\[t\]\.order must be an integer, got 2.5"),
-    ({"lengths": [1, 2], "kind": "cheby"}, r"\[t\]\.kind = 'cheby'; choose one of butter, bessel"),
-    ({"lengths": [1, 2], "flag": 1}, r"\[t\]\.flag must be true or false, got 1"),
-    ({"lengths": [1, 2], "sub": {"a": -1}}, r"\[t\.sub\]\.a must not be negative, got -1"),
-    ({"lengths": [1, 2], "sub": 3}, r"\[t\.sub\] must be a table"),
-    ({"lengths": [1, 2], "window": [3, 1]}, r'\[t\]\.window must be "auto" or \[t0, t1\] with t1 > t0, got \[3, 1\]'),
-    ({"lengths": [1, 2], "bogus": 1}, r"unknown key\(s\) bogus in \[t\]; known keys: lengths, gain"),
+    ({}, "missing key [t].lengths; add it: a list of numbers in m"),
+    ({"lengths": [1, math.nan]}, "[t].lengths must be finite, got [1, nan]; give a finite number"),
+    ({"lengths": [1, -1]}, "[t].lengths must be positive, got [1, -1]; give values > 0 m"),
+    ({"lengths": [1, 1e9]}, "[t].lengths = [1, 1000000000.0] is implausible (|value| at most "
+                            "1000 m); check the units and the value"),
+    ({"lengths": [1]}, "[t].lengths has 1 entries but segment_lengths has 2; give 2 values"),
+    ({"lengths": "1"}, "[t].lengths must be a list of numbers, got '1'; write a list such as "
+                       "[9.0, 8.0] (numbers, no quotes)"),
+    ({"lengths": [1, True]}, "[t].lengths must be a list of numbers, got [1, True]; write a list "
+                             "such as [9.0, 8.0] (numbers, no quotes)"),
+    ({"lengths": [1, 2], "gain": True}, "[t].gain must be a number or a list of numbers, got "
+     "True; write a number such as 0.5 or a list such as [0.5, 0.4] (no quotes)"),
+    ({"lengths": [1, 2], "order": 9}, "[t].order must be <= 8, got 9; give a value <= 8"),
+    ({"lengths": [1, 2], "order": 2.5}, "[t].order must be an integer, got 2.5; give a whole number"),
+    ({"lengths": [1, 2], "order": "3"}, "[t].order must be an integer, got '3'; write a whole "
+                                        "number such as 3 (no quotes)"),
+    ({"lengths": [1, 2], "kind": "cheby"}, "[t].kind = 'cheby'; choose one of butter, bessel"),
+    ({"lengths": [1, 2], "flag": 1}, "[t].flag must be true or false, got 1; write true or false "
+                                     "(no quotes)"),
+    ({"lengths": [1, 2], "sub": {"a": -1}}, "[t.sub].a must not be negative, got -1; give a "
+                                            "value >= 0"),
+    ({"lengths": [1, 2], "sub": 3}, "[t.sub] must be a table; write it as a [t.sub] section of "
+                                    "key = value lines"),
+    ({"lengths": [1, 2], "window": [3, 1]}, '[t].window must be "auto" or [t0, t1] with t1 > t0, '
+                                            'got [3, 1]; give "auto" or [t0, t1] with t1 > t0'),
+    ({"lengths": [1, 2], "bogus": 1}, "unknown key(s) bogus in [t]; known keys: lengths, gain, "
+                                      "order, kind, flag, sub, window; correct or remove it"),
 ])
-def test_one_line_errors(data, msg):
-    with pytest.raises(ConfigError, match=msg) as exc:
+def test_one_line_errors_say_what_to_do(data, msg):
+    """Every message is one line: <file>: <problem>; <what to do>."""
+    with pytest.raises(ConfigError) as exc:
         read(data)
-    assert "\n" not in str(exc.value)
+    assert str(exc.value) == f"f.toml: {msg}"
 
 
 def test_unknown_keys_can_warn_instead():

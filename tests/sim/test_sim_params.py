@@ -100,7 +100,7 @@ def test_per_joint_lists_must_match_the_boom():
                                                      "joint_stiffness = [3e7, 1.3e7, 7.6e6]")),
                           source="b.toml")
     with pytest.raises(ConfigError, match=r"^b.toml: \[sim\].joint_stiffness has 3 entries but "
-                                          r"the boom has 4$"):
+                                          r"the boom has 4; give 4 values$"):
         sim_params_for_boom(boom)
     boom = boom_from_dict(tomllib.loads(TOML.replace("k1 = [10, 20, 20, 30]", "k1 = [10, 20]")),
                           source="b.toml")
