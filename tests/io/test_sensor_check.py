@@ -152,7 +152,8 @@ def test_deg_per_s_on_a_vibration_only_log_is_an_error_naming_the_fix(tmp_path, 
     msg = str(exc.value)
     assert msg.startswith(f"{p}: gyro rates look like deg/s") and msg.endswith(
         "pass --gyro-units deg/s") and "\n" not in msg
-    assert re.search(r"the gyros read (5\d|6\d|7\d)\.?\d*x the rate .*seg1 7\d", msg)  # about 57
+    # about 57 (deg/s over rad/s), for the median and for seg1
+    assert re.search(r"the gyros read (5\d|6\d|7\d)\.?\d*x the rate .*seg1 (5\d|6\d|7\d)", msg)
     back = read_log(p, gyro_units="deg/s")
     np.testing.assert_allclose(back.omega, pose1.omega, rtol=1e-12, atol=1e-15)
     # stated explicitly, the units are used and the disagreement is a warning
