@@ -212,3 +212,30 @@ def test_a_read_only_folder_is_refused_before_any_work(read_only, kind, where):
         "writable folder, or make" in msg and "\n" not in msg, (read_only.mechanism, msg)
     assert (f"so --out {out} cannot be written" in msg) == (out != d)
     assert not list(d.iterdir())
+
+
+def test_replacing_inside_never_touches_anything_outside_the_folder(tmp_path, monkeypatch):
+    """A hand-edited manifest naming ../x or a file behind a link, a link where the new output
+    has a folder: nothing outside the folder is removed or written."""
+    from mounts import _simulate_busy
+    d = tmp_path / "vol"
+    with atomic_dir(d) as tmp:
+        (tmp / "estimates.csv").write_text("1")
+    outside = tmp_path / "elsewhere"
+    outside.mkdir()
+    (outside / "keep.png").write_text("theirs")
+    (tmp_path / "precious.txt").write_text("theirs")
+    (d / "linked").symlink_to(outside, target_is_directory=True)
+    with open(d / MANIFEST, "a") as fh:
+        fh.write("../precious.txt\nlinked/keep.png\n")
+    _simulate_busy(monkeypatch, d)
+    with atomic_dir(d, force=True) as tmp:
+        (tmp / "estimates.csv").write_text("2")
+    assert (d / "estimates.csv").read_text() == "2"
+    assert (tmp_path / "precious.txt").read_text() == "theirs"
+    assert (outside / "keep.png").read_text() == "theirs"
+    with pytest.raises(OutputError, match="linked: not written by tcpest"):
+        with atomic_dir(d, force=True) as tmp:
+            (tmp / "linked").mkdir()
+            (tmp / "linked" / "new.png").write_text("2")
+    assert sorted(p.name for p in outside.iterdir()) == ["keep.png"]

@@ -407,11 +407,14 @@ def _swap(p: Path, new: Path, written: list[str]) -> None:
     clash = [f for f in foreign if (new / f).exists() or (new / f).is_symlink()]
     if clash:
         raise _refuse_clash(p, clash)
-    old = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".old", dir=p.parent))
     try:
-        os.replace(p, old / p.name)
+        old = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".old", dir=p.parent))
+        try:
+            os.replace(p, old / p.name)
+        except OSError:
+            old.rmdir()
+            raise
     except OSError as exc:
-        old.rmdir()
         if exc.errno not in NO_SWAP:
             raise _cannot_write(p, exc) from None
         _replace_inside(p, new, written)
@@ -475,16 +478,20 @@ def _replace_inside(p: Path, new: Path, written: list[str]) -> None:
     tcpest's files recorded as tcpest's); the manifest is rewritten at the end.
     """
     skip = new if p in new.parents else None
-    clash = [f for f in foreign_files(p, written, skip) if f in set(written)]
+    clash = [f for f in foreign_files(p, written, skip)
+             if (new / f).exists() or (new / f).is_symlink()]
     if clash:
         raise _refuse_clash(p, clash)
     stale = recorded_files(p, skip) - set(written)
     record(p, written)
     for w in written:
         _put(new / w, p / w)
+    real = _real(p)
     for f in sorted(stale):
         target = p / f
-        if (target.is_file() or target.is_symlink()) and p in target.parents:
+        if ".." in Path(f).parts or not _within(_real(target.parent), real):
+            continue  # never outside the folder (a hand-edited manifest, a link)
+        if target.is_file() or target.is_symlink():
             target.unlink()
             _prune_empty(target.parent, p)
     for man in _manifests(p, skip):
