@@ -181,10 +181,12 @@ def batch_dir(files, tmp_path_factory):
 def test_batch_with_references_beside_some_logs(batch_dir, tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["batch", str(batch_dir), "--out", str(out), "--jobs", "1", "--pipelines", PIPES,
-                 "--warmup", "10", "-q", "--reference"]) == 0
+                 "--warmup", "10", "--reference"]) == 0
     text = capsys.readouterr().out
-    recs = {r["name"]: r for r in map(json.loads, (out / "index.ndjson").read_text().splitlines())}
-    assert set(recs) == {"moves", "field"}  # moves.ref.csv is not a log
+    index = list(map(json.loads, (out / "index.ndjson").read_text().splitlines()))
+    recs = {r["name"]: r for r in index if r["status"] != "skipped"}
+    assert set(recs) == {"moves", "field"}  # moves.ref.csv is not a log: listed as skipped
+    assert [r["log"] for r in index if r["status"] == "skipped"] == [str(batch_dir / "moves.ref.csv")]
     assert recs["moves"]["reference"].endswith("moves.ref.csv")
     assert abs(recs["moves"]["time_offset_s"] - OFFSET) < 0.010
     assert recs["field"]["reference"] is None

@@ -73,7 +73,7 @@ def test_batch_on_the_cluster_equals_the_local_pool(dask_cluster, folder, local_
     """Relative paths as a user types them (the workers run in another folder)."""
     monkeypatch.chdir(folder.parent)
     rc = main(["batch", folder.name, "--out", "out_cluster", "--scheduler", dask_cluster.address,
-               "--pipelines", PIPES, "--warmup", "10", "-q"])
+               "--pipelines", PIPES, "--warmup", "10"])
     assert rc == 1  # d_broken.csv failed, as in the local batch
     out = folder.parent / "out_cluster"
     recs = assert_same_batch(local_batch, out,

@@ -35,7 +35,7 @@ def test_scheduler_local_equals_the_local_pool(folder, tmp_path, capsys):
     run_batch(str(folder), ref, jobs=2, pipelines=PIPES.split(","), warmup=10.0)
     out = tmp_path / "local_cluster"
     assert main(["batch", str(folder), "--out", str(out), "--scheduler", "local", "--jobs", "2",
-                 "--retries", "1", "--pipelines", PIPES, "--warmup", "10", "-q"]) == 0
+                 "--retries", "1", "--pipelines", PIPES, "--warmup", "10"]) == 0
     assert "2/2 logs processed" in capsys.readouterr().out
     for a, b in zip(_index(ref), _index(out)):
         assert (b["log"], b["status"], b["attempts"], b["retried"]) == (a["log"], "ok", 1, False)
