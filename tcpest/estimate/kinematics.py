@@ -2,7 +2,8 @@
 
 With the enclosed angles phi_bar_i = theta_i - theta_{i-1} (theta_0 = 0) the product of the
 rotations (23) is a rotation by theta_i, so the chain (22)/(24) reduces to sums of L_i (cos, sin)
-theta_i (:func:`rigid_body_tcp`, the one chain; sines and cosines from :mod:`tcpest.trig`).
+theta_i (:func:`tcpest.rigid_chain.rigid_body_tcp`, the one chain, shared with the simulator and
+the sensor check).
 
 :func:`boom_tcp` is the one entry point every estimator uses: it applies the boom's kinematics
 model (``boom.kinematics``): "rigid" feeds the IMU inclinations to the chain, "elastic"
@@ -18,45 +19,7 @@ import numpy as np
 from tcpest.boom import KINEMATICS
 from tcpest.errors import ConfigError
 from tcpest.estimate.elastic import elastic_shape
-from tcpest.trig import SMALL, sin_cos, sin_cos_chunks
-
-
-def rigid_body_joints(theta, segment_lengths, base_height):
-    """Joint positions of the rigid-body chain, eq. (22)-(24).
-
-    theta: (..., N) inclinations in rad; returns x, y of shape (..., N + 1) in m, joint 1 at
-    (0, base_height) and the last entry the TCP.
-    """
-    theta = np.asarray(theta, dtype=float)
-    L = np.asarray(segment_lengths, dtype=float)
-    if theta.shape[-1] != L.shape[0]:
-        raise ValueError(f"theta has {theta.shape[-1]} segments, segment_lengths {L.shape[0]}")
-    zeros = np.zeros(theta.shape[:-1] + (1,))
-    s, c = sin_cos(theta)
-    x = np.concatenate([zeros, np.cumsum(L * c, axis=-1)], axis=-1)
-    y = base_height + np.concatenate([zeros, np.cumsum(L * s, axis=-1)], axis=-1)
-    return x, y
-
-
-def rigid_body_tcp(theta, segment_lengths, base_height):
-    """TCP position (x_T, y_T) in m from inclinations, eq. (22): y_T = h_0 + sum L_i sin(theta_i).
-
-    theta: (..., N) in rad. Returns two arrays of shape (...).
-    """
-    theta = np.asarray(theta, dtype=float)
-    L = np.asarray(segment_lengths, dtype=float)
-    if theta.shape[-1] != L.shape[0]:
-        raise ValueError(f"theta has {theta.shape[-1]} segments, segment_lengths {L.shape[0]}")
-    if theta.size < SMALL or theta.ndim == 1:
-        s, c = sin_cos(theta)
-        return c @ L, base_height + s @ L
-    flat = theta.reshape(-1, L.shape[0])
-    x, y = np.empty(flat.shape[0]), np.empty(flat.shape[0])
-    for rows, s, c in sin_cos_chunks(flat):
-        np.matmul(c, L, out=x[rows])
-        np.matmul(s, L, out=y[rows])
-    y += base_height
-    return x.reshape(theta.shape[:-1]), y.reshape(theta.shape[:-1])
+from tcpest.rigid_chain import rigid_body_joints, rigid_body_tcp  # noqa: F401  (also imported from here)
 
 
 @dataclass

@@ -3,8 +3,8 @@ kinematic ground truth of the analytic tests and of the benchmark logs (independ
 flexible-boom simulator and of every estimator).
 
 Each segment i is a rigid link with inclination theta_i(t); a point at fraction p of segment i is
-r = (0, h0) + sum_{j<i} L_j e(theta_j) + p L_i e(theta_i), e = (cos, sin). Its acceleration is
-sum L (theta_dd e_perp - theta_d^2 e) with e_perp = (-sin, cos). Sensors follow the project's
+r = (0, h0) + sum_{j<i} L_j e(theta_j) + p L_i e(theta_i), e = (cos, sin); its acceleration
+comes from the chain (:func:`tcpest.rigid_chain.chain_acceleration`). Sensors follow the project's
 conventions (tcpest.conventions.specific_force).
 """
 from __future__ import annotations
@@ -12,20 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from tcpest.conventions import specific_force
-from tcpest.estimate.kinematics import rigid_body_tcp
 from tcpest.log import LogMeta, SensorLog
-
-
-def _point_acc(L, frac_last, theta, thd, thdd, i):
-    """Acceleration (ax, ay) of the point at fraction frac_last of segment i (0-based)."""
-    ax = np.zeros(theta.shape[0])
-    ay = np.zeros(theta.shape[0])
-    for j in range(i + 1):
-        lj = L[j] * (frac_last if j == i else 1.0)
-        c, s = np.cos(theta[:, j]), np.sin(theta[:, j])
-        ax += lj * (-thdd[:, j] * s - thd[:, j] ** 2 * c)
-        ay += lj * (thdd[:, j] * c - thd[:, j] ** 2 * s)
-    return ax, ay
+from tcpest.rigid_chain import chain_acceleration, chain_levers, rigid_body_tcp
 
 
 def rigid_boom_log(boom, t, theta, theta_dot, theta_ddot, *, gyro_bias=0.0, accel_bias=0.0,
@@ -44,11 +32,10 @@ def rigid_boom_log(boom, t, theta, theta_dot, theta_ddot, *, gyro_bias=0.0, acce
     boom.check_segments(N, "theta")
     L = np.asarray(boom.segment_lengths)
     rng = np.random.default_rng(seed)
-    f_xi = np.empty((n, N))
-    f_zeta = np.empty((n, N))
-    for i in range(N):
-        ax, ay = _point_acc(L, boom.imu_fraction(i + 1), theta, thd, thdd, i)
-        f_xi[:, i], f_zeta[:, i] = specific_force(theta[:, i], ax, ay)
+    levers = chain_levers(L, [boom.imu_fraction(i + 1) for i in range(N)], tcp=True)
+    ax, ay = chain_acceleration(theta, thd, thdd, levers)  # (n, N + 1), the last the TCP
+    fx_all, fz_all = specific_force(theta[:, np.r_[:N, N - 1]], ax, ay)
+    f_xi, f_zeta = np.ascontiguousarray(fx_all[:, :N]), np.ascontiguousarray(fz_all[:, :N])
     f_xi += accel_bias + noise_f * rng.standard_normal((n, N))
     f_zeta += accel_bias + noise_f * rng.standard_normal((n, N))
     omega = thd + gyro_bias + noise_omega * rng.standard_normal((n, N))
@@ -57,10 +44,8 @@ def rigid_boom_log(boom, t, theta, theta_dot, theta_ddot, *, gyro_bias=0.0, acce
     truth.update({f"true_theta{i + 1}": theta[:, i] for i in range(N)})
     kw = {}
     if tcp:
-        ax, ay = _point_acc(L, 1.0, theta, thd, thdd, N - 1)
-        fx, fz = specific_force(theta[:, -1], ax, ay)
-        kw["tcp_f_xi"] = fx + tcp_accel_bias[0] + noise_f * rng.standard_normal(n)
-        kw["tcp_f_zeta"] = fz + tcp_accel_bias[1] + noise_f * rng.standard_normal(n)
+        kw["tcp_f_xi"] = fx_all[:, N] + tcp_accel_bias[0] + noise_f * rng.standard_normal(n)
+        kw["tcp_f_zeta"] = fz_all[:, N] + tcp_accel_bias[1] + noise_f * rng.standard_normal(n)
         if tcp_omega:
             kw["tcp_omega"] = thd[:, -1] + noise_omega * rng.standard_normal(n)
     dt = float(np.median(np.diff(t))) if n > 1 else 0.01
