@@ -29,6 +29,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from tcpest.conventions import G
+from tcpest.io.spectra import block_mean, cross_spectra, lowpass
 from tcpest.jsonsafe import json_safe
 
 F_MOVES = 0.1  # Hz, upper edge of the joint-move band
@@ -115,11 +116,6 @@ def analysis_pieces(log, max_seconds: float = MAX_SECONDS) -> list[slice]:
     return sorted(out, key=lambda s: s.start)
 
 
-def _block_mean(x: np.ndarray, q: int) -> np.ndarray:
-    n = x.shape[0] // q * q
-    return x[:n].reshape(-1, q, *x.shape[1:]).mean(axis=1)
-
-
 def measure(log, max_seconds: float = MAX_SECONDS) -> dict:
     """Spectra and joint-move regressions of every IMU with a gyro (the numbers behind the
     verdicts). Works on block means at about ``FS_WORK`` Hz of :func:`analysis_pieces`."""
@@ -138,7 +134,7 @@ def measure(log, max_seconds: float = MAX_SECONDS) -> dict:
         if sl.stop - sl.start < 2 * q + 1:
             continue
         # block means of the specific force (a vector average) give theta_a at the work rate
-        a, b, w = (np.column_stack([_block_mean(m[c][sl], q) for m in imus]) for c in (2, 3, 4))
+        a, b, w = (np.column_stack([block_mean(m[c][sl], q) for m in imus]) for c in (2, 3, 4))
         if not (np.isfinite(a).all() and np.isfinite(b).all() and np.isfinite(w).all()):
             continue  # (the time base leaves IMU channels finite; never guess around NaN)
         # white-noise levels from sample-to-sample differences of the first NOISE_SAMPLES rows
@@ -166,49 +162,6 @@ def measure(log, max_seconds: float = MAX_SECONDS) -> dict:
                                   np.full(k, x.shape[0])])
             acc["L_s"] += x.shape[0] / fs_d
     return acc
-
-
-def lowpass(x: np.ndarray, fs: float, fc: float, order: int = 4) -> np.ndarray:
-    """Zero-phase Butterworth low pass of (n, k) ``x`` along axis 0: the magnitude of an
-    ``order``-th order Butterworth applied forward and backward (as ``scipy.signal.sosfiltfilt``),
-    1 / (1 + (f / fc)^(2 order)), applied in the frequency domain to the even extension of x
-    (no jump at the ends, like filtfilt's even padding). Numpy only: the check stays cheap to
-    import."""
-    n = x.shape[0]
-    ext = np.concatenate([x, x[::-1]], axis=0)
-    spec = np.fft.rfft(ext, axis=0)
-    f = np.fft.rfftfreq(2 * n, 1.0 / fs)
-    gain = 1.0 / (1.0 + (f / fc) ** (2 * order))
-    return np.fft.irfft(spec * gain.reshape(-1, *([1] * (x.ndim - 1))), n=2 * n, axis=0)[:n]
-
-
-def cross_spectra(x: np.ndarray, y: np.ndarray, fs: float, nper: int):
-    """Welch estimates of (n, k) signals x, y: Hann window, 50 % overlap, linear detrend per
-    segment (as ``scipy.signal.csd(..., detrend="linear")``, vectorised). Returns (f, Pxx, Pyy,
-    Pxy, segments): one-sided densities summed (not averaged) over the segments."""
-    step = nper // 2
-    m = (x.shape[0] - nper) // step + 1
-    idx = np.arange(nper)[None, :] + step * np.arange(m)[:, None]
-    t = np.arange(nper) - (nper - 1) / 2.0
-    win = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(nper) / nper)  # periodic Hann (scipy's default)
-
-    def seg(a):
-        s = a[idx]  # (m, nper, k)
-        s = s - s.mean(axis=1, keepdims=True)
-        slope = (s * t[None, :, None]).sum(axis=1, keepdims=True) / (t * t).sum()
-        return np.fft.rfft((s - slope * t[None, :, None]) * win[None, :, None], axis=1)
-
-    fx, fy = seg(x), seg(y)
-    scale = 1.0 / (fs * (win * win).sum())
-    w1 = np.full(nper // 2 + 1, 2.0)
-    w1[0] = 1.0
-    if nper % 2 == 0:
-        w1[-1] = 1.0
-    w1 = (w1 * scale)[:, None]
-    pxx = (np.abs(fx) ** 2).sum(axis=0) * w1
-    pyy = (np.abs(fy) ** 2).sum(axis=0) * w1
-    pxy = (np.conj(fx) * fy).sum(axis=0) * w1
-    return np.fft.rfftfreq(nper, 1.0 / fs), pxx, pyy, pxy, m
 
 
 def _moves(acc, j) -> dict:

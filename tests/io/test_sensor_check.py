@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import scipy.signal as ss
 
 from io_fixtures import boom_n
 from synth import rigid_boom_log, sine_motion
@@ -21,7 +20,7 @@ from tcpest.conventions import G
 from tcpest.errors import InputError
 from tcpest.io import read_log, write_log
 from tcpest.io.checks import plausibility
-from tcpest.io.sensor_check import check_imus, cross_spectra
+from tcpest.io.sensor_check import check_imus
 from tcpest.log import LogMeta, SensorLog
 
 REPO = Path(__file__).resolve().parents[2]
@@ -66,22 +65,6 @@ def mutate(log, imu=None, **how):
 
 def by_imu(log):
     return {c.imu: c for c in check_imus(log)}
-
-
-# ---- the spectral estimate itself ------------------------------------------------------------
-
-def test_cross_spectra_equal_scipy_csd_and_welch():
-    rng = np.random.default_rng(0)
-    x = rng.standard_normal((3000, 3)).cumsum(axis=0)
-    y = 0.7 * x + rng.standard_normal((3000, 3))
-    f, pxx, pyy, pxy, m = cross_spectra(x, y, 20.0, 200)
-    f2, ref_xy = ss.csd(x, y, fs=20.0, nperseg=200, detrend="linear", axis=0)
-    _, ref_xx = ss.welch(x, fs=20.0, nperseg=200, detrend="linear", axis=0)
-    _, ref_yy = ss.welch(y, fs=20.0, nperseg=200, detrend="linear", axis=0)
-    assert m == 29 and np.allclose(f, f2)
-    np.testing.assert_allclose(pxy / m, ref_xy, rtol=1e-10, atol=1e-14)
-    np.testing.assert_allclose(pxx / m, ref_xx, rtol=1e-10)
-    np.testing.assert_allclose(pyy / m, ref_yy, rtol=1e-10)
 
 
 # ---- joint moves (rigid boom, exact kinematics) --------------------------------------------
@@ -242,22 +225,6 @@ def test_nothing_fires_on_the_synthetic_rigid_logs(n):
     from io_fixtures import make_log
     log = make_log(boom_n(n) if n != 4 else None, n=6000, noise=0.01)
     assert {c.verdict for c in check_imus(log)} <= {"ok", "no-verdict"}
-
-
-def test_lowpass_is_the_zero_phase_butterworth_of_scipy():
-    fs = 20.0
-    t = np.arange(2400) / fs
-    rng = np.random.default_rng(3)
-    x = np.column_stack([np.sin(2 * np.pi * 0.03 * t) + 0.5 * np.sin(2 * np.pi * 0.4 * t)
-                         + 0.1 * rng.standard_normal(t.size),
-                         np.cos(2 * np.pi * 0.05 * t + 1) + 0.3 * rng.standard_normal(t.size)])
-    from tcpest.io.sensor_check import lowpass
-    ref = ss.sosfiltfilt(ss.butter(4, 0.1, fs=fs, output="sos"), x, axis=0, padlen=1000)
-    ours = lowpass(x, fs, 0.1)
-    for edge, tol in ((200, 0.06), (600, 1e-3)):  # the two differ only in their edge handling
-        inner = slice(edge, -edge)
-        err = np.abs(ours[inner] - ref[inner]).max(axis=0)
-        assert np.all(err < tol * ref[inner].std(axis=0)), (edge, err)
 
 
 @pytest.mark.parametrize("fs", [30.0, 100.0 / 1.0001])
