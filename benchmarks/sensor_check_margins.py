@@ -48,7 +48,7 @@ SCENARIOS = {
     "up 45,10,10,10": ((45, 10, 10, 10), {"control": "damping"}, {}),
 }
 
-MISTAKES = {  # name: (segment IMUs it applies to or None for all, rewiring, read-with units)
+MISTAKES = {  # name: (IMUs it applies to (segment numbers, "tcp") or None for all, rewiring, units)
     "correct": (None, {}, None),
     "gyros in deg/s": (None, {"gyro": DEG}, None),
     "rad/s given as deg/s": (None, {}, "deg/s"),  # rad/s data, the user states deg/s
@@ -57,13 +57,32 @@ MISTAKES = {  # name: (segment IMUs it applies to or None for all, rewiring, rea
     "seg1 xi flipped": ([1], {"xi": True}, None),
     "seg1 zeta flipped": ([1], {"zeta": True}, None),
     "seg3 gyro sign": ([3], {"gyro": -1.0}, None),
+    "seg4 gyro sign": ([4], {"gyro": -1.0}, None),
+    "tcp gyro sign": (["tcp"], {"gyro": -1.0}, None),
+    "seg3 xi flipped": ([3], {"xi": True}, None),
+    "seg3 zeta flipped": ([3], {"zeta": True}, None),
+    "seg3 xi/zeta swapped": ([3], {"swap": True}, None),
+    "seg3 upside down": ([3], {"xi": True, "zeta": True}, None),
     "seg3/seg4 gyros mixed up": ([3, 4], {"mix": True}, None),
+    "seg2/seg4 gyros mixed up": ([2, 4], {"mix": True}, None),
 }
+#: correct logs read with a boom file whose segment lengths are off by these factors
+GEOMETRY_ERRORS = (0.7, 1.4)
+FIT_MIN = 0.5  # (tcpest.io.kinematic_check.FIT_MIN, checked in main)
+DECIDED_BY = {"joint moves": "the joint moves", "kinematics": "the whole-boom kinematics",
+              "vibration": "segment 1's sign rule"}
+
+
+def scenario_boom(name: str):
+    """The boom a scenario was simulated with (the bundled sample logs: the default boom)."""
+    from tcpest.boom import load_boom
+    boom = load_boom(None)
+    tw = SCENARIOS[name][2] if name in SCENARIOS else {}
+    return replace(boom, imu_positions=tw["imu_positions"]) if "imu_positions" in tw else boom
 
 
 def simulate(name: str, duration: float):
     """The scenario's log (cached as CSV)."""
-    from tcpest.boom import load_boom
     from tcpest.io import read_log, write_log
     from tcpest.sim.mechanics import BoomModel
     from tcpest.sim.params import REALISTIC_SENSORS, sim_params_for_boom
@@ -72,9 +91,7 @@ def simulate(name: str, duration: float):
     if path.exists():
         return read_log(path, gyro_units="rad/s", accel_units="m/s^2", sensor_check="warn")
     pose, kw, tw = SCENARIOS[name]
-    boom = load_boom(None)
-    if "imu_positions" in tw:
-        boom = replace(boom, imu_positions=tw["imu_positions"])
+    boom = scenario_boom(name)
     params = sim_params_for_boom(boom)
     sens = replace(REALISTIC_SENSORS, fs=tw.get("fs", 100.0), accel_lowpass=tw.get("accel_lowpass"))
     params = replace(params, sensors=sens)
@@ -96,45 +113,131 @@ def simulate(name: str, duration: float):
 def rewire(log, imus, how):
     from tcpest.log import LogMeta, SensorLog
     cols = {k: v.copy() for k, v in log.columns().items()}
-    idx = range(1, log.n_segments + 1) if imus is None else imus
+    pre = [f"imu{i}" for i in range(1, log.n_segments + 1)] + (["tcp"] if "tcp_omega" in cols else [])
+    idx = pre if imus is None else [i if i == "tcp" else f"imu{i}" for i in imus]
     if how.get("mix"):
         a, b = idx
-        cols[f"imu{a}_omega"], cols[f"imu{b}_omega"] = cols[f"imu{b}_omega"], cols[f"imu{a}_omega"]
+        cols[f"{a}_omega"], cols[f"{b}_omega"] = cols[f"{b}_omega"], cols[f"{a}_omega"]
     else:
         for i in idx:
-            fx, fz = cols[f"imu{i}_f_xi"], cols[f"imu{i}_f_zeta"]
+            fx, fz = cols[f"{i}_f_xi"], cols[f"{i}_f_zeta"]
             if how.get("swap"):
                 fx, fz = fz, fx
-            cols[f"imu{i}_f_xi"] = -fx if how.get("xi") else fx
-            cols[f"imu{i}_f_zeta"] = -fz if how.get("zeta") else fz
-            cols[f"imu{i}_omega"] = cols[f"imu{i}_omega"] * how.get("gyro", 1.0)
-        if imus is None and "tcp_omega" in cols:
-            cols["tcp_omega"] = cols["tcp_omega"] * how.get("gyro", 1.0)
+            cols[f"{i}_f_xi"] = -fx if how.get("xi") else fx
+            cols[f"{i}_f_zeta"] = -fz if how.get("zeta") else fz
+            cols[f"{i}_omega"] = cols[f"{i}_omega"] * how.get("gyro", 1.0)
     meta = LogMeta(source="log", format="csv", dt=log.dt, gaps=list(log.meta.gaps))
     return SensorLog.from_columns(cols, meta)
 
 
-def outcome(log, units) -> tuple[str, list]:
-    """("error" | "warning" | "silent", per-IMU checks) of the ingest checks of ``log``."""
+def outcome(log, units, boom) -> tuple[str, list]:
+    """("error" | "warning" | "silent", per-IMU checks) of the ingest checks of ``log``, read
+    with ``boom`` as its boom file."""
     from tcpest.errors import InputError
-    from tcpest.io.checks import convert_columns, plausibility
+    from tcpest.io.checks import plausibility
     if units == "deg/s":
         log.omega = log.omega * (math.pi / 180)
         if log.tcp_omega is not None:
             log.tcp_omega = log.tcp_omega * (math.pi / 180)
     try:
-        warns = plausibility(log, None, units)
+        warns = plausibility(log, None, units, boom=boom)
     except InputError:
         return "error", log.meta.sensor_check
     check = [w for w in warns if "gyro" in w or "IMU" in w and ("sign" in w or "gain" in w
-                                                                   or "coheren" in w)]
+                                                                   or "coheren" in w
+                                                                   or "kinematics" in w)]
     return ("warning" if check else "silent"), log.meta.sensor_check
+
+
+def touched(c: dict, imus) -> bool:
+    """Whether the per-IMU check ``c`` is of an IMU the mistake touches (all for None)."""
+    role = c["imu"]
+    return imus is None or (role if role == "tcp" else int(role[3:])) in imus
+
+
+def collect(logs) -> dict:
+    """Every mistake on every log (and the correct logs with wrong boom lengths): outcomes and
+    the per-IMU numbers of the checks."""
+    res = {"counts": {m: {"error": 0, "warning": 0, "silent": 0, "wrong ok": 0} for m in MISTAKES},
+           "gains": {}, "h1": {}, "margins": {}, "fits": [], "decided": {}, "vib3": None,
+           "geometry": {}, "unjudged": 0}
+    vib3 = {"error": 0, "warning": 0, "silent": 0, "wrong ok": 0}
+    for lname, log in logs.items():
+        boom = scenario_boom(lname)
+        seg3_moves = None
+        for mname, (imus, how, units) in MISTAKES.items():
+            out, checks = outcome(rewire(log, imus, how), units, boom)
+            cnt = res["counts"][mname]
+            cnt[out] += 1
+            wrong = mname != "correct" and any(c["verdict"] == "ok" and touched(c, imus) for c in checks)
+            cnt["wrong ok"] += wrong
+            if mname == "correct":
+                seg3_moves = next(c for c in checks if c["imu"] == "seg3")["band_name"] == "joint moves"
+            if mname == "seg3 gyro sign" and not seg3_moves:
+                vib3[out] += 1
+                vib3["wrong ok"] += wrong
+            _numbers(res, mname, imus, checks)
+        for factor in GEOMETRY_ERRORS:
+            wrong_boom = replace(boom, segment_lengths=tuple(factor * np.array(boom.segment_lengths)))
+            out, checks = outcome(rewire(log, None, {}), None, wrong_boom)
+            g = res["geometry"].setdefault(factor, {"error": 0, "warning": 0, "silent": 0, "ok": 0,
+                                                    "IMUs": 0})
+            g[out] += 1
+            g["ok"] += sum(c["verdict"] == "ok" for c in checks)
+            g["IMUs"] += len(checks)
+    res["vib3"] = vib3
+    return res
+
+
+def _numbers(res, mname, imus, checks) -> None:
+    """Gains, segment 1's H and the kinematic margins of the IMUs a mistake touches."""
+    for c in checks:
+        if not touched(c, imus):
+            continue
+        if c["gain"] is not None and c["band_name"]:
+            k = c["gain"] if c["band_name"] != "vibration" else abs(c["gain"])
+            res["gains"].setdefault((mname, c["band_name"]), []).append(k)
+        if c["imu"] == "seg1" and c["vibration"].get("h_low") is not None:
+            res["h1"].setdefault(mname, []).append(c["vibration"]["h_low"])
+        kn = c.get("kinematics") or {}
+        if mname == "correct":
+            how = (DECIDED_BY.get(c["band_name"], c["band_name"]) if c["verdict"] == "ok"
+                   else c["verdict"])
+            res["decided"][how] = res["decided"].get(how, 0) + 1
+            if kn and kn["fit"] >= FIT_MIN:
+                res["margins"].setdefault(mname, []).append(kn["margin"])
+            elif kn:
+                res["unjudged"] += 1
+            if c["band_name"] == "kinematics":
+                res["fits"].append(kn["fit"])
+        elif kn:
+            found = [f["margin"] for f in kn["found"]]
+            res["margins"].setdefault(mname, []).append(max(found) if found else -math.inf)
+
+
+def cost(repeat: int = 5) -> tuple[float, float, int]:
+    """Best-of-``repeat`` ms of the per-IMU check of the 1 h benchmark log (benchmarks/hour_log.py)
+    without and with the boom's geometry (the whole-boom kinematics), and its samples."""
+    import time
+
+    from hour_log import hour_sensor_log
+    from tcpest.io.sensor_check import check_imus
+    log, boom = hour_sensor_log()
+
+    def best(**kw):
+        times = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            check_imus(log, **kw)
+            times.append(time.perf_counter() - t0)
+        return 1000 * min(times)
+    return best(), best(boom=boom), log.n_samples
 
 
 def main(argv=None):
     from doctable import DocTable
+    from tcpest.io import kinematic_check
     from tcpest.io import read_log
-    from tcpest.io import sensor_check as sc
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=90.0)
     ap.add_argument("--no-docs", action="store_true")
@@ -143,52 +246,88 @@ def main(argv=None):
     for name in ("pose1", "pose2"):
         logs[f"sample_logs/{name}.csv"] = read_log(HERE.parent / "sample_logs" / f"{name}.csv",
                                                    sensor_check="warn")
-    counts = {m: {"error": 0, "warning": 0, "silent": 0} for m in MISTAKES}
-    gains = {}  # (mistake, band) -> list of |k|; seg1 sign values
-    h1 = {}
-    for lname, log in logs.items():
-        for mname, (imus, how, units) in MISTAKES.items():
-            res, checks = outcome(rewire(log, imus, how), units)
-            counts[mname][res] += 1
-            for c in checks:
-                hit = imus is None or int(c["imu"][3:] if c["imu"] != "tcp" else 0) in imus
-                if c["gain"] is not None and hit and c["band_name"]:
-                    k = c["gain"] if c["band_name"] == "joint moves" else abs(c["gain"])
-                    gains.setdefault((mname, c["band_name"]), []).append(k)
-                if c["imu"] == "seg1" and c["vibration"].get("h_low") is not None and \
-                        (imus is None or 1 in imus):
-                    h1.setdefault(mname, []).append(c["vibration"]["h_low"])
+    assert kinematic_check.FIT_MIN == FIT_MIN
+    res = collect(logs)
     out = DocTable(__file__, doc=DOC)
-    n = len(logs)
-    out.print(f"{n} logs ({len(SCENARIOS)} simulated scenarios of {args.duration:g} s with "
+    report(out, res, len(logs), args.duration)
+    plain, full, n = cost()
+    out.print(f"\nCost: the per-IMU check of the 1 h, 100 Hz benchmark log ({n} samples, 5 IMUs, "
+              f"benchmarks/hour_log.py) takes {plain:.0f} ms without the boom's geometry and "
+              f"{full:.0f} ms with the whole-boom kinematics (best of 5).")
+    out.publish(["--no-docs"] if args.no_docs else [])
+
+
+def report(out, res, n, duration) -> None:
+    """The tables of docs/sensor-check.md#thresholds-and-margins."""
+    from tcpest.io import kinematic_check as kc
+    from tcpest.io import sensor_check as sc
+    out.print(f"{n} logs ({len(SCENARIOS)} simulated scenarios of {duration:g} s with "
               "realistic MEMS sensors, and the two bundled sample logs), each correct and with "
-              "each wiring mistake; outcome of the ingest checks with the units not stated "
-              "(except the row with --gyro-units deg/s):\n")
-    out.print("| configuration | error (exit 2) | warning | silent |")
-    out.print("|---|---:|---:|---:|")
-    for m, c in counts.items():
-        out.print(f"| {m} | {c['error']} | {c['warning']} | {c['silent']} |")
+              "each wiring mistake, read with the boom file they were recorded with; outcome of "
+              "the ingest checks with the units not stated (except the row with --gyro-units "
+              "deg/s); *wrong ok*: logs where an IMU the mistake touches got the verdict ok:\n")
+    out.print("| configuration | error (exit 2) | warning | silent | wrong ok |")
+    out.print("|---|---:|---:|---:|---:|")
+    rows = list(res["counts"].items())
+    rows.insert(list(MISTAKES).index("seg3 gyro sign") + 1,
+                ("seg3 gyro sign, logs where seg3 only vibrates", res["vib3"]))
+    for m, c in rows:
+        wrong = "-" if m == "correct" else c["wrong ok"]
+        out.print(f"| {m} | {c['error']} | {c['warning']} | {c['silent']} | {wrong} |")
+    dec = res["decided"]
+    out.print(f"\nThe {sum(dec.values())} IMUs of the correct logs: "
+              + ", ".join(f"{v} ok by {k}" for k, v in dec.items() if k in DECIDED_BY.values())
+              + f", {dec.get('no-verdict', 0)} without a verdict, {dec.get('warning', 0)} "
+              f"warnings, {dec.get('error', 0)} errors.")
     out.print("\nMeasured gain k = omega / (d theta_a / dt) of the IMUs the mistake touches "
-              "(all IMUs for 'correct'), by the band that decided (signed in the joint-move band; "
-              "the vibration band judges the magnitude only, so a sign mistake of an outer "
-              "segment looks like a correct IMU there):\n")
-    out.print("| configuration | band | IMUs | k min | k max | thresholds |")
+              "(all IMUs for 'correct'), by the test that decided (signed in the joint-move band "
+              "and the kinematic fit; the vibration band judges the magnitude only):\n")
+    out.print("| configuration | test | IMUs | k min | k max | thresholds |")
     out.print("|---|---|---:|---:|---:|---|")
-    thr = {"vibration": f"ok below {sc.K_DEG_WARN:g}; deg/s from {sc.K_DEG_ERROR:g}; rad/s "
-                        f"given as deg/s below 1/{1 / sc.K_RAD_ERROR:g}",
-           "joint moves": f"ok {sc.K_MOVES_OK[0]:g} .. {sc.K_MOVES_OK[1]:g}; sign -{sc.K_MOVES_OK[1]:g}"
-                          f" .. -{sc.K_MOVES_OK[0]:g}; units {sc.K_MOVES_UNITS[0]:g} .. "
-                          f"{sc.K_MOVES_UNITS[1]:g}"}
-    for (m, band), ks in sorted(gains.items(), key=lambda kv: (list(MISTAKES).index(kv[0][0]), kv[0][1])):
+    moves = (f"ok {sc.K_MOVES_OK[0]:g} .. {sc.K_MOVES_OK[1]:g}; sign -{sc.K_MOVES_OK[1]:g}"
+             f" .. -{sc.K_MOVES_OK[0]:g}; units {sc.K_MOVES_UNITS[0]:g} .. {sc.K_MOVES_UNITS[1]:g}")
+    thr = {"vibration": f"units only: deg/s from {sc.K_DEG_ERROR:g} (warning from "
+                        f"{sc.K_DEG_WARN:g}); rad/s given as deg/s below 1/{1 / sc.K_RAD_ERROR:g}",
+           "joint moves": moves, "kinematics": f"ok {sc.K_MOVES_OK[0]:g} .. {sc.K_MOVES_OK[1]:g}"}
+    order = list(MISTAKES)
+    for (m, band), ks in sorted(res["gains"].items(), key=lambda kv: (order.index(kv[0][0]), kv[0][1])):
         out.print(f"| {m} | {band} | {len(ks)} | {min(ks):.3g} | {max(ks):.3g} | {thr[band]} |")
+    _report_kinematics(out, res, kc)
     out.print(f"\nSegment 1, vibration band: H = d theta_a/dt / omega below {sc.F_SIGN1:g} Hz "
               f"(error at or below {sc.SEG1_SIGN_ERROR:g}, warning below {sc.SEG1_LOW:g}):\n")
     out.print("| configuration | logs | H min | H max |")
     out.print("|---|---:|---:|---:|")
-    for m, hs in h1.items():
+    for m, hs in res["h1"].items():
         if m.startswith(("correct", "seg1")):
             out.print(f"| {m} | {len(hs)} | {min(hs):.2f} | {max(hs):.2f} |")
-    out.publish(["--no-docs"] if args.no_docs else [])
+
+
+def _report_kinematics(out, res, kc) -> None:
+    out.print(f"\nWhole-boom kinematics: fit margin D of the IMUs the mistake touches. Correct "
+              f"IMUs whose accelerometer the test explains (at least {kc.FIT_MIN:.0%}; "
+              f"{res['unjudged']} others, in the logs without pumping, are not judged): the margin "
+              f"over the closest alternative of their sign (ok from {kc.D_OK:g}); mistakes: the "
+              f"margin by which the fix was found (a finding from {kc.D_FIND:g}; 'not found' "
+              "counts the IMUs where it was not):\n")
+    out.print("| configuration | IMUs | D min | D max | not found |")
+    out.print("|---|---:|---:|---:|---:|")
+    for m, ds in res["margins"].items():
+        if MISTAKES[m][1].get("gyro", 1.0) != -1.0 and MISTAKES[m][1].get("gyro", 1.0) != 1.0 or \
+                MISTAKES[m][2] is not None:
+            continue  # units mistakes are no wiring the kinematic test could find
+        fin = [d for d in ds if math.isfinite(d)]
+        lo, hi = (f"{min(fin):.1f}", f"{max(fin):.1f}") if fin else ("-", "-")
+        miss = "-" if m == "correct" else len(ds) - len(fin)
+        out.print(f"| {m} | {len(ds)} | {lo} | {hi} | {miss} |")
+    fits = res["fits"]
+    out.print(f"\nCorrect IMUs confirmed by the kinematics: the wiring explains {min(fits):.0%} "
+              f".. {max(fits):.0%} of their accelerometer's power in the vibration band.")
+    out.print("\nCorrect logs read with a boom file whose segment lengths are off (the limit of "
+              "the geometry):\n")
+    out.print("| lengths in the boom file | error (exit 2) | warning | silent | IMUs ok |")
+    out.print("|---|---:|---:|---:|---:|")
+    for f, g in res["geometry"].items():
+        out.print(f"| x{f:g} | {g['error']} | {g['warning']} | {g['silent']} | {g['ok']} of {g['IMUs']} |")
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 
+from tcpest.boom import load_boom
 from tcpest.conventions import G
 from tcpest.errors import InputError, UsageError
 from tcpest.io.sensor_check import K_DEG_ERROR, K_DEG_WARN, K_RAD_ERROR, K_RAD_WARN, check_imus
@@ -42,15 +43,16 @@ def convert_columns(cols: dict, accel_units: str | None, gyro_units: str | None)
 
 
 def plausibility(log, accel_units: str | None = None, gyro_units: str | None = None, *,
-                 sensor_check: str = "error") -> list[str]:
+                 sensor_check: str = "error", boom=None) -> list[str]:
     """Units and sensor configuration of a converted log: warnings; InputError for clear findings.
 
     ``accel_units`` / ``gyro_units`` as given by the user (None: not stated). Stated units are
     used as they are: data that disagree give a warning only. Unstated units are judged by the
     magnitude heuristics, which the gyro-accelerometer consistency check
     (:mod:`tcpest.io.sensor_check`) settles when it has a verdict. Sign, axis and mapping errors
-    found by the sensor check are InputErrors unless ``sensor_check="warn"``. Fills
-    ``log.meta.sensor_check``.
+    found by the sensor check are InputErrors unless ``sensor_check="warn"``. ``boom``: the
+    boom the log was recorded on (its geometry serves the whole-boom kinematic test; None: the
+    default boom, whose findings are warnings only). Fills ``log.meta.sensor_check``.
     """
     src = log.meta.source
     found = []  # (level, message): level "error" raises (unless downgraded), "warning" warns
@@ -58,7 +60,8 @@ def plausibility(log, accel_units: str | None = None, gyro_units: str | None = N
     found += _accel_units(log, step, accel_units)
     pooled_off = bool(found)  # a units finding already says the magnitudes are off
     found += [("warning", m) for m in imu_checks(log, step, magnitude=not pooled_off)]
-    checks = check_imus(log)
+    checks = check_imus(log, boom=boom if boom is not None else load_boom(None),
+                        boom_stated=boom is not None)
     found += _gyro_units(log, step, gyro_units, checks)
     found += _mapping_findings(log, checks)
     log.meta.sensor_check = [c.to_dict() for c in checks]
@@ -168,35 +171,44 @@ def unit_evidence(checks) -> str | None:
 
 
 def _mapping_findings(log, checks) -> list[tuple[str, str]]:
-    """Sign, gain and coherence findings per IMU, with the fix for this log's format."""
+    """Sign, axes, swap, gain and coherence findings per IMU, with the fix for this log's format."""
     src, ros2 = log.meta.source, log.meta.format == "mcap-ros2"
     roles = log.meta.channel_info.get("roles") or {}
     out = []
     for c in checks:
-        if c.finding not in ("sign", "gain", "no-coherence"):
+        if c.finding not in ("sign", "axes", "swap", "gain", "no-coherence"):
             continue
         topic = roles.get(c.imu)
         what = f"IMU {c.imu} ({', '.join(c.columns)}" + (f", topic {topic}" if isinstance(topic, str) else "") + ")"
-        if c.finding == "sign":
-            incl = c.inclination_deg if c.inclination_deg is not None else 0.0
-            if abs(incl) > 93:
-                hint = (f"probably the zeta axis is flipped (f_zeta < 0: the accelerometer reads "
-                        f"{incl:.0f} deg)")
-            elif incl < -10:
-                hint = f"probably the xi axis is flipped (the accelerometer reads {incl:.0f} deg)"
-            else:
-                hint = ("the gyro sign is flipped, or xi/zeta are swapped or one of them is "
-                        f"flipped (the accelerometer reads {incl:.0f} deg: check it against the "
-                        "segment)")
+        if c.finding in ("sign", "axes"):
             fix = (f"fix the omega/xi/zeta signs of [[imu]] {c.imu} in the boom file" if ros2 else
                    f"fix the column wiring ({c.columns[2]} sign, {c.columns[0]}/{c.columns[1]})")
-            out.append((c.verdict, f"{src}: {what}: {c.message}: {hint}; {fix} (see "
+            out.append((c.verdict, f"{src}: {what}: {c.message}: {_sign_hint(c)}; {fix} (see "
+                                   "docs/sensor-check.md#findings)"))
+        elif c.finding == "swap":
+            fix = ("check the topics and omega axes of the [[imu]] entries in the boom file" if ros2
+                   else "check which gyro feeds which *_omega column")
+            out.append((c.verdict, f"{src}: {what}: {c.message}; {fix} (see "
                                    "docs/sensor-check.md#findings)"))
         else:
             fix = (f"check the omega axis of [[imu]] {c.imu} in the boom file" if ros2 else
                    f"check which gyro feeds {c.columns[2]}")
             out.append(("warning", f"{src}: {what}: {c.message}; {fix}"))
     return out
+
+
+def _sign_hint(c) -> str:
+    """Which mistake fits: named by the whole-boom kinematics when it found it, else guessed
+    from the accelerometer inclination."""
+    if c.band_name == "kinematics" and c.kinematics.get("found"):
+        return f"the whole-boom fit names {c.kinematics['found'][0]['change']}"
+    incl = c.inclination_deg if c.inclination_deg is not None else 0.0
+    if abs(incl) > 93:
+        return f"probably the zeta axis is flipped (f_zeta < 0: the accelerometer reads {incl:.0f} deg)"
+    if incl < -10:
+        return f"probably the xi axis is flipped (the accelerometer reads {incl:.0f} deg)"
+    return ("the gyro sign is flipped, or xi/zeta are swapped or one of them is flipped (the "
+            f"accelerometer reads {incl:.0f} deg: check it against the segment)")
 
 
 def imu_checks(log, step: int = 1, magnitude: bool = True) -> list[str]:

@@ -134,7 +134,8 @@ def read_log(path, boom=None, *, accel_units: str | None = None, gyro_units: str
     if start is not None or end is not None:
         log = log.window(start, end)
     try:
-        log.meta.warnings += plausibility(log, accel_units, gyro_units, sensor_check=sensor_check)
+        log.meta.warnings += plausibility(log, accel_units, gyro_units, sensor_check=sensor_check,
+                                          boom=boom)
     finally:
         _emit(log.meta)
     if boom is not None and boom.calibration is not None:

@@ -127,7 +127,8 @@ def test_info_prints_the_sensor_check_and_never_refuses(tmp_path, capsys):
     d = json.loads(capsys.readouterr().out)
     checks = d["log"]["sensor_check"]
     assert [c["imu"] for c in checks] == ["seg1", "seg2", "seg3", "seg4", "tcp"]
-    assert all(c["verdict"] == "ok" and c["band_name"] == "vibration" for c in checks)
+    assert all(c["verdict"] == "ok" for c in checks)  # seg1 by its sign rule, the others by
+    assert [c["band_name"] for c in checks] == ["vibration"] + ["kinematics"] * 4  # the boom's kinematics
     assert set(checks[0]) >= {"imu", "verdict", "gain", "coherence", "band", "message"}
     r = _cli("run", p, "--out", tmp_path / "run", "-q")
     assert r.returncode == 2 and r.stderr.count("tcpest: error:") == 1

@@ -1,8 +1,10 @@
-"""Per-IMU sensor-configuration check: gyro against the rate of its own accelerometer inclination.
+"""Per-IMU sensor-configuration check: gyro against the rate of its own accelerometer inclination,
+and every accelerometer against the whole boom's kinematics.
 
-Exact rigid-boom logs (tests/synth.py) with slow joint moves, the simulated pumping sample logs
-(vibration only) and a closed-form fast hand-held IMU; each correct, and with the wiring mistakes
-the check exists for (deg/s, flipped gyro, flipped axes, swapped xi/zeta, mixed-up IMUs).
+Exact rigid-boom logs (tests/synth.py, tcpest.sim.field) with slow joint moves or pumping only,
+the simulated flexible-boom sample logs (vibration only) and a closed-form fast hand-held IMU;
+each correct, and with the wiring mistakes the check exists for (deg/s, flipped gyro, flipped
+axes, swapped xi/zeta, upside down, mixed-up IMUs). An IMU is ok only when a test confirmed it.
 """
 import json
 import re
@@ -12,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy.signal as ss
 
 from io_fixtures import boom_n
 from synth import rigid_boom_log, sine_motion
@@ -21,7 +24,9 @@ from tcpest.errors import InputError
 from tcpest.io import read_log, write_log
 from tcpest.io.checks import plausibility
 from tcpest.io.sensor_check import check_imus
+from tcpest.io.spectra import cross_spectra
 from tcpest.log import LogMeta, SensorLog
+from tcpest.sim.field import joint_move_log
 
 REPO = Path(__file__).resolve().parents[2]
 POSE1 = REPO / "sample_logs" / "pose1.csv"
@@ -47,24 +52,32 @@ def moving_boom(fs=50.0, duration=120.0, seed=3):
 
 def mutate(log, imu=None, **how):
     """Copy of ``log`` with columns rewired: gyro scale/sign, xi/zeta flips or swap, on one
-    segment IMU (1-based) or on all (imu=None)."""
+    segment IMU (1-based, or "tcp") or on all (imu=None)."""
     cols = {k: v.copy() for k, v in log.columns().items()}
     idx = range(1, log.n_segments + 1) if imu is None else [imu]
     for i in idx:
-        fx, fz, w = cols[f"imu{i}_f_xi"], cols[f"imu{i}_f_zeta"], cols[f"imu{i}_omega"]
+        i = "tcp" if i == "tcp" else f"imu{i}"
+        fx, fz, w = cols[f"{i}_f_xi"], cols[f"{i}_f_zeta"], cols[f"{i}_omega"]
         if how.get("swap"):
             fx, fz = fz, fx
         fx = -fx if how.get("xi") else fx
         fz = -fz if how.get("zeta") else fz
         w = w * how.get("gyro", 1.0)
-        cols[f"imu{i}_f_xi"], cols[f"imu{i}_f_zeta"], cols[f"imu{i}_omega"] = fx, fz, w
+        cols[f"{i}_f_xi"], cols[f"{i}_f_zeta"], cols[f"{i}_omega"] = fx, fz, w
     if imu is None and "tcp_omega" in cols:
         cols["tcp_omega"] = cols["tcp_omega"] * how.get("gyro", 1.0)
     return SensorLog.from_columns(cols, LogMeta(source="mutated.csv", dt=log.dt, format="csv"))
 
 
-def by_imu(log):
-    return {c.imu: c for c in check_imus(log)}
+def by_imu(log, boom=None):
+    return {c.imu: c for c in check_imus(log, boom=boom)}
+
+
+def swap_gyros(log, a, b):
+    """Copy of ``log`` with the gyro columns of segment IMUs a and b exchanged."""
+    cols = {k: v.copy() for k, v in log.columns().items()}
+    cols[f"imu{a}_omega"], cols[f"imu{b}_omega"] = cols[f"imu{b}_omega"], cols[f"imu{a}_omega"]
+    return SensorLog.from_columns(cols, LogMeta(source="swapped.csv", dt=log.dt, format="csv"))
 
 
 # ---- joint moves (rigid boom, exact kinematics) --------------------------------------------
@@ -107,6 +120,8 @@ def test_static_log_has_no_verdict_and_no_warning():
                 else v) for k, v in log.columns().items()}
     static = SensorLog.from_columns(cols, LogMeta(source="static.csv", dt=log.dt))
     assert {c.verdict for c in check_imus(static)} == {"no-verdict"}
+    # noise alone: the wiring that predicts least would fit best; no finding from that
+    assert {c.verdict for c in check_imus(static, boom=load_boom(None))} == {"no-verdict"}
     warns = plausibility(static)
     assert not [w for w in warns if "IMU" in w or "gyro" in w]
 
@@ -118,13 +133,117 @@ def pose1():
     return read_log(POSE1)
 
 
-def test_sample_log_is_consistent(pose1):
-    res = check_imus(pose1)
+def test_sample_log_is_confirmed_by_the_boom_kinematics(pose1):
+    res = check_imus(pose1, boom=load_boom(None))
     assert [c.verdict for c in res] == ["ok"] * 5
-    assert all(c.band_name == "vibration" and 0.15 < c.gain < 2.2 for c in res)
-    assert pose1.meta.sensor_check == [c.to_dict() for c in res]
-    json.dumps(pose1.meta.sensor_check, allow_nan=False)  # JSON-ready
-    assert not [w for w in pose1.meta.warnings if "gyro" in w or "sign" in w]
+    assert res[0].band_name == "vibration" and "segment 1 turns about a joint" in res[0].message
+    for c in res[1:]:
+        assert c.band_name == "kinematics" and 0.8 < c.gain < 1.25, (c.imu, c.message)
+        assert c.kinematics["margin"] > 2 and c.kinematics["fit"] > 0.8 and not c.kinematics["found"]
+    log = read_log(POSE1)  # no boom file: the default boom's geometry, the one it was made with
+    assert [c["verdict"] for c in log.meta.sensor_check] == ["ok"] * 5
+    assert [c["gain"] for c in log.meta.sensor_check] == pytest.approx([c.gain for c in res])
+    json.dumps(log.meta.sensor_check, allow_nan=False)  # JSON-ready
+    assert not [w for w in log.meta.warnings if "gyro" in w or "sign" in w]
+
+
+def test_without_geometry_an_outer_segment_in_pure_vibration_is_never_ok(pose1):
+    """The vibration band sees the gyro's magnitude, not its sign: no verdict, also when the
+    sign is wrong (the OK this check used to print for a flipped outer gyro)."""
+    for log in (pose1, mutate(pose1, imu=3, gyro=-1.0)):
+        res = by_imu(log)
+        assert res["seg1"].verdict == "ok"  # segment 1's own sign rule
+        for role in ("seg2", "seg3", "seg4", "tcp"):
+            c = res[role]
+            assert c.verdict == "no-verdict" and c.band_name == "vibration", (role, c.message)
+            assert "needs the boom's geometry" in c.message and 0.1 < c.gain < 2.2
+
+
+def test_flipped_outer_gyro_in_pure_vibration_is_found_by_the_boom_kinematics():
+    """The finding: seg3 only vibrates (no joint moves); its flipped gyro was called ok."""
+    log, boom = joint_move_log(duration=150.0, moves=False, seed=2)
+    ok = by_imu(log, boom)
+    assert [c.verdict for c in ok.values()] == ["ok"] * 4
+    assert all(c.band_name == "kinematics" and c.gain == pytest.approx(1, abs=0.15)
+               for c in list(ok.values())[1:])
+    for imu in (2, 3, 4):
+        res = by_imu(mutate(log, imu=imu, gyro=-1.0), boom)
+        c = res[f"seg{imu}"]
+        assert (c.verdict, c.finding, c.band_name) == ("error", "sign", "kinematics"), c.message
+        assert f"seg{imu} gyro's sign flipped" in c.message
+        assert all(r.verdict == "ok" for role, r in res.items() if role != f"seg{imu}")
+
+
+def test_flipped_outer_gyro_of_the_flexible_sample_log_is_refused(tmp_path, pose1):
+    p = tmp_path / "seg3.csv"
+    write_log(mutate(pose1, imu=3, gyro=-1.0), p)
+    with pytest.raises(InputError) as exc:
+        read_log(p, boom=load_boom(None))
+    msg = str(exc.value)
+    assert msg.startswith(f"{p}: IMU seg3 (imu3_f_xi, imu3_f_zeta, imu3_omega)") and "\n" not in msg
+    assert "the seg3 gyro's sign flipped" in msg and "fix the column wiring" in msg
+    # without a boom file the geometry is only the default boom's: a warning, not a refusal
+    log, warns = _quiet(read_log, p)
+    seg3 = log.meta.sensor_check[2]
+    assert (seg3["verdict"], seg3["finding"]) == ("warning", "sign")
+    assert any("IMU seg3" in w and "default boom (pass --boom)" in w for w in warns)
+
+
+@pytest.mark.parametrize("how, name", [({"xi": True}, "xi flipped"),
+                                       ({"zeta": True}, "zeta flipped"),
+                                       ({"swap": True}, "xi/zeta swapped"),
+                                       ({"xi": True, "zeta": True}, "upside down")])
+def test_outer_accelerometer_axis_mistakes_are_named(pose1, how, name):
+    res = by_imu(mutate(pose1, imu=3, **how), load_boom(None))
+    c = res["seg3"]
+    assert c.verdict == "error" and c.band_name == "kinematics", c.message
+    assert c.finding == ("axes" if name == "upside down" else "sign")
+    assert f"seg3 accelerometer {name}" in c.message
+    assert [res[r].verdict for r in ("seg1", "seg2", "seg4", "tcp")] == ["ok"] * 4
+
+
+def test_swapped_outer_gyros_are_named_and_the_tcp_sign_is_checked(pose1):
+    boom = load_boom(None)
+    res = by_imu(swap_gyros(pose1, 2, 4), boom)
+    for role in ("seg2", "seg4"):
+        assert (res[role].verdict, res[role].finding) == ("error", "swap"), res[role].message
+        assert "the seg2 and seg4 gyros swapped" in res[role].message
+    res = by_imu(mutate(pose1, imu="tcp", gyro=-1.0), boom)
+    assert (res["tcp"].verdict, res["tcp"].finding) == ("error", "sign"), res["tcp"].message
+
+
+def test_joint_moves_of_a_gyro_that_another_accelerometer_follows_better_are_no_verdict():
+    """seg3 and seg4 move together (one time profile, 6 and 10 degrees): with their gyros
+    mixed up each still follows its own accelerometer (gains 1.7 and 0.6, inside the ok range),
+    but the other's follows with gain 1."""
+    boom = load_boom(None)
+    t = np.arange(0, 150, 0.02)
+    prof = np.sin(2 * np.pi * 0.03 * t)
+    dprof = 2 * np.pi * 0.03 * np.cos(2 * np.pi * 0.03 * t)
+    ddprof = -(2 * np.pi * 0.03) ** 2 * prof
+    amp = np.radians([0.0, 0.0, 6.0, 10.0])
+    pose = np.array([0.6, 0.2, -0.1, -0.4])
+    log = rigid_boom_log(boom, t, pose + amp * prof[:, None], amp * dprof[:, None],
+                         amp * ddprof[:, None], noise_f=0.02, noise_omega=0.001, seed=5)
+    ok = by_imu(log)
+    assert ok["seg3"].verdict == ok["seg4"].verdict == "ok"
+    res = by_imu(swap_gyros(log, 3, 4))
+    for role, other in (("seg3", "seg4"), ("seg4", "seg3")):
+        c = res[role]
+        assert c.verdict == "no-verdict" and 0.5 < c.moves["gain"] < 2, c.message
+        assert f"{other}'s accelerometer follows this gyro more closely" in c.message
+
+
+def test_an_upside_down_accelerometer_is_never_ok():
+    """Turned by 180 degrees (both axes flipped, gyro unchanged) gyro and accelerometer still
+    agree: in joint moves alone that is no verdict; vibration lets the kinematics name it."""
+    moving = moving_boom()
+    c = by_imu(mutate(moving, imu=3, xi=True, zeta=True))["seg3"]
+    assert c.verdict == "no-verdict" and c.moves["gain"] == pytest.approx(1, abs=0.15)
+    assert "beyond vertical" in c.message
+    log, boom = joint_move_log(duration=150.0, seed=3)  # joint moves and pumping
+    c = by_imu(mutate(log, imu=3, xi=True, zeta=True), boom)["seg3"]
+    assert (c.verdict, c.finding) == ("error", "axes") and "upside down" in c.message
 
 
 def test_deg_per_s_on_a_vibration_only_log_is_an_error_naming_the_fix(tmp_path, pose1):
@@ -223,8 +342,10 @@ def test_magnitude_heuristic_alone_still_decides_without_a_verdict(tmp_path):
 @pytest.mark.parametrize("n", [1, 3, 4, 5])
 def test_nothing_fires_on_the_synthetic_rigid_logs(n):
     from io_fixtures import make_log
-    log = make_log(boom_n(n) if n != 4 else None, n=6000, noise=0.01)
+    boom = boom_n(n) if n != 4 else load_boom(None)
+    log = make_log(boom, n=6000, noise=0.01)
     assert {c.verdict for c in check_imus(log)} <= {"ok", "no-verdict"}
+    assert {c.verdict for c in check_imus(log, boom=boom)} <= {"ok", "no-verdict"}
 
 
 @pytest.mark.parametrize("fs", [30.0, 100.0 / 1.0001])
@@ -245,4 +366,6 @@ def test_long_log_analyses_its_most_active_stretch_at_any_rate(fs):
     long = SensorLog.from_columns(cols, LogMeta(source="long.csv", dt=1.0 / fs))
     (sl,) = analysis_pieces(long)
     assert sl.stop - sl.start == int(MAX_SECONDS / long.dt) and t[sl.start] >= 1.5 * MAX_SECONDS - 10.0
-    assert n and {c.verdict for c in check_imus(long)} == {"ok"}
+    res = check_imus(long)  # the quiet half would leave every IMU without a verdict
+    assert n and {c.verdict for c in res} <= {"ok", "no-verdict"}
+    assert sum(c.verdict == "ok" and c.band_name == "joint moves" for c in res) >= 4
