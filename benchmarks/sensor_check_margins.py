@@ -69,6 +69,7 @@ MISTAKES = {  # name: (IMUs it applies to (segment numbers, "tcp") or None for a
 #: correct logs read with a boom file whose segment lengths are off by these factors
 GEOMETRY_ERRORS = (0.7, 1.4)
 FIT_MIN = 0.5  # (tcpest.io.kinematic_check.FIT_MIN, checked in main)
+UNIT_ROWS = ("correct", "gyros in deg/s", "rad/s given as deg/s")
 DECIDED_BY = {"joint moves": "the joint moves", "kinematics": "the whole-boom kinematics",
               "vibration": "segment 1's sign rule"}
 
@@ -160,7 +161,7 @@ def collect(logs) -> dict:
     the per-IMU numbers of the checks."""
     res = {"counts": {m: {"error": 0, "warning": 0, "silent": 0, "wrong ok": 0} for m in MISTAKES},
            "gains": {}, "h1": {}, "margins": {}, "fits": [], "decided": {}, "vib3": None,
-           "geometry": {}, "unjudged": 0}
+           "geometry": {}, "unjudged": 0, "vib_all": {}}
     vib3 = {"error": 0, "warning": 0, "silent": 0, "wrong ok": 0}
     for lname, log in logs.items():
         boom = scenario_boom(lname)
@@ -197,6 +198,8 @@ def _numbers(res, mname, imus, checks) -> None:
         if c["gain"] is not None and c["band_name"]:
             k = c["gain"] if c["band_name"] != "vibration" else abs(c["gain"])
             res["gains"].setdefault((mname, c["band_name"]), []).append(k)
+        if c["vibration"].get("gain") is not None and mname in UNIT_ROWS:
+            res["vib_all"].setdefault(mname, []).append(c["vibration"]["gain"])
         if c["imu"] == "seg1" and c["vibration"].get("h_low") is not None:
             res["h1"].setdefault(mname, []).append(c["vibration"]["h_low"])
         kn = c.get("kinematics") or {}
@@ -215,23 +218,22 @@ def _numbers(res, mname, imus, checks) -> None:
             res["margins"].setdefault(mname, []).append(max(found) if found else -math.inf)
 
 
-def cost(repeat: int = 5) -> tuple[float, float, int]:
+def cost(repeat: int = 15) -> tuple[float, float, int]:
     """Best-of-``repeat`` ms of the per-IMU check of the 1 h benchmark log (benchmarks/hour_log.py)
-    without and with the boom's geometry (the whole-boom kinematics), and its samples."""
+    without and with the boom's geometry (the whole-boom kinematics), the two runs interleaved
+    (the machine's load hits both alike), and the log's samples."""
     import time
 
     from hour_log import hour_sensor_log
     from tcpest.io.sensor_check import check_imus
     log, boom = hour_sensor_log()
-
-    def best(**kw):
-        times = []
-        for _ in range(repeat):
+    times = {False: [], True: []}
+    for _ in range(repeat):
+        for with_boom in (False, True):
             t0 = time.perf_counter()
-            check_imus(log, **kw)
-            times.append(time.perf_counter() - t0)
-        return 1000 * min(times)
-    return best(), best(boom=boom), log.n_samples
+            check_imus(log, boom=boom if with_boom else None)
+            times[with_boom].append(time.perf_counter() - t0)
+    return 1000 * min(times[False]), 1000 * min(times[True]), log.n_samples
 
 
 def main(argv=None):
@@ -250,10 +252,11 @@ def main(argv=None):
     res = collect(logs)
     out = DocTable(__file__, doc=DOC)
     report(out, res, len(logs), args.duration)
+    reading(out, res)
     plain, full, n = cost()
     out.print(f"\nCost: the per-IMU check of the 1 h, 100 Hz benchmark log ({n} samples, 5 IMUs, "
               f"benchmarks/hour_log.py) takes {plain:.0f} ms without the boom's geometry and "
-              f"{full:.0f} ms with the whole-boom kinematics (best of 5).")
+              f"{full:.0f} ms with the whole-boom kinematics (best of 15, interleaved).")
     out.publish(["--no-docs"] if args.no_docs else [])
 
 
@@ -292,6 +295,13 @@ def report(out, res, n, duration) -> None:
     order = list(MISTAKES)
     for (m, band), ks in sorted(res["gains"].items(), key=lambda kv: (order.index(kv[0][0]), kv[0][1])):
         out.print(f"| {m} | {band} | {len(ks)} | {min(ks):.3g} | {max(ks):.3g} | {thr[band]} |")
+    out.print("\nVibration band, every IMU with a coherent frequency: the magnitude k that the units "
+              "are judged by (the median over a log's IMUs decides):\n")
+    out.print("| configuration | IMUs | k min | k max | thresholds |")
+    out.print("|---|---:|---:|---:|---|")
+    for m in UNIT_ROWS:
+        ks = res["vib_all"][m]
+        out.print(f"| {m} | {len(ks)} | {min(ks):.3g} | {max(ks):.3g} | {thr['vibration']} |")
     _report_kinematics(out, res, kc)
     out.print(f"\nSegment 1, vibration band: H = d theta_a/dt / omega below {sc.F_SIGN1:g} Hz "
               f"(error at or below {sc.SEG1_SIGN_ERROR:g}, warning below {sc.SEG1_LOW:g}):\n")
@@ -300,6 +310,44 @@ def report(out, res, n, duration) -> None:
     for m, hs in res["h1"].items():
         if m.startswith(("correct", "seg1")):
             out.print(f"| {m} | {len(hs)} | {min(hs):.2f} | {max(hs):.2f} |")
+
+
+def reading(out, res) -> None:
+    """The paragraph that reads the tables (its numbers from the measurements)."""
+    from tcpest.io import kinematic_check as kc
+    from tcpest.io import sensor_check as sc
+    g = res["gains"]
+    vib, mv, kin = res["vib_all"]["correct"], g[("correct", "joint moves")], g[("correct", "kinematics")]
+    vdeg = res["vib_all"]["gyros in deg/s"]
+    deg = [k for (m, b), ks in g.items() if m == "gyros in deg/s" and b == "joint moves" for k in ks]
+    h1 = res["h1"]["correct"]
+    h1_bad = max(max(v) for m, v in res["h1"].items() if m.startswith("seg1"))
+    dc = res["margins"]["correct"]
+    found = [d for m, ds in res["margins"].items() if m != "correct" for d in ds if math.isfinite(d)]
+    wrong = sum(c["wrong ok"] for m, c in res["counts"].items() if m != "correct") + res["vib3"]["wrong ok"]
+    false = sum(res["counts"]["correct"][k] for k in ("error", "warning"))
+    geo = ", ".join(f"x{f:g}: {v['error']} errors, {v['warning']} warnings, {v['ok']} of "
+                    f"{v['IMUs']} IMUs ok" for f, v in res["geometry"].items())
+    geo_false = sum(v["error"] + v["warning"] for v in res["geometry"].values())
+    closest = ("never better" if min(dc) > 0 else f"{sum(d <= 0 for d in dc)} of them better")
+    out.print(f"""
+Reading the tables: the correct logs give {false} errors or warnings and no mistake gets a wrong
+ok ({wrong} in all rows). In joint moves correct gains are {min(mv):.3g} .. {max(mv):.3g} (a factor
+{min(min(mv) / sc.K_MOVES_OK[0], sc.K_MOVES_OK[1] / max(mv)):.2g} inside the ok range
+{sc.K_MOVES_OK[0]:g} .. {sc.K_MOVES_OK[1]:g}) and deg/s gains {min(deg):.3g} .. {max(deg):.3g}
+(a factor {min(min(deg) / sc.K_MOVES_UNITS[0], sc.K_MOVES_UNITS[1] / max(deg)):.2g} inside
+{sc.K_MOVES_UNITS[0]:g} .. {sc.K_MOVES_UNITS[1]:g}). The whole-boom kinematics gives correct IMUs
+gains of {min(kin):.3g} .. {max(kin):.3g}; their closest alternative fits worse by {min(dc):.2g} ..
+{max(dc):.3g} ({closest}; a finding needs an alternative better by {kc.D_FIND:g}, an ok
+{kc.D_OK:g} over every alternative), and every mistake it found was better by {min(found):.2g} ..
+{max(found):.3g}. Segment 1's H is at least {min(h1):.3g} when correct (the warning starts below
+{sc.SEG1_LOW:g}, the error at {sc.SEG1_SIGN_ERROR:g}) and at most {h1_bad:.3g} when a sign is
+wrong. The vibration band's magnitude, which judges only the units, is {min(vib):.3g} ..
+{max(vib):.3g} for correct IMUs (a factor {sc.K_DEG_WARN / max(vib):.2g} below the deg/s warning at
+{sc.K_DEG_WARN:g}, {sc.K_DEG_ERROR / max(vib):.2g} below the error at {sc.K_DEG_ERROR:g}) and
+{min(vdeg):.3g} .. {max(vdeg):.3g} for gyros in deg/s (the median over a log's IMUs decides). With
+wrong segment lengths in the boom file ({geo}) {"nothing false is found" if not geo_false else
+f"{geo_false} logs get false findings"}; fewer IMUs are confirmed.""".replace("\n", " ").strip().replace("Reading", "\nReading", 1))
 
 
 def _report_kinematics(out, res, kc) -> None:
