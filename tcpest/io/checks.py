@@ -17,6 +17,7 @@ CHECK_SAMPLES = 20_000  # the checks look at an evenly spaced subset of about th
 F_MIN_G, F_MAX_G = 0.5, 1.5  # g, per-IMU median |f| outside this: dead, wrong axis or units
 ZETA_MIN_G = 0.05  # g, per-IMU median f_zeta below -this: upside down or zeta flipped
 STUCK_SAMPLES = 10  # a channel constant over at least this many checked samples is stuck
+ROS2_FORMATS = ("mcap-ros2", "rosbag2")  # mapped to the boom plane by the boom file's [[imu]]
 
 
 def unit_factors(accel_units: str | None, gyro_units: str | None) -> tuple[float, float]:
@@ -172,7 +173,7 @@ def unit_evidence(checks) -> str | None:
 
 def _mapping_findings(log, checks) -> list[tuple[str, str]]:
     """Sign, axes, swap, gain and coherence findings per IMU, with the fix for this log's format."""
-    src, ros2 = log.meta.source, log.meta.format == "mcap-ros2"
+    src, ros2 = log.meta.source, log.meta.format in ROS2_FORMATS
     roles = log.meta.channel_info.get("roles") or {}
     out = []
     for c in checks:
@@ -183,8 +184,9 @@ def _mapping_findings(log, checks) -> list[tuple[str, str]]:
         if c.finding in ("sign", "axes"):
             fix = (f"fix the omega/xi/zeta signs of [[imu]] {c.imu} in the boom file" if ros2 else
                    f"fix the column wiring ({c.columns[2]} sign, {c.columns[0]}/{c.columns[1]})")
-            out.append((c.verdict, f"{src}: {what}: {c.message}: {_sign_hint(c)}; {fix} (see "
-                                   "docs/sensor-check.md#findings)"))
+            hint = _sign_hint(c)
+            out.append((c.verdict, f"{src}: {what}: {c.message}{': ' + hint if hint else ''}; "
+                                   f"{fix} (see docs/sensor-check.md#findings)"))
         elif c.finding == "swap":
             fix = ("check the topics and omega axes of the [[imu]] entries in the boom file" if ros2
                    else "check which gyro feeds which *_omega column")
@@ -198,10 +200,10 @@ def _mapping_findings(log, checks) -> list[tuple[str, str]]:
 
 
 def _sign_hint(c) -> str:
-    """Which mistake fits: named by the whole-boom kinematics when it found it, else guessed
-    from the accelerometer inclination."""
-    if c.band_name == "kinematics" and c.kinematics.get("found"):
-        return f"the whole-boom fit names {c.kinematics['found'][0]['change']}"
+    """Which mistake fits, guessed from the accelerometer inclination ("" when the whole-boom
+    kinematics found it: its message names it)."""
+    if c.band_name == "kinematics":
+        return ""
     incl = c.inclination_deg if c.inclination_deg is not None else 0.0
     if abs(incl) > 93:
         return f"probably the zeta axis is flipped (f_zeta < 0: the accelerometer reads {incl:.0f} deg)"
@@ -234,7 +236,7 @@ def imu_checks(log, step: int = 1, magnitude: bool = True) -> list[str]:
         what = (f"IMU {role} ({prefix}_f_xi, {prefix}_f_zeta"
                 + (f", topic {topic}" if isinstance(topic, str) else "") + ")")
         mapping = (f" and the xi/zeta mapping of [[imu]] {role} in the boom file"
-                   if log.meta.format == "mcap-ros2" else " and the column wiring")
+                   if log.meta.format in ROS2_FORMATS else " and the column wiring")
         stuck = [f"{prefix}_{c} = {float(x[0]):.4g} m/s^2" for c, x in (("f_xi", fx), ("f_zeta", fz))
                  if x.size >= STUCK_SAMPLES and np.ptp(x) == 0]
         if stuck:

@@ -189,6 +189,25 @@ def test_flipped_outer_gyro_of_the_flexible_sample_log_is_refused(tmp_path, pose
     assert any("IMU seg3" in w and "default boom (pass --boom)" in w for w in warns)
 
 
+def test_field_sample_with_a_flipped_seg3_gyro_is_refused_naming_its_boom_file_entry(tmp_path):
+    """The finding as met: the field-like pumping recording (a rosbag2 folder; seg3 only
+    vibrates) read with a boom file whose seg3 gyro axis has the wrong sign."""
+    text = (REPO / "sample_logs" / "field" / "boom.toml").read_text()
+    seg3 = text.index('role = "seg3"')
+    end = text.index("[[imu]]", seg3)
+    assert 'omega = "-y"' in text[seg3:end]
+    p = tmp_path / "boom.toml"
+    p.write_text(text[:seg3] + text[seg3:end].replace('omega = "-y"', 'omega = "+y"') + text[end:])
+    with pytest.raises(InputError) as exc:
+        read_log(REPO / "sample_logs" / "field" / "pump", load_boom(p))
+    msg = str(exc.value)
+    assert "IMU seg3" in msg and "topic /boom/seg3/imu" in msg and "\n" not in msg
+    assert "the seg3 gyro's sign flipped" in msg
+    assert "fix the omega/xi/zeta signs of [[imu]] seg3 in the boom file" in msg
+    log = read_log(REPO / "sample_logs" / "field" / "pump", load_boom(REPO / "sample_logs" / "field" / "boom.toml"))
+    assert [c["verdict"] for c in log.meta.sensor_check] == ["ok"] * 5
+
+
 @pytest.mark.parametrize("how, name", [({"xi": True}, "xi flipped"),
                                        ({"zeta": True}, "zeta flipped"),
                                        ({"swap": True}, "xi/zeta swapped"),
