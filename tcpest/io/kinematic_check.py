@@ -37,6 +37,7 @@ D_FIND = 3.0  # an alternative that fits this much better is a finding (and is a
 D_OK = 1.5  # every alternative of an IMU's sign must fit this much worse to confirm it
 FIT_MIN = 0.5  # fraction of an IMU's accelerometer power the wiring must explain to decide
 FLOOR = 1e-4  # residual power never below this fraction of the channel's power (the model's limit)
+TINY = 1e-30  # and never 0 (a dead channel: every wiring explains it alike)
 
 #: the seven other axis maps of an accelerometer: (f_xi, f_zeta) as recorded -> as wired
 AXIS_MAPS = {
@@ -76,7 +77,7 @@ class KinematicTest:
         # the gyro of each accelerometer's own rotation (a TCP IMU without one turns with segment N)
         self.own = np.array([self.gyro_roles.index(r) if r in self.gyro_roles else n - 1
                              for r in self.accel_roles])
-        self.blocks = []  # (SS, SY, YY2, mean (sin, cos) of theta_a, samples)
+        self.blocks = []  # (SS, SY, YY2, mean (sin, cos) of theta_a) per block
         self.seconds = 0.0
 
     def add_piece(self, f_xi, f_zeta, omega, fs):
@@ -95,13 +96,12 @@ class KinematicTest:
         for idx in np.array_split(np.arange(s.shape[0]), max(1, round(s.shape[0] / (BLOCK_S * fs)))):
             sb, yb = s[idx], y[idx]
             yy2 = np.einsum("cmdm->mcd", (yb.T @ yb).reshape(2, m, 2, m))  # (M, 2, 2) per sensor
-            self.blocks.append((sb.T @ sb, sb.T @ yb, yy2, sc[idx].mean(axis=0), len(idx)))
+            self.blocks.append((sb.T @ sb, sb.T @ yb, yy2, sc[idx].mean(axis=0)))
         self.seconds += s.shape[0] / fs
 
     # -- wirings ---------------------------------------------------------------------------
     def _stack(self):
-        SS, SY, YY2, SC, _ = (np.array(v) for v in zip(*self.blocks))
-        return SS, SY, YY2, SC
+        return tuple(np.array(v) for v in zip(*self.blocks))
 
     def identity(self):
         """The wiring as recorded: gyro permutation, gyro signs, accelerometer axis maps."""
@@ -139,7 +139,8 @@ class KinematicTest:
         p, m, n = perm.shape[1], T.shape[1], self.n
         idx = np.concatenate([perm, p + perm], axis=1)  # (H, 2P)
         sg = np.concatenate([sign, sign], axis=1)
-        ss = np.moveaxis(SS[:, idx[:, :, None], idx[:, None, :]], 0, 1) * (sg[:, None, :, None] * sg[:, None, None, :])
+        ss = (np.moveaxis(SS[:, idx[:, :, None], idx[:, None, :]], 0, 1)
+              * (sg[:, None, :, None] * sg[:, None, None, :]))
         sy = np.moveaxis(SY[:, idx, :], 0, 1) * sg[:, None, :, None]  # (H, B, 2P, 2M)
         b = sy.shape[1]
         sy = sy.reshape(*sy.shape[:3], 2, m)
@@ -163,7 +164,7 @@ class KinematicTest:
         cross = np.einsum("hbcp,hbpc->hc", gam, sy)
         quad = np.einsum("hbcp,hbcp->hc", gam @ ss, gam)
         power = yy.sum(axis=1)
-        return np.maximum(power - 2 * cross + quad, FLOOR * power), power
+        return np.maximum(power - 2 * cross + quad, FLOOR * power + TINY), power
 
     def fits(self, wirings) -> tuple[np.ndarray, np.ndarray]:
         """(score, fit) per wiring: the sum over the channels of ln(residual power), and (H, M)
@@ -220,10 +221,11 @@ class KinematicTest:
         res = power
         for _ in range(iters):
             a = np.einsum("hc,hcpq->hpq", wt, gram)
-            a = a + 1e-12 * np.trace(a, axis1=1, axis2=2)[:, None, None] * np.eye(p)
+            ridge = 1e-12 * np.trace(a, axis1=1, axis2=2) + TINY
+            a = a + ridge[:, None, None] * np.eye(p)
             k = np.linalg.solve(a, np.einsum("hc,hcp->hp", wt, r)[..., None])[..., 0]
             res = power - 2 * np.einsum("hcp,hp->hc", r, k) + np.einsum("hp,hcpq,hq->hc", k, gram, k)
-            res = np.maximum(res, FLOOR * power)
+            res = np.maximum(res, FLOOR * power + TINY)
             wt = 1.0 / res
         return k, np.log(res).sum(axis=1)
 

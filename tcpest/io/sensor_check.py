@@ -511,10 +511,10 @@ def _no_verdict(c: ImuCheck) -> None:
     c.verdict, c.finding = "no-verdict", None
     kn = c.kinematics
     if _kinematics_disagree(c):
-        other = (_moves_result(c) or _seg1_sign(c) or ("", None, "the vibration band"))[2]
-        c.message = (f"no verdict: {other}, but {_kinematic_where(kn)} fits the accelerometers "
-                     f"better with {kn['closest']} (by {-kn['margin']:.1f}; a finding from "
-                     f"{D_FIND:g})")
+        other = _moves_result(c) or _seg1_sign(c)
+        c.message = ("no verdict: " + (f"{other[2]}, but " if other else "")
+                     + f"{_kinematic_where(kn)} fits the accelerometers better with "
+                     f"{kn['closest']} (by {-kn['margin']:.1f}; a finding from {D_FIND:g})")
         return
     res = _moves_result(c) or _seg1_sign(c)
     if res and res[0] == "ok" and _follows_other(c):

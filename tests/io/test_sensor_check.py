@@ -126,6 +126,22 @@ def test_static_log_has_no_verdict_and_no_warning():
     assert not [w for w in warns if "IMU" in w or "gyro" in w]
 
 
+def test_dead_channels_never_raise():
+    """A constant accelerometer, a gyro stuck at 0, all gyros at 0: verdicts, no exception."""
+    log, boom = joint_move_log(duration=80.0, moves=False, seed=6)
+    cols = log.columns()
+    cols["imu2_f_xi"] = np.full_like(cols["imu2_f_xi"], 1.5)
+    cols["imu3_omega"] = np.zeros_like(cols["imu3_omega"])
+    dead = SensorLog.from_columns(cols, LogMeta(source="dead.csv", dt=log.dt))
+    res = by_imu(dead, boom)
+    assert res["seg3"].verdict != "ok" and res["seg1"].verdict == "ok"
+    for k in cols:
+        if k.endswith("_omega"):
+            cols[k] = np.zeros_like(cols[k])
+    res = check_imus(SensorLog.from_columns(cols, LogMeta(source="zero.csv", dt=log.dt)), boom=boom)
+    assert {c.verdict for c in res} <= {"no-verdict", "warning"}
+
+
 # ---- vibration only: the pumping sample log --------------------------------------------------
 
 @pytest.fixture(scope="module")
