@@ -179,15 +179,26 @@ def collect(logs) -> dict:
                 vib3["wrong ok"] += wrong
             _numbers(res, mname, imus, checks)
         for factor in GEOMETRY_ERRORS:
-            wrong_boom = replace(boom, segment_lengths=tuple(factor * np.array(boom.segment_lengths)))
-            out, checks = outcome(rewire(log, None, {}), None, wrong_boom)
-            g = res["geometry"].setdefault(factor, {"error": 0, "warning": 0, "silent": 0, "ok": 0,
-                                                    "IMUs": 0})
-            g[out] += 1
-            g["ok"] += sum(c["verdict"] == "ok" for c in checks)
-            g["IMUs"] += len(checks)
+            _wrong_geometry(res, log, replace(boom, segment_lengths=tuple(
+                factor * np.array(boom.segment_lengths))), factor)
     res["vib3"] = vib3
     return res
+
+
+def _wrong_geometry(res, log, boom, factor) -> None:
+    """The correct log and its wiring mistakes read with a boom file of wrong lengths."""
+    g = res["geometry"].setdefault(factor, {"error": 0, "warning": 0, "silent": 0, "ok": 0,
+                                            "IMUs": 0, "wrong ok": 0, "mistakes": 0})
+    out, checks = outcome(rewire(log, None, {}), None, boom)
+    g[out] += 1
+    g["ok"] += sum(c["verdict"] == "ok" for c in checks)
+    g["IMUs"] += len(checks)
+    for mname, (imus, how, units) in MISTAKES.items():
+        if mname == "correct" or units or how.get("gyro", 1.0) not in (1.0, -1.0):
+            continue  # the wiring mistakes only (the units do not depend on the geometry)
+        _, checks = outcome(rewire(log, imus, how), units, boom)
+        g["mistakes"] += 1
+        g["wrong ok"] += any(c["verdict"] == "ok" and touched(c, imus) for c in checks)
 
 
 def _numbers(res, mname, imus, checks) -> None:
@@ -327,7 +338,8 @@ def reading(out, res) -> None:
     wrong = sum(c["wrong ok"] for m, c in res["counts"].items() if m != "correct") + res["vib3"]["wrong ok"]
     false = sum(res["counts"]["correct"][k] for k in ("error", "warning"))
     geo = ", ".join(f"x{f:g}: {v['error']} errors, {v['warning']} warnings, {v['ok']} of "
-                    f"{v['IMUs']} IMUs ok" for f, v in res["geometry"].items())
+                    f"{v['IMUs']} IMUs ok, {v['wrong ok']} of {v['mistakes']} mistaken logs with "
+                    "a wrong ok" for f, v in res["geometry"].items())
     geo_false = sum(v["error"] + v["warning"] for v in res["geometry"].values())
     closest = ("never better" if min(dc) > 0 else f"{sum(d <= 0 for d in dc)} of them better")
     out.print(f"""
@@ -347,7 +359,7 @@ wrong. The vibration band's magnitude, which judges only the units, is {min(vib)
 {sc.K_DEG_WARN:g}, {sc.K_DEG_ERROR / max(vib):.2g} below the error at {sc.K_DEG_ERROR:g}) and
 {min(vdeg):.3g} .. {max(vdeg):.3g} for gyros in deg/s (the median over a log's IMUs decides). With
 wrong segment lengths in the boom file ({geo}) {"nothing false is found" if not geo_false else
-f"{geo_false} logs get false findings"}; fewer IMUs are confirmed.""".replace("\n", " ").strip().replace("Reading", "\nReading", 1))
+f"{geo_false} logs get false findings"} in the correct logs; fewer IMUs are confirmed.""".replace("\n", " ").strip().replace("Reading", "\nReading", 1))
 
 
 def _report_kinematics(out, res, kc) -> None:
@@ -370,12 +382,14 @@ def _report_kinematics(out, res, kc) -> None:
     fits = res["fits"]
     out.print(f"\nCorrect IMUs confirmed by the kinematics: the wiring explains {min(fits):.0%} "
               f".. {max(fits):.0%} of their accelerometer's power in the vibration band.")
-    out.print("\nCorrect logs read with a boom file whose segment lengths are off (the limit of "
-              "the geometry):\n")
-    out.print("| lengths in the boom file | error (exit 2) | warning | silent | IMUs ok |")
-    out.print("|---|---:|---:|---:|---:|")
+    out.print("\nThe logs read with a boom file whose segment lengths are off (the limit of the "
+              "geometry): the correct logs, and the wiring mistakes above (logs with a wrong ok):\n")
+    out.print("| lengths in the boom file | correct: error (exit 2) | warning | silent | IMUs ok "
+              "| mistakes: wrong ok |")
+    out.print("|---|---:|---:|---:|---:|---:|")
     for f, g in res["geometry"].items():
-        out.print(f"| x{f:g} | {g['error']} | {g['warning']} | {g['silent']} | {g['ok']} of {g['IMUs']} |")
+        out.print(f"| x{f:g} | {g['error']} | {g['warning']} | {g['silent']} | {g['ok']} of "
+                  f"{g['IMUs']} | {g['wrong ok']} of {g['mistakes']} |")
 
 
 if __name__ == "__main__":
