@@ -6,8 +6,12 @@ The one place that loads and validates boom files. Keys (see docs/boom-file.md):
 ``label``, ``synthetic`` (bool), ``mass_per_length`` (kg/m), ``EI`` (N m^2), ``tip_mass`` (kg),
 ``joint_offsets`` (the paper's D_i in m, eq. 8; D_1 unused), ``support_x1`` (x_m of beam 1 in m,
 eq. 1b), ``imu_positions`` (fraction of each segment length where its IMU sits, default 0.5).
+``slew_axis_offset`` (m, horizontal distance of joint 1 from the slewing axis, default 0).
 ``[[imu]]``: ``role`` (seg1..segN or tcp), ``topic``, ``xi``, ``zeta``, ``omega`` (axis strings
-``[+-][xyz]``). ``[calibration]``: the IMU mounting calibration written by ``tcpest calibrate``
+``[+-][xyz]``), the 3-axis mapping ``normal``, ``omega_xi``, ``omega_zeta`` (defaults: ``omega``,
+``xi``, ``zeta``; :func:`axis_matrix`) and the out-of-plane mounting ``roll_deg`` (about xi),
+``yaw_deg`` (about zeta). ``[slew]``: where the slew rate comes from (:class:`SlewTable`,
+docs/slewing.md). ``[calibration]``: the IMU mounting calibration written by ``tcpest calibrate``
 (:class:`Calibration`, docs/calibration.md), applied to every log read with this boom file
 (:func:`tcpest.io.reader.read_log`). The tables ``[sim]`` (tcpest/sim/params.py) and ``[hydraulics]``
 (tcpest/sim/hydraulics.py) are kept in ``Boom.tables`` for the module that owns them to validate;
@@ -39,12 +43,13 @@ _AXIS = re.compile(r"^[+-][xyz]$")
 #: kinematics models of the boom: eq. (22) with the IMU angles, or the elastic beam correction
 KINEMATICS = ("rigid", "elastic")
 #: top-level tables of a boom file: [boom], [[imu]] and those kept in Boom.tables for their owners
-_TABLES = ("boom", "imu", "calibration", "sim", "hydraulics")
+_TABLES = ("boom", "imu", "calibration", "slew", "sim", "hydraulics")
 MAX_LENGTH = 1000.0  # m, bound on each segment length, |base_height| and |joint_offsets|
 #: upper bounds (plausibility) of the [boom] numbers; lengths in m, see the module docstring
 _MAX = {"segment_lengths": (MAX_LENGTH, "m"), "base_height": (MAX_LENGTH, "m"),
         "joint_offsets": (MAX_LENGTH, "m"), "support_x1": (MAX_LENGTH, "m"),
-        "mass_per_length": (1e6, "kg/m"), "EI": (1e15, "N m^2"), "tip_mass": (1e6, "kg")}
+        "mass_per_length": (1e6, "kg/m"), "EI": (1e15, "N m^2"), "tip_mass": (1e6, "kg"),
+        "slew_axis_offset": (MAX_LENGTH, "m")}
 
 #: The shipped synthetic 4-segment, 36 m class boom (not a measured machine).
 DEFAULT_BOOM_NAME = "default_boom.toml"
@@ -59,6 +64,13 @@ class ImuSpec:
     xi: str = "+x"  # message axis (with sign) that is the sensor's xi axis
     zeta: str = "+z"  # message axis that is zeta (xi rotated +90 deg in the boom plane)
     omega: str = "-y"  # gyro axis (with sign) that is d theta/dt
+    normal: str = "-y"  # accelerometer axis along n = xi x zeta (3-axis IMUs)
+    omega_xi: str = "+x"  # gyro axis of the rate about xi
+    omega_zeta: str = "+z"  # gyro axis of the rate about zeta
+    axes3: bool = True  # whether the 3-axis mapping is a rotation (else the IMU is read planar)
+    axes3_note: str = ""  # why not, in words (a warning when such a log is read)
+    roll_deg: float = 0.0  # deg, mounting rotation about xi (applied to 3-axis data)
+    yaw_deg: float = 0.0  # deg, mounting rotation about zeta
 
     @property
     def segment(self) -> int | None:
@@ -82,6 +94,8 @@ class Boom:
     imu_positions: tuple[float, ...] | None = None  # fraction of L_i, default 0.5
     imus: tuple[ImuSpec, ...] = ()
     calibration: Calibration | None = None  # [calibration]: IMU mounting offsets, biases
+    slew_axis_offset: float = 0.0  # m, horizontal distance of joint 1 from the slewing axis
+    slew: SlewTable = field(default_factory=lambda: SlewTable())  # [slew]: slew-rate source
     tables: dict = field(default_factory=dict)  # other TOML tables, validated by their owners
     kinematics: str = "rigid"  # "rigid" (eq. 22) or "elastic"; see load_boom
     source: str = "<memory>"
@@ -137,6 +151,7 @@ class BoomTable:
     support_x1: float | None = setting(None, **_lengths(0, "support_x1"))
     imu_positions: tuple[float, ...] | None = setting(None, shape="list", gt=0, le=1, length="n")
     kinematics: str | None = setting(None, kind=str, choices=KINEMATICS)
+    slew_axis_offset: float = setting(0.0, ge=0, **_lengths(0, "slew_axis_offset"))
 
 
 @dataclass(frozen=True)
@@ -148,6 +163,67 @@ class ImuTable:
     xi: str = setting("+x", kind=str)
     zeta: str = setting("+z", kind=str)
     omega: str = setting("-y", kind=str)
+    normal: str | None = setting(None, kind=str)  # default: omega
+    omega_xi: str | None = setting(None, kind=str)  # default: xi
+    omega_zeta: str | None = setting(None, kind=str)  # default: zeta
+    roll_deg: float = setting(0.0, plausible=45.0, unit="deg")
+    yaw_deg: float = setting(0.0, plausible=45.0, unit="deg")
+
+
+#: the 3-axis keys of [[imu]] (the accelerometer's normal axis, the gyro's in-plane axes)
+AXES3_KEYS = ("normal", "omega_xi", "omega_zeta")
+
+
+def axis_matrix(axes) -> np.ndarray:
+    """(3, 3) matrix M of three axis strings ``[+-][xyz]`` (one per boom axis xi, zeta, n):
+    boom = M @ message vector. A mapping is a rotation when M is a proper one (det +1)."""
+    m = np.zeros((3, 3))
+    for row, a in enumerate(axes):
+        m[row, "xyz".index(a[1])] = 1.0 if a[0] == "+" else -1.0
+    return m
+
+
+def _rotation_problem(axes) -> str | None:
+    """Why three axis strings (xi, zeta, n) are not a right-handed rotation, or None."""
+    if len({a[1] for a in axes}) < 3:
+        return "uses a message axis twice"
+    if np.linalg.det(axis_matrix(axes)) < 0:
+        return "is left-handed (a mirror, not a rotation)"
+    return None
+
+
+def _axes3(source: str, role: str, spec: ImuTable, entry: dict) -> dict:
+    """The resolved 3-axis mapping of one [[imu]] entry (ImuSpec keywords).
+
+    Explicitly given 3-axis keys must make both the accelerometer triad (xi, zeta, normal) and
+    the gyro triad (omega_xi, omega_zeta, omega) right-handed rotations (ConfigError). A planar
+    entry whose default completion is not a rotation is read planar (``axes3`` False, the
+    reason in ``axes3_note``)."""
+    got = {k: getattr(spec, k) for k in AXES3_KEYS}
+    for key, val in got.items():
+        if val is not None and not _AXIS.match(val):
+            raise _err(source, f"[[imu]] {role}: {key} = {val!r} is not an axis of the form "
+                               "[+-][xyz], e.g. \"+x\" or \"-y\"")
+    res = {"normal": got["normal"] or spec.omega, "omega_xi": got["omega_xi"] or spec.xi,
+           "omega_zeta": got["omega_zeta"] or spec.zeta}
+    triads = {"accelerometer (xi, zeta, normal)": (spec.xi, spec.zeta, res["normal"]),
+              "gyro (omega_xi, omega_zeta, omega)": (res["omega_xi"], res["omega_zeta"],
+                                                     spec.omega)}
+    explicit = any(k in entry for k in AXES3_KEYS)
+    for what, axes in triads.items():
+        problem = _rotation_problem(axes)
+        if problem is None:
+            continue
+        text = f"[[imu]] {role}: the {what} mapping {', '.join(axes)} {problem}"
+        if explicit:
+            raise _err(source, f"{text}; give normal, omega_xi and omega_zeta so that each "
+                               "triad is a right-handed rotation (docs/boom-file.md#3-axis-imus)")
+        return {**res, "axes3": False,
+                "axes3_note": f"{source}: {text} with the default normal = omega, omega_xi = xi, "
+                              "omega_zeta = zeta; the IMU is read planar (its out-of-plane axes "
+                              "ignored); give normal, omega_xi and omega_zeta to use all three "
+                              "axes (docs/boom-file.md#3-axis-imus)"}
+    return {**res, "axes3": True, "axes3_note": ""}
 
 
 def _imu_specs(source: str, raw_imus, n: int) -> tuple[ImuSpec, ...]:
@@ -173,8 +249,75 @@ def _imu_specs(source: str, raw_imus, n: int) -> tuple[ImuSpec, ...]:
         if spec.xi[1] == spec.zeta[1]:
             raise _err(source, f"[[imu]] {role}: xi and zeta use the same axis {spec.xi[1]}")
         imus.append(ImuSpec(role=role, topic=spec.topic, xi=spec.xi, zeta=spec.zeta,
-                            omega=spec.omega))
+                            omega=spec.omega, roll_deg=spec.roll_deg, yaw_deg=spec.yaw_deg,
+                            **_axes3(source, role, spec, entry)))
     return tuple(imus)
+
+
+# --- [slew]: where the slew rate comes from ------------------------------------------------------
+#: slew-rate sources: a slew channel in the log if it has one, else the gyros ("auto"); the
+#: segment IMUs' in-plane gyro axes; a turret IMU's gyro; a JointState; a slew_rate/slew_angle column
+SLEW_SOURCES = ("auto", "gyros", "imu", "joint", "column")
+#: the [slew] keys each source uses (besides source, signal and smoothing_s)
+_SLEW_KEYS = {"imu": ("topic", "axis"), "joint": ("topic", "joint"), "column": (),
+              "gyros": (), "auto": ()}
+
+
+@dataclass(frozen=True)
+class SlewTable:
+    """The ``[slew]`` table (docs/slewing.md#the-slew-rate): the slew-rate source and its channel.
+
+    ``imu``: a ``sensor_msgs/msg/Imu`` on ``topic`` whose gyro ``axis`` (``[+-][xyz]``) is the
+    rate about the vertical, positive counter-clockwise seen from above; ``joint``: the joint
+    ``joint`` of a ``sensor_msgs/msg/JointState`` on ``topic`` (position -> ``slew_angle``,
+    velocity -> ``slew_rate``, both times ``sign``); ``column``: the log's ``slew_rate`` or
+    ``slew_angle`` column. ``signal``: "rate" or "angle" (default: the rate when the log has it).
+    ``smoothing_s``: window of the smoothed derivative of a slew angle (s).
+    """
+
+    source: str = "auto"  # one of SLEW_SOURCES (checked by _slew)
+    topic: str | None = setting(None, kind=str)
+    axis: str | None = setting(None, kind=str)
+    joint: str | None = setting(None, kind=str)
+    sign: float = setting(1.0, choices=(1.0, -1.0))
+    signal: str | None = setting(None, kind=str, choices=("rate", "angle"))
+    smoothing_s: float = setting(0.5, gt=0, le=10.0, unit="s")
+
+    @property
+    def channel(self) -> bool:
+        """Whether this table names an explicit slew channel (imu, joint or column)."""
+        return self.source in ("imu", "joint", "column")
+
+
+def _slew(source: str, raw) -> SlewTable:
+    """The [slew] table read and checked (the defaults when absent)."""
+    if raw is None:
+        return SlewTable()
+    if not isinstance(raw, dict):
+        raise _err(source, "[slew] must be a table")
+    raw = dict(raw)
+    kind = raw.pop("source", "auto")  # (read_table keeps "source" for the file's name)
+    if kind not in SLEW_SOURCES:
+        raise _err(source, f"[slew].source = {kind!r}; choose one of {', '.join(SLEW_SOURCES)}")
+    s = read_table(SlewTable, raw, source=source, table="slew", unknown="warn",
+                   extra={"source": kind})
+    need = _SLEW_KEYS[s.source]
+    for key in ("topic", "axis", "joint"):
+        given = getattr(s, key) is not None
+        if key in need and not given:
+            raise _err(source, f"[slew] source = \"{s.source}\" needs [slew].{key} "
+                               f"({' and '.join(need)}); see docs/slewing.md#the-slew-rate")
+        if given and key not in need:
+            users = [k for k, v in _SLEW_KEYS.items() if key in v]
+            raise _err(source, f"[slew].{key} is used with source = {' or '.join(users)} only, "
+                               f"not with source = \"{s.source}\"; remove it or change the source")
+    if s.axis is not None and not _AXIS.match(s.axis):
+        raise _err(source, f"[slew].axis = {s.axis!r} is not an axis of the form [+-][xyz], "
+                           "e.g. \"+z\"")
+    if s.signal is not None and s.source == "gyros":
+        raise _err(source, "[slew].signal chooses between a slew_rate and a slew_angle channel; "
+                           "source = \"gyros\" has neither: remove it or change the source")
+    return s
 
 
 # --- [calibration]: IMU mounting calibration (written by tcpest calibrate) -----------------------
@@ -372,7 +515,8 @@ def boom_from_dict(data: dict, source: str = "<memory>") -> Boom:
         joint_offsets=b.joint_offsets, support_x1=b.support_x1, imu_positions=b.imu_positions,
         imus=_imu_specs(source, data.get("imu", []), n),
         calibration=_calibration(source, data.get("calibration"), n, b.base_height),
-        tables={k: v for k, v in data.items() if k in _TABLES[3:]},
+        slew_axis_offset=b.slew_axis_offset, slew=_slew(source, data.get("slew")),
+        tables={k: v for k, v in data.items() if k in _TABLES[4:]},
         kinematics=b.kinematics or default_kinematics(b), source=source)
 
 

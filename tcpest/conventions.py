@@ -43,3 +43,30 @@ def specific_force(theta, a_x, a_y):
     s, c = sin_cos(theta)
     ay = a_y + G
     return c * a_x + s * ay, -s * a_x + c * ay
+
+
+def _axis_rotation(angle, axis: int) -> np.ndarray:
+    """(3, 3) right-handed rotation by ``angle`` (rad) about boom axis ``axis`` (0 xi, 1 zeta,
+    2 n): its columns are the rotated axes in the unrotated ones."""
+    c, s = np.cos(angle), np.sin(angle)
+    i, j = [k for k in range(3) if k != axis]
+    if axis == 1:  # about zeta: n -> xi is the positive sense (zeta = n x xi)
+        i, j = j, i
+    r = np.eye(3)
+    r[i, i], r[i, j], r[j, i], r[j, j] = c, -s, s, c
+    return r
+
+
+def mounting_rotation(offset_rad, roll_rad, yaw_rad) -> np.ndarray:
+    """(3, 3) rotation R from an IMU's own axes to its segment's boom axes (xi, zeta, n).
+
+    The IMU frame is the segment's tangent frame turned by ``offset_rad`` about n (the in-plane
+    mounting offset of [calibration]: it reads theta + offset), then by ``roll_rad`` about its
+    own xi, then by ``yaw_rad`` about its own zeta (intrinsic, right-handed about each axis):
+    R = R_n(offset) R_xi(roll) R_zeta(yaw). Its columns are the IMU's axes in boom axes, so a
+    vector measured by the IMU is v_boom = R @ v_imu (and v_imu = R.T @ v_boom). With roll =
+    yaw = 0 its upper-left 2 x 2 block is the planar rotation of
+    :func:`tcpest.boom.mounting_correction`.
+    """
+    return (_axis_rotation(offset_rad, 2) @ _axis_rotation(roll_rad, 0)
+            @ _axis_rotation(yaw_rad, 1))

@@ -1,4 +1,5 @@
 """Boom-file validation (tcpest.boom.load_boom): every bad key gets a clear ConfigError."""
+import numpy as np
 import pytest
 
 from io_fixtures import boom_n, make_log
@@ -100,3 +101,102 @@ def test_elastic_kinematics_need_the_beam_data(tmp_path):
     p.write_text('[boom]\nbase_height = 4.0\nsegment_lengths = [9.0, 8.0]\nkinematics = "bent"\n')
     with pytest.raises(ConfigError, match=r"kinematics = 'bent'; choose one of rigid, elastic"):
         load_boom(p)
+
+
+# --- 3-axis mapping, mounting rotation, slewing keys ---------------------------------------------
+def test_three_axis_defaults_complete_a_right_handed_planar_mapping(tmp_path):
+    """normal = omega, omega_xi = xi, omega_zeta = zeta; for xi = +x, zeta = +z, omega = -y
+    that is n = xi x zeta = x x z = -y: a rotation, so the IMU is 3-axis."""
+    spec = _load(tmp_path, GOOD).imus[0]
+    assert (spec.normal, spec.omega_xi, spec.omega_zeta, spec.axes3) == ("-y", "+x", "+z", True)
+    from tcpest.boom import axis_matrix
+    m = axis_matrix((spec.xi, spec.zeta, spec.normal))
+    assert np.allclose(np.cross(m[0], m[1]), m[2])  # n = xi x zeta in message axes
+
+
+def test_left_handed_default_completion_leaves_the_imu_planar(tmp_path):
+    """xi = +x, zeta = +z, omega = +y: the default normal +y is opposite to xi x zeta = -y, a
+    mirror; no 3-axis key was given, so the IMU is read planar and the note says why."""
+    spec = _load(tmp_path, GOOD.replace('omega = "-y"', 'omega = "+y"')).imus[0]
+    assert not spec.axes3
+    assert "[[imu]] seg1: the accelerometer (xi, zeta, normal) mapping +x, +z, +y is left-handed" \
+        in spec.axes3_note and "give normal, omega_xi and omega_zeta" in spec.axes3_note
+
+
+@pytest.mark.parametrize("keys, msg", [
+    ('normal = "+y"', r"the accelerometer \(xi, zeta, normal\) mapping \+x, \+z, \+y is left-handed"),
+    ('normal = "+x"', r"mapping \+x, \+z, \+x uses a message axis twice"),
+    ('omega_xi = "-x"', r"the gyro \(omega_xi, omega_zeta, omega\) mapping -x, \+z, -y is left-handed"),
+    ('omega_zeta = "+y"', r"gyro \(omega_xi, omega_zeta, omega\) mapping \+x, \+y, -y uses a message"),
+    ('normal = "y"', r"normal = 'y' is not an axis of the form"),
+])
+def test_explicit_three_axis_mapping_must_be_a_rotation(tmp_path, keys, msg):
+    with pytest.raises(ConfigError, match=r"b\.toml: \[\[imu\]\] seg1: .*" + msg):
+        _load(tmp_path, GOOD + keys + "\n")
+
+
+def test_explicit_mapping_of_a_rotated_sensor_loads(tmp_path):
+    """A sensor with its y axis along the segment: xi = +y, zeta = +z, n = y x z = +x."""
+    text = GOOD.replace('xi = "+x"', 'xi = "+y"').replace('omega = "-y"', 'omega = "+x"')
+    spec = _load(tmp_path, text + 'normal = "+x"\nomega_xi = "+y"\nomega_zeta = "+z"\n').imus[0]
+    assert spec.axes3 and spec.normal == "+x"
+
+
+@pytest.mark.parametrize("value, msg", [
+    ("-0.5", r"\[boom\]\.slew_axis_offset must not be negative, got -0\.5"),
+    ("nan", r"\[boom\]\.slew_axis_offset must be finite, got nan"),
+    ("inf", r"\[boom\]\.slew_axis_offset must be finite"),
+    ('"1 m"', r"\[boom\]\.slew_axis_offset must be a number"),
+])
+def test_bad_slew_axis_offset(tmp_path, value, msg):
+    with pytest.raises(ConfigError, match=r"b\.toml: " + msg):
+        _load(tmp_path, GOOD.replace("base_height = 3.1", f"base_height = 3.1\nslew_axis_offset = {value}"))
+
+
+def test_slew_axis_offset_and_slew_table_load(tmp_path):
+    b = _load(tmp_path, GOOD.replace("base_height = 3.1", "base_height = 3.1\nslew_axis_offset = 1.2")
+              + '[slew]\nsource = "joint"\ntopic = "/joint_states"\njoint = "slew"\nsign = -1\n')
+    assert b.slew_axis_offset == 1.2
+    assert (b.slew.source, b.slew.topic, b.slew.joint, b.slew.sign) == ("joint", "/joint_states",
+                                                                        "slew", -1.0)
+    assert b.slew.channel and _load(tmp_path, GOOD).slew.source == "auto"
+
+
+@pytest.mark.parametrize("table, msg", [
+    ('source = "imu"\ntopic = "/turret/imu"', r'\[slew\] source = "imu" needs \[slew\]\.axis'),
+    ('source = "joint"\njoint = "slew"', r'\[slew\] source = "joint" needs \[slew\]\.topic'),
+    ('source = "gyros"\ntopic = "/a"', r'\[slew\]\.topic is used with source = imu or joint only'),
+    ('source = "imu"\ntopic = "/t"\naxis = "z"', r"\[slew\]\.axis = 'z' is not an axis"),
+    ('source = "gyros"\nsignal = "rate"', r"\[slew\]\.signal chooses between"),
+    ('source = "turret"', r"\[slew\]\.source = 'turret'; choose one of auto, gyros, imu, joint"),
+    ('source = "column"\nsign = 2', r"\[slew\]\.sign = 2; choose one of 1\.0, -1\.0"),
+])
+def test_bad_slew_tables(tmp_path, table, msg):
+    with pytest.raises(ConfigError, match=r"b\.toml: " + msg):
+        _load(tmp_path, GOOD + "[slew]\n" + table + "\n")
+
+
+def test_roll_and_yaw_are_bounded(tmp_path):
+    with pytest.raises(ConfigError, match=r"\[\[imu\]\] seg1: roll_deg = 50 is implausible"):
+        _load(tmp_path, GOOD + "roll_deg = 50\n")
+    assert _load(tmp_path, GOOD + "roll_deg = 2.5\nyaw_deg = -1.5\n").imus[0].yaw_deg == -1.5
+
+
+def test_mounting_rotation_is_a_rotation_about_each_boom_axis():
+    """Right-handed about n (the planar offset of mounting_correction), xi and zeta; the order
+    R_n(offset) R_xi(roll) R_zeta(yaw) (intrinsic)."""
+    from tcpest.boom import mounting_correction
+    from tcpest.conventions import mounting_rotation
+    a = 0.3
+    xi, zeta, n = np.eye(3)
+    r = mounting_rotation(a, 0, 0)
+    fx, fz = mounting_correction(1.2, 9.7, a)
+    assert np.allclose(r @ [1.2, 9.7, 0.0], [fx, fz, 0.0])
+    # a rotation about axis k by a turns the next axis (cyclic) towards the one after it
+    assert np.allclose(mounting_rotation(0, a, 0) @ zeta, np.cos(a) * zeta + np.sin(a) * n)
+    assert np.allclose(mounting_rotation(0, 0, a) @ n, np.cos(a) * n + np.sin(a) * xi)
+    assert np.allclose(mounting_rotation(a, 0, 0) @ xi, np.cos(a) * xi + np.sin(a) * zeta)
+    r = mounting_rotation(0.2, -0.1, 0.15)
+    assert np.allclose(r.T @ r, np.eye(3)) and np.isclose(np.linalg.det(r), 1.0)
+    assert np.allclose(r, mounting_rotation(0.2, 0, 0) @ mounting_rotation(0, -0.1, 0)
+                       @ mounting_rotation(0, 0, 0.15))
