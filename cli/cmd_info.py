@@ -43,6 +43,7 @@ def format_text(d: dict) -> str:
                      f" {log['samples']} samples at {log['rate_hz']:.6g} Hz (dt {log['dt_s']:.6g} s)")
         tcp = "TCP IMU" + (" with gyro" if log["tcp_omega"] else "") if log["tcp"] else "no TCP IMU"
         lines.append(f"segments:   {log['segments']} segment IMUs, {tcp}")
+        lines.append(f"3-axis:     {format_axes3(log)}")
         for role, src in log["roles"].items():
             lines.append(f"  {role:6s} <- {src if isinstance(src, str) else ', '.join(src)}")
         lines.append("truth:      " + (", ".join(log["truth_columns"]) if log["truth_columns"] else "no"))
@@ -87,6 +88,18 @@ def format_text(d: dict) -> str:
         lines.append("warnings:")
         lines += [f"  - {w}" for w in d["warnings"]]
     return "\n".join(lines)
+
+
+def format_axes3(log: dict) -> str:
+    """Whether the IMUs carry their out-of-plane axes, and the log a slew channel."""
+    ax = log.get("axes3") or {}
+    seg, tcp = ax.get("segments") or [], ax.get("tcp") or []
+    text = (f"yes, segment IMUs: {', '.join(seg)}" if seg else "no (planar segment IMUs)")
+    if log.get("tcp"):
+        text += f"; TCP IMU: {', '.join(tcp) if tcp else 'planar'}"
+    if log.get("slew_channels"):
+        text += f"; slew channel: {', '.join(log['slew_channels'])}"
+    return text
 
 
 def format_sensor_check(checks: list) -> list[str]:

@@ -31,12 +31,14 @@ def unit_factors(accel_units: str | None, gyro_units: str | None) -> tuple[float
 
 
 def convert_columns(cols: dict, accel_units: str | None, gyro_units: str | None) -> dict:
-    """Scale accelerometer (``*_f_xi``/``*_f_zeta``) and gyro (``*_omega``) columns in place."""
+    """Scale accelerometer (``*_f_xi``/``*_f_zeta``/``*_f_n``) and gyro (``*_omega``,
+    ``*_omega_xi``/``*_omega_zeta``) columns in place."""
     ka, kg = unit_factors(accel_units, gyro_units)
     for k in list(cols):
-        if ka != 1.0 and (k.endswith("_f_xi") or k.endswith("_f_zeta")) and not k.startswith("true_"):
+        if ka != 1.0 and k.endswith(("_f_xi", "_f_zeta", "_f_n")) and not k.startswith("true_"):
             cols[k] = cols[k] * ka
-        elif kg != 1.0 and k.endswith("_omega") and not k.startswith("true_"):
+        elif (kg != 1.0 and k.endswith(("_omega", "_omega_xi", "_omega_zeta"))
+              and not k.startswith("true_")):
             cols[k] = cols[k] * kg
     return cols
 

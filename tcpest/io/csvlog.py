@@ -10,7 +10,7 @@ import pandas as pd
 from tcpest.errors import InputError
 from tcpest.io.atomic import atomic_path
 from tcpest.io.timebase import Channel
-from tcpest.log import TRUTH_PREFIX, imu_columns, segment_count
+from tcpest.log import TRUTH_PREFIX, axes3_columns, imu_columns, segment_count
 
 
 def _header(path) -> list[str]:
@@ -46,7 +46,16 @@ def required_columns(names) -> tuple[list[str], list[str]]:
         req += ["tcp_f_xi", "tcp_f_zeta"]
     if "tcp_omega" in names:
         req.append("tcp_omega")
-    return req, [c for c in req if c not in names]
+    missing = [c for c in req if c not in names]
+    # 3-axis columns present are IMU data too (docs/formats.md#canonical-csv)
+    req += [c for c in _axes3_order(n_seg) if c in names]
+    return req, missing
+
+
+def _axes3_order(n_seg: int) -> list[str]:
+    """The 3-axis columns of N segment IMUs and the TCP IMU, in canonical order."""
+    return [c for i in range(1, n_seg + 1) for c in axes3_columns(f"imu{i}")] + \
+        axes3_columns("tcp")
 
 
 def _first_bad_cell(path, names):
@@ -231,6 +240,7 @@ def _ordered_columns(cols: dict) -> list[str]:
     n_seg = segment_count(cols)
     order = ["t"] + [c for i in range(1, n_seg + 1) for c in imu_columns(i)]
     order += [c for c in ("tcp_f_xi", "tcp_f_zeta", "tcp_omega") if c in cols]
+    order += [c for c in _axes3_order(n_seg) if c in cols]
     order += [c for c in cols if c.startswith(TRUTH_PREFIX) and c not in order]
     order += [c for c in cols if c not in order]
     return order

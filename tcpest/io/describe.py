@@ -10,6 +10,7 @@ from tcpest.errors import TcpestError
 from tcpest.io.mcap_scan import scan, scan_parts
 from tcpest.io.reader import read_log, sniff_format
 from tcpest.io.rosbag2 import bag_parts, part_summary
+from tcpest.log import AXES3
 
 MAX_GAPS_LISTED = 20
 
@@ -52,6 +53,8 @@ def log_summary(log) -> dict:
             **({"tcp": [c for c in ("tcp_f_xi", "tcp_f_zeta", "tcp_omega") if c in cols]}
                if log.has_tcp else {})},
         "tcp": log.has_tcp, "tcp_omega": log.tcp_omega is not None,
+        "axes3": axes3_summary(log),
+        "slew_channels": [c for c in ("slew_rate", "slew_angle") if c in log.extra],
         "truth": log.has_truth, "truth_columns": sorted(log.truth),
         "extra_columns": sorted(log.extra),
         "gap_count": len(gaps),
@@ -67,6 +70,13 @@ def log_summary(log) -> dict:
         "ranges": {k: [float(np.nanmin(v)), float(np.nanmax(v))] if np.isfinite(v).any() else None
                    for k, v in cols.items() if k != "t"},
     }
+
+
+def axes3_summary(log) -> dict:
+    """Which 3-axis channels (tcpest.log.AXES3) the segment IMUs and the TCP IMU carry:
+    {"segments": [kinds], "tcp": [kinds]}, empty lists for planar IMUs."""
+    return {"segments": [k for k in AXES3 if getattr(log, k) is not None],
+            "tcp": [k for k in AXES3 if getattr(log, f"tcp_{k}") is not None]}
 
 
 def describe(path, boom=None, *, accel_units: str | None = None, gyro_units: str | None = None,

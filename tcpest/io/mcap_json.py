@@ -10,7 +10,7 @@ Message encoding ``json``, schema encoding ``jsonschema``. Two message shapes, b
 ``t`` is the sample time in s written as the shortest round-trip decimal (so CSV -> MCAP -> CSV
 is exact); log_time = publish_time = round(t * 1e9) ns. NaN/inf are written as ``null`` and read
 back as NaN. Topics of a sensor log: ``/tcpest/imu/seg{i}`` and ``/tcpest/imu/tcp``
-(f_xi, f_zeta, omega), ``/tcpest/truth`` (y_tcp, x_tcp, theta1..thetaN, i.e. the ``true_*``
+(f_xi, f_zeta, omega; 3-axis IMUs also f_n, omega_xi, omega_zeta), ``/tcpest/truth`` (y_tcp, x_tcp, theta1..thetaN, i.e. the ``true_*``
 columns without the prefix), ``/tcpest/extra`` (other columns by their canonical name).
 A Metadata record ``tcpest`` holds the source, dt, units and time-base note.
 """
@@ -29,6 +29,7 @@ from tcpest.errors import InputError, UsageError
 from tcpest.io.atomic import atomic_path
 from tcpest.io.mcap_scan import scan
 from tcpest.io.timebase import Channel
+from tcpest.log import AXES3
 
 IMU_TOPIC = "/tcpest/imu/{role}"
 TRUTH_TOPIC = "/tcpest/truth"
@@ -299,12 +300,15 @@ def log_topics(log) -> tuple[dict, dict]:
     for i in range(log.n_segments):
         top = IMU_TOPIC.format(role=f"seg{i + 1}")
         topics[top] = {"f_xi": log.f_xi[:, i], "f_zeta": log.f_zeta[:, i], "omega": log.omega[:, i]}
+        topics[top].update({k: getattr(log, k)[:, i] for k in AXES3 if getattr(log, k) is not None})
         names[top] = "tcpest.ImuSample"
     if log.has_tcp:
         top = IMU_TOPIC.format(role="tcp")
         topics[top] = {"f_xi": log.tcp_f_xi, "f_zeta": log.tcp_f_zeta}
         if log.tcp_omega is not None:
             topics[top]["omega"] = log.tcp_omega
+        topics[top].update({k: getattr(log, f"tcp_{k}") for k in AXES3
+                            if getattr(log, f"tcp_{k}") is not None})
         names[top] = "tcpest.ImuSample"
     if log.truth:
         topics[TRUTH_TOPIC] = {k[len("true_"):]: v for k, v in log.truth.items()}
@@ -388,7 +392,7 @@ def json_channels(path, res, sink, optional_only: bool = False):
         if lack:
             raise InputError(f"{path}: topic {top} lacks fields {', '.join(lack)}")
         chans.append(Channel(name, t, {prefix + k: v for k, v in r.items()
-                                       if k in ("f_xi", "f_zeta", "omega")}, True))
+                                       if k in ("f_xi", "f_zeta", "omega") + AXES3}, True))
     chans.sort(key=lambda c: (not c.required, c.name != "seg1"))
     warns = [f"{path}: {sink.bad} JSON messages could not be parsed and were skipped"] if sink.bad else []
     if sink.bad_values:

@@ -1,19 +1,21 @@
 """``read_log`` / ``write_log``: format sniffing and dispatch to the readers and writers."""
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from tcpest.boom import load_boom
+from tcpest.boom import load_boom, mounting_correction
+from tcpest.conventions import mounting_rotation
 from tcpest.errors import InputError, UsageError
 from tcpest.io import csvlog, mcap_json, mcap_ros2
 from tcpest.io.checks import convert_columns, plausibility, unit_factors
 from tcpest.io.mcap_scan import MAGIC, scan, scan_parts
 from tcpest.io.rosbag2 import bag_parts, is_bag_dir, part_summary
-from tcpest.io.timebase import assemble
+from tcpest.io.timebase import assemble, onto
 from tcpest.log import (AXES3, TRUTH_PREFIX, LogMeta, SensorLog, axes3_columns, axes3_of,
                         imu_columns, segment_count)
 
@@ -23,6 +25,7 @@ class IngestWarning(UserWarning):
 
 
 LOG_SUFFIXES = (".csv", ".mcap")
+SLEW_CHANNEL = mcap_ros2.SLEW_CHANNEL
 SENSOR_CHECK = ("error", "warn")
 
 
@@ -103,7 +106,8 @@ def read_log(path, boom=None, *, accel_units: str | None = None, gyro_units: str
     :meth:`SensorLog.window`. Clear sensor-configuration findings raise InputError unless
     ``sensor_check="warn"`` (docs/sensor-check.md); warnings go to warnings.warn and
     meta.warnings, the per-IMU results to meta.sensor_check. A ``boom`` with a
-    ``[calibration]`` table is applied after the checks (:func:`apply_calibration`).
+    ``[calibration]`` table or ``[[imu]]`` roll/yaw is applied after the checks
+    (:func:`apply_calibration`).
     """
     unit_factors(accel_units, gyro_units)
     if sensor_check not in SENSOR_CHECK:
@@ -122,12 +126,17 @@ def read_log(path, boom=None, *, accel_units: str | None = None, gyro_units: str
         strict = True
     else:
         the_boom = boom if boom is not None else load_boom(None)
-        chans, res, warns = _read_mcap(path, the_boom, meta, bag=fmt == "rosbag2")
+        chans, res, warns = _read_mcap(path, the_boom, meta, bag=fmt == "rosbag2",
+                                       gyro_factor=unit_factors(accel_units, gyro_units)[1])
         meta.warnings += warns
         strict = False
+    slew = [c for c in chans if c.name == SLEW_CHANNEL]
+    chans = [c for c in chans if c.name != SLEW_CHANNEL]
     for c in chans:
         convert_columns(c.columns, accel_units, gyro_units)
     t, cols = assemble(chans, meta, strict_order=strict)
+    for c in slew:  # on the IMUs' time base, which it does not change
+        cols.update(onto(t, c, meta))
     log = _to_log(t, cols, meta)
     if boom is not None:
         boom.check_segments(log.n_segments, f"log {path}")
@@ -137,26 +146,89 @@ def read_log(path, boom=None, *, accel_units: str | None = None, gyro_units: str
         log.meta.warnings += plausibility(log, accel_units, gyro_units, sensor_check=sensor_check)
     finally:
         _emit(log.meta)
-    if boom is not None and boom.calibration is not None:
+    if boom is not None and has_mounting(boom):
         log = apply_calibration(log, boom)
     return log
 
 
+def has_mounting(boom) -> bool:
+    """Whether reading with ``boom`` changes the IMU data: a ``[calibration]`` table or an
+    ``[[imu]]`` roll_deg / yaw_deg."""
+    return boom.calibration is not None or any(s.roll_deg or s.yaw_deg for s in boom.imus)
+
+
 def apply_calibration(log: SensorLog, boom) -> SensorLog:
-    """The log as seen in the segments' tangent frames: every IMU's specific force corrected by
-    the boom's ``[calibration]`` (biases subtracted, rotated by -offset,
-    :meth:`tcpest.boom.Calibration.segment_force`), so theta_a = atan2(f_xi, f_zeta) loses
-    exactly the mounting offset; gyros are unchanged. The one place a calibration is applied;
-    ``meta.attrs["calibration"]`` records it (docs/calibration.md)."""
+    """The log as seen in the segments' tangent frames (boom axes), the one place the IMU
+    mounting is applied (docs/calibration.md, docs/boom-file.md#3-axis-imus).
+
+    Planar data: every IMU's specific force corrected by the boom's ``[calibration]`` (biases
+    subtracted, rotated by -offset, :meth:`tcpest.boom.Calibration.segment_force`), so theta_a =
+    atan2(f_xi, f_zeta) loses exactly the mounting offset; gyros unchanged. 3-axis data (f_n,
+    omega_xi, omega_zeta present): accelerometer and gyro vectors rotated by
+    :func:`tcpest.conventions.mounting_rotation` of the offset and the ``[[imu]]`` roll_deg /
+    yaw_deg (identical to the planar correction of f_xi, f_zeta when roll = yaw = 0); roll and
+    yaw on an IMU without 3-axis data cannot be applied (a warning). ``meta.attrs`` records the
+    calibration and the roll/yaw applied."""
     cal = boom.calibration
-    f_xi, f_zeta = np.empty_like(log.f_xi), np.empty_like(log.f_zeta)
-    for i in range(log.n_segments):
-        f_xi[:, i], f_zeta[:, i] = cal.segment_force(log.f_xi[:, i], log.f_zeta[:, i], i)
-    tcp = {}
-    if log.has_tcp:
-        tcp["tcp_f_xi"], tcp["tcp_f_zeta"] = cal.segment_force(log.tcp_f_xi, log.tcp_f_zeta, None)
-    meta = replace(log.meta, attrs={**log.meta.attrs, "calibration": cal.summary(boom.source)})
-    return replace(log, f_xi=f_xi, f_zeta=f_zeta, meta=meta, **tcp)
+    out, applied, notes = {}, {}, []
+    for role, prefix, *_ in log.imus():
+        i = None if role == "tcp" else int(role[3:]) - 1
+        spec = boom.imu_for_role(role)
+        roll, yaw = (0.0, 0.0) if spec is None else (spec.roll_deg, spec.yaw_deg)
+        off = 0.0 if cal is None else (cal.tcp_imu_offset_deg if i is None else cal.imu_offsets_deg[i])
+        bias = (0.0, 0.0) if cal is None else cal.bias(i)
+        ch = _imu_arrays(log, i)
+        if (roll or yaw) and ch["f_n"] is None:
+            notes.append(f"{log.meta.source}: [[imu]] {role} roll_deg = {roll:g}, yaw_deg = "
+                         f"{yaw:g} not applied: the log has no 3-axis data for {role} (f_n, "
+                         "omega_xi, omega_zeta); its in-plane axes are used as they are")
+            roll = yaw = 0.0
+        elif roll or yaw:
+            applied[role] = {"roll_deg": roll, "yaw_deg": yaw}
+        if cal is None and not (roll or yaw):
+            continue
+        res = _mount(ch, math.radians(off), math.radians(roll), math.radians(yaw), bias)
+        for kind, v in res.items():
+            if i is None:
+                out[f"tcp_{kind}"] = v
+            else:
+                out.setdefault(kind, getattr(log, kind).copy())[:, i] = v
+    attrs = dict(log.meta.attrs)
+    if cal is not None:
+        attrs["calibration"] = cal.summary(boom.source)
+    if applied:
+        attrs["mounting"] = applied
+    for w in notes:
+        warnings.warn(w, IngestWarning, stacklevel=3)
+    meta = replace(log.meta, attrs=attrs, warnings=log.meta.warnings + notes)
+    return replace(log, meta=meta, **out)
+
+
+def _imu_arrays(log: SensorLog, i: int | None) -> dict:
+    """Channels of segment IMU i (0-based) or of the TCP IMU (None) by kind (None if absent)."""
+    kinds = ("f_xi", "f_zeta", "omega") + AXES3
+    if i is None:
+        return {k: getattr(log, f"tcp_{k}") for k in kinds}
+    return {k: None if getattr(log, k) is None else getattr(log, k)[:, i] for k in kinds}
+
+
+def _mount(ch: dict, off: float, roll: float, yaw: float, bias) -> dict:
+    """One IMU's channels in boom axes (see :func:`apply_calibration`); the kinds it changes."""
+    out = {}
+    if not (roll or yaw):
+        out["f_xi"], out["f_zeta"] = mounting_correction(ch["f_xi"], ch["f_zeta"], off, *bias)
+        if ch["omega_xi"] is not None and off:
+            c, s = math.cos(off), math.sin(off)
+            out["omega_xi"] = c * ch["omega_xi"] - s * ch["omega_zeta"]
+            out["omega_zeta"] = s * ch["omega_xi"] + c * ch["omega_zeta"]
+        return out
+    r = mounting_rotation(off, roll, yaw)
+    f = r @ np.array([ch["f_xi"] - bias[0], ch["f_zeta"] - bias[1], ch["f_n"]])
+    out.update(f_xi=f[0], f_zeta=f[1], f_n=f[2])
+    if ch["omega"] is not None and ch["omega_xi"] is not None:
+        w = r @ np.array([ch["omega_xi"], ch["omega_zeta"], ch["omega"]])
+        out.update(omega_xi=w[0], omega_zeta=w[1], omega=w[2])
+    return out
 
 
 def _to_log(t, cols: dict, meta: LogMeta) -> SensorLog:
@@ -179,11 +251,15 @@ def _to_log(t, cols: dict, meta: LogMeta) -> SensorLog:
                      **{k: cols.get(k) for k in tcp})
 
 
-def _read_mcap(path, boom, meta, bag: bool = False):
+def _read_mcap(path, boom, meta, bag: bool = False, gyro_factor: float = 1.0):
     """One linear scan (per part of a rosbag2 folder) feeding both the JSON and the ROS 2
-    collectors; picks the flavour."""
+    collectors; picks the flavour. The slew channel the boom's [slew] names (a turret Imu or a
+    JointState topic) comes back as an optional channel named SLEW_CHANNEL."""
     jsink, rsink = mcap_json.Collector(str(path)), mcap_ros2.ImuSink()
-    topics = {s.topic for s in boom.imus if s.topic}
+    slew = boom.slew
+    joints = mcap_ros2.JointSink(slew.joint) if slew.source == "joint" else None
+    topics = {s.topic for s in boom.imus if s.topic} | (
+        {slew.topic} if slew.source == "imu" else set())
     route = {}
 
     def want(ch, sc):
@@ -191,6 +267,8 @@ def _read_mcap(path, boom, meta, bag: bool = False):
             route[ch.id] = jsink
         elif mcap_ros2.is_ros2_imu(ch, sc) and ch.topic in topics:
             route[ch.id] = rsink
+        elif joints is not None and mcap_ros2.is_joint_state(ch, sc) and ch.topic == slew.topic:
+            route[ch.id] = joints
         else:
             return False
         return True
@@ -231,6 +309,10 @@ def _read_mcap(path, boom, meta, bag: bool = False):
                          f"{what}: no /tcpest/imu/* JSON or sensor_msgs/msg/Imu topics (topics "
                          f"present: {present}); use `tcpest info` to list its contents")
     warns += w
+    if slew.source in ("imu", "joint"):
+        chan, meta.channel_info["slew"] = mcap_ros2.slew_channel(path, res, rsink, joints, slew,
+                                                                 gyro_factor)
+        chans += [chan] if chan is not None and chan.t.shape[0] else []
     empty = [c.name for c in chans if c.required and c.t.shape[0] == 0]
     if empty:
         what = f" ({damage})" if damage else ""

@@ -277,6 +277,36 @@ def _clean_channel(c: Channel, meta: LogMeta) -> Channel:
     return Channel(c.name, t, cols, c.required)
 
 
+def _optional_on(grid, c: Channel, per: float, gap_factor: float) -> dict:
+    """Columns of the optional channel ``c`` (sorted stamps, median period ``per``) linearly
+    interpolated onto ``grid``, NaN outside its coverage and inside its own gaps."""
+    outside = (grid < c.t[0]) | (grid > c.t[-1])
+    d = np.diff(c.t)
+    for i in np.flatnonzero(d > gap_factor * per):
+        outside |= (grid > c.t[i]) & (grid < c.t[i + 1])
+    out = {}
+    for k, v in c.columns.items():
+        y = np.interp(grid, c.t, v)
+        y[outside] = np.nan
+        out[k] = y
+    return out
+
+
+def onto(t: np.ndarray, c: Channel, meta: LogMeta, gap_factor: float = GAP_FACTOR) -> dict:
+    """An optional channel put on an existing time base ``t`` without changing it (rule 5 for
+    one channel): stamps sorted (repeats dropped, a warning), linear interpolation, NaN outside
+    its coverage and inside its own gaps. Used for the slew channel of a ROS 2 recording, so
+    that a JointState at its own rate leaves the IMUs' time base as it was."""
+    c = _clean_channel(c, meta)
+    if c.t.shape[0] < 2:
+        return {k: np.full(t.shape, np.nan) for k in c.columns}
+    info = meta.channel_info.setdefault("channels", {})
+    per = _median_dt(c.t, c.name, meta.source)
+    info[c.name] = {"samples": int(c.t.shape[0]), "rate_hz": 1.0 / per,
+                    "start": float(c.t[0]), "end": float(c.t[-1])}
+    return _optional_on(np.asarray(t, float), c, per, gap_factor)
+
+
 def _resample(channels, meta, gap_factor):
     """Channels with different stamps: interpolate all onto one uniform grid (rule 5)."""
     chans = [_clean_channel(c, meta) for c in channels]
@@ -319,16 +349,10 @@ def _resample(channels, meta, gap_factor):
         raise InputError(f"{meta.source}: fewer than 2 samples left after removing gaps")
     out = {}
     for c in chans:
-        for k, v in c.columns.items():
-            y = np.interp(grid, c.t, v)
-            if not c.required:
-                per = info[c.name]["rate_hz"] ** -1
-                outside = (grid < c.t[0]) | (grid > c.t[-1])
-                d = np.diff(c.t)
-                for i in np.flatnonzero(d > gap_factor * per):
-                    outside |= (grid > c.t[i]) & (grid < c.t[i + 1])
-                y[outside] = np.nan
-            out[k] = y
+        if c.required:
+            out.update({k: np.interp(grid, c.t, v) for k, v in c.columns.items()})
+        else:
+            out.update(_optional_on(grid, c, info[c.name]["rate_hz"] ** -1, gap_factor))
     meta.dt = dt
     meta.gaps = [Gap(starts[j], float(grid[starts[j] - 1]), float(grid[starts[j]]))
                  for j in range(1, len(starts))]

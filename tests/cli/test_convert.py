@@ -117,3 +117,27 @@ def test_bad_extension_and_bad_input(tmp_path):
     assert r.returncode == 2 and "missing required columns" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "o.mcap").exists()
     assert list(tmp_path.glob(".o.mcap*")) == []  # no temp file left behind
+
+
+def test_three_axis_round_trips_between_all_formats(tmp_path):
+    """A 3-axis log with a slew column: CSV -> JSON MCAP -> CSV is the same file byte for byte;
+    CSV -> ROS 2 (--with-truth) -> JSON MCAP -> CSV keeps every IMU axis bit for bit."""
+    from io_fixtures import make_log3
+    log = make_log3(n=400)
+    log.extra["slew_rate"] = log.truth["true_slew_rate"] + 1e-3
+    a = write_log(log, tmp_path / "a.csv")
+    assert main(["convert", str(a), str(tmp_path / "a.mcap")]) == 0
+    assert main(["convert", str(tmp_path / "a.mcap"), str(tmp_path / "b.csv")]) == 0
+    assert a.read_bytes() == (tmp_path / "b.csv").read_bytes()
+    assert main(["convert", str(a), str(tmp_path / "r.mcap"), "--to", "ros2", "--with-truth",
+                 "--sensor-check", "warn"]) == 0
+    assert main(["convert", str(tmp_path / "r.mcap"), str(tmp_path / "r2.mcap"),
+                 "--sensor-check", "warn"]) == 0
+    assert main(["convert", str(tmp_path / "r2.mcap"), str(tmp_path / "c.csv"),
+                 "--sensor-check", "warn"]) == 0
+    back = read_log(tmp_path / "c.csv", sensor_check="warn")
+    assert back.has_axes3
+    for k, v in log.columns().items():
+        if k != "t":
+            assert np.array_equal(back.columns()[k], v), k
+    assert np.allclose(back.t, log.t, rtol=0, atol=1e-9)

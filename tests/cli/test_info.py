@@ -177,3 +177,22 @@ def test_info_on_conformance_files(capsys):
     failed = [p.name for p in files if main(["info", str(p)]) != 0]
     out = capsys.readouterr().out
     assert failed == [] and out.count("channels:") == len(files)
+
+
+def test_info_says_whether_the_imus_are_three_axis(tmp_path, capsys):
+    from io_fixtures import make_log3
+    boom = boom_n(3)
+    p = write_ros2_imu(tmp_path / "r.mcap", make_log3(boom, n=300), boom)
+    q = write_log(make_log(boom, n=300), tmp_path / "planar.csv")
+    toml = tmp_path / "b.toml"
+    toml.write_text("[boom]\nbase_height = 3.0\nsegment_lengths = [6.0, 6.0, 6.0]\n" + "".join(
+        f'[[imu]]\nrole = "{r}"\ntopic = "/b/{r}/imu"\n' for r in ("seg1", "seg2", "seg3", "tcp")))
+    assert main(["info", str(p), "--boom", str(toml)]) == 0
+    out = capsys.readouterr().out
+    assert "3-axis:     yes, segment IMUs: f_n, omega_xi, omega_zeta; TCP IMU: f_n, omega_xi, omega_zeta" in out
+    assert main(["info", str(p), "--boom", str(toml), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["log"]["axes3"] == {"segments": ["f_n", "omega_xi", "omega_zeta"],
+                                 "tcp": ["f_n", "omega_xi", "omega_zeta"]}
+    assert main(["info", str(q)]) == 0
+    assert "3-axis:     no (planar segment IMUs); TCP IMU: planar" in capsys.readouterr().out

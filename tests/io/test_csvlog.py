@@ -204,3 +204,47 @@ def test_decimal_commas_in_a_comma_file_get_a_hint(tmp_path):
                                          r"with decimal commas: export with points as the "
                                          r"decimal mark\)$"):
         read_log(p)
+
+
+# --- 3-axis IMUs ---------------------------------------------------------------------------------
+def test_three_axis_round_trip_and_column_order(tmp_path):
+    """The 3-axis columns follow the planar IMU columns (and the TCP's), before the truth; every
+    value reads back bit for bit."""
+    from io_fixtures import make_log3
+    log = make_log3(n=300)
+    write_log(log, tmp_path / "a.csv")
+    header = (tmp_path / "a.csv").read_text().splitlines()[0].split(",")
+    assert header[:13] == ["t"] + [f"imu{i}_{k}" for i in (1, 2, 3, 4) for k in ("f_xi", "f_zeta", "omega")]
+    assert header[13:16] == ["tcp_f_xi", "tcp_f_zeta", "tcp_omega"]
+    assert header[16:19] == ["imu1_f_n", "imu1_omega_xi", "imu1_omega_zeta"]
+    assert header[28:31] == ["tcp_f_n", "tcp_omega_xi", "tcp_omega_zeta"]
+    assert header[31].startswith("true_")
+    back = read_log(tmp_path / "a.csv")
+    assert back.has_axes3 and back.tcp_omega_xi is not None
+    for k, v in log.columns().items():
+        assert np.array_equal(back.columns()[k], v), k
+
+
+def test_three_axis_columns_for_some_imus_only(tmp_path):
+    from io_fixtures import make_log3
+    cols = make_log3(n=50).columns()
+    del cols["imu3_f_n"]
+    p = _write_cols(tmp_path / "p.csv", cols)
+    with pytest.raises(InputError, match=r"p\.csv: 3-axis column\(s\) imu1_f_n, imu2_f_n, imu4_f_n "
+                                         r"without imu3_f_n; give f_n for every segment IMU or for none"):
+        read_log(p)
+
+
+def test_three_axis_columns_get_the_units(tmp_path):
+    """--accel-units g scales f_n like f_xi; --gyro-units deg/s scales omega_xi/omega_zeta."""
+    from io_fixtures import make_log3
+    log = make_log3(n=400)
+    cols = log.columns()
+    scaled = {k: (v / 9.81 if k.endswith(("_f_xi", "_f_zeta", "_f_n")) and not k.startswith("true")
+                  else np.degrees(v) if k.endswith(("_omega", "_omega_xi", "_omega_zeta"))
+                  else v) for k, v in cols.items()}
+    p = _write_cols(tmp_path / "u.csv", scaled)
+    back = read_log(p, accel_units="g", gyro_units="deg/s")
+    assert np.allclose(back.f_n, log.f_n, rtol=1e-14, atol=1e-13)
+    assert np.allclose(back.omega_zeta, log.omega_zeta, rtol=1e-14, atol=1e-16)
+    assert np.allclose(back.tcp_omega_xi, log.tcp_omega_xi, rtol=1e-14, atol=1e-16)

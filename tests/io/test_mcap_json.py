@@ -153,3 +153,21 @@ def test_non_numeric_value_in_one_message_is_nan_not_damage(tmp_path):
     assert any("not numbers" in m for m in log.meta.warnings)
     np.testing.assert_allclose(log.f_xi[:, 0], 0.1)
     np.testing.assert_allclose(np.delete(log.f_xi[:, 1], 150), 0.2)
+
+
+@pytest.mark.parametrize("batch", [None, 0.5])
+def test_three_axis_json_round_trip(tmp_path, batch):
+    """The 3-axis fields ride on the IMU topics (f_n, omega_xi, omega_zeta) and read back bit
+    for bit, sample and batch messages."""
+    from io_fixtures import make_log3
+    from tcpest.io.mcap_json import read_series
+    log = make_log3(n=300)
+    p = write_log(log, tmp_path / "a.mcap", batch_seconds=batch)
+    series = read_series(p)
+    assert set(series["/tcpest/imu/seg2"]) == {"t", "f_xi", "f_zeta", "omega", "f_n", "omega_xi",
+                                               "omega_zeta"}
+    assert np.array_equal(series["/tcpest/imu/tcp"]["f_n"], log.tcp_f_n)
+    back = read_log(p)
+    assert back.has_axes3
+    for k, v in log.columns().items():
+        assert np.array_equal(back.columns()[k], v), k

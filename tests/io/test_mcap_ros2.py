@@ -295,3 +295,214 @@ def test_writer_follows_the_output_safety_rules(tmp_path):
     write_ros2_imu(q, make_log(boom, n=30), boom)
     write_ros2_imu(q, make_log(boom, n=20), boom, force=True)  # its own output: replaced
     assert read_log(q, boom).n_samples == 20
+
+
+# --- 3-axis IMUs ---------------------------------------------------------------------------------
+def test_three_axis_mapping_from_boom_file(tmp_path):
+    """All axes of known message vectors land on (f_xi, f_zeta, f_n) and (omega_xi, omega_zeta,
+    omega) by the [[imu]] mapping, the 3-axis keys explicit or by default."""
+    from mcap_ros2.writer import Writer
+    boom = boom_from_dict({"boom": {"base_height": 3.0, "segment_lengths": [5.0, 5.0]}, "imu": [
+        {"role": "seg1", "topic": "/s1"},  # default: xi +x, zeta +z, n = omega = -y
+        {"role": "seg2", "topic": "/s2", "xi": "+y", "zeta": "+z", "omega": "+x",
+         "normal": "+x", "omega_xi": "+y", "omega_zeta": "+z"}]})
+    p = tmp_path / "ax.mcap"
+    with open(p, "wb") as f:
+        w = Writer(f)
+        schema = w.register_msgdef(IMU_SCHEMA, IMU_MSGDEF)
+        for k in range(50):
+            for topic in ("/s1", "/s2"):
+                w.write_message(topic, schema, _imu_dict(100, k * 10_000_000, "f", [0.1, 0.2, 0.3],
+                                                         [1.5, 0.7, 9.6]), log_time=k, publish_time=k)
+        w.finish()
+    log = read_log(p, boom, sensor_check="warn")
+    assert log.has_axes3
+    got = {k: getattr(log, k)[0].tolist() for k in ("f_xi", "f_zeta", "f_n", "omega_xi",
+                                                     "omega_zeta", "omega")}
+    assert got == {"f_xi": [1.5, 0.7], "f_zeta": [9.6, 9.6], "f_n": [-0.7, 1.5],
+                   "omega_xi": [0.1, 0.2], "omega_zeta": [0.3, 0.3], "omega": [-0.2, 0.1]}
+
+
+@pytest.mark.parametrize("mapping", [{}, {"xi": "-z", "zeta": "+x", "omega": "-y", "normal": "-y",
+                                          "omega_xi": "-z", "omega_zeta": "+x"}])
+def test_three_axis_round_trip(tmp_path, mapping):
+    """A 3-axis log written as ROS 2 Imu and read back: every channel bit for bit."""
+    from io_fixtures import make_log3
+    boom = boom_n(4)
+    boom = boom_from_dict({"boom": {"base_height": 3.0, "segment_lengths": [6.0] * 4},
+                           "imu": [{**{"role": s.role, "topic": s.topic}, **mapping}
+                                   for s in boom.imus]})
+    log = make_log3(boom, n=500)
+    back = read_log(write_ros2_imu(tmp_path / "r.mcap", log, boom), boom, sensor_check="warn")
+    assert back.has_axes3
+    for k in ("f_xi", "f_zeta", "omega", "f_n", "omega_xi", "omega_zeta", "tcp_f_xi", "tcp_f_n",
+              "tcp_omega_xi", "tcp_omega_zeta", "tcp_omega"):
+        assert np.array_equal(getattr(back, k), getattr(log, k)), k
+
+
+def test_planar_log_written_as_ros2_reads_back_planar(tmp_path):
+    """tcpest fills the out-of-plane axes of a planar log with zeros; an IMU whose out-of-plane
+    axes carry no data is read planar, so the round trip gives the same planar log."""
+    boom = boom_n(3)
+    log = make_log(boom, n=300)
+    back = read_log(write_ros2_imu(tmp_path / "r.mcap", log, boom), boom)
+    assert not back.has_axes3 and back.f_n is None and back.tcp_f_n is None
+    assert set(back.columns()) == set(log.columns()) - set(log.truth)
+
+
+def test_left_handed_default_mapping_reads_planar_with_a_warning(tmp_path):
+    """omega = +y with xi = +x, zeta = +z: the default normal +y is a mirror of n = -y; an IMU
+    whose out-of-plane axes carry data is read planar and the warning says what to add."""
+    from io_fixtures import make_log3
+    good = boom_n(2)
+    log = make_log3(good, n=300)
+    p = write_ros2_imu(tmp_path / "r.mcap", log, good)
+    bad = boom_from_dict({"boom": {"base_height": 3.0, "segment_lengths": [6.0] * 2},
+                          "imu": [{"role": s.role, "topic": s.topic, "omega": "+y"}
+                                  for s in good.imus]}, source="lh.toml")
+    with pytest.warns(Warning, match=r"lh\.toml: \[\[imu\]\] seg1: the accelerometer \(xi, zeta, "
+                                     r"normal\) mapping \+x, \+z, \+y is left-handed .* read planar"):
+        back = read_log(p, bad, sensor_check="warn")
+    assert not back.has_axes3 and np.array_equal(back.f_xi, log.f_xi)
+
+
+def test_a_segment_imu_without_three_axis_data_makes_the_log_planar(tmp_path):
+    from io_fixtures import make_log3
+    boom = boom_n(3)
+    log = make_log3(boom, n=300)
+    for k in ("f_n", "omega_xi", "omega_zeta"):
+        getattr(log, k)[:, 1] = 0.0  # seg2's out-of-plane axes empty
+    p = write_ros2_imu(tmp_path / "r.mcap", log, boom)
+    with pytest.warns(Warning, match=r"r\.mcap: f_n of seg1, seg3 not used: seg2 has no 3-axis data"):
+        back = read_log(p, boom, sensor_check="warn")
+    assert not back.has_axes3 and back.f_n is None and back.tcp_f_n is not None
+
+
+# --- slew channels: JointState and a turret Imu ----------------------------------------------------
+def _joint_dicts(stamps_ns, names, position, velocity):
+    return [{"header": {"stamp": {"sec": int(ns // 10**9), "nanosec": int(ns % 10**9)},
+                        "frame_id": "base"},
+             "name": names, "position": [float(v) for v in position[k]],
+             "velocity": [float(v) for v in velocity[k]], "effort": []}
+            for k, ns in enumerate(stamps_ns)]
+
+
+def _with_joint_states(src, dst, stamps_ns, names, position, velocity, topic="/joint_states"):
+    """``src`` (a ROS 2 Imu MCAP) copied to ``dst`` with JointState messages added (serialized
+    by mcap-ros2-support)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.writer import Writer
+    from tcpest.io.mcap_ros2 import JOINT_MSGDEF, JOINT_SCHEMA
+    with open(src, "rb") as f:
+        msgs = list(make_reader(f).iter_messages())
+    with open(dst, "wb") as f:
+        w = Writer(f)
+        imu, js = w.register_msgdef(IMU_SCHEMA, IMU_MSGDEF), w.register_msgdef(JOINT_SCHEMA, JOINT_MSGDEF)
+        chans = {}
+        for _, ch, m in msgs:
+            if ch.topic not in chans:
+                chans[ch.topic] = w._writer.register_channel(ch.topic, "cdr", imu.id)
+            w._writer.add_message(chans[ch.topic], m.log_time, m.data, m.publish_time)
+        for ns, msg in zip(stamps_ns, _joint_dicts(stamps_ns, names, position, velocity)):
+            w.write_message(topic, js, msg, log_time=int(ns), publish_time=int(ns))
+        w.finish()
+    return dst
+
+
+@pytest.mark.parametrize("names", [["slew"], ["boom1", "slew", "boom2"], ["a_longer_joint_name", "slew"]])
+def test_joint_state_decoder_matches_mcap_ros2(tmp_path, names):
+    """Payloads of mcap-ros2-support's serializer decode to the same names and values (all
+    string paddings); ours decode with its reader."""
+    from mcap.reader import make_reader
+    from tcpest.io.mcap_ros2 import decode_joint_state, encode_joint_state
+    rng = np.random.default_rng(len(names))
+    pos, vel = rng.standard_normal((5, len(names))), rng.standard_normal((5, len(names)))
+    stamps = [1_700_000_000_123_456_789 + k * 10_000_000 for k in range(5)]
+    from mcap_ros2.writer import Writer as Ros2Writer
+    from mcap.writer import Writer
+    from tcpest.io.mcap_ros2 import JOINT_MSGDEF, JOINT_SCHEMA
+    with open(tmp_path / "j.mcap", "wb") as f:
+        w = Ros2Writer(f)
+        js = w.register_msgdef(JOINT_SCHEMA, JOINT_MSGDEF)
+        for ns, msg in zip(stamps, _joint_dicts(stamps, names, pos, vel)):
+            w.write_message("/j", js, msg, log_time=ns, publish_time=ns)
+        w.finish()
+    with open(tmp_path / "j.mcap", "rb") as f:
+        raw = [m.data for _, _, m in make_reader(f).iter_messages()]
+    for k, payload in enumerate(raw):
+        stamp, got_names, p, v = decode_joint_state(payload)
+        assert (stamp, got_names) == (stamps[k], names)
+        assert np.array_equal(p, pos[k]) and np.array_equal(v, vel[k])
+    with open(tmp_path / "ours.mcap", "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2")
+        cid = w.register_channel("/j", "cdr", w.register_schema(JOINT_SCHEMA, "ros2msg",
+                                                                JOINT_MSGDEF.encode()))
+        for k, ns in enumerate(stamps):
+            w.add_message(cid, ns, encode_joint_state(ns, names, pos[k], vel[k]), ns)
+        w.finish()
+    back = [m.ros_msg for m in _ros2_messages(tmp_path / "ours.mcap")]
+    for k, msg in enumerate(back):
+        assert list(msg.name) == names and np.array_equal(msg.position, pos[k])
+        assert np.array_equal(msg.velocity, vel[k]) and list(msg.effort) == []
+        assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == stamps[k]
+
+
+def _slew_boom(**slew):
+    boom = boom_n(2)
+    return boom_from_dict({"boom": {"base_height": 3.0, "segment_lengths": [6.0] * 2},
+                           "imu": [{"role": s.role, "topic": s.topic} for s in boom.imus],
+                           "slew": slew}, source="slew.toml")
+
+
+def test_joint_state_slew_channel_on_the_imu_time_base(tmp_path):
+    """A JointState at its own rate (25 Hz, other stamps) becomes slew_angle / slew_rate (times
+    sign) interpolated onto the IMUs' time base, which stays as recorded."""
+    from io_fixtures import make_log3
+    boom = _slew_boom(source="joint", topic="/joint_states", joint="slew", sign=-1)
+    log = make_log3(boom, n=400, t0=5.0)
+    p = write_ros2_imu(tmp_path / "r.mcap", log, boom_n(2))
+    planar = read_log(p, boom_n(2), sensor_check="warn")
+    ts = np.arange(4.0, 10.0, 0.04) + 0.013
+    psi, om = 0.3 * ts, np.full(ts.size, 0.3)  # a slew at 0.3 rad/s
+    p = _with_joint_states(p, tmp_path / "j.mcap", np.round(ts * 1e9).astype(np.int64),
+                           ["boom1", "slew"], np.column_stack([ts, -psi]), np.column_stack([ts, -om]))
+    back = read_log(p, boom, sensor_check="warn")
+    assert np.array_equal(back.t, planar.t) and np.array_equal(back.f_xi, planar.f_xi)
+    assert np.allclose(back.extra["slew_angle"], 0.3 * back.t, rtol=0, atol=1e-12)
+    assert np.allclose(back.extra["slew_rate"], 0.3, rtol=0, atol=1e-12)
+    assert back.meta.channel_info["slew"]["topic"] == "/joint_states"
+
+
+def test_slew_channels_round_trip_through_ros2(tmp_path):
+    """convert --to ros2 writes slew_angle/slew_rate as the JointState (or slew_rate as the turret
+    Imu's gyro axis) the boom's [slew] names; reading it back gives the columns again."""
+    from io_fixtures import make_log3
+    for slew, cols in (({"source": "joint", "topic": "/js", "joint": "turret", "sign": -1},
+                        ("slew_angle", "slew_rate")),
+                       ({"source": "imu", "topic": "/turret/imu", "axis": "-z"}, ("slew_rate",))):
+        boom = _slew_boom(**slew)
+        log = make_log3(boom, n=300)
+        log.extra.update(slew_rate=log.truth["true_slew_rate"].copy(),
+                         slew_angle=log.truth["true_slew_angle"].copy())
+        notes = []
+        p = write_ros2_imu(tmp_path / f"{slew['source']}.mcap", log, boom, notes=notes)
+        back = read_log(p, boom, sensor_check="warn")
+        for c in cols:
+            assert np.array_equal(back.extra[c], log.extra[c]), (slew, c)
+        assert set(back.extra) == set(cols)
+
+
+def test_missing_slew_topic_or_joint_is_recorded(tmp_path):
+    """The reader records what it found; the slewing compensation refuses with it
+    (tests/estimate/test_slew.py)."""
+    boom = _slew_boom(source="joint", topic="/joint_states", joint="slew")
+    p = write_ros2_imu(tmp_path / "r.mcap", make_log(boom_n(2), n=200), boom_n(2))
+    log = read_log(p, boom)
+    assert "slew_rate" not in log.extra
+    assert log.meta.channel_info["slew"]["found"].startswith("no topic /joint_states (topics: /b/")
+    p = _with_joint_states(p, tmp_path / "j.mcap", [10**9 + k * 10**7 for k in range(200)],
+                           ["boom1"], np.zeros((200, 1)), np.zeros((200, 1)))
+    log = read_log(p, boom)
+    assert log.meta.channel_info["slew"]["found"] == ("no joint 'slew' on /joint_states "
+                                                     "(joints: boom1)")
