@@ -17,11 +17,12 @@ DEFAULT_LOG = "sample_logs/pose1.csv"
 
 
 def add_arguments(p):
-    from tcpest_cli.options import add_log_options, add_reference_options
+    from tcpest_cli.options import add_log_options, add_reference_options, add_slew_option
     p.add_argument("log", metavar="LOG", nargs="?",
                    help=f"CSV or MCAP log (default: the bundled {DEFAULT_LOG})")
     add_log_options(p)
     add_reference_options(p)
+    add_slew_option(p)
     p.add_argument("--pipelines", metavar="LIST",
                    help="comma-separated pipelines, 'all' or 'default' "
                         "(default: accel,accel_lp,observer,cf,cf3)")
@@ -103,7 +104,8 @@ def run(args) -> int:
     from tcpest.report import build_report
     from tcpest.runfolder import files_written, parse_outputs, write_run
     from tcpest.runner import run_pipelines
-    from tcpest_cli.options import read_log_args, read_reference_args, reference_options
+    from tcpest_cli.options import (read_log_args, read_reference_args, reference_options,
+                                    slew_option)
     from tcpest_cli.progress import Progress
 
     log_path = Path(args.log) if args.log else Path(str(default_log_path()))
@@ -133,7 +135,7 @@ def run(args) -> int:
         log = read_log_args(args, log_path, boom if args.boom else None)
         run_ = run_pipelines(log, boom, pipelines, params, warmup=args.warmup,
                              skip_unavailable=args.pipelines in (None, "default", "all"),
-                             progress=step, reference=reference, **align)
+                             progress=step, reference=reference, **align, **slew_option(args))
         write_run(run_, out, force=args.force, outputs=outputs, progress=step)
     if not args.quiet:
         print(f"log:  {log_path} ({log.n_samples} samples, {log.duration:.1f} s at {log.fs:.4g} Hz,"

@@ -3,7 +3,8 @@
 ``add_log_options(p)`` adds them to a subcommand's parser; ``read_options(args)`` turns the
 parsed values into the keywords of ``tcpest.io.read_log``; ``read_log_args(args, path, boom)``
 reads a log with them. Units have no default: not stated means the checks judge the data
-(docs/formats.md#units-and-plausibility-checks).
+(docs/formats.md#units-and-plausibility-checks). ``add_slew_option(p)`` / ``slew_option(args)``:
+``--slew`` of every command that runs pipelines (docs/slewing.md).
 """
 from __future__ import annotations
 
@@ -134,3 +135,19 @@ def read_reference_args(args, log_path=None, boom=None, root=None):
     if getattr(args, "reference", None) is None:
         return None
     return read_reference(reference_path(log_path or "", args.reference, root), boom)
+
+
+# ----------------------------------------------------------------------------------- slewing
+SLEW_HELP = ("slewing compensation before every pipeline: auto (default: where the slew rate "
+             "from the in-plane gyro axes or a slew channel rises above its noise), on (every "
+             "sample; refused without a slew-rate source) or off (docs/slewing.md)")
+
+
+def add_slew_option(p) -> None:
+    """Add --slew auto|on|off to the parser ``p``."""
+    p.add_argument("--slew", choices=["auto", "on", "off"], default="auto", help=SLEW_HELP)
+
+
+def slew_option(args) -> dict:
+    """The ``slew`` keyword of ``run_pipelines`` / ``compensate_slew`` ({} without --slew)."""
+    return {"slew": args.slew} if getattr(args, "slew", None) is not None else {}

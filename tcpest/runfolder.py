@@ -1,8 +1,10 @@
 """The run folder: its result type, its writer, its reader and every damage check (one owner).
 
 A run folder holds ``estimates.csv`` (t, per pipeline P: y_tcp_P, x_tcp_P, theta{i}_P,
-channels {name}_P, e.g. bias{i}_observer; truth columns copied), ``metrics.json`` (only with
-ground truth), ``estimates.mcap`` (JSON channels /tcpest/estimate/<P> and /tcpest/truth) and
+channels {name}_P, e.g. bias{i}_observer; the slew rate ``slew_rate`` and ``slewing`` when the
+log has a slew-rate source; truth columns copied), ``metrics.json`` (only with
+ground truth), ``estimates.mcap`` (JSON channels /tcpest/estimate/<P>, /tcpest/slew and
+/tcpest/truth) and
 ``run.json`` (everything needed to describe and report the run without re-running it), and
 with ``--outputs parquet`` ``estimates.parquet`` (the columns of estimates.csv as float64).
 ``outputs`` chooses which estimate files are written (at least one); the reader takes
@@ -45,6 +47,8 @@ RUN_FILES = ("estimates.csv", "estimates.mcap", "estimates.parquet", "run.json",
 #: samples formatted at a time by the estimate writers (their memory is bounded by a block)
 BLOCK = 8192
 REPORT_FILES = ("report.html", "report.md", "figures")
+#: the estimates.mcap topic of the slew channels (slew_rate, slewing)
+SLEW_TOPIC = "/tcpest/slew"
 
 
 @dataclass
@@ -62,6 +66,7 @@ class RunResult:
     signal: dict | None = None  # without truth: signal statistics after the warm-up (flat keys)
     reference: object = None  # tcpest.io.reference.Reference the metrics were taken against
     alignment: object = None  # tcpest.evaluate.align.Alignment of that reference
+    slew: object = None  # tcpest.estimate.slew.SlewCompensation applied before the pipelines
 
 
 def parse_outputs(spec: str | None) -> tuple[str, ...]:
@@ -111,8 +116,14 @@ def estimate_columns(run: RunResult) -> dict[str, np.ndarray]:
     for name, r in run.results.items():
         for field_name, arr in result_fields(r).items():
             cols[f"{field_name}_{name}"] = arr
+    cols.update(slew_channels(run))
     cols.update(run.log.truth)
     return cols
+
+
+def slew_channels(run: RunResult) -> dict[str, np.ndarray]:
+    """The run's slew channels (``slew_rate``, ``slewing``; none without a slew rate)."""
+    return run.slew.channels() if run.slew is not None else {}
 
 
 def result_fields(r: PipelineResult) -> dict[str, np.ndarray]:
@@ -157,6 +168,7 @@ def run_info(run: RunResult, outputs=DEFAULT_OUTPUTS) -> dict:
         "runtime_s": {n: r.runtime_s for n, r in run.results.items()},
         "warmup": run.warmup,
         "notes": run.notes,
+        "slew": run.slew.info if run.slew is not None else None,
         "has_truth": run.log.has_truth,
         "has_reference": run.reference is not None,
         "reference": reference_info(run),
@@ -247,6 +259,8 @@ def write_estimates_parquet(path: Path, cols: dict[str, np.ndarray]) -> None:
 def estimate_topics(run: RunResult) -> dict[str, dict[str, np.ndarray]]:
     """The topics of estimates.mcap: /tcpest/estimate/<P> (result fields), /tcpest/truth."""
     topics = {f"/tcpest/estimate/{name}": result_fields(r) for name, r in run.results.items()}
+    if slew_channels(run):
+        topics[SLEW_TOPIC] = slew_channels(run)
     if run.log.truth:
         topics["/tcpest/truth"] = dict(run.log.truth)  # the true_* columns
     return topics
@@ -367,7 +381,7 @@ def _read_mcap_estimates(d: Path, mcap_file: Path):
             name = topic.rsplit("/", 1)[-1]
             cols.update({f"{k}_{name}": np.asarray(v, float) for k, v in fields.items() if k != "t"})
     for topic, fields in series.items():
-        if topic == "/tcpest/truth":
+        if topic in ("/tcpest/truth", SLEW_TOPIC):
             cols.update({k: np.asarray(v, float) for k, v in fields.items() if k != "t"})
     return pd.DataFrame(cols)
 

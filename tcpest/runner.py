@@ -12,6 +12,7 @@ from tcpest.boom import Boom
 from tcpest.errors import EstimatorError, InputError, UsageError
 from tcpest.estimate.params import as_params
 from tcpest.estimate.pipelines import get_pipeline
+from tcpest.estimate.slew import compensate_slew
 from tcpest.evaluate.align import MAX_OFFSET
 from tcpest.evaluate.compare import field_metrics
 from tcpest.evaluate.metrics import check_warmup, compute_metrics, warmup_mask
@@ -25,7 +26,7 @@ NO_TRUTH_NOTE = "log has no ground truth (true_y_tcp): no error statistics, metr
 def run_pipelines(log: SensorLog, boom: Boom, pipelines, params=None,
                   warmup: float = 20.0, skip_unavailable: bool = False,
                   progress=None, reference=None, time_offset="auto",
-                  max_offset: float = MAX_OFFSET) -> RunResult:
+                  max_offset: float = MAX_OFFSET, slew: str = "auto") -> RunResult:
     """Run the named pipelines on ``log`` and compute metrics (when the log has truth or a
     reference is given).
 
@@ -38,7 +39,10 @@ def run_pipelines(log: SensorLog, boom: Boom, pipelines, params=None,
     (``time_offset`` "auto" or seconds, search range ``max_offset`` s; an unalignable
     reference fails before any estimator runs) and decides the metrics: the statistics at
     the reference's times (:mod:`tcpest.evaluate.reference`), with the truth columns'
-    statistics, if the log has them, kept under ``metrics["truth_columns"]``.
+    statistics, if the log has them, kept under ``metrics["truth_columns"]``. ``slew`` ("auto",
+    "on", "off"): the slewing compensation applied once to the log every pipeline (and the
+    alignment) gets (:func:`tcpest.estimate.slew.compensate_slew`, docs/slewing.md);
+    ``RunResult.log`` stays the log as read, ``RunResult.slew`` records what was done.
     """
     warmup = check_warmup(warmup)  # always, with or without truth
     pipelines = list(dict.fromkeys(pipelines))  # duplicates run once, order kept
@@ -49,6 +53,10 @@ def run_pipelines(log: SensorLog, boom: Boom, pipelines, params=None,
         raise InputError(f"{log.meta.source}: log has {log.n_samples} samples; need at least 2")
     params = as_params(params)
     warmup_mask(log.t, warmup, log.meta.source)  # fail before the estimators run
+    read = log
+    log, slewing = compensate_slew(log, boom, slew)
+    for w in filter(None, [slewing.info.get("warning")]):
+        warnings.warn(w, stacklevel=2)
     alignment = None
     if reference is not None:
         if progress:
@@ -57,7 +65,7 @@ def run_pipelines(log: SensorLog, boom: Boom, pipelines, params=None,
                               max_offset=max_offset)
         for w in alignment.quality.get("warnings") or []:
             warnings.warn(w, stacklevel=2)
-    results, notes = {}, []
+    results, notes = {}, [n for n in [slewing.note(), slewing.info.get("warning")] if n]
     for name in pipelines:
         if progress:
             progress(name)
@@ -87,11 +95,11 @@ def run_pipelines(log: SensorLog, boom: Boom, pipelines, params=None,
         notes += metrics.get("notes", [])
     parameters = {n: r.info.get("parameters", {}) for n, r in results.items()}
     if metrics is not None:
-        metrics["log"] = log_summary(log)
+        metrics["log"] = log_summary(read)
         metrics["parameters"] = parameters
-    return RunResult(log=log, boom=boom, pipelines=list(results), results=results,
+    return RunResult(log=read, boom=boom, pipelines=list(results), results=results,
                      metrics=metrics, parameters=parameters, warmup=float(warmup), notes=notes,
-                     signal=signal, reference=reference, alignment=alignment)
+                     signal=signal, reference=reference, alignment=alignment, slew=slewing)
 
 
 def _with_reference(log, results, reference, alignment, warmup, truth_metrics) -> dict:

@@ -172,3 +172,77 @@ def test_ekf_pipelines_through_tcpest_run(tmp_path):
         keep = est["t"] >= est["t"].iloc[0] + 5.0
         assert m["rmse"] == pytest.approx(float(np.sqrt(np.mean(err[keep] ** 2))), rel=1e-6)  # CSV rounding
     assert "tcp_accel_bias_ekf" in est.columns and "tcp_accel_bias_ekf_rts" in est.columns
+
+
+# --- slewing: --slew and the bad inputs of docs/slewing.md ----------------------------------------
+@pytest.fixture(scope="module")
+def slewing_csv(tmp_path_factory):
+    import dataclasses
+
+    from slew_closed_form import luffing_motion, slewing_log
+    boom = dataclasses.replace(load_boom(None), kinematics="rigid")
+    t = np.arange(0, 60, 0.01)
+    th = luffing_motion(t, [0.6, 0.2, -0.1, -0.4], [0.1] * 4, [60.0] * 4)
+    log = slewing_log(boom, t, *th, [(20.0, 2.0, 10.0, 0.15)], noise_f=0.02, noise_omega=1e-3)
+    return write_log(log, tmp_path_factory.mktemp("slew") / "slewing.csv")
+
+
+def test_run_records_the_slew_compensation(slewing_csv, tmp_path, capsys):
+    import pandas as pd
+
+    from tcpest.runfolder import load_run_folder
+    out = tmp_path / "run"
+    assert main(["run", str(slewing_csv), "--out", str(out), "--pipelines", "accel,observer",
+                 "--kinematics", "rigid"]) == 0
+    assert "note: slew compensation (gyros, --slew auto): 1 slewing interval(s)" in capsys.readouterr().out
+    run = json.loads((out / "run.json").read_text())
+    slew = run["slew"]
+    assert slew["applied"] and slew["source"] == "gyros" and slew["radius_model"] == "rigid"
+    assert len(slew["intervals"]) == 1 and 18 < slew["intervals"][0]["t_start"] < 20.1
+    assert slew["max_abs_rate_rad_s"] == pytest.approx(0.15, abs=0.003) and slew["iterations"] >= 3
+    est = pd.read_csv(out / "estimates.csv")
+    assert est["slewing"].sum() == pytest.approx(100 * (slew["slewing_s"]), abs=1)
+    true = pd.read_csv(slewing_csv)["true_slew_rate"].to_numpy()
+    assert np.abs(est["slew_rate"].to_numpy() - true).max() < 0.01
+    mc = load_run_folder(out)  # the same columns from estimates.mcap
+    (out / "estimates.csv").rename(tmp_path / "moved.csv")
+    back = load_run_folder(out)["estimates"]
+    assert np.allclose(back["slew_rate"], mc["estimates"]["slew_rate"], rtol=1e-9, atol=1e-12)
+    off = tmp_path / "off"
+    assert main(["run", str(slewing_csv), "--out", str(off), "--pipelines", "accel",
+                 "--slew", "off", "-q"]) == 0
+    assert json.loads((off / "run.json").read_text())["slew"] == {"mode": "off", "applied": False,
+                                                                   "reason": "--slew off"}
+    m_on = json.loads((out / "metrics.json").read_text())["pipelines"]["accel"]["y_tcp"]["rmse"]
+    m_off = json.loads((off / "metrics.json").read_text())["pipelines"]["accel"]["y_tcp"]["rmse"]
+    assert m_off > 3 * m_on
+
+
+@pytest.mark.parametrize("boom_text, args, match", [
+    ("", ["--slew", "on"], r"pose\.csv: --slew on needs a slew-rate source, but the log has no "
+                           r"in-plane gyro axes"),
+    ('[slew]\nsource = "joint"\ntopic = "/joint_states"\njoint = "slew"\n', [],
+     r"pose\.csv: the boom file's \[slew\] source = \"joint\" names the joint 'slew' of the "
+     r"JointState on topic /joint_states, which the log does not have"),
+    ("[slew]\nsource = \"column\"\n", [], r"names a slew_rate or slew_angle column, which the log "
+                                          r"does not have"),
+    ("SLEW_OFFSET = -2.0", [], r"b\.toml: \[boom\]\.slew_axis_offset must not be negative, got -2\.0"),
+    ("SLEW_OFFSET = nan", [], r"b\.toml: \[boom\]\.slew_axis_offset must be finite"),
+    ('[[imu]]\nrole = "seg1"\nnormal = "+y"\n', [], r"b\.toml: \[\[imu\]\] seg1: the accelerometer "
+                                                    r"\(xi, zeta, normal\) mapping \+x, \+z, \+y is left-handed"),
+])
+def test_slew_bad_inputs_exit_2_nothing_written(csv_log, tmp_path, capsys, boom_text, args, match):
+    import re
+    text = "[boom]\nbase_height = 4.0\nsegment_lengths = [9.0, 8.0, 8.0, 7.5]\n"
+    if boom_text.startswith("SLEW_OFFSET"):
+        text += boom_text.replace("SLEW_OFFSET", "slew_axis_offset") + "\n"
+    else:
+        text += boom_text
+    (tmp_path / "b.toml").write_text(text)
+    out = tmp_path / "run"
+    assert main(["run", str(csv_log), "--boom", str(tmp_path / "b.toml"), "--out", str(out),
+                 *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len([e for e in err if e.startswith("tcpest: error:")]) == 1
+    assert re.search(match, err[-1]) and "Traceback" not in "\n".join(err)
+    assert not out.exists()
