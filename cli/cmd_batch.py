@@ -10,7 +10,7 @@ DESCRIPTION = ("Run the pipelines over every log of a folder (*.csv, *.mcap, rec
 
 
 def add_arguments(p):
-    from tcpest_cli.options import add_log_options, add_reference_options
+    from tcpest_cli.options import add_log_options, add_reference_options, add_slew_option
     p.add_argument("spec", metavar="DIR_OR_GLOB", help="folder of logs or a quoted glob pattern")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--jobs", "-j", type=int, default=None, metavar="N",
@@ -28,6 +28,7 @@ def add_arguments(p):
     p.add_argument("--warmup", type=float, default=20.0, metavar="S",
                    help="seconds skipped by the statistics (default 20)")
     add_reference_options(p, many=True)
+    add_slew_option(p)
     p.add_argument("--force", action="store_true", help="overwrite an existing batch in DIR")
     p.add_argument("--quiet", "-q", action="store_true",
                    help="no progress bar (warnings and errors are still printed)")
@@ -124,7 +125,7 @@ def run(args) -> int:
     from tcpest.report.thresholds import load_thresholds
     from tcpest.runfolder import parse_outputs
     from tcpest.workflows.batch import find_logs, run_batch
-    from tcpest_cli.options import read_options, reference_options
+    from tcpest_cli.options import read_options, reference_options, slew_option
     from tcpest_cli.progress import Progress
 
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
@@ -137,7 +138,7 @@ def run(args) -> int:
     if args.thresholds:
         load_thresholds(args.thresholds)  # validate before starting
     load_params(args.params)
-    align = reference_options(args)
+    align = {**reference_options(args), **slew_option(args)}  # run_pipelines keywords
     if args.reference and not Path(args.reference).is_dir():
         raise UsageError(f"{args.reference}: --reference of a batch names a folder of "
                          "<log stem>.ref.csv files (or, alone, the files beside the logs)")

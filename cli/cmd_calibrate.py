@@ -18,7 +18,7 @@ DESCRIPTION = (
 
 
 def add_arguments(p):
-    from tcpest_cli.options import add_log_options
+    from tcpest_cli.options import add_log_options, add_slew_option
     p.add_argument("logs", metavar="LOG", nargs="+", help="logs with the boom held still in "
                                                           "several poses (CSV, MCAP, rosbag2)")
     p.add_argument("--reference", metavar="REF", nargs="+", required=True,
@@ -39,6 +39,7 @@ def add_arguments(p):
     p.add_argument("--force", action="store_true", help="replace an existing --out")
     p.add_argument("--quiet", "-q", action="store_true", help="print nothing but the result file")
     add_log_options(p, boom_help="boom file (TOML) to calibrate (required)")
+    add_slew_option(p)
 
 
 def format_result(run) -> str:
@@ -78,7 +79,7 @@ def run(args) -> int:
     from tcpest.estimate.calibration import StillRules
     from tcpest.workflows.calibrate import calibrate
     from tcpest.evaluate.reference import check_max_offset
-    from tcpest_cli.options import read_options
+    from tcpest_cli.options import read_options, slew_option
 
     if not (math.isfinite(args.min_still) and args.min_still > 0):
         raise UsageError(f"--min-still {args.min_still:g} is not usable: give a positive "
@@ -87,7 +88,7 @@ def run(args) -> int:
     res = calibrate(args.logs, args.reference, args.boom, args.out, fit=args.fit,
                     time_offset=args.time_offset, max_offset=args.max_offset,
                     rules=StillRules(min_duration_s=args.min_still), force=args.force,
-                    read_options=read_options(args))
+                    read_options=read_options(args), **slew_option(args))
     if not args.quiet:
         print(format_result(res))
         for note in res.notes:

@@ -12,7 +12,7 @@ DESCRIPTION = ("Re-run the pipelines on stored logs and check every metric again
 
 
 def add_arguments(p):
-    from tcpest_cli.options import add_log_options, add_reference_options
+    from tcpest_cli.options import add_log_options, add_reference_options, add_slew_option
     p.add_argument("logs", nargs="+", metavar="LOG", help="log files (CSV or MCAP)")
     p.add_argument("--baseline", required=True, metavar="FILE", help="baseline JSON file")
     p.add_argument("--tolerances", metavar="FILE",
@@ -28,6 +28,7 @@ def add_arguments(p):
     p.add_argument("--warmup", type=float, default=None, metavar="S",
                    help="seconds skipped by the statistics (default: the baseline's, else 20)")
     add_reference_options(p, many=True)
+    add_slew_option(p)
     p.add_argument("--jobs", "-j", type=int, default=None, metavar="N",
                    help="logs processed in parallel, or the workers of --scheduler local "
                         "(default 1)")
@@ -51,7 +52,7 @@ def run(args) -> int:
     from tcpest.workflows.regress import regress
     from pathlib import Path
 
-    from tcpest_cli.options import read_options, reference_options
+    from tcpest_cli.options import read_options, reference_options, slew_option
     from tcpest_cli.progress import Progress
 
     if args.warmup is not None:
@@ -63,7 +64,7 @@ def run(args) -> int:
         load_boom(args.boom)  # a bad boom or params file: exit 2 before any work
     load_params(args.params)
     pipelines = parse_pipelines(args.pipelines) if args.pipelines is not None else None
-    align = reference_options(args)
+    align = {**reference_options(args), **slew_option(args)}  # run_pipelines keywords
     if args.reference and not Path(args.reference).is_dir() and len(args.logs) > 1:
         raise UsageError(f"{args.reference}: with several logs --reference names a folder of "
                          "<log stem>.ref.csv files (or, alone, the files beside the logs)")

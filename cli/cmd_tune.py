@@ -19,7 +19,7 @@ DESCRIPTION = (
 
 
 def add_arguments(p):
-    from tcpest_cli.options import add_log_options, add_reference_options
+    from tcpest_cli.options import add_log_options, add_reference_options, add_slew_option
     p.add_argument("logs", nargs="+", metavar="LOG",
                    help="training logs (CSV or MCAP) with truth or, with --reference, a "
                         "reference file")
@@ -40,6 +40,7 @@ def add_arguments(p):
                    help="boom file of the validation logs (default: --boom)")
     add_log_options(p)
     add_reference_options(p, many=True)
+    add_slew_option(p)
     p.add_argument("--params", metavar="FILE",
                    help="start parameters (TOML; default: the paper's defaults); their other "
                         "tables are copied into --out")
@@ -75,7 +76,7 @@ def run(args) -> int:
     from tcpest.report.tune_page import MARKER, write_tune_report
     from tcpest.workflows.tune import summary_table, tune, write_params
     from tcpest.io.reference import reference_path
-    from tcpest_cli.options import read_options, reference_options
+    from tcpest_cli.options import read_options, reference_options, slew_option
     from tcpest_cli.progress import Progress
 
     reference_options(args)  # --time-offset / --max-offset without --reference: exit 2
@@ -94,7 +95,7 @@ def run(args) -> int:
                       jobs=args.jobs, warmup=args.warmup, worst=args.worst,
                       read=read_options(args), kinematics=args.kinematics,
                       reference=args.reference, time_offset=args.time_offset,
-                      max_offset=args.max_offset, progress=bar.steps)
+                      max_offset=args.max_offset, progress=bar.steps, **slew_option(args))
     write_params(result, args.out, args.force)
     for pt in result.pipelines:
         for message in pt.warnings:

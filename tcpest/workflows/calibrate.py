@@ -23,6 +23,7 @@ from tcpest.errors import InputError, UsageError
 from tcpest.estimate.calibration import (PoseData, StillRules, distinct_poses, fit_calibration,
                                          parse_fit, reference_means, segment_inclinations,
                                          still_stretches)
+from tcpest.estimate.slew import compensate_slew
 from tcpest.hashing import sha256_of
 from tcpest.io import read_log
 from tcpest.io.atomic import check_output, write_text_atomic
@@ -77,9 +78,10 @@ def parse_time_offsets(spec, n_refs: int) -> list:
     return ["auto" if v is None else v for v in map(parse_time_offset, items)]
 
 
-def _log_poses(log_path, ref_path, boom, spec, max_offset, rules, read_options):
-    """(still stretches with their reference means, alignment, still info, notes) of one log."""
-    log = read_log(log_path, boom, **read_options)
+def _log_poses(log_path, ref_path, boom, spec, max_offset, rules, read_options, slew="auto"):
+    """(still stretches with their reference means, alignment, still info, notes) of one log
+    (slewing compensated, docs/slewing.md)."""
+    log = compensate_slew(read_log(log_path, boom, **read_options), boom, slew)[0]
     ref = read_reference(ref_path, boom)
     al = align_log(log, boom, ref, time_offset=spec, max_offset=max_offset)  # as run aligns
     found, info = still_stretches(log, rules)
@@ -112,13 +114,14 @@ def _fmt_list(v) -> str:
 
 def calibrate(logs, references, boom_path, out=None, *, fit=None, time_offset="auto",
               max_offset: float = 30.0, rules: StillRules = StillRules(), force: bool = False,
-              read_options: dict | None = None) -> CalibrationRun:
+              read_options: dict | None = None, slew: str = "auto") -> CalibrationRun:
     """Fit the mounting calibration of ``boom_path`` to ``logs`` and their ``references`` (one
     per log, same order) and write the calibrated boom file to ``out`` (None: fit only).
 
     ``fit``: the --fit names (:func:`tcpest.estimate.calibration.parse_fit`); ``time_offset``:
-    "auto", seconds, or one per reference (:func:`parse_time_offsets`). Refuses to write over
-    the input boom file or any input.
+    "auto", seconds, or one per reference (:func:`parse_time_offsets`); ``slew``: the slewing
+    compensation of each log when read (docs/slewing.md). Refuses to write over the input boom
+    file or any input.
     """
     logs, references = [Path(p) for p in logs], [Path(p) for p in references]
     if not logs or len(logs) != len(references):
@@ -139,7 +142,7 @@ def calibrate(logs, references, boom_path, out=None, *, fit=None, time_offset="a
     has_tcp = True
     for lp, rp, spec in zip(logs, references, offsets):
         st, recs, al, info, n, ref, log = _log_poses(lp, rp, boom, spec, max_offset, rules,
-                                                     read_options or {})
+                                                     read_options or {}, slew)
         has_tcp &= log.has_tcp
         stretches += st
         poses += recs

@@ -38,6 +38,7 @@ from tcpest.boom import load_boom
 from tcpest.errors import ConfigError, TcpestError, UsageError
 from tcpest.estimate.params import PARAM_CLASSES, Params, observer_params_of, params_from_tables
 from tcpest.estimate.pipelines import get_pipeline, parse_pipelines
+from tcpest.estimate.slew import compensate_slew
 from tcpest.estimate.tuning import (GAIN_KEYS, effective_value, height_function, minimize,
                                     parameter_space)
 from tcpest.evaluate.align import MAX_OFFSET
@@ -109,6 +110,7 @@ def _read_entry(task: dict, warmup: float) -> _Entry:
     lag-free height of :func:`tcpest.evaluate.reference.alignment_height` with the default
     parameters, so the alignment does not depend on the candidate parameters)."""
     log = read_log(task["path"], task["boom"], **task["read"])
+    log = compensate_slew(log, task["boom"], task.get("slew", "auto"))[0]  # docs/slewing.md
     ref_path, ref, al, note = task.get("reference"), None, None, None
     if ref_path is not None and Path(ref_path).is_file():
         ref = read_reference(ref_path, task["boom"])
@@ -491,7 +493,7 @@ def tune(logs, pipelines, *, objective: str = "dyn_rmse", boom=None, params=None
          validate_boom=None, parameters=None, per_segment: bool = False, budget=None,
          seed: int = 0, jobs: int = 1, warmup: float = 20.0, worst: bool = False, read=None,
          kinematics: str | None = None, reference=None, time_offset=None, max_offset=None,
-         progress=None) -> TuneResult:
+         progress=None, slew: str = "auto") -> TuneResult:
     """Fit ``pipelines`` (names or a comma-separated string) on the training ``logs``.
 
     ``boom``/``params``/``validate_boom``: file paths (None: the shipped boom, the defaults,
@@ -501,7 +503,8 @@ def tune(logs, pipelines, *, objective: str = "dyn_rmse", boom=None, params=None
     truth columns), "" (each log's ``<stem>.ref.csv`` beside it) or a folder of them (a log
     with a reference file is tuned against it at its sample times, aligned once when read with
     ``time_offset`` "auto"/seconds and search range ``max_offset`` s; one without falls back to
-    its truth); ``progress(done, total, what)`` after each evaluation. UsageError/ConfigError/InputError on bad input, before the
+    its truth); ``progress(done, total, what)`` after each evaluation; ``slew``: the slewing
+    compensation of every log when read (auto, on, off; docs/slewing.md). UsageError/ConfigError/InputError on bad input, before the
     search starts.
     """
     objective, warmup = check_objective(objective), check_warmup(warmup)
@@ -519,7 +522,8 @@ def tune(logs, pipelines, *, objective: str = "dyn_rmse", boom=None, params=None
     raw, start = _start_params(params)
     spaces = _spaces(names, start, keys, per_segment, b_train, b_val)
     align = _align_options(reference, time_offset, max_offset)
-    tasks = _log_tasks(logs, validate, b_train, b_val, read, reference, align)
+    tasks = [{**t, "slew": slew} for t in _log_tasks(logs, validate, b_train, b_val, read,
+                                                     reference, align)]
     total = sum(budget or default_budget(len(s.dims)) for s in spaces.values())
     with LogPool(tasks, warmup, objective, jobs) as pool:
         infos = _log_infos(tasks, pool.facts(), boom, validate_boom)
