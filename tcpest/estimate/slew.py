@@ -323,10 +323,13 @@ def compensate_slew(log: SensorLog, boom, mode: str = "auto") -> tuple[SensorLog
     info = {"mode": mode, "applied": False}
     if mode == "off":
         return log, SlewCompensation(None, None, {**info, "reason": "--slew off"})
-    theta, theta_tcp = _inclinations(log)
-    sr = slew_rate(log, boom.slew, theta, theta_tcp)
+    table = boom.slew
+    possible = (table.channel or any(c in log.extra for c in ("slew_rate", "slew_angle"))
+                or (log.omega_xi is not None and log.omega_zeta is not None))
+    theta, theta_tcp = _inclinations(log) if possible else (None, None)
+    sr = slew_rate(log, table, theta, theta_tcp) if possible else None
     if sr is None:
-        lack = ("no in-plane gyro axes (omega_xi, omega_zeta)" if boom.slew.source == "gyros" else
+        lack = ("no in-plane gyro axes (omega_xi, omega_zeta)" if table.source == "gyros" else
                 "no in-plane gyro axes (omega_xi, omega_zeta) and no slew channel (slew_rate, "
                 "slew_angle)")
         reason = f"the log has no slew-rate source: {lack}"

@@ -203,10 +203,11 @@ def _out_of_plane(a: np.ndarray) -> bool:
 def _axes3_columns(spec, prefix: str, acc, gyro, warns: list) -> dict:
     """The 3-axis columns (f_n, omega_xi, omega_zeta) of one IMU from its messages, or none: an
     IMU whose out-of-plane axes carry no data is planar; one whose [[imu]] mapping is not a
-    rotation too, with the mapping's note as a warning when those axes do carry data."""
+    rotation too, with the mapping's note as a warning when the recording is 3-axis (both its
+    accelerometer and its gyro carry data on axes the planar mapping does not use)."""
     if not spec.axes3:
         used = {spec.xi[1], spec.zeta[1]}
-        if any(_out_of_plane(acc[:, _AX[a]]) for a in "xyz" if a not in used) or (
+        if any(_out_of_plane(acc[:, _AX[a]]) for a in "xyz" if a not in used) and (
                 gyro is not None and any(_out_of_plane(gyro[:, _AX[a]]) for a in "xyz"
                                          if a != spec.omega[1])):
             warns.append(spec.axes3_note)
