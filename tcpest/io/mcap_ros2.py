@@ -267,6 +267,35 @@ def encode_imu(stamp_ns: np.ndarray, gyro: np.ndarray, acc: np.ndarray, frame_id
     return [raw[k * size:(k + 1) * size] for k in range(n)]
 
 
+def _imu_messages(path, log, boom, ns, warns: list) -> list[tuple[str, list[bytes]]]:
+    """(topic, CDR Imu payloads) of every [[imu]] entry with a topic that the log has."""
+    topics = []
+    for spec in boom.imus:
+        if not spec.topic:
+            continue
+        if spec.role == "tcp":
+            if not log.has_tcp:
+                continue
+            fx, fz, w = log.tcp_f_xi, log.tcp_f_zeta, log.tcp_omega
+            ax3 = {k: getattr(log, f"tcp_{k}") for k in AXES3}
+        else:
+            i = spec.segment - 1
+            fx, fz, w = log.f_xi[:, i], log.f_zeta[:, i], log.omega[:, i]
+            ax3 = {k: None if getattr(log, k) is None else getattr(log, k)[:, i] for k in AXES3}
+        acc = np.zeros((log.n_samples, 3))
+        gyro = np.zeros((log.n_samples, 3))
+        ix, sx = _axis(spec.xi)
+        iz, sz = _axis(spec.zeta)
+        iw, sw = _axis(spec.omega)
+        acc[:, ix], acc[:, iz] = sx * fx, sz * fz
+        if w is not None:
+            gyro[:, iw] = sw * w
+        _put_axes3(spec, ax3, acc, gyro if w is not None else None, path, warns)
+        topics.append((spec.topic, encode_imu(ns, gyro, acc, frame_id=f"{spec.role}_imu",
+                                              has_gyro=w is not None)))
+    return topics
+
+
 def _put_axes3(spec, ax3: dict, acc, gyro, path, warns: list) -> None:
     """Write an IMU's 3-axis data (``ax3``: kind -> (n,) or None) into its message axes, the
     inverse of :func:`_axes3_columns`; a mapping that is not a rotation leaves them zero."""
@@ -313,12 +342,12 @@ def write_ros2_imu(path, log, boom, *, force: bool = False, compression: str = "
 
     One topic per boom ``[[imu]]`` entry with a topic; each IMU's (xi, zeta, omega), and for
     3-axis logs (f_n, omega_xi, omega_zeta), go to the message axes of its mapping with their
-    signs (the inverse of the reader's mapping), the other axes are zero; a TCP IMU without gyro has angular_velocity_covariance[0] = -1. header.stamp =
-    log_time = publish_time = round(t * 1e9) + ``stamp_offset_ns``. A slew_rate / slew_angle
-    column goes to the turret Imu or JointState topic of the boom's [slew] (docs/slewing.md)
-    when it names one. Truth and other extra columns have
-    no place in an Imu message: they are left out with a warning, or, with ``with_truth``, written
-    as the JSON channels ``/tcpest/truth`` and ``/tcpest/extra`` of the tcpest JSON convention.
+    signs (the inverse of the reader's mapping), the other axes are zero; a TCP IMU without gyro
+    has angular_velocity_covariance[0] = -1. header.stamp = log_time = publish_time =
+    round(t * 1e9) + ``stamp_offset_ns``. A slew_rate / slew_angle column goes to the turret Imu
+    or JointState topic of the boom's [slew] (docs/slewing.md) when it names one. Truth and
+    other extra columns have no place in an Imu message: they are left out with a warning, or,
+    with ``with_truth``, written as the JSON channels ``/tcpest/truth`` and ``/tcpest/extra`` of the tcpest JSON convention.
     Atomic; ``force`` replaces an existing file. UsageError for time stamps before 0 s. The
     warnings are appended to ``notes`` (a list) when given.
     """
@@ -332,30 +361,8 @@ def write_ros2_imu(path, log, boom, *, force: bool = False, compression: str = "
     comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
             "none": CompressionType.NONE}[compression]
     ns = np.round(t * 1e9).astype(np.int64) + int(stamp_offset_ns)
-    warns, topics = [], []
-    for spec in boom.imus:
-        if not spec.topic:
-            continue
-        if spec.role == "tcp":
-            if not log.has_tcp:
-                continue
-            fx, fz, w = log.tcp_f_xi, log.tcp_f_zeta, log.tcp_omega
-            ax3 = {k: getattr(log, f"tcp_{k}") for k in AXES3}
-        else:
-            i = spec.segment - 1
-            fx, fz, w = log.f_xi[:, i], log.f_zeta[:, i], log.omega[:, i]
-            ax3 = {k: None if getattr(log, k) is None else getattr(log, k)[:, i] for k in AXES3}
-        acc = np.zeros((log.n_samples, 3))
-        gyro = np.zeros((log.n_samples, 3))
-        ix, sx = _axis(spec.xi)
-        iz, sz = _axis(spec.zeta)
-        iw, sw = _axis(spec.omega)
-        acc[:, ix], acc[:, iz] = sx * fx, sz * fz
-        if w is not None:
-            gyro[:, iw] = sw * w
-        _put_axes3(spec, ax3, acc, gyro if w is not None else None, path, warns)
-        topics.append((spec.topic, encode_imu(ns, gyro, acc, frame_id=f"{spec.role}_imu",
-                                              has_gyro=w is not None)))
+    warns = []
+    topics = _imu_messages(path, log, boom, ns, warns)
     slew_msgs, slew_cols = _slew_messages(log, boom, ns)
     if log.has_tcp and boom.imu_for_role("tcp") is None:
         warns.append(f"{path}: the TCP IMU is not written: {boom.source} has no [[imu]] entry "
