@@ -171,7 +171,7 @@ def apply_calibration(log: SensorLog, boom) -> SensorLog:
     calibration and the roll/yaw applied."""
     cal = boom.calibration
     out, applied, notes = {}, {}, []
-    for role, prefix, *_ in log.imus():
+    for role, *_ in log.imus():
         i = None if role == "tcp" else int(role[3:]) - 1
         spec = boom.imu_for_role(role)
         roll, yaw = (0.0, 0.0) if spec is None else (spec.roll_deg, spec.yaw_deg)
@@ -192,7 +192,7 @@ def apply_calibration(log: SensorLog, boom) -> SensorLog:
             if i is None:
                 out[f"tcp_{kind}"] = v
             else:
-                out.setdefault(kind, getattr(log, kind).copy())[:, i] = v
+                out.setdefault(kind, getattr(log, kind).copy(order="K"))[:, i] = v
     attrs = dict(log.meta.attrs)
     if cal is not None:
         attrs["calibration"] = cal.summary(boom.source)
