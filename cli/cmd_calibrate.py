@@ -21,7 +21,7 @@ DESCRIPTION = (
 
 
 def add_arguments(p):
-    from tcpest_cli.options import add_log_options
+    from tcpest_cli.options import add_log_options, add_slew_option
     p.add_argument("logs", metavar="LOG", nargs="+", help="logs with the boom held still in "
                                                           "several poses (CSV, MCAP, rosbag2)")
     p.add_argument("--reference", metavar="REF", nargs="+", required=True,
@@ -43,6 +43,7 @@ def add_arguments(p):
     p.add_argument("--quiet", "-q", action="store_true",
                    help="print nothing but the result file (no progress, no summary)")
     add_log_options(p, boom_help="boom file (TOML) to calibrate", boom_required=True)
+    add_slew_option(p)
 
 
 def format_result(run) -> str:
@@ -85,7 +86,7 @@ def run(args) -> int:
     from tcpest.estimate.calibration import StillRules
     from tcpest.workflows.calibrate import calibrate
     from tcpest.evaluate.reference import check_max_offset
-    from tcpest_cli.options import read_options
+    from tcpest_cli.options import read_options, slew_option
     from tcpest_cli.progress import Progress
 
     if not (math.isfinite(args.min_still) and args.min_still > 0):
@@ -98,7 +99,7 @@ def run(args) -> int:
         res = calibrate(args.logs, args.reference, args.boom, args.out, fit=args.fit,
                         time_offset=args.time_offset, max_offset=args.max_offset,
                         rules=StillRules(min_duration_s=args.min_still), force=args.force,
-                        read_options=read_options(args),
+                        read_options=read_options(args), **slew_option(args),
                         progress=lambda what: bar.stage(what, next(done, steps)))
     if not args.quiet:
         print(format_result(res))

@@ -19,7 +19,7 @@ DESCRIPTION = ("Re-run the pipelines on stored logs and check every metric again
 def add_arguments(p):
     from tcpest.boom import KINEMATICS
     from tcpest.io.reader import SENSOR_CHECK
-    from tcpest_cli.options import add_log_options, add_reference_options
+    from tcpest_cli.options import add_log_options, add_reference_options, add_slew_option
     p.add_argument("logs", nargs="+", metavar="LOG", help="log files (CSV or MCAP)")
     p.add_argument("--baseline", required=True, metavar="FILE", help="baseline JSON file")
     p.add_argument("--tolerances", metavar="FILE",
@@ -43,6 +43,8 @@ def add_arguments(p):
     p.add_argument("--warmup", type=float, default=None, metavar="S",
                    help="seconds skipped by the statistics (default: the baseline's, else 20)")
     add_reference_options(p, many=True)
+    add_slew_option(p, default=None, help="slewing compensation (auto, on, off; default: the "
+                    "baseline's, else auto; docs/slewing.md)")
     p.add_argument("--jobs", "-j", type=int, default=None, metavar="N",
                    help="logs processed in parallel, or the workers of --scheduler local "
                         "(default 1)")
@@ -69,7 +71,7 @@ def run(args) -> int:
     from tcpest.workflows.regress import regress
     from tcpest.workflows.regress_settings import format_header
 
-    from tcpest_cli.options import read_options
+    from tcpest_cli.options import read_options, slew_option
     from tcpest_cli.progress import Progress
 
     if args.warmup is not None:
@@ -82,8 +84,9 @@ def run(args) -> int:
     load_params(args.params)
     pipelines = parse_pipelines(args.pipelines) if args.pipelines is not None else None
     # --time-offset / --max-offset as given (None: the baseline's); they need a reference,
-    # given or the baseline's, which regress checks
-    align = {"time_offset": args.time_offset, "max_offset": args.max_offset}
+    # given or the baseline's, which regress checks; --slew likewise (None: the baseline's)
+    align = {"time_offset": args.time_offset, "max_offset": args.max_offset,
+             "slew": args.slew}
     if args.json_out is not None:  # before any work; never over a log, the baseline, ...
         check_output(args.json_out, [*args.logs, args.baseline, args.tolerances, args.boom,
                                      args.params, args.reference], force=args.force,

@@ -25,6 +25,7 @@ from tcpest.estimate.calibration import (RESIDUAL_FLOOR_M, RESIDUAL_NOISE_FACTOR
                                          StillRules, distinct_poses, fit_calibration,
                                          parse_fit, reference_means, residual_limit,
                                          segment_inclinations, still_stretches)
+from tcpest.estimate.slew import compensate_slew
 from tcpest.evaluate.align import GIVEN_TOLERANCE_S, three_point_noise
 from tcpest.evaluate.reference import (align_log, log_reference_window, parse_time_offset,
                                        unchecked_offset_note)
@@ -97,12 +98,12 @@ class _LogPoses:
 
 
 def _log_poses(log_path, ref_path, boom, spec, max_offset, rules, read_options,
-               progress) -> _LogPoses:
-    """The still stretches of one log with their reference means; the alignment's warnings
-    (a given offset the correlation contradicts, a reference covering less than half of the
-    log) are warned as in ``tcpest run``."""
+               progress, slew="auto") -> _LogPoses:
+    """The still stretches of one log with their reference means (slewing compensated,
+    docs/slewing.md); the alignment's warnings (a given offset the correlation contradicts, a
+    reference covering less than half of the log) are warned as in ``tcpest run``."""
     progress(f"reading {Path(log_path).name}")
-    log = read_log(log_path, boom, **read_options)
+    log = compensate_slew(read_log(log_path, boom, **read_options), boom, slew)[0]
     ref = read_reference(ref_path, boom)
     progress(f"aligning {Path(ref_path).name}")
     al = align_log(log, boom, ref, time_offset=spec, max_offset=max_offset)  # as run aligns
@@ -153,14 +154,16 @@ def _fmt_list(v) -> str:
 
 def calibrate(logs, references, boom_path, out=None, *, fit=None, time_offset="auto",
               max_offset: float = 30.0, rules: StillRules = StillRules(), force: bool = False,
-              read_options: dict | None = None, progress=None) -> CalibrationRun:
+              read_options: dict | None = None, progress=None,
+              slew: str = "auto") -> CalibrationRun:
     """Fit the mounting calibration of ``boom_path`` to ``logs`` and their ``references`` (one
     per log, same order) and write the calibrated boom file to ``out`` (None: fit only).
 
     ``fit``: the --fit names (:func:`tcpest.estimate.calibration.parse_fit`); ``time_offset``:
-    "auto", seconds, or one per reference (:func:`parse_time_offsets`). Refuses to write over
-    the input boom file or any input, and a fit whose residual RMS exceeds the limit of
-    :func:`check_fit`. ``progress(what)`` is called as each step starts.
+    "auto", seconds, or one per reference (:func:`parse_time_offsets`); ``slew``: the slewing
+    compensation of each log when read (docs/slewing.md). Refuses to write over the input boom
+    file or any input, and a fit whose residual RMS exceeds the limit of :func:`check_fit`.
+    ``progress(what)`` is called as each step starts.
     """
     logs, references = [Path(p) for p in logs], [Path(p) for p in references]
     if not logs or len(logs) != len(references):
@@ -181,7 +184,7 @@ def calibrate(logs, references, boom_path, out=None, *, fit=None, time_offset="a
     has_tcp = True
     step = progress or (lambda what: None)
     for lp, rp, spec in zip(logs, references, offsets):
-        got = _log_poses(lp, rp, boom, spec, max_offset, rules, read_options or {}, step)
+        got = _log_poses(lp, rp, boom, spec, max_offset, rules, read_options or {}, step, slew)
         has_tcp &= got.log.has_tcp
         stretches += got.stretches
         poses += got.poses

@@ -111,7 +111,8 @@ def regress(logs, baseline_path, *, boom=None, params=None, pipelines=None, warm
               "pipelines": list(settings.pipelines), "warmup": settings.warmup,
               "kinematics": settings.kinematics,
               "read": {**settings.read, "sensor_check": settings.sensor_check},
-              "align": {"time_offset": settings.time_offset, "max_offset": settings.max_offset},
+              "align": {"time_offset": settings.time_offset, "max_offset": settings.max_offset,
+                        "slew": settings.slew},
               "reference": (None if settings.reference is None else
                             str(reference_path(p, settings.reference)))}
              for p in logs]

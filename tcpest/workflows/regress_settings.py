@@ -4,7 +4,7 @@ A baseline records the options it was made with (:data:`RULES`); they are the de
 check. An option given explicitly that differs from the baseline's is one of two kinds:
 
 - a **change to validate** (``VALIDATED``: boom file, params file, kinematics, sensor check,
-  clock offset and search range of a reference): the check runs with it, like a code change,
+  clock offset and search range of a reference, slewing compensation): the check runs with it, like a code change,
   and the header and JSON state the baseline's and the given value (files: path and SHA-256);
 - a change of **what the statistics mean** (``STATISTICS``: warm-up, pipelines, time window,
   stated units, whether a reference is used): an error naming both (exit 2), since such
@@ -27,6 +27,7 @@ from tcpest.evaluate.align import MAX_OFFSET
 from tcpest.evaluate.reference import check_max_offset, parse_time_offset
 from tcpest.hashing import sha256_of
 from tcpest.io.checks import ACCEL_UNITS, GYRO_UNITS
+from tcpest.estimate.slew import MODES as SLEW_MODES
 from tcpest.io.reader import SENSOR_CHECK
 
 DEFAULT_WARMUP = 20.0
@@ -50,6 +51,7 @@ class Settings:
     reference: str | None = None  # None: none; "": <log stem>.ref.csv beside each log; a path
     time_offset: str | float = "auto"  # s, or "auto"
     max_offset: float = MAX_OFFSET  # s
+    slew: str = "auto"  # slewing compensation (docs/slewing.md)
 
     def as_json(self) -> dict:
         d = asdict(self)
@@ -93,10 +95,11 @@ RULES: tuple[SettingRule, ...] = (
     SettingRule("sensor_check", "--sensor-check", "error", VALIDATED),
     SettingRule("time_offset", "--time-offset", "auto", VALIDATED),
     SettingRule("max_offset", "--max-offset", MAX_OFFSET, VALIDATED),
+    SettingRule("slew", "--slew", "auto", VALIDATED),
 )
 FILE_SETTINGS = ("boom", "params")
 READ_SETTINGS = ("accel_units", "gyro_units", "start", "end")  # the baseline's "read" table
-_CHOICES = {"kinematics": KINEMATICS, "sensor_check": SENSOR_CHECK,
+_CHOICES = {"kinematics": KINEMATICS, "sensor_check": SENSOR_CHECK, "slew": SLEW_MODES,
             "accel_units": tuple(ACCEL_UNITS), "gyro_units": tuple(GYRO_UNITS)}
 
 
@@ -245,7 +248,7 @@ def resolve_settings(bpath, base: dict | None, given: dict, *, update: bool = Fa
 
     ``given``: the options given, by setting name (``warmup``, ``pipelines``, ``boom``,
     ``params``, ``start``, ``end``, ``accel_units``, ``gyro_units``, ``reference``,
-    ``kinematics``, ``sensor_check``, ``time_offset``, ``max_offset``; None or absent: not
+    ``kinematics``, ``sensor_check``, ``time_offset``, ``max_offset``, ``slew``; None or absent: not
     given). A given value that changes what the statistics mean and differs from the
     baseline's is a UsageError naming both (not with ``update``).
     """
