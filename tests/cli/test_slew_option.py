@@ -24,7 +24,27 @@ def _planar(path, duration=30.0):
 def test_slew_option_is_shared(cmd):
     sub = build_parser()._subparsers._group_actions[0].choices[cmd]
     action = next(a for a in sub._actions if "--slew" in a.option_strings)
-    assert action.choices == ["auto", "on", "off"] and action.default == "auto"
+    # regress: not given means the baseline's setting (auto for a baseline without one)
+    assert action.choices == ["auto", "on", "off"]
+    assert action.default == (None if cmd == "regress" else "auto")
+
+
+def test_regress_records_and_checks_the_slew_setting(tmp_path, capsys):
+    """--slew is a setting of the baseline: recorded, the default of a check, a change stated."""
+    import json
+    log = _planar(tmp_path / "planar.csv")
+    base = tmp_path / "base.json"
+    assert main(["regress", str(log), "--baseline", str(base), "--update-baseline",
+                 "--pipelines", "accel", "--slew", "off", "-q"]) == 0
+    assert json.loads(base.read_text())["settings"]["slew"] == "off"
+    out = tmp_path / "check.json"
+    assert main(["regress", str(log), "--baseline", str(base), "--json-out", str(out),
+                 "-q"]) == 0
+    assert json.loads(out.read_text())["changes"] == []
+    assert main(["regress", str(log), "--baseline", str(base), "--json-out", str(out),
+                 "--slew", "auto", "-q", "--force"]) == 0  # planar: auto compensates nothing
+    changes = json.loads(out.read_text())["changes"]
+    assert [c["setting"] for c in changes] == ["slew"], changes
 
 
 def test_slew_on_reaches_regress_and_batch(tmp_path, capsys):
