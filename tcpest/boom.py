@@ -7,7 +7,9 @@ The one place that loads and validates boom files. Keys (see docs/boom-file.md):
 ``joint_offsets`` (the paper's D_i in m, eq. 8; D_1 unused), ``support_x1`` (x_m of beam 1 in m,
 eq. 1b), ``imu_positions`` (fraction of each segment length where its IMU sits, default 0.5).
 ``[[imu]]``: ``role`` (seg1..segN or tcp), ``topic``, ``xi``, ``zeta``, ``omega`` (axis strings
-``[+-][xyz]``). ``[calibration]``: the IMU mounting calibration written by ``tcpest calibrate``
+``[+-][xyz]``; for CAN and MDF logs signal names ``[+-]MESSAGE.SIGNAL`` instead, :func:`signal_axis`).
+``[can]``: ``dbc`` (the CAN database(s) that decode the signals, paths relative to the boom file,
+:class:`CanTable`). ``[calibration]``: the IMU mounting calibration written by ``tcpest calibrate``
 (:class:`Calibration`, docs/calibration.md), applied to every log read with this boom file
 (:func:`tcpest.io.reader.read_log`). The tables ``[sim]`` (tcpest/sim/params.py) and ``[hydraulics]``
 (tcpest/sim/hydraulics.py) are kept in ``Boom.tables`` for the module that owns them to validate;
@@ -36,10 +38,17 @@ from tcpest.errors import ConfigError
 from tcpest.tomlfile import read_table, read_toml, setting
 
 _AXIS = re.compile(r"^[+-][xyz]$")
+#: an axis string naming a signal: a sign and a CAN signal ``MESSAGE.SIGNAL`` or an MDF channel
+#: (a single character after the sign is a mistyped message axis, not a signal)
+_SIGNAL = re.compile(r"^([+-])\s*(\S.*\S)\s*$")
+#: the [[imu]] keys that name an axis and the canonical column kind each fills (tcpest.log:
+#: ``imu{i}_<kind>``, ``tcp_<kind>``); signal-name readers decode every key of this list alike
+AXIS_KEYS = (("xi", "f_xi"), ("zeta", "f_zeta"), ("omega", "omega"))
 #: kinematics models of the boom: eq. (22) with the IMU angles, or the elastic beam correction
 KINEMATICS = ("rigid", "elastic")
 #: top-level tables of a boom file: [boom], [[imu]] and those kept in Boom.tables for their owners
-_TABLES = ("boom", "imu", "calibration", "sim", "hydraulics")
+_OWNED_TABLES = ("sim", "hydraulics")  # kept in Boom.tables for the modules that own them
+_TABLES = ("boom", "imu", "calibration", "can") + _OWNED_TABLES
 MAX_LENGTH = 1000.0  # m, bound on each segment length, |base_height| and |joint_offsets|
 #: upper bounds (plausibility) of the [boom] numbers; lengths in m, see the module docstring
 _MAX = {"segment_lengths": (MAX_LENGTH, "m"), "base_height": (MAX_LENGTH, "m"),
@@ -52,18 +61,50 @@ DEFAULT_BOOM_NAME = "default_boom.toml"
 
 @dataclass(frozen=True)
 class ImuSpec:
-    """One recorded IMU: its role on the boom, MCAP topic and axis mapping."""
+    """One recorded IMU: its role on the boom, MCAP topic and axis mapping.
+
+    With ``signals`` the axis strings name signals (``[+-]MESSAGE.SIGNAL`` of a CAN database or
+    an MDF channel name) instead of message axes, and the keys not given are None.
+    """
 
     role: str  # "seg1".."segN" or "tcp"
     topic: str | None = None  # MCAP topic carrying this IMU
-    xi: str = "+x"  # message axis (with sign) that is the sensor's xi axis
-    zeta: str = "+z"  # message axis that is zeta (xi rotated +90 deg in the boom plane)
-    omega: str = "-y"  # gyro axis (with sign) that is d theta/dt
+    xi: str | None = "+x"  # message axis (with sign) that is the sensor's xi axis
+    zeta: str | None = "+z"  # message axis that is zeta (xi rotated +90 deg in the boom plane)
+    omega: str | None = "-y"  # gyro axis (with sign) that is d theta/dt
+    signals: bool = False  # the axis strings name CAN/MDF signals
+
+    def signal_axes(self) -> list[tuple[str, str, float]]:
+        """(canonical kind, signal name, sign) of every axis key (:data:`AXIS_KEYS`) that names
+        a signal; empty for an entry of message axes."""
+        if not self.signals:
+            return []
+        out = []
+        for key, kind in AXIS_KEYS:
+            val = getattr(self, key, None)
+            if val is not None:
+                sign, name = signal_axis(val)
+                out.append((kind, name, sign))
+        return out
 
     @property
     def segment(self) -> int | None:
         """Segment index 1..N, or None for the TCP IMU."""
         return None if self.role == "tcp" else int(self.role[3:])
+
+
+def signal_axis(text: str) -> tuple[float, str]:
+    """(sign, signal name) of an axis string ``[+-]NAME`` naming a signal."""
+    m = _SIGNAL.match(text)
+    return (1.0 if m.group(1) == "+" else -1.0), m.group(2)
+
+
+@dataclass(frozen=True)
+class CanTable:
+    """The ``[can]`` table: the CAN database(s) (DBC, KCD, SYM, ARXML) decoding the signals that
+    ``[[imu]]`` names (docs/boom-file.md#can-and-mdf-signals)."""
+
+    dbc: tuple[str, ...] = setting((), parse=lambda v: _strings([v] if isinstance(v, str) else v))
 
 
 @dataclass(frozen=True)
@@ -82,6 +123,7 @@ class Boom:
     imu_positions: tuple[float, ...] | None = None  # fraction of L_i, default 0.5
     imus: tuple[ImuSpec, ...] = ()
     calibration: Calibration | None = None  # [calibration]: IMU mounting offsets, biases
+    can_databases: tuple[Path, ...] = ()  # [can].dbc, resolved against the boom file's folder
     tables: dict = field(default_factory=dict)  # other TOML tables, validated by their owners
     kinematics: str = "rigid"  # "rigid" (eq. 22) or "elastic"; see load_boom
     source: str = "<memory>"
@@ -165,16 +207,66 @@ def _imu_specs(source: str, raw_imus, n: int) -> tuple[ImuSpec, ...]:
             raise _err(source, f"[[imu]] role {role!r} appears twice")
         spec = read_table(ImuTable, entry, source=source, table="imu", unknown="warn",
                           label=f"[[imu]] {role}: " + "{key}", title=f"[[imu]] {role!r}")
+        if _names_signals(entry):
+            imus.append(_signal_spec(source, role, spec, entry))
+            continue
         for key in ("xi", "zeta", "omega"):
             val = getattr(spec, key)
             if not _AXIS.match(val):
                 raise _err(source, f"[[imu]] {role}: {key} = {val!r} is not an axis of the form "
-                                   "[+-][xyz], e.g. \"+x\" or \"-y\"")
+                                   "[+-][xyz], e.g. \"+x\" or \"-y\", nor a signal with a sign, "
+                                   "e.g. \"+IMU1_ACC.AccX\"")
         if spec.xi[1] == spec.zeta[1]:
             raise _err(source, f"[[imu]] {role}: xi and zeta use the same axis {spec.xi[1]}")
         imus.append(ImuSpec(role=role, topic=spec.topic, xi=spec.xi, zeta=spec.zeta,
                             omega=spec.omega))
     return tuple(imus)
+
+
+def _names_signals(entry: dict) -> bool:
+    """Whether an [[imu]] entry's axis strings name signals (anything but ``[+-][xyz]``)."""
+    return any(isinstance(entry.get(k), str) and not _AXIS.match(entry[k])
+               and _SIGNAL.match(entry[k]) for k, _ in AXIS_KEYS)
+
+
+def _signal_spec(source: str, role: str, spec: ImuTable, entry: dict) -> ImuSpec:
+    """An [[imu]] entry whose axis strings name CAN/MDF signals, checked: every given axis key a
+    signed signal name, no message axes mixed in, no topic, xi and zeta given and different,
+    omega given for a segment IMU (a TCP IMU may have no gyro)."""
+    where = f"[[imu]] {role}"
+    given = {k: entry[k] for k, _ in AXIS_KEYS if k in entry}
+    for key, val in given.items():
+        if isinstance(val, str) and _AXIS.match(val):
+            raise _err(source, f"{where}: {key} = {val!r} is a message axis among signal names; "
+                               "name a signal with its sign for every axis, e.g. "
+                               "\"+IMU1_ACC.AccX\"")
+        if not isinstance(val, str) or not _SIGNAL.match(val):
+            raise _err(source, f"{where}: {key} = {val!r} is not a signal with a sign; write "
+                               "\"+MESSAGE.SIGNAL\" or \"-MESSAGE.SIGNAL\"")
+    if spec.topic:
+        raise _err(source, f"{where}: topic = {spec.topic!r} with signal names; a topic maps ROS 2 "
+                           "message axes ([+-][xyz]), a CAN or MDF signal needs no topic: remove it")
+    need = ("xi", "zeta") + (("omega",) if role != "tcp" else ())
+    lack = [k for k in need if k not in given]
+    if lack:
+        raise _err(source, f"{where}: {', '.join(lack)} missing; an IMU mapped to signals names "
+                           f"a signal for {', '.join(need)}")
+    if signal_axis(given["xi"])[1] == signal_axis(given["zeta"])[1]:
+        raise _err(source, f"{where}: xi and zeta name the same signal "
+                           f"{signal_axis(given['xi'])[1]}")
+    return ImuSpec(role=role, topic=None, xi=given["xi"], zeta=given["zeta"],
+                   omega=given.get("omega"), signals=True)
+
+
+def _can_databases(source: str, raw) -> tuple[Path, ...]:
+    """[can].dbc resolved against the boom file's folder (not opened here: the readers do)."""
+    if raw is None:
+        return ()
+    if not isinstance(raw, dict):
+        raise _err(source, "[can] must be a table (dbc = \"imu.dbc\")")
+    t = read_table(CanTable, raw, source=source, table="can", unknown="warn")
+    base = Path(source).parent if not source.startswith("<") else Path(".")
+    return tuple(base / p for p in t.dbc)
 
 
 # --- [calibration]: IMU mounting calibration (written by tcpest calibrate) -----------------------
@@ -372,7 +464,8 @@ def boom_from_dict(data: dict, source: str = "<memory>") -> Boom:
         joint_offsets=b.joint_offsets, support_x1=b.support_x1, imu_positions=b.imu_positions,
         imus=_imu_specs(source, data.get("imu", []), n),
         calibration=_calibration(source, data.get("calibration"), n, b.base_height),
-        tables={k: v for k, v in data.items() if k in _TABLES[3:]},
+        can_databases=_can_databases(source, data.get("can")),
+        tables={k: v for k, v in data.items() if k in _OWNED_TABLES},
         kinematics=b.kinematics or default_kinematics(b), source=source)
 
 
