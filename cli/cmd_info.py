@@ -7,12 +7,15 @@ DESCRIPTION = (
     "NaN counts, whether ground truth is present and the sensor-configuration check per IMU "
     "(gyro vs accelerometer: units, signs, axes; docs/sensor-check.md). Never refuses a log for "
     "its sensor check: it reports. Works on any MCAP file (for files without IMU data it lists "
-    "topics, schemas and message counts per channel) and on rosbag2 folders (lists the parts).")
+    "topics, schemas and message counts per channel), on rosbag2 folders (lists the parts) and "
+    "on CAN and MDF4 recordings (ids, messages and signals of the boom file's database, which "
+    "the boom file maps, rates, jitter, lost frames, gaps, error and remote frames).")
 
 
 def add_arguments(p):
     from tcpest_cli.options import add_log_options
-    p.add_argument("log", metavar="LOG", help="CSV or MCAP file, or a rosbag2 folder")
+    p.add_argument("log", metavar="LOG", help="CSV or MCAP file, a rosbag2 folder, or a CAN "
+                                              "(BLF, ASC, candump, TRC) or MDF4 recording")
     p.add_argument("--json", action="store_true", help="print the description as JSON")
     add_log_options(p, check=False)
 
@@ -37,6 +40,7 @@ def format_text(d: dict) -> str:
         state = "complete" if mc["complete"] else "DAMAGED (see warnings)"
         lines.append(f"mcap:       profile {mc['profile'] or '-'!s}, library {mc['library'] or '-'!s}, "
                      f"{mc['message_count']} messages, {mc['chunks']} chunks, {state}")
+    lines += format_bus(d)
     log = d.get("log")
     if log:
         lines.append(f"duration:   {log['duration_s']:.3f} s ({log['t_start']:.6g} .. {log['t_end']:.6g}),"
@@ -87,6 +91,41 @@ def format_text(d: dict) -> str:
         lines.append("warnings:")
         lines += [f"  - {w}" for w in d["warnings"]]
     return "\n".join(lines)
+
+
+def format_bus(d: dict) -> list[str]:
+    """Lines of a CAN recording's id table or an MDF file's groups (tcpest.io.describe)."""
+    lines = []
+    mdf = d.get("mdf")
+    if mdf:
+        lines.append(f"mdf:        version {mdf['version']}, start time {mdf['start_time']:.6f} s "
+                     f"(Unix), {len(mdf['groups'])} channel group(s)"
+                     + "".join(f", {n} {k} group(s)" for k, n in mdf["bus_groups"].items()))
+        for g in mdf["groups"]:
+            names = ", ".join(f"{c['name']} [{c['unit'] or '-'}]" for c in g["channels"])
+            more = f" (+{g['channel_count'] - len(g['channels'])})" if g["channel_count"] > len(g["channels"]) else ""
+            lines.append(f"  group {g['group']:<3} {g['records']:>8} records  {_fmt_rate(g['rate_hz']):>10}  "
+                         f"{names}{more}")
+    bus = d.get("can") or (mdf or {}).get("bus")
+    if not bus:
+        return lines
+    state = "complete" if bus["complete"] else "DAMAGED (see warnings)"
+    lines.append(f"bus:        {bus['data_frames']} data frames, {len(bus['ids'])} ids, "
+                 f"{bus['error_frames']} error frames, {bus['remote_frames']} remote frames, "
+                 f"{bus['fd_frames']} CAN FD frames, {state}")
+    if bus.get("databases"):
+        lines.append(f"databases:  {', '.join(bus['databases'])}"
+                     + (f" ({bus['database_error']})" if bus.get("database_error") else ""))
+    lines.append(f"  {'id':11s} {'message':14s} {'node':6s} {'frames':>8}  {'rate':>10}  "
+                 f"{'jitter':>9}  {'lost':>5}  {'gaps':>4}  signals (-> mapped to)")
+    for r in bus["ids"]:
+        jit = "-" if r["max_jitter_s"] is None else f"{r['max_jitter_s'] * 1e3:.3g} ms"
+        sig = ", ".join(f"{s} -> {r['mapped'][s]}" if s in r["mapped"] else s for s in r["signals"])
+        extra = "".join(f", {r[k]} {k}" for k in ("remote", "fd") if r[k])
+        lines.append(f"  {r['id']:11s} {r['message'] or '(unknown)':14s} {r['node'] or '-':6s} "
+                     f"{r['frames']:>8}  {_fmt_rate(r['rate_hz']):>10}  {jit:>9}  "
+                     f"{r['lost_frames']:>5}  {r['gaps']:>4}  {sig or '-'}{extra}")
+    return lines
 
 
 def format_sensor_check(checks: list) -> list[str]:

@@ -7,8 +7,9 @@ import warnings
 import numpy as np
 
 from tcpest.errors import TcpestError
+from tcpest.io import can_log, mdf_log
 from tcpest.io.mcap_scan import scan, scan_parts
-from tcpest.io.reader import read_log, sniff_format
+from tcpest.io.reader import BUS_FORMATS, read_log, sniff_format
 from tcpest.io.rosbag2 import bag_parts, part_summary
 
 MAX_GAPS_LISTED = 20
@@ -71,12 +72,15 @@ def log_summary(log) -> dict:
 
 def describe(path, boom=None, *, accel_units: str | None = None, gyro_units: str | None = None,
              start=None, end=None) -> dict:
-    """Describe a CSV log, a rosbag2 folder or any MCAP file (IMU log or not) as a JSON-ready dict.
+    """Describe a CSV log, a rosbag2 folder, any MCAP file (IMU log or not) or a bus recording
+    (CAN, MDF) as a JSON-ready dict.
 
     MCAP files and rosbag2 folders always get the topic/schema/count listing (folders also their
-    parts: file, messages, time span); if they hold IMU data the sensor-log summary is added
-    (``log``), or ``log_error`` when it cannot be read. The sensor check reports, it never
-    refuses (``sensor_check="warn"``). CSV errors raise.
+    parts: file, messages, time span), CAN recordings the id table (``can``: messages and
+    signals of the boom's databases, which it maps, rates, lost frames, error and remote frames),
+    MDF files their channel groups (``mdf``, with the id table of CAN bus logging); if the file
+    can be read as a sensor log its summary is added (``log``), else ``log_error``. The sensor
+    check reports, it never refuses (``sensor_check="warn"``). CSV errors raise.
     """
     fmt = sniff_format(path)
     kw = dict(accel_units=accel_units, gyro_units=gyro_units, start=start, end=end,
@@ -91,6 +95,8 @@ def describe(path, boom=None, *, accel_units: str | None = None, gyro_units: str
             out["log"] = log_summary(log)
             out["warnings"] = list(log.meta.warnings)
             return out
+        if fmt in BUS_FORMATS:
+            return _describe_bus(path, fmt, boom, kw, out)
         if fmt == "rosbag2":
             parts = bag_parts(path)
             res, part_res = scan_parts(parts.files, name=path)
@@ -117,4 +123,23 @@ def describe(path, boom=None, *, accel_units: str | None = None, gyro_units: str
                 out["format"] = log.meta.format
                 out["log"] = log_summary(log)
                 out["warnings"] = list(log.meta.warnings)
+    return out
+
+
+def _describe_bus(path, fmt, boom, kw, out) -> dict:
+    """The CAN id table or the MDF groups, and the sensor log when the boom maps its signals."""
+    if fmt == "mf4":
+        out["mdf"], warns = mdf_log.describe_mdf(path, boom)
+    else:
+        out["can"], warns = can_log.describe_bus(path, fmt, boom)
+    out["format"] = fmt
+    out["warnings"] = list(warns)
+    try:
+        log = read_log(path, boom, **kw)
+    except TcpestError as exc:
+        out["log_error"] = str(exc)
+        out["warnings"].append(f"not readable as a sensor log: {exc}")
+    else:
+        out["log"] = log_summary(log)
+        out["warnings"] = list(log.meta.warnings)
     return out

@@ -9,7 +9,7 @@ import numpy as np
 
 from tcpest.boom import load_boom
 from tcpest.errors import InputError, UsageError
-from tcpest.io import csvlog, mcap_json, mcap_ros2
+from tcpest.io import can_log, csvlog, mcap_json, mcap_ros2
 from tcpest.io.checks import convert_columns, plausibility, unit_factors
 from tcpest.io.mcap_scan import MAGIC, scan, scan_parts
 from tcpest.io.rosbag2 import bag_parts, is_bag_dir, part_summary
@@ -22,13 +22,17 @@ class IngestWarning(UserWarning):
     """A problem with a log that did not stop it from being read (also in meta.warnings)."""
 
 
-LOG_SUFFIXES = (".csv", ".mcap")
+LOG_SUFFIXES = (".csv", ".mcap") + can_log.SUFFIXES
 SENSOR_CHECK = ("error", "warn")
+#: bus recordings: CAN logs read through python-can, MDF4 through asammdf (docs/formats.md)
+BUS_FORMATS = tuple(can_log.READERS) + ("mf4",)
+_BUS_NAMES = {".blf": ("blf", "BLF"), ".mf4": ("mf4", "MDF4"), ".mdf": ("mf4", "MDF")}
 
 
 def sniff_format(path) -> str:
-    """'mcap', 'csv' or 'rosbag2' (a folder) by content; InputError for missing, empty or
-    unrecognised files and folders that hold no rosbag2 recording."""
+    """'mcap', 'csv', 'rosbag2' (a folder) or a bus recording (:data:`BUS_FORMATS`: 'blf',
+    'asc', 'candump', 'trc', 'mf4') by content; InputError for missing, empty or unrecognised
+    files and folders that hold no rosbag2 recording."""
     p = Path(path)
     if not p.exists():
         raise InputError(f"{p}: file not found; check the path")
@@ -42,6 +46,13 @@ def sniff_format(path) -> str:
         raise InputError(f"{p}: empty file (0 bytes); pass a recorded CSV or MCAP log")
     if head.startswith(MAGIC):
         return "mcap"
+    bus = can_log.sniff_bus(head)
+    want = _BUS_NAMES.get(p.suffix.lower())
+    if want and bus != want[0]:
+        raise InputError(f"{p}: not a {want[1]} file (its content does not start like one"
+                         f"{'; too short' if len(head) < 16 else ''}); pass a complete recording")
+    if bus:
+        return bus
     if len(head) < len(MAGIC) and MAGIC.startswith(head):
         raise InputError(f"{p}: truncated MCAP file ({len(head)} bytes, not even the magic)")
     if b"\0" in head:
@@ -120,12 +131,16 @@ def read_log(path, boom=None, *, accel_units: str | None = None, gyro_units: str
         meta.warnings += info.pop("warnings", [])
         meta.channel_info.update(info)
         strict = True
+    elif fmt in BUS_FORMATS:  # units applied by the reader, per signal
+        chans = _read_bus(path, fmt, boom if boom is not None else load_boom(None), meta,
+                          accel_units, gyro_units)
+        strict = False
     else:
         the_boom = boom if boom is not None else load_boom(None)
         chans, res, warns = _read_mcap(path, the_boom, meta, bag=fmt == "rosbag2")
         meta.warnings += warns
         strict = False
-    for c in chans:
+    for c in chans if fmt not in BUS_FORMATS else ():
         convert_columns(c.columns, accel_units, gyro_units)
     t, cols = assemble(chans, meta, strict_order=strict)
     log = _to_log(t, cols, meta)
@@ -133,6 +148,8 @@ def read_log(path, boom=None, *, accel_units: str | None = None, gyro_units: str
         boom.check_segments(log.n_segments, f"log {path}")
     if start is not None or end is not None:
         log = log.window(start, end)
+    if fmt in BUS_FORMATS:  # the database or the file stated every unit
+        accel_units, gyro_units = accel_units or "m/s^2", gyro_units or "rad/s"
     try:
         log.meta.warnings += plausibility(log, accel_units, gyro_units, sensor_check=sensor_check)
     finally:
@@ -177,6 +194,14 @@ def _to_log(t, cols: dict, meta: LogMeta) -> SensorLog:
     return SensorLog(t=t, f_xi=stack("f_xi"), f_zeta=stack("f_zeta"), omega=stack("omega"),
                      truth=truth, extra=extra, meta=meta, **axes3_of(cols, n_seg, meta.source),
                      **{k: cols.get(k) for k in tcp})
+
+
+def _read_bus(path, fmt, boom, meta, accel_units, gyro_units):
+    """Time-base channels of a CAN recording or an MDF file (units converted per signal)."""
+    if fmt == "mf4":
+        from tcpest.io.mdf_log import read_mdf_channels
+        return read_mdf_channels(path, boom, meta, accel_units, gyro_units)
+    return can_log.read_can_channels(path, fmt, boom, meta, accel_units, gyro_units)
 
 
 def _read_mcap(path, boom, meta, bag: bool = False):
