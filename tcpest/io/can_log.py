@@ -187,7 +187,8 @@ def signal_specs(boom) -> list:
 
 def units_factor(name: str, unit: str, column: str, stated: dict, warns: list) -> tuple[float, str]:
     """(factor to m/s^2 or rad/s, unit used) of a mapped signal: the stated unit (--accel-units
-    / --gyro-units) when given, else its own unit string; ConfigError for an unknown one."""
+    / --gyro-units) when given (a different own unit appended to ``warns`` as (unit, option,
+    stated, name)), else its own unit string; ConfigError for an unknown one."""
     kind = kind_of(column)
     what = "accelerometer" if kind == "accel" else "gyro"
     opt = "--accel-units" if kind == "accel" else "--gyro-units"
@@ -196,8 +197,7 @@ def units_factor(name: str, unit: str, column: str, stated: dict, warns: list) -
         given = stated[kind]
         factor = (ACCEL_UNITS if kind == "accel" else GYRO_UNITS)[given]
         if own is not None and not np.isclose(own, factor, rtol=1e-3):
-            warns.append(f"{name}: unit {unit!r} in its database/file differs from {opt} "
-                         f"{given}; read as {given} as stated")
+            warns.append((unit, opt, given, name))
         return factor, given
     if own is None:
         other = unit_kind(unit)
@@ -223,7 +223,11 @@ def signal_plan(boom, resolve, accel_units=None, gyro_units=None) -> tuple[list,
             column = prefix + kind
             factor, used = units_factor(name, unit, column, stated, warns)
             plan.append(MappedSignal(spec.role, column, name, sign, factor, used, layout, message))
-    return plan, warns
+    by_unit = defaultdict(list)
+    for unit, opt, given, name in warns:
+        by_unit[(unit, opt, given)].append(name)
+    return plan, [f"{', '.join(names)}: unit {unit!r} of the database/file differs from {opt} "
+                  f"{given}; read as {given} as stated" for (unit, opt, given), names in by_unit.items()]
 
 
 def frame_channels(path, frames: Frames, plan: list, keys: dict) -> tuple[list, list[str], dict]:
@@ -305,6 +309,7 @@ def bus_report(path, frames: Frames, mapped_keys: set) -> tuple[dict, list[str]]
 
 def can_plan(path, boom, accel_units, gyro_units):
     """(plan, message name -> frame key, warnings) of a CAN recording's boom mapping."""
+    signal_specs(boom)
     if not boom.can_databases:
         raise ConfigError(f"{boom.source}: a CAN recording ({path}) needs [can].dbc, the CAN "
                           "database(s) that decode the [[imu]] signals; add it to the boom file")
@@ -317,7 +322,7 @@ def can_plan(path, boom, accel_units, gyro_units):
         return layout_of(m, s), (s.unit or "").strip(), m.name
 
     plan, warns = signal_plan(boom, resolve, accel_units, gyro_units)
-    return plan, keys, warns
+    return plan, keys, [f"{path}: {w}" for w in warns]
 
 
 def read_can_channels(path, fmt: str, boom, meta, accel_units=None, gyro_units=None) -> list:

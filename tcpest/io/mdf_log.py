@@ -226,7 +226,7 @@ def mdf_plan(path, mdf, boom, accel_units, gyro_units):
                           "fix the [[imu]] names")
 
     plan, warns = can_log.signal_plan(boom, resolve, accel_units, gyro_units)
-    return plan, keys, warns
+    return plan, keys, [f"{path}: {w}" for w in warns]
 
 
 def decoded_channels(mdf, plan, t0: float, path) -> list[Channel]:

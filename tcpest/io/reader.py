@@ -72,16 +72,24 @@ def _emit(meta: LogMeta, start: int = 0):
         warnings.warn(w, IngestWarning, stacklevel=3)
 
 
+def _is_log_file(p: Path) -> bool:
+    """A file with a log suffix (:data:`LOG_SUFFIXES`), or a ``.log`` that is candump text."""
+    suffix = p.suffix.lower()
+    return p.is_file() and (suffix in LOG_SUFFIXES or (suffix == ".log" and can_log.is_candump(p)))
+
+
 def is_log_path(path) -> bool:
-    """Whether ``path`` is something :func:`read_log` takes: a *.csv / *.mcap file or a rosbag2
-    folder (``tcpest batch`` discovery)."""
+    """Whether ``path`` is something :func:`read_log` takes: a *.csv / *.mcap / bus recording
+    file (*.blf, *.asc, *.trc, *.mf4, *.mdf, candump *.log) or a rosbag2 folder (``tcpest batch``
+    discovery)."""
     p = Path(path)
-    return (p.is_file() and p.suffix.lower() in LOG_SUFFIXES) or is_bag_dir(p, strict=True)
+    return _is_log_file(p) or is_bag_dir(p, strict=True)
 
 
 def find_logs(folder) -> list[Path]:
-    """The logs under ``folder``, recursively, sorted: *.csv and *.mcap files, and rosbag2
-    folders as one log each (their MCAP parts are not listed on their own)."""
+    """The logs under ``folder``, recursively, sorted: *.csv and *.mcap files, bus recordings
+    (:func:`is_log_path`), and rosbag2 folders as one log each (their MCAP parts are not listed
+    on their own)."""
     out = []
 
     def walk(d: Path):
@@ -91,7 +99,7 @@ def find_logs(folder) -> list[Path]:
                     out.append(f)
                 else:
                     walk(f)
-            elif f.is_file() and f.suffix.lower() in LOG_SUFFIXES:
+            elif _is_log_file(f):
                 out.append(f)
 
     root = Path(folder)
