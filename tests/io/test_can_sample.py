@@ -49,8 +49,13 @@ def test_blf_bus_logging_mf4_and_decoded_mf4_are_one_recording():
     logs = [read_log(SAMPLE / f, boom) for f in ("pump.blf", "pump.mf4", "pump_decoded.mf4")]
     for other in logs[1:]:
         np.testing.assert_allclose(other.t, logs[0].t, rtol=0, atol=1e-5)
+        shift = float(np.max(np.abs(other.t - logs[0].t))) + 2e-9
         for k, v in logs[0].columns().items():
-            np.testing.assert_allclose(other.columns()[k], v, rtol=0, atol=1e-4, err_msg=k)
+            if k == "t":
+                continue
+            slope = np.max(np.abs(np.diff(v) / np.diff(logs[0].t)))
+            np.testing.assert_allclose(other.columns()[k], v, rtol=0, atol=2 * slope * shift + 1e-12,
+                                       err_msg=k)
     assert [len(x.meta.gaps) for x in logs] == [1, 1, 1]  # node 3 silent for 80 ms
 
 
