@@ -240,3 +240,26 @@ def test_boom_without_database_or_signals(recordings):
                                 for i in range(1, 5)]}, "b.toml")
     with pytest.raises(ConfigError, match=r"needs \[can\].dbc"):
         read_log(recordings["blf"], b)
+
+
+def test_unfinalised_mf4_is_finalised_with_a_warning(recordings, truth, tmp_path):
+    """An MDF4 its writer left unfinalised (UnFinMF, record counts not updated) reads as the
+    finalised file, with a warning; the input is not modified."""
+    data = bytearray(recordings["bus.mf4"].read_bytes())
+    data[0:8] = b"UnFinMF "
+    data[60:62] = (0x1 | 0x4).to_bytes(2, "little")  # update CG counters and the last DT length
+    p = tmp_path / "unfin.mf4"
+    p.write_bytes(bytes(data))
+    log = read_log(p, sample_boom())
+    assert any("not finalised by its writer" in w for w in log.meta.warnings)
+    _check_values(log, truth)
+    assert p.read_bytes() == bytes(data)
+
+
+def test_mf4_cut_before_its_channel_descriptions_is_one_line(recordings, tmp_path):
+    data = recordings["bus.mf4"].read_bytes()
+    p = tmp_path / "cut.mf4"
+    p.write_bytes(data[:len(data) // 2])
+    with pytest.raises(InputError, match=r"cut.mf4: damaged MDF file .*channel descriptions are "
+                                         r"lost .*nothing can be recovered"):
+        read_log(p, sample_boom())
