@@ -4,7 +4,9 @@ from __future__ import annotations
 HELP = "convert a log between canonical CSV, tcpest JSON MCAP and ROS 2 MCAP"
 DESCRIPTION = (
     "Convert IN to OUT. Input: canonical CSV, tcpest JSON MCAP, ROS 2 MCAP (sensor_msgs/msg/Imu, "
-    "topics and axes from --boom) or a rosbag2 folder. Output by extension or --to: .csv canonical "
+    "topics and axes from --boom), a rosbag2 folder, or a CAN (BLF, ASC, candump, TRC) or MDF4 "
+    "recording (signals and CAN database from --boom; --to ros2 then writes the default topics "
+    "/boom/seg{i}/imu). Output by extension or --to: .csv canonical "
     "CSV, .mcap tcpest JSON MCAP (one sample per message; --batch SECONDS for the bulk variant) "
     "or, with --to ros2, ROS 2 MCAP with one sensor_msgs/msg/Imu topic per [[imu]] entry of "
     "--boom (truth and extra columns only with --with-truth, as JSON channels). --start/--end cut "
@@ -13,7 +15,8 @@ DESCRIPTION = (
 
 def add_arguments(p):
     from tcpest_cli.options import add_log_options
-    p.add_argument("input", metavar="IN", help="CSV or MCAP log, or a rosbag2 folder")
+    p.add_argument("input", metavar="IN", help="CSV or MCAP log, a rosbag2 folder, or a CAN or "
+                                               "MDF4 recording")
     p.add_argument("output", metavar="OUT", help="output file: .csv or .mcap")
     p.add_argument("--to", choices=["csv", "json", "ros2"], default=None,
                    help="output format (default: from OUT's extension: .csv -> csv, .mcap -> json)")
@@ -52,7 +55,8 @@ def run(args) -> int:
     if boom is not None and boom.calibration is not None:  # a conversion keeps the raw data
         boom = replace(boom, calibration=None)
     log = read_log_args(args, src, boom)
-    write_log(log, out, force=args.force, batch_seconds=args.batch, to=to, boom=boom,
+    write_log(log, out, force=args.force, batch_seconds=args.batch, to=to,
+              boom=boom.with_default_topics() if boom is not None else None,
               with_truth=args.with_truth)
     win = log.meta.window
     cut = f", window {win['t_first']:.6g} .. {win['t_last']:.6g} s" if win else ""

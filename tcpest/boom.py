@@ -146,6 +146,15 @@ class Boom:
                 return spec
         return None
 
+    def with_default_topics(self) -> Boom:
+        """This boom with the shipped default ROS 2 mapping (``/boom/seg{i}/imu``,
+        ``/boom/tcp/imu``, xi = +x, zeta = +z, omega = -y) when no [[imu]] entry has a topic
+        (a boom file of CAN/MDF signals, for ``convert --to ros2``); else unchanged."""
+        if any(s.topic for s in self.imus):
+            return self
+        roles = [f"seg{i}" for i in range(1, self.n_segments + 1)] + ["tcp"]
+        return replace(self, imus=tuple(ImuSpec(role=r, topic=f"/boom/{r}/imu") for r in roles))
+
     def check_segments(self, n: int, what: str) -> None:
         """Raise ConfigError unless this boom has n segments (n taken from `what`)."""
         if n != self.n_segments:

@@ -169,7 +169,7 @@ def unit_evidence(checks) -> str | None:
 
 def _mapping_findings(log, checks) -> list[tuple[str, str]]:
     """Sign, gain and coherence findings per IMU, with the fix for this log's format."""
-    src, ros2 = log.meta.source, log.meta.format == "mcap-ros2"
+    src, ros2 = log.meta.source, _boom_mapped(log)
     roles = log.meta.channel_info.get("roles") or {}
     out = []
     for c in checks:
@@ -199,6 +199,13 @@ def _mapping_findings(log, checks) -> list[tuple[str, str]]:
     return out
 
 
+def _boom_mapped(log) -> bool:
+    """Whether the boom file's [[imu]] entries mapped this log's axes (ROS 2 topics or CAN/MDF
+    signals), so a fix belongs there rather than in the column wiring."""
+    ci = log.meta.channel_info
+    return log.meta.format == "mcap-ros2" or "can" in ci or "mdf" in ci
+
+
 def imu_checks(log, step: int = 1, magnitude: bool = True) -> list[str]:
     """Per-IMU plausibility of the accelerometers (segment IMUs and TCP IMU): warnings.
 
@@ -222,7 +229,7 @@ def imu_checks(log, step: int = 1, magnitude: bool = True) -> list[str]:
         what = (f"IMU {role} ({prefix}_f_xi, {prefix}_f_zeta"
                 + (f", topic {topic}" if isinstance(topic, str) else "") + ")")
         mapping = (f" and the xi/zeta mapping of [[imu]] {role} in the boom file"
-                   if log.meta.format == "mcap-ros2" else " and the column wiring")
+                   if _boom_mapped(log) else " and the column wiring")
         stuck = [f"{prefix}_{c} = {float(x[0]):.4g} m/s^2" for c, x in (("f_xi", fx), ("f_zeta", fz))
                  if x.size >= STUCK_SAMPLES and np.ptp(x) == 0]
         if stuck:

@@ -25,7 +25,7 @@ from tcpest.io.can_decode import FRAME_BYTES, layout_of
 from tcpest.io.can_frames import Frames, frame_key, join
 from tcpest.io.timebase import Channel
 
-CHUNK = 500_000  # bus-logging records read per asammdf call (bounds the memory of a long log)
+CHUNK = 200_000  # bus-logging records read per asammdf call (bounds the memory of a long log)
 _FLAGS = 0x1 | 0x4 | 0x10  # unfinalised: update CG counters, the last DT length, the last DL
 
 
@@ -83,7 +83,7 @@ def _load(asammdf, path):
     log = logging.getLogger("asammdf")
     level, log.level = log.level, logging.CRITICAL  # asammdf logs what it raises as well
     try:
-        return asammdf.MDF(str(path))
+        return asammdf.MDF(str(path), process_bus_logging=False)
     finally:
         log.level = level
 
@@ -131,36 +131,11 @@ def _has(mdf, group, name) -> bool:
 
 def bus_frames(mdf, t0: float) -> Frames:
     """The CAN frames of the bus-logging groups (classic data frames; error, remote and FD
-    frames counted)."""
+    frames counted), read :data:`CHUNK` records at a time into arrays allocated once."""
     groups = bus_groups(mdf)
     parts, fd, remote, errors = [], Counter(), Counter(), 0
     for g in groups.get("CAN_DataFrame", []):
-        n = mdf.groups[g].channel_group.cycles_nr
-        for off in range(0, n, CHUNK):
-            ident = _get(mdf, "CAN_DataFrame.ID", g, off, CHUNK)
-            raw_id = ident.samples.astype(np.uint32)
-            ext = (raw_id & np.uint32(0x80000000)) != 0
-            if _has(mdf, g, "CAN_DataFrame.IDE"):
-                ext |= _get(mdf, "CAN_DataFrame.IDE", g, off, CHUNK).samples.astype(bool)
-            key = (raw_id & np.uint32(0x1FFFFFFF)) | np.where(ext, np.uint32(0x80000000),
-                                                                np.uint32(0))
-            data = _get(mdf, "CAN_DataFrame.DataBytes", g, off, CHUNK).samples
-            data = np.asarray(data, np.uint8).reshape(key.size, -1)
-            length = (_get(mdf, "CAN_DataFrame.DataLength", g, off, CHUNK).samples
-                      if _has(mdf, g, "CAN_DataFrame.DataLength") else
-                      _get(mdf, "CAN_DataFrame.DLC", g, off, CHUNK).samples).astype(np.int64)
-            is_fd = length > FRAME_BYTES
-            if _has(mdf, g, "CAN_DataFrame.EDL"):
-                is_fd |= _get(mdf, "CAN_DataFrame.EDL", g, off, CHUNK).samples.astype(bool)
-            for k, c in zip(*np.unique(key[is_fd], return_counts=True)):
-                fd[int(k)] += int(c)
-            keep = ~is_fd
-            payload = np.zeros((int(keep.sum()), FRAME_BYTES), np.uint8)
-            w = min(FRAME_BYTES, data.shape[1])
-            payload[:, :w] = data[keep, :w]
-            ln = np.minimum(length[keep], FRAME_BYTES).astype(np.uint8)
-            payload[np.arange(FRAME_BYTES)[None, :] >= ln[:, None]] = 0
-            parts.append((ident.timestamps[keep] + t0, key[keep], payload, ln))
+        parts.append(_group_frames(mdf, g, t0, fd))
     for g in groups.get("CAN_RemoteFrame", []):
         ident = mdf.get("CAN_RemoteFrame.ID", group=g, raw=True)
         for k, c in zip(*np.unique(ident.samples.astype(np.uint32) & np.uint32(0x1FFFFFFF),
@@ -172,7 +147,46 @@ def bus_frames(mdf, t0: float) -> Frames:
         fr = join(parts)
         order = np.argsort(fr.t, kind="stable")
         parts = [(fr.t[order], fr.key[order], fr.data[order], fr.length[order])]
-    return join(parts, errors=errors, remote=remote, fd=fd)
+    return join(parts, errors=errors, remote=remote, fd=fd) if len(parts) != 1 else \
+        Frames(*parts[0], errors=errors, remote=remote, fd=fd)
+
+
+def _group_frames(mdf, g: int, t0: float, fd: Counter) -> tuple:
+    """(t, key, payload, length) of the classic frames of one CAN_DataFrame group; its FD
+    frames counted into ``fd``."""
+    n = int(mdf.groups[g].channel_group.cycles_nr)
+    t, key = np.empty(n), np.empty(n, np.uint32)
+    payload, length = np.zeros((n, FRAME_BYTES), np.uint8), np.empty(n, np.int64)
+    is_fd = np.zeros(n, bool)
+    ide, edl = _has(mdf, g, "CAN_DataFrame.IDE"), _has(mdf, g, "CAN_DataFrame.EDL")
+    len_name = "CAN_DataFrame.DataLength" if _has(mdf, g, "CAN_DataFrame.DataLength") \
+        else "CAN_DataFrame.DLC"
+    for off in range(0, n, CHUNK):
+        sl = slice(off, min(n, off + CHUNK))
+        ident = _get(mdf, "CAN_DataFrame.ID", g, off, CHUNK)
+        raw_id = ident.samples.astype(np.uint32)
+        ext = (raw_id & np.uint32(0x80000000)) != 0
+        if ide:
+            ext |= _get(mdf, "CAN_DataFrame.IDE", g, off, CHUNK).samples.astype(bool)
+        key[sl] = (raw_id & np.uint32(0x1FFFFFFF)) | np.where(ext, np.uint32(0x80000000),
+                                                               np.uint32(0))
+        t[sl] = ident.timestamps + t0
+        data = np.asarray(_get(mdf, "CAN_DataFrame.DataBytes", g, off, CHUNK).samples,
+                          np.uint8).reshape(raw_id.size, -1)
+        w = min(FRAME_BYTES, data.shape[1])
+        payload[sl, :w] = data[:, :w]
+        length[sl] = _get(mdf, len_name, g, off, CHUNK).samples
+        if edl:
+            is_fd[sl] = _get(mdf, "CAN_DataFrame.EDL", g, off, CHUNK).samples.astype(bool)
+    is_fd |= length > FRAME_BYTES
+    for k, c in zip(*np.unique(key[is_fd], return_counts=True)):
+        fd[int(k)] += int(c)
+    ln = np.minimum(length, FRAME_BYTES).astype(np.uint8)
+    payload[np.arange(FRAME_BYTES)[None, :] >= ln[:, None]] = 0
+    if is_fd.any():
+        keep = ~is_fd
+        return t[keep], key[keep], payload[keep], ln[keep]
+    return t, key, payload, ln
 
 
 def channel_names(mdf) -> list[str]:

@@ -88,3 +88,17 @@ def test_info_without_boom_lists_the_ids_and_says_what_is_missing(capsys):
     out = capsys.readouterr().out
     assert re.search(r"0x285 +\(unknown\)", out)
     assert "no [[imu]] entry names CAN/MDF signals" in out
+
+
+@pytest.mark.parametrize("to", ["json", "ros2"])
+def test_convert_to_mcap_reads_back_the_same_log(tmp_path, to):
+    """BLF -> tcpest JSON MCAP or ROS 2 MCAP (the shipped default topics, as the CAN boom
+    file has none) -> the same IMU channels."""
+    out = tmp_path / "pump.mcap"
+    assert main(["convert", str(SAMPLE / "pump.blf"), str(out), "--to", to,
+                 "--boom", str(BOOM)]) == 0
+    blf = read_log(SAMPLE / "pump.blf", sample_boom())
+    back = read_log(out)  # the default boom reads /boom/seg{i}/imu, /boom/tcp/imu
+    np.testing.assert_allclose(back.t, blf.t, rtol=0, atol=1e-9)
+    for k in ("f_xi", "f_zeta", "omega", "tcp_f_xi", "tcp_omega"):
+        np.testing.assert_array_equal(getattr(back, k), getattr(blf, k), err_msg=k)
