@@ -97,7 +97,7 @@ def test_unknown_table_warns_known_tables_do_not(tmp_path):
         b = boom_from_dict(data, "f.toml")
     msgs = [str(w.message) for w in caught]
     assert msgs == ["f.toml: unknown top-level table(s) or key(s): [bom] (ignored; a boom file "
-                    "has the tables [boom], [[imu]], [calibration], [sim], [hydraulics])"]
+                    "has the tables [boom], [[imu]], [calibration], [can], [sim], [hydraulics])"]
     assert b.tables == {"sim": {"damping_ratio": 0.02}, "hydraulics": {}}
     with warnings.catch_warnings():
         warnings.simplefilter("error")
