@@ -11,8 +11,11 @@ gives it, so the BLF and the MF4 of one recording share their stamps.
 from __future__ import annotations
 
 import difflib
+import gc
+import logging
 import os
 import shutil
+import sys
 import tempfile
 from collections import Counter, defaultdict
 from contextlib import contextmanager
@@ -56,18 +59,18 @@ def open_mdf(path):
                      "closing it); asammdf finalised it as far as its data goes")
     try:
         mdf = _load(asammdf, path)
-    except Exception as exc:  # noqa: BLE001 - asammdf raises many kinds on damaged files
+    except _MdfError as exc:
         if not ident.startswith(b"MDF     4"):
-            raise InputError(f"{path}: not a readable MDF file ({type(exc).__name__}: {exc}); "
-                             "pass a complete .mf4 recording") from None
+            raise InputError(f"{path}: not a readable MDF file ({exc}); pass a complete .mf4 "
+                             "recording") from None
         tmp = _unfinalised_copy(path, ident)
         try:
             mdf = _load(asammdf, tmp)
-        except Exception:  # noqa: BLE001
+        except _MdfError:
             os.unlink(tmp)
-            raise InputError(f"{path}: damaged MDF file ({type(exc).__name__}: {exc}); its "
-                             "channel descriptions are lost (the file was cut short or is "
-                             "corrupt), nothing can be recovered") from None
+            raise InputError(f"{path}: damaged MDF file ({exc}); its channel descriptions are "
+                             "lost (the file was cut short or is corrupt), nothing can be "
+                             "recovered") from None
         warns.append(f"{path}: damaged MDF file ({exc}); read as an unfinalised file: the "
                      "complete records before the damage are kept")
     try:
@@ -78,13 +81,25 @@ def open_mdf(path):
             os.unlink(tmp)
 
 
+class _MdfError(Exception):
+    """asammdf could not open a file (its message, without asammdf's traceback)."""
+
+
 def _load(asammdf, path):
-    import logging
+    """``asammdf.MDF(path)``; _MdfError when it fails. asammdf logs what it raises and its
+    half-built object complains when collected: both are silenced, the message is kept."""
     log = logging.getLogger("asammdf")
-    level, log.level = log.level, logging.CRITICAL  # asammdf logs what it raises as well
+    level, log.level = log.level, logging.CRITICAL
+    hook, sys.unraisablehook = sys.unraisablehook, lambda *_: None
     try:
-        return asammdf.MDF(str(path), process_bus_logging=False)
+        try:
+            return asammdf.MDF(str(path), process_bus_logging=False)
+        except Exception as exc:  # noqa: BLE001 - asammdf raises many kinds on damaged files
+            msg = f"{type(exc).__name__}: {exc}"
+        raise _MdfError(msg)
     finally:
+        gc.collect()
+        sys.unraisablehook = hook
         log.level = level
 
 
@@ -273,14 +288,14 @@ def read_mdf_channels(path, boom, meta, accel_units=None, gyro_units=None) -> li
         t0 = _start(mdf)
         chans = decoded_channels(mdf, plan, t0, path)
         info = {"version": mdf.version, "start_time": t0, "groups": len(mdf.groups)}
-        if keys:
-            frames = bus_frames(mdf, t0)
-            c2, w2, msg_info = can_log.frame_channels(path, frames, plan, keys)
-            rep, w3 = can_log.bus_report(path, frames, set(keys.values()))
-            chans += c2
-            warns += w2 + w3
-            info.update(rep, messages=msg_info,
-                        databases=[str(p) for p in boom.can_databases])
+        frames = bus_frames(mdf, t0) if keys else None
+    if frames is not None:  # decoded after the file is closed (its mapped pages released)
+        c2, w2, msg_info = can_log.frame_channels(path, frames, plan, keys)
+        rep, w3 = can_log.bus_report(path, frames, set(keys.values()))
+        del frames
+        chans += c2
+        warns += w2 + w3
+        info.update(rep, messages=msg_info, databases=[str(p) for p in boom.can_databases])
     meta.format = "mf4"
     meta.channel_info["mdf"] = {**info, "signals": can_log.plan_info(plan)}
     meta.channel_info["roles"] = can_log.roles_info(plan)

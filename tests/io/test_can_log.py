@@ -256,10 +256,15 @@ def test_unfinalised_mf4_is_finalised_with_a_warning(recordings, truth, tmp_path
     assert p.read_bytes() == bytes(data)
 
 
-def test_mf4_cut_before_its_channel_descriptions_is_one_line(recordings, tmp_path):
+def test_mf4_cut_before_its_channel_descriptions_is_one_line(recordings, tmp_path, capfd):
+    from tcpest_cli.main import main
     data = recordings["bus.mf4"].read_bytes()
     p = tmp_path / "cut.mf4"
     p.write_bytes(data[:len(data) // 2])
     with pytest.raises(InputError, match=r"cut.mf4: damaged MDF file .*channel descriptions are "
                                          r"lost .*nothing can be recovered"):
         read_log(p, sample_boom())
+    capfd.readouterr()
+    assert main(["run", str(p), "--boom", str(BOOM), "--out", str(tmp_path / "r")]) == 2
+    err = capfd.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("tcpest: error: ") and "Traceback" not in err[0]
