@@ -76,7 +76,7 @@ def read_frames(path, fmt: str) -> tuple[Frames, list[str]]:
     """All frames of a CAN recording and the warnings about its damage."""
     can = python_can(path)
     warns = []
-    if fmt == "blf":
+    if fmt == "blf":  # can_blf needs python-can at import: imported once the extra is known there
         from tcpest.io.can_blf import read_blf_frames
         fr = read_blf_frames(path)
     else:

@@ -9,7 +9,7 @@ import numpy as np
 
 from tcpest.boom import load_boom
 from tcpest.errors import InputError, UsageError
-from tcpest.io import can_log, csvlog, mcap_json, mcap_ros2
+from tcpest.io import can_log, csvlog, mcap_json, mcap_ros2, mdf_log
 from tcpest.io.checks import convert_columns, plausibility, unit_factors
 from tcpest.io.mcap_scan import MAGIC, scan, scan_parts
 from tcpest.io.rosbag2 import bag_parts, is_bag_dir, part_summary
@@ -207,8 +207,7 @@ def _to_log(t, cols: dict, meta: LogMeta) -> SensorLog:
 def _read_bus(path, fmt, boom, meta, accel_units, gyro_units):
     """Time-base channels of a CAN recording or an MDF file (units converted per signal)."""
     if fmt == "mf4":
-        from tcpest.io.mdf_log import read_mdf_channels
-        return read_mdf_channels(path, boom, meta, accel_units, gyro_units)
+        return mdf_log.read_mdf_channels(path, boom, meta, accel_units, gyro_units)
     return can_log.read_can_channels(path, fmt, boom, meta, accel_units, gyro_units)
 
 
