@@ -102,3 +102,16 @@ def test_convert_to_mcap_reads_back_the_same_log(tmp_path, to):
     np.testing.assert_allclose(back.t, blf.t, rtol=0, atol=1e-9)
     for k in ("f_xi", "f_zeta", "omega", "tcp_f_xi", "tcp_omega"):
         np.testing.assert_array_equal(getattr(back, k), getattr(blf, k), err_msg=k)
+
+
+def test_flipped_gyro_sign_points_at_the_boom_file(tmp_path):
+    """The sensor check's fix for a CAN log names the [[imu]] signs of the boom file (not a
+    CSV's column wiring)."""
+    (tmp_path / "imu.dbc").write_text(DBC.read_text())
+    (tmp_path / "boom.toml").write_text(BOOM.read_text().replace('omega = "+IMU1_GYR.GyrZ"',
+                                                                 'omega = "-IMU1_GYR.GyrZ"'))
+    from tcpest.boom import load_boom
+    from tcpest.errors import InputError
+    with pytest.raises(InputError, match=r"IMU seg1 .*fix the omega/xi/zeta signs of \[\[imu\]\] "
+                                         r"seg1 in the boom file"):
+        read_log(SAMPLE / "pump.blf", load_boom(tmp_path / "boom.toml"))
