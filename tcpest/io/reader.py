@@ -11,7 +11,7 @@ import numpy as np
 from tcpest.boom import load_boom, mounting_correction
 from tcpest.conventions import mounting_rotation
 from tcpest.errors import InputError, UsageError
-from tcpest.io import csvlog, mcap_json, mcap_ros2
+from tcpest.io import can_log, csvlog, mcap_json, mcap_ros2, mdf_log
 from tcpest.io.checks import convert_columns, plausibility, unit_factors
 from tcpest.io.mcap_scan import MAGIC, scan, scan_parts
 from tcpest.io.rosbag2 import bag_parts, is_bag_dir, part_summary
@@ -24,14 +24,18 @@ class IngestWarning(UserWarning):
     """A problem with a log that did not stop it from being read (also in meta.warnings)."""
 
 
-LOG_SUFFIXES = (".csv", ".mcap")
+LOG_SUFFIXES = (".csv", ".mcap") + can_log.SUFFIXES
 SLEW_CHANNEL = mcap_ros2.SLEW_CHANNEL
 SENSOR_CHECK = ("error", "warn")
+#: bus recordings: CAN logs read through python-can, MDF4 through asammdf (docs/formats.md)
+BUS_FORMATS = tuple(can_log.READERS) + ("mf4",)
+_BUS_NAMES = {".blf": ("blf", "BLF"), ".mf4": ("mf4", "MDF4"), ".mdf": ("mf4", "MDF")}
 
 
 def sniff_format(path) -> str:
-    """'mcap', 'csv' or 'rosbag2' (a folder) by content; InputError for missing, empty or
-    unrecognised files and folders that hold no rosbag2 recording."""
+    """'mcap', 'csv', 'rosbag2' (a folder) or a bus recording (:data:`BUS_FORMATS`: 'blf',
+    'asc', 'candump', 'trc', 'mf4') by content; InputError for missing, empty or unrecognised
+    files and folders that hold no rosbag2 recording."""
     p = Path(path)
     if not p.exists():
         raise InputError(f"{p}: file not found; check the path")
@@ -45,6 +49,13 @@ def sniff_format(path) -> str:
         raise InputError(f"{p}: empty file (0 bytes); pass a recorded CSV or MCAP log")
     if head.startswith(MAGIC):
         return "mcap"
+    bus = can_log.sniff_bus(head)
+    want = _BUS_NAMES.get(p.suffix.lower())
+    if want and bus != want[0]:
+        raise InputError(f"{p}: not a {want[1]} file (its content does not start like one"
+                         f"{'; too short' if len(head) < 16 else ''}); pass a complete recording")
+    if bus:
+        return bus
     if len(head) < len(MAGIC) and MAGIC.startswith(head):
         raise InputError(f"{p}: truncated MCAP file ({len(head)} bytes, not even the magic)")
     if b"\0" in head:
@@ -64,16 +75,24 @@ def _emit(meta: LogMeta, start: int = 0):
         warnings.warn(w, IngestWarning, stacklevel=3)
 
 
+def _is_log_file(p: Path) -> bool:
+    """A file with a log suffix (:data:`LOG_SUFFIXES`), or a ``.log`` that is candump text."""
+    suffix = p.suffix.lower()
+    return p.is_file() and (suffix in LOG_SUFFIXES or (suffix == ".log" and can_log.is_candump(p)))
+
+
 def is_log_path(path) -> bool:
-    """Whether ``path`` is something :func:`read_log` takes: a *.csv / *.mcap file or a rosbag2
-    folder (``tcpest batch`` discovery)."""
+    """Whether ``path`` is something :func:`read_log` takes: a *.csv / *.mcap / bus recording
+    file (*.blf, *.asc, *.trc, *.mf4, *.mdf, candump *.log) or a rosbag2 folder (``tcpest batch``
+    discovery)."""
     p = Path(path)
-    return (p.is_file() and p.suffix.lower() in LOG_SUFFIXES) or is_bag_dir(p, strict=True)
+    return _is_log_file(p) or is_bag_dir(p, strict=True)
 
 
 def find_logs(folder) -> list[Path]:
-    """The logs under ``folder``, recursively, sorted: *.csv and *.mcap files, and rosbag2
-    folders as one log each (their MCAP parts are not listed on their own)."""
+    """The logs under ``folder``, recursively, sorted: *.csv and *.mcap files, bus recordings
+    (:func:`is_log_path`), and rosbag2 folders as one log each (their MCAP parts are not listed
+    on their own)."""
     out = []
 
     def walk(d: Path):
@@ -83,7 +102,7 @@ def find_logs(folder) -> list[Path]:
                     out.append(f)
                 else:
                     walk(f)
-            elif f.is_file() and f.suffix.lower() in LOG_SUFFIXES:
+            elif _is_log_file(f):
                 out.append(f)
 
     root = Path(folder)
@@ -124,6 +143,10 @@ def read_log(path, boom=None, *, accel_units: str | None = None, gyro_units: str
         meta.warnings += info.pop("warnings", [])
         meta.channel_info.update(info)
         strict = True
+    elif fmt in BUS_FORMATS:  # units applied by the reader, per signal
+        chans = _read_bus(path, fmt, boom if boom is not None else load_boom(None), meta,
+                          accel_units, gyro_units)
+        strict = False
     else:
         the_boom = boom if boom is not None else load_boom(None)
         chans, res, warns = _read_mcap(path, the_boom, meta, bag=fmt == "rosbag2",
@@ -132,7 +155,7 @@ def read_log(path, boom=None, *, accel_units: str | None = None, gyro_units: str
         strict = False
     slew = [c for c in chans if c.name == SLEW_CHANNEL]
     chans = [c for c in chans if c.name != SLEW_CHANNEL]
-    for c in chans:
+    for c in chans if fmt not in BUS_FORMATS else ():
         convert_columns(c.columns, accel_units, gyro_units)
     t, cols = assemble(chans, meta, strict_order=strict)
     for c in slew:  # on the IMUs' time base, which it does not change
@@ -142,6 +165,8 @@ def read_log(path, boom=None, *, accel_units: str | None = None, gyro_units: str
         boom.check_segments(log.n_segments, f"log {path}")
     if start is not None or end is not None:
         log = log.window(start, end)
+    if fmt in BUS_FORMATS:  # the database or the file stated every unit
+        accel_units, gyro_units = accel_units or "m/s^2", gyro_units or "rad/s"
     try:
         log.meta.warnings += plausibility(log, accel_units, gyro_units, sensor_check=sensor_check,
                                           boom=boom)
@@ -250,6 +275,13 @@ def _to_log(t, cols: dict, meta: LogMeta) -> SensorLog:
     return SensorLog(t=t, f_xi=stack("f_xi"), f_zeta=stack("f_zeta"), omega=stack("omega"),
                      truth=truth, extra=extra, meta=meta, **axes3_of(cols, n_seg, meta.source),
                      **{k: cols.get(k) for k in tcp})
+
+
+def _read_bus(path, fmt, boom, meta, accel_units, gyro_units):
+    """Time-base channels of a CAN recording or an MDF file (units converted per signal)."""
+    if fmt == "mf4":
+        return mdf_log.read_mdf_channels(path, boom, meta, accel_units, gyro_units)
+    return can_log.read_can_channels(path, fmt, boom, meta, accel_units, gyro_units)
 
 
 def _read_mcap(path, boom, meta, bag: bool = False, gyro_factor: float = 1.0):
