@@ -256,7 +256,7 @@ def _axes3(source: str, role: str, spec: ImuTable, entry: dict) -> dict:
     for key, val in got.items():
         if val is not None and not _AXIS.match(val):
             raise _err(source, f"[[imu]] {role}: {key} = {val!r} is not an axis of the form "
-                               "[+-][xyz], e.g. \"+x\" or \"-y\"")
+                               "[+-][xyz]; write a sign and an axis, e.g. \"+x\" or \"-y\"")
     res = {"normal": got["normal"] or spec.omega, "omega_xi": got["omega_xi"] or spec.xi,
            "omega_zeta": got["omega_zeta"] or spec.zeta}
     triads = {"accelerometer (xi, zeta, normal)": (spec.xi, spec.zeta, res["normal"]),
@@ -304,8 +304,9 @@ def _imu_specs(source: str, raw_imus, n: int) -> tuple[ImuSpec, ...]:
             val = getattr(spec, key)
             if not _AXIS.match(val):
                 raise _err(source, f"[[imu]] {role}: {key} = {val!r} is not an axis of the form "
-                                   "[+-][xyz] (write a sign and an axis, e.g. \"+x\" or \"-y\"), nor "
-                                   "a signal with a sign (e.g. \"+IMU1_ACC.AccX\")")
+                                   "[+-][xyz] nor a signal with a sign; write a sign and an axis, e.g. "
+                                   "\"+x\" or \"-y\" (or, for CAN/MDF logs, a sign and a signal, e.g. "
+                                   "\"+IMU1_ACC.AccX\")")
         if spec.xi[1] == spec.zeta[1]:
             raise _err(source, f"[[imu]] {role}: xi and zeta use the same axis {spec.xi[1]}; "
                                "give zeta the axis of xi rotated +90 deg in the boom plane")
@@ -373,7 +374,8 @@ def _slew(source: str, raw) -> SlewTable:
             raise _err(source, f"[slew].{key} is used with source = {' or '.join(users)} only, "
                                f"not with source = \"{s.source}\"; remove it or change the source")
     if s.axis is not None and not _AXIS.match(s.axis):
-        raise _err(source, f"[slew].axis = {s.axis!r} is not an axis of the form [+-][xyz], "
+        raise _err(source, f"[slew].axis = {s.axis!r} is not an axis of the form [+-][xyz]; "
+                           "write the turret gyro's axis about the vertical with its sign, "
                            "e.g. \"+z\"")
     if s.signal is not None and s.source == "gyros":
         raise _err(source, "[slew].signal chooses between a slew_rate and a slew_angle channel; "

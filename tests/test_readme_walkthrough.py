@@ -9,6 +9,8 @@ import shlex
 import tomllib
 from pathlib import Path
 
+import pandas as pd
+
 from tcpest.boom import load_boom
 from tcpest_cli.main import main
 
@@ -62,8 +64,15 @@ def test_the_readme_walkthrough_runs_as_written(tmp_path, monkeypatch, capsys):
     assert len(cal.imu_offsets_deg) == 4 and cal.poses >= 7
     assert "IMU mounting calibration" in (out / "field-pump" / "report.md").read_text()
     # step 5: the calibrated run is closer to the reference in absolute height
-    for p in ("observer", "cf", "cf3"):
+    for p in ("observer", "cf3"):
         assert _metric(out / "field-pump", p, "rmse") < _metric(out / "field-pump-nominal", p, "rmse")
+    # cf (eq. 33) is not: its acceleration path has the DC gain 1/(w_a w_CF) = 10 s^2, so the TCP
+    # accelerometer's bias becomes a constant height offset that calibrating the segment IMUs
+    # does not remove (docs/estimators.md); it is that offset, to the closed form
+    est = pd.read_csv(out / "field-pump" / "estimates.csv")
+    after = est["t"] > est["t"].iloc[0] + 20.0
+    offset = (est["y_tcp_cf"] - est["y_kin_cf"])[after].mean()
+    assert abs(offset - est["a_y_cf"][after].mean() / (0.2 * 0.5)) < 0.003
     assert "field-pump-nominal" in compare and "field-pump " in compare
     baseline = json.loads((out / "field-baseline.json").read_text())
     assert baseline["format"] == "tcpest-regress-baseline" and "pump" in baseline["logs"]

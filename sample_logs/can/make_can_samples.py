@@ -17,7 +17,7 @@ pump.blf by python-can's BLFWriter, pump.mf4 (ASAM bus logging, CAN_DataFrame) b
 pump_decoded.mf4 by asammdf's own decoding of pump.mf4 with the database
 (``MDF.extract_bus_logging``): channels IMU1_ACC.AccX, ... as CANape or INCA would export them.
 The recordings run on the simulator's clock (start time 0, no wall-clock date), so
-sample_logs/field/pump_ref.csv is their reference.
+sample_logs/field/pump.ref.csv is their reference.
 """
 from __future__ import annotations
 
