@@ -3,8 +3,8 @@
 The log: the benchmark boom (shipped default boom, elastic kinematics) for an hour at 100 Hz,
 4 segment IMUs + TCP IMU with all three axes, the slow luffing of benchmarks/hour_log.py and a
 slew every 120 s (ramps of 3 s to 0.05 .. 0.2 rad/s, holds of 15 .. 40 s: about 30 % of the
-time slewing), gyro biases and sensor noise; made by the closed-form generator of the tests
-(tests/slew_closed_form.py) and cached as uncompressed ROS 2 Imu MCAP like the hour log.
+time slewing), gyro biases and sensor noise; made by the slewing rigid-boom oracle of the tests
+(tests/slew_synth.py) and cached as uncompressed ROS 2 Imu MCAP like the hour log.
 
 Prints the CPU seconds (best of 3) of reading that file, of ``compensate_slew`` (``--slew
 auto``) and of the default run after it (the default pipelines, metrics, the run folder with
@@ -29,28 +29,29 @@ sys.path.insert(0, str(HERE.parent / "tests"))
 from doctable import DocTable  # noqa: E402
 from timing import best_cpu  # noqa: E402
 
-FS, DURATION, VERSION = 100.0, 3600.0, "v1"
+FS, DURATION, VERSION = 100.0, 3600.0, "v2"
 
 
 def slewing_hour_log(duration: float = DURATION, seed: int = 7):
     """The SensorLog described in the module docstring, and its boom."""
-    from slew_closed_form import slewing_log
+    from slew_synth import ramp_slews, slewing_rigid_log
     from tcpest.boom import load_boom
     boom = load_boom(None)
     rng = np.random.default_rng(seed)
     t = np.arange(int(round(duration * FS))) / FS
-    theta = np.tile([0.6, 0.2, -0.1, -0.4], (t.size, 1))
-    thd, thdd = np.zeros_like(theta), np.zeros_like(theta)
-    for i in range(4):
-        for _ in range(3):
-            a, w, ph = rng.uniform(0.01, 0.06), 2 * np.pi * rng.uniform(0.005, 0.05), rng.uniform(0, 6.3)
-            theta[:, i] += a * np.sin(w * t + ph)
-            thd[:, i] += a * w * np.cos(w * t + ph)
-            thdd[:, i] -= a * w * w * np.sin(w * t + ph)
-    slews = [(t0, 3.0, rng.uniform(15.0, 40.0), rng.choice([-1, 1]) * rng.uniform(0.05, 0.2))
+    # three slow sinusoids of random amplitude, frequency and phase per segment (rad, Hz, rad)
+    amp, freq, phase = (rng.uniform(lo, hi, (3, 4)) for lo, hi in
+                        ((0.01, 0.06), (0.005, 0.05), (0.0, 6.3)))
+    base = np.array([0.6, 0.2, -0.1, -0.4])
+
+    def theta(tt):
+        arg = 2 * np.pi * freq[None] * np.asarray(tt, float)[:, None, None] + phase[None]
+        return base + np.sum(amp[None] * np.sin(arg), axis=1)
+    slews = [(t0, rng.choice([-1, 1]) * rng.uniform(0.05, 0.2), rng.uniform(15.0, 40.0), 3.0)
              for t0 in np.arange(30.0, duration - 60.0, 120.0)]
-    log = slewing_log(boom, t, theta, thd, thdd, slews, gyro_bias=0.002, bias_xi=1e-3,
-                      bias_zeta=-1e-3, noise_f=0.05, noise_omega=0.002, seed=seed)
+    bias = np.tile([1e-3, -1e-3, 0.002], (5, 1))  # rad/s on the gyro axes xi, zeta, n
+    log = slewing_rigid_log(boom, t, theta, ramp_slews(slews), gyro_bias=bias, noise_f=0.05,
+                            noise_omega=0.002, seed=seed)
     log.meta.source = f"benchmarks/slew_cost.py {VERSION}"
     return log, boom
 

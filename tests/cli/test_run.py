@@ -179,11 +179,12 @@ def test_ekf_pipelines_through_tcpest_run(tmp_path):
 def slewing_csv(tmp_path_factory):
     import dataclasses
 
-    from slew_closed_form import luffing_motion, slewing_log
+    from slew_synth import luffing, ramp_slews, slewing_rigid_log
     boom = dataclasses.replace(load_boom(None), kinematics="rigid")
     t = np.arange(0, 60, 0.01)
-    th = luffing_motion(t, [0.6, 0.2, -0.1, -0.4], [0.1] * 4, [60.0] * 4)
-    log = slewing_log(boom, t, *th, [(20.0, 2.0, 10.0, 0.15)], noise_f=0.02, noise_omega=1e-3)
+    th = luffing([0.6, 0.2, -0.1, -0.4], [0.1] * 4, [60.0] * 4)
+    log = slewing_rigid_log(boom, t, th, ramp_slews([(20.0, 0.15, 10.0, 2.0)]), noise_f=0.02,
+                            noise_omega=1e-3)
     return write_log(log, tmp_path_factory.mktemp("slew") / "slewing.csv")
 
 

@@ -1,12 +1,12 @@
 """Slewing (tcpest.estimate.slew): the slew rate from the gyros or a channel, the centripetal
 force it puts on the accelerometers, its compensation before every pipeline, and the bad inputs;
-checked against the closed-form slewing boom of tests/slew_closed_form.py."""
+checked against the slewing rigid-boom oracle of tests/slew_synth.py."""
 import dataclasses
 
 import numpy as np
 import pytest
 
-from slew_closed_form import G, luffing_motion, point_motion, slew_profile, slewing_log
+from slew_synth import G, luffing, ramp_slews, slewing_rigid_log, static
 from tcpest.boom import SlewTable, load_boom
 from tcpest.errors import InputError, UsageError
 from tcpest.estimate.pipelines import PIPELINES, get_pipeline
@@ -17,72 +17,66 @@ from tcpest.runner import run_pipelines
 FS = 100.0
 BOOM = dataclasses.replace(load_boom(None), kinematics="rigid", slew_axis_offset=1.5)
 POSE = [0.6, 0.2, -0.1, -0.4]
-SLEWS = [(30.0, 3.0, 15.0, 0.10), (65.0, 3.0, 15.0, -0.15), (100.0, 3.0, 15.0, 0.20)]
-NOISY = dict(noise_f=0.05, noise_omega=2e-3, gyro_bias=2e-3, bias_xi=[1e-3, -2e-3, 5e-4, 0.0],
-             bias_zeta=[-1e-3, 1e-3, 2e-3, -5e-4], seed=3)
+#: (t_start, rate, hold, ramp) as --slew
+SLEWS = [(30.0, 0.10, 15.0, 3.0), (65.0, -0.15, 15.0, 3.0), (100.0, 0.20, 15.0, 3.0)]
+#: gyro biases per IMU (the TCP last) and axis (xi, zeta, n)
+GYRO_BIAS = np.array([[1e-3, -1e-3, 2e-3], [-2e-3, 1e-3, 2e-3], [5e-4, 2e-3, 2e-3],
+                      [0.0, -5e-4, 2e-3], [0.0, 0.0, 0.0]])
+NOISY = dict(noise_f=0.05, noise_omega=2e-3, gyro_bias=GYRO_BIAS, seed=3)
 
 
-def _luffing(duration=150.0):
-    t = np.arange(int(duration * FS)) / FS
-    return (t, *luffing_motion(t, POSE, [0.15, 0.1, 0.1, 0.1], [150.0, 120.0, 100.0, 90.0]))
+def _t(duration):
+    return np.arange(int(round(duration * FS))) / FS
 
 
-def _static(duration, pose=POSE):
-    t = np.arange(int(duration * FS)) / FS
-    z = np.zeros((t.size, len(pose)))
-    return t, np.tile(pose, (t.size, 1)), z, z
+def _luffing(duration, slews=(), **kw):
+    """A luffing boom (every joint slowly up and back) with the slews ``slews``."""
+    motion = luffing(POSE, [0.15, 0.1, 0.1, 0.1], [150.0, 120.0, 100.0, 90.0])
+    return slewing_rigid_log(BOOM, _t(duration), motion, ramp_slews(slews), **kw)
 
 
-def test_slew_closed_form():
-    """The generator's sensors against finite differences of the 3-D motion: the position
-    R_y(psi) (r, y, 0) and the sensor frame R_y(psi) R_z(theta) of every IMU."""
-    t = np.array([31.3, 31.7, 32.2, 32.9, 33.6, 34.4])  # ramps and hold (not at their joints)
-    h = 1e-4
-    slews = [(31.0, 2.0, 1.0, 0.2)]
-    lf = lambda tt: luffing_motion(tt, POSE, [0.4, -0.3, 0.2, 0.3], [9.0, 7.0, 5.0, 4.0])  # noqa: E731
-    log = slewing_log(BOOM, t, *lf(t), slews)
+def _static(duration, slews=(), **kw):
+    """The boom held at POSE with the slews ``slews``."""
+    return slewing_rigid_log(BOOM, _t(duration), static(POSE), ramp_slews(slews), **kw)
+
+
+def test_oracle_at_rest_and_slewing_is_the_closed_form():
+    """The oracle's sensors (finite differences of the 3D motion) against the rotating-frame
+    closed forms at a pose held still while the turret slews (minimum-jerk ramps s(u) = 10u^3 -
+    15u^4 + 6u^5): f = g y0 - Omega^2 r x0 in the plane, f_n = -r dOmega/dt (the tangential
+    acceleration; no Coriolis term without in-plane motion), gyros (Omega sin theta,
+    Omega cos theta, 0)."""
+    t = np.array([1.7, 2.4, 3.5, 4.3, 5.6])  # ramp up, hold, hold, ramp down
+    log = slewing_rigid_log(BOOM, t, static(POSE), ramp_slews([(1.0, 0.2, 2.0, 2.0)]))
+    s = lambda u: np.where(u <= 0, 0.0, np.where(u >= 1, 1.0, u ** 3 * (10 - 15 * u + 6 * u * u)))  # noqa: E731
+    ds = lambda u: np.where((u > 0) & (u < 1), 30 * u ** 2 * (1 - u) ** 2, 0.0)  # noqa: E731
+    up, down = (t - 1.0) / 2.0, (t - 5.0) / 2.0
+    om, dom = 0.2 * (s(up) - s(down)), 0.2 * (ds(up) - ds(down)) / 2.0
+    assert np.allclose(log.truth["true_slew_rate"], om, rtol=0, atol=1e-12)
     L = np.asarray(BOOM.segment_lengths)
-
-    def ry(psi):
-        c, s = np.cos(psi), np.sin(psi)
-        return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-
-    def rz(th):
-        c, s = np.cos(th), np.sin(th)
-        return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-
-    def state(tt, i):  # inertial position and sensor frame of IMU i at times tt
-        th, thd, thdd = lf(tt)
-        x, y, *_ = point_motion(L, th, thd, thdd, i, BOOM.imu_fraction(i + 1))
-        psi = slew_profile(tt, slews)[2]
-        pos = [ry(p) @ [1.5 + xx, yy, 0.0] for p, xx, yy in zip(psi, x, y)]
-        return np.array(pos), [ry(p) @ rz(a) for p, a in zip(psi, th[:, i])]
-
     for i in range(4):
-        p0, q0 = state(t, i)
-        pp, qp = state(t + h, i)
-        pm, qm = state(t - h, i)
-        acc = (pp - 2 * p0 + pm) / h ** 2
-        for k in range(t.size):
-            f = q0[k].T @ (acc[k] + [0.0, G, 0.0])  # specific force in sensor axes
-            assert np.allclose(f, [log.f_xi[k, i], log.f_zeta[k, i], log.f_n[k, i]], atol=2e-5)
-            w = q0[k].T @ (qp[k] - qm[k]) / (2 * h)  # skew matrix of the body rate
-            rate = [w[2, 1], w[0, 2], w[1, 0]]
-            assert np.allclose(rate, [log.omega_xi[k, i], log.omega_zeta[k, i], log.omega[k, i]],
-                               atol=1e-7)
+        r = 1.5 + sum(L[j] * np.cos(POSE[j]) for j in range(i)) + 0.5 * L[i] * np.cos(POSE[i])
+        c, sn = np.cos(POSE[i]), np.sin(POSE[i])
+        assert np.allclose(log.f_xi[:, i], G * sn - om ** 2 * r * c, rtol=0, atol=1e-7)
+        assert np.allclose(log.f_zeta[:, i], G * c + om ** 2 * r * sn, rtol=0, atol=1e-7)
+        assert np.allclose(log.f_n[:, i], -r * dom, rtol=0, atol=1e-7)
+        assert np.allclose(log.omega_xi[:, i], om * sn, rtol=0, atol=1e-11)
+        assert np.allclose(log.omega_zeta[:, i], om * c, rtol=0, atol=1e-11)
+        assert np.allclose(log.omega[:, i], 0.0, rtol=0, atol=1e-11)
+    assert np.abs(log.f_n).max() > 1.0 and np.abs(dom).max() > 0.1
 
 
 def test_accel_inclination_is_off_by_the_closed_form():
     """While slewing at Omega, eq. (25) reads theta - atan(Omega^2 r / g), r the IMU's horizontal
     distance from the slewing axis (slew_axis_offset + its x along the boom)."""
-    log = slewing_log(BOOM, *_static(40.0), [(5.0, 2.0, 30.0, 0.15)])
+    log = _static(40.0, [(5.0, 0.15, 30.0, 2.0)])
     theta = get_pipeline("accel")(log, BOOM).theta
     hold = (log.t > 8.0) & (log.t < 36.0)
     L, q = np.asarray(BOOM.segment_lengths), 0.5
     for i in range(4):
         r = 1.5 + sum(L[j] * np.cos(POSE[j]) for j in range(i)) + q * L[i] * np.cos(POSE[i])
         expect = POSE[i] - np.arctan(0.15 ** 2 * r / G)
-        assert np.allclose(theta[hold, i], expect, rtol=0, atol=1e-12)
+        assert np.allclose(theta[hold, i], expect, rtol=0, atol=1e-8)  # the oracle's round-off
     assert np.degrees(POSE[3] - theta[hold, 3][0]) > 1.0  # the effect is not small
 
 
@@ -98,15 +92,15 @@ def test_imu_radii_rigid_closed_form():
 def test_compensation_restores_the_inclination_exactly():
     """Noise-free, at rest while slewing (ramps and holds): after the compensation eq. (25)
     gives the true inclination of every IMU, the TCP's too, to the iteration's tolerance."""
-    log = slewing_log(BOOM, *_static(40.0), [(5.0, 2.0, 10.0, 0.15), (20.0, 3.0, 8.0, -0.2)])
+    slews = [(5.0, 0.15, 10.0, 2.0), (20.0, -0.2, 8.0, 3.0)]
+    log = _static(40.0, slews)
     out, comp = compensate_slew(log, BOOM, "on")
     th = np.arctan2(out.f_xi, out.f_zeta)
     assert np.abs(th - POSE).max() < 1e-7
     assert np.abs(np.arctan2(out.tcp_f_xi, out.tcp_f_zeta) - POSE[3]).max() < 1e-7
     assert comp.info["applied"] and comp.info["converged"] and 3 <= comp.info["iterations"] <= 12
     assert np.allclose(comp.rate, log.truth["true_slew_rate"], rtol=0, atol=1e-12)
-    assert np.array_equal(log.f_xi, slewing_log(BOOM, *_static(40.0), [(5.0, 2.0, 10.0, 0.15),
-                                                                       (20.0, 3.0, 8.0, -0.2)]).f_xi)
+    assert np.array_equal(log.f_xi, _static(40.0, slews).f_xi)  # the input is not changed
 
 
 def test_compensation_with_the_elastic_radius_of_the_boom():
@@ -114,7 +108,7 @@ def test_compensation_with_the_elastic_radius_of_the_boom():
     log that is a wrong radius, of the size of the sag (a few cm), so eq. (25) is off by
     Omega^2 dr / g at most; the record names the model."""
     elastic = dataclasses.replace(BOOM, kinematics="elastic")
-    log = slewing_log(BOOM, *_static(20.0), [(2.0, 2.0, 10.0, 0.2)])
+    log = _static(20.0, [(2.0, 0.2, 10.0, 2.0)])
     out, comp = compensate_slew(log, elastic, "on")
     dr = np.abs(imu_radii(np.array([POSE]), elastic)[0] - imu_radii(np.array([POSE]), BOOM)[0])
     assert 0.005 < dr.max() < 0.5
@@ -124,14 +118,14 @@ def test_compensation_with_the_elastic_radius_of_the_boom():
 
 
 def test_slew_rate_from_gyros_matches_the_truth_and_biases_are_removed():
-    log = slewing_log(BOOM, *_luffing(), SLEWS, **NOISY)
+    log = _luffing(150.0, SLEWS, **NOISY)
     out, comp = compensate_slew(log, BOOM, "auto")
     info = comp.info
     assert info["source"] == "gyros" and info["applied"]
     assert info["imus"] == ["imu1", "imu2", "imu3", "imu4", "tcp"]
     # biases: the mean of the still samples, error ~ noise / sqrt(samples)
-    assert np.allclose(info["bias_xi"][:4], NOISY["bias_xi"], rtol=0, atol=2e-4)
-    assert np.allclose(info["bias_zeta"][:4], NOISY["bias_zeta"], rtol=0, atol=2e-4)
+    assert np.allclose(info["bias_xi"][:4], GYRO_BIAS[:4, 0], rtol=0, atol=2e-4)
+    assert np.allclose(info["bias_zeta"][:4], GYRO_BIAS[:4, 1], rtol=0, atol=2e-4)
     err = comp.rate - log.truth["true_slew_rate"]
     sigma = 2e-3 / np.sqrt(5)  # five IMUs of equal noise combined
     assert abs(err.mean()) < 1e-4 and np.sqrt(np.mean(err ** 2)) < 1.3 * sigma
@@ -139,7 +133,7 @@ def test_slew_rate_from_gyros_matches_the_truth_and_biases_are_removed():
     assert np.allclose(info["weights"], 0.2, atol=0.02)
     # every true slew lies inside one detected interval, and nothing else is detected
     assert len(info["intervals"]) == 3
-    for (t0, ramp, hold, rate), iv in zip(SLEWS, info["intervals"]):
+    for (t0, rate, hold, ramp), iv in zip(SLEWS, info["intervals"]):
         assert iv["t_start"] <= t0 + 0.2 and iv["t_end"] >= t0 + 2 * ramp + hold - 0.2
         assert iv["t_start"] > t0 - 2.0 and iv["t_end"] < t0 + 2 * ramp + hold + 2.0
         assert iv["max_abs_rate"] == pytest.approx(abs(rate), abs=0.005)
@@ -150,7 +144,7 @@ def test_bias_errors_would_show():
     """The same log with the biases ignored (STILL_MIN_S above the log): a biased slew rate
     (the weighted mean of b_xi sin(theta) + b_zeta cos(theta): 3.6e-4 rad/s here)."""
     import tcpest.estimate.slew as slew
-    log = slewing_log(BOOM, *_luffing(), SLEWS, **NOISY)
+    log = _luffing(150.0, SLEWS, **NOISY)
     old = slew.STILL_MIN_S
     slew.STILL_MIN_S = 1e9
     try:
@@ -168,8 +162,7 @@ def test_every_pipeline_on_a_slewing_log_is_as_good_as_without_slewing():
     0.20 rad/s, a luffing move, noise, gyro biases): with the compensation every pipeline's
     TCP-height rmse is within 10 % (+3 mm) and its max error within 25 % (+5 mm) of the same
     motion without slewing; without it the error is many times larger."""
-    args = (BOOM, *_luffing())
-    slewing, still = slewing_log(*args, SLEWS, **NOISY), slewing_log(*args, (), **NOISY)
+    slewing, still = _luffing(150.0, SLEWS, **NOISY), _luffing(150.0, **NOISY)
     names = list(PIPELINES)
     runs = {k: run_pipelines(lg, BOOM, names, slew=mode) for k, lg, mode in
             (("still", still, "auto"), ("slew", slewing, "auto"), ("off", slewing, "off"))}
@@ -188,7 +181,7 @@ def test_every_pipeline_on_a_slewing_log_is_as_good_as_without_slewing():
 def test_no_slewing_leaves_the_log_unchanged():
     """A 3-axis log that does not slew: auto applies nothing, the pipelines get the log as read
     (the same arrays), so every estimate equals the run with --slew off and the planar copy's."""
-    log = slewing_log(BOOM, *_luffing(60.0), (), **NOISY)
+    log = _luffing(60.0, **NOISY)
     out, comp = compensate_slew(log, BOOM, "auto")
     assert out is log and not comp.info["applied"] and not comp.slewing.any()
     planar = dataclasses.replace(log, f_n=None, omega_xi=None, omega_zeta=None, tcp_f_n=None,
@@ -206,7 +199,7 @@ def test_no_slewing_leaves_the_log_unchanged():
 
 def test_planar_run_equals_the_pipelines_on_the_log():
     """A planar log through the runner gives exactly what each pipeline gives on the log."""
-    log = slewing_log(BOOM, *_luffing(60.0), (), **NOISY, axes3=False)
+    log = _luffing(60.0, **NOISY, axes3=False)
     run = run_pipelines(log, BOOM, ["accel_lp", "observer", "cf"])
     for p in ("accel_lp", "observer", "cf"):
         direct = get_pipeline(p)(log, BOOM)
@@ -218,7 +211,7 @@ def test_planar_run_equals_the_pipelines_on_the_log():
 # --- slew channels -----------------------------------------------------------------------------------
 def test_slew_rate_column_wins_over_the_gyros():
     gyros = {**NOISY, "noise_f": 0.0}  # exact accelerometers: the compensation is exact too
-    log = slewing_log(BOOM, *_static(40.0), [(5.0, 2.0, 20.0, 0.15)], **gyros)
+    log = _static(40.0, [(5.0, 0.15, 20.0, 2.0)], **gyros)
     log.extra["slew_rate"] = log.truth["true_slew_rate"].copy()
     out, comp = compensate_slew(log, BOOM, "auto")
     assert comp.info["source"] == "column" and comp.info["channel"] == "slew_rate"
@@ -230,7 +223,7 @@ def test_slew_rate_column_wins_over_the_gyros():
 
 
 def test_slew_angle_column_is_differentiated():
-    log = slewing_log(BOOM, *_static(40.0), [(5.0, 3.0, 20.0, -0.12)])
+    log = _static(40.0, [(5.0, -0.12, 20.0, 3.0)])
     log.extra["slew_angle"] = np.angle(np.exp(1j * (log.truth["true_slew_angle"] + 3.0)))  # wrapped
     _, comp = compensate_slew(log, BOOM, "auto")
     assert comp.info["channel"] == "slew_angle" and comp.info["smoothing_s"] == 0.5
@@ -240,7 +233,7 @@ def test_slew_angle_column_is_differentiated():
 
 def test_turret_gyro_bias_is_removed():
     boom = dataclasses.replace(BOOM, slew=SlewTable(source="imu", topic="/t", axis="+z"))
-    log = slewing_log(BOOM, *_static(60.0), [(10.0, 2.0, 20.0, 0.15)], axes3=False)
+    log = _static(60.0, [(10.0, 0.15, 20.0, 2.0)], axes3=False)
     log.extra["slew_rate"] = log.truth["true_slew_rate"] + 3e-3
     _, comp = compensate_slew(log, boom, "auto")
     assert comp.info["source"] == "imu" and comp.info["bias"] == pytest.approx(3e-3, abs=1e-12)
@@ -262,8 +255,8 @@ def test_slewing_mask_threshold_is_the_noise_of_the_window_mean():
 
 # --- bad input ----------------------------------------------------------------------------------------
 def test_slew_on_without_the_needed_axes():
-    log = slewing_log(BOOM, *_static(20.0), (), axes3=False)
-    with pytest.raises(InputError, match=r"closed-form slewing rigid boom>: --slew on needs a "
+    log = _static(20.0, axes3=False)
+    with pytest.raises(InputError, match=r"synthetic slewing rigid boom>: --slew on needs a "
                                          r"slew-rate source, but the log has no in-plane gyro axes "
                                          r"\(omega_xi, omega_zeta\) and no slew channel .*; use "
                                          r"--slew auto or off"):
@@ -279,7 +272,7 @@ def test_slew_on_without_the_needed_axes():
     (SlewTable(source="imu", topic="/t/imu", axis="+z"), r"the turret IMU on topic /t/imu \(gyro axis \+z\)"),
 ])
 def test_a_named_slew_channel_missing_from_the_log(table, what):
-    log = slewing_log(BOOM, *_static(20.0), [(2.0, 2.0, 5.0, 0.1)])
+    log = _static(20.0, [(2.0, 0.1, 5.0, 2.0)])
     if table.signal == "angle":
         log.extra["slew_rate"] = log.truth["true_slew_rate"]
     boom = dataclasses.replace(BOOM, slew=table)
@@ -296,7 +289,7 @@ def test_planar_arrays_and_estimates_identical_with_and_without_the_three_axis_p
     arrays and every estimate are identical, bit for bit."""
     from tcpest.io import read_log
     from tcpest.io.mcap_ros2 import write_ros2_imu
-    log3 = slewing_log(BOOM, *_luffing(60.0), (), **NOISY)
+    log3 = _luffing(60.0, **NOISY)
     planar = dataclasses.replace(log3, f_n=None, omega_xi=None, omega_zeta=None, tcp_f_n=None,
                                  tcp_omega_xi=None, tcp_omega_zeta=None)
     a = read_log(write_ros2_imu(tmp_path / "three.mcap", log3, BOOM), BOOM)

@@ -157,9 +157,9 @@ def test_regenerated_sample_log_is_bit_identical(tmp_path):
     from tcpest.io import read_log
     from tcpest_cli.main import main
     out = tmp_path / "pose1.csv"
-    assert main(["simulate", "paper-pose1", "--duration", "2", "--control", "damping", "--seed",
-                 "1", "--sensors", "realistic", "--extra", "basic", "--compact", "--quiet",
-                 "--out", str(out)]) == 0
+    assert main(["simulate", "pose", "--pose", "15,-10,-10,-10", "--duration", "2", "--control",
+                 "damping", "--seed", "1", "--sensors", "realistic", "--extra", "basic",
+                 "--compact", "--quiet", "--out", str(out)]) == 0
     new, old = read_log(out), read_log(SAMPLES / "pose1.csv").slice(slice(0, 201))
     assert new.n_samples == 201
     for k, v in old.columns().items():
