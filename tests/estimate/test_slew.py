@@ -48,7 +48,9 @@ def test_oracle_at_rest_and_slewing_is_the_closed_form():
     Omega cos theta, 0)."""
     t = np.array([1.7, 2.4, 3.5, 4.3, 5.6])  # ramp up, hold, hold, ramp down
     log = slewing_rigid_log(BOOM, t, static(POSE), ramp_slews([(1.0, 0.2, 2.0, 2.0)]))
-    s = lambda u: np.where(u <= 0, 0.0, np.where(u >= 1, 1.0, u ** 3 * (10 - 15 * u + 6 * u * u)))  # noqa: E731
+    def s(u):
+        u = np.clip(u, 0.0, 1.0)
+        return u ** 3 * (10 - 15 * u + 6 * u * u)
     ds = lambda u: np.where((u > 0) & (u < 1), 30 * u ** 2 * (1 - u) ** 2, 0.0)  # noqa: E731
     up, down = (t - 1.0) / 2.0, (t - 5.0) / 2.0
     om, dom = 0.2 * (s(up) - s(down)), 0.2 * (ds(up) - ds(down)) / 2.0
