@@ -1,6 +1,6 @@
-"""The README's walkthrough "Your own recording", run as written: the commands are parsed from
-the README's code blocks (so the README and this test cannot drift apart) and run from a copy of
-the repository root with the bundled field-like sample linked in."""
+"""The README's walkthroughs "Your own recording" and "A slewing pump", run as written: the
+commands are parsed from the README's code blocks (so the README and this test cannot drift
+apart) and run from a copy of the repository root with the bundled samples linked in."""
 from __future__ import annotations
 
 import json
@@ -16,10 +16,10 @@ REPO = Path(__file__).resolve().parent.parent
 SAMPLES = REPO / "sample_logs"
 
 
-def walkthrough_commands() -> list[list[str]]:
-    """Every ``tcpest ...`` line of the code blocks of the README section "Your own recording"."""
+def walkthrough_commands(title: str = "Your own recording") -> list[list[str]]:
+    """Every ``tcpest ...`` line of the code blocks of the README section ``title``."""
     text = (REPO / "README.md").read_text()
-    section = text[text.index("## Your own recording"):]
+    section = text[text.index(f"## {title}"):]
     section = section[:section.index("\n## ", 3)]
     blocks = re.findall(r"```\n(.*?)\n *```", section, re.S)
     return [shlex.split(line.strip()) for b in blocks for line in b.splitlines()
@@ -74,4 +74,43 @@ def test_the_readme_walkthrough_runs_as_written(tmp_path, monkeypatch, capsys):
     assert tuned["cf3"]["w"] > 0
     assert (_metric(out / "field-pump-tuned", "cf3", "dyn_rmse")
             <= _metric(out / "field-pump", "cf3", "dyn_rmse") + 1e-9)
+    assert _inputs() == before  # inputs never modified, nothing written beside them
+
+
+def test_the_slewing_walkthrough_names_every_step():
+    assert [c[1] for c in walkthrough_commands("A slewing pump")] == [
+        "info", "run", "run", "compare", "report"]
+
+
+def test_the_slewing_walkthrough_runs_as_written(tmp_path, monkeypatch, capsys):
+    """Each command exits 0; info shows the three axes and the slew truth; the compensated run
+    finds the three slews and beats --slew off by a large factor on every pipeline (by more than
+    20 on those that fuse the gyros); compare and the report show both; the sample files are
+    untouched."""
+    before = _inputs()
+    (tmp_path / "sample_logs").symlink_to(SAMPLES)
+    monkeypatch.chdir(tmp_path)
+    outs = []
+    for cmd in walkthrough_commands("A slewing pump"):
+        rc = main(cmd[1:])
+        outs.append(capsys.readouterr())
+        assert rc == 0, (cmd, outs[-1].err)
+    info, auto, off, compare, _ = (o.out for o in outs)
+    assert "3-axis:     yes, segment IMUs: f_n, omega_xi, omega_zeta; TCP IMU: f_n" in info
+    assert "true_slew_rate" in info
+    assert "note: slew compensation (gyros, --slew auto): 3 slewing interval(s)" in auto
+    assert "slew compensation" not in off
+    out = tmp_path / "out"
+    slew = json.loads((out / "slew-auto" / "run.json").read_text())["slew"]
+    assert slew["applied"] and len(slew["intervals"]) == 3 and slew["converged"]
+    assert slew["max_abs_rate_rad_s"] > 0.19
+    assert json.loads((out / "slew-off" / "run.json").read_text())["slew"]["reason"] == "--slew off"
+    pipes = json.loads((out / "slew-auto" / "metrics.json").read_text())["pipelines"]
+    assert len(pipes) == 8
+    for p in pipes:
+        ratio = _metric(out / "slew-off", p, "rmse") / _metric(out / "slew-auto", p, "rmse")
+        assert ratio > (3 if p.startswith("accel") else 20), (p, ratio)
+    assert "slew-off" in compare and "slew-auto" in compare
+    assert "slew compensation (gyros, --slew auto)" in (out / "slew-auto" / "report.md").read_text()
+    assert (out / "slew-auto" / "report.html").is_file()
     assert _inputs() == before  # inputs never modified, nothing written beside them
