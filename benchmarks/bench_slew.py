@@ -19,8 +19,8 @@ given rmse(a) <= 1.20 rmse(b) + 3 mm, max as without mounting. The tables print 
 log and pipeline. Then the planar sample logs (sample_logs/pose{1,2}.{csv,mcap}): every
 pipeline's estimates and metrics with ``--slew auto`` equal those with ``--slew off``.
 
-Writes its tables into docs/slewing.md (block bench_slew.py) unless --no-docs. About 3-4 min
-of CPU.
+Writes its tables into docs/slewing.md (block bench_slew.py) unless --no-docs. About 3 min
+of CPU on one core.
 """
 from __future__ import annotations
 
