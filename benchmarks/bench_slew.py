@@ -133,9 +133,9 @@ def simulate_case(case: Case, mounted: bool):
     return boom, on, off
 
 
-def measure(boom, on, off, pipelines) -> dict:
-    """{run: {pipeline: (rmse, max) m}} for run = slewing (--slew auto), still (the log without
-    slewing) and off (the slewing log with --slew off), and the slewing run's slew record."""
+def measure(boom, on, off, pipelines) -> tuple[dict, dict]:
+    """({run: {pipeline: (rmse, max) m}}, the slewing run's slew record) for run = slewing
+    (--slew auto), still (the log without slewing) and off (the slewing log with --slew off)."""
     from tcpest.runner import run_pipelines
     out, info = {}, None
     for key, log, mode in (("slewing", on, "auto"), ("still", off, "auto"), ("off", on, "off")):
