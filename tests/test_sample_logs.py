@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from tcpest.boom import load_boom
 from tcpest.io import find_logs, read_log
 from tcpest.io.reference import is_reference_file
 
@@ -28,9 +29,11 @@ def test_the_samples_are_found():
 def test_the_true_tcp_stays_above_the_ground(path):
     """true_y_tcp (m above the ground of base_height) is positive at every sample of every
     sample log that has truth."""
+    boom = next((b for b in (path.parent / "boom.toml", path.parent.parent / "boom.toml")
+                 if b.is_file() and SAMPLES in b.parents), None)  # a sample folder's boom file
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        log = read_log(path, sensor_check="warn")
+        log = read_log(path, load_boom(boom) if boom else None, sensor_check="warn")
     if not log.has_truth:
         return  # a field-like log: its reference is checked below
     y = log.truth["true_y_tcp"]
