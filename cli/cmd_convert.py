@@ -35,7 +35,6 @@ def add_arguments(p):
 
 def run(args) -> int:
     import sys
-    from dataclasses import replace
     from pathlib import Path
 
     from tcpest.boom import load_boom
@@ -54,8 +53,8 @@ def run(args) -> int:
     src = Path(args.input)
     check_output(out, [src, args.boom], force=args.force, flag="OUT")
     boom = load_boom(args.boom) if args.boom else None
-    if boom is not None and boom.calibration is not None:  # a conversion keeps the raw data
-        boom = replace(boom, calibration=None)
+    if boom is not None:  # a conversion keeps the data as recorded (no mounting correction)
+        boom = boom.without_mounting()
     log = read_log_args(args, src, boom)
     write_log(log, out, force=args.force, batch_seconds=args.batch, to=to,
               boom=boom.with_default_topics() if boom is not None else None,

@@ -171,6 +171,13 @@ class Boom:
         roles = [f"seg{i}" for i in range(1, self.n_segments + 1)] + ["tcp"]
         return replace(self, imus=tuple(ImuSpec(role=r, topic=f"/boom/{r}/imu") for r in roles))
 
+    def without_mounting(self) -> Boom:
+        """This boom without what reading applies to the data (``[calibration]`` and the
+        ``[[imu]]`` roll_deg / yaw_deg): a conversion writes the data as recorded, so that a
+        later read with this boom file applies them once."""
+        return replace(self, calibration=None,
+                       imus=tuple(replace(s, roll_deg=0.0, yaw_deg=0.0) for s in self.imus))
+
     def check_segments(self, n: int, what: str) -> None:
         """Raise ConfigError unless this boom has n segments (n taken from `what`)."""
         if n != self.n_segments:

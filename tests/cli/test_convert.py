@@ -141,3 +141,23 @@ def test_three_axis_round_trips_between_all_formats(tmp_path):
         if k != "t":
             assert np.array_equal(back.columns()[k], v), k
     assert np.allclose(back.t, log.t, rtol=0, atol=1e-9)
+
+
+def test_conversion_keeps_the_data_as_recorded_so_a_read_applies_the_mounting_once(tmp_path):
+    """The slewing sample's boom file turns its IMUs out of the plane (roll_deg, yaw_deg):
+    converted with it and read back with it, the log is the one read from the original
+    (the rotation applied once, by the read, not also by the conversion)."""
+    import numpy as np
+
+    from tcpest.boom import load_boom
+    from tcpest.io import read_log
+    repo = Path(__file__).resolve().parents[2]
+    src = repo / "sample_logs" / "slewing" / "slew.mcap"
+    boom_file = repo / "sample_logs" / "slewing" / "boom.toml"
+    boom = load_boom(boom_file)
+    assert any(s.roll_deg or s.yaw_deg for s in boom.imus)
+    out = tmp_path / "slew.csv"
+    assert main(["convert", str(src), str(out), "--boom", str(boom_file), "-q"]) == 0
+    a, b = (read_log(p, boom, sensor_check="warn") for p in (src, out))
+    for name in ("f_xi", "f_zeta", "omega", "f_n", "omega_xi", "omega_zeta"):
+        np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=0, atol=1e-9)
