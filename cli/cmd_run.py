@@ -3,17 +3,24 @@ from __future__ import annotations
 
 HELP = "run estimator pipelines over a log; write estimates, metrics and run info to a folder"
 DESCRIPTION = (
-    "Run the paper's estimation chain (accel, accel_lp, observer, cf, cf3 by default; also the "
-    "EKF pipelines when available) over a recorded log and write, atomically, into --out: "
+    "Run the paper's estimation chain and the Kalman filters (by default accel, accel_lp, "
+    "observer, cf, cf3, ekf and the offline smoother ekf_rts, those the log can feed) over a "
+    "recorded log and write, atomically, into --out: "
     "estimates.csv, metrics.json (only when the log has ground truth or --reference is "
     "given), estimates.mcap and run.json. Prints a table of rmse, dyn_rmse (error after the "
-    "high-pass of eq. 21), max_abs and run time per pipeline. With --reference FILE the errors "
+    "high-pass of eq. 21), max_abs and run time per pipeline, then the best causal pipeline "
+    "(usable by a controller) and the best offline one by rmse. With --reference FILE the errors "
     "are taken against a separate instrument at its own sample times, its clock aligned "
     "automatically (--time-offset auto) or by a given offset. Without LOG it runs on the "
     "bundled sample log (sample_logs/pose1.csv, shipped with the package).")
 
 #: the bundled sample log, as shipped inside the package
 DEFAULT_LOG = "sample_logs/pose1.csv"
+
+
+#: the default pipelines as the help names them (tcpest.estimate.pipelines.DEFAULT_PIPELINES;
+#: not imported here, which would load numba for every --help; a test holds the two equal)
+DEFAULT_PIPELINES_HELP = "accel,accel_lp,observer,cf,cf3,ekf,ekf_rts"
 
 
 def add_arguments(p):
@@ -23,8 +30,8 @@ def add_arguments(p):
     add_log_options(p)
     add_reference_options(p)
     p.add_argument("--pipelines", metavar="LIST",
-                   help="comma-separated pipelines, 'all' or 'default' "
-                        "(default: accel,accel_lp,observer,cf,cf3)")
+                   help="comma-separated pipelines, 'all' or 'default' (default: "
+                        f"{DEFAULT_PIPELINES_HELP}; 'all' adds ekf_attitude)")
     p.add_argument("--params", metavar="FILE",
                    help="TOML file with one table of parameters per pipeline (docs/estimators.md#params-file)")
     p.add_argument("--warmup", metavar="S", type=float, default=20.0,
@@ -51,8 +58,10 @@ def default_log_path():
 
 
 def format_table(run) -> str:
-    """The stdout summary: one line per pipeline (errors in m, run time in s); without truth the
-    mean and std of the estimated height over the same window as every other statistic."""
+    """The stdout summary: one line per pipeline (errors in m, run time in s) and the headline
+    (the best causal and the best offline pipeline by TCP height rmse); without truth the mean
+    and std of the estimated height over the same window as every other statistic."""
+    from tcpest.evaluate.headline import best_pipelines, headline_text
     fmt = lambda v: f"{v:.4f}" if v is not None else "-"
     lines = []
     if run.alignment is not None:
@@ -67,13 +76,19 @@ def format_table(run) -> str:
         if any(run.metrics["pipelines"][n]["y_tcp"].get("dyn_rmse") is None for n in run.results):
             lines.append(f"(dyn_rmse '-': no stretch of the log after the warm-up is longer than "
                          f"the {settle:g} s start-up of the eq. (21) high-pass)")
+        rmse = {n: run.metrics["pipelines"][n]["y_tcp"].get("rmse") for n in run.results}
+        against = " against the reference" if run.alignment is not None else ""
+        lines.append(headline_text(best_pipelines(rmse),
+                                   window=f"after the {run.warmup:g} s warm-up{against}"))
     else:
         sig = run.signal or {}
         lines.append(f"{'pipeline':12s} {'mean_y_m':>9s} {'std_y_m':>9s} {'runtime_s':>10s}")
         for name, res in run.results.items():
             lines.append(f"{name:12s} {fmt(sig.get(f'{name}.y_tcp.signal_mean')):>9s} "
                          f"{fmt(sig.get(f'{name}.y_tcp.signal_std')):>9s} {res.runtime_s:10.3f}")
-        lines.append(f"(estimated height after the {run.warmup:g} s warm-up: no truth, so no errors)")
+        lines.append(f"no truth and no reference, so no errors and no best pipeline: the table "
+                     f"shows the mean and std of each pipeline's estimated TCP height after the "
+                     f"{run.warmup:g} s warm-up")
     return "\n".join(lines)
 
 

@@ -1,9 +1,10 @@
 """Registry of the named pipelines a user can select (``tcpest run --pipelines``).
 
-Each entry maps a pipeline name to its function and a one-line description. The function has
-the signature ``fn(log: SensorLog, boom: Boom, params=None) -> PipelineResult`` (``params``: the
-pipeline's parameter dataclass, see :mod:`tcpest.estimate.params`) and handles gaps itself
-(usually via :func:`tcpest.estimate.result.run_piecewise`). Add a pipeline: one entry here.
+Each entry declares a pipeline once: its function, a one-line description, whether it is
+causal and whether it runs by default. The function has the signature
+``fn(log: SensorLog, boom: Boom, params=None) -> PipelineResult`` (``params``: the pipeline's
+parameter dataclass, see :mod:`tcpest.estimate.params`) and handles gaps itself (usually via
+:func:`tcpest.estimate.result.run_piecewise`). Add a pipeline: one entry here.
 """
 from __future__ import annotations
 
@@ -16,30 +17,55 @@ from tcpest.estimate import complementary, ekf, inclination, observer
 
 @dataclass(frozen=True)
 class Pipeline:
+    """One pipeline: its function, what it is, and how its estimate may be used.
+
+    ``causal``: the estimate at sample k uses the inputs up to sample k only, so a controller
+    could use it (apart from the start-up state, which the batch runs take from the log's first
+    seconds, docs/estimators.md#gaps-and-start-up); otherwise it is offline and uses later
+    samples too (the RTS smoother's backward pass). ``default``: run when the user names no
+    pipeline.
+    """
+
     run: Callable  # fn(log, boom, params=None) -> PipelineResult
     description: str
+    causal: bool
+    default: bool
 
 
 #: name -> pipeline. Order is the display order.
 PIPELINES: dict[str, Pipeline] = {
     "accel": Pipeline(inclination.run_accel,
-                      "accelerometer inclination atan2(f_xi, f_zeta), eq. (25), unfiltered"),
+                      "accelerometer inclination atan2(f_xi, f_zeta), eq. (25), unfiltered",
+                      causal=True, default=True),
     "accel_lp": Pipeline(inclination.run_accel_lp,
-                         "accelerometer inclination after a low-pass (paper's realistic sensor)"),
+                         "accelerometer inclination after a low-pass (paper's realistic sensor)",
+                         causal=True, default=True),
     "observer": Pipeline(observer.run_observer,
-                         "discrete Luenberger observer with gyro bias, eq. (27)"),
+                         "discrete Luenberger observer with gyro bias, eq. (27)",
+                         causal=True, default=True),
     "cf": Pipeline(complementary.run_cf,
-                   "complementary filter with the TCP accelerometer, eq. (30)-(33)"),
+                   "complementary filter with the TCP accelerometer, eq. (30)-(33)",
+                   causal=True, default=True),
     "cf3": Pipeline(complementary.run_cf3,
-                    "exactly complementary 3rd-order filter, zero DC gain on acceleration"),
+                    "exactly complementary 3rd-order filter, zero DC gain on acceleration",
+                    causal=True, default=True),
     "ekf_attitude": Pipeline(ekf.run_ekf_attitude,
-                             "per-segment EKF (theta, gyro bias); filterpy classes as reference"),
-    "ekf": Pipeline(ekf.run_ekf, "whole-boom EKF fusing the TCP accelerometer"),
-    "ekf_rts": Pipeline(ekf.run_ekf_rts, "offline RTS smoother over `ekf`"),
+                             "per-segment EKF (theta, gyro bias); filterpy classes as reference",
+                             causal=True, default=False),
+    "ekf": Pipeline(ekf.run_ekf, "whole-boom EKF fusing the TCP accelerometer",
+                    causal=True, default=True),
+    "ekf_rts": Pipeline(ekf.run_ekf_rts, "offline RTS smoother over `ekf`",
+                        causal=False, default=True),
 }
 
-#: Pipelines run when the user names none.
-DEFAULT_PIPELINES = ("accel", "accel_lp", "observer", "cf", "cf3")
+#: Pipelines run when the user names none (declared by ``Pipeline.default``).
+DEFAULT_PIPELINES = tuple(n for n, p in PIPELINES.items() if p.default)
+
+
+def is_causal(name: str) -> bool | None:
+    """True for a causal pipeline, False for an offline one, None for a name outside the
+    registry (a run folder of another version)."""
+    return PIPELINES[name].causal if name in PIPELINES else None
 
 
 def get_pipeline(name: str) -> Callable:

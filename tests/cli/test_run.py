@@ -1,5 +1,6 @@
 """`tcpest run`: files written, stdout table, params, units, no-truth note, errors."""
 import json
+import re
 import subprocess
 import sys
 
@@ -8,6 +9,7 @@ import pytest
 
 from synth import rigid_boom_log, sine_motion
 from tcpest.boom import load_boom
+from tcpest.estimate.pipelines import DEFAULT_PIPELINES
 from tcpest.io import write_log
 from tcpest_cli.cmd_run import default_log_path
 from tcpest_cli.main import main
@@ -44,7 +46,18 @@ def test_run_writes_folder_and_table(csv_log, tmp_path, capsys):
     metrics = json.loads((out / "metrics.json").read_text())
     row = next(l for l in lines if l.startswith("observer")).split()
     assert float(row[1]) == pytest.approx(metrics["pipelines"]["observer"]["y_tcp"]["rmse"], abs=1e-4)
-    assert set(metrics["pipelines"]) == {"accel", "accel_lp", "observer", "cf", "cf3"}
+    assert list(metrics["pipelines"]) == list(DEFAULT_PIPELINES)
+    assert {"ekf", "ekf_rts"} <= set(metrics["pipelines"])  # the best estimate runs by default
+    # the headline: the best causal and the best offline pipeline by rmse, with their numbers
+    rmse = {p: m["y_tcp"]["rmse"] for p, m in metrics["pipelines"].items()}
+    causal = min((p for p in rmse if p != "ekf_rts"), key=rmse.get)
+    head = next(l for l in lines if l.startswith("best causal:"))
+    m = re.fullmatch(r"best causal: (\w+), TCP height rmse ([0-9.]+) cm after the 10 s warm-up; "
+                     r"best offline: ekf_rts ([0-9.]+) cm(, no better than (\w+) here)?", head)
+    assert m, head
+    assert m.group(1) == causal and float(m.group(2)) == pytest.approx(100 * rmse[causal], abs=0.006)
+    assert float(m.group(3)) == pytest.approx(100 * rmse["ekf_rts"], abs=0.006)
+    assert (m.group(4) is not None) == (rmse["ekf_rts"] >= rmse[causal])
     assert len(metrics["log"]["sha256"]) == 64
     # refuses to overwrite, --force replaces
     assert main(["run", str(csv_log), "--out", str(out), "--warmup", "10"]) == 2
@@ -84,6 +97,10 @@ def test_log_without_truth(tmp_path, capsys):
     assert main(["run", str(f), "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "no ground truth" in text and "no error statistics" in text
+    # the headline says what the table shows instead of naming a best pipeline
+    assert "no truth and no reference, so no errors and no best pipeline: the table shows the mean " \
+           "and std of each pipeline's estimated TCP height after the 20 s warm-up" in text
+    assert "best causal" not in text
     assert not (out / "metrics.json").exists()
     assert any("no ground truth" in n for n in json.loads((out / "run.json").read_text())["notes"])
 
@@ -172,3 +189,8 @@ def test_ekf_pipelines_through_tcpest_run(tmp_path):
         keep = est["t"] >= est["t"].iloc[0] + 5.0
         assert m["rmse"] == pytest.approx(float(np.sqrt(np.mean(err[keep] ** 2))), rel=1e-6)  # CSV rounding
     assert "tcp_accel_bias_ekf" in est.columns and "tcp_accel_bias_ekf_rts" in est.columns
+
+
+def test_help_names_the_default_pipelines():
+    from tcpest_cli.cmd_run import DEFAULT_PIPELINES_HELP
+    assert DEFAULT_PIPELINES_HELP.split(",") == list(DEFAULT_PIPELINES)

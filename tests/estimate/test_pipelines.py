@@ -83,6 +83,8 @@ def test_gap_pieces_start_afresh(name):
 def test_parse_pipelines_lists_defaults_and_duplicates():
     from tcpest.estimate.pipelines import DEFAULT_PIPELINES, parse_pipelines
     assert parse_pipelines(None) == parse_pipelines("default") == list(DEFAULT_PIPELINES)
+    # the best estimate by default: the EKF and its offline smoother run unless named otherwise
+    assert DEFAULT_PIPELINES == ("accel", "accel_lp", "observer", "cf", "cf3", "ekf", "ekf_rts")
     assert parse_pipelines("observer, cf") == ["observer", "cf"]
     assert parse_pipelines("observer,observer") == ["observer"]
     assert parse_pipelines("cf,observer,cf,accel,observer") == ["cf", "observer", "accel"]
@@ -153,3 +155,37 @@ def test_pipelines_on_a_static_simulated_log_use_the_boom_model():
         flex = get_pipeline(name)(log, with_kinematics(boom, "elastic")).y_tcp
         assert np.max(np.abs(rigid - y)) > 0.06, name
         assert np.max(np.abs(flex - y)) < 3e-3, name
+
+
+def _prefix_log(T=50.0, fs=50.0):
+    boom = BOOMS[4]
+    t = np.arange(0, T, 1 / fs)
+    th, thd, thdd = sine_motion(t, POSES[4], [0.004] * 4, [0.3] * 4)
+    log = rigid_boom_log(boom, t, th, thd, thdd, noise_f=0.02, noise_omega=0.002, gyro_bias=0.003,
+                         seed=4)
+    log.meta.dt = 1 / fs
+    return boom, log
+
+
+@pytest.mark.parametrize("name", ["accel", "accel_lp", "observer", "cf", "cf3", "ekf_attitude",
+                                  "ekf", "ekf_rts"])
+def test_a_causal_pipeline_does_not_look_ahead_and_an_offline_one_does(name):
+    """The declaration is checked against the estimates: a causal pipeline gives the same
+    estimate on a log and on the log cut short, up to the cut (both start from the same first
+    seconds, longer than every start-up window); an offline one changes before the cut."""
+    from tcpest.estimate.pipelines import PIPELINES, is_causal
+    boom, log = _prefix_log()
+    k = int(0.9 * log.n_samples)  # 45 s: beyond the 40 s mirror of cf/cf3
+    whole = get_pipeline(name)(log, boom)
+    cut = get_pipeline(name)(log.slice(slice(0, k)), boom)
+    diff = np.max(np.abs(whole.y_tcp[:k] - cut.y_tcp))
+    assert is_causal(name) is PIPELINES[name].causal
+    if PIPELINES[name].causal:
+        assert diff <= 1e-12, diff
+    else:
+        assert diff > 1e-6, diff  # the smoother's backward pass carries later samples back
+
+
+def test_is_causal_of_a_name_outside_the_registry():
+    from tcpest.estimate.pipelines import is_causal
+    assert is_causal("some_old_pipeline") is None
