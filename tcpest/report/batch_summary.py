@@ -20,7 +20,7 @@ from tcpest.report.document import Document, Figure, Table, Verdict
 from tcpest.report.html import render_html
 from tcpest.report.markdown import render_markdown
 from tcpest.report.palette import pipeline_color
-from tcpest.report.reference_view import reference_view
+from tcpest.evaluate.reference_view import reference_view
 from tcpest.report.thresholds import Thresholds, load_thresholds
 from tcpest.runfolder import load_run_folder
 

@@ -1,4 +1,4 @@
-"""The reference instrument of a run as the report and the batch summary draw it.
+"""The reference instrument of a stored run and the errors of each pipeline at its samples.
 
 A run evaluated against a reference records it in metrics.json's ``reference`` block (file,
 SHA-256, alignment). The per-sample errors at the reference's times are not stored; they are
