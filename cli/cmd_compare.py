@@ -3,7 +3,8 @@ from __future__ import annotations
 
 HELP = "compare the metrics of two or more run folders (text, JSON, HTML)"
 DESCRIPTION = ("Compare runs: first a short summary per pipeline and run (rmse, dyn_rmse, max_abs "
-               "of the TCP height error in cm, the best per pipeline marked *), then with --all "
+               "of the TCP height error in cm, the best per pipeline among the runs of the same "
+               "log and reference marked *; runs of different logs are not ranked), then with --all "
                "every metric side by side with differences and ratios against the first run. "
                "Runs without ground truth are compared on signal statistics of the estimated "
                "height (signal_mean, signal_std, signal_p2p, rms_diff_ref), never paired with error "
@@ -22,8 +23,9 @@ def add_arguments(p):
     p.add_argument("--json", action="store_true", help="print JSON instead of the text table")
     p.add_argument("--html", metavar="FILE", help="also write a self-contained HTML page")
     p.add_argument("--out", metavar="DIR",
-                   help="write comparison.txt, comparison.json, comparison.html, errors_box.png "
-                        "into DIR (stdout then shows only the summary)")
+                   help="write comparison.txt, comparison.json, comparison.html and, when a run "
+                        "has errors (against truth or a reference), errors_box.png into DIR "
+                        "(stdout then shows only the summary)")
     p.add_argument("--force", action="store_true",
                    help="overwrite output files written earlier by tcpest")
 
@@ -65,13 +67,15 @@ def run(args) -> int:
         if not cmp["metrics"]:
             raise UsageError(f"no metric matches --pipelines {args.pipelines or '(all)'} "
                              f"--metrics {args.metrics or '(all)'}; see the full list with --all")
+    png = None
+    if args.html is not None or out is not None:  # before printing: its notes are the run's too
+        png = boxplot_png(C.error_groups(cmp["runs"], loaded, cmp["notes"]))
     full_text, js = C.to_text(cmp, full=True), C.to_json(cmp)
     if args.json and out is None:
         print(js, end="")
     else:
         print(C.to_text(cmp, full=args.all and out is None), end="")
     if args.html is not None or out is not None:
-        png = boxplot_png(C.error_groups(cmp["runs"], loaded))
         html = compare_html(cmp, png)
         if args.html is not None:
             write_text_atomic(args.html, html, args.force)

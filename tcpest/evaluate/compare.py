@@ -11,7 +11,10 @@ Metrics are compared as flat ``"<pipeline>.<quantity>.<statistic>"`` keys (e.g.
 
 The two are never paired: differences and ratios against the first run are taken only between
 runs whose statistics are of the same class. Every statistic uses the run's warm-up window.
-Numbers only: the caller loads the run folders (:mod:`tcpest.runfolder`) and renders pages.
+Runs are ranked (the best value of a pipeline marked) only against runs of the same log and the
+same reference file (their SHA-256s, :func:`run_group`): an error on another recording is no
+measure of the same thing. Numbers only: the caller loads the run folders
+(:mod:`tcpest.runfolder`) and renders pages.
 """
 from __future__ import annotations
 
@@ -24,6 +27,7 @@ import numpy as np
 
 from tcpest.errors import UsageError
 from tcpest.evaluate.metrics import statistics_warmup
+from tcpest.evaluate.reference_view import reference_block, reference_view
 from tcpest.jsonsafe import json_safe
 
 #: signal statistics of a run without truth (per pipeline, TCP height in m, after the warm-up)
@@ -104,15 +108,25 @@ def run_metrics(loaded: dict) -> tuple[dict[str, float], str]:
     return field_metrics(est["t"].to_numpy(float), heights, _warmup_of(loaded)), "field"
 
 
-def run_errors(loaded: dict) -> dict[str, np.ndarray]:
-    """Per pipeline the TCP height error after the warm-up (empty without truth)."""
+def run_errors(loaded: dict) -> tuple[dict[str, np.ndarray], str]:
+    """Per pipeline the TCP height errors the run's statistics are taken over, and a note when
+    there are none although the run has error statistics: against the reference instrument at
+    its sample times after the warm-up (metrics.json with a reference block; the reference file
+    re-read, :mod:`tcpest.evaluate.reference_view`), else against the truth columns after the
+    warm-up; ({}, "") for a run without either."""
     est = loaded.get("estimates")
-    if est is None or "true_y_tcp" not in est.columns:
-        return {}
+    if est is None:
+        return {}, ""
+    if reference_block(loaded.get("metrics")) is not None:
+        view, note = reference_view(est, loaded.get("metrics"), loaded.get("run") or {},
+                                    warmup=_warmup_of(loaded))
+        return (view.errors, "") if view is not None else ({}, note)
+    if "true_y_tcp" not in est.columns:
+        return {}, ""
     after = after_warmup(est["t"].to_numpy(float), _warmup_of(loaded))
     truth = est["true_y_tcp"].to_numpy(float)
     return {c[len("y_tcp_"):]: (est[c].to_numpy(float) - truth)[after]
-            for c in est.columns if c.startswith("y_tcp_")}
+            for c in est.columns if c.startswith("y_tcp_")}, ""
 
 
 def reference_differences(loaded: dict) -> tuple[dict[str, np.ndarray], str | None]:
@@ -137,6 +151,32 @@ def labels_of(dirs) -> list[str]:
 
 def _same_class(a: str, b: str) -> bool:
     return (a in ERROR_KINDS) == (b in ERROR_KINDS)
+
+
+def run_group(loaded: dict) -> tuple[str, str | None] | None:
+    """What a run's errors are measured on: (log SHA-256, reference file SHA-256 or None), from
+    metrics.json (else run.json); None when the folder records no log SHA-256."""
+    metrics, run = loaded.get("metrics") or {}, loaded.get("run") or {}
+    log = (metrics.get("log") or {}).get("sha256") or (run.get("log") or {}).get("sha256")
+    ref = reference_block(metrics)
+    return (log, ref.get("sha256") if ref else None) if log else None
+
+
+def _groups(labels, loaded) -> tuple[list[int], list[str]]:
+    """The ranking group of each run (runs of one log and reference share a number; a run
+    without a recorded log SHA-256 is alone) and the notes saying which runs are not ranked."""
+    keys = [run_group(r) for r in loaded]
+    index: dict = {}
+    groups = [index.setdefault(k, len(index)) if k is not None else -1 - i
+              for i, k in enumerate(keys)]
+    notes = [f"{lab}: the run folder records no log SHA-256, so it is ranked against no other run"
+             for lab, k in zip(labels, keys) if k is None]
+    if len(set(groups)) > 1:
+        members = {g: [lab for lab, gg in zip(labels, groups) if gg == g] for g in dict.fromkeys(groups)}
+        notes.append("runs of different logs or references are not ranked against each other "
+                     "(* marks the best among runs of the same log and reference): "
+                     + " | ".join(", ".join(m) for m in members.values()))
+    return groups, notes
 
 
 def compare_runs(run_dirs: list, loaded: list[dict]) -> dict:
@@ -165,6 +205,8 @@ def compare_runs(run_dirs: list, loaded: list[dict]) -> dict:
     if len({k in ERROR_KINDS for k in kinds}) > 1:
         notes.append("runs with error statistics and runs with signal statistics (no truth) are "
                      "not compared with each other (different quantities)")
+    groups, group_notes = _groups(labels, loaded)
+    notes += group_notes
     keys = []
     for f in flats:
         keys += [k for k in f if k not in keys]
@@ -178,7 +220,7 @@ def compare_runs(run_dirs: list, loaded: list[dict]) -> dict:
         ratio[k] = [None if (v is None or v0 is None or v0 == 0 or not ok) else v / v0
                     for v, ok in zip(vals, paired)]
     out = {"runs": labels, "paths": [str(d) for d in run_dirs], "kinds": list(kinds),
-           "warmup_s": [_warmup_of(r) for r in loaded],
+           "groups": groups, "warmup_s": [_warmup_of(r) for r in loaded],
            "metrics": metrics, "diff": diff, "ratio": ratio, "metrics_only": metrics_only,
            "notes": notes}
     out["summary"] = summary(out)
@@ -187,9 +229,11 @@ def compare_runs(run_dirs: list, loaded: list[dict]) -> dict:
 
 def summary(cmp: dict) -> dict:
     """The short table: per pipeline and run the key statistics, the best value per pipeline
-    and statistic marked (lowest error; for signal statistics nothing is "best")."""
+    and statistic marked among the runs of the same log and reference (lowest error; for
+    signal statistics nothing is "best")."""
     rows = []
     pipes = list(dict.fromkeys(k.split(".", 1)[0] for k in cmp["metrics"]))
+    groups = cmp.get("groups") or [0] * len(cmp["runs"])
     for p in pipes:
         for i, (run, kind) in enumerate(zip(cmp["runs"], cmp["kinds"])):
             stats = SUMMARY_STATS if kind in ERROR_KINDS else FIELD_SUMMARY_STATS
@@ -197,15 +241,17 @@ def summary(cmp: dict) -> dict:
                     for s in stats}
             if all(v is None for v in vals.values()):
                 continue
-            rows.append({"pipeline": p, "run": run, "kind": kind, **vals, "best": {}})
+            rows.append({"pipeline": p, "run": run, "kind": kind, "group": groups[i], **vals,
+                         "best": {}})
     for p in pipes:
-        for s in SUMMARY_STATS:
-            cand = [r for r in rows if r["pipeline"] == p and r["kind"] in ERROR_KINDS
-                    and r.get(s) is not None and math.isfinite(r[s])]
-            if len(cand) > 1:
-                best = min(abs(r[s]) for r in cand)
-                for r in cand:
-                    r["best"][s] = abs(r[s]) == best
+        for g in dict.fromkeys(groups):
+            for s in SUMMARY_STATS:
+                cand = [r for r in rows if r["pipeline"] == p and r["group"] == g
+                        and r["kind"] in ERROR_KINDS and r.get(s) is not None and math.isfinite(r[s])]
+                if len(cand) > 1:
+                    best = min(abs(r[s]) for r in cand)
+                    for r in cand:
+                        r["best"][s] = abs(r[s]) == best
     return {"stats": list(SUMMARY_STATS), "field_stats": list(FIELD_SUMMARY_STATS), "units": "m",
             "rows": rows}
 
@@ -279,7 +325,9 @@ def to_text(cmp: dict, full: bool = False) -> str:
     warm = sorted(set(cmp.get("warmup_s", [])))
     window = f"after a {warm[0]:g} s warm-up" if len(warm) == 1 else \
         "after each run's warm-up (" + ", ".join(f"{w:g} s" for w in cmp.get("warmup_s", [])) + ")"
-    out = [f"runs ({kinds}); TCP height statistics {window}; * = best per pipeline"]
+    ranked = ("* = best per pipeline" if len(set(cmp.get("groups") or [0])) == 1 else
+              "* = best per pipeline among runs of the same log and reference")
+    out = [f"runs ({kinds}); TCP height statistics {window}; {ranked}"]
     out += _align(*summary_rows(cmp))
     if full:
         out += ["", f"all metrics (diff and ratio against {cmp['runs'][0]})"]
@@ -296,10 +344,16 @@ def to_json(cmp: dict) -> str:
     return json.dumps(json_safe(cmp), indent=2, allow_nan=False, default=str) + "\n"
 
 
-def error_groups(labels, loaded) -> dict[str, dict[str, np.ndarray]]:
-    """{pipeline: {run label: TCP height errors after the warm-up}} of the runs with truth."""
+def error_groups(labels, loaded, notes: list | None = None) -> dict[str, dict[str, np.ndarray]]:
+    """{pipeline: {run label: TCP height errors}} of the runs with error statistics: against
+    truth after the warm-up, or against the reference at its times (:func:`run_errors`); a run
+    whose errors cannot be had (its reference file is gone, ...) is left out, with a note in
+    ``notes`` when given."""
     groups: dict[str, dict[str, np.ndarray]] = {}
     for lab, r in zip(labels, loaded):
-        for p, e in run_errors(r).items():
+        errors, note = run_errors(r)
+        if note and notes is not None:
+            notes.append(f"{lab}: not in the error box plot: {note}")
+        for p, e in errors.items():
             groups.setdefault(p, {})[lab] = e
     return groups

@@ -14,13 +14,14 @@ import numpy as np
 
 from tcpest.errors import TcpestError
 from tcpest.evaluate.compare import reference_differences, run_errors
+from tcpest.evaluate.headline import best_pipelines, headline_text
 from tcpest.io.atomic import atomic_dir, write_text_atomic
 from tcpest.report import figures as F
+from tcpest.report.blocks import cm
 from tcpest.report.document import Document, Figure, Table, Verdict
 from tcpest.report.html import render_html
 from tcpest.report.markdown import render_markdown
 from tcpest.report.palette import pipeline_color
-from tcpest.evaluate.reference_view import reference_view
 from tcpest.report.thresholds import Thresholds, load_thresholds
 from tcpest.runfolder import load_run_folder
 
@@ -42,9 +43,7 @@ def batch_error_groups(out_dir, records: list[dict]) -> tuple[dict, dict, set, f
             continue
         warmup = float((loaded.get("run") or {}).get("warmup", 20.0) or 0.0)
         warmups.add(warmup)
-        view, _ = reference_view(loaded.get("estimates"), loaded.get("metrics"),
-                                 loaded.get("run") or {}, warmup=warmup)
-        e = view.errors if view is not None else run_errors(loaded)
+        e, _ = run_errors(loaded)  # against the reference at its times, or the truth
         target = errs
         if not e:
             e, ref = reference_differences(loaded)
@@ -127,11 +126,12 @@ def _summary_section(doc, ok, bad, th: Thresholds) -> None:
     ranked = {p: m["rmse"] for p, m in med.items() if m["rmse"] is not None}
     band = ""
     if ranked:
-        best = min(ranked, key=ranked.get)
-        band = th.band("rmse", ranked[best]) or ""
+        h = best_pipelines(ranked)
+        band = th.band("rmse", h.best.value) or ""
         what = "with truth or a reference" if any(r.get("reference") for r in ok) else "with truth"
-        text += (f". Best pipeline by median TCP height RMSE over the {n_truth} log(s) {what}: "
-                 f"{best} {100 * ranked[best]:.2f} cm" + (f" ({band})" if band else ""))
+        note = lambda v: f"{cm(v)} cm" + (f" ({b})" if (b := th.band("rmse", v)) else "")
+        text += ". " + headline_text(h, "median TCP height RMSE",
+                                     f"over the {n_truth} log(s) {what}", value=note)
     else:
         text += "; no processed log has ground truth or a reference, so there are no error statistics"
     s.add(Verdict(text + ".", "red" if bad else band))
@@ -146,18 +146,14 @@ def _median_table(med: dict, th: Thresholds) -> Table:
     rows, classes = [], []
     for p in names:
         m = med[p]
-        rows.append([p, str(m["logs"])] + [_cm(m[k]) for k in cols]
-                    + [f"{_cm(m['worst'][0])} ({m['worst'][1]})"])
+        rows.append([p, str(m["logs"])] + [cm(m[k]) for k in cols]
+                    + [f"{cm(m['worst'][0])} ({m['worst'][1]})"])
         classes.append(["", ""] + [((th.band(k, m[k]) or "") + (" best" if best[k] == p else "")).strip()
                                    for k in cols] + [th.band("rmse", m["worst"][0]) or ""])
     return Table(["pipeline", "logs", "median rmse / cm", "median dyn_rmse / cm", "median max_abs / cm",
                   "worst rmse / cm (log)"], rows, classes,
                  caption=f"across the logs with ground truth; colour bands ({th.source}) on the medians; "
                          "bold: the best median", colors=[pipeline_color(p) for p in names])
-
-
-def _cm(v) -> str:
-    return "–" if v is None else f"{100 * v:.2f}"
 
 
 def _metrics_section(doc, ok, th: Thresholds) -> None:
@@ -171,7 +167,7 @@ def _metrics_section(doc, ok, th: Thresholds) -> None:
         rmse = {p: m["rmse"] for p, m in ms.items() if m.get("rmse") is not None}
         best = min(rmse, key=rmse.get) if rmse else None
         for p, m in ms.items():
-            rows.append([Path(r["log"]).name, p + (" ★" if p == best else "")] + [_cm(m.get(k)) for k in SUMMARY_STATS])
+            rows.append([Path(r["log"]).name, p + (" ★" if p == best else "")] + [cm(m.get(k)) for k in SUMMARY_STATS])
             classes.append(["", "best" if p == best else ""] + [th.band(k, m.get(k)) or "" for k in SUMMARY_STATS])
     if rows:
         s.add(Table(["log", "pipeline"] + [f"{k} / cm" for k in SUMMARY_STATS], rows, classes,

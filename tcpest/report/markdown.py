@@ -45,9 +45,9 @@ def render_markdown(doc: Document, folder: str = "figures") -> str:
                 out += [f"**{b.title}**", "", f"![{b.title}]({figure_path(b, folder)})", ""]
                 if b.caption:
                     out += [f"*{b.caption}*", ""]
-            elif isinstance(b, Verdict):
-                mark = f" {BAND_MARK[b.band]}" if b.band in BAND_MARK else ""
-                out += [f"**Verdict:** {b.text}{mark}", ""]
+            elif isinstance(b, Verdict):  # the band in words (the HTML colours it)
+                band = f" ({b.band})" if b.band in BAND_MARK else ""
+                out += [f"**Verdict{band}:** {b.text}", ""]
             elif isinstance(b, str) and b.startswith("!"):
                 out += [f"> **Note:** {b[1:]}", ""]
             else:

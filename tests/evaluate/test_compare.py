@@ -193,3 +193,69 @@ def test_summary_first_best_marked_counts_as_integers(runs, tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "observer.y_tcp.bias" not in printed and "wrote" in printed
     assert "observer.y_tcp.bias" in (out_dir / "comparison.txt").read_text()
+
+
+@pytest.fixture(scope="module")
+def ref_runs(tmp_path_factory):
+    """Two runs of one field log against one reference file (another warm-up), and one against
+    a second reference file of the same log."""
+    from tcpest.io import write_log
+    from tcpest.io.reference import write_reference
+    from tcpest.sim.field import joint_move_log, make_reference
+    d = tmp_path_factory.mktemp("refcmp")
+    log, _ = joint_move_log(40.0, fs=25.0, seed=4)
+    t, y, x = make_reference(log, rate=20, offset=1.0, noise=0.003)
+    write_reference(d / "a.ref.csv", t, y, x)
+    write_reference(d / "b.ref.csv", *make_reference(log, rate=10, offset=1.0, noise=0.01, seed=3))
+    log.truth = {}
+    write_log(log, d / "field.csv")
+    runs = {}
+    for name, ref, warm in (("r1", "a", "10"), ("r2", "a", "12"), ("r3", "b", "10")):
+        assert main(["run", str(d / "field.csv"), "--out", str(d / name), "--pipelines",
+                     "observer,cf3", "--kinematics", "rigid", "--warmup", warm, "--reference",
+                     str(d / f"{ref}.ref.csv"), "-q"]) == 0
+        runs[name] = d / name
+    return runs
+
+
+def test_compare_out_of_reference_runs_draws_their_errors(ref_runs, tmp_path, capsys):
+    from tcpest.evaluate.compare import error_groups
+    from tcpest.evaluate.reference_view import reference_view
+    dirs = [ref_runs["r1"], ref_runs["r2"]]
+    loaded = [load_run_folder(d) for d in dirs]
+    groups = error_groups(["r1", "r2"], loaded)
+    for lab, r in zip(["r1", "r2"], loaded):
+        view, _ = reference_view(r["estimates"], r["metrics"], r["run"],
+                                 warmup=r["metrics"]["evaluation"]["warmup_s"])
+        for p in ("observer", "cf3"):  # the errors at the reference's times, as the statistics
+            assert np.array_equal(groups[p][lab], view.errors[p])
+            rmse = float(np.sqrt(np.mean(view.errors[p] ** 2)))
+            assert rmse == pytest.approx(r["metrics"]["pipelines"][p]["y_tcp"]["rmse"], rel=1e-9)
+    out = tmp_path / "cmp"
+    assert main(["compare", *map(str, dirs), "--out", str(out)]) == 0
+    assert "errors_box.png" in capsys.readouterr().out
+    assert (out / "errors_box.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "fig-compare-box" in (out / "comparison.html").read_text()
+
+
+def test_runs_of_different_logs_or_references_are_not_ranked(runs, ref_runs, tmp_path, capsys):
+    other = write_pumping_log(tmp_path / "other.csv", T=40.0, fs=50.0, seed=9)
+    c = make_run(other, tmp_path / "run_c", PIPES)
+    cmp = compare_runs([runs["a"], c])
+    assert cmp["groups"] == [0, 1]
+    assert all(not r["best"] for r in cmp["summary"]["rows"])  # nothing starred across logs
+    assert any("not ranked against each other" in n and "run_a | run_c" in n for n in cmp["notes"])
+    text = to_text(cmp)
+    assert "*" not in text.split("\n", 1)[1].split("note:")[0]
+    assert "best per pipeline among runs of the same log and reference" in text.splitlines()[0]
+    # within a group the best is still marked: a, b (same log) ranked, c apart
+    cmp = compare_runs([runs["a"], runs["b"], c])
+    assert cmp["groups"] == [0, 0, 1]
+    assert any(r["best"] for r in cmp["summary"]["rows"] if r["run"] in ("run_a", "run_b"))
+    assert all(not r["best"] for r in cmp["summary"]["rows"] if r["run"] == "run_c")
+    # one log against two reference files: not ranked either; against one: ranked
+    cmp = compare_runs([ref_runs["r1"], ref_runs["r2"], ref_runs["r3"]])
+    assert cmp["kinds"] == ["reference"] * 3 and cmp["groups"] == [0, 0, 1]
+    assert all(not r["best"] for r in cmp["summary"]["rows"] if r["run"] == "r3")
+    assert sum(bool(r["best"].get("rmse")) for r in cmp["summary"]["rows"]
+               if r["pipeline"] == "observer") == 1

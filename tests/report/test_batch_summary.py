@@ -93,8 +93,9 @@ def _truth_record(name, rmse: dict):
 
 
 def test_summary_first_a_verdict_and_the_medians_across_logs(tmp_path):
-    recs = [_truth_record("a", {"observer": 0.010, "cf": 0.20}), _truth_record("b", {"observer": 0.030, "cf": 0.04}),
-            _truth_record("c", {"observer": 0.020, "cf": 0.06}), _records()[2]]
+    recs = [_truth_record("a", {"observer": 0.010, "cf": 0.20, "ekf_rts": 0.005}),
+            _truth_record("b", {"observer": 0.030, "cf": 0.04, "ekf_rts": 0.012}),
+            _truth_record("c", {"observer": 0.020, "cf": 0.06, "ekf_rts": 0.030}), _records()[2]]
     out = write_batch_summary(tmp_path, recs, warmup=15.0)
     p = parse(out["html"])
     text = " ".join(p.text)
@@ -102,14 +103,21 @@ def test_summary_first_a_verdict_and_the_medians_across_logs(tmp_path):
     assert html.index('<section id="summary">') < html.index('<section id="logs">')
     verdict = next(x for x in p.text if x.startswith("3 of 4 logs processed"))
     assert "(1 failed: c_broken.csv)" in verdict
-    assert "median TCP height RMSE over the 3 log(s) with truth: observer 2.00 cm (green)" in verdict
+    # the best causal and the best offline pipeline by their medians (observer 2.00, ekf_rts 1.20)
+    assert verdict.endswith("best causal: observer, median TCP height RMSE 2.00 cm (green) over the "
+                            "3 log(s) with truth; best offline: ekf_rts 1.20 cm (green).")
     assert 'class="verdict red"' in html  # a failed log colours the verdict
+    md = out["md"].read_text().splitlines()
+    line = next(ln for ln in md if ln.startswith("**Verdict"))
+    assert line.startswith("**Verdict (red):** 3 of 4 logs processed") and line.endswith("(green).")
+    assert not re.search(r"[\U0001F300-\U0001FAFF]", line)  # words, not an emoji
     med = p.tables[0]
     assert [c[0] for c in med[0]] == ["pipeline", "logs", "median rmse / cm", "median dyn_rmse / cm",
                                       "median max_abs / cm", "worst rmse / cm (log)"]
     rows = {r[0][0]: [c[0] for c in r] for r in med[1:]}
     assert rows["observer"][1:] == ["3", "2.00", "1.00", "6.00", "3.00 (b.csv)"]
     assert rows["cf"][1:] == ["3", "6.00", "3.00", "18.00", "20.00 (a.csv)"]
+    assert rows["ekf_rts"][1:] == ["3", "1.20", "0.60", "3.60", "3.00 (c.csv)"]
     assert "after the 15 s warm-up" in text
 
 
@@ -127,7 +135,8 @@ def test_the_run_folders_give_the_errors_and_the_reference_differences(tmp_path)
     recs = [{"log": f"{n}.csv", "name": n, "run_dir": f"runs/{n}", "status": "ok", "pipelines": list(pipes),
              "metrics": None} for n in ("a", "b")] + [_records()[2]]
     errs, diffs, refs, warmup = batch_error_groups(tmp_path, recs)
-    want_e = run_errors(load_run_folder(tmp_path / "runs" / "a"))
+    want_e, note = run_errors(load_run_folder(tmp_path / "runs" / "a"))
+    assert note == ""
     want_d, ref = reference_differences(load_run_folder(tmp_path / "runs" / "b"))
     assert ref == "cf3" and refs == {"difference to cf3"} and warmup == 8.0
     assert set(errs) == set(pipes) and set(diffs) == {"accel", "observer"}

@@ -50,7 +50,7 @@ def test_example_report_exists_has_its_sections_and_matches_the_sample_log(stem)
     md = (folder / "report.md").read_text(encoding="utf-8").splitlines()
     h2 = [ln for ln in md if ln.startswith("## ")]
     assert h2[0] == "## 1 Summary" and h2[-1].startswith("## Appendix"), h2
-    verdict = next(i for i, ln in enumerate(md) if ln.startswith("**Verdict:**"))
+    verdict = next(i for i, ln in enumerate(md) if ln.startswith("**Verdict"))  # "(band):" too
     assert verdict < md.index("## 2 Key figures")
     run = json.loads((folder / "run.json").read_text())
     log = ROOT / "sample_logs" / f"{stem}.csv"
