@@ -23,13 +23,15 @@ class Pipeline:
     could use it (apart from the start-up state, which the batch runs take from the log's first
     seconds, docs/estimators.md#gaps-and-start-up); otherwise it is offline and uses later
     samples too (the RTS smoother's backward pass). ``default``: run when the user names no
-    pipeline.
+    pipeline. ``tcp_accel``: its height fuses the TCP accelerometer with the kinematics (it
+    needs a TCP IMU); otherwise the height is the kinematics of its inclinations alone.
     """
 
     run: Callable  # fn(log, boom, params=None) -> PipelineResult
     description: str
     causal: bool
     default: bool
+    tcp_accel: bool = False
 
 
 #: name -> pipeline. Order is the display order.
@@ -45,17 +47,17 @@ PIPELINES: dict[str, Pipeline] = {
                          causal=True, default=True),
     "cf": Pipeline(complementary.run_cf,
                    "complementary filter with the TCP accelerometer, eq. (30)-(33)",
-                   causal=True, default=True),
+                   causal=True, default=True, tcp_accel=True),
     "cf3": Pipeline(complementary.run_cf3,
                     "exactly complementary 3rd-order filter, zero DC gain on acceleration",
-                    causal=True, default=True),
+                    causal=True, default=True, tcp_accel=True),
     "ekf_attitude": Pipeline(ekf.run_ekf_attitude,
                              "per-segment EKF (theta, gyro bias); filterpy classes as reference",
                              causal=True, default=False),
     "ekf": Pipeline(ekf.run_ekf, "whole-boom EKF fusing the TCP accelerometer",
-                    causal=True, default=True),
+                    causal=True, default=True, tcp_accel=True),
     "ekf_rts": Pipeline(ekf.run_ekf_rts, "offline RTS smoother over `ekf`",
-                        causal=False, default=True),
+                        causal=False, default=True, tcp_accel=True),
 }
 
 #: Pipelines run when the user names none (declared by ``Pipeline.default``).

@@ -14,7 +14,7 @@ import numpy as np
 
 from tcpest.errors import TcpestError
 from tcpest.evaluate.align import Alignment
-from tcpest.evaluate.reference import REF_GAP_STEPS, errors_at, reference_window
+from tcpest.evaluate.reference import errors_at, reference_window
 from tcpest.io.reference import read_run_reference
 
 
@@ -36,14 +36,28 @@ class ReferenceView:
     def t_used(self) -> np.ndarray:
         return self.t[self.used]
 
+    def dropouts(self) -> np.ndarray:
+        """The mask over the reference's intervals (``np.diff(t_ref)``) of its dropouts, as
+        metrics.json's reference block records them (``Reference.gaps``): the one definition
+        the table, the interval histogram and the error lines use."""
+        if self.t_ref is None or self.t_ref.size < 2:
+            return np.zeros(0, bool)
+        starts = [float(g["t_before"]) for g in self.block.get("gaps") or []
+                  if isinstance(g, dict) and "t_before" in g]
+        return np.isin(self.t_ref[:-1], np.asarray(starts, float))
+
     def error_lines(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """(t, errors) of every reference sample inside the log (warm-up included) with a NaN
-        inserted at each dropout and log gap, so a plotted line breaks there."""
-        t = self.t[self.shown]
-        d = np.diff(t)
-        cut = np.flatnonzero(d > REF_GAP_STEPS * np.median(d)) + 1 if d.size else np.zeros(0, int)
+        inserted at each dropout and wherever samples are left out (outside the log, in its
+        gaps), so a plotted line breaks there."""
+        idx = np.flatnonzero(self.shown)
+        drop = self.dropouts()
+        brk = np.diff(idx) > 1
+        if drop.size:
+            brk |= drop[idx[:-1]]
+        cut = np.flatnonzero(brk) + 1
         ins = lambda a: np.insert(np.asarray(a, float), cut, np.nan)
-        return ins(t), {p: ins(e) for p, e in self.errors_shown.items()}
+        return ins(self.t[self.shown]), {p: ins(e) for p, e in self.errors_shown.items()}
 
 
 def reference_block(metrics: dict | None) -> dict | None:

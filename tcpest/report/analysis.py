@@ -96,14 +96,17 @@ def cycle_amplitudes(t: np.ndarray, y: np.ndarray, f_pump: float, t_start: float
     return mids[full], (hi - lo)[full]
 
 
-def sample_interval_stats(t: np.ndarray, dt_nominal: float | None = None) -> dict:
-    """Statistics of the sample intervals diff(t) in s: nominal, median, min, max, jitter."""
+def sample_interval_stats(t: np.ndarray, dt_nominal: float | None = None, *,
+                          gap: np.ndarray) -> dict:
+    """Statistics of the sample intervals diff(t) in s: nominal, median, min, max, and the jitter
+    of the intervals that are not gaps; ``gap``: the mask of the intervals that are gaps, as
+    the time base or the reference recorded them (the one definition of a gap)."""
     t = np.asarray(t, float)
     d = np.diff(t)
     if d.size == 0:
         return {"n": 0}
     nominal = float(dt_nominal) if dt_nominal else float(np.median(d))
-    regular = d[d < 1.5 * nominal]
+    regular = d[~np.asarray(gap, bool)]
     dev = regular - nominal
     return {
         "n": int(d.size),
@@ -114,8 +117,17 @@ def sample_interval_stats(t: np.ndarray, dt_nominal: float | None = None) -> dic
         "jitter_std_s": float(np.std(dev)) if dev.size else 0.0,
         "jitter_max_abs_s": float(np.max(np.abs(dev))) if dev.size else 0.0,
         "jitter_rel": float(np.std(dev) / nominal) if dev.size else 0.0,
-        "long_intervals": int(np.sum(d >= 1.5 * nominal)),
+        "gaps": int(d.size - regular.size),
     }
+
+
+def gap_mask(n_intervals: int, first_after) -> np.ndarray:
+    """The mask over ``n_intervals`` sample intervals of the gaps whose first sample after the
+    gap has the indices ``first_after`` (``Gap.index``; interval index - 1)."""
+    m = np.zeros(max(int(n_intervals), 0), bool)
+    idx = np.asarray([int(i) - 1 for i in first_after], int)
+    m[idx[(idx >= 0) & (idx < m.size)]] = True
+    return m
 
 
 #: Relative deviation from the nominal interval that is float round-off of the time stamps
@@ -127,21 +139,26 @@ MIN_INTERVAL_HALF_WIDTH = 0.05
 INTERVAL_BINS = 41
 
 
-def interval_histogram(dt: np.ndarray, nominal: float, bins: int = INTERVAL_BINS) -> dict:
-    """Histogram of the regular sample intervals (< 1.5 nominal, in s) centred on ``nominal``.
+def interval_histogram(dt: np.ndarray, nominal: float, *, gap: np.ndarray,
+                       bins: int = INTERVAL_BINS) -> dict:
+    """Histogram of the sample intervals ``dt`` (s) that are not gaps, centred on ``nominal``.
 
-    Deviations within ``ROUND_OFF * nominal`` count as none, so a uniform time base is one bar
-    at the nominal period; the range covers 1.1 x the largest deviation, at least
-    +-``MIN_INTERVAL_HALF_WIDTH`` of the period, in ``bins`` (odd) equal bins. Longer intervals
-    (gaps) are counted, not binned. Returns {"counts", "edges" (s), "n_regular", "n_long",
-    "max_long" (s or nan)}.
+    ``gap``: the mask of the intervals that are gaps (as the time base or the reference
+    recorded them, :func:`gap_mask`): counted, not binned. Deviations within
+    ``ROUND_OFF * nominal`` count as none, so a uniform time base is one bar at the nominal
+    period; the range covers 1.1 x the largest deviation, at least +-``MIN_INTERVAL_HALF_WIDTH``
+    of the period, in ``bins`` (odd) equal bins. Returns {"counts", "edges" (s), "n_regular",
+    "n_long" (gaps), "max_long" (longest gap, s, or nan)}.
     """
     if bins < 1 or bins % 2 == 0:
         raise ValueError(f"bins must be a positive odd number, got {bins}")
     d = np.asarray(dt, float)
-    d = d[np.isfinite(d)]
-    long_ = d[d >= 1.5 * nominal]
-    dev = d[d < 1.5 * nominal] - nominal
+    g = np.asarray(gap, bool)
+    if g.shape != d.shape:
+        raise ValueError(f"gap mask of shape {g.shape} for {d.shape} intervals")
+    ok = np.isfinite(d)
+    long_ = d[ok & g]
+    dev = d[ok & ~g] - nominal
     dev[np.abs(dev) <= ROUND_OFF * nominal] = 0.0
     half = max(1.1 * float(np.max(np.abs(dev))) if dev.size else 0.0, MIN_INTERVAL_HALF_WIDTH * nominal)
     edges = nominal + np.linspace(-half, half, bins + 1)

@@ -1,8 +1,10 @@
 """Building blocks the report pages share: numbers as text, key-value tables, figure blocks and
 the pipeline colour of each table row. No matplotlib here.
 
-:func:`fmt` writes numbers, :func:`cm` TCP heights and their errors in cm with two decimals
-(0.1 mm), the unit of every error table.
+:func:`fmt` is the one formatter of measured quantities (and parameters): a number with a given
+count of significant digits, plain decimals between 1e-3 and 1e6, never more digits than the
+quantity carries (a noise estimate of 4.055302 mm reads "4.06"). :func:`cm` writes TCP heights
+and their errors in cm with two decimals (0.1 mm), the unit of every error table.
 """
 from __future__ import annotations
 
@@ -13,12 +15,13 @@ import numpy as np
 from tcpest.report.document import Figure, Table
 from tcpest.report.palette import pipeline_color
 
+#: significant digits of a measured quantity unless a caller asks for more
 MEASURED_DIGITS = 3
 
 
 def fmt(v, digits: int = MEASURED_DIGITS) -> str:
-    """``v`` as text with ``digits`` decimals (trailing zeros dropped); "–" for None, NaN and
-    inf; integers as they are, booleans as true/false, short lists item by item."""
+    """``v`` as text with ``digits`` significant digits (trailing zeros dropped); "–" for None,
+    NaN and inf; integers as they are, booleans as true/false, short lists item by item."""
     if v is None:
         return "–"
     if isinstance(v, (bool, np.bool_)):
@@ -29,8 +32,12 @@ def fmt(v, digits: int = MEASURED_DIGITS) -> str:
         v = float(v)
         if not math.isfinite(v):
             return "–"
-        if v == 0 or 1e-3 <= abs(v) < 1e5:
-            return f"{v:.{digits}f}".rstrip("0").rstrip(".") or "0"
+        if v == 0:
+            return "0"
+        if 1e-3 <= abs(v) < 1e6:
+            decimals = max(digits - 1 - math.floor(math.log10(abs(v))), 0)
+            text = f"{v:.{decimals}f}"
+            return text.rstrip("0").rstrip(".") if "." in text else text
         return f"{v:.{digits}g}"
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(fmt(x, digits) for x in v) + "]" if len(v) <= 12 else f"[{len(v)} values]"

@@ -7,7 +7,8 @@ Reads what ``tcpest run`` wrote (estimates, metrics.json, run.json via
 Results come first: the summary (verdict, summary table), the key figures, the figures, data
 quality, then an appendix with the log details, boom, versions and every parameter.
 :func:`report_steps` lists the steps (one per section or figure, each a short function below
-reading the shared :class:`ReportContext`); :func:`assemble` runs them, reporting progress.
+or in :mod:`tcpest.report.quality`, reading the shared :class:`ReportContext`);
+:func:`build_report` runs them, reporting progress.
 """
 from __future__ import annotations
 
@@ -20,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tcpest.estimate.pipelines import PIPELINES, is_causal
+from tcpest.evaluate.headline import best_pipelines, headline_text
 from tcpest.evaluate.reference_view import reference_block
 from tcpest.io.atomic import atomic_dir, check_writable, write_text_atomic
 from tcpest.report import analysis
@@ -37,8 +40,6 @@ from tcpest.report.thresholds import Thresholds, load_thresholds
 KEY_METRICS = ("rmse", "dyn_rmse", "max_abs", "p95_abs", "bias")
 #: The shorter set of the summary table (the same statistics as the compare page's summary).
 SUMMARY_METRICS = ("rmse", "dyn_rmse", "max_abs")
-#: The pipeline the verdict leads with when it ran: the paper's observer of eq. (27).
-HEADLINE_PIPELINE = "observer"
 REPORT_FILES = ("report.html", "report.md", "figures")
 #: Readable names of the run.json "log" keys in the appendix.
 LOG_LABELS = {"source": "log file", "sha256": "SHA-256", "format": "format", "n_samples": "samples",
@@ -63,7 +64,7 @@ def report_steps(c: ReportContext) -> list[tuple[str, Callable[[Document, Report
         steps += [("figure: error over time", _error_time_figure),
                   ("figure: error distribution", _error_box_figure)]
     steps += [("figure: spectra", _psd_figure), ("figure: gyro bias", _bias_figure)]
-    if c.has_truth and c.nis:
+    if c.has_errors and c.nis:
         steps.append(("figure: EKF innovations", _nis_blocks))
     steps.append(("data quality", data_quality))
     if c.against_reference:
@@ -84,22 +85,14 @@ def _new_document(data: RunData) -> Document:
 
 
 def _run_steps(doc, c, steps, progress: Progress | None, done: int = 0, total: int | None = None):
+    """Run the steps in order; ``progress(done, total, what)`` as each starts."""
     total = len(steps) if total is None else total
     for what, step in steps:
-        step(doc, c)
-        done += 1
         if progress is not None:
             progress(done, total, what)
+        step(doc, c)
+        done += 1
     return done
-
-
-def assemble(data: RunData, thresholds: Thresholds, dpi: int = 100,
-             progress: Progress | None = None) -> Document:
-    """The report document of a run; ``progress(done, total, what)`` after each step."""
-    c = report_context(data, thresholds, dpi)
-    doc = _new_document(data)
-    _run_steps(doc, c, report_steps(c), progress)
-    return doc
 
 
 # --- 1 summary --------------------------------------------------------------------------------
@@ -117,8 +110,9 @@ def _summary(doc: Document, c: ReportContext) -> None:
 
 
 def _verdict(c: ReportContext) -> Verdict:
-    """One line: the headline pipeline's TCP height RMSE with its band, the window, the best."""
-    window = f"over {c.window_s:.0f} s after a {c.data.warmup:g} s warm-up"
+    """One line: the best causal and the best offline pipeline by TCP height RMSE, each with its
+    band, and the window (:mod:`tcpest.evaluate.headline`); coloured by the run's best."""
+    window = f"over {c.window_s:.0f} s after the {c.data.warmup:g} s warm-up"
     if not c.has_errors:
         return _field_verdict(c, window)
     if c.against_reference:
@@ -127,15 +121,10 @@ def _verdict(c: ReportContext) -> Verdict:
     if not rmse:
         return Verdict("The log has ground truth but the run folder holds no error statistics "
                        "(metrics.json missing or empty); rerun tcpest run to get them.")
-    best = min(rmse, key=rmse.get)
-    head = HEADLINE_PIPELINE if HEADLINE_PIPELINE in rmse else best
-    band = c.thresholds.band("rmse", rmse[head]) or ""
-    text = f"{head}: TCP height RMSE {cm(rmse[head])} cm{_band_note(c, rmse[head])} {window}"
-    if best != head:
-        text += f"; best pipeline {best} {cm(rmse[best])} cm{_band_note(c, rmse[best])}"
-    elif len(rmse) > 1:
-        text += f"; the best of the {len(rmse)} pipelines"
-    return Verdict(text + ".", band)
+    h = best_pipelines(rmse)
+    text = headline_text(h, "TCP height RMSE", window,
+                         value=lambda v: f"{cm(v)} cm{_band_note(c, v)}")
+    return Verdict(text[0].upper() + text[1:] + ".", c.thresholds.band("rmse", h.best.value) or "")
 
 
 def _band_note(c: ReportContext, rmse: float) -> str:
@@ -144,13 +133,17 @@ def _band_note(c: ReportContext, rmse: float) -> str:
 
 
 def _field_verdict(c: ReportContext, window: str) -> Verdict:
-    text = "No ground truth in this log, so no error statistics"
+    """Without truth or reference: no errors, so no best pipeline; what the summary shows
+    instead (the spread of the pipelines around the reference pipeline, the amplitude)."""
+    text = ("No ground truth in this log and no reference instrument, so no error statistics and "
+            "no best pipeline")
     if c.ref and len(c.heights) > 1:
         rms = {p: analysis.abs_error_quantiles((y - c.yref)[c.after])["rms"]
                for p, y in c.heights.items() if p != c.ref}
         lo, hi = min(rms, key=rms.get), max(rms, key=rms.get)
-        text += (f". {window[0].upper() + window[1:]} the pipelines differ from {c.ref} by "
-                 f"{cm(rms[lo])} cm ({lo}) to {cm(rms[hi])} cm ({hi}) rms")
+        text += (f". Shown instead, {window}: the pipelines differ from {c.ref} by "
+                 f"{cm(rms[lo])} cm ({lo}) to {cm(rms[hi])} cm ({hi}) rms ({c.ref}: the "
+                 f"reference pipeline, the first of {', '.join(REFERENCE_ORDER)} in the run)")
     amp = c.mean_amp.get(c.ref)
     if amp is not None and math.isfinite(amp):
         text += f"; TCP movement amplitude {cm(amp)} cm peak-to-peak ({c.ref})"
@@ -175,7 +168,7 @@ def _identity_line(c: ReportContext) -> str:
                      f"({blk.get('method', 'auto')})")
     win = info.get("window")
     if isinstance(win, dict) and {"start", "end"} <= set(win):
-        parts.append(f"window {fmt(win['start'])}-{fmt(win['end'])} s of the recording")
+        parts.append(f"window {fmt(win['start'], 6)}-{fmt(win['end'], 6)} s of the recording")
     boom = data.run.get("boom") if isinstance(data.run.get("boom"), dict) else {}
     if boom.get("label"):
         parts.append(f"boom: {boom['label']}")
@@ -189,16 +182,23 @@ def _summary_table(c: ReportContext) -> Table:
     vals = {p: [stat(c.data.metrics, p, m) for m in SUMMARY_METRICS] for p in names}
     best = _column_best(vals, names, len(SUMMARY_METRICS))
     for p in names:
-        rows.append([p + (" ★" if best[0] == p else "")] + [cm(v) for v in vals[p]])
-        classes.append(["best" if best[0] == p else ""] + [
+        rows.append([p + (" ★" if best[0] == p else ""), _estimate_kind(p)]
+                    + [cm(v) for v in vals[p]])
+        classes.append(["best" if best[0] == p else "", ""] + [
             ((c.thresholds.band(m, vals[p][j]) or "") + (" best" if best[j] == p else "")).strip()
             for j, m in enumerate(SUMMARY_METRICS)])
-    return Table(["pipeline"] + [f"{m} / cm" for m in SUMMARY_METRICS], rows, classes,
+    return Table(["pipeline", "estimate"] + [f"{m} / cm" for m in SUMMARY_METRICS], rows, classes,
                  caption=f"TCP height error ({c.error_what}) over the {c.window_s:.0f} s after "
                          f"the {c.data.warmup:g} s warm-up; colour bands from the thresholds "
                          f"({c.thresholds.source}); ★ lowest rmse, bold: best in its column; "
-                         "every statistic in section 2",
+                         "estimate: causal (from the samples up to the present, usable by a "
+                         "controller) or offline (from later samples too); every statistic in "
+                         "section 2",
                  colors=row_colors(names))
+
+
+def _estimate_kind(p: str) -> str:
+    return {True: "causal", False: "offline"}.get(is_causal(p), "–")
 
 
 def _column_best(vals: dict, names, n: int) -> list[str | None]:
@@ -307,10 +307,31 @@ def _tcp_height_figure(doc, c: ReportContext) -> None:
     if inst is not None:
         title = title.replace("TCP height", "TCP height, reference instrument (points)", 1)
     add_figure(doc, "fig-tcp-height", title,
-         c.png(F.tcp_height(c.t, c.heights, c.truth, c.data.warmup, reference=ref)),
-         "Paper Fig. 8, 12, 14: rigid-body kinematics (eq. 22-24) of each pipeline's inclinations; "
-         "shaded: warm-up" + ("; points: the reference instrument on the log's clock" if ref else "")
-         + ".")
+               c.png(F.tcp_height(c.t, c.heights, c.truth, c.data.warmup, reference=ref)),
+               tcp_height_caption(c))
+
+
+#: How each kinematics model of run.json's boom.kinematics turns inclinations into the TCP.
+KINEMATICS_TEXT = {"rigid": "rigid-body kinematics (eq. 22)",
+                   "elastic": "elastic kinematics (the bending lines of the sagging segments, "
+                              "docs/kinematics.md)"}
+
+
+def tcp_height_caption(c: ReportContext) -> str:
+    """The TCP height figure's caption from the run's facts: its kinematics model, which
+    pipelines fuse the TCP accelerometer, what the black line or the points are."""
+    model = ((c.data.run.get("boom") or {}) if isinstance(c.data.run.get("boom"), dict) else {}
+             ).get("kinematics")
+    how = KINEMATICS_TEXT.get(model, "kinematics (the run does not record which model)")
+    fusing = [p for p in c.heights if p in PIPELINES and PIPELINES[p].tcp_accel]
+    text = f"Paper Fig. 8, 12, 14: the pipelines' inclinations through the boom's {how}"
+    if fusing:
+        text += f", fused with the TCP accelerometer by {', '.join(fusing)}"
+    if c.has_truth:
+        text += "; black: the log's true TCP height (true_y_tcp)"
+    if c.instrument is not None:
+        text += "; points: the reference instrument on the log's clock"
+    return text + "; shaded: warm-up."
 
 
 def _error_time_figure(doc, c: ReportContext) -> None:
@@ -370,18 +391,36 @@ def _bias_figure(doc, c: ReportContext) -> None:
     for col, v in biases.items():
         m = re.match(r"bias(\d+)_(.+)", col)
         per_seg.setdefault(int(m.group(1)), {})[m.group(2)] = v
+    names = list(dict.fromkeys(p for seg in per_seg.values() for p in seg))
+    what = [f"{p} (state b_g of eq. 27b)" if p == "observer" else f"{p} (its bias state)"
+            for p in names]
     add_figure(doc, "fig-gyro-bias", "Gyro bias estimates over time",
-         c.png(F.bias_over_time(c.t, dict(sorted(per_seg.items())), c.data.warmup)),
-         "observer state b_g (eq. 27b) per segment and any EKF bias states")
+               c.png(F.bias_over_time(c.t, dict(sorted(per_seg.items())), c.data.warmup)),
+               f"per segment: {', '.join(what)}")
 
 
 def _inclination_figure(doc, c: ReportContext, i: int) -> None:
     a = inclination_inputs(c, i)
-    add_figure(doc, f"fig-inclination-seg{i}", f"Segment {i}: inclination, accelerations and angular rate",
-         c.png(F.segment_inclination(c.t, i, a["theta_accel"], a["theta_obs"], a["theta_true"], a["f_xi"],
-                                     a["f_zeta"], a["omega"], c.data.warmup, a["extra"])),
-         "paper Fig. 10/11: accelerometer-only inclination (eq. 25), observer (eq. 27), truth; "
-         "beneath the measured specific forces and gyro rate")
+    title = f"Segment {i}: inclination" + (", accelerations and angular rate" if a["f_xi"] is not None
+                                           else "")
+    add_figure(doc, f"fig-inclination-seg{i}", title,
+               c.png(F.segment_inclination(c.t, i, a["theta_accel"], a["theta_obs"], a["theta_true"],
+                                           a["f_xi"], a["f_zeta"], a["omega"], c.data.warmup,
+                                           a["extra"])),
+               inclination_caption(a, c.data.log_note))
+
+
+def inclination_caption(a: dict, log_note: str = "") -> str:
+    """The inclination figure's caption from what it draws (``a``: :func:`inclination_inputs`)."""
+    drawn = (["accelerometer-only inclination (eq. 25)"] * (a["theta_accel"] is not None)
+             + list(a["extra"]) + ["observer (eq. 27)"] * (a["theta_obs"] is not None)
+             + ["the log's true inclination (dashed)"] * (a["theta_true"] is not None))
+    beneath = (["the measured specific forces"] * (a["f_xi"] is not None)
+               + ["the gyro rate"] * (a["omega"] is not None))
+    text = "paper Fig. 10/11: " + ", ".join(drawn)
+    if beneath:
+        return text + "; beneath " + " and ".join(beneath)
+    return text + (f"; no raw-sensor panels: {log_note}" if log_note else "")
 
 
 def _nis_blocks(doc, c: ReportContext) -> None:
@@ -494,7 +533,7 @@ def _recording_tables(doc, data: RunData) -> None:
 
 def _window_text(win) -> str:
     if isinstance(win, dict) and {"start", "end"} <= set(win):
-        return f"{fmt(win['start'])} – {fmt(win['end'])}"
+        return f"{fmt(win['start'], 6)} – {fmt(win['end'], 6)}"
     return fmt(win)
 
 
@@ -538,29 +577,30 @@ def build_report(run_dir, log=None, thresholds=None, force: bool = False, dpi: i
     ``log``: the run's SensorLog (re-read from run.json's path when None); ``reference``: the
     run's Reference (re-read from metrics.json's reference block when None); ``thresholds``: a
     :class:`Thresholds`, a TOML path, or None for the defaults. Existing report files are kept
-    unless ``force``. ``progress(done, total, what)`` is called after reading the run folder,
-    after each section and figure, and after writing the files (done == total). Returns
-    {"html": path, "md": path, "figures": [paths]}.
+    unless ``force``. ``progress(done, total, what)`` is called as each step starts (``done``
+    steps finished; first (0, 1, "reading the run folder") while the total is not known yet:
+    then every section and figure, writing the files) and once at the end (done == total).
+    Returns {"html": path, "md": path, "figures": [paths]}.
     """
     run_dir = Path(run_dir)
     th = thresholds if isinstance(thresholds, Thresholds) else load_thresholds(thresholds)
     for name in REPORT_FILES:
         check_writable(run_dir / name, force)
+    say = progress or (lambda done, total, what: None)
+    say(0, 1, "reading the run folder")
     data = load_run_data(run_dir, log, reference)
     c = report_context(data, th, dpi)
     steps = report_steps(c)
     total = len(steps) + 2
-    if progress is not None:
-        progress(1, total, "read the run folder")
     doc = _new_document(data)
-    _run_steps(doc, c, steps, progress, done=1, total=total)
+    done = _run_steps(doc, c, steps, say, done=1, total=total)
+    say(done, total, "writing report.html, report.md and figures/")
     figs = doc.figures()
     with atomic_dir(run_dir / "figures", force=True) as tmp:
         for f in figs:
             (tmp / f"{f.id}.png").write_bytes(f.png)
     write_text_atomic(run_dir / "report.md", render_markdown(doc), force)
     write_text_atomic(run_dir / "report.html", render_html(doc), force)
-    if progress is not None:
-        progress(total, total, "wrote report.html, report.md and figures/")
+    say(total, total, "wrote report.html, report.md and figures/")
     return {"html": run_dir / "report.html", "md": run_dir / "report.md",
             "figures": [run_dir / figure_path(f) for f in figs]}

@@ -22,7 +22,9 @@ from tcpest.report.palette import TRUTH_COLOR, pipeline_color  # noqa: E402
 
 DPI = 100
 WIDTH = 10.0  # in
-TRUTH_STYLE = dict(color=TRUTH_COLOR, lw=1.6, label="truth")
+#: above every pipeline's line (matplotlib lines are at zorder 2): the truth is never buried
+TRUTH_Z = 3
+TRUTH_STYLE = dict(color=TRUTH_COLOR, lw=1.6, label="truth", zorder=TRUTH_Z)
 #: Colours of the raw sensor channels (not pipelines) in the inclination figures.
 CHANNEL_COLORS = {"f_xi": "#1F4E79", "f_zeta": "#7F2704", "omega": "#3B6E22"}
 
@@ -118,7 +120,7 @@ def tcp_height(t, series: dict, truth=None, warmup=0.0, title="TCP height", refe
             tr, yr = (np.asarray(a, float) for a in reference)
             inside = (tr >= t[sl][0]) & (tr <= t[sl][-1])
             ax.plot(tr[inside], yr[inside], ls="none", marker=".", ms=2.5 if ax is a1 else 4,
-                    color=TRUTH_COLOR, label="reference instrument")
+                    color=TRUTH_COLOR, label="reference instrument", zorder=TRUTH_Z + 0.5)
         ax.set_xlabel("time t / s")
         ax.set_ylabel("TCP height $y_T$ / m")
         _ylim_from(ax, [truth, *series.values()], mask)
@@ -156,7 +158,8 @@ def segment_inclination(t, i, theta_accel, theta_obs, theta_true, f_xi, f_zeta, 
     if theta_obs is not None:
         ax.plot(t, deg(theta_obs), color=color("observer"), lw=1.3, label=r"observer $\hat\vartheta$ (eq. 27)")
     if theta_true is not None:
-        ax.plot(t, deg(theta_true), color=TRUTH_COLOR, lw=1.3, ls="--", label=r"truth $\vartheta$")
+        ax.plot(t, deg(theta_true), color=TRUTH_COLOR, lw=1.3, ls="--", label=r"truth $\vartheta$",
+                zorder=TRUTH_Z)
     ax.set_ylabel(rf"inclination $\vartheta_{i}$ / deg")
     ax.set_title(f"Segment {i}: inclination, {t0:.0f}-{t1:.0f} s")
     _legend_right(ax)
@@ -349,28 +352,30 @@ def alignment_curve(lags, corr, offset: float, method: str = "auto", runner_up=N
     return fig
 
 
-def sample_intervals(dt: np.ndarray, nominal: float):
+def sample_intervals(dt: np.ndarray, nominal: float, gap: np.ndarray, gaps_are: str = "gaps",
+                     title: str = "Sample-interval histogram of the time base"):
     """Histogram of the sample intervals in ms (log counts) from
     :func:`tcpest.report.analysis.interval_histogram`, nominal period marked.
 
-    A uniform time base is one bar at the nominal period; jitter spreads over the bins. Intervals
-    >= 1.5 nominal (gaps) are counted in the legend, not drawn.
+    A uniform time base is one bar at the nominal period; jitter spreads over the bins. The
+    intervals of the mask ``gap`` (the recorded gaps, named ``gaps_are`` in the legend, e.g.
+    "dropouts") are counted in the legend, not drawn.
     """
-    h = interval_histogram(dt, nominal)
+    h = interval_histogram(dt, nominal, gap=gap)
     fig, ax = plt.subplots(figsize=(WIDTH, 3.2), constrained_layout=True)
     edges = h["edges"] * 1e3
     if h["n_regular"]:
         ax.hist(0.5 * (edges[:-1] + edges[1:]), bins=edges, weights=h["counts"], color="#0072B2",
-                alpha=0.8, log=True, label=f"{h['n_regular']} intervals < 1.5 nominal")
+                alpha=0.8, log=True, label=f"{h['n_regular']} intervals (no {gaps_are})")
         ax.set_ylim(0.5, 3.0 * float(h["counts"].max()))
         ax.set_xlim(edges[0], edges[-1])
         ax.ticklabel_format(axis="x", useOffset=False)
     ax.axvline(nominal * 1e3, color="black", ls="--", lw=1.0, label=f"nominal {nominal * 1e3:.4g} ms")
     if h["n_long"]:
-        ax.plot([], [], " ", label=f"{h['n_long']} longer interval(s) (gaps)\nnot drawn, max {h['max_long']:.3g} s")
+        ax.plot([], [], " ", label=f"{h['n_long']} {gaps_are}\nnot drawn, longest {h['max_long']:.3g} s")
     ax.set_xlabel("sample interval / ms")
     ax.set_ylabel("count")
-    ax.set_title("Sample-interval histogram of the time base")
+    ax.set_title(title)
     _legend_right(ax)
     return fig
 

@@ -1,12 +1,17 @@
 """One fixed colour per pipeline name, the same in every figure and page (no matplotlib here).
 
 The eight pipelines of the registry have their own colours: the Okabe-Ito palette without black
-and yellow (colour-blind safe), plus Tol's wine and indigo. Two spare colours go, in registry
-order, to pipelines added to the registry without an entry here, so ten pipelines stay apart
-(smallest CIE76 distance between any two of the ten and black: 26). A name outside the registry
-(a run folder of another version) gets one of six extra colours by a stable hash of the name,
-each at least 22 from the ten and black: always the same colour, never one of the registry's,
-but possibly shared with another outsider. Black is the truth.
+and yellow (colour-blind safe), plus Tol's wine and indigo. They are assigned so that the
+pipelines whose curves lie on top of each other differ most: observer, cf and cf3 (orange, sky
+blue, wine), ekf and ekf_rts (vermillion, blue), accel and accel_lp (bluish green, indigo); under
+normal vision and simulated protanopia, deuteranopia and tritanopia (Machado et al. 2009) these
+pairs are at least 30 CIEDE2000 apart and any two default pipelines or the truth at least 10
+(tests/report/test_figures.py). Two spare colours go, in registry order, to pipelines added to
+the registry without an entry here, so ten pipelines stay apart (smallest CIE76 distance
+between any two of the ten and black: 26). A name outside the registry (a run folder of
+another version) gets one of six extra colours by a stable hash of the name, each at least 22
+from the ten and black: always the same colour, never one of the registry's, but possibly
+shared with another outsider. Black is the truth.
 """
 from __future__ import annotations
 
@@ -16,14 +21,14 @@ from tcpest.estimate.pipelines import PIPELINES
 
 TRUTH_COLOR = "#000000"
 PIPELINE_COLORS = {
-    "accel": "#D55E00",         # vermillion
-    "accel_lp": "#E69F00",      # orange
-    "observer": "#0072B2",      # blue
-    "cf": "#009E73",            # bluish green
-    "cf3": "#56B4E9",           # sky blue
+    "accel": "#009E73",         # bluish green
+    "accel_lp": "#332288",      # indigo
+    "observer": "#E69F00",      # orange
+    "cf": "#56B4E9",            # sky blue
+    "cf3": "#882255",           # wine
     "ekf_attitude": "#CC79A7",  # reddish purple
-    "ekf": "#882255",           # wine
-    "ekf_rts": "#332288",       # indigo
+    "ekf": "#D55E00",           # vermillion
+    "ekf_rts": "#0072B2",       # blue
 }
 #: For registry pipelines without an entry above, in registry order.
 SPARE_COLORS = ("#999933", "#777777")  # olive, grey

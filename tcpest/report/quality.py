@@ -24,21 +24,23 @@ def data_quality(doc: Document, c: ReportContext) -> None:
     data = c.data
     s = doc.section("data-quality", "4 Data quality")
     meta = data.log.meta if data.log is not None else None
-    st = analysis.sample_interval_stats(c.t, meta.dt if meta is not None else None)
-    add_figure(doc, "fig-sample-intervals", "Sample-interval histogram",
-         c.png(F.sample_intervals(np.diff(c.t), st.get("nominal_s", 0.01))),
-         "intervals of the time base the estimators ran on; a uniform time base is one bar, "
-         "jitter spreads it, gaps are counted in the legend")
-    s.add(_interval_table(st))
     q = _quality_record(data)
+    gap = analysis.gap_mask(c.t.size - 1, [g.get("index") for g in q["gaps"]
+                                           if isinstance(g, dict) and g.get("index") is not None])
+    st = analysis.sample_interval_stats(c.t, meta.dt if meta is not None else None, gap=gap)
+    add_figure(doc, "fig-sample-intervals", "Sample-interval histogram",
+               c.png(F.sample_intervals(np.diff(c.t), st.get("nominal_s", 0.01), gap)),
+               "intervals of the time base the estimators ran on; a uniform time base is one bar, "
+               "jitter spreads it, the gaps of the gap table below are counted in the legend")
+    s.add(_interval_table(st))
     if q["time_base"]:
         s.add(f"Time base: {q['time_base']}")
     win = data.log_info.get("window")
     if isinstance(win, dict) and {"start", "end"} <= set(win):
-        s.add(f"Time window: the run used {fmt(win['start'])} s to {fmt(win['end'])} s of the recording.")
+        s.add(f"Time window: the run used {fmt(win['start'], 6)} s to {fmt(win['end'], 6)} s of the recording.")
     s.add(_sensor_check_block(data.log_info.get("sensor_check")))
     attrs = (data.log.meta.attrs if data.log is not None else data.log_info.get("attrs")) or {}
-    s.add(_calibration_block(attrs.get("calibration")))
+    s.add(calibration_table(attrs.get("calibration")))
     if q["channels"]:
         s.add(_channel_table(q["channels"]))
     s.add(_gap_table(q["gaps"]) if q["gaps"] else "Gaps: none.")
@@ -68,7 +70,7 @@ def reference_quality(doc: Document, c: ReportContext) -> None:
         ("median rate / Hz", blk.get("rate_hz")),
         ("median / longest step / s", f"{fmt(step.get('median'), 4)} / {fmt(step.get('max'), 4)}"),
         ("dropouts (steps > 3 median steps)", len(blk.get("gaps") or [])),
-        ("noise / mm (3-point estimate, an upper bound)", 1e3 * blk["noise_m"]
+        ("noise / mm (3-point estimate, an upper bound)", fmt(1e3 * blk["noise_m"])
          if isinstance(blk.get("noise_m"), (int, float)) else None),
         ("samples used / in the warm-up / outside the log / in log gaps",
          " / ".join(fmt(blk.get(k)) for k in ("samples_used", "samples_in_warmup",
@@ -95,8 +97,10 @@ def reference_quality(doc: Document, c: ReportContext) -> None:
     if inst is not None and inst.t_ref is not None and inst.t_ref.size > 2:
         d = np.diff(inst.t_ref)
         add_figure(doc, "fig-reference-intervals", "Sample intervals of the reference",
-             c.png(F.sample_intervals(d, float(np.median(d)))),
-             "intervals of the reference's own time stamps; dropouts are counted in the legend")
+                   c.png(F.sample_intervals(d, float(np.median(d)), inst.dropouts(), "dropouts",
+                                            "Sample-interval histogram of the reference's clock")),
+                   "intervals of the reference's own time stamps; the dropouts of the table "
+                   "above (steps > 3 median steps) are counted in the legend")
     elif c.instrument_note:
         s.add(f"!{c.instrument_note}")
     gaps = blk.get("gaps") or []
@@ -151,33 +155,47 @@ def _sensor_check_block(checks) -> Table | str:
                          "accelerometer inclination, as recorded by the run")
 
 
-def _calibration_block(cal) -> Table | str:
+def calibration_table(cal) -> Table | str:
     """The IMU mounting calibration the run applied (run.json log.attrs.calibration, written by
     tcpest calibrate into the boom file): offsets with standard errors, base height, the
-    residual of every still pose it was fitted on (docs/calibration.md)."""
+    residual of every still pose it was fitted on (docs/calibration.md). Each parameter says
+    whether the calibration fitted it or it is the boom file's value."""
     if not isinstance(cal, dict) or "imu_offsets_deg" not in cal:
         return "IMU mounting calibration: none applied (the boom file has no [calibration])."
+    fitted = cal.get("fitted")
+    status = lambda name, kept="the boom file's value": (
+        "not recorded" if not isinstance(fitted, list) else
+        "fitted" if name in fitted else f"not fitted ({kept})")
     se = cal.get("imu_offsets_se_deg") or [None] * len(cal["imu_offsets_deg"])
-    rows = [[f"IMU {i} offset / deg", fmt(v, 4), fmt(e, 4)]
+    rows = [[f"IMU {i} offset / deg", fmt(v, 4), fmt(e, 2), status(f"offset{i}")]
             for i, (v, e) in enumerate(zip(cal["imu_offsets_deg"], se), 1)]
+    tcp = status("tcp_offset", "none applied" if not cal.get("tcp_imu_offset_deg") else
+                 "the boom file's value")
     rows.append(["TCP IMU offset / deg", fmt(cal.get("tcp_imu_offset_deg", 0.0), 4),
-                 fmt(cal.get("tcp_imu_offset_se_deg"), 4)])
+                 fmt(cal.get("tcp_imu_offset_se_deg"), 2), tcp])
+    base = status("base_height")
+    if base == "fitted" and cal.get("base_height_input_m") is not None:
+        base += f" (the boom file said {fmt(cal['base_height_input_m'], 4)} m)"
     rows.append(["base height / m", fmt(cal.get("base_height_m"), 4),
-                 fmt(cal.get("base_height_se_m"), 4)])
+                 fmt(cal.get("base_height_se_m"), 2), base])
+    if cal.get("base_x_m") is not None:
+        rows.append(["reference's x of joint 1 / m", fmt(cal["base_x_m"], 4),
+                     fmt(cal.get("base_x_se_m"), 2), status("base_x") + "; reported, not applied"])
     rows.append(["residual RMS before / after / mm",
                  f"{fmt(1e3 * cal.get('rms_before_m', math.nan), 3)} / "
-                 f"{fmt(1e3 * cal.get('rms_after_m', math.nan), 3)}", ""])
+                 f"{fmt(1e3 * cal.get('rms_after_m', math.nan), 3)}", "", ""])
     for k, p in enumerate(cal.get("pose") or [], 1):
-        rows.append([f"pose {k} ({p.get('log', '')} {fmt(p.get('t_start'), 4)}-"
-                     f"{fmt(p.get('t_end'), 4)} s) residual y / x / mm",
+        rows.append([f"pose {k} ({p.get('log', '')} {fmt(p.get('t_start'), 5)}-"
+                     f"{fmt(p.get('t_end'), 5)} s) residual y / x / mm",
                      f"{fmt(1e3 * p.get('residual_y_m', math.nan), 3)} / "
-                     f"{fmt(1e3 * p['residual_x_m'], 3) if 'residual_x_m' in p else '–'}", ""])
+                     f"{fmt(1e3 * p['residual_x_m'], 3) if 'residual_x_m' in p else '–'}", "", ""])
     files = ", ".join(f.get("name", "") for f in cal.get("file") or [])
-    return Table(["IMU mounting calibration", "value", "std. error"], rows,
+    return Table(["IMU mounting calibration", "value", "std. error", "status"], rows,
                  caption=f"applied from {cal.get('source', 'the boom file')} (fitted "
                          f"{cal.get('date', '')} by tcpest {cal.get('version', '')} on "
                          f"{cal.get('poses', '?')} still poses of {files or 'unrecorded files'}); "
-                         "every IMU's specific force is rotated by -offset before the pipelines")
+                         "every IMU's specific force is rotated by -offset before the pipelines; "
+                         "status: fitted by the calibration, or not fitted (the value in use)")
 
 
 def _quality_record(data: RunData) -> dict:
@@ -203,7 +221,7 @@ def _interval_table(st: dict) -> Table:
                                                                   for k in ("median_s", "min_s", "max_s"))],
                   ["rate jitter (std of interval deviation) / ms", fmt(1e3 * st.get("jitter_std_s", 0), 4)],
                   ["max |interval deviation| / ms", fmt(1e3 * st.get("jitter_max_abs_s", 0), 4)],
-                  ["intervals >= 1.5 nominal", fmt(st.get("long_intervals", 0))]],
+                  ["gaps (as in the gap table)", fmt(st.get("gaps", 0))]],
                  caption="rate jitter")
 
 

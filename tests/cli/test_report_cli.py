@@ -31,3 +31,33 @@ def test_run_with_report_flag(tmp_path):
                "--report", "--quiet"])
     assert rc == 0
     assert (out / "report.html").is_file() and (out / "report.md").is_file()
+
+
+def test_report_shows_its_progress_from_the_first_step(tmp_path, monkeypatch):
+    """On a terminal `tcpest report` draws its progress, naming the step running now: the
+    reading of the run folder while it is read, then each section and figure."""
+    import io
+
+    import tcpest.report.builder as builder
+    import tcpest_cli.progress as progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    screen = Tty()
+    real = progress.tqdm
+    monkeypatch.setattr(progress, "tqdm", lambda *a, **k: real(*a, **{**k, "file": screen,
+                                                                      "delay": 0, "mininterval": 0}))
+    seen_while_reading = []
+    load = builder.load_run_data
+    monkeypatch.setattr(builder, "load_run_data",
+                        lambda *a, **k: seen_while_reading.append(screen.getvalue()) or load(*a, **k))
+    log = write_pumping_log(tmp_path / "pose.csv", T=30.0, fs=25.0, seed=7)
+    run = make_run(log, tmp_path / "run", ("accel", "observer"), warmup=10.0)
+    assert main(["report", str(run)]) == 0
+    assert "report: reading the run folder" in seen_while_reading[0]
+    drawn = screen.getvalue()
+    for what in ("report: summary", "report: figure: TCP height", "report: data quality",
+                 "report: writing report.html"):
+        assert what in drawn, what

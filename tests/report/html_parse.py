@@ -15,6 +15,8 @@ class ReportParser(HTMLParser):
         self.sections, self.headings, self.figures, self.imgs = [], [], {}, []
         self.external = []
         self.tables = []  # list of rows; row = list of (text, class)
+        self.figure_captions = {}  # figure id -> its <figcaption> text
+        self._caption = None
         self._fig = None
         self._h = None
         self._cell = None
@@ -40,6 +42,9 @@ class ReportParser(HTMLParser):
             self.tables[-1].append([])
         if tag in ("td", "th"):
             self._cell = ["", a.get("class") or ""]
+        if tag == "figcaption" and self._fig:
+            self._caption = self._fig
+            self.figure_captions[self._fig] = ""
 
     def handle_endtag(self, tag):
         if tag in ("h2", "h3") and self._h:
@@ -47,6 +52,8 @@ class ReportParser(HTMLParser):
             self._h = None
         if tag == "figure":
             self._fig = None
+        if tag == "figcaption":
+            self._caption = None
         if tag in ("td", "th") and self._cell is not None:
             self.tables[-1][-1].append(tuple(self._cell))
             self._cell = None
@@ -57,6 +64,8 @@ class ReportParser(HTMLParser):
             self._h[2] += data
         if self._cell is not None:
             self._cell[0] += data
+        if self._caption is not None:
+            self.figure_captions[self._caption] += data
 
 
 def parse(path) -> ReportParser:

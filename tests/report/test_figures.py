@@ -47,6 +47,77 @@ def test_ten_pipeline_names_get_ten_distinguishable_colours(ten_pipelines):
     assert worst > 20, worst  # CIE76: clearly different hues/lightness, truth (black) apart too
 
 
+# Machado, Oliveira & Fernandes (2009), severity 1.0, on linear RGB: simulated colour vision.
+CVD = {"normal": np.eye(3),
+       "protanopia": np.array([[0.152286, 1.052583, -0.204868], [0.114503, 0.786281, 0.099216],
+                               [-0.003882, -0.048116, 1.051998]]),
+       "deuteranopia": np.array([[0.367322, 0.860646, -0.227968], [0.280085, 0.672501, 0.047413],
+                                 [-0.011820, 0.042940, 0.968881]]),
+       "tritanopia": np.array([[1.255528, -0.076749, -0.178779], [-0.078411, 0.930809, 0.147602],
+                               [0.004733, 0.691367, 0.303900]])}
+
+
+def _lab_seen(color, vision) -> np.ndarray:
+    """CIELAB (D65) of an sRGB colour as seen with ``vision`` (a CVD matrix on linear RGB)."""
+    rgb = np.asarray(matplotlib.colors.to_rgb(color))
+    lin = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+    lin = np.clip(CVD[vision] @ lin, 0.0, 1.0)
+    xyz = np.array([[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722],
+                    [0.0193, 0.1192, 0.9505]]) @ lin / np.array([0.95047, 1.0, 1.08883])
+    f = np.where(xyz > 0.008856, np.cbrt(xyz), 7.787 * xyz + 16 / 116)
+    return np.array([116 * f[1] - 16, 500 * (f[0] - f[1]), 200 * (f[1] - f[2])])
+
+
+def _de2000(lab1, lab2) -> float:
+    """CIEDE2000 colour difference (Sharma, Wu & Dalal 2005)."""
+    (L1, a1, b1), (L2, a2, b2) = lab1, lab2
+    cb = (np.hypot(a1, b1) + np.hypot(a2, b2)) / 2
+    g = 0.5 * (1 - np.sqrt(cb ** 7 / (cb ** 7 + 25.0 ** 7)))
+    a1p, a2p = (1 + g) * a1, (1 + g) * a2
+    c1, c2 = np.hypot(a1p, b1), np.hypot(a2p, b2)
+    h1, h2 = np.degrees(np.arctan2(b1, a1p)) % 360, np.degrees(np.arctan2(b2, a2p)) % 360
+    dh = 0.0 if c1 * c2 == 0 else (h2 - h1 + 180) % 360 - 180
+    dH = 2 * np.sqrt(c1 * c2) * np.sin(np.radians(dh / 2))
+    lb, cbp = (L1 + L2) / 2, (c1 + c2) / 2
+    hb = h1 + h2 if c1 * c2 == 0 else (h1 + h2) / 2 + (180 if abs(h1 - h2) > 180 else 0)
+    T = (1 - 0.17 * np.cos(np.radians(hb - 30)) + 0.24 * np.cos(np.radians(2 * hb))
+         + 0.32 * np.cos(np.radians(3 * hb + 6)) - 0.20 * np.cos(np.radians(4 * hb - 63)))
+    sl = 1 + 0.015 * (lb - 50) ** 2 / np.sqrt(20 + (lb - 50) ** 2)
+    sc, sh = 1 + 0.045 * cbp, 1 + 0.015 * cbp * T
+    rt = -np.sin(np.radians(60 * np.exp(-(((hb - 275) / 25) ** 2)))) * 2 * np.sqrt(cbp ** 7 / (cbp ** 7 + 25.0 ** 7))
+    dl, dc = L2 - L1, c2 - c1
+    return float(np.sqrt((dl / sl) ** 2 + (dc / sc) ** 2 + (dH / sh) ** 2 + rt * (dc / sc) * (dH / sh)))
+
+
+def test_de2000_reproduces_the_published_test_pairs():
+    """Sharma et al. (2005), Table 1, pairs 1, 7, 17 and 25: the reference the palette check uses."""
+    for lab1, lab2, de in [((50.0, 2.6772, -79.7751), (50.0, 0.0, -82.7485), 2.0425),
+                           ((50.0, 0.0, 0.0), (50.0, -1.0, 2.0), 2.3669),
+                           ((50.0, 2.5, 0.0), (73.0, 25.0, -18.0), 27.1492),
+                           ((60.2574, -34.0099, 36.2677), (60.4626, -34.1751, 39.4387), 1.2644)]:
+        assert _de2000(lab1, lab2) == pytest.approx(de, abs=1e-4)
+
+
+#: pipelines whose height curves lie on top of each other in the figures
+OVERLAPPING = (("observer", "cf", "cf3"), ("ekf", "ekf_rts"), ("accel", "accel_lp"))
+
+
+def test_the_default_pipelines_are_told_apart_with_any_colour_vision():
+    """Every pair of default pipelines and the truth stays apart under normal vision and
+    simulated protan-, deuteran- and tritanopia; the pipelines whose curves overlap clearly so;
+    every colour dark enough to read as a thin line on white."""
+    from tcpest.estimate.pipelines import DEFAULT_PIPELINES
+    cols = {p: palette.pipeline_color(p) for p in DEFAULT_PIPELINES} | {"truth": palette.TRUTH_COLOR}
+    for vision in CVD:
+        lab = {p: _lab_seen(c, vision) for p, c in cols.items()}
+        for a, b in itertools.combinations(cols, 2):
+            assert _de2000(lab[a], lab[b]) >= 10.0, (vision, a, b)
+        for group in OVERLAPPING:
+            for a, b in itertools.combinations(group, 2):
+                assert _de2000(lab[a], lab[b]) >= 30.0, (vision, a, b)
+    assert all(_lab_seen(c, "normal")[0] <= 75.0 for c in cols.values())  # no pale yellow lines
+
+
 def test_registry_pipelines_have_their_own_colour_and_outsiders_are_stable():
     inside = {palette.pipeline_color(n) for n in REGISTRY}
     assert len(inside) == len(REGISTRY) <= len(palette.PIPELINE_COLORS) + len(palette.SPARE_COLORS)
@@ -85,6 +156,24 @@ def _overlaps_axes(fig, legend) -> bool:
     return any(box.overlaps(ax.get_window_extent()) for ax in fig.axes if ax.get_visible())
 
 
+def test_the_truth_and_the_reference_are_drawn_on_top():
+    t = np.linspace(0.0, 60.0, 601)
+    series = {p: np.sin(t + k) for k, p in enumerate(REGISTRY)}
+    fig = F.tcp_height(t, series, np.sin(t), warmup=10.0, reference=(t[::10], np.sin(t[::10])))
+    for ax in fig.axes:
+        z = {ln.get_label(): ln.get_zorder() for ln in ax.get_lines()}
+        top = max(z[p] for p in REGISTRY)
+        assert z["truth"] > top and z["reference instrument"] > top
+    _close(fig)
+    th = np.radians(np.sin(t))
+    fig = F.segment_inclination(t, 1, th + 0.01, th, th, None, None, None, warmup=10.0,
+                                extra={"ekf": th, "ekf_rts": th})
+    z = {ln.get_label(): ln.get_zorder() for ln in fig.axes[0].get_lines()}
+    truth = next(v for k, v in z.items() if k.startswith("truth"))
+    assert truth > max(v for k, v in z.items() if not k.startswith("truth"))
+    _close(fig)
+
+
 def test_tcp_height_legend_covers_no_data():
     t = np.linspace(0.0, 120.0, 1201)
     series = {p: 0.1 * np.sin(t) + 0.01 * k for k, p in enumerate(REGISTRY)}
@@ -101,7 +190,7 @@ def test_tcp_height_legend_covers_no_data():
 def test_a_uniform_log_is_one_bin_at_the_nominal_interval():
     dt = np.diff(np.arange(12001) * 0.01)  # 10 ms with ~1e-15 s round-off
     assert np.ptp(dt) > 0  # the round-off is there
-    h = A.interval_histogram(dt, 0.01)
+    h = A.interval_histogram(dt, 0.01, gap=np.zeros(dt.size, bool))
     full = np.flatnonzero(h["counts"])
     assert full.size == 1 and h["counts"].sum() == 12000
     lo, hi = h["edges"][full[0]], h["edges"][full[0] + 1]
@@ -114,7 +203,7 @@ def test_jitter_spreads_over_the_bins_and_gaps_are_counted():
     rng = np.random.default_rng(7)
     dt = 0.01 + rng.normal(0.0, 2e-4, 5000)
     dt[[10, 20]] = [0.05, 2.0]  # two gaps
-    h = A.interval_histogram(dt, 0.01)
+    h = A.interval_histogram(dt, 0.01, gap=A.gap_mask(dt.size, [11, 21]))
     assert h["n_long"] == 2 and h["max_long"] == 2.0 and h["n_regular"] == 4998
     assert h["counts"].sum() == 4998  # every regular interval in range
     assert np.count_nonzero(h["counts"]) >= 15
@@ -124,7 +213,7 @@ def test_jitter_spreads_over_the_bins_and_gaps_are_counted():
     k = np.argmax(h["counts"])
     assert abs(0.5 * (h["edges"][k] + h["edges"][k + 1]) - 0.01) < 3 * np.diff(h["edges"])[0]
     with pytest.raises(ValueError):
-        A.interval_histogram(dt, 0.01, bins=40)
+        A.interval_histogram(dt, 0.01, gap=np.zeros(dt.size, bool), bins=40)
 
 
 def _bars(ax) -> np.ndarray:
@@ -136,7 +225,7 @@ def test_histogram_figure_shows_the_bins_unclipped(jitter, bins_at_least, bins_a
     rng = np.random.default_rng(1)
     dt = np.diff(np.arange(3001) * 0.01) + rng.normal(0.0, jitter, 3000) if jitter else \
         np.diff(np.arange(3001) * 0.01)
-    fig = F.sample_intervals(dt, 0.01)
+    fig = F.sample_intervals(dt, 0.01, np.zeros(dt.size, bool))
     ax = fig.axes[0]
     bars = _bars(ax)
     assert bins_at_least <= np.count_nonzero(bars) <= bins_at_most
@@ -231,7 +320,7 @@ def test_every_title_and_legend_fits_inside_its_figure():
                   movement=A.welch_psd(y, 10.0)),
             F.nis_over_time(t, {p: 0.3 + 0 * t for p in REGISTRY[5:]}, (0.9, 1.1)),
             F.cycle_amplitude({p: (t, v) for p, v in series.items()}, 0.3),
-            F.sample_intervals(np.full(100, 0.01), 0.01), F.error_boxplot(series),
+            F.sample_intervals(np.full(100, 0.01), 0.01, np.zeros(100, bool)), F.error_boxplot(series),
             F.segment_inclination(t, 1, y, y, y, y, y + 9.8, y, 20.0, {"ekf": y})]
     for fig in figs:
         fig.canvas.draw()

@@ -18,10 +18,11 @@ import pytest
 from html_parse import decode_data_uri, parse, png_size
 from report_fixtures import make_run, write_pumping_log
 from tcpest.errors import ConfigError, OutputExistsError
+from tcpest.estimate.pipelines import DEFAULT_PIPELINES, PIPELINES
 from tcpest.report import build_report
 from tcpest.report.thresholds import Thresholds, load_thresholds
 
-PIPES_TRUTH = ("accel", "accel_lp", "observer", "cf", "cf3", "ekf_rts")
+PIPES_TRUTH = DEFAULT_PIPELINES  # what `tcpest run --report` reports by default
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_logs" / "pose1.mcap"
 PIPES_FIELD = ("accel", "observer", "cf3", "ekf_attitude", "ekf_rts")
 TRUTH_FIGS = {"fig-tcp-height", "fig-error-time", "fig-error-box", "fig-psd", "fig-gyro-bias",
@@ -137,7 +138,7 @@ def test_results_come_first_and_the_appendix_is_folded(runs):
     lines = md.splitlines()
     h2 = [ln for ln in lines if ln.startswith("## ")]
     assert h2[0] == "## 1 Summary" and h2[-1].startswith("## Appendix")
-    i_v = next(i for i, ln in enumerate(lines) if ln.startswith("**Verdict:**"))
+    i_v = next(i for i, ln in enumerate(lines) if ln.startswith("**Verdict"))
     i_t = next(i for i, ln in enumerate(lines) if ln.startswith("| pipeline |"))
     assert i_v < i_t < lines.index("## 2 Key figures")
     before = "\n".join(lines[: lines.index(h2[-1])])
@@ -145,7 +146,10 @@ def test_results_come_first_and_the_appendix_is_folded(runs):
         assert k not in before, k
 
 
-def test_verdict_states_the_observer_rmse_band_window_and_best(runs):
+def test_verdict_names_the_best_causal_and_the_best_offline_pipeline(runs):
+    """The headline: the lowest rmse among the causal pipelines and among the offline ones
+    (independently computed from estimates.csv), each with its band, the criterion and the
+    window; coloured by the lower of the two."""
     import json
     metrics = json.loads((runs["truth"] / "metrics.json").read_text())
     est = pd.read_csv(runs["truth"] / "estimates.csv")
@@ -154,28 +158,34 @@ def test_verdict_states_the_observer_rmse_band_window_and_best(runs):
     rmse = {p: float(np.sqrt(np.mean((est[f"y_tcp_{p}"] - est["true_y_tcp"]).to_numpy()[after] ** 2)))
             for p in PIPES_TRUTH}
     assert metrics["evaluation"]["warmup_s"] == 20.0
+    causal = min((p for p in rmse if PIPELINES[p].causal), key=rmse.get)
+    offline = min((p for p in rmse if not PIPELINES[p].causal), key=rmse.get)
+    assert offline == "ekf_rts"
     p = parse(runs["out_truth"]["html"])
-    verdict = next(t for t in p.text if t.startswith("observer: TCP height RMSE"))
-    m = re.fullmatch(r"observer: TCP height RMSE ([0-9.]+) cm \((green|orange|red)\) over ([0-9]+) s "
-                     r"after a 20 s warm-up; (?:best pipeline (\w+) ([0-9.]+) cm \((\w+)\)|the best of the "
-                     r"\d+ pipelines)\.", verdict)
+    verdict = next(t for t in p.text if t.startswith("Best causal:"))
+    m = re.fullmatch(r"Best causal: (\w+), TCP height RMSE ([0-9.]+) cm \((green|orange|red)\) "
+                     r"over ([0-9]+) s after the 20 s warm-up; best offline: (\w+) ([0-9.]+) cm "
+                     r"\((green|orange|red)\)(, no better than (\w+) here)?\.", verdict)
     assert m, verdict
-    assert float(m.group(1)) == pytest.approx(100 * rmse["observer"], abs=0.006)
     thr = load_thresholds(runs["thresholds"])
-    assert m.group(2) == thr.band("rmse", rmse["observer"])
-    assert int(m.group(3)) == round(t[after][-1] - t[after][0])
+    assert m.group(1) == causal and float(m.group(2)) == pytest.approx(100 * rmse[causal], abs=0.006)
+    assert m.group(3) == thr.band("rmse", rmse[causal])
+    assert int(m.group(4)) == round(t[after][-1] - t[after][0])
+    assert m.group(5) == offline and float(m.group(6)) == pytest.approx(100 * rmse[offline], abs=0.006)
+    assert m.group(7) == thr.band("rmse", rmse[offline])
+    assert (m.group(8) is not None) == (rmse[offline] >= rmse[causal])
     best = min(rmse, key=rmse.get)
-    if best != "observer":
-        assert m.group(4) == best and float(m.group(5)) == pytest.approx(100 * rmse[best], abs=0.006)
-        assert m.group(6) == thr.band("rmse", rmse[best])
+    html = Path(runs["out_truth"]["html"]).read_text()
+    assert f'class="verdict {thr.band("rmse", rmse[best])}"' in html
     # the summary table right after it: rmse/dyn_rmse/max_abs per pipeline, bands, the same best
-    summary = next(tb for tb in p.tables if [c[0] for c in tb[0]] == ["pipeline", "rmse / cm",
-                                                                       "dyn_rmse / cm", "max_abs / cm"])
+    summary = next(tb for tb in p.tables if [c[0] for c in tb[0]] == [
+        "pipeline", "estimate", "rmse / cm", "dyn_rmse / cm", "max_abs / cm"])
     rows = {r[0][0].replace(" ★", ""): r for r in summary[1:]}
     assert list(rows) == list(PIPES_TRUTH)
     for pipe in PIPES_TRUTH:
-        assert float(rows[pipe][1][0]) == pytest.approx(100 * rmse[pipe], abs=0.006)
-        assert thr.band("rmse", rmse[pipe]) in rows[pipe][1][1].split()
+        assert rows[pipe][1][0] == ("causal" if PIPELINES[pipe].causal else "offline")
+        assert float(rows[pipe][2][0]) == pytest.approx(100 * rmse[pipe], abs=0.006)
+        assert thr.band("rmse", rmse[pipe]) in rows[pipe][2][1].split()
     assert "★" in rows[best][0][0] and sum("★" in r[0][0] for r in summary[1:]) == 1
 
 
@@ -314,15 +324,17 @@ def field_extras(runs, tmp_path_factory):
 
 
 def test_progress_is_reported_per_section_and_figure(runs, field_extras):
-    """progress(done, total, what): 1..total in order, one call per step, the report unchanged."""
+    """progress(done, total, what) as each step starts: first the reading (total not yet
+    known), then 1..total in order, one call per step, the report unchanged."""
     out, calls = field_extras
-    totals = {c[1] for c in calls}
-    assert len(totals) == 1 and [c[0] for c in calls] == list(range(1, totals.pop() + 1))
+    assert calls[0] == (0, 1, "reading the run folder")
+    totals = {c[1] for c in calls[1:]}
+    assert len(totals) == 1 and [c[0] for c in calls[1:]] == list(range(1, totals.pop() + 1))
     whats = [c[2] for c in calls]
     assert all(isinstance(w, str) and w for w in whats) and len(set(whats)) == len(whats)
     p = parse(out["html"])
     assert len(calls) > len(p.sections) + len(p.figures) // 2  # finer than one call per section
-    assert whats[-1].startswith("wrote")
+    assert whats[1] == "summary" and whats[-2].startswith("writing") and whats[-1].startswith("wrote")
     assert sum(w.startswith("figure") for w in whats) >= len(p.figures) - 3  # ~one per figure
     # the figures are the same with or without a progress callback, byte for byte
     ref = {f.name: f.read_bytes() for f in (runs["field"] / "figures").glob("*.png")}
@@ -363,7 +375,9 @@ def test_field_verdict_names_the_reference_and_the_spread(runs):
     lo, hi = min(rms, key=rms.get), max(rms, key=rms.get)
     p = parse(runs["out_field"]["html"])
     verdict = next(x for x in p.text if x.startswith("No ground truth in this log"))
-    m = re.search(r"differ from ekf_rts by ([0-9.]+) cm \((\w+)\) to ([0-9.]+) cm \((\w+)\) rms", verdict)
+    assert "no best pipeline" in verdict and "best causal" not in verdict.lower()
+    m = re.search(r"differ from ekf_rts by ([0-9.]+) cm \((\w+)\) to ([0-9.]+) cm \((\w+)\) rms "
+                  r"\(ekf_rts: the reference pipeline", verdict)
     assert m, verdict
     assert (m.group(2), m.group(4)) == (lo, hi)
     assert float(m.group(1)) == pytest.approx(100 * rms[lo], abs=0.006)
@@ -554,14 +568,14 @@ def test_sample_interval_histogram_range_of_a_uniform_log():
     import matplotlib.pyplot as plt
     from tcpest.report import figures as F
     dt = np.diff(np.arange(12001) * 0.01)  # 10 ms with ~1e-15 s round-off
-    fig = F.sample_intervals(dt, 0.01)
+    fig = F.sample_intervals(dt, 0.01, np.zeros(dt.size, bool))
     lo, hi = fig.axes[0].get_xlim()
     plt.close(fig)
     assert lo <= 10.0 - 0.5 and hi >= 10.0 + 0.5, (lo, hi)
     assert hi - lo < 5.0  # still a close look at the nominal period
     jit = np.full(1000, 0.01)
-    jit[10] = 0.0125  # a 2.5 ms late sample (below the 1.5x gap limit) stays in range
-    fig = F.sample_intervals(jit, 0.01)
+    jit[10] = 0.0125  # a 2.5 ms late sample (not a gap) stays in range
+    fig = F.sample_intervals(jit, 0.01, np.zeros(jit.size, bool))
     lo, hi = fig.axes[0].get_xlim()
     plt.close(fig)
     assert lo < 10.0 and hi > 12.5

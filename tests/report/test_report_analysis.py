@@ -44,9 +44,11 @@ def test_sample_interval_stats_jitter():
     dt = 0.01
     t = np.cumsum(dt + 1e-4 * rng.standard_normal(5000))
     t = np.concatenate([t, t[-1] + 0.5 + np.arange(100) * dt])  # one gap of 0.5 s
-    st = A.sample_interval_stats(t, dt)
+    gap = A.gap_mask(t.size - 1, [5000])  # the recorded gap: sample 5000 is the first after it
+    assert np.flatnonzero(gap).tolist() == [4999] and np.diff(t)[4999] == pytest.approx(0.5, abs=1e-3)
+    st = A.sample_interval_stats(t, dt, gap=gap)
     assert st["jitter_std_s"] == pytest.approx(1e-4, rel=0.05)
-    assert st["long_intervals"] == 1
+    assert st["gaps"] == 1
     assert st["max_s"] == pytest.approx(0.5, abs=1e-3)
 
 
