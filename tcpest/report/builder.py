@@ -344,14 +344,14 @@ def _error_time_figure(doc, c: ReportContext) -> None:
         # the warm-up starts at the log's first sample, the errors at the first reference time
         warm = max(c.t[0] + c.data.warmup - t[0], 0.0)
         add_figure(doc, "fig-error-time", "TCP height error over time at the reference's times",
-             c.png(F.error_over_time(t, errors, warm,
-                                     title="TCP height error $\\hat y_T - y_{ref}$ per pipeline")),
-             f"{c.error_what}; every reference sample inside the log, lines broken at dropouts "
-             "and gaps; shaded: warm-up")
+                   c.png(F.error_over_time(t, errors, warm,
+                                           title="TCP height error $\\hat y_T - y_{ref}$ per pipeline")),
+                   f"{c.error_what}; every reference sample inside the log, lines broken at dropouts "
+                   "and gaps; shaded: warm-up")
         return
     errors = {p: y - c.truth for p, y in c.heights.items()}
     add_figure(doc, "fig-error-time", "TCP height error over time",
-         c.png(F.error_over_time(c.t, errors, c.data.warmup)), "estimate minus truth; shaded: warm-up")
+               c.png(F.error_over_time(c.t, errors, c.data.warmup)), "estimate minus truth; shaded: warm-up")
 
 
 def _error_box_figure(doc, c: ReportContext) -> None:
@@ -359,12 +359,12 @@ def _error_box_figure(doc, c: ReportContext) -> None:
         if c.instrument is None:
             return
         add_figure(doc, "fig-error-box", "TCP height error distribution per pipeline",
-             c.png(F.error_boxplot(c.instrument.errors)),
-             f"{c.error_what}, after the {c.data.warmup:g} s warm-up")
+                   c.png(F.error_boxplot(c.instrument.errors)),
+                   f"{c.error_what}, after the {c.data.warmup:g} s warm-up")
         return
     errors = {p: (y - c.truth)[c.after] for p, y in c.heights.items()}
     add_figure(doc, "fig-error-box", "TCP height error distribution per pipeline",
-         c.png(F.error_boxplot(errors)), f"after the {c.data.warmup:g} s warm-up")
+               c.png(F.error_boxplot(errors)), f"after the {c.data.warmup:g} s warm-up")
 
 
 def _psd_figure(doc, c: ReportContext) -> None:
@@ -377,9 +377,9 @@ def _psd_figure(doc, c: ReportContext) -> None:
         movement = None
     note = "" if c.pump_src.startswith("stated") else " (estimated)"
     add_figure(doc, "fig-psd", "Power spectral density of the TCP movement and the errors" if c.has_truth
-         else "Power spectral density of the TCP movement per pipeline",
-         c.png(F.psd(spectra, c.f_pump, note, movement, fmax=min(10.0, fs / 2))),
-         "after the warm-up, mean removed")
+               else "Power spectral density of the TCP movement per pipeline",
+               c.png(F.psd(spectra, c.f_pump, note, movement, fmax=min(10.0, fs / 2))),
+               "after the warm-up, mean removed")
 
 
 def _bias_figure(doc, c: ReportContext) -> None:
@@ -451,7 +451,7 @@ def _nis_blocks(doc, c: ReportContext) -> None:
                         "inside the per-sample chi-square interval", colors=row_colors(norm)))
     band = analysis.nis_window_band(w, float(np.mean(dofs))) if dofs else None
     add_figure(doc, "fig-nis", "EKF normalised innovation squared over time",
-         c.png(F.nis_over_time(c.t, norm, band)), "running mean over 10 s of NIS / dof")
+               c.png(F.nis_over_time(c.t, norm, band)), "running mean over 10 s of NIS / dof")
 
 
 # --- 5 without truth --------------------------------------------------------------------------
@@ -470,19 +470,19 @@ def _reference_figures(doc, c: ReportContext) -> None:
     diffs = {p: y - c.yref for p, y in c.heights.items() if p != ref}
     doc.section("pipelines-vs-reference", f"Pipelines against {ref}", 3)
     add_figure(doc, "fig-pipelines-vs-reference", f"TCP height of each pipeline minus {ref}",
-         c.png(F.error_over_time(c.t, diffs, c.data.warmup, ylabel=f"difference to {ref} / m",
-                                 title=f"TCP height minus {ref}")),
-         f"reference {ref}: the first of {', '.join(REFERENCE_ORDER)} present in the run")
+               c.png(F.error_over_time(c.t, diffs, c.data.warmup, ylabel=f"difference to {ref} / m",
+                                       title=f"TCP height minus {ref}")),
+               f"reference {ref}: the first of {', '.join(REFERENCE_ORDER)} present in the run")
     add_figure(doc, "fig-pipelines-vs-reference-box", f"Distribution of the differences to {ref}",
-         c.png(F.error_boxplot({p: d[c.after] for p, d in diffs.items()},
-                               ylabel=f"difference to {ref} / m", title=f"TCP height minus {ref}")))
+               c.png(F.error_boxplot({p: d[c.after] for p, d in diffs.items()},
+                                     ylabel=f"difference to {ref} / m", title=f"TCP height minus {ref}")))
 
 
 def _cycle_amplitude_figure(doc, c: ReportContext) -> None:
     doc.section("cycle-amplitude", "TCP movement amplitude per pumping cycle", 3)
     if c.f_pump and any(a.size for _, a in c.amps.values()):
         add_figure(doc, "fig-cycle-amplitude", "TCP movement amplitude per pumping cycle",
-             c.png(F.cycle_amplitude(c.amps, c.f_pump)), f"pumping frequency {c.f_pump:.4g} Hz ({c.pump_src})")
+                   c.png(F.cycle_amplitude(c.amps, c.f_pump)), f"pumping frequency {c.f_pump:.4g} Hz ({c.pump_src})")
     else:
         doc.sections[-1].add("No pumping frequency found, so no per-cycle amplitude.")
 

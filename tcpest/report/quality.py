@@ -84,13 +84,13 @@ def reference_quality(doc: Document, c: ReportContext) -> None:
     if curve.get("lags_s"):
         runner = (q.get("runner_up_lag_s"), q.get("runner_up_corr"))
         add_figure(doc, "fig-alignment", "Clock alignment of the reference",
-             c.png(F.alignment_curve(curve["lags_s"], curve["corr"], blk["time_offset_s"],
-                                     blk.get("method", "auto"), runner, q.get("windows"),
-                                     blk.get("drift_ppm") or 0.0, blk.get("pivot_s") or 0.0)),
-             f"correlation of the reference height with the lag-free height estimate "
-             f"({q.get('height', 'zero_phase_height')}) against t_log - t_ref; the dashed line is "
-             "the offset used" + ("; below: the offset of each window and the clock model"
-                                  if any("offset_s" in w for w in q.get("windows") or []) else ""))
+                   c.png(F.alignment_curve(curve["lags_s"], curve["corr"], blk["time_offset_s"],
+                                           blk.get("method", "auto"), runner, q.get("windows"),
+                                           blk.get("drift_ppm") or 0.0, blk.get("pivot_s") or 0.0)),
+                   f"correlation of the reference height with the lag-free height estimate "
+                   f"({q.get('height', 'zero_phase_height')}) against t_log - t_ref; the dashed line is "
+                   "the offset used" + ("; below: the offset of each window and the clock model"
+                                        if any("offset_s" in w for w in q.get("windows") or []) else ""))
     elif (q.get("check") or {}).get("status") == "failed":
         s.add(f"The automatic check of the given offset could not run: {q['check']['reason']}")
     inst = c.instrument
