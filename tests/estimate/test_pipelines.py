@@ -189,3 +189,23 @@ def test_a_causal_pipeline_does_not_look_ahead_and_an_offline_one_does(name):
 def test_is_causal_of_a_name_outside_the_registry():
     from tcpest.estimate.pipelines import is_causal
     assert is_causal("some_old_pipeline") is None
+
+
+@pytest.mark.parametrize("name", ["accel", "accel_lp", "observer", "cf", "cf3", "ekf_attitude",
+                                  "ekf", "ekf_rts"])
+def test_tcp_accel_declares_which_pipelines_need_the_tcp_accelerometer(name):
+    """``Pipeline.tcp_accel`` is checked against the pipelines: without a TCP IMU exactly those
+    declared so refuse to run (missing input); the others give the same estimate as with it."""
+    from tcpest.errors import EstimatorError
+    from tcpest.estimate.pipelines import PIPELINES
+    boom, log = _prefix_log(T=20.0)
+    bare = log.slice(slice(None))
+    bare.tcp_f_xi = bare.tcp_f_zeta = bare.tcp_omega = None
+    assert log.tcp_f_xi is not None and log.has_tcp and not bare.has_tcp  # a copy without TCP
+    if PIPELINES[name].tcp_accel:
+        with pytest.raises(EstimatorError) as exc:
+            get_pipeline(name)(bare, boom)
+        assert exc.value.missing_input
+    else:
+        with_tcp = get_pipeline(name)(log, boom)
+        assert np.array_equal(get_pipeline(name)(bare, boom).y_tcp, with_tcp.y_tcp)
