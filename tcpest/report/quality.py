@@ -167,20 +167,20 @@ def calibration_table(cal) -> Table | str:
         "not recorded" if not isinstance(fitted, list) else
         "fitted" if name in fitted else f"not fitted ({kept})")
     se = cal.get("imu_offsets_se_deg") or [None] * len(cal["imu_offsets_deg"])
-    rows = [[f"IMU {i} offset / deg", fmt(v, 4), fmt(e, 2), status(f"offset{i}")]
+    rows = [[f"IMU {i} offset / deg", fmt(v, 4), fmt(e), status(f"offset{i}")]
             for i, (v, e) in enumerate(zip(cal["imu_offsets_deg"], se), 1)]
     tcp = status("tcp_offset", "none applied" if not cal.get("tcp_imu_offset_deg") else
                  "the boom file's value")
     rows.append(["TCP IMU offset / deg", fmt(cal.get("tcp_imu_offset_deg", 0.0), 4),
-                 fmt(cal.get("tcp_imu_offset_se_deg"), 2), tcp])
+                 fmt(cal.get("tcp_imu_offset_se_deg")), tcp])
     base = status("base_height")
     if base == "fitted" and cal.get("base_height_input_m") is not None:
         base += f" (the boom file said {fmt(cal['base_height_input_m'], 4)} m)"
     rows.append(["base height / m", fmt(cal.get("base_height_m"), 4),
-                 fmt(cal.get("base_height_se_m"), 2), base])
+                 fmt(cal.get("base_height_se_m")), base])
     if cal.get("base_x_m") is not None:
         rows.append(["reference's x of joint 1 / m", fmt(cal["base_x_m"], 4),
-                     fmt(cal.get("base_x_se_m"), 2), status("base_x") + "; reported, not applied"])
+                     fmt(cal.get("base_x_se_m")), status("base_x") + "; reported, not applied"])
     rows.append(["residual RMS before / after / mm",
                  f"{fmt(1e3 * cal.get('rms_before_m', math.nan), 3)} / "
                  f"{fmt(1e3 * cal.get('rms_after_m', math.nan), 3)}", "", ""])

@@ -129,9 +129,9 @@ def test_the_calibration_table_says_what_was_fitted():
            "base_x_m": 0.0041, "base_x_se_m": 0.0017, "fitted": ["offset1", "offset2", "base_height", "base_x"],
            "rms_before_m": 0.0406, "rms_after_m": 0.00105, "poses": 8}
     rows = {r[0]: r[1:] for r in calibration_table(cal).rows}
-    assert rows["IMU 1 offset / deg"] == ["0.3602", "0.012", "fitted"]
+    assert rows["IMU 1 offset / deg"] == ["0.3602", "0.0122", "fitted"]
     assert rows["TCP IMU offset / deg"] == ["0", "–", "not fitted (none applied)"]
-    assert rows["base height / m"] == ["4.069", "0.0058", "fitted (the boom file said 4 m)"]
+    assert rows["base height / m"] == ["4.069", "0.00575", "fitted (the boom file said 4 m)"]
     assert rows["reference's x of joint 1 / m"][2] == "fitted; reported, not applied"
     cal2 = dict(cal, fitted=["offset1", "offset2"], tcp_imu_offset_deg=0.2)
     rows = {r[0]: r[1:] for r in calibration_table(cal2).rows}
