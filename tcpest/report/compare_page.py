@@ -74,7 +74,8 @@ def summary_table(summary: dict) -> Table:
     return Table(["pipeline", "run", "kind"] + [f"{s} / {unit}" if unit else s for s in stats], rows, classes,
                  caption="error statistics of the TCP height (truth and reference runs) and signal "
                          "statistics of the estimated height (field runs); ★ and bold: the best "
-                         "value of a pipeline across the runs", colors=colors)
+                         "value of a pipeline among the runs of the same log and reference",
+                 colors=colors)
 
 
 def _value(v, to_cm: bool) -> str:
