@@ -6,7 +6,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import qmc
 
 from tcpest.errors import UsageError
 
@@ -167,6 +166,9 @@ def generated_poses(boom, count: int) -> list[tuple[float, ...]]:
     inclinations from a Halton sequence (unscrambled: deterministic) in 60 deg wide ranges from
     10..70 deg (segment 1) down to -60..0 deg (the last), keeping every joint and the TCP
     ``CLEARANCE_M`` above the ground (rigid chain)."""
+    # here, not at the top: scipy.stats takes 1.5 s to import, and every tcpest command imports
+    # this module for the choices of `tcpest simulate SCENARIO`
+    from scipy.stats import qmc
     n = boom.n_segments
     centre = np.linspace(_THETA_FIRST, _THETA_LAST, n) if n > 1 else np.array([_THETA_FIRST])
     L = np.asarray(boom.segment_lengths, float)

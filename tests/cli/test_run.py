@@ -194,3 +194,12 @@ def test_ekf_pipelines_through_tcpest_run(tmp_path):
 def test_help_names_the_default_pipelines():
     from tcpest_cli.cmd_run import DEFAULT_PIPELINES_HELP
     assert DEFAULT_PIPELINES_HELP.split(",") == list(DEFAULT_PIPELINES)
+
+
+def test_the_command_line_is_built_without_the_heavy_libraries():
+    """Building the parser of every command (what each `tcpest ...` does first) imports neither
+    scipy.stats (1.5 s, once pulled in by the simulate command's scenario choices) nor numba."""
+    code = ("import sys; from tcpest_cli.main import build_parser; build_parser(); "
+            "print(sorted(m for m in ('scipy.stats', 'numba', 'matplotlib') if m in sys.modules))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert p.stdout.strip() == "[]", p.stdout
