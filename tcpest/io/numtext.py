@@ -9,8 +9,10 @@ matrices:
   zeros, non-finite and extreme magnitudes go through Python's own formatting;
 * :func:`repr_text`: ``repr(x)``, the shortest round-trip decimal (the time stamps of
   estimates.csv, every number of estimates.mcap), from orjson's shortest-digit output, which
-  has the same digits and layout as ``repr`` for 1e-4 <= |x| < 1e16; other magnitudes go
-  through ``repr``.
+  has the same digits as ``repr`` and the same layout for 1e-4 <= |x| < 1e16; below 1e-4 its
+  digits are laid out again as ``repr`` does (``0.000015`` and ``1.5e-7`` become ``1.5e-05``
+  and ``1.5e-07``: a gyro bias near zero is a whole column of them), and from 1e16 on the
+  values go through ``repr``.
 
 A :class:`Text` is ``chars`` (n, w) uint8 with ``keep`` (n, w) bool marking the characters
 that belong to each row's text. :func:`join` lays texts and literal separators out side by
@@ -218,7 +220,10 @@ def repr_text(values, nonfinite: bytes | None = b"null") -> Text:
     text = Text(chars, keep)
     ax = np.abs(x)
     finite = np.isfinite(x)
-    other = np.flatnonzero(finite & (ax != 0) & ((ax < 1e-4) | (ax >= 1e16)))
+    small = np.flatnonzero(finite & (ax != 0) & (ax < 1e-4))
+    if small.size:
+        _small_layout(text, small, x[small] < 0)
+    other = np.flatnonzero(finite & (ax >= 1e16))
     if other.size:
         _override(text, other, [repr(v).encode() for v in x[other].tolist()])
     bad = np.flatnonzero(~finite)
@@ -226,6 +231,40 @@ def repr_text(values, nonfinite: bytes | None = b"null") -> Text:
         _override(text, bad, [nonfinite if nonfinite is not None else repr(v).encode()
                               for v in x[bad].tolist()])
     return text
+
+
+def _small_layout(text: Text, idx: np.ndarray, neg: np.ndarray) -> None:
+    """Rows ``idx`` of orjson's texts of 0 < |x| < 1e-4, rewritten as ``repr`` writes them:
+    ``[-]0.0000DDD`` (orjson's fixed form, exponent -5) becomes ``[-]D.DDe-05`` and
+    ``[-]M.MMe-K`` gets a two-digit exponent ``e-0K``; the digits stay orjson's."""
+    chars, keep = text.chars[idx], text.keep[idx]
+    n_chars = keep.sum(axis=1)
+    is_e = chars == ord("e")
+    has_e = (is_e & keep).any(axis=1)
+    rows = np.arange(idx.size)
+    ex = np.flatnonzero(has_e)
+    if ex.size:  # [-]M.MMe-K: a '0' before a one-digit exponent
+        one = ex[n_chars[ex] - np.argmax(is_e[ex], axis=1) - 2 == 1]
+        last = n_chars[one] - 1
+        chars[one, last + 1] = chars[one, last]
+        chars[one, last] = ord("0")
+        keep[one, last + 1] = True
+    for sign in (0, 1):  # [-]0.0000DDD -> [-]D.DDe-05
+        fx = rows[~has_e & (neg == bool(sign))]
+        if not fx.size:
+            continue
+        k = n_chars[fx] - sign - 6  # significant digits
+        c = chars[fx]
+        c[:, sign] = c[:, sign + 6]
+        c[:, sign + 1] = ord(".")
+        c[:, sign + 2:_WR - 5] = chars[fx, sign + 7:_WR].copy()[:, :_WR - 7 - sign]
+        end = sign + 1 + np.where(k > 1, k, 0)  # where "e-05" starts
+        pos = end[:, None] + np.arange(4)
+        c[np.arange(fx.size)[:, None], pos] = np.frombuffer(b"e-05", np.uint8)
+        chars[fx] = c
+        keep[fx] = np.arange(_WR) < (end + 4)[:, None]
+    text.chars[idx] = chars
+    text.keep[idx] = keep
 
 
 # ----------------------------------------------------------------------------------- layout

@@ -82,3 +82,21 @@ def test_text_strings_follow_the_keep_mask():
     t = Text(np.frombuffer(b"abcdef", np.uint8).reshape(2, 3).copy(),
              np.array([[True, False, True], [False, False, False]]))
     assert t.strings() == [b"ac", b""] and t.lengths.tolist() == [2, 0]
+
+
+def test_repr_text_below_1e_4_is_repr_value_by_value():
+    """The values below 1e-4 (a gyro bias near zero fills whole columns with them) are laid out
+    anew from orjson's digits: dense in every magnitude down to the subnormals, both signs,
+    and around the powers of ten where orjson's and repr's layouts change."""
+    rng = np.random.default_rng(5)
+    v = rng.uniform(1, 10, 300_000) * 10.0 ** rng.integers(-323, -4, 300_000)
+    v *= rng.choice([-1.0, 1.0], v.size)
+    v = np.concatenate([v, np.round(rng.uniform(-1e-4, 1e-4, 50_000), 9)])
+    for k in range(-323, -3):
+        p = 10.0 ** k
+        v = np.concatenate([v, [p, np.nextafter(p, 0), np.nextafter(p, 1), -p]])
+    v = v[(v != 0) & (np.abs(v) < 1e-4)]
+    got = repr_text(v).strings()
+    want = [repr(x).encode() for x in v.tolist()]
+    bad = [(x, g, w) for x, g, w in zip(v.tolist(), got, want) if g != w]
+    assert not bad, bad[:5]
