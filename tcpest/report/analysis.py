@@ -96,6 +96,15 @@ def cycle_amplitudes(t: np.ndarray, y: np.ndarray, f_pump: float, t_start: float
     return mids[full], (hi - lo)[full]
 
 
+#: Relative deviation from the nominal interval that is float round-off of the time stamps
+#: (1e-13 s at 100 Hz), not jitter: such intervals count as exactly nominal.
+ROUND_OFF = 1e-6
+#: Smallest half-width of the interval histogram's range, as a fraction of the nominal period.
+MIN_INTERVAL_HALF_WIDTH = 0.05
+#: Bins of the interval histogram; odd, so the nominal period is the centre of the middle bin.
+INTERVAL_BINS = 41
+
+
 def sample_interval_stats(t: np.ndarray, dt_nominal: float | None = None, *,
                           gap: np.ndarray) -> dict:
     """Statistics of the sample intervals diff(t) in s: nominal, median, min, max, and the jitter
@@ -108,6 +117,7 @@ def sample_interval_stats(t: np.ndarray, dt_nominal: float | None = None, *,
     nominal = float(dt_nominal) if dt_nominal else float(np.median(d))
     regular = d[~np.asarray(gap, bool)]
     dev = regular - nominal
+    dev[np.abs(dev) <= ROUND_OFF * nominal] = 0.0  # time-stamp round-off, as the histogram
     return {
         "n": int(d.size),
         "nominal_s": nominal,
@@ -128,15 +138,6 @@ def gap_mask(n_intervals: int, first_after) -> np.ndarray:
     idx = np.asarray([int(i) - 1 for i in first_after], int)
     m[idx[(idx >= 0) & (idx < m.size)]] = True
     return m
-
-
-#: Relative deviation from the nominal interval that is float round-off of the time stamps
-#: (1e-13 s at 100 Hz), not jitter: such intervals count as exactly nominal.
-ROUND_OFF = 1e-6
-#: Smallest half-width of the interval histogram's range, as a fraction of the nominal period.
-MIN_INTERVAL_HALF_WIDTH = 0.05
-#: Bins of the interval histogram; odd, so the nominal period is the centre of the middle bin.
-INTERVAL_BINS = 41
 
 
 def interval_histogram(dt: np.ndarray, nominal: float, *, gap: np.ndarray,

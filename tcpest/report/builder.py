@@ -413,7 +413,7 @@ def _inclination_figure(doc, c: ReportContext, i: int) -> None:
 def inclination_caption(a: dict, log_note: str = "") -> str:
     """The inclination figure's caption from what it draws (``a``: :func:`inclination_inputs`)."""
     drawn = (["accelerometer-only inclination (eq. 25)"] * (a["theta_accel"] is not None)
-             + list(a["extra"]) + ["observer (eq. 27)"] * (a["theta_obs"] is not None)
+             + ["observer (eq. 27)"] * (a["theta_obs"] is not None) + list(a["extra"])
              + ["the log's true inclination (dashed)"] * (a["theta_true"] is not None))
     beneath = (["the measured specific forces"] * (a["f_xi"] is not None)
                + ["the gyro rate"] * (a["omega"] is not None))

@@ -18,7 +18,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter  # noqa: 
 from PIL import Image  # noqa: E402  (matplotlib's own dependency)
 
 from tcpest.report.analysis import interval_histogram  # noqa: E402
-from tcpest.report.palette import TRUTH_COLOR, pipeline_color  # noqa: E402
+from tcpest.report.palette import EXACT_COLORS, TRUTH_COLOR, pipeline_color  # noqa: E402
 
 DPI = 100
 WIDTH = 10.0  # in
@@ -50,15 +50,26 @@ def _plain(v: float) -> str:
 
 
 def to_png(fig, dpi: int = DPI, colors: int = 192) -> bytes:
-    """Render a figure to PNG bytes (palette PNG of ``colors`` colours, ~3x smaller) and close it."""
+    """Render a figure to PNG bytes (palette PNG of ``colors`` colours, ~3x smaller) and close it.
+
+    The palette holds every pipeline colour, the truth's black and white exactly, the rest from
+    a median cut of the image: a pipeline with few pixels (a line under the truth, a legend
+    swatch) keeps its own colour instead of a neighbour's."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)  # constrained layout: no second "tight" draw
     plt.close(fig)
     if not colors:
         return buf.getvalue()
     buf.seek(0)
-    img = Image.open(buf).convert("RGB").quantize(colors=colors, method=Image.Quantize.MEDIANCUT,
-                                                  dither=Image.Dither.NONE)
+    rgb = Image.open(buf).convert("RGB")
+    exact = [tuple(int(255 * c + 0.5) for c in matplotlib.colors.to_rgb(h)) for h in EXACT_COLORS]
+    cut = rgb.quantize(colors=max(colors - len(exact), 2), method=Image.Quantize.MEDIANCUT,
+                       dither=Image.Dither.NONE)
+    n_cut = len(cut.getpalette()) // 3
+    pal = exact + [tuple(cut.getpalette()[3 * k:3 * k + 3]) for k in range(n_cut)]
+    pal_img = Image.new("P", (1, 1))
+    pal_img.putpalette([v for c in pal[:256] for v in c])
+    img = rgb.quantize(palette=pal_img, dither=Image.Dither.NONE)
     out = io.BytesIO()
     img.save(out, format="PNG", optimize=True)
     return out.getvalue()

@@ -44,3 +44,6 @@ def pipeline_color(name: str) -> str:
     if name in unassigned and unassigned.index(name) < len(SPARE_COLORS):
         return SPARE_COLORS[unassigned.index(name)]
     return EXTRA_COLORS[zlib.crc32(name.encode("utf-8")) % len(EXTRA_COLORS)]
+
+#: Colours a rendered figure keeps exactly (its PNG palette): every colour above, the truth, white.
+EXACT_COLORS = (TRUTH_COLOR, "#FFFFFF", *PIPELINE_COLORS.values(), *SPARE_COLORS, *EXTRA_COLORS)

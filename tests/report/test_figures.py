@@ -1,6 +1,7 @@
 """Report figures read back from the matplotlib objects: colours, labels, titles, limits, bins, ticks."""
 from __future__ import annotations
 
+import io
 import itertools
 
 import matplotlib
@@ -333,3 +334,39 @@ def test_every_title_and_legend_fits_inside_its_figure():
             box = a.get_window_extent(r)
             assert box.x0 >= -1 and box.x1 <= fig.bbox.x1 + 1 and box.y1 <= fig.bbox.y1 + 1, (a, box)
         _close(fig)
+
+
+def _swatch_rgb(png: bytes, box, height) -> np.ndarray:
+    """The median colour of the non-white pixels of a legend swatch (its window extent)."""
+    from PIL import Image
+    a = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(float)
+    px = a[int(height - box.y1):int(height - box.y0) + 2, int(box.x0) + 2:int(box.x1) - 2]
+    px = px.reshape(-1, 3)
+    return np.median(px[px.sum(axis=1) < 600], axis=0)
+
+
+def test_the_png_palette_keeps_each_pipeline_s_colour():
+    """A palette PNG of a crowded TCP height figure (noisy accelerometer traces, the Kalman
+    filters under the truth): each pipeline's legend swatch keeps its own colour, nearest its
+    pipeline's among all, not a neighbour's after the colour reduction."""
+    from tcpest.estimate.pipelines import DEFAULT_PIPELINES
+    rng = np.random.default_rng(0)
+    t = np.linspace(0, 120, 12001)
+    truth = 3.6 + 0.1 * np.sin(2 * np.pi * 0.3 * t)
+    series = {p: truth + (0.0 if p.startswith("ekf") else -0.2)
+              + (0.25 if p.startswith("accel") else 0.0) * np.sin(7 * t + k) * rng.normal(size=t.size)
+              for k, p in enumerate(DEFAULT_PIPELINES)}
+    own = {p: np.array(matplotlib.colors.to_rgb(palette.pipeline_color(p))) * 255 for p in series}
+    swatches = {}
+    for colors in (0, 192):  # the rendering as drawn, and the report's palette PNG
+        fig = F.tcp_height(t, series, truth, 20.0, reference=(t[::5], truth[::5]))
+        fig.canvas.draw()
+        leg = fig.axes[0].get_legend()
+        boxes = {x.get_text(): ln.get_window_extent() for x, ln in zip(leg.get_texts(), leg.get_lines())}
+        height = fig.bbox.height
+        png = F.to_png(fig, colors=colors)
+        swatches[colors] = {p: _swatch_rgb(png, boxes[p], height) for p in series}
+    for p in series:
+        got = swatches[192][p]
+        assert min(own, key=lambda q: np.linalg.norm(own[q] - got)) == p, (p, got)
+        assert np.linalg.norm(got - swatches[0][p]) < 40, (p, got, swatches[0][p])

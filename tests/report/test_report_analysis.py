@@ -66,3 +66,12 @@ def test_running_mean_ignores_nan():
     x = np.array([1.0, np.nan, 3.0, 3.0, 3.0])
     m = A.running_mean(x, 3)
     assert m[0] == pytest.approx(1.0) and m[1] == pytest.approx(2.0) and m[3] == pytest.approx(3.0)
+
+
+def test_time_stamp_round_off_is_no_jitter():
+    """A uniform time base whose stamps carry float round-off (k * 0.01 s) has no jitter: the
+    same rule as the histogram's single bar."""
+    t = np.arange(12001) * 0.01
+    assert np.ptp(np.diff(t)) > 0  # the round-off is there
+    st = A.sample_interval_stats(t, 0.01, gap=np.zeros(t.size - 1, bool))
+    assert st["jitter_std_s"] == 0.0 and st["jitter_max_abs_s"] == 0.0
