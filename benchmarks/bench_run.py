@@ -1,6 +1,6 @@
 """End-to-end benchmark of ``tcpest run`` on long ROS 2 recordings: 10 min, 1 h and 3 h.
 
-Usage: python benchmarks/bench_run.py [--sizes 600,3600,10800] [--sets fast,kalman]
+Usage: python benchmarks/bench_run.py [--sizes 600,3600,10800] [--sets default,fast,kalman]
                                       [--repeat 3] [--prepare] [--no-docs]
 
 The logs: ``benchmarks/hour_log.py``'s synthetic boom (4 segment IMUs + a TCP IMU at 100 Hz)
@@ -11,17 +11,20 @@ Measured, every run in its own process (peak RSS and CPU time from the kernel, `
 
 * the yardstick: ``mcap.reader.NonSeekingReader(f).iter_messages()`` merely iterating the
   hour's messages (best of --repeat, wall clock; its CPU time too);
-* per size and pipeline set, the real CLI: ``tcpest run LOG --pipelines ... --outputs
-  csv,mcap[,parquet] -q`` (all outputs; parquet when pyarrow is installed): wall clock, CPU
-  time, peak RSS, and the ratio to the yardstick (scaled to the log's length: iterating is
-  linear in the number of messages);
+* per size and pipeline set, the real CLI: for the default set exactly what a user runs,
+  ``tcpest run LOG --out DIR -q`` (the default pipelines and outputs); for the other sets
+  ``tcpest run LOG --pipelines ... --outputs csv,mcap[,parquet] -q`` (every output; parquet
+  when pyarrow is installed): wall clock, CPU time, peak RSS, and the ratio to the yardstick
+  (scaled to the log's length: iterating is linear in the number of messages);
 * per size and pipeline set, the same steps through the library in one more process, timed
   at each ``progress`` callback of ``run_pipelines`` and ``write_run`` (what the CLI's progress
   display shows): reading, each pipeline, metrics, each writer.
 
-Targets (the hour): fast set (accel, observer, cf) <= 1.5x the yardstick and <= 600 MB peak;
-Kalman set (ekf_attitude, ekf, ekf_rts) <= 3x and <= 1 GB. Writes its tables into
-docs/benchmarks.md (block bench_run.py) unless --no-docs.
+Targets (the hour): the default set (what ``tcpest run LOG`` runs, from the registry:
+accel, accel_lp, observer, cf, cf3, ekf, ekf_rts) <= 2x the yardstick and <= 800 MB peak; on
+request (``--sets``) the fast set (accel, observer, cf) <= 1.5x and <= 600 MB, the Kalman set
+(ekf_attitude, ekf, ekf_rts) <= 3x and <= 1 GB. Writes its tables into docs/benchmarks.md
+(block bench_run.py) unless --no-docs.
 """
 from __future__ import annotations
 
@@ -42,8 +45,24 @@ sys.path.insert(0, str(HERE))
 
 from doctable import DocTable  # noqa: E402
 
-SETS = {"fast": ("accel", "observer", "cf"), "kalman": ("ekf_attitude", "ekf", "ekf_rts")}
-TARGETS = {"fast": (1.5, 600.0), "kalman": (3.0, 1024.0)}  # ratio, peak RSS MB (the hour)
+
+
+def run_defaults() -> tuple[tuple[str, ...], str]:
+    """``tcpest run``'s default pipelines and outputs, asked of a child process: importing the
+    library here would load numba into this process, and a measured child's peak RSS starts
+    from ours."""
+    code = ("from tcpest.estimate.pipelines import DEFAULT_PIPELINES; "
+            "from tcpest.runfolder import DEFAULT_OUTPUTS; "
+            "print(','.join(DEFAULT_PIPELINES)); print(','.join(DEFAULT_OUTPUTS))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    pipes, outputs = out.stdout.split()
+    return tuple(pipes.split(",")), outputs
+
+
+SETS = {"default": None, "fast": ("accel", "observer", "cf"),
+        "kalman": ("ekf_attitude", "ekf", "ekf_rts")}
+TARGETS = {"default": (2.0, 800.0), "fast": (1.5, 600.0),
+           "kalman": (3.0, 1024.0)}  # ratio, peak RSS MB (the hour)
 
 
 def ros2_log(duration: float) -> str:
@@ -153,12 +172,14 @@ def yardstick(path: str, repeat: int) -> dict:
     return min(runs, key=lambda r: r["wall"])
 
 
-def measure(path: str, pipes, outputs: str, tmp: str) -> dict:
+def measure(path: str, pipes, outputs: str, tmp: str, default: bool = False) -> dict:
     """The real CLI (total, CPU, peak RSS) and the library's stages, each in its own process;
-    {"error": ...} when the CLI fails."""
+    ``default``: the CLI without --pipelines and --outputs (``pipes`` and ``outputs`` are then
+    the defaults, for the library run). {"error": ...} when the CLI fails."""
     out = os.path.join(tmp, "run")
-    cli = _child([sys.executable, "-m", "tcpest_cli", "run", path, "--pipelines", ",".join(pipes),
-                  "--outputs", outputs, "--out", out, "--force", "-q"], allow_failure=True)
+    chosen = [] if default else ["--pipelines", ",".join(pipes), "--outputs", outputs]
+    cli = _child([sys.executable, "-m", "tcpest_cli", "run", path, *chosen, "--out", out,
+                  "--force", "-q"], allow_failure=True)
     if "error" in cli:
         return cli
     stages = _child([sys.executable, "-c", STAGES, path, ",".join(pipes), outputs, out + "-lib"])
@@ -166,95 +187,111 @@ def measure(path: str, pipes, outputs: str, tmp: str) -> dict:
             "stages_peak_mb": stages["peak_mb"]}
 
 
+def print_set(doc, name: str, pipes, outputs: str, rows: list, ys: dict) -> None:
+    """The table of one pipeline set (stages, totals, ratios, RSS), the RSS fit and the target."""
+    writers = [w for w in ("estimates.csv", "estimates.parquet", "estimates.mcap")
+               if w.split(".")[1] in outputs.split(",")]
+    how = ("`tcpest run LOG` (the default pipelines and outputs)" if name == "default"
+           else f"`--pipelines {','.join(pipes)} --outputs {outputs}`")
+    doc.print(f"**{name}** ({', '.join(pipes)}; {outputs}), {how}: stages in s wall (from the "
+              "library run's progress callbacks), total, CPU and peak RSS of the CLI run")
+    doc.print()
+    head = ["log", "read"] + list(pipes) + ["metrics"] + writers
+    doc.print("| " + " | ".join(head + ["total s", "CPU s", "x yardstick (wall)",
+                                       "x yardstick (CPU)", "peak RSS MB",
+                                       "peak RSS after reading MB"]) + " |")
+    doc.print("|---|" + "---:|" * (len(head) + 5))
+    for s, r in rows:
+        label = f"{s / 60:g} min" if s < 3600 else f"{s / 3600:g} h"
+        if "error" in r:
+            doc.print(f"| {label} | run failed: {r['error']} |" + " |" * (len(head) + 4))
+            continue
+        st, cli = r["stages"], r["cli"]
+        cells = [label, f"{st['reading'][0]:.2f}"]
+        cells += [f"{st[p][0]:.2f}" if p in st else "-" for p in pipes]
+        cells += [f"{st['metrics'][0]:.2f}"] + [f"{st[w][0]:.2f}" for w in writers]
+        scale = s / 3600.0  # the yardstick scaled to the log's length (linear in messages)
+        cells += [f"{cli['wall']:.1f}", f"{cli['cpu']:.1f}",
+                  f"{cli['wall'] / (ys['wall'] * scale):.2f}",
+                  f"{cli['cpu'] / (ys['cpu'] * scale):.2f}", f"{cli['peak_mb']:.0f}",
+                  f"{st['reading'][2]:.0f}"]
+        doc.print("| " + " | ".join(cells) + " |")
+    doc.print()
+    hour_row = next((r for s, r in rows if s == 3600.0 and "error" not in r), None)
+    if hour_row is not None:  # where the hour's time goes, from the library run's stages
+        st = hour_row["stages"]
+        total = sum(v[0] for v in st.values())
+        share = lambda keys: 100 * sum(st[k][0] for k in keys if k in st) / total
+        kalman = [p for p in pipes if p.startswith("ekf")]
+        doc.print(f"1 h, share of the library run's stage time: reading {share(['reading']):.0f} %, "
+                  f"pipelines {share(pipes):.0f} %"
+                  + (f" ({', '.join(kalman)} {share(kalman):.0f} %)" if kalman else "")
+                  + f", metrics {share(['metrics']):.0f} %, writers {share(writers):.0f} %")
+        doc.print()
+    ok_rows = [(s, r) for s, r in rows if "error" not in r]
+    sz = [s / 3600.0 for s, _ in ok_rows]
+    mb = [r["cli"]["peak_mb"] for _, r in ok_rows]
+    if len(sz) > 1:
+        slope, icpt = np.polyfit(sz, mb, 1)
+        doc.print(f"peak RSS ~ {icpt:.0f} MB + {slope:.0f} MB per hour of log (least squares "
+                  f"over {len(sz)} lengths; largest deviation "
+                  f"{max(abs(m - (icpt + slope * x)) for x, m in zip(sz, mb)):.0f} MB)")
+        doc.print()
+    ratio, rss = TARGETS[name]
+    if hour_row is not None:
+        cli = hour_row["cli"]
+        ok = cli["wall"] / ys["wall"] <= ratio and cli["peak_mb"] <= rss
+        doc.print(f"target (1 h): <= {ratio:g}x the yardstick, <= {rss:.0f} MB peak -> "
+                  f"{'met' if ok else 'missed'} ({cli['wall'] / ys['wall']:.2f}x wall, "
+                  f"{cli['cpu'] / ys['cpu']:.2f}x CPU, {cli['peak_mb']:.0f} MB)")
+        doc.print()
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="600,3600,10800", help="log lengths in s")
-    ap.add_argument("--sets", default="fast,kalman", help="pipeline sets: fast, kalman")
+    ap.add_argument("--sets", default="default",
+                    help="pipeline sets, comma-separated: default, fast, kalman")
     ap.add_argument("--repeat", type=int, default=3, help="yardstick runs (best taken)")
     ap.add_argument("--prepare", action="store_true", help="only generate the cached logs")
     ap.add_argument("--no-docs", action="store_true", help="print only, leave the docs alone")
     args = ap.parse_args(argv)
     sizes = [float(s) for s in args.sizes.split(",")]
+    SETS["default"], default_outputs = run_defaults()
     logs = {s: ros2_log(s) for s in sizes}
     hour = ros2_log(3600.0)
     if args.prepare:
         return 0
     try:
         import pyarrow  # noqa: F401
-        outputs = "csv,mcap,parquet"
+        every = "csv,mcap,parquet"
     except ImportError:
-        outputs = "csv,mcap"
+        every = "csv,mcap"
+    outputs = {name: default_outputs if name == "default" else every for name in SETS}
     doc = DocTable(__file__)
     cand = _child([sys.executable, "-c", CANDIDATES.format(here=str(HERE))])
     ys = yardstick(hour, args.repeat)
     load = os.getloadavg()[0]
-    doc.print(f"`tcpest run`, every output ({outputs}), on uncompressed ROS 2 Imu MCAP logs at "
-              f"100 Hz (4 segment IMUs + TCP IMU, 5 messages per sample); each run its own "
-              f"process. Load average at the start: {load:.1f} on {os.cpu_count()} cores.")
+    doc.print(f"`tcpest run` on uncompressed ROS 2 Imu MCAP logs at 100 Hz (4 segment IMUs + TCP "
+              f"IMU, 5 messages per sample); each run its own process. Load average at the "
+              f"start: {load:.1f} on {os.cpu_count()} cores.")
     doc.print()
     doc.print(f"Yardstick: `NonSeekingReader(f).iter_messages()` over the hour "
               f"({ys['messages']} messages, {Path(hour).stat().st_size / 1e6:.0f} MB): "
               f"**{ys['wall']:.1f} s** wall (best of {args.repeat}), {ys['cpu']:.1f} s CPU, "
               f"{ys['peak_mb']:.0f} MB peak RSS.")
     doc.print()
-    rows = []
+    rows = {name: [] for name in args.sets.split(",")}
     with tempfile.TemporaryDirectory(prefix="bench_run.") as tmp:
-        for name in args.sets.split(","):
-            pipes = SETS[name]
+        for name in rows:
             for s in sizes:
-                r = measure(logs[s], pipes, outputs, tmp)
-                rows.append((name, s, r))
+                r = measure(logs[s], SETS[name], outputs[name], tmp, default=name == "default")
+                rows[name].append((s, r))
                 print(f"  {name} {s:g} s: " + (r["error"] if "error" in r else
                       f"{r['cli']['wall']:.1f} s wall, {r['cli']['peak_mb']:.0f} MB"),
                       file=sys.stderr)
-    writers = [w for w in ("estimates.csv", "estimates.parquet", "estimates.mcap")
-               if w.split(".")[1] in outputs.split(",")]
-    for name in args.sets.split(","):
-        pipes = SETS[name]
-        doc.print(f"**{name}** ({', '.join(pipes)}): stages in s wall (from the library run's "
-                  "progress callbacks), total, CPU and peak RSS of the CLI run")
-        doc.print()
-        head = ["log", "read"] + list(pipes) + ["metrics"] + writers
-        doc.print("| " + " | ".join(head + ["total s", "CPU s", "x yardstick (wall)",
-                                           "x yardstick (CPU)", "peak RSS MB",
-                                           "peak RSS after reading MB"]) + " |")
-        doc.print("|---|" + "---:|" * (len(head) + 5))
-        for set_name, s, r in rows:
-            if set_name != name:
-                continue
-            label = f"{s / 60:g} min" if s < 3600 else f"{s / 3600:g} h"
-            if "error" in r:
-                doc.print(f"| {label} | run failed: {r['error']} |" + " |" * (len(head) + 4))
-                continue
-            st, cli = r["stages"], r["cli"]
-            cells = [label, f"{st['reading'][0]:.2f}"]
-            cells += [f"{st[p][0]:.2f}" if p in st else "-" for p in pipes]
-            cells += [f"{st['metrics'][0]:.2f}"] + [f"{st[w][0]:.2f}" for w in writers]
-            scale = s / 3600.0  # the yardstick scaled to the log's length (linear in messages)
-            cells += [f"{cli['wall']:.1f}", f"{cli['cpu']:.1f}",
-                      f"{cli['wall'] / (ys['wall'] * scale):.2f}",
-                      f"{cli['cpu'] / (ys['cpu'] * scale):.2f}", f"{cli['peak_mb']:.0f}",
-                      f"{st['reading'][2]:.0f}"]
-            doc.print("| " + " | ".join(cells) + " |")
-        doc.print()
-        ok_rows = [(s, r) for n_, s, r in rows if n_ == name and "error" not in r]
-        sz = [s / 3600.0 for s, _ in ok_rows]
-        mb = [r["cli"]["peak_mb"] for _, r in ok_rows]
-        if len(sz) > 1:
-            slope, icpt = np.polyfit(sz, mb, 1)
-            doc.print(f"peak RSS ~ {icpt:.0f} MB + {slope:.0f} MB per hour of log (least squares "
-                      f"over {len(sz)} lengths; largest deviation "
-                      f"{max(abs(m - (icpt + slope * x)) for x, m in zip(sz, mb)):.0f} MB)")
-            doc.print()
-        ratio, rss = TARGETS[name]
-        hour_row = next((r for n_, s, r in rows if n_ == name and s == 3600.0), None)
-        if hour_row is not None and "error" not in hour_row:
-            cli = hour_row["cli"]
-            ok = cli["wall"] / ys["wall"] <= ratio and cli["peak_mb"] <= rss
-            doc.print(f"target (1 h): <= {ratio:g}x the yardstick, <= {rss:.0f} MB peak -> "
-                      f"{'met' if ok else 'missed'} ({cli['wall'] / ys['wall']:.2f}x wall, "
-                      f"{cli['cpu'] / ys['cpu']:.2f}x CPU, {cli['peak_mb']:.0f} MB)")
-            doc.print()
+    for name, set_rows in rows.items():
+        print_set(doc, name, SETS[name], outputs[name], set_rows, ys)
     doc.print("CSV formatters measured for estimates.csv (ns of CPU per cell, best of 3, "
               "6 min x 26 columns):")
     doc.print()
