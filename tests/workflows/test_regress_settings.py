@@ -120,13 +120,14 @@ def test_the_baselines_file_given_explicitly_is_no_change_exit_0(base, tmp_path,
 
 
 def test_a_better_params_file_is_exit_0_with_the_improvement_shown(base, tmp_path, capsys):
-    """A baseline made with a slow bias gain k_b of eq. (27b) leaves part of the gyro bias in the
+    """A baseline made with a slow bias gain k_b of eq. (27b), the observer started from
+    b_hat_0 = 0 (start = "robust", not the fitted bias), leaves part of the gyro bias in the
     observer's inclinations; the tuned file (k_b ten times larger, k_theta and with it the
     noise bandwidth unchanged) pulls it out sooner: the observer's errors fall and none grows,
     the accelerometer-only pipeline (eq. 25, no observer gains) does not move."""
     slow, tuned = tmp_path / "slow.toml", tmp_path / "tuned.toml"
-    slow.write_text("[observer]\nk_b = 1e-5\n")
-    tuned.write_text("[observer]\nk_b = 1e-4\n")
+    slow.write_text("[observer]\nk_b = 1e-5\nstart = \"robust\"\n")
+    tuned.write_text("[observer]\nk_b = 1e-4\nstart = \"robust\"\n")
     b = tmp_path / "slow.json"
     assert main(["regress", str(base["log"]), "--baseline", str(b), "--update-baseline",
                  "--pipelines", PIPES, "--warmup", WARMUP, "--params", str(slow)]) == 0
