@@ -3,6 +3,7 @@ CLI, the calibrated boom file applied exactly by every reader, and every refusal
 from __future__ import annotations
 
 import json
+import re
 import tomllib
 from importlib.resources import files
 from pathlib import Path
@@ -18,6 +19,7 @@ from tcpest.io import read_log, write_log
 from tcpest.io.reference import write_reference
 from tcpest_cli.main import main
 
+REPO = Path(__file__).resolve().parents[2]
 BASE_TRUE, BASE_NOMINAL, CLOCK = 4.043, 4.0, 6.25  # m, m, s: t_log = t_ref + CLOCK
 
 
