@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tcpest.conventions import mounting_rotation
 from tcpest.errors import ConfigError
 from tcpest.tomlfile import read_table, read_toml, setting
 
@@ -382,10 +383,12 @@ class CalibrationPose:
 @dataclass(frozen=True)
 class Calibration:
     """The ``[calibration]`` table: each IMU's measured inclination is its segment's tangent
-    inclination plus its mounting offset (and, when fitted, its accelerometer biases).
+    inclination plus its mounting offset (and, when fitted, its accelerometer biases); a 3-axis
+    IMU's frame is also turned out of the boom plane by its roll and yaw.
 
-    Only the offsets and biases are applied (:meth:`segment_force`); the rest records the fit
-    (standard errors, residuals, the files it was fitted on) for the reports.
+    Only the offsets, biases, roll and yaw are applied (:meth:`segment_force`, :meth:`tilt_deg`,
+    :func:`tcpest.io.reader.apply_calibration`); the rest records the fit (standard errors,
+    residuals, the files it was fitted on) for the reports.
     """
 
     imu_offsets_deg: tuple[float, ...] = setting(shape="list", length="n", plausible=MAX_OFFSET_DEG,
@@ -399,6 +402,21 @@ class Calibration:
     accel_bias_xi_se: tuple[float, ...] | None = setting(None, shape="list", ge=0, length="n")
     accel_bias_zeta_se: tuple[float, ...] | None = setting(None, shape="list", ge=0, length="n")
     tcp_accel_bias_se: tuple[float, ...] | None = setting(None, shape="list", ge=0, length="pair")
+    #: out-of-plane mounting of 3-axis IMUs (deg), fitted; they replace [[imu]] roll_deg, yaw_deg
+    imu_roll_deg: tuple[float, ...] | None = _deg(shape="list", length="n")
+    imu_roll_se_deg: tuple[float, ...] | None = setting(None, shape="list", ge=0, length="n")
+    imu_yaw_deg: tuple[float, ...] | None = _deg(shape="list", length="n")
+    imu_yaw_se_deg: tuple[float, ...] | None = setting(None, shape="list", ge=0, length="n")
+    tcp_imu_roll_deg: float | None = _deg()
+    tcp_imu_roll_se_deg: float | None = setting(None, ge=0)
+    tcp_imu_yaw_deg: float | None = _deg()
+    tcp_imu_yaw_se_deg: float | None = setting(None, ge=0)
+    accel_bias_n: tuple[float, ...] | None = _bias(length="n")  # m/s^2, normal axis (3-axis)
+    accel_bias_n_se: tuple[float, ...] | None = setting(None, shape="list", ge=0, length="n")
+    tcp_accel_bias_n: float | None = setting(None, plausible=MAX_ACCEL_BIAS, unit="m/s^2")
+    tcp_accel_bias_n_se: float | None = setting(None, ge=0)
+    tilt_poses: int = setting(0, kind=int, ge=0)  # still poses and slews roll, yaw were fitted on
+    tilt_slews: int = setting(0, kind=int, ge=0)
     base_height_m: float | None = setting(None, plausible=MAX_LENGTH, unit="m")  # fitted
     base_height_se_m: float | None = setting(None, ge=0, unit="m")
     base_height_input_m: float | None = setting(None, plausible=MAX_LENGTH, unit="m")
@@ -428,6 +446,19 @@ class Calibration:
             return tuple(self.tcp_accel_bias) if self.tcp_accel_bias else (0.0, 0.0)
         return (self.accel_bias_xi[i] if self.accel_bias_xi else 0.0,
                 self.accel_bias_zeta[i] if self.accel_bias_zeta else 0.0)
+
+    def tilt_deg(self, i: int | None, given=(0.0, 0.0)) -> tuple[float, float]:
+        """(roll, yaw) in deg of IMU i (0-based; None: the TCP IMU): this table's fitted values
+        where it has them, else ``given`` (the boom file's [[imu]] roll_deg, yaw_deg)."""
+        got = ((self.tcp_imu_roll_deg, self.tcp_imu_yaw_deg) if i is None else
+               tuple(None if v is None else v[i] for v in (self.imu_roll_deg, self.imu_yaw_deg)))
+        return tuple(g if v is None else v for v, g in zip(got, given))
+
+    def bias_n(self, i: int | None) -> float:
+        """b_n in m/s^2 of IMU i (0-based; None: the TCP IMU), the normal axis's bias (3-axis)."""
+        if i is None:
+            return self.tcp_accel_bias_n or 0.0
+        return self.accel_bias_n[i] if self.accel_bias_n else 0.0
 
     def segment_force(self, f_xi, f_zeta, i: int | None):
         """Specific force of IMU i (0-based; None: the TCP IMU) in its segment's tangent frame,
@@ -459,6 +490,17 @@ def mounting_correction(f_xi, f_zeta, offset, bias_xi=0.0, bias_zeta=0.0):
     fz = np.asarray(f_zeta, float) - bias_zeta
     c, s = np.cos(offset), np.sin(offset)
     return c * fx - s * fz, s * fx + c * fz
+
+
+def mounting_correction3(f_xi, f_zeta, f_n, offset, roll=0.0, yaw=0.0, bias=(0.0, 0.0, 0.0)):
+    """(f_xi, f_zeta, f_n) of a 3-axis IMU in its segment's boom axes from what it measures
+    (m/s^2): f = R (f_m - b) with R = :func:`tcpest.conventions.mounting_rotation` (offset, roll,
+    yaw) (rad) and the accelerometer biases b = (b_xi, b_zeta, b_n) on the IMU's own axes; the
+    3-axis form of :func:`mounting_correction`."""
+    r = mounting_rotation(offset, roll, yaw)
+    f = r @ np.array([np.asarray(f_xi, float) - bias[0], np.asarray(f_zeta, float) - bias[1],
+                      np.asarray(f_n, float) - bias[2]])
+    return f[0], f[1], f[2]
 
 
 def _calibration(source: str, raw, n: int, base_height: float) -> Calibration | None:

@@ -25,13 +25,15 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.stats import norm
 
-from tcpest.boom import mounting_correction
+from tcpest.boom import mounting_correction, mounting_correction3
 from tcpest.conventions import theta_from_specific_force
 from tcpest.errors import EstimatorError, InputError, UsageError
 from tcpest.estimate.kinematics import boom_shape, boom_tcp
+from tcpest.estimate.mounting_tilt import TiltFit, fit_tilt
 
-#: the --fit names: groups of parameters (offsets, accel_bias) or single ones
-FIT_GROUPS = ("offsets", "base_height", "base_x", "tcp_offset", "base_tilt", "accel_bias")
+#: the --fit names: groups of parameters (offsets, accel_bias, roll, yaw) or single ones
+FIT_GROUPS = ("offsets", "base_height", "base_x", "tcp_offset", "base_tilt", "accel_bias", "roll",
+              "yaw")
 DEFAULT_FIT = ("offsets", "base_height")
 #: refused above this condition number of the column-normalised Jacobian (see docs)
 MAX_CONDITION = 1e3
@@ -84,6 +86,8 @@ class StillStretch:
     f_xi: np.ndarray  # (N,) m/s^2, mean specific force of the segment IMUs
     f_zeta: np.ndarray  # (N,)
     tcp_f: np.ndarray | None  # (2,) m/s^2 (xi, zeta) of the TCP IMU, None without one
+    f_n: np.ndarray | None = None  # (N,) m/s^2 along the normal axis (3-axis logs)
+    tcp_f_n: float | None = None  # m/s^2, of the TCP IMU
 
     @property
     def theta_a(self) -> np.ndarray:
@@ -103,18 +107,29 @@ def _window_stats(X: np.ndarray, w: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _channels(log) -> tuple[np.ndarray, np.ndarray]:
-    """(accelerometer axes (n, 2 M), gyros (n, G)) of every IMU of the log."""
+    """(accelerometer axes (n, A), gyros (n, G)) of every IMU of the log: f_xi, f_zeta and omega
+    of each, then the 3-axis channels f_n and omega_xi, omega_zeta where the log has them."""
     acc, gyr = [], []
     for _, _, f_xi, f_zeta, omega in log.imus():
         acc += [f_xi, f_zeta]
         if omega is not None:
             gyr.append(omega)
+    for a in (log.f_n, log.tcp_f_n if log.has_tcp else None):
+        if a is not None:
+            acc.append(a)
+    for a in (log.omega_xi, log.omega_zeta, log.tcp_omega_xi if log.has_tcp else None,
+              log.tcp_omega_zeta if log.has_tcp else None):
+        if a is not None:
+            gyr.append(a)
     return np.column_stack(acc), np.column_stack(gyr)
 
 
-def still_stretches(log, rules: StillRules = StillRules()) -> tuple[list[StillStretch], dict]:
-    """The still stretches of a log (gap-free, at least ``rules.min_duration_s`` long) and the
-    thresholds used (JSON-ready: the noise measured per channel, thresholds, gyro biases)."""
+def still_stretches(log, rules: StillRules = StillRules(),
+                    exclude: np.ndarray | None = None) -> tuple[list[StillStretch], dict]:
+    """The still stretches of a log (gap-free, at least ``rules.min_duration_s`` long, none of
+    their samples in ``exclude`` (bool (n,), e.g. where the boom slews)) and the thresholds
+    used (JSON-ready: the noise measured per channel, thresholds, gyro biases). A 3-axis log's
+    normal accelerometer axis and in-plane gyro axes must be still too."""
     acc, gyr = _channels(log)
     w = max(3, int(round(rules.window_s * log.fs)))
     stats = [(p, _window_stats(acc[p], w), _window_stats(gyr[p], w))
@@ -137,6 +152,8 @@ def still_stretches(log, rules: StillRules = StillRules()) -> tuple[list[StillSt
     found = []
     for (piece, _, g), ok in zip(stats, quiet):
         ok = ok & np.all(np.abs(g[0] - bias) <= thr_rate, axis=1)
+        if exclude is not None:  # window j holds samples j .. j + w - 1
+            ok &= np.convolve(exclude[piece].astype(np.int64), np.ones(w, np.int64), "valid") == 0
         found += _runs(log, piece, ok, w, rules.min_duration_s)
     info = {"window_samples": w, "window_s": w * log.dt, "min_duration_s": rules.min_duration_s,
             "k_noise": rules.k_noise, "k_rate": rules.k_rate, "noise_accel": noise_f.tolist(),
@@ -158,8 +175,11 @@ def _runs(log, piece: slice, ok: np.ndarray, w: int, min_duration: float) -> lis
         sl = slice(start, stop)
         tcp = (np.array([log.tcp_f_xi[sl].mean(), log.tcp_f_zeta[sl].mean()]) if log.has_tcp
                else None)
+        tcp_n = log.tcp_f_n if log.has_tcp else None
         out.append(StillStretch(start, stop, float(log.t[start]), float(log.t[stop - 1]),
-                                log.f_xi[sl].mean(axis=0), log.f_zeta[sl].mean(axis=0), tcp))
+                                log.f_xi[sl].mean(axis=0), log.f_zeta[sl].mean(axis=0), tcp,
+                                None if log.f_n is None else log.f_n[sl].mean(axis=0),
+                                None if tcp_n is None else float(tcp_n[sl].mean())))
     return out
 
 
@@ -199,21 +219,35 @@ def parameter_names(n: int) -> dict[str, str]:
     out.update({f"bias_xi{i}": "m/s^2" for i in range(1, n + 1)})
     out.update({f"bias_zeta{i}": "m/s^2" for i in range(1, n + 1)})
     out.update({"tcp_bias_xi": "m/s^2", "tcp_bias_zeta": "m/s^2"})
+    for kind, unit in (("roll", "deg"), ("yaw", "deg"), ("bias_n", "m/s^2")):
+        out.update({f"{kind}{i}": unit for i in range(1, n + 1)})
+        out[f"tcp_{kind}"] = unit
     return out
 
 
-def parse_fit(spec, n: int, has_tcp: bool, has_x: bool = False) -> tuple[str, ...]:
+def is_tilt(name: str) -> bool:
+    """Whether a parameter is one of the out-of-plane mounting (roll, yaw, bias_n) of an IMU,
+    fitted by :func:`tcpest.estimate.mounting_tilt.fit_tilt`."""
+    return name.removeprefix("tcp_").startswith(("roll", "yaw", "bias_n"))
+
+
+def parse_fit(spec, n: int, has_tcp: bool, has_x: bool = False, *, axes3: bool = False,
+              tcp_axes3: bool = False) -> tuple[str, ...]:
     """``--fit`` ("offsets,base_height", a list, or None for the default) -> parameter names.
 
-    Default: the offsets and base_height, and base_x when the references have x_tcp
-    (``has_x``). Groups: offsets (offset1..offsetN), base_height, base_x, tcp_offset, base_tilt,
-    accel_bias
-    (bias_xi{i}, bias_zeta{i} of every segment IMU, and of the TCP IMU with tcp_offset); single
-    names of :func:`parameter_names` work too. UsageError for an unknown name or a TCP
-    parameter without a TCP IMU.
+    Default: the offsets and base_height, base_x when the references have x_tcp (``has_x``),
+    roll and yaw when the logs have 3-axis data (``axes3``: the segment IMUs' normal axis f_n;
+    ``tcp_axes3``: the TCP IMU's). Groups: offsets (offset1..offsetN), base_height, base_x,
+    tcp_offset, base_tilt, accel_bias (bias_xi{i}, bias_zeta{i} of every segment IMU, of the TCP
+    IMU with tcp_offset, and bias_n of every IMU whose roll or yaw is fitted), roll (roll1..rollN,
+    tcp_roll with a 3-axis TCP IMU), yaw (likewise); single names of :func:`parameter_names`
+    work too. UsageError for an unknown name, a TCP parameter without a TCP IMU or a roll, yaw
+    or bias_n without 3-axis data.
     """
-    items = DEFAULT_FIT + (("base_x",) if has_x else ()) if spec is None else (
-        [s.strip() for s in spec.split(",") if s.strip()] if isinstance(spec, str) else list(spec))
+    items = (DEFAULT_FIT + (("base_x",) if has_x else ()) + (("roll", "yaw") if axes3 else ())
+             if spec is None else
+             [s.strip() for s in spec.split(",") if s.strip()] if isinstance(spec, str) else
+             list(spec))
     known = parameter_names(n)
     bad = [s for s in items if s not in FIT_GROUPS and s not in known]
     if bad or not items:
@@ -221,20 +255,32 @@ def parse_fit(spec, n: int, has_tcp: bool, has_x: bool = False) -> tuple[str, ..
         raise UsageError(f"--fit {given}: unknown parameter(s) "
                          f"{', '.join(bad) or '(none given)'}; choose from "
                          f"{', '.join(FIT_GROUPS)} or single names offset1..offset{n}, "
-                         f"bias_xi1.., bias_zeta1.., tcp_bias_xi, tcp_bias_zeta")
+                         f"bias_xi1.., bias_zeta1.., tcp_bias_xi, tcp_bias_zeta, roll1.., yaw1.., "
+                         "bias_n1.., tcp_roll, tcp_yaw, tcp_bias_n")
     names = set()
     for s in items:
         if s == "offsets":
             names |= {f"offset{i}" for i in range(1, n + 1)}
-        elif s == "accel_bias":
-            names |= {f"bias_{a}{i}" for a in ("xi", "zeta") for i in range(1, n + 1)}
-            if "tcp_offset" in items:
-                names |= {"tcp_bias_xi", "tcp_bias_zeta"}
-        else:
+        elif s in ("roll", "yaw"):
+            names |= {f"{s}{i}" for i in range(1, n + 1)} | ({f"tcp_{s}"} if tcp_axes3 else set())
+        elif s != "accel_bias":
             names.add(s)
+    if "accel_bias" in items:
+        names |= {f"bias_{a}{i}" for a in ("xi", "zeta") for i in range(1, n + 1)}
+        if "tcp_offset" in items:
+            names |= {"tcp_bias_xi", "tcp_bias_zeta"}
+        names |= {f"bias_n{i}" for i in range(1, n + 1) if {f"roll{i}", f"yaw{i}"} & names}
+        names |= {"tcp_bias_n"} if {"tcp_roll", "tcp_yaw"} & names else set()
     tcp = sorted(v for v in names if v.startswith("tcp_"))
     if tcp and not has_tcp:
         raise UsageError(f"--fit {', '.join(tcp)}: the log has no TCP IMU (tcp_f_xi, tcp_f_zeta)")
+    tilt = sorted(v for v in names if is_tilt(v) and (not axes3 if not v.startswith("tcp_")
+                                                      else not tcp_axes3))
+    if tilt:
+        raise UsageError(f"--fit {', '.join(tilt)}: the log has no 3-axis data for "
+                         f"{'the TCP IMU' if all(v.startswith('tcp_') for v in tilt) else 'the segment IMUs'} "
+                         "(the accelerometer's normal axis f_n); roll and yaw are fitted from "
+                         "3-axis IMUs only (docs/calibration.md#roll-and-yaw)")
     return tuple(v for v in known if v in names)
 
 
@@ -248,6 +294,8 @@ class PoseData:
     y_ref: np.ndarray  # (K,) m, reference height averaged over the pose
     x_ref: np.ndarray | None = None  # (K,) m, NaN where not measured; None: no x_tcp at all
     tcp_f: np.ndarray | None = None  # (K, 2) m/s^2 of the TCP IMU
+    f_n: np.ndarray | None = None  # (K, N) m/s^2 along the normal axis (3-axis logs)
+    tcp_f_n: np.ndarray | None = None  # (K,) m/s^2
 
     @property
     def n_poses(self) -> int:
@@ -256,19 +304,37 @@ class PoseData:
     @classmethod
     def from_stretches(cls, stretches, y_ref, x_ref=None) -> PoseData:
         tcp = [s.tcp_f for s in stretches]
+        f_n, tcp_n = [s.f_n for s in stretches], [s.tcp_f_n for s in stretches]
         return cls(np.array([s.f_xi for s in stretches]), np.array([s.f_zeta for s in stretches]),
                    np.asarray(y_ref, float), None if x_ref is None else np.asarray(x_ref, float),
-                   None if any(t is None for t in tcp) else np.array(tcp))
+                   None if any(t is None for t in tcp) else np.array(tcp),
+                   None if any(v is None for v in f_n) else np.array(f_n),
+                   None if any(v is None for v in tcp_n) else np.array(tcp_n))
+
+
+def _tangent_force(values: dict, f_xi, f_zeta, f_n, imu: str):
+    """(f_xi, f_zeta) of IMU ``imu`` ("1".."N" or "tcp") in its segment's tangent frame with
+    ``values``' offset, biases and, for 3-axis data (f_n not None), roll, yaw and bias_n
+    (:func:`tcpest.boom.mounting_correction3`; the planar correction when they are 0)."""
+    pre = "tcp_" if imu == "tcp" else ""
+    suf = "" if imu == "tcp" else imu
+    off = math.radians(values["tcp_offset" if imu == "tcp" else f"offset{imu}"])
+    bias = (values[f"{pre}bias_xi{suf}"], values[f"{pre}bias_zeta{suf}"])
+    roll, yaw, b_n = (values[f"{pre}{k}{suf}"] for k in ("roll", "yaw", "bias_n"))
+    if f_n is None or not (roll or yaw or b_n):
+        return mounting_correction(f_xi, f_zeta, off, *bias)
+    return mounting_correction3(f_xi, f_zeta, f_n, off, math.radians(roll), math.radians(yaw),
+                                bias + (b_n,))[:2]
 
 
 def segment_inclinations(values: dict, data: PoseData) -> np.ndarray:
-    """(K, N) rad: each pose's tangent inclinations with ``values``' offsets and biases."""
+    """(K, N) rad: each pose's tangent inclinations with ``values``' offsets and biases (and
+    roll, yaw with 3-axis data)."""
     K, N = data.f_xi.shape
     theta = np.empty((K, N))
     for i in range(N):
-        fx, fz = mounting_correction(data.f_xi[:, i], data.f_zeta[:, i],
-                                     math.radians(values[f"offset{i + 1}"]),
-                                     values[f"bias_xi{i + 1}"], values[f"bias_zeta{i + 1}"])
+        fx, fz = _tangent_force(values, data.f_xi[:, i], data.f_zeta[:, i],
+                                None if data.f_n is None else data.f_n[:, i], str(i + 1))
         theta[:, i] = theta_from_specific_force(fx, fz)
     return theta
 
@@ -289,9 +355,7 @@ def model_residuals(values: dict, data: PoseData, boom, tcp_residual: bool = Fal
     if data.x_ref is not None:
         out[:, 1] = x_r - data.x_ref
     if tcp_residual:
-        fx, fz = mounting_correction(data.tcp_f[:, 0], data.tcp_f[:, 1],
-                                     math.radians(values["tcp_offset"]),
-                                     values["tcp_bias_xi"], values["tcp_bias_zeta"])
+        fx, fz = _tangent_force(values, data.tcp_f[:, 0], data.tcp_f[:, 1], data.tcp_f_n, "tcp")
         d = theta_from_specific_force(fx, fz) - shape.tip_slope[:, -1]
         out[:, 2] = boom.segment_lengths[-1] * d
     return out
@@ -314,6 +378,7 @@ class CalibrationFit:
     sigma: float  # m, residual standard deviation sqrt(RSS / (m - p)), NaN when m == p
     nfev: int = 0
     notes: list[str] = field(default_factory=list)
+    tilt: dict = field(default_factory=dict)  # roll/yaw fit per IMU (mounting_tilt.fit_tilt)
 
     @property
     def rms_before(self) -> float:
@@ -371,22 +436,44 @@ def condition_of(J: np.ndarray) -> tuple[int, float, np.ndarray]:
 
 
 def fit_calibration(data: PoseData, boom, names, *, n_distinct: int | None = None,
-                    source: str = "calibration") -> CalibrationFit:
+                    source: str = "calibration", tilt: dict | None = None,
+                    fixed: dict | None = None) -> CalibrationFit:
     """Least-squares fit (``scipy.optimize.least_squares``) of the parameters ``names`` to the
-    still poses ``data``, starting from no offsets, no biases, no tilt and ``boom.base_height``.
+    still poses ``data``, starting from no offsets, no biases, no tilt and ``boom.base_height``
+    (``fixed``: other start values, held where not fitted, e.g. the boom file's roll and yaw).
 
-    Refused (InputError, naming ``source``) when the poses cannot separate the parameters: fewer
-    equations than parameters, or a rank-deficient or badly conditioned Jacobian
-    (column-normalised condition number above :data:`MAX_CONDITION`), at the start and at the
-    solution. Standard errors from sigma^2 (J^T J)^-1 with sigma^2 = RSS / (m - p).
+    The out-of-plane mounting (roll, yaw, bias_n; :func:`is_tilt`) is fitted first, IMU by IMU,
+    on its own equations ``tilt`` (:func:`tcpest.estimate.mounting_tilt.fit_tilt`); the other
+    parameters then on the reference with those values. Refused (InputError, naming ``source``)
+    when the poses cannot separate the parameters: fewer equations than parameters, or a
+    rank-deficient or badly conditioned Jacobian (column-normalised condition number above
+    :data:`MAX_CONDITION`), at the start and at the solution. Standard errors from
+    sigma^2 (J^T J)^-1 with sigma^2 = RSS / (m - p).
     """
     N = data.f_xi.shape[1]
     units = parameter_names(N)
     start = {k: (boom.base_height if k == "base_height" else 0.0) for k in units}
-    prob = _Problem(data, boom, names, start)
-    x0 = np.zeros(len(prob.names))
-    for k, name in enumerate(prob.names):
-        x0[k] = start[name]
+    start.update(fixed or {})
+    before = model_residuals(start, data, boom, any(n.startswith("tcp_") and not is_tilt(n)
+                                                    for n in names))
+    tilt_fit = TiltFit({}, {}, {})
+    if any(is_tilt(n) for n in names):
+        tilt_fit = fit_tilt(tilt or {}, [n for n in names if is_tilt(n)], start, source)
+    prob = _Problem(data, boom, [n for n in names if not is_tilt(n)], {**start, **tilt_fit.values})
+    x0 = np.array([prob.start[n] for n in prob.names], float)
+    if prob.names:
+        x, rank, cond, sigma, se, nfev, notes = _fit_plane(prob, x0, data, n_distinct, source)
+    else:  # roll and yaw only: the reference residuals with the values held
+        x, rank, cond, sigma, se, nfev, notes = x0, 0, float("nan"), float("nan"), {}, 0, []
+    fitted = tuple(n for n in units if n in set(names))
+    return CalibrationFit(fitted, prob.values(x), {**se, **tilt_fit.se},
+                          {n: units[n] for n in fitted}, prob.table(x), before, rank, cond,
+                          int(prob.used.sum()), sigma, nfev, notes + tilt_fit.notes, tilt_fit.imus)
+
+
+def _fit_plane(prob: _Problem, x0, data: PoseData, n_distinct, source):
+    """(solution, rank, condition, sigma, standard errors, evaluations, notes) of the fit of the
+    in-plane parameters ``prob.names`` to the reference."""
     n_distinct = data.n_poses if n_distinct is None else n_distinct
     check_separable(prob.jacobian(x0), prob, n_distinct, source)
     res = least_squares(prob, x0, jac=prob.jacobian, method="lm", xtol=1e-12, ftol=1e-12)
@@ -400,10 +487,8 @@ def fit_calibration(data: PoseData, boom, names, *, n_distinct: int | None = Non
     cov = np.linalg.inv(J.T @ J) * (sigma ** 2 if m > p else np.nan)
     notes = [] if m > p else [f"{m} equations for {p} parameters: the fit is exact and has no "
                               "residual to estimate standard errors from; record more poses"]
-    return CalibrationFit(prob.names, prob.values(res.x),
-                          {n: float(math.sqrt(cov[k, k])) for k, n in enumerate(prob.names)},
-                          {n: units[n] for n in prob.names}, prob.table(res.x), prob.table(x0),
-                          rank, cond, m, sigma, int(res.nfev), notes)
+    se = {n: float(math.sqrt(cov[k, k])) for k, n in enumerate(prob.names)}
+    return res.x, rank, cond, sigma, se, int(res.nfev), notes
 
 
 def residual_limit(noise_m: float) -> float:

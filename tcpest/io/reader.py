@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tcpest.boom import load_boom, mounting_correction
+from tcpest.boom import load_boom, mounting_correction, mounting_correction3
 from tcpest.conventions import mounting_rotation
 from tcpest.errors import InputError, UsageError
 from tcpest.io import csvlog, mcap_json, mcap_ros2
@@ -166,10 +166,12 @@ def apply_calibration(log: SensorLog, boom) -> SensorLog:
     subtracted, rotated by -offset, :meth:`tcpest.boom.Calibration.segment_force`), so theta_a =
     atan2(f_xi, f_zeta) loses exactly the mounting offset; gyros unchanged. 3-axis data (f_n,
     omega_xi, omega_zeta present): accelerometer and gyro vectors rotated by
-    :func:`tcpest.conventions.mounting_rotation` of the offset and the ``[[imu]]`` roll_deg /
-    yaw_deg (identical to the planar correction of f_xi, f_zeta when roll = yaw = 0); roll and
-    yaw on an IMU without 3-axis data cannot be applied (a warning). ``meta.attrs`` records the
-    calibration and the roll/yaw applied."""
+    :func:`tcpest.conventions.mounting_rotation` of the offset, the roll and the yaw (the
+    ``[calibration]``'s fitted ones where it has them, else ``[[imu]]`` roll_deg / yaw_deg;
+    :meth:`tcpest.boom.Calibration.tilt_deg`) after the biases (b_n too) are subtracted
+    (:func:`tcpest.boom.mounting_correction3`; identical to the planar correction of f_xi, f_zeta
+    when roll = yaw = b_n = 0); roll and yaw on an IMU without 3-axis data cannot be applied (a
+    warning). ``meta.attrs`` records the calibration and the roll/yaw applied."""
     cal = boom.calibration
     out, applied, notes = {}, {}, []
     for role, *_ in log.imus():
@@ -177,12 +179,16 @@ def apply_calibration(log: SensorLog, boom) -> SensorLog:
         spec = boom.imu_for_role(role)
         roll, yaw = (0.0, 0.0) if spec is None else (spec.roll_deg, spec.yaw_deg)
         off = 0.0 if cal is None else (cal.tcp_imu_offset_deg if i is None else cal.imu_offsets_deg[i])
-        bias = (0.0, 0.0) if cal is None else cal.bias(i)
+        bias = (0.0, 0.0, 0.0) if cal is None else (*cal.bias(i), cal.bias_n(i))
+        what = f"[[imu]] {role} roll_deg = {roll:g}, yaw_deg = {yaw:g}"
+        if cal is not None and (roll, yaw) != cal.tilt_deg(i, (roll, yaw)):
+            roll, yaw = cal.tilt_deg(i, (roll, yaw))  # fitted roll and yaw replace the [[imu]] ones
+            what = f"[calibration] {role} roll {roll:g} deg, yaw {yaw:g} deg"
         ch = _imu_arrays(log, i)
         if (roll or yaw) and ch["f_n"] is None:
-            notes.append(f"{log.meta.source}: [[imu]] {role} roll_deg = {roll:g}, yaw_deg = "
-                         f"{yaw:g} not applied: the log has no 3-axis data for {role} (f_n, "
-                         "omega_xi, omega_zeta); its in-plane axes are used as they are")
+            notes.append(f"{log.meta.source}: {what} not applied: the log has no 3-axis data for "
+                         f"{role} (f_n, omega_xi, omega_zeta); its in-plane axes are used as they "
+                         "are")
             roll = yaw = 0.0
         elif roll or yaw:
             applied[role] = {"roll_deg": roll, "yaw_deg": yaw}
@@ -214,18 +220,19 @@ def _imu_arrays(log: SensorLog, i: int | None) -> dict:
 
 
 def _mount(ch: dict, off: float, roll: float, yaw: float, bias) -> dict:
-    """One IMU's channels in boom axes (see :func:`apply_calibration`); the kinds it changes."""
+    """One IMU's channels in boom axes (see :func:`apply_calibration`; ``bias``: b_xi, b_zeta,
+    b_n); the kinds it changes."""
     out = {}
-    if not (roll or yaw):
-        out["f_xi"], out["f_zeta"] = mounting_correction(ch["f_xi"], ch["f_zeta"], off, *bias)
+    if not (roll or yaw) and (ch["f_n"] is None or not bias[2]):
+        out["f_xi"], out["f_zeta"] = mounting_correction(ch["f_xi"], ch["f_zeta"], off, *bias[:2])
         if ch["omega_xi"] is not None and off:
             c, s = math.cos(off), math.sin(off)
             out["omega_xi"] = c * ch["omega_xi"] - s * ch["omega_zeta"]
             out["omega_zeta"] = s * ch["omega_xi"] + c * ch["omega_zeta"]
         return out
     r = mounting_rotation(off, roll, yaw)
-    f = r @ np.array([ch["f_xi"] - bias[0], ch["f_zeta"] - bias[1], ch["f_n"]])
-    out.update(f_xi=f[0], f_zeta=f[1], f_n=f[2])
+    out["f_xi"], out["f_zeta"], out["f_n"] = mounting_correction3(ch["f_xi"], ch["f_zeta"],
+                                                                  ch["f_n"], off, roll, yaw, bias)
     if ch["omega"] is not None and ch["omega_xi"] is not None:
         w = r @ np.array([ch["omega_xi"], ch["omega_zeta"], ch["omega"]])
         out.update(omega_xi=w[0], omega_zeta=w[1], omega=w[2])

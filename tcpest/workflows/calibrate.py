@@ -22,10 +22,11 @@ from tcpest import __version__
 from tcpest.boom import CALIBRATION_MARK, calibrated_boom_text, load_boom
 from tcpest.errors import InputError, UsageError
 from tcpest.estimate.calibration import (RESIDUAL_FLOOR_M, RESIDUAL_NOISE_FACTOR, PoseData,
-                                         StillRules, distinct_poses, fit_calibration,
+                                         StillRules, distinct_poses, fit_calibration, is_tilt,
                                          parse_fit, reference_means, residual_limit,
                                          segment_inclinations, still_stretches)
-from tcpest.estimate.slew import compensate_slew
+from tcpest.estimate.mounting_tilt import tilt_equations
+from tcpest.estimate.slew import compensate_slew, slewing_mask
 from tcpest.evaluate.align import GIVEN_TOLERANCE_S, three_point_noise
 from tcpest.evaluate.reference import (align_log, log_reference_window, parse_time_offset,
                                        unchecked_offset_note)
@@ -95,15 +96,19 @@ class _LogPoses:
     reference: object  # tcpest.io.reference.Reference
     log: object  # tcpest.log.SensorLog
     noise: list[float]  # m, the reference's three-point noise in each still stretch
+    tilt: dict  # IMU key -> TiltEquations of this log (3-axis logs; every still stretch, slews)
 
 
 def _log_poses(log_path, ref_path, boom, spec, max_offset, rules, read_options,
                progress, slew="auto") -> _LogPoses:
     """The still stretches of one log with their reference means (slewing compensated,
-    docs/slewing.md); the alignment's warnings (a given offset the correlation contradicts, a
-    reference covering less than half of the log) are warned as in ``tcpest run``."""
+    docs/slewing.md; no still stretch overlaps a slew) and its roll/yaw equations; the
+    alignment's warnings (a given offset the correlation contradicts, a reference covering less
+    than half of the log) are warned as in ``tcpest run``."""
     progress(f"reading {Path(log_path).name}")
-    log = compensate_slew(read_log(log_path, boom, **read_options), boom, slew)[0]
+    log, comp = compensate_slew(read_log(log_path, boom, **read_options), boom, slew)
+    slewing = (None if comp.rate is None else
+               slewing_mask(comp.rate, comp.info["rate_noise_rad_s"], log.fs, log.pieces())[0])
     ref = read_reference(ref_path, boom)
     progress(f"aligning {Path(ref_path).name}")
     al = align_log(log, boom, ref, time_offset=spec, max_offset=max_offset)  # as run aligns
@@ -111,7 +116,7 @@ def _log_poses(log_path, ref_path, boom, spec, max_offset, rules, read_options,
     for w in al.quality.get("warnings") or []:
         warnings.warn(w, stacklevel=3)
     progress(f"still poses of {Path(log_path).name}")
-    found, info = still_stretches(log, rules)
+    found, info = still_stretches(log, rules, exclude=slewing)
     notes = unchecked_offset_note(al, str(ref_path))
     if not found:
         notes.append(f"{log_path}: no still stretch of at least {rules.min_duration_s:g} s "
@@ -134,7 +139,8 @@ def _log_poses(log_path, ref_path, boom, spec, max_offset, rules, read_options,
                  "quality": getattr(al, "quality", {})}
     kept = [found[k] for k in keep]
     return _LogPoses(kept, recs, alignment, info, notes, ref, log,
-                     _stretch_noise(t_ref, ref, kept))
+                     _stretch_noise(t_ref, ref, kept),
+                     tilt_equations(log, found, comp.rate, slewing))
 
 
 def _stretch_noise(t_ref, ref, stretches) -> list[float]:
@@ -175,17 +181,17 @@ def calibrate(logs, references, boom_path, out=None, *, fit=None, time_offset="a
         out = check_output(out, [*logs, *references, boom_path], force=force, flag="--out")
     offsets = parse_time_offsets(time_offset, len(references))
     boom_in = load_boom(boom_path)
-    boom = replace(boom_in, calibration=None)
-    notes = []
-    if boom_in.calibration is not None:
-        notes.append(f"{boom_path} already has a [calibration]; it is not applied: the fit starts "
-                     "from the raw data and the new table replaces it")
-    stretches, poses, alignments, still, files, noise = [], [], [], [], [], []
-    has_tcp = True
+    boom, given, notes = _reading_boom(boom_in, boom_path)
+    stretches, poses, alignments, still, files, noise, tilt = [], [], [], [], [], [], {}
+    has_tcp, axes3, tcp_axes3 = True, True, True
     step = progress or (lambda what: None)
     for lp, rp, spec in zip(logs, references, offsets):
         got = _log_poses(lp, rp, boom, spec, max_offset, rules, read_options or {}, step, slew)
         has_tcp &= got.log.has_tcp
+        axes3 &= got.log.f_n is not None
+        tcp_axes3 &= got.log.has_tcp and got.log.tcp_f_n is not None
+        for key, eq in got.tilt.items():
+            tilt[key] = tilt[key] + eq if key in tilt else eq
         stretches += got.stretches
         poses += got.poses
         noise += got.noise
@@ -196,7 +202,9 @@ def calibrate(logs, references, boom_path, out=None, *, fit=None, time_offset="a
                   {"role": "reference", "name": rp.name, "sha256": got.reference.sha256 or "",
                    "time_offset_s": got.alignment["time_offset_s"],
                    "alignment": got.alignment["method"]}]
-    names = parse_fit(fit, boom.n_segments, has_tcp, any(p.x_ref is not None for p in poses))
+    names = parse_fit(fit, boom.n_segments, has_tcp, any(p.x_ref is not None for p in poses),
+                      axes3=axes3, tcp_axes3=tcp_axes3)
+    notes += _tilt_notes(boom_in, names, given, axes3, tcp_axes3)
     what = ", ".join(str(p) for p in logs)
     if not stretches:
         raise InputError(f"{what}: no still stretch with reference samples found; record the "
@@ -207,7 +215,8 @@ def calibrate(logs, references, boom_path, out=None, *, fit=None, time_offset="a
     data = PoseData.from_stretches(stretches, [p.y_ref for p in poses], x_ref)
     n_distinct = distinct_poses(np.array([s.theta_a for s in stretches]))
     step("fitting")
-    result = fit_calibration(data, boom, names, n_distinct=n_distinct, source=what)
+    result = fit_calibration(data, boom, names, n_distinct=n_distinct, source=what, tilt=tilt,
+                             fixed=given)
     notes += result.notes
     run = CalibrationRun(result, poses, segment_inclinations(result.values, data), n_distinct,
                          files, alignments, still, boom_in, boom_in.base_height, out, notes)
@@ -218,12 +227,49 @@ def calibrate(logs, references, boom_path, out=None, *, fit=None, time_offset="a
     run.table = calibration_table(run)
     if out is not None:
         step("writing")
-        header = (f"{CALIBRATION_MARK} {__version__}, {run.table['date']}: mounting offsets "
-                  f"and base height fitted on {len(poses)} still poses of {len(logs)} log(s)")
+        tilted = " (and roll, yaw)" if any(is_tilt(n) for n in names) else ""
+        header = (f"{CALIBRATION_MARK} {__version__}, {run.table['date']}: mounting offsets"
+                  f"{tilted} and base height fitted on {len(poses)} still poses of {len(logs)} "
+                  "log(s)")
         text = calibrated_boom_text(Path(boom_path).read_text(), result.values["base_height"],
                                     run.table, header)
         write_text_atomic(out, text, force=force)
     return run
+
+
+def _reading_boom(boom_in, boom_path):
+    """(the boom the logs are read with: no [calibration] and no [[imu]] roll_deg / yaw_deg, the
+    fit starts from the raw data; the [[imu]] roll and yaw as the fit's start values (deg),
+    held where not fitted; notes)."""
+    notes = []
+    if boom_in.calibration is not None:
+        notes.append(f"{boom_path} already has a [calibration]; it is not applied: the fit starts "
+                     "from the raw data and the new table replaces it")
+    given = {}
+    for spec in boom_in.imus:
+        key = "tcp_" if spec.role == "tcp" else ""
+        suf = "" if spec.role == "tcp" else spec.role[3:]
+        given.update({f"{key}roll{suf}": spec.roll_deg, f"{key}yaw{suf}": spec.yaw_deg})
+    imus = tuple(replace(s, roll_deg=0.0, yaw_deg=0.0) for s in boom_in.imus)
+    return replace(boom_in, calibration=None, imus=imus), given, notes
+
+
+def _tilt_notes(boom_in, names, given, axes3, tcp_axes3) -> list[str]:
+    """What happens to the boom file's [[imu]] roll_deg / yaw_deg: replaced by the fit, or not
+    applicable to planar logs."""
+    out = []
+    for key, val in sorted(given.items()):
+        if not val:
+            continue
+        role = "tcp" if key.startswith("tcp_") else f"seg{key.lstrip('rolyaw')}"
+        kind = "roll_deg" if "roll" in key else "yaw_deg"
+        if key in names:
+            out.append(f"{boom_in.source}: [[imu]] {role} {kind} = {val:g} is the fit's start; "
+                       "the fitted value in [calibration] replaces it")
+        elif not (tcp_axes3 if role == "tcp" else axes3):
+            out.append(f"{boom_in.source}: [[imu]] {role} {kind} = {val:g} not applied: the logs "
+                       f"have no 3-axis data for {role}")
+    return out
 
 
 def check_fit(run: CalibrationRun, what: str) -> None:
@@ -282,6 +328,7 @@ def calibration_table(run: CalibrationRun) -> dict:
                             if "tcp_bias_xi" in f.names else None),
          "tcp_accel_bias_se": ([_opt(se["tcp_bias_xi"]), _opt(se["tcp_bias_zeta"])]
                                if "tcp_bias_xi" in f.names else None),
+         **_tilt_table(f, N),
          "base_height_m": v["base_height"], "base_height_se_m": _opt(se.get("base_height")),
          "base_height_input_m": run.base_height_in,
          "base_x_m": v["base_x"] if "base_x" in f.names else None,
@@ -297,6 +344,34 @@ def calibration_table(run: CalibrationRun) -> dict:
     if t["imu_offsets_se_deg"] is not None and None in t["imu_offsets_se_deg"]:
         t["imu_offsets_se_deg"] = None
     return {k: val for k, val in t.items() if val is not None}
+
+
+#: [calibration] keys of the out-of-plane mounting: parameter kind -> (segment IMUs, TCP IMU)
+TILT_KEYS = {"roll": ("imu_roll_deg", "tcp_imu_roll_deg"), "yaw": ("imu_yaw_deg", "tcp_imu_yaw_deg"),
+             "bias_n": ("accel_bias_n", "tcp_accel_bias_n")}
+
+
+def _tilt_table(f, N: int) -> dict:
+    """The roll, yaw (and bias_n) entries of [calibration]: every segment IMU's value used when
+    any was fitted (standard errors when all were), the TCP IMU's when fitted; the number of
+    still poses and slews they were fitted on."""
+    t = {}
+    for kind, (seg_key, tcp_key) in TILT_KEYS.items():
+        se_of = (lambda k: k.replace("_deg", "_se_deg")) if kind != "bias_n" else (
+            lambda k: k + "_se")
+        names = [f"{kind}{i}" for i in range(1, N + 1)]
+        if any(n in f.names for n in names):
+            t[seg_key] = [f.values[n] for n in names]
+            t[se_of(seg_key)] = ([_opt(f.se[n]) for n in names]
+                                 if all(n in f.names for n in names) else None)
+            if t[se_of(seg_key)] is not None and None in t[se_of(seg_key)]:
+                t[se_of(seg_key)] = None
+        if f"tcp_{kind}" in f.names:
+            t[tcp_key], t[se_of(tcp_key)] = f.values[f"tcp_{kind}"], _opt(f.se[f"tcp_{kind}"])
+    if f.tilt:
+        t["tilt_poses"] = max(i["poses"] for i in f.tilt.values())
+        t["tilt_slews"] = max(i["slews"] for i in f.tilt.values())
+    return t
 
 
 def _pose_entries(run: CalibrationRun) -> list[dict]:
