@@ -2,14 +2,17 @@
 calibration and write a calibrated boom file."""
 from __future__ import annotations
 
-HELP = "fit the IMU mounting offsets and base height from still poses against a reference"
+HELP = ("fit the IMU mounting offsets (roll and yaw of 3-axis IMUs) and base height from still "
+        "poses against a reference")
 DESCRIPTION = (
     "Find the still stretches of the logs (gyro rates and accelerometer variance at the noise "
     "measured on the log, for at least --min-still s), average each IMU's accelerometer "
     "inclination and the reference (put on the log's clock with --time-offset) over each, and "
     "fit by nonlinear least squares the mounting offset of every segment IMU and the base "
     "height (and base_x, the reference's x of joint 1, when the references have x_tcp; "
-    "--fit adds tcp_offset, base_tilt, accel_bias). Prints each parameter with its standard "
+    "--fit adds tcp_offset, base_tilt, accel_bias). Logs with 3-axis IMUs also give each IMU's "
+    "roll and yaw out of the boom plane, from gravity on the normal axis in the still poses and "
+    "the gyros while slewing. Prints each parameter with its standard "
     "error, the residual RMS before and after and the residual of every pose, and "
     "writes --out: the boom file with the fitted [boom].base_height and a [calibration] table, "
     "which every command reading that boom file applies (docs/calibration.md). Refused "
@@ -29,9 +32,10 @@ def add_arguments(p):
     p.add_argument("--out", metavar="FILE", required=True,
                    help="calibrated boom file to write (never the input boom file)")
     p.add_argument("--fit", metavar="LIST",
-                   help="parameters: offsets, base_height (default both, and base_x when the "
-                        "references have x_tcp), tcp_offset, base_tilt, accel_bias, or single "
-                        "names such as offset2")
+                   help="parameters: offsets, base_height (default both, base_x when the "
+                        "references have x_tcp, roll and yaw when the logs have 3-axis IMUs), "
+                        "tcp_offset, base_tilt, accel_bias, roll, yaw, or single names such as "
+                        "offset2, yaw3")
     p.add_argument("--time-offset", metavar="auto|S", default="auto",
                    help="reference clock: t_log = t_ref + S seconds, auto (estimated), or one "
                         "value per reference (comma-separated); default auto")
@@ -64,6 +68,10 @@ def format_result(run) -> str:
         lines.append(f"{n + ' / ' + f.units[n]:18s} {f.values[n]:11.5f} "
                      f"{se:11.5f}{extra}" if math.isfinite(se) else
                      f"{n + ' / ' + f.units[n]:18s} {f.values[n]:11.5f} {'-':>11s}{extra}")
+    if f.tilt:
+        lines.append("roll/yaw equations (still poses + slews; residual RMS deg): " + "; ".join(
+            f"{'tcp' if k == 'tcp' else 'seg' + k} {i['poses']} + {i['slews']} "
+            f"({_deg(i['pose_rms_deg'])} / {_deg(i['slew_rms_deg'])})" for k, i in f.tilt.items()))
     noise = (f"{run.reference_noise_m * 1e3:.1f} mm" if math.isfinite(run.reference_noise_m)
              else "unknown")
     lines.append(f"residual RMS: before {f.rms_before * 1e3:.1f} mm, after "
@@ -77,6 +85,10 @@ def format_result(run) -> str:
         lines.append(f"{k + 1:4d} {p.t_start:8.2f}-{p.t_end:8.2f} {p.y_ref:10.3f} "
                      f"{r[0] * 1e3:12.2f} {rx}  {p.log}")
     return "\n".join(lines)
+
+
+def _deg(v) -> str:
+    return "-" if v is None else f"{v:.4f}"
 
 
 def run(args) -> int:

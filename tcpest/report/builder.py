@@ -870,6 +870,13 @@ def _calibration_block(cal) -> Table | str:
             for i, (v, e) in enumerate(zip(cal["imu_offsets_deg"], se), 1)]
     rows.append(["TCP IMU offset / deg", _fmt(cal.get("tcp_imu_offset_deg", 0.0), 4),
                  _fmt(cal.get("tcp_imu_offset_se_deg"), 4)])
+    for kind in ("roll", "yaw"):  # 3-axis IMUs: out of the boom plane
+        vals, errs = cal.get(f"imu_{kind}_deg") or [], cal.get(f"imu_{kind}_se_deg") or []
+        rows += [[f"IMU {i} {kind} / deg", _fmt(v, 4), _fmt(errs[i - 1] if errs else None, 4)]
+                 for i, v in enumerate(vals, 1)]
+        if f"tcp_imu_{kind}_deg" in cal:
+            rows.append([f"TCP IMU {kind} / deg", _fmt(cal[f"tcp_imu_{kind}_deg"], 4),
+                         _fmt(cal.get(f"tcp_imu_{kind}_se_deg"), 4)])
     rows.append(["base height / m", _fmt(cal.get("base_height_m"), 4),
                  _fmt(cal.get("base_height_se_m"), 4)])
     rows.append(["residual RMS before / after / mm",
@@ -885,7 +892,9 @@ def _calibration_block(cal) -> Table | str:
                  caption=f"applied from {cal.get('source', 'the boom file')} (fitted "
                          f"{cal.get('date', '')} by tcpest {cal.get('version', '')} on "
                          f"{cal.get('poses', '?')} still poses of {files or 'unrecorded files'}); "
-                         "every IMU's specific force is rotated by -offset before the pipelines")
+                         "every IMU's specific force is rotated by -offset before the pipelines"
+                         + (" (3-axis IMUs: by roll and yaw too)" if "imu_roll_deg" in cal
+                            or "imu_yaw_deg" in cal else ""))
 
 
 def _quality_record(data: RunData) -> dict:
