@@ -106,14 +106,16 @@ def _window_stats(X: np.ndarray, w: int) -> tuple[np.ndarray, np.ndarray]:
     return mean + x0, np.sqrt(np.maximum(s2 / w - mean * mean, 0.0) * w / (w - 1))
 
 
-def _channels(log) -> tuple[np.ndarray, np.ndarray]:
-    """(accelerometer axes (n, A), gyros (n, G)) of every IMU of the log: f_xi, f_zeta and omega
-    of each, then the 3-axis channels f_n and omega_xi, omega_zeta where the log has them."""
+def _channels(log) -> tuple[np.ndarray, np.ndarray, int]:
+    """(accelerometer axes (n, A), gyros (n, G), how many of the gyros are the planar omega) of
+    every IMU of the log: f_xi, f_zeta and omega of each, then the 3-axis channels f_n and
+    omega_xi, omega_zeta where the log has them."""
     acc, gyr = [], []
     for _, _, f_xi, f_zeta, omega in log.imus():
         acc += [f_xi, f_zeta]
         if omega is not None:
             gyr.append(omega)
+    n_rate = len(gyr)
     for a in (log.f_n, log.tcp_f_n if log.has_tcp else None):
         if a is not None:
             acc.append(a)
@@ -121,7 +123,7 @@ def _channels(log) -> tuple[np.ndarray, np.ndarray]:
               log.tcp_omega_zeta if log.has_tcp else None):
         if a is not None:
             gyr.append(a)
-    return np.column_stack(acc), np.column_stack(gyr)
+    return np.column_stack(acc), np.column_stack(gyr), n_rate
 
 
 def still_stretches(log, rules: StillRules = StillRules(),
@@ -129,8 +131,10 @@ def still_stretches(log, rules: StillRules = StillRules(),
     """The still stretches of a log (gap-free, at least ``rules.min_duration_s`` long, none of
     their samples in ``exclude`` (bool (n,), e.g. where the boom slews)) and the thresholds
     used (JSON-ready: the noise measured per channel, thresholds, gyro biases). A 3-axis log's
-    normal accelerometer axis and in-plane gyro axes must be still too."""
-    acc, gyr = _channels(log)
+    normal accelerometer axis and in-plane gyro axes must be quiet too (their standard
+    deviations; the mean-rate test is on the planar gyros: a slew at a constant rate is told by
+    the slew rate, pass it in ``exclude``)."""
+    acc, gyr, n_rate = _channels(log)
     w = max(3, int(round(rules.window_s * log.fs)))
     stats = [(p, _window_stats(acc[p], w), _window_stats(gyr[p], w))
              for p in log.pieces() if p.stop - p.start >= w]
@@ -151,7 +155,7 @@ def still_stretches(log, rules: StillRules = StillRules(),
             np.median(np.concatenate([g[0] for _, _, g in stats]), axis=0))
     found = []
     for (piece, _, g), ok in zip(stats, quiet):
-        ok = ok & np.all(np.abs(g[0] - bias) <= thr_rate, axis=1)
+        ok = ok & np.all(np.abs(g[0] - bias)[:, :n_rate] <= thr_rate[:n_rate], axis=1)
         if exclude is not None:  # window j holds samples j .. j + w - 1
             ok &= np.convolve(exclude[piece].astype(np.int64), np.ones(w, np.int64), "valid") == 0
         found += _runs(log, piece, ok, w, rules.min_duration_s)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from calibration_synth import OFFSETS, POSES, tour_log
+from slew_synth import erf_slews, slewing_rigid_log
 from tcpest.boom import load_boom, mounting_correction
 from tcpest.conventions import G, specific_force, theta_from_specific_force
 from tcpest.errors import InputError, UsageError
@@ -15,6 +16,7 @@ from tcpest.estimate.calibration import (PoseData, StillRules, _window_stats, di
                                          fit_calibration, model_residuals, parse_fit,
                                          reference_means, still_stretches)
 from tcpest.estimate.kinematics import boom_tcp, tip_inclination
+from tcpest.estimate.slew import compensate_slew, slewing_mask
 from tcpest.sim.rigid import rigid_boom_log
 
 TRUE = {"offset1": 0.3, "offset2": -0.2, "offset3": 0.25, "offset4": -0.15, "base_height": 4.137}
@@ -90,6 +92,26 @@ def test_a_slow_creep_is_not_still(boom):
     found, _ = still_stretches(log)
     assert len(found) == 3
     assert not any(s.t_end > holds[1][0] and s.t_start < holds[1][1] for s in found)
+
+
+def test_still_stretches_leave_out_the_slews(boom):
+    """A boom held in one pose while the turret turns at 0.1 rad/s for 20 s: its in-plane
+    accelerometers are constant (gravity plus the centripetal force) and its planar gyros read
+    0, so the stretch finder alone calls the slew still; with the slewing intervals of the slew
+    rate excluded (as calibrate does) only the rests before and after it are still."""
+    t = np.arange(0, 40, 0.01)
+    th = np.radians(np.cumsum([30, -20, -10, -15]))
+    rigid = replace(boom, kinematics="rigid")
+    log = slewing_rigid_log(rigid, t, lambda t: np.tile(th, (len(t), 1)),
+                            erf_slews([(10, 30, 0.1)]), noise_f=0.02, noise_omega=0.002)
+    slew = (t > 12) & (t < 28)  # the constant rate
+    assert any(slew[s.start:s.stop].any() for s in still_stretches(log)[0])
+    comp = compensate_slew(log, rigid, "auto")[1]
+    mask = slewing_mask(comp.rate, comp.info["rate_noise_rad_s"], log.fs, log.pieces())[0]
+    found = still_stretches(log, exclude=mask)[0]
+    assert len(found) == 2 and not any(mask[s.start:s.stop].any() for s in found)
+    assert found[0].t_end < 9.0 and found[1].t_start > 31.0
+    assert found[0].f_n.shape == (4,) and found[0].tcp_f_n is not None
 
 
 def test_a_moving_log_has_no_still_stretch(boom):
