@@ -42,3 +42,19 @@ def tour_log(boom, poses_deg, hold=8.0, move=6.0, fs=100.0, offsets=OFFSETS, noi
     log.f_xi, log.f_zeta = c * log.f_xi + s * log.f_zeta, -s * log.f_xi + c * log.f_zeta
     log.meta.dt = 1.0 / fs
     return log, [(k * (hold + move), k * (hold + move) + hold) for k in range(len(th_p))]
+
+
+def tour_motion(poses_deg, holds, move=6.0):
+    """theta(t) (callable, (n, N) rad) of a tour holding each pose (joint angles, deg) for its
+    ``holds`` (s) and moving between them by minimum jerk in ``move`` s; the hold intervals."""
+    th_p = np.radians(np.cumsum(poses_deg, axis=1))
+    starts = np.concatenate([[0.0], np.cumsum(np.asarray(holds[:-1], float) + move)])
+
+    def theta(t):
+        t = np.asarray(t, float)
+        out = np.repeat(th_p[:1], t.size, 0)
+        for k in range(1, len(th_p)):
+            u = np.clip((t - starts[k] + move) / move, 0.0, 1.0)
+            out = out + min_jerk(u)[0][:, None] * (th_p[k] - th_p[k - 1])
+        return out
+    return theta, [(a, a + h) for a, h in zip(starts, holds)]

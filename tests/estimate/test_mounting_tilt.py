@@ -88,7 +88,7 @@ def test_one_inclination_refuses_the_undetermined_angle(theta, missing):
         fit_tilt({"1": eq}, ["roll1", "yaw1"], {}, source="one.csv")
     msg = str(e.value)
     assert msg.startswith("one.csv: 8 still pose(s) and 0 slew(s) see seg1 at inclinations ")
-    assert f": {missing} not determined" in msg and "roll cos(phi) - yaw sin(phi)" in msg
+    assert f": {missing} not determined, only roll1 cos(phi) - yaw1 sin(phi) at phi = " in msg
     assert "at inclinations at least 5 deg apart" in msg and "out of --fit" in msg
     # the angle it does determine is fitted alone (the other held at its start value)
     other = {"yaw1": "roll1", "roll1": "yaw1"}[missing]
