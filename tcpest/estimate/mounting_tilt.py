@@ -51,8 +51,9 @@ from tcpest.estimate.slew import white_noise_std
 #: angles: sin(2.5 deg), i.e. both angles need poses (or slews) at inclinations 5 deg apart; with
 #: the normal axis's bias b_n (in units of g) fitted too, 0.01: inclinations spread over 30 deg
 MIN_SENSITIVITY, MIN_SENSITIVITY_BIAS = math.sin(math.radians(2.5)), 0.01
-#: quiet windows before and after a slew (s) and the least slew angle S (rad) worth an equation
-WINDOW_S, MIN_SLEW_ANGLE = 1.0, 0.05
+#: the quiet windows before and after a slew: the still samples next to it, at least
+#: MIN_WINDOW_S and at most MAX_WINDOW_S (s); a slew turns by at least MIN_SLEW_ANGLE (rad)
+MIN_WINDOW_S, MAX_WINDOW_S, MIN_SLEW_ANGLE = 1.0, 5.0, 0.05
 _STEP = 1e-6  # central-difference step of the Jacobian (rad, and b_n / g)
 
 
@@ -117,8 +118,9 @@ def _imu_channels(log) -> dict[str, tuple]:
 def tilt_equations(log, stretches, rate=None, slewing=None) -> dict[str, TiltEquations]:
     """The tilt equations of one log for every IMU with 3-axis data (key "1".."N", "tcp"):
     (T2) for each still stretch (``stretches``: objects with ``start``, ``stop``), (T3) for each
-    run of ``slewing`` (bool (n,), where the boom slews at ``rate`` rad/s) between two quiet
-    windows of WINDOW_S (still samples outside the slews); none for slews without them."""
+    run of ``slewing`` (bool (n,), where the boom slews at ``rate`` rad/s) that turns the boom by
+    at least MIN_SLEW_ANGLE, between the quiet windows (still samples outside the slews) nearest
+    to it before and after; none for slews without them."""
     out = {}
     for key, (f, w) in _imu_channels(log).items():
         pf, ps = [], []
@@ -145,10 +147,12 @@ def _slew_equations(log, f, w, stretches, rate, slewing) -> TiltEquations:
     sigma_b = sigma_w / math.sqrt(max(int(still.sum()), 1))
     sigma_phi = white_noise_std(theta_from_specific_force(f[:, 0], f[:, 1]))
     quiet = still & ~slewing
-    nw = max(2, int(round(WINDOW_S * log.fs)))
+    nw = (max(2, int(round(MIN_WINDOW_S * log.fs))), max(2, int(round(MAX_WINDOW_S * log.fs))))
     rows = []
     for piece in log.pieces():
-        runs = _runs(slewing[piece])
+        turn = np.cumsum(np.concatenate([[0.0], rate[piece] * log.dt]))
+        runs = [(a, b) for a, b in _runs(slewing[piece]) if abs(turn[b] - turn[a]) >=
+                MIN_SLEW_ANGLE]  # not the rates a luffing boom's tilted gyros fake
         q = quiet[piece]
         for k, (a, b) in enumerate(runs):
             lo = runs[k - 1][1] if k else 0
@@ -171,17 +175,19 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 def _last_window(q, lo, hi, nw):
-    """The last nw consecutive True samples of q[lo:hi] as (start, stop), None without."""
+    """The last run of at least nw[0] True samples of q[lo:hi], its last nw[1] at most, as
+    (start, stop); None without."""
     for a, b in reversed(_runs(q[lo:hi])):
-        if b - a >= nw:
-            return lo + b - nw, lo + b
+        if b - a >= nw[0]:
+            return lo + max(a, b - nw[1]), lo + b
     return None
 
 
 def _first_window(q, lo, hi, nw):
+    """The first run of at least nw[0] True samples of q[lo:hi], its first nw[1] at most."""
     for a, b in _runs(q[lo:hi]):
-        if b - a >= nw:
-            return lo + a, lo + a + nw
+        if b - a >= nw[0]:
+            return lo + a, lo + min(b, a + nw[1])
     return None
 
 
@@ -337,8 +343,9 @@ def _check_determined(J, eq, free, key, source):
     phi = np.degrees(theta_from_specific_force(
         np.concatenate([eq.pose_f[:, 0], eq.slew_fa[:, 0]]),
         np.concatenate([eq.pose_f[:, 1], eq.slew_fa[:, 1]])))
-    where = (f"{eq.n_poses} still pose(s) and {eq.n_slews} slew(s) see {imu_label(key)} at "
-             f"inclinations {phi.min():.1f} to {phi.max():.1f} deg")
+    span = (f"an inclination of {phi.mean():.1f} deg" if np.ptp(phi) < 0.05 else
+            f"inclinations {phi.min():.1f} to {phi.max():.1f} deg")
+    where = f"{eq.n_poses} still pose(s) and {eq.n_slews} slew(s) see {imu_label(key)} at {span}"
     asked = ", ".join(trio[j] for j in free)
     if m < p:
         raise InputError(f"{source}: {where}: {m} equation(s) cannot determine the {p} parameters "
@@ -347,14 +354,13 @@ def _check_determined(J, eq, free, key, source):
     weak = [trio[j] for j, c in zip(free, v) if abs(c) >= 0.5] or [trio[free[int(np.argmax(
         np.abs(v)))]]]
     only = ""
-    if free[:2] == [0, 1] and len(free) == 2:
-        c = float(np.radians(np.median(phi)))
-        only = (f"; they determine only roll cos(phi) - yaw sin(phi) at phi = "
-                f"{np.degrees(c):.1f} deg")
+    if free == [0, 1]:
+        only = (f", only {trio[0]} cos(phi) - {trio[1]} sin(phi) at phi = "
+                f"{np.median(phi):.1f} deg")
     spread = "30 deg apart, as bias_n is fitted" if 2 in free else (
         "5 deg apart (30 deg or more for small standard errors)")
     raise InputError(
-        f"{source}: {where}{only}: {' and '.join(weak)} not determined (sensitivity "
+        f"{source}: {where}: {' and '.join(weak)} not determined{only} (sensitivity "
         f"{sens:.3g}, at least {least:.3g} needed); record still poses with this segment at "
         f"inclinations at least {spread}, or leave {' and '.join(weak)} out of --fit (held at "
         "the boom file's [[imu]] value)")

@@ -239,3 +239,28 @@ def test_poses_at_one_inclination_of_a_segment_refuse_its_roll_and_yaw(tmp_path,
            "yaw1 not determined, only roll1 cos(phi) - yaw1 sin(phi) at phi = 40.3 deg" in err
     assert "at least 5 deg apart" in err  # 40.3: joint 1 at 40 deg and the 0.3 deg offset
     assert "out of --fit" in err and not (tmp_path / "cal.toml").exists()
+
+
+def test_the_simulators_slewing_tour_gives_back_its_roll_and_yaw(tmp_path):
+    """tcpest simulate still-poses with IMUs 1.5-3 deg out of the plane and three slews
+    (flexible boom, MEMS noise and gyro biases, no accelerometer biases): calibrate's roll and
+    yaw of every IMU are the simulated ones within their standard errors."""
+    boom = tmp_path / "boom.toml"
+    boom.write_text(files("tcpest.data").joinpath("default_boom.toml").read_text()
+                    + "\n[sim.sensors]\nnoise_f = 0.02\nnoise_omega = 0.002\ngyro_bias = 0.005\n")
+    assert main(["simulate", "still-poses", "--boom", str(boom), "--poses", "5", "--hold", "22",
+                 "--joint-rate", "15", "--mounting-offsets=0.3,-0.2,0.25,-0.15",
+                 "--mounting-roll=" + ",".join(map(str, ROLL[:4])),
+                 "--mounting-yaw=" + ",".join(map(str, YAW[:4])),
+                 f"--tcp-mounting-roll={ROLL[4]}", f"--tcp-mounting-yaw={YAW[4]}",
+                 "--slew", "7:0.12:2,37:-0.15:2,97:0.2:2", "--out", str(tmp_path / "sim.csv"),
+                 "-q"]) == 0
+    _reference(read_log(tmp_path / "sim.csv"), tmp_path / "sim_ref.csv")
+    assert _calibrate(tmp_path, "-q", log="sim.csv") == 0
+    cal = load_boom(tmp_path / "cal.toml").calibration
+    assert cal.tilt_slews == 3
+    for key, true in (("roll", ROLL), ("yaw", YAW)):
+        got = list(getattr(cal, f"imu_{key}_deg")) + [getattr(cal, f"tcp_imu_{key}_deg")]
+        se = list(getattr(cal, f"imu_{key}_se_deg")) + [getattr(cal, f"tcp_imu_{key}_se_deg")]
+        assert all(_close(g, t, s, floor=0.003) for g, t, s in zip(got, true, se)), (got, se)
+        assert max(se) < 0.03
