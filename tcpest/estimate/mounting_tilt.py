@@ -45,7 +45,7 @@ from scipy.optimize import least_squares
 
 from tcpest.conventions import G, mounting_rotation, theta_from_specific_force
 from tcpest.errors import InputError
-from tcpest.estimate.slew import white_noise_std
+from tcpest.estimate.slew import _runs, white_noise_std  # runs of a bool mask
 
 #: least RMS sensitivity (per equation, rad/rad) of the equations to any combination of the fitted
 #: angles: sin(2.5 deg), i.e. both angles need poses (or slews) at inclinations 5 deg apart; with
@@ -167,11 +167,6 @@ def _slew_equations(log, f, w, stretches, rate, slewing) -> TiltEquations:
         return TiltEquations(np.zeros((0, 3)), np.zeros(0))
     W, FA, FB, S, sig = (np.array(v) for v in zip(*rows))
     return TiltEquations(np.zeros((0, 3)), np.zeros(0), W, FA, FB, S, sig)
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    d = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
-    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
 
 
 def _last_window(q, lo, hi, nw):

@@ -264,3 +264,18 @@ def test_the_simulators_slewing_tour_gives_back_its_roll_and_yaw(tmp_path):
         se = list(getattr(cal, f"imu_{key}_se_deg")) + [getattr(cal, f"tcp_imu_{key}_se_deg")]
         assert all(_close(g, t, s, floor=0.003) for g, t, s in zip(got, true, se)), (got, se)
         assert max(se) < 0.03
+
+
+def test_a_fitted_normal_axis_bias_is_subtracted_before_the_rotation(tour3, calibrated, tmp_path):
+    text = calibrated.read_text().replace("[calibration]\n", "[calibration]\naccel_bias_n = "
+                                          "[0.05, 0.0, -0.02, 0.0]\ntcp_accel_bias_n = 0.01\n", 1)
+    (tmp_path / "b.toml").write_text(text)
+    raw = read_log(tour3 / "tour.csv")
+    shifted = replace(raw, f_n=raw.f_n - [0.05, 0.0, -0.02, 0.0], tcp_f_n=raw.tcp_f_n - 0.01)
+    write_log(shifted, tmp_path / "shifted.csv")
+    a = read_log(tour3 / "tour.csv", load_boom(tmp_path / "b.toml"))
+    b = read_log(tmp_path / "shifted.csv", load_boom(calibrated))
+    for k in ("f_xi", "f_zeta", "f_n", "tcp_f_xi", "tcp_f_n", "omega_xi"):
+        np.testing.assert_allclose(getattr(a, k), getattr(b, k), atol=1e-9)
+    assert not np.allclose(a.f_xi, read_log(tour3 / "tour.csv", load_boom(calibrated)).f_xi,
+                           atol=1e-6)
