@@ -281,8 +281,8 @@ def parse_fit(spec, n: int, has_tcp: bool, has_x: bool = False, *, axes3: bool =
     tilt = sorted(v for v in names if is_tilt(v) and (not axes3 if not v.startswith("tcp_")
                                                       else not tcp_axes3))
     if tilt:
-        raise UsageError(f"--fit {', '.join(tilt)}: the log has no 3-axis data for "
-                         f"{'the TCP IMU' if all(v.startswith('tcp_') for v in tilt) else 'the segment IMUs'} "
+        whose = "the TCP IMU" if all(v.startswith("tcp_") for v in tilt) else "the segment IMUs"
+        raise UsageError(f"--fit {', '.join(tilt)}: the log has no 3-axis data for {whose} "
                          "(the accelerometer's normal axis f_n); roll and yaw are fitted from "
                          "3-axis IMUs only (docs/calibration.md#roll-and-yaw)")
     return tuple(v for v in known if v in names)

@@ -347,7 +347,8 @@ def calibration_table(run: CalibrationRun) -> dict:
 
 
 #: [calibration] keys of the out-of-plane mounting: parameter kind -> (segment IMUs, TCP IMU)
-TILT_KEYS = {"roll": ("imu_roll_deg", "tcp_imu_roll_deg"), "yaw": ("imu_yaw_deg", "tcp_imu_yaw_deg"),
+TILT_KEYS = {"roll": ("imu_roll_deg", "tcp_imu_roll_deg"),
+             "yaw": ("imu_yaw_deg", "tcp_imu_yaw_deg"),
              "bias_n": ("accel_bias_n", "tcp_accel_bias_n")}
 
 

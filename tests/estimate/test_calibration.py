@@ -259,6 +259,15 @@ def test_parse_fit_names_and_groups():
         parse_fit("offsets,heigth", 4, True)
     with pytest.raises(UsageError, match="tcp_offset: the log has no TCP IMU"):
         parse_fit("offsets,tcp_offset", 4, False)
+    # 3-axis logs: roll and yaw by default (the TCP IMU's when it has 3 axes); accel_bias adds the
+    # normal axis's bias of the IMUs whose roll or yaw is fitted
+    assert parse_fit(None, 2, True, axes3=True) == (
+        "offset1", "offset2", "base_height", "roll1", "roll2", "yaw1", "yaw2")
+    assert parse_fit(None, 2, True, axes3=True, tcp_axes3=True)[-3:] == ("yaw1", "yaw2", "tcp_yaw")
+    assert parse_fit("roll2,accel_bias", 2, True, axes3=True) == (
+        "bias_xi1", "bias_xi2", "bias_zeta1", "bias_zeta2", "roll2", "bias_n2")
+    with pytest.raises(UsageError, match="tcp_yaw: the log has no 3-axis data for the TCP IMU"):
+        parse_fit("offsets,tcp_yaw", 2, True, axes3=True)
 
 
 def test_the_residual_limit_is_five_noise_sigmas_with_a_one_centimetre_floor():

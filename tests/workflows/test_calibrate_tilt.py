@@ -219,7 +219,8 @@ def test_a_planar_log_fits_no_roll_or_yaw_and_its_file_is_unchanged(tmp_path, ca
     assert not any(k in "\n".join(table(tmp_path / "a.toml")) for k in ("roll", "yaw", "tilt"))
     assert _calibrate(tmp_path, "--fit", "offsets,base_height,roll", out="c.toml") == 2
     err = capsys.readouterr().err
-    assert "--fit roll1, roll2, roll3, roll4: the log has no 3-axis data for the segment IMUs" in err
+    assert "--fit roll1, roll2, roll3, roll4: the log has no 3-axis data for the segment " \
+           "IMUs" in err
     assert not (tmp_path / "c.toml").exists()
 
 
