@@ -173,6 +173,13 @@ def calibration_table(cal) -> Table | str:
                  "the boom file's value")
     rows.append(["TCP IMU offset / deg", fmt(cal.get("tcp_imu_offset_deg", 0.0), 4),
                  fmt(cal.get("tcp_imu_offset_se_deg")), tcp])
+    for kind in ("roll", "yaw"):  # 3-axis IMUs: out of the boom plane
+        vals, errs = cal.get(f"imu_{kind}_deg") or [], cal.get(f"imu_{kind}_se_deg") or []
+        rows += [[f"IMU {i} {kind} / deg", fmt(v, 4), fmt(errs[i - 1] if errs else None),
+                  status(f"{kind}{i}")] for i, v in enumerate(vals, 1)]
+        if f"tcp_imu_{kind}_deg" in cal:
+            rows.append([f"TCP IMU {kind} / deg", fmt(cal[f"tcp_imu_{kind}_deg"], 4),
+                         fmt(cal.get(f"tcp_imu_{kind}_se_deg")), status(f"tcp_{kind}")])
     base = status("base_height")
     if base == "fitted" and cal.get("base_height_input_m") is not None:
         base += f" (the boom file said {fmt(cal['base_height_input_m'], 4)} m)"
@@ -194,8 +201,9 @@ def calibration_table(cal) -> Table | str:
                  caption=f"applied from {cal.get('source', 'the boom file')} (fitted "
                          f"{cal.get('date', '')} by tcpest {cal.get('version', '')} on "
                          f"{cal.get('poses', '?')} still poses of {files or 'unrecorded files'}); "
-                         "every IMU's specific force is rotated by -offset before the pipelines; "
-                         "status: fitted by the calibration, or not fitted (the value in use)")
+                         "every IMU's specific force is rotated by -offset before the pipelines"
+                         + (" (3-axis IMUs: by roll and yaw too)" if "imu_roll_deg" in cal
+                            or "imu_yaw_deg" in cal else "") + "; status: fitted by the calibration, or not fitted (the value in use)")
 
 
 def _quality_record(data: RunData) -> dict:
