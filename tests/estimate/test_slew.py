@@ -10,8 +10,8 @@ from slew_closed_form import G, luffing_motion, point_motion, slew_profile, slew
 from tcpest.boom import SlewTable, load_boom
 from tcpest.errors import InputError, UsageError
 from tcpest.estimate.pipelines import PIPELINES, get_pipeline
-from tcpest.estimate.slew import (compensate_slew, imu_radii, imu_slew_rate, slewing_mask,
-                                  white_noise_std)
+from tcpest.estimate.slew import compensate_slew, imu_radii
+from tcpest.slew_rate import imu_slew_rate, slewing_mask, white_noise_std
 from tcpest.runner import run_pipelines
 
 FS = 100.0
@@ -149,7 +149,7 @@ def test_slew_rate_from_gyros_matches_the_truth_and_biases_are_removed():
 def test_bias_errors_would_show():
     """The same log with the biases ignored (STILL_MIN_S above the log): a biased slew rate
     (the weighted mean of b_xi sin(theta) + b_zeta cos(theta): 3.6e-4 rad/s here)."""
-    import tcpest.estimate.slew as slew
+    import tcpest.slew_rate as slew
     log = slewing_log(BOOM, *_luffing(), SLEWS, **NOISY)
     old = slew.STILL_MIN_S
     slew.STILL_MIN_S = 1e9
