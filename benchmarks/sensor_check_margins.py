@@ -5,7 +5,10 @@ off mid-segment, slow joint moves, steep/down/up poses, no pumping, other sample
 bundled sample logs, applies each wiring mistake the check is for, runs the ingest checks
 (``tcpest.io.checks.plausibility``) and prints: what each mistake gives (error / warning /
 silent) and the measured gains of correct and wrong configurations against the thresholds of
-``tcpest.io.sensor_check``. Writes its tables into docs/sensor-check.md.
+``tcpest.io.sensor_check``. Then the same for slewing logs (``tcpest.sim.slewing.slewing_pair``:
+3-axis, their planar projection, and the same runs without slewing): the slew named, the
+slewing warning of the planar logs and its false alarms on every log that does not slew. Writes
+its tables into docs/sensor-check.md.
 
     python benchmarks/sensor_check_margins.py [--duration 90] [--no-docs]
 """
@@ -68,6 +71,26 @@ MISTAKES = {  # name: (IMUs it applies to (segment numbers, "tcp") or None for a
 }
 #: correct logs read with a boom file whose segment lengths are off by these factors
 GEOMETRY_ERRORS = (0.7, 1.4)
+#: slewing pairs (tcpest.sim.slewing.slewing_pair with its FIELD_SLEWS, 0.10, -0.15 and 0.20
+#: rad/s, over SLEW_DURATION s, 3-axis IMUs; "slew_rate": the same slews at this rate, signs
+#: kept): name: (pose deg, sensor/boom tweaks as SCENARIOS)
+SLEWING = {
+    "pose1": ((10, -10, -10, -10), {}),
+    "pose2": ((60, -60, -45, 45), {}),
+    "steep 70,-20,-20,-20": ((70, -20, -20, -20), {}),
+    "down 20,-40,-30,-30": ((20, -40, -30, -30), {}),
+    "up 45,10,10,10": ((45, 10, 10, 10), {}),
+    "pose1 no pumping": ((10, -10, -10, -10), {"no_pumping": True}),
+    "pose1 slow joint moves": ((10, -10, -10, -10), {"offset": (15, -10, 8, 12)}),
+    "pose1, slews of 0.05 rad/s": ((10, -10, -10, -10), {"slew_rate": 0.05}),
+    "pose2, slews of 0.05 rad/s": ((60, -60, -45, 45), {"slew_rate": 0.05}),
+    "slow joint moves, slews of 0.05 rad/s": ((10, -10, -10, -10), {"offset": (15, -10, 8, 12),
+                                                                   "slew_rate": 0.05}),
+}
+SLEW_DURATION = 120.0
+#: the mistakes also made on the planar projection of the slewing logs
+PLANAR_SLEW_MISTAKES = ("correct", "seg1 gyro sign", "seg3 gyro sign", "seg3 xi flipped",
+                        "seg2/seg4 gyros mixed up")
 FIT_MIN = 0.5  # (tcpest.io.kinematic_check.FIT_MIN, checked in main)
 UNIT_ROWS = ("correct", "gyros in deg/s", "rad/s given as deg/s")
 DECIDED_BY = {"joint moves": "the joint moves", "kinematics": "the whole-boom kinematics",
@@ -85,22 +108,13 @@ def scenario_boom(name: str):
 def simulate(name: str, duration: float):
     """The scenario's log (cached as CSV)."""
     from tcpest.io import read_log, write_log
-    from tcpest.sim.mechanics import BoomModel
-    from tcpest.sim.params import REALISTIC_SENSORS, sim_params_for_boom
     from tcpest.sim.simulate import run_simulation
     path = CACHE / f"{name.replace(' ', '_').replace(',', '_').replace('/', '_')}_{duration:g}.csv"
     if path.exists():
         return read_log(path, gyro_units="rad/s", accel_units="m/s^2", sensor_check="warn")
     pose, kw, tw = SCENARIOS[name]
     boom = scenario_boom(name)
-    params = sim_params_for_boom(boom)
-    sens = replace(REALISTIC_SENSORS, fs=tw.get("fs", 100.0), accel_lowpass=tw.get("accel_lowpass"))
-    params = replace(params, sensors=sens)
-    if tw.get("no_pumping"):
-        params = replace(params, disturbance=replace(params.disturbance, amplitude=0.0))
-    q0 = None
-    if "offset" in tw:
-        q0 = BoomModel(boom, params).static_state(np.radians(np.add(pose, tw["offset"])))
+    params, q0 = sim_setup(boom, pose, tw)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         out = run_simulation(boom, np.radians(pose), duration, seed=len(name), params=params,
@@ -109,6 +123,57 @@ def simulate(name: str, duration: float):
     CACHE.mkdir(parents=True, exist_ok=True)
     write_log(out.log, path, force=True)
     return read_log(path, gyro_units="rad/s", accel_units="m/s^2", sensor_check="warn")
+
+
+def sim_setup(boom, pose, tw):
+    """(simulation parameters, initial state or None) of a scenario's sensor/boom tweaks."""
+    from tcpest.sim.mechanics import BoomModel
+    from tcpest.sim.params import REALISTIC_SENSORS, sim_params_for_boom
+    params = sim_params_for_boom(boom)
+    sens = replace(REALISTIC_SENSORS, fs=tw.get("fs", 100.0), accel_lowpass=tw.get("accel_lowpass"))
+    params = replace(params, sensors=sens)
+    if tw.get("no_pumping"):
+        params = replace(params, disturbance=replace(params.disturbance, amplitude=0.0))
+    q0 = None
+    if "offset" in tw:
+        q0 = BoomModel(boom, params).static_state(np.radians(np.add(pose, tw["offset"])))
+    return params, q0
+
+
+def simulate_pair(name: str):
+    """The slewing pair of SLEWING[name]: (slewing log, the same run without slewing), 3-axis
+    IMUs (cached as CSV)."""
+    from tcpest.boom import load_boom
+    from tcpest.io import read_log, write_log
+    from tcpest.sim.scenarios import SlewProfile
+    from tcpest.sim.slewing import FIELD_SLEWS, slewing_pair
+    stem = CACHE / f"slewing_{name.replace(' ', '_').replace(',', '_')}_{SLEW_DURATION:g}"
+    paths = [Path(f"{stem}_{k}.csv") for k in ("on", "off")]
+    if not all(p.exists() for p in paths):
+        pose, tw = SLEWING[name]
+        boom = load_boom(None)
+        params, q0 = sim_setup(boom, pose, tw)
+        slews = FIELD_SLEWS
+        if "slew_rate" in tw:
+            slews = SlewProfile(tuple(replace(s, rate=math.copysign(tw["slew_rate"], s.rate))
+                                      for s in FIELD_SLEWS.slews))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            pair = slewing_pair(boom, np.radians(pose), SLEW_DURATION, slews, params=params,
+                                q0=q0, seed=len(name), actuators="compliant", control="damping")
+        CACHE.mkdir(parents=True, exist_ok=True)
+        for log, p in zip(pair, paths):
+            write_log(log, p, force=True)
+    return tuple(read_log(p, gyro_units="rad/s", accel_units="m/s^2", sensor_check="warn")
+                 for p in paths)
+
+
+def planar(log):
+    """The log without its 3-axis channels (what planar IMUs would have recorded)."""
+    from tcpest.log import AXES3, SensorLog
+    cols = {k: v for k, v in log.columns().items()
+            if not any(k.endswith(f"_{a}") for a in AXES3)}
+    return SensorLog.from_columns(cols, log.meta)
 
 
 def rewire(log, imus, how):
@@ -143,11 +208,24 @@ def outcome(log, units, boom) -> tuple[str, list]:
     try:
         warns = plausibility(log, None, units, boom=boom)
     except InputError:
-        return "error", log.meta.sensor_check
-    check = [w for w in warns if "gyro" in w or "IMU" in w and ("sign" in w or "gain" in w
-                                                                   or "coheren" in w
-                                                                   or "kinematics" in w)]
-    return ("warning" if check else "silent"), log.meta.sensor_check
+        return "error", log.meta.sensor_check, log.meta.attrs["slew_check"]
+    slew = log.meta.attrs["slew_check"]
+    own = {f["message"] for f in slew["findings"]}  # the slewing part, counted on its own
+    check = [w for w in warns if w not in own and (
+        "gyro" in w or "IMU" in w and ("sign" in w or "gain" in w or "coheren" in w
+                                       or "kinematics" in w))]
+    return ("warning" if check else "silent"), log.meta.sensor_check, slew
+
+
+def slewing_warned(slew: dict) -> bool:
+    """Whether the check warned of the centripetal signature of a planar log."""
+    return any(f["level"] == "warning" and "probably slews" in f["message"]
+               for f in slew["findings"])
+
+
+def slew_named(slew: dict) -> bool:
+    """Whether the check named a slew (the in-plane gyro axes agreeing on it)."""
+    return any(f["level"] == "note" for f in slew["findings"])
 
 
 def touched(c: dict, imus) -> bool:
@@ -161,13 +239,18 @@ def collect(logs) -> dict:
     the per-IMU numbers of the checks."""
     res = {"counts": {m: {"error": 0, "warning": 0, "silent": 0, "wrong ok": 0} for m in MISTAKES},
            "gains": {}, "h1": {}, "margins": {}, "fits": [], "decided": {}, "vib3": None,
-           "geometry": {}, "unjudged": 0, "vib_all": {}}
+           "geometry": {}, "unjudged": 0, "vib_all": {},
+           "signature": {"logs": 0, "warned": 0, "correct": []}}
     vib3 = {"error": 0, "warning": 0, "silent": 0, "wrong ok": 0}
     for lname, log in logs.items():
         boom = scenario_boom(lname)
         seg3_moves = None
         for mname, (imus, how, units) in MISTAKES.items():
-            out, checks = outcome(rewire(log, imus, how), units, boom)
+            out, checks, slew = outcome(rewire(log, imus, how), units, boom)
+            res["signature"]["logs"] += 1
+            res["signature"]["warned"] += slewing_warned(slew)
+            if mname == "correct" and slew.get("signature"):
+                res["signature"]["correct"].append(slew["signature"])
             cnt = res["counts"][mname]
             cnt[out] += 1
             wrong = mname != "correct" and any(c["verdict"] == "ok" and touched(c, imus) for c in checks)
@@ -185,18 +268,61 @@ def collect(logs) -> dict:
     return res
 
 
+def collect_slewing(pairs) -> dict:
+    """Each slewing pair: the slewing log (3-axis, with every mistake; its planar projection with
+    PLANAR_SLEW_MISTAKES) and the run without slewing (3-axis with every mistake, planar
+    correct): outcomes, slews named, slewing warnings, and the numbers behind them."""
+    from tcpest.boom import load_boom
+    boom = load_boom(None)
+    res = {"rows": {}, "agreement": [], "sig_slewing": [], "sig_still": [], "sig_compensated": [],
+           "still_logs": 0, "still_warned": 0}
+
+    def count(key, log, mname):
+        imus, how, units = MISTAKES[mname]
+        out, checks, slew = outcome(rewire(log, imus, how), units, boom)
+        r = res["rows"].setdefault(key, {"error": 0, "warning": 0, "silent": 0, "wrong ok": 0,
+                                         "named": 0, "slewing warning": 0})
+        r[out] += 1
+        r["wrong ok"] += mname != "correct" and any(c["verdict"] == "ok" and touched(c, imus)
+                                                    for c in checks)
+        r["named"] += slew_named(slew)
+        r["slewing warning"] += slewing_warned(slew)
+        return slew
+
+    for on, off in pairs.values():
+        for mname in MISTAKES:
+            slew = count(("slewing", "3-axis", mname), on, mname)
+            if mname == "correct":
+                res["agreement"] += [a["rel"] for a in slew["agreement"].values()]
+                res["sig_compensated"].append(slew["signature"])
+            slew = count(("not slewing", "3-axis", mname), off, mname)
+            res["still_logs"] += 1
+            res["still_warned"] += slewing_warned(slew)
+            if mname == "correct":
+                res["sig_still"].append(slew["signature"])
+        for mname in PLANAR_SLEW_MISTAKES:
+            slew = count(("slewing", "planar", mname), planar(on), mname)
+            if mname == "correct":
+                res["sig_slewing"].append(slew["signature"])
+        slew = count(("not slewing", "planar", "correct"), planar(off), "correct")
+        res["still_logs"] += 1
+        res["still_warned"] += slewing_warned(slew)
+        res["sig_still"].append(slew["signature"])
+    return res
+
+
 def _wrong_geometry(res, log, boom, factor) -> None:
     """The correct log and its wiring mistakes read with a boom file of wrong lengths."""
     g = res["geometry"].setdefault(factor, {"error": 0, "warning": 0, "silent": 0, "ok": 0,
                                             "IMUs": 0, "wrong ok": 0, "mistakes": 0})
-    out, checks = outcome(rewire(log, None, {}), None, boom)
+    out, checks, _ = outcome(rewire(log, None, {}), None, boom)
     g[out] += 1
     g["ok"] += sum(c["verdict"] == "ok" for c in checks)
     g["IMUs"] += len(checks)
     for mname, (imus, how, units) in MISTAKES.items():
         if mname == "correct" or units or how.get("gyro", 1.0) not in (1.0, -1.0):
             continue  # the wiring mistakes only (the units do not depend on the geometry)
-        _, checks = outcome(rewire(log, imus, how), units, boom)
+        _, checks, _ = outcome(rewire(log, imus, how), units, boom)
         g["mistakes"] += 1
         g["wrong ok"] += any(c["verdict"] == "ok" and touched(c, imus) for c in checks)
 

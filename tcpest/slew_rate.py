@@ -86,7 +86,7 @@ def white_noise_std(x: np.ndarray) -> float:
     return float(np.median(np.abs(d)) / (0.6745 * np.sqrt(2))) if d.size else 0.0
 
 
-def _moving_mean(x: np.ndarray, m: int, pieces) -> np.ndarray:
+def moving_mean(x: np.ndarray, m: int, pieces) -> np.ndarray:
     out = np.empty_like(x)
     for sl in pieces:
         out[sl] = uniform_filter1d(x[sl], max(1, min(m, x[sl].size)), mode="nearest")
@@ -104,7 +104,7 @@ def slewing_mask(rate: np.ndarray, noise: float, fs: float, pieces) -> tuple[np.
     such run widened by MARGIN_S on both sides (within its gap-free piece)."""
     m = int(round(WINDOW_S * fs))
     threshold = max(K_NOISE * noise / np.sqrt(max(m, 1)), RATE_FLOOR)
-    above = np.abs(_moving_mean(rate, m, pieces)) > threshold
+    above = np.abs(moving_mean(rate, m, pieces)) > threshold
     mask = np.zeros(rate.shape, bool)
     grow = int(round(MARGIN_S * fs))
     for sl in pieces:
@@ -165,7 +165,7 @@ def still_biases(channels, rate_of, noise: float, fs: float, pieces) -> tuple[np
     bias is removed (zeros). Returns (biases, {bias_method, still_s})."""
     bias = np.zeros(len(channels))
     m = int(round(WINDOW_S * fs))
-    still = np.abs(_moving_mean(rate_of(bias), m, pieces)) < STILL_RATE
+    still = np.abs(moving_mean(rate_of(bias), m, pieces)) < STILL_RATE
     for _ in range(3):
         if still.sum() < STILL_MIN_S * fs:
             return np.zeros(len(channels)), {
@@ -181,10 +181,15 @@ def regyro(sr: SlewRate, theta: np.ndarray, theta_tcp, sel) -> np.ndarray:
     """The gyro slew rate of :func:`gyro_slew_rate` re-evaluated at new inclinations theta
     (n_sel, N) / theta_tcp on the samples ``sel`` (its biases and weights kept)."""
     out = 0.0
-    for k, (p, wx, wz, bx, bz, w) in enumerate(sr.gyros):
-        th = theta_tcp if p == "tcp" else theta[:, k]
-        out = out + w * imu_slew_rate(wx[sel] - bx, wz[sel] - bz, th)
+    for p, wx, wz, bx, bz, w in sr.gyros:
+        out = out + w * imu_slew_rate(wx[sel] - bx, wz[sel] - bz, imu_theta(p, theta, theta_tcp))
     return out
+
+
+def imu_theta(prefix: str, theta: np.ndarray, theta_tcp):
+    """The inclinations of the IMU ``prefix`` ("imu{i}" or "tcp") among theta (..., N) and
+    theta_tcp (...)."""
+    return theta_tcp if prefix == "tcp" else theta[..., int(prefix[3:]) - 1]
 
 
 def channel_slew_rate(log: SensorLog, table) -> SlewRate | None:

@@ -8,7 +8,9 @@ import numpy as np
 from tcpest.boom import load_boom
 from tcpest.conventions import G
 from tcpest.errors import InputError, UsageError
-from tcpest.io.sensor_check import K_DEG_ERROR, K_DEG_WARN, K_RAD_ERROR, K_RAD_WARN, check_imus
+from tcpest.io.sensor_check import K_DEG_ERROR, K_DEG_WARN, K_RAD_ERROR, K_RAD_WARN, check_log
+from tcpest.io.slew_check import slew_findings
+from tcpest.jsonsafe import json_safe
 
 ACCEL_UNITS = {"m/s^2": 1.0, "g": G}
 GYRO_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
@@ -55,19 +57,28 @@ def plausibility(log, accel_units: str | None = None, gyro_units: str | None = N
     (:mod:`tcpest.io.sensor_check`) settles when it has a verdict. Sign, axis and mapping errors
     found by the sensor check are InputErrors unless ``sensor_check="warn"``. ``boom``: the
     boom the log was recorded on (its geometry serves the whole-boom kinematic test; None: the
-    default boom, whose findings are warnings only). Fills ``log.meta.sensor_check``.
+    default boom, whose findings are warnings only). Fills ``log.meta.sensor_check`` and
+    ``log.meta.attrs["slew_check"]`` (the slews the check recognised and compensated, or the
+    centripetal signature of a planar log, :mod:`tcpest.io.slew_check`).
     """
     src = log.meta.source
     found = []  # (level, message): level "error" raises (unless downgraded), "warning" warns
     step = max(1, -(-log.n_samples // CHECK_SAMPLES))
     found += _accel_units(log, step, accel_units)
     pooled_off = bool(found)  # a units finding already says the magnitudes are off
-    found += [("warning", m) for m in imu_checks(log, step, magnitude=not pooled_off)]
-    checks = check_imus(log, boom=boom if boom is not None else load_boom(None),
-                        boom_stated=boom is not None)
+    checks, slew = check_log(log, boom=boom if boom is not None else load_boom(None),
+                             boom_stated=boom is not None)
+    slews = [(i["t_start"], i["t_end"]) for i in slew.info.get("intervals", [])
+             if slew.info.get("slewing")]
+    found += [("warning", m) for m in imu_checks(log, step, magnitude=not pooled_off,
+                                                 exclude=slews)]
     found += _gyro_units(log, step, gyro_units, checks)
     found += _mapping_findings(log, checks)
+    slewing = slew_findings(slew.info, src, log.meta.format in ROS2_FORMATS)
+    found += [(lvl, m) for lvl, m in slewing if lvl != "note"]
     log.meta.sensor_check = [c.to_dict() for c in checks]
+    log.meta.attrs["slew_check"] = json_safe({**slew.info, "findings": [
+        {"level": lvl, "message": m} for lvl, m in slewing]})
     errors = [m for lvl, m in found if lvl == "error"]
     if errors and sensor_check != "warn":
         more = (f" ({len(errors) - 1} more finding(s): `tcpest info {src} --sensor-check warn` "
@@ -215,7 +226,7 @@ def _sign_hint(c) -> str:
             f"accelerometer reads {incl:.0f} deg: check it against the segment)")
 
 
-def imu_checks(log, step: int = 1, magnitude: bool = True) -> list[str]:
+def imu_checks(log, step: int = 1, magnitude: bool = True, exclude=()) -> list[str]:
     """Per-IMU plausibility of the accelerometers (segment IMUs and TCP IMU): warnings.
 
     A boom moves slowly, so each accelerometer measures about g: a median |f| = sqrt(f_xi^2 +
@@ -223,16 +234,23 @@ def imu_checks(log, step: int = 1, magnitude: bool = True) -> list[str]:
     units (skipped with ``magnitude=False``, when the pooled check already warned); a median
     f_zeta below ``-ZETA_MIN_G`` g (inclination beyond about 93 deg most of the time) an IMU
     mounted upside down or a flipped zeta axis; a channel with one value throughout a stuck
-    sensor. Evaluated on every ``step``-th sample.
+    sensor. Evaluated on every ``step``-th sample; the medians leave out the samples inside the
+    ``exclude`` intervals ((t_start, t_end) in s: the slews the sensor check recognised, whose
+    centripetal acceleration shifts them).
     """
     src = log.meta.source
     roles = log.meta.channel_info.get("roles") or {}
+    t = log.t[::step]
+    slewing = np.zeros(t.shape, bool)
+    for a, b in exclude:
+        slewing |= (t >= a) & (t <= b)
     out = []
     for role, prefix, fx, fz, _ in log.imus():
         fx, fz = np.asarray(fx)[::step], np.asarray(fz)[::step]
         ok = np.isfinite(fx) & np.isfinite(fz)
         if ok.sum() < 2:
             continue
+        still = ~slewing[ok]
         fx, fz = fx[ok], fz[ok]
         topic = roles.get(role)
         what = (f"IMU {role} ({prefix}_f_xi, {prefix}_f_zeta"
@@ -245,6 +263,8 @@ def imu_checks(log, step: int = 1, magnitude: bool = True) -> list[str]:
             out.append(f"{src}: {what}: constant {' and '.join(stuck)} in all {fx.size} samples "
                        "checked: a stuck or disconnected accelerometer; check the sensor and its "
                        "wiring")
+        if still.sum() >= 2:  # the medians: without the slews
+            fx, fz = fx[still], fz[still]
         med = float(np.median(np.hypot(fx, fz)))
         if magnitude and not F_MIN_G * G <= med <= F_MAX_G * G:
             out.append(f"{src}: {what}: median |f| = {med:.3g} m/s^2 = {med / G:.3g} g, outside "

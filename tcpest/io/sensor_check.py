@@ -29,14 +29,16 @@ margins: docs/sensor-check.md#thresholds-and-margins.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
 from tcpest.conventions import G
 from tcpest.io.kinematic_check import D_FIND, D_OK, FIT_MIN, REFLECTIONS, KinematicTest
+from tcpest.io.slew_check import CentripetalSignature, SlewCheck, recognise_slew
 from tcpest.io.spectra import block_mean, cross_spectra, lowpass
 from tcpest.jsonsafe import json_safe
+from tcpest.log import Gap, SensorLog
 
 F_MOVES = 0.1  # Hz, upper edge of the joint-move band
 F_VIB = (0.15, 1.5)  # Hz, vibration band
@@ -57,6 +59,7 @@ ACTIVE_SNR = 10.0  # vibration-band std / white-noise std of "the sensor sees mo
 MAX_SECONDS = 300.0  # s analysed (the most active stretch of a longer log)
 NOISE_SAMPLES = 5000  # rows used for the white-noise estimates
 DEG = 180.0 / math.pi
+SLEWING_SEE = "see the slewing warning and docs/sensor-check.md#slewing"
 
 # verdict thresholds on the gain k = omega / (d theta_a / dt) (1: rad/s, 57.3: deg/s read as rad/s)
 K_DEG_ERROR, K_DEG_WARN = 12.0, 4.2  # vibration band: k above these
@@ -125,6 +128,20 @@ def analysis_pieces(log, max_seconds: float = MAX_SECONDS) -> list[slice]:
     return sorted(out, key=lambda s: s.start)
 
 
+def analysed_log(log, max_seconds: float = MAX_SECONDS):
+    """The samples of :func:`analysis_pieces` as one log (its pieces apart by gaps; the log
+    itself when that is all of it). Shares the log's meta."""
+    pieces = analysis_pieces(log, max_seconds)
+    if sum(p.stop - p.start for p in pieces) == log.n_samples:
+        return log
+    idx = np.concatenate([np.arange(p.start, p.stop) for p in pieces])
+    ends = np.cumsum([p.stop - p.start for p in pieces])
+    gaps = [Gap(int(k), float(log.t[a.stop - 1]), float(log.t[b.start]))
+            for k, a, b in zip(ends[:-1], pieces[:-1], pieces[1:])]
+    return SensorLog.from_columns({k: v[idx] for k, v in log.columns().items()},
+                                  replace(log.meta, gaps=gaps))
+
+
 def measure(log, max_seconds: float = MAX_SECONDS, boom=None) -> dict:
     """Spectra and joint-move regressions of every IMU with a gyro, and the whole-boom
     kinematic test when ``boom`` gives the geometry (the numbers behind the verdicts). Works on
@@ -136,10 +153,11 @@ def measure(log, max_seconds: float = MAX_SECONDS, boom=None) -> dict:
     nper = int(round(SEG_S * fs_d))
     acc = {"Pxx": 0.0, "Pyy": 0.0, "Pxy": 0.0, "avg": 0, "f": None,
            "L": np.zeros((4, k)), "L_c": np.zeros((k, k)), "L_s": 0.0, "noise_w": [], "noise_th": [], "theta": [],
-           "fmag": [], "imus": imus, "fs_d": fs_d, "fs": log.fs, "kinematic": None}
+           "fmag": [], "imus": imus, "fs_d": fs_d, "fs": log.fs, "kinematic": None, "signature": None}
     if not imus or log.n_samples < 4 or not fs_d > 4 * F_MOVES:
         return acc  # (a sample rate below 0.4 Hz: nothing to judge)
     acc["kinematic"] = kin = _kinematic_test(log, boom, every, imus, fs_d)
+    acc["signature"] = sig = _signature(log, boom, imus)
     with_gyro = [j for j, m in enumerate(every) if m[4] is not None]
     edge = int(MOVES_EDGE_S * fs_d)
     for sl in analysis_pieces(log, max_seconds):
@@ -171,8 +189,12 @@ def measure(log, max_seconds: float = MAX_SECONDS, boom=None) -> dict:
             acc["avg"] += n_avg
             acc["f"] = f
         if th.shape[0] - 2 * edge >= MOVES_MIN_S * fs_d / 2 and th.shape[0] > 15:  # >= 10 s left
-            x = lowpass(w, fs_d, F_MOVES)[edge:th.shape[0] - edge]
-            yl = np.gradient(lowpass(th, fs_d, F_MOVES), 1.0 / fs_d, axis=0)[edge:th.shape[0] - edge]
+            w_lp, th_lp = lowpass(w, fs_d, F_MOVES), lowpass(th, fs_d, F_MOVES)
+            if sig is not None:
+                sig.add_piece(th_lp, w_lp, fs_d, edge,
+                              np.hypot(*_band_noise(acc["noise_w"][-1], acc["noise_th"][-1], log.fs)))
+            x = w_lp[edge:th.shape[0] - edge]
+            yl = np.gradient(th_lp, 1.0 / fs_d, axis=0)[edge:th.shape[0] - edge]
             x, yl = x - x.mean(axis=0), yl - yl.mean(axis=0)
             acc["L"] += np.array([(x * x).sum(0), (yl * yl).sum(0), (x * yl).sum(0),
                                   np.full(k, x.shape[0])])
@@ -190,6 +212,23 @@ def _kinematic_test(log, boom, every, imus, fs_d) -> KinematicTest | None:
                          (F_VIB[0], min(F_VIB[1], fs_d / 4)))
 
 
+def _signature(log, boom, imus) -> CentripetalSignature | None:
+    """The centripetal signature of this log (None without a geometry of its segment count)."""
+    if boom is None or boom.n_segments != log.n_segments:
+        return None
+    return CentripetalSignature([m[0] for m in imus], boom.segment_lengths,
+                                [boom.imu_fraction(i + 1) for i in range(log.n_segments)],
+                                boom.slew_axis_offset)
+
+
+def _band_noise(nw, nt, fs):
+    """White noise in the joint-move band (below F_MOVES) of a gyro whose samples have the noise
+    ``nw`` (rad/s) and of the derivative of an accelerometer inclination with ``nt`` (rad), at
+    the log rate ``fs``: (gyro, d theta_a / dt), rad/s."""
+    return (nw * np.sqrt(2 * F_MOVES / fs),
+            nt * np.sqrt(2 / fs * (2 * math.pi) ** 2 * F_MOVES ** 3 / 3))
+
+
 def _moves(acc, j) -> dict:
     """Joint-move band of IMU j: gain k, correlation r, signal-to-noise of both signals."""
     sxx, syy, sxy, n = acc["L"][:, j]
@@ -198,9 +237,7 @@ def _moves(acc, j) -> dict:
     sx, sy = math.sqrt(sxx / n), math.sqrt(syy / n)
     nw = float(np.mean([v[j] for v in acc["noise_w"]]))
     nt = float(np.mean([v[j] for v in acc["noise_th"]]))
-    fs = acc["fs"]
-    band_w = nw * math.sqrt(2 * F_MOVES / fs)  # white gyro noise in the band
-    band_t = nt * math.sqrt(2 / fs * (2 * math.pi) ** 2 * F_MOVES ** 3 / 3)  # d/dt of theta_a noise
+    band_w, band_t = (float(v) for v in _band_noise(nw, nt, acc["fs"]))
     r = sxy / math.sqrt(sxx * syy)
     g = sxy / sxx
     # the other accelerometer that follows this gyro best
@@ -258,7 +295,24 @@ def check_imus(log, max_seconds: float = MAX_SECONDS, boom=None, *,
 
     ``boom``: the geometry of the whole-boom kinematic test (None: no such test);
     ``boom_stated``: False when it is only the default boom (its findings are then warnings)."""
-    acc = measure(log, max_seconds, boom)
+    return check_log(log, max_seconds, boom, boom_stated=boom_stated)[0]
+
+
+def check_log(log, max_seconds: float = MAX_SECONDS, boom=None, *,
+              boom_stated: bool = True) -> tuple[list[ImuCheck], SlewCheck]:
+    """:func:`check_imus` and the slewing part (:mod:`tcpest.io.slew_check`): the IMUs are
+    judged on the log with the slews it recognises compensated; its ``info`` gets the
+    centripetal signature of that log."""
+    part = analysed_log(log, max_seconds)
+    slew = recognise_slew(part, boom)
+    slew.info.update(analysed_s=part.n_samples * part.dt, log_s=log.n_samples * log.dt)
+    acc = measure(slew.log, max_seconds, boom)
+    if acc["signature"] is not None:
+        slew.info["signature"] = acc["signature"].evaluate()
+    # a planar log that slews, or an IMU left out of the compensation: its joint-move band holds
+    # the centripetal tilt, not the wiring
+    planar = slew.info["source"] is None and slew.info.get("signature", {}).get("slewing", False)
+    slewing = set(slew.info.get("left_out", ()))
     kin = acc["kinematic"].evaluate() if acc["kinematic"] is not None else {}
     out = []
     thetas = np.concatenate(acc["theta"]) if acc.get("theta") else None
@@ -268,11 +322,13 @@ def check_imus(log, max_seconds: float = MAX_SECONDS, boom=None, *,
             c.accel_g = float(np.mean([v[j] for v in acc["fmag"]]) / G)
             c.inclination_deg = float(np.degrees(np.median(np.angle(np.exp(1j * thetas[:, j])))))
         c.moves, c.vibration = _moves(acc, j), _vibration(acc, j)
+        if (planar or role in slewing) and c.moves:
+            c.moves["slewing"] = True
         if role in kin:
             c.kinematics = {**kin[role], "boom": boom.source, "boom_stated": boom_stated}
         judge(c)
         out.append(c)
-    return out
+    return out, slew
 
 
 def judge(c: ImuCheck) -> None:
@@ -287,7 +343,7 @@ def judge(c: ImuCheck) -> None:
 def _moves_result(c: ImuCheck):
     """Joint moves: gain and sign measured directly; (verdict, finding, message) or None."""
     mv = c.moves
-    if not (mv and abs(mv["r"]) >= MOVES_R and mv["snr"] >= MOVES_SNR):
+    if not (mv and not mv.get("slewing") and abs(mv["r"]) >= MOVES_R and mv["snr"] >= MOVES_SNR):
         return None
     k = mv["gain"]
     where = (f"in the joint moves (below {F_MOVES:g} Hz, r = {mv['r']:.2f}) the gyro reads "
@@ -361,8 +417,8 @@ def _kinematics_disagree(c: ImuCheck) -> bool:
 def _decide_moves_incoherent(c: ImuCheck) -> bool:
     """Joint moves seen by both sensors that do not follow each other."""
     mv = c.moves
-    if not (mv and abs(mv["r"]) < NO_COHERENCE and mv["snr"] >= ACTIVE_SNR
-            and "gain" not in c.vibration):
+    if not (mv and not mv.get("slewing") and abs(mv["r"]) < NO_COHERENCE
+            and mv["snr"] >= ACTIVE_SNR and "gain" not in c.vibration):
         return False
     c.coherence, c.band, c.band_name = mv["r"] ** 2, mv["band"], "joint moves"
     _set(c, "warning", "no-coherence",
@@ -528,8 +584,11 @@ def _no_verdict(c: ImuCheck) -> None:
                      "accelerometer mounted upside down (which keeps gyro and accelerometer "
                      "consistent; the whole-boom kinematics tells them apart when the boom vibrates)")
         return
+    slews = c.moves.get("slewing")
     if "gain" not in c.vibration:
-        c.message = ("no verdict: too little motion (a static log, or no stretch of "
+        c.message = ("no verdict: " + (f"the joint moves are not judged while the boom slews "
+                                       f"({SLEWING_SEE}), and " if slews else "")
+                     + "too little motion (a static log, or no stretch of "
                      f"{MIN_AVERAGES // 2 * SEG_S:g} s with motion above the sensor noise)")
         return
     why = ("the whole-boom kinematics needs the boom's geometry (a boom file with this segment "
@@ -540,7 +599,9 @@ def _no_verdict(c: ImuCheck) -> None:
     c.message = (f"no verdict on the sign: in the vibration band the gyro's magnitude fits rad/s "
                  f"(k = {c.gain:.3g}), but there the accelerometer inclination of a segment also "
                  f"moves with its translation, so its phase does not tell the gyro's sign; {why}; "
-                 "a slow joint move of a few degrees settles it")
+                 + (f"the joint moves are not judged while the boom slews ({SLEWING_SEE}); a slow "
+                    "joint move without slewing settles it" if slews else
+                    "a slow joint move of a few degrees settles it"))
 
 
 def _set(c: ImuCheck, verdict: str, finding, message: str) -> None:
