@@ -355,22 +355,27 @@ def _numbers(res, mname, imus, checks) -> None:
             res["margins"].setdefault(mname, []).append(max(found) if found else -math.inf)
 
 
-def cost(repeat: int = 15) -> tuple[float, float, int]:
+def cost(repeat: int = 15) -> dict:
     """Best-of-``repeat`` ms of the per-IMU check of the 1 h benchmark log (benchmarks/hour_log.py)
-    without and with the boom's geometry (the whole-boom kinematics), the two runs interleaved
-    (the machine's load hits both alike), and the log's samples."""
+    without and with the boom's geometry (the whole-boom kinematics), and of the 1 h slewing
+    3-axis log of benchmarks/slew_cost.py (its slews recognised and compensated), the runs
+    interleaved (the machine's load hits all alike); and the logs' samples."""
     import time
 
     from hour_log import hour_sensor_log
+    from slew_cost import slewing_hour_log
     from tcpest.io.sensor_check import check_imus
     log, boom = hour_sensor_log()
-    times = {False: [], True: []}
+    slewing, _ = slewing_hour_log()
+    runs = {"plain": (log, None), "full": (log, boom), "slewing": (slewing, boom)}
+    times = {k: [] for k in runs}
     for _ in range(repeat):
-        for with_boom in (False, True):
+        for k, (lg, bm) in runs.items():
             t0 = time.perf_counter()
-            check_imus(log, boom=boom if with_boom else None)
-            times[with_boom].append(time.perf_counter() - t0)
-    return 1000 * min(times[False]), 1000 * min(times[True]), log.n_samples
+            check_imus(lg, boom=bm)
+            times[k].append(time.perf_counter() - t0)
+    return {**{k: 1000 * min(v) for k, v in times.items()}, "samples": log.n_samples,
+            "slewing_samples": slewing.n_samples}
 
 
 def main(argv=None):
@@ -390,11 +395,62 @@ def main(argv=None):
     out = DocTable(__file__, doc=DOC)
     report(out, res, len(logs), args.duration)
     reading(out, res)
-    plain, full, n = cost()
-    out.print(f"\nCost: the per-IMU check of the 1 h, 100 Hz benchmark log ({n} samples, 5 IMUs, "
-              f"benchmarks/hour_log.py) takes {plain:.0f} ms without the boom's geometry and "
-              f"{full:.0f} ms with the whole-boom kinematics (best of 15, interleaved).")
+    pairs = {n: simulate_pair(n) for n in SLEWING}
+    report_slewing(out, collect_slewing(pairs), res, len(logs))
+    c = cost()
+    out.print(f"\nCost: the per-IMU check of the 1 h, 100 Hz benchmark log ({c['samples']} "
+              f"samples, 5 IMUs, benchmarks/hour_log.py) takes {c['plain']:.0f} ms without the "
+              f"boom's geometry and {c['full']:.0f} ms with the whole-boom kinematics; of the 1 h "
+              f"slewing 3-axis log of benchmarks/slew_cost.py ({c['slewing_samples']} samples, "
+              f"30 % of the time slewing) {c['slewing']:.0f} ms with the slews recognised and "
+              "compensated (best of 15, interleaved).")
     out.publish(["--no-docs"] if args.no_docs else [])
+
+
+def report_slewing(out, sl, res, n_logs) -> None:
+    """The slewing tables of docs/sensor-check.md#thresholds-and-margins."""
+    from tcpest.io import slew_check as sc
+    fast = [k for k, v in SLEWING.items() if "slew_rate" not in v[1]]
+    out.print(f"\nSlewing: {len(SLEWING)} pairs of simulated logs of {SLEW_DURATION:g} s "
+              "(tcpest.sim.slewing.slewing_pair: the same run with and without slews, 3-axis "
+              f"IMUs; {len(fast)} with slews of 0.10, -0.15 and 0.20 rad/s, "
+              f"{len(SLEWING) - len(fast)} with slews of 0.05 rad/s, 18 s each), each read with "
+              "every wiring mistake, the slewing logs also without their 3-axis channels "
+              "(planar) with some; *slew named*: the check named the slew; *slewing warning*: "
+              "the centripetal signature of a planar log:\n")
+    out.print("| log | configuration | error (exit 2) | warning | silent | wrong ok | slew named "
+              "| slewing warning |")
+    out.print("|---|---|---:|---:|---:|---:|---:|---:|")
+    for (kind, axes, m), r in sorted(sl["rows"].items(), key=lambda kv: (
+            kv[0][0] != "slewing", kv[0][1], list(MISTAKES).index(kv[0][2]))):
+        wrong = "-" if m == "correct" else r["wrong ok"]
+        out.print(f"| {kind}, {axes} | {m} | {r['error']} | {r['warning']} | {r['silent']} | "
+                  f"{wrong} | {r['named']} | {r['slewing warning']} |")
+    ag = sl["agreement"]
+    out.print(f"\nThe in-plane gyro axes of the IMUs of the correct slewing logs ({len(ag)} IMUs) "
+              f"follow the common rotation about the vertical within {max(ag):.1%} of the slew "
+              f"rate ({sc.AGREE:.0%} allowed).")
+    rows = [("slewing, planar (correct)", sl["sig_slewing"]),
+            ("slewing, 3-axis, after the compensation (correct)", sl["sig_compensated"]),
+            ("not slewing: the pairs' other halves, 3-axis and planar (correct)", sl["sig_still"]),
+            (f"not slewing: the {n_logs} logs above (correct)", res["signature"]["correct"])]
+    out.print("\nThe centripetal signature: fit (the fraction of the IMUs' low-band inclination "
+              "residual that one common -atan(Omega^2 r / g) explains), its signal-to-noise "
+              "ratio, the tilt it implies at the outermost IMU, of all IMUs, and the score (the "
+              f"smallest of fit / {sc.SIG_FIT:g}, snr / {sc.SIG_SNR:g} and tilt / "
+              f"{sc.SIG_TILT_DEG:g} deg, the largest over the IMU subsets that leave out up to "
+              f"{sc.SIG_LEAVE_OUT}; a warning from 1):\n")
+    out.print("| logs | n | fit min | fit max | snr min | snr max | tilt min / deg | "
+              "tilt max / deg | score min | score max |")
+    out.print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for name, sig in rows:
+        col = [[x[k] for x in sig] for k in ("fit_all", "snr_all", "tilt_all_deg", "score")]
+        out.print(f"| {name} | {len(sig)} | " + " | ".join(
+            f"{min(v):.3g} | {max(v):.3g}" for v in col) + " |")
+    out.print("\nFalse alarms: the slewing warning on logs that do not slew, with every wiring "
+              f"mistake: {res['signature']['warned']} of {res['signature']['logs']} (the "
+              f"{n_logs} logs above) and {sl['still_warned']} of {sl['still_logs']} (the pairs' "
+              "halves without slewing).")
 
 
 def report(out, res, n, duration) -> None:

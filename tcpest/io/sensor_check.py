@@ -307,12 +307,6 @@ def check_log(log, max_seconds: float = MAX_SECONDS, boom=None, *,
     slew = recognise_slew(part, boom)
     slew.info.update(analysed_s=part.n_samples * part.dt, log_s=log.n_samples * log.dt)
     acc = measure(slew.log, max_seconds, boom)
-    if acc["signature"] is not None:
-        slew.info["signature"] = acc["signature"].evaluate()
-    # a planar log that slews, or an IMU left out of the compensation: its joint-move band holds
-    # the centripetal tilt, not the wiring
-    planar = slew.info["source"] is None and slew.info.get("signature", {}).get("slewing", False)
-    slewing = set(slew.info.get("left_out", ()))
     kin = acc["kinematic"].evaluate() if acc["kinematic"] is not None else {}
     out = []
     thetas = np.concatenate(acc["theta"]) if acc.get("theta") else None
@@ -322,13 +316,35 @@ def check_log(log, max_seconds: float = MAX_SECONDS, boom=None, *,
             c.accel_g = float(np.mean([v[j] for v in acc["fmag"]]) / G)
             c.inclination_deg = float(np.degrees(np.median(np.angle(np.exp(1j * thetas[:, j])))))
         c.moves, c.vibration = _moves(acc, j), _vibration(acc, j)
-        if (planar or role in slewing) and c.moves:
-            c.moves["slewing"] = True
         if role in kin:
             c.kinematics = {**kin[role], "boom": boom.source, "boom_stated": boom_stated}
-        judge(c)
         out.append(c)
+    if acc["signature"] is not None:
+        slew.info["signature"] = _signature_result(acc["signature"].evaluate(), out)
+    # a planar log that slews, or an IMU left out of the compensation: its joint-move band holds
+    # the centripetal tilt, not the wiring
+    planar = slew.info["source"] is None and slew.info.get("signature", {}).get("slewing", False)
+    for c in out:
+        if (planar or c.imu in slew.info.get("left_out", ())) and c.moves:
+            c.moves["slewing"] = True
+        judge(c)
     return out, slew
+
+
+def _signature_result(sig: dict, checks) -> dict:
+    """The centripetal signature, slewing only when no test says the gyros read a factor 57
+    off (the median k of the vibration band outside K_RAD_WARN .. K_DEG_WARN, or of the joint
+    moves inside K_MOVES_UNITS or its inverse): such gyros leave a residual of the boom's own
+    motion, which grows with the radius as well."""
+    vib = [c.vibration["gain"] for c in checks if "gain" in c.vibration]
+    mv = [abs(c.moves["gain"]) for c in checks if c.moves and abs(c.moves["r"]) >= MOVES_R]
+    k_vib = float(np.median(vib)) if vib else None
+    k_mv = float(np.median(mv)) if mv else None
+    units = ((k_vib is not None and not K_RAD_WARN < k_vib < K_DEG_WARN)
+             or (k_mv is not None and any(K_MOVES_UNITS[0] <= x <= K_MOVES_UNITS[1]
+                                          for x in (k_mv, 1 / max(k_mv, 1e-300)))))
+    return {**sig, "gyro_scale_vibration": k_vib, "gyro_scale_moves": k_mv,
+            "slewing": bool(sig.get("slewing")) and not units}
 
 
 def judge(c: ImuCheck) -> None:

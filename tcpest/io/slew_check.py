@@ -239,7 +239,8 @@ class CentripetalSignature:
         (the tilt it implies at the outermost IMU) of all IMUs, or of the largest subset that
         passes all three thresholds (``left_out`` names the IMUs it leaves out); ``slewing``
         whether one does; ``score``: the largest over the subsets of the smallest of fit /
-        SIG_FIT, snr / SIG_SNR and tilt / SIG_TILT_DEG (slewing from 1); {} without data."""
+        SIG_FIT, snr / SIG_SNR and tilt / SIG_TILT_DEG (slewing from 1); ``fit_all``,
+        ``snr_all``, ``tilt_all_deg`` of all IMUs; {} without data."""
         if not self.samples or not self.s_tot[0] > 0:
             return {}
         fit = self.s_fit / np.maximum(self.s_tot, 1e-300)
@@ -252,7 +253,8 @@ class CentripetalSignature:
                 "rate_rad_s": math.sqrt(G * float(self.u_span[k])), "seconds": self.seconds,
                 "imus": self.roles, "slewing": bool(passed.size),
                 "left_out": [r for r, used in zip(self.roles, self.subsets[k]) if not used],
-                "score": float(score.max())}
+                "score": float(score.max()), "fit_all": float(fit[0]), "snr_all": float(snr[0]),
+                "tilt_all_deg": float(tilt[0])}
 
 
 def slew_findings(info: dict, src: str, ros2: bool) -> list[tuple[str, str]]:
