@@ -67,6 +67,8 @@ def format_text(d: dict) -> str:
                          f"{win['log_samples']} samples (log {win['log_t_first']:.6g} .. "
                          f"{win['log_t_last']:.6g} s)")
         lines += format_sensor_check(log.get("sensor_check") or [])
+        lines += [f"  slewing: {f['message']}" for f in (log.get("slew_check") or {}).get(
+            "findings", []) if f["level"] == "note"]
         if log["format"] == "csv":
             lines.append(f"columns:    {', '.join(k for k in log['ranges'])}")
     if mc:

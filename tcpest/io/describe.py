@@ -66,6 +66,7 @@ def log_summary(log) -> dict:
         "channels": m.channel_info.get("channels", {}),
         "warnings": list(m.warnings),
         "sensor_check": list(m.sensor_check),
+        "slew_check": m.attrs.get("slew_check"),
         "window": m.window,
         "ranges": {k: [float(np.nanmin(v)), float(np.nanmax(v))] if np.isfinite(v).any() else None
                    for k, v in cols.items() if k != "t"},

@@ -117,7 +117,7 @@ def recognise_slew(log: SensorLog, boom) -> SlewCheck:
                                             _gyro_radii(radii, [gyros[r] for r in bad], sr.rate,
                                                         np.flatnonzero(mask)))
             _restore(out, log, bad)
-            info["left_out"] = bad
+            info.update(left_out=bad, **slew_statistics(log, sr.rate, mask))
     info.update(compensated=True, iterations=it["iterations"],
                 max_correction_deg=it["max_correction_deg"])
     return SlewCheck(out, info)
