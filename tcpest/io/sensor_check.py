@@ -22,6 +22,10 @@ flipped gyro sign, a flipped xi or zeta axis, or xi/zeta swapped. Two bands are 
   geometry): the rigid chain predicts every accelerometer from all gyros, so the translation c
   is known; it confirms or refutes the sign (and the axes) of every IMU that vibrates.
 
+Slewing (:mod:`tcpest.io.slew_check`): the slews a slew-rate source shows are removed before
+these tests (:func:`check_log`); a planar log's centripetal signature leaves its joint moves
+unjudged.
+
 An IMU is "ok" only when one of these confirmed its sign and gain; otherwise it has no verdict.
 The verdict is the first test in ``DECIDERS`` that decides. Thresholds and their measured
 margins: docs/sensor-check.md#thresholds-and-margins.
@@ -153,7 +157,8 @@ def measure(log, max_seconds: float = MAX_SECONDS, boom=None) -> dict:
     nper = int(round(SEG_S * fs_d))
     acc = {"Pxx": 0.0, "Pyy": 0.0, "Pxy": 0.0, "avg": 0, "f": None,
            "L": np.zeros((4, k)), "L_c": np.zeros((k, k)), "L_s": 0.0, "noise_w": [], "noise_th": [], "theta": [],
-           "fmag": [], "imus": imus, "fs_d": fs_d, "fs": log.fs, "kinematic": None, "signature": None}
+           "fmag": [], "imus": imus, "fs_d": fs_d, "fs": log.fs, "kinematic": None,
+           "signature": None}
     if not imus or log.n_samples < 4 or not fs_d > 4 * F_MOVES:
         return acc  # (a sample rate below 0.4 Hz: nothing to judge)
     acc["kinematic"] = kin = _kinematic_test(log, boom, every, imus, fs_d)
@@ -191,8 +196,8 @@ def measure(log, max_seconds: float = MAX_SECONDS, boom=None) -> dict:
         if th.shape[0] - 2 * edge >= MOVES_MIN_S * fs_d / 2 and th.shape[0] > 15:  # >= 10 s left
             w_lp, th_lp = lowpass(w, fs_d, F_MOVES), lowpass(th, fs_d, F_MOVES)
             if sig is not None:
-                sig.add_piece(th_lp, w_lp, fs_d, edge,
-                              np.hypot(*_band_noise(acc["noise_w"][-1], acc["noise_th"][-1], log.fs)))
+                noise = _band_noise(acc["noise_w"][-1], acc["noise_th"][-1], log.fs)
+                sig.add_piece(th_lp, w_lp, fs_d, edge, np.hypot(*noise))
             x = w_lp[edge:th.shape[0] - edge]
             yl = np.gradient(th_lp, 1.0 / fs_d, axis=0)[edge:th.shape[0] - edge]
             x, yl = x - x.mean(axis=0), yl - yl.mean(axis=0)

@@ -40,7 +40,8 @@ from tcpest.slew_rate import (WINDOW_S, SlewRate, imu_slew_rate, imu_theta, incl
                               moving_mean, regyro, remove_centripetal, slew_rate, slew_statistics,
                               slewing_mask)
 
-AGREE = 0.2  # an IMU's in-plane rates may differ from the common rotation by this x the rms slew rate
+#: an IMU's in-plane rates may differ from the common rotation by this times the rms slew rate
+AGREE = 0.2
 MAX_RATE = 1.0  # rad/s: a slew rate above this is no slew (gyro units?), nothing is removed
 SIG_FIT = 0.9  # fraction of the residual power the common -r_i d(Omega^2/g)/dt must explain
 SIG_SNR = 6.5  # and its rms this many times the residual's white noise in the band
@@ -87,7 +88,8 @@ def recognise_slew(log: SensorLog, boom) -> SlewCheck:
     if sr is None:
         return SlewCheck(log, {"source": None})
     mask, threshold = slewing_mask(sr.rate, sr.noise, log.fs, log.pieces())
-    info = {"source": sr.source, **({"channel": sr.info["channel"]} if "channel" in sr.info else {}),
+    channel = {"channel": sr.info["channel"]} if "channel" in sr.info else {}
+    info = {"source": sr.source, **channel,
             "threshold_rad_s": threshold, "slewing": bool(mask.any()),
             **slew_statistics(log, sr.rate, mask)}
     if not mask.any():
@@ -309,7 +311,8 @@ def _slew_note(info: dict, src: str) -> str:
         what += (f"; the in-plane gyro axes of {'all ' if not info.get('left_out') else ''}"
                  f"{len(agree)} IMUs agree on one rotation about the vertical (within "
                  f"{max(a['rel'] for a in agree.values()):.0%} of the slew rate)")
-    what += "; the accelerometers see the centripetal acceleration, which tcpest compensates (--slew)"
+    what += ("; the accelerometers see the centripetal acceleration, which tcpest compensates "
+             "(--slew)")
     if info.get("compensated"):
         left = info.get("left_out")
         what += ("; the sensor check judged the IMUs with it removed"

@@ -208,7 +208,8 @@ def test_gyros_a_factor_57_off_are_no_slew(pair):
                  tcp_omega=lambda w: w * math.pi / 180)
     _, _, slew = read_checks(log, boom, sensor_check="warn")
     sig = slew["signature"]
-    assert not sig["slewing"] and sig["gyro_scale_vibration"] < 1 / 13.7
+    assert sig["score"] >= 1 and not sig["slewing"]  # the statistic alone would say slewing
+    assert sig["gyro_scale_vibration"] < 1 / 13.7
     assert not [f for f in slew["findings"] if "probably slews" in f["message"]]
 
 
@@ -227,7 +228,8 @@ def test_a_missing_slew_channel_or_an_implausible_rate_is_recorded_not_raised():
     log = static(noise_f=0.02, noise_omega=1e-3, seed=6)
     column = dataclasses.replace(BOOM, slew=SlewTable(source="column"))
     sc = recognise_slew(log, column)
-    assert sc.log is log and sc.info["source"] is None and "slew_rate or slew_angle" in sc.info["reason"]
+    assert sc.log is log and sc.info["source"] is None
+    assert "slew_rate or slew_angle" in sc.info["reason"]
     deg = columns_log(log, **{f"imu{i}_omega_{a}": (lambda w: w * 180 / math.pi)
                               for i in (1, 2, 3, 4) for a in ("xi", "zeta")},
                       tcp_omega_xi=lambda w: w * 180 / math.pi,
