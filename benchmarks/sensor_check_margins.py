@@ -435,8 +435,9 @@ def report_slewing(out, sl, res, n_logs) -> None:
             ("not slewing: the pairs' other halves, 3-axis and planar (correct)", sl["sig_still"]),
             (f"not slewing: the {n_logs} logs above (correct)", res["signature"]["correct"])]
     out.print("\nThe centripetal signature: fit (the fraction of the IMUs' low-band inclination "
-              "residual that one common -atan(Omega^2 r / g) explains), its signal-to-noise "
-              "ratio, the tilt it implies at the outermost IMU, of all IMUs, and the score (the "
+              "residual that one common -atan(Omega^2 r / g) predicts, leave-one-out), its "
+              "signal-to-noise ratio, the tilt it implies at the outermost IMU, of all IMUs, and "
+              "the score (the "
               f"smallest of fit / {sc.SIG_FIT:g}, snr / {sc.SIG_SNR:g} and tilt / "
               f"{sc.SIG_TILT_DEG:g} deg, the largest over the IMU subsets that leave out up to "
               f"{sc.SIG_LEAVE_OUT}; a warning from 1):\n")

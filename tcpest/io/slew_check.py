@@ -19,9 +19,10 @@ boom in its plane only, so on a slewing log they see accelerations they cannot e
   low-band residual of each IMU with a gyro, y_i = d/dt (theta_a,i - beta_i) - omega_i (beta_i:
   the tilt of the apparent gravity by the rigid chain's own accelerations; a constant, the gyro
   bias, removed per piece), is regressed on its horizontal radius r_i with one coefficient per
-  sample common to all IMUs: y_i = -r_i d(Omega^2 / g)/dt. It names slewing when that explains
-  at least ``SIG_FIT`` of the residual's power, ``SIG_SNR`` times its noise, and the implied
-  tilt at the outermost IMU is at least ``SIG_TILT_DEG``.
+  sample common to all IMUs: y_i = -r_i d(Omega^2 / g)/dt. It names slewing when the common
+  coefficient of the other IMUs predicts at least ``SIG_FIT`` of each IMU's residual power
+  (leave-one-out, so that no single IMU explains itself), the fitted part is ``SIG_SNR`` times
+  the residual's noise, and the implied tilt at the outermost IMU is at least ``SIG_TILT_DEG``.
 """
 from __future__ import annotations
 
@@ -43,7 +44,7 @@ from tcpest.slew_rate import (WINDOW_S, SlewRate, imu_slew_rate, imu_theta, incl
 #: an IMU's in-plane rates may differ from the common rotation by this times the rms slew rate
 AGREE = 0.2
 MAX_RATE = 1.0  # rad/s: a slew rate above this is no slew (gyro units?), nothing is removed
-SIG_FIT = 0.9  # fraction of the residual power the common -r_i d(Omega^2/g)/dt must explain
+SIG_FIT = 0.9  # fraction of the residual power the others' -r_i d(Omega^2/g)/dt must predict
 SIG_SNR = 6.5  # and its rms this many times the residual's white noise in the band
 SIG_TILT_DEG = 0.4  # and the tilt it implies at the outermost IMU at least this (deg)
 SIG_LEAVE_OUT = 2  # the signature may leave out up to this many IMUs (at least 3 left)
@@ -207,7 +208,8 @@ class CentripetalSignature:
         small = min(m, max(3, m - SIG_LEAVE_OUT))
         self.subsets = np.array([[k in c for k in range(m)] for size in range(m, small - 1, -1)
                                  for c in itertools.combinations(range(m), size)], dtype=float)
-        self.s_fit, self.s_tot, self.u_span = (np.zeros(len(self.subsets)) for _ in range(3))
+        self.s_fit, self.s_tot, self.s_cv, self.u_span = (np.zeros(len(self.subsets))
+                                                           for _ in range(4))
         self.samples, self.seconds, self.r_max = 0, 0.0, 0.0
 
     def add_piece(self, theta, omega, fs: float, edge: int, sigma) -> None:
@@ -226,9 +228,16 @@ class CentripetalSignature:
         r = self.offset + np.cos(seg[keep]) @ self.levers.T
         wgt = 1.0 / np.maximum(np.asarray(sigma, float), 1e-12) ** 2
         sub = self.subsets.T  # (M, S)
-        num, den = (r * y * wgt) @ sub, np.maximum((r * r * wgt) @ sub, 1e-300)  # (n, S)
+        a, b = r * y * wgt, r * r * wgt
+        num, den = a @ sub, np.maximum(b @ sub, 1e-300)  # (n, S)
         self.s_fit = self.s_fit + (num * num / den).sum(axis=0)
         self.s_tot = self.s_tot + ((y * y * wgt) @ sub).sum(axis=0)
+        # each IMU predicted by the common coefficient of the others in the subset
+        others = den[:, :, None] - b[:, None, :]  # (n, S, M)
+        v = np.where(others > 1e-9 * den[:, :, None],
+                     (num[:, :, None] - a[:, None, :]) / np.maximum(others, 1e-300), 0.0)
+        res = (y[:, None, :] - r[:, None, :] * v) ** 2 * wgt
+        self.s_cv = self.s_cv + (res * self.subsets[None]).sum(axis=(0, 2))
         u = np.cumsum(-num / den, axis=0) * dt  # Omega^2 / g up to a constant, 1/m
         self.u_span = np.maximum(self.u_span, u.max(axis=0) - u.min(axis=0))
         self.samples += y.shape[0]
@@ -236,8 +245,8 @@ class CentripetalSignature:
         self.r_max = max(self.r_max, float(np.abs(r).max()))
 
     def evaluate(self) -> dict:
-        """``fit`` (fraction of the residual power the common -r_i u'(t) explains), ``snr`` (its
-        rms over the residual's noise), ``rate_rad_s`` (the slew rate it implies), ``tilt_deg``
+        """``fit`` (fraction of the residual power that -r_i u'(t), u' fitted to the other IMUs,
+        predicts), ``snr`` (the rms of the fit to all of them over the residual's noise), ``rate_rad_s`` (the slew rate it implies), ``tilt_deg``
         (the tilt it implies at the outermost IMU) of all IMUs, or of the largest subset that
         passes all three thresholds (``left_out`` names the IMUs it leaves out); ``slewing``
         whether one does; ``score``: the largest over the subsets of the smallest of fit /
@@ -245,7 +254,7 @@ class CentripetalSignature:
         ``snr_all``, ``tilt_all_deg`` of all IMUs; {} without data."""
         if not self.samples or not self.s_tot[0] > 0:
             return {}
-        fit = self.s_fit / np.maximum(self.s_tot, 1e-300)
+        fit = 1.0 - self.s_cv / np.maximum(self.s_tot, 1e-300)
         snr = np.sqrt(self.s_fit / self.samples)
         tilt = np.degrees(np.arctan(self.u_span * self.r_max))
         score = np.minimum(np.minimum(fit / SIG_FIT, snr / SIG_SNR), tilt / SIG_TILT_DEG)
