@@ -375,7 +375,8 @@ def cost(repeat: int = 15) -> dict:
             check_imus(lg, boom=bm)
             times[k].append(time.perf_counter() - t0)
     return {**{k: 1000 * min(v) for k, v in times.items()}, "samples": log.n_samples,
-            "slewing_samples": slewing.n_samples}
+            "slewing_samples": slewing.n_samples,
+            "slewing_fraction": float(np.mean(slewing.truth["true_slew_rate"] != 0))}
 
 
 def main(argv=None):
@@ -402,7 +403,8 @@ def main(argv=None):
               f"samples, 5 IMUs, benchmarks/hour_log.py) takes {c['plain']:.0f} ms without the "
               f"boom's geometry and {c['full']:.0f} ms with the whole-boom kinematics; of the 1 h "
               f"slewing 3-axis log of benchmarks/slew_cost.py ({c['slewing_samples']} samples, "
-              f"30 % of the time slewing) {c['slewing']:.0f} ms with the slews recognised and "
+              f"{100 * c['slewing_fraction']:.0f} % of the time slewing) {c['slewing']:.0f} ms "
+              "with the slews recognised and "
               "compensated (best of 15, interleaved).")
     out.publish(["--no-docs"] if args.no_docs else [])
 

@@ -291,8 +291,10 @@ def slew_findings(info: dict, src: str, ros2: bool) -> list[tuple[str, str]]:
                                    "(docs/sensor-check.md#slewing)"))
     sig = info.get("signature") or {}
     if info.get("source") is None and sig.get("slewing"):
-        out.append(("warning", f"{src}: the accelerometer inclinations of all IMUs move together "
-                               "with their horizontal distance from the slewing axis (one common "
+        but = f" but {', '.join(sig['left_out'])}" if sig["left_out"] else ""
+        out.append(("warning", f"{src}: the accelerometer inclinations of all IMUs{but} move "
+                               "together with their horizontal distance from the slewing axis "
+                               "(one common "
                                f"-atan(Omega^2 r / g) explains {sig['fit']:.0%} of their "
                                f"difference from the gyros below 0.1 Hz, {sig['snr']:.0f}x its "
                                f"noise): the boom probably slews (about {sig['rate_rad_s']:.2g} "

@@ -111,6 +111,21 @@ def test_planar_projection_gets_the_slewing_warning(pair):
     assert all(c["moves"].get("slewing") for c in checks.values() if c["moves"])
 
 
+def test_one_miswired_imu_does_not_hide_the_slews_of_the_others(pair):
+    """The planar slewing log with seg3's xi axis flipped: its residual is its own (all IMUs
+    together fit worse than noise), the other four still share one -atan(Omega^2 r / g); the
+    mistake is found and the warning names slewing for all IMUs but seg3."""
+    boom, on, _ = pair
+    with pytest.raises(InputError, match=r"IMU seg3 .*the seg3 accelerometer xi flipped"):
+        read_checks(planar(on, imu3_f_xi=lambda f: -f), boom)
+    warns, checks, slew = read_checks(planar(on, imu3_f_xi=lambda f: -f), boom,
+                                      sensor_check="warn")
+    sig = slew["signature"]
+    assert sig["slewing"] and sig["left_out"] == ["seg3"] and sig["fit_all"] < 0.5
+    assert [w for w in warns if "of all IMUs but seg3 move together" in w]
+    assert checks["seg3"]["finding"] == "sign" and checks["seg3"]["verdict"] == "error"
+
+
 def test_the_pair_without_slewing_gets_neither(pair):
     boom, _, off = pair
     for log in (columns_log(off), planar(off)):
