@@ -314,6 +314,12 @@ def axes3_of(cols: dict, n_seg: int, source: str) -> dict[str, np.ndarray | None
     return out
 
 
+def mask_runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) index ranges where the boolean array ``mask`` is True."""
+    d = np.diff(np.concatenate(([0], np.asarray(mask, bool).view(np.int8), [0])))
+    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
+
+
 def _req(v):
     return None if v is None else (v if isinstance(v, str) else float(v))
 

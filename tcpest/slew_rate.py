@@ -32,7 +32,7 @@ from scipy.signal import savgol_filter
 
 from tcpest.conventions import theta_from_specific_force
 from tcpest.errors import InputError
-from tcpest.log import SensorLog
+from tcpest.log import SensorLog, mask_runs
 
 #: the fixed-point iteration stops when no inclination changes by more than this (rad)
 TOLERANCE = 1e-8
@@ -42,6 +42,9 @@ MAX_ITERATIONS = 30
 WINDOW_S, K_NOISE, RATE_FLOOR, MIN_SLEW_S = 1.0, 5.0, 2e-3, 1.0
 #: each slewing interval is widened by this on both sides (the start and end of the ramps)
 MARGIN_S = 1.0
+#: rad, the least a slew turns the boom (3 deg): below, the "slew" is the rate a luffing boom's
+#: tilted in-plane gyros show, and its centripetal force is negligible (Omega^2 r < 3e-3 m/s^2)
+MIN_SLEW_ANGLE = 0.05
 #: gyro biases are estimated from the samples whose slew rate stays below this before any bias
 #: is known (rad/s: above MEMS gyro biases, below the slews that matter), then from the samples
 #: outside the slewing intervals; at least STILL_MIN_S of them are needed
@@ -93,23 +96,21 @@ def moving_mean(x: np.ndarray, m: int, pieces) -> np.ndarray:
     return out
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    d = np.diff(np.concatenate(([0], mask.view(np.int8), [0])))
-    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
-
-
 def slewing_mask(rate: np.ndarray, noise: float, fs: float, pieces) -> tuple[np.ndarray, float]:
     """Where the boom slews, and the threshold used (rad/s): the mean of ``rate`` over WINDOW_S
-    exceeds max(K_NOISE noise / sqrt(WINDOW_S fs), RATE_FLOOR) for at least MIN_SLEW_S, each
-    such run widened by MARGIN_S on both sides (within its gap-free piece)."""
+    exceeds max(K_NOISE noise / sqrt(WINDOW_S fs), RATE_FLOOR) for at least MIN_SLEW_S and the
+    boom turns by at least MIN_SLEW_ANGLE meanwhile (the small rates a luffing boom's tilted
+    in-plane gyros fake are no slew), each such run widened by MARGIN_S on both sides (within
+    its gap-free piece)."""
     m = int(round(WINDOW_S * fs))
     threshold = max(K_NOISE * noise / np.sqrt(max(m, 1)), RATE_FLOOR)
     above = np.abs(moving_mean(rate, m, pieces)) > threshold
     mask = np.zeros(rate.shape, bool)
     grow = int(round(MARGIN_S * fs))
     for sl in pieces:
-        for a, b in _runs(above[sl]):
-            if (b - a) >= MIN_SLEW_S * fs:
+        r = rate[sl]
+        for a, b in mask_runs(above[sl]):
+            if (b - a) >= MIN_SLEW_S * fs and abs(np.sum(r[a:b])) / fs >= MIN_SLEW_ANGLE:
                 mask[sl][max(a - grow, 0):b + grow] = True
     return mask, float(threshold)
 
@@ -117,7 +118,7 @@ def slewing_mask(rate: np.ndarray, noise: float, fs: float, pieces) -> tuple[np.
 def intervals(t: np.ndarray, mask: np.ndarray, rate: np.ndarray) -> list[dict]:
     """The runs of ``mask`` as {t_start, t_end (s), max_abs_rate (rad/s)}."""
     return [{"t_start": float(t[a]), "t_end": float(t[b - 1]),
-             "max_abs_rate": float(np.max(np.abs(rate[a:b])))} for a, b in _runs(mask)]
+             "max_abs_rate": float(np.max(np.abs(rate[a:b])))} for a, b in mask_runs(mask)]
 
 
 # ------------------------------------------------------------------------------ the slew rate

@@ -45,7 +45,8 @@ from scipy.optimize import least_squares
 
 from tcpest.conventions import G, mounting_rotation, theta_from_specific_force
 from tcpest.errors import InputError
-from tcpest.estimate.slew import _runs, white_noise_std  # runs of a bool mask
+from tcpest.log import mask_runs
+from tcpest.slew_rate import MIN_SLEW_ANGLE, white_noise_std
 
 #: least RMS sensitivity (per equation, rad/rad) of the equations to any combination of the fitted
 #: angles: sin(2.5 deg), i.e. both angles need poses (or slews) at inclinations 5 deg apart; with
@@ -53,7 +54,7 @@ from tcpest.estimate.slew import _runs, white_noise_std  # runs of a bool mask
 MIN_SENSITIVITY, MIN_SENSITIVITY_BIAS = math.sin(math.radians(2.5)), 0.01
 #: the quiet windows before and after a slew: the still samples next to it, at least
 #: MIN_WINDOW_S and at most MAX_WINDOW_S (s); a slew turns by at least MIN_SLEW_ANGLE (rad)
-MIN_WINDOW_S, MAX_WINDOW_S, MIN_SLEW_ANGLE = 1.0, 5.0, 0.05
+MIN_WINDOW_S, MAX_WINDOW_S = 1.0, 5.0
 _STEP = 1e-6  # central-difference step of the Jacobian (rad, and b_n / g)
 
 
@@ -151,7 +152,7 @@ def _slew_equations(log, f, w, stretches, rate, slewing) -> TiltEquations:
     rows = []
     for piece in log.pieces():
         turn = np.cumsum(np.concatenate([[0.0], rate[piece] * log.dt]))
-        runs = [(a, b) for a, b in _runs(slewing[piece]) if abs(turn[b] - turn[a]) >=
+        runs = [(a, b) for a, b in mask_runs(slewing[piece]) if abs(turn[b] - turn[a]) >=
                 MIN_SLEW_ANGLE]  # not the rates a luffing boom's tilted gyros fake
         q = quiet[piece]
         for k, (a, b) in enumerate(runs):
@@ -172,7 +173,7 @@ def _slew_equations(log, f, w, stretches, rate, slewing) -> TiltEquations:
 def _last_window(q, lo, hi, nw):
     """The last run of at least nw[0] True samples of q[lo:hi], its last nw[1] at most, as
     (start, stop); None without."""
-    for a, b in reversed(_runs(q[lo:hi])):
+    for a, b in reversed(mask_runs(q[lo:hi])):
         if b - a >= nw[0]:
             return lo + max(a, b - nw[1]), lo + b
     return None
@@ -180,7 +181,7 @@ def _last_window(q, lo, hi, nw):
 
 def _first_window(q, lo, hi, nw):
     """The first run of at least nw[0] True samples of q[lo:hi], its first nw[1] at most."""
-    for a, b in _runs(q[lo:hi]):
+    for a, b in mask_runs(q[lo:hi]):
         if b - a >= nw[0]:
             return lo + a, lo + min(b, a + nw[1])
     return None

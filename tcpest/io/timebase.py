@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tcpest.errors import InputError
-from tcpest.log import Gap, LogMeta
+from tcpest.log import Gap, LogMeta, mask_runs
 
 GAP_FACTOR = 3.0  # intervals longer than this many median periods are gaps
 UNIFORM_TOL = 1e-3  # relative jitter below which stamps count as uniform (kept as they are)
@@ -43,12 +43,6 @@ class Channel:
     t: np.ndarray  # (m,) s
     columns: dict = field(default_factory=dict)  # canonical column name -> (m,) values
     required: bool = True  # IMU data (defines the time base) or optional (truth, extras)
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """(start, stop) index ranges where ``mask`` is True."""
-    d = np.diff(np.concatenate(([0], mask.view(np.int8), [0])))
-    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
 
 
 def _median_dt(t: np.ndarray, what: str, source: str) -> float:
@@ -211,7 +205,7 @@ def _common(t, channels, meta, strict, gap_factor, uniform_tol):
     if bad_row.any():
         keep = np.ones(n, bool)
         n_interp = 0
-        for a, b in _runs(bad_row):
+        for a, b in mask_runs(bad_row):
             if a == 0 or b == n or t[b] - t[a - 1] > gap_factor * dt0 * (1 + 1e-9):
                 keep[a:b] = False  # at an end, or too long: becomes a gap / is trimmed
         for k, b in bad_by_col.items():

@@ -26,7 +26,8 @@ from tcpest.estimate.calibration import (RESIDUAL_FLOOR_M, RESIDUAL_NOISE_FACTOR
                                          parse_fit, reference_means, residual_limit,
                                          segment_inclinations, still_stretches)
 from tcpest.estimate.mounting_tilt import tilt_equations
-from tcpest.estimate.slew import compensate_slew, slewing_mask
+from tcpest.estimate.slew import compensate_slew
+from tcpest.slew_rate import slewing_mask
 from tcpest.evaluate.align import GIVEN_TOLERANCE_S, three_point_noise
 from tcpest.evaluate.reference import (align_log, log_reference_window, parse_time_offset,
                                        unchecked_offset_note)

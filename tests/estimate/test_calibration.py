@@ -16,7 +16,8 @@ from tcpest.estimate.calibration import (PoseData, StillRules, _window_stats, di
                                          fit_calibration, model_residuals, parse_fit,
                                          reference_means, still_stretches)
 from tcpest.estimate.kinematics import boom_tcp, tip_inclination
-from tcpest.estimate.slew import compensate_slew, slewing_mask
+from tcpest.estimate.slew import compensate_slew
+from tcpest.slew_rate import slewing_mask
 from tcpest.sim.rigid import rigid_boom_log
 
 TRUE = {"offset1": 0.3, "offset2": -0.2, "offset3": 0.25, "offset4": -0.15, "base_height": 4.137}

@@ -16,7 +16,8 @@ from tcpest.errors import InputError
 from tcpest.estimate.calibration import still_stretches
 from tcpest.estimate.mounting_tilt import (TiltEquations, fit_tilt, tilt_equations,
                                            tilt_residuals)
-from tcpest.estimate.slew import compensate_slew, slewing_mask
+from tcpest.estimate.slew import compensate_slew
+from tcpest.slew_rate import slewing_mask
 
 ROLL, YAW, OFFSET = 2.0, -1.5, 0.3  # deg
 

@@ -3,7 +3,7 @@ and removed before the per-IMU tests, the axes of an IMU that disagree, the cent
 signature of a planar log.
 
 The simulator's slewing pair (tcpest.sim.slewing.slewing_pair: the same run with and without
-slews) for the whole check, and the closed-form rigid slewing boom of tests/slew_closed_form.py
+slews) for the whole check, and the rigid slewing boom of tests/slew_synth.py
 (independent of tcpest's simulator and estimators) for the exact numbers.
 """
 import dataclasses
@@ -13,7 +13,9 @@ import warnings
 import numpy as np
 import pytest
 
-from slew_closed_form import G, slewing_log
+from slew_synth import ramp_slews, slewing_rigid_log
+from slew_synth import static as held
+from tcpest.conventions import G
 from tcpest.boom import SlewTable, load_boom
 from tcpest.errors import InputError
 from tcpest.io.checks import plausibility
@@ -52,8 +54,8 @@ def read_checks(log, boom, **kw):
 def static(duration=90.0, pose=(0.6, 0.2, -0.1, -0.4), slews=SLEWS, **kw) -> SensorLog:
     """The closed-form rigid boom held in ``pose`` while it slews (``slews``)."""
     t = np.arange(int(duration * FS)) / FS
-    th = np.tile(pose, (t.size, 1))
-    return slewing_log(BOOM, t, th, np.zeros_like(th), np.zeros_like(th), slews, **kw)
+    psi = ramp_slews([(t0, rate, hold, ramp) for t0, ramp, hold, rate in slews]) if slews else None
+    return slewing_rigid_log(BOOM, t, held(pose), psi, **kw)
 
 
 # ---- the simulator's slewing pair: the whole check ----------------------------------------

@@ -130,8 +130,9 @@ def test_the_fitted_roll_and_yaw_are_applied_where_the_log_is_read(tour3, calibr
     md = (tmp_path / "run" / "report.md").read_text()
     row = next(ln for ln in md.splitlines() if "IMU 2 roll / deg" in ln).split("|")
     cal = load_boom(calibrated).calibration
-    assert float(row[2]) == pytest.approx(cal.imu_roll_deg[1], abs=1e-4)
-    assert float(row[3]) == pytest.approx(cal.imu_roll_se_deg[1], abs=1e-4)
+    # the report prints 4 significant digits (the value) and 3 (its standard error)
+    assert float(row[2]) == pytest.approx(cal.imu_roll_deg[1], rel=5e-4)
+    assert float(row[3]) == pytest.approx(cal.imu_roll_se_deg[1], rel=5e-3)
     assert "TCP IMU yaw / deg" in md and "by roll and yaw too" in md
 
 
