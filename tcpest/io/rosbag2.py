@@ -4,7 +4,7 @@ A rosbag2 folder holds ``metadata.yaml`` and one or more MCAP files, split by si
 (``bag_0.mcap``, ``bag_1.mcap``, ...). :func:`bag_parts` lists the parts in the order
 ``metadata.yaml`` gives (``relative_file_paths``), or, when it is missing or unreadable, by the
 index at the end of their names, with a warning. A part listed but missing is a warning naming
-it; the others are read.
+it; the others are read. metadata.yaml is read with PyYAML's safe loader (:func:`parse_metadata`).
 """
 from __future__ import annotations
 
@@ -12,8 +12,9 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import yaml
+
 from tcpest.errors import InputError
-from tcpest.io.bag_yaml import parse_yaml
 
 METADATA = "metadata.yaml"
 _INDEX = re.compile(r"(\d+)(?=\.mcap$)")
@@ -60,18 +61,60 @@ def _resolve(folder: Path, rel: str) -> Path:
     return folder / Path(rel).name
 
 
+class _MetadataLoader(yaml.SafeLoader):
+    """PyYAML's safe loader with YAML 1.2's core schema, the one yaml-cpp and ruamel.yaml
+    (rosbag2's and rosbags' writers) follow (PyYAML's YAML 1.1 rules would read ``1e-09`` as
+    text and ``yes``/``no``/``on``/``off`` as booleans); a key given twice in one mapping is
+    refused (a damaged or hand-merged file: which of the two is meant cannot be known)."""
+
+    yaml_implicit_resolvers: dict = {}
+
+    def construct_mapping(self, node, deep=False):
+        keys = []
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in keys:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r}", key_node.start_mark)
+            keys.append(key)
+        return super().construct_mapping(node, deep)
+
+
+for _tag, _regexp, _first in (
+        ("null", r"~|null|Null|NULL|", ["~", "n", "N", ""]),
+        ("bool", r"true|True|TRUE|false|False|FALSE", list("tTfF")),
+        ("int", r"[-+]?(?:0|[1-9][0-9]*)|0x[0-9a-fA-F]+", list("-+0123456789")),
+        ("float", r"[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
+                  r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN)", list("-+.0123456789"))):
+    _MetadataLoader.add_implicit_resolver(f"tag:yaml.org,2002:{_tag}",
+                                          re.compile(f"^(?:{_regexp})$"), _first)
+
+
+def parse_metadata(text: str) -> dict:
+    """The ``rosbag2_bagfile_information`` mapping of a metadata.yaml text; ValueError
+    ("line N: ...") when the text is not one YAML document or lacks that mapping."""
+    try:
+        doc = yaml.load(text, Loader=_MetadataLoader)  # a SafeLoader: plain data only
+    except yaml.MarkedYAMLError as exc:
+        what = ", ".join(x for x in (exc.context, exc.problem) if x)
+        mark = exc.problem_mark or exc.context_mark
+        raise ValueError(f"line {mark.line + 1}: {what}" if mark else what) from None
+    except yaml.YAMLError as exc:
+        raise ValueError(" ".join(str(exc).split())) from None
+    info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
+    if not isinstance(info, dict):
+        raise ValueError("no rosbag2_bagfile_information")
+    return info
+
+
 def _read_metadata(folder: Path) -> tuple[dict | None, str | None]:
     path = folder / METADATA
     if not path.is_file():
         return None, f"{path}: missing"
     try:
-        doc = parse_yaml(path.read_text(encoding="utf-8"))
+        return parse_metadata(path.read_text(encoding="utf-8")), None
     except (ValueError, UnicodeDecodeError, OSError) as exc:
         return None, f"{path}: unreadable ({exc})"
-    info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
-    if not isinstance(info, dict):
-        return None, f"{path}: unreadable (no rosbag2_bagfile_information)"
-    return info, None
 
 
 def _ns(d, key):

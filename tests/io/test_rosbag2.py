@@ -1,6 +1,7 @@
 """rosbag2 folders written by another implementation (rosbags: its rosbag2 Writer with the MCAP
 storage plugin, sensor_msgs/msg/Imu serialised by its own CDR serializer): single file, split
-into parts, parts missing or cut, metadata.yaml missing or damaged; and the metadata.yaml reader."""
+into parts, parts missing or cut, metadata.yaml missing or damaged; and the metadata.yaml reader
+(PyYAML's safe loader, checked against the ruamel.yaml that rosbags writes with)."""
 import io
 import random
 import shutil
@@ -13,7 +14,7 @@ from io_fixtures import make_log
 from tcpest.boom import load_boom
 from tcpest.errors import InputError
 from tcpest.io import describe, find_logs, is_log_path, read_log, write_log
-from tcpest.io.bag_yaml import parse_yaml
+from tcpest.io.rosbag2 import parse_metadata
 
 rosbags = pytest.importorskip("rosbags", reason="rosbags (test dependency) writes the reference bags")
 from rosbags.rosbag2 import StoragePlugin, Writer  # noqa: E402
@@ -146,15 +147,19 @@ def test_parts_are_read_in_metadata_order_not_name_order(tmp_path, src):
     _same(log, src)
 
 
-@pytest.mark.parametrize("damage, what", [("missing", "metadata.yaml: missing"),
-                                          ("garbage", "metadata.yaml: unreadable")])
+@pytest.mark.parametrize("damage, what", [
+    ("missing", "metadata.yaml: missing"), ("garbage", "metadata.yaml: unreadable"),
+    ("duplicate", "metadata.yaml: unreadable (line ")])
 def test_without_readable_metadata_parts_go_by_their_index(tmp_path, src, damage, what):
     bag = split_bag(tmp_path, src, load_boom(None), [200, 400, 600, 800])  # rec_0 .. rec_4
     (bag / "rec_4.mcap").rename(bag / "rec_10.mcap")  # index 10 sorts after 2 (not as text)
     if damage == "missing":
         (bag / "metadata.yaml").unlink()
-    else:
+    elif damage == "garbage":
         (bag / "metadata.yaml").write_text("rosbag2_bagfile_information:\n  files: [\n\t- x: 'a\n")
+    else:  # a second relative_file_paths (a hand edit): which of the two is meant?
+        with open(bag / "metadata.yaml", "a") as f:
+            f.write("  relative_file_paths: [rec_0.mcap]\n")
     log, warns = _read(bag)
     hits = [w for w in warns if what in w]
     assert len(hits) == 1 and "order of their index: rec_0.mcap, rec_1.mcap, rec_2.mcap, " \
@@ -254,7 +259,7 @@ rosbag2_bagfile_information:
 
 
 def test_yaml_as_rosbag2_writes_it():
-    info = parse_yaml(YAML_CPP)["rosbag2_bagfile_information"]
+    info = parse_metadata(YAML_CPP)
     assert info["relative_file_paths"] == ["rec_0.mcap", "rec_1.mcap"]
     assert info["files"][0] == {"path": "rec_0.mcap", "message_count": 700,
                                 "starting_time": {"nanoseconds_since_epoch": 1592508377900096491},
@@ -262,14 +267,16 @@ def test_yaml_as_rosbag2_writes_it():
     qos = info["topics_with_message_count"][0]["topic_metadata"]["offered_qos_profiles"]
     assert qos == "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2"
     assert info["custom_data"] is None and info["compression_mode"] == ""
-    assert parse_yaml(YAML_CPP) == YAML(typ="safe").load(YAML_CPP)
+    assert info == YAML(typ="safe").load(YAML_CPP)["rosbag2_bagfile_information"]
 
 
 def test_yaml_reader_agrees_with_ruamel_on_random_documents():
     rng = random.Random(7)
     leaves = [0, -5, 2 ** 63, 3.25, -1e-9, "text", "with space", "a: b", "it's", 'say "x"', "",
               None, True, False, "#hash", "multi\nline", "x" * 90 + " y" * 20, "1.5e3", "~",
-              "-dash", "[br]", "tab\there", "ünï"]
+              "-dash", "[br]", "tab\there", "ünï",
+              # YAML 1.1 (PyYAML's default) reads these otherwise than YAML 1.2 (the writers')
+              "yes", "off", "1:20", "2024-01-05", "0755", "<<", 1e300, float("-inf")]
 
     def rnd(depth=0):
         k = rng.random()
@@ -280,23 +287,25 @@ def test_yaml_reader_agrees_with_ruamel_on_random_documents():
         return [rnd(depth + 1) for _ in range(rng.randint(0, 4))]
 
     for _ in range(300):
-        doc = {"root": rnd()}
+        doc = {"rosbag2_bagfile_information": {"root": rnd()}}
         for flow in (False, None):
             y = YAML(typ="safe")
             y.default_flow_style = flow
             buf = io.StringIO()
             y.dump(doc, buf)
-            assert parse_yaml(buf.getvalue()) == doc, buf.getvalue()
+            assert parse_metadata(buf.getvalue()) == doc["rosbag2_bagfile_information"], \
+                buf.getvalue()
 
 
 @pytest.mark.parametrize("text, what", [
-    ("a:\n\t- b\n", "line 2: tab in the indentation"),
-    ("a: &x 1\nb: *x\n", "anchors"),
-    ("a: 'open\n", "unterminated"),
-    ("a: 1\na: 2\n", "duplicate key"),
-    ("a: 1\n---\nb: 2\n", "second YAML document"),
-    ("a: [1, 2\n", "unterminated flow"),
+    ("a:\n\t- b\n", r"^line 2: .*found character '\\t' that cannot start any token$"),
+    ("a: 'open\n", r"^line 2: while scanning a quoted scalar, found unexpected end of stream$"),
+    ("rosbag2_bagfile_information:\n  a: 1\n  a: 2\n", r"^line 3: duplicate key 'a'$"),
+    ("a: 1\n---\nb: 2\n", r"^line 2: expected a single document in the stream, but found another"),
+    ("a: [1, 2\n", r"^line 2: while parsing a flow sequence, expected ',' or ']'"),
+    ("a: !!python/object/apply:os.getpid []\n", r"^line 1: could not determine a constructor"),
+    ("a: 1\n", r"^no rosbag2_bagfile_information$"),
 ])
 def test_yaml_reader_refuses_what_it_does_not_know(text, what):
     with pytest.raises(ValueError, match=what):
-        parse_yaml(text)
+        parse_metadata(text)
