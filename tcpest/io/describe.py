@@ -5,6 +5,7 @@ import os
 import warnings
 
 import numpy as np
+from mcap.well_known import MessageEncoding
 
 from tcpest.errors import TcpestError
 from tcpest.io import can_log, mdf_log
@@ -118,7 +119,7 @@ def describe(path, boom=None, *, accel_units: str | None = None, gyro_units: str
             res = scan(path)
             out["warnings"] = [res.damage_message()] if res.damage else []
         out["mcap"] = _mcap_summary(res)
-        imu_like = any(ch.message_encoding == "json" and ch.topic.startswith("/tcpest/imu/")
+        imu_like = any(ch.message_encoding == MessageEncoding.JSON and ch.topic.startswith("/tcpest/imu/")
                        or (res.schemas.get(ch.schema_id) is not None
                            and res.schemas[ch.schema_id].name == "sensor_msgs/msg/Imu")
                        for ch in res.channels.values())

@@ -1,13 +1,15 @@
-"""MCAP writing in bulk: whole blocks of messages at a time, records built with numpy.
+"""MCAP writing in bulk: whole blocks of messages at a time, Message records built with numpy.
 
-The ``mcap`` package's ``Writer.add_message`` costs a few microseconds of Python per message;
-a one-hour run folder holds over a million. :class:`BulkWriter` takes arrays (channel ids, log
-times, payload bytes and lengths), lays the Message records out with one vectorised header
-build per block, cuts them into chunks of about ``chunk_size`` uncompressed bytes, compresses
-each chunk (zstd, lz4 or none) and writes it with its MessageIndex records; ``finish`` writes
-the DataEnd record (with the data section's CRC) and the summary section (schemas, channels,
-statistics, chunk and metadata indexes, summary offsets) and the footer with the summary CRC,
-as the format specifies (https://mcap.dev/spec). Memory stays bounded by one chunk.
+The ``mcap`` package's ``Writer.add_message`` costs several microseconds of Python per message
+(docs/benchmarks.md#ingest: a few times slower); a one-hour run folder holds over a million.
+:class:`BulkWriter` takes arrays (channel ids, log times, payload bytes and lengths), lays the
+Message records out with one vectorised header build per block, cuts them into chunks of about
+``chunk_size`` uncompressed bytes, compresses each chunk (zstd, lz4 or none) and writes it with
+its MessageIndex records; ``finish`` writes the DataEnd record (with the data section's CRC),
+the summary section (schemas, channels, statistics, chunk and metadata indexes, summary
+offsets) and the footer with the summary CRC (https://mcap.dev/spec). Every record but
+Message and MessageIndex is the ``mcap`` package's (``mcap.records``). Memory stays bounded
+by one chunk.
 
 :func:`write_json_samples` writes tcpest's JSON sample channels with it: one message per sample
 and topic, ``{"t":..,"<field>":..}`` with every number as Python's ``repr`` prints it (NaN and
@@ -21,33 +23,28 @@ import zlib
 import lz4.frame
 import numpy as np
 import zstandard
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Metadata,
+                          MetadataIndex, Schema, Statistics, SummaryOffset)
+from mcap.writer import MCAP0_MAGIC
 
 from tcpest.errors import UsageError
 from tcpest.io.atomic import atomic_path
-from tcpest.io.mcap_json import _schema, series_times
+from tcpest.io.mcap_json import register_json_channel, series_times
+from tcpest.io.mcap_scan import MESSAGE_HEADER
 from tcpest.io.numtext import join, repr_text
 
-MAGIC = b"\x89MCAP0\r\n"
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE = 0x01, 0x02, 0x03, 0x04, 0x05
-OP_CHUNK, OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_STATISTICS, OP_METADATA = 0x06, 0x07, 0x08, 0x0B, 0x0C
-OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 0x0D, 0x0E, 0x0F
-_HEADER = np.dtype([("op", "u1"), ("length", "<u8"), ("channel_id", "<u2"), ("sequence", "<u4"),
-                    ("log_time", "<u8"), ("publish_time", "<u8")])  # 31 bytes, packed
-_INDEX_ENTRY = np.dtype([("log_time", "<u8"), ("offset", "<u8")])
+_HEAD = MESSAGE_HEADER.itemsize
+_INDEX_ENTRY = np.dtype([("log_time", "<u8"), ("offset", "<u8")])  # of a MessageIndex record
 
 
-def _s(text: str) -> bytes:
-    b = text.encode()
-    return struct.pack("<I", len(b)) + b
-
-
-def _map(d: dict) -> bytes:
-    body = b"".join(_s(str(k)) + _s(str(v)) for k, v in d.items())
-    return struct.pack("<I", len(body)) + body
-
-
-def _record(op: int, body: bytes) -> bytes:
-    return struct.pack("<BQ", op, len(body)) + body
+def _encode(*records) -> bytes:
+    """``mcap.records`` records as the ``mcap`` package serialises them."""
+    out = RecordBuilder()
+    for rec in records:
+        rec.write(out)
+    return out.end()
 
 
 def _compressor(compression: str):
@@ -62,7 +59,8 @@ def _compressor(compression: str):
 
 
 class BulkWriter:
-    """MCAP writer for arrays of messages (see the module docstring).
+    """MCAP writer for arrays of messages (see the module docstring), with ``mcap.Writer``'s
+    ``start``, ``register_schema``, ``register_channel``, ``add_metadata`` and ``finish``.
 
     ``stream``: a binary file opened for writing. The flags follow the writer features of the
     MCAP conformance suite: ``chunked`` (ch), ``message_index`` (mx), ``chunk_index`` (chx),
@@ -84,14 +82,13 @@ class BulkWriter:
         self.summary_offsets = summary_offsets
         self.offset = 0
         self.crc = 0  # of the data section so far
-        self.schemas: dict[int, bytes] = {}  # id -> Schema record
-        self.channels: dict[int, bytes] = {}  # id -> Channel record
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
         self.counts: dict[int, int] = {}  # channel id -> messages
         self.n_messages = 0
         self.time_range: list[int] | None = None
-        self.chunk_indexes: list[bytes] = []
-        self.metadata_indexes: list[bytes] = []
-        self.n_metadata = 0
+        self.chunk_indexes: list[ChunkIndex] = []
+        self.metadata_indexes: list[MetadataIndex] = []
         self._pending: list[bytes] = []  # Schema/Channel records for the next chunk
         self._reset_chunk()
 
@@ -109,28 +106,26 @@ class BulkWriter:
         self._n_in_chunk = 0
 
     def start(self, profile: str = "", library: str = "tcpest") -> None:
-        self._write(MAGIC)
-        self._write(_record(OP_HEADER, _s(profile) + _s(library)))
+        self._write(MCAP0_MAGIC)
+        self._write(_encode(Header(profile=profile, library=library)))
 
-    def add_schema(self, name: str, encoding: str, data: bytes) -> int:
+    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
         sid = len(self.schemas) + 1
-        rec = _record(OP_SCHEMA, struct.pack("<H", sid) + _s(name) + _s(encoding)
-                      + struct.pack("<I", len(data)) + bytes(data))
-        self.schemas[sid] = rec
-        self._definition(rec)
+        self.schemas[sid] = Schema(id=sid, name=name, encoding=encoding, data=bytes(data))
+        self._definition(self.schemas[sid])
         return sid
 
-    def add_channel(self, topic: str, message_encoding: str, schema_id: int,
-                    metadata: dict | None = None) -> int:
+    def register_channel(self, topic: str, message_encoding: str, schema_id: int,
+                         metadata: dict | None = None) -> int:
         cid = len(self.channels) + 1
-        rec = _record(OP_CHANNEL, struct.pack("<HH", cid, schema_id) + _s(topic)
-                      + _s(message_encoding) + _map(metadata or {}))
-        self.channels[cid] = rec
+        self.channels[cid] = Channel(id=cid, topic=topic, message_encoding=message_encoding,
+                                     schema_id=schema_id, metadata=_strings(metadata or {}))
         self.counts[cid] = 0
-        self._definition(rec)
+        self._definition(self.channels[cid])
         return cid
 
-    def _definition(self, rec: bytes) -> None:
+    def _definition(self, record) -> None:
+        rec = _encode(record)
         if self.chunked:
             self._parts.append(rec)
             self._size += len(rec)
@@ -140,10 +135,8 @@ class BulkWriter:
     def add_metadata(self, name: str, data: dict) -> None:
         """A Metadata record in the data section (between chunks)."""
         self._flush_chunk()
-        rec = _record(OP_METADATA, _s(name) + _map(data))
-        self.metadata_indexes.append(_record(OP_METADATA_INDEX, struct.pack(
-            "<QQ", self.offset, len(rec)) + _s(name)))
-        self.n_metadata += 1
+        rec = _encode(Metadata(name=name, metadata=_strings(data)))
+        self.metadata_indexes.append(MetadataIndex(offset=self.offset, length=len(rec), name=name))
         self._write(rec)
 
     # -- messages --------------------------------------------------------------------------
@@ -160,12 +153,12 @@ class BulkWriter:
         unknown = set(np.unique(cid).tolist()) - set(self.channels)
         if unknown:
             raise ValueError(f"messages on unregistered channel(s) {sorted(unknown)}")
-        head = np.empty(m, _HEADER)
-        head["op"], head["length"], head["channel_id"] = OP_MESSAGE, 22 + lengths, cid
+        head = np.empty(m, MESSAGE_HEADER)
+        head["op"], head["length"], head["channel_id"] = Opcode.MESSAGE, _HEAD - 9 + lengths, cid
         head["sequence"] = 0 if sequences is None else sequences
         head["log_time"] = lt
         head["publish_time"] = lt if publish_times is None else publish_times
-        size = 31 + lengths
+        size = _HEAD + lengths
         ends = np.cumsum(size)
         payload = np.frombuffer(memoryview(data).cast("B"), np.uint8)
         pends = np.cumsum(lengths)
@@ -190,11 +183,12 @@ class BulkWriter:
         """Lay out Message records a..b-1 (headers + payloads) and add them to the chunk."""
         rec_start = np.concatenate(([0], np.cumsum(size)[:-1]))
         total = int(size.sum())
-        out = np.empty(total + 31, np.uint8)
-        is_payload = np.ones(total + 31, bool)
-        # a 31-byte element at every byte offset: one copy per header
-        np.ndarray((total + 1,), "V31", out, strides=(1,))[rec_start] = head.view("V31")
-        np.ndarray((total + 1,), "V31", is_payload, strides=(1,))[rec_start] = np.zeros(1, "V31")
+        out = np.empty(total + _HEAD, np.uint8)
+        is_payload = np.ones(total + _HEAD, bool)
+        # a header-sized element at every byte offset: one copy per header
+        void = f"V{_HEAD}"
+        np.ndarray((total + 1,), void, out, strides=(1,))[rec_start] = head.view(void)
+        np.ndarray((total + 1,), void, is_payload, strides=(1,))[rec_start] = np.zeros(1, void)
         is_payload[total:] = False
         p0 = int(pends[a - 1]) if a else 0
         out[is_payload] = payload[p0:int(pends[b - 1])]
@@ -217,11 +211,11 @@ class BulkWriter:
         offs = np.concatenate([i[2] for i in self._index])
         data = self._compress(records) if self._compress else records
         start, end = int(lts.min()), int(lts.max())
-        body = (struct.pack("<QQQI", start, end, len(records), zlib.crc32(records))
-                + _s(self.compression) + struct.pack("<Q", len(data)))
         chunk_start = self.offset
-        self._write(struct.pack("<BQ", OP_CHUNK, len(body) + len(data)) + body)
-        self._write(data)
+        self._write(_encode(Chunk(compression=self.compression, data=data,
+                                  message_start_time=start, message_end_time=end,
+                                  uncompressed_crc=zlib.crc32(records),
+                                  uncompressed_size=len(records))))
         chunk_length = self.offset - chunk_start
         index_offsets = {}
         index_start = self.offset
@@ -234,13 +228,13 @@ class BulkWriter:
                 entries["log_time"], entries["offset"] = lts[sel], offs[sel]
                 raw = entries.tobytes()
                 index_offsets[c] = self.offset
-                self._write(_record(OP_MESSAGE_INDEX, struct.pack("<HI", c, len(raw)) + raw))
-        offsets_map = b"".join(struct.pack("<HQ", c, o) for c, o in index_offsets.items())
-        self.chunk_indexes.append(_record(OP_CHUNK_INDEX, struct.pack(
-            "<QQQQ", start, end, chunk_start, chunk_length)
-            + struct.pack("<I", len(offsets_map)) + offsets_map
-            + struct.pack("<Q", self.offset - index_start) + _s(self.compression)
-            + struct.pack("<QQ", len(data), len(records))))
+                self._write(struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + len(raw), c, len(raw))
+                            + raw)  # mcap.records.MessageIndex packs entry by entry
+        self.chunk_indexes.append(ChunkIndex(
+            message_start_time=start, message_end_time=end, chunk_start_offset=chunk_start,
+            chunk_length=chunk_length, message_index_offsets=index_offsets,
+            message_index_length=self.offset - index_start, compression=self.compression,
+            compressed_size=len(data), uncompressed_size=len(records)))
         self._reset_chunk()
 
     # -- the end ---------------------------------------------------------------------------
@@ -250,44 +244,47 @@ class BulkWriter:
             for p in self._parts:
                 self._write(p)
             self._parts = []
-        self._write(_record(OP_DATA_END, struct.pack("<I", self.crc)))
+        self._write(_encode(DataEnd(data_section_crc=self.crc)))
         summary_start = self.offset
         groups = []  # (opcode, records)
         if self.repeat_schemas:
-            groups.append((OP_SCHEMA, list(self.schemas.values())))
+            groups.append((Opcode.SCHEMA, list(self.schemas.values())))
         if self.repeat_channels:
-            groups.append((OP_CHANNEL, list(self.channels.values())))
+            groups.append((Opcode.CHANNEL, list(self.channels.values())))
         if self.statistics:
-            counts = b"".join(struct.pack("<HQ", c, n) for c, n in self.counts.items() if n)
             t0, t1 = self.time_range or (0, 0)
-            groups.append((OP_STATISTICS, [_record(OP_STATISTICS, struct.pack(
-                "<QHIIIIQQ", self.n_messages, len(self.schemas), len(self.channels), 0,
-                self.n_metadata, len(self.chunk_indexes), t0, t1)
-                + struct.pack("<I", len(counts)) + counts)]))
+            groups.append((Opcode.STATISTICS, [Statistics(
+                message_count=self.n_messages, schema_count=len(self.schemas),
+                channel_count=len(self.channels), attachment_count=0,
+                metadata_count=len(self.metadata_indexes), chunk_count=len(self.chunk_indexes),
+                message_start_time=t0, message_end_time=t1,
+                channel_message_counts={c: n for c, n in self.counts.items() if n})]))
         if self.chunk_index:
-            groups.append((OP_CHUNK_INDEX, self.chunk_indexes))
+            groups.append((Opcode.CHUNK_INDEX, self.chunk_indexes))
         if self.metadata_index:
-            groups.append((OP_METADATA_INDEX, self.metadata_indexes))
+            groups.append((Opcode.METADATA_INDEX, self.metadata_indexes))
         summary, offsets = [], []
         pos = summary_start
         for op, recs in groups:
             if not recs:
                 continue
-            blob = b"".join(recs)
-            offsets.append(_record(OP_SUMMARY_OFFSET, struct.pack("<BQQ", op, pos, len(blob))))
-            summary.append(blob)
-            pos += len(blob)
+            summary.append(_encode(*recs))
+            offsets.append(SummaryOffset(group_opcode=op, group_start=pos,
+                                         group_length=len(summary[-1])))
+            pos += len(summary[-1])
         summary_offset_start = 0
         if self.summary_offsets and offsets:
             summary_offset_start = pos
-            summary += offsets
+            summary.append(_encode(*offsets))
         blob = b"".join(summary)
-        start_field = summary_start if blob else 0
-        footer_head = struct.pack("<BQQQ", OP_FOOTER, 20, start_field, summary_offset_start)
-        crc = zlib.crc32(footer_head, zlib.crc32(blob))
-        self.f.write(blob)
-        self.f.write(footer_head + struct.pack("<I", crc))
-        self.f.write(MAGIC)
+        footer = _encode(Footer(summary_start=summary_start if blob else 0,
+                                summary_offset_start=summary_offset_start, summary_crc=0))[:-4]
+        crc = zlib.crc32(footer, zlib.crc32(blob))  # the summary and the footer up to the CRC
+        self.f.write(blob + footer + struct.pack("<I", crc) + MCAP0_MAGIC)
+
+
+def _strings(d: dict) -> dict[str, str]:
+    return {str(k): str(v) for k, v in d.items()}
 
 
 # ------------------------------------------------------------------------- tcpest JSON samples
@@ -318,8 +315,8 @@ def write_json_samples(path, t, topics: dict, *, force: bool = False,
         chans = []
         for topic, fields in topics.items():
             name = (schema_names or {}).get(topic, "tcpest.Sample")
-            sid = w.add_schema(name, "jsonschema", _schema(name, list(fields), False))
-            chans.append((w.add_channel(topic, "json", sid), list(fields), list(fields.values())))
+            chans.append((register_json_channel(w, topic, name, list(fields)), list(fields),
+                          list(fields.values())))
         cids = np.array([c for c, _, _ in chans], np.uint16)
         for a in range(0, n, block):
             b = min(a + block, n)
@@ -329,6 +326,6 @@ def write_json_samples(path, t, topics: dict, *, force: bool = False,
             if progress:
                 progress(b / n)
         if metadata:
-            w.add_metadata("tcpest", {str(k): str(v) for k, v in metadata.items()})
+            w.add_metadata("tcpest", metadata)
         w.finish()
     return path

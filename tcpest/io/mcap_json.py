@@ -23,6 +23,7 @@ import re
 
 import numpy as np
 import pandas as pd
+from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
 from tcpest.errors import InputError, UsageError
@@ -59,9 +60,11 @@ def number_texts(a: np.ndarray) -> list[str]:
 
 def register_json_channel(writer, topic: str, schema_name: str, fields: list[str],
                           batch: bool = False) -> int:
-    """Register a JSON channel (schema encoding jsonschema) on an ``mcap`` Writer; its id."""
-    sid = writer.register_schema(schema_name, "jsonschema", _schema(schema_name, fields, batch))
-    return writer.register_channel(topic, "json", sid)
+    """Register a JSON channel (schema encoding jsonschema) on an ``mcap`` Writer or a
+    :class:`tcpest.io.mcap_bulk.BulkWriter`; its id."""
+    sid = writer.register_schema(schema_name, SchemaEncoding.JSONSchema,
+                                 _schema(schema_name, fields, batch))
+    return writer.register_channel(topic, MessageEncoding.JSON, sid)
 
 
 def sample_messages(t_texts: list[str], fields: dict) -> list[bytes]:
@@ -276,7 +279,7 @@ class Collector:
 
 
 def _is_json(ch, schema) -> bool:
-    return ch.message_encoding == "json"
+    return ch.message_encoding == MessageEncoding.JSON
 
 
 def read_series(path) -> dict[str, dict[str, np.ndarray]]:
@@ -285,7 +288,7 @@ def read_series(path) -> dict[str, dict[str, np.ndarray]]:
     res = scan(path, sink, _is_json)
     out = {}
     for cid, ch in res.channels.items():
-        if ch.message_encoding == "json":
+        if ch.message_encoding == MessageEncoding.JSON:
             r = sink.result(cid)
             if ch.topic in out:
                 prev = out[ch.topic]
@@ -334,11 +337,12 @@ def write_json_log(log, path, *, force: bool = False, batch_seconds: float | Non
 
 def is_tcpest_json(res) -> bool:
     """Whether a scanned MCAP follows the tcpest JSON log convention."""
-    return any(ch.message_encoding == "json" and _SEG.match(ch.topic) for ch in res.channels.values())
+    return any(ch.message_encoding == MessageEncoding.JSON and _SEG.match(ch.topic)
+               for ch in res.channels.values())
 
 
 def want_log(ch, schema) -> bool:
-    return ch.message_encoding == "json" and (
+    return ch.message_encoding == MessageEncoding.JSON and (
         ch.topic.startswith("/tcpest/imu/") or ch.topic in (TRUTH_TOPIC, EXTRA_TOPIC))
 
 

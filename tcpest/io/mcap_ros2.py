@@ -13,6 +13,7 @@ from __future__ import annotations
 import struct
 
 import numpy as np
+from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
 from tcpest.errors import ConfigError, InputError, UsageError
@@ -63,7 +64,8 @@ def _axis(spec: str) -> tuple[int, float]:
 
 
 def is_ros2_imu(ch, schema) -> bool:
-    return ch.message_encoding == "cdr" and schema is not None and schema.name == IMU_SCHEMA
+    return ch.message_encoding == MessageEncoding.CDR and schema is not None and \
+        schema.name == IMU_SCHEMA
 
 
 class ImuSink:
@@ -381,18 +383,16 @@ def write_ros2_imu(path, log, boom, *, force: bool = False, compression: str = "
                      "channels /tcpest/truth and /tcpest/extra")
     with atomic_path(path, force) as tmp, open(tmp, "wb") as f:
         w = Writer(f, compression=comp)
-        w.start(profile="ros2", library="tcpest write_ros2_imu (rosbag2 layout)")
-        sid = w.register_schema(IMU_SCHEMA, "ros2msg", IMU_MSGDEF.encode())
-        cids = []
-        for topic, msgs in topics:
-            cids.append((w.register_channel(topic, "cdr", sid,
-                                            {"offered_qos_profiles": ""}), msgs))
+        w.start(profile=Profile.ROS2, library="tcpest write_ros2_imu (rosbag2 layout)")
+        sid = w.register_schema(IMU_SCHEMA, SchemaEncoding.ROS2, IMU_MSGDEF.encode())
+        qos = {"offered_qos_profiles": ""}
+        cids = [(w.register_channel(topic, MessageEncoding.CDR, sid, qos), msgs)
+                for topic, msgs in topics]
         if slew_msgs:
             topic, schema, msgdef, msgs = slew_msgs
-            jid = sid if schema == IMU_SCHEMA else w.register_schema(schema, "ros2msg",
+            jid = sid if schema == IMU_SCHEMA else w.register_schema(schema, SchemaEncoding.ROS2,
                                                                      msgdef.encode())
-            cids.append((w.register_channel(topic, "cdr", jid, {"offered_qos_profiles": ""}),
-                         msgs))
+            cids.append((w.register_channel(topic, MessageEncoding.CDR, jid, qos), msgs))
         if with_truth and json_topics:
             tstr = mcap_json.number_texts(ns * 1e-9)  # the stamps' times, as the reader sees them
             for topic, fields in json_topics.items():
@@ -430,7 +430,8 @@ uint32 nanosec
 
 
 def is_joint_state(ch, schema) -> bool:
-    return ch.message_encoding == "cdr" and schema is not None and schema.name == JOINT_SCHEMA
+    return ch.message_encoding == MessageEncoding.CDR and schema is not None and \
+        schema.name == JOINT_SCHEMA
 
 
 def _align(pos: int, n: int) -> int:

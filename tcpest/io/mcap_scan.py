@@ -5,7 +5,9 @@ valid MCAP file (also those the indexed reader of the ``mcap`` package rejects) 
 message before the point where a damaged file (truncated, no footer, corrupt chunk) stops making
 sense. Messages are handed to a ``sink`` per chunk (or per block of un-chunked messages) as
 numpy arrays of channel ids, log times and payload offsets into a byte buffer, so decoders can
-work vectorised.
+work vectorised. Opcodes and the magic are the ``mcap`` package's; its readers are not used:
+they build a Python object per record (several times slower, docs/benchmarks.md#ingest) and
+stop at the first damage, where this scan keeps what a cut chunk still holds.
 """
 from __future__ import annotations
 
@@ -17,17 +19,19 @@ from dataclasses import dataclass, field
 import lz4.frame
 import numpy as np
 import zstandard
+from mcap.opcode import Opcode
+from mcap.writer import MCAP0_MAGIC as MAGIC
 
 from tcpest.errors import InputError
 
-MAGIC = b"\x89MCAP0\r\n"
-
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
-OP_ATTACHMENT, OP_METADATA, OP_DATA_END = 0x09, 0x0C, 0x0F
-
-_REC = struct.Struct("<BQ")
-_MSG = struct.Struct("<BQHIQ")  # opcode, length, channel_id, sequence, log_time
+#: The fixed part of a Message record: opcode, record length, then the fields before the
+#: payload (31 bytes, packed); the scan gathers it, the bulk writer (mcap_bulk) lays it out.
+MESSAGE_HEADER = np.dtype([("op", "u1"), ("length", "<u8"), ("channel_id", "<u2"),
+                           ("sequence", "<u4"), ("log_time", "<u8"), ("publish_time", "<u8")])
+_HEAD = MESSAGE_HEADER.itemsize
+_REC = struct.Struct("<BQ")  # opcode, length: the start of every record
 _BLOCK = 8 << 20  # bytes read at a time outside chunks
+_MESSAGE, _DEFINITIONS = Opcode.MESSAGE, (Opcode.SCHEMA, Opcode.CHANNEL)  # the per-record tests
 
 
 @dataclass
@@ -139,7 +143,7 @@ class _Scanner:
     # -- records common to the data section and chunks ---------------------------------
     def _definition(self, op, buf, pos, end):
         r = self.res
-        if op == OP_SCHEMA:
+        if op == Opcode.SCHEMA:
             (sid,) = struct.unpack_from("<H", buf, pos)
             name, p = _str(buf, pos + 2, end)
             enc, p = _str(buf, p, end)
@@ -147,7 +151,7 @@ class _Scanner:
             if p + 4 + n > end:
                 raise ValueError("schema data runs past record end")
             r.schemas.setdefault(sid, SchemaInfo(sid, name, enc, bytes(buf[p + 4:p + 4 + n])))
-        elif op == OP_CHANNEL:
+        elif op == Opcode.CHANNEL:
             cid, sid = struct.unpack_from("<HH", buf, pos)
             topic, p = _str(buf, pos + 4, end)
             enc, p = _str(buf, p, end)
@@ -158,13 +162,6 @@ class _Scanner:
                 r.counts.setdefault(cid, 0)
                 if self.want is not None and self.want(ch, r.schemas.get(sid)):
                     self.wanted.add(cid)
-
-    def _messages(self, buf, cids, times, starts, ends):
-        """Count a batch of messages and pass the wanted ones to the sink."""
-        if not cids:
-            return
-        self._messages_np(buf, np.asarray(cids, dtype=np.int64), np.asarray(times, dtype=np.uint64),
-                          np.asarray(starts, np.int64), np.asarray(ends, np.int64))
 
     def _messages_np(self, buf, cid, lt, starts, ends):
         r = self.res
@@ -179,19 +176,22 @@ class _Scanner:
             if self.sink is not None and c in self.wanted:
                 self.sink(buf, c, lt[m].astype(np.int64), starts[m], ends[m])
 
-    def _batch(self, data, pos):
-        """Hand Message records at offsets ``pos`` of ``data`` (complete records) on."""
-        if pos:
-            p = np.asarray(pos, dtype=np.int64)
-            arr = np.frombuffer(data, dtype=np.uint8)
-            self._gathered(data, arr, p, gather(arr, p, 1, "<u8").astype(np.int64))
-
-    def _gathered(self, data, arr, p, lengths):
-        if p.size == 0:
-            return
-        cid = gather(arr, p, 9, "<u2").astype(np.int64)
-        lt = gather(arr, p, 15, "<u8")
-        self._messages_np(data, cid, lt, p + 31, p + 9 + lengths)
+    def _batch(self, data, pos, n=None) -> str | None:
+        """Hand the Message records at offsets ``pos`` of ``data[:n]`` on. A record cut by ``n``
+        or shorter than its fixed part ends the batch: what it is, in words (else None)."""
+        if not pos:
+            return None
+        p = np.asarray(pos, dtype=np.int64)
+        n = len(data) if n is None else n
+        whole = int(np.searchsorted(p, n - _HEAD, side="right"))  # fixed part inside data[:n]
+        head = gather(np.frombuffer(data, dtype=np.uint8), p[:whole], 0, MESSAGE_HEADER)
+        end = p[:whole] + 9 + head["length"].astype(np.int64)
+        good = (head["length"] >= _HEAD - 9) & (end <= n)
+        k = whole if good.all() else int(np.argmin(good))
+        if k:
+            self._messages_np(data, head["channel_id"][:k].astype(np.int64), head["log_time"][:k],
+                              p[:k] + _HEAD, end[:k])
+        return None if k == p.size else "malformed message record"
 
     def _chunk(self, buf, pos, end, offset, partial=False):
         """Expand one Chunk record body buf[pos:end]; ``offset`` is the record's file offset.
@@ -222,14 +222,14 @@ class _Scanner:
         self.res.compressions.add(comp or "none")
         pos = []  # offsets of Message records; fields are gathered vectorised afterwards
         q, n = 0, len(data)
-        unpack_rec, add = _REC.unpack_from, pos.append
+        unpack_rec, add, message, definitions = _REC.unpack_from, pos.append, _MESSAGE, _DEFINITIONS
         damaged = None
         try:
             while q + 9 <= n:
                 op, length = unpack_rec(data, q)
-                if op == OP_MESSAGE:
+                if op == message:
                     add(q)
-                elif op in (OP_SCHEMA, OP_CHANNEL):
+                elif op in definitions:
                     if q + 9 + length > n:
                         break
                     self._batch(data, pos)
@@ -241,18 +241,7 @@ class _Scanner:
             damaged = str(exc)
         if damaged is None and q != n:
             damaged = "record runs past chunk end"
-        if pos:
-            p = np.asarray(pos, dtype=np.int64)
-            arr = np.frombuffer(data, dtype=np.uint8)
-            ok = p + 9 <= n
-            lengths = np.zeros(p.size, np.int64)
-            lengths[ok] = gather(arr, p[ok], 1, "<u8").astype(np.int64) if ok.any() else 0
-            good = ok & (lengths >= 22) & (p + 9 + lengths <= n)
-            if not good.all():
-                damaged = damaged or "malformed message record"
-                first_bad = int(np.argmin(good))
-                p, lengths = p[:first_bad], lengths[:first_bad]
-            self._gathered(data, arr, p, lengths)
+        damaged = self._batch(data, pos, n) or damaged
         if damaged is not None and not partial:
             raise _Damage(f"corrupt chunk: {damaged}", offset)
         if partial:
@@ -261,19 +250,41 @@ class _Scanner:
                           self.res.size)
 
     # -- the data section ------------------------------------------------------------
+    def _record(self, op, buf, body, stop, offset) -> None:
+        """One record of the data section other than Message and Footer: buf[body:stop]."""
+        r = self.res
+        try:
+            if op == Opcode.CHUNK:
+                self._chunk(buf, body, stop, offset)
+            elif op in _DEFINITIONS:
+                self._definition(op, buf, body, stop)
+            elif op == Opcode.HEADER:
+                r.profile, p = _str(buf, body, stop)
+                r.library, _ = _str(buf, p, stop)
+            elif op == Opcode.ATTACHMENT:
+                name, p = _str(buf, body + 16, stop)
+                media, p = _str(buf, p, stop)
+                (n,) = struct.unpack_from("<Q", buf, p)
+                r.attachments.append((name, media, int(n)))
+            elif op == Opcode.METADATA:
+                name, p = _str(buf, body, stop)
+                meta, _ = _map(buf, p, stop)
+                r.metadata.append((name, meta))
+        except (ValueError, struct.error) as exc:
+            raise _Damage(f"corrupt record (opcode 0x{op:02x}): {exc}", offset) from None
+
     def run(self) -> ScanResult:
         r = self.res
         with open(r.path, "rb") as f:
-            head = f.read(8)
-            if head != MAGIC:
+            if f.read(len(MAGIC)) != MAGIC:
                 raise InputError(f"{r.path}: not an MCAP file (bad magic); pass an MCAP or CSV log")
-            buf, base, pos = b"", 8, 0  # buf[0] is file offset `base`
-            pending = ([], [], [], [])  # un-chunked messages of the current block
+            buf, base, pos = b"", len(MAGIC), 0  # buf[0] is file offset `base`
+            pending = []  # offsets in buf of the un-chunked Message records of this block
             try:
                 while True:
                     if len(buf) - pos < 9:
-                        self._messages(buf, *pending)
-                        pending = ([], [], [], [])
+                        self._batch(buf, pending)
+                        pending = []
                         buf, base, pos = buf[pos:] + f.read(_BLOCK), base + pos, 0
                         if len(buf) == 0:
                             raise _Damage("file ends without footer (writer did not finish?)",
@@ -281,58 +292,33 @@ class _Scanner:
                         if len(buf) < 9:
                             raise _Damage("truncated record header", base)
                     op, length = _REC.unpack_from(buf, pos)
-                    rec_off = base + pos
+                    rec_off, refill = base + pos, pos + 9 + length > len(buf)
+                    if op != _MESSAGE or refill:  # the messages before it, in order
+                        self._batch(buf, pending)
+                        pending = []
                     if rec_off + 9 + length > r.size:
-                        if op == OP_CHUNK:
-                            self._messages(buf, *pending)
-                            pending = ([], [], [], [])
+                        if op == Opcode.CHUNK:
                             rest = buf[pos:] + f.read()
                             self._chunk(rest, 9, len(rest), rec_off, partial=True)
                         raise _Damage(f"truncated record: opcode 0x{op:02x} at byte {rec_off} "
                                       f"claims {length} bytes, past the end of the file", rec_off)
-                    if pos + 9 + length > len(buf):
-                        self._messages(buf, *pending)
-                        pending = ([], [], [], [])
+                    if refill:
                         need = 9 + length - (len(buf) - pos)
                         buf = buf[pos:] + f.read(max(need, _BLOCK))
                         base, pos = rec_off, 0
-                    body, stop = pos + 9, pos + 9 + length
-                    try:
-                        if op == OP_MESSAGE:
-                            if length < 22:
-                                raise ValueError("message record too short")
-                            _, _, c, _, lt = _MSG.unpack_from(buf, pos)
-                            for lst, v in zip(pending, (c, lt, body + 22, stop)):
-                                lst.append(v)
-                        elif op == OP_CHUNK:
-                            self._messages(buf, *pending)
-                            pending = ([], [], [], [])
-                            self._chunk(buf, body, stop, rec_off)
-                        elif op in (OP_SCHEMA, OP_CHANNEL):
-                            self._messages(buf, *pending)
-                            pending = ([], [], [], [])
-                            self._definition(op, buf, body, stop)
-                        elif op == OP_HEADER:
-                            r.profile, p = _str(buf, body, stop)
-                            r.library, _ = _str(buf, p, stop)
-                        elif op == OP_ATTACHMENT:
-                            name, p = _str(buf, body + 16, stop)
-                            media, p = _str(buf, p, stop)
-                            (n,) = struct.unpack_from("<Q", buf, p)
-                            r.attachments.append((name, media, int(n)))
-                        elif op == OP_METADATA:
-                            name, p = _str(buf, body, stop)
-                            meta, _ = _map(buf, p, stop)
-                            r.metadata.append((name, meta))
-                        elif op == OP_FOOTER:
-                            self._messages(buf, *pending)
-                            r.footer = True
-                            break
-                    except (ValueError, struct.error) as exc:
-                        raise _Damage(f"corrupt record (opcode 0x{op:02x}): {exc}", rec_off) from None
-                    pos = stop
+                    if op == _MESSAGE:
+                        if length < _HEAD - 9:
+                            raise _Damage(f"corrupt record (opcode 0x{op:02x}): message record "
+                                          "too short", rec_off)
+                        pending.append(pos)
+                    elif op == Opcode.FOOTER:
+                        r.footer = True
+                        break
+                    else:
+                        self._record(op, buf, pos + 9, pos + 9 + length, rec_off)
+                    pos += 9 + length
             except _Damage as d:
-                self._messages(buf, *pending)
+                self._batch(buf, pending)
                 r.damage, r.stop_offset = d.what, d.offset
         return r
 

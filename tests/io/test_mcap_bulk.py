@@ -74,10 +74,10 @@ def _write_case(expected: dict) -> bytes:
         if kind == "Header":
             w.start(profile=d["profile"], library=d["library"])
         elif kind == "Schema":
-            sid = w.add_schema(d["name"], d["encoding"], bytes(map(int, d["data"])))
+            sid = w.register_schema(d["name"], d["encoding"], bytes(map(int, d["data"])))
             assert sid == int(d["id"])
         elif kind == "Channel":
-            cid = w.add_channel(d["topic"], d["message_encoding"], int(d["schema_id"]),
+            cid = w.register_channel(d["topic"], d["message_encoding"], int(d["schema_id"]),
                                 d["metadata"])
             assert cid == int(d["id"])
         elif kind == "Message":
