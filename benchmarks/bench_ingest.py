@@ -197,16 +197,16 @@ def digest(path) -> dict:
     from tcpest.io.mcap_scan import scan
     hashes: dict = {}
 
-    def sink(buf, cid, log_time, starts, ends):
-        h = hashes.setdefault(cid, hashlib.sha256())
-        h.update(log_time.tobytes())
+    def sink(buf, cid, log_time, starts, ends):  # called per chunk: times, payloads apart
+        times, payloads = hashes.setdefault(cid, (hashlib.sha256(), hashlib.sha256()))
+        times.update(log_time.tobytes())
         mv = memoryview(buf)
-        h.update(b"".join([mv[s:e] for s, e in zip(starts.tolist(), ends.tolist())]))
+        payloads.update(b"".join([mv[s:e] for s, e in zip(starts.tolist(), ends.tolist())]))
 
     res = scan(path, sink, lambda ch, sc: True)
     total = hashlib.sha256()
     for cid, ch in sorted(res.channels.items(), key=lambda kv: kv[1].topic):
-        total.update(ch.topic.encode() + hashes[cid].digest())
+        total.update(ch.topic.encode() + b"".join(h.digest() for h in hashes[cid]))
     return {"messages": res.n_messages, "mb": os.path.getsize(path) / 1e6,
             "digest": total.hexdigest()}
 

@@ -1,15 +1,16 @@
 """MCAP writing in bulk: whole blocks of messages at a time, Message records built with numpy.
 
-The ``mcap`` package's ``Writer.add_message`` costs several microseconds of Python per message
-(docs/benchmarks.md#ingest: a few times slower); a one-hour run folder holds over a million.
-:class:`BulkWriter` takes arrays (channel ids, log times, payload bytes and lengths), lays the
-Message records out with one vectorised header build per block, cuts them into chunks of about
-``chunk_size`` uncompressed bytes, compresses each chunk (zstd, lz4 or none) and writes it with
-its MessageIndex records; ``finish`` writes the DataEnd record (with the data section's CRC),
-the summary section (schemas, channels, statistics, chunk and metadata indexes, summary
-offsets) and the footer with the summary CRC (https://mcap.dev/spec). Every record but
-Message and MessageIndex is the ``mcap`` package's (``mcap.records``). Memory stays bounded
-by one chunk.
+The ``mcap`` package's ``Writer.add_message`` costs several microseconds of Python per message,
+several times what this writer needs
+(docs/benchmarks.md#ingest-and-mcap-writing-python-benchmarksbench_ingestpy), and a one-hour
+run folder holds over a million. :class:`BulkWriter` takes arrays (channel ids, log times,
+payload bytes and lengths), lays the Message records out with one vectorised header build per
+block, cuts them into chunks of about ``chunk_size`` uncompressed bytes, compresses each chunk
+(zstd, lz4 or none) and writes it with its MessageIndex records; ``finish`` writes the DataEnd
+record (with the data section's CRC), the summary section (schemas, channels, statistics, chunk
+and metadata indexes, summary offsets) and the footer with the summary CRC
+(https://mcap.dev/spec). Every record but Message and MessageIndex is the ``mcap`` package's
+(``mcap.records``). Memory stays bounded by one chunk.
 
 :func:`write_json_samples` writes tcpest's JSON sample channels with it: one message per sample
 and topic, ``{"t":..,"<field>":..}`` with every number as Python's ``repr`` prints it (NaN and

@@ -5,9 +5,11 @@ valid MCAP file (also those the indexed reader of the ``mcap`` package rejects) 
 message before the point where a damaged file (truncated, no footer, corrupt chunk) stops making
 sense. Messages are handed to a ``sink`` per chunk (or per block of un-chunked messages) as
 numpy arrays of channel ids, log times and payload offsets into a byte buffer, so decoders can
-work vectorised. Opcodes and the magic are the ``mcap`` package's; its readers are not used:
-they build a Python object per record (several times slower, docs/benchmarks.md#ingest) and
-stop at the first damage, where this scan keeps what a cut chunk still holds.
+work vectorised. Opcodes and the magic are the ``mcap`` package's; its readers are not used
+(measured in docs/benchmarks.md#ingest-and-mcap-writing-python-benchmarksbench_ingestpy):
+they build a Python object per record (several times slower), lose the whole of a chunk cut
+short and read a corrupt chunk on without a word, where this scan keeps the complete records
+of a cut chunk and stops at a corrupt one (its CRC) with a warning.
 """
 from __future__ import annotations
 
@@ -185,12 +187,12 @@ class _Scanner:
         n = len(data) if n is None else n
         whole = int(np.searchsorted(p, n - _HEAD, side="right"))  # fixed part inside data[:n]
         head = gather(np.frombuffer(data, dtype=np.uint8), p[:whole], 0, MESSAGE_HEADER)
-        end = p[:whole] + 9 + head["length"].astype(np.int64)
-        good = (head["length"] >= _HEAD - 9) & (end <= n)
+        length = head["length"]  # uint64: compared as such, a huge one is no negative int64
+        good = (length >= _HEAD - 9) & (length <= (n - 9 - p[:whole]).astype(np.uint64))
         k = whole if good.all() else int(np.argmin(good))
         if k:
             self._messages_np(data, head["channel_id"][:k].astype(np.int64), head["log_time"][:k],
-                              p[:k] + _HEAD, end[:k])
+                              p[:k] + _HEAD, p[:k] + 9 + length[:k].astype(np.int64))
         return None if k == p.size else "malformed message record"
 
     def _chunk(self, buf, pos, end, offset, partial=False):

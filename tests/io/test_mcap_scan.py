@@ -225,3 +225,34 @@ def test_bad_magic_in_scan(tmp_path):
     p.write_bytes(b"NOTMCAP!" + bytes(100))
     with pytest.raises(InputError, match="not an MCAP file"):
         scan(p)
+
+
+def test_message_length_beyond_int64_in_a_chunk_without_crc_is_damage(tmp_path):
+    """A Message length field of 2^63 or more (a corrupt chunk whose writer left the CRC at 0)
+    ends the chunk's messages there; it is never read as a message with a negative end."""
+    import struct
+
+    good = _good_file(tmp_path / "g.mcap", compression=CompressionType.NONE)
+    with open(good, "rb") as f:
+        c = min(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    data = bytearray(good.read_bytes())
+    body = c.chunk_start_offset + 9
+    struct.pack_into("<I", data, body + 24, 0)  # uncompressed_crc = 0: not checked
+    (clen,) = struct.unpack_from("<I", data, body + 28)
+    records = body + 32 + clen + 8
+    q, seen = records, 0
+    while True:  # the third Message record of the chunk
+        op, length = struct.unpack_from("<BQ", data, q)
+        if op == 0x05:
+            seen += 1
+            if seen == 3:
+                break
+        q += 9 + length
+    struct.pack_into("<Q", data, q + 1, 2 ** 63 + 40)
+    bad = tmp_path / "b.mcap"
+    bad.write_bytes(bytes(data))
+    payloads = []
+    res = scan(bad, lambda buf, cid, lt, s, e: payloads.extend(
+        bytes(buf[a:b]) for a, b in zip(s.tolist(), e.tolist())), lambda ch, sc: True)
+    assert res.damage.startswith("corrupt chunk") and res.stop_offset == c.chunk_start_offset
+    assert res.n_messages == 2 and [json.loads(p)["m"] for p in payloads] == [0, 1]
