@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from tcpest.errors import ConfigError
-from tcpest.tomlfile import read_table, read_toml, setting
+from tcpest.tomlfile import read_table, read_toml, setting, toml_text, toml_value
 
 _AXIS = re.compile(r"^[+-][xyz]$")
 #: an axis string naming a signal: a sign and a CAN signal ``MESSAGE.SIGNAL`` or an MDF channel
@@ -648,40 +648,6 @@ _HEADER = re.compile(r"^\s*(\[\[?)\s*([A-Za-z0-9_.\-\s\"']+?)\s*(\]\]?)\s*(#.*)?
 _BASE_HEIGHT = re.compile(r"^(\s*base_height\s*=\s*)([^#\n]*?)(\s*#.*)?$")
 
 
-def toml_value(v) -> str:
-    """One TOML value: bool, int, float (shortest round-trip text), string, array of them."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        v = float(v)
-        if not math.isfinite(v):
-            raise ValueError(f"TOML value {v!r} is not finite")
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v, ensure_ascii=False)
-    if isinstance(v, (list, tuple, np.ndarray)):
-        return "[" + ", ".join(toml_value(x) for x in v) + "]"
-    raise TypeError(f"no TOML form for {type(v).__name__}")
-
-
-def toml_text(data: dict, prefix: str = "") -> str:
-    """A TOML document of ``data`` (nested dicts are tables, lists of dicts arrays of tables;
-    None values left out)."""
-    plain = {k: v for k, v in data.items() if v is not None and not isinstance(v, dict)
-             and not (isinstance(v, (list, tuple)) and v and all(isinstance(e, dict) for e in v))}
-    lines = [f"{k} = {toml_value(v)}" for k, v in plain.items()]
-    for k, v in data.items():
-        name = f"{prefix}{k}"
-        if isinstance(v, dict):
-            lines += ["", f"[{name}]", toml_text(v, f"{name}.").strip("\n")]
-        elif isinstance(v, (list, tuple)) and v and all(isinstance(e, dict) for e in v):
-            for e in v:
-                lines += ["", f"[[{name}]]", toml_text(e, f"{name}.").strip("\n")]
-    return "\n".join(line for line in lines if line is not None) + "\n"
-
-
 def _table_name(line: str) -> str | None:
     m = _HEADER.match(line)
     return None if m is None else re.sub(r"\s|[\"']", "", m.group(2))
@@ -722,11 +688,11 @@ def calibrated_boom_text(text: str, base_height: float, calibration: dict,
     while out and not out[-1].strip():
         out.pop()
     body = "\n".join(header.rstrip("\n").splitlines()) + "\n" if header else ""
-    new = "\n".join(out) + "\n\n" + body + toml_text({"calibration": calibration})
+    new = "\n".join(out) + "\n\n" + body + "\n" + toml_text({"calibration": calibration})
     try:
         ok = tomllib.loads(new) == expected
     except tomllib.TOMLDecodeError:
         ok = False
     if not ok:
-        new = body + toml_text(expected)
+        new = body + ("\n" if body else "") + toml_text(expected)
     return new

@@ -1,4 +1,5 @@
-"""Reading the project's TOML files (boom, params, thresholds, tolerances) with one-line errors.
+"""The project's TOML files (boom, params, thresholds, tolerances): read with one-line errors,
+written with :func:`toml_text`.
 
 :func:`read_toml` parses a file. :func:`read_table` turns one parsed table into a frozen
 dataclass whose fields declare what they accept, with :func:`setting`::
@@ -12,18 +13,23 @@ dataclass whose fields declare what they accept, with :func:`setting`::
 
 Every message is one line ``<source>: [<table>].<key> <problem>, got <value>; <what to do>``;
 the same checks (a number and not a bool, finite, within bounds, one of the choices, a list of
-the right length) are written once, here.
+the right length) are written once, here. :func:`toml_text` is the one writer: a parsed document
+(or parameter tables) back to TOML text that ``tomllib`` reads to the same values.
 """
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import re
 import tomllib
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from tcpest.errors import ConfigError
 
@@ -275,3 +281,66 @@ def table_fields(cls) -> list[tuple[str, Any, Spec]]:
             f.default_factory() if f.default_factory is not REQUIRED else REQUIRED)
         out.append((f.name, default, spec_of(f)))
     return out
+
+
+# -- writing ----------------------------------------------------------------------------------
+
+_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
+
+
+def _toml_string(v: str) -> str:
+    """A TOML basic string (JSON's escapes, plus DEL, which TOML does not allow unescaped)."""
+    return json.dumps(v, ensure_ascii=False).replace("\x7f", "\\u007f")
+
+
+def toml_key(k: str) -> str:
+    """A key as TOML writes it: bare when it can be, else quoted."""
+    return k if _BARE_KEY.match(k) else _toml_string(k)
+
+
+def toml_value(v) -> str:
+    """One TOML value: bool, int, float (shortest round-trip text), string, or an array of
+    them (lists, tuples, numpy arrays and scalars too); ValueError for a non-finite number,
+    TypeError for anything else."""
+    if isinstance(v, (bool, np.bool_)):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        v = float(v)
+        if not math.isfinite(v):
+            raise ValueError(f"TOML value {v!r} is not finite")
+        return repr(v)
+    if isinstance(v, str):
+        return _toml_string(v)
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    raise TypeError(f"no TOML form for {type(v).__name__} {v!r}")
+
+
+def _is_table_array(v) -> bool:
+    return isinstance(v, (list, tuple)) and bool(v) and all(isinstance(e, dict) for e in v)
+
+
+def toml_text(data: dict, comments: dict | None = None, prefix: str = "") -> str:
+    """A TOML document of ``data``, in its order: plain keys first, then nested dicts as
+    ``[tables]`` and lists of dicts as ``[[arrays of tables]]``; None values are left out.
+    ``comments``: {(table, key): text} written after a value (table "" at the top level,
+    "sim.sensors" for a sub-table). ``tomllib.loads`` of the text gives ``data`` back (without
+    the None values; tuples and arrays as lists)."""
+    comments = comments or {}
+    table = prefix.rstrip(".")
+    lines = []
+    for k, v in data.items():
+        if v is None or isinstance(v, dict) or _is_table_array(v):
+            continue
+        c = comments.get((table, k))
+        lines.append(f"{toml_key(k)} = {toml_value(v)}" + (f"  # {c}" if c else ""))
+    for k, v in data.items():
+        name = f"{prefix}{toml_key(k)}"
+        if isinstance(v, dict):
+            lines += ["", f"[{name}]", toml_text(v, comments, f"{name}.").strip("\n")]
+        elif _is_table_array(v):
+            for e in v:
+                lines += ["", f"[[{name}]]", toml_text(e, comments, f"{name}.").strip("\n")]
+    return "\n".join(lines).lstrip("\n") + "\n"

@@ -128,3 +128,46 @@ def test_table_fields_lists_declarations():
     assert names == ["lengths", "gain", "order", "kind", "flag", "sub", "window"]
     spec = dict((n, s) for n, _, s in table_fields(T))
     assert spec["order"].le == 8 and spec["lengths"].unit == "m"
+
+
+# -- the writer: toml_text reads back to the same values (tomllib is the oracle) ------------------
+
+def test_toml_text_round_trips_a_nested_document():
+    import tomllib
+
+    import numpy as np
+
+    from tcpest.tomlfile import toml_text
+    data = {"title": "Betonpumpe Größe 1 \"M\" \\ tab\tdel\x7fend", "n": np.int64(3),
+            "ok": True, "x": np.float64(0.1), "tiny": 1e-300, "neg": -2.5,
+            "list": [1.0, 2.0, 3.5], "arr": np.array([0.25, -0.5]), "skip": None,
+            "boom": {"base_height": 4.0, "segment_lengths": (9.0, 8.0),
+                     "sub": {"deep": "x", "a key.with dots": 1}},
+            "imu": [{"role": "seg1", "axes": ["+x", "-z"]}, {"role": "tcp"}]}
+    text = toml_text(data)
+    back = tomllib.loads(text)
+    want = {k: v for k, v in data.items() if k != "skip"}
+    want = {**want, "n": 3, "x": 0.1, "arr": [0.25, -0.5],
+            "boom": {"base_height": 4.0, "segment_lengths": [9.0, 8.0],
+                     "sub": {"deep": "x", "a key.with dots": 1}}}
+    assert back == want
+    assert "Größe" in text  # UTF-8 as it is, not escaped
+    assert "[boom.sub]" in text and text.count("[[imu]]") == 2
+
+
+def test_toml_text_writes_comments_and_refuses_what_toml_cannot_hold():
+    import math
+    import tomllib
+
+    from tcpest.tomlfile import toml_text, toml_value
+    text = toml_text({"observer": {"k_theta": -0.002, "k_b": 1e-4}, "cf": {"w_cf": 0.5}},
+                     {("observer", "k_b"): "tuned; start 0.0001"})
+    assert "k_b = 0.0001  # tuned; start 0.0001\n" in text
+    assert tomllib.loads(text) == {"observer": {"k_theta": -0.002, "k_b": 1e-4},
+                                   "cf": {"w_cf": 0.5}}
+    assert text.startswith("[observer]\n")
+    for bad in (math.nan, math.inf, [1.0, -math.inf]):
+        with pytest.raises(ValueError, match="not finite"):
+            toml_value(bad)
+    with pytest.raises(TypeError, match="no TOML form for object"):
+        toml_value(object())
