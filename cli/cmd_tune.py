@@ -74,7 +74,8 @@ def run(args) -> int:
 
     from tcpest.io.atomic import check_output
     from tcpest.report.tune_page import MARKER, write_tune_report
-    from tcpest.workflows.tune import summary_table, tune, write_params
+    from tcpest.report.tune_text import summary_table
+    from tcpest.workflows.tune import tune, write_params
     from tcpest.io.reference import reference_path
     from tcpest_cli.options import read_options, reference_options, slew_option
     from tcpest_cli.progress import Progress

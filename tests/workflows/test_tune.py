@@ -19,8 +19,10 @@ from tcpest.estimate.params import load_params, params_from_tables
 from tcpest.io import read_log, write_log
 from tcpest.log import LogMeta, SensorLog
 from tcpest.runner import run_pipelines
+from tcpest.tomlfile import toml_text
 from tcpest.workflows import tune as tune_mod
-from tcpest.workflows.tune import output_tables, toml_tables, tune, write_params
+from tcpest.workflows import tune_logs, tune_results
+from tcpest.workflows.tune import output_tables, tune, write_params
 from tcpest_cli.main import main
 
 FS = 40.0  # Hz (10 s blocks of the sensor check: a multiple of 8 samples)
@@ -229,7 +231,7 @@ def test_pipelines_not_tuned_keep_their_parameters():
     tuned = {"observer": {"k_theta": -2e-3, "k_b": 5e-4},
              "ekf": {"trans_accel_std": 0.05, "tcp_accel_noise_density": 4e-3}}
     tables, comments = output_tables(raw, start, tuned, 4)
-    got = params_from_tables(tomllib.loads(toml_tables(tables, comments)), "out.toml")
+    got = params_from_tables(tomllib.loads(toml_text(tables, comments)), "out.toml")
     for name in ("cf", "cf3", "ekf_attitude", "ekf_rts", "accel_lp"):
         assert got.of(name) == start.of(name) or name in ("cf", "cf3", "ekf_rts")
     assert got.observer.k_theta == -2e-3 and got.observer.k_b == 5e-4
@@ -247,13 +249,13 @@ def test_validation_logs_never_enter_the_fit(pump_logs, monkeypatch):
     validation logs the search takes the same path to the same values."""
     logs, other, b3 = pump_logs
     calls = []
-    real = tune_mod._log_value
+    real = tune_logs._log_value
 
     def spy(entry, params, objective):
         calls.append((entry.role, entry.path))
         return real(entry, params, objective)
 
-    monkeypatch.setattr(tune_mod, "_log_value", spy)
+    monkeypatch.setattr(tune_logs, "_log_value", spy)
     with_val = tune(logs[:2], "cf3", validate=[other], validate_boom=b3, budget=15,
                     warmup=10.0)
     n_eval = with_val.pipelines[0].evaluations
@@ -394,10 +396,10 @@ def test_a_value_at_its_search_bound_is_noted():
 
 def _result(objective, before, after, roles=("train", "validate")):
     """A TuneResult of one pipeline over logs with the given roles and statistics."""
-    logs = [tune_mod.LogInfo(i, f"l{i}.csv", r, None, "default") for i, r in enumerate(roles)]
-    pt = tune_mod.PipelineTuning("observer", [], {}, {}, before=dict(enumerate(before)),
+    logs = [tune_results.LogInfo(i, f"l{i}.csv", r, None, "default") for i, r in enumerate(roles)]
+    pt = tune_results.PipelineTuning("observer", [], {}, {}, before=dict(enumerate(before)),
                                  after=dict(enumerate(after)))
-    res = tune_mod.TuneResult(objective, "sum", 20.0, 0, logs, [pt], None, None, "default", None,
+    res = tune_results.TuneResult(objective, "sum", 20.0, 0, logs, [pt], None, None, "default", None,
                               {}, {})
     return res, pt
 
@@ -408,15 +410,15 @@ def test_an_absolute_error_traded_for_the_objective_is_a_warning():
     b = [{"dyn_rmse": 0.05, "rmse": 0.1}, {"dyn_rmse": 0.05, "rmse": 0.1}]
     a = [{"dyn_rmse": 0.02, "rmse": 0.1}, {"dyn_rmse": 0.02, "rmse": 0.3}]
     res, pt = _result("dyn_rmse", b, a)
-    msg = tune_mod.tradeoff_message(res, pt)
+    msg = tune_results.tradeoff_message(res, pt)
     assert "rmse of the validation logs grew (0.1 -> 0.3 m summed, +200 %)" in msg
     assert "--objective rmse" in msg
-    assert tune_mod.tradeoff_message(*_result("rmse", b, a)) is None
+    assert tune_results.tradeoff_message(*_result("rmse", b, a)) is None
     small = [{"dyn_rmse": 0.02, "rmse": 0.1}, {"dyn_rmse": 0.02, "rmse": 0.105}]
-    assert tune_mod.tradeoff_message(*_result("dyn_rmse", b, small)) is None
+    assert tune_results.tradeoff_message(*_result("dyn_rmse", b, small)) is None
     # the objective itself got no better: nothing was traded
     worse = [{"dyn_rmse": 0.06, "rmse": 0.3}, {"dyn_rmse": 0.06, "rmse": 0.3}]
-    assert tune_mod.tradeoff_message(*_result("dyn_rmse", b, worse)) is None
+    assert tune_results.tradeoff_message(*_result("dyn_rmse", b, worse)) is None
 
 
 # -- against a reference instrument (docs/tuning.md#field-recordings-with-a-reference) ----------
