@@ -36,15 +36,15 @@ def add_arguments(p):
                         "stderr); the index and summary have the results")
 
 
-def add_cluster_arguments(p) -> None:
-    """--scheduler and --retries (batch and regress)."""
+def add_cluster_arguments(p, what: str = "one task per log") -> None:
+    """--scheduler and --retries (batch, regress, tune; ``what`` the commands' tasks)."""
     p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="run one task per log on the Dask scheduler at ADDRESS (tcp://HOST:8786), "
+                   help=f"run {what} on the Dask scheduler at ADDRESS (tcp://HOST:8786), "
                         "or 'local' for a Dask cluster of --jobs workers here; needs "
                         "pip install 'tcpest[distributed]' and the logs at the same path on every "
                         "worker (docs/cluster.md)")
     p.add_argument("--retries", type=int, default=None, metavar="N",
-                   help="with --scheduler: how often a log runs again after the worker running it "
+                   help="with --scheduler: how often a task runs again after the worker running it "
                         "died (default 3; a scheduler you started applies its own setting, "
                         "docs/cluster.md#retries-and-failed-logs)")
 

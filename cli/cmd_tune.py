@@ -55,8 +55,11 @@ def add_arguments(p):
                         "default 20 + 30 per tuned number)")
     p.add_argument("--seed", type=int, default=0, metavar="S",
                    help="seed of the search's Sobol sample (default 0)")
-    p.add_argument("--jobs", "-j", type=int, default=1, metavar="N",
-                   help="worker processes holding the logs (default 1)")
+    p.add_argument("--jobs", "-j", type=int, default=None, metavar="N",
+                   help="worker processes holding the logs, also those of --scheduler local "
+                        "(default 1)")
+    from tcpest_cli.cmd_batch import add_cluster_arguments
+    add_cluster_arguments(p, what="one task per log and evaluation")
     p.add_argument("--warmup", type=float, default=20.0, metavar="S",
                    help="seconds at the start of each log left out of the objective (default 20)")
     p.add_argument("--kinematics", choices=["rigid", "elastic"],
@@ -75,8 +78,9 @@ def run(args) -> int:
     from tcpest.io.atomic import check_output
     from tcpest.report.tune_page import MARKER, write_tune_report
     from tcpest.report.tune_text import summary_table
-    from tcpest.workflows.tune import tune, write_params
+    from tcpest.workflows.tune import plan_tune, run_tune, write_params
     from tcpest.io.reference import reference_path
+    from tcpest_cli.cmd_batch import open_executor
     from tcpest_cli.options import read_options, reference_options, slew_option
     from tcpest_cli.progress import Progress
 
@@ -88,15 +92,18 @@ def run(args) -> int:
     if args.report is not None:
         check_output(args.report, [*inputs, args.out], force=args.force, kind="dir",
                      marker=MARKER, flag="--report")
-    with Progress(1, "tune", quiet=args.quiet, unit="eval") as bar:
-        result = tune(args.logs, args.pipelines, objective=args.objective, boom=args.boom,
-                      params=args.params, validate=args.validate,
-                      validate_boom=args.validate_boom, parameters=args.parameters,
-                      per_segment=args.per_segment, budget=args.budget, seed=args.seed,
-                      jobs=args.jobs, warmup=args.warmup, worst=args.worst,
-                      read=read_options(args), kinematics=args.kinematics,
-                      reference=args.reference, time_offset=args.time_offset,
-                      max_offset=args.max_offset, progress=bar.steps, **slew_option(args))
+    plan = plan_tune(args.logs, args.pipelines, objective=args.objective, boom=args.boom,
+                     params=args.params, validate=args.validate,
+                     validate_boom=args.validate_boom, parameters=args.parameters,
+                     per_segment=args.per_segment, budget=args.budget, seed=args.seed,
+                     jobs=1 if args.jobs is None else args.jobs, warmup=args.warmup,
+                     worst=args.worst, read=read_options(args), kinematics=args.kinematics,
+                     reference=args.reference, time_offset=args.time_offset,
+                     max_offset=args.max_offset, **slew_option(args))  # bad input: exit 2 now
+    with open_executor(args, plan.jobs, jobs_given=args.jobs is not None,
+                       quiet=args.quiet) as ex, \
+            Progress(1, "tune", quiet=args.quiet, unit="eval") as bar:
+        result = run_tune(plan, executor=ex, progress=bar.steps)
     write_params(result, args.out, args.force)
     for pt in result.pipelines:
         for message in pt.warnings:

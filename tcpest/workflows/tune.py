@@ -32,7 +32,7 @@ import datetime as _dt
 import math
 import tomllib
 import uuid
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from tcpest.boom import load_boom
@@ -178,26 +178,36 @@ def _spaces(pipelines, start: Params, keys: dict, per_segment: bool, boom, vboom
     return spaces
 
 
-def tune(logs, pipelines, *, objective: str = "dyn_rmse", boom=None, params=None, validate=(),
-         validate_boom=None, parameters=None, per_segment: bool = False, budget=None,
-         seed: int = 0, jobs: int = 1, warmup: float = 20.0, worst: bool = False, read=None,
-         kinematics: str | None = None, reference=None, time_offset=None, max_offset=None,
-         progress=None, slew: str = "auto", executor=None) -> TuneResult:
-    """Fit ``pipelines`` (names or a comma-separated string) on the training ``logs``.
+@dataclass
+class TunePlan:
+    """A checked tuning, ready to run: the pipelines' search spaces, one task per log and the
+    settings (:func:`plan_tune`)."""
 
-    ``boom``/``params``/``validate_boom``: file paths (None: the shipped boom, the defaults,
-    the training boom); ``parameters``: "pipeline.key" names to fit (default: each pipeline's
-    ``TUNE_DEFAULTS``); ``budget``: objective evaluations per pipeline (default
-    :func:`default_budget`); ``read``: keywords of ``read_log``; ``reference``: None (the
-    truth columns), "" (each log's ``<stem>.ref.csv`` beside it) or a folder of them (a log
-    with a reference file is tuned against it at its sample times, aligned once when read with
-    ``time_offset`` "auto"/seconds and search range ``max_offset`` s; one without falls back to
-    its truth); ``progress(done, total, what)`` after each evaluation; ``slew``: the slewing
-    compensation of every log when read (auto, on, off; docs/slewing.md); ``jobs``: worker
-    processes (1: this process); ``executor``: a Dask cluster
-    (:func:`tcpest.workflows.distributed.connect`) instead. UsageError/ConfigError/InputError
-    on bad input, before the search starts.
-    """
+    names: list[str]
+    spaces: dict  # pipeline -> tcpest.estimate.tuning.ParameterSpace
+    tasks: list[dict]  # one per log, training logs first (tune_logs.read_entry reads them)
+    raw: dict  # the start params file's tables as parsed
+    start: Params
+    objective: str
+    worst: bool
+    budget: int | None
+    seed: int
+    warmup: float
+    jobs: int
+    params: str | None  # the start params file
+    boom: str | None  # the training logs' boom file
+
+    def budget_of(self, name: str) -> int:
+        return self.budget or default_budget(len(self.spaces[name].dims))
+
+
+def plan_tune(logs, pipelines, *, objective: str = "dyn_rmse", boom=None, params=None,
+              validate=(), validate_boom=None, parameters=None, per_segment: bool = False,
+              budget=None, seed: int = 0, jobs: int = 1, warmup: float = 20.0,
+              worst: bool = False, read=None, kinematics: str | None = None, reference=None,
+              time_offset=None, max_offset=None, slew: str = "auto") -> TunePlan:
+    """Check the options of :func:`tune` (UsageError/ConfigError/InputError on bad input, no
+    log read yet) and plan the tuning."""
     objective, warmup = check_objective(objective), check_warmup(warmup)
     names = parse_pipelines(pipelines) if isinstance(pipelines, str) else list(
         dict.fromkeys(pipelines))
@@ -217,27 +227,56 @@ def tune(logs, pipelines, *, objective: str = "dyn_rmse", boom=None, params=None
     tasks = [{**t, "session": session, "kinematics": kinematics, "warmup": warmup, "slew": slew}
              for t in _log_tasks(logs, validate, boom, validate_boom or boom, read, reference,
                                  align)]
-    total = sum(budget or default_budget(len(s.dims)) for s in spaces.values())
-    pool = open_pool(jobs) if executor is None else contextlib.nullcontext(executor)
+    return TunePlan(names, spaces, tasks, raw, start, objective, worst, budget, seed, warmup,
+                    jobs, None if params is None else str(params),
+                    None if boom is None else str(boom))
+
+
+def tune(logs, pipelines, *, progress=None, executor=None, **options) -> TuneResult:
+    """Fit ``pipelines`` (names or a comma-separated string) on the training ``logs``.
+
+    ``options`` (those of :func:`plan_tune`): ``boom``/``params``/``validate_boom``: file
+    paths (None: the shipped boom, the defaults, the training boom); ``validate``: validation
+    logs; ``objective``; ``worst``; ``parameters``: "pipeline.key" names to fit (default: each
+    pipeline's ``TUNE_DEFAULTS``); ``per_segment``; ``budget``: objective evaluations per
+    pipeline (default :func:`default_budget`); ``seed``; ``warmup`` (s); ``read``: keywords
+    of ``read_log``; ``kinematics``; ``reference``: None (the truth columns), "" (each log's
+    ``<stem>.ref.csv`` beside it) or a folder of them (a log with a reference file is tuned
+    against it at its sample times, aligned once when read with ``time_offset``
+    "auto"/seconds and search range ``max_offset`` s; one without falls back to its truth);
+    ``slew``: the slewing compensation of every log when read (auto, on, off;
+    docs/slewing.md); ``jobs``: worker processes (1: this process). ``executor``: a Dask
+    cluster (:func:`tcpest.workflows.distributed.connect`) instead of the local processes;
+    ``progress(done, total, what)`` after each evaluation. Bad input is refused before the
+    search starts.
+    """
+    return run_tune(plan_tune(logs, pipelines, **options), executor=executor, progress=progress)
+
+
+def run_tune(plan: TunePlan, executor=None, progress=None) -> TuneResult:
+    """Run a planned tuning: read the logs, search each pipeline, write the tables, measure
+    "after" (see :func:`tune`)."""
+    total = sum(plan.budget_of(name) for name in plan.names)
+    pool = open_pool(plan.jobs) if executor is None else contextlib.nullcontext(executor)
     try:
         with pool as ex:
-            found = TuneLogs(tasks, ex)
-            infos = _log_infos(tasks, found.facts())
+            logs = TuneLogs(plan.tasks, ex)
+            infos = _log_infos(plan.tasks, logs.facts())
             done = [0]
-            tuned = [_search(found, spaces[name], objective, worst,
-                             budget or default_budget(len(spaces[name].dims)), seed, done,
-                             total, progress) for name in names]
+            tuned = [_search(logs, plan.spaces[name], plan.objective, plan.worst,
+                             plan.budget_of(name), plan.seed, done, total, progress)
+                     for name in plan.names]
             result = TuneResult(
-                objective=objective, aggregate="worst" if worst else "sum", warmup=warmup,
-                seed=seed, logs=infos, pipelines=tuned,
-                start_params=None if params is None else str(params),
-                start_sha256=None if params is None else sha256_of(params),
-                boom=str(boom) if boom is not None else "default", boom_sha256=_boom_sha(boom),
+                objective=plan.objective, aggregate="worst" if plan.worst else "sum",
+                warmup=plan.warmup, seed=plan.seed, logs=infos, pipelines=tuned,
+                start_params=plan.params,
+                start_sha256=None if plan.params is None else sha256_of(plan.params),
+                boom=plan.boom or "default", boom_sha256=_boom_sha(plan.boom),
                 tables={}, comments={},
                 date=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
-            _finish(result, found, raw, start, spaces)
+            _finish(result, logs, plan.raw, plan.start, plan.spaces)
     finally:
-        forget(session)  # the logs read in this process (jobs 1)
+        forget(plan.tasks[0]["session"])  # the logs read in this process (jobs 1)
     result.notes = log_notes(infos) + result.notes
     return result
 
