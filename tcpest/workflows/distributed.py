@@ -124,6 +124,10 @@ class DaskExecutor:
             if self.on_close is not None:
                 self.on_close()
 
+    def run_on_workers(self, fn, *args) -> dict:
+        """``fn(*args)`` on every worker (a module-level tcpest function): {worker: result}."""
+        return self.client.run(fn, *args)
+
     @property
     def n_workers(self) -> int:
         return len(self.client.scheduler_info(n_workers=-1)["workers"])

@@ -275,6 +275,8 @@ def run_tune(plan: TunePlan, executor=None, progress=None) -> TuneResult:
                 tables={}, comments={},
                 date=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
             _finish(result, logs, plan.raw, plan.start, plan.spaces)
+            if hasattr(ex, "run_on_workers"):  # a cluster's workers outlive the tuning
+                ex.run_on_workers(forget, plan.tasks[0]["session"])
     finally:
         forget(plan.tasks[0]["session"])  # the logs read in this process (jobs 1)
     result.notes = log_notes(infos) + result.notes

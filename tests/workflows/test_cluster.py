@@ -137,6 +137,33 @@ def test_regress_of_a_changed_boom_file_on_the_cluster_gives_the_local_json(
     assert rows["observer.y_tcp.bias"]["delta"] == pytest.approx(0.2, abs=1e-9)
 
 
+def test_tune_on_the_cluster_gives_the_local_search_and_file(dask_cluster, folder, tmp_path,
+                                                             monkeypatch, capsys):
+    """One task per log and evaluation on the workers, logs named by relative paths: the same
+    evaluations, tuned values and params file (but its date) as the local process pool; the
+    workers let go of the tuning's logs at its end."""
+    monkeypatch.chdir(folder.parent)
+    logs = [os.path.join("logs", "a_truth.csv"), os.path.join("logs", "sub", "c_truth.csv")]
+    common = ["tune", *logs, "--pipelines", "cf3", "--budget", "8", "--warmup", "10", "-q"]
+    assert main([*common, "--jobs", "2", "--out", str(tmp_path / "local.toml")]) == 0
+    assert main([*common, "--scheduler", dask_cluster.address,
+                 "--out", str(tmp_path / "cluster.toml")]) == 0
+    assert capsys.readouterr().err == ""
+    texts = [(tmp_path / f"{w}.toml").read_text().split("\n", 1) for w in ("local", "cluster")]
+    assert texts[0][0].startswith("# tcpest tune, ") and texts[1][1] == texts[0][1]
+    assert f"#   {logs[0]}  sha256 " in texts[1][1]  # the paths as given, not the workers'
+    assert dask_cluster.client.run(_held_logs()) == {  # let go once the tuning is done
+        p.address: [] for p in dask_cluster.workers}
+
+
+def _held_logs():
+    """Made here so that it is pickled by value: the logs a worker holds for a tuning."""
+    def held():
+        from tcpest.workflows import tune_logs
+        return [e.path for e in tune_logs._HELD.values()]
+    return held
+
+
 def test_cluster_options_refused_with_one_line(dask_cluster, folder, tmp_path, capsys):
     spec = str(folder / "a_truth.csv")
     cases = [
