@@ -92,20 +92,16 @@ def alignment_line(run) -> str:
 
 
 def run(args) -> int:
-    from dataclasses import replace
     from pathlib import Path
 
-    from tcpest.boom import load_boom
     from tcpest.errors import InputError
-    from tcpest.estimate.params import load_params
     from tcpest.estimate.pipelines import parse_pipelines
     from tcpest.io.atomic import check_output
     from tcpest.io.reader import sniff_format
-    from tcpest.report import build_report
-    from tcpest.runfolder import files_written, parse_outputs, write_run
-    from tcpest.runner import run_pipelines
-    from tcpest_cli.options import (read_log_args, read_reference_args, reference_options,
-                                    slew_option)
+    from tcpest.io.reference import reference_path
+    from tcpest.runfolder import files_written, parse_outputs
+    from tcpest.workflows.run_log import run_log
+    from tcpest_cli.options import read_options, reference_options, slew_option
     from tcpest_cli.progress import Progress
 
     log_path = Path(args.log) if args.log else Path(str(default_log_path()))
@@ -117,38 +113,33 @@ def run(args) -> int:
     out = Path(args.out) if args.out is not None else Path("out") / f"run-{log_path.stem}"
     # before any work: never over an input, never replace a folder that is not a run folder
     outputs = parse_outputs(args.outputs)
-    align = reference_options(args)
+    align = {**reference_options(args), **slew_option(args)}
     check_output(out, [log_path, args.boom, args.params, args.reference], force=args.force,
                  kind="dir", marker="run.json", flag="--out",
                  writes=files_written(outputs, args.report))
     pipelines = parse_pipelines(args.pipelines)
-    params = load_params(args.params)
-    boom = load_boom(args.boom)
-    if args.kinematics is not None:
-        boom = replace(boom, kinematics=args.kinematics)
-    reference = read_reference_args(args, log_path, boom)  # bad reference: exit 2 before work
+    reference = None if args.reference is None else reference_path(log_path, args.reference)
     steps = 1 + len(pipelines) + 1 + len(outputs) + (reference is not None)
     with Progress(steps, "run", quiet=args.quiet, unit="step") as bar:
         done = iter(range(steps))
         step = lambda what: bar.stage(what, next(done, steps))
-        step("reading")
-        log = read_log_args(args, log_path, boom if args.boom else None)
-        run_ = run_pipelines(log, boom, pipelines, params, warmup=args.warmup,
-                             skip_unavailable=args.pipelines in (None, "default", "all"),
-                             progress=step, reference=reference, **align, **slew_option(args))
-        write_run(run_, out, force=args.force, outputs=outputs, progress=step)
+        did = run_log(log_path, out, boom=args.boom, kinematics=args.kinematics,
+                      pipelines=pipelines, params=args.params, warmup=args.warmup,
+                      reference=reference, read=read_options(args), align=align,
+                      skip_unavailable=args.pipelines in (None, "default", "all"),
+                      outputs=outputs, force=args.force, report=args.report, progress=step,
+                      report_progress=lambda n, total, what: bar.stage(f"report: {what}"))
     if not args.quiet:
+        run_, log = did.run, did.run.log
         print(f"log:  {log_path} ({log.n_samples} samples, {log.duration:.1f} s at {log.fs:.4g} Hz,"
               f" {log.n_segments} segments)")
-        print(f"kinematics: {boom.kinematics}")
+        print(f"kinematics: {run_.boom.kinematics}")
         print(format_table(run_))
         for note in run_.notes:
             print(f"note: {note}")
         print(f"wrote {out}/")
-    if args.report:
-        with Progress(1, "report", quiet=args.quiet, unit="step") as bar:
-            paths = build_report(out, log=log, force=args.force, progress=bar.steps,
-                                 reference=reference)
-        if not args.quiet:
-            print(f"wrote {paths.get('html')}")
+    if did.report_error is not None:
+        raise did.report_error
+    if did.report is not None and not args.quiet:
+        print(f"wrote {did.report.get('html')}")
     return 0

@@ -129,14 +129,6 @@ def reference_options(args) -> dict:
             "max_offset": MAX_OFFSET if search is None else search}
 
 
-def read_reference_args(args, log_path=None, boom=None, root=None):
-    """The Reference that --reference names for ``log_path`` (None without --reference)."""
-    from tcpest.io.reference import read_reference, reference_path
-    if getattr(args, "reference", None) is None:
-        return None
-    return read_reference(reference_path(log_path or "", args.reference, root), boom)
-
-
 # ----------------------------------------------------------------------------------- slewing
 SLEW_HELP = ("slewing compensation before every pipeline: auto (default: where the slew rate "
              "from the in-plane gyro axes or a slew channel rises above its noise), on (every "

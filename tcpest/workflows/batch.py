@@ -32,16 +32,15 @@ from tcpest.errors import OutputExistsError, TcpestError, UsageError
 from tcpest.estimate.params import load_params
 from tcpest.estimate.pipelines import parse_pipelines
 from tcpest.io import find_logs as io_find_logs
-from tcpest.io import is_log_path, read_log
+from tcpest.io import is_log_path
 from tcpest.io.atomic import write_text_atomic
-from tcpest.io.reference import SUFFIX, is_reference_file, read_reference, reference_path
+from tcpest.io.reference import SUFFIX, is_reference_file, reference_path
 from tcpest.jsonsafe import json_safe
-from tcpest.report import build_report
 from tcpest.report.batch_summary import SUMMARY_STATS, write_summary
 from tcpest.report.thresholds import load_thresholds
-from tcpest.runfolder import DEFAULT_OUTPUTS, write_run
-from tcpest.runner import run_pipelines
+from tcpest.runfolder import DEFAULT_OUTPUTS
 from tcpest.workflows.executor import run_tasks
+from tcpest.workflows.run_log import run_log
 
 #: the task fields that name files (a cluster's workers get them absolute)
 TASK_PATHS = ("log", "out", "boom", "params", "thresholds", "reference")
@@ -116,19 +115,19 @@ def error_text(exc: BaseException) -> str:
 
 
 def process_log(task: dict) -> dict:
-    """Worker: read one log, run the pipelines, write its run folder (and report); one record."""
+    """Worker: one log to its run folder (and report) with :func:`run_log`; one record."""
     t0 = time.perf_counter()
     run_dir = f"runs/{task['name']}"
-    rec = {"log": task["log"], "name": task["name"], "run_dir": None, "status": "ok", "error": None}
+    rec = {"log": task["log"], "name": task["name"], "run_dir": None, "status": "ok", "error": None,
+           **_reference_fields(task.get("reference"))}
     try:
-        boom = load_boom(task["boom"])
-        reference = _task_reference(task, rec, boom)
-        log = read_log(task["log"], boom, **task.get("read", {}))
-        run = run_pipelines(log, boom, task["pipelines"], load_params(task.get("params")),
-                            warmup=task["warmup"], reference=reference,
-                            **task.get("align", {}))
-        out = Path(task["out"]) / run_dir
-        write_run(run, out, force=task["force"], outputs=task.get("outputs", DEFAULT_OUTPUTS))
+        did = run_log(task["log"], Path(task["out"]) / run_dir, boom=task["boom"],
+                      pipelines=task["pipelines"], params=task.get("params"),
+                      warmup=task["warmup"], reference=task.get("reference"),
+                      missing_reference="note", read=task.get("read"), align=task.get("align"),
+                      outputs=task.get("outputs", DEFAULT_OUTPUTS), force=task["force"],
+                      report=task["report"], thresholds=task.get("thresholds"))
+        run, log = did.run, did.run.log
         rec["run_dir"] = run_dir  # only once the folder exists (null for a failed log)
         rec.update(samples=int(log.n_samples), duration_s=float(log.duration), rate_hz=float(log.fs),
                    has_truth=bool(log.has_truth), gaps=len(log.meta.gaps),
@@ -137,8 +136,9 @@ def process_log(task: dict) -> dict:
         if run.alignment is not None:
             rec.update(time_offset_s=run.alignment.offset_s, drift_ppm=run.alignment.drift_ppm,
                        alignment=run.alignment.method)
-        if task["report"]:
-            build_report(out, log=log, thresholds=task.get("thresholds"), force=True)
+        if did.report_error is not None:
+            raise did.report_error
+        if did.report is not None:
             rec["report"] = f"{run_dir}/report.html"
     except Exception as exc:  # noqa: BLE001 - recorded, the batch goes on
         rec.update(status="error", error=error_text(exc), traceback=traceback.format_exc(limit=4))
@@ -146,17 +146,12 @@ def process_log(task: dict) -> dict:
     return rec
 
 
-def _task_reference(task: dict, rec: dict, boom):
-    """The task's reference (None without), recorded in ``rec``; a missing file is a note."""
-    path = task.get("reference")
-    rec["reference"] = None
-    if path is None:
-        return None
-    if not Path(path).is_file():
-        rec["reference_note"] = f"no reference file {path}: evaluated without a reference"
-        return None
-    rec["reference"] = path
-    return read_reference(path, boom)
+def _reference_fields(path) -> dict:
+    """The record's reference file (None without) or why the log has none."""
+    if path is not None and not Path(path).is_file():
+        return {"reference": None,
+                "reference_note": f"no reference file {path}: evaluated without a reference"}
+    return {"reference": path}
 
 
 def _lost(task: dict, exc: BaseException) -> dict:

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
-from dataclasses import replace
 from pathlib import Path
 
 from tcpest import __version__
@@ -25,34 +24,31 @@ from tcpest.evaluate.compare import flat_metrics
 from tcpest.evaluate.regress import (BASELINE_FORMAT, baseline_entry_problem, check_entries,
                                      compare_to_baseline, is_baseline, load_baseline,
                                      load_tolerances, log_key, sha256_file)
-from tcpest.io import read_log
 from tcpest.io.atomic import write_text_atomic
-from tcpest.io.reference import read_reference, reference_path
+from tcpest.io.reference import reference_path
 from tcpest.jsonsafe import json_safe
-from tcpest.runner import run_pipelines
 from tcpest.workflows.batch import error_text
 from tcpest.workflows.executor import run_tasks
 from tcpest.workflows.regress_settings import (Resolved, Settings, baseline_settings,
                                                check_no_mixing, resolve_settings)
+from tcpest.workflows.run_log import run_log
 
 
 def measure_log(task: dict) -> dict:
-    """Worker: run the pipelines on one log; {"metrics", "kind", "sha256", "notes"} or
-    {"error": message} (a log that cannot be processed) or {"usage_error": message}."""
+    """Worker: run the pipelines on one log (:func:`run_log`, no folder); {"metrics", "kind",
+    "sha256", "notes"} or {"error": message} (a log that cannot be processed) or
+    {"usage_error": message}."""
     path = task["log"]
     try:
-        boom = load_boom(task["boom"])
-        if task.get("kinematics"):
-            boom = replace(boom, kinematics=task["kinematics"])
-        ref_path = task.get("reference")
-        reference = read_reference(ref_path, boom) if ref_path and Path(ref_path).is_file() else None
-        log = read_log(path, boom, **task.get("read", {}))
-        run = run_pipelines(log, boom, task["pipelines"], load_params(task["params"]),
-                            warmup=task["warmup"], reference=reference, **task.get("align", {}))
+        did = run_log(path, boom=task["boom"], kinematics=task.get("kinematics") or None,
+                      pipelines=task["pipelines"], params=task["params"],
+                      warmup=task["warmup"], reference=task.get("reference"),
+                      missing_reference="note", read=task.get("read"), align=task.get("align"))
     except UsageError as exc:  # e.g. --warmup not shorter than the log: the caller's mistake
         return {"usage_error": str(exc)}
     except Exception as exc:  # noqa: BLE001 - one failing log is a processing error, not a crash
         return {"error": error_text(exc)}
+    run, reference = did.run, did.run.reference
     flat = flat_metrics(run.metrics)
     kind = "reference" if (run.metrics or {}).get("reference") else "truth"
     if not flat:
@@ -66,8 +62,8 @@ def measure_log(task: dict) -> dict:
         out["reference"] = {"file": reference.source, "sha256": reference.sha256,
                             "time_offset_s": run.alignment.offset_s,
                             "method": run.alignment.method}
-    elif ref_path:
-        out["reference_note"] = f"no reference file {ref_path}: checked without a reference"
+    elif did.reference_note:
+        out["reference_note"] = f"{did.reference_note}: checked without a reference"
     return out
 
 

@@ -142,3 +142,28 @@ def test_a_folder_of_references_only_names_them(tmp_path):
         find_logs(str(tmp_path))
     with pytest.raises(UsageError, match="reference file"):
         find_logs(str(tmp_path / "x.ref.csv"))
+
+
+def test_a_log_without_a_boom_file_is_judged_as_by_run(tmp_path, capsys):
+    """Without --boom the sensor check has only the default boom's geometry, so its whole-boom
+    finding (here the seg3 gyro's sign flipped) is a warning (docs/sensor-check.md): `run`
+    estimates the log, and so does `batch` (the same run_log), naming the finding."""
+    repo = Path(__file__).resolve().parents[2]
+    d = tmp_path / "logs"
+    d.mkdir()
+    text = (repo / "sample_logs" / "pose1.csv").read_text().splitlines()
+    head = text[0].split(",")
+    k = head.index("imu3_omega")
+    rows = [r.split(",") for r in text[1:]]
+    for r in rows:
+        r[k] = repr(-float(r[k]))
+    (d / "seg3.csv").write_text("\n".join([text[0]] + [",".join(r) for r in rows]) + "\n")
+    assert main(["run", str(d / "seg3.csv"), "--out", str(tmp_path / "run"), "-q",
+                 "--pipelines", "accel,observer"]) == 0
+    assert "IMU seg3" in capsys.readouterr().err
+    recs = run_batch(str(d), tmp_path / "out", pipelines=["accel", "observer"])
+    assert recs[0]["status"] == "ok", recs[0]["error"]
+    assert any("IMU seg3" in w and "default boom" in w for w in recs[0]["warnings"])
+    run_m = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    batch_m = json.loads((tmp_path / "out" / "runs" / "seg3" / "metrics.json").read_text())
+    assert batch_m["pipelines"] == run_m["pipelines"]
