@@ -144,58 +144,17 @@ def mounting_angles(text: str | None, n: int, option: str = "--mounting-offsets"
     return vals
 
 
-def check_sampling(args, params, boom_source: str) -> None:
-    """UsageError/ConfigError (exit 2, one line) when the run's sample rate fs (--fs or the boom
-    file's) gives fewer than 2 samples in --duration or puts the accelerometer low pass at or
-    above the Nyquist frequency fs/2."""
-    from tcpest.errors import UsageError
-    from tcpest.sim.params import check_accel_lowpass
-    fs = params.sensors.fs
-    # run_simulation writes round(duration fs) + 1 samples: >= 2 needs one sample interval
-    if args.duration * fs < 1.0 - 1e-9:
-        raise UsageError(f"--duration {args.duration:g} is too short at {fs:g} Hz: a log needs "
-                         f"at least 2 samples; give --duration {1.0 / fs:g} or more (1/fs)")
-    what = ("--lowpass" if args.lowpass is not None
-            else f"{boom_source}: [sim.sensors].accel_lowpass =")
-    check_accel_lowpass(params.sensors, what)
-
-
-def _params(args, boom, scenario=None):
-    """The boom's [sim] parameters with the sensor, rate, low-pass, pumping and mounting options
-    applied; a tour of poses (still-poses) gets the joint position gain TOUR_K2 unless the boom
-    file's [sim.control] gives k2, and no pumping force unless --pumping-start is given (the
-    pump stands still while the boom is calibrated)."""
-    from dataclasses import replace
-
-    from tcpest.sim.params import check_sim_params, sim_params_for_boom, with_sensors
-    from tcpest.sim.scenarios import TOUR_K2
-    params = with_sensors(sim_params_for_boom(boom), args.sensors, boom)
-    if scenario is not None and scenario.trajectory is not None \
-            and "k2" not in boom.tables.get("sim", {}).get("control", {}):
-        params = replace(params, control=replace(params.control, k2=TOUR_K2))
-    sens = params.sensors
-    if args.fs is not None:
-        sens = replace(sens, fs=args.fs)
-    if args.lowpass is not None:
-        sens = replace(sens, accel_lowpass=args.lowpass)
-    dist = params.disturbance
-    if args.pumping_start is not None:
-        dist = replace(dist, t_start=args.pumping_start)
-    tour = scenario is not None and scenario.trajectory is not None
-    if args.no_pumping or (tour and args.pumping_start is None):  # a calibration tour: no pump
-        dist = replace(dist, amplitude=0.0)
-    for kind in ("offsets", "roll", "yaw"):
-        vals = mounting_angles(getattr(args, f"mounting_{kind}"), boom.n_segments,
-                               f"--mounting-{kind}")
-        if vals is not None:
-            sens = replace(sens, **{f"mounting_{kind}_deg": vals})
-    for kind in ("offset", "roll", "yaw"):
-        val = getattr(args, f"tcp_mounting_{kind}")
-        if val is not None:
-            sens = replace(sens, **{f"tcp_mounting_{kind}_deg": val})
-    params = replace(params, sensors=sens, disturbance=dist)
-    check_sampling(args, params, boom.source)  # the option's own message before the table's
-    return check_sim_params(params, boom.source, boom.n_segments)
+def _params(args, boom, scenario):
+    """The simulator parameters of the options (:func:`tcpest.sim.params.simulation_params`)."""
+    from tcpest.sim.params import simulation_params
+    mounting = {f"mounting_{k}_deg": mounting_angles(getattr(args, f"mounting_{k}"),
+                                                     boom.n_segments, f"--mounting-{k}")
+                for k in ("offsets", "roll", "yaw")}
+    mounting.update({f"tcp_mounting_{k}_deg": getattr(args, f"tcp_mounting_{k}")
+                     for k in ("offset", "roll", "yaw")})
+    return simulation_params(boom, scenario, args.duration, sensors=args.sensors, fs=args.fs,
+                             lowpass=args.lowpass, pumping_start=args.pumping_start,
+                             no_pumping=args.no_pumping, mounting=mounting)
 
 
 def _attrs(args, scenario, boom) -> dict:
@@ -244,7 +203,6 @@ def run(args) -> int:
     if not str(out_path).lower().endswith((".csv", ".mcap")):
         raise UsageError(f"{out_path}: unknown output format; use .csv or .mcap")
     params = _params(args, boom, scenario)
-    check_sampling(args, params, boom.source)
     slew = None if args.slew is None else check_slews(parse_slews(args.slew), args.duration)
     estimator = LoopEstimator(args.estimator) if args.estimator else None
     check_output(out_path, [args.boom], force=args.force, flag="--out")

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tcpest.errors import ConfigError, UsageError
+from tcpest.sim.scenarios import TOUR_K2
 from tcpest.tomlfile import read_table, setting
 
 
@@ -182,6 +183,49 @@ def sim_params_for_boom(boom) -> SimParams:
     return sim_params_from_table(boom.tables.get("sim"), boom.source, boom.n_segments)
 
 
+def simulation_params(boom, scenario, duration: float, *, sensors: str = "realistic",
+                      fs: float | None = None, lowpass: float | None = None,
+                      pumping_start: float | None = None, no_pumping: bool = False,
+                      mounting: dict | None = None) -> SimParams:
+    """The parameters of ``tcpest simulate``: the boom's ``[sim]`` table with the sensors
+    (:func:`with_sensors`), the sample rate ``fs`` (Hz), the accelerometer low pass ``lowpass``
+    (Hz), the pumping start (s) or none, and the ``mounting`` fields of :class:`SensorParams`
+    (deg; None: the boom file's) applied where given. A scenario with a tour of poses
+    (still-poses) gets the joint position gain :data:`tcpest.sim.scenarios.TOUR_K2` unless the
+    boom file's ``[sim.control]`` gives k2, and no pumping force unless ``pumping_start`` is
+    given (the pump stands still while the boom is calibrated). Checked: at least 2 samples in
+    ``duration`` s, the low pass below fs/2 (naming --lowpass or the boom file's key), then
+    every value (:func:`check_sim_params`)."""
+    params = with_sensors(sim_params_for_boom(boom), sensors, boom)
+    tour = scenario.trajectory is not None
+    if tour and "k2" not in boom.tables.get("sim", {}).get("control", {}):
+        params = dataclasses.replace(params, control=dataclasses.replace(params.control, k2=TOUR_K2))
+    given = {"fs": fs, "accel_lowpass": lowpass, **(mounting or {})}
+    sens = dataclasses.replace(params.sensors, **{k: v for k, v in given.items() if v is not None})
+    dist = params.disturbance
+    if pumping_start is not None:
+        dist = dataclasses.replace(dist, t_start=pumping_start)
+    if no_pumping or (tour and pumping_start is None):  # a calibration tour: no pump
+        dist = dataclasses.replace(dist, amplitude=0.0)
+    params = dataclasses.replace(params, sensors=sens, disturbance=dist)
+    check_sampling(params.sensors, duration, "--lowpass" if lowpass is not None
+                   else f"{boom.source}: [sim.sensors].accel_lowpass =")
+    return check_sim_params(params, boom.source, boom.n_segments)
+
+
+def check_sampling(sensors: SensorParams, duration: float, what: str) -> None:
+    """UsageError/ConfigError (one line) when the sample rate fs gives fewer than 2 samples in
+    ``duration`` s or puts the accelerometer low pass at or above fs/2 (``what`` names where
+    the low pass was set, e.g. "--lowpass")."""
+    fs = sensors.fs
+    # run_simulation writes round(duration fs) + 1 samples: >= 2 needs one sample interval
+    if duration * fs < 1.0 - 1e-9:
+        raise UsageError(f"--duration {duration:g} is too short at {fs:g} Hz: a log needs "
+                         f"at least 2 samples; give --duration {1.0 / fs:g} or more (1/fs)")
+    check_accel_lowpass(sensors, what)
+
+
 __all__ = ["SimParams", "SensorParams", "ControlParams", "DisturbanceParams", "REALISTIC_SENSORS",
            "with_sensors", "check_sim_params", "check_accel_lowpass", "check_rayleigh_band",
-           "sim_params_from_table", "sim_params_for_boom", "as_table"]
+           "sim_params_from_table", "sim_params_for_boom", "as_table", "simulation_params",
+           "check_sampling"]

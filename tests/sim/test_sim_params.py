@@ -145,3 +145,40 @@ def test_a_none_where_a_number_belongs_is_refused():
     with pytest.raises(ConfigError, match=r"\[sim.sensors\].fs must be a number, got None"):
         check_sim_params(replace(SimParams(), sensors=SensorParams(fs=None)))
     assert check_sim_params(SimParams(sensors=SensorParams(accel_lowpass=None)))  # None = off
+
+
+def test_simulation_params_apply_the_options_of_simulate():
+    """tcpest simulate's parameters: the options where given, the boom file's otherwise; a tour
+    of still poses holds its joints stiffer and does not pump unless told to."""
+    from tcpest.boom import load_boom
+    from tcpest.errors import UsageError
+    from tcpest.sim.params import REALISTIC_SENSORS, simulation_params
+    from tcpest.sim.scenarios import TOUR_K2, get_scenario
+    boom = load_boom(None)
+    pose = get_scenario("paper-pose1", 4)
+    tour = get_scenario("still-poses", 4, boom=boom, poses=3)
+    p = simulation_params(boom, pose, 10.0)
+    assert p.sensors == REALISTIC_SENSORS and p == check_sim_params(p)
+    assert p.control.k2 == SimParams().control.k2 and p.disturbance == SimParams().disturbance
+    q = simulation_params(boom, pose, 10.0, sensors="ideal", fs=200.0, lowpass=5.0,
+                          pumping_start=3.0,
+                          mounting={"mounting_offsets_deg": (0.3, -0.2, 0.25, -0.15),
+                                    "tcp_mounting_roll_deg": 2.0, "mounting_yaw_deg": None})
+    assert (q.sensors.fs, q.sensors.accel_lowpass, q.sensors.noise_omega) == (200.0, 5.0, 0.0)
+    assert q.sensors.mounting_offsets_deg == (0.3, -0.2, 0.25, -0.15)
+    assert q.sensors.tcp_mounting_roll_deg == 2.0 and q.sensors.mounting_yaw_deg is None
+    assert q.disturbance.t_start == 3.0 and q.disturbance.amplitude == 700.0
+    t = simulation_params(boom, tour, 60.0)
+    assert t.control.k2 == TOUR_K2 and t.disturbance.amplitude == 0.0
+    assert simulation_params(boom, tour, 60.0, pumping_start=5.0).disturbance.amplitude == 700.0
+    assert simulation_params(boom, pose, 10.0, no_pumping=True).disturbance.amplitude == 0.0
+    stiff = boom_from_dict({**tomllib.loads(TOML), "sim": {"control": {"k2": 0.3}}})
+    assert simulation_params(stiff, tour, 60.0).control.k2 == 0.3  # the boom file's k2 stays
+    with pytest.raises(UsageError, match="--duration 0.005 is too short at 100 Hz"):
+        simulation_params(boom, pose, 0.005)
+    with pytest.raises(ConfigError, match="--lowpass 60 Hz is at or above the Nyquist"):
+        simulation_params(boom, pose, 1.0, lowpass=60.0)
+    with pytest.raises(ConfigError, match=r"\[sim.sensors\].accel_lowpass = 30 Hz"):
+        simulation_params(boom_from_dict({**tomllib.loads(TOML),
+                                          "sim": {"sensors": {"accel_lowpass": 30.0}}}, "b.toml"),
+                          pose, 1.0, fs=40.0)
