@@ -1,6 +1,6 @@
 """tcpest tune: speed of the searches, and tuned parameters on logs of another boom.
 
-Run: python benchmarks/bench_tune.py [--duration S] [--no-docs]
+Run: python benchmarks/bench_tune.py [--duration S] [--speed-only] [--no-docs]
 
 Simulates (once, cached in benchmarks/.cache/tune/) three training logs of the shipped
 4-segment boom (paper-pose1, paper-pose2, a third pose; realistic sensors, damping + PD, pumping)
@@ -8,18 +8,20 @@ and two validation logs of a different, 3-segment boom (other lengths, masses, s
 poses), each --duration s at 100 Hz, with ``tcpest simulate``. Then measures, in this process
 (``tcpest.workflows.tune.tune``, the function behind the command, logs read from the files):
 
-* speed: the cf3 corner on one log, the observer's two gains on three logs with one and with
-  two processes (wall clock, and CPU seconds of this process and its workers);
-* generalisation: observer (objective dyn_rmse and rmse), cf3, ekf_attitude and ekf (dyn_rmse)
-  tuned on the three 4-segment logs (summed), validated on the two 3-segment logs (never used
-  for fitting).
+* speed: the cf3 corner on one log, the observer's two gains on three logs in this process,
+  on two worker processes (forked, and spawned) and on a Dask LocalCluster of two workers
+  (wall clock, and CPU seconds of this process and its finished workers);
+* generalisation (not with --speed-only): observer (objective dyn_rmse and rmse), cf3,
+  ekf_attitude and ekf (dyn_rmse) tuned on the three 4-segment logs (summed), validated on the
+  two 3-segment logs (never used for fitting).
 
-Prints markdown tables and writes them (unless --no-docs) into the block bench_tune.py of
-docs/benchmarks.md (speed) and of docs/tuning.md (generalisation).
+Prints markdown tables and writes them (unless --no-docs) into the blocks "bench_tune.py speed"
+(speed) and "bench_tune.py" (generalisation) of docs/tuning.md.
 """
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import os
 import subprocess
 import sys
@@ -106,34 +108,66 @@ def _cm(v) -> str:
     return f"{100.0 * v:.3f}"
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--duration", type=float, default=150.0, help="seconds per simulated log")
-    ap.add_argument("--no-docs", action="store_true", help="print only, leave docs/benchmarks.md")
-    args = ap.parse_args(argv)
-    train, val, boom3 = simulated_logs(args.duration)
-    out = DocTable(__file__)
-    gen = DocTable(__file__, DOC.parent / "tuning.md")
+def speed_table(out: DocTable, train, duration: float) -> None:
+    """The speed rows: in this process, on worker processes, on a Dask LocalCluster."""
     load = os.getloadavg()[0]
-    out.print(f"Logs of {args.duration:g} s at 100 Hz simulated by `tcpest simulate` (realistic "
-              f"sensors, damping + PD, pumping); load average {load:.1f} on 2 cores when the "
-              f"timings started ({'loaded: other work shared the cores' if load > 1.5 else 'otherwise idle'}).")
+    out.print(f"Logs of {duration:g} s at 100 Hz simulated by `tcpest simulate` (realistic "
+              f"sensors, damping + PD, pumping), default budget; load average {load:.1f} on 2 "
+              "cores when the timings started "
+              f"({'loaded: other work shared the cores' if load > 1.5 else 'otherwise idle'}).")
     out.print()
-    out.print("| search | training logs | jobs | evaluations | wall / s | CPU / s | wall per evaluation / ms |")
+    out.print("| search | training logs | where | evaluations | wall / s | CPU / s | wall per evaluation / ms |")
     out.print("|---|---|---|---|---|---|---|")
-    cases = [("cf3 `w`", train[:1], "cf3", 1), ("observer `k_theta`, `k_b`", train, "observer", 1),
-             ("observer `k_theta`, `k_b`", train, "observer", 2)]
     t0, c0 = time.perf_counter(), time.process_time()
     for path in train:
         read_log(path)
-    out.print(f"| (reading and decoding the {len(train)} logs, once per tuning: part of every "
-              f"row with them) | {len(train)} | 1 | – | {time.perf_counter() - t0:.1f} | "
-              f"{time.process_time() - c0:.1f} | – |")
-    for label, logs, pipe, jobs in cases:
-        res, wall, cpu = timed(logs=logs, pipelines=pipe, jobs=jobs)
+    out.print(f"| (reading and decoding the {len(train)} logs, once per process and tuning: "
+              f"part of every row with them) | {len(train)} | this process | – | "
+              f"{time.perf_counter() - t0:.1f} | {time.process_time() - c0:.1f} | – |")
+    obs = "observer `k_theta`, `k_b`"
+    cases = [("cf3 `w`", train[:1], "cf3", 1, "this process"), (obs, train, "observer", 1,
+             "this process"), (obs, train, "observer", 2, "2 worker processes (`--jobs 2`), "
+             "forked: they start with the logs read here"), (obs, train, "observer", 2,
+             "the same, spawned: each reads the logs it gets itself")]
+    method = multiprocessing.get_start_method()
+    for label, logs, pipe, jobs, where in cases:
+        multiprocessing.set_start_method("spawn" if "spawned" in where else method, force=True)
+        try:
+            res, wall, cpu = timed(logs=logs, pipelines=pipe, jobs=jobs)
+        finally:
+            multiprocessing.set_start_method(method, force=True)
         n = res.pipelines[0].evaluations
-        out.print(f"| {label} | {len(logs)} | {jobs} | {n} | {wall:.1f} | {cpu:.1f} | "
+        out.print(f"| {label} | {len(logs)} | {where} | {n} | {wall:.1f} | {cpu:.1f} | "
                   f"{1000.0 * wall / n:.0f} |")
+    try:
+        from tcpest.workflows.distributed import connect
+        t0 = time.perf_counter()
+        ex = connect("local", workers=2)
+    except Exception as exc:  # noqa: BLE001 - Dask not installed: the row says so
+        out.print(f"| {obs} | {len(train)} | Dask LocalCluster: not measured ({exc}) | – | – | – | – |")
+        return
+    with ex:
+        start = time.perf_counter() - t0
+        res, wall, _ = timed(logs=train, pipelines="observer", executor=ex)
+    n = res.pipelines[0].evaluations
+    out.print(f"| {obs} | {len(train)} | Dask LocalCluster of 2 workers (`--scheduler local "
+              f"--jobs 2`; its start, {start:.1f} s, not counted) | {n} | {wall:.1f} | – | "
+              f"{1000.0 * wall / n:.0f} |")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=150.0, help="seconds per simulated log")
+    ap.add_argument("--speed-only", action="store_true", help="only the speed table")
+    ap.add_argument("--no-docs", action="store_true", help="print only, leave docs/tuning.md")
+    args = ap.parse_args(argv)
+    train, val, boom3 = simulated_logs(args.duration)
+    out = DocTable(f"{Path(__file__).name} speed", DOC.parent / "tuning.md")
+    speed_table(out, train, args.duration)
+    out.publish(argv)
+    if args.speed_only:
+        return
+    gen = DocTable(__file__, DOC.parent / "tuning.md")
     gen.print("Tuned on the three 4-segment logs (default boom), validated on two logs of a "
               "3-segment boom (11 + 10 + 9 m, other masses and stiffness, other poses) that the "
               "search never saw; the objective summed over the logs, default budget, seed 0, "
@@ -164,7 +198,6 @@ def main(argv=None):
         gen.print("Notes of these tunings:")
         gen.print()
         gen.print("\n".join(f"- {n}" for n in notes))
-    out.publish(argv)
     gen.publish(argv)
 
 

@@ -12,7 +12,6 @@ evaluates the same logs hundreds of times) or a cluster connection from
 """
 from __future__ import annotations
 
-import contextlib
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -32,30 +31,22 @@ class ProcessPool:
         self.jobs = jobs
         self._pool = ProcessPoolExecutor(max_workers=jobs)
 
-    def describe(self) -> str:
-        return f"{self.jobs} processes"
-
     def run_tasks(self, fn: Callable, tasks: list, *, progress=None, on_lost=None,
                   paths: tuple[str, ...] = ()) -> list:
         """Results of ``fn(task)`` in task order (``paths``: unused, the workers share this
         process's folder)."""
         results: dict[int, object] = {}
         futs = {self._pool.submit(fn, task): i for i, task in enumerate(tasks)}
-        try:
-            for fut in as_completed(futs):
-                i = futs[fut]
-                try:
-                    results[i] = fut.result()
-                except Exception as exc:  # noqa: BLE001 - e.g. a worker killed by the OS
-                    if on_lost is None:
-                        raise
-                    results[i] = on_lost(tasks[i], exc)
-                if progress:
-                    progress(len(results))
-        except BaseException:
-            for f in futs:
-                f.cancel()
-            raise
+        for fut in as_completed(futs):  # (an exception here: close() cancels the others)
+            i = futs[fut]
+            try:
+                results[i] = fut.result()
+            except Exception as exc:  # noqa: BLE001 - e.g. a worker killed by the OS
+                if on_lost is None:
+                    raise
+                results[i] = on_lost(tasks[i], exc)
+            if progress:
+                progress(len(results))
         return [results[i] for i in range(len(tasks))]
 
     def close(self) -> None:
@@ -66,12 +57,6 @@ class ProcessPool:
 
     def __exit__(self, *exc):
         self.close()
-
-
-def open_pool(jobs: int):
-    """A :class:`ProcessPool` of ``jobs`` workers as a context manager; with ``jobs`` <= 1 none
-    (None: :func:`run_tasks` then runs the tasks in this process)."""
-    return ProcessPool(jobs) if jobs > 1 else contextlib.nullcontext(None)
 
 
 def run_tasks(fn: Callable, tasks: list, *, jobs: int = 1, progress=None,

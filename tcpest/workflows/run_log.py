@@ -37,22 +37,18 @@ def run_log(path, out=None, *, boom=None, kinematics: str | None = None, pipelin
             align: dict | None = None, skip_unavailable: bool = False,
             outputs=DEFAULT_OUTPUTS, force: bool = False, report: bool = False,
             thresholds=None, progress=None, report_progress=None) -> LogRun:
-    """Run the pipelines over the log at ``path`` and write the run folder ``out`` (None:
-    nothing is written), with ``report`` also report.html/.md and figures/ in it.
+    """Run the pipelines over the log at ``path``; write the run folder ``out`` (None: nothing
+    written) and with ``report`` its report.
 
     ``boom``: the boom file (None: the shipped boom, and the log is read without a boom file,
-    so findings of the whole-boom sensor check are warnings, docs/sensor-check.md);
-    ``kinematics``: "rigid"/"elastic" instead of the boom file's; ``pipelines``: names (None:
-    the defaults); ``params``: the params file (None: the defaults); ``reference``: the
-    reference file (None: none), which must exist (InputError) unless ``missing_reference``
-    is "note" (then the log runs without it and :attr:`LogRun.reference_note` says so);
-    ``read``: keywords of :func:`tcpest.io.read_log`; ``align``: the time_offset, max_offset
-    and slew keywords and ``warmup``, ``skip_unavailable`` those of
-    :func:`tcpest.runner.run_pipelines`; ``outputs``/``force``: of
-    :func:`tcpest.runfolder.write_run`; ``thresholds``: the report's (a file or None).
-    ``progress(what)`` as each step starts ("reading", "alignment", each pipeline, "metrics",
-    each file), ``report_progress(done, total, what)`` as the report's steps end. The boom,
-    boom and reference files are read (and refused) before the log.
+    so whole-boom sensor-check findings are warnings, docs/sensor-check.md); ``params``: the
+    params file; ``reference``: the reference file, which must exist (InputError) unless
+    ``missing_reference`` is "note" (then :attr:`LogRun.reference_note` says why there is
+    none); ``read``: :func:`tcpest.io.read_log`'s keywords; ``align`` (time_offset,
+    max_offset, slew), ``warmup``, ``skip_unavailable``: :func:`tcpest.runner.run_pipelines`'s;
+    ``outputs``, ``force``: :func:`tcpest.runfolder.write_run`'s; ``thresholds``: the
+    report's. ``progress(what)`` as each step starts, ``report_progress(done, total, what)``
+    as the report's end. The params, boom and reference files are refused before the log.
     """
     p = load_params(params)
     b = load_boom(boom)

@@ -49,7 +49,7 @@ from tcpest.io.reader import sniff_format
 from tcpest.io.reference import reference_path
 from tcpest.report.tune_text import DIGITS, show_value
 from tcpest.tomlfile import read_toml
-from tcpest.workflows.executor import open_pool, run_tasks
+from tcpest.workflows.executor import ProcessPool, run_tasks
 from tcpest.workflows.tune_logs import TASK_PATHS, forget, tune_task
 from tcpest.workflows.tune_results import (LogInfo, PipelineTuning, TuneResult, aggregate,
                                            log_notes, overfit_message, tradeoff_message)
@@ -235,20 +235,18 @@ def plan_tune(logs, pipelines, *, objective: str = "dyn_rmse", boom=None, params
 def tune(logs, pipelines, *, progress=None, executor=None, **options) -> TuneResult:
     """Fit ``pipelines`` (names or a comma-separated string) on the training ``logs``.
 
-    ``options`` (those of :func:`plan_tune`): ``boom``/``params``/``validate_boom``: file
-    paths (None: the shipped boom, the defaults, the training boom); ``validate``: validation
-    logs; ``objective``; ``worst``; ``parameters``: "pipeline.key" names to fit (default: each
-    pipeline's ``TUNE_DEFAULTS``); ``per_segment``; ``budget``: objective evaluations per
-    pipeline (default :func:`default_budget`); ``seed``; ``warmup`` (s); ``read``: keywords
-    of ``read_log``; ``kinematics``; ``reference``: None (the truth columns), "" (each log's
-    ``<stem>.ref.csv`` beside it) or a folder of them (a log with a reference file is tuned
-    against it at its sample times, aligned once when read with ``time_offset``
-    "auto"/seconds and search range ``max_offset`` s; one without falls back to its truth);
-    ``slew``: the slewing compensation of every log when read (auto, on, off;
-    docs/slewing.md); ``jobs``: worker processes (1: this process). ``executor``: a Dask
-    cluster (:func:`tcpest.workflows.distributed.connect`) instead of the local processes;
-    ``progress(done, total, what)`` after each evaluation. Bad input is refused before the
-    search starts.
+    ``options`` (of :func:`plan_tune`): ``boom``/``params``/``validate_boom``: file paths
+    (None: the shipped boom, the defaults, the training boom); ``validate``: validation logs;
+    ``parameters``: "pipeline.key" names to fit (default: each pipeline's ``TUNE_DEFAULTS``);
+    ``budget``: evaluations per pipeline (default :func:`default_budget`); ``read``: keywords
+    of ``read_log``; ``reference``: None (the truth columns), "" (each log's
+    ``<stem>.ref.csv`` beside it) or a folder of them (a log with one is tuned against it,
+    aligned once with ``time_offset`` "auto"/seconds within ``max_offset`` s; one without
+    falls back to its truth); ``slew``: auto/on/off (docs/slewing.md); ``jobs``: worker
+    processes (1: this one); also ``objective``, ``worst``, ``per_segment``, ``seed``,
+    ``warmup``, ``kinematics``. ``executor``: a Dask cluster
+    (:func:`tcpest.workflows.distributed.connect`) instead; ``progress(done, total, what)``
+    after each evaluation. Bad input is refused before the search starts.
     """
     return run_tune(plan_tune(logs, pipelines, **options), executor=executor, progress=progress)
 
@@ -257,11 +255,17 @@ def run_tune(plan: TunePlan, executor=None, progress=None) -> TuneResult:
     """Run a planned tuning: read the logs, search each pipeline, write the tables, measure
     "after" (see :func:`tune`)."""
     total = sum(plan.budget_of(name) for name in plan.names)
-    pool = open_pool(plan.jobs) if executor is None else contextlib.nullcontext(executor)
+    session = plan.tasks[0]["session"]
     try:
+        # Local workers: the logs are read here first, so that forked workers start with them
+        # (each log decoded once; with 2 workers reading on their own, 2x the decoding and the
+        # memory, measured in benchmarks/bench_tune.py); a spawned worker reads them itself.
+        facts = None if executor is not None else TuneLogs(plan.tasks).facts()
+        pool = (contextlib.nullcontext(executor) if executor is not None or plan.jobs == 1
+                else ProcessPool(plan.jobs))  # (None: in this process)
         with pool as ex:
             logs = TuneLogs(plan.tasks, ex)
-            infos = _log_infos(plan.tasks, logs.facts())
+            infos = _log_infos(plan.tasks, facts or logs.facts())
             done = [0]
             tuned = [_search(logs, plan.spaces[name], plan.objective, plan.worst,
                              plan.budget_of(name), plan.seed, done, total, progress)
@@ -276,9 +280,9 @@ def run_tune(plan: TunePlan, executor=None, progress=None) -> TuneResult:
                 date=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
             _finish(result, logs, plan.raw, plan.start, plan.spaces)
             if hasattr(ex, "run_on_workers"):  # a cluster's workers outlive the tuning
-                ex.run_on_workers(forget, plan.tasks[0]["session"])
+                ex.run_on_workers(forget, session)
     finally:
-        forget(plan.tasks[0]["session"])  # the logs read in this process (jobs 1)
+        forget(session)  # the logs read in this process
     result.notes = log_notes(infos) + result.notes
     return result
 

@@ -295,26 +295,22 @@ def _count_reads(monkeypatch, record):
 
 
 @pytest.mark.parametrize("jobs", [1, 2])
-def test_each_process_reads_a_log_once_per_tuning(pump_logs, tmp_path, monkeypatch, jobs):
-    """Two pipelines, tens of evaluations of two training logs, a validation log: each process
-    reads each log at most once (the logs stay in memory between the tasks); a second tuning
-    reads them again (a log may have changed on disk in between)."""
+def test_each_log_is_read_once_per_tuning(pump_logs, tmp_path, monkeypatch, jobs):
+    """Two pipelines, tens of evaluations of two training logs, a validation log: each log is
+    read once, in this process, and kept in memory between the tasks (forked workers start
+    with it); a second tuning reads it again (a log may have changed on disk in between)."""
     import multiprocessing
+    import os
     if jobs > 1 and multiprocessing.get_start_method() != "fork":
-        pytest.skip("the read counter reaches the workers only when they are forked")
+        pytest.skip("workers inherit the logs read here only when they are forked")
     logs, other, b3 = pump_logs
     reads = _count_reads(monkeypatch, tmp_path / "reads.txt")
     res = tune(logs[:2], "observer,cf3", validate=[logs[2]], budget=10, warmup=10.0, jobs=jobs)
     assert sum(pt.evaluations for pt in res.pipelines) >= 15
-    got = reads()
-    assert len(got) == len(set(got)), got  # no (process, log) twice
-    assert {p.strip() for _, p in got} == {str(p) for p in logs}
-    assert len(got) <= jobs * 3
-    if jobs == 1:
-        import os
-        assert {pid for pid, _ in got} == {str(os.getpid())}  # in this process
-        tune(logs[:1], "cf3", budget=2, warmup=10.0)
-        assert len(reads()) == 4 and not tune_logs._HELD  # read again, then let go
+    assert sorted(reads()) == sorted((str(os.getpid()), str(p)) for p in logs)
+    tune(logs[:1], "cf3", budget=2, warmup=10.0, jobs=jobs)
+    assert len(reads()) == 4 and not tune_logs._HELD  # read again, then let go
+
 
 def test_overfitting_is_reported(tmp_path, capsys):
     """Train where the accelerometer angle is noisy (small gains are best), validate where the
