@@ -147,7 +147,7 @@ def test_a_folder_of_references_only_names_them(tmp_path):
 def test_a_log_without_a_boom_file_is_judged_as_by_run(tmp_path, capsys):
     """Without --boom the sensor check has only the default boom's geometry, so its whole-boom
     finding (here the seg3 gyro's sign flipped) is a warning (docs/sensor-check.md): `run`
-    estimates the log, and so does `batch` (the same run_log), naming the finding."""
+    estimates the log, and so do `batch` and `regress` (the same run_log), naming the finding."""
     repo = Path(__file__).resolve().parents[2]
     d = tmp_path / "logs"
     d.mkdir()
@@ -167,3 +167,7 @@ def test_a_log_without_a_boom_file_is_judged_as_by_run(tmp_path, capsys):
     run_m = json.loads((tmp_path / "run" / "metrics.json").read_text())
     batch_m = json.loads((tmp_path / "out" / "runs" / "seg3" / "metrics.json").read_text())
     assert batch_m["pipelines"] == run_m["pipelines"]
+    from tcpest.workflows.regress import regress  # and regress measures it the same way
+    summary = regress([d / "seg3.csv"], tmp_path / "base.json", update=True,
+                      pipelines=["accel", "observer"])
+    assert summary["exit_code"] == 0 and summary["logs"][0]["status"] == "new"
