@@ -47,7 +47,7 @@ from tcpest.hashing import sha256_of
 from tcpest.io.atomic import write_text_atomic
 from tcpest.io.reader import sniff_format
 from tcpest.io.reference import reference_path
-from tcpest.report.tune_text import DIGITS, show_value
+from tcpest.report.tune_text import DIGITS, params_text, show_value
 from tcpest.tomlfile import read_toml
 from tcpest.workflows.executor import ProcessPool, run_tasks
 from tcpest.workflows.tune_logs import TASK_PATHS, forget, tune_task
@@ -446,7 +446,7 @@ def _differing(name: str, got, want, n: int) -> list[str]:
 def write_params(result: TuneResult, path, force: bool = False) -> Path:
     """Write the tuned params file atomically (check it with tcpest.io.atomic.check_output
     against the inputs before tuning)."""
-    text = result.params_text()
+    text = params_text(result)
     tomllib.loads(text)  # never write a file run --params could not read
     return write_text_atomic(path, text, force)
 

@@ -11,7 +11,6 @@ from pathlib import Path
 
 from tcpest import __version__
 from tcpest.jsonsafe import json_safe
-from tcpest.report.tune_text import params_text
 
 
 @dataclass
@@ -91,10 +90,6 @@ class TuneResult:
         """The objective over the logs of ``role`` ("before"/"after"), summed or worst."""
         vals = [getattr(pt, when)[g.index].get(self.objective) for g in self.role(role)]
         return aggregate(vals, self.aggregate == "worst") if vals else None
-
-    def params_text(self) -> str:
-        """The params file: header of comments, then the tables."""
-        return params_text(self)
 
     def to_json(self) -> dict:
         d = {k: getattr(self, k) for k in ("objective", "aggregate", "warmup", "seed",
