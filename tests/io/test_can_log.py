@@ -268,3 +268,52 @@ def test_mf4_cut_before_its_channel_descriptions_is_one_line(recordings, tmp_pat
     assert main(["run", str(p), "--boom", str(BOOM), "--out", str(tmp_path / "r")]) == 2
     err = capfd.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("tcpest: error: ") and "Traceback" not in err[0]
+
+
+def test_the_3_axis_keys_name_signals_too(tmp_path):
+    """A 3-axis IMU on the bus: `normal`, `omega_xi`, `omega_zeta` name the third accelerometer
+    signal and the two in-plane gyro signals (sensor z along the boom-plane normal, x along the
+    segment: x y z right-handed); the log gets f_n, omega_xi, omega_zeta of every IMU, each
+    within half a bit of what its node sent (gyros converted from deg/s)."""
+    import cantools
+
+    from io_fixtures import make_log3
+    from tcpest.log import AXES3
+    src = make_log3(sample_boom(), n=600, noise=0.02)
+    db = cantools.database.load_file(str(DBC))
+    msgs = []
+    for node, (role, prefix, fx, fz, w) in enumerate(src.imus(), 1):
+        s = -1.0 if role == "tcp" else 1.0  # node 5 turned half a turn about y (the sample's)
+        cols = src.columns()
+        acc = np.column_stack([s * fx, fz, s * cols[f"{prefix}_f_n"]])
+        gyr = np.degrees(np.column_stack([s * cols[f"{prefix}_omega_xi"],
+                                          cols[f"{prefix}_omega_zeta"], s * w]))
+        ma, mg = db.get_message_by_name(f"IMU{node}_ACC"), db.get_message_by_name(f"IMU{node}_GYR")
+        for k, t in enumerate(src.t):
+            ts = float(t + LATENCY[node - 1])
+            msgs.append(can.Message(timestamp=ts, arbitration_id=ma.frame_id, is_extended_id=False,
+                                    data=ma.encode(dict(zip(("AccX", "AccY", "AccZ"), acc[k])))))
+            msgs.append(can.Message(timestamp=ts + GYRO_AFTER, arbitration_id=mg.frame_id,
+                                    is_extended_id=False,
+                                    data=mg.encode(dict(zip(("GyrX", "GyrY", "GyrZ"), gyr[k])))))
+    rec = write(tmp_path / "rec3.blf", sorted(msgs, key=lambda m: m.timestamp))
+    text = BOOM.read_text().replace('dbc = "imu.dbc"', f'dbc = "{DBC}"')
+    for node in range(1, 5):
+        text = text.replace(f'omega = "+IMU{node}_GYR.GyrZ"\n',
+                            f'omega = "+IMU{node}_GYR.GyrZ"\nnormal = "+IMU{node}_ACC.AccZ"\n'
+                            f'omega_xi = "+IMU{node}_GYR.GyrX"\nomega_zeta = "+IMU{node}_GYR.GyrY"\n')
+    text = text.replace('omega = "-IMU5_GYR.GyrZ"\n', 'omega = "-IMU5_GYR.GyrZ"\n'
+                        'normal = "-IMU5_ACC.AccZ"\nomega_xi = "-IMU5_GYR.GyrX"\n'
+                        'omega_zeta = "+IMU5_GYR.GyrY"\n')
+    (tmp_path / "boom3.toml").write_text(text)
+    log = read_log(rec, load_boom(tmp_path / "boom3.toml"), sensor_check="warn")
+    assert log.has_axes3 and log.tcp_f_n is not None and log.tcp_omega_xi is not None
+    got = log.columns()
+    for node, (_, prefix, *_r) in enumerate(src.imus(), 1):
+        for kind in AXES3:
+            col = f"{prefix}_{kind}"
+            tol = (GYRO_Q if "omega" in kind else ACC_Q) + 5e-6
+            np.testing.assert_allclose(got[col], expected(src, node, col, log.t), rtol=0,
+                                       atol=tol, err_msg=col)
+    planar = read_log(rec, sample_boom(), sensor_check="warn")  # the planar mapping: no 3 axes
+    assert not planar.has_axes3
