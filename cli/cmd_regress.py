@@ -18,7 +18,6 @@ DESCRIPTION = ("Re-run the pipelines on stored logs and check every metric again
 
 def add_arguments(p):
     from tcpest.boom import KINEMATICS
-    from tcpest.io.reader import SENSOR_CHECK
     from tcpest_cli.options import add_log_options, add_reference_options, add_slew_option
     p.add_argument("logs", nargs="+", metavar="LOG", help="log files (CSV or MCAP)")
     p.add_argument("--baseline", required=True, metavar="FILE", help="baseline JSON file")
@@ -29,7 +28,7 @@ def add_arguments(p):
     add_log_options(p, check=False,
                     boom_help="boom file (default: the baseline's, else the shipped synthetic "
                               "boom); one that differs from the baseline's is checked against it")
-    p.add_argument("--sensor-check", choices=list(SENSOR_CHECK), default=None,
+    p.add_argument("--sensor-check", choices=["error", "warn"], default=None,
                    help="clear sensor-configuration findings stop a log (error) or only warn "
                         "(default: the baseline's, else error; docs/sensor-check.md)")
     p.add_argument("--params", metavar="FILE",
