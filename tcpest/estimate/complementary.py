@@ -36,18 +36,51 @@ run on the TCP IMU itself (needs ``tcp_omega``).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from tcpest.conventions import vertical_acceleration
-from tcpest.errors import ConfigError, EstimatorError
+from tcpest.errors import ConfigError, EstimatorError, UsageError
 from tcpest.estimate.filters import FilterPath, Section, mirror_samples, mirrors, start_info
 from tcpest.estimate.inclination import accel_inclination
 from tcpest.estimate.kinematics import boom_shape, boom_tcp
-from tcpest.estimate.observer import observe_segments, observer_info, observer_systems
-from tcpest.estimate.params import observer_params_of, resolve, to_jsonable
-from tcpest.estimate.result import PipelineResult, run_piecewise
+from tcpest.estimate.observer import (GAIN_KEYS, OBSERVER, START_RULES, Gain, ObserverEstimator,
+                                      ObserverSystem, observe_segments, observer_info,
+                                      observer_params_of, observer_systems)
+from tcpest.estimate.result import Pipeline, PipelineResult, run_piecewise, to_jsonable
+from tcpest.tomlfile import setting
+
+
+@dataclass(frozen=True)
+class CfParams:
+    """Complementary filter of eq. (30)-(33) (the paper's values)."""
+
+    w_cf: float = setting(0.5, unit="rad/s", gt=0, tune=(0.01, 10.0))  # cut-off of G_CF (30)
+    w_a: float = setting(0.2, unit="rad/s", gt=0, tune=(0.005, 5.0))  # G_HP,a (31), w_a < w_cf
+    theta_source: str = setting("observer", kind=str, choices=("observer", "tcp_gyro"))  # eq. (32)
+    k_theta: Gain | None = setting(None, shape="either", tune=(-0.5, -1e-4))  # None: [observer]
+    k_b: Gain | None = setting(None, shape="either", unit="1/s", tune=(1e-7, 0.05))
+    start: str = setting("fit", kind=str, choices=START_RULES)  # see START_RULES
+    source: str | None = field(default=None, compare=False)
+
+    def __post_init__(self):
+        if not self.w_a < self.w_cf:
+            where = f"{self.source}: " if self.source else ""
+            raise ConfigError(f"{where}[cf] needs w_a < w_cf (eq. 31), got w_a = {self.w_a}, "
+                              f"w_cf = {self.w_cf}")
+
+
+@dataclass(frozen=True)
+class Cf3Params:
+    """Exactly complementary third-order filter (beyond the paper), see the module doc."""
+
+    w: float = setting(0.2, unit="rad/s", gt=0, tune=(0.01, 5.0))  # triple pole of both paths
+    theta_source: str = setting("observer", kind=str, choices=("observer", "tcp_gyro"))
+    k_theta: Gain | None = setting(None, shape="either", tune=(-0.5, -1e-4))
+    k_b: Gain | None = setting(None, shape="either", unit="1/s", tune=(1e-7, 0.05))
+    start: str = setting("fit", kind=str, choices=START_RULES)  # see START_RULES
+    source: str | None = field(default=None, compare=False)
 
 
 def _check_corner(fs: float, table: str, key: str, w: float, default: float, source) -> None:
@@ -226,10 +259,14 @@ def _run(log, boom, name, p):
     return run_piecewise(log, _cf_piece, boom, name, p, obs, systems, filters)
 
 
+def _declared(name: str) -> Pipeline:
+    return CF if name == "cf" else CF3
+
+
 def fusion_pieces(log, boom, name: str, params=None) -> list[FusionInputs]:
     """:class:`FusionInputs` of every gap-free piece of ``log`` for pipeline ``name`` (cf or
     cf3), with the checks of its run (TCP accelerometer present, observer gains stable)."""
-    p = resolve(name, params)
+    p = _declared(name).resolve(params)
     _, systems = _setup(log, boom, name, p)
     pieces = log.pieces()
     logs = [log] if len(pieces) == 1 else [log.slice(sl) for sl in pieces]
@@ -239,16 +276,69 @@ def fusion_pieces(log, boom, name: str, params=None) -> list[FusionInputs]:
 def fused_height(pieces: list[FusionInputs], name: str, params, fs: float) -> np.ndarray:
     """y_T of pipeline ``name`` over prepared pieces (:func:`fusion_pieces`) with the corners
     of ``params``: the same numbers as its run, the observer and eq. (32) not recomputed."""
-    p = resolve(name, params)
+    p = _declared(name).resolve(params)
     filters = corner_filters(name, p, fs, getattr(p, "source", None))
     return np.concatenate([combine(inp.y_kin, inp.a_y, filters, fs, p.start) for inp in pieces])
 
 
+def corner_height(log, boom, name: str, base):
+    """``height(params) -> y_T`` of cf or cf3 on ``log`` for candidates that differ from
+    ``base`` in their corners only: :func:`fusion_pieces` once, then :func:`fused_height`."""
+    pieces = fusion_pieces(log, boom, name, base)
+    return lambda p: fused_height(pieces, name, p, log.fs)
+
+
 def run_cf(log, boom, params=None) -> PipelineResult:
     """Pipeline ``cf``: observer (27) + kinematics (22) fused with the TCP accelerometer, eq. (33)."""
-    return _run(log, boom, "cf", resolve("cf", params))
+    return _run(log, boom, "cf", CF.resolve(params))
 
 
 def run_cf3(log, boom, params=None) -> PipelineResult:
     """Pipeline ``cf3``: as ``cf`` with the exactly complementary third-order filter."""
-    return _run(log, boom, "cf3", resolve("cf3", params))
+    return _run(log, boom, "cf3", CF3.resolve(params))
+
+
+class CfEstimator(ObserverEstimator):
+    """Streaming ``cf`` / ``cf3``: observers, kinematics, eq. (32), the batch filters' Paths."""
+
+    def __init__(self, boom, fs, params, name):
+        super().__init__(boom, fs, params, name)
+        self.filters = corner_filters(name, self.p, self.fs)
+        if self.p.theta_source == "tcp_gyro":
+            kt, kb = self.obs.gains(self.n)[-1]
+            self._tcp_sys = ObserverSystem.build(self.fs, kt, kb, table=name, segment=self.n)
+
+    def update(self, f_xi, f_zeta, omega, tcp_f_xi=None, tcp_f_zeta=None, tcp_omega=None) -> float:
+        if tcp_f_xi is None or tcp_f_zeta is None:
+            raise UsageError(f"height estimator {self.name} needs the TCP accelerometer "
+                             "(tcp_f_xi, tcp_f_zeta)")
+        first = not self._started
+        theta_hat = self._observe(f_xi, f_zeta, omega)
+        y_kin = self._tcp(theta_hat)
+        if self.p.theta_source == "tcp_gyro":
+            if tcp_omega is None:
+                raise UsageError(f"height estimator {self.name} with theta_source = "
+                                 "\"tcp_gyro\" needs tcp_omega")
+            ta = float(accel_inclination(tcp_f_xi, tcp_f_zeta))
+            if first:
+                self._tcp_obs = self._tcp_sys.stepper(ta)
+            theta_T = self._tcp_obs.step(ta, float(tcp_omega))[0]
+        else:
+            theta_T = self.tip_slope  # the TCP's inclination, as batch
+        a_y = float(vertical_acceleration(tcp_f_xi, tcp_f_zeta, theta_T))
+        if first:
+            self._kin = self.filters[0].stepper(y_kin)
+            self._acc = self.filters[1].stepper(a_y)
+        return float(self._kin.step(y_kin) + self._acc.step(a_y))
+
+
+CF = Pipeline("cf", run_cf, "complementary filter with the TCP accelerometer, eq. (30)-(33)",
+              causal=True, default=True, tcp_accel=True, params=CfParams, inherits=OBSERVER,
+              inherit_keys=GAIN_KEYS, tune=("w_cf", "w_a"), corners=("w_cf", "w_a"),
+              corner_height=corner_height, stream=CfEstimator, color="#56B4E9",  # sky blue
+              reference_rank=4)
+CF3 = Pipeline("cf3", run_cf3, "exactly complementary 3rd-order filter, zero DC gain on "
+               "acceleration", causal=True, default=True, tcp_accel=True, params=Cf3Params,
+               inherits=OBSERVER, inherit_keys=GAIN_KEYS, tune=("w",), corners=("w",),
+               corner_height=corner_height, stream=CfEstimator, color="#882255",  # wine
+               reference_rank=3)

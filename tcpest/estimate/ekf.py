@@ -44,13 +44,13 @@ from tcpest.errors import EstimatorError
 from tcpest.estimate.ekf_fast import run_filter
 from tcpest.estimate.ekf_model import initial_state, kinematic_height_series, make_inputs, make_model
 from tcpest.estimate.ekf_noise import FilterNoise, consider_variances, filter_noise
-from tcpest.estimate.ekf_params import EkfParams, ekf_params
+from tcpest.estimate.ekf_params import ATTITUDE_NOISE, HEIGHT_NOISE, EkfParams, ekf_params
 from tcpest.estimate.ekf_reference import run_filter_filterpy
 from tcpest.estimate.gyro_bias import BIAS_FIT_WINDOW_S, fit_gyro_bias
 from tcpest.estimate.inclination import accel_inclination
 from tcpest.estimate.kinematics import boom_tcp
 from tcpest.estimate.nis import nis_summary
-from tcpest.estimate.result import PipelineResult, run_piecewise
+from tcpest.estimate.result import Pipeline, PipelineResult, run_piecewise
 from tcpest.estimate.rts import rts_smooth, smooth_full
 from tcpest.estimate.static_noise import apply_static_noise
 from tcpest.jsonsafe import json_safe
@@ -235,3 +235,14 @@ def run_ekf(log, boom, params: dict | EkfParams | None = None) -> PipelineResult
 def run_ekf_rts(log, boom, params: dict | EkfParams | None = None) -> PipelineResult:
     """Offline Rauch-Tung-Striebel smoother over :func:`run_ekf` (same parameters)."""
     return _run_boom(log, boom, params, smooth=True)
+
+
+EKF_ATTITUDE = Pipeline("ekf_attitude", run_ekf_attitude, "per-segment EKF (theta, gyro bias); "
+                        "filterpy classes as reference", causal=True, default=False,
+                        params=EkfParams, tune=ATTITUDE_NOISE, color="#CC79A7")  # reddish purple
+EKF = Pipeline("ekf", run_ekf, "whole-boom EKF fusing the TCP accelerometer", causal=True,
+               default=True, tcp_accel=True, params=EkfParams,
+               tune=ATTITUDE_NOISE + HEIGHT_NOISE, color="#D55E00", reference_rank=2)  # vermillion
+EKF_RTS = Pipeline("ekf_rts", run_ekf_rts, "offline RTS smoother over `ekf`", causal=False,
+                   default=True, tcp_accel=True, params=EkfParams, inherits=EKF,
+                   tune=ATTITUDE_NOISE + HEIGHT_NOISE, color="#0072B2", reference_rank=1)  # blue

@@ -102,12 +102,10 @@ class EkfParams:
 #: off by default and tuned only when named).
 #: The gyro's white noise stays as given: scaling every noise figure and prior of
 #: ``ekf_attitude`` by one factor leaves its estimates unchanged, so the gyro anchors the scale
-#: and keeps the reported sigmas in physical units (tunable when named). ``ekf_attitude`` leaves
-#: the TCP figures alone.
-_ATTITUDE_NOISE = ("gyro_bias_rw", "accel_noise_density", "trans_accel_std")
-_HEIGHT_NOISE = ("tcp_accel_noise_density", "tcp_accel_bias_rw", "height_crossover")
-EKF_TUNE_DEFAULTS = {"ekf_attitude": _ATTITUDE_NOISE, "ekf": _ATTITUDE_NOISE + _HEIGHT_NOISE,
-                     "ekf_rts": _ATTITUDE_NOISE + _HEIGHT_NOISE}
+#: and keeps the reported sigmas in physical units (tunable when named). ``ekf_attitude`` tunes
+#: ATTITUDE_NOISE and leaves the TCP figures alone; ``ekf`` and ``ekf_rts`` tune both.
+ATTITUDE_NOISE = ("gyro_bias_rw", "accel_noise_density", "trans_accel_std")
+HEIGHT_NOISE = ("tcp_accel_noise_density", "tcp_accel_bias_rw", "height_crossover")
 
 
 def ekf_params(params: dict | EkfParams | None, where: str = "ekf",

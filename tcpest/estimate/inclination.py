@@ -10,15 +10,32 @@ result. The batch pipeline starts the low-pass from the mirrored first samples
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 from scipy import signal
 
 from tcpest.conventions import theta_from_specific_force
 from tcpest.errors import ConfigError
 from tcpest.estimate.filters import FilterPath, Section, mirror_samples, start_info
-from tcpest.estimate.kinematics import boom_tcp
-from tcpest.estimate.params import AccelLpParams, resolve, to_jsonable
-from tcpest.estimate.result import PipelineResult, run_piecewise
+from tcpest.estimate.kinematics import StreamingEstimator, boom_tcp
+from tcpest.estimate.result import Pipeline, PipelineResult, run_piecewise, to_jsonable
+from tcpest.tomlfile import setting
+
+#: the start rules of accel_lp, which has no gyro to fit a bias to (the observers' rules:
+#: :data:`tcpest.estimate.observer.START_RULES`)
+FILTER_START_RULES = ("robust", "first")
+
+
+@dataclass(frozen=True)
+class AccelLpParams:
+    """Low-pass of the paper's "realistic inclination sensor" (section 4.1), on f_xi and f_zeta."""
+
+    cutoff_hz: float = setting(5.0, unit="Hz", gt=0, tune=(0.2, 40.0))  # -3 dB, below fs/2
+    order: int = setting(2, kind=int, ge=1, le=8)  # filter order
+    kind: str = setting("butter", kind=str, choices=("butter", "bessel"))  # Butterworth / Bessel
+    start: str = setting("robust", kind=str, choices=FILTER_START_RULES)  # see FILTER_START_RULES
+    source: str | None = field(default=None, compare=False)  # params file it came from
 
 
 def lowpass_path(fs: float, cutoff_hz: float = 5.0, order: int = 2, kind: str = "butter", *,
@@ -86,6 +103,39 @@ def run_accel(log, boom, params=None) -> PipelineResult:
 def run_accel_lp(log, boom, params=None) -> PipelineResult:
     """Pipeline ``accel_lp``: eq. (25) on low-passed accelerations, then the kinematics (22)."""
     boom.check_segments(log.n_segments, log.meta.source)
-    p = resolve("accel_lp", params)
+    p = ACCEL_LP.resolve(params)
     lowpass_path(log.fs, p.cutoff_hz, p.order, p.kind, source=getattr(p, "source", None))
     return run_piecewise(log, _accel_lp_piece, boom, p)
+
+
+class AccelEstimator(StreamingEstimator):
+    """Streaming ``accel``: eq. (25) then kinematics."""
+
+    def update(self, f_xi, f_zeta, omega, tcp_f_xi=None, tcp_f_zeta=None, tcp_omega=None) -> float:
+        self._check(f_xi)
+        return self._tcp(accel_inclination(f_xi, f_zeta))
+
+
+class AccelLpEstimator(StreamingEstimator):
+    """Streaming ``accel_lp``: low-pass on f_xi, f_zeta (same Path as the batch), eq. (25)."""
+
+    def __init__(self, boom, fs, params, name):
+        super().__init__(boom, fs, params, name)
+        self.path = lowpass_path(self.fs, self.p.cutoff_hz, self.p.order, self.p.kind)
+
+    def update(self, f_xi, f_zeta, omega, tcp_f_xi=None, tcp_f_zeta=None, tcp_omega=None) -> float:
+        self._check(f_xi)
+        f_xi, f_zeta = np.asarray(f_xi, float), np.asarray(f_zeta, float)
+        if not self._started:
+            self._sx, self._sz = self.path.stepper(f_xi), self.path.stepper(f_zeta)
+            self._started = True
+        return self._tcp(accel_inclination(self._sx.step(f_xi), self._sz.step(f_zeta)))
+
+
+ACCEL = Pipeline("accel", run_accel, "accelerometer inclination atan2(f_xi, f_zeta), eq. (25), "
+                 "unfiltered", causal=True, default=True, stream=AccelEstimator,
+                 color="#009E73", reference_rank=7)  # bluish green
+ACCEL_LP = Pipeline("accel_lp", run_accel_lp, "accelerometer inclination after a low-pass "
+                    "(paper's realistic sensor)", causal=True, default=True,
+                    params=AccelLpParams, tune=("cutoff_hz",), stream=AccelLpEstimator,
+                    color="#332288", reference_rank=6)  # indigo

@@ -9,6 +9,8 @@ the sensor check).
 model (``boom.kinematics``): "rigid" feeds the IMU inclinations to the chain, "elastic"
 (:mod:`tcpest.estimate.elastic`) first turns them into the chord inclinations of the sagging
 segments. :func:`boom_shape` gives the chords, tip deflections and tip slopes of either model.
+:class:`StreamingEstimator` is the same one sample at a time, the base of every pipeline's
+causal per-sample estimator (:mod:`tcpest.estimate.stream`).
 """
 from __future__ import annotations
 
@@ -17,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from tcpest.boom import KINEMATICS
-from tcpest.errors import ConfigError
-from tcpest.estimate.elastic import elastic_shape
+from tcpest.errors import ConfigError, UsageError
+from tcpest.estimate.elastic import ElasticStepper, elastic_shape
 from tcpest.rigid_chain import rigid_body_joints, rigid_body_tcp  # noqa: F401  (also imported from here)
 
 
@@ -75,3 +77,35 @@ def boom_tcp(theta, boom, shape: BoomShape | None = None):
     """
     shape = shape or boom_shape(theta, boom)
     return rigid_body_tcp(shape.chord, boom.segment_lengths, boom.base_height)
+
+
+class StreamingEstimator:
+    """Base of the causal per-sample estimators: the boom's geometry and its kinematics model
+    (:func:`boom_tcp`, one sample at a time); ``params``: the pipeline's resolved parameters,
+    ``name``: the pipeline (in messages). Subclasses define ``update(f_xi, f_zeta, omega,
+    tcp_f_xi=None, tcp_f_zeta=None, tcp_omega=None) -> y_T``."""
+
+    def __init__(self, boom, fs: float, params=None, name: str = ""):
+        self.boom, self.fs, self.dt = boom, float(fs), 1.0 / float(fs)
+        self.p, self.name = params, name
+        self.n = boom.n_segments
+        self.theta = None  # (N,) inclinations of the last update (rad)
+        self.tip_slope = None  # the TCP's inclination under the boom's kinematics model
+        self._elastic = ElasticStepper(boom) if kinematics_of(boom) == "elastic" else None
+        self._L = np.asarray(boom.segment_lengths, float)
+        self._started = False
+
+    def _tcp(self, theta):
+        """y_T of the boom's kinematics model (boom_tcp, one sample at a time)."""
+        self.theta = theta
+        chord = theta
+        self.tip_slope = float(theta[-1])
+        if self._elastic is not None:
+            chord, tip = self._elastic.step(theta)
+            chord, self.tip_slope = np.asarray(chord), tip[-1]
+        return float(rigid_body_tcp(chord[None, :], self._L, self.boom.base_height)[1][0])
+
+    def _check(self, f_xi):
+        if np.shape(f_xi) != (self.n,):
+            raise UsageError(f"height estimator: expected {self.n} segment IMUs, got shape "
+                             f"{np.shape(f_xi)}")

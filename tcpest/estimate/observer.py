@@ -21,7 +21,8 @@ theta_a, so it runs on theta_a - theta_hat_0 and omega - b_hat_0 from a zero sta
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 from scipy import signal
@@ -30,10 +31,59 @@ from tcpest.errors import ConfigError
 from tcpest.estimate.filters import MisoStepper, miso_lfilter, start_info
 from tcpest.estimate.gyro_bias import fit_gyro_bias
 from tcpest.estimate.inclination import accel_inclination
-from tcpest.estimate.kinematics import boom_tcp
-from tcpest.estimate.params import (START_RULES, ObserverParams, observer_params_of, resolve,
-                                    to_jsonable)
-from tcpest.estimate.result import PipelineResult, run_piecewise
+from tcpest.estimate.kinematics import StreamingEstimator, boom_tcp
+from tcpest.estimate.result import Pipeline, PipelineResult, run_piecewise, to_jsonable
+from tcpest.tomlfile import setting
+
+Gain = float | tuple[float, ...]
+#: the observer gains of eq. (27), in [observer] and in the observer stage of cf and cf3
+GAIN_KEYS = ("k_theta", "k_b")
+#: how filters and observers start (docs/estimators.md#gaps-and-start-up): "fit" (batch: the
+#: observers' gyro bias fitted over the first seconds, theta and the filters from the first
+#: seconds), "robust" (the same with the gyro bias started at 0) or "first" (in the steady state
+#: of the first sample, as the causal streaming estimators)
+START_RULES = ("fit", "robust", "first")
+
+
+@dataclass(frozen=True)
+class ObserverParams:
+    """Gains of the discrete Luenberger observer, eq. (27); scalar or one per segment."""
+
+    # 1, feedback of (theta_hat - theta_a); k_b in 1/s as printed in the paper
+    k_theta: Gain = setting(-5e-3, shape="either", tune=(-0.5, -1e-4))
+    k_b: Gain = setting(1e-4, shape="either", unit="1/s", tune=(1e-7, 0.05))
+    start: str = setting("fit", kind=str, choices=START_RULES)  # see START_RULES
+    source: str | None = field(default=None, compare=False)
+
+    #: tuned gains must leave the error dynamics (eq. 29) stable with margin: every mode decays
+    #: with a time constant of at most this many seconds (``tcpest tune``; the run accepts any
+    #: stable gains)
+    TUNE_MAX_TIME_CONSTANT: ClassVar[float] = 600.0
+
+    def gains(self, n_segments: int) -> list[tuple[float, float]]:
+        """(k_theta, k_b) for each of n_segments segments."""
+        out = []
+        for name in GAIN_KEYS:
+            v = getattr(self, name)
+            if isinstance(v, tuple):
+                if len(v) != n_segments:
+                    where = f"{self.source}: " if self.source else ""
+                    raise ConfigError(f"{where}[observer].{name} has {len(v)} values but the log has "
+                                      f"{n_segments} segments; give one value or one per segment")
+                out.append(list(v))
+            else:
+                out.append([v] * n_segments)
+        return list(zip(*out))
+
+
+def observer_params_of(p) -> ObserverParams:
+    """The observer gains a pipeline uses (cf/cf3 fall back to the paper's defaults)."""
+    if isinstance(p, ObserverParams):
+        return p
+    d = ObserverParams()
+    return ObserverParams(k_theta=d.k_theta if p.k_theta is None else p.k_theta,
+                          k_b=d.k_b if p.k_b is None else p.k_b, source=p.source)
+
 
 def observer_matrices(fs: float, k_theta: float, k_b: float):
     """(A, B, C) of eq. (27) at sample rate fs (Hz); C stacks the outputs theta_hat and b_hat."""
@@ -287,6 +337,35 @@ def _observer_piece(log, boom, p, systems):
 def run_observer(log, boom, params=None) -> PipelineResult:
     """Pipeline ``observer``: eq. (27) per segment, then the boom's kinematics (eq. 22)."""
     boom.check_segments(log.n_segments, log.meta.source)
-    p = observer_params_of(resolve("observer", params))
+    p = observer_params_of(OBSERVER.resolve(params))
     systems = observer_systems(log.fs, p, log.n_segments, source=getattr(p, "source", None))
     return run_piecewise(log, _observer_piece, boom, p, systems)
+
+
+class ObserverEstimator(StreamingEstimator):
+    """Streaming ``observer``: eq. (27) per segment (ObserverSystem steppers), then kinematics."""
+
+    def __init__(self, boom, fs, params, name):
+        super().__init__(boom, fs, params, name)
+        self.obs = observer_params_of(params)
+        self.systems = [ObserverSystem.build(self.fs, kt, kb, table=name, segment=i + 1)
+                        for i, (kt, kb) in enumerate(self.obs.gains(self.n))]
+        self.bias = None
+
+    def _observe(self, f_xi, f_zeta, omega):
+        self._check(f_xi)
+        theta_a = accel_inclination(f_xi, f_zeta)
+        if not self._started:
+            self._steppers = [s.stepper(theta_a[i]) for i, s in enumerate(self.systems)]
+            self._started = True
+        out = [st.step(theta_a[i], float(omega[i])) for i, st in enumerate(self._steppers)]
+        self.bias = np.array([o[1] for o in out])
+        return np.array([o[0] for o in out])
+
+    def update(self, f_xi, f_zeta, omega, tcp_f_xi=None, tcp_f_zeta=None, tcp_omega=None) -> float:
+        return self._tcp(self._observe(f_xi, f_zeta, omega))
+
+
+OBSERVER = Pipeline("observer", run_observer, "discrete Luenberger observer with gyro bias, "
+                    "eq. (27)", causal=True, default=True, params=ObserverParams, tune=GAIN_KEYS,
+                    stream=ObserverEstimator, color="#E69F00", reference_rank=5)  # orange

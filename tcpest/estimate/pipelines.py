@@ -1,67 +1,50 @@
 """Registry of the named pipelines a user can select (``tcpest run --pipelines``).
 
-Each entry declares a pipeline once: its function, a one-line description, whether it is
-causal and whether it runs by default. The function has the signature
+Each pipeline module declares its pipelines beside their functions (a
+:class:`tcpest.estimate.result.Pipeline`: function, description, causal or offline, run by
+default, parameters, tuning, streaming, colour, ...); this module collects them, in display
+order, into ``PIPELINES``. The function has the signature
 ``fn(log: SensorLog, boom: Boom, params=None) -> PipelineResult`` (``params``: the pipeline's
-parameter dataclass, see :mod:`tcpest.estimate.params`) and handles gaps itself (usually via
-:func:`tcpest.estimate.result.run_piecewise`). Add a pipeline: one entry here.
+parameter dataclass) and handles gaps itself (usually via
+:func:`tcpest.estimate.result.run_piecewise`). Add a pipeline: a module declaring it, and its
+declaration in ``DECLARED``.
 """
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 from tcpest.errors import UsageError
 from tcpest.estimate import complementary, ekf, inclination, observer
+from tcpest.estimate.result import Pipeline
+
+#: the declared pipelines, in display order
+DECLARED = (inclination.ACCEL, inclination.ACCEL_LP, observer.OBSERVER, complementary.CF,
+            complementary.CF3, ekf.EKF_ATTITUDE, ekf.EKF, ekf.EKF_RTS)
+#: name -> pipeline: the declared ones, then those added with :func:`register`
+PIPELINES: dict[str, Pipeline] = {p.name: p for p in DECLARED}
+#: the declared pipelines run when the user names none (``Pipeline.default``)
+DEFAULT_PIPELINES = tuple(p.name for p in DECLARED if p.default)
 
 
-@dataclass(frozen=True)
-class Pipeline:
-    """One pipeline: its function, what it is, and how its estimate may be used.
-
-    ``causal``: the estimate at sample k uses the inputs up to sample k only, so a controller
-    could use it (apart from the start-up state, which the batch runs take from the log's first
-    seconds, docs/estimators.md#gaps-and-start-up); otherwise it is offline and uses later
-    samples too (the RTS smoother's backward pass). ``default``: run when the user names no
-    pipeline. ``tcp_accel``: its height fuses the TCP accelerometer with the kinematics (it
-    needs a TCP IMU); otherwise the height is the kinematics of its inclinations alone.
-    """
-
-    run: Callable  # fn(log, boom, params=None) -> PipelineResult
-    description: str
-    causal: bool
-    default: bool
-    tcp_accel: bool = False
+def register(pipeline: Pipeline) -> None:
+    """Add ``pipeline`` after the others, in this process (a plug-in, a test); UsageError for a
+    name already in the registry."""
+    if pipeline.name in PIPELINES:
+        raise UsageError(f"pipeline {pipeline.name!r} is already registered")
+    PIPELINES[pipeline.name] = pipeline
 
 
-#: name -> pipeline. Order is the display order.
-PIPELINES: dict[str, Pipeline] = {
-    "accel": Pipeline(inclination.run_accel,
-                      "accelerometer inclination atan2(f_xi, f_zeta), eq. (25), unfiltered",
-                      causal=True, default=True),
-    "accel_lp": Pipeline(inclination.run_accel_lp,
-                         "accelerometer inclination after a low-pass (paper's realistic sensor)",
-                         causal=True, default=True),
-    "observer": Pipeline(observer.run_observer,
-                         "discrete Luenberger observer with gyro bias, eq. (27)",
-                         causal=True, default=True),
-    "cf": Pipeline(complementary.run_cf,
-                   "complementary filter with the TCP accelerometer, eq. (30)-(33)",
-                   causal=True, default=True, tcp_accel=True),
-    "cf3": Pipeline(complementary.run_cf3,
-                    "exactly complementary 3rd-order filter, zero DC gain on acceleration",
-                    causal=True, default=True, tcp_accel=True),
-    "ekf_attitude": Pipeline(ekf.run_ekf_attitude,
-                             "per-segment EKF (theta, gyro bias); filterpy classes as reference",
-                             causal=True, default=False),
-    "ekf": Pipeline(ekf.run_ekf, "whole-boom EKF fusing the TCP accelerometer",
-                    causal=True, default=True, tcp_accel=True),
-    "ekf_rts": Pipeline(ekf.run_ekf_rts, "offline RTS smoother over `ekf`",
-                        causal=False, default=True, tcp_accel=True),
-}
+def unregister(name: str) -> None:
+    """Remove a pipeline added with :func:`register` (a declared one stays)."""
+    if name not in {p.name for p in DECLARED}:
+        PIPELINES.pop(name, None)
 
-#: Pipelines run when the user names none (declared by ``Pipeline.default``).
-DEFAULT_PIPELINES = tuple(n for n, p in PIPELINES.items() if p.default)
+
+def lookup(name: str) -> Pipeline:
+    """The declaration of pipeline ``name``; UsageError for an unknown one."""
+    if name not in PIPELINES:
+        raise UsageError(f"unknown pipeline {name!r}; choose from {', '.join(PIPELINES)}")
+    return PIPELINES[name]
 
 
 def is_causal(name: str) -> bool | None:
@@ -72,9 +55,7 @@ def is_causal(name: str) -> bool | None:
 
 def get_pipeline(name: str) -> Callable:
     """The pipeline function for ``name``; UsageError for an unknown one."""
-    if name not in PIPELINES:
-        raise UsageError(f"unknown pipeline {name!r}; choose from {', '.join(PIPELINES)}")
-    return PIPELINES[name].run
+    return lookup(name).run
 
 
 def parse_pipelines(spec: str | None) -> list[str]:
@@ -83,7 +64,7 @@ def parse_pipelines(spec: str | None) -> list[str]:
     Duplicates are dropped (first occurrence kept); an empty list is a UsageError.
     """
     if spec is None or spec.strip() == "default":
-        return list(DEFAULT_PIPELINES)
+        return [n for n, p in PIPELINES.items() if p.default]
     if spec.strip() == "all":
         return list(PIPELINES)
     names = list(dict.fromkeys(s.strip() for s in spec.split(",") if s.strip()))
@@ -92,6 +73,5 @@ def parse_pipelines(spec: str | None) -> list[str]:
                          f"such as observer,cf (choose from {', '.join(PIPELINES)}), "
                          "'default' or 'all'")
     for n in names:
-        if n not in PIPELINES:
-            raise UsageError(f"unknown pipeline {n!r}; choose from {', '.join(PIPELINES)}")
+        lookup(n)
     return names

@@ -1,10 +1,74 @@
-"""The plain data object every pipeline returns, and piecewise execution over log gaps."""
+"""What a pipeline is (:class:`Pipeline`, its declaration) and returns (:class:`PipelineResult`),
+its parameters read from a table, and piecewise execution over log gaps."""
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
+
+from tcpest.errors import ConfigError
+from tcpest.tomlfile import read_table
+
+
+@dataclass(frozen=True)
+class Pipeline:
+    """The one declaration of a pipeline, beside its function in its module; the registry
+    (:mod:`tcpest.estimate.pipelines`) collects them, and what other modules need to know of a
+    pipeline (params file, tuning, streaming, field reference, colour) is read from here.
+
+    ``causal``: the estimate at sample k uses the inputs up to sample k only, so a controller
+    could use it (apart from the start-up state, which the batch runs take from the log's first
+    seconds, docs/estimators.md#gaps-and-start-up); otherwise it is offline and uses later
+    samples too (the RTS smoother's backward pass). ``default``: run when the user names no
+    pipeline. ``tcp_accel``: its height fuses the TCP accelerometer with the kinematics (it
+    needs a TCP IMU); otherwise the height is the kinematics of its inclinations alone.
+    """
+
+    name: str
+    run: Callable  # fn(log, boom, params=None) -> PipelineResult
+    description: str
+    causal: bool
+    default: bool
+    tcp_accel: bool = False
+    params: type | None = None  # its parameter dataclass, the [name] table of the params file
+    inherits: Pipeline | None = None  # the pipeline whose table its own starts from
+    inherit_keys: tuple[str, ...] | None = None  # the keys taken from there (None: all)
+    tune: tuple[str, ...] = ()  # what ``tcpest tune`` fits when no parameter is named
+    #: keys ``tcpest tune`` may change while everything before the final filters stays, and
+    #: ``corner_height(log, boom, name, base) -> (params -> y_T)`` computing that part once
+    corners: tuple[str, ...] = ()
+    corner_height: Callable | None = None
+    stream: type | None = None  # causal per-sample estimator, cls(boom, fs, params, name)
+    color: str | None = None  # "#RRGGBB" in every figure (None: a spare, tcpest.report.palette)
+    reference_rank: int | None = None  # reference of a run without truth: 1 first, None never
+
+    def resolve(self, params):
+        """``params`` (None, its table as a dict, or its dataclass) as its dataclass; None for a
+        pipeline without parameters."""
+        cls = self.params
+        if cls is None or params is None:
+            return cls() if cls else None
+        if isinstance(params, cls):
+            return params
+        if isinstance(params, dict):
+            return read_params(cls, params, self.name, "<params>")
+        raise ConfigError(f"parameters of {self.name}: expected a dict or {cls.__name__}, got "
+                          f"{type(params).__name__}")
+
+
+def read_params(cls, table: dict | None, name: str, source: str):
+    """Dataclass ``cls`` from the params table [name] of ``source``, validated (its ``source``
+    field, if it has one, set to ``source``)."""
+    extra = {"source": source} if "source" in {f.name for f in fields(cls)} else None
+    return read_table(cls, table, source=source, table=name, extra=extra)
+
+
+def to_jsonable(p) -> dict:
+    """Parameters as a plain dict (tuples -> lists) for run.json / metrics.json."""
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(p).items()
+            if k != "source"}
 
 
 @dataclass

@@ -1,10 +1,10 @@
 """Parameter spaces of the pipelines and the bounded search of ``tcpest tune``.
 
 What can be tuned is declared beside each pipeline's parameter table
-(:mod:`tcpest.estimate.params`, :mod:`tcpest.estimate.ekf_params`): every field with
-``tune=(low, high)`` in its :func:`tcpest.tomlfile.setting` is a tunable number, searched in log
-space between its bounds (both bounds of one sign: the observer's k_theta is negative), and
-``TUNE_DEFAULTS`` names what a pipeline fits when no parameter is named. The constraints are
+(``Pipeline.params``): every field with ``tune=(low, high)`` in its
+:func:`tcpest.tomlfile.setting` is a tunable number, searched in log space between its bounds
+(both bounds of one sign: the observer's k_theta is negative), and ``Pipeline.tune`` names what
+a pipeline fits when no parameter is named. The constraints are
 the tables' own checks (``CfParams``: w_a < w_cf), the checks a pipeline runs when it starts
 (corners below the Nyquist frequency, observer gains stable) and one tuning margin: tuned
 observer gains must make every error mode of eq. (29) decay within
@@ -12,8 +12,9 @@ observer gains must make every error mode of eq. (29) decay within
 
 :func:`parameter_space` builds the space of one pipeline around its start parameters;
 :func:`height_function` gives y_T of a candidate on one log, computing what does not depend on
-the tuned parameters once (cf/cf3 with only their corners tuned: the observer, the kinematics
-and eq. (32), :func:`tcpest.estimate.complementary.fusion_pieces`); :func:`minimize` is the
+the tuned parameters once (a pipeline with only its ``Pipeline.corners`` tuned, cf/cf3: the
+observer, the kinematics and eq. (32), :func:`tcpest.estimate.complementary.fusion_pieces`);
+:func:`minimize` is the
 search: the start, a scrambled Sobol sample of the box, then Powell's method with bounds from
 the best point, all within a budget of objective evaluations and deterministic for a seed.
 Pure numerics: no files, no metrics (the caller's objective turns y_T into a number).
@@ -29,18 +30,13 @@ from scipy import optimize
 from scipy.stats import qmc
 
 from tcpest.errors import ConfigError, UsageError
-from tcpest.estimate import complementary
 from tcpest.estimate.ekf_noise import tcp_noise_density
-from tcpest.estimate.observer import check_gains
-from tcpest.estimate.params import (NO_PARAMS, PARAM_CLASSES, TUNE_DEFAULTS, ObserverParams,
-                                    observer_params_of, resolve, to_jsonable)
-from tcpest.estimate.pipelines import get_pipeline
+from tcpest.estimate.ekf_params import EkfParams
+from tcpest.estimate.observer import GAIN_KEYS, ObserverParams, check_gains, observer_params_of
+from tcpest.estimate.pipelines import PIPELINES, lookup
+from tcpest.estimate.result import to_jsonable
 from tcpest.tomlfile import table_fields
 
-#: observer gains, tuned in observer, cf and cf3 (checked with the tuning margin)
-GAIN_KEYS = ("k_theta", "k_b")
-#: the filter corners of eq. (33) (rad/s): with only these tuned, cf/cf3 reuse what comes before
-CORNER_KEYS = {"cf": ("w_cf", "w_a"), "cf3": ("w",)}
 #: noise densities that ``static_noise`` of the EKF tables replaces from the log
 STATIC_NOISE_KEYS = ("gyro_noise_density", "accel_noise_density", "tcp_accel_noise_density")
 
@@ -118,25 +114,17 @@ class ParameterSpace:
         table = {k: list(v) if isinstance(v, tuple) else v
                  for k, v in to_jsonable(self.base).items() if v is not None}
         table.update({k: list(v) if isinstance(v, tuple) else v for k, v in values.items()})
-        return resolve(self.pipeline, table)
+        return lookup(self.pipeline).resolve(table)
 
     def tunes_gains(self) -> bool:
         return any(k in GAIN_KEYS for k in self.keys)
 
 
-def _is_ekf(p) -> bool:
-    return type(p) is PARAM_CLASSES["ekf"]
-
-
 def tunable_fields(pipeline: str) -> dict:
     """{key: Spec} of the fields of ``pipeline``'s parameter table with ``tune=`` bounds."""
-    if pipeline in NO_PARAMS:
-        return {}
-    if pipeline not in PARAM_CLASSES:
-        get_pipeline(pipeline)  # UsageError naming the known pipelines
-        raise UsageError(f"pipeline {pipeline!r} has no parameter table")
-    return {name: spec for name, _, spec in table_fields(PARAM_CLASSES[pipeline])
-            if spec.tune is not None}
+    cls = lookup(pipeline).params  # UsageError naming the known pipelines
+    return {} if cls is None else {name: spec for name, _, spec in table_fields(cls)
+                                   if spec.tune is not None}
 
 
 def effective_value(pipeline: str, key: str, p, n_segments: int):
@@ -156,7 +144,7 @@ def parameter_space(pipeline: str, base, n_segments: int, keys=None,
                     per_segment: bool = False) -> ParameterSpace:
     """The space of ``pipeline`` around its start parameters ``base``.
 
-    ``keys``: the parameters to fit (None: ``TUNE_DEFAULTS``); ``per_segment``: one value per
+    ``keys``: the parameters to fit (None: ``Pipeline.tune``); ``per_segment``: one value per
     segment for the keys that take one (observer gains, EKF noise densities; a start value given
     per segment is always tuned per segment). A start value outside the declared bounds widens
     them (the search always contains the start); a start of 0 (e.g. a disabled adaptive gain)
@@ -166,9 +154,9 @@ def parameter_space(pipeline: str, base, n_segments: int, keys=None,
     fields = tunable_fields(pipeline)
     if not fields:
         raise UsageError(f"pipeline {pipeline} has no tunable parameters; choose from "
-                         f"{', '.join(p for p in TUNE_DEFAULTS)}")
-    keys = list(dict.fromkeys(keys if keys is not None else TUNE_DEFAULTS[pipeline]))
-    known = {name for name, _, _ in table_fields(PARAM_CLASSES[pipeline])} - {"source"}
+                         f"{', '.join(n for n, p in PIPELINES.items() if p.tune)}")
+    keys = list(dict.fromkeys(keys if keys is not None else lookup(pipeline).tune))
+    known = {name for name, _, _ in table_fields(lookup(pipeline).params)} - {"source"}
     for k in keys:
         if k not in known:
             raise UsageError(f"unknown parameter {pipeline}.{k}; tunable parameters of "
@@ -177,7 +165,7 @@ def parameter_space(pipeline: str, base, n_segments: int, keys=None,
             raise UsageError(f"parameter {pipeline}.{k} is not tunable (tcpest tune searches "
                              f"numbers with declared bounds); tunable parameters of "
                              f"{pipeline}: {', '.join(fields)}")
-    if _is_ekf(base) and base.static_noise is not None:
+    if isinstance(base, EkfParams) and base.static_noise is not None:
         clash = [k for k in keys if k in STATIC_NOISE_KEYS]
         if clash:
             raise UsageError(f"[{pipeline}].static_noise replaces {', '.join(clash)} with the "
@@ -220,13 +208,12 @@ def check_candidate(space: ParameterSpace, p, fs: float) -> None:
 
 def height_function(space: ParameterSpace, log, boom) -> Callable:
     """``height(params) -> y_T (n,)`` of ``space.pipeline`` on ``log`` (ConfigError for an
-    infeasible candidate). What the tuned keys do not change is computed here, once: for cf and
-    cf3 with only their corners tuned, everything before the filters of eq. (33)."""
-    name = space.pipeline
-    run = get_pipeline(name)
-    if name in CORNER_KEYS and set(space.keys) <= set(CORNER_KEYS[name]):
-        pieces = complementary.fusion_pieces(log, boom, name, space.base)
-        return lambda p: complementary.fused_height(pieces, name, p, log.fs)
+    infeasible candidate). What the tuned keys do not change is computed here, once: with only
+    its ``Pipeline.corners`` tuned (cf, cf3), everything before the final filters (eq. 33)."""
+    spec = lookup(space.pipeline)
+    run = spec.run
+    if spec.corners and set(space.keys) <= set(spec.corners):
+        return spec.corner_height(log, boom, spec.name, space.base)
 
     def height(p):
         check_candidate(space, p, log.fs)

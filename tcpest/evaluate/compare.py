@@ -26,13 +26,16 @@ from pathlib import Path
 import numpy as np
 
 from tcpest.errors import UsageError
+from tcpest.estimate.pipelines import PIPELINES
 from tcpest.evaluate.metrics import statistics_warmup
 from tcpest.evaluate.reference_view import reference_block, reference_view
 from tcpest.jsonsafe import json_safe
 
 #: signal statistics of a run without truth (per pipeline, TCP height in m, after the warm-up)
 FIELD_STATS = ("signal_mean", "signal_std", "signal_p2p", "rms_diff_ref")
-FIELD_REFERENCE = ("ekf_rts", "ekf", "cf3", "cf", "observer", "accel_lp", "accel")
+#: the pipelines rms_diff_ref is taken against, most trusted first (``Pipeline.reference_rank``)
+FIELD_REFERENCE = tuple(sorted((n for n, p in PIPELINES.items() if p.reference_rank),
+                               key=lambda n: PIPELINES[n].reference_rank))
 #: the statistics of the short summary (error statistics), and of field runs
 SUMMARY_STATS = ("rmse", "dyn_rmse", "max_abs")
 FIELD_SUMMARY_STATS = ("signal_mean", "signal_std", "signal_p2p")

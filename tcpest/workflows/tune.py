@@ -36,8 +36,8 @@ from pathlib import Path
 from tcpest import __version__, errors
 from tcpest.boom import load_boom
 from tcpest.errors import ConfigError, TcpestError, UsageError
-from tcpest.estimate.params import PARAM_CLASSES, Params, observer_params_of, params_from_tables
-from tcpest.estimate.pipelines import get_pipeline, parse_pipelines
+from tcpest.estimate.params import Params, params_from_tables
+from tcpest.estimate.pipelines import PIPELINES, get_pipeline, parse_pipelines
 from tcpest.estimate.slew import compensate_slew
 from tcpest.estimate.tuning import (GAIN_KEYS, effective_value, height_function, minimize,
                                     parameter_space)
@@ -498,7 +498,7 @@ def tune(logs, pipelines, *, objective: str = "dyn_rmse", boom=None, params=None
 
     ``boom``/``params``/``validate_boom``: file paths (None: the shipped boom, the defaults,
     the training boom); ``parameters``: "pipeline.key" names to fit (default: each pipeline's
-    ``TUNE_DEFAULTS``); ``budget``: objective evaluations per pipeline (default
+    ``Pipeline.tune``); ``budget``: objective evaluations per pipeline (default
     :func:`default_budget`); ``read``: keywords of ``read_log``; ``reference``: None (the
     truth columns), "" (each log's ``<stem>.ref.csv`` beside it) or a folder of them (a log
     with a reference file is tuned against it at its sample times, aligned once when read with
@@ -738,11 +738,11 @@ def output_tables(raw: dict, start: Params, tuned: dict[str, dict], n_segments: 
             tables.setdefault(name, {})[k] = list(v) if isinstance(v, tuple) else v
             comments[(name, k)] = ("start value kept (nothing better found)" if name in kept
                                    else f"tuned; start {_show(_start_value(start, name, k, n_segments))}")
-    intended = {name: replace(start.of(name), **tuned.get(name, {})) for name in PARAM_CLASSES}
+    intended = {name: replace(p, **tuned.get(name, {})) for name, p in start.by_pipeline.items()}
     for _ in range(3):
         got = params_from_tables(tables, "tuned parameters")
         diff = {name: _differing(name, got.of(name), intended[name], n_segments)
-                for name in PARAM_CLASSES}
+                for name in intended}
         if not any(diff.values()):
             return tables, comments
         for name, ks in diff.items():
@@ -795,7 +795,7 @@ def toml_tables(tables: dict, comments: dict | None = None) -> str:
     """Flat TOML tables {table: {key: value}} with optional comments {(table, key): text}, in
     the order of the pipelines (``tomllib`` reads them back to the same values)."""
     comments = comments or {}
-    order = [n for n in PARAM_CLASSES if n in tables] + [n for n in tables if n not in PARAM_CLASSES]
+    order = [n for n in PIPELINES if n in tables] + [n for n in tables if n not in PIPELINES]
     out = []
     for name in order:
         out.append(f"[{name}]")

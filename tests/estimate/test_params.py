@@ -3,7 +3,7 @@ import pytest
 
 from tcpest.errors import ConfigError
 from tcpest.estimate.params import (AccelLpParams, CfParams, Cf3Params, ObserverParams,
-                                    load_params, params_from_dict)  # noqa: F401
+                                    load_params, params_from_tables)  # noqa: F401
 
 
 def test_paper_defaults():
@@ -38,7 +38,7 @@ def test_load_params_file(tmp_path):
     # a table's own gains beat the inherited ones
     f.write_text('[observer]\nk_b = 2e-4\n[cf3]\nk_b = 3e-4\n')
     assert load_params(f).cf3.k_b == 3e-4 and load_params(f).cf.k_b == 2e-4
-    assert params_from_dict("cf", {"w_cf": 0.7}, observer={"k_b": 5e-4}).k_b == 5e-4
+    assert params_from_tables({"cf": {"w_cf": 0.7}, "observer": {"k_b": 5e-4}}).cf.k_b == 5e-4
 
 
 @pytest.mark.parametrize("text, match", [

@@ -10,13 +10,16 @@ from tcpest.errors import ConfigError, UsageError
 from tcpest.estimate.complementary import fused_height, fusion_pieces, run_cf, run_cf3
 from tcpest.estimate.ekf_params import EkfParams
 from tcpest.estimate.observer import check_gains
-from tcpest.estimate.params import (PARAM_CLASSES, TUNE_DEFAULTS, Cf3Params, CfParams,
-                                    ObserverParams, Params)
+from tcpest.estimate.params import Cf3Params, CfParams, ObserverParams, Params
+from tcpest.estimate.pipelines import PIPELINES
 from tcpest.estimate.tuning import (explore_count, height_function, minimize, parameter_space,
                                     tunable_fields)
 from tcpest.log import Gap
 from tcpest.tomlfile import table_fields
 
+#: what each pipeline fits by default and its parameter class, as declared (``Pipeline``)
+TUNE_DEFAULTS = {n: p.tune for n, p in PIPELINES.items() if p.tune}
+PARAM_CLASSES = {n: p.params for n, p in PIPELINES.items() if p.params}
 RIGID = boom_from_dict({"boom": {"base_height": 4.0, "segment_lengths": [9.0, 8.0, 8.0, 7.5]}})
 
 

@@ -28,11 +28,17 @@ def _lab(color) -> np.ndarray:
 
 
 @pytest.fixture
-def ten_pipelines(monkeypatch):
-    """The registry with two more pipelines, as when someone adds them."""
-    names = REGISTRY + ["observer_flex", "ekf_flex"]
-    monkeypatch.setattr(palette, "PIPELINES", {n: ("x:y", "") for n in names})
-    return names
+def ten_pipelines():
+    """The registry with two more pipelines that declare no colour, as when someone adds them."""
+    from dataclasses import replace
+    from tcpest.estimate.pipelines import register, unregister
+    added = [replace(PIPELINES["observer"], name="observer_flex", color=None),
+             replace(PIPELINES["ekf"], name="ekf_flex", color=None)]
+    for p in added:
+        register(p)
+    yield REGISTRY + [p.name for p in added]
+    for p in added:
+        unregister(p.name)
 
 
 def _close(fig):
@@ -121,7 +127,8 @@ def test_the_default_pipelines_are_told_apart_with_any_colour_vision():
 
 def test_registry_pipelines_have_their_own_colour_and_outsiders_are_stable():
     inside = {palette.pipeline_color(n) for n in REGISTRY}
-    assert len(inside) == len(REGISTRY) <= len(palette.PIPELINE_COLORS) + len(palette.SPARE_COLORS)
+    declared = [p.color for p in PIPELINES.values() if p.color]
+    assert len(inside) == len(REGISTRY) <= len(declared) + len(palette.SPARE_COLORS)
     other = palette.pipeline_color("some_old_pipeline")
     assert other == palette.pipeline_color("some_old_pipeline") and other not in inside
     assert other != palette.TRUTH_COLOR
