@@ -3,9 +3,8 @@ from __future__ import annotations
 
 HELP = "run estimator pipelines over a log; write estimates, metrics and run info to a folder"
 DESCRIPTION = (
-    "Run the paper's estimation chain and the Kalman filters (by default accel, accel_lp, "
-    "observer, cf, cf3, ekf and the offline smoother ekf_rts, those the log can feed) over a "
-    "recorded log and write, atomically, into --out: "
+    "Run the paper's estimation chain and the Kalman filters (by default {defaults}, those the "
+    "log can feed) over a recorded log and write, atomically, into --out: "
     "estimates.csv, metrics.json (only when the log has ground truth or --reference is "
     "given), estimates.mcap and run.json. Prints a table of rmse, dyn_rmse (error after the "
     "high-pass of eq. 21), max_abs and run time per pipeline, then the best causal pipeline "
@@ -18,21 +17,25 @@ DESCRIPTION = (
 DEFAULT_LOG = "sample_logs/pose1.csv"
 
 
-#: the default pipelines as the help names them (tcpest.estimate.pipelines.DEFAULT_PIPELINES;
-#: not imported here, which would load numba for every --help; a test holds the two equal)
-DEFAULT_PIPELINES_HELP = "accel,accel_lp,observer,cf,cf3,ekf,ekf_rts"
-
 
 def add_arguments(p):
-    from tcpest_cli.options import add_log_options, add_reference_options, add_slew_option
+    from tcpest_cli.options import (add_log_options, add_reference_options, add_slew_option,
+                                    help_from_registry)
     p.add_argument("log", metavar="LOG", nargs="?",
                    help=f"CSV or MCAP log (default: the bundled {DEFAULT_LOG})")
     add_log_options(p)
     add_reference_options(p)
     add_slew_option(p)
-    p.add_argument("--pipelines", metavar="LIST",
-                   help="comma-separated pipelines, 'all' or 'default' (default: "
-                        f"{DEFAULT_PIPELINES_HELP}; 'all' adds ekf_attitude)")
+    pipelines = p.add_argument("--pipelines", metavar="LIST",
+                               help="comma-separated pipelines, 'all' or 'default'")
+
+    def fill(registry):
+        defaults = [n for n, x in registry.items() if x.default]
+        others = [n for n in registry if n not in defaults]
+        p.description = DESCRIPTION.format(defaults=", ".join(defaults))
+        pipelines.help = (f"comma-separated pipelines, 'all' or 'default' (default: "
+                          f"{','.join(defaults)}; 'all' adds {', '.join(others)})")
+    help_from_registry(p, fill)
     p.add_argument("--params", metavar="FILE",
                    help="TOML file with one table of parameters per pipeline (docs/estimators.md#params-file)")
     p.add_argument("--warmup", metavar="S", type=float, default=20.0,

@@ -19,13 +19,18 @@ DESCRIPTION = (
 
 
 def add_arguments(p):
-    from tcpest_cli.options import add_log_options, add_reference_options, add_slew_option
+    from tcpest_cli.options import (add_log_options, add_reference_options, add_slew_option,
+                                    help_from_registry)
     p.add_argument("logs", nargs="+", metavar="LOG",
                    help="training logs (CSV or MCAP) with truth or, with --reference, a "
                         "reference file")
-    p.add_argument("--pipelines", required=True, metavar="LIST",
-                   help="comma-separated pipelines to tune (accel_lp, observer, cf, cf3, "
-                        "ekf_attitude, ekf, ekf_rts)")
+    pipelines = p.add_argument("--pipelines", required=True, metavar="LIST",
+                               help="comma-separated pipelines to tune")
+
+    def fill(registry):
+        pipelines.help = (f"comma-separated pipelines to tune "
+                          f"({', '.join(n for n, x in registry.items() if x.tune)})")
+    help_from_registry(p, fill)
     p.add_argument("--objective", default="dyn_rmse",
                    choices=["dyn_rmse", "rmse", "p99_abs", "max_abs"],
                    help="error statistic of y_tcp to minimise (default dyn_rmse, the error "

@@ -4,7 +4,8 @@
 parsed values into the keywords of ``tcpest.io.read_log``; ``read_log_args(args, path, boom)``
 reads a log with them. Units have no default: not stated means the checks judge the data
 (docs/formats.md#units-and-plausibility-checks). ``add_slew_option(p)`` / ``slew_option(args)``:
-``--slew`` of every command that runs pipelines (docs/slewing.md).
+``--slew`` of every command that runs pipelines (docs/slewing.md). ``help_from_registry(p,
+fill)``: help texts that name pipelines, from the registry when the help is printed.
 """
 from __future__ import annotations
 
@@ -151,3 +152,16 @@ def add_slew_option(p, default: str | None = "auto", help: str = SLEW_HELP) -> N
 def slew_option(args) -> dict:
     """The ``slew`` keyword of ``run_pipelines`` / ``compensate_slew`` ({} without --slew)."""
     return {"slew": args.slew} if getattr(args, "slew", None) is not None else {}
+
+
+def help_from_registry(p, fill) -> None:
+    """Let ``fill(PIPELINES)`` set the texts of parser ``p`` that name pipelines just before its
+    help is printed (the registry, tcpest.estimate.pipelines, loads numba, which building the
+    command line must not)."""
+    format_help = p.format_help
+
+    def formatted():
+        from tcpest.estimate.pipelines import PIPELINES
+        fill(PIPELINES)
+        return format_help()
+    p.format_help = formatted

@@ -266,9 +266,13 @@ def test_slew_bad_inputs_exit_2_nothing_written(csv_log, tmp_path, capsys, boom_
     assert not out.exists()
 
 
-def test_help_names_the_default_pipelines():
-    from tcpest_cli.cmd_run import DEFAULT_PIPELINES_HELP
-    assert DEFAULT_PIPELINES_HELP.split(",") == list(DEFAULT_PIPELINES)
+def test_help_names_the_default_pipelines(capsys):
+    """The help's pipeline lists come from the registry when it is printed."""
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"(default: {','.join(DEFAULT_PIPELINES)}; 'all' adds ekf_attitude)" in text
+    assert f"(by default {', '.join(DEFAULT_PIPELINES)}, those the log can feed)" in text
 
 
 def test_the_command_line_is_built_without_the_heavy_libraries():
