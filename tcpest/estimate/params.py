@@ -1,26 +1,15 @@
 """Parameters of the estimator pipelines: the params file, read, inherited and validated in one
 place (:func:`load_params` -> :class:`Params`).
 
-The params file (``tcpest run --params FILE``) has one table per pipeline, e.g.::
-
-    [accel_lp]
-    cutoff_hz = 5.0          # Hz
-    order = 2
-    kind = "butter"          # "butter" or "bessel"
+The params file (``tcpest run --params FILE``, docs/estimators.md#params-file) has one table
+per pipeline with parameters, named after it, e.g.::
 
     [observer]
     k_theta = -5e-3          # scalar, or one value per segment: [-5e-3, -5e-3, -4e-3, -3e-3]
     k_b = 1e-4               # 1/s, scalar or per segment
 
-    [cf]
-    w_cf = 0.5               # rad/s
-    w_a = 0.2                # rad/s
-    theta_source = "observer"  # or "tcp_gyro"
-
     [cf3]
     w = 0.2                  # rad/s
-
-    [ekf]                    # the EKF tables: see tcpest.estimate.ekf (same keys for all three)
 
 Inheritance (resolved here, once, as the pipelines declare it, ``Pipeline.inherits``): ``cf``
 and ``cf3`` run the observer of eq. (27) internally and use the ``[observer]`` gains unless

@@ -1,6 +1,7 @@
 """Properties every pipeline of the estimator modules shares: static exactness, any N, gaps
-start afresh, the boom's kinematics model."""
+start afresh, the boom's kinematics model; and a pipeline declared once runs everywhere."""
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -8,7 +9,9 @@ import pytest
 from synth import rigid_boom_log, sine_motion, with_kinematics
 from tcpest.boom import Boom, load_boom
 from tcpest.estimate.pipelines import get_pipeline
+from tcpest.estimate.result import Pipeline
 from tcpest.log import Gap
+from tcpest.tomlfile import setting
 
 FS = 100.0
 PIPES = ["accel", "accel_lp", "observer", "cf", "cf3"]
@@ -215,3 +218,101 @@ def test_tcp_accel_declares_which_pipelines_need_the_tcp_accelerometer(name):
     else:
         with_tcp = get_pipeline(name)(log, boom)
         assert np.array_equal(get_pipeline(name)(bare, boom).y_tcp, with_tcp.y_tcp)
+
+
+# -- adding a pipeline: one declaration, here in the test file alone ------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class ToyParams:
+    """The toy pipeline's one parameter."""
+
+    offset: float = setting(0.25, unit="m", ge=0, tune=(0.01, 1.0))  # added to y_T
+    source: str | None = dataclasses.field(default=None, compare=False)
+
+
+def run_toy(log, boom, params=None):
+    """Eq. (25) then the kinematics (22), the height raised by ``offset``."""
+    from tcpest.estimate.inclination import accel_inclination
+    from tcpest.estimate.kinematics import boom_tcp
+    from tcpest.estimate.result import PipelineResult, to_jsonable
+    p = TOY.resolve(params)
+    theta = accel_inclination(log.f_xi, log.f_zeta)
+    x, y = boom_tcp(theta, boom)
+    return PipelineResult(name="toy", t=log.t, y_tcp=y + p.offset, x_tcp=x, theta=theta,
+                          info={"parameters": to_jsonable(p)})
+
+
+TOY = Pipeline("toy", run_toy, "accelerometer inclination, the height raised by an offset",
+               causal=True, default=False, params=ToyParams, tune=("offset",))
+
+
+@pytest.fixture
+def toy():
+    from tcpest.estimate.pipelines import register, unregister
+    register(TOY)
+    yield TOY
+    unregister(TOY.name)
+
+
+def _main_json(args, capsys):
+    from tcpest_cli.main import main
+    assert main(args) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_a_pipeline_declared_in_one_place_runs_everywhere(toy, tmp_path, capsys):
+    """A pipeline declared and registered here (no library file edited) takes its [toy] table
+    from the params file, runs in `tcpest run` into the run folder, gets metrics (a constant
+    error of exactly its offset on a noise-free static log), is compared by `tcpest compare`,
+    has a colour, a tunable space and its place in the help."""
+    import pandas as pd
+    from tcpest.errors import UsageError
+    from tcpest.estimate.pipelines import PIPELINES, parse_pipelines
+    from tcpest.estimate.stream import make_height_estimator
+    from tcpest.estimate.tuning import parameter_space
+    from tcpest.evaluate.compare import FIELD_REFERENCE
+    from tcpest.io import write_log
+    from tcpest.report import palette
+    from tcpest_cli.main import main
+    boom = load_boom(None)
+    t = np.arange(0, 12, 1 / FS)
+    th = np.tile(POSES[4], (t.size, 1))
+    log = tmp_path / "pose.csv"
+    write_log(rigid_boom_log(boom, t, th, 0 * th, 0 * th), log)
+    runs = []
+    for offset in (0.1, 0.3):
+        params, out = tmp_path / f"p{offset}.toml", tmp_path / f"run{offset}"
+        params.write_text(f"[toy]\noffset = {offset}\n")
+        assert main(["run", str(log), "--pipelines", "accel,toy", "--params", str(params),
+                     "--kinematics", "rigid", "--warmup", "1", "-q", "--out", str(out)]) == 0
+        est = pd.read_csv(out / "estimates.csv")
+        np.testing.assert_allclose(est["y_tcp_toy"] - est["y_tcp_accel"], offset, atol=1e-12)
+        run = json.loads((out / "run.json").read_text())
+        assert run["pipelines"] == ["accel", "toy"]
+        assert run["parameters"]["toy"] == {"offset": offset}
+        m = json.loads((out / "metrics.json").read_text())["pipelines"]
+        assert m["accel"]["y_tcp"]["rmse"] < 1e-9
+        assert m["toy"]["y_tcp"]["rmse"] == pytest.approx(offset, abs=1e-9)
+        runs.append(str(out))
+    cmp = _main_json(["compare", *runs, "--json"], capsys)
+    assert cmp["metrics"]["toy.y_tcp.rmse"] == pytest.approx([0.1, 0.3], abs=1e-9)
+    assert cmp["metrics"]["toy.y_tcp.bias"] == pytest.approx([0.1, 0.3], abs=1e-9)
+    assert cmp["ratio"]["toy.y_tcp.rmse"][1] == pytest.approx(3.0, rel=1e-9)
+    rows = {r["run"]: r for r in cmp["summary"]["rows"] if r["pipeline"] == "toy"}
+    assert rows["run0.1"]["best"]["rmse"] and not rows["run0.3"]["best"]["rmse"]
+    # the params file knows the table's keys; the registry lists and colours it
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[toy]\noffst = 1\n")
+    assert main(["run", str(log), "--pipelines", "toy", "--params", str(bad), "-q",
+                 "--out", str(tmp_path / "bad")]) == 2
+    assert "[toy]" in capsys.readouterr().err
+    assert parse_pipelines("all")[-1] == "toy" and "toy" not in parse_pipelines(None)
+    assert palette.pipeline_color("toy") == palette.SPARE_COLORS[0]
+    assert palette.pipeline_color("toy") not in {p.color for p in PIPELINES.values()}
+    assert parameter_space("toy", ToyParams(), 4).keys == ("offset",)
+    assert "toy" not in FIELD_REFERENCE
+    with pytest.raises(UsageError, match="no streaming height estimator 'toy'"):
+        make_height_estimator("toy", boom, FS)
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    assert "'all' adds ekf_attitude, toy" in " ".join(capsys.readouterr().out.split())
