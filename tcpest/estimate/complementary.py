@@ -46,8 +46,8 @@ from tcpest.estimate.filters import FilterPath, Section, mirror_samples, mirrors
 from tcpest.estimate.inclination import accel_inclination
 from tcpest.estimate.kinematics import boom_shape, boom_tcp
 from tcpest.estimate.observer import (GAIN_KEYS, OBSERVER, START_RULES, Gain, ObserverEstimator,
-                                      ObserverSystem, observe_segments, observer_info,
-                                      observer_params_of, observer_systems)
+                                      observe_segments, observer_info, observer_params_of,
+                                      observer_systems)
 from tcpest.estimate.result import Pipeline, PipelineResult, run_piecewise, to_jsonable
 from tcpest.tomlfile import setting
 
@@ -94,17 +94,6 @@ def _check_corner(fs: float, table: str, key: str, w: float, default: float, sou
         raise ConfigError(f"{where}[{table}].{key} = {w:g} rad/s is at or above the Nyquist "
                           f"frequency {nyq:.4g} rad/s (pi x {fs:g} Hz) of the log; lower "
                           f"[{table}].{key} (default {default:g} rad/s)")
-
-
-def cf_continuous(w_cf: float = 0.5, w_a: float = 0.2):
-    """Continuous paths of eq. (33): ((num, den) on y_kin, (num, den) on a_y), s-polynomials."""
-    return ([w_cf], [1.0, w_cf]), ([1.0], [1.0, w_a + w_cf, w_a * w_cf])
-
-
-def cf3_continuous(w: float = 0.2):
-    """Continuous paths of cf3: ((3w s^2 + 3w^2 s + w^3)/(s+w)^3, s/(s+w)^3)."""
-    den = [1.0, 3 * w, 3 * w ** 2, w ** 3]
-    return ([3 * w, 3 * w ** 2, w ** 3], den), ([1.0, 0.0], den)
 
 
 def cf_filters(fs: float, w_cf: float = 0.5, w_a: float = 0.2, *,
@@ -304,9 +293,6 @@ class CfEstimator(ObserverEstimator):
     def __init__(self, boom, fs, params, name):
         super().__init__(boom, fs, params, name)
         self.filters = corner_filters(name, self.p, self.fs)
-        if self.p.theta_source == "tcp_gyro":
-            kt, kb = self.obs.gains(self.n)[-1]
-            self._tcp_sys = ObserverSystem.build(self.fs, kt, kb, table=name, segment=self.n)
 
     def update(self, f_xi, f_zeta, omega, tcp_f_xi=None, tcp_f_zeta=None, tcp_omega=None) -> float:
         if tcp_f_xi is None or tcp_f_zeta is None:
@@ -321,7 +307,7 @@ class CfEstimator(ObserverEstimator):
                                  "\"tcp_gyro\" needs tcp_omega")
             ta = float(accel_inclination(tcp_f_xi, tcp_f_zeta))
             if first:
-                self._tcp_obs = self._tcp_sys.stepper(ta)
+                self._tcp_obs = self.systems[-1].stepper(ta)  # the last segment's gains, as batch
             theta_T = self._tcp_obs.step(ta, float(tcp_omega))[0]
         else:
             theta_T = self.tip_slope  # the TCP's inclination, as batch

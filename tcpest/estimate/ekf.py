@@ -44,13 +44,13 @@ from tcpest.errors import EstimatorError
 from tcpest.estimate.ekf_fast import run_filter
 from tcpest.estimate.ekf_model import initial_state, kinematic_height_series, make_inputs, make_model
 from tcpest.estimate.ekf_noise import FilterNoise, consider_variances, filter_noise
-from tcpest.estimate.ekf_params import ATTITUDE_NOISE, HEIGHT_NOISE, EkfParams, ekf_params
+from tcpest.estimate.ekf_params import ATTITUDE_NOISE, HEIGHT_NOISE, EkfParams
 from tcpest.estimate.ekf_reference import run_filter_filterpy
 from tcpest.estimate.gyro_bias import BIAS_FIT_WINDOW_S, fit_gyro_bias
 from tcpest.estimate.inclination import accel_inclination
 from tcpest.estimate.kinematics import boom_tcp
 from tcpest.estimate.nis import nis_summary
-from tcpest.estimate.result import Pipeline, PipelineResult, run_piecewise
+from tcpest.estimate.result import Pipeline, PipelineResult, read_params, run_piecewise
 from tcpest.estimate.rts import rts_smooth, smooth_full
 from tcpest.estimate.static_noise import apply_static_noise
 from tcpest.jsonsafe import json_safe
@@ -76,7 +76,8 @@ def _smoother(p: EkfParams, model, inp, x0, P0) -> dict:
 
 def _setup(log, boom, params, where):
     boom.check_segments(log.n_segments, f"log {log.meta.source}")
-    p = ekf_params(params, where)
+    p = params if isinstance(params, EkfParams) else read_params(EkfParams, params, where,
+                                                                 "parameters")
     p_used, static = apply_static_noise(p, log)
     return p, p_used, static
 

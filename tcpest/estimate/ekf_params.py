@@ -1,6 +1,6 @@
 """Parameters of the three Kalman pipelines (``[ekf_attitude]``, ``[ekf]``, ``[ekf_rts]`` tables).
 
-The tables share one set of keys, read by :func:`tcpest.tomlfile.read_table` into
+The tables share one set of keys, read by :func:`tcpest.estimate.result.read_params` into
 :class:`EkfParams`; ``ekf_rts`` starts from the ``[ekf]`` table (its own keys override).
 Per-sample figures (variances at the log's sample period): :mod:`tcpest.estimate.ekf_noise`.
 """
@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from tcpest.tomlfile import read_table, setting
+from tcpest.tomlfile import setting
 
 Figure = float | tuple[float, ...]
 IMPLEMENTATIONS = ("fast", "filterpy")
@@ -106,14 +106,3 @@ class EkfParams:
 #: ATTITUDE_NOISE and leaves the TCP figures alone; ``ekf`` and ``ekf_rts`` tune both.
 ATTITUDE_NOISE = ("gyro_bias_rw", "accel_noise_density", "trans_accel_std")
 HEIGHT_NOISE = ("tcp_accel_noise_density", "tcp_accel_bias_rw", "height_crossover")
-
-
-def ekf_params(params: dict | EkfParams | None, where: str = "ekf",
-               source: str = "parameters") -> EkfParams:
-    """Validate a params table (a dict from the params file) into :class:`EkfParams`.
-
-    ``where`` names the table in messages (``[ekf]``), ``source`` the file.
-    """
-    if isinstance(params, EkfParams):
-        return params
-    return read_table(EkfParams, dict(params or {}), source=source, table=where)

@@ -80,10 +80,9 @@ def boom_tcp(theta, boom, shape: BoomShape | None = None):
 
 
 class StreamingEstimator:
-    """Base of the causal per-sample estimators: the boom's geometry and its kinematics model
-    (:func:`boom_tcp`, one sample at a time); ``params``: the pipeline's resolved parameters,
-    ``name``: the pipeline (in messages). Subclasses define ``update(f_xi, f_zeta, omega,
-    tcp_f_xi=None, tcp_f_zeta=None, tcp_omega=None) -> y_T``."""
+    """Base of the causal per-sample estimators (the pipeline ``name`` with resolved ``params``):
+    the boom's kinematics model one sample at a time. Subclasses define ``update(f_xi, f_zeta,
+    omega, tcp_f_xi=None, tcp_f_zeta=None, tcp_omega=None) -> y_T``."""
 
     def __init__(self, boom, fs: float, params=None, name: str = ""):
         self.boom, self.fs, self.dt = boom, float(fs), 1.0 / float(fs)

@@ -348,8 +348,7 @@ class ObserverEstimator(StreamingEstimator):
     def __init__(self, boom, fs, params, name):
         super().__init__(boom, fs, params, name)
         self.obs = observer_params_of(params)
-        self.systems = [ObserverSystem.build(self.fs, kt, kb, table=name, segment=i + 1)
-                        for i, (kt, kb) in enumerate(self.obs.gains(self.n))]
+        self.systems = observer_systems(self.fs, self.obs, self.n, table=name)
         self.bias = None
 
     def _observe(self, f_xi, f_zeta, omega):

@@ -1,13 +1,8 @@
 """Registry of the named pipelines a user can select (``tcpest run --pipelines``).
 
-Each pipeline module declares its pipelines beside their functions (a
-:class:`tcpest.estimate.result.Pipeline`: function, description, causal or offline, run by
-default, parameters, tuning, streaming, colour, ...); this module collects them, in display
-order, into ``PIPELINES``. The function has the signature
-``fn(log: SensorLog, boom: Boom, params=None) -> PipelineResult`` (``params``: the pipeline's
-parameter dataclass) and handles gaps itself (usually via
-:func:`tcpest.estimate.result.run_piecewise`). Add a pipeline: a module declaring it, and its
-declaration in ``DECLARED``.
+Each pipeline module declares its pipelines beside their functions
+(:class:`tcpest.estimate.result.Pipeline`); ``DECLARED`` lists them in display order and
+:func:`register` adds one in a running process.
 """
 from __future__ import annotations
 

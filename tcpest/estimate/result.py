@@ -14,9 +14,8 @@ from tcpest.tomlfile import read_table
 
 @dataclass(frozen=True)
 class Pipeline:
-    """The one declaration of a pipeline, beside its function in its module; the registry
-    (:mod:`tcpest.estimate.pipelines`) collects them, and what other modules need to know of a
-    pipeline (params file, tuning, streaming, field reference, colour) is read from here.
+    """The one declaration of a pipeline, beside its function; the registry
+    (:mod:`tcpest.estimate.pipelines`) collects them, and every other module reads them.
 
     ``causal``: the estimate at sample k uses the inputs up to sample k only, so a controller
     could use it (apart from the start-up state, which the batch runs take from the log's first
@@ -36,10 +35,8 @@ class Pipeline:
     inherits: Pipeline | None = None  # the pipeline whose table its own starts from
     inherit_keys: tuple[str, ...] | None = None  # the keys taken from there (None: all)
     tune: tuple[str, ...] = ()  # what ``tcpest tune`` fits when no parameter is named
-    #: keys ``tcpest tune`` may change while everything before the final filters stays, and
-    #: ``corner_height(log, boom, name, base) -> (params -> y_T)`` computing that part once
-    corners: tuple[str, ...] = ()
-    corner_height: Callable | None = None
+    corners: tuple[str, ...] = ()  # keys tune may change with what comes before them kept:
+    corner_height: Callable | None = None  # fn(log, boom, name, base) -> (params -> y_T)
     stream: type | None = None  # causal per-sample estimator, cls(boom, fs, params, name)
     color: str | None = None  # "#RRGGBB" in every figure (None: a spare, tcpest.report.palette)
     reference_rank: int | None = None  # reference of a run without truth: 1 first, None never
