@@ -32,8 +32,8 @@ def ten_pipelines():
     """The registry with two more pipelines that declare no colour, as when someone adds them."""
     from dataclasses import replace
     from tcpest.estimate.pipelines import register, unregister
-    added = [replace(PIPELINES["observer"], name="observer_flex", color=None),
-             replace(PIPELINES["ekf"], name="ekf_flex", color=None)]
+    added = [replace(PIPELINES[n], name=f"{n}_flex", color=None, reference_rank=None)
+             for n in ("observer", "ekf")]
     for p in added:
         register(p)
     yield REGISTRY + [p.name for p in added]
