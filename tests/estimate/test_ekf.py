@@ -514,6 +514,8 @@ def test_errors_are_clear():
         ekf.run_ekf_attitude(log, BOOM, {"gyro_noise_density": [1e-4, 1e-4]})
     with pytest.raises(ConfigError, match="segments"):
         ekf.run_ekf(log, Boom(base_height=3.0, segment_lengths=(9.0, 8.0)))
+    with pytest.raises(ConfigError, match=r"\[ekf_rts\] must be a table"):
+        ekf.run_ekf_rts(log, BOOM, 5)  # neither a table nor EkfParams: one line, no TypeError
     cols = {k: v for k, v in log.columns().items() if not k.startswith("tcp_")}
     no_tcp = type(log).from_columns(cols, log.meta)
     for fn in (ekf.run_ekf, ekf.run_ekf_rts):

@@ -42,3 +42,10 @@ def test_wrong_segment_count():
     est = make_height_estimator("observer", BOOM, 100.0)
     with pytest.raises(UsageError, match="4 segment IMUs"):
         est.update(np.zeros(3), np.full(3, 9.81), np.zeros(3))
+
+
+@pytest.mark.parametrize("name", ["cf", "cf3"])
+def test_fused_stream_without_the_tcp_accelerometer_names_its_pipeline(name):
+    est = make_height_estimator(name, BOOM, 100.0)
+    with pytest.raises(UsageError, match=f"height estimator {name} needs the TCP accelerometer"):
+        est.update(np.zeros(4), np.full(4, 9.81), np.zeros(4))
