@@ -4,7 +4,7 @@ before/after table the command prints, from a :class:`tcpest.workflows.tune_resu
 """
 from __future__ import annotations
 
-from tcpest.estimate.params import PARAM_CLASSES
+from tcpest.estimate.pipelines import PIPELINES
 from tcpest.tomlfile import toml_text
 
 #: significant digits of the values written into the params file
@@ -22,7 +22,7 @@ def params_text(result) -> str:
     """The params file: header of comments, then the tables in the order of the pipelines
     (``tomllib`` reads them back to the same values), comments beside the tuned keys."""
     tables = result.tables
-    order = [n for n in PARAM_CLASSES if n in tables] + [n for n in tables if n not in PARAM_CLASSES]
+    order = [n for n in PIPELINES if n in tables] + [n for n in tables if n not in PIPELINES]
     body = toml_text({n: tables[n] for n in order}, result.comments)
     return "\n".join(header_lines(result)) + "\n\n" + body
 

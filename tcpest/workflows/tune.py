@@ -37,7 +37,7 @@ from pathlib import Path
 
 from tcpest.boom import load_boom
 from tcpest.errors import ConfigError, UsageError
-from tcpest.estimate.params import PARAM_CLASSES, Params, params_from_tables
+from tcpest.estimate.params import Params, params_from_tables
 from tcpest.estimate.pipelines import get_pipeline, parse_pipelines
 from tcpest.estimate.tuning import GAIN_KEYS, effective_value, minimize, parameter_space
 from tcpest.evaluate.align import MAX_OFFSET
@@ -237,7 +237,7 @@ def tune(logs, pipelines, *, progress=None, executor=None, **options) -> TuneRes
 
     ``options`` (of :func:`plan_tune`): ``boom``/``params``/``validate_boom``: file paths
     (None: the shipped boom, the defaults, the training boom); ``validate``: validation logs;
-    ``parameters``: "pipeline.key" names to fit (default: each pipeline's ``TUNE_DEFAULTS``);
+    ``parameters``: "pipeline.key" names to fit (default: each pipeline's ``Pipeline.tune``);
     ``budget``: evaluations per pipeline (default :func:`default_budget`); ``read``: keywords
     of ``read_log``; ``reference``: None (the truth columns), "" (each log's
     ``<stem>.ref.csv`` beside it) or a folder of them (a log with one is tuned against it,
@@ -412,11 +412,11 @@ def output_tables(raw: dict, start: Params, tuned: dict[str, dict], n_segments: 
             tables.setdefault(name, {})[k] = list(v) if isinstance(v, tuple) else v
             comments[(name, k)] = ("start value kept (nothing better found)" if name in kept
                                    else f"tuned; start {show_value(_start_value(start, name, k, n_segments))}")
-    intended = {name: replace(start.of(name), **tuned.get(name, {})) for name in PARAM_CLASSES}
+    intended = {name: replace(p, **tuned.get(name, {})) for name, p in start.by_pipeline.items()}
     for _ in range(3):
         got = params_from_tables(tables, "tuned parameters")
         diff = {name: _differing(name, got.of(name), intended[name], n_segments)
-                for name in PARAM_CLASSES}
+                for name in intended}
         if not any(diff.values()):
             return tables, comments
         for name, ks in diff.items():
