@@ -1,7 +1,12 @@
-"""JSON-safe copies of result data: numpy scalars/arrays to Python, NaN/inf to null."""
+"""JSON-safe copies of result data (numpy scalars/arrays to Python, NaN/inf to null), and
+JSON objects read back into the dataclasses they describe (:func:`from_json`)."""
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
+import types
+import typing
 
 import numpy as np
 
@@ -28,3 +33,68 @@ def json_safe(obj):
     if isinstance(obj, complex):
         return [json_safe(obj.real), json_safe(obj.imag)]
     return obj
+
+
+class JsonTypeError(ValueError):
+    """A value of a JSON file of the wrong kind for its record (:func:`from_json`)."""
+
+
+_ABSENT = object()
+_KINDS = {float: "a number", int: "a whole number", str: "text", bool: "true or false",
+          list: "a list", tuple: "a list", dict: "an object"}
+
+
+def from_json(cls, d, where: str = "", missing: list | None = None):
+    """The dataclass ``cls`` from the JSON object ``d``: every field from its key (the field's
+    name, or its metadata "key", dotted for a nested one), checked against its annotation;
+    an absent key gives the field's default (None without one) and is appended to
+    ``missing``. JsonTypeError for a value of the wrong kind."""
+    if not isinstance(d, dict):
+        raise JsonTypeError(f"{where or 'the file'} is {_shown(d)}, not an object")
+    hints = typing.get_type_hints(cls)
+    kw = {}
+    for f in dataclasses.fields(cls):
+        key = f.metadata.get("key", f.name)
+        name = f"{where}.{key}" if where else key
+        v = d
+        for k in key.split("."):
+            v = v.get(k, _ABSENT) if isinstance(v, dict) else _ABSENT
+        if v is not _ABSENT:
+            kw[f.name] = _value(hints[f.name], v, name, missing)
+            continue
+        if missing is not None:
+            missing.append(name)
+        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            kw[f.name] = None
+    return cls(**kw)
+
+
+def _value(hint, v, name: str, missing: list | None = None):
+    """``v`` checked against the annotation ``hint`` (numbers as float, lists of records ...);
+    the absent keys of a nested record (not of one in a list) go to ``missing`` too."""
+    union = typing.get_origin(hint) in (typing.Union, types.UnionType)
+    options = typing.get_args(hint) if union else (hint,)
+    if v is None and type(None) in options:
+        return None
+    for h in options:
+        kind, args = typing.get_origin(h) or h, typing.get_args(h)
+        if dataclasses.is_dataclass(kind) and isinstance(v, dict):
+            return from_json(kind, v, name, missing)
+        if kind in (list, tuple) and isinstance(v, list):
+            return kind(_value(args[0], x, f"{name}[{i}]") if args else x for i, x in enumerate(v))
+        if kind is dict and isinstance(v, dict):
+            return {k: _value(args[1], x, f"{name}.{k}") for k, x in v.items()} if args else v
+        if kind in (object, typing.Any):
+            return v
+        if kind is float and type(v) in (int, float):
+            return float(v)
+        if kind in (int, str, bool) and type(v) is kind:
+            return v
+    what = " or ".join(_KINDS.get(typing.get_origin(h) or h, "an object") for h in options
+                       if h is not type(None))
+    raise JsonTypeError(f"{name} is {_shown(v)}, not {what}")
+
+
+def _shown(v) -> str:
+    text = json.dumps(v, default=str)
+    return text if len(text) <= 40 else text[:37] + "..."

@@ -15,10 +15,12 @@ bounded by a block whatever the log's length.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import datetime as _dt
 import io
 import json
 import platform
+import re
 import sys
 import warnings
 from dataclasses import dataclass, field
@@ -28,25 +30,25 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from tcpest.boom import Boom
+from tcpest.boom import Boom, Calibration, CalibrationFile, CalibrationPose
 from tcpest.errors import InputError, UsageError
 from tcpest.estimate.result import PipelineResult
+from tcpest.evaluate.align import Alignment
+from tcpest.evaluate.metrics import statistics_warmup
 from tcpest.hashing import sha256_of
 from tcpest.io.atomic import atomic_dir
+from tcpest.io.sensor_check import ImuCheck
 from tcpest.io.mcap_bulk import write_json_samples
 from tcpest.io.mcap_json import read_series
 from tcpest.io.numtext import Text, g10_text, join, repr_text
-from tcpest.jsonsafe import json_safe
-from tcpest.log import SensorLog
+from tcpest.jsonsafe import JsonTypeError, from_json, json_safe
+from tcpest.log import Gap, SensorLog
 
 #: the estimate files a run can write (``--outputs``), and their file names
 OUTPUTS = {"csv": "estimates.csv", "mcap": "estimates.mcap", "parquet": "estimates.parquet"}
 DEFAULT_OUTPUTS = ("csv", "mcap")
-#: every file a run folder may hold (besides a report), in the order of run.json's "files"
-RUN_FILES = ("estimates.csv", "estimates.mcap", "estimates.parquet", "run.json", "metrics.json")
 #: samples formatted at a time by the estimate writers (their memory is bounded by a block)
 BLOCK = 8192
-REPORT_FILES = ("report.html", "report.md", "figures")
 #: the estimates.mcap topic of the slew channels (slew_rate, slewing)
 SLEW_TOPIC = "/tcpest/slew"
 
@@ -93,14 +95,9 @@ def has_pyarrow() -> bool:
     return True
 
 
-def file_sha256(path) -> str | None:
-    """SHA-256 of a log file or rosbag2 folder (None for an in-memory log)."""
-    return sha256_of(path)
-
-
 def log_summary(log: SensorLog) -> dict:
     """The "log" block of metrics.json / run.json."""
-    return {"source": log.meta.source, "sha256": file_sha256(log.meta.source),
+    return {"source": log.meta.source, "sha256": sha256_of(log.meta.source),
             "format": log.meta.format, "n_samples": log.n_samples, "duration": log.duration,
             "fs": log.fs, "dt": log.dt, "n_segments": log.n_segments,
             "imus": [f"imu{i}" for i in range(1, log.n_segments + 1)]
@@ -115,7 +112,7 @@ def estimate_columns(run: RunResult) -> dict[str, np.ndarray]:
     cols = {"t": run.log.t}
     for name, r in run.results.items():
         for field_name, arr in result_fields(r).items():
-            cols[f"{field_name}_{name}"] = arr
+            cols[column_name(field_name, name)] = arr
     cols.update(slew_channels(run))
     cols.update(run.log.truth)
     return cols
@@ -303,33 +300,350 @@ def write_run(run: RunResult, out_dir, force: bool = False, outputs=DEFAULT_OUTP
     return out
 
 
+# ------------------------------------------------------------------------------ the read model
+def column_name(quantity: str, pipeline: str) -> str:
+    """The estimates column of a pipeline's per-sample quantity: ``{quantity}_{pipeline}``
+    (y_tcp_observer, theta2_ekf, bias1_observer); the one encoding, read and written here."""
+    return f"{quantity}_{pipeline}"
+
+
+@dataclass(frozen=True)
+class Estimates:
+    """The per-sample columns of a run folder, decoded: per pipeline its quantities, the truth
+    columns ``true_*`` and the slew channels (heights in m, angles in rad, rates in rad/s)."""
+
+    frame: pd.DataFrame
+    pipelines: tuple[str, ...]  # pipelines with a height column, in run.json's order
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.column("t")
+
+    def column(self, name: str) -> np.ndarray | None:
+        """A column as float64 (None when the folder has none of that name)."""
+        return self.frame[name].to_numpy(float) if name in self.frame.columns else None
+
+    def channel(self, quantity: str, pipeline: str) -> np.ndarray | None:
+        """Pipeline ``pipeline``'s per-sample ``quantity`` (y_tcp, theta1, bias1, nis, ...)."""
+        return self.column(column_name(quantity, pipeline))
+
+    def height(self, pipeline: str) -> np.ndarray:
+        """TCP height y_T of a pipeline (m)."""
+        return self.channel("y_tcp", pipeline)
+
+    def heights(self) -> dict[str, np.ndarray]:
+        """TCP height y_T (m) of every pipeline, in the run's order."""
+        return {p: self.height(p) for p in self.pipelines}
+
+    def theta(self, pipeline: str, i: int) -> np.ndarray | None:
+        """Inclination theta_i (rad) of segment i (1-based) by a pipeline."""
+        return self.channel(f"theta{i}", pipeline)
+
+    def truth(self, quantity: str = "y_tcp") -> np.ndarray | None:
+        """The log's truth column ``true_{quantity}`` (None without it)."""
+        return self.column(f"true_{quantity}")
+
+    def channels(self, pattern: str) -> dict[tuple[str, str], np.ndarray]:
+        """{(quantity, pipeline): values} of the columns whose quantity matches ``pattern``."""
+        out = {}
+        for c in self.frame.columns:
+            p = next((p for p in sorted(self.pipelines, key=len, reverse=True)
+                      if c.endswith("_" + p)), None)
+            if p is not None and re.fullmatch(pattern, c[:-len(p) - 1]):
+                out[(c[:-len(p) - 1], p)] = self.column(c)
+        return out
+
+    @property
+    def n_segments(self) -> int:
+        """Segments with an inclination column (of a pipeline or the truth)."""
+        found = [int(m.group(1)) for c in self.frame.columns
+                 if (m := re.match(r"^(?:true_)?theta(\d+)", c))]
+        return max(found, default=0)
+
+
+def _key(name: str, **kw):
+    """A field read from the JSON key ``name`` (dotted: nested) instead of its own name."""
+    return field(metadata={"key": name}, **kw)
+
+
+@dataclass(frozen=True)
+class Window:
+    """The time window (s) a run cut from the recording."""
+
+    start: float | None = None
+    end: float | None = None
+
+
+@dataclass(frozen=True)
+class LogRecord:
+    """run.json's "log": the recording the run read and what ingest did (the first twelve
+    keys are also metrics.json's "log")."""
+
+    source: str | None = None
+    sha256: str | None = None
+    format: str | None = None
+    n_samples: int | None = None
+    duration: float | None = None  # s
+    fs: float | None = None  # Hz
+    dt: float | None = None  # s
+    n_segments: int | None = None
+    imus: list[str] = field(default_factory=list)
+    tcp_omega: bool | None = None
+    truth: list[str] = field(default_factory=list)
+    gaps: list[Gap] = field(default_factory=list)
+    time_base: str = ""
+    units: dict = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+    nan_counts: dict[str, int] | None = None  # None: not recorded
+    channel_info: dict = field(default_factory=dict)
+    attrs: dict = field(default_factory=dict)  # free-form: read_options, calibration, ...
+    sensor_check: list[ImuCheck] = field(default_factory=list)
+    window: Window | None = None
+
+    @property
+    def read_options(self) -> dict:
+        """The reader's keywords of the run (units, window, ...), to read the log again."""
+        return dict(self.attrs.get("read_options") or {})
+
+
+@dataclass(frozen=True)
+class BoomRecord:
+    """run.json's "boom": the boom file of the run."""
+
+    source: str | None = None
+    label: str | None = None
+    synthetic: bool | None = None
+    base_height: float | None = None  # m
+    segment_lengths: list[float] = field(default_factory=list)  # m
+    imu_positions: list[float] = field(default_factory=list)  # fraction of the segment
+    kinematics: str | None = None  # "rigid" | "elastic"
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """What run.json says about the run: versions, date, command, log, boom, notes, files,
+    per pipeline what it derived (``pipeline_info``) and its run time."""
+
+    versions: dict[str, str | None] = field(default_factory=dict)
+    date: str | None = None
+    command: list[str] = field(default_factory=list)
+    log: LogRecord = field(default_factory=LogRecord)
+    boom: BoomRecord = field(default_factory=BoomRecord)
+    pipeline_info: dict[str, dict] = _key("info", default_factory=dict)
+    runtime_s: dict[str, float | None] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+    has_truth: bool | None = None
+    files: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """How the run was made: pipelines, their parameters, warm-up, kinematics, outputs."""
+
+    pipelines: list[str] = field(default_factory=list)
+    parameters: dict[str, dict] = field(default_factory=dict)
+    warmup: float | None = None  # s
+    kinematics: str | None = _key("boom.kinematics", default=None)
+    outputs: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """metrics.json's "evaluation": the window and filters of the statistics."""
+
+    against: str = "truth"  # "truth" (the log's columns) | "reference" (an instrument)
+    warmup_s: float | None = None
+    w_hp: float | None = None  # rad/s, eq. (21)
+    f_pump: float | None = None  # Hz
+    n_samples: int | None = None
+    dyn_settle_s: float | None = None
+
+
+@dataclass(frozen=True)
+class Dropout:
+    """A step of the reference's own clock longer than 3 median steps (s)."""
+
+    t_before: float
+    t_after: float
+
+
+@dataclass(frozen=True)
+class OffsetCheck:
+    """The correlation's check of a given --time-offset."""
+
+    status: str | None = None  # "ok" | "failed"
+    reason: str | None = None
+    auto_offset_s: float | None = None
+
+
+@dataclass(frozen=True)
+class AlignmentWindow:
+    """One window of the drift fit (offset_s None: not analysed)."""
+
+    t_ref_mid: float | None = None
+    offset_s: float | None = None
+    used: bool = False
+
+
+@dataclass(frozen=True)
+class AlignmentQuality:
+    """How sure the clock alignment is (tcpest.evaluate.align)."""
+
+    peak_corr: float | None = None
+    runner_up_lag_s: float | None = None
+    runner_up_corr: float | None = None
+    margin: float | None = None
+    min_margin: float | None = None
+    overlap_s: float | None = None
+    residual_lag_std_s: float | None = None
+    drift: str | None = None
+    height: str = "zero_phase_height"
+    windows: list[AlignmentWindow] = field(default_factory=list)
+    check: OffsetCheck | None = None
+    warnings: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class Step:
+    median: float | None = None
+    max: float | None = None
+
+
+@dataclass(frozen=True)
+class Curve:
+    lags_s: list[float] = field(default_factory=list)
+    corr: list[float | None] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class ReferenceRecord:
+    """metrics.json's "reference": the instrument's file, the samples used, the alignment."""
+
+    time_offset_s: float  # t_log - t_ref at pivot_s
+    file: str | None = None
+    sha256: str | None = None
+    rows: int | None = None
+    samples_read: int | None = None
+    skipped: int | None = None
+    rate_hz: float | None = None
+    step_s: Step = field(default_factory=Step)
+    gaps: list[Dropout] = field(default_factory=list)
+    noise_m: float | None = None
+    samples_used: int | None = None
+    samples_in_warmup: int | None = None
+    samples_outside_log: int | None = None
+    samples_in_log_gaps: int | None = None
+    t_log_start: float | None = None
+    t_log_end: float | None = None
+    drift_ppm: float | None = None
+    pivot_s: float | None = None
+    method: str = "auto"  # "auto" | "given"
+    quality: AlignmentQuality = field(default_factory=AlignmentQuality)
+    curve: Curve | None = None
+
+    @property
+    def alignment(self) -> Alignment:
+        """The clock alignment as the runner had it (tcpest.evaluate.align.Alignment)."""
+        c = self.curve
+        return Alignment(offset_s=self.time_offset_s, drift_ppm=self.drift_ppm or 0.0,
+                         method=self.method, pivot_s=self.pivot_s or 0.0,
+                         quality=dataclasses.asdict(self.quality),
+                         lags_s=None if c is None else np.asarray(c.lags_s, float),
+                         corr=None if c is None else np.asarray(c.corr, float))
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """metrics.json: per pipeline, quantity (y_tcp, x_tcp, theta{i}) and statistic its value
+    (m, rad; None when it could not be computed), the window, the reference."""
+
+    pipelines: dict[str, dict[str, dict[str, float | None]]] = field(default_factory=dict)
+    evaluation: Evaluation = field(default_factory=Evaluation)
+    reference: ReferenceRecord | None = None
+    truth_columns: Metrics | None = None  # against a reference: the log's own truth columns
+    notes: list[str] = field(default_factory=list)
+    log: LogRecord | None = None
+
+    def stat(self, pipeline: str, statistic: str, quantity: str = "y_tcp") -> float | None:
+        """One statistic (rmse, dyn_rmse, amp_est, ...) of a pipeline, None when missing."""
+        return self.pipelines.get(pipeline, {}).get(quantity, {}).get(statistic)
+
+    @property
+    def kind(self) -> str:
+        """What the errors are taken against: "reference" (an instrument) or "truth"."""
+        return "reference" if self.reference is not None else "truth"
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """A run folder as read back (:func:`load_run_folder`): run.json's info and settings,
+    metrics.json, the estimates (None for a metrics-only folder), the statistics window."""
+
+    path: Path
+    info: RunInfo
+    settings: RunSettings
+    metrics: Metrics | None
+    estimates: Estimates | None
+    warmup: float  # s: the window of every statistic (metrics.json's, else run.json's)
+    calibration: Calibration | None = None  # the IMU mounting calibration the run applied
+    calibration_source: str = ""  # the boom file it came from
+    missing: tuple[str, ...] = ()  # run.json keys the folder lacks (an older tcpest)
+    notes: tuple[str, ...] = ()  # what the reader says about the folder
+
+    @property
+    def pipelines(self) -> list[str]:
+        """The run's pipelines (those with estimates when the folder holds them)."""
+        return list(self.estimates.pipelines) if self.estimates is not None \
+            else list(self.settings.pipelines)
+
+    @property
+    def reference(self) -> ReferenceRecord | None:
+        """The reference instrument the statistics were taken against (None without)."""
+        return self.metrics.reference if self.metrics is not None else None
+
+    @property
+    def kind(self) -> str:
+        """"truth", "reference" (error statistics in metrics.json) or "field" (none)."""
+        has_stats = self.metrics is not None and any(self.metrics.pipelines.values())
+        return self.metrics.kind if has_stats else "field"
+
+    @property
+    def group(self) -> tuple[str, str | None] | None:
+        """What the errors are measured on: (log SHA-256, reference SHA-256 or None); None
+        when the folder records no log SHA-256."""
+        log = (self.metrics.log if self.metrics is not None else None) or self.info.log
+        sha = log.sha256 or self.info.log.sha256
+        return (sha, self.reference.sha256 if self.reference else None) if sha else None
+
+
+def applied_calibration(attrs: dict) -> tuple[Calibration | None, str]:
+    """The calibration of run.json's log.attrs (Calibration.summary) and the file it came from."""
+    cal = attrs.get("calibration")
+    if not isinstance(cal, dict) or "imu_offsets_deg" not in cal:
+        return None, ""
+    c = from_json(Calibration, cal, "log.attrs.calibration")
+    files = tuple(from_json(CalibrationFile, f, "log.attrs.calibration.file") for f in c.file)
+    poses = tuple(from_json(CalibrationPose, p, "log.attrs.calibration.pose") for p in c.pose)
+    return dataclasses.replace(c, file=files, pose=poses), str(cal.get("source", ""))
+
+
 # ------------------------------------------------------------------------------------- reading
 def _damaged(d: Path, what: str) -> InputError:
     return InputError(f"{d}: damaged run folder ({what}); rerun `tcpest run` with --force")
 
 
-def expected_estimate_columns(run: dict) -> list[str] | None:
-    """The y_tcp_P / x_tcp_P columns the estimates must hold for run.json's pipelines
-    (None when run.json records no pipeline list)."""
-    pipes = run.get("pipelines") if isinstance(run, dict) else None
-    if not isinstance(pipes, list) or not all(isinstance(p, str) for p in pipes):
-        return None
-    return ["t"] + [f"{q}_{p}" for p in pipes for q in ("y_tcp", "x_tcp")]
-
-
-def check_estimates_frame(d, est, run: dict, what: str = "estimates.csv") -> None:
-    """InputError "damaged run folder" unless the estimates (DataFrame ``est``) have the columns
-    run.json's pipelines need and only numeric content (NaN allowed).
+def check_estimates_frame(d, est, pipelines, what: str = "estimates.csv") -> None:
+    """InputError "damaged run folder" unless the estimates (DataFrame ``est``) have the height
+    columns of run.json's ``pipelines`` and only numeric content (NaN allowed).
 
     One line naming the file and the first bad column (and row, for a non-numeric value).
     """
     d = Path(d)
-    need = expected_estimate_columns(run)
-    if need is not None:
-        missing = [c for c in need if c not in est.columns]
-        if missing:
-            raise _damaged(d, f"{what} lacks column(s) {', '.join(missing)} "
-                              f"that run.json's pipelines {', '.join(run['pipelines'])} need")
+    need = ["t"] + [column_name(q, p) for p in pipelines for q in ("y_tcp", "x_tcp")]
+    missing = [c for c in need if c not in est.columns]
+    if missing:
+        raise _damaged(d, f"{what} lacks column(s) {', '.join(missing)} "
+                          f"that run.json's pipelines {', '.join(pipelines)} need")
     for c in est.columns:
         col = est[c]
         if pd.api.types.is_numeric_dtype(col) and not pd.api.types.is_bool_dtype(col):
@@ -342,15 +656,6 @@ def check_estimates_frame(d, est, run: dict, what: str = "estimates.csv") -> Non
             i = int(np.flatnonzero(bad.to_numpy())[0])
             raise _damaged(d, f"{what}: non-numeric value {str(col.iloc[i])!r} "
                               f"in column {c}, data row {i + 1}")
-
-
-def _check_row_count(d: Path, est, run: dict, what: str) -> None:
-    if "t" not in est.columns:
-        raise _damaged(d, f"{what} has no t column")
-    log = run.get("log") if isinstance(run.get("log"), dict) else {}
-    n = log.get("n_samples")
-    if isinstance(n, (int, float)) and not isinstance(n, bool) and len(est) != int(n):
-        raise _damaged(d, f"{what} has {len(est)} rows, run.json records {int(n)} samples")
 
 
 def _read_csv_estimates(d: Path, est_file: Path):
@@ -379,7 +684,7 @@ def _read_mcap_estimates(d: Path, mcap_file: Path):
             cols["t"] = np.asarray(fields["t"], float)
         if topic.startswith("/tcpest/estimate/"):
             name = topic.rsplit("/", 1)[-1]
-            cols.update({f"{k}_{name}": np.asarray(v, float) for k, v in fields.items() if k != "t"})
+            cols.update({column_name(k, name): np.asarray(v, float) for k, v in fields.items() if k != "t"})
     for topic, fields in series.items():
         if topic in ("/tcpest/truth", SLEW_TOPIC):
             cols.update({k: np.asarray(v, float) for k, v in fields.items() if k != "t"})
@@ -400,15 +705,23 @@ _READERS = {"estimates.csv": _read_csv_estimates, "estimates.parquet": _read_par
             "estimates.mcap": _read_mcap_estimates}  # in order of preference
 
 
-def load_run_folder(run_dir, need_estimates: bool = True) -> dict:
-    """Read a run folder: {"estimates": DataFrame | None, "metrics": dict | None, "run": dict}.
+def _json(d: Path, path: Path):
+    try:
+        return json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise _damaged(d, f"{path.name}: {exc}") from None
 
-    Checked for damage (InputError "damaged run folder", exit 2): unreadable JSON; estimates
-    cut short, with another sample count than run.json, without the columns of run.json's
-    pipelines or with non-numeric cells. The estimates come from estimates.csv, else from
-    estimates.parquet, else from estimates.mcap (``--outputs`` without csv). Without
-    ``need_estimates`` a folder with metrics.json but no estimates (the committed example
-    reports) loads metrics-only, with ``estimates`` None.
+
+def load_run_folder(run_dir, need_estimates: bool = True) -> RunRecord:
+    """Read a run folder back into a :class:`RunRecord` (one owner: written by :func:`write_run`).
+
+    Checked for damage (InputError "damaged run folder", exit 2): unreadable JSON or a value
+    of the wrong kind in it; estimates cut short, with another sample count than run.json,
+    without the columns of run.json's pipelines or with non-numeric cells. The estimates come
+    from estimates.csv, else estimates.parquet, else estimates.mcap (``--outputs`` without
+    csv). Without ``need_estimates`` a folder with metrics.json but no estimates (the committed
+    example reports) loads metrics-only, with ``estimates`` None. Keys a folder of an older
+    tcpest lacks take their defaults and are named in ``missing`` and ``notes``.
     """
     d = Path(run_dir)
     if not d.exists():
@@ -417,25 +730,45 @@ def load_run_folder(run_dir, need_estimates: bool = True) -> dict:
         raise UsageError(f"{d}: is a file, not a run folder; pass the folder tcpest run wrote")
     what = next((name for name in _READERS if (d / name).is_file()), None)
     run_file, met_file = d / "run.json", d / "metrics.json"
-    has_est = what is not None
-    if not has_est:
+    if what is None:
         if need_estimates or not met_file.is_file():
             raise UsageError(f"{d}: not a run folder (no estimates.csv); create one with tcpest run")
     elif not run_file.is_file():
         raise _damaged(d, f"{what} without run.json")
+    run = _json(d, run_file) if run_file.is_file() else {}
+    metrics = _json(d, met_file) if met_file.is_file() else None
+    missing: list[str] = []
     try:
-        run = json.loads(run_file.read_text()) if run_file.is_file() else {}
-        metrics = json.loads(met_file.read_text()) if met_file.is_file() else None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise _damaged(d, str(exc)) from None
-    est = None
-    if has_est:
-        est = _READERS[what](d, d / what)
-        _check_row_count(d, est, run, what)
-        check_estimates_frame(d, est, run, what)
-    return {"estimates": est, "metrics": metrics, "run": run}
+        info = from_json(RunInfo, run, "", missing)
+        settings = from_json(RunSettings, run, "", missing)
+        cal, cal_source = applied_calibration(info.log.attrs)
+    except JsonTypeError as exc:
+        raise _damaged(d, f"run.json: {exc}") from None
+    try:
+        met = None if metrics is None else from_json(Metrics, metrics)
+    except JsonTypeError as exc:
+        raise _damaged(d, f"metrics.json: {exc}") from None
+    warmup, note = statistics_warmup(settings.warmup, met.evaluation.warmup_s if met else None)
+    notes = [note] if note else []
+    missing = list(dict.fromkeys(missing))
+    if missing and run:
+        notes.append(f"run.json lacks {', '.join(missing)} (written by an older tcpest): "
+                     "shown as not recorded")
+    est = None if what is None else _estimates(d, what, settings.pipelines, info.log.n_samples)
+    return RunRecord(path=d, info=info, settings=settings, metrics=met, estimates=est,
+                     warmup=warmup, calibration=cal, calibration_source=cal_source,
+                     missing=tuple(missing), notes=tuple(notes))
 
 
-def load_run(out_dir) -> dict:
-    """A run folder with its estimates (:func:`load_run_folder` with ``need_estimates``)."""
-    return load_run_folder(out_dir, need_estimates=True)
+def _estimates(d: Path, what: str, pipelines: list[str], n_samples: int | None) -> Estimates:
+    """The estimates file ``what`` read and checked against run.json (rows, columns, numbers)."""
+    frame = _READERS[what](d, d / what)
+    if "t" not in frame.columns:
+        raise _damaged(d, f"{what} has no t column")
+    if n_samples is not None and len(frame) != n_samples:
+        raise _damaged(d, f"{what} has {len(frame)} rows, run.json records {n_samples} samples")
+    check_estimates_frame(d, frame, pipelines, what)
+    prefix = column_name("y_tcp", "")
+    found = [p for p in pipelines if column_name("y_tcp", p) in frame.columns] or \
+        [c[len(prefix):] for c in frame.columns if c.startswith(prefix)]
+    return Estimates(frame, tuple(found))

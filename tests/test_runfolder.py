@@ -38,8 +38,8 @@ def test_either_estimate_file_alone_reads_back_the_same_estimates(run, tmp_path)
     assert not (csv_only / "estimates.mcap").exists() and not (mcap_only / "estimates.csv").exists()
     assert json.loads((mcap_only / "run.json").read_text())["files"] == \
         ["estimates.mcap", "run.json", "metrics.json"]
-    a, b = load_run_folder(csv_only)["estimates"], load_run_folder(mcap_only)["estimates"]
-    assert list(a.columns) == list(both["estimates"].columns)
+    a, b = load_run_folder(csv_only).estimates.frame, load_run_folder(mcap_only).estimates.frame
+    assert list(a.columns) == list(both.estimates.frame.columns)
     assert set(b.columns) == set(a.columns)
     for c in a.columns:  # the CSV keeps 10 significant digits, the MCAP the exact doubles
         np.testing.assert_allclose(b[c].to_numpy(float), a[c].to_numpy(float), rtol=1e-9, atol=1e-12)
@@ -105,7 +105,7 @@ def test_no_truth_run_prints_statistics_over_the_warm_up_window(tmp_path, capsys
     assert main(["run", str(p), "--pipelines", "accel", "--warmup", "10", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     row = next(line for line in printed.splitlines() if line.startswith("accel "))
-    est = load_run_folder(out)["estimates"]
+    est = load_run_folder(out).estimates.frame
     y = est["y_tcp_accel"].to_numpy()[est["t"].to_numpy() >= 10.0]
     assert row.split()[1:3] == [f"{y.mean():.4f}", f"{y.std():.4f}"]
     assert "after the 10 s warm-up" in printed

@@ -87,11 +87,11 @@ def test_reader_takes_csv_then_parquet_then_mcap(run, folder, tmp_path):
     import shutil
     d = tmp_path / "copy"
     shutil.copytree(folder, d)
-    from_csv = load_run_folder(d)["estimates"]
+    from_csv = load_run_folder(d).estimates.frame
     (d / "estimates.csv").unlink()
-    from_parquet = load_run_folder(d)["estimates"]
+    from_parquet = load_run_folder(d).estimates.frame
     (d / "estimates.parquet").unlink()
-    from_mcap = load_run_folder(d)["estimates"]
+    from_mcap = load_run_folder(d).estimates.frame
     cols = estimate_columns(run)
     for k, v in cols.items():
         assert np.array_equal(from_parquet[k].to_numpy(), v, equal_nan=True), k

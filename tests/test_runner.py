@@ -7,7 +7,7 @@ import pytest
 from synth import rigid_boom_log, sine_motion
 from tcpest.boom import Boom
 from tcpest.errors import EstimatorError, OutputExistsError
-from tcpest.runfolder import load_run, write_run
+from tcpest.runfolder import load_run_folder, write_run
 from tcpest.runner import NO_TRUTH_NOTE, run_pipelines
 
 BOOM = Boom(base_height=4.0, segment_lengths=(9.0, 8.0, 8.0, 7.5))
@@ -39,22 +39,24 @@ def test_run_pipelines(run):
 
 def test_write_and_load_round_trip(run, tmp_path):
     out = write_run(run, tmp_path / "r")
-    loaded = load_run(out)
-    est = loaded["estimates"]
+    loaded = load_run_folder(out)
+    est = loaded.estimates.frame
     assert list(est.columns[:5]) == ["t", "y_tcp_accel", "x_tcp_accel", "theta1_accel", "theta2_accel"]
     for name, r in run.results.items():
         assert np.allclose(est[f"y_tcp_{name}"], r.y_tcp, rtol=1e-9, atol=1e-12)
     assert np.allclose(est["bias3_observer"], run.results["observer"].channels["bias3"], atol=1e-12)
     assert "a_y_cf" in est.columns and "true_y_tcp" in est.columns
-    assert loaded["metrics"]["pipelines"]["cf"]["y_tcp"]["rmse"] == pytest.approx(
+    assert loaded.metrics.stat("cf", "rmse") == pytest.approx(
         run.metrics["pipelines"]["cf"]["y_tcp"]["rmse"])
-    info = loaded["run"]
-    for key in ("versions", "date", "log", "boom", "pipelines", "parameters", "runtime_s",
-                "warmup", "notes"):
-        assert key in info
-    assert info["boom"]["segment_lengths"] == [9.0, 8.0, 8.0, 7.5]
-    assert info["info"]["observer"]["error_dynamics"][0]["k_b"] == 2e-4
-    assert set(info["runtime_s"]) == set(PIPES)
+    assert loaded.missing == () and loaded.notes == ()  # every key written, read back
+    info, settings = loaded.info, loaded.settings
+    assert info.versions["numpy"] == np.__version__ and info.date and info.notes == run.notes
+    assert info.log.n_samples == run.log.n_samples and info.log.fs == pytest.approx(100)
+    assert settings.pipelines == list(PIPES) and settings.warmup == run.warmup == loaded.warmup
+    assert settings.parameters == json.loads(json.dumps(run.parameters))
+    assert info.boom.segment_lengths == [9.0, 8.0, 8.0, 7.5]
+    assert info.pipeline_info["observer"]["error_dynamics"][0]["k_b"] == 2e-4
+    assert set(info.runtime_s) == set(PIPES)
 
 
 def test_estimates_mcap_round_trip(run, tmp_path):

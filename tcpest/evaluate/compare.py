@@ -12,9 +12,10 @@ Metrics are compared as flat ``"<pipeline>.<quantity>.<statistic>"`` keys (e.g.
 The two are never paired: differences and ratios against the first run are taken only between
 runs whose statistics are of the same class. Every statistic uses the run's warm-up window.
 Runs are ranked (the best value of a pipeline marked) only against runs of the same log and the
-same reference file (their SHA-256s, :func:`run_group`): an error on another recording is no
-measure of the same thing. Numbers only: the caller loads the run folders
-(:mod:`tcpest.runfolder`) and renders pages.
+same reference file (their SHA-256s, ``RunRecord.group``): an error on another recording is
+no measure of the same thing. Numbers only: the caller loads the run folders
+(:func:`tcpest.runfolder.load_run_folder`, one :class:`~tcpest.runfolder.RunRecord` each) and
+renders pages.
 """
 from __future__ import annotations
 
@@ -26,8 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from tcpest.errors import UsageError
-from tcpest.evaluate.metrics import statistics_warmup
-from tcpest.evaluate.reference_view import reference_block, reference_view
+from tcpest.evaluate.metrics import warmup_mask
+from tcpest.evaluate.reference_view import reference_view
 from tcpest.jsonsafe import json_safe
 
 #: signal statistics of a run without truth (per pipeline, TCP height in m, after the warm-up)
@@ -41,8 +42,9 @@ COUNT_STATS = ("n", "n_missing", "dyn_n", "dyn_n_missing", "n_cycles")
 ERROR_KINDS = ("truth", "reference")
 
 
-def flat_metrics(metrics: dict | None) -> dict[str, float]:
-    """``metrics.json["pipelines"]`` flattened to ``{"P.quantity.stat": value}`` (numbers only)."""
+def flat_statistics(pipelines: dict | None) -> dict[str, float]:
+    """Per-pipeline statistics {P: {quantity: {stat: v}}} flattened to ``{"P.quantity.stat":
+    value}`` (numbers only)."""
     out: dict[str, float] = {}
 
     def walk(d, prefix):
@@ -53,15 +55,13 @@ def flat_metrics(metrics: dict | None) -> dict[str, float]:
             elif isinstance(v, (int, float)) and not isinstance(v, bool):
                 out[key] = float(v)
 
-    if metrics and isinstance(metrics.get("pipelines"), dict):
-        walk(metrics["pipelines"], "")
+    walk(pipelines or {}, "")
     return out
 
 
-def after_warmup(t, warmup: float) -> np.ndarray:
-    """The samples of the statistics window: at least ``warmup`` s after the first sample."""
-    t = np.asarray(t, float)
-    return t >= t[0] + warmup if t.size else np.zeros(0, bool)
+def flat_metrics(metrics: dict | None) -> dict[str, float]:
+    """``metrics.json["pipelines"]`` of a metrics dict flattened (:func:`flat_statistics`)."""
+    return flat_statistics((metrics or {}).get("pipelines"))
 
 
 def field_metrics(t: np.ndarray, heights: dict[str, np.ndarray], warmup: float) -> dict[str, float]:
@@ -69,7 +69,7 @@ def field_metrics(t: np.ndarray, heights: dict[str, np.ndarray], warmup: float) 
     and peak-to-peak of the estimated height y_T (``P.y_tcp.signal_mean`` ...) and the rms
     difference to the reference pipeline (the first of FIELD_REFERENCE present,
     ``P.y_tcp.rms_diff_ref``), in m."""
-    after = after_warmup(t, warmup)
+    after = warmup_mask(t, warmup)
     ref = next((p for p in FIELD_REFERENCE if p in heights), None)
     out = {}
     for p, y in heights.items():
@@ -87,59 +87,47 @@ def field_metrics(t: np.ndarray, heights: dict[str, np.ndarray], warmup: float) 
     return out
 
 
-def _warmup_of(loaded: dict) -> float:
-    """The statistics window of a loaded run folder (one rule: metrics.statistics_warmup)."""
-    return statistics_warmup(loaded.get("run") or {}, loaded.get("metrics"))[0]
-
-
-def run_metrics(loaded: dict) -> tuple[dict[str, float], str]:
-    """Flat metrics of a loaded run folder and their kind: error statistics ("truth", or
-    "reference" when metrics.json says the errors are against a reference), else signal
-    statistics ("field")."""
-    metrics = loaded.get("metrics")
-    flat = flat_metrics(metrics)
+def run_metrics(run) -> tuple[dict[str, float], str]:
+    """Flat metrics of a loaded run folder (:class:`tcpest.runfolder.RunRecord`) and their
+    kind: error statistics ("truth", or "reference" when metrics.json says the errors are
+    against a reference), else signal statistics ("field")."""
+    flat = flat_statistics(run.metrics.pipelines) if run.metrics is not None else {}
     if flat:
-        return flat, ("reference" if (metrics or {}).get("reference") else "truth")
-    est = loaded.get("estimates")
-    if est is None:
+        return flat, run.metrics.kind
+    if run.estimates is None:
         raise UsageError("a run folder without estimates.csv has no truth metrics to compare "
                          "(metrics.json holds none); rerun `tcpest run` on its log")
-    heights = {c[len("y_tcp_"):]: est[c].to_numpy(float) for c in est.columns if c.startswith("y_tcp_")}
-    return field_metrics(est["t"].to_numpy(float), heights, _warmup_of(loaded)), "field"
+    return field_metrics(run.estimates.t, run.estimates.heights(), run.warmup), "field"
 
 
-def run_errors(loaded: dict) -> tuple[dict[str, np.ndarray], str]:
-    """Per pipeline the TCP height errors the run's statistics are taken over, and a note when
-    there are none although the run has error statistics: against the reference instrument at
-    its sample times after the warm-up (metrics.json with a reference block; the reference file
-    re-read, :mod:`tcpest.evaluate.reference_view`), else against the truth columns after the
-    warm-up; ({}, "") for a run without either."""
-    est = loaded.get("estimates")
+def run_errors(run) -> tuple[dict[str, np.ndarray], str]:
+    """Per pipeline the TCP height errors a loaded run's statistics are taken over, and a note
+    when there are none although the run has error statistics: against the reference
+    instrument at its sample times after the warm-up (the reference file re-read,
+    :mod:`tcpest.evaluate.reference_view`), else against the truth column after the warm-up;
+    ({}, "") for a run without either."""
+    est = run.estimates
     if est is None:
         return {}, ""
-    if reference_block(loaded.get("metrics")) is not None:
-        view, note = reference_view(est, loaded.get("metrics"), loaded.get("run") or {},
-                                    warmup=_warmup_of(loaded))
+    if run.reference is not None:
+        view, note = reference_view(run)
         return (view.errors, "") if view is not None else ({}, note)
-    if "true_y_tcp" not in est.columns:
+    truth = est.truth()
+    if truth is None:
         return {}, ""
-    after = after_warmup(est["t"].to_numpy(float), _warmup_of(loaded))
-    truth = est["true_y_tcp"].to_numpy(float)
-    return {c[len("y_tcp_"):]: (est[c].to_numpy(float) - truth)[after]
-            for c in est.columns if c.startswith("y_tcp_")}, ""
+    after = warmup_mask(est.t, run.warmup, str(run.path))
+    return {p: (y - truth)[after] for p, y in est.heights().items()}, ""
 
 
-def reference_differences(loaded: dict) -> tuple[dict[str, np.ndarray], str | None]:
-    """Without truth: per pipeline the difference of its height to the reference pipeline
-    (the first of FIELD_REFERENCE present) after the warm-up, and that pipeline's name."""
-    est = loaded.get("estimates")
-    if est is None:
-        return {}, None
-    heights = {c[len("y_tcp_"):]: est[c].to_numpy(float) for c in est.columns if c.startswith("y_tcp_")}
+def reference_differences(run) -> tuple[dict[str, np.ndarray], str | None]:
+    """Without truth: per pipeline of a loaded run the difference of its height to the
+    reference pipeline (the first of FIELD_REFERENCE present) after the warm-up, and that
+    pipeline's name."""
+    heights = run.estimates.heights() if run.estimates is not None else {}
     ref = next((p for p in FIELD_REFERENCE if p in heights), None)
     if ref is None:
         return {}, None
-    after = after_warmup(est["t"].to_numpy(float), _warmup_of(loaded))
+    after = warmup_mask(run.estimates.t, run.warmup, str(run.path))
     return {p: (y - heights[ref])[after] for p, y in heights.items() if p != ref}, ref
 
 
@@ -153,19 +141,10 @@ def _same_class(a: str, b: str) -> bool:
     return (a in ERROR_KINDS) == (b in ERROR_KINDS)
 
 
-def run_group(loaded: dict) -> tuple[str, str | None] | None:
-    """What a run's errors are measured on: (log SHA-256, reference file SHA-256 or None), from
-    metrics.json (else run.json); None when the folder records no log SHA-256."""
-    metrics, run = loaded.get("metrics") or {}, loaded.get("run") or {}
-    log = (metrics.get("log") or {}).get("sha256") or (run.get("log") or {}).get("sha256")
-    ref = reference_block(metrics)
-    return (log, ref.get("sha256") if ref else None) if log else None
-
-
 def _groups(labels, loaded) -> tuple[list[int], list[str]]:
     """The ranking group of each run (runs of one log and reference share a number; a run
     without a recorded log SHA-256 is alone) and the notes saying which runs are not ranked."""
-    keys = [run_group(r) for r in loaded]
+    keys = [r.group for r in loaded]
     index: dict = {}
     groups = [index.setdefault(k, len(index)) if k is not None else -1 - i
               for i, k in enumerate(keys)]
@@ -179,8 +158,8 @@ def _groups(labels, loaded) -> tuple[list[int], list[str]]:
     return groups, notes
 
 
-def compare_runs(run_dirs: list, loaded: list[dict]) -> dict:
-    """Comparison of loaded runs: {"runs", "paths", "kinds", "metrics": {key: [v per run]},
+def compare_runs(run_dirs: list, loaded: list) -> dict:
+    """Comparison of loaded runs (RunRecords): {"runs", "paths", "kinds", "metrics": {key: [v per run]},
     "diff", "ratio", "summary", "notes"}.
 
     ``diff[key][i] = v_i - v_0`` and ``ratio[key][i] = v_i / v_0`` (None where undefined or
@@ -197,7 +176,7 @@ def compare_runs(run_dirs: list, loaded: list[dict]) -> dict:
         flats.append(f)
         kinds.append(k)
     labels = labels_of(run_dirs)
-    metrics_only = [lab for lab, r in zip(labels, loaded) if r.get("estimates") is None]
+    metrics_only = [lab for lab, r in zip(labels, loaded) if r.estimates is None]
     notes = []
     if metrics_only:
         notes.append(f"{', '.join(metrics_only)}: no estimates.csv (metrics only, e.g. a committed "
@@ -220,7 +199,7 @@ def compare_runs(run_dirs: list, loaded: list[dict]) -> dict:
         ratio[k] = [None if (v is None or v0 is None or v0 == 0 or not ok) else v / v0
                     for v, ok in zip(vals, paired)]
     out = {"runs": labels, "paths": [str(d) for d in run_dirs], "kinds": list(kinds),
-           "groups": groups, "warmup_s": [_warmup_of(r) for r in loaded],
+           "groups": groups, "warmup_s": [r.warmup for r in loaded],
            "metrics": metrics, "diff": diff, "ratio": ratio, "metrics_only": metrics_only,
            "notes": notes}
     out["summary"] = summary(out)

@@ -241,18 +241,16 @@ def compute_metrics(log, results: dict, warmup: float = 20.0, w_hp: float = W_HP
     return metrics
 
 
-def statistics_warmup(run: dict, metrics: dict | None) -> tuple[float, str]:
-    """The warm-up (s) of the statistics: metrics.json's ``evaluation.warmup_s``, else run.json's.
+def statistics_warmup(run_warmup: float | None, metrics_warmup: float | None) -> tuple[float, str]:
+    """The warm-up (s) of a stored run's statistics: metrics.json's ``evaluation.warmup_s``
+    (``metrics_warmup``), else run.json's ``warmup`` (``run_warmup``), else 20 s.
 
     One window everywhere: the report's own statistics and figures use the window of
     metrics.json. Returns (warm-up, note); the note says when run.json records another one.
     """
-    w_run = run.get("warmup")
-    w_run = float(w_run) if isinstance(w_run, (int, float)) and not isinstance(w_run, bool) else None
-    w_met = ((metrics or {}).get("evaluation") or {}).get("warmup_s")
-    if isinstance(w_met, (int, float)) and not isinstance(w_met, bool):
-        note = "" if w_run is None or w_run == float(w_met) else (
-            f"run.json records a warm-up of {w_run:g} s but metrics.json was computed after "
-            f"{float(w_met):g} s; the report uses metrics.json's {float(w_met):g} s")
-        return float(w_met), note
-    return (20.0 if w_run is None else w_run), ""
+    if metrics_warmup is None:
+        return (20.0 if run_warmup is None else run_warmup), ""
+    note = "" if run_warmup is None or run_warmup == metrics_warmup else (
+        f"run.json records a warm-up of {run_warmup:g} s but metrics.json was computed after "
+        f"{metrics_warmup:g} s; the report uses metrics.json's {metrics_warmup:g} s")
+    return metrics_warmup, note

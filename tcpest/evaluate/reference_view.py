@@ -22,7 +22,7 @@ from tcpest.io.reference import read_run_reference
 class ReferenceView:
     """The reference on the log's clock and the errors of each pipeline at its used samples."""
 
-    block: dict  # metrics.json "reference"
+    block: object  # tcpest.runfolder.ReferenceRecord: metrics.json's "reference"
     alignment: Alignment
     t: np.ndarray  # s, log clock: every reference sample
     y: np.ndarray  # m
@@ -42,9 +42,7 @@ class ReferenceView:
         the table, the interval histogram and the error lines use."""
         if self.t_ref is None or self.t_ref.size < 2:
             return np.zeros(0, bool)
-        starts = [float(g["t_before"]) for g in self.block.get("gaps") or []
-                  if isinstance(g, dict) and "t_before" in g]
-        return np.isin(self.t_ref[:-1], np.asarray(starts, float))
+        return np.isin(self.t_ref[:-1], np.asarray([g.t_before for g in self.block.gaps], float))
 
     def error_lines(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """(t, errors) of every reference sample inside the log (warm-up included) with a NaN
@@ -60,35 +58,27 @@ class ReferenceView:
         return ins(self.t[self.shown]), {p: ins(e) for p, e in self.errors_shown.items()}
 
 
-def reference_block(metrics: dict | None) -> dict | None:
-    """metrics.json's "reference" block, or None for a run without a reference."""
-    block = (metrics or {}).get("reference")
-    return block if isinstance(block, dict) and "time_offset_s" in block else None
-
-
-def reference_view(estimates, metrics: dict | None, run: dict, reference=None,
-                   warmup: float = 20.0) -> tuple[ReferenceView | None, str]:
-    """(view, note) for a loaded run folder: None and "" without a reference; None and a note
-    when the reference file is gone, changed or the estimates do not fit it."""
-    block = reference_block(metrics)
-    if block is None or estimates is None:
+def reference_view(run, reference=None) -> tuple[ReferenceView | None, str]:
+    """(view, note) of a loaded run folder (:class:`tcpest.runfolder.RunRecord`): None and ""
+    without a reference or estimates; None and a note when the reference file is gone, changed
+    or the estimates do not fit it. ``reference``: the run's Reference (None: re-read)."""
+    block, est = run.reference, run.estimates
+    if block is None or est is None:
         return None, ""
+    t_log = est.t
     try:
-        ref = reference if reference is not None else read_run_reference(block)
-        al = Alignment.from_summary(block)
-        t_log = estimates["t"].to_numpy(float)
-        info = run.get("log") if isinstance(run.get("log"), dict) else {}
-        gaps = [(float(g["t_before"]), float(g["t_after"])) for g in info.get("gaps") or []
-                if isinstance(g, dict) and {"t_before", "t_after"} <= set(g)]
-        win = reference_window(t_log, gaps, al.to_log_time(ref.t), warmup, ref.source)
-    except (TcpestError, KeyError, TypeError, ValueError) as exc:
+        ref = reference if reference is not None else \
+            read_run_reference({"file": block.file or "", "sha256": block.sha256})
+        al = block.alignment
+        gaps = [(g.t_before, g.t_after) for g in run.info.log.gaps]
+        win = reference_window(t_log, gaps, al.to_log_time(ref.t), run.warmup, ref.source)
+    except (TcpestError, ValueError) as exc:
         return None, f"reference-time figures omitted: {exc}"
-    dt = float(info.get("dt") or np.median(np.diff(t_log)))
+    dt = run.info.log.dt or float(np.median(np.diff(t_log)))
     t, used = win["t"], win["used"]
     shown = ~win["outside"] & ~win["gap"]
-    cols = [c for c in estimates.columns if c.startswith("y_tcp_")]
-    shown_err = {c[len("y_tcp_"):]: errors_at(t_log, estimates[c].to_numpy(float), t[shown],
-                                              ref.y_tcp[shown], dt) for c in cols}
+    shown_err = {p: errors_at(t_log, y, t[shown], ref.y_tcp[shown], dt)
+                 for p, y in est.heights().items()}
     at_used = used[shown]
     return ReferenceView(block=block, alignment=al, t=t, y=ref.y_tcp, used=used,
                          errors={p: e[at_used] for p, e in shown_err.items()}, t_ref=ref.t,

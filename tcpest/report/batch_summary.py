@@ -41,8 +41,7 @@ def batch_error_groups(out_dir, records: list[dict]) -> tuple[dict, dict, set, f
             loaded = load_run_folder(Path(out_dir) / r["run_dir"])
         except TcpestError:
             continue
-        warmup = float((loaded.get("run") or {}).get("warmup", 20.0) or 0.0)
-        warmups.add(warmup)
+        warmups.add(loaded.warmup)
         e, _ = run_errors(loaded)  # against the reference at its times, or the truth
         target = errs
         if not e:

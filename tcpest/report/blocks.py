@@ -75,13 +75,14 @@ def kv_table(pairs, title="item", digits=6, collapsed=False, caption="") -> Tabl
                  caption=caption)
 
 
-def stat(metrics, p, metric):
-    """metrics.json's TCP height statistic ``metric`` of pipeline ``p`` (None when missing)."""
-    try:
-        v = metrics["pipelines"][p]["y_tcp"][metric]
-        return float(v) if v is not None else None
-    except (KeyError, TypeError, ValueError):
-        return None
+def column_best(vals: dict, names, n: int) -> list[str | None]:
+    """Per column j of ``vals`` ({name: [n values]}) the name with the smallest |value| (None
+    when the column is empty)."""
+    out = []
+    for j in range(n):
+        cand = [(abs(vals[p][j]), p) for p in names if vals[p][j] is not None]
+        out.append(min(cand)[1] if cand else None)
+    return out
 
 
 def add_figure(doc, fid, title, png, caption=""):

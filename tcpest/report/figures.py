@@ -324,9 +324,9 @@ def alignment_curve(lags, corr, offset: float, method: str = "auto", runner_up=N
     reference time with the clock model t_log - t_ref = offset + drift (t_ref - pivot).
 
     ``lags``/``corr``: the coarse correlation curve (s, dimensionless); ``runner_up``: (lag, r);
-    ``windows``: dicts with t_ref_mid, offset_s, used.
+    ``windows``: records with t_ref_mid, offset_s (None: not analysed), used.
     """
-    win = [w for w in (windows or []) if "offset_s" in w]
+    win = [w for w in (windows or []) if w.offset_s is not None]
     rows = 2 if win else 1
     fig, axes = plt.subplots(rows, 1, figsize=(WIDTH, 3.4 * rows), constrained_layout=True,
                              squeeze=False)
@@ -345,9 +345,9 @@ def alignment_curve(lags, corr, offset: float, method: str = "auto", runner_up=N
     _legend_right(ax)
     if win:
         ax2 = axes[1, 0]
-        tw = np.array([w["t_ref_mid"] for w in win])
-        ow = np.array([w["offset_s"] for w in win])
-        ok = np.array([bool(w.get("used")) for w in win])
+        tw = np.array([w.t_ref_mid for w in win])
+        ow = np.array([w.offset_s for w in win])
+        ok = np.array([w.used for w in win])
         ax2.plot(tw[ok], 1e3 * (ow[ok] - offset), ls="none", marker="o", color="#0072B2",
                  label="window offset (used)")
         if (~ok).any():

@@ -224,8 +224,9 @@ def test_run_records_the_slew_compensation(slewing_csv, tmp_path, capsys):
     assert np.abs(est["slew_rate"].to_numpy() - true).max() < 0.01
     mc = load_run_folder(out)  # the same columns from estimates.mcap
     (out / "estimates.csv").rename(tmp_path / "moved.csv")
-    back = load_run_folder(out)["estimates"]
-    assert np.allclose(back["slew_rate"], mc["estimates"]["slew_rate"], rtol=1e-9, atol=1e-12)
+    back = load_run_folder(out).estimates
+    assert np.allclose(back.column("slew_rate"), mc.estimates.column("slew_rate"), rtol=1e-9,
+                       atol=1e-12)
     off = tmp_path / "off"
     assert main(["run", str(slewing_csv), "--out", str(off), "--pipelines", "accel",
                  "--slew", "off", "-q"]) == 0

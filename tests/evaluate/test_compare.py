@@ -225,12 +225,11 @@ def test_compare_out_of_reference_runs_draws_their_errors(ref_runs, tmp_path, ca
     loaded = [load_run_folder(d) for d in dirs]
     groups = error_groups(["r1", "r2"], loaded)
     for lab, r in zip(["r1", "r2"], loaded):
-        view, _ = reference_view(r["estimates"], r["metrics"], r["run"],
-                                 warmup=r["metrics"]["evaluation"]["warmup_s"])
+        view, _ = reference_view(r)
         for p in ("observer", "cf3"):  # the errors at the reference's times, as the statistics
             assert np.array_equal(groups[p][lab], view.errors[p])
             rmse = float(np.sqrt(np.mean(view.errors[p] ** 2)))
-            assert rmse == pytest.approx(r["metrics"]["pipelines"][p]["y_tcp"]["rmse"], rel=1e-9)
+            assert rmse == pytest.approx(r.metrics.stat(p, "rmse"), rel=1e-9)
     out = tmp_path / "cmp"
     assert main(["compare", *map(str, dirs), "--out", str(out)]) == 0
     assert "errors_box.png" in capsys.readouterr().out

@@ -14,7 +14,7 @@ from tcpest.errors import InputError, UsageError
 from tcpest.estimate.result import PipelineResult
 from tcpest.evaluate.metrics import (compute_metrics, stretch_dynamic_error, warmup_mask)
 from tcpest.io.csvlog import write_csv
-from tcpest.runfolder import load_run, write_run
+from tcpest.runfolder import load_run_folder, write_run
 from tcpest.runner import run_pipelines
 from tcpest_cli.main import main
 
@@ -163,7 +163,7 @@ def test_negative_times_run_without_mcap(tmp_path):
                                                      "run.json"]
     info = json.loads((out / "run.json").read_text())
     assert "estimates.mcap" not in info["files"] and msgs[0] in info["notes"]
-    est = load_run(out)["estimates"]
+    est = load_run_folder(out).estimates.frame
     assert est["t"].iloc[0] == pytest.approx(-10.0) and len(est) == log.n_samples
 
 
@@ -176,13 +176,13 @@ def run_dir(tmp_path):
 
 
 def test_renamed_estimate_column_is_a_damaged_run_folder(run_dir):
-    assert set(load_run(run_dir)["estimates"].columns) >= {"y_tcp_cf3", "x_tcp_observer"}
+    assert set(load_run_folder(run_dir).estimates.frame.columns) >= {"y_tcp_cf3", "x_tcp_observer"}
     p = run_dir / "estimates.csv"
     text = p.read_text()
     p.write_text(text.replace("y_tcp_cf3", "y_tcp_zzz", 1))
     with pytest.raises(InputError, match=r"damaged run folder \(estimates.csv lacks column\(s\) "
                                          r"y_tcp_cf3 .*; rerun") as exc:
-        load_run(run_dir)
+        load_run_folder(run_dir)
     assert "\n" not in str(exc.value)
 
 
@@ -197,14 +197,13 @@ def test_non_numeric_estimate_is_a_damaged_run_folder(run_dir):
     p.write_text("".join(lines))
     with pytest.raises(InputError, match=r"estimates.csv: non-numeric value 'abc' in column "
                                          r"y_tcp_observer, data row 3\); rerun"):
-        load_run(run_dir)
+        load_run_folder(run_dir)
 
 
 def test_report_and_compare_refuse_the_damaged_estimates_csv(tmp_path, capsys):
-    """compare.load_run_folder (report, compare, batch) runs the same run-folder check."""
+    """load_run_folder (report, compare, batch) runs the same run-folder check."""
     import shutil
 
-    from tcpest.runfolder import load_run_folder
     src = Path(__file__).resolve().parents[2] / "sample_logs" / "pose1.csv"
     run = tmp_path / "r"
     assert main(["run", str(src), "--out", str(run), "--pipelines", "observer,cf3", "-q"]) == 0

@@ -45,8 +45,9 @@ def ref_run(tmp_path_factory):
 
 def test_one_definition_of_a_reference_dropout(ref_run):
     loaded = load_run_folder(ref_run)
-    block = loaded["metrics"]["reference"]
-    view, note = reference_view(loaded["estimates"], loaded["metrics"], loaded["run"], warmup=10.0)
+    block = json.loads((ref_run / "metrics.json").read_text())["reference"]
+    assert loaded.warmup == 10.0
+    view, note = reference_view(loaded)
     assert view is not None, note
     d = np.diff(view.t_ref)
     assert np.sum(d >= 1.5 * np.median(d)) > 10  # the skipped rows: long steps, not dropouts
@@ -121,21 +122,23 @@ def test_the_tcp_height_caption_names_the_run_s_kinematics_and_its_truth(tmp_pat
 
 
 def test_the_calibration_table_says_what_was_fitted():
-    from tcpest.report.quality import calibration_table
+    from tcpest.report.section_quality import calibration_table
+    from tcpest.runfolder import applied_calibration
     cal = {"imu_offsets_deg": [0.36015231948111814, -0.2523490178484892],
            "imu_offsets_se_deg": [0.012226554414401902, 0.014465315046746948],
            "tcp_imu_offset_deg": 0.0, "base_height_m": 4.06865389429431,
            "base_height_se_m": 0.005750957582215142, "base_height_input_m": 4.0,
            "base_x_m": 0.0041, "base_x_se_m": 0.0017, "fitted": ["offset1", "offset2", "base_height", "base_x"],
            "rms_before_m": 0.0406, "rms_after_m": 0.00105, "poses": 8}
-    rows = {r[0]: r[1:] for r in calibration_table(cal).rows}
+    rows = {r[0]: r[1:] for r in calibration_table(*applied_calibration({"calibration": cal})).rows}
     assert rows["IMU 1 offset / deg"] == ["0.3602", "0.0122", "fitted"]
     assert rows["TCP IMU offset / deg"] == ["0", "–", "not fitted (none applied)"]
     assert rows["base height / m"] == ["4.069", "0.00575", "fitted (the boom file said 4 m)"]
     assert rows["reference's x of joint 1 / m"][2] == "fitted; reported, not applied"
     cal2 = dict(cal, fitted=["offset1", "offset2"], tcp_imu_offset_deg=0.2)
-    rows = {r[0]: r[1:] for r in calibration_table(cal2).rows}
+    rows = {r[0]: r[1:] for r in calibration_table(*applied_calibration({"calibration": cal2})).rows}
     assert rows["TCP IMU offset / deg"][2] == "not fitted (the boom file's value)"
     assert rows["base height / m"][2] == "not fitted (the boom file's value)"
     old = {k: v for k, v in cal.items() if k != "fitted"}  # a calibration that did not record it
-    assert {r[3] for r in calibration_table(old).rows[:4]} == {"not recorded"}
+    assert {r[3] for r in calibration_table(*applied_calibration({"calibration": old})).rows[:4]} \
+        == {"not recorded"}
