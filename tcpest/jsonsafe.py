@@ -39,7 +39,6 @@ class JsonTypeError(ValueError):
     """A value of a JSON file of the wrong kind for its record (:func:`from_json`)."""
 
 
-_ABSENT = object()
 _KINDS = {float: "a number", int: "a whole number", str: "text", bool: "true or false",
           list: "a list", tuple: "a list", dict: "an object"}
 
@@ -51,20 +50,17 @@ def from_json(cls, d, where: str = "", missing: list | None = None):
     ``missing``. JsonTypeError for a value of the wrong kind."""
     if not isinstance(d, dict):
         raise JsonTypeError(f"{where or 'the file'} is {_shown(d)}, not an object")
-    hints = typing.get_type_hints(cls)
-    kw = {}
+    hints, kw = typing.get_type_hints(cls), {}
     for f in dataclasses.fields(cls):
         key = f.metadata.get("key", f.name)
-        name = f"{where}.{key}" if where else key
-        v = d
+        name, v = f"{where}.{key}" if where else key, d
         for k in key.split("."):
-            v = v.get(k, _ABSENT) if isinstance(v, dict) else _ABSENT
-        if v is not _ABSENT:
+            v = v.get(k, f) if isinstance(v, dict) else f  # the field itself: absent
+        if v is not f:
             kw[f.name] = _value(hints[f.name], v, name, missing)
-            continue
-        if missing is not None:
+        elif missing is not None:
             missing.append(name)
-        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+        if v is f and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             kw[f.name] = None
     return cls(**kw)
 

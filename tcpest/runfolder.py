@@ -327,13 +327,9 @@ class Estimates:
         """Pipeline ``pipeline``'s per-sample ``quantity`` (y_tcp, theta1, bias1, nis, ...)."""
         return self.column(column_name(quantity, pipeline))
 
-    def height(self, pipeline: str) -> np.ndarray:
-        """TCP height y_T of a pipeline (m)."""
-        return self.channel("y_tcp", pipeline)
-
     def heights(self) -> dict[str, np.ndarray]:
         """TCP height y_T (m) of every pipeline, in the run's order."""
-        return {p: self.height(p) for p in self.pipelines}
+        return {p: self.channel("y_tcp", p) for p in self.pipelines}
 
     def theta(self, pipeline: str, i: int) -> np.ndarray | None:
         """Inclination theta_i (rad) of segment i (1-based) by a pipeline."""
@@ -449,14 +445,11 @@ class RunSettings:
 
 @dataclass(frozen=True)
 class Evaluation:
-    """metrics.json's "evaluation": the window and filters of the statistics."""
+    """metrics.json's "evaluation": the window of the statistics."""
 
-    against: str = "truth"  # "truth" (the log's columns) | "reference" (an instrument)
     warmup_s: float | None = None
-    w_hp: float | None = None  # rad/s, eq. (21)
     f_pump: float | None = None  # Hz
     n_samples: int | None = None
-    dyn_settle_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -465,15 +458,6 @@ class Dropout:
 
     t_before: float
     t_after: float
-
-
-@dataclass(frozen=True)
-class OffsetCheck:
-    """The correlation's check of a given --time-offset."""
-
-    status: str | None = None  # "ok" | "failed"
-    reason: str | None = None
-    auto_offset_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -499,25 +483,16 @@ class AlignmentQuality:
     drift: str | None = None
     height: str = "zero_phase_height"
     windows: list[AlignmentWindow] = field(default_factory=list)
-    check: OffsetCheck | None = None
+    check_status: str | None = _key("check.status", default=None)  # of a given offset: ok, failed
+    check_reason: str | None = _key("check.reason", default=None)
+    check_offset_s: float | None = _key("check.auto_offset_s", default=None)
     warnings: list[str] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
-class Step:
-    median: float | None = None
-    max: float | None = None
-
-
-@dataclass(frozen=True)
-class Curve:
-    lags_s: list[float] = field(default_factory=list)
-    corr: list[float | None] = field(default_factory=list)
-
-
-@dataclass(frozen=True)
 class ReferenceRecord:
-    """metrics.json's "reference": the instrument's file, the samples used, the alignment."""
+    """metrics.json's "reference": the instrument's file, the samples used, the alignment's
+    quality (the alignment itself: ``RunRecord.alignment``)."""
 
     time_offset_s: float  # t_log - t_ref at pivot_s
     file: str | None = None
@@ -526,7 +501,8 @@ class ReferenceRecord:
     samples_read: int | None = None
     skipped: int | None = None
     rate_hz: float | None = None
-    step_s: Step = field(default_factory=Step)
+    step_median_s: float | None = _key("step_s.median", default=None)
+    step_max_s: float | None = _key("step_s.max", default=None)
     gaps: list[Dropout] = field(default_factory=list)
     noise_m: float | None = None
     samples_used: int | None = None
@@ -535,21 +511,7 @@ class ReferenceRecord:
     samples_in_log_gaps: int | None = None
     t_log_start: float | None = None
     t_log_end: float | None = None
-    drift_ppm: float | None = None
-    pivot_s: float | None = None
-    method: str = "auto"  # "auto" | "given"
     quality: AlignmentQuality = field(default_factory=AlignmentQuality)
-    curve: Curve | None = None
-
-    @property
-    def alignment(self) -> Alignment:
-        """The clock alignment as the runner had it (tcpest.evaluate.align.Alignment)."""
-        c = self.curve
-        return Alignment(offset_s=self.time_offset_s, drift_ppm=self.drift_ppm or 0.0,
-                         method=self.method, pivot_s=self.pivot_s or 0.0,
-                         quality=dataclasses.asdict(self.quality),
-                         lags_s=None if c is None else np.asarray(c.lags_s, float),
-                         corr=None if c is None else np.asarray(c.corr, float))
 
 
 @dataclass(frozen=True)
@@ -562,7 +524,6 @@ class Metrics:
     reference: ReferenceRecord | None = None
     truth_columns: Metrics | None = None  # against a reference: the log's own truth columns
     notes: list[str] = field(default_factory=list)
-    log: LogRecord | None = None
 
     def stat(self, pipeline: str, statistic: str, quantity: str = "y_tcp") -> float | None:
         """One statistic (rmse, dyn_rmse, amp_est, ...) of a pipeline, None when missing."""
@@ -585,6 +546,7 @@ class RunRecord:
     metrics: Metrics | None
     estimates: Estimates | None
     warmup: float  # s: the window of every statistic (metrics.json's, else run.json's)
+    alignment: Alignment | None = None  # of the reference instrument, as the runner had it
     calibration: Calibration | None = None  # the IMU mounting calibration the run applied
     calibration_source: str = ""  # the boom file it came from
     missing: tuple[str, ...] = ()  # run.json keys the folder lacks (an older tcpest)
@@ -611,8 +573,7 @@ class RunRecord:
     def group(self) -> tuple[str, str | None] | None:
         """What the errors are measured on: (log SHA-256, reference SHA-256 or None); None
         when the folder records no log SHA-256."""
-        log = (self.metrics.log if self.metrics is not None else None) or self.info.log
-        sha = log.sha256 or self.info.log.sha256
+        sha = self.info.log.sha256
         return (sha, self.reference.sha256 if self.reference else None) if sha else None
 
 
@@ -746,7 +707,8 @@ def load_run_folder(run_dir, need_estimates: bool = True) -> RunRecord:
         raise _damaged(d, f"run.json: {exc}") from None
     try:
         met = None if metrics is None else from_json(Metrics, metrics)
-    except JsonTypeError as exc:
+        al = Alignment.from_summary(metrics["reference"]) if met and met.reference else None
+    except (JsonTypeError, TypeError, ValueError) as exc:
         raise _damaged(d, f"metrics.json: {exc}") from None
     warmup, note = statistics_warmup(settings.warmup, met.evaluation.warmup_s if met else None)
     notes = [note] if note else []
@@ -756,7 +718,7 @@ def load_run_folder(run_dir, need_estimates: bool = True) -> RunRecord:
                      "shown as not recorded")
     est = None if what is None else _estimates(d, what, settings.pipelines, info.log.n_samples)
     return RunRecord(path=d, info=info, settings=settings, metrics=met, estimates=est,
-                     warmup=warmup, calibration=cal, calibration_source=cal_source,
+                     warmup=warmup, alignment=al, calibration=cal, calibration_source=cal_source,
                      missing=tuple(missing), notes=tuple(notes))
 
 

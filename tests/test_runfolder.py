@@ -110,3 +110,76 @@ def test_no_truth_run_prints_statistics_over_the_warm_up_window(tmp_path, capsys
     assert row.split()[1:3] == [f"{y.mean():.4f}", f"{y.std():.4f}"]
     assert "after the 10 s warm-up" in printed
     shutil.rmtree(out)
+
+
+def test_the_folder_reads_back_as_the_run_that_wrote_it(run, tmp_path):
+    """load_run_folder gives typed parts, not dicts: per pipeline its heights, inclinations and
+    channels as the pipelines computed them, the truth, the settings and the statistics."""
+    rec = load_run_folder(write_run(run, tmp_path / "r", outputs=("mcap",)))  # exact doubles
+    est = rec.estimates
+    assert est.pipelines == ("accel", "observer", "cf3") and rec.pipelines == list(est.pipelines)
+    for p, r in run.results.items():
+        np.testing.assert_array_equal(est.heights()[p], r.y_tcp)
+        np.testing.assert_array_equal(est.channel("x_tcp", p), r.x_tcp)
+        np.testing.assert_array_equal(est.theta(p, 2), r.theta[:, 1])
+    np.testing.assert_array_equal(est.channel("bias3", "observer"), run.results["observer"].channels["bias3"])
+    assert set(est.channels(r"bias\d+")) == {(f"bias{i}", "observer") for i in range(1, 5)}
+    np.testing.assert_array_equal(est.truth(), run.log.truth["true_y_tcp"])
+    np.testing.assert_array_equal(est.truth("theta4"), run.log.truth["true_theta4"])
+    assert est.n_segments == 4 and est.channel("y_tcp", "ekf") is None and est.truth("nope") is None
+    assert rec.settings.pipelines == ["accel", "observer", "cf3"] and rec.warmup == 5.0
+    assert rec.settings.kinematics == BOOM.kinematics and rec.settings.outputs == ["mcap"]
+    assert rec.info.log.n_samples == run.log.n_samples and rec.info.log.gaps == run.log.meta.gaps
+    assert rec.info.boom.segment_lengths == [9.0, 8.0, 8.0, 7.5] and rec.kind == "truth"
+    for p in run.results:
+        for q, block in run.metrics["pipelines"][p].items():
+            for k, v in block.items():
+                assert rec.metrics.stat(p, k, q) == (None if v is None else pytest.approx(v)), (p, q, k)
+    assert rec.metrics.evaluation.warmup_s == 5.0 and rec.reference is None and rec.alignment is None
+    assert rec.missing == () and rec.notes == ()
+
+
+def _rewrite(d, edit):
+    info = json.loads((d / "run.json").read_text())
+    edit(info)
+    (d / "run.json").write_text(json.dumps(info))
+
+
+def test_a_folder_of_an_older_version_loads_with_defaults_and_says_what_it_lacks(run, tmp_path):
+    d = write_run(run, tmp_path / "old", outputs=("csv",))
+    _rewrite(d, lambda i: [i.pop("outputs"), i["log"].pop("window"), i["log"].pop("sensor_check"),
+                           i["boom"].pop("kinematics")])
+    rec = load_run_folder(d)
+    assert set(rec.missing) == {"outputs", "log.window", "log.sensor_check", "boom.kinematics"}
+    assert rec.settings.outputs == [] and rec.info.log.window is None and rec.info.log.sensor_check == []
+    assert rec.settings.kinematics is None
+    assert len(rec.notes) == 1 and rec.notes[0].startswith("run.json lacks ")
+    assert all(k in rec.notes[0] for k in rec.missing)
+    assert rec.estimates.pipelines == ("accel", "observer", "cf3")
+
+
+@pytest.mark.parametrize("edit, what", [
+    (lambda i: i["log"].update(n_samples="2500"), 'run.json: log.n_samples is "2500", not a whole number'),
+    (lambda i: i.update(pipelines="accel"), 'run.json: pipelines is "accel", not a list'),
+    (lambda i: i["log"]["gaps"].append({"index": 3, "t_before": "a", "t_after": 1.0}),
+     'run.json: log.gaps[0].t_before is "a", not a number'),
+    (lambda i: i.update(boom=[1, 2]), "run.json: boom is [1, 2], not an object"),
+])
+def test_a_value_of_the_wrong_kind_is_a_damaged_run_folder(run, tmp_path, edit, what):
+    d = write_run(run, tmp_path / "bad", outputs=("csv",))
+    _rewrite(d, edit)
+    with pytest.raises(InputError, match=r"damaged run folder \(") as exc:
+        load_run_folder(d)
+    assert what in str(exc.value) and "\n" not in str(exc.value)
+    assert main(["report", str(d)]) == 2
+
+
+def test_the_committed_example_reports_load_metrics_only():
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1] / "reports"
+    for d in sorted(p for p in root.iterdir() if (p / "metrics.json").is_file()):
+        rec = load_run_folder(d, need_estimates=False)
+        metrics = json.loads((d / "metrics.json").read_text())
+        assert rec.estimates is None and rec.kind == "truth" and rec.pipelines
+        for p in rec.pipelines:
+            assert rec.metrics.stat(p, "rmse") == metrics["pipelines"][p]["y_tcp"]["rmse"]

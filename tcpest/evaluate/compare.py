@@ -64,13 +64,18 @@ def flat_metrics(metrics: dict | None) -> dict[str, float]:
     return flat_statistics((metrics or {}).get("pipelines"))
 
 
+def reference_pipeline(names) -> str | None:
+    """The pipeline the others are compared with without truth: the first of FIELD_REFERENCE
+    among ``names`` (None when none is)."""
+    return next((p for p in FIELD_REFERENCE if p in names), None)
+
+
 def field_metrics(t: np.ndarray, heights: dict[str, np.ndarray], warmup: float) -> dict[str, float]:
     """Signal statistics of a run without truth, after the warm-up: per pipeline the mean, std
     and peak-to-peak of the estimated height y_T (``P.y_tcp.signal_mean`` ...) and the rms
     difference to the reference pipeline (the first of FIELD_REFERENCE present,
     ``P.y_tcp.rms_diff_ref``), in m."""
-    after = warmup_mask(t, warmup)
-    ref = next((p for p in FIELD_REFERENCE if p in heights), None)
+    after, ref = warmup_mask(t, warmup), reference_pipeline(heights)
     out = {}
     for p, y in heights.items():
         y = np.asarray(y, float)[after]
@@ -124,7 +129,7 @@ def reference_differences(run) -> tuple[dict[str, np.ndarray], str | None]:
     reference pipeline (the first of FIELD_REFERENCE present) after the warm-up, and that
     pipeline's name."""
     heights = run.estimates.heights() if run.estimates is not None else {}
-    ref = next((p for p in FIELD_REFERENCE if p in heights), None)
+    ref = reference_pipeline(heights)
     if ref is None:
         return {}, None
     after = warmup_mask(run.estimates.t, run.warmup, str(run.path))

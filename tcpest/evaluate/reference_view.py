@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tcpest.errors import TcpestError
-from tcpest.evaluate.align import Alignment
 from tcpest.evaluate.reference import errors_at, reference_window
 from tcpest.io.reference import read_run_reference
 
@@ -23,7 +22,6 @@ class ReferenceView:
     """The reference on the log's clock and the errors of each pipeline at its used samples."""
 
     block: object  # tcpest.runfolder.ReferenceRecord: metrics.json's "reference"
-    alignment: Alignment
     t: np.ndarray  # s, log clock: every reference sample
     y: np.ndarray  # m
     used: np.ndarray  # mask of the samples the statistics use
@@ -69,7 +67,7 @@ def reference_view(run, reference=None) -> tuple[ReferenceView | None, str]:
     try:
         ref = reference if reference is not None else \
             read_run_reference({"file": block.file or "", "sha256": block.sha256})
-        al = block.alignment
+        al = run.alignment
         gaps = [(g.t_before, g.t_after) for g in run.info.log.gaps]
         win = reference_window(t_log, gaps, al.to_log_time(ref.t), run.warmup, ref.source)
     except (TcpestError, ValueError) as exc:
@@ -80,6 +78,6 @@ def reference_view(run, reference=None) -> tuple[ReferenceView | None, str]:
     shown_err = {p: errors_at(t_log, y, t[shown], ref.y_tcp[shown], dt)
                  for p, y in est.heights().items()}
     at_used = used[shown]
-    return ReferenceView(block=block, alignment=al, t=t, y=ref.y_tcp, used=used,
+    return ReferenceView(block=block, t=t, y=ref.y_tcp, used=used,
                          errors={p: e[at_used] for p, e in shown_err.items()}, t_ref=ref.t,
                          shown=shown, errors_shown=shown_err), ""

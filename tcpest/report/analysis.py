@@ -184,14 +184,3 @@ def nis_window_band(window: int, dof: float, p: float = 0.95) -> tuple[float, fl
     total = max(window * dof, 1e-9)
     lo, hi = stats.chi2.ppf([(1 - p) / 2, (1 + p) / 2], total)
     return float(lo / total), float(hi / total)
-
-
-def abs_error_quantiles(e: np.ndarray) -> dict:
-    """rms, p95 and max of |e| (NaNs dropped); used for pipelines-against-each-other tables."""
-    e = np.asarray(e, float)
-    e = e[np.isfinite(e)]
-    if e.size == 0:
-        return {"rms": math.nan, "p95_abs": math.nan, "max_abs": math.nan, "mean": math.nan}
-    a = np.abs(e)
-    return {"rms": float(np.sqrt(np.mean(e ** 2))), "p95_abs": float(np.percentile(a, 95)),
-            "max_abs": float(a.max()), "mean": float(e.mean())}

@@ -13,8 +13,8 @@ import numpy as np
 
 from tcpest.boom import load_boom
 from tcpest.conventions import theta_from_specific_force
-from tcpest.evaluate.compare import FIELD_REFERENCE as REFERENCE_ORDER  # one list
-from tcpest.evaluate.metrics import movement_amplitude, warmup_mask
+from tcpest.evaluate.compare import reference_pipeline
+from tcpest.evaluate.metrics import error_stats, movement_amplitude, warmup_mask
 from tcpest.evaluate.reference_view import ReferenceView, reference_view
 from tcpest.io import read_log
 from tcpest.report import analysis
@@ -67,7 +67,7 @@ class ReportContext:
     nis: dict = field(default_factory=dict)  # (quantity, pipeline) -> NIS of the EKFs
     amps: dict = field(default_factory=dict)  # name -> (t_mid, amplitude) per pumping cycle
     mean_amp: dict = field(default_factory=dict)  # name -> mean peak-to-peak (m)
-    diffs: dict = field(default_factory=dict)  # pipeline -> |y - yref| quantiles (no truth)
+    diffs: dict = field(default_factory=dict)  # pipeline -> error_stats of y - yref (m)
     instrument: ReferenceView | None = None  # the reference instrument with its errors
     instrument_note: str = ""  # why the reference-time figures are missing
 
@@ -90,7 +90,7 @@ class ReportContext:
         return max(self.run.estimates.n_segments, self.log.n_segments if self.log else 0)
 
     def diff(self, pipeline: str, quantity: str) -> float | None:
-        """rms, p95_abs or max_abs of a pipeline's height minus the reference pipeline's (m)."""
+        """rmse, p95_abs or max_abs of a pipeline's height minus the reference pipeline's (m)."""
         return self.diffs[pipeline][quantity] if pipeline in self.diffs else None
 
     def stat(self, pipeline: str, statistic: str) -> float | None:
@@ -139,7 +139,8 @@ def report_context(run: RunRecord, log, log_note: str, thresholds: Thresholds, d
     (``log``: the SensorLog or None; ``reference``: the run's Reference, None to re-read it)."""
     est = run.estimates
     t, truth, heights = est.t, est.truth(), est.heights()
-    ref, yref = _reference_height(heights)
+    ref = reference_pipeline(heights) or next(iter(heights), None)  # else: the run's first
+    yref = heights[ref] if ref else None
     attrs = log.meta.attrs if log is not None else run.info.log.attrs
     params = {"run.json parameters": run.settings.parameters, "log attrs": attrs,
               "metrics.json evaluation": {"f_pump": run.metrics.evaluation.f_pump}
@@ -162,20 +163,9 @@ def report_context(run: RunRecord, log, log_note: str, thresholds: Thresholds, d
         for p, y in heights.items():
             c.amps[p] = analysis.cycle_amplitudes(t, y, c.f_pump, t_start)
     c.mean_amp = _mean_amplitudes(c)
-    c.diffs = {p: analysis.abs_error_quantiles((y - yref)[c.after])
-               for p, y in heights.items() if p != ref}
+    c.diffs = {p: error_stats((y - yref)[c.after]) for p, y in heights.items() if p != ref}
     c.instrument, c.instrument_note = reference_view(run, reference)
     return c
-
-
-def _reference_height(heights):
-    for p in REFERENCE_ORDER:
-        if p in heights:
-            return p, heights[p]
-    if heights:
-        p = next(iter(heights))
-        return p, heights[p]
-    return None, None
 
 
 def _mean_amplitudes(c: ReportContext) -> dict:

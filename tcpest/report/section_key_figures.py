@@ -4,10 +4,10 @@ against the reference pipeline; the pumping frequency.
 """
 from __future__ import annotations
 
-from tcpest.report.blocks import cm, column_best, row_colors
+from tcpest.report.blocks import cm, row_colors
 from tcpest.report.context import ReportContext
 from tcpest.report.document import Document, Table
-from tcpest.report.section_summary import SUMMARY_METRICS
+from tcpest.report.section_summary import SUMMARY_METRICS, error_cells
 
 #: Key figures of the TCP height error in the key-figures table, in this order.
 KEY_METRICS = ("rmse", "dyn_rmse", "max_abs", "p95_abs", "bias")
@@ -39,7 +39,7 @@ def key_figures(doc: Document, c: ReportContext) -> None:
 
 
 def _reference_table(c: ReportContext) -> Table:
-    rows = [[p, cm(c.mean_amp[p])] + [cm(c.diff(p, q)) for q in ("rms", "p95_abs", "max_abs")]
+    rows = [[p, cm(c.mean_amp[p])] + [cm(c.diff(p, q)) for q in ("rmse", "p95_abs", "max_abs")]
             for p in c.heights]
     return Table(["pipeline", "amplitude / cm", f"rms diff. to {c.ref} / cm", "p95 |diff| / cm",
                   "max |diff| / cm"], rows,
@@ -49,16 +49,10 @@ def _reference_table(c: ReportContext) -> Table:
 
 
 def _key_table(c: ReportContext) -> Table:
-    names, rows, classes = c.run.pipelines, [], []
-    vals = {p: [c.stat(p, m) for m in KEY_METRICS] for p in names}
-    col_best = column_best(vals, names, len(KEY_METRICS))
-    best = col_best[0]
-    for p in names:
-        rows.append([p + (" ★ best" if p == best else "")] + [cm(v) for v in vals[p]]
-                    + [cm(c.mean_amp[p])])
-        classes.append(["best" if p == best else ""] + [
-            ((c.thresholds.band(m, vals[p][j]) or "") + (" best" if col_best[j] == p else "")).strip()
-            for j, m in enumerate(KEY_METRICS)] + [""])
+    names = c.run.pipelines
+    rows, classes = error_cells(c, KEY_METRICS, " ★ best")
+    rows = [r + [cm(c.mean_amp[p])] for p, r in zip(names, rows)]
+    classes = [k + [""] for k in classes]
     lbl = c.truth_label
     if lbl in c.mean_amp:
         rows.append([lbl] + ["–"] * len(KEY_METRICS) + [cm(c.mean_amp[lbl])])

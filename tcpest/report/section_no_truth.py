@@ -6,7 +6,8 @@ from __future__ import annotations
 
 from tcpest.report import figures as F
 from tcpest.report.blocks import add_figure
-from tcpest.report.context import REFERENCE_ORDER, ReportContext
+from tcpest.evaluate.compare import FIELD_REFERENCE
+from tcpest.report.context import ReportContext
 from tcpest.report.document import Document
 from tcpest.report.section_figures import nis_blocks
 
@@ -28,7 +29,7 @@ def reference_figures(doc, c: ReportContext) -> None:
     add_figure(doc, "fig-pipelines-vs-reference", f"TCP height of each pipeline minus {ref}",
                c.png(F.error_over_time(c.t, diffs, c.warmup, ylabel=f"difference to {ref} / m",
                                        title=f"TCP height minus {ref}")),
-               f"reference {ref}: the first of {', '.join(REFERENCE_ORDER)} present in the run")
+               f"reference {ref}: the first of {', '.join(FIELD_REFERENCE)} present in the run")
     add_figure(doc, "fig-pipelines-vs-reference-box", f"Distribution of the differences to {ref}",
                c.png(F.error_boxplot({p: d[c.after] for p, d in diffs.items()},
                                      ylabel=f"difference to {ref} / m", title=f"TCP height minus {ref}")))

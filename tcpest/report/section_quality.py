@@ -55,7 +55,7 @@ def data_quality(doc: Document, c: ReportContext) -> None:
 def reference_quality(doc: Document, c: ReportContext) -> None:
     """The reference instrument: its rate, gaps, noise and samples used; the clock alignment
     (correlation against lag with the chosen peak, window offsets and drift)."""
-    blk = c.run.reference
+    blk, al = c.run.reference, c.run.alignment
     q = blk.quality
     s = doc.section("reference-quality", "Reference instrument and clock alignment", 3)
     s.add(kv_table([
@@ -63,7 +63,7 @@ def reference_quality(doc: Document, c: ReportContext) -> None:
         ("rows / samples read / skipped (NaN)", f"{fmt(blk.rows)} / {fmt(blk.samples_read)} / "
                                                 f"{fmt(blk.skipped)}"),
         ("median rate / Hz", blk.rate_hz),
-        ("median / longest step / s", f"{fmt(blk.step_s.median, 4)} / {fmt(blk.step_s.max, 4)}"),
+        ("median / longest step / s", f"{fmt(blk.step_median_s, 4)} / {fmt(blk.step_max_s, 4)}"),
         ("dropouts (steps > 3 median steps)", len(blk.gaps)),
         ("noise / mm (3-point estimate, an upper bound)",
          fmt(1e3 * blk.noise_m) if blk.noise_m is not None else None),
@@ -72,20 +72,20 @@ def reference_quality(doc: Document, c: ReportContext) -> None:
                                      blk.samples_outside_log, blk.samples_in_log_gaps))),
         ("span on the log's clock / s", f"{fmt(blk.t_log_start, 6)} – {fmt(blk.t_log_end, 6)}")],
         "reference", 6))
-    s.add(_alignment_table(blk))
+    s.add(_alignment_table(al, q))
     for w in q.warnings:
         s.add(f"!{w}")
-    if blk.curve is not None and blk.curve.lags_s:
+    if al.lags_s is not None and al.lags_s.size:
         add_figure(doc, "fig-alignment", "Clock alignment of the reference",
-                   c.png(F.alignment_curve(blk.curve.lags_s, blk.curve.corr, blk.time_offset_s,
-                                           blk.method, (q.runner_up_lag_s, q.runner_up_corr),
-                                           q.windows, blk.drift_ppm or 0.0, blk.pivot_s or 0.0)),
+                   c.png(F.alignment_curve(al.lags_s, al.corr, al.offset_s, al.method,
+                                           (q.runner_up_lag_s, q.runner_up_corr), q.windows,
+                                           al.drift_ppm, al.pivot_s)),
                    f"correlation of the reference height with the lag-free height estimate "
                    f"({q.height}) against t_log - t_ref; the dashed line is the offset used"
                    + ("; below: the offset of each window and the clock model"
                       if any(w.offset_s is not None for w in q.windows) else ""))
-    elif q.check is not None and q.check.status == "failed":
-        s.add(f"The automatic check of the given offset could not run: {q.check.reason}")
+    elif q.check_status == "failed":
+        s.add(f"The automatic check of the given offset could not run: {q.check_reason}")
     inst = c.instrument
     if inst is not None and inst.t_ref is not None and inst.t_ref.size > 2:
         d = np.diff(inst.t_ref)
@@ -104,14 +104,13 @@ def reference_quality(doc: Document, c: ReportContext) -> None:
                             "interpolates across them", collapsed=len(blk.gaps) > 10))
 
 
-def _alignment_table(blk) -> Table:
-    q = blk.quality
-    rows = [("how the offset was obtained", "automatic (correlation)" if blk.method == "auto"
+def _alignment_table(al, q) -> Table:
+    rows = [("how the offset was obtained", "automatic (correlation)" if al.method == "auto"
              else "given (--time-offset)"),
-            ("time offset t_log - t_ref / s", fmt(blk.time_offset_s, 6)),
-            ("clock drift / ppm", fmt(blk.drift_ppm, 4)),
+            ("time offset t_log - t_ref / s", fmt(al.offset_s, 6)),
+            ("clock drift / ppm", fmt(al.drift_ppm, 4)),
             ("drift", q.drift or "–")]
-    if blk.method == "auto":
+    if al.method == "auto":
         rows += [("peak correlation r", fmt(q.peak_corr, 6)),
                  ("runner-up peak: offset / s, r", f"{fmt(q.runner_up_lag_s, 3)}, "
                                                    f"{fmt(q.runner_up_corr, 4)}"),
@@ -122,8 +121,8 @@ def _alignment_table(blk) -> Table:
                  ("residual lag std of the windows / ms",
                   fmt(1e3 * q.residual_lag_std_s) if q.residual_lag_std_s is not None else "–")]
     else:
-        rows += [("automatic check", q.check.status or "–" if q.check else "–"),
-                 ("offset found by the check / s", fmt(q.check.auto_offset_s if q.check else None, 6))]
+        rows += [("automatic check", q.check_status or "–"),
+                 ("offset found by the check / s", fmt(q.check_offset_s, 6))]
     return Table(["alignment", "value"], [[k, str(v)] for k, v in rows],
                  caption="clock alignment t_log = t_ref + offset + drift (t_ref - pivot) "
                          "(docs/field.md)")

@@ -10,7 +10,8 @@ from pathlib import Path
 from tcpest.estimate.pipelines import is_causal
 from tcpest.evaluate.headline import best_pipelines, headline_text
 from tcpest.report.blocks import cm, column_best, fmt, row_colors
-from tcpest.report.context import REFERENCE_ORDER, ReportContext
+from tcpest.evaluate.compare import FIELD_REFERENCE
+from tcpest.report.context import ReportContext
 from tcpest.report.document import Document, Table, Verdict
 
 #: The statistics of the summary table (the same as the compare page's summary).
@@ -58,12 +59,12 @@ def _field_verdict(c: ReportContext, window: str) -> Verdict:
     instead (the spread of the pipelines around the reference pipeline, the amplitude)."""
     text = ("No ground truth in this log and no reference instrument, so no error statistics and "
             "no best pipeline")
-    if c.ref and c.diffs:
-        rms = {p: q["rms"] for p, q in c.diffs.items()}
+    rms = {p: q["rmse"] for p, q in c.diffs.items() if q["rmse"] is not None}
+    if c.ref and rms:
         lo, hi = min(rms, key=rms.get), max(rms, key=rms.get)
         text += (f". Shown instead, {window}: the pipelines differ from {c.ref} by "
                  f"{cm(rms[lo])} cm ({lo}) to {cm(rms[hi])} cm ({hi}) rms ({c.ref}: the "
-                 f"reference pipeline, the first of {', '.join(REFERENCE_ORDER)} in the run)")
+                 f"reference pipeline, the first of {', '.join(FIELD_REFERENCE)} in the run)")
     amp = c.mean_amp[c.ref] if c.ref else None
     if amp is not None and math.isfinite(amp):
         text += f"; TCP movement amplitude {cm(amp)} cm peak-to-peak ({c.ref})"
@@ -78,10 +79,10 @@ def _identity_line(c: ReportContext) -> str:
                          f"({log.n_samples or c.t.size} samples)",
              f"{log.n_segments or c.n_segments} segment IMUs" + (" + TCP IMU" if "tcp" in log.imus else ""),
              "ground truth" if c.has_truth else "no ground truth"]
-    blk = c.run.reference
+    blk, al = c.run.reference, c.run.alignment
     if blk is not None:
         parts.append(f"reference {Path(blk.file or '').name} at {fmt(blk.rate_hz, 3)} Hz, offset "
-                     f"{fmt(blk.time_offset_s, 4)} s ({blk.method})")
+                     f"{fmt(al.offset_s, 4)} s ({al.method})")
     if log.window is not None:
         parts.append(f"window {fmt(log.window.start, 6)}-{fmt(log.window.end, 6)} s of the recording")
     if info.boom.label:
@@ -91,16 +92,24 @@ def _identity_line(c: ReportContext) -> str:
     return " · ".join(parts)
 
 
+def error_cells(c: ReportContext, stats, star: str) -> tuple[list, list]:
+    """Per pipeline its name (``star`` at the lowest rmse) and the TCP height error statistics
+    in cm, with their CSS classes: the threshold band, "best" where lowest in the column."""
+    names = c.run.pipelines
+    vals = {p: [c.stat(p, m) for m in stats] for p in names}
+    best = column_best(vals, names, len(stats))
+    rows = [[p + (star if p == best[0] else "")] + [cm(v) for v in vals[p]] for p in names]
+    classes = [["best" if p == best[0] else ""] + [
+        ((c.thresholds.band(m, vals[p][j]) or "") + (" best" if best[j] == p else "")).strip()
+        for j, m in enumerate(stats)] for p in names]
+    return rows, classes
+
+
 def _summary_table(c: ReportContext) -> Table:
-    names, rows, classes = c.run.pipelines, [], []
-    vals = {p: [c.stat(p, m) for m in SUMMARY_METRICS] for p in names}
-    best = column_best(vals, names, len(SUMMARY_METRICS))
-    for p in names:
-        rows.append([p + (" ★" if best[0] == p else ""), _estimate_kind(p)]
-                    + [cm(v) for v in vals[p]])
-        classes.append(["best" if best[0] == p else "", ""] + [
-            ((c.thresholds.band(m, vals[p][j]) or "") + (" best" if best[j] == p else "")).strip()
-            for j, m in enumerate(SUMMARY_METRICS)])
+    names = c.run.pipelines
+    rows, classes = error_cells(c, SUMMARY_METRICS, " ★")
+    rows = [[r[0], _estimate_kind(p)] + r[1:] for p, r in zip(names, rows)]
+    classes = [[k[0], ""] + k[1:] for k in classes]
     return Table(["pipeline", "estimate"] + [f"{m} / cm" for m in SUMMARY_METRICS], rows, classes,
                  caption=f"TCP height error ({c.error_what}) over the {c.window_s:.0f} s after "
                          f"the {c.warmup:g} s warm-up; colour bands from the thresholds "
@@ -119,7 +128,7 @@ def _field_summary_table(c: ReportContext) -> Table:
     rows = []
     for p in c.heights:
         rows.append([p + (" (reference)" if p == c.ref else ""), cm(c.mean_amp[p]),
-                     cm(c.diff(p, "rms")), cm(c.diff(p, "max_abs"))])
+                     cm(c.diff(p, "rmse")), cm(c.diff(p, "max_abs"))])
     return Table(["pipeline", "amplitude / cm", f"rms diff. to {c.ref} / cm", f"max |diff| to {c.ref} / cm"],
                  rows, caption=f"over the {c.window_s:.0f} s after the {c.warmup:g} s warm-up; "
                                "amplitude: mean peak-to-peak TCP height per pumping window",

@@ -167,11 +167,8 @@ def _lost(task: dict, exc: BaseException) -> dict:
 def _key_metrics(metrics):
     if not metrics:
         return None
-    out = {}
-    for p, block in (metrics.get("pipelines") or {}).items():
-        y = block.get("y_tcp", {}) if isinstance(block, dict) else {}
-        out[p] = {k: y.get(k) for k in SUMMARY_STATS if k in y}
-    return out
+    return {p: {k: block["y_tcp"][k] for k in SUMMARY_STATS if k in block["y_tcp"]}
+            for p, block in metrics["pipelines"].items()}
 
 
 def batch_tasks(spec: str, out, *, boom=None, params=None, pipelines=None, warmup: float = 20.0,
