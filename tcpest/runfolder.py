@@ -606,13 +606,10 @@ def check_estimates_frame(d, est, pipelines, what: str = "estimates.csv") -> Non
         raise _damaged(d, f"{what} lacks column(s) {', '.join(missing)} "
                           f"that run.json's pipelines {', '.join(pipelines)} need")
     for c in est.columns:
-        col = est[c]
-        if pd.api.types.is_numeric_dtype(col) and not pd.api.types.is_bool_dtype(col):
+        col, boolean = est[c], pd.api.types.is_bool_dtype(est[c])
+        if pd.api.types.is_numeric_dtype(col) and not boolean:
             continue
-        num = pd.to_numeric(col, errors="coerce")
-        bad = num.isna() & col.notna()
-        if pd.api.types.is_bool_dtype(col):
-            bad = col.notna()
+        bad = col.notna() & (boolean or pd.to_numeric(col, errors="coerce").isna())
         if bad.any():
             i = int(np.flatnonzero(bad.to_numpy())[0])
             raise _damaged(d, f"{what}: non-numeric value {str(col.iloc[i])!r} "

@@ -277,22 +277,20 @@ def table_rows(cmp: dict) -> tuple[list[str], list[list[str]]]:
     return head, rows
 
 
-def summary_rows(cmp: dict) -> tuple[list[str], list[list[str]]]:
-    """Header and rows of the short summary (values in cm, best marked with *)."""
+def summary_rows(cmp: dict, mark: str = "*") -> tuple[list[str], list[list[str]], list[list[bool]]]:
+    """Header, rows and best flags of the short summary (values in cm, the best marked ``mark``):
+    error statistics of truth and reference runs, signal statistics of field runs."""
     summ = cmp["summary"]
     err = any(r["kind"] in ERROR_KINDS for r in summ["rows"])
     fld = any(r["kind"] not in ERROR_KINDS for r in summ["rows"])
     stats = (summ["stats"] if err else []) + (summ["field_stats"] if fld else [])
-    head = ["pipeline", "run", "kind"] + [f"{s} / cm" for s in stats]
-    rows = []
+    rows, best = [], []
     for r in summ["rows"]:
-        cells = []
-        for s in stats:
-            v = r.get(s)
-            cell = _f(None if v is None else 100 * v, "{:.2f}")
-            cells.append(cell + ("*" if r["best"].get(s) else ""))
-        rows.append([r["pipeline"], r["run"], r["kind"]] + cells)
-    return head, rows
+        best.append([bool(r["best"].get(s)) for s in stats])
+        rows.append([r["pipeline"], r["run"], r["kind"]]
+                    + [_f(None if r.get(s) is None else 100 * r[s], "{:.2f}") + (mark if b else "")
+                       for s, b in zip(stats, best[-1])])
+    return ["pipeline", "run", "kind"] + [f"{s} / cm" for s in stats], rows, best
 
 
 def _align(head, rows) -> list[str]:
@@ -312,7 +310,7 @@ def to_text(cmp: dict, full: bool = False) -> str:
     ranked = ("* = best per pipeline" if len(set(cmp.get("groups") or [0])) == 1 else
               "* = best per pipeline among runs of the same log and reference")
     out = [f"runs ({kinds}); TCP height statistics {window}; {ranked}"]
-    out += _align(*summary_rows(cmp))
+    out += _align(*summary_rows(cmp)[:2])
     if full:
         out += ["", f"all metrics (diff and ratio against {cmp['runs'][0]})"]
         out += _align(*table_rows(cmp))

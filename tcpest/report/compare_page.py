@@ -8,11 +8,9 @@ data: the comparison dict and the TCP height errors per pipeline and run from
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from tcpest.evaluate.compare import ERROR_KINDS, table_rows
+from tcpest.evaluate.compare import summary_rows, table_rows
 from tcpest.report import figures as F
 from tcpest.report.document import Document, Figure, Table
 from tcpest.report.html import render_html
@@ -38,7 +36,7 @@ def compare_html(cmp: dict, box_png: bytes | None) -> str:
     doc = Document(title="tcpest compare: " + " vs ".join(cmp["runs"]),
                    subtitle=f"differences and ratios against {cmp['runs'][0]}; {_window_text(cmp)}")
     if cmp.get("summary"):
-        doc.section("summary", "Summary").add(summary_table(cmp["summary"]))
+        doc.section("summary", "Summary").add(summary_table(cmp))
     head, rows = table_rows(cmp)
     doc.section("metrics", "Metrics side by side").add(Table(head, rows, collapsed=len(rows) > FOLD_ROWS))
     _errors_section(doc, cmp, box_png)
@@ -54,34 +52,15 @@ def _window_text(cmp: dict) -> str:
     return "statistics after each run's warm-up (the window of its metrics.json)"
 
 
-def summary_table(summary: dict) -> Table:
+def summary_table(cmp: dict) -> Table:
     """Per pipeline and run: its kind and the summary statistics (error statistics for truth and
     reference runs, signal statistics for field runs), in cm; the best values ★ and bold."""
-    rows_in = summary.get("rows") or []
-    has_err = any(r.get("kind") in ERROR_KINDS for r in rows_in)
-    has_fld = any(r.get("kind") not in ERROR_KINDS for r in rows_in)
-    stats = (list(summary.get("stats") or []) if has_err else []) + \
-        (list(summary.get("field_stats") or []) if has_fld else [])
-    to_cm = summary.get("units", "m") == "m"
-    unit = "cm" if to_cm else summary.get("units", "")
-    rows, classes, colors = [], [], []
-    for r in rows_in:
-        best = r.get("best") or {}
-        rows.append([str(r.get("pipeline", "")), str(r.get("run", "")), str(r.get("kind", ""))]
-                    + [_value(r.get(s), to_cm) + (" ★" if best.get(s) else "") for s in stats])
-        classes.append(["", "", ""] + ["best" if best.get(s) else "" for s in stats])
-        colors.append(pipeline_color(str(r.get("pipeline", ""))))
-    return Table(["pipeline", "run", "kind"] + [f"{s} / {unit}" if unit else s for s in stats], rows, classes,
+    head, rows, best = summary_rows(cmp, " ★")
+    return Table(head, rows, [["", "", ""] + ["best" if b else "" for b in r] for r in best],
                  caption="error statistics of the TCP height (truth and reference runs) and signal "
                          "statistics of the estimated height (field runs); ★ and bold: the best "
                          "value of a pipeline among the runs of the same log and reference",
-                 colors=colors)
-
-
-def _value(v, to_cm: bool) -> str:
-    if v is None or not isinstance(v, (int, float)) or not math.isfinite(v):
-        return "–"
-    return f"{100 * v:.2f}" if to_cm else f"{v:.4g}"
+                 colors=[pipeline_color(r[0]) for r in rows])
 
 
 def _errors_section(doc, cmp, box_png) -> None:
