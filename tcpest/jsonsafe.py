@@ -47,7 +47,8 @@ def from_json(cls, d, where: str = "", missing: list | None = None):
     """The dataclass ``cls`` from the JSON object ``d``: every field from its key (the field's
     name, or its metadata "key", dotted for a nested one), checked against its annotation;
     an absent key gives the field's default (None without one) and is appended to
-    ``missing``. JsonTypeError for a value of the wrong kind."""
+    ``missing`` (also within a nested record, unless its field's metadata says "partial").
+    JsonTypeError for a value of the wrong kind."""
     if not isinstance(d, dict):
         raise JsonTypeError(f"{where or 'the file'} is {_shown(d)}, not an object")
     hints, kw = typing.get_type_hints(cls), {}
@@ -57,7 +58,8 @@ def from_json(cls, d, where: str = "", missing: list | None = None):
         for k in key.split("."):
             v = v.get(k, f) if isinstance(v, dict) else f  # the field itself: absent
         if v is not f:
-            kw[f.name] = _value(hints[f.name], v, name, missing)
+            inner = None if f.metadata.get("partial") else missing
+            kw[f.name] = _value(hints[f.name], v, name, inner)
         elif missing is not None:
             missing.append(name)
         if v is f and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:

@@ -350,6 +350,12 @@ class Estimates:
         return out
 
     @property
+    def slewing(self) -> np.ndarray | None:
+        """Where the slewing compensation was applied (bool; None without a slew-rate source)."""
+        s = self.column("slewing")
+        return None if s is None else s > 0.5
+
+    @property
     def n_segments(self) -> int:
         """Segments with an inclination column (of a pipeline or the truth)."""
         found = [int(m.group(1)) for c in self.frame.columns
@@ -433,6 +439,36 @@ class RunInfo:
 
 
 @dataclass(frozen=True)
+class SlewInterval:
+    """One slewing interval: where the compensation was applied (s) and its largest rate."""
+
+    t_start: float
+    t_end: float
+    max_abs_rate: float | None = None  # rad/s
+
+
+@dataclass(frozen=True)
+class SlewRecord:
+    """run.json's "slew": the slewing compensation applied before the pipelines
+    (tcpest.estimate.slew, docs/slewing.md#what-a-run-records)."""
+
+    mode: str = "auto"  # --slew auto | on | off
+    applied: bool = False
+    reason: str | None = None  # why not applied
+    source: str | None = None  # gyros, imu, joint, column
+    radius_model: str | None = None  # rigid | elastic
+    slew_axis_offset_m: float | None = None
+    iterations: int | None = None
+    converged: bool | None = None
+    max_correction_deg: float | None = None  # the largest change of an inclination
+    threshold_rad_s: float | None = None  # of the 1-s mean slew rate
+    max_abs_rate_rad_s: float | None = None
+    fraction_slewing: float | None = None
+    slewing_s: float | None = None
+    intervals: list[SlewInterval] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
 class RunSettings:
     """How the run was made: pipelines, their parameters, warm-up, kinematics, outputs."""
 
@@ -441,6 +477,7 @@ class RunSettings:
     warmup: float | None = None  # s
     kinematics: str | None = _key("boom.kinematics", default=None)
     outputs: list[str] = field(default_factory=list)
+    slew: SlewRecord | None = field(default=None, metadata={"partial": True})  # keys vary
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,7 @@ from tcpest.report.markdown import figure_path, render_markdown
 from tcpest.report.section_appendix import appendix
 from tcpest.report.section_key_figures import key_figures
 from tcpest.report.section_quality import data_quality, reference_quality
+from tcpest.report.section_slewing import has_slewing_part, slewing
 from tcpest.report.section_summary import summary
 from tcpest.report.thresholds import Thresholds, load_thresholds
 
@@ -47,6 +48,8 @@ def report_steps(c: ReportContext) -> list[tuple[str, Callable[[Document, Report
     steps += [("figure: spectra", S3.psd_figure), ("figure: gyro bias", S3.bias_figure)]
     if c.has_errors and c.nis:
         steps.append(("figure: EKF innovations", S3.nis_blocks))
+    if has_slewing_part(c):
+        steps.append(("slewing", slewing))
     steps.append(("data quality", data_quality))
     if c.against_reference:
         steps.append(("reference and clock alignment", reference_quality))

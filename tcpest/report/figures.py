@@ -317,6 +317,24 @@ def bias_over_time(t, biases: dict, warmup: float = 0.0):
     return fig
 
 
+def slew_rate_over_time(t, rate, intervals, warmup: float = 0.0):
+    """The slew rate in deg/s over time (``rate`` rad/s), the slewing intervals (``intervals``:
+    (t_start, t_end) in s, where the compensation was applied) shaded."""
+    fig, ax = plt.subplots(figsize=(WIDTH, 3.4), constrained_layout=True)
+    for k, (a, b) in enumerate(intervals):
+        ax.axvspan(a, b, color="#E69F00", alpha=0.25, lw=0,
+                   label="slewing: compensated" if k == 0 else None)
+    _warmup_shade(ax, t, warmup)
+    ax.plot(t, np.degrees(rate), color="#0072B2", lw=1.0, label="slew rate")
+    ax.axhline(0, color="black", lw=0.6)
+    ax.set_xlabel("time t / s")
+    ax.set_ylabel("slew rate / (deg/s)")
+    ax.set_xlim(t[0], t[-1])
+    ax.set_title("Slew rate of the turret and the slewing intervals")
+    _legend_right(ax)
+    return fig
+
+
 def alignment_curve(lags, corr, offset: float, method: str = "auto", runner_up=None,
                     windows=None, drift_ppm: float = 0.0, pivot: float = 0.0):
     """Clock alignment of a reference: correlation against lag with the chosen offset (and the
