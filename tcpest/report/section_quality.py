@@ -160,6 +160,14 @@ def calibration_table(cal, source: str = "") -> Table | str:
                  "the boom file's value")
     rows.append(["TCP IMU offset / deg", fmt(cal.tcp_imu_offset_deg, 4),
                  fmt(cal.tcp_imu_offset_se_deg), tcp])
+    tilt = lambda name: getattr(cal, name, None)  # 3-axis IMUs (a Calibration may not have them)
+    for kind in ("roll", "yaw"):  # out of the boom plane
+        vals, errs = tilt(f"imu_{kind}_deg") or (), tilt(f"imu_{kind}_se_deg") or ()
+        rows += [[f"IMU {i} {kind} / deg", fmt(v, 4), fmt(errs[i - 1] if errs else None),
+                  status(f"{kind}{i}")] for i, v in enumerate(vals, 1)]
+        if tilt(f"tcp_imu_{kind}_deg") is not None:
+            rows.append([f"TCP IMU {kind} / deg", fmt(tilt(f"tcp_imu_{kind}_deg"), 4),
+                         fmt(tilt(f"tcp_imu_{kind}_se_deg")), status(f"tcp_{kind}")])
     base = status("base_height")
     if base == "fitted" and cal.base_height_input_m is not None:
         base += f" (the boom file said {fmt(cal.base_height_input_m, 4)} m)"
@@ -177,8 +185,10 @@ def calibration_table(cal, source: str = "") -> Table | str:
                  caption=f"applied from {source or 'the boom file'} (fitted {cal.date} by tcpest "
                          f"{cal.version} on {cal.poses} still poses of "
                          f"{files or 'unrecorded files'}); "
-                         "every IMU's specific force is rotated by -offset before the pipelines; "
-                         "status: fitted by the calibration, or not fitted (the value in use)")
+                         "every IMU's specific force is rotated by -offset before the pipelines"
+                         + (" (3-axis IMUs: by roll and yaw too)" if tilt("imu_roll_deg")
+                            or tilt("imu_yaw_deg") else "")
+                         + "; status: fitted by the calibration, or not fitted (the value in use)")
 
 
 def _mm(v: float | None) -> str:
