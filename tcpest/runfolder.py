@@ -601,12 +601,6 @@ class RunRecord:
         return self.metrics.reference if self.metrics is not None else None
 
     @property
-    def kind(self) -> str:
-        """"truth", "reference" (error statistics in metrics.json) or "field" (none)."""
-        has_stats = self.metrics is not None and any(self.metrics.pipelines.values())
-        return self.metrics.kind if has_stats else "field"
-
-    @property
     def group(self) -> tuple[str, str | None] | None:
         """What the errors are measured on: (log SHA-256, reference SHA-256 or None); None
         when the folder records no log SHA-256."""

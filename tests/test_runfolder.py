@@ -130,7 +130,7 @@ def test_the_folder_reads_back_as_the_run_that_wrote_it(run, tmp_path):
     assert rec.settings.pipelines == ["accel", "observer", "cf3"] and rec.warmup == 5.0
     assert rec.settings.kinematics == BOOM.kinematics and rec.settings.outputs == ["mcap"]
     assert rec.info.log.n_samples == run.log.n_samples and rec.info.log.gaps == run.log.meta.gaps
-    assert rec.info.boom.segment_lengths == [9.0, 8.0, 8.0, 7.5] and rec.kind == "truth"
+    assert rec.info.boom.segment_lengths == [9.0, 8.0, 8.0, 7.5] and rec.metrics.kind == "truth"
     for p in run.results:
         for q, block in run.metrics["pipelines"][p].items():
             for k, v in block.items():
@@ -180,6 +180,6 @@ def test_the_committed_example_reports_load_metrics_only():
     for d in sorted(p for p in root.iterdir() if (p / "metrics.json").is_file()):
         rec = load_run_folder(d, need_estimates=False)
         metrics = json.loads((d / "metrics.json").read_text())
-        assert rec.estimates is None and rec.kind == "truth" and rec.pipelines
+        assert rec.estimates is None and rec.metrics.kind == "truth" and rec.pipelines
         for p in rec.pipelines:
             assert rec.metrics.stat(p, "rmse") == metrics["pipelines"][p]["y_tcp"]["rmse"]
