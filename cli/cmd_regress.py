@@ -70,7 +70,7 @@ def run(args) -> int:
     from tcpest.workflows.regress import regress
     from tcpest.workflows.regress_settings import format_header
 
-    from tcpest_cli.options import read_options, slew_option
+    from tcpest_cli.options import read_options
     from tcpest_cli.progress import Progress
 
     if args.warmup is not None:

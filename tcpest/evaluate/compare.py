@@ -12,9 +12,10 @@ Metrics are compared as flat ``"<pipeline>.<quantity>.<statistic>"`` keys (e.g.
 The two are never paired: differences and ratios against the first run are taken only between
 runs whose statistics are of the same class. Every statistic uses the run's warm-up window.
 Runs are ranked (the best value of a pipeline marked) only against runs of the same log and the
-same reference file (their SHA-256s, :func:`run_group`): an error on another recording is no
-measure of the same thing. Numbers only: the caller loads the run folders
-(:mod:`tcpest.runfolder`) and renders pages.
+same reference file (their SHA-256s, ``RunRecord.group``): an error on another recording is
+no measure of the same thing. Numbers only: the caller loads the run folders
+(:func:`tcpest.runfolder.load_run_folder`, one :class:`~tcpest.runfolder.RunRecord` each) and
+renders pages.
 """
 from __future__ import annotations
 
@@ -27,8 +28,8 @@ import numpy as np
 
 from tcpest.errors import UsageError
 from tcpest.estimate.pipelines import PIPELINES
-from tcpest.evaluate.metrics import statistics_warmup
-from tcpest.evaluate.reference_view import reference_block, reference_view
+from tcpest.evaluate.metrics import warmup_mask
+from tcpest.evaluate.reference_view import reference_view
 from tcpest.jsonsafe import json_safe
 
 #: signal statistics of a run without truth (per pipeline, TCP height in m, after the warm-up)
@@ -44,8 +45,9 @@ COUNT_STATS = ("n", "n_missing", "dyn_n", "dyn_n_missing", "n_cycles")
 ERROR_KINDS = ("truth", "reference")
 
 
-def flat_metrics(metrics: dict | None) -> dict[str, float]:
-    """``metrics.json["pipelines"]`` flattened to ``{"P.quantity.stat": value}`` (numbers only)."""
+def flat_statistics(pipelines: dict | None) -> dict[str, float]:
+    """Per-pipeline statistics {P: {quantity: {stat: v}}} flattened to ``{"P.quantity.stat":
+    value}`` (numbers only)."""
     out: dict[str, float] = {}
 
     def walk(d, prefix):
@@ -56,15 +58,19 @@ def flat_metrics(metrics: dict | None) -> dict[str, float]:
             elif isinstance(v, (int, float)) and not isinstance(v, bool):
                 out[key] = float(v)
 
-    if metrics and isinstance(metrics.get("pipelines"), dict):
-        walk(metrics["pipelines"], "")
+    walk(pipelines or {}, "")
     return out
 
 
-def after_warmup(t, warmup: float) -> np.ndarray:
-    """The samples of the statistics window: at least ``warmup`` s after the first sample."""
-    t = np.asarray(t, float)
-    return t >= t[0] + warmup if t.size else np.zeros(0, bool)
+def flat_metrics(metrics: dict | None) -> dict[str, float]:
+    """``metrics.json["pipelines"]`` of a metrics dict flattened (:func:`flat_statistics`)."""
+    return flat_statistics((metrics or {}).get("pipelines"))
+
+
+def reference_pipeline(names) -> str | None:
+    """The pipeline the others are compared with without truth: the first of FIELD_REFERENCE
+    among ``names`` (None when none is)."""
+    return next((p for p in FIELD_REFERENCE if p in names), None)
 
 
 def field_metrics(t: np.ndarray, heights: dict[str, np.ndarray], warmup: float) -> dict[str, float]:
@@ -72,8 +78,7 @@ def field_metrics(t: np.ndarray, heights: dict[str, np.ndarray], warmup: float) 
     and peak-to-peak of the estimated height y_T (``P.y_tcp.signal_mean`` ...) and the rms
     difference to the reference pipeline (the first of FIELD_REFERENCE present,
     ``P.y_tcp.rms_diff_ref``), in m."""
-    after = after_warmup(t, warmup)
-    ref = next((p for p in FIELD_REFERENCE if p in heights), None)
+    after, ref = warmup_mask(t, warmup), reference_pipeline(heights)
     out = {}
     for p, y in heights.items():
         y = np.asarray(y, float)[after]
@@ -90,59 +95,47 @@ def field_metrics(t: np.ndarray, heights: dict[str, np.ndarray], warmup: float) 
     return out
 
 
-def _warmup_of(loaded: dict) -> float:
-    """The statistics window of a loaded run folder (one rule: metrics.statistics_warmup)."""
-    return statistics_warmup(loaded.get("run") or {}, loaded.get("metrics"))[0]
-
-
-def run_metrics(loaded: dict) -> tuple[dict[str, float], str]:
-    """Flat metrics of a loaded run folder and their kind: error statistics ("truth", or
-    "reference" when metrics.json says the errors are against a reference), else signal
-    statistics ("field")."""
-    metrics = loaded.get("metrics")
-    flat = flat_metrics(metrics)
+def run_metrics(run) -> tuple[dict[str, float], str]:
+    """Flat metrics of a loaded run folder (:class:`tcpest.runfolder.RunRecord`) and their
+    kind: error statistics ("truth", or "reference" when metrics.json says the errors are
+    against a reference), else signal statistics ("field")."""
+    flat = flat_statistics(run.metrics.pipelines) if run.metrics is not None else {}
     if flat:
-        return flat, ("reference" if (metrics or {}).get("reference") else "truth")
-    est = loaded.get("estimates")
-    if est is None:
+        return flat, run.metrics.kind
+    if run.estimates is None:
         raise UsageError("a run folder without estimates.csv has no truth metrics to compare "
                          "(metrics.json holds none); rerun `tcpest run` on its log")
-    heights = {c[len("y_tcp_"):]: est[c].to_numpy(float) for c in est.columns if c.startswith("y_tcp_")}
-    return field_metrics(est["t"].to_numpy(float), heights, _warmup_of(loaded)), "field"
+    return field_metrics(run.estimates.t, run.estimates.heights(), run.warmup), "field"
 
 
-def run_errors(loaded: dict) -> tuple[dict[str, np.ndarray], str]:
-    """Per pipeline the TCP height errors the run's statistics are taken over, and a note when
-    there are none although the run has error statistics: against the reference instrument at
-    its sample times after the warm-up (metrics.json with a reference block; the reference file
-    re-read, :mod:`tcpest.evaluate.reference_view`), else against the truth columns after the
-    warm-up; ({}, "") for a run without either."""
-    est = loaded.get("estimates")
+def run_errors(run) -> tuple[dict[str, np.ndarray], str]:
+    """Per pipeline the TCP height errors a loaded run's statistics are taken over, and a note
+    when there are none although the run has error statistics: against the reference
+    instrument at its sample times after the warm-up (the reference file re-read,
+    :mod:`tcpest.evaluate.reference_view`), else against the truth column after the warm-up;
+    ({}, "") for a run without either."""
+    est = run.estimates
     if est is None:
         return {}, ""
-    if reference_block(loaded.get("metrics")) is not None:
-        view, note = reference_view(est, loaded.get("metrics"), loaded.get("run") or {},
-                                    warmup=_warmup_of(loaded))
+    if run.reference is not None:
+        view, note = reference_view(run)
         return (view.errors, "") if view is not None else ({}, note)
-    if "true_y_tcp" not in est.columns:
+    truth = est.truth()
+    if truth is None:
         return {}, ""
-    after = after_warmup(est["t"].to_numpy(float), _warmup_of(loaded))
-    truth = est["true_y_tcp"].to_numpy(float)
-    return {c[len("y_tcp_"):]: (est[c].to_numpy(float) - truth)[after]
-            for c in est.columns if c.startswith("y_tcp_")}, ""
+    after = warmup_mask(est.t, run.warmup, str(run.path))
+    return {p: (y - truth)[after] for p, y in est.heights().items()}, ""
 
 
-def reference_differences(loaded: dict) -> tuple[dict[str, np.ndarray], str | None]:
-    """Without truth: per pipeline the difference of its height to the reference pipeline
-    (the first of FIELD_REFERENCE present) after the warm-up, and that pipeline's name."""
-    est = loaded.get("estimates")
-    if est is None:
-        return {}, None
-    heights = {c[len("y_tcp_"):]: est[c].to_numpy(float) for c in est.columns if c.startswith("y_tcp_")}
-    ref = next((p for p in FIELD_REFERENCE if p in heights), None)
+def reference_differences(run) -> tuple[dict[str, np.ndarray], str | None]:
+    """Without truth: per pipeline of a loaded run the difference of its height to the
+    reference pipeline (the first of FIELD_REFERENCE present) after the warm-up, and that
+    pipeline's name."""
+    heights = run.estimates.heights() if run.estimates is not None else {}
+    ref = reference_pipeline(heights)
     if ref is None:
         return {}, None
-    after = after_warmup(est["t"].to_numpy(float), _warmup_of(loaded))
+    after = warmup_mask(run.estimates.t, run.warmup, str(run.path))
     return {p: (y - heights[ref])[after] for p, y in heights.items() if p != ref}, ref
 
 
@@ -156,19 +149,10 @@ def _same_class(a: str, b: str) -> bool:
     return (a in ERROR_KINDS) == (b in ERROR_KINDS)
 
 
-def run_group(loaded: dict) -> tuple[str, str | None] | None:
-    """What a run's errors are measured on: (log SHA-256, reference file SHA-256 or None), from
-    metrics.json (else run.json); None when the folder records no log SHA-256."""
-    metrics, run = loaded.get("metrics") or {}, loaded.get("run") or {}
-    log = (metrics.get("log") or {}).get("sha256") or (run.get("log") or {}).get("sha256")
-    ref = reference_block(metrics)
-    return (log, ref.get("sha256") if ref else None) if log else None
-
-
 def _groups(labels, loaded) -> tuple[list[int], list[str]]:
     """The ranking group of each run (runs of one log and reference share a number; a run
     without a recorded log SHA-256 is alone) and the notes saying which runs are not ranked."""
-    keys = [run_group(r) for r in loaded]
+    keys = [r.group for r in loaded]
     index: dict = {}
     groups = [index.setdefault(k, len(index)) if k is not None else -1 - i
               for i, k in enumerate(keys)]
@@ -182,8 +166,8 @@ def _groups(labels, loaded) -> tuple[list[int], list[str]]:
     return groups, notes
 
 
-def compare_runs(run_dirs: list, loaded: list[dict]) -> dict:
-    """Comparison of loaded runs: {"runs", "paths", "kinds", "metrics": {key: [v per run]},
+def compare_runs(run_dirs: list, loaded: list) -> dict:
+    """Comparison of loaded runs (RunRecords): {"runs", "paths", "kinds", "metrics": {key: [v per run]},
     "diff", "ratio", "summary", "notes"}.
 
     ``diff[key][i] = v_i - v_0`` and ``ratio[key][i] = v_i / v_0`` (None where undefined or
@@ -200,7 +184,7 @@ def compare_runs(run_dirs: list, loaded: list[dict]) -> dict:
         flats.append(f)
         kinds.append(k)
     labels = labels_of(run_dirs)
-    metrics_only = [lab for lab, r in zip(labels, loaded) if r.get("estimates") is None]
+    metrics_only = [lab for lab, r in zip(labels, loaded) if r.estimates is None]
     notes = []
     if metrics_only:
         notes.append(f"{', '.join(metrics_only)}: no estimates.csv (metrics only, e.g. a committed "
@@ -223,7 +207,7 @@ def compare_runs(run_dirs: list, loaded: list[dict]) -> dict:
         ratio[k] = [None if (v is None or v0 is None or v0 == 0 or not ok) else v / v0
                     for v, ok in zip(vals, paired)]
     out = {"runs": labels, "paths": [str(d) for d in run_dirs], "kinds": list(kinds),
-           "groups": groups, "warmup_s": [_warmup_of(r) for r in loaded],
+           "groups": groups, "warmup_s": [r.warmup for r in loaded],
            "metrics": metrics, "diff": diff, "ratio": ratio, "metrics_only": metrics_only,
            "notes": notes}
     out["summary"] = summary(out)
@@ -296,22 +280,20 @@ def table_rows(cmp: dict) -> tuple[list[str], list[list[str]]]:
     return head, rows
 
 
-def summary_rows(cmp: dict) -> tuple[list[str], list[list[str]]]:
-    """Header and rows of the short summary (values in cm, best marked with *)."""
+def summary_rows(cmp: dict, mark: str = "*") -> tuple[list[str], list[list[str]], list[list[bool]]]:
+    """Header, rows and best flags of the short summary (values in cm, the best marked ``mark``):
+    error statistics of truth and reference runs, signal statistics of field runs."""
     summ = cmp["summary"]
     err = any(r["kind"] in ERROR_KINDS for r in summ["rows"])
     fld = any(r["kind"] not in ERROR_KINDS for r in summ["rows"])
     stats = (summ["stats"] if err else []) + (summ["field_stats"] if fld else [])
-    head = ["pipeline", "run", "kind"] + [f"{s} / cm" for s in stats]
-    rows = []
+    rows, best = [], []
     for r in summ["rows"]:
-        cells = []
-        for s in stats:
-            v = r.get(s)
-            cell = _f(None if v is None else 100 * v, "{:.2f}")
-            cells.append(cell + ("*" if r["best"].get(s) else ""))
-        rows.append([r["pipeline"], r["run"], r["kind"]] + cells)
-    return head, rows
+        best.append([bool(r["best"].get(s)) for s in stats])
+        rows.append([r["pipeline"], r["run"], r["kind"]]
+                    + [_f(None if r.get(s) is None else 100 * r[s], "{:.2f}") + (mark if b else "")
+                       for s, b in zip(stats, best[-1])])
+    return ["pipeline", "run", "kind"] + [f"{s} / cm" for s in stats], rows, best
 
 
 def _align(head, rows) -> list[str]:
@@ -331,7 +313,7 @@ def to_text(cmp: dict, full: bool = False) -> str:
     ranked = ("* = best per pipeline" if len(set(cmp.get("groups") or [0])) == 1 else
               "* = best per pipeline among runs of the same log and reference")
     out = [f"runs ({kinds}); TCP height statistics {window}; {ranked}"]
-    out += _align(*summary_rows(cmp))
+    out += _align(*summary_rows(cmp)[:2])
     if full:
         out += ["", f"all metrics (diff and ratio against {cmp['runs'][0]})"]
         out += _align(*table_rows(cmp))

@@ -237,7 +237,7 @@ def reference_metrics(log, results: dict, reference, alignment: Alignment,
     shown = ~win["outside"] & ~win["gap"]
     n_used = int(used.sum())
     amp_ref = movement_amplitude(reference.y_tcp[used], t[used], f_pump)
-    out, notes = {}, []
+    out = {}
     for name, res in results.items():
         err, dyn = error_at_reference(log, res.y_tcp, t, reference.y_tcp, used, shown, w_hp)
         block = {"y_tcp": _stats(err, dyn, n_used)}

@@ -26,8 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tcpest.hashing import sha256_of
-from tcpest.jsonsafe import json_safe
-from tcpest.errors import ConfigError, InputError, UsageError
+from tcpest.errors import ConfigError, UsageError
 from tcpest.tomlfile import read_table, read_toml, setting
 
 BASELINE_FORMAT = "tcpest-regress-baseline"
