@@ -550,10 +550,6 @@ class Calibration:
     file: tuple = setting((), parse=_tables)
     pose: tuple = setting((), parse=_tables)
 
-    def offsets_rad(self) -> np.ndarray:
-        """Mounting offsets of the segment IMUs (N,) in rad."""
-        return np.radians(np.asarray(self.imu_offsets_deg, float))
-
     def bias(self, i: int | None) -> tuple[float, float]:
         """(b_xi, b_zeta) in m/s^2 of segment IMU i (0-based) or of the TCP IMU (None)."""
         if i is None:

@@ -346,13 +346,6 @@ def want_log(ch, schema) -> bool:
         ch.topic.startswith("/tcpest/imu/") or ch.topic in (TRUTH_TOPIC, EXTRA_TOPIC))
 
 
-def read_json_channels(path):
-    """Scan a tcpest JSON MCAP into time-base channels; returns (channels, warnings, ScanResult)."""
-    sink = Collector(str(path))
-    res = scan(path, sink, want_log)
-    return json_channels(path, res, sink) + (res,)
-
-
 def json_channels(path, res, sink, optional_only: bool = False):
     """Time-base channels from a finished scan with a :class:`Collector`; (channels, warnings).
 

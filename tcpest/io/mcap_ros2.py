@@ -19,7 +19,7 @@ from mcap.writer import CompressionType, Writer
 from tcpest.errors import ConfigError, InputError, UsageError
 from tcpest.io import mcap_json
 from tcpest.io.atomic import atomic_path
-from tcpest.io.mcap_scan import gather, scan
+from tcpest.io.mcap_scan import gather
 from tcpest.io.timebase import Channel
 from tcpest.log import AXES3
 
@@ -131,17 +131,6 @@ def decode_imu_payloads(payloads: list[bytes]) -> tuple[np.ndarray, np.ndarray, 
     if sink.bad:
         raise InputError(f"{sink.bad} malformed sensor_msgs/msg/Imu payloads")
     return sink.result(0)
-
-
-def read_ros2_channels(path, boom):
-    """Scan a ROS 2 Imu MCAP into time-base channels by the boom's [[imu]] topics.
-
-    Returns (channels, warnings, ScanResult).
-    """
-    specs = check_boom_topics(boom)
-    sink = ImuSink()
-    res = scan(path, sink, lambda ch, sc: ch.topic in specs and is_ros2_imu(ch, sc))
-    return ros2_channels(path, res, sink, boom) + (res,)
 
 
 def check_boom_topics(boom) -> dict:

@@ -65,13 +65,6 @@ def _grid(pieces, dt):
     return (np.concatenate(parts) if parts else np.empty(0)), starts
 
 
-def _gap_intervals(t, factor):
-    d = np.diff(t)
-    per = float(np.median(d))
-    idx = np.flatnonzero(d > factor * per)
-    return per, [(float(t[i]), float(t[i + 1])) for i in idx]
-
-
 def _check_missing(name, col, bad, n, meta):
     k = int(bad.sum())
     meta.nan_counts[col] = meta.nan_counts.get(col, 0) + k

@@ -158,9 +158,6 @@ class CompliantServo:
         T[:, 2 * n_q + N:] = np.diag(self.c)
         return A, B, T
 
-    def joint_torque(self, x_act, q, qd):
-        return self._maps[2] @ np.concatenate((q, qd, x_act))
-
     def derivatives(self, x_act, q, qd, u_cmd):
         A, B, T = self._maps
         x = np.concatenate((q, qd, x_act))

@@ -644,11 +644,6 @@ class HydraulicActuators:
         beta = self.params.beta
         return float(np.sum(beta * np.expm1(p1 / beta) * q1 - beta * np.expm1(p2 / beta) * q2))
 
-    def friction_power(self, q, qd) -> float:
-        """Power in W dissipated by cylinder friction, sum F_R(v_p) v_p >= 0."""
-        v_p = self.link.lever_arm(np.asarray(q, float)[:self.n]) * np.asarray(qd, float)[:self.n]
-        return float(np.sum(self.friction(v_p) * v_p))
-
     def outputs(self, x_act, q, qd) -> dict[str, float]:
         """Channels p1_i, p2_i (Pa), s_v_i (-), F_i (N, eq. 18), s_p_i (m) for i = 1..N."""
         n = self.n
