@@ -5,11 +5,11 @@ written with :func:`toml_text`.
 dataclass whose fields declare what they accept, with :func:`setting`::
 
     @dataclass(frozen=True)
-    class CfParams:
-        w_cf: float = setting(0.5, unit="rad/s", gt=0)
-        theta_source: str = setting("observer", kind=str, choices=("observer", "tcp_gyro"))
+    class FilterParams:
+        corner: float = setting(0.5, unit="rad/s", gt=0)
+        kind: str = setting("butter", kind=str, choices=("butter", "bessel"))
 
-    p = read_table(CfParams, {"w_cf": 0.4}, source="params.toml", table="cf")
+    p = read_table(FilterParams, {"corner": 0.4}, source="params.toml", table="filter")
 
 Every message is one line ``<source>: [<table>].<key> <problem>, got <value>; <what to do>``;
 the same checks (a number and not a bool, finite, within bounds, one of the choices, a list of
@@ -238,7 +238,7 @@ def read_table(cls, data: dict | None, *, source: str = "<memory>", table: str =
                extra: dict | None = None, title: str | None = None):
     """Build dataclass ``cls`` from a parsed TOML table ``data`` (None -> the defaults).
 
-    ``table``: the table's name in messages ("observer", "sim.sensors"); ``unknown``: "error"
+    ``table``: the table's name in messages ("accel_lp", "sim.sensors"); ``unknown``: "error"
     (a ConfigError listing the known keys) or "warn" (a warning; the keys are ignored);
     ``label``: how a key is named, a format string with ``{key}`` (default
     ``[<table>].{key}``); ``context``: values declarations refer to (e.g.

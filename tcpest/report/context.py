@@ -185,19 +185,35 @@ def _mean_amplitudes(c: ReportContext) -> dict:
     return out
 
 
+#: the inclination figure's estimates, in drawing order: pipeline, legend label, caption text,
+#: line width, alpha, and whether it sets the y range (an EKF pipeline of the run: drawn, named)
+INCLINATION_CURVES = (("accel", r"accel: accelerometer only $\vartheta_{a}$ (eq. 25)",
+                       "accelerometer-only inclination (eq. 25)", 0.8, 0.8, True),
+                      ("ekf*", None, None, 1.0, 1.0, False),
+                      ("observer", r"observer $\hat\vartheta$ (eq. 27)", "observer (eq. 27)", 1.3,
+                       1.0, True))
+
+
 def inclination_inputs(c: ReportContext, i: int) -> dict | None:
-    """The arrays of segment i's inclination figure (None when there is nothing to draw)."""
+    """The arrays of segment i's inclination figure (None when there is nothing to draw):
+    ``curves`` (pipeline, label, line width, alpha, theta, sets the y range) in drawing order,
+    their caption texts ``drawn``, the truth and the raw sensors."""
     est, log = c.run.estimates, c.log
-    th_acc = est.theta("accel", i)
-    if th_acc is None and log is not None:
-        th_acc = theta_from_specific_force(log.f_xi[:, i - 1], log.f_zeta[:, i - 1])
-    extra = {p: est.theta(p, i) for p in c.run.pipelines
-             if p.startswith("ekf") and est.theta(p, i) is not None}
-    out = {"theta_accel": th_acc, "theta_obs": est.theta("observer", i),
-           "theta_true": est.truth(f"theta{i}"), "extra": extra,
+    curves, drawn = [], []
+    for name, label, text, lw, alpha, sets_range in INCLINATION_CURVES:
+        names = ([p for p in c.run.pipelines if p.startswith(name[:-1])] if name.endswith("*")
+                 else [name])
+        for p in names:
+            th = est.theta(p, i)
+            if th is None and p == "accel" and log is not None:  # the raw sensors' own
+                th = theta_from_specific_force(log.f_xi[:, i - 1], log.f_zeta[:, i - 1])
+            if th is not None:
+                curves.append((p, label or p, lw, alpha, th, sets_range))
+                drawn.append(text or p)
+    out = {"curves": curves, "drawn": drawn, "theta_true": est.truth(f"theta{i}"),
            "f_xi": log.f_xi[:, i - 1] if log is not None else None,
            "f_zeta": log.f_zeta[:, i - 1] if log is not None else None,
            "omega": log.omega[:, i - 1] if log is not None else None}
-    if all(out[k] is None for k in ("theta_accel", "theta_obs", "theta_true")) and not extra:
+    if not curves and out["theta_true"] is None:
         return None
     return out

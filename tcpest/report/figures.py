@@ -144,10 +144,10 @@ def tcp_height(t, series: dict, truth=None, warmup=0.0, title="TCP height", refe
     return fig
 
 
-def segment_inclination(t, i, theta_accel, theta_obs, theta_true, f_xi, f_zeta, omega, warmup=0.0,
-                        extra: dict | None = None):
-    """Segment i: inclination from the accelerometers alone, the observer and truth, with the
-    measured accelerations and angular rate beneath (paper Fig. 10, 11). Angles in deg."""
+def segment_inclination(t, i, curves, theta_true, f_xi, f_zeta, omega, warmup=0.0):
+    """Segment i: the inclination estimates ``curves`` (in drawing order, (pipeline, label,
+    line width, alpha, theta, sets the y range)) and truth, with the measured accelerations and
+    angular rate beneath (paper Fig. 10, 11). Angles in deg."""
     rows = 1 + 2 * (f_xi is not None) + (omega is not None)
     fig, axes = plt.subplots(rows, 1, figsize=(WIDTH, 2.0 * rows + 1.2), sharex=True,
                              constrained_layout=True, squeeze=False)
@@ -155,28 +155,22 @@ def segment_inclination(t, i, theta_accel, theta_obs, theta_true, f_xi, f_zeta, 
     t0, t1 = _zoom_window(t, warmup, span=30.0)
     sl = _pad_slice((t >= t0) & (t <= t1))
     cut = lambda a: None if a is None else np.asarray(a)[sl]
-    t, theta_accel, theta_obs, theta_true, f_xi, f_zeta, omega = map(
-        cut, (t, theta_accel, theta_obs, theta_true, f_xi, f_zeta, omega))
-    extra = {k: cut(v) for k, v in (extra or {}).items()}
+    t, theta_true, f_xi, f_zeta, omega = map(cut, (t, theta_true, f_xi, f_zeta, omega))
     zoom = (t >= t0) & (t <= t1)
     deg = np.degrees
     ax = axes[0]
-    if theta_accel is not None:
-        ax.plot(t, deg(theta_accel), color=color("accel"), lw=0.8, alpha=0.8,
-                label=r"accel: accelerometer only $\vartheta_{a}$ (eq. 25)")
-    for name, th in extra.items():
-        ax.plot(t, deg(th), color=color(name), lw=1.0, label=name)
-    if theta_obs is not None:
-        ax.plot(t, deg(theta_obs), color=color("observer"), lw=1.3, label=r"observer $\hat\vartheta$ (eq. 27)")
+    limits = []
+    for name, label, lw, alpha, th, sets_range in curves:
+        ax.plot(t, deg(cut(th)), color=color(name), lw=lw, alpha=alpha, label=label)
+        limits += [deg(cut(th))] * sets_range
     if theta_true is not None:
         ax.plot(t, deg(theta_true), color=TRUTH_COLOR, lw=1.3, ls="--", label=r"truth $\vartheta$",
                 zorder=TRUTH_Z)
+        limits.append(deg(theta_true))
     ax.set_ylabel(rf"inclination $\vartheta_{i}$ / deg")
     ax.set_title(f"Segment {i}: inclination, {t0:.0f}-{t1:.0f} s")
     _legend_right(ax)
-    arrays = [theta_obs, theta_true] if (theta_obs is not None or theta_true is not None) else [theta_accel]
-    _ylim_from(ax, [deg(a) for a in arrays if a is not None] + (
-        [deg(theta_accel)] if theta_accel is not None else []), zoom)
+    _ylim_from(ax, limits, zoom)
     r = 1
     if f_xi is not None:
         for arr, lab, key in ((f_xi, r"$f_\xi$", "f_xi"), (f_zeta, r"$f_\zeta$", "f_zeta")):

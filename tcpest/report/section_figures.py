@@ -109,8 +109,8 @@ def bias_figure(doc, c: ReportContext) -> None:
     for (name, p), v in biases.items():
         per_seg.setdefault(int(name[len("bias"):]), {})[p] = v
     names = list(dict.fromkeys(p for seg in per_seg.values() for p in seg))
-    what = [f"{p} (state b_g of eq. 27b)" if p == "observer" else f"{p} (its bias state)"
-            for p in names]
+    what = [", ".join(names) + " (each its gyro-bias estimate: the observer's state b_g of eq. "
+            "27b, a Kalman filter's bias state)"]
     add_figure(doc, "fig-gyro-bias", "Gyro bias estimates over time",
                c.png(F.bias_over_time(c.t, dict(sorted(per_seg.items())), c.warmup)),
                f"per segment: {', '.join(what)}")
@@ -121,17 +121,14 @@ def inclination_figure(doc, c: ReportContext, i: int) -> None:
     title = f"Segment {i}: inclination" + (", accelerations and angular rate" if a["f_xi"] is not None
                                            else "")
     add_figure(doc, f"fig-inclination-seg{i}", title,
-               c.png(F.segment_inclination(c.t, i, a["theta_accel"], a["theta_obs"], a["theta_true"],
-                                           a["f_xi"], a["f_zeta"], a["omega"], c.warmup,
-                                           a["extra"])),
+               c.png(F.segment_inclination(c.t, i, a["curves"], a["theta_true"], a["f_xi"],
+                                           a["f_zeta"], a["omega"], c.warmup)),
                inclination_caption(a, c.log_note))
 
 
 def inclination_caption(a: dict, log_note: str = "") -> str:
     """The inclination figure's caption from what it draws (``a``: :func:`inclination_inputs`)."""
-    drawn = (["accelerometer-only inclination (eq. 25)"] * (a["theta_accel"] is not None)
-             + ["observer (eq. 27)"] * (a["theta_obs"] is not None) + list(a["extra"])
-             + ["the log's true inclination (dashed)"] * (a["theta_true"] is not None))
+    drawn = a["drawn"] + ["the log's true inclination (dashed)"] * (a["theta_true"] is not None)
     beneath = (["the measured specific forces"] * (a["f_xi"] is not None)
                + ["the gyro rate"] * (a["omega"] is not None))
     text = "paper Fig. 10/11: " + ", ".join(drawn)

@@ -10,7 +10,7 @@ Amplitude = peak-to-peak of the true y_T over the settled part of a phase: the l
 cycles at 0.3 Hz), so the switching transients are left out.
 
 The timelines (Fig. 15, 17) run a causal estimator in the loop; it is passed in as an estimator
-factory (e.g. ``tcpest.estimate.stream.LoopEstimator("cf")``, see
+factory (e.g. ``tcpest.estimate.stream.LoopEstimator(name)``, see
 :data:`tcpest.sim.simulate.EstimatorFactory`), since the simulator knows no estimator.
 """
 from __future__ import annotations

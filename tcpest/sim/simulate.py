@@ -26,7 +26,7 @@ does when the run slews or an IMU is mounted out of the boom plane.
 Height measurement for the PD (eq. 20-21): the true y_T (the paper's "ideal measurement") or a
 causal estimator running in the loop on the simulated sensors. The simulator knows no
 estimator: its caller passes a factory ``estimator(boom, fs) -> HeightEstimator`` (e.g.
-``tcpest.estimate.stream.LoopEstimator("cf")``), called once per run.
+``tcpest.estimate.stream.LoopEstimator(name)``), called once per run.
 
 The run is three named steps: :func:`prepare_simulation` (model, actuators, sensors,
 controller, estimator, integrator: a :class:`SimSetup`), the sample loop (:func:`sample_step`,

@@ -174,8 +174,9 @@ def test_the_truth_and_the_reference_are_drawn_on_top():
         assert z["truth"] > top and z["reference instrument"] > top
     _close(fig)
     th = np.radians(np.sin(t))
-    fig = F.segment_inclination(t, 1, th + 0.01, th, th, None, None, None, warmup=10.0,
-                                extra={"ekf": th, "ekf_rts": th})
+    curves = [("accel", "accel", 0.8, 0.8, th + 0.01, True), ("ekf", "ekf", 1.0, 1.0, th, False),
+              ("ekf_rts", "ekf_rts", 1.0, 1.0, th, False), ("observer", "observer", 1.3, 1.0, th, True)]
+    fig = F.segment_inclination(t, 1, curves, th, None, None, None, warmup=10.0)
     z = {ln.get_label(): ln.get_zorder() for ln in fig.axes[0].get_lines()}
     truth = next(v for k, v in z.items() if k.startswith("truth"))
     assert truth > max(v for k, v in z.items() if not k.startswith("truth"))
@@ -329,7 +330,10 @@ def test_every_title_and_legend_fits_inside_its_figure():
             F.nis_over_time(t, {p: 0.3 + 0 * t for p in REGISTRY[5:]}, (0.9, 1.1)),
             F.cycle_amplitude({p: (t, v) for p, v in series.items()}, 0.3),
             F.sample_intervals(np.full(100, 0.01), 0.01, np.zeros(100, bool)), F.error_boxplot(series),
-            F.segment_inclination(t, 1, y, y, y, y, y + 9.8, y, 20.0, {"ekf": y})]
+            F.segment_inclination(t, 1, [("accel", "accel", 0.8, 0.8, y, True),
+                                         ("ekf", "ekf", 1.0, 1.0, y, False),
+                                         ("observer", "observer", 1.3, 1.0, y, True)],
+                                  y, y, y + 9.8, y, 20.0)]
     for fig in figs:
         fig.canvas.draw()
         r = fig.canvas.get_renderer()
