@@ -88,7 +88,8 @@ def _info(p, p_used, static, noise: FilterNoise, extra: dict) -> dict:
                            "accel_noise_density": json_safe(p_used.accel_noise_density),
                            "tcp_accel_noise_density": p_used.tcp_accel_noise_density,
                            "per_sample_gyro_std": np.sqrt(noise.q_theta / noise.dt ** 2).tolist(),
-                           "per_sample_accel_meas_std": np.sqrt(noise.r_f).tolist()},
+                           "per_sample_accel_meas_std": np.sqrt(noise.r_f).tolist(),
+                           "along_gravity_window_s": noise.along_gravity_window},
             "noise_source": "static stretch of the log" if static else "defaults / params file",
             "start": {"rule": p.start, **({"bias_fit_window_s": BIAS_FIT_WINDOW_S}
                                           if p.start == "fit" else {})}}
@@ -110,8 +111,8 @@ def initial_biases(log, p: EkfParams) -> np.ndarray | None:
 
 
 def _attitude_filters(log, boom, p, noise):
-    """theta, b, var(theta) and each segment's NIS (n, N) of the attitude EKFs: the model
-    without the height block. Fast: one run over all segments (their filters are independent:
+    """theta, b, var(theta), each segment's NIS (n, N) and the NIS's share along gravity (n,)
+    of the attitude EKFs: the model without the height block. Fast: one run over all segments (their filters are independent:
     P stays block-diagonal, exactly); filterpy: one filter per segment."""
     N = log.n_segments
     b0 = initial_biases(log, p)
@@ -119,7 +120,7 @@ def _attitude_filters(log, boom, p, noise):
         model = make_model(noise, boom.segment_lengths, 0.0, height=False)
         inp = make_inputs(noise, log.f_xi, log.f_zeta, log.omega)
         out = run_filter(model, inp, *initial_state(model, noise, inp, b0), seg_nis=True)
-        return out["x"][:, :N], out["x"][:, N:], out["var"][:, :N], out["seg_nis"]
+        return out["x"][:, :N], out["x"][:, N:], out["var"][:, :N], out["seg_nis"], out["nis_g"]
     outs = []
     for i in range(N):
         nz = noise.segment(i)
@@ -128,13 +129,15 @@ def _attitude_filters(log, boom, p, noise):
         outs.append(run_filter_filterpy(model, inp, *initial_state(
             model, nz, inp, None if b0 is None else b0[i:i + 1])))
     theta, bias = (np.column_stack([o["x"][:, j] for o in outs]) for j in (0, 1))
+    nis_g = np.column_stack([o["nis_g"] for o in outs])
     return (theta, bias, np.column_stack([o["var"][:, 0] for o in outs]),
-            np.column_stack([o["nis"] for o in outs]))
+            np.column_stack([o["nis"] for o in outs]),
+            np.where(np.isfinite(nis_g).any(axis=1), np.nansum(nis_g, axis=1), np.nan))
 
 
 def _attitude_piece(log, boom, p, noise):
     """One EKF (theta_i, b_i) per segment i."""
-    theta, bias, var_th, seg_nis = _attitude_filters(log, boom, p, noise)
+    theta, bias, var_th, seg_nis, nis_g = _attitude_filters(log, boom, p, noise)
     N = log.n_segments
     x_tcp, y_tcp = boom_tcp(theta, boom)
     _, grad = kinematic_height_series(theta, np.asarray(boom.segment_lengths, float), boom.base_height)
@@ -143,16 +146,24 @@ def _attitude_piece(log, boom, p, noise):
     nis = np.where(dof > 0, np.nansum(seg_nis, axis=1), np.nan)
     ch = {f"bias{i + 1}": bias[:, i] for i in range(N)}
     ch.update({f"sigma_theta{i + 1}": np.sqrt(var_th[:, i] + c_th) for i in range(N)})
-    ch.update(sigma_y_tcp=np.sqrt(np.sum(grad ** 2 * var_th, axis=1) + c_y), nis=nis, nis_dof=dof)
+    ch.update(sigma_y_tcp=np.sqrt(np.sum(grad ** 2 * var_th, axis=1) + c_y), nis=nis, nis_dof=dof,
+              **_along_gravity(log, nis_g))
     ch.update({f"nis{i + 1}": seg_nis[:, i] for i in range(N)})
     return PipelineResult(name="ekf_attitude", t=log.t, y_tcp=y_tcp, x_tcp=x_tcp, theta=theta,
                           channels=ch, info={})
+
+
+def _along_gravity(log, nis_g) -> dict:
+    """The channels of the NIS's share along gravity: one dof per segment sample used."""
+    return {"nis_g": nis_g,
+            "nis_g_dof": np.sum(np.isfinite(log.f_xi) & np.isfinite(log.f_zeta), axis=1)}
 
 
 def _finish(res, N, info, per_segment_nis=False):
     ch = res.channels
     info = dict(info)
     info["nis"] = nis_summary(ch["nis"], ch.pop("nis_dof"))
+    info["nis_along_gravity"] = nis_summary(ch.pop("nis_g"), ch.pop("nis_g_dof"))
     if per_segment_nis:
         info["nis_per_segment"] = {f"seg{i}": nis_summary(ch.pop(f"nis{i}"), 2)
                                    for i in range(1, N + 1)}
@@ -201,7 +212,7 @@ def _boom_piece(log, boom, p, noise, smooth: bool, name: str):
     ch.update({f"sigma_theta{i + 1}": np.sqrt(var[:, i] + c_th) for i in range(N)})
     ch.update(sigma_y_tcp=np.sqrt(var[:, iy] + c_y), y_kin=y_kin, v_tcp=x[:, iv],
               tcp_accel_bias=x[:, iba], sigma_tcp_accel_bias=np.sqrt(var[:, iba]),
-              nis=out["nis"], nis_dof=out["dof"])
+              nis=out["nis"], nis_dof=out["dof"], **_along_gravity(log, out["nis_g"]))
     return PipelineResult(name=name, t=log.t, y_tcp=y_tcp, x_tcp=x_tcp, theta=theta,
                           channels=ch, info={})
 

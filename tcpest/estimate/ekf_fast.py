@@ -39,6 +39,7 @@ class Outputs(NamedTuple):
     var: np.ndarray  # (n, d) its variances
     nis: np.ndarray  # (n,) normalised innovation squared (NaN without rows)
     dof: np.ndarray  # (n,) rows used
+    nis_g: np.ndarray  # (n,) the NIS's share along gravity (NaN without accelerometer rows)
     seg_nis: np.ndarray  # (n, N) each segment's share of the NIS (NaN: no sample)
 
 
@@ -58,7 +59,8 @@ def empty_tape(d: int) -> Tape:
 
 
 def empty_outputs(d: int, n_seg: int) -> Outputs:
-    return Outputs(np.empty((0, d)), np.empty((0, d)), np.empty(0), np.empty(0), np.empty((0, n_seg)))
+    return Outputs(np.empty((0, d)), np.empty((0, d)), np.empty(0), np.empty(0), np.empty(0),
+                   np.empty((0, n_seg)))
 
 
 @jit
@@ -75,10 +77,11 @@ def filter_loop(model, inp, x, P, k0, k1, from_prior, out, every, ck_x, ck_P, ta
                 copy_to(tape.x_prior[j], x)
                 copy2_to(tape.P_prior[j], P)
         if k > k0 or from_prior:
-            e, m = update(model, x, P, inp, k, w)
+            e, m, e_g = update(model, x, P, inp, k, w)
             if out.nis.shape[0] > 0:
                 out.nis[k] = e if m > 0 else np.nan
                 out.dof[k] = m
+                out.nis_g[k] = e_g if m > (1 if model.height else 0) else np.nan
             if out.seg_nis.shape[0] > 0:
                 copy_to(out.seg_nis[k], w.seg_nis)
         if out.x.shape[0] > 0:
@@ -96,13 +99,14 @@ def filter_loop(model, inp, x, P, k0, k1, from_prior, out, every, ck_x, ck_P, ta
 def run_filter(model: BoomModel, inp: StepInputs, x0, P0, keep: bool = True, every: int = 0,
                seg_nis: bool = False) -> dict:
     """The EKF over the log: x (n, d) posteriors, var (n, d) their variances (no rows without
-    ``keep``), nis (n,) and dof (n,) (rows used; NaN NIS without rows), with ``seg_nis`` the
+    ``keep``), nis (n,) and dof (n,) (rows used; NaN NIS without rows), nis_g (n,) the share of
+    the accelerometer rows' components along gravity, with ``seg_nis`` the
     (n, N) share of each segment, and with ``every`` > 0 the :class:`Checkpoints` of the
     posterior every ``every`` samples."""
     n = inp.f_xi.shape[0]
     d = state_size(model.n_seg, model.height)
     rows = n if keep else 0
-    out = Outputs(np.empty((rows, d)), np.empty((rows, d)), np.empty(n), np.zeros(n),
+    out = Outputs(np.empty((rows, d)), np.empty((rows, d)), np.empty(n), np.zeros(n), np.empty(n),
                   np.empty((n if seg_nis else 0, model.n_seg)))
     c = -(-n // every) if every > 0 else 0
     ck = Checkpoints(every, np.empty((c, d)), np.empty((c, d, d)))

@@ -9,7 +9,9 @@ block, where the segments' filters are independent (P stays block-diagonal).
   the step ((omega_k + omega_k+1) / 2); y_T, v_T integrate a_y - b_a exactly for a_y of eq. (32)
   linear between the samples (TCP specific force at both ends, rotated by theta_N).
 * Measurements: the 2-axis specific force g (sin theta_i, cos theta_i) of each segment (the
-  nonlinear form of eq. 25) and the pseudo-measurement 0 = y_T - y_kin(theta) of eq. (22).
+  nonlinear form of eq. 25), covariance R = r I + (r_along - r) u u^T with u = (sin theta_i,
+  cos theta_i) at the linearisation point (:func:`accel_covariance`), and the
+  pseudo-measurement 0 = y_T - y_kin(theta) of eq. (22).
 * One EKF step: :func:`predict` (x <- f(x, u), P <- F P F^T + Q) and :func:`update`, which
   processes the rows one scalar at a time (exact for rows with independent noise; a row is
   linearised where the batch update would linearise it, see :func:`update`).
@@ -51,7 +53,8 @@ class StepInputs(NamedTuple):
 
     f_xi: np.ndarray  # (n, N) m/s^2, segment specific force (NaN: missing)
     f_zeta: np.ndarray  # (n, N) m/s^2
-    r_accel: np.ndarray  # (n, N) (m/s^2)^2, per-axis variance of the accelerometer rows
+    r_accel: np.ndarray  # (n, N) (m/s^2)^2, variance of the accelerometer rows across gravity
+    r_along: np.ndarray  # (n, N) (m/s^2)^2, their variance along gravity
     rate: np.ndarray  # (n, N) rad/s, gyro rate held over step k -> k + 1 (NaN: missing)
     tcp: np.ndarray  # (n, 4) m/s^2, TCP (f_xi, f_zeta) at both ends of step k ((0, 4) without height)
     tcp_ok: np.ndarray  # (n,) bool, a TCP sample at either end of step k
@@ -142,11 +145,14 @@ def make_inputs(noise: FilterNoise, f_xi, f_zeta, omega, tcp_f_xi=None, tcp_f_ze
     """Per-sample model inputs from the log's arrays (n, N); TCP arrays for the height block."""
     f_xi, f_zeta = (np.ascontiguousarray(a, dtype=float) for a in (f_xi, f_zeta))
     r = np.column_stack([noise.r_accel(f_xi[:, i], f_zeta[:, i], i) for i in range(f_xi.shape[1])])
+    r_along = np.column_stack([noise.r_along(f_xi[:, i], f_zeta[:, i], i)
+                               for i in range(f_xi.shape[1])])
     if tcp_f_xi is None:
         tcp, tcp_ok = np.zeros((0, 4)), np.zeros(0, dtype=bool)
     else:
         tcp, tcp_ok = step_tcp(tcp_f_xi, tcp_f_zeta)
     return StepInputs(f_xi=f_xi, f_zeta=f_zeta, r_accel=np.ascontiguousarray(r),
+                      r_along=np.ascontiguousarray(r_along),
                       rate=np.ascontiguousarray(step_rates(omega)), tcp=np.ascontiguousarray(tcp),
                       tcp_ok=np.ascontiguousarray(tcp_ok))
 
@@ -256,12 +262,21 @@ def accel_jacobian(theta):
     return G * cos(theta), -G * sin(theta)
 
 
+def accel_covariance(theta, r, r_along):
+    """R (2, 2) of one segment's accelerometer rows linearised at theta: r I + (r_along - r)
+    u u^T, u = (sin theta, cos theta) the direction of gravity in the sensor frame (of h) and
+    normal to H = dh/dtheta, so that r is the variance across gravity and r_along along it."""
+    u = np.array([sin(theta), cos(theta)])
+    return r * np.eye(2) + (r_along - r) * np.outer(u, u)
+
+
 @jit(inline=True)
 def accel_row(theta, f_xi, f_zeta):
     """The 2-axis accelerometer rows of one segment, linearised at theta, as one angle row.
 
-    With H = dh/dtheta (2-vector) and isotropic noise r, rotate the innovation y onto H/|H| and
-    its normal: the normal part carries no information on the state (it adds n^2 / r to the NIS),
+    Rotate the innovation y onto H/|H| (H = dh/dtheta, 2-vector) and its normal n = u, the
+    direction of gravity: in that basis R of :func:`accel_covariance` is diag(r, r_along), so
+    the normal part carries no information on the state (it adds n^2 / r_along to the NIS) and
     the part along H is a row on theta with innovation nu = H.y / |H|^2 and variance r / |H|^2.
     Returns (nu, n, |H|^2).
     """
@@ -499,7 +514,8 @@ def scalar_update(x, P, h, nu, r, lo, hi, a):
 
 @jit(inline=True)
 def update(model, x, P, inp, k, w):
-    """Measurement update at sample k; returns (NIS, rows used (dof)).
+    """Measurement update at sample k; returns (NIS, rows used (dof), the NIS's share of the
+    accelerometer rows' components along gravity (one dof per segment used)).
 
     The rows are processed one by one, each linearised where the batch EKF update linearises it
     (its innovation corrected by -h.(x - x_lin)): joint mode (``coupled``) every row at the
@@ -513,6 +529,7 @@ def update(model, x, P, inp, k, w):
     copy_to(x_lin, x)
     hi = 2 * N if (model.height and not model.coupled) else d
     nis = 0.0
+    nis_g = 0.0
     dof = 0
     for i in range(N):
         fx, fz = inp.f_xi[k, i], inp.f_zeta[k, i]
@@ -523,9 +540,11 @@ def update(model, x, P, inp, k, w):
         r = inp.r_accel[k, i]
         fill(h, 0.0)
         h[i] = 1.0
-        e = nrm * nrm / r + scalar_update(x, P, h, nu - (x[i] - x_lin[i]), r / hh, 0, hi, w.a)
+        e_g = nrm * nrm / inp.r_along[k, i]
+        e = e_g + scalar_update(x, P, h, nu - (x[i] - x_lin[i]), r / hh, 0, hi, w.a)
         w.seg_nis[i] = e
         nis += e
+        nis_g += e_g
         dof += 2
     if model.height:
         if not model.coupled:
@@ -535,4 +554,4 @@ def update(model, x, P, inp, k, w):
             nu -= h[j] * (x[j] - x_lin[j])
         nis += scalar_update(x, P, h, nu, model.r_kin, 0 if model.coupled else 2 * N, d, w.a)
         dof += 1
-    return nis, dof
+    return nis, dof, nis_g

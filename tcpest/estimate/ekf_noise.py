@@ -1,18 +1,25 @@
 """Noise model of the Kalman pipelines: per-sample figures at the log's sample period.
 
 White noise of density D gives the per-sample std D / sqrt(dt); a random walk of density D
-adds D^2 dt per sample. The segment accelerometer rows can get an adaptive variance
-(translational acceleration shows as |f| != g; ``adaptive_gain``, off by default because a
-variance that follows the motion biases the mean inclination, docs/kalman.md); the kinematic
-pseudo-measurement gets the variance that puts
-the height loop's crossover at ``height_crossover``. The consider terms are variances the
+adds D^2 dt per sample. The 2-axis accelerometer row of a segment has the covariance
+R = r_f I + q_par u u^T, u = (sin theta, cos theta) the direction of gravity in the sensor
+frame: r_f (sensor noise + translational acceleration as white noise) across u, where the row
+carries theta, and along u the running mean square of |f| - g (the translational acceleration
+along gravity, coloured on a pumping boom), which carries no information on theta and only
+sets how the NIS normalises that component (:func:`running_mean_square`,
+``along_gravity_window``). The rows can also get an adaptive variance (``adaptive_gain``, off by
+default because a variance that follows the motion biases the mean inclination,
+docs/kalman.md); the kinematic pseudo-measurement gets the variance that puts the height loop's
+crossover at ``height_crossover``. The consider terms are variances the
 filters cannot reduce and that are added to the reported sigmas only.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from math import exp
 
 import numpy as np
+from scipy import signal
 
 from tcpest.conventions import G
 from tcpest.errors import ConfigError
@@ -27,6 +34,8 @@ class FilterNoise:
     q_theta: np.ndarray  # (N,) rad^2, gyro white noise integrated over one sample
     q_bias: np.ndarray  # (N,) (rad/s)^2 per sample, gyro bias random walk
     r_f: np.ndarray  # (N,) (m/s^2)^2 per axis: accelerometer noise + translational acceleration
+    r_white: np.ndarray  # (N,) (m/s^2)^2 per axis: accelerometer white noise alone
+    along_gravity_window: float  # s, of the rows' variance along gravity; 0: isotropic R
     adaptive_gain: float  # 1
     adaptive_deadband: float  # m/s^2
     r_kin: float  # m^2, kinematic height pseudo-measurement
@@ -47,6 +56,17 @@ class FilterNoise:
         dev = np.maximum(np.abs(np.hypot(f_xi, f_zeta) - G) - self.adaptive_deadband, 0.0)
         return self.r_f[i] + self.adaptive_gain * dev * dev
 
+    def r_along(self, f_xi, f_zeta, i):
+        """Variance (n,) of segment i's row along gravity, r_f + q_par of R = r_f I + q_par u u^T:
+        the causal running mean square of |f| - g (:func:`running_mean_square`, prior r_f worth
+        PRIOR_S seconds), at least the sensor's white noise r_white; without a window the
+        isotropic :meth:`r_accel`."""
+        if not self.along_gravity_window > 0:
+            return self.r_accel(f_xi, f_zeta, i)
+        ms = running_mean_square(np.hypot(f_xi, f_zeta) - G, self.dt, self.along_gravity_window,
+                                 self.r_f[i], PRIOR_S)
+        return np.maximum(ms, self.r_white[i])
+
     def crossover(self) -> float:
         """Crossover (rad/s) of height-from-acceleration vs kinematics: (q_c / r_c)^(1/4)."""
         q_c = self.var_acc * self.dt
@@ -56,7 +76,29 @@ class FilterNoise:
     def segment(self, i: int) -> "FilterNoise":
         """The figures of segment i alone (a one-segment filter, as ``ekf_attitude`` runs)."""
         sl = slice(i, i + 1)
-        return replace(self, q_theta=self.q_theta[sl], q_bias=self.q_bias[sl], r_f=self.r_f[sl])
+        return replace(self, q_theta=self.q_theta[sl], q_bias=self.q_bias[sl], r_f=self.r_f[sl],
+                       r_white=self.r_white[sl])
+
+
+#: s, weight of the prior r_f in :meth:`FilterNoise.r_along` (as that many seconds of samples)
+PRIOR_S = 1.0
+
+
+def running_mean_square(e, dt: float, window: float, prior: float, prior_s: float):
+    """Causal exponentially weighted mean of e^2 before each sample (n,): at sample k
+
+        (w0 l^k prior + sum_{j<k} l^(k-1-j) e_j^2) / (w0 l^k + sum_{j<k} l^(k-1-j)),
+
+    l = exp(-dt / window), w0 = prior_s / dt samples (at least 1) of ``prior``, NaN samples left
+    out. It uses no sample at or after k: a row normalised by it is predicted, not fitted.
+    """
+    e = np.asarray(e, float)
+    ok = np.isfinite(e)
+    w0 = max(prior_s / dt, 1.0)
+    a = [1.0, -exp(-dt / window)]
+    num = signal.lfilter([1.0], a, np.concatenate([[w0 * prior], np.where(ok, e * e, 0.0)]))
+    den = signal.lfilter([1.0], a, np.concatenate([[w0], ok.astype(float)]))
+    return num[:-1] / den[:-1]
 
 
 def per_segment(val, n: int, name: str) -> np.ndarray:
@@ -96,6 +138,8 @@ def filter_noise(p: EkfParams, dt: float, n_segments: int) -> FilterNoise:
         q_theta=gyro_d ** 2 * dt,
         q_bias=np.full(n_segments, p.gyro_bias_rw ** 2 * dt),
         r_f=acc_d ** 2 / dt + p.trans_accel_std ** 2,
+        r_white=acc_d ** 2 / dt,
+        along_gravity_window=p.along_gravity_window,
         adaptive_gain=p.adaptive_gain,
         adaptive_deadband=p.adaptive_deadband,
         r_kin=kinematic_variance(p, dt, n_segments),

@@ -71,6 +71,10 @@ class EkfParams:
     # a variance that follows the motion biases the mean inclination, docs/kalman.md)
     adaptive_gain: float = setting(0.0, ge=0, tune=(1e-2, 1e2))
     adaptive_deadband: float = setting(0.05, ge=0, unit="m/s^2")
+    # time constant of the running mean square of |f| - g that sets each accelerometer row's
+    # variance along gravity (R = r_f I + q_par u u^T; the theta direction keeps r_f);
+    # 0: isotropic R = r_f I (the previous release)
+    along_gravity_window: float = setting(10.0, ge=0, unit="s")
     # ekf: accelerometer above, kinematics below (sets R_kin)
     height_crossover: float = setting(0.5, gt=0, unit="rad/s", tune=(0.02, 10.0))
     # joint update (True) or Schmidt blocks (False); None: ekf False, ekf_rts True

@@ -2,8 +2,9 @@
 
 The same model (:mod:`tcpest.estimate.ekf_model`: f, F, Q, h, H) run by filterpy's
 ``ExtendedKalmanFilter``: its ``predict`` propagates P = F P F^T + Q densely and its ``update``
-processes all rows of a sample at once (2 per segment accelerometer, unreduced, plus the
-kinematic row) with the Joseph form. The Schmidt-block update, which filterpy does not have,
+processes all rows of a sample at once (2 per segment accelerometer, unreduced, with their 2x2
+covariance of :func:`~tcpest.estimate.ekf_model.accel_covariance`, plus the kinematic row) with
+the Joseph form. The Schmidt-block update, which filterpy does not have,
 is the textbook batch consider update written out below. Slow (Python objects per step) and
 it keeps every covariance for the smoother: meant to check the compiled loops on short logs.
 The only module of tcpest that imports filterpy.
@@ -13,9 +14,10 @@ from __future__ import annotations
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
-from tcpest.estimate.ekf_model import (BoomModel, StepInputs, measurement, measurement_jacobian,
-                                       state_size, step_input, step_process_noise, transition,
-                                       transition_jacobian)
+from tcpest.conventions import G
+from tcpest.estimate.ekf_model import (BoomModel, StepInputs, accel_covariance, measurement,
+                                       measurement_jacobian, state_size, step_input,
+                                       step_process_noise, transition, transition_jacobian)
 
 
 class ReferenceEKF(ExtendedKalmanFilter):
@@ -56,50 +58,71 @@ class ReferenceEKF(ExtendedKalmanFilter):
         return (y.T @ SI @ y).item()
 
 
-def _schmidt_update(ekf: ReferenceEKF, z, r, valid) -> float:
+def _schmidt_update(ekf: ReferenceEKF, z, R, valid) -> float:
     """Accelerometer rows -> (theta, b) only, then the kinematic row at the updated theta ->
     (y_T, v_T, b_a) only."""
     N = ekf.model.n_seg
     attitude = np.arange(ekf.dim_x) < 2 * N
     nis = 0.0
     if valid.any():
-        nis += ekf.update_schmidt(z[:-1], np.diag(r[:-1]), valid, attitude,
+        nis += ekf.update_schmidt(z[:-1], R[:-1, :-1], valid, attitude,
                                   ekf.model._replace(height=False))
-    return nis + ekf.update_schmidt(z[-1:], np.array([[r[-1]]]), np.zeros(N, dtype=bool), ~attitude)
+    return nis + ekf.update_schmidt(z[-1:], R[-1:, -1:], np.zeros(N, dtype=bool), ~attitude)
 
 
-def _update(ekf: ReferenceEKF, inp: StepInputs, k: int) -> tuple[float, int]:
+def _noise(ekf: ReferenceEKF, inp: StepInputs, k: int, valid):
+    """R of the sample's rows (block-diagonal: 2x2 per segment, then R_kin) at the prior, and
+    the NIS share of the rows' components along gravity, (u.y)^2 / r_along per segment."""
+    model = ekf.model
+    theta = ekf.x[:model.n_seg, 0]
+    idx = np.flatnonzero(valid)
+    R = np.zeros((2 * idx.size + (1 if model.height else 0),) * 2)
+    nis_g = 0.0
+    for j, i in enumerate(idx):
+        R[2 * j:2 * j + 2, 2 * j:2 * j + 2] = accel_covariance(theta[i], inp.r_accel[k, i],
+                                                               inp.r_along[k, i])
+        along = np.sin(theta[i]) * inp.f_xi[k, i] + np.cos(theta[i]) * inp.f_zeta[k, i] - G
+        nis_g += along ** 2 / inp.r_along[k, i]
+    if model.height:
+        R[-1, -1] = model.r_kin
+    return R, nis_g
+
+
+def _update(ekf: ReferenceEKF, inp: StepInputs, k: int) -> tuple[float, int, float]:
+    """The update of sample k: (NIS, rows used, the NIS's share along gravity)."""
     model = ekf.model
     fx, fz = inp.f_xi[k], inp.f_zeta[k]
     valid = np.isfinite(fx) & np.isfinite(fz)
     z = np.column_stack([fx[valid], fz[valid]]).ravel()
-    r = np.repeat(inp.r_accel[k][valid], 2)
     if model.height:
-        z, r = np.append(z, 0.0), np.append(r, model.r_kin)
+        z = np.append(z, 0.0)
     if z.size == 0:
-        return np.nan, 0
+        return np.nan, 0, np.nan
+    R, nis_g = _noise(ekf, inp, k, valid)
+    nis_g = nis_g if valid.any() else np.nan
     if model.height and not model.coupled:
-        return _schmidt_update(ekf, z, r, valid), z.size
-    ekf.update(z[:, None], ekf.jacobian, ekf.hx, R=np.diag(r), args=(valid,), hx_args=(valid,))
-    return (ekf.y.T @ ekf.SI @ ekf.y).item(), z.size
+        return _schmidt_update(ekf, z, R, valid), z.size, nis_g
+    ekf.update(z[:, None], ekf.jacobian, ekf.hx, R=R, args=(valid,), hx_args=(valid,))
+    return (ekf.y.T @ ekf.SI @ ekf.y).item(), z.size, nis_g
 
 
 def run_filter_filterpy(model: BoomModel, inp: StepInputs, x0, P0, store: bool = False) -> dict:
-    """The EKF sample by sample on filterpy: x, var (n, d), nis, dof (n,) as
+    """The EKF sample by sample on filterpy: x, var (n, d), nis, dof, nis_g (n,) as
     :func:`tcpest.estimate.ekf_fast.run_filter`; with ``store`` also P (n, d, d), x_prior,
     P_prior (prediction of sample k from k - 1; entry 0 the prior) and F (n, d, d), the Jacobian
     of step k -> k + 1."""
     n = inp.f_xi.shape[0]
     d = state_size(model.n_seg, model.height)
     ekf = ReferenceEKF(model, x0, P0)
-    out = {"x": np.empty((n, d)), "var": np.empty((n, d)), "nis": np.empty(n), "dof": np.zeros(n)}
+    out = {"x": np.empty((n, d)), "var": np.empty((n, d)), "nis": np.empty(n), "dof": np.zeros(n),
+           "nis_g": np.empty(n)}
     if store:
         out.update(P=np.empty((n, d, d)), x_prior=np.empty((n, d)), P_prior=np.empty((n, d, d)),
                    F=np.zeros((n, d, d)))
         out["x_prior"][0], out["P_prior"][0] = x0, P0
     u, Q = np.zeros(model.n_seg + 4), np.zeros((d, d))
     for k in range(n):
-        out["nis"][k], out["dof"][k] = _update(ekf, inp, k)
+        out["nis"][k], out["dof"][k], out["nis_g"][k] = _update(ekf, inp, k)
         out["x"][k], out["var"][k] = ekf.x[:, 0], np.diag(ekf.P)
         if store:
             out["P"][k] = ekf.P
