@@ -95,7 +95,8 @@ def test_attitude_fast_equals_filterpy_per_segment():
         args = _segment_filter(log, noise, i)
         ref = run_filter_filterpy(*args)
         fast = ekf_fast.run_filter(*args)
-        for key in ("x", "var", "nis", "dof"):
+        assert not np.allclose(args[1].r_along, args[1].r_accel)  # R is anisotropic here
+        for key in ("x", "var", "nis", "dof", "nis_g"):
             np.testing.assert_allclose(fast[key], ref[key], rtol=0, atol=1e-9, err_msg=f"{key} seg {i}")
         assert np.isnan(ref["nis"]).sum() == np.isnan(fast["nis"]).sum() > 0 or i in (2, 3)
 
@@ -108,6 +109,8 @@ def test_attitude_pipeline_fast_equals_filterpy():
     np.testing.assert_allclose(a.y_tcp, b.y_tcp, atol=1e-9)
     for key in a.channels:
         np.testing.assert_allclose(a.channels[key], b.channels[key], atol=1e-9, err_msg=key)
+    for key in ("nis", "nis_along_gravity"):
+        assert a.info[key]["mean"] == pytest.approx(b.info[key]["mean"], abs=1e-9)
 
 
 @pytest.mark.parametrize("coupled", [False, True])
@@ -117,7 +120,7 @@ def test_boom_fast_equals_filterpy(coupled):
     args = _boom_filter(log, noise)
     ref = run_filter_filterpy(*args, store=True)
     fast = ekf_fast.run_filter(*args)
-    for key in ("x", "var", "nis", "dof"):
+    for key in ("x", "var", "nis", "dof", "nis_g"):
         np.testing.assert_allclose(fast[key], ref[key], rtol=0, atol=1e-9, err_msg=key)
     # the compiled re-run keeps what filterpy stored: posteriors, predictions, Jacobians
     tape = ekf_fast.full_tape(*args)
@@ -139,6 +142,8 @@ def test_boom_pipelines_fast_equal_filterpy():
         np.testing.assert_allclose(a.y_tcp, b.y_tcp, atol=1e-9)
         for key in a.channels:
             np.testing.assert_allclose(a.channels[key], b.channels[key], atol=1e-9, err_msg=key)
+        for key in ("nis", "nis_along_gravity"):
+            assert a.info[key]["mean"] == pytest.approx(b.info[key]["mean"], abs=1e-9)
 
 
 # -- the RTS backward pass against filterpy's smoother ----------------------------------------
@@ -279,6 +284,14 @@ def test_first_order_hold_has_no_half_sample_lag():
     assert abs(rel_e.imag + np.pi * 0.3 * log.dt) < 5e-4  # -omega T / 2: the lag we avoid
 
 
+def _pumping_rigid_log():
+    """A rigid boom whose joints swing 0.02 rad at 0.3 Hz for 60 s (noise, gyro bias)."""
+    t = np.arange(0, 60, 0.01)
+    th, thd, thdd = sine_motion(t, [0.6, 0.2, -0.2, -0.4], [0.02] * 4, [0.3] * 4)
+    return rigid_boom_log(BOOM, t, th, thd, thdd, gyro_bias=0.01, noise_f=0.02,
+                          noise_omega=0.002, seed=2)
+
+
 @pytest.mark.parametrize("name", ["ekf_attitude", "ekf", "ekf_rts"])
 def test_mean_inclination_of_a_pumping_boom_is_not_biased(name):
     """Joints swinging 0.02 rad at 0.3 Hz: the mid-segment IMUs' centripetal acceleration
@@ -287,10 +300,8 @@ def test_mean_inclination_of_a_pumping_boom_is_not_biased(name):
     whole periods is 0: its mean inclination is within 1 mrad of the truth. The adaptive
     inflation of R by ||f| - g| weights the samples by the motion's phase and moved the mean by
     up to 3.7 mrad (6 cm of y_T); it is off by default."""
-    t = np.arange(0, 60, 0.01)
-    th, thd, thdd = sine_motion(t, [0.6, 0.2, -0.2, -0.4], [0.02] * 4, [0.3] * 4)
-    log = rigid_boom_log(BOOM, t, th, thd, thdd, gyro_bias=0.01, noise_f=0.02,
-                         noise_omega=0.002, seed=2)
+    log = _pumping_rigid_log()
+    th = log.true_theta()
     w = log.t >= 30.0  # 9 periods
     theta_a = np.arctan2(log.f_xi, log.f_zeta)
     assert np.max(np.abs(np.mean(theta_a[w] - th[w], axis=0))) > 2.5e-3  # the disturbance
@@ -298,6 +309,29 @@ def test_mean_inclination_of_a_pumping_boom_is_not_biased(name):
         res = get_pipeline(name)(log, BOOM, params)
         worst = np.max(np.abs(np.mean(res.theta[w] - th[w], axis=0)))
         assert (worst < 1e-3) == ok, (params, worst)
+
+
+@pytest.mark.parametrize("name", ["ekf_attitude", "ekf", "ekf_rts"])
+def test_the_variance_along_gravity_changes_the_nis_only(name):
+    """The rows' component along gravity carries no information on theta: its variance
+    (along_gravity_window; 0 = isotropic R) leaves every estimate and sigma unchanged and sets
+    the NIS share of that component, which the pumping's vertical translational acceleration
+    lifts far above its dof with the isotropic R."""
+    log = _pumping_rigid_log()
+    runs = {w: get_pipeline(name)(log, BOOM, {"along_gravity_window": w}) for w in (0.0, 3.0, 10.0)}
+    base = runs[10.0]
+    for w, res in runs.items():
+        np.testing.assert_array_equal(res.theta, base.theta, err_msg=str(w))
+        np.testing.assert_array_equal(res.y_tcp, base.y_tcp, err_msg=str(w))
+        for key in base.channels:
+            if key != "nis":
+                np.testing.assert_array_equal(res.channels[key], base.channels[key], err_msg=key)
+    along = {w: r.info["nis_along_gravity"] for w, r in runs.items()}
+    assert along[10.0]["expected_mean"] == 4
+    assert along[0.0]["mean"] > 3 * 4  # isotropic: the vertical acceleration's share
+    for w in (3.0, 10.0):
+        assert 0.9 < along[w]["mean"] / 4 < 1.15, (w, along[w])
+        assert runs[w].info["nis"]["mean"] < runs[0.0].info["nis"]["mean"] - 0.7 * along[0.0]["mean"]
 
 
 # -- consistency: 3-sigma bounds and NIS ------------------------------------------------------
@@ -371,6 +405,29 @@ def test_three_sigma_on_a_simulated_flexible_boom(sim_log):
         assert _inside(res.y_tcp[w] - y[w], res.channels["sigma_y_tcp"][w]) >= 0.95, name
         for i in range(4):
             assert _inside(res.theta[w, i] - th[w, i], res.channels[f"sigma_theta{i + 1}"][w]) >= 0.95
+
+
+def test_nis_near_its_dof_on_the_sample_and_field_logs():
+    """The pumping logs (simulated flexible boom, and the walkthrough's field recording): the
+    rows' components along gravity, normalised by their running mean square, have NIS about 1
+    per segment (with the isotropic R they had 3.3-4.2, which put the NIS at 1.8-2.7 times its
+    dof); the whole NIS is then between 0.6 and 1.2 times its dof (below 1 where the default
+    trans_accel_std is larger than the horizontal translational accelerations, docs/kalman.md)."""
+    import warnings
+
+    from tcpest.io import read_log
+    field = REPO / "sample_logs" / "field"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        boom = load_boom(field / "boom.toml")
+        logs = [(name, log, load_boom()) for name, log in _sample_logs()]
+        logs.append(("field pump", read_log(field / "pump", boom), boom))
+    for label, log, boom in logs:
+        for name in ("ekf_attitude", "ekf", "ekf_rts"):
+            res = get_pipeline(name)(log, boom)
+            nis, along = res.info["nis"], res.info["nis_along_gravity"]
+            assert 0.95 < along["mean"] / along["expected_mean"] < 1.1, (label, name, along)
+            assert 0.6 < nis["mean"] / nis["expected_mean"] < 1.2, (label, name, nis)
 
 
 # -- ekf_rts at least as accurate as ekf -------------------------------------------------------

@@ -92,10 +92,12 @@ def test_measurements_are_the_sensor_physics():
     np.testing.assert_allclose(grad, np.array(LENGTHS[4]) * np.cos(th), atol=1e-12)
 
 
-def test_the_accelerometer_row_reduction_equals_the_two_row_update():
-    """2 rows g (sin, cos) with noise r I: the scalar angle row of accel_row gives the same
-    x, P and NIS as the textbook 2-row update."""
-    rng = np.random.default_rng(1)
+@pytest.mark.parametrize("anisotropic", [False, True])
+def test_the_accelerometer_row_reduction_equals_the_two_row_update(anisotropic):
+    """2 rows g (sin, cos) with noise R = r I + (r_along - r) u u^T (accel_covariance; u along
+    gravity): the scalar angle row of accel_row plus n^2 / r_along gives the same x, P and NIS
+    as the textbook 2-row update, and the along-gravity share is (u.y)^2 / r_along."""
+    rng = np.random.default_rng(1 + anisotropic)
     for _ in range(20):
         d = 4
         A = rng.normal(size=(d, d))
@@ -103,20 +105,37 @@ def test_the_accelerometer_row_reduction_equals_the_two_row_update():
         x = rng.normal(size=d)
         fx, fz = rng.normal([3.0, 9.0], 0.5)
         r = rng.uniform(0.01, 1.0)
+        r_along = rng.uniform(0.001, 3.0) if anisotropic else r
         H = np.zeros((2, d))
         H[:, 0] = M.accel_jacobian(x[0])
         y = np.array([fx, fz]) - np.array(M.accel_measurement(x[0]))
-        S = H @ P @ H.T + r * np.eye(2)
+        R = M.accel_covariance(x[0], r, r_along)
+        S = H @ P @ H.T + R
         K = P @ H.T @ np.linalg.inv(S)
         x_ref, P_ref = x + K @ y, P - K @ S @ K.T
         nis_ref = y @ np.linalg.solve(S, y)
         nu, nrm, hh = M.accel_row(x[0], fx, fz)
         h = np.eye(d)[0]
         x1, P1 = x.copy(), P.copy()
-        nis = nrm * nrm / r + M.scalar_update(x1, P1, h, nu, r / hh, 0, d, np.empty(d))
+        nis_g = nrm * nrm / r_along
+        nis = nis_g + M.scalar_update(x1, P1, h, nu, r / hh, 0, d, np.empty(d))
         np.testing.assert_allclose(x1, x_ref, atol=1e-12)
         np.testing.assert_allclose(P1, P_ref, atol=1e-12)
         assert nis == pytest.approx(nis_ref, rel=1e-12)
+        u = np.array([np.sin(x[0]), np.cos(x[0])])
+        assert nis_g == pytest.approx((u @ y) ** 2 / r_along, rel=1e-12)
+
+
+def test_accel_covariance_is_r_across_gravity_and_r_along_along_it():
+    """Eigenvectors of R: h = g (sin, cos) (the specific force at rest, along gravity;
+    eigenvalue r_along) and H = dh/dtheta (normal to it, eigenvalue r)."""
+    for theta in np.linspace(-1.5, 1.5, 7):
+        R = M.accel_covariance(theta, 0.01, 0.3)
+        u = np.array(M.accel_measurement(theta))
+        H = np.array(M.accel_jacobian(theta))
+        np.testing.assert_allclose(R @ u, 0.3 * u, atol=1e-12)
+        np.testing.assert_allclose(R @ H, 0.01 * H, atol=1e-12)
+        np.testing.assert_array_equal(R, R.T)
 
 
 def test_schmidt_scalar_update_is_the_joseph_form_with_zero_gain_rows():
