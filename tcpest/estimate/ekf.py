@@ -112,8 +112,9 @@ def initial_biases(log, p: EkfParams) -> np.ndarray | None:
 
 def _attitude_filters(log, boom, p, noise):
     """theta, b, var(theta), each segment's NIS (n, N) and the NIS's share along gravity (n,)
-    of the attitude EKFs: the model without the height block. Fast: one run over all segments (their filters are independent:
-    P stays block-diagonal, exactly); filterpy: one filter per segment."""
+    of the attitude EKFs: the model without the height block. Fast: one run over all segments
+    (their filters are independent: P stays block-diagonal, exactly); filterpy: one filter per
+    segment."""
     N = log.n_segments
     b0 = initial_biases(log, p)
     if p.implementation == "fast":

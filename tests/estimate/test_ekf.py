@@ -97,7 +97,8 @@ def test_attitude_fast_equals_filterpy_per_segment():
         fast = ekf_fast.run_filter(*args)
         assert not np.allclose(args[1].r_along, args[1].r_accel)  # R is anisotropic here
         for key in ("x", "var", "nis", "dof", "nis_g"):
-            np.testing.assert_allclose(fast[key], ref[key], rtol=0, atol=1e-9, err_msg=f"{key} seg {i}")
+            np.testing.assert_allclose(fast[key], ref[key], rtol=0, atol=1e-9,
+                                       err_msg=f"{key} seg {i}")
         assert np.isnan(ref["nis"]).sum() == np.isnan(fast["nis"]).sum() > 0 or i in (2, 3)
 
 
@@ -331,7 +332,8 @@ def test_the_variance_along_gravity_changes_the_nis_only(name):
     assert along[0.0]["mean"] > 3 * 4  # isotropic: the vertical acceleration's share
     for w in (3.0, 10.0):
         assert 0.9 < along[w]["mean"] / 4 < 1.15, (w, along[w])
-        assert runs[w].info["nis"]["mean"] < runs[0.0].info["nis"]["mean"] - 0.7 * along[0.0]["mean"]
+        drop = runs[0.0].info["nis"]["mean"] - runs[w].info["nis"]["mean"]
+        assert drop > 0.7 * along[0.0]["mean"]  # the excess was the along-gravity share
 
 
 # -- consistency: 3-sigma bounds and NIS ------------------------------------------------------
