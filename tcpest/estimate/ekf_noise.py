@@ -59,13 +59,13 @@ class FilterNoise:
     def r_along(self, f_xi, f_zeta, i):
         """Variance (n,) of segment i's row along gravity, r_f + q_par of R = r_f I + q_par u u^T:
         the causal running mean square of |f| - g (:func:`running_mean_square`, prior r_f worth
-        PRIOR_S seconds), at least the sensor's white noise r_white; without a window the
-        isotropic :meth:`r_accel`."""
+        PRIOR_S seconds), at least FLOOR r_white; without a window the isotropic
+        :meth:`r_accel`."""
         if not self.along_gravity_window > 0:
             return self.r_accel(f_xi, f_zeta, i)
         ms = running_mean_square(np.hypot(f_xi, f_zeta) - G, self.dt, self.along_gravity_window,
                                  self.r_f[i], PRIOR_S)
-        return np.maximum(ms, self.r_white[i])
+        return np.maximum(ms, FLOOR * self.r_white[i])
 
     def crossover(self) -> float:
         """Crossover (rad/s) of height-from-acceleration vs kinematics: (q_c / r_c)^(1/4)."""
@@ -82,6 +82,11 @@ class FilterNoise:
 
 #: s, weight of the prior r_f in :meth:`FilterNoise.r_along` (as that many seconds of samples)
 PRIOR_S = 1.0
+#: lower bound of the variance along gravity, in units of the sensor's white noise r_white: a
+#: guard for noise-free data only, low enough never to bind on a sensor that has that noise
+#: (the running mean square of white noise scatters by a few percent over a 10 s window; a
+#: floor at r_white itself would cut that scatter on one side and bias the NIS low)
+FLOOR = 0.01
 
 
 def running_mean_square(e, dt: float, window: float, prior: float, prior_s: float):

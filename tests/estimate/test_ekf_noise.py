@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from tcpest.conventions import G
-from tcpest.estimate.ekf_noise import PRIOR_S, filter_noise, running_mean_square
+from tcpest.estimate.ekf_noise import FLOOR, PRIOR_S, filter_noise, running_mean_square
 from tcpest.estimate.ekf_params import EkfParams
 
 
@@ -63,13 +63,13 @@ def test_running_mean_square_of_white_noise_is_its_variance():
 
 
 def test_r_along_window_floor_and_off():
-    """Along gravity: the running mean square of |f| - g, never below the sensor's white noise;
-    along_gravity_window = 0 gives the isotropic R (the previous release)."""
+    """Along gravity: the running mean square of |f| - g, never below FLOOR times the sensor's
+    white noise; along_gravity_window = 0 gives the isotropic R (the previous release)."""
     dt = 0.01
-    n = 9000  # at rest for 60 s (the prior fades with the window), then pumping for 30 s
+    n = 11000  # at rest for 80 s (the prior fades with the window), then pumping for 30 s
     theta = 0.3
     rng = np.random.default_rng(1)
-    dev = np.where(np.arange(n) < 6000, 0.0, 0.5 * np.sin(2 * np.pi * 0.3 * dt * np.arange(n)))
+    dev = np.where(np.arange(n) < 8000, 0.0, 0.5 * np.sin(2 * np.pi * 0.3 * dt * np.arange(n)))
     f_xi, f_zeta = (G + dev) * math.sin(theta), (G + dev) * math.cos(theta)
     noise = filter_noise(EkfParams(), dt, 1)
     v = noise.r_along(f_xi, f_zeta, 0)
@@ -77,10 +77,10 @@ def test_r_along_window_floor_and_off():
     lam, w0 = math.exp(-dt / 10.0), PRIOR_S / dt
     fading = w0 * lam ** 1000 * noise.r_f[0] / (w0 * lam ** 1000 + (1 - lam ** 1000) / (1 - lam))
     assert v[1000] == pytest.approx(fading, rel=1e-9) and fading > noise.r_white[0]  # 10 s at rest
-    np.testing.assert_array_equal(v[4000:6001], noise.r_white[0])  # then the floor
-    assert v[-1] == pytest.approx(np.mean(dev[6000:] ** 2), rel=0.2)  # pumping: its mean square
+    np.testing.assert_array_equal(v[7000:8001], FLOOR * noise.r_white[0])  # then the floor
+    assert v[-1] == pytest.approx(np.mean(dev[8000:] ** 2), rel=0.2)  # pumping: its mean square
     np.testing.assert_allclose(v, np.maximum(running_mean_square(
-        np.hypot(f_xi, f_zeta) - G, dt, 10.0, noise.r_f[0], PRIOR_S), noise.r_white[0]))
+        np.hypot(f_xi, f_zeta) - G, dt, 10.0, noise.r_f[0], PRIOR_S), FLOOR * noise.r_white[0]))
     off = filter_noise(EkfParams(along_gravity_window=0.0), dt, 1)
     f_xi = f_xi + rng.normal(0, 0.02, n)
     np.testing.assert_array_equal(off.r_along(f_xi, f_zeta, 0), off.r_accel(f_xi, f_zeta, 0))
