@@ -15,15 +15,19 @@ Tables:
                       from the fitted gyro bias (start = "fit");
   docs/calibration.md the field log with the nominal and the calibrated boom file, both starts;
   docs/kalman.md      the EKFs with the adaptive inflation of R on (adaptive_gain = 1, the
-                      previous default) and off, their NIS at three trans_accel_std, their mean
-                      inclination errors, the results table of the sample logs and their
-                      3-sigma / NIS consistency figures.
+                      previous default) and off; their NIS with the inflation, with isotropic R
+                      and with the variance along gravity (the default), its shares along and
+                      across gravity, and at four trans_accel_std; their mean inclination
+                      errors, the results table of the sample logs and their 3-sigma / NIS
+                      consistency figures, and those of the matched-noise rigid log of the
+                      tests.
 """
 from __future__ import annotations
 
 import sys
 import tempfile
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -35,9 +39,12 @@ sys.path.insert(0, str(HERE))
 from doctable import DocTable  # noqa: E402
 
 from tcpest.boom import load_boom  # noqa: E402
+from tcpest.conventions import G  # noqa: E402
+from tcpest.estimate.pipelines import get_pipeline  # noqa: E402
 from tcpest.io import read_log  # noqa: E402
 from tcpest.io.reference import read_reference  # noqa: E402
 from tcpest.runner import run_pipelines  # noqa: E402
+from tcpest.sim.rigid import rigid_boom_log, sine_motion  # noqa: E402
 from tcpest.workflows.calibrate import calibrate  # noqa: E402
 
 WARMUP = 20.0
@@ -45,10 +52,10 @@ PIPES = ("accel_lp", "observer", "cf", "cf3", "ekf_attitude", "ekf", "ekf_rts")
 EKFS = ("ekf_attitude", "ekf", "ekf_rts")
 #: the previous release's defaults, for comparison
 OLD = {"observer": {"start": "robust"}, "cf": {"start": "robust"}, "cf3": {"start": "robust"},
-       **{n: {"start": "first", "adaptive_gain": 1.0} for n in EKFS}}
-ADAPTIVE = {n: {"adaptive_gain": 1.0} for n in EKFS}
+       **{n: {"start": "first", "adaptive_gain": 1.0, "along_gravity_window": 0.0} for n in EKFS}}
+ADAPTIVE = {n: {"adaptive_gain": 1.0, "along_gravity_window": 0.0} for n in EKFS}
 WINDOWS = ((10, 20), (20, 30), (50, 60), (110, 120))
-TRANS_ACCEL_STDS = (0.1, 0.2, 0.3)
+TRANS_ACCEL_STDS = (0.05, 0.07, 0.1, 0.15)
 FIELD = REPO / "sample_logs" / "field"
 
 
@@ -147,11 +154,23 @@ def calibration_table(out: DocTable, nominal, calibrated) -> None:
         out.print(f"| {p} | " + " | ".join(cells) + " |")
 
 
-def _nis_cell(run, stats) -> str:
-    nis = [run.results[p].info["nis"] for p in ("ekf_attitude", "ekf")]
-    e = stats["ekf"]["y_tcp"]
-    return (f"{nis[0]['mean']:.1f} / {nis[0]['expected_mean']:.0f}, {nis[1]['mean']:.1f} / "
-            f"{nis[1]['expected_mean']:.0f}; {100 * e['rmse']:.2f} / {100 * e['dyn_rmse']:.2f}")
+def _nis_ratios(run) -> str:
+    """NIS mean / rows of the three EKFs, "a / b / c"."""
+    nis = [run.results[p].info["nis"] for p in EKFS]
+    return " / ".join(f"{n['mean'] / n['expected_mean']:.2f}" for n in nis)
+
+
+def _shares(run) -> tuple[float, float]:
+    """ekf_attitude's NIS share per segment along gravity, and per row across it."""
+    info = run.results["ekf_attitude"].info
+    along = info["nis_along_gravity"]
+    n_seg = along["expected_mean"]
+    return along["mean"] / n_seg, (info["nis"]["mean"] - along["mean"]) / n_seg
+
+
+def _same_estimates(a, b) -> bool:
+    return all(np.array_equal(a.results[p].y_tcp, b.results[p].y_tcp)
+               and np.array_equal(a.results[p].theta, b.results[p].theta) for p in EKFS)
 
 
 def kalman_tables(out: DocTable, cases) -> None:
@@ -170,17 +189,40 @@ def kalman_tables(out: DocTable, cases) -> None:
         out.print(f"| {c.label} | {cm(c.stats_new['accel_lp']['y_tcp']['bias'])} | "
                   + " | ".join(cells) + " |")
     out.print()
-    out.print("NIS mean / rows of ekf_attitude and ekf with the inflation on, and off at "
-              "trans_accel_std = 0.1 (the default), 0.2 and 0.3 m/s^2, with ekf's rmse / "
-              "dyn_rmse in cm:")
+    out.print("NIS mean divided by the row count of ekf_attitude / ekf / ekf_rts (whole log): "
+              "with the inflation on (the release before, isotropic R); "
+              "with isotropic R (inflation off, along_gravity_window = 0); and with the variance "
+              "along gravity from its running mean square (the default). ekf_attitude's NIS share "
+              "per segment along gravity (isotropic / default; its expectation is 1) and per row "
+              "across gravity (both; expectation 1); the rms of |f| - g per segment (m/s^2, "
+              "after the warm-up). The last column says whether theta and y_T of all three are "
+              "bit for bit the same with isotropic R and the default.")
     out.print()
-    out.print("| log | on | off, 0.1 | off, 0.2 | off, 0.3 |")
-    out.print("|---|---:|---:|---:|---:|")
+    out.print("| log | inflation on | isotropic R | default | along gravity | across gravity "
+              "| rms of \\|f\\| - g | same estimates |")
+    out.print("|---|---:|---:|---:|---:|---:|---|---|")
     for c in cases:
-        cells = [_nis_cell(c.run_adaptive, c.stats_adaptive)]
+        _, _, iso = c.run({n: {"along_gravity_window": 0.0} for n in EKFS}, EKFS)
+        (g_iso, _), (g_new, across) = _shares(iso), _shares(c.run_new)
+        late = c.log.t - c.log.t[0] >= WARMUP
+        dev = np.hypot(c.log.f_xi[late], c.log.f_zeta[late]) - G
+        rms = ", ".join(f"{v:.3f}" for v in np.sqrt(np.nanmean(dev ** 2, axis=0)))
+        out.print(f"| {c.label} | {_nis_ratios(c.run_adaptive)} | {_nis_ratios(iso)} | "
+                  f"{_nis_ratios(c.run_new)} | {g_iso:.2f} / {g_new:.2f} | {across:.2f} | {rms} | "
+                  f"{'yes' if _same_estimates(iso, c.run_new) else 'no'} |")
+    out.print()
+    out.print("NIS mean divided by the row count of ekf_attitude / ekf / ekf_rts with the default "
+              "R at other trans_accel_std (m/s^2; 0.1 is the default), and ekf_attitude's / "
+              "ekf's dyn_rmse in cm:")
+    out.print()
+    out.print("| log | " + " | ".join(f"{ts}" for ts in TRANS_ACCEL_STDS) + " |")
+    out.print("|---|" + "---:|" * len(TRANS_ACCEL_STDS))
+    for c in cases:
+        cells = []
         for ts in TRANS_ACCEL_STDS:
             stats, _, run = c.run({n: {"trans_accel_std": ts} for n in EKFS}, EKFS)
-            cells.append(_nis_cell(run, stats))
+            dyn = [100 * stats[p]["y_tcp"]["dyn_rmse"] for p in ("ekf_attitude", "ekf")]
+            cells.append(f"{_nis_ratios(run)}; {dyn[0]:.2f} / {dyn[1]:.2f}")
         out.print(f"| {c.label} | " + " | ".join(cells) + " |")
     out.print()
     out.print("Mean inclination error after the warm-up (mrad) of the logs with truth, per segment:")
@@ -237,6 +279,44 @@ def results_tables(out: DocTable, cases) -> None:
                       f"{nis['fraction_inside_95']:.2f} |")
 
 
+#: the filters' figures on the matched-noise rigid log of tests/estimate/test_ekf.py
+#: (test_consistent_when_the_noise_model_is_right)
+MATCHED = {"accel_noise_density": 0.002, "gyro_noise_density": 2e-4, "trans_accel_std": 0.0,
+           "adaptive_gain": 0.0, "accel_bias_std": 0.0, "kin_model_std": 0.0}
+
+
+def matched_log():
+    """80 s of a rigid boom moving slowly about pose 1 with white sensor noise of the figures
+    ``MATCHED`` gives the filters (0.02 m/s^2, 0.002 rad/s per sample), gyro and TCP biases."""
+    boom = replace(load_boom(), kinematics="rigid")
+    t = np.arange(0.0, 80.0, 0.01)
+    th, thd, thdd = sine_motion(t, np.radians([10.0, -10.0, -10.0, -10.0]), np.full(4, 0.02),
+                                np.array([0.005, 0.0075, 0.01, 0.0125]))
+    log = rigid_boom_log(boom, t, th, thd, thdd, gyro_bias=np.array([0.004, -0.003, 0.005, 0.002]),
+                         tcp_accel_bias=(0.01, 0.02), noise_f=0.02, noise_omega=0.002,
+                         seed=7)
+    return log, boom
+
+
+def matched_table(out: DocTable) -> None:
+    out.print("| log | pipeline | y_T inside 3 sigma | worst theta_i inside 3 sigma | "
+              "NIS mean / rows | NIS inside 95 % | NIS along gravity / segments |")
+    out.print("|---|---|---:|---:|---:|---:|---:|")
+    log, boom = matched_log()
+    late = log.t > 10.0
+    th = log.true_theta()[late]
+    for p in EKFS:
+        r = get_pipeline(p)(log, boom, MATCHED)
+        inside = lambda e, s: float(np.mean(np.abs(e) <= 3 * s))
+        y = inside((r.y_tcp - log.truth["true_y_tcp"])[late], r.channels["sigma_y_tcp"][late])
+        worst = min(inside(r.theta[late, i] - th[:, i], r.channels[f"sigma_theta{i + 1}"][late])
+                    for i in range(th.shape[1]))
+        nis, along = r.info["nis"], r.info["nis_along_gravity"]
+        out.print(f"| rigid, matched noise | {p} | {y:.3f} | {worst:.3f} | {nis['mean']:.2f} / "
+                  f"{nis['expected_mean']:.0f} | {nis['fraction_inside_95']:.2f} | "
+                  f"{along['mean']:.2f} / {along['expected_mean']:.0f} |")
+
+
 def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         cal = Path(tmp) / "field-boom.toml"
@@ -260,7 +340,9 @@ def main(argv=None) -> int:
     kalman_tables(kal, cases)
     res = DocTable("error_sources.py results", doc=docs / "kalman.md")
     results_tables(res, cases)
-    for t in (est, calib, kal, res):
+    matched = DocTable("error_sources.py matched", doc=docs / "kalman.md")
+    matched_table(matched)
+    for t in (est, calib, kal, res, matched):
         t.publish(argv)
     return 0
 
