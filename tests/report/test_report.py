@@ -291,7 +291,9 @@ def test_field_log_yields_the_no_truth_sections(runs):
     nis_table = next(tb for tb in p.tables if tb and tb[0][0][0] == "pipeline" and tb[0][3][0] == "mean NIS")
     rows = {r[0][0]: r for r in nis_table[1:]}
     for pipe in ("ekf_attitude", "ekf_rts"):
-        assert float(rows[pipe][3][0]) == pytest.approx(info[pipe]["nis"]["mean"], rel=1e-3)
+        shown = rows[pipe][3][0]  # rounded to the digits shown: within half a unit of the last
+        half_unit = 0.5 * 10.0 ** -len(shown.partition(".")[2])
+        assert abs(float(shown) - info[pipe]["nis"]["mean"]) <= half_unit * (1 + 1e-9), shown
 
 
 def test_existing_report_needs_force(runs):
