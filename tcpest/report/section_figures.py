@@ -146,7 +146,7 @@ def nis_blocks(doc, c: ReportContext) -> None:
         st = c.run.info.pipeline_info.get(p, {}).get("nis") or {}  # the EKF's own summary
         dof = st.get("expected_mean") or st.get("dof") or 1.0
         dofs.append(dof)
-        mb = st.get("mean_bounds_95") or [None, None]
+        mb = st.get("mean_bounds_95_correlated") or st.get("mean_bounds_95") or [None, None]
         verdict = ("–" if st.get("mean") is None or mb[0] is None else
                    "consistent" if mb[0] <= st["mean"] <= mb[1] else
                    "innovations smaller than predicted (filter pessimistic)" if st["mean"] < mb[0] else
@@ -155,11 +155,14 @@ def nis_blocks(doc, c: ReportContext) -> None:
                      f"{fmt(mb[0])} – {fmt(mb[1])}", fmt(100 * st["fraction_inside_95"], 3)
                      if "fraction_inside_95" in st else "–", verdict])
         norm[p] = analysis.running_mean(v / dof, w)
-    s.add(Table(["pipeline", "samples", "dof (mean)", "mean NIS", "95 % band of the mean",
+    s.add(Table(["pipeline", "samples", "dof (mean)", "mean NIS",
+                 "95 % band of the mean (correlated samples)",
                  "% samples inside 95 %", "verdict"], rows,
                 caption="normalised innovation squared over the whole log (tcpest.estimate.nis."
                         "nis_summary); a consistent filter has mean NIS = dof and 95 % of samples "
-                        "inside the per-sample chi-square interval", colors=row_colors(norm)))
+                        "inside the per-sample chi-square interval; the band of the mean counts "
+                        "the innovations' correlation (pumping) by their effective number of "
+                        "independent samples", colors=row_colors(norm)))
     band = analysis.nis_window_band(w, float(np.mean(dofs))) if dofs else None
     add_figure(doc, "fig-nis", "EKF normalised innovation squared over time",
                c.png(F.nis_over_time(c.t, norm, band)), "running mean over 10 s of NIS / dof")

@@ -633,3 +633,24 @@ def test_calibration_improves_the_kalman_filters_on_the_field_walkthrough(tmp_pa
     for p in names[1:]:
         assert abs(cal_stats[p]["bias"] - cal_stats["accel_lp"]["bias"]) < 0.01, p
         assert cal_stats[p]["rmse"] < nom[p]["rmse"], p
+
+
+def test_the_effective_sample_count_of_correlated_innovations():
+    """An AR(1) series x_k = a x_{k-1} + e_k has the integrated autocorrelation time
+    (1 + a) / (1 - a): its mean is worth n (1 - a) / (1 + a) independent samples; white noise
+    is worth n. The correlated band of a run's mean NIS is wider by about sqrt(n / n_eff)."""
+    from scipy.signal import lfilter
+
+    from tcpest.estimate.nis import effective_samples, nis_summary
+    rng = np.random.default_rng(3)
+    n = 200_000
+    assert effective_samples(rng.standard_normal(n)) == pytest.approx(n, rel=0.05)
+    for a in (0.5, 0.9, 0.98):
+        x = lfilter([1.0], [1.0, -a], rng.standard_normal(n))
+        assert effective_samples(x) == pytest.approx(n * (1 - a) / (1 + a), rel=0.15), a
+    chi = rng.chisquare(2, n)
+    nis = 2.0 * lfilter([1.0 - 0.9], [1.0, -0.9], chi) / 2.0  # mean 2, correlated
+    s = nis_summary(nis, 2)
+    wide = np.diff(s["mean_bounds_95_correlated"])[0] / np.diff(s["mean_bounds_95"])[0]
+    assert wide == pytest.approx(np.sqrt(n / s["effective_samples"]), rel=0.05)
+    assert s["mean_bounds_95_correlated"][0] < s["mean"] < s["mean_bounds_95_correlated"][1]
